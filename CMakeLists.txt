@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.21)
+project(pihyst VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Prandtl-Ishlinskii hysteresis models, singularity-free inverses and real-time feed-forward control")
+
+option(PIHYST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+include(GNUInstallDirs)
+
+# --- pihyst::core: header-only, standard library only -------------------------------
+add_library(pihyst_core INTERFACE)
+add_library(pihyst::core ALIAS pihyst_core)
+set_target_properties(pihyst_core PROPERTIES EXPORT_NAME core)
+target_include_directories(pihyst_core INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(pihyst_core INTERFACE cxx_std_17)
+
+# Warnings for our own compiled code (not pushed onto consumers of the INTERFACE target).
+set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
+
+if(PIHYST_BUILD_APPS)
+  add_subdirectory(src)
+  add_subdirectory(apps)
+endif()
+
+if(PIHYST_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(PIHYST_INSTALL)
+  include(CMakePackageConfigHelpers)
+  install(DIRECTORY include/pihyst DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+          PATTERN "runtime" EXCLUDE)
+  install(TARGETS pihyst_core EXPORT pihystTargets)
+  install(EXPORT pihystTargets NAMESPACE pihyst:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)
+  configure_package_config_file(cmake/pihystConfig.cmake.in
+    ${PROJECT_BINARY_DIR}/pihystConfig.cmake
+    INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)
+  write_basic_package_version_file(${PROJECT_BINARY_DIR}/pihystConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+  install(FILES ${PROJECT_BINARY_DIR}/pihystConfig.cmake ${PROJECT_BINARY_DIR}/pihystConfigVersion.cmake
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)
+endif()

@@ -1,0 +1,183 @@
+#pragma once
+// The inverse feed-forward compensator (Fig. 3 and Fig. 7): desired displacement z
+// -> inverse dead zone -> y -> [Table I: y -> y1] -> inverse PI (eq 9) -> input x.
+// Configuration validates and may allocate (dynamic size only); step() is noexcept,
+// allocation-free and loops only over N and M.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "pihyst/classical_inverse.hpp"
+#include "pihyst/conditioning.hpp"
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/error.hpp"
+#include "pihyst/model.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/singularity_free.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+enum class Method : std::uint8_t { classical, singularity_free };
+
+constexpr const char* method_name(Method m) noexcept {
+  return m == Method::classical ? "classical" : "singularity-free";
+}
+
+template <class T>
+struct CompensatorOptions {
+  Method method = Method::singularity_free;
+  T c = T(1);                                     // eq (13) slope for S_k = 0
+  T zero_tolerance = default_zero_tolerance<T>();  // relative, see conditioning.hpp
+  MajorLoop<T> loop{};                            // Table I major loop
+  // Classical only: apply eq (9) to an ill-conditioned model anyway (to show the
+  // paper's failure). Off by default: such a model is refused.
+  bool allow_ill_conditioned = false;
+};
+
+// Bits of StepResult::flags.
+enum StepFlag : std::uint32_t {
+  step_ok = 0,
+  step_clamped_low = 1u << 0,   // x was below input.min and was clamped
+  step_clamped_high = 1u << 1,  // x was above input.max and was clamped
+  step_rejected = 1u << 2,      // non-finite set-point: previous x held, state untouched
+};
+
+template <class T>
+struct StepResult {
+  T x = T(0);        // input to apply (volts), always within [input.min, input.max]
+  T z_model = T(0);  // displacement the model predicts for that input
+  std::uint32_t flags = step_ok;
+};
+
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size>
+class InverseCompensator {
+ public:
+  [[nodiscard]] Error configure(const ModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
+    if (Error e = validate_model(p)) return e;
+    if (Error e = check_reachable_initial(p)) return e;
+    if (!(opt.zero_tolerance >= T(0) && opt.zero_tolerance < T(1)))
+      return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, static_cast<double>(opt.zero_tolerance));
+    if (!(std::isfinite(opt.c) && opt.c > T(0)))
+      return make_error(Errc::bad_constant, "singularity_free.c", no_index, static_cast<double>(opt.c));
+    const std::size_t n = p.play_weights.size();
+    if (!cond_.prepare(n)) return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(n));
+    analyse_conditioning<T, N>(p.play_weights, opt.zero_tolerance, cond_);
+
+    if (Error e = fwd_.configure(p.play_thresholds, p.play_initial)) return e;
+    if (Error e = dz_.configure(p.dz_thresholds, p.dz_weights)) return e;
+    if (Error e = invert_dead_zone(dz_, dz_inv_)) return e;
+    (void)resize_storage<T, N>(w_, n);
+    (void)resize_storage<T, N>(w_inv_domain_, n);
+    for (std::size_t k = 0; k < n; ++k) w_[k] = p.play_weights[k];
+
+    method_ = opt.method;
+    if (method_ == Method::classical) {
+      if (!cond_.well_conditioned() && !opt.allow_ill_conditioned) {
+        std::size_t k = 0;
+        while (k < n && cond_.sign[k] == SlopeSign::positive) ++k;
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+      }
+      w_inv_domain_ = w_;
+    } else {
+      if (cond_.pattern == SignPattern::unsupported) {
+        const std::size_t k = cond_.offending;
+        return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
+                          k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
+      }
+      for (std::size_t k = 0; k < p.play_initial.size(); ++k)
+        if (p.play_initial[k] != T(0))
+          return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(p.play_initial[k]));
+      transform_weights<T, N>(cond_, opt.c, Span<T>(w_inv_domain_));
+      TableOnePoints<T> pts;
+      if (Error e = compute_table_one<T, N>(p.play_thresholds, Span<const T>(w_), cond_, opt.loop, opt.c,
+                                            p.input_min, p.input_max, pts))
+        return e;
+      table_.configure(pts);
+    }
+
+    // Inverse of the model the input is computed from (y- or y1-domain), eq (9).
+    Storage<T, N> w_inv{}, r_inv{}, q0{};
+    (void)resize_storage<T, N>(w_inv, n);
+    (void)resize_storage<T, N>(r_inv, n);
+    (void)resize_storage<T, N>(q0, n);
+    inverse_weights<T>(Span<const T>(w_inv_domain_), p.play_thresholds, Span<T>(w_inv), Span<T>(r_inv));
+    inverse_states<T>(Span<const T>(w_inv_domain_), fwd_.initial(), Span<T>(q0));
+    for (std::size_t k = 0; k < n; ++k)
+      if (!std::isfinite(w_inv[k]) || !std::isfinite(r_inv[k]))
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+    if (Error e = inv_.configure(Span<const T>(r_inv), Span<const T>(w_inv), Span<const T>(q0))) return e;
+
+    input_min_ = p.input_min;
+    input_max_ = p.input_max;
+    (void)resize_storage<T, N>(q_scratch_, n);
+    reset();
+    return {};
+  }
+
+  // Back to the initial state (plays at their initial states, Table I at x0).
+  void reset() noexcept {
+    fwd_.reset();
+    inv_.reset();
+    table_.reset();
+    last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
+  }
+
+  // One sample: desired displacement z_desired -> input x, clamped to the input range.
+  // A clamped sample re-synchronises the inverse with the input actually applied.
+  StepResult<T> step(T z_desired) noexcept {
+    StepResult<T> out;
+    if (!std::isfinite(z_desired)) {
+      out.x = last_x_;
+      out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+      out.flags = step_rejected;
+      return out;
+    }
+    const T y = dz_inv_.apply(z_desired);
+    const T y_inv = method_ == Method::singularity_free ? table_.map(y) : y;
+    T x = inv_.step(y_inv);
+    if (!(x >= input_min_)) {  // also catches NaN
+      x = input_min_;
+      out.flags |= step_clamped_low;
+    } else if (x > input_max_) {
+      x = input_max_;
+      out.flags |= step_clamped_high;
+    }
+    fwd_.update(x);
+    if (out.flags != step_ok) {
+      inverse_states<T>(Span<const T>(w_inv_domain_), fwd_.state(), Span<T>(q_scratch_));
+      inv_.bank().set_state(Span<const T>(q_scratch_));
+    }
+    last_x_ = x;
+    out.x = x;
+    out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+    return out;
+  }
+
+  Method method() const noexcept { return method_; }
+  const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
+  const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
+  // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).
+  Span<const T> inverted_weights() const noexcept { return Span<const T>(w_inv_domain_.data(), w_inv_domain_.size()); }
+  const PiOperator<T, N>& inverse_pi() const noexcept { return inv_; }
+  const DeadZoneSet<T, M>& dead_zone_inverse() const noexcept { return dz_inv_; }
+  T input_min() const noexcept { return input_min_; }
+  T input_max() const noexcept { return input_max_; }
+
+ private:
+  Method method_ = Method::singularity_free;
+  Conditioning<T, N> cond_{};
+  PlayBank<T, N> fwd_{};          // forward plays (thresholds r), driven by the applied x
+  Storage<T, N> w_{};             // y-domain weights
+  Storage<T, N> w_inv_domain_{};  // weights of the inverted model (w or w2)
+  Storage<T, N> q_scratch_{};
+  PiOperator<T, N> inv_{};        // inverse plays (r', w'), eq (9)
+  DeadZoneSet<T, M> dz_{};
+  DeadZoneSet<T, M> dz_inv_{};
+  TableOneMapping<T> table_{};
+  T input_min_ = T(0);
+  T input_max_ = T(10);
+  T last_x_ = T(0);
+};
+
+}  // namespace pihyst

@@ -1,0 +1,46 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# pihyst_test(<name> [LIBS ...]): tests/<name>.cpp as its own executable, cases discovered.
+function(pihyst_test name)
+  cmake_parse_arguments(T "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE pihyst::core GTest::gtest_main ${T_LIBS})
+  target_compile_options(${name} PRIVATE ${PIHYST_WARNINGS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+pihyst_test(test_play_operator)
+pihyst_test(test_dead_zone)
+pihyst_test(test_conditioning)
+pihyst_test(test_classical_inverse)
+pihyst_test(test_singularity_free)
+pihyst_test(test_compensator)
+pihyst_test(test_paper_reproduction)
+
+# The core headers must build for firmware: no exceptions, no RTTI.
+add_executable(test_core_no_exceptions core_no_exceptions.cpp)
+target_link_libraries(test_core_no_exceptions PRIVATE pihyst::core)
+target_compile_options(test_core_no_exceptions PRIVATE -fno-exceptions -fno-rtti ${PIHYST_WARNINGS} -Werror)
+add_test(NAME CoreNoExceptions.BuildsAndRuns COMMAND test_core_no_exceptions)
+
+if(PIHYST_BUILD_APPS)
+  pihyst_test(test_model_file LIBS pihyst_runtime)
+  pihyst_test(test_csv LIBS pihyst_runtime)
+  pihyst_test(test_cli LIBS pihyst_runtime nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_cli PRIVATE
+    PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
+    PIHYST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
+
+# A consumer project builds against the installed package (find_package(pihyst CONFIG)).
+if(PIHYST_INSTALL)
+  add_test(NAME Package.ConsumerBuildsAgainstInstall
+    COMMAND ${CMAKE_COMMAND}
+      -DPIHYST_BINARY_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-test
+      -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+endif()

@@ -1,0 +1,217 @@
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <new>
+#include <vector>
+
+#include <pihyst/compensator.hpp>
+#include <pihyst/error_text.hpp>
+#include <pihyst/paper.hpp>
+
+#include "test_support.hpp"
+
+// Counts every global allocation in this test executable.
+namespace {
+std::atomic<long> g_allocations{0};
+}
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+using pihyst::paper::TrianglePath;
+
+TEST(InverseCompensator, StepIsNoexcept) {
+  pihyst::InverseCompensator<double, 12, 3> comp;
+  static_assert(noexcept(comp.step(1.0)), "step must be noexcept");
+  static_assert(noexcept(comp.reset()), "reset must be noexcept");
+}
+
+// The real-time claim: no allocation in step(), for both methods, fixed size.
+TEST(InverseCompensator, StepAllocatesNothing) {
+  for (pihyst::Method method : {pihyst::Method::singularity_free, pihyst::Method::classical}) {
+    pihyst::InverseCompensator<double, 12, 3> comp;
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    opt.allow_ill_conditioned = true;
+    ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model(), opt));
+    pihyst::PiModel<double, 12, 3> reference;
+    ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+    const TrianglePath path{10.0, 1e-3, 4};
+    double sink = 0;
+    const long before = g_allocations.load();
+    for (std::size_t i = 0; i < path.size(); ++i) {
+      const auto r = comp.step(reference.step(path[i]));
+      sink += r.x + r.z_model;
+    }
+    sink += comp.step(std::nan("")).x;  // rejected samples too
+    sink += comp.step(1e9).x;           // and clamped ones
+    const long after = g_allocations.load();
+    EXPECT_EQ(after - before, 0) << pihyst::method_name(method);
+    EXPECT_TRUE(std::isfinite(sink));
+  }
+}
+
+template <class T>
+class CompensatorTyped : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(CompensatorTyped, Scalars);
+
+// Section III-D major loop in float and double; float to 2e-3 um (7 digits of 33).
+TYPED_TEST(CompensatorTyped, TracksMajorLoop) {
+  using T = TypeParam;
+  std::array<T, 12> r{}, w{};
+  std::array<T, 3> d{}, ws{};
+  for (std::size_t k = 0; k < 12; ++k) {
+    r[k] = static_cast<T>(pihyst::paper::sec3d_thresholds[k]);
+    w[k] = static_cast<T>(pihyst::paper::sec3d_weights[k]);
+  }
+  for (std::size_t j = 0; j < 3; ++j) {
+    d[j] = static_cast<T>(pihyst::paper::sec3d_dz_thresholds[j]);
+    ws[j] = static_cast<T>(pihyst::paper::sec3d_dz_weights[j]);
+  }
+  pihyst::ModelParams<T> p;
+  p.play_thresholds = r;
+  p.play_weights = w;
+  p.dz_thresholds = d;
+  p.dz_weights = ws;
+  pihyst::InverseCompensator<T, 12, 3> comp;
+  pihyst::PiModel<T, 12, 3> reference, plant;
+  ASSERT_FALSE(comp.configure(p));
+  ASSERT_FALSE(reference.configure(p));
+  ASSERT_FALSE(plant.configure(p));
+  const T tol = std::is_same_v<T, float> ? T(2e-3) : T(1e-9);
+  for (int i = 0; i <= 4000; ++i) {
+    const int k = i % 2000;
+    const T x = static_cast<T>(k <= 1000 ? 0.01 * k : 0.01 * (2000 - k));
+    const T z = reference.step(x);
+    const auto res = comp.step(z);
+    ASSERT_NEAR(plant.step(res.x), z, tol) << i;
+    ASSERT_NEAR(res.z_model, z, tol) << i;
+  }
+}
+
+TEST(InverseCompensator, FixedAndDynamicAgree) {
+  pihyst::InverseCompensator<double, 12, 3> fixed;
+  pihyst::InverseCompensator<double> dyn;
+  ASSERT_FALSE(fixed.configure(pihyst::paper::sec3d_model()));
+  ASSERT_FALSE(dyn.configure(pihyst::paper::sec3d_model()));
+  pihyst::PiModel<double> reference;
+  ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+  const TrianglePath path{10.0, 1e-2, 6};
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    const double z = reference.step(path[i]);
+    ASSERT_EQ(fixed.step(z).x, dyn.step(z).x);
+  }
+}
+
+// Never drives outside the input range; after a clamp the inverse follows the input
+// actually applied, so tracking resumes exactly once the set-point is reachable again.
+TEST(InverseCompensator, ClampsAndResynchronises) {
+  pihyst::InverseCompensator<double> comp;
+  pihyst::PiModel<double> plant;
+  std::mt19937 rng(5);
+  const auto om = pihyst::test::random_well_conditioned(rng, 8, 2, false);
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::classical;
+  ASSERT_FALSE(comp.configure(om.params(), opt));
+  ASSERT_FALSE(plant.configure(om.params()));
+  pihyst::PiModel<double> probe;
+  ASSERT_FALSE(probe.configure(om.params()));
+  const double z_top = probe.step(10.0);
+  auto r = comp.step(z_top * 2);
+  EXPECT_EQ(r.x, 10.0);
+  EXPECT_EQ(r.flags, pihyst::step_clamped_high);
+  EXPECT_NEAR(plant.step(r.x), r.z_model, 1e-12);
+  r = comp.step(-50.0);
+  EXPECT_EQ(r.x, 0.0);
+  EXPECT_EQ(r.flags, pihyst::step_clamped_low);
+  plant.step(r.x);
+  for (double z = 0.0; z < z_top * 0.9; z += z_top / 500) {
+    r = comp.step(z);
+    EXPECT_EQ(r.flags, pihyst::step_ok);
+    EXPECT_NEAR(plant.step(r.x), z, 1e-9);
+  }
+}
+
+TEST(InverseCompensator, NonFiniteSetPointHoldsPreviousInput) {
+  pihyst::InverseCompensator<double, 12, 3> comp;
+  ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model()));
+  const double x1 = comp.step(5.0).x;
+  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
+    const auto r = comp.step(bad);
+    EXPECT_EQ(r.flags, pihyst::step_rejected);
+    EXPECT_EQ(r.x, x1);
+  }
+  EXPECT_NEAR(comp.step(5.0).x, x1, 1e-12);  // state untouched by the rejected samples
+}
+
+TEST(InverseCompensator, RefusesWhatItCannotInvert) {
+  pihyst::InverseCompensator<double> comp;
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::classical;
+  pihyst::Error e = comp.configure(pihyst::paper::sec3d_model(), opt);
+  EXPECT_EQ(e.code, pihyst::Errc::not_well_conditioned);
+
+  opt = {};
+  opt.c = 0.0;
+  e = comp.configure(pihyst::paper::sec3d_model(), opt);
+  EXPECT_EQ(pihyst::to_string(e), std::string("singularity_free.c = 0: ") + pihyst::describe(pihyst::Errc::bad_constant));
+
+  // Two turning points: S = [0.5, 0.7, -0.3, 0.7].
+  static const std::vector<double> r{0, 1, 2, 3}, w{0.5, 0.2, -1.0, 1.0}, d{0}, ws{1};
+  pihyst::ModelParams<double> p;
+  p.play_thresholds = r;
+  p.play_weights = w;
+  p.dz_thresholds = d;
+  p.dz_weights = ws;
+  e = comp.configure(p);
+  EXPECT_EQ(e.code, pihyst::Errc::unsupported_sign_pattern);
+  EXPECT_EQ(e.index, 2u);
+  EXPECT_NE(pihyst::to_string(e).find("play.weights (S_k)[2] = -0.3"), std::string::npos) << pihyst::to_string(e);
+
+  // Table I starts from the virgin state.
+  static const std::vector<double> y0{0, 0.1, 0, 0};
+  static const std::vector<double> w_ok{-0.5, 1.0, 0.5, 0.5};
+  p.play_weights = w_ok;
+  p.play_initial = y0;
+  e = comp.configure(p);
+  EXPECT_EQ(e.code, pihyst::Errc::nonzero_initial_state);
+  EXPECT_EQ(e.index, 1u);
+}
+
+// Seeded property: random well-conditioned models, random reachable set-points inside
+// the range: compensator o model is the identity to 1e-9 with both methods.
+TEST(InverseCompensator, RandomModelsTrackRandomPaths) {
+  std::mt19937 rng(424242);
+  for (int trial = 0; trial < 20; ++trial) {
+    const auto om = pihyst::test::random_well_conditioned(rng, 3 + static_cast<std::size_t>(trial), 2, false);
+    for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free}) {
+      pihyst::CompensatorOptions<double> opt;
+      opt.method = method;
+      pihyst::InverseCompensator<double> comp;
+      pihyst::PiModel<double> reference, plant;
+      ASSERT_FALSE(comp.configure(om.params(), opt));
+      ASSERT_FALSE(reference.configure(om.params()));
+      ASSERT_FALSE(plant.configure(om.params()));
+      for (double x : pihyst::test::random_path(rng, 3000, 0.0, 10.0, 0.0)) {
+        const double z = reference.step(x);
+        const auto res = comp.step(z);
+        ASSERT_NEAR(plant.step(res.x), z, 1e-9) << trial;
+      }
+    }
+  }
+}
+
+}  // namespace
