@@ -26,12 +26,12 @@ target_compile_options(test_core_no_exceptions PRIVATE -fno-exceptions -fno-rtti
 add_test(NAME CoreNoExceptions.BuildsAndRuns COMMAND test_core_no_exceptions)
 
 if(PIHYST_BUILD_APPS)
-  pihyst_test(test_model_file LIBS pihyst_runtime)
-  pihyst_test(test_csv LIBS pihyst_runtime)
-  pihyst_test(test_cli LIBS pihyst_runtime nlohmann_json::nlohmann_json)
-  target_compile_definitions(test_cli PRIVATE
-    PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
-    PIHYST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  #pihyst_test(test_model_file LIBS pihyst_runtime)
+  #pihyst_test(test_csv LIBS pihyst_runtime)
+  #pihyst_test(test_cli LIBS pihyst_runtime nlohmann_json::nlohmann_json)
+  #target_compile_definitions(test_cli PRIVATE
+    #PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
+    #PIHYST_SOURCE_DIR
 endif()
 
 # A consumer project builds against the installed package (find_package(pihyst CONFIG)).

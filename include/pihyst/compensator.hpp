@@ -45,7 +45,8 @@ enum StepFlag : std::uint32_t {
 
 template <class T>
 struct StepResult {
-  T x = T(0);        // input to apply (volts), always within [input.min, input.max]
+  T x = T(0);          // input to apply (volts), always within [input.min, input.max]
+  T x_request = T(0);  // what the inverse asked for before clamping
   T z_model = T(0);  // displacement the model predicts for that input
   std::uint32_t flags = step_ok;
 };
@@ -129,6 +130,7 @@ class InverseCompensator {
     StepResult<T> out;
     if (!std::isfinite(z_desired)) {
       out.x = last_x_;
+      out.x_request = last_x_;
       out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
       out.flags = step_rejected;
       return out;
@@ -136,6 +138,7 @@ class InverseCompensator {
     const T y = dz_inv_.apply(z_desired);
     const T y_inv = method_ == Method::singularity_free ? table_.map(y) : y;
     T x = inv_.step(y_inv);
+    out.x_request = x;
     if (!(x >= input_min_)) {  // also catches NaN
       x = input_min_;
       out.flags |= step_clamped_low;

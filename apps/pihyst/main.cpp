@@ -1,0 +1,225 @@
+// pihyst: reproduce the paper, plan feed-forward inputs, simulate and inspect models.
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/paper.hpp"
+#include "pihyst/error_text.hpp"
+#include "pihyst/runtime/csv.hpp"
+#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/runtime/plan.hpp"
+#include "pihyst/runtime/repro.hpp"
+#include "plot.hpp"
+
+namespace {
+
+using nlohmann::json;
+namespace io = pihyst::io;
+
+constexpr int exit_bad_input = 2;
+
+// A CSV for the plotter: the user's --csv file, or a temporary one removed afterwards.
+class PlotData {
+ public:
+  explicit PlotData(const std::string& csv_path) : path_(csv_path) {
+    if (path_.empty()) {
+      char tmpl[] = "/tmp/pihyst-plot-XXXXXX";
+      const int fd = ::mkstemp(tmpl);
+      if (fd < 0) throw std::runtime_error("cannot create a temporary file for the plot data");
+      ::close(fd);
+      path_ = tmpl;
+      temporary_ = true;
+    }
+  }
+  ~PlotData() {
+    if (temporary_) std::remove(path_.c_str());
+  }
+  PlotData(const PlotData&) = delete;
+  PlotData& operator=(const PlotData&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  bool temporary_ = false;
+};
+
+void emit(const json& j) { std::cout << j.dump(2) << std::endl; }
+
+int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
+  const bool want_data = !csv.empty() || !plot.empty();
+  if (figure == "eq9" || figure == "fig5") {
+    const auto r = pihyst::repro::eq9();
+    json j;
+    j["figure"] = figure;
+    j["weights"] = std::vector<double>(pihyst::paper::sec2_weights.begin(), pihyst::paper::sec2_weights.end());
+    j["thresholds"] = std::vector<double>(pihyst::paper::sec2_thresholds.begin(), pihyst::paper::sec2_thresholds.end());
+    j["cumulative_sums"] = r.cumulative_sums;
+    if (figure == "eq9") {
+      j["w_inverse"] = r.w_inverse;
+      j["r_inverse"] = r.r_inverse;
+    }
+    j["max_roundtrip_error"] = r.max_roundtrip_error;
+    j["samples"] = r.x.size();
+    j["path"] = "0->10->0->10->0, step 1e-3";
+    if (want_data) {
+      PlotData data(csv);
+      io::write_csv(data.path(), {"x", "y", "x_recovered"}, {&r.x, &r.y, &r.x_recovered});
+      if (!plot.empty()) pihyst::app::draw_plot(figure, data.path(), plot, argv0);
+    }
+    emit(j);
+    return 0;
+  }
+  const auto r = pihyst::repro::fig11();
+  json j;
+  j["figure"] = "fig11";
+  j["rms_with_mapping"] = r.rms_with_mapping;
+  j["max_with_mapping"] = r.max_with_mapping;
+  j["rms_without_mapping"] = r.rms_without_mapping;
+  j["max_without_mapping"] = r.max_without_mapping;
+  j["x_range_without_mapping"] = {r.x_min_without_mapping, r.x_max_without_mapping};
+  j["samples"] = r.x_path.size();
+  j["units"] = "um";
+  j["path"] = "0->10->0->10->0->10->0 V, step 1e-3";
+  if (want_data) {
+    PlotData data(csv);
+    io::write_csv(data.path(), {"sample", "x_path", "z_desired", "x_with", "z_with", "x_without", "z_without"},
+                  {&r.t, &r.x_path, &r.z_desired, &r.x_with, &r.z_with, &r.x_without, &r.z_without});
+    if (!plot.empty()) pihyst::app::draw_plot("fig11", data.path(), plot, argv0);
+  }
+  emit(j);
+  return 0;
+}
+
+pihyst::Method parse_method(const std::string& m) {
+  return m == "classical" ? pihyst::Method::classical : pihyst::Method::singularity_free;
+}
+
+int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
+             const std::string& out_path) {
+  const io::ModelFile model = io::load_model_file(model_path);
+  const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
+  io::require_increasing_time(traj, traj_path);
+  const pihyst::Method method = parse_method(method_name);
+  const io::PlanResult plan = io::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines);
+  io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
+                {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error});
+  json j;
+  j["samples"] = traj.rows();
+  j["rms_error"] = plan.rms_error;
+  j["max_error"] = plan.max_error;
+  j["method"] = method_name;
+  j["clamped_samples"] = plan.clamped;
+  j["model"] = model_path;
+  j["out"] = out_path;
+  emit(j);
+  return 0;
+}
+
+int run_simulate(const std::string& model_path, const std::string& input_path, const std::string& out_path) {
+  const io::ModelFile model = io::load_model_file(model_path);
+  const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
+  io::require_increasing_time(in, input_path);
+  pihyst::PiModel<double> g;
+  if (pihyst::Error e = g.configure(model.params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
+  const auto& x = in.column("x");
+  std::vector<double> z;
+  z.reserve(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (x[i] < model.input_min || x[i] > model.input_max)
+      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + std::to_string(x[i]) +
+                           " V is outside the model's input range [" + std::to_string(model.input_min) + ", " +
+                           std::to_string(model.input_max) + "]");
+    z.push_back(g.step(x[i]));
+  }
+  io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
+  json j;
+  j["samples"] = x.size();
+  j["out"] = out_path;
+  emit(j);
+  return 0;
+}
+
+int run_info(const std::string& model_path) {
+  const io::ModelFile model = io::load_model_file(model_path);
+  pihyst::Conditioning<double> cond;
+  cond.prepare(model.play_weights.size());
+  pihyst::analyse_conditioning<double>(model.play_weights, model.zero_tolerance, cond);
+  json j;
+  j["model"] = model_path;
+  if (!model.name.empty()) j["name"] = model.name;
+  j["plays"] = model.play_weights.size();
+  j["dead_zones"] = model.dz_weights.size();
+  j["cumulative_sums"] = std::vector<double>(cond.cumulative.begin(), cond.cumulative.end());
+  j["well_conditioned"] = cond.well_conditioned();
+  j["sign_pattern"] = cond.pattern == pihyst::SignPattern::well_conditioned    ? "well-conditioned"
+                      : cond.pattern == pihyst::SignPattern::nonpositive_prefix ? "non-positive prefix"
+                                                                                : "unsupported";
+  pihyst::InverseCompensator<double> comp;
+  const pihyst::Error e = comp.configure(model.params(), model.compensator_options(pihyst::Method::singularity_free));
+  if (e) {
+    j["singularity_free"] = pihyst::to_string(e);
+  } else {
+    const auto& pts = comp.table_one();
+    const auto w2 = comp.inverted_weights();
+    j["singularity_free"] = {{"w2", std::vector<double>(w2.begin(), w2.end())},
+                             {"x", pts.x},
+                             {"a", pts.a},
+                             {"b", pts.b}};
+  }
+  emit(j);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"pihyst: Prandtl-Ishlinskii hysteresis models, singularity-free inverses and feed-forward planning"};
+  app.require_subcommand(1);
+
+  std::string figure, csv, plot;
+  auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
+  repro->add_option("figure", figure, "eq9 | fig5 | fig11")->required()->check(CLI::IsMember({"eq9", "fig5", "fig11"}));
+  repro->add_option("--csv", csv, "Also write the reproduced curves to this CSV file");
+  repro->add_option("--plot", plot, "Draw the figure to this PNG file");
+
+  std::string model, trajectory, method = "singularity-free", out;
+  auto* plan = app.add_subcommand("plan", "Input voltage for a desired trajectory (t,z), and the model's prediction");
+  plan->add_option("--model", model, "Model file (TOML)")->required();
+  plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
+  plan->add_option("--method", method, "classical | singularity-free")
+      ->check(CLI::IsMember({"classical", "singularity-free"}));
+  plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
+
+  std::string input;
+  auto* sim = app.add_subcommand("simulate", "Run a model forward on an input trajectory (t,x) -> t,x,z");
+  sim->add_option("--model", model, "Model file (TOML)")->required();
+  sim->add_option("--input", input, "Input CSV with columns t,x (s, V)")->required();
+  sim->add_option("--out", out, "Output CSV: t,x,z")->required();
+
+  auto* info = app.add_subcommand("info", "Conditioning, transformed weights and Table I points of a model");
+  info->add_option("--model", model, "Model file (TOML)")->required();
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*repro) return run_repro(figure, csv, plot, argv[0]);
+    if (*plan) return run_plan(model, trajectory, method, out);
+    if (*sim) return run_simulate(model, input, out);
+    if (*info) return run_info(model);
+  } catch (const io::InputError& e) {
+    std::cerr << "pihyst: " << e.what() << "\n";
+    return exit_bad_input;
+  } catch (const std::exception& e) {
+    std::cerr << "pihyst: " << e.what() << "\n";
+    return 1;
+  }
+  return 1;
+}

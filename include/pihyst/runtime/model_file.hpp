@@ -1,0 +1,35 @@
+#pragma once
+// The TOML model file (README "Model file"): play operators, dead zones, input range,
+// singularity-free options. Parsing validates everything and refuses unknown keys.
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/model.hpp"
+#include "pihyst/runtime/input_error.hpp"
+
+namespace pihyst::io {
+
+struct ModelFile {
+  std::string name;         // optional, informational
+  std::string description;  // optional, informational
+  std::vector<double> play_thresholds, play_weights, play_initial;
+  std::vector<double> dz_thresholds, dz_weights;
+  double input_min = 0.0;
+  double input_max = 10.0;
+  double c = 1.0;
+  double zero_tolerance = default_zero_tolerance<double>();
+  MajorLoop<double> loop{};
+
+  ModelParams<double> params() const;
+  CompensatorOptions<double> compensator_options(Method method) const;
+};
+
+// `source` names the text in error messages (usually the path).
+ModelFile parse_model(std::string_view toml_text, const std::string& source);
+ModelFile load_model_file(const std::string& path);
+// TOML text that parse_model reads back to the same numbers (17 significant digits).
+std::string to_toml(const ModelFile& model);
+
+}  // namespace pihyst::io

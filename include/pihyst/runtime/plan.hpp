@@ -1,0 +1,28 @@
+#pragma once
+// Off-line feed-forward planning: the input voltage for a whole desired trajectory and
+// the displacement the model predicts for it (pihyst plan).
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/runtime/model_file.hpp"
+
+namespace pihyst::io {
+
+struct PlanResult {
+  std::vector<double> x;        // input, volts
+  std::vector<double> z_model;  // predicted displacement
+  std::vector<double> error;    // z_model - z_desired
+  double rms_error = 0.0;
+  double max_error = 0.0;
+  std::size_t clamped = 0;  // samples whose input touched the range by round-off only
+};
+
+// Runs the compensator over z_desired. A set-point that needs an input outside
+// [input.min, input.max] (beyond a relative 1e-9 of the range) is refused with an
+// InputError naming `source`, the line (from `lines`, if given) and the values.
+PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                           const std::string& source, const std::vector<std::size_t>& lines = {});
+
+}  // namespace pihyst::io

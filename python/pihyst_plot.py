@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Draws the paper's figures from the CSV data that `pihyst repro` writes.
+
+usage: pihyst_plot.py {eq9|fig5|fig11} DATA.csv OUT.png
+Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
+"""
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def load(path):
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    if data.size == 0:
+        raise SystemExit(f"{path}: no data")
+    return data
+
+
+def plot_fig5(d, out, title):
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5))
+    ax1.plot(d["x"], d["y"], color="tab:blue")
+    ax1.set_xlabel("input x (V)")
+    ax1.set_ylabel("output y")
+    ax1.set_title("Fig. 4: loading curve with negative slopes\nw = [-0.2, 0.1, 0.2, 0.2, 0.2, 0.2], r = [0..5]")
+    ax1.grid(True, alpha=0.3)
+    ax2.plot(d["y"], d["x"], color="tab:blue", label="true inverse (reflection about 45°)")
+    ax2.plot(d["y"], d["x_recovered"], color="tab:red", linestyle="--", label="eq (9) inverse")
+    err = np.max(np.abs(d["x_recovered"] - d["x"]))
+    ax2.set_xlabel("output y")
+    ax2.set_ylabel("input x (V)")
+    ax2.set_title(f"Fig. 5: eq (9) fails on negative slopes\nmax |Γ⁻¹(Γ(x)) − x| = {err:.4f} V")
+    ax2.legend(loc="best")
+    ax2.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def plot_fig11(d, out):
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5))
+    s = d["sample"]
+    ax = axes[0]
+    ax.plot(s, d["z_desired"], color="black", linewidth=2.5, label="desired")
+    ax.plot(s, d["z_with"], color="tab:green", linestyle="--", label="output, with mapping")
+    ax.plot(s, d["z_without"], color="tab:red", linewidth=0.8, label="output, without mapping")
+    ax.set_xlabel("sample (input path step 1 mV)")
+    ax.set_ylabel("displacement z (µm)")
+    ax.set_title("Fig. 11: feed-forward linearisation (Section III-D plant)")
+    ax.legend(loc="upper right")
+    ax.grid(True, alpha=0.3)
+
+    ax = axes[1]
+    e_with = d["z_with"] - d["z_desired"]
+    e_without = d["z_without"] - d["z_desired"]
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    ax.plot(s, e_without, color="tab:red", label=f"without mapping (rms {rms(e_without):.4f} µm)")
+    ax.plot(s, e_with, color="tab:green", label=f"with mapping (rms {rms(e_with):.1e} µm)")
+    ax.set_xlabel("sample (input path step 1 mV)")
+    ax.set_ylabel("error z − z_desired (µm)")
+    ax.set_title("Tracking error")
+    ax.legend(loc="upper right")
+    ax.grid(True, alpha=0.3)
+
+    ax = axes[2]
+    ax.plot(d["z_desired"], d["z_without"], color="tab:red", linewidth=0.8, label="without mapping")
+    ax.plot(d["z_desired"], d["z_with"], color="tab:green", linestyle="--", label="with mapping")
+    ax.set_xlabel("desired displacement (µm)")
+    ax.set_ylabel("output displacement (µm)")
+    ax.set_title("Fig. 12: input-output linearisation")
+    ax.legend(loc="upper left")
+    ax.grid(True, alpha=0.3)
+    ax.set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def main(argv):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11"):
+        print(__doc__, file=sys.stderr)
+        return 2
+    kind, data_path, out = argv[1], argv[2], argv[3]
+    d = load(data_path)
+    if kind == "fig11":
+        plot_fig11(d, out)
+    else:
+        plot_fig5(d, out, "Section II example, eq (9)" if kind == "eq9" else "")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,214 @@
+#include "pihyst/runtime/model_file.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <initializer_list>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+#include "pihyst/error_text.hpp"
+
+namespace pihyst::io {
+namespace {
+
+std::string where(const std::string& source, const toml::node& node) {
+  const auto line = node.source().begin.line;
+  return line > 0 ? source + ":" + std::to_string(line) : source;
+}
+
+const char* type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::date:
+    case toml::node_type::time:
+    case toml::node_type::date_time: return "a date/time";
+    default: return "a value";
+  }
+}
+
+void refuse_unknown_keys(const toml::table& t, const std::string& source, const std::string& prefix,
+                         std::initializer_list<std::string_view> allowed) {
+  for (auto&& [key, node] : t) {
+    bool known = false;
+    for (auto a : allowed) known = known || key.str() == a;
+    if (!known) {
+      std::string list;
+      for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+      throw InputError(where(source, node) + ": unknown key '" + prefix + std::string(key.str()) +
+                       "' (allowed: " + list + ")");
+    }
+  }
+}
+
+double number(const toml::node& n, const std::string& source, const std::string& field) {
+  if (auto v = n.value_exact<double>()) return *v;
+  if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
+  throw InputError(where(source, n) + ": " + field + ": expected a number, got " + type_name(n));
+}
+
+const toml::table& section(const toml::table& root, const std::string& source, const char* name, bool required,
+                           const toml::table& empty) {
+  const toml::node* n = root.get(name);
+  if (!n) {
+    if (required) throw InputError(source + ": missing section [" + name + "]");
+    return empty;
+  }
+  if (!n->is_table()) throw InputError(where(source, *n) + ": " + name + ": expected a table [" + name + "]");
+  return *n->as_table();
+}
+
+std::vector<double> number_array(const toml::table& t, const std::string& source, const std::string& sec,
+                                 const char* key, bool required) {
+  const std::string field = sec + "." + key;
+  const toml::node* n = t.get(key);
+  if (!n) {
+    if (required) throw InputError(source + ": missing " + field + " (an array of numbers in [" + sec + "])");
+    return {};
+  }
+  const toml::array* a = n->as_array();
+  if (!a) throw InputError(where(source, *n) + ": " + field + ": expected an array of numbers, got " + type_name(*n));
+  std::vector<double> out;
+  for (std::size_t i = 0; i < a->size(); ++i) out.push_back(number((*a)[i], source, field + "[" + std::to_string(i) + "]"));
+  return out;
+}
+
+bool optional_number(const toml::table& t, const std::string& source, const std::string& sec, const char* key,
+                     double& out) {
+  const toml::node* n = t.get(key);
+  if (!n) return false;
+  out = number(*n, source, sec + "." + key);
+  return true;
+}
+
+std::string optional_string(const toml::table& t, const std::string& source, const char* key) {
+  const toml::node* n = t.get(key);
+  if (!n) return {};
+  if (auto s = n->value_exact<std::string>()) return *s;
+  throw InputError(where(source, *n) + ": " + key + ": expected a string, got " + type_name(*n));
+}
+
+}  // namespace
+
+ModelParams<double> ModelFile::params() const {
+  ModelParams<double> p;
+  p.play_thresholds = play_thresholds;
+  p.play_weights = play_weights;
+  p.play_initial = play_initial;
+  p.dz_thresholds = dz_thresholds;
+  p.dz_weights = dz_weights;
+  p.input_min = input_min;
+  p.input_max = input_max;
+  return p;
+}
+
+CompensatorOptions<double> ModelFile::compensator_options(Method method) const {
+  CompensatorOptions<double> o;
+  o.method = method;
+  o.c = c;
+  o.zero_tolerance = zero_tolerance;
+  o.loop = loop;
+  return o;
+}
+
+ModelFile parse_model(std::string_view text, const std::string& source) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw InputError(source + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
+                     std::string(e.description()));
+  }
+  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free"});
+  const toml::table empty;
+  ModelFile m;
+  m.name = optional_string(root, source, "name");
+  m.description = optional_string(root, source, "description");
+
+  const toml::table& play = section(root, source, "play", true, empty);
+  refuse_unknown_keys(play, source, "play.", {"thresholds", "weights", "initial"});
+  m.play_thresholds = number_array(play, source, "play", "thresholds", true);
+  m.play_weights = number_array(play, source, "play", "weights", true);
+  m.play_initial = number_array(play, source, "play", "initial", false);
+
+  const toml::table& dz = section(root, source, "dead_zone", true, empty);
+  refuse_unknown_keys(dz, source, "dead_zone.", {"thresholds", "weights"});
+  m.dz_thresholds = number_array(dz, source, "dead_zone", "thresholds", true);
+  m.dz_weights = number_array(dz, source, "dead_zone", "weights", true);
+
+  const toml::table& input = section(root, source, "input", true, empty);
+  refuse_unknown_keys(input, source, "input.", {"min", "max"});
+  if (!optional_number(input, source, "input", "min", m.input_min))
+    throw InputError(source + ": missing input.min (volts, lowest input the actuator may receive)");
+  if (!optional_number(input, source, "input", "max", m.input_max))
+    throw InputError(source + ": missing input.max (volts, highest input the actuator may receive)");
+
+  const toml::table& sf = section(root, source, "singularity_free", false, empty);
+  refuse_unknown_keys(sf, source, "singularity_free.", {"c", "zero_tolerance", "loop_bottom", "loop_top"});
+  optional_number(sf, source, "singularity_free", "c", m.c);
+  optional_number(sf, source, "singularity_free", "zero_tolerance", m.zero_tolerance);
+  optional_number(sf, source, "singularity_free", "loop_bottom", m.loop.bottom);
+  optional_number(sf, source, "singularity_free", "loop_top", m.loop.top);
+
+  if (Error e = validate_model(m.params())) throw InputError(source + ": " + to_string(e));
+  if (Error e = check_reachable_initial(m.params())) throw InputError(source + ": " + to_string(e));
+  if (!(std::isfinite(m.c) && m.c > 0))
+    throw InputError(source + ": " + to_string(make_error(Errc::bad_constant, "singularity_free.c", no_index, m.c)));
+  if (!(m.zero_tolerance >= 0 && m.zero_tolerance < 1))
+    throw InputError(source + ": " +
+                     to_string(make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, m.zero_tolerance)));
+  return m;
+}
+
+ModelFile load_model_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path + ": cannot open model file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_model(ss.str(), path);
+}
+
+namespace {
+std::string format_number(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  std::string s = buf;
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
+  return s;
+}
+std::string format_array(const std::vector<double>& v) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + format_number(v[i]);
+  return s + "]";
+}
+std::string quote(const std::string& s) {
+  std::string out = "\"";
+  for (char ch : s) {
+    if (ch == '"' || ch == '\\') out += '\\';
+    out += ch;
+  }
+  return out + "\"";
+}
+}  // namespace
+
+std::string to_toml(const ModelFile& m) {
+  std::ostringstream o;
+  if (!m.name.empty()) o << "name = " << quote(m.name) << "\n";
+  if (!m.description.empty()) o << "description = " << quote(m.description) << "\n";
+  o << "\n[play]\nthresholds = " << format_array(m.play_thresholds) << "\nweights = " << format_array(m.play_weights)
+    << "\n";
+  if (!m.play_initial.empty()) o << "initial = " << format_array(m.play_initial) << "\n";
+  o << "\n[dead_zone]\nthresholds = " << format_array(m.dz_thresholds)
+    << "\nweights = " << format_array(m.dz_weights) << "\n";
+  o << "\n[input]\nmin = " << format_number(m.input_min) << "\nmax = " << format_number(m.input_max) << "\n";
+  o << "\n[singularity_free]\nc = " << format_number(m.c) << "\nzero_tolerance = " << format_number(m.zero_tolerance)
+    << "\nloop_bottom = " << format_number(m.loop.bottom) << "\n";
+  if (!std::isnan(m.loop.top)) o << "loop_top = " << format_number(m.loop.top) << "\n";
+  return o.str();
+}
+
+}  // namespace pihyst::io

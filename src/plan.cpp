@@ -1,0 +1,42 @@
+#include "pihyst/runtime/plan.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "pihyst/error_text.hpp"
+
+namespace pihyst::io {
+
+PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                           const std::string& source, const std::vector<std::size_t>& lines) {
+  InverseCompensator<double> comp;
+  if (Error e = comp.configure(model.params(), model.compensator_options(method)))
+    throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+  const double slack = 1e-9 * (model.input_max - model.input_min);
+  PlanResult out;
+  out.x.reserve(z_desired.size());
+  double sum_sq = 0;
+  for (std::size_t i = 0; i < z_desired.size(); ++i) {
+    const StepResult<double> r = comp.step(z_desired[i]);
+    if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
+    if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "z = %.10g is outside the model's reachable range: it needs x = %.6g V, outside input [%g, %g]",
+                    z_desired[i], r.x_request, model.input_min, model.input_max);
+      const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
+      throw InputError(source + where + ": " + buf);
+    }
+    if (r.flags != step_ok) ++out.clamped;
+    out.x.push_back(r.x);
+    out.z_model.push_back(r.z_model);
+    const double e = r.z_model - z_desired[i];
+    out.error.push_back(e);
+    sum_sq += e * e;
+    out.max_error = std::fmax(out.max_error, std::fabs(e));
+  }
+  out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
+  return out;
+}
+
+}  // namespace pihyst::io
