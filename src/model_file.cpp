@@ -27,6 +27,8 @@ const char* type_name(const toml::node& n) {
     case toml::node_type::date:
     case toml::node_type::time:
     case toml::node_type::date_time: return "a date/time";
+    case toml::node_type::integer:
+    case toml::node_type::floating_point: return "a single number";
     default: return "a value";
   }
 }

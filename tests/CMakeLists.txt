@@ -8,6 +8,7 @@ function(pihyst_test name)
   target_link_libraries(${name} PRIVATE pihyst::core GTest::gtest_main ${T_LIBS})
   target_compile_options(${name} PRIVATE ${PIHYST_WARNINGS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE PIHYST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -26,12 +27,12 @@ target_compile_options(test_core_no_exceptions PRIVATE -fno-exceptions -fno-rtti
 add_test(NAME CoreNoExceptions.BuildsAndRuns COMMAND test_core_no_exceptions)
 
 if(PIHYST_BUILD_APPS)
-  #pihyst_test(test_model_file LIBS pihyst_runtime)
-  #pihyst_test(test_csv LIBS pihyst_runtime)
-  #pihyst_test(test_cli LIBS pihyst_runtime nlohmann_json::nlohmann_json)
-  #target_compile_definitions(test_cli PRIVATE
-    #PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
-    #PIHYST_SOURCE_DIR
+  find_package(nlohmann_json 3.10 REQUIRED)
+  pihyst_test(test_model_file LIBS pihyst_runtime)
+  pihyst_test(test_csv LIBS pihyst_runtime)
+  pihyst_test(test_cli LIBS nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_cli PRIVATE PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
+  add_dependencies(test_cli pihyst_cli)
 endif()
 
 # A consumer project builds against the installed package (find_package(pihyst CONFIG)).

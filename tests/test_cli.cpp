@@ -1,0 +1,214 @@
+// The pihyst command line, run as a user would: real files, real process, JSON parsed.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+bool exists(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    char tmpl[] = "/tmp/pihyst-cli-XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+  }
+  void TearDown() override { std::system(("rm -rf '" + dir_ + "'").c_str()); }
+
+  std::string path(const std::string& name) const { return dir_ + "/" + name; }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(path(name), std::ios::binary) << text;
+    return path(name);
+  }
+  Result run(const std::string& args) const {
+    const std::string cmd = std::string(PIHYST_CLI) + " " + args + " >'" + path("stdout") + "' 2>'" + path("stderr") + "'";
+    const int status = std::system(cmd.c_str());
+    Result r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = slurp(path("stdout"));
+    r.err = slurp(path("stderr"));
+    return r;
+  }
+  // The plant's own major-loop output (t,z) from the shipped triangle input.
+  std::string major_loop_trajectory() const {
+    const Result sim = run("simulate --model " + model() + " --input " PIHYST_SOURCE_DIR
+                           "/configs/trajectories/triangle-0-10V.csv --out " + path("sim.csv"));
+    EXPECT_EQ(sim.code, 0) << sim.err;
+    std::istringstream in(slurp(path("sim.csv")));
+    std::string line, traj = "t,z\n";
+    std::getline(in, line);
+    EXPECT_EQ(line, "t,x,z");
+    while (std::getline(in, line)) {
+      const auto c1 = line.find(','), c2 = line.rfind(',');
+      traj += line.substr(0, c1) + "," + line.substr(c2 + 1) + "\n";
+    }
+    return write("major-loop.csv", traj);
+  }
+  static std::string model() { return PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml"; }
+
+  std::string dir_;
+};
+
+TEST_F(Cli, ReproFig11PrintsThePaperNumbers) {
+  const Result r = run("repro fig11");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_LE(j.at("rms_with_mapping").get<double>(), 1e-9);
+  EXPECT_LE(j.at("max_with_mapping").get<double>(), 1e-9);
+  EXPECT_NEAR(j.at("rms_without_mapping").get<double>(), 0.2411, 1e-3);
+  EXPECT_NEAR(j.at("max_without_mapping").get<double>(), 0.4552, 1e-3);
+  EXPECT_EQ(j.at("samples").get<int>(), 60001);
+}
+
+TEST_F(Cli, ReproEq9AndFig5) {
+  Result r = run("repro eq9");
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  const std::vector<double> w_ref{-5, -5, 20, -6.6667, -1.3333, -0.5714}, r_ref{0, -0.2, -0.3, -0.2, 0.1, 0.6};
+  for (std::size_t k = 0; k < 6; ++k) {
+    EXPECT_NEAR(j.at("w_inverse")[k].get<double>(), w_ref[k], 5e-5);
+    EXPECT_NEAR(j.at("r_inverse")[k].get<double>(), r_ref[k], 1e-12);
+  }
+  EXPECT_NEAR(j.at("max_roundtrip_error").get<double>(), 7.3333, 5e-5);
+  r = run("repro fig5 --csv " + path("fig5.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j.at("max_roundtrip_error").get<double>(), 7.3333, 5e-5);
+  EXPECT_EQ(slurp(path("fig5.csv")).rfind("x,y,x_recovered\n", 0), 0u);
+}
+
+TEST_F(Cli, ReproPlotWritesAPng) {
+  const Result r = run("repro fig11 --plot " + path("fig11.png"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string png = slurp(path("fig11.png"));
+  ASSERT_GT(png.size(), 20000u);
+  EXPECT_EQ(png.substr(1, 3), "PNG");
+}
+
+TEST_F(Cli, ReproRejectsUnknownFigure) {
+  const Result r = run("repro fig99");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("fig99"), std::string::npos) << r.err;
+}
+
+// Done-criterion of the core issue: the shipped Section III-D model on the plant's own
+// major-loop trajectory is tracked to rms <= 1e-9 with the singularity-free method.
+TEST_F(Cli, PlanMajorLoopSingularityFree) {
+  const std::string traj = major_loop_trajectory();
+  const Result r = run("plan --model " + model() + " --trajectory " + traj + " --method singularity-free --out " +
+                       path("plan.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("samples").get<int>(), 6001);
+  EXPECT_LE(j.at("rms_error").get<double>(), 1e-9);
+  EXPECT_LE(j.at("max_error").get<double>(), 1e-9);
+  EXPECT_EQ(j.at("method").get<std::string>(), "singularity-free");
+  const std::string out = slurp(path("plan.csv"));
+  EXPECT_EQ(out.rfind("t,z_desired,x,z_model,error\n", 0), 0u);
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 6002);
+}
+
+TEST_F(Cli, PlanClassicalOnWellConditionedModel) {
+  const std::string m = write("well.toml",
+                              "[play]\nthresholds = [0, 1, 2]\nweights = [1.0, 0.5, 0.25]\n"
+                              "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0\nmax = 10\n");
+  const std::string traj = write("t.csv", "t,z\n0,0\n1,3\n2,8\n3,2\n4,5\n");
+  const Result r = run("plan --model " + m + " --trajectory " + traj + " --method classical --out " + path("o.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_LE(nlohmann::json::parse(r.out).at("max_error").get<double>(), 1e-12);
+}
+
+// Bad input: exit 2, a message naming file + field/line + value, and no output file.
+TEST_F(Cli, PlanBadInputIsRefusedAndWritesNothing) {
+  const std::string good_model = model();
+  const std::string good_traj = write("good.csv", "t,z\n0,0\n0.1,1\n0.2,2\n");
+  const std::string base = "[play]\nthresholds = [0, 0.5, 1]\nweights = [1.0, 0.5, 0.25]\n"
+                           "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0\nmax = 10\n";
+  auto model_with = [&](const std::string& name, const std::string& from, const std::string& to) {
+    std::string s = base;
+    s.replace(s.find(from), from.size(), to);
+    return write(name, s);
+  };
+  struct Case {
+    std::string model, traj, method, expect;
+  };
+  const Case cases[] = {
+      {model_with("m1.toml", "weights = [1.0, 0.5, 0.25]\n", ""), good_traj, "singularity-free",
+       "m1.toml: missing play.weights"},
+      {model_with("m2.toml", "0.5, 0.25", "\"half\", 0.25"), good_traj, "singularity-free",
+       "m2.toml:3: play.weights[1]: expected a number, got a string"},
+      {model_with("m3.toml", "[0, 0.5, 1]", "[0, 1, 0.5]"), good_traj, "singularity-free",
+       "m3.toml: play.thresholds[2] = 0.5: thresholds must be strictly increasing"},
+      {model_with("m4.toml", "[1.0, 0.5, 0.25]", "[1.0, 0.5]"), good_traj, "singularity-free",
+       "m4.toml: play.weights has 2 elements, expected 3"},
+      {model_with("m5.toml", "[1.0, 0.5, 0.25]", "[1.0, nan, 0.25]"), good_traj, "singularity-free",
+       "m5.toml: play.weights[1] = nan: must be a finite number"},
+      {good_model, write("empty.csv", ""), "singularity-free", "empty.csv: empty file"},
+      {good_model, write("ragged.csv", "t,z\n0,0\n0.1,1,7\n"), "singularity-free",
+       "ragged.csv line 3: 3 fields, expected 2"},
+      {good_model, write("nan.csv", "t,z\n0,0\n0.1,NaN\n"), "singularity-free",
+       "nan.csv line 3, column z: NaN is not a finite number"},
+      {good_model, write("text.csv", "t,z\n0,0\n0.1,one\n"), "singularity-free",
+       "text.csv line 3, column z: 'one' is not a number"},
+      {good_model, write("far.csv", "t,z\n0,0\n0.1,5\n0.2,40\n"), "singularity-free",
+       "far.csv line 4: z = 40 is outside the model's reachable range: it needs x ="},
+      {good_model, write("below.csv", "t,z\n0,0\n0.1,-3\n"), "singularity-free",
+       "below.csv line 3: z = -3 is outside the model's reachable range"},
+      {good_model, good_traj, "classical", "play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs"},
+      {good_model, write("time.csv", "t,z\n0,0\n0,1\n"), "singularity-free",
+       "time.csv line 3, column t: 0 is not after the previous t = 0"},
+      {"/nonexistent.toml", good_traj, "singularity-free", "/nonexistent.toml: cannot open model file"},
+  };
+  for (const auto& c : cases) {
+    const std::string out = path("out.csv");
+    const Result r = run("plan --model " + c.model + " --trajectory " + c.traj + " --method " + c.method +
+                         " --out " + out);
+    EXPECT_EQ(r.code, 2) << c.expect << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << "expected: " << c.expect << "\n got: " << r.err;
+    EXPECT_FALSE(exists(out)) << c.expect;
+    EXPECT_FALSE(exists(out + ".tmp")) << c.expect;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+}
+
+TEST_F(Cli, SimulateRefusesInputOutsideRange) {
+  const std::string in = write("in.csv", "t,x\n0,0\n0.1,12\n");
+  const Result r = run("simulate --model " + model() + " --input " + in + " --out " + path("o.csv"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("in.csv line 3, column x: 12"), std::string::npos) << r.err;
+  EXPECT_FALSE(exists(path("o.csv")));
+}
+
+TEST_F(Cli, InfoReportsConditioningAndTableOne) {
+  const Result r = run("info --model " + model());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j.at("well_conditioned").get<bool>());
+  EXPECT_NEAR(j.at("singularity_free").at("a")[3].get<double>(), 33.4574, 5e-5);
+}
+
+}  // namespace

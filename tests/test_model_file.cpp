@@ -1,0 +1,122 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include <pihyst/paper.hpp>
+#include <pihyst/runtime/model_file.hpp>
+
+namespace {
+
+using pihyst::io::InputError;
+using pihyst::io::parse_model;
+
+const std::string kValid = R"(
+name = "demo"
+[play]
+thresholds = [0, 0.5, 1.0]
+weights = [1.0, 0.5, 0.25]
+[dead_zone]
+thresholds = [0.0]
+weights = [1.0]
+[input]
+min = 0.0
+max = 10
+)";
+
+// Replaces the first occurrence of `from` in the valid model by `to`.
+std::string with(const std::string& from, const std::string& to) {
+  std::string s = kValid;
+  const auto pos = s.find(from);
+  EXPECT_NE(pos, std::string::npos) << from;
+  return s.replace(pos, from.size(), to);
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_model(text, "m.toml");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+TEST(ModelFile, ParsesValidModelWithDefaults) {
+  const auto m = parse_model(kValid, "m.toml");
+  EXPECT_EQ(m.name, "demo");
+  ASSERT_EQ(m.play_thresholds.size(), 3u);
+  EXPECT_EQ(m.play_weights[2], 0.25);
+  EXPECT_EQ(m.input_max, 10.0);  // integers are numbers too
+  EXPECT_EQ(m.c, 1.0);
+  EXPECT_TRUE(std::isnan(m.loop.top));
+  EXPECT_TRUE(m.play_initial.empty());
+}
+
+TEST(ModelFile, ShippedPaperModelsMatchThePaper) {
+  const auto m = pihyst::io::load_model_file(PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml");
+  ASSERT_EQ(m.play_weights.size(), 12u);
+  for (std::size_t k = 0; k < 12; ++k) {
+    EXPECT_EQ(m.play_thresholds[k], pihyst::paper::sec3d_thresholds[k]);
+    EXPECT_EQ(m.play_weights[k], pihyst::paper::sec3d_weights[k]);
+  }
+  for (std::size_t j = 0; j < 3; ++j) EXPECT_EQ(m.dz_weights[j], pihyst::paper::sec3d_dz_weights[j]);
+  const auto s2 = pihyst::io::load_model_file(PIHYST_SOURCE_DIR "/configs/models/tan2009-sec2.toml");
+  for (std::size_t k = 0; k < 6; ++k) EXPECT_EQ(s2.play_weights[k], pihyst::paper::sec2_weights[k]);
+}
+
+TEST(ModelFile, WriterRoundTrips) {
+  auto m = parse_model(kValid, "m.toml");
+  m.play_initial = {0.1, 0.2, 0.3};
+  m.c = 0.3;
+  m.loop.top = 9.5;
+  const auto back = parse_model(pihyst::io::to_toml(m), "round.toml");
+  EXPECT_EQ(back.play_weights, m.play_weights);
+  EXPECT_EQ(back.play_initial, m.play_initial);
+  EXPECT_EQ(back.c, 0.3);
+  EXPECT_EQ(back.loop.top, 9.5);
+  EXPECT_EQ(back.name, "demo");
+}
+
+// Each refusal names the file, the field (and index) and the value.
+TEST(ModelFile, BadInputIsRefusedWithFieldAndValue) {
+  struct Case {
+    std::string text, message;
+  };
+  const Case cases[] = {
+      {with("weights = [1.0, 0.5, 0.25]\n", ""), "m.toml: missing play.weights (an array of numbers in [play])"},
+      {with("weights = [1.0, 0.5, 0.25]", "weights = [1.0, \"x\", 0.25]"),
+       "m.toml:5: play.weights[1]: expected a number, got a string"},
+      {with("[0, 0.5, 1.0]", "[0, 1.0, 0.5]"),
+       "m.toml: play.thresholds[2] = 0.5: thresholds must be strictly increasing"},
+      {with("[0, 0.5, 1.0]", "[0.1, 0.5, 1.0]"), "m.toml: play.thresholds[0] = 0.1: the first threshold must be 0"},
+      {with("weights = [1.0, 0.5, 0.25]", "weights = [1.0, 0.5]"),
+       "m.toml: play.weights has 2 elements, expected 3: has the wrong number of elements"},
+      {with("weights = [1.0, 0.5, 0.25]", "weights = [1.0, nan, 0.25]"),
+       "m.toml: play.weights[1] = nan: must be a finite number"},
+      {with("max = 10", "max = -1"), "m.toml: input.max = -1: input range needs finite min < max"},
+      {with("max = 10", "max = 10\nmaxx = 3"), "m.toml:12: unknown key 'input.maxx' (allowed: min, max)"},
+      {with("[input]\nmin = 0.0\nmax = 10\n", ""), "m.toml: missing section [input]"},
+      {with("[play]", "[play]\ninitial = [0, 2, 0]"),
+       "m.toml: play.initial[1] = 2: initial play states must be reachable"},
+      {with("name = \"demo\"", "name = \"demo\"\n[singularity_free]\nc = 0"),
+       "m.toml: singularity_free.c = 0: the constant c must be finite and > 0"},
+      {"[play\nthresholds = 1", "m.toml:1: TOML syntax error"},
+      {with("weights = [1.0]\n[input]", "weights = 1.0\n[input]"),
+       "m.toml:8: dead_zone.weights: expected an array of numbers, got a single number"},
+  };
+  for (const auto& c : cases) {
+    const std::string got = error_of(c.text);
+    EXPECT_EQ(got.rfind(c.message, 0), 0u) << "expected prefix: " << c.message << "\n got: " << got;
+  }
+}
+
+TEST(ModelFile, MissingFileIsNamed) {
+  try {
+    pihyst::io::load_model_file("/nonexistent/model.toml");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/model.toml: cannot open model file");
+  }
+}
+
+}  // namespace
