@@ -1,11 +1,14 @@
 #pragma once
 // The inverse feed-forward compensator (Fig. 3 and Fig. 7): desired displacement z
-// -> inverse dead zone -> y -> [Table I: y -> y1] -> inverse PI (eq 9) -> input x.
+// -> inverse dead zone -> y -> [y -> y1 mapping] -> inverse PI (eq 9) -> input x.
+// The mapping is the identity (classical), Table I (singularity_free, the paper) or
+// the preview mapping of preview.hpp (exact on non-periodic motion).
 // Configuration validates and may allocate (dynamic size only); step() is noexcept,
 // allocation-free and loops only over N and M.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 #include "pihyst/classical_inverse.hpp"
 #include "pihyst/conditioning.hpp"
@@ -13,15 +16,16 @@
 #include "pihyst/error.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/play_operator.hpp"
+#include "pihyst/preview.hpp"
 #include "pihyst/singularity_free.hpp"
 #include "pihyst/span.hpp"
 
 namespace pihyst {
 
-enum class Method : std::uint8_t { classical, singularity_free };
+enum class Method : std::uint8_t { classical, singularity_free, preview };
 
 constexpr const char* method_name(Method m) noexcept {
-  return m == Method::classical ? "classical" : "singularity-free";
+  return m == Method::classical ? "classical" : m == Method::singularity_free ? "singularity-free" : "preview";
 }
 
 template <class T>
@@ -33,6 +37,8 @@ struct CompensatorOptions {
   // Classical only: apply eq (9) to an ill-conditioned model anyway (to show the
   // paper's failure). Off by default: such a model is refused.
   bool allow_ill_conditioned = false;
+  // Preview only: a sample counts as inexact when |z_model - z_desired| exceeds this.
+  T inexact_tolerance = std::is_same_v<T, float> ? T(1e-3) : T(1e-9);
 };
 
 // Bits of StepResult::flags.
@@ -80,6 +86,21 @@ class InverseCompensator {
         return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
       }
       w_inv_domain_ = w_;
+    } else if (method_ == Method::preview) {
+      if (cond_.pattern == SignPattern::unsupported) {
+        const std::size_t k = cond_.offending;
+        return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
+                          k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
+      }
+      transform_weights<T, N>(cond_, opt.c, Span<T>(w_inv_domain_));
+      T u_bound = 0;
+      for (std::size_t k = 0; k < cond_.first_zero; ++k)
+        u_bound = std::fabs(cond_.cumulative[k]) > u_bound ? std::fabs(cond_.cumulative[k]) : u_bound;
+      u_bound *= 2 * p.play_thresholds[cond_.first_zero];
+      preview_.configure(opt.c, u_bound);
+      if (!(opt.inexact_tolerance >= T(0)))
+        return make_error(Errc::bad_tolerance, "preview.inexact_tolerance", no_index, static_cast<double>(opt.inexact_tolerance));
+      inexact_tolerance_ = opt.inexact_tolerance;
     } else {
       if (cond_.pattern == SignPattern::unsupported) {
         const std::size_t k = cond_.offending;
@@ -108,6 +129,8 @@ class InverseCompensator {
       if (!std::isfinite(w_inv[k]) || !std::isfinite(r_inv[k]))
         return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
     if (Error e = inv_.configure(Span<const T>(r_inv), Span<const T>(w_inv), Span<const T>(q0))) return e;
+    inv_scratch_ = inv_;  // same parameters; only its states are overwritten (no allocation)
+    fwd_scratch_ = fwd_;
 
     input_min_ = p.input_min;
     input_max_ = p.input_max;
@@ -121,14 +144,22 @@ class InverseCompensator {
     fwd_.reset();
     inv_.reset();
     table_.reset();
+    preview_.reset();
+    preview_status_ = {};
     last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
   }
 
   // One sample: desired displacement z_desired -> input x, clamped to the input range.
   // A clamped sample re-synchronises the inverse with the input actually applied.
-  StepResult<T> step(T z_desired) noexcept {
+  // With Method::preview this has no preview: use the overload with the next extremum.
+  StepResult<T> step(T z_desired) noexcept { return step(z_desired, z_desired, false); }
+
+  // One sample with preview: z_target is the next extremum of the desired trajectory at
+  // or after this sample (target_known), or, when none is in view yet, the farthest
+  // value known (target_known false). Only Method::preview uses it.
+  StepResult<T> step(T z_desired, T z_target, bool target_known = true) noexcept {
     StepResult<T> out;
-    if (!std::isfinite(z_desired)) {
+    if (!std::isfinite(z_desired) || !std::isfinite(z_target)) {
       out.x = last_x_;
       out.x_request = last_x_;
       out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
@@ -136,7 +167,13 @@ class InverseCompensator {
       return out;
     }
     const T y = dz_inv_.apply(z_desired);
-    const T y_inv = method_ == Method::singularity_free ? table_.map(y) : y;
+    T y_inv = y;
+    if (method_ == Method::singularity_free) {
+      y_inv = table_.map(y);
+    } else if (method_ == Method::preview) {
+      ModelView view{*this};
+      y_inv = preview_.map(y, dz_inv_.apply(z_target), target_known, view, preview_status_);
+    }
     T x = inv_.step(y_inv);
     out.x_request = x;
     if (!(x >= input_min_)) {  // also catches NaN
@@ -154,8 +191,13 @@ class InverseCompensator {
     last_x_ = x;
     out.x = x;
     out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+    if (method_ == Method::preview && std::fabs(out.z_model - z_desired) > inexact_tolerance_)
+      ++preview_status_.inexact_samples;
     return out;
   }
+
+  // What the preview mapping could not track exactly (Method::preview).
+  const PreviewStatus& preview_status() const noexcept { return preview_status_; }
 
   Method method() const noexcept { return method_; }
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
@@ -168,6 +210,25 @@ class InverseCompensator {
   T input_max() const noexcept { return input_max_; }
 
  private:
+  // The forward model as the preview mapping sees it (preview.hpp).
+  struct ModelView {
+    InverseCompensator& c;
+    // Play 0 has threshold 0, so its state is the last input.
+    T x() const noexcept { return c.fwd_.state()[0]; }
+    T y() const noexcept { return weighted_sum<T>(Span<const T>(c.w_), c.fwd_.state()); }
+    T y1() const noexcept { return weighted_sum<T>(Span<const T>(c.w_inv_domain_), c.fwd_.state()); }
+    BranchAhead<T> ahead(T dir) const noexcept {
+      return branch_ahead<T, N>(c.fwd_.thresholds(), c.fwd_.state(), x(), dir, c.cond_);
+    }
+    T reversal_overshoot(T s, T dir) noexcept {
+      c.inv_scratch_.bank().set_state(c.inv_.bank().state());
+      const T x_s = c.inv_scratch_.step(y1() + dir * s);
+      c.fwd_scratch_.set_state(c.fwd_.state());
+      c.fwd_scratch_.update(x_s);
+      return branch_ahead<T, N>(c.fwd_scratch_.thresholds(), c.fwd_scratch_.state(), x_s, -dir, c.cond_).against;
+    }
+  };
+
   Method method_ = Method::singularity_free;
   Conditioning<T, N> cond_{};
   PlayBank<T, N> fwd_{};          // forward plays (thresholds r), driven by the applied x
@@ -178,6 +239,12 @@ class InverseCompensator {
   DeadZoneSet<T, M> dz_{};
   DeadZoneSet<T, M> dz_inv_{};
   TableOneMapping<T> table_{};
+  PreviewMapping<T> preview_{};
+  PreviewStatus preview_status_{};
+  T inexact_tolerance_ = T(0);
+  // Scratch copies for the preview's look-ahead (configured once, states overwritten).
+  PlayBank<T, N> fwd_scratch_{};
+  PiOperator<T, N> inv_scratch_{};
   T input_min_ = T(0);
   T input_max_ = T(10);
   T last_x_ = T(0);

@@ -87,7 +87,7 @@ template <class T, std::size_t N>
   x[8] = bottom + 2 * x[2];
   if (!std::isfinite(top) || top > input_max || !(top > x[2]))
     return make_error(Errc::bad_major_loop, "singularity_free.loop_top", no_index, static_cast<double>(top));
-  if (!std::isfinite(bottom) || bottom < input_min || bottom > 0 || !(top - bottom >= 2 * x[2]))
+  if (!std::isfinite(bottom) || bottom < input_min || !(top - bottom >= 2 * x[2]))
     return make_error(Errc::bad_major_loop, "singularity_free.loop_bottom", no_index, static_cast<double>(bottom));
   // Evaluate y at every x_i along the path: between consecutive points the input is
   // monotone, and plays are rate-independent, so one update per point is exact.

@@ -1,0 +1,20 @@
+#pragma once
+// Off-line helpers for whole trajectories (tools and tests, not real-time).
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace pihyst::io {
+
+// For every sample, the value of the next extremum of z at or after it (a turning
+// point where the direction of motion changes; plateaus belong to the run before
+// them; the last sample counts as an extremum).
+std::vector<double> next_extremum_targets(const std::vector<double>& z);
+
+// Linear ramps between `extrema` random turning values in [lo, hi], starting at
+// `start`, `samples_per_ramp` samples each; consecutive extrema differ by at least
+// min_swing and alternate in direction. Seeded (std::mt19937_64).
+std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double lo, double hi, double start,
+                                 std::size_t samples_per_ramp, double min_swing);
+
+}  // namespace pihyst::io
