@@ -5,22 +5,31 @@
 
 namespace pihyst::io {
 
-std::vector<double> next_extremum_targets(const std::vector<double>& z) {
-  std::vector<double> out(z.size());
-  if (z.empty()) return out;
-  // Walk backwards: the target of sample i is the last value of the monotone run that
-  // contains the step i -> i+1.
-  double target = z.back();
-  int run_dir = 0;  // direction of the run after i
-  out.back() = target;
-  for (std::size_t i = z.size() - 1; i-- > 0;) {
-    const double d = z[i + 1] - z[i];
-    const int dir = d > 0 ? 1 : (d < 0 ? -1 : 0);
-    if (dir != 0 && run_dir != 0 && dir != run_dir) target = z[i + 1];  // z[i+1] is a turning point
-    if (dir != 0) run_dir = dir;
-    out[i] = target;
+ExtremumTargets next_extremum_targets(const std::vector<double>& z) {
+  const std::size_t n = z.size();
+  auto sign = [](double d) { return d > 0 ? 1 : (d < 0 ? -1 : 0); };
+  std::vector<int> in_dir(n, 0), out_dir(n, 0);  // last nonzero step into i, first out of i
+  for (std::size_t i = 1; i < n; ++i) {
+    const int d = sign(z[i] - z[i - 1]);
+    in_dir[i] = d != 0 ? d : in_dir[i - 1];
   }
-  return out;
+  for (std::size_t i = n; i-- > 1;) {
+    const int d = sign(z[i] - z[i - 1]);
+    out_dir[i - 1] = d != 0 ? d : out_dir[i];
+  }
+  ExtremumTargets t;
+  t.value.assign(n, n ? z.back() : 0.0);
+  t.known.assign(n, 0);
+  for (std::size_t i = n; i-- > 0;) {
+    if (in_dir[i] != 0 && out_dir[i] != 0 && in_dir[i] != out_dir[i]) {
+      t.value[i] = z[i];
+      t.known[i] = 1;
+    } else if (i + 1 < n) {
+      t.value[i] = t.value[i + 1];
+      t.known[i] = t.known[i + 1];
+    }
+  }
+  return t;
 }
 
 std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double lo, double hi, double start,

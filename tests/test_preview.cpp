@@ -1,10 +1,13 @@
+// The preview inverse (math.md section 4): exact tracking of non-periodic motion.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <vector>
 
 #include <pihyst/compensator.hpp>
+#include <pihyst/error_text.hpp>
 #include <pihyst/paper.hpp>
+#include <pihyst/preview_delay_line.hpp>
 #include <pihyst/runtime/trajectory_tools.hpp>
 
 #include "test_support.hpp"
@@ -13,11 +16,16 @@ namespace {
 
 struct Outcome {
   std::vector<double> error;
-  std::size_t inexact = 0;      // samples above 1e-9
-  std::size_t over_step = 0;    // inexact samples whose error exceeds the local step of z
+  std::vector<std::size_t> inexact;  // sample indices with |error| > 1e-9
+  std::size_t over_step = 0;         // inexact samples whose error exceeds the local step of z
+  std::size_t clamped = 0;
+  double x_min = 1e300, x_max = -1e300;
   pihyst::PreviewStatus status;
 };
 
+// Feeds z (with its offline next-extremum targets, or through a delay line of K samples)
+// to the preview compensator and drives a copy of the model with the result.
+template <std::size_t K = 0>
 Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<double>& z) {
   const auto targets = pihyst::io::next_extremum_targets(z);
   pihyst::CompensatorOptions<double> opt;
@@ -27,31 +35,234 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
   EXPECT_FALSE(comp.configure(p, opt));
   EXPECT_FALSE(plant.configure(p));
   Outcome o;
-  for (std::size_t i = 0; i < z.size(); ++i) {
-    const auto r = comp.step(z[i], targets[i]);
+  auto account = [&](std::size_t i, const pihyst::StepResult<double>& r) {
     const double e = plant.step(r.x) - z[i];
     o.error.push_back(e);
+    o.x_min = std::fmin(o.x_min, r.x);
+    o.x_max = std::fmax(o.x_max, r.x);
+    if (r.flags & (pihyst::step_clamped_low | pihyst::step_clamped_high)) ++o.clamped;
     if (std::fabs(e) > 1e-9) {
-      ++o.inexact;
-      const double step = std::fmax(i > 0 ? std::fabs(z[i] - z[i - 1]) : 0.0, i + 1 < z.size() ? std::fabs(z[i + 1] - z[i]) : 0.0);
+      o.inexact.push_back(i);
+      const double step = std::fmax(i > 0 ? std::fabs(z[i] - z[i - 1]) : 0.0,
+                                    i + 1 < z.size() ? std::fabs(z[i + 1] - z[i]) : 0.0);
       if (std::fabs(e) > step) ++o.over_step;
+    }
+  };
+  if constexpr (K == 0) {
+    for (std::size_t i = 0; i < z.size(); ++i) account(i, comp.step(z[i], targets.value[i], targets.known[i] != 0));
+  } else {
+    pihyst::PreviewDelayLine<double, K> line;
+    pihyst::PreviewSample<double> s;
+    std::size_t out = 0;
+    for (std::size_t i = 0; i < z.size() + K; ++i) {
+      // after the end, hold the last value (a plateau) to drain the line
+      if (line.push(z[std::min(i, z.size() - 1)], s)) {
+        if (out < z.size()) account(out++, comp.step(s.z, s.target, s.target_known));
+      }
     }
   }
   o.status = comp.preview_status();
+  EXPECT_EQ(o.status.inexact_samples, o.inexact.size());  // the compensator's own count agrees
   return o;
 }
 
+pihyst::ModelParams<double> zero_slope_model() {
+  static const std::vector<double> r{0, 1, 2, 3, 4, 5}, w{-0.2, 0.2, 0.3, 0.2, 0.2, 0.2}, d{0}, ws{1};
+  pihyst::ModelParams<double> p;
+  p.play_thresholds = r;
+  p.play_weights = w;
+  p.dz_thresholds = d;
+  p.dz_weights = ws;
+  return p;
+}
+
+// Appends a last ramp to `to`, so the final extremum is a real reversal (on these
+// models the top of the range is reachable only through an overshoot).
+std::vector<double> ending_at(std::vector<double> z, double to) {
+  const double from = z.back();
+  for (int k = 1; k <= 400; ++k) z.push_back(from + (to - from) * k / 400.0);
+  return z;
+}
+
+void expect_exact_but_reversals(const Outcome& o, const char* what) {
+  EXPECT_LE(o.inexact.size(), o.status.reversals) << what;
+  EXPECT_EQ(o.over_step, 0u) << what;
+  EXPECT_EQ(o.clamped, 0u) << what;
+  EXPECT_EQ(o.status.infeasible_segments, 0u) << what;
+  EXPECT_EQ(o.status.late_reversals, 0u) << what;
+}
+
+TEST(NextExtremumTargets, TurningPointsAndPlateaus) {
+  const std::vector<double> z{0, 1, 2, 2, 1, 0, 0, 3, 3, 4};
+  const auto t = pihyst::io::next_extremum_targets(z);
+  const std::vector<double> ref{2, 2, 2, 2, 0, 0, 0, 4, 4, 4};
+  const std::vector<unsigned char> known{1, 1, 1, 1, 1, 1, 1, 0, 0, 0};  // 3,3 is a pause, not a turn
+  EXPECT_EQ(t.value, ref);
+  EXPECT_EQ(t.known, known);
+}
+
+// Section III-D plant (S_0 < 0): ramps between 12 random extrema, 400 samples each.
 TEST(Preview, Sec3dRandomRampsExactExceptOneSamplePerReversal) {
-  for (std::uint64_t seed : {1u, 2u, 3u, 4u, 5u}) {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
     const auto z = pihyst::io::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
     const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
-    std::printf("seed %d: inexact %zu over_step %zu reversals %llu infeasible %llu late %llu rms %.3g max %.3g\n",
-                (int)seed, o.inexact, o.over_step, (unsigned long long)o.status.reversals,
-                (unsigned long long)o.status.infeasible_segments, (unsigned long long)o.status.late_reversals,
-                pihyst::test::rms(o.error), pihyst::test::max_abs(o.error));
-    EXPECT_LE(o.inexact, o.status.reversals);
-    EXPECT_EQ(o.over_step, 0u);
+    expect_exact_but_reversals(o, "sec3d");
+    EXPECT_EQ(o.status.reversals, 11u) << seed;  // the 12th extremum ends the run: no reversal
+    EXPECT_GE(o.x_min, 0.0);
+    EXPECT_LE(o.x_max, 10.0);
   }
+}
+
+// Minor loops nested in large ones, every swing larger than its overshoot (0.078 um).
+TEST(Preview, Sec3dNestedMinorLoops) {
+  const std::vector<double> extrema{14, 3, 11, 5, 9, 6, 8, 6.5, 13.5, 2, 12};
+  std::vector<double> z{0.0};
+  for (double e : extrema) {
+    const double from = z.back();
+    for (int k = 1; k <= 300; ++k) z.push_back(from + (e - from) * k / 300.0);
+  }
+  const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
+  expect_exact_but_reversals(o, "nested");
+  EXPECT_EQ(o.status.reversals, extrema.size() - 1);
+}
+
+// Section II weights: two negative slopes (S = [-0.2, -0.1, ...]), no dead zone.
+TEST(Preview, Sec2WeightsRandomRamps) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    // reachable after the first large swing: about 2.9 to 4.7 (Fig. 4); U = 0.6
+    const auto z = ending_at(pihyst::io::random_ramps(seed, 10, 3.05, 4.4, 0.0, 400, 0.65), 3.7);
+    const Outcome o = run_preview(pihyst::paper::sec2_model(), z);
+    expect_exact_but_reversals(o, "sec2");
+  }
+}
+
+// An exact zero slope: the flat input travel (c per volt in y1) is crossed in one step.
+TEST(Preview, ExactZeroSlopeRandomRamps) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    // reachable about 3.2 to 6.2; U = 0.4 and 2 V of flat input travel per reversal
+    const auto z = ending_at(pihyst::io::random_ramps(seed, 10, 3.4, 5.6, 0.0, 400, 0.8), 4.5);
+    const Outcome o = run_preview(zero_slope_model(), z);
+    expect_exact_but_reversals(o, "zero slope");
+  }
+}
+
+// Streamed set-points through a 64-sample delay line give the same exactness. The
+// look-ahead must cover the overshoot: U = 0.078 um in z is up to 26 samples of the
+// slowest ramp here (1 um over 400 samples).
+TEST(Preview, DelayLineStreamed) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const auto z = pihyst::io::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
+    const Outcome o = run_preview<64>(pihyst::paper::sec3d_model(), z);
+    expect_exact_but_reversals(o, "delay line");
+  }
+  static_assert(pihyst::PreviewDelayLine<double, 64>::latency_samples == 64, "latency is K");
+}
+
+// A delay line too short to see the reversal threshold in time: late reversals are
+// counted, the input stays in range, and tracking is exact again on the next ramp.
+TEST(Preview, TooShortDelayLineCountsLateReversals) {
+  const auto z = pihyst::io::random_ramps(3, 8, 1.5, 14.0, 0.0, 400, 1.0);
+  const Outcome o = run_preview<2>(pihyst::paper::sec3d_model(), z);
+  EXPECT_GT(o.status.late_reversals, 0u);
+  EXPECT_GE(o.x_min, 0.0);
+  EXPECT_LE(o.x_max, 10.0);
+  // a late reversal overshoots, but the mapping re-anchors: away from the extrema
+  // (every 400 samples) every sample is exact, to the end of the run (no drift)
+  for (std::size_t i : o.inexact) EXPECT_LE(std::min(i % 400, 400 - i % 400), 60u) << i;
+}
+
+// Infeasible segment: after a long fall to 2 um, the swing up to 2.03 um (0.062 in y)
+// is smaller than the 0.16 overshoot of reversing there. It is counted, and tracking
+// is exact again within the next feasible segment, to the end of the run.
+TEST(Preview, InfeasibleSwingIsCountedAndTrackingRecovers) {
+  const std::vector<double> extrema{8, 2, 2.03, 1.5, 10, 3};
+  std::vector<double> z{0.0};
+  std::vector<std::size_t> ramp_start;
+  for (double e : extrema) {
+    ramp_start.push_back(z.size());
+    const double from = z.back();
+    for (int k = 1; k <= 200; ++k) z.push_back(from + (e - from) * k / 200.0);
+  }
+  const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
+  EXPECT_EQ(o.status.infeasible_segments, 1u);
+  EXPECT_GE(o.x_min, 0.0);
+  EXPECT_LE(o.x_max, 10.0);
+  // from the middle of the ramp down to 1.5 on, only the reversal samples (at 1.5 and
+  // at 10) may be inexact
+  std::size_t late_inexact = 0;
+  for (std::size_t i : o.inexact)
+    if (i > ramp_start[3] + 100) ++late_inexact;
+  EXPECT_LE(late_inexact, 2u);
+}
+
+// Targets outside the reachable range are clamped (input stays in range) and tracking
+// is exact again once the trajectory comes back.
+TEST(Preview, UnreachableTargetIsClampedThenRecovers) {
+  const std::vector<double> extrema{20, 5, 12, 3};  // 20 um is beyond the 15.3 um stroke
+  std::vector<double> z{0.0};
+  std::vector<std::size_t> ramp_start;
+  for (double e : extrema) {
+    ramp_start.push_back(z.size());
+    const double from = z.back();
+    for (int k = 1; k <= 400; ++k) z.push_back(from + (e - from) * k / 400.0);
+  }
+  const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
+  EXPECT_GT(o.clamped, 0u);
+  EXPECT_GE(o.x_min, 0.0);
+  EXPECT_LE(o.x_max, 10.0);
+  for (std::size_t i = ramp_start[1] + 200; i < z.size(); ++i)
+    if (std::fabs(o.error[i]) > 1e-9) {
+      EXPECT_LE(std::fabs(o.error[i]), std::fabs(z[i] - z[i - 1])) << i;
+    }
+}
+
+// Against the classical inverse on the same trajectory: preview is orders of magnitude
+// better (math.md: classical rms 0.50 on the PI part).
+TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
+  const auto z = pihyst::io::random_ramps(7, 12, 1.5, 14.0, 0.0, 400, 1.0);
+  const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::classical;
+  opt.allow_ill_conditioned = true;
+  pihyst::InverseCompensator<double> classical;
+  pihyst::PiModel<double> plant;
+  ASSERT_FALSE(classical.configure(pihyst::paper::sec3d_model(), opt));
+  ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
+  std::vector<double> e;
+  for (double v : z) e.push_back(plant.step(classical.step(v).x) - v);
+  EXPECT_GT(pihyst::test::rms(e), 100 * pihyst::test::rms(o.error));
+}
+
+TEST(Preview, RefusesUnsupportedSignPattern) {
+  static const std::vector<double> r{0, 1, 2, 3}, w{0.5, 0.2, -1.0, 1.0}, d{0}, ws{1};
+  pihyst::ModelParams<double> p;
+  p.play_thresholds = r;
+  p.play_weights = w;
+  p.dz_thresholds = d;
+  p.dz_weights = ws;
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::preview;
+  pihyst::InverseCompensator<double> comp;
+  EXPECT_EQ(comp.configure(p, opt).code, pihyst::Errc::unsupported_sign_pattern);
+}
+
+// Preview is not tied to the virgin state: reachable initial states are fine.
+TEST(Preview, StartsFromAReachableInitialState) {
+  std::vector<double> y0(12);
+  for (std::size_t k = 0; k < 12; ++k) y0[k] = 3.0 - pihyst::paper::sec3d_thresholds[k];  // pushed up to x = 3
+  for (auto& v : y0) v = std::max(v, 0.0);
+  auto p = pihyst::paper::sec3d_model();
+  p.play_initial = y0;
+  pihyst::PiModel<double> probe;
+  ASSERT_FALSE(probe.configure(p));
+  const double z0 = probe.output();
+  std::vector<double> z{z0};
+  for (double e : {12.0, 4.0, 9.0}) {
+    const double from = z.back();
+    for (int k = 1; k <= 300; ++k) z.push_back(from + (e - from) * k / 300.0);
+  }
+  const Outcome o = run_preview(p, z);
+  expect_exact_but_reversals(o, "initial state");
 }
 
 }  // namespace

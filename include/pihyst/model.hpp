@@ -3,6 +3,7 @@
 // every model goes through once, at configuration.
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/error.hpp"
@@ -71,7 +72,10 @@ Error validate_model(const ModelParams<T>& p) noexcept {
 template <class T>
 Error check_reachable_initial(const ModelParams<T>& p) noexcept {
   for (std::size_t k = 1; k < p.play_initial.size(); ++k) {
-    const T gap = p.play_thresholds[k] - p.play_thresholds[k - 1];
+    // round-off allowance: states computed as x - r_k differ by r_k - r_(k-1) exactly
+    const T slack = T(64) * std::numeric_limits<T>::epsilon() *
+                    (T(1) + std::fabs(p.play_initial[k]) + std::fabs(p.play_thresholds[k]));
+    const T gap = p.play_thresholds[k] - p.play_thresholds[k - 1] + slack;
     const T step = p.play_initial[k] - p.play_initial[k - 1];
     if (step > gap || -step > gap)
       return make_error(Errc::initial_state_not_reachable, "play.initial", k, static_cast<double>(p.play_initial[k]));

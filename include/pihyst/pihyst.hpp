@@ -8,5 +8,7 @@
 #include "pihyst/model.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/play_operator.hpp"
+#include "pihyst/preview.hpp"
+#include "pihyst/preview_delay_line.hpp"
 #include "pihyst/singularity_free.hpp"
 #include "pihyst/span.hpp"

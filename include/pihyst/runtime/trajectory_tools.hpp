@@ -6,10 +6,15 @@
 
 namespace pihyst::io {
 
-// For every sample, the value of the next extremum of z at or after it (a turning
-// point where the direction of motion changes; plateaus belong to the run before
-// them; the last sample counts as an extremum).
-std::vector<double> next_extremum_targets(const std::vector<double>& z);
+// For every sample, the next turning point of z at or after it: a sample where the
+// direction of motion reverses (every sample of a plateau between opposite runs is
+// one). Where no turning point follows (the last run), `known` is 0 and `value` is
+// the last value of z: stopping is not a reversal.
+struct ExtremumTargets {
+  std::vector<double> value;
+  std::vector<unsigned char> known;
+};
+ExtremumTargets next_extremum_targets(const std::vector<double>& z);
 
 // Linear ramps between `extrema` random turning values in [lo, hi], starting at
 // `start`, `samples_per_ramp` samples each; consecutive extrema differ by at least
