@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <algorithm>
 #include <cstdlib>
 #include <limits>
 #include <new>
@@ -10,10 +11,13 @@
 #include <pihyst/compensator.hpp>
 #include <pihyst/error_text.hpp>
 #include <pihyst/paper.hpp>
+#include <pihyst/runtime/trajectory_tools.hpp>
 
 #include "test_support.hpp"
 
-// Counts every global allocation in this test executable.
+// Counts every global allocation in this test executable. (GCC 12 flags free() in a
+// replaced operator delete as mismatched; it is the matching malloc.)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 namespace {
 std::atomic<long> g_allocations{0};
 }
@@ -67,6 +71,32 @@ template <class T>
 class CompensatorTyped : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(CompensatorTyped, Scalars);
+
+// The preview method too, on the plant's own triangle output (virgin dip included):
+// next-extremum targets precomputed, then counted steps.
+TEST(InverseCompensator, PreviewStepAllocatesNothing) {
+  pihyst::InverseCompensator<double, 12, 3> comp;
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::preview;
+  ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model(), opt));
+  pihyst::PiModel<double, 12, 3> reference, plant;
+  ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+  ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
+  const TrianglePath path{10.0, 1e-3, 4};
+  std::vector<double> z, err;
+  for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
+  const auto targets = pihyst::io::next_extremum_targets(z);
+  std::vector<pihyst::StepResult<double>> out(z.size());
+  const long before = g_allocations.load();
+  for (std::size_t i = 0; i < z.size(); ++i) out[i] = comp.step(z[i], targets.value[i], targets.known[i] != 0);
+  const long after = g_allocations.load();
+  EXPECT_EQ(after - before, 0);
+  // turns at 10, 0 and 10 V; the virgin dip is the first branch's own overshoot
+  EXPECT_EQ(comp.preview_status().reversals, 3u);
+  std::size_t inexact = 0;
+  for (std::size_t i = 0; i < z.size(); ++i) inexact += std::fabs(plant.step(out[i].x) - z[i]) > 1e-9;
+  EXPECT_LE(inexact, 3u);
+}
 
 // Section III-D major loop in float and double; float to 2e-3 um (7 digits of 33).
 TYPED_TEST(CompensatorTyped, TracksMajorLoop) {

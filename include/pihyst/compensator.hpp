@@ -215,6 +215,8 @@ class InverseCompensator {
     InverseCompensator& c;
     // Play 0 has threshold 0, so its state is the last input.
     T x() const noexcept { return c.fwd_.state()[0]; }
+    T input_min() const noexcept { return c.input_min_; }
+    T input_max() const noexcept { return c.input_max_; }
     T y() const noexcept { return weighted_sum<T>(Span<const T>(c.w_), c.fwd_.state()); }
     T y1() const noexcept { return weighted_sum<T>(Span<const T>(c.w_inv_domain_), c.fwd_.state()); }
     BranchAhead<T> ahead(T dir) const noexcept {

@@ -65,6 +65,7 @@ struct PreviewStatus {
 
 // The y -> y1 mapping with preview, as a state machine over input branches.
 // `Model` is the compensator's view of its forward model (see compensator.hpp):
+//   T x(), T input_min(), T input_max() the last input and its range
 //   T y() / T y1()                     outputs at the current state
 //   BranchAhead<T> ahead(T dir)        from the current state, input moving in dir
 //   T reversal_overshoot(T s, T dir)   overshoot U if the y1-branch advances by s (in
@@ -95,9 +96,14 @@ class PreviewMapping {
     const T y_a = model.y();
     const T y1_a = model.y1();
     if (!started_) {
+      // First branch: move with the desired output, unless the input sits at an end
+      // of its range; then the desired may be the start of that branch's overshoot
+      // (the virgin dip: rising input first lowers y), which is followed exactly.
       started_ = true;
       y_prev_ = y_d;
-      dir_ = target >= y_a ? T(1) : T(-1);
+      const T want = target >= y_a ? T(1) : T(-1);
+      dir_ = model.x() <= model.input_min() ? T(1) : (model.x() >= model.input_max() ? T(-1) : want);
+      overshooting_ = want != dir_ && model.ahead(dir_).against > T(0);
       target_ = target;
       target_known_ = target_known;
     }
