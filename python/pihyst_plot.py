@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Draws the paper's figures from the CSV data that `pihyst repro` writes.
 
-usage: pihyst_plot.py {eq9|fig5|fig11} DATA.csv OUT.png
+usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic} DATA.csv OUT.png
 Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
 """
 import sys
@@ -78,14 +78,41 @@ def plot_fig11(d, out):
     fig.savefig(out, dpi=110)
 
 
+def plot_nonperiodic(d, out):
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(14, 8), sharex=True)
+    s = d["sample"]
+    ax1.plot(s, d["z_desired"], color="black", linewidth=2.5, label="desired")
+    ax1.plot(s, d["z_classical"], color="tab:red", linewidth=0.8, label="classical (eq 9 as is)")
+    ax1.plot(s, d["z_singularity_free"], color="tab:orange", linewidth=0.8, label="singularity-free (Table I)")
+    ax1.plot(s, d["z_preview"], color="tab:green", linestyle="--", label="preview inverse")
+    ax1.set_ylabel("displacement z (µm)")
+    ax1.set_title("Non-periodic ramps between random extrema, Section III-D plant")
+    ax1.legend(loc="upper right")
+    ax1.grid(True, alpha=0.3)
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    for key, color, name in (("z_classical", "tab:red", "classical"),
+                             ("z_singularity_free", "tab:orange", "singularity-free"),
+                             ("z_preview", "tab:green", "preview")):
+        e = d[key] - d["z_desired"]
+        ax2.plot(s, e, color=color, linewidth=0.8, label=f"{name} (rms {rms(e):.2e} µm)")
+    ax2.set_xlabel("sample")
+    ax2.set_ylabel("error z − z_desired (µm)")
+    ax2.legend(loc="upper right")
+    ax2.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11"):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, data_path, out = argv[1], argv[2], argv[3]
     d = load(data_path)
     if kind == "fig11":
         plot_fig11(d, out)
+    elif kind == "nonperiodic":
+        plot_nonperiodic(d, out)
     else:
         plot_fig5(d, out, "Section II example, eq (9)" if kind == "eq9" else "")
     return 0

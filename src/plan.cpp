@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "pihyst/error_text.hpp"
+#include "pihyst/runtime/trajectory_tools.hpp"
 
 namespace pihyst::io {
 
@@ -15,9 +16,13 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
   const double slack = 1e-9 * (model.input_max - model.input_min);
   PlanResult out;
   out.x.reserve(z_desired.size());
+  ExtremumTargets targets;
+  if (method == Method::preview) targets = next_extremum_targets(z_desired);
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
-    const StepResult<double> r = comp.step(z_desired[i]);
+    const StepResult<double> r = method == Method::preview
+                                     ? comp.step(z_desired[i], targets.value[i], targets.known[i] != 0)
+                                     : comp.step(z_desired[i]);
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
       char buf[200];
@@ -35,6 +40,7 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
     sum_sq += e * e;
     out.max_error = std::fmax(out.max_error, std::fabs(e));
   }
+  out.preview = comp.preview_status();
   out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
   return out;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <stdexcept>
 
 #include "pihyst/classical_inverse.hpp"
@@ -9,6 +10,7 @@
 #include "pihyst/conditioning.hpp"
 #include "pihyst/error_text.hpp"
 #include "pihyst/paper.hpp"
+#include "pihyst/runtime/trajectory_tools.hpp"
 
 namespace pihyst::repro {
 namespace {
@@ -80,6 +82,93 @@ Fig11Result fig11(double step) {
   const double n = static_cast<double>(path.size());
   out.rms_with_mapping = std::sqrt(sq_with / n);
   out.rms_without_mapping = std::sqrt(sq_without / n);
+  return out;
+}
+
+namespace {
+
+// Largest x in [lo, hi] with f(x) <= target, f increasing (bisection to 1e-12 V).
+template <class F>
+double solve_increasing(F f, double target, double lo, double hi) {
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (f(mid) <= target ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+MethodError drive(InverseCompensator<double, 12, 3>& comp, const std::vector<double>& z,
+                  const io::ExtremumTargets* targets, std::vector<double>& z_out, std::vector<double>* x_out) {
+  PiModel<double, 12, 3> plant;
+  check(plant.configure(paper::sec3d_model()));
+  MethodError e;
+  double sq = 0;
+  for (std::size_t i = 0; i < z.size(); ++i) {
+    const auto r = targets ? comp.step(z[i], targets->value[i], targets->known[i] != 0) : comp.step(z[i]);
+    const double zo = plant.step(r.x);
+    z_out.push_back(zo);
+    if (x_out) x_out->push_back(r.x);
+    sq += (zo - z[i]) * (zo - z[i]);
+    e.max = std::max(e.max, std::fabs(zo - z[i]));
+  }
+  e.rms = std::sqrt(sq / static_cast<double>(z.size()));
+  return e;
+}
+
+}  // namespace
+
+NonperiodicResult nonperiodic(std::uint64_t seed) {
+  NonperiodicResult out;
+  const ModelParams<double> p = paper::sec3d_model();
+  // 12 turning points between 1.5 and 14 um, 400 samples a ramp, ending mid-range.
+  std::vector<double> z = io::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
+  const double last = z.back();
+  for (int k = 1; k <= 400; ++k) z.push_back(last + (7.5 - last) * k / 400.0);
+  for (std::size_t i = 0; i < z.size(); ++i) out.sample.push_back(static_cast<double>(i));
+  out.z_desired = z;
+
+  InverseCompensator<double, 12, 3> classical, table, preview;
+  CompensatorOptions<double> opt;
+  opt.method = Method::classical;
+  opt.allow_ill_conditioned = true;
+  check(classical.configure(p, opt));
+  out.classical = drive(classical, z, nullptr, out.z_classical, nullptr);
+
+  // Table I loop from the trajectory's range: x3 where the top overshoot a4 = a3 + U
+  // reaches max z, x6 where the bottom undershoot a7 = a6 - U reaches min z.
+  const auto [zmin, zmax] = std::minmax_element(z.begin(), z.end());
+  const double u = std::fabs(paper::sec3d_weights[0]) * 2 * paper::sec3d_thresholds[1];
+  auto z_at = [&](std::initializer_list<double> xs) {
+    PiModel<double, 12, 3> m;
+    check(m.configure(p));
+    double y = 0;
+    for (double x : xs) {
+      m.step(x);
+      y = m.pi_output();
+    }
+    return y;
+  };
+  DeadZoneSet<double, 3> dz;
+  check(dz.configure(p.dz_thresholds, p.dz_weights));
+  const double top = solve_increasing([&](double x3) { return dz.apply(z_at({x3}) + u); }, *zmax, 0.2, 10.0);
+  const double bottom = solve_increasing([&](double x6) { return dz.apply(z_at({top, x6}) - u); }, *zmin, 0.0, top - 0.2);
+  out.loop_bottom = bottom;
+  out.loop_top = top;
+  opt = {};
+  opt.loop = {bottom, top};
+  check(table.configure(p, opt));
+  out.singularity_free = drive(table, z, nullptr, out.z_singularity_free, nullptr);
+
+  opt = {};
+  opt.method = Method::preview;
+  check(preview.configure(p, opt));
+  const io::ExtremumTargets targets = io::next_extremum_targets(z);
+  out.preview = drive(preview, z, &targets, out.z_preview, &out.x_preview);
+  const PreviewStatus& st = preview.preview_status();
+  out.reversals = st.reversals;
+  out.inexact_samples = st.inexact_samples;
+  out.infeasible_segments = st.infeasible_segments;
+  out.late_reversals = st.late_reversals;
   return out;
 }
 

@@ -132,6 +132,38 @@ TEST_F(Cli, PlanMajorLoopSingularityFree) {
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 6002);
 }
 
+// Issue 3 done-criterion: preview >= 100x lower rms than classical on non-periodic ramps.
+TEST_F(Cli, ReproNonperiodicPreviewBeatsClassical) {
+  const Result r = run("repro nonperiodic --seed 3 --plot " + path("np.png"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const double classical = j.at("classical").at("rms").get<double>();
+  const double preview = j.at("preview").at("rms").get<double>();
+  EXPECT_GT(classical, 100 * preview);
+  EXPECT_GT(j.at("singularity_free").at("rms").get<double>(), preview);
+  EXPECT_EQ(j.at("preview").at("reversals").get<int>(), 12);
+  EXPECT_LE(j.at("preview").at("inexact_samples").get<int>(), 12);
+  EXPECT_EQ(slurp(path("np.png")).substr(1, 3), "PNG");
+}
+
+TEST_F(Cli, PlanPreviewReportsReversals) {
+  std::string traj = "t,z\n";
+  const double ext[] = {0, 10, 3, 12, 5};
+  int i = 0;
+  for (int seg = 0; seg + 1 < 5; ++seg)
+    for (int k = seg == 0 ? 0 : 1; k <= 300; ++k, ++i)
+      traj += std::to_string(i * 1e-4) + "," + std::to_string(ext[seg] + (ext[seg + 1] - ext[seg]) * k / 300.0) + "\n";
+  const std::string t = write("np.csv", traj);
+  const Result r = run("plan --model " + model() + " --trajectory " + t + " --method preview --out " + path("p.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("method").get<std::string>(), "preview");
+  EXPECT_EQ(j.at("reversals").get<int>(), 3);  // at 10, 3 and 12; the end at 5 is no turn
+  EXPECT_LE(j.at("inexact_samples").get<int>(), 3);
+  EXPECT_EQ(j.at("infeasible_segments").get<int>(), 0);
+  EXPECT_LT(j.at("rms_error").get<double>(), 1e-3);
+}
+
 TEST_F(Cli, PlanClassicalOnWellConditionedModel) {
   const std::string m = write("well.toml",
                               "[play]\nthresholds = [0, 1, 2]\nweights = [1.0, 0.5, 0.25]\n"

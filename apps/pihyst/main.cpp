@@ -99,8 +99,37 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
   return 0;
 }
 
+int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::string& plot, const std::string& argv0) {
+  const auto r = pihyst::repro::nonperiodic(seed);
+  auto err = [](const pihyst::repro::MethodError& e) { return json{{"rms", e.rms}, {"max", e.max}}; };
+  json j;
+  j["figure"] = "nonperiodic";
+  j["seed"] = seed;
+  j["samples"] = r.z_desired.size();
+  j["units"] = "um";
+  j["classical"] = err(r.classical);
+  j["singularity_free"] = err(r.singularity_free);
+  j["singularity_free"]["loop"] = {r.loop_bottom, r.loop_top};
+  j["preview"] = err(r.preview);
+  j["preview"]["reversals"] = r.reversals;
+  j["preview"]["inexact_samples"] = r.inexact_samples;
+  j["preview"]["infeasible_segments"] = r.infeasible_segments;
+  j["preview"]["late_reversals"] = r.late_reversals;
+  j["rms_ratio_classical_to_preview"] = r.classical.rms / r.preview.rms;
+  if (!csv.empty() || !plot.empty()) {
+    PlotData data(csv);
+    io::write_csv(data.path(), {"sample", "z_desired", "z_classical", "z_singularity_free", "z_preview", "x_preview"},
+                  {&r.sample, &r.z_desired, &r.z_classical, &r.z_singularity_free, &r.z_preview, &r.x_preview});
+    if (!plot.empty()) pihyst::app::draw_plot("nonperiodic", data.path(), plot, argv0);
+  }
+  emit(j);
+  return 0;
+}
+
 pihyst::Method parse_method(const std::string& m) {
-  return m == "classical" ? pihyst::Method::classical : pihyst::Method::singularity_free;
+  return m == "classical" ? pihyst::Method::classical
+         : m == "preview" ? pihyst::Method::preview
+                          : pihyst::Method::singularity_free;
 }
 
 int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
@@ -118,6 +147,12 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
   j["max_error"] = plan.max_error;
   j["method"] = method_name;
   j["clamped_samples"] = plan.clamped;
+  if (method == pihyst::Method::preview) {
+    j["reversals"] = plan.preview.reversals;
+    j["inexact_samples"] = plan.preview.inexact_samples;
+    j["infeasible_segments"] = plan.preview.infeasible_segments;
+    j["late_reversals"] = plan.preview.late_reversals;
+  }
   j["model"] = model_path;
   j["out"] = out_path;
   emit(j);
@@ -187,7 +222,11 @@ int main(int argc, char** argv) {
 
   std::string figure, csv, plot;
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
-  repro->add_option("figure", figure, "eq9 | fig5 | fig11")->required()->check(CLI::IsMember({"eq9", "fig5", "fig11"}));
+  repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic")
+      ->required()
+      ->check(CLI::IsMember({"eq9", "fig5", "fig11", "nonperiodic"}));
+  std::uint64_t seed = 1;
+  repro->add_option("--seed", seed, "nonperiodic: seed of the random extrema");
   repro->add_option("--csv", csv, "Also write the reproduced curves to this CSV file");
   repro->add_option("--plot", plot, "Draw the figure to this PNG file");
 
@@ -195,8 +234,8 @@ int main(int argc, char** argv) {
   auto* plan = app.add_subcommand("plan", "Input voltage for a desired trajectory (t,z), and the model's prediction");
   plan->add_option("--model", model, "Model file (TOML)")->required();
   plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
-  plan->add_option("--method", method, "classical | singularity-free")
-      ->check(CLI::IsMember({"classical", "singularity-free"}));
+  plan->add_option("--method", method, "classical | singularity-free | preview")
+      ->check(CLI::IsMember({"classical", "singularity-free", "preview"}));
   plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
 
   std::string input;
@@ -210,6 +249,7 @@ int main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
   try {
+    if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);
     if (*sim) return run_simulate(model, input, out);

@@ -17,9 +17,11 @@ struct PlanResult {
   double rms_error = 0.0;
   double max_error = 0.0;
   std::size_t clamped = 0;  // samples whose input touched the range by round-off only
+  PreviewStatus preview{};  // Method::preview only
 };
 
-// Runs the compensator over z_desired. A set-point that needs an input outside
+// Runs the compensator over z_desired (Method::preview gets the next turning point of
+// the whole trajectory as its preview). A set-point that needs an input outside
 // [input.min, input.max] (beyond a relative 1e-9 of the range) is refused with an
 // InputError naming `source`, the line (from `lines`, if given) and the values.
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,

@@ -1,5 +1,6 @@
 #pragma once
 // The paper's simulations, reproduced from the library (pihyst repro).
+#include <cstdint>
 #include <vector>
 
 namespace pihyst::repro {
@@ -22,5 +23,19 @@ struct Fig11Result {
   std::vector<double> t, x_path, z_desired, x_with, z_with, x_without, z_without;
 };
 Fig11Result fig11(double step = 1e-3);
+
+// Beyond the paper: non-periodic ramps between random extrema on the Section III-D
+// plant, compensated by eq (9) as is (classical), Table I with the loop taken from the
+// trajectory's own range (singularity-free), and the preview inverse.
+struct MethodError {
+  double rms = 0, max = 0;
+};
+struct NonperiodicResult {
+  MethodError classical, singularity_free, preview;
+  double loop_bottom = 0, loop_top = 0;  // Table I loop [x6, x3] fitted to the range
+  std::uint64_t reversals = 0, inexact_samples = 0, infeasible_segments = 0, late_reversals = 0;
+  std::vector<double> sample, z_desired, z_classical, z_singularity_free, z_preview, x_preview;
+};
+NonperiodicResult nonperiodic(std::uint64_t seed);
 
 }  // namespace pihyst::repro
