@@ -169,6 +169,7 @@ NonperiodicResult nonperiodic(std::uint64_t seed) {
   out.inexact_samples = st.inexact_samples;
   out.infeasible_segments = st.infeasible_segments;
   out.late_reversals = st.late_reversals;
+  out.unfollowed_overshoots = st.unfollowed_overshoots;
   return out;
 }
 

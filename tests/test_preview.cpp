@@ -108,6 +108,8 @@ TEST(Preview, Sec3dRandomRampsExactExceptOneSamplePerReversal) {
     const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
     expect_exact_but_reversals(o, "sec3d");
     EXPECT_EQ(o.status.reversals, 11u) << seed;  // the 12th extremum ends the run: no reversal
+    // the desired starts rising from the virgin state without the model's dip: reported
+    EXPECT_EQ(o.status.unfollowed_overshoots, 1u) << seed;
     EXPECT_GE(o.x_min, 0.0);
     EXPECT_LE(o.x_max, 10.0);
   }
@@ -185,6 +187,7 @@ TEST(Preview, InfeasibleSwingIsCountedAndTrackingRecovers) {
   }
   const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
   EXPECT_EQ(o.status.infeasible_segments, 1u);
+  EXPECT_GE(o.status.unfollowed_overshoots, 2u);  // the virgin dip and the infeasible turn
   EXPECT_GE(o.x_min, 0.0);
   EXPECT_LE(o.x_max, 10.0);
   // from the middle of the ramp down to 1.5 on, only the reversal samples (at 1.5 and

@@ -115,6 +115,7 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
   j["preview"]["inexact_samples"] = r.inexact_samples;
   j["preview"]["infeasible_segments"] = r.infeasible_segments;
   j["preview"]["late_reversals"] = r.late_reversals;
+  j["preview"]["unfollowed_overshoots"] = r.unfollowed_overshoots;
   j["rms_ratio_classical_to_preview"] = r.classical.rms / r.preview.rms;
   if (!csv.empty() || !plot.empty()) {
     PlotData data(csv);
@@ -152,6 +153,7 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
     j["inexact_samples"] = plan.preview.inexact_samples;
     j["infeasible_segments"] = plan.preview.infeasible_segments;
     j["late_reversals"] = plan.preview.late_reversals;
+    j["unfollowed_overshoots"] = plan.preview.unfollowed_overshoots;
   }
   j["model"] = model_path;
   j["out"] = out_path;

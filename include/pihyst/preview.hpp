@@ -61,6 +61,10 @@ struct PreviewStatus {
   std::uint64_t inexact_samples = 0;      // samples where the model output missed the set-point
   std::uint64_t infeasible_segments = 0;  // swings smaller than their overshoot
   std::uint64_t late_reversals = 0;       // extremum known too late to reverse in time
+  // Samples whose input crossed an overshoot the set-point did not follow: between two
+  // samples the output moved against the desired direction (the virgin-start dip when
+  // the desired does not dip, or the aftermath of an infeasible or late reversal).
+  std::uint64_t unfollowed_overshoots = 0;
 };
 
 // The y -> y1 mapping with preview, as a state machine over input branches.
@@ -121,6 +125,7 @@ class PreviewMapping {
       target_ = target;
       target_known_ = target_known;
       const T s = s_turn + positive(d * (y_d - y_turn));
+      note_unfollowed(ahead, y_a, status);
       return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
     }
     bool passed = target_known_ && target != target_;  // y_d turned at target_
@@ -138,6 +143,7 @@ class PreviewMapping {
     }
     y_prev_ = y_d;
     const T s = s_turn + positive(d * (y_d - y_turn));
+    note_unfollowed(ahead, y_a, status);
     return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
   }
 
@@ -146,6 +152,12 @@ class PreviewMapping {
 
  private:
   static T positive(T v) noexcept { return v > T(0) ? v : T(0); }
+
+  // Advancing past the turning point of a branch whose overshoot is still ahead: the
+  // output moves against the desired between two samples.
+  void note_unfollowed(const BranchAhead<T>& ahead, T y_a, PreviewStatus& status) const noexcept {
+    if (ahead.against > overshoot_tolerance_ * (T(1) + std::fabs(y_a))) ++status.unfollowed_overshoots;
+  }
 
   // Approaching target_ in direction dir_ with planned y1 advance s. The reversal is
   // due where the output reaches E - dir U(s_rev), U being the overshoot of reversing
@@ -206,6 +218,8 @@ class PreviewMapping {
 
   T c_ = T(1);
   T u_bound_ = T(0);
+  // an overshoot left over from an exact reversal is round-off only
+  T overshoot_tolerance_ = T(1024) * std::numeric_limits<T>::epsilon();
   T dir_ = T(1);
   bool overshooting_ = false;
   bool started_ = false;

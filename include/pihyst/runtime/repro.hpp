@@ -33,7 +33,8 @@ struct MethodError {
 struct NonperiodicResult {
   MethodError classical, singularity_free, preview;
   double loop_bottom = 0, loop_top = 0;  // Table I loop [x6, x3] fitted to the range
-  std::uint64_t reversals = 0, inexact_samples = 0, infeasible_segments = 0, late_reversals = 0;
+  std::uint64_t reversals = 0, inexact_samples = 0, infeasible_segments = 0, late_reversals = 0,
+                unfollowed_overshoots = 0;
   std::vector<double> sample, z_desired, z_classical, z_singularity_free, z_preview, x_preview;
 };
 NonperiodicResult nonperiodic(std::uint64_t seed);
