@@ -5,7 +5,7 @@ set -euo pipefail
 
 PACKAGES=(
   g++ cmake ninja-build pkg-config
-  libgtest-dev libgmock-dev
+  libgtest-dev libgmock-dev libbenchmark-dev valgrind
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   python3 python3-numpy python3-matplotlib
 )

@@ -142,6 +142,8 @@ class InverseCompensator {
   // Back to the initial state (plays at their initial states, Table I at x0).
   void reset() noexcept {
     fwd_.reset();
+    y_model_ = weighted_sum<T>(Span<const T>(w_), fwd_.state());
+    y1_model_ = weighted_sum<T>(Span<const T>(w_inv_domain_), fwd_.state());
     inv_.reset();
     table_.reset();
     preview_.reset();
@@ -162,7 +164,7 @@ class InverseCompensator {
     if (!std::isfinite(z_desired) || !std::isfinite(z_target)) {
       out.x = last_x_;
       out.x_request = last_x_;
-      out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+      out.z_model = dz_.apply(y_model_);
       out.flags = step_rejected;
       return out;
     }
@@ -183,14 +185,14 @@ class InverseCompensator {
       x = input_max_;
       out.flags |= step_clamped_high;
     }
-    fwd_.update(x);
+    fwd_.update_and_sum(x, w_.data(), w_inv_domain_.data(), y_model_, y1_model_);
     if (out.flags != step_ok) {
       inverse_states<T>(Span<const T>(w_inv_domain_), fwd_.state(), Span<T>(q_scratch_));
       inv_.bank().set_state(Span<const T>(q_scratch_));
     }
     last_x_ = x;
     out.x = x;
-    out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+    out.z_model = dz_.apply(y_model_);
     if (method_ == Method::preview && std::fabs(out.z_model - z_desired) > inexact_tolerance_)
       ++preview_status_.inexact_samples;
     return out;
@@ -217,8 +219,8 @@ class InverseCompensator {
     T x() const noexcept { return c.fwd_.state()[0]; }
     T input_min() const noexcept { return c.input_min_; }
     T input_max() const noexcept { return c.input_max_; }
-    T y() const noexcept { return weighted_sum<T>(Span<const T>(c.w_), c.fwd_.state()); }
-    T y1() const noexcept { return weighted_sum<T>(Span<const T>(c.w_inv_domain_), c.fwd_.state()); }
+    T y() const noexcept { return c.y_model_; }
+    T y1() const noexcept { return c.y1_model_; }
     BranchAhead<T> ahead(T dir) const noexcept {
       return branch_ahead<T, N>(c.fwd_.thresholds(), c.fwd_.state(), x(), dir, c.cond_);
     }
@@ -234,6 +236,8 @@ class InverseCompensator {
   Method method_ = Method::singularity_free;
   Conditioning<T, N> cond_{};
   PlayBank<T, N> fwd_{};          // forward plays (thresholds r), driven by the applied x
+  T y_model_ = T(0);              // y-domain output of fwd_ (w)
+  T y1_model_ = T(0);             // output of the inverted model on fwd_ (w or w2)
   Storage<T, N> w_{};             // y-domain weights
   Storage<T, N> w_inv_domain_{};  // weights of the inverted model (w or w2)
   Storage<T, N> q_scratch_{};

@@ -51,6 +51,31 @@ class PlayBank {
     for (std::size_t k = 0; k < r_.size(); ++k) state_[k] = play(x, r_[k], state_[k]);
   }
 
+  // update(x) fused with the weighted sums of the new states for two weight vectors
+  // (one pass over the plays instead of three).
+  // update(x) fused with the weighted sums of the new states for two weight vectors
+  // (one pass over the plays instead of three).
+  void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
+    T a = 0, b = 0;
+    for (std::size_t k = 0; k < r_.size(); ++k) {
+      const T p = play(x, r_[k], state_[k]);
+      state_[k] = p;
+      a += w_a[k] * p;
+      b += w_b[k] * p;
+    }
+    sum_a = a;
+    sum_b = b;
+  }
+  T update_and_sum(T x, const T* w) noexcept {
+    T a = 0;
+    for (std::size_t k = 0; k < r_.size(); ++k) {
+      const T p = play(x, r_[k], state_[k]);
+      state_[k] = p;
+      a += w[k] * p;
+    }
+    return a;
+  }
+
   // Overwrite the states (same size as the bank). Used to resynchronise an inverse.
   void set_state(Span<const T> s) noexcept {
     for (std::size_t k = 0; k < state_.size() && k < s.size(); ++k) state_[k] = s[k];
@@ -68,6 +93,7 @@ class PlayBank {
 };
 
 // Weighted sum of a bank's states: the PI operator output, eq (3).
+// Same order of additions as PlayBank::update_and_sum, so both give identical results.
 template <class T>
 constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
   T y = 0;
@@ -94,10 +120,7 @@ class PiOperator {
   }
 
   void reset() noexcept { bank_.reset(); }
-  T step(T x) noexcept {
-    bank_.update(x);
-    return output();
-  }
+  T step(T x) noexcept { return bank_.update_and_sum(x, w_.data()); }  // one pass
   T output() const noexcept { return weighted_sum<T>(weights(), bank_.state()); }
 
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }

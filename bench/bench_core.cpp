@@ -1,0 +1,159 @@
+// Per-sample cost of the core operators and the compensator in each method.
+// Each benchmark iteration processes one batch of kBatch samples of a realistic
+// set-point stream; besides Google Benchmark's time per iteration, the counters
+// p50_ns / p99_ns / max_ns give the distribution of the per-sample cost over batches.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <vector>
+
+#include <pihyst/compensator.hpp>
+
+#include "bench_models.hpp"
+
+namespace {
+
+using namespace pihyst;
+constexpr std::size_t kBatch = 256;
+constexpr std::size_t kStream = 1 << 14;
+
+// Times each batch; reports per-sample percentiles over the batches.
+class BatchTimer {
+ public:
+  explicit BatchTimer(benchmark::State& st) : st_(st) { ns_.reserve(1 << 16); }
+  template <class F>
+  void run(F&& batch) {
+    for (auto _ : st_) {
+      const auto t0 = std::chrono::steady_clock::now();
+      batch();
+      const auto t1 = std::chrono::steady_clock::now();
+      if (ns_.size() < ns_.capacity())
+        ns_.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / kBatch);
+    }
+    st_.SetItemsProcessed(static_cast<std::int64_t>(st_.iterations() * kBatch));
+    if (ns_.empty()) return;
+    std::sort(ns_.begin(), ns_.end());
+    auto pct = [&](double p) { return ns_[std::min(ns_.size() - 1, static_cast<std::size_t>(p * static_cast<double>(ns_.size())))]; };
+    st_.counters["p50_ns"] = pct(0.50);
+    st_.counters["p99_ns"] = pct(0.99);
+    st_.counters["max_ns"] = ns_.back();
+  }
+
+ private:
+  benchmark::State& st_;
+  std::vector<double> ns_;
+};
+
+template <class T, std::size_t N>
+void BM_PlayBank_Update(benchmark::State& st) {
+  const bench::BenchModel<T> m(N);
+  PlayBank<T, N> bank;
+  if (bank.configure(m.r)) st.SkipWithError("configure");
+  std::vector<T> x(kStream);
+  for (std::size_t i = 0; i < kStream; ++i) x[i] = static_cast<T>(5.0 + 4.5 * std::sin(0.01 * static_cast<double>(i)));
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
+      bank.update(x[i]);
+      benchmark::DoNotOptimize(bank.state().data());
+    }
+  });
+}
+
+template <class T, std::size_t N>
+void BM_PiModel_Step(benchmark::State& st) {
+  const bench::BenchModel<T> m(N);
+  PiModel<T, N, 3> model;
+  if (model.configure(m.params())) st.SkipWithError("configure");
+  std::vector<T> x(kStream);
+  for (std::size_t i = 0; i < kStream; ++i) x[i] = static_cast<T>(5.0 + 4.5 * std::sin(0.01 * static_cast<double>(i)));
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(model.step(x[i]));
+  });
+}
+
+template <class T>
+void BM_DeadZoneSet_Apply(benchmark::State& st) {
+  const bench::BenchModel<T> m(4);
+  DeadZoneSet<T, 3> dz;
+  if (dz.configure(m.d, m.ws)) st.SkipWithError("configure");
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, ++i) benchmark::DoNotOptimize(dz.apply(static_cast<T>(i % 4000) * T(0.01)));
+  });
+}
+
+// Eq (9) inverse operator alone (classical, on a well-conditioned model).
+template <class T, std::size_t N>
+void BM_ClassicalInverse_Step(benchmark::State& st) {
+  bench::BenchModel<T> m(N);
+  m.w[0] = T(0.5);  // well-conditioned
+  ClassicalInverse<T, N, 3> inv;
+  PiModel<T, N, 3> model;
+  if (inv.configure(m.params()) || model.configure(m.params())) st.SkipWithError("configure");
+  const auto sp = bench::make_set_points<T>(model, kStream);
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(inv.step(sp.z[i]));
+  });
+}
+
+// The compensator, per method; N = dynamic_size runs the std::vector variant with n plays.
+template <class T, std::size_t N, Method kMethod>
+void BM_Compensator_Step(benchmark::State& st) {
+  const std::size_t n = N == dynamic_size ? static_cast<std::size_t>(st.range(0)) : N;
+  bench::BenchModel<T> m(n);
+  if (kMethod == Method::classical) m.w[0] = T(0.5);  // classical needs S_k > 0
+  CompensatorOptions<T> opt;
+  opt.method = kMethod;
+  InverseCompensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
+  PiModel<T, N, N == dynamic_size ? dynamic_size : 3> model;
+  if (comp.configure(m.params(), opt) || model.configure(m.params())) st.SkipWithError("configure");
+  const auto sp = bench::make_set_points<T>(model, kStream);
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
+      const auto r = kMethod == Method::preview ? comp.step(sp.z[i], sp.target[i], true) : comp.step(sp.z[i]);
+      benchmark::DoNotOptimize(r);
+    }
+  });
+  st.SetLabel(method_name(kMethod));
+}
+
+#define PIHYST_BENCH_N(F, ...)                                                                             \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 4);                                                                  \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 8);                                                                  \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 12);                                                                 \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 16);                                                                 \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 32);                                                                 \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 64);                                                                 \
+  BENCHMARK_TEMPLATE(F, __VA_ARGS__, 128)
+
+PIHYST_BENCH_N(BM_PlayBank_Update, double);
+PIHYST_BENCH_N(BM_PlayBank_Update, float);
+PIHYST_BENCH_N(BM_PiModel_Step, double);
+PIHYST_BENCH_N(BM_ClassicalInverse_Step, double);
+BENCHMARK_TEMPLATE(BM_DeadZoneSet_Apply, double);
+BENCHMARK_TEMPLATE(BM_DeadZoneSet_Apply, float);
+
+#define PIHYST_BENCH_COMP(T, M)                          \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 4, M);      \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 8, M);      \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 12, M);     \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 16, M);     \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 32, M);     \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 64, M);     \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, 128, M);    \
+  BENCHMARK_TEMPLATE(BM_Compensator_Step, T, dynamic_size, M)->Arg(12)->Arg(128)
+
+PIHYST_BENCH_COMP(double, Method::classical);
+PIHYST_BENCH_COMP(double, Method::singularity_free);
+PIHYST_BENCH_COMP(double, Method::preview);
+PIHYST_BENCH_COMP(float, Method::singularity_free);
+
+}  // namespace
+
+BENCHMARK_MAIN();
