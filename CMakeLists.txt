@@ -16,6 +16,13 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 include(GNUInstallDirs)
 
+# e.g. -DPIHYST_SANITIZE=address,undefined or =thread (scripts/test.sh runs both).
+set(PIHYST_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...)")
+if(PIHYST_SANITIZE)
+  add_compile_options(-fsanitize=${PIHYST_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${PIHYST_SANITIZE})
+endif()
+
 # --- pihyst::core: header-only, standard library only -------------------------------
 add_library(pihyst_core INTERFACE)
 add_library(pihyst::core ALIAS pihyst_core)

@@ -5,3 +5,12 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
 ctest --test-dir "${PIHYST_BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)"
+
+# The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks and the
+# install/consumer check add nothing there).
+echo "test: AddressSanitizer + UndefinedBehaviorSanitizer" >&2
+PIHYST_BUILD_DIR=build-asan scripts/build.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SANITIZE=address,undefined \
+  -DPIHYST_BUILD_BENCH=OFF
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^Package\.'
+
