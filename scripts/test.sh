@@ -14,3 +14,6 @@ PIHYST_BUILD_DIR=build-asan scripts/build.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo -
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
   ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^Package\.'
 
+# The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
+echo "test: aarch64 cross build under qemu" >&2
+scripts/cross.sh

@@ -1,4 +1,12 @@
-find_package(GTest REQUIRED)
+if(CMAKE_CROSSCOMPILING)
+  # Debian's googletest sources (libgtest-dev ships them), built with the cross compiler;
+  # the tests then run under CMAKE_CROSSCOMPILING_EMULATOR.
+  set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+  set(BUILD_GMOCK OFF CACHE BOOL "" FORCE)
+  add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+else()
+  find_package(GTest REQUIRED)
+endif()
 include(GoogleTest)
 
 # pihyst_test(<name> [LIBS ...]): tests/<name>.cpp as its own executable, cases discovered.
@@ -18,6 +26,11 @@ pihyst_test(test_conditioning)
 pihyst_test(test_classical_inverse)
 pihyst_test(test_singularity_free)
 pihyst_test(test_paper_reproduction)
+# These two need the off-line trajectory helpers only (also in the cross build).
+pihyst_test(test_compensator)
+pihyst_test(test_preview)
+target_sources(test_compensator PRIVATE ${PROJECT_SOURCE_DIR}/src/trajectory_tools.cpp)
+target_sources(test_preview PRIVATE ${PROJECT_SOURCE_DIR}/src/trajectory_tools.cpp)
 
 # The core headers must build for firmware: no exceptions, no RTTI.
 add_executable(test_core_no_exceptions core_no_exceptions.cpp)
@@ -29,11 +42,16 @@ if(PIHYST_BUILD_APPS)
   find_package(nlohmann_json 3.10 REQUIRED)
   pihyst_test(test_model_file LIBS pihyst_runtime)
   pihyst_test(test_csv LIBS pihyst_runtime)
-  pihyst_test(test_preview LIBS pihyst_runtime)
-  pihyst_test(test_compensator LIBS pihyst_runtime)
   pihyst_test(test_cli LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(test_cli PRIVATE PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
   add_dependencies(test_cli pihyst_cli)
+endif()
+
+# The core compensator as Cortex-M4F firmware: no exceptions, no RTTI, no heap.
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME Embedded.CortexM4NoHeap
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/embedded/cortex_m4.sh ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cortex-m4)
+  set_tests_properties(Embedded.CortexM4NoHeap PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
 # A consumer project builds against the installed package (find_package(pihyst CONFIG)).
