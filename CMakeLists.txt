@@ -6,6 +6,7 @@ option(PIHYST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_BENCH "Build the microbenchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -47,6 +48,10 @@ endif()
 
 if(PIHYST_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+
+if(PIHYST_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(PIHYST_INSTALL)

@@ -8,7 +8,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev valgrind
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   python3 python3-numpy python3-matplotlib
-  gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang
+  gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )
 
 missing=()

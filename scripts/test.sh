@@ -17,3 +17,7 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
 # The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
 echo "test: aarch64 cross build under qemu" >&2
 scripts/cross.sh
+
+# Each libFuzzer target briefly (clang, ASan + UBSan), from its seed corpus.
+echo "test: fuzzing" >&2
+tests/fuzz/run.sh "${PIHYST_FUZZ_SECONDS:-20}"
