@@ -200,12 +200,7 @@ TEST(InverseCompensator, RefusesWhatItCannotInvert) {
   EXPECT_EQ(pihyst::to_string(e), std::string("singularity_free.c = 0: ") + pihyst::describe(pihyst::Errc::bad_constant));
 
   // Two turning points: S = [0.5, 0.7, -0.3, 0.7].
-  static const std::vector<double> r{0, 1, 2, 3}, w{0.5, 0.2, -1.0, 1.0}, d{0}, ws{1};
-  pihyst::ModelParams<double> p;
-  p.play_thresholds = r;
-  p.play_weights = w;
-  p.dz_thresholds = d;
-  p.dz_weights = ws;
+  pihyst::ModelParams<double> p = pihyst::test::two_turning_points_model().params();
   e = comp.configure(p);
   EXPECT_EQ(e.code, pihyst::Errc::unsupported_sign_pattern);
   EXPECT_EQ(e.index, 2u);

@@ -78,12 +78,7 @@ TEST(PaperReproduction, Sec2WeightsSingularityFreePipeline) {
 // An exact zero slope (S_1 = 0): the constant c fills the flat region. The output is
 // tracked to 1e-9 for any c; the input differs from the path only on the flat part.
 TEST(PaperReproduction, ExactZeroSlopeThroughPipeline) {
-  static const std::vector<double> r{0, 1, 2, 3, 4, 5}, w{-0.2, 0.2, 0.3, 0.2, 0.2, 0.2}, d{0}, ws{1};
-  pihyst::ModelParams<double> p;
-  p.play_thresholds = r;
-  p.play_weights = w;
-  p.dz_thresholds = d;
-  p.dz_weights = ws;
+  const pihyst::ModelParams<double> p = pihyst::test::zero_slope_model().params();
   for (double c : {1.0, 0.25, 4.0}) {
     pihyst::CompensatorOptions<double> opt;
     opt.c = c;

@@ -66,16 +66,6 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
   return o;
 }
 
-pihyst::ModelParams<double> zero_slope_model() {
-  static const std::vector<double> r{0, 1, 2, 3, 4, 5}, w{-0.2, 0.2, 0.3, 0.2, 0.2, 0.2}, d{0}, ws{1};
-  pihyst::ModelParams<double> p;
-  p.play_thresholds = r;
-  p.play_weights = w;
-  p.dz_thresholds = d;
-  p.dz_weights = ws;
-  return p;
-}
-
 // Appends a last ramp to `to`, so the final extremum is a real reversal (on these
 // models the top of the range is reachable only through an overshoot).
 std::vector<double> ending_at(std::vector<double> z, double to) {
@@ -143,7 +133,7 @@ TEST(Preview, ExactZeroSlopeRandomRamps) {
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     // reachable about 3.2 to 6.2; U = 0.4 and 2 V of flat input travel per reversal
     const auto z = ending_at(pihyst::io::random_ramps(seed, 10, 3.4, 5.6, 0.0, 400, 0.8), 4.5);
-    const Outcome o = run_preview(zero_slope_model(), z);
+    const Outcome o = run_preview(pihyst::test::zero_slope_model().params(), z);
     expect_exact_but_reversals(o, "zero slope");
   }
 }
@@ -237,12 +227,7 @@ TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
 }
 
 TEST(Preview, RefusesUnsupportedSignPattern) {
-  static const std::vector<double> r{0, 1, 2, 3}, w{0.5, 0.2, -1.0, 1.0}, d{0}, ws{1};
-  pihyst::ModelParams<double> p;
-  p.play_thresholds = r;
-  p.play_weights = w;
-  p.dz_thresholds = d;
-  p.dz_weights = ws;
+  const pihyst::ModelParams<double> p = pihyst::test::two_turning_points_model().params();
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
   pihyst::InverseCompensator<double> comp;

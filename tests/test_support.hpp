@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstddef>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include <pihyst/model.hpp>
@@ -26,6 +27,26 @@ struct OwnedModel {
     return p;
   }
 };
+
+// A PI model without dead zone (identity: d = [0], ws = [1]), input 0-10 V.
+inline OwnedModel pi_only(std::vector<double> r, std::vector<double> w) {
+  OwnedModel om;
+  om.r = std::move(r);
+  om.w = std::move(w);
+  om.d = {0.0};
+  om.ws = {1.0};
+  return om;
+}
+// S = [-0.2, 0, 0.3, 0.5, 0.7, 0.9]: an exact zero slope after a negative one.
+inline const OwnedModel& zero_slope_model() {
+  static const OwnedModel om = pi_only({0, 1, 2, 3, 4, 5}, {-0.2, 0.2, 0.3, 0.2, 0.2, 0.2});
+  return om;
+}
+// S = [0.5, 0.7, -0.3, 0.7]: two turning points, a pattern Table I and preview refuse.
+inline const OwnedModel& two_turning_points_model() {
+  static const OwnedModel om = pi_only({0, 1, 2, 3}, {0.5, 0.2, -1.0, 1.0});
+  return om;
+}
 
 // Random model with every S_k > 0 (some individual weights negative), a dead-zone set
 // with positive cumulative weights and, when asked, random initial play states.
