@@ -87,11 +87,7 @@ class InverseCompensator {
       }
       w_inv_domain_ = w_;
     } else if (method_ == Method::preview) {
-      if (cond_.pattern == SignPattern::unsupported) {
-        const std::size_t k = cond_.offending;
-        return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
-                          k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
-      }
+      if (Error e = sign_pattern_error(cond_)) return e;
       transform_weights<T, N>(cond_, opt.c, Span<T>(w_inv_domain_));
       T u_bound = 0;
       for (std::size_t k = 0; k < cond_.first_zero; ++k)
@@ -102,11 +98,7 @@ class InverseCompensator {
         return make_error(Errc::bad_tolerance, "preview.inexact_tolerance", no_index, static_cast<double>(opt.inexact_tolerance));
       inexact_tolerance_ = opt.inexact_tolerance;
     } else {
-      if (cond_.pattern == SignPattern::unsupported) {
-        const std::size_t k = cond_.offending;
-        return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
-                          k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
-      }
+      if (Error e = sign_pattern_error(cond_)) return e;
       for (std::size_t k = 0; k < p.play_initial.size(); ++k)
         if (p.play_initial[k] != T(0))
           return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(p.play_initial[k]));

@@ -84,4 +84,13 @@ void analyse_conditioning(Span<const T> w, T rel_tol, Conditioning<T, N>& out) n
   }
 }
 
+// The refusal for a pattern the mappings cannot handle (no error when supported).
+template <class T, std::size_t N>
+Error sign_pattern_error(const Conditioning<T, N>& c) noexcept {
+  if (c.pattern != SignPattern::unsupported) return {};
+  const std::size_t k = c.offending;
+  return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
+                    k < c.size() ? static_cast<double>(c.cumulative[k]) : 0.0);
+}
+
 }  // namespace pihyst

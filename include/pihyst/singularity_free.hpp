@@ -70,9 +70,8 @@ template <class T, std::size_t N>
                                       TableOnePoints<T>& out) noexcept {
   const std::size_t n = r.size();
   const std::size_t m = cond.first_positive;
-  if (cond.pattern == SignPattern::unsupported || m >= n)
-    return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", cond.offending,
-                      cond.offending < n ? static_cast<double>(cond.cumulative[cond.offending]) : 0.0);
+  if (Error e = sign_pattern_error(cond)) return e;
+  if (m >= n) return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", n - 1, 0.0);
   const T top = std::isnan(loop.top) ? std::min(2 * r[n - 1], input_max) : loop.top;
   const T bottom = loop.bottom;
   auto& x = out.x;
