@@ -226,6 +226,38 @@ TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
   EXPECT_GT(pihyst::test::rms(e), 100 * pihyst::test::rms(o.error));
 }
 
+// A sinusoid whose extrema fall between samples, with the analytic extremum values as
+// preview (as a trajectory generator gives them): still one inexact sample per reversal,
+// and the overshoot crossed between samples ends on the extremum, so it is not reported.
+TEST(Preview, ExtremaBetweenSamplesWithAnalyticTargets) {
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::preview;
+  pihyst::InverseCompensator<double> comp;
+  pihyst::PiModel<double> plant;
+  ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model(), opt));
+  ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
+  const double w = 2 * M_PI / 401.7, phase = -M_PI / 2;  // starts at the minimum 3 um
+  std::size_t inexact = 0, over_step = 0;
+  double prev = 3.0;
+  for (int i = 0; i < 4000; ++i) {
+    const double z = 8 + 5 * std::sin(w * i + phase);
+    // the next extremum ahead: +5 while the phase is rising through (-pi/2, pi/2) mod 2 pi
+    const double ph = std::fmod(w * i + phase + 2.5 * M_PI, 2 * M_PI);  // 0 at a minimum
+    const double target = ph < M_PI ? 13.0 : 3.0;
+    const double e = plant.step(comp.step(z, target).x) - z;
+    if (std::fabs(e) > 1e-9) {
+      ++inexact;
+      if (std::fabs(e) > std::fabs(z - prev) + 1e-12) ++over_step;
+    }
+    prev = z;
+  }
+  const auto st = comp.preview_status();
+  EXPECT_GE(st.reversals, 18u);
+  EXPECT_LE(inexact, st.reversals + 1);  // + the start at the minimum
+  EXPECT_EQ(over_step, 0u);
+  EXPECT_LE(st.unfollowed_overshoots, 1u);  // the virgin start only
+}
+
 TEST(Preview, RefusesUnsupportedSignPattern) {
   const pihyst::ModelParams<double> p = pihyst::test::two_turning_points_model().params();
   pihyst::CompensatorOptions<double> opt;

@@ -121,11 +121,14 @@ class PreviewMapping {
         const T want = -d * (y_d - y_a);
         return y1_a + d * (want < T(0) ? T(0) : (want > ahead.against ? ahead.against : want));
       }
-      overshooting_ = false;  // y_d passed it: from here y follows the input
+      // y_d passed it: from here y follows the input. What is left of the overshoot is
+      // crossed within one step; it is only unfollowed if it ends away from that
+      // extremum (the desired reached it between two samples otherwise).
+      if (std::fabs(y_turn - target_) > overshoot_tolerance_ * (T(1) + std::fabs(target_))) note_unfollowed(ahead, y_a, status);
+      overshooting_ = false;
       target_ = target;
       target_known_ = target_known;
       const T s = s_turn + positive(d * (y_d - y_turn));
-      note_unfollowed(ahead, y_a, status);
       return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
     }
     bool passed = target_known_ && target != target_;  // y_d turned at target_
