@@ -1,0 +1,68 @@
+#pragma once
+// ffctl's engine, usable in-process (tests, tools): builds the driver, the compensator,
+// the trajectory, the loop and the trace publisher from an FfctlConfig, runs them and
+// returns the summary. The program (apps/ffctl) adds the command line and signals.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "pihyst/runtime/ffctl_config.hpp"
+
+namespace pihyst::runtime {
+
+struct FfctlSummary {
+  std::uint64_t samples = 0;
+  std::uint64_t tracking_samples = 0;
+  std::uint64_t overruns = 0;
+  double rmse_um = 0.0;
+  double max_error_um = 0.0;
+  double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
+  double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
+  std::uint64_t trace_published = 0;
+  std::uint64_t trace_dropped = 0;
+  std::uint64_t faults = 0;
+  std::vector<FaultEvent> fault_events;
+  std::uint64_t slew_limited = 0;
+  std::uint64_t clamped = 0;
+  std::uint64_t commands_accepted = 0, commands_rejected = 0;
+  std::string final_state;
+  double period_s = 0;
+};
+
+class FfctlRunner {
+ public:
+  // Throws io::InputError / std::runtime_error on a configuration the parts refuse.
+  explicit FfctlRunner(FfctlConfig cfg);
+  ~FfctlRunner();
+
+  void start();
+  void request_stop() noexcept;
+  bool finished() const noexcept;
+  // SIGHUP / command path: false while a previous hand-over is pending.
+  [[nodiscard]] bool change_trajectory(const TrajectorySpec& spec);
+  // Waits for the loop to stop (after request_stop or the sample limit), flushes the
+  // traces, closes the log and returns the summary.
+  FfctlSummary finish();
+
+  const FfctlConfig& config() const noexcept { return cfg_; }
+  FeedforwardLoop& loop() noexcept { return *loop_; }
+  TracePublisher* publisher() noexcept { return pub_.get(); }
+  IoDriver& driver() noexcept { return *driver_; }
+
+ private:
+  void discard_traces();
+
+  FfctlConfig cfg_;
+  std::unique_ptr<IoDriver> driver_;
+  std::unique_ptr<RtCompensator> comp_;
+  std::unique_ptr<FeedforwardLoop> loop_;
+  std::unique_ptr<TracePublisher> pub_;
+  std::thread drain_;  // without LCM: empties the ring
+  std::atomic<bool> drain_stop_{false};
+  bool finished_ = false;
+};
+
+}  // namespace pihyst::runtime

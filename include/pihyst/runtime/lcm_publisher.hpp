@@ -1,0 +1,85 @@
+#pragma once
+// The non-real-time side of the traces: a publisher thread drains the loop's SPSC
+// ring, batches samples into pihyst_lcm::trace_batch_t, publishes them and the loop
+// status (pihyst_lcm::loop_status_t) on a live LCM URL and/or into an LCM log file,
+// and, when enabled, handles pihyst_lcm::command_t (arm, disarm, trajectory),
+// validated field by field. It never blocks the loop: a full ring drops in the loop.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "pihyst/runtime/loop.hpp"
+
+namespace lcm {
+class LCM;
+}
+namespace pihyst_lcm {
+class command_t;
+}
+
+namespace pihyst::runtime {
+
+struct LcmConfig {
+  bool enabled = true;
+  std::string url = "udpm://239.255.76.67:7667?ttl=0";  // "" : no live bus
+  std::string log_file;                                 // "" : no log
+  std::string trace_channel = "PIHYST_TRACE";
+  std::string status_channel = "PIHYST_STATUS";
+  std::string command_channel = "PIHYST_COMMAND";
+  bool commands = false;  // subscribe to the command channel
+  int batch_size = 100;   // samples per trace message
+  double status_period_s = 0.5;
+  // Throws std::invalid_argument naming the field ("lcm.*") and the value.
+  void validate() const;
+};
+
+// Validates a command and turns a "trajectory" command into a spec; returns "" when
+// valid, otherwise the reason (naming the field and the value).
+std::string validate_command(const pihyst_lcm::command_t& cmd, TrajectorySpec* out);
+
+class TracePublisher {
+ public:
+  // Opens the live URL and the log file (throws std::runtime_error naming them).
+  TracePublisher(LcmConfig cfg, FeedforwardLoop& loop);
+  ~TracePublisher();
+  TracePublisher(const TracePublisher&) = delete;
+  TracePublisher& operator=(const TracePublisher&) = delete;
+
+  void start();
+  // Once the loop has stopped: drains the ring, publishes the rest and a final status,
+  // closes the log file, joins the thread.
+  void finish();
+
+  std::uint64_t published() const noexcept { return published_.load(); }
+  std::uint64_t publish_failures() const noexcept { return failed_.load(); }
+  std::uint64_t commands_accepted() const noexcept { return cmd_ok_.load(); }
+  std::uint64_t commands_rejected() const noexcept { return cmd_bad_.load(); }
+  std::string last_command_error() const;
+  // The live LCM instance (nullptr without a URL), e.g. for an in-process memq
+  // subscriber; its callbacks run on the publisher thread.
+  lcm::LCM* live() noexcept { return live_.get(); }
+
+ private:
+  void run();
+  void drain(bool final_flush);
+  void publish_batch();
+  void publish_status(bool final_status);
+  void on_command(const pihyst_lcm::command_t& cmd);
+
+  LcmConfig cfg_;
+  FeedforwardLoop& loop_;
+  std::unique_ptr<lcm::LCM> live_, log_;
+  std::vector<TraceSample> batch_;
+  std::size_t fill_ = 0;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> published_{0}, failed_{0}, cmd_ok_{0}, cmd_bad_{0};
+  mutable std::atomic<int> err_lock_{0};
+  std::string last_cmd_error_;
+};
+
+}  // namespace pihyst::runtime

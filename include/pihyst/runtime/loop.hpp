@@ -1,0 +1,191 @@
+#pragma once
+// The real-time feed-forward loop: a periodic thread to absolute deadlines
+// (clock_nanosleep, CLOCK_MONOTONIC, TIMER_ABSTIME) that reads the sensor, evaluates
+// the set-point one period ahead, runs the inverse compensator, applies the safety
+// limits and writes the D/A, then hands a trace record to an SPSC ring.
+//
+// After start() the loop thread allocates nothing, takes no lock, does no I/O or
+// logging and never blocks except in clock_nanosleep. Other threads talk to it through
+// atomics only: stop/arm/disarm requests, a double-buffered trajectory hand-over, and
+// counters. A fault (non-finite set-point or reading, sensor time-out, driver error,
+// D/A readback mismatch, non-finite command) latches and writes the safe output in
+// the same period it is detected; a stop request ramps to the safe output first.
+#include <array>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <thread>
+
+#include "pihyst/runtime/driver.hpp"
+#include "pihyst/runtime/histogram.hpp"
+#include "pihyst/runtime/rt_compensator.hpp"
+#include "pihyst/runtime/spsc_ring.hpp"
+#include "pihyst/runtime/trajectory.hpp"
+
+namespace pihyst::runtime {
+
+struct SafetyConfig {
+  double safe_output_v = 0.0;         // where faults, disarm and stop leave the D/A
+  double output_min_v = 0.0;          // clamp (within the driver's range)
+  double output_max_v = 10.0;
+  double slew_rate_v_per_s = 10000.0; // |dx/dt| limit on the command (D/A volts/s)
+  double ramp_rate_v_per_s = 100.0;   // stop/disarm ramp to the safe output
+  double sensor_timeout_s = 0.0005;   // oldest acceptable reading
+};
+
+struct LoopConfig {
+  double rate_hz = 10000.0;
+  bool realtime = false;        // SCHED_FIFO
+  int priority = 50;
+  bool lock_memory = false;     // mlockall(MCL_CURRENT | MCL_FUTURE)
+  int cpu = -1;                 // CPU affinity, -1: any
+  bool start_armed = true;
+  std::size_t ring_capacity = 65536;  // trace records (power of two)
+  std::uint64_t max_samples = 0;      // samples before an automatic stop request, 0: none
+  SafetyConfig safety{};
+  // Throws std::invalid_argument naming the field ("loop.*", "safety.*") and value.
+  void validate(const OutputRange& driver_range) const;
+};
+
+enum class LoopState : std::uint8_t { running, disarmed, faulted, stopping, stopped };
+const char* loop_state_name(LoopState s) noexcept;
+
+enum class FaultCode : std::uint8_t {
+  none,
+  setpoint_not_finite,
+  command_not_finite,
+  reading_not_finite,
+  sensor_timeout,
+  read_error,
+  write_error,
+  dac_readback_mismatch,
+};
+const char* fault_code_name(FaultCode c) noexcept;
+
+// Bits of TraceSample::flags.
+enum TraceFlag : std::uint32_t {
+  trace_tracking = 1u << 0,         // running, and the previous sample was too
+  trace_disarmed = 1u << 1,
+  trace_faulted = 1u << 2,
+  trace_stopping = 1u << 3,
+  trace_fault_event = 1u << 4,      // a fault was raised at this sample
+  trace_clamped_low = 1u << 5,      // compensator or safety clamp
+  trace_clamped_high = 1u << 6,
+  trace_slew_limited = 1u << 7,
+  trace_no_reading = 1u << 8,       // no valid fresh reading this sample
+  trace_late_reading = 1u << 9,
+  trace_saturated_reading = 1u << 10,
+  trace_setpoint_rejected = 1u << 11,
+  trace_overrun = 1u << 12,         // the previous sample finished after this one's deadline
+  trace_output_disabled = 1u << 13, // amplifier disabled (D/A untrustworthy)
+  trace_trajectory_switch = 1u << 14,
+};
+
+struct TraceSample {
+  std::int64_t index = 0;
+  std::int64_t t_ns = 0;   // nominal sample time (CLOCK_MONOTONIC)
+  double desired_um = 0;
+  double command_v = 0;
+  double measured_um = 0;  // NaN: no valid reading
+  double model_um = 0;
+  double error_um = 0;     // NaN: no valid reading
+  std::uint32_t flags = 0;
+};
+
+struct FaultEvent {
+  FaultCode code = FaultCode::none;
+  std::int64_t sample = 0;
+};
+
+struct LoopStats {  // valid after wait(); the counters also while running
+  std::uint64_t samples = 0;
+  std::uint64_t overruns = 0;
+  std::uint64_t faults = 0;
+  std::uint64_t trace_dropped = 0;
+  std::uint64_t tracking_samples = 0;  // error statistics are over these
+  double rmse_um = 0.0;
+  double max_error_um = 0.0;
+  std::uint64_t slew_limited = 0;
+  std::uint64_t clamped = 0;
+  std::array<FaultEvent, 16> fault_events{};  // the first 16
+  LoopState final_state = LoopState::stopped;
+};
+
+class FeedforwardLoop {
+ public:
+  // The driver and compensator must outlive the loop.
+  FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator& comp, Trajectory initial);
+  ~FeedforwardLoop();
+  FeedforwardLoop(const FeedforwardLoop&) = delete;
+  FeedforwardLoop& operator=(const FeedforwardLoop&) = delete;
+
+  // Configures and activates the driver, starts the thread, applies SCHED_FIFO /
+  // mlockall / affinity in it and returns once it runs. Throws std::runtime_error
+  // (with the errno text) if any of those fails.
+  void start();
+  void request_stop() noexcept;  // ramp to safe output, then the thread ends
+  void wait();                   // joins; deactivates the driver
+  bool finished() const noexcept { return state_.load(std::memory_order_acquire) == LoopState::stopped; }
+
+  // Non-real-time side, one thread at a time.
+  void arm() noexcept { arm_request_.store(true, std::memory_order_release); }
+  void disarm() noexcept { disarm_request_.store(true, std::memory_order_release); }
+  // Double-buffered hand-over: false while the previous hand-over is still pending.
+  [[nodiscard]] bool submit_trajectory(Trajectory&& next);
+  bool trajectory_pending() const noexcept;
+
+  SpscRing<TraceSample>& traces() noexcept { return ring_; }
+  LoopState state() const noexcept { return state_.load(std::memory_order_acquire); }
+  std::uint64_t samples() const noexcept { return samples_.load(std::memory_order_relaxed); }
+  std::uint64_t overruns() const noexcept { return overruns_.load(std::memory_order_relaxed); }
+  std::uint64_t faults() const noexcept { return faults_.load(std::memory_order_relaxed); }
+  std::uint64_t trace_dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  FaultCode last_fault() const noexcept { return last_fault_.load(std::memory_order_relaxed); }
+  const LatencyHistogram& latency() const noexcept { return latency_; }
+  const LatencyHistogram& compute_time() const noexcept { return compute_; }
+  double period_s() const noexcept { return period_s_; }
+  LoopStats stats() const;  // after wait(): everything; before: counters only
+
+ private:
+  void run() noexcept;
+  void iterate(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
+  void raise(FaultCode c) noexcept;
+
+  LoopConfig cfg_;
+  IoDriver& driver_;
+  RtCompensator& comp_;
+  double period_s_;
+  std::int64_t period_ns_;
+  SpscRing<TraceSample> ring_;
+  std::array<Trajectory, 2> traj_;
+  std::atomic<int> traj_active_{0};     // written by the loop
+  std::atomic<int> traj_requested_{0};  // written by submit_trajectory
+  std::thread thread_;
+  std::atomic<int> setup_{0};  // 0 pending, 1 ok, -1 failed
+  std::string setup_error_;
+  std::atomic<bool> stop_request_{false}, arm_request_{false}, disarm_request_{false};
+  std::atomic<LoopState> state_{LoopState::stopped};
+  std::atomic<std::uint64_t> samples_{0}, overruns_{0}, faults_{0}, dropped_{0};
+  std::atomic<FaultCode> last_fault_{FaultCode::none};
+  LatencyHistogram latency_, compute_;
+
+  // loop-thread state
+  std::int64_t index_ = 0;
+  std::int64_t traj_start_index_ = 0;
+  std::int64_t last_good_reading_ns_ = 0;
+  double command_v_ = 0.0;
+  double desired_next_ = 0.0;
+  bool have_next_ = false;
+  LoopState cur_state_ = LoopState::stopped;
+  std::uint32_t cur_flags_ = 0;
+  double model_um_ = 0.0;
+  bool prev_running_ = false;
+  bool output_disabled_ = false;
+  std::uint32_t pending_flags_ = 0;
+  double sum_sq_ = 0.0, max_err_ = 0.0;
+  std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0;
+  std::array<FaultEvent, 16> events_{};
+};
+
+}  // namespace pihyst::runtime

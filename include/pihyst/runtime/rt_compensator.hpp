@@ -1,0 +1,35 @@
+#pragma once
+// The compensator as the loop sees it: a fixed-size InverseCompensator<double, N, M>
+// behind a small virtual interface, chosen at configuration from a compiled-in set of
+// sizes (supported_sizes()). Other sizes are refused with an InputError naming them.
+#include <cstddef>
+#include <memory>
+#include <string>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/runtime/model_file.hpp"
+
+namespace pihyst::runtime {
+
+class RtCompensator {
+ public:
+  virtual ~RtCompensator() = default;
+  virtual StepResult<double> step(double z_desired) noexcept = 0;
+  virtual void reset() noexcept = 0;
+  virtual std::size_t plays() const noexcept = 0;
+  virtual std::size_t dead_zones() const noexcept = 0;
+  virtual Method method() const noexcept = 0;
+  virtual double input_min() const noexcept = 0;
+  virtual double input_max() const noexcept = 0;
+};
+
+// "N x M" pairs the loop is compiled for, e.g. "6x1, 8x1, ...".
+std::string supported_sizes();
+bool size_supported(std::size_t n, std::size_t m) noexcept;
+
+// Configures the compensator from a model file. Throws io::InputError: unsupported
+// size (names the sizes available) or a model the method refuses (core Error text).
+std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Method method,
+                                                bool allow_ill_conditioned, const std::string& source);
+
+}  // namespace pihyst::runtime

@@ -1,0 +1,134 @@
+#pragma once
+// Simulated plant of the Section IV experiment (math.md §6), the default I/O backend:
+//   16-bit D/A (0-10 V) -> amplifier (x10, range-limited) -> rate-dependent PI +
+//   dead-zone actuator -> optional second-order dynamics -> interferometer (resolution,
+//   Gaussian noise) -> 16-bit A/D.
+// Plant time advances by one period per read(), never by the wall clock, so a run is
+// deterministic for a seed whatever the loop's latency. Faults can be injected.
+//
+// Rate dependence (math.md §5): the play weights follow w_k(v) = alpha_k + beta_k v,
+// v = |dx/dt| of the actuator input in D/A volts per second (amplifier output / gain),
+// low-pass filtered. The shipped defaults are the Section III-D plant at
+// v = 160 V/s (a full-range 8 Hz triangle: S_0 = -1.603, ill-conditioned); only the
+// first two weights depend on v, so S_0(v) = 0.4 - 0.01251875 v and every other S_k is
+// the paper's: at 20 V/s (1 Hz) S_0 = 0.1496 > 0, well-conditioned.
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pihyst/runtime/driver.hpp"
+
+namespace pihyst::runtime {
+
+enum class FaultKind : std::uint8_t {
+  none,
+  sensor_dropout,  // read() returns no_data
+  nan_reading,     // read() returns a NaN position
+  stuck_dac,       // the D/A keeps its code; write() reports readback_mismatch
+  late_samples,    // readings arrive late_by_s old
+  driver_error,    // read() and write() return error
+};
+
+const char* fault_kind_name(FaultKind k) noexcept;
+
+struct FaultInjection {
+  FaultKind kind = FaultKind::none;
+  double start_s = 0.0;     // plant time after activate()
+  double duration_s = 0.0;  // 0: until the end
+  double late_by_s = 0.0;   // late_samples: age of the readings (< 64 periods)
+};
+
+struct SimPlantConfig {
+  std::uint64_t seed = 1;
+  // D/A
+  int dac_bits = 16;
+  double dac_min_v = 0.0;
+  double dac_max_v = 10.0;
+  // amplifier
+  double amplifier_gain = 10.0;
+  double amplifier_min_v = 0.0;
+  double amplifier_max_v = 100.0;
+  // rate-dependent PI + dead zone (input in D/A volts = amplifier output / gain)
+  std::vector<double> play_thresholds;  // empty: the defaults below
+  std::vector<double> weight_alpha;
+  std::vector<double> weight_beta;      // per V/s
+  std::vector<double> dz_thresholds;
+  std::vector<double> dz_weights;
+  double velocity_filter_s = 0.002;     // first-order low-pass of |dx/dt|
+  // optional second-order dynamics
+  bool dynamics = false;
+  double natural_frequency_hz = 3000.0;
+  double damping_ratio = 0.3;
+  // interferometer and A/D
+  double sensor_resolution_um = 0.08;
+  double sensor_noise_um = 0.02;        // standard deviation, before quantisation
+  int adc_bits = 16;
+  double sensor_min_um = -5.0;          // A/D range mapped to displacement
+  double sensor_max_um = 25.0;
+  FaultInjection fault{};
+
+  // The shipped defaults (see the header comment).
+  static SimPlantConfig defaults();
+  // Throws DriverError naming the field and the value.
+  void validate() const;
+};
+
+class SimPlant final : public IoDriver {
+ public:
+  explicit SimPlant(SimPlantConfig cfg);
+
+  void configure(double period_s) override;
+  void activate() override;
+  void deactivate() override;
+
+  [[nodiscard]] IoStatus read(std::int64_t now_ns, Reading& out) noexcept override;
+  [[nodiscard]] IoStatus write(const Command& cmd) noexcept override;
+  [[nodiscard]] IoStatus disable_output() noexcept override;
+  OutputRange output_range() const noexcept override { return {cfg_.dac_min_v, cfg_.dac_max_v}; }
+  const char* name() const noexcept override { return "sim"; }
+
+  // Inspection (tests, tools).
+  const SimPlantConfig& config() const noexcept { return cfg_; }
+  std::uint32_t dac_code() const noexcept { return dac_code_; }
+  double dac_voltage() const noexcept;       // what the D/A outputs now
+  double amplifier_output_v() const noexcept { return amp_v_; }
+  bool amplifier_enabled() const noexcept { return amp_enabled_; }
+  double true_position_um() const noexcept { return z_; }  // before the sensor
+  double filtered_velocity() const noexcept { return v_filt_; }
+  std::uint64_t steps() const noexcept { return steps_; }
+  // Cumulative weight sums S_k of the plant at input velocity v (V/s).
+  std::vector<double> cumulative_weights_at(double v) const;
+  // The D/A code a voltage is written as (round to nearest, clamped).
+  std::uint32_t code_for(double volts) const noexcept;
+
+ private:
+  bool fault_active() const noexcept;
+  void advance() noexcept;  // one period with the held D/A value
+  double gaussian() noexcept;
+  std::uint64_t next_u64() noexcept;
+
+  static constexpr std::size_t history = 64;
+  SimPlantConfig cfg_;
+  double period_s_ = 1e-4;
+  bool configured_ = false;
+  bool active_ = false;
+  std::uint32_t dac_max_code_ = 65535;
+  std::uint32_t dac_code_ = 0;
+  std::uint32_t stuck_code_ = 0;
+  bool stuck_latched_ = false;
+  bool amp_enabled_ = true;
+  double amp_v_ = 0.0;
+  double x_prev_ = 0.0;
+  double v_filt_ = 0.0;
+  std::vector<double> play_state_;
+  double z_ = 0.0, z_dot_ = 0.0;
+  double phi_[2][2] = {{1, 0}, {0, 1}};  // dynamics: ZOH transition over one period
+  std::array<double, history> z_history_{};
+  std::uint64_t steps_ = 0;
+  std::array<std::uint64_t, 4> rng_{};
+  bool have_spare_ = false;
+  double spare_ = 0.0;
+};
+
+}  // namespace pihyst::runtime

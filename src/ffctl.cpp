@@ -1,0 +1,82 @@
+#include "pihyst/runtime/ffctl.hpp"
+
+#include <chrono>
+#include <utility>
+
+namespace pihyst::runtime {
+
+FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
+  driver_ = std::make_unique<SimPlant>(cfg_.sim);
+  comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path);
+  loop_ = std::make_unique<FeedforwardLoop>(cfg_.loop, *driver_, *comp_, Trajectory(cfg_.trajectory));
+  if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
+    pub_ = std::make_unique<TracePublisher>(cfg_.lcm, *loop_);
+}
+
+FfctlRunner::~FfctlRunner() {
+  if (!finished_) {
+    try {
+      request_stop();
+      (void)finish();
+    } catch (...) {
+    }
+  }
+}
+
+void FfctlRunner::start() {
+  if (pub_) pub_->start();
+  else drain_ = std::thread([this] { discard_traces(); });
+  loop_->start();
+}
+
+void FfctlRunner::discard_traces() {
+  TraceSample buf[256];
+  while (!drain_stop_.load(std::memory_order_acquire)) {
+    if (loop_->traces().pop(buf, 256) == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  while (loop_->traces().pop(buf, 256) > 0) {
+  }
+}
+
+void FfctlRunner::request_stop() noexcept { loop_->request_stop(); }
+
+bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
+
+bool FfctlRunner::change_trajectory(const TrajectorySpec& spec) { return loop_->submit_trajectory(Trajectory(spec)); }
+
+FfctlSummary FfctlRunner::finish() {
+  loop_->wait();
+  if (pub_) pub_->finish();
+  if (drain_.joinable()) {
+    drain_stop_.store(true);
+    drain_.join();
+  }
+  finished_ = true;
+  const LoopStats st = loop_->stats();
+  FfctlSummary s;
+  s.samples = st.samples;
+  s.tracking_samples = st.tracking_samples;
+  s.overruns = st.overruns;
+  s.rmse_um = st.rmse_um;
+  s.max_error_um = st.max_error_um;
+  s.latency_p50_us = loop_->latency().percentile_us(0.5);
+  s.latency_p99_us = loop_->latency().percentile_us(0.99);
+  s.latency_p999_us = loop_->latency().percentile_us(0.999);
+  s.latency_max_us = loop_->latency().max_us();
+  s.compute_p50_us = loop_->compute_time().percentile_us(0.5);
+  s.compute_p99_us = loop_->compute_time().percentile_us(0.99);
+  s.compute_max_us = loop_->compute_time().max_us();
+  s.trace_published = pub_ ? pub_->published() : 0;
+  s.trace_dropped = st.trace_dropped + (pub_ ? pub_->publish_failures() : 0);
+  s.faults = st.faults;
+  for (std::size_t i = 0; i < st.fault_events.size() && i < st.faults; ++i) s.fault_events.push_back(st.fault_events[i]);
+  s.slew_limited = st.slew_limited;
+  s.clamped = st.clamped;
+  s.commands_accepted = pub_ ? pub_->commands_accepted() : 0;
+  s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
+  s.final_state = loop_state_name(st.final_state);
+  s.period_s = loop_->period_s();
+  return s;
+}
+
+}  // namespace pihyst::runtime

@@ -1,0 +1,278 @@
+#include "pihyst/runtime/lcm_publisher.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <stdexcept>
+
+#include <lcm/lcm-cpp.hpp>
+#include <pihyst_lcm/command_t.hpp>
+#include <pihyst_lcm/loop_status_t.hpp>
+#include <pihyst_lcm/trace_batch_t.hpp>
+
+namespace pihyst::runtime {
+namespace {
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+std::int64_t utime_now() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+bool valid_channel(const std::string& c) {
+  if (c.empty() || c.size() > 63) return false;
+  for (char ch : c)
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' || ch == '/' || ch == '.')) return false;
+  return true;
+}
+
+}  // namespace
+
+void LcmConfig::validate() const {
+  if (!url.empty() && url.rfind("udpm://", 0) != 0 && url.rfind("memq://", 0) != 0 && url.rfind("file://", 0) != 0 &&
+      url.rfind("tcpq://", 0) != 0)
+    throw std::invalid_argument("lcm.url = \"" + url + "\": must start with udpm://, memq://, tcpq:// or file://");
+  for (auto [name, v] : {std::pair<const char*, const std::string*>{"lcm.trace_channel", &trace_channel},
+                         {"lcm.status_channel", &status_channel},
+                         {"lcm.command_channel", &command_channel}})
+    if (!valid_channel(*v))
+      throw std::invalid_argument(std::string(name) + " = \"" + *v +
+                                  "\": must be 1-63 characters of letters, digits, _ - / .");
+  if (batch_size < 1 || batch_size > 10000)
+    throw std::invalid_argument("lcm.batch_size = " + std::to_string(batch_size) + ": must be an integer in [1, 10000]");
+  if (!(std::isfinite(status_period_s) && status_period_s >= 0.01 && status_period_s <= 3600))
+    throw std::invalid_argument("lcm.status_period_s = " + fmt(status_period_s) + ": must be a number in [0.01, 3600]");
+  if (commands && url.empty())
+    throw std::invalid_argument("lcm.commands = true: needs lcm.url (commands arrive on the live bus)");
+}
+
+std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out) {
+  if (c.action == "arm" || c.action == "disarm") return "";
+  if (c.action != "trajectory")
+    return "command.action = \"" + c.action + "\": must be \"arm\", \"disarm\" or \"trajectory\"";
+  TrajectorySpec s;
+  if (c.kind == "triangle") {
+    s.kind = TrajectoryKind::triangle;
+    s.triangle.frequency_hz = c.frequency_hz;
+    s.triangle.z_min_um = c.z_min_um;
+    s.triangle.z_max_um = c.z_max_um;
+  } else if (c.kind == "ramps") {
+    s.kind = TrajectoryKind::ramps;
+    if (c.seed < 0) return "command.seed = " + std::to_string(c.seed) + ": must be >= 0";
+    s.ramps.seed = static_cast<std::uint64_t>(c.seed);
+    s.ramps.z_min_um = c.z_min_um;
+    s.ramps.z_max_um = c.z_max_um;
+    s.ramps.velocity_min_um_s = c.velocity_min_um_s;
+    s.ramps.velocity_max_um_s = c.velocity_max_um_s;
+    s.ramps.min_swing_um = std::min(1.0, 0.25 * (c.z_max_um - c.z_min_um));
+  } else if (c.kind == "sines") {
+    s.kind = TrajectoryKind::sines;
+    if (c.n_components < 1 || c.n_components > static_cast<int>(SinesSpec::max_components))
+      return "command.n_components = " + std::to_string(c.n_components) + ": must be in [1, " +
+             std::to_string(SinesSpec::max_components) + "]";
+    s.sines.offset_um = c.offset_um;
+    s.sines.amplitudes_um = c.amplitudes_um;
+    s.sines.frequencies_hz = c.frequencies_hz;
+    s.sines.phases_rad = c.phases_rad;
+  } else {
+    return "command.kind = \"" + c.kind + "\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)";
+  }
+  try {
+    s.validate();
+  } catch (const std::invalid_argument& e) {
+    std::string m = e.what();
+    if (m.rfind("trajectory.", 0) == 0) m = "command." + m.substr(11);
+    return m;
+  }
+  if (out) *out = std::move(s);
+  return "";
+}
+
+TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std::move(cfg)), loop_(loop) {
+  cfg_.validate();
+  batch_.resize(static_cast<std::size_t>(cfg_.batch_size));
+  if (!cfg_.url.empty()) {
+    live_ = std::make_unique<lcm::LCM>(cfg_.url);
+    if (!live_->good())
+      throw std::runtime_error("lcm.url = \"" + cfg_.url +
+                               "\": LCM could not open it (for udpm://, a multicast route is needed; "
+                               "see README, 'LCM')");
+  }
+  if (!cfg_.log_file.empty()) {
+    namespace fs = std::filesystem;
+    const fs::path p = fs::absolute(cfg_.log_file);
+    if (p.has_parent_path() && !fs::is_directory(p.parent_path()))
+      throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": directory " + p.parent_path().string() +
+                               " does not exist");
+    log_ = std::make_unique<lcm::LCM>("file://" + p.string() + "?mode=w");
+    if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
+  }
+  if (cfg_.commands && live_) {
+    live_->subscribeFunction<pihyst_lcm::command_t, TracePublisher*>(
+        cfg_.command_channel,
+        [](const lcm::ReceiveBuffer*, const std::string&, const pihyst_lcm::command_t* msg, TracePublisher* self) {
+          self->on_command(*msg);
+        },
+        this);
+  }
+}
+
+TracePublisher::~TracePublisher() {
+  if (thread_.joinable()) {
+    stop_.store(true);
+    thread_.join();
+  }
+}
+
+void TracePublisher::start() {
+  thread_ = std::thread([this] { run(); });
+}
+
+std::string TracePublisher::last_command_error() const {
+  while (err_lock_.exchange(1, std::memory_order_acquire)) std::this_thread::yield();
+  std::string s = last_cmd_error_;
+  err_lock_.store(0, std::memory_order_release);
+  return s;
+}
+
+void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
+  TrajectorySpec spec;
+  std::string err = validate_command(cmd, &spec);
+  if (err.empty()) {
+    if (cmd.action == "arm") {
+      loop_.arm();
+    } else if (cmd.action == "disarm") {
+      loop_.disarm();
+    } else {
+      try {
+        Trajectory t(spec);
+        if (!loop_.submit_trajectory(std::move(t))) err = "command.action = \"trajectory\": a previous trajectory change is still pending";
+      } catch (const std::exception& e) {
+        err = e.what();
+      }
+    }
+  }
+  if (err.empty()) {
+    cmd_ok_.fetch_add(1);
+  } else {
+    cmd_bad_.fetch_add(1);
+    while (err_lock_.exchange(1, std::memory_order_acquire)) std::this_thread::yield();
+    last_cmd_error_ = err;
+    err_lock_.store(0, std::memory_order_release);
+  }
+}
+
+void TracePublisher::publish_batch() {
+  if (fill_ == 0) return;
+  pihyst_lcm::trace_batch_t m;
+  m.utime = utime_now();
+  m.first_sample = batch_[0].index;
+  m.n = static_cast<std::int32_t>(fill_);
+  m.t_ns.resize(fill_);
+  m.desired_um.resize(fill_);
+  m.command_v.resize(fill_);
+  m.measured_um.resize(fill_);
+  m.model_um.resize(fill_);
+  m.error_um.resize(fill_);
+  m.flags.resize(fill_);
+  for (std::size_t i = 0; i < fill_; ++i) {
+    const TraceSample& s = batch_[i];
+    m.t_ns[i] = s.t_ns;
+    m.desired_um[i] = s.desired_um;
+    m.command_v[i] = s.command_v;
+    m.measured_um[i] = s.measured_um;
+    m.model_um[i] = s.model_um;
+    m.error_um[i] = s.error_um;
+    m.flags[i] = static_cast<std::int32_t>(s.flags);
+  }
+  bool ok = true;
+  if (live_ && live_->publish(cfg_.trace_channel, &m) != 0) ok = false;
+  if (log_ && log_->publish(cfg_.trace_channel, &m) != 0) ok = false;
+  (ok ? published_ : failed_).fetch_add(fill_);
+  fill_ = 0;
+}
+
+void TracePublisher::publish_status(bool final_status) {
+  pihyst_lcm::loop_status_t s;
+  s.utime = utime_now();
+  s.period_s = loop_.period_s();
+  s.samples = static_cast<std::int64_t>(loop_.samples());
+  s.overruns = static_cast<std::int64_t>(loop_.overruns());
+  const LatencyHistogram& lat = loop_.latency();
+  const LatencyHistogram& cmp = loop_.compute_time();
+  s.latency_p50_us = lat.percentile_us(0.5);
+  s.latency_p99_us = lat.percentile_us(0.99);
+  s.latency_p999_us = lat.percentile_us(0.999);
+  s.latency_max_us = lat.max_us();
+  s.compute_p50_us = cmp.percentile_us(0.5);
+  s.compute_p99_us = cmp.percentile_us(0.99);
+  s.compute_max_us = cmp.max_us();
+  const LoopState st = loop_.state();
+  s.state = static_cast<std::int8_t>(st);
+  s.state_text = loop_state_name(st);
+  s.faults = static_cast<std::int64_t>(loop_.faults());
+  s.last_fault = loop_.faults() ? fault_code_name(loop_.last_fault()) : "";
+  s.trace_published = static_cast<std::int64_t>(published_.load());
+  s.trace_dropped = static_cast<std::int64_t>(loop_.trace_dropped() + failed_.load());
+  s.commands_accepted = static_cast<std::int64_t>(cmd_ok_.load());
+  s.commands_rejected = static_cast<std::int64_t>(cmd_bad_.load());
+  s.last_command_error = last_command_error();
+  s.final = final_status ? 1 : 0;
+  if (live_) live_->publish(cfg_.status_channel, &s);
+  if (log_) log_->publish(cfg_.status_channel, &s);
+}
+
+void TracePublisher::drain(bool final_flush) {
+  SpscRing<TraceSample>& ring = loop_.traces();
+  for (;;) {
+    const std::size_t want = batch_.size() - fill_;
+    const std::size_t n = ring.pop(batch_.data() + fill_, want);
+    fill_ += n;
+    if (fill_ == batch_.size()) {
+      publish_batch();
+      continue;
+    }
+    if (n == 0 || n < want) break;
+  }
+  if (final_flush) publish_batch();
+}
+
+void TracePublisher::run() {
+  using clock = std::chrono::steady_clock;
+  const auto status_period = std::chrono::duration<double>(cfg_.status_period_s);
+  auto next_status = clock::now();
+  while (!stop_.load(std::memory_order_acquire)) {
+    drain(false);
+    if (clock::now() >= next_status) {
+      publish_status(false);
+      next_status += std::chrono::duration_cast<clock::duration>(status_period);
+    }
+    if (live_) {
+      // dispatches commands and memq deliveries; at most 2 ms
+      live_->handleTimeout(2);
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+}
+
+void TracePublisher::finish() {
+  if (thread_.joinable()) {
+    stop_.store(true, std::memory_order_release);
+    thread_.join();
+  }
+  drain(true);
+  publish_status(true);
+  if (live_)
+    while (live_->handleTimeout(0) > 0) {
+    }
+  log_.reset();  // closes the log file
+}
+
+}  // namespace pihyst::runtime

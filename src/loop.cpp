@@ -1,0 +1,398 @@
+#include "pihyst/runtime/loop.hpp"
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/prctl.h>
+#include <sys/mman.h>
+#include <time.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+namespace pihyst::runtime {
+namespace {
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
+  throw std::invalid_argument(field + " = " + fmt(value) + ": " + why);
+}
+
+std::int64_t now_ns() noexcept {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+timespec to_timespec(std::int64_t ns) noexcept {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(ns / 1000000000);
+  ts.tv_nsec = static_cast<long>(ns % 1000000000);
+  return ts;
+}
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+}  // namespace
+
+const char* loop_state_name(LoopState s) noexcept {
+  switch (s) {
+    case LoopState::running: return "running";
+    case LoopState::disarmed: return "disarmed";
+    case LoopState::faulted: return "faulted";
+    case LoopState::stopping: return "stopping";
+    case LoopState::stopped: return "stopped";
+  }
+  return "unknown";
+}
+
+const char* fault_code_name(FaultCode c) noexcept {
+  switch (c) {
+    case FaultCode::none: return "none";
+    case FaultCode::setpoint_not_finite: return "setpoint_not_finite";
+    case FaultCode::command_not_finite: return "command_not_finite";
+    case FaultCode::reading_not_finite: return "reading_not_finite";
+    case FaultCode::sensor_timeout: return "sensor_timeout";
+    case FaultCode::read_error: return "read_error";
+    case FaultCode::write_error: return "write_error";
+    case FaultCode::dac_readback_mismatch: return "dac_readback_mismatch";
+  }
+  return "unknown";
+}
+
+void LoopConfig::validate(const OutputRange& range) const {
+  if (!(std::isfinite(rate_hz) && rate_hz >= 1.0 && rate_hz <= 100000.0))
+    bad("loop.rate_hz", rate_hz, "must be a number in [1, 100000]");
+  if (priority < 1 || priority > 99) bad("loop.priority", priority, "must be an integer in [1, 99] (SCHED_FIFO)");
+  if (cpu < -1 || cpu >= CPU_SETSIZE) bad("loop.cpu", cpu, "must be -1 (any) or a CPU number");
+  if (ring_capacity < 1024 || (ring_capacity & (ring_capacity - 1)) != 0 || ring_capacity > (1u << 24))
+    bad("lcm.ring_capacity", static_cast<double>(ring_capacity), "must be a power of two in [1024, 16777216]");
+  const SafetyConfig& s = safety;
+  if (!(std::isfinite(s.output_min_v) && s.output_min_v >= range.min_v))
+    bad("safety.output_min_v", s.output_min_v, "must be finite and >= the D/A minimum " + fmt(range.min_v) + " V");
+  if (!(std::isfinite(s.output_max_v) && s.output_max_v <= range.max_v && s.output_max_v > s.output_min_v))
+    bad("safety.output_max_v", s.output_max_v,
+        "must be finite, > safety.output_min_v and <= the D/A maximum " + fmt(range.max_v) + " V");
+  if (!(std::isfinite(s.safe_output_v) && s.safe_output_v >= s.output_min_v && s.safe_output_v <= s.output_max_v))
+    bad("safety.safe_output_v", s.safe_output_v, "must lie in [safety.output_min_v, safety.output_max_v]");
+  if (!(std::isfinite(s.slew_rate_v_per_s) && s.slew_rate_v_per_s > 0))
+    bad("safety.slew_rate_v_per_s", s.slew_rate_v_per_s, "must be a finite number > 0");
+  if (!(std::isfinite(s.ramp_rate_v_per_s) && s.ramp_rate_v_per_s > 0 && s.ramp_rate_v_per_s <= s.slew_rate_v_per_s))
+    bad("safety.ramp_rate_v_per_s", s.ramp_rate_v_per_s, "must be finite, > 0 and <= safety.slew_rate_v_per_s");
+  if (!(std::isfinite(s.sensor_timeout_s) && s.sensor_timeout_s >= 0 && s.sensor_timeout_s <= 1.0))
+    bad("safety.sensor_timeout_s", s.sensor_timeout_s, "must be a number in [0, 1] s");
+}
+
+FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator& comp, Trajectory initial)
+    : cfg_(std::move(cfg)),
+      driver_(driver),
+      comp_(comp),
+      period_s_(1.0 / cfg_.rate_hz),
+      period_ns_(static_cast<std::int64_t>(std::llround(1e9 / cfg_.rate_hz))),
+      ring_(cfg_.ring_capacity) {
+  cfg_.validate(driver_.output_range());
+  period_s_ = static_cast<double>(period_ns_) * 1e-9;
+  traj_[0] = std::move(initial);
+}
+
+FeedforwardLoop::~FeedforwardLoop() {
+  if (thread_.joinable()) {
+    request_stop();
+    thread_.join();
+    try {
+      driver_.deactivate();
+    } catch (...) {
+    }
+  }
+}
+
+void FeedforwardLoop::start() {
+  if (thread_.joinable()) throw std::logic_error("FeedforwardLoop::start() called twice");
+  driver_.configure(period_s_);
+  driver_.activate();
+  command_v_ = cfg_.safety.safe_output_v;
+  state_.store(cfg_.start_armed ? LoopState::running : LoopState::disarmed, std::memory_order_release);
+  setup_.store(0);
+  thread_ = std::thread([this] { run(); });
+  while (setup_.load(std::memory_order_acquire) == 0) std::this_thread::yield();
+  if (setup_.load() < 0) {
+    thread_.join();
+    driver_.deactivate();
+    throw std::runtime_error(setup_error_);
+  }
+}
+
+void FeedforwardLoop::request_stop() noexcept { stop_request_.store(true, std::memory_order_release); }
+
+void FeedforwardLoop::wait() {
+  if (thread_.joinable()) {
+    thread_.join();
+    driver_.deactivate();
+  }
+}
+
+bool FeedforwardLoop::trajectory_pending() const noexcept {
+  return traj_requested_.load(std::memory_order_acquire) != traj_active_.load(std::memory_order_acquire);
+}
+
+bool FeedforwardLoop::submit_trajectory(Trajectory&& next) {
+  const int active = traj_active_.load(std::memory_order_acquire);
+  if (traj_requested_.load(std::memory_order_acquire) != active) return false;
+  const int slot = 1 - active;
+  traj_[static_cast<std::size_t>(slot)] = std::move(next);
+  traj_requested_.store(slot, std::memory_order_release);
+  return true;
+}
+
+LoopStats FeedforwardLoop::stats() const {
+  LoopStats s;
+  s.samples = samples();
+  s.overruns = overruns();
+  s.faults = faults();
+  s.trace_dropped = trace_dropped();
+  s.final_state = state();
+  if (!thread_.joinable()) {
+    s.tracking_samples = tracking_;
+    s.rmse_um = tracking_ ? std::sqrt(sum_sq_ / static_cast<double>(tracking_)) : 0.0;
+    s.max_error_um = max_err_;
+    s.slew_limited = slew_limited_;
+    s.clamped = clamped_;
+    s.fault_events = events_;
+  }
+  return s;
+}
+
+void FeedforwardLoop::run() noexcept {
+  // Real-time set-up in the thread itself, before the first deadline.
+  std::string err;
+  if (cfg_.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(cfg_.cpu, &set);
+    if (int e = pthread_setaffinity_np(pthread_self(), sizeof set, &set))
+      err = "loop.cpu = " + std::to_string(cfg_.cpu) + ": pthread_setaffinity_np failed: " + std::strerror(e);
+  }
+  if (err.empty() && cfg_.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    err = std::string("loop.lock_memory = true: mlockall failed: ") + std::strerror(errno) +
+          " (needs CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK)";
+  if (err.empty() && cfg_.realtime) {
+    sched_param sp{};
+    sp.sched_priority = cfg_.priority;
+    if (int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp))
+      err = "loop.realtime = true: SCHED_FIFO priority " + std::to_string(cfg_.priority) +
+            " refused: " + std::strerror(e) + " (needs CAP_SYS_NICE or an rtprio limit)";
+  }
+  if (!err.empty()) {
+    setup_error_ = err;
+    setup_.store(-1, std::memory_order_release);
+    return;
+  }
+  // 1 ns timer slack (the default 50 µs would add itself to every wake-up).
+  (void)prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+  {  // pre-fault the stack the loop will use
+    volatile unsigned char stack[64 * 1024];
+    for (std::size_t i = 0; i < sizeof stack; i += 4096) stack[i] = 0;
+  }
+  setup_.store(1, std::memory_order_release);
+
+  std::int64_t deadline = now_ns() + period_ns_;
+  last_good_reading_ns_ = deadline;
+  for (;;) {
+    const timespec ts = to_timespec(deadline);
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+    const std::int64_t wake = now_ns();
+    latency_.record(wake - deadline);
+    iterate(deadline, wake);
+    const std::int64_t end = now_ns();
+    compute_.record(end - wake);
+    const std::int64_t next = deadline + period_ns_;
+    if (end > next) {
+      overruns_.store(overruns_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+      pending_flags_ |= trace_overrun;
+    }
+    deadline = next;
+    if (state_.load(std::memory_order_relaxed) == LoopState::stopped) break;
+  }
+}
+
+void FeedforwardLoop::raise(FaultCode c) noexcept {
+  if (cur_state_ == LoopState::faulted) return;
+  const std::uint64_t n = faults_.load(std::memory_order_relaxed);
+  if (n < events_.size()) events_[n] = FaultEvent{c, index_};
+  faults_.store(n + 1, std::memory_order_relaxed);
+  last_fault_.store(c, std::memory_order_relaxed);
+  cur_flags_ |= trace_fault_event;
+  cur_state_ = LoopState::faulted;
+}
+
+void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noexcept {
+  const SafetyConfig& sc = cfg_.safety;
+  cur_flags_ = pending_flags_;
+  pending_flags_ = 0;
+  cur_state_ = state_.load(std::memory_order_relaxed);
+
+  // Requests from other threads.
+  if (cfg_.max_samples != 0 && static_cast<std::uint64_t>(index_) >= cfg_.max_samples) stop_request_.store(true);
+  const bool stop = stop_request_.load(std::memory_order_acquire);
+  if (disarm_request_.exchange(false, std::memory_order_acq_rel) && cur_state_ == LoopState::running)
+    cur_state_ = LoopState::disarmed;
+  if (arm_request_.exchange(false, std::memory_order_acq_rel) && !stop && !output_disabled_ &&
+      (cur_state_ == LoopState::disarmed || cur_state_ == LoopState::faulted)) {
+    comp_.reset();
+    traj_[static_cast<std::size_t>(traj_active_.load(std::memory_order_relaxed))].restart();
+    traj_start_index_ = index_;
+    have_next_ = false;
+    cur_state_ = LoopState::running;
+  }
+  if (stop && (cur_state_ == LoopState::running || cur_state_ == LoopState::disarmed)) cur_state_ = LoopState::stopping;
+  const int requested = traj_requested_.load(std::memory_order_acquire);
+  int active = traj_active_.load(std::memory_order_relaxed);
+  if (requested != active) {
+    active = requested;
+    traj_[static_cast<std::size_t>(active)].restart();
+    traj_active_.store(active, std::memory_order_release);
+    traj_start_index_ = index_;
+    cur_flags_ |= trace_trajectory_switch;
+  }
+  Trajectory& traj = traj_[static_cast<std::size_t>(active)];
+
+  // Sensor.
+  const std::int64_t timeout_ns = static_cast<std::int64_t>(std::llround(sc.sensor_timeout_s * 1e9));
+  double measured = kNaN;
+  Reading rd;
+  const IoStatus rs = driver_.read(deadline, rd);
+  if (rs == IoStatus::ok) {
+    if (!std::isfinite(rd.position_um)) {
+      raise(FaultCode::reading_not_finite);
+    } else {
+      if (rd.t_ns < deadline) cur_flags_ |= trace_late_reading;
+      if (rd.flags & reading_saturated) cur_flags_ |= trace_saturated_reading;
+      if (deadline - rd.t_ns <= timeout_ns) {
+        measured = rd.position_um;
+        if (rd.t_ns > last_good_reading_ns_) last_good_reading_ns_ = rd.t_ns;
+      }
+    }
+  } else if (rs != IoStatus::no_data) {
+    raise(FaultCode::read_error);
+  }
+  if (std::isnan(measured)) cur_flags_ |= trace_no_reading;
+  if (deadline - last_good_reading_ns_ > timeout_ns) raise(FaultCode::sensor_timeout);
+
+  // Set-points: the one the previous command aimed at (now) and the next one.
+  const double t_now = static_cast<double>(index_ - traj_start_index_) * period_s_;
+  const double desired = have_next_ ? desired_next_ : traj.at(t_now).z_um;
+  const Setpoint next = traj.at(t_now + period_s_);
+  desired_next_ = next.z_um;
+  have_next_ = true;
+
+  // Command.
+  double x = command_v_;
+  double model_next = model_um_;
+  if (cur_state_ == LoopState::running) {
+    if (!std::isfinite(next.z_um)) {
+      cur_flags_ |= trace_setpoint_rejected;
+      raise(FaultCode::setpoint_not_finite);
+    } else {
+      const StepResult<double> r = comp_.step(next.z_um);
+      if (r.flags & step_rejected) {
+        cur_flags_ |= trace_setpoint_rejected;
+        raise(FaultCode::setpoint_not_finite);
+      } else if (!std::isfinite(r.x)) {
+        raise(FaultCode::command_not_finite);
+      } else {
+        x = r.x;
+        model_next = r.z_model;
+        if (r.flags & step_clamped_low) cur_flags_ |= trace_clamped_low;
+        if (r.flags & step_clamped_high) cur_flags_ |= trace_clamped_high;
+        const double max_step = sc.slew_rate_v_per_s * period_s_;
+        if (x > command_v_ + max_step) {
+          x = command_v_ + max_step;
+          cur_flags_ |= trace_slew_limited;
+        } else if (x < command_v_ - max_step) {
+          x = command_v_ - max_step;
+          cur_flags_ |= trace_slew_limited;
+        }
+      }
+    }
+  }
+  bool reached_safe = false;
+  if (cur_state_ == LoopState::stopping || cur_state_ == LoopState::disarmed) {
+    const double max_step = sc.ramp_rate_v_per_s * period_s_;
+    const double d = sc.safe_output_v - command_v_;
+    x = std::fabs(d) <= max_step ? sc.safe_output_v : command_v_ + (d > 0 ? max_step : -max_step);
+    reached_safe = x == sc.safe_output_v;
+  }
+  if (cur_state_ == LoopState::faulted) x = sc.safe_output_v;
+  if (x < sc.output_min_v) {
+    x = sc.output_min_v;
+    cur_flags_ |= trace_clamped_low;
+  } else if (x > sc.output_max_v) {
+    x = sc.output_max_v;
+    cur_flags_ |= trace_clamped_high;
+  }
+
+  // D/A.
+  if (!output_disabled_) {
+    const IoStatus ws = driver_.write(Command{deadline, x});
+    if (ws != IoStatus::ok) {
+      raise(ws == IoStatus::readback_mismatch ? FaultCode::dac_readback_mismatch : FaultCode::write_error);
+      x = sc.safe_output_v;
+      if (driver_.write(Command{deadline, x}) != IoStatus::ok) {
+        (void)driver_.disable_output();
+        output_disabled_ = true;
+      }
+    }
+  }
+  if (output_disabled_) cur_flags_ |= trace_output_disabled;
+  command_v_ = x;
+
+  // Statistics over samples whose reading answers a tracking command.
+  const bool running = cur_state_ == LoopState::running;
+  const double error = measured - desired;
+  if (running && prev_running_ && !std::isnan(measured)) {
+    cur_flags_ |= trace_tracking;
+    sum_sq_ += error * error;
+    if (std::fabs(error) > max_err_) max_err_ = std::fabs(error);
+    ++tracking_;
+  }
+  if (cur_flags_ & trace_slew_limited) ++slew_limited_;
+  if (cur_flags_ & (trace_clamped_low | trace_clamped_high)) ++clamped_;
+  prev_running_ = running;
+
+  switch (cur_state_) {
+    case LoopState::disarmed: cur_flags_ |= trace_disarmed; break;
+    case LoopState::faulted: cur_flags_ |= trace_faulted; break;
+    case LoopState::stopping: cur_flags_ |= trace_stopping; break;
+    default: break;
+  }
+  TraceSample ts;
+  ts.index = index_;
+  ts.t_ns = deadline;
+  ts.desired_um = desired;
+  ts.command_v = x;
+  ts.measured_um = measured;
+  ts.model_um = model_um_;
+  ts.error_um = error;
+  ts.flags = cur_flags_;
+  if (!ring_.push(ts)) dropped_.store(dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  model_um_ = model_next;
+
+  if (cur_state_ == LoopState::stopping && reached_safe) cur_state_ = LoopState::stopped;
+  if (stop && (cur_state_ == LoopState::faulted)) cur_state_ = LoopState::stopped;
+  ++index_;
+  samples_.store(samples_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  state_.store(cur_state_, std::memory_order_release);
+}
+
+}  // namespace pihyst::runtime

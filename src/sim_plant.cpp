@@ -1,0 +1,343 @@
+#include "pihyst/runtime/sim_plant.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "pihyst/conditioning.hpp"
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/paper.hpp"
+#include "pihyst/play_operator.hpp"
+
+namespace pihyst::runtime {
+namespace {
+
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
+  throw DriverError("backend.sim." + field + " = " + fmt(value) + ": " + why);
+}
+
+std::uint64_t splitmix64(std::uint64_t& s) noexcept {
+  std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
+
+}  // namespace
+
+const char* fault_kind_name(FaultKind k) noexcept {
+  switch (k) {
+    case FaultKind::none: return "none";
+    case FaultKind::sensor_dropout: return "sensor_dropout";
+    case FaultKind::nan_reading: return "nan_reading";
+    case FaultKind::stuck_dac: return "stuck_dac";
+    case FaultKind::late_samples: return "late_samples";
+    case FaultKind::driver_error: return "driver_error";
+  }
+  return "unknown";
+}
+
+SimPlantConfig SimPlantConfig::defaults() {
+  SimPlantConfig c;
+  const auto& r = paper::sec3d_thresholds;
+  const auto& w = paper::sec3d_weights;
+  c.play_thresholds.assign(r.begin(), r.end());
+  c.weight_alpha.assign(w.begin(), w.end());
+  c.weight_beta.assign(w.size(), 0.0);
+  // w_0(v) = 0.4 + beta_0 v reaches the paper's -1.603 at v_ref = 160 V/s; w_1 takes the
+  // opposite change so that S_1 and every later S_k stay the paper's.
+  const double v_ref = 160.0, w0_static = 0.4;
+  const double beta0 = (w[0] - w0_static) / v_ref;
+  c.weight_alpha[0] = w0_static;
+  c.weight_beta[0] = beta0;
+  c.weight_alpha[1] = w[1] + (w[0] - w0_static);
+  c.weight_beta[1] = -beta0;
+  c.dz_thresholds.assign(paper::sec3d_dz_thresholds.begin(), paper::sec3d_dz_thresholds.end());
+  c.dz_weights.assign(paper::sec3d_dz_weights.begin(), paper::sec3d_dz_weights.end());
+  return c;
+}
+
+void SimPlantConfig::validate() const {
+  auto finite_pos = [](const char* f, double v) {
+    if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0");
+  };
+  if (dac_bits < 2 || dac_bits > 24) bad("dac_bits", dac_bits, "must be an integer in [2, 24]");
+  if (adc_bits < 2 || adc_bits > 24) bad("adc_bits", adc_bits, "must be an integer in [2, 24]");
+  if (!std::isfinite(dac_min_v)) bad("dac_min_v", dac_min_v, "must be finite");
+  if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v)) bad("dac_max_v", dac_max_v, "must be finite and > dac_min_v");
+  finite_pos("amplifier_gain", amplifier_gain);
+  if (!std::isfinite(amplifier_min_v)) bad("amplifier_min_v", amplifier_min_v, "must be finite");
+  if (!(std::isfinite(amplifier_max_v) && amplifier_max_v > amplifier_min_v))
+    bad("amplifier_max_v", amplifier_max_v, "must be finite and > amplifier_min_v");
+  const std::size_t n = play_thresholds.size();
+  if (n == 0) throw DriverError("backend.sim.play_thresholds: must not be empty");
+  for (std::size_t k = 0; k < n; ++k) {
+    const double r = play_thresholds[k];
+    if (!std::isfinite(r) || (k == 0 && r != 0.0) || (k > 0 && !(r > play_thresholds[k - 1])))
+      bad("play_thresholds[" + std::to_string(k) + "]", r, "thresholds must start at 0 and strictly increase");
+  }
+  if (weight_alpha.size() != n)
+    throw DriverError("backend.sim.weight_alpha has " + std::to_string(weight_alpha.size()) + " elements, expected " +
+                      std::to_string(n) + " (one per play threshold)");
+  if (weight_beta.size() != n)
+    throw DriverError("backend.sim.weight_beta has " + std::to_string(weight_beta.size()) + " elements, expected " +
+                      std::to_string(n) + " (one per play threshold)");
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!std::isfinite(weight_alpha[k])) bad("weight_alpha[" + std::to_string(k) + "]", weight_alpha[k], "must be finite");
+    if (!std::isfinite(weight_beta[k])) bad("weight_beta[" + std::to_string(k) + "]", weight_beta[k], "must be finite");
+  }
+  const std::size_t m = dz_thresholds.size();
+  if (m == 0) throw DriverError("backend.sim.dz_thresholds: must not be empty");
+  for (std::size_t j = 0; j < m; ++j) {
+    const double d = dz_thresholds[j];
+    if (!std::isfinite(d) || (j == 0 && d != 0.0) || (j > 0 && !(d > dz_thresholds[j - 1])))
+      bad("dz_thresholds[" + std::to_string(j) + "]", d, "thresholds must start at 0 and strictly increase");
+  }
+  if (dz_weights.size() != m)
+    throw DriverError("backend.sim.dz_weights has " + std::to_string(dz_weights.size()) + " elements, expected " +
+                      std::to_string(m));
+  for (std::size_t j = 0; j < m; ++j)
+    if (!std::isfinite(dz_weights[j])) bad("dz_weights[" + std::to_string(j) + "]", dz_weights[j], "must be finite");
+  if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
+    bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
+  if (dynamics) {
+    finite_pos("natural_frequency_hz", natural_frequency_hz);
+    finite_pos("damping_ratio", damping_ratio);
+  }
+  finite_pos("sensor_resolution_um", sensor_resolution_um);
+  if (!(std::isfinite(sensor_noise_um) && sensor_noise_um >= 0))
+    bad("sensor_noise_um", sensor_noise_um, "must be finite and >= 0");
+  if (!std::isfinite(sensor_min_um)) bad("sensor_min_um", sensor_min_um, "must be finite");
+  if (!(std::isfinite(sensor_max_um) && sensor_max_um > sensor_min_um))
+    bad("sensor_max_um", sensor_max_um, "must be finite and > sensor_min_um");
+  if (!(std::isfinite(fault.start_s) && fault.start_s >= 0)) bad("fault.start_s", fault.start_s, "must be finite and >= 0");
+  if (!(std::isfinite(fault.duration_s) && fault.duration_s >= 0))
+    bad("fault.duration_s", fault.duration_s, "must be finite and >= 0 (0: until the end)");
+  if (!(std::isfinite(fault.late_by_s) && fault.late_by_s >= 0))
+    bad("fault.late_by_s", fault.late_by_s, "must be finite and >= 0");
+}
+
+SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
+
+void SimPlant::configure(double period_s) {
+  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + fmt(period_s));
+  if (cfg_.fault.kind == FaultKind::late_samples &&
+      !(cfg_.fault.late_by_s < static_cast<double>(history - 1) * period_s))
+    bad("fault.late_by_s", cfg_.fault.late_by_s,
+        "must be less than " + std::to_string(history - 1) + " loop periods (" +
+            fmt(static_cast<double>(history - 1) * period_s) + " s)");
+  period_s_ = period_s;
+  dac_max_code_ = (1u << cfg_.dac_bits) - 1u;
+  play_state_.assign(cfg_.play_thresholds.size(), 0.0);
+  if (cfg_.dynamics) {
+    // Exact zero-order-hold transition of e'' = -w^2 e - 2 zeta w e' over one period,
+    // by RK4 with 2000 sub-steps on the two basis states.
+    const double w = kTwoPi * cfg_.natural_frequency_hz, zeta = cfg_.damping_ratio;
+    const int sub = 2000;
+    const double h = period_s / sub;
+    auto f = [&](double e, double de, double& o1, double& o2) {
+      o1 = de;
+      o2 = -w * w * e - 2 * zeta * w * de;
+    };
+    for (int col = 0; col < 2; ++col) {
+      double e = col == 0 ? 1.0 : 0.0, de = col == 0 ? 0.0 : 1.0;
+      for (int i = 0; i < sub; ++i) {
+        double k1a, k1b, k2a, k2b, k3a, k3b, k4a, k4b;
+        f(e, de, k1a, k1b);
+        f(e + h / 2 * k1a, de + h / 2 * k1b, k2a, k2b);
+        f(e + h / 2 * k2a, de + h / 2 * k2b, k3a, k3b);
+        f(e + h * k3a, de + h * k3b, k4a, k4b);
+        e += h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a);
+        de += h / 6 * (k1b + 2 * k2b + 2 * k3b + k4b);
+      }
+      phi_[0][col] = e;
+      phi_[1][col] = de;
+    }
+  }
+  configured_ = true;
+}
+
+void SimPlant::activate() {
+  if (!configured_) throw DriverError("sim plant: activate() before configure()");
+  std::uint64_t s = cfg_.seed;
+  for (auto& r : rng_) r = splitmix64(s);
+  have_spare_ = false;
+  std::fill(play_state_.begin(), play_state_.end(), 0.0);
+  z_ = z_dot_ = 0.0;
+  z_history_.fill(0.0);
+  x_prev_ = 0.0;
+  v_filt_ = 0.0;
+  steps_ = 0;
+  stuck_latched_ = false;
+  amp_enabled_ = true;
+  dac_code_ = code_for(0.0);
+  amp_v_ = std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v);
+  x_prev_ = amp_v_ / cfg_.amplifier_gain;
+  active_ = true;
+}
+
+void SimPlant::deactivate() { active_ = false; }
+
+std::uint32_t SimPlant::code_for(double volts) const noexcept {
+  const double span = cfg_.dac_max_v - cfg_.dac_min_v;
+  const double c = std::nearbyint((volts - cfg_.dac_min_v) / span * static_cast<double>(dac_max_code_));
+  if (!(c >= 0.0)) return 0;  // also NaN
+  if (c >= static_cast<double>(dac_max_code_)) return dac_max_code_;
+  return static_cast<std::uint32_t>(c);
+}
+
+double SimPlant::dac_voltage() const noexcept {
+  return cfg_.dac_min_v + static_cast<double>(dac_code_) * (cfg_.dac_max_v - cfg_.dac_min_v) /
+                              static_cast<double>(dac_max_code_);
+}
+
+bool SimPlant::fault_active() const noexcept {
+  const FaultInjection& f = cfg_.fault;
+  if (f.kind == FaultKind::none) return false;
+  const double t = static_cast<double>(steps_) * period_s_;
+  // compare in samples to avoid round-off at the boundaries
+  const double start = std::ceil(f.start_s / period_s_ - 1e-9);
+  const double now = static_cast<double>(steps_);
+  if (now < start) return false;
+  (void)t;
+  return f.duration_s == 0.0 || now < start + std::ceil(f.duration_s / period_s_ - 1e-9);
+}
+
+std::uint64_t SimPlant::next_u64() noexcept {  // xoshiro256**
+  const std::uint64_t result = rotl(rng_[1] * 5, 7) * 9;
+  const std::uint64_t t = rng_[1] << 17;
+  rng_[2] ^= rng_[0];
+  rng_[3] ^= rng_[1];
+  rng_[1] ^= rng_[2];
+  rng_[0] ^= rng_[3];
+  rng_[2] ^= t;
+  rng_[3] = rotl(rng_[3], 45);
+  return result;
+}
+
+double SimPlant::gaussian() noexcept {  // Box-Muller, deterministic across platforms
+  if (have_spare_) {
+    have_spare_ = false;
+    return spare_;
+  }
+  double u1 = static_cast<double>(next_u64() >> 11) * 0x1.0p-53;
+  const double u2 = static_cast<double>(next_u64() >> 11) * 0x1.0p-53;
+  if (u1 < 1e-300) u1 = 1e-300;
+  const double rad = std::sqrt(-2.0 * std::log(u1));
+  spare_ = rad * std::sin(kTwoPi * u2);
+  have_spare_ = true;
+  return rad * std::cos(kTwoPi * u2);
+}
+
+void SimPlant::advance() noexcept {
+  // Amplifier output held over this period.
+  amp_v_ = amp_enabled_ ? std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v)
+                        : 0.0;
+  const double x = amp_v_ / cfg_.amplifier_gain;
+  const double v_inst = std::fabs(x - x_prev_) / period_s_;
+  x_prev_ = x;
+  const double a = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s_ / cfg_.velocity_filter_s) : 1.0;
+  v_filt_ += a * (v_inst - v_filt_);
+  double y = 0.0;
+  for (std::size_t k = 0; k < play_state_.size(); ++k) {
+    play_state_[k] = play(x, cfg_.play_thresholds[k], play_state_[k]);
+    y += (cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v_filt_) * play_state_[k];
+  }
+  double zs = 0.0;
+  for (std::size_t j = 0; j < cfg_.dz_thresholds.size(); ++j) zs += cfg_.dz_weights[j] * dead_zone(y, cfg_.dz_thresholds[j]);
+  if (cfg_.dynamics) {
+    const double e = z_ - zs;
+    const double e1 = phi_[0][0] * e + phi_[0][1] * z_dot_;
+    const double de1 = phi_[1][0] * e + phi_[1][1] * z_dot_;
+    z_ = zs + e1;
+    z_dot_ = de1;
+  } else {
+    z_ = zs;
+  }
+  ++steps_;
+  z_history_[steps_ % history] = z_;
+}
+
+IoStatus SimPlant::read(std::int64_t now_ns, Reading& out) noexcept {
+  if (!active_) return IoStatus::not_active;
+  advance();
+  const bool faulted = fault_active();
+  const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
+  if (kind == FaultKind::driver_error) return IoStatus::error;
+  if (kind == FaultKind::sensor_dropout) return IoStatus::no_data;
+  double z = z_;
+  out.t_ns = now_ns;
+  if (kind == FaultKind::late_samples) {
+    const auto lag = static_cast<std::uint64_t>(std::llround(cfg_.fault.late_by_s / period_s_));
+    z = z_history_[(steps_ - std::min<std::uint64_t>(lag, steps_)) % history];
+    out.t_ns = now_ns - static_cast<std::int64_t>(std::llround(cfg_.fault.late_by_s * 1e9));
+  }
+  // interferometer: noise, then its resolution
+  const double res = cfg_.sensor_resolution_um;
+  double m = z + (cfg_.sensor_noise_um > 0 ? cfg_.sensor_noise_um * gaussian() : 0.0);
+  m = std::nearbyint(m / res) * res;
+  // A/D over [sensor_min_um, sensor_max_um]
+  const double adc_max = static_cast<double>((1u << cfg_.adc_bits) - 1u);
+  const double span = cfg_.sensor_max_um - cfg_.sensor_min_um;
+  double code = std::nearbyint((m - cfg_.sensor_min_um) / span * adc_max);
+  out.flags = reading_ok;
+  if (code <= 0.0) {
+    code = 0.0;
+    out.flags |= reading_saturated;
+  } else if (code >= adc_max) {
+    code = adc_max;
+    out.flags |= reading_saturated;
+  }
+  out.position_um = cfg_.sensor_min_um + code * span / adc_max;
+  if (kind == FaultKind::nan_reading) out.position_um = std::numeric_limits<double>::quiet_NaN();
+  return IoStatus::ok;
+}
+
+IoStatus SimPlant::write(const Command& cmd) noexcept {
+  if (!active_) return IoStatus::not_active;
+  const bool faulted = fault_active();
+  const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
+  if (kind == FaultKind::driver_error) return IoStatus::error;
+  const std::uint32_t want = code_for(cmd.volts);
+  if (kind == FaultKind::stuck_dac) {
+    if (!stuck_latched_) {
+      stuck_code_ = dac_code_;
+      stuck_latched_ = true;
+    }
+    dac_code_ = stuck_code_;
+    return want == stuck_code_ ? IoStatus::ok : IoStatus::readback_mismatch;
+  }
+  stuck_latched_ = false;
+  dac_code_ = want;
+  return IoStatus::ok;
+}
+
+IoStatus SimPlant::disable_output() noexcept {
+  if (!active_) return IoStatus::not_active;
+  amp_enabled_ = false;
+  amp_v_ = 0.0;
+  return IoStatus::ok;
+}
+
+std::vector<double> SimPlant::cumulative_weights_at(double v) const {
+  std::vector<double> s;
+  double acc = 0.0;
+  for (std::size_t k = 0; k < cfg_.weight_alpha.size(); ++k) {
+    acc += cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v;
+    s.push_back(acc);
+  }
+  return s;
+}
+
+}  // namespace pihyst::runtime

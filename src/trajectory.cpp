@@ -1,0 +1,313 @@
+#include "pihyst/runtime/trajectory.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "pihyst/runtime/csv.hpp"
+
+namespace pihyst::runtime {
+namespace {
+
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
+  throw std::invalid_argument("trajectory." + field + " = " + fmt(value) + ": " + why);
+}
+
+void finite(const std::string& f, double v) {
+  if (!std::isfinite(v)) bad(f, v, "must be a finite number");
+}
+void positive(const std::string& f, double v) {
+  if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0");
+}
+
+}  // namespace
+
+const char* trajectory_kind_name(TrajectoryKind k) noexcept {
+  switch (k) {
+    case TrajectoryKind::triangle: return "triangle";
+    case TrajectoryKind::ramps: return "ramps";
+    case TrajectoryKind::sines: return "sines";
+    case TrajectoryKind::csv: return "csv";
+  }
+  return "unknown";
+}
+
+void TrajectorySpec::validate() const {
+  switch (kind) {
+    case TrajectoryKind::triangle:
+      positive("frequency_hz", triangle.frequency_hz);
+      finite("z_min_um", triangle.z_min_um);
+      finite("z_max_um", triangle.z_max_um);
+      if (!(triangle.z_max_um > triangle.z_min_um)) bad("z_max_um", triangle.z_max_um, "must be > z_min_um");
+      break;
+    case TrajectoryKind::ramps:
+      finite("z_min_um", ramps.z_min_um);
+      finite("z_max_um", ramps.z_max_um);
+      if (!(ramps.z_max_um > ramps.z_min_um)) bad("z_max_um", ramps.z_max_um, "must be > z_min_um");
+      positive("velocity_min_um_s", ramps.velocity_min_um_s);
+      positive("velocity_max_um_s", ramps.velocity_max_um_s);
+      if (ramps.velocity_max_um_s < ramps.velocity_min_um_s)
+        bad("velocity_max_um_s", ramps.velocity_max_um_s, "must be >= velocity_min_um_s");
+      positive("min_swing_um", ramps.min_swing_um);
+      if (!(ramps.min_swing_um <= 0.5 * (ramps.z_max_um - ramps.z_min_um)))
+        bad("min_swing_um", ramps.min_swing_um, "must be <= half of z_max_um - z_min_um");
+      break;
+    case TrajectoryKind::sines: {
+      finite("offset_um", sines.offset_um);
+      const std::size_t n = sines.amplitudes_um.size();
+      if (n == 0) throw std::invalid_argument("trajectory.amplitudes_um: must not be empty");
+      if (n > SinesSpec::max_components)
+        throw std::invalid_argument("trajectory.amplitudes_um has " + std::to_string(n) + " elements, at most " +
+                                    std::to_string(SinesSpec::max_components) + " allowed");
+      if (sines.frequencies_hz.size() != n)
+        throw std::invalid_argument("trajectory.frequencies_hz has " + std::to_string(sines.frequencies_hz.size()) +
+                                    " elements, expected " + std::to_string(n) + " (one per amplitude)");
+      if (!sines.phases_rad.empty() && sines.phases_rad.size() != n)
+        throw std::invalid_argument("trajectory.phases_rad has " + std::to_string(sines.phases_rad.size()) +
+                                    " elements, expected " + std::to_string(n) + " (one per amplitude) or none");
+      for (std::size_t i = 0; i < n; ++i) {
+        finite("amplitudes_um[" + std::to_string(i) + "]", sines.amplitudes_um[i]);
+        positive("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i]);
+        if (!sines.phases_rad.empty()) finite("phases_rad[" + std::to_string(i) + "]", sines.phases_rad[i]);
+      }
+      break;
+    }
+    case TrajectoryKind::csv:
+      if (csv.t.size() < 2)
+        throw std::invalid_argument("trajectory.file '" + csv.file + "': needs at least 2 rows of t,z, has " +
+                                    std::to_string(csv.t.size()));
+      if (csv.z.size() != csv.t.size()) throw std::invalid_argument("trajectory.file '" + csv.file + "': t and z differ in length");
+      if (!(csv.t[0] >= 0)) bad("file t[0]", csv.t[0], "the first time must be >= 0");
+      for (std::size_t i = 0; i < csv.t.size(); ++i) {
+        finite("file t[" + std::to_string(i) + "]", csv.t[i]);
+        finite("file z[" + std::to_string(i) + "]", csv.z[i]);
+        if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad("file t[" + std::to_string(i) + "]", csv.t[i], "time must strictly increase");
+      }
+      break;
+  }
+}
+
+std::string TrajectorySpec::describe() const {
+  switch (kind) {
+    case TrajectoryKind::triangle:
+      return "triangle " + fmt(triangle.frequency_hz) + " Hz, " + fmt(triangle.z_min_um) + ".." + fmt(triangle.z_max_um) + " um";
+    case TrajectoryKind::ramps:
+      return "ramps seed " + std::to_string(ramps.seed) + ", " + fmt(ramps.z_min_um) + ".." + fmt(ramps.z_max_um) + " um, " +
+             fmt(ramps.velocity_min_um_s) + ".." + fmt(ramps.velocity_max_um_s) + " um/s";
+    case TrajectoryKind::sines: return "sum of " + std::to_string(sines.amplitudes_um.size()) + " sinusoids";
+    case TrajectoryKind::csv: return "csv " + csv.file + " (" + std::to_string(csv.t.size()) + " rows)";
+  }
+  return "?";
+}
+
+void load_csv_trajectory(CsvSpec& spec) {
+  const io::CsvTable table = io::read_csv(spec.file, {"t", "z"});
+  io::require_increasing_time(table, spec.file, "t");
+  spec.t = table.column("t");
+  spec.z = table.column("z");
+}
+
+Trajectory::Trajectory() {
+  spec_.triangle.z_min_um = spec_.triangle.z_max_um = 0.0;
+}
+
+Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)) {
+  spec_.validate();
+  if (spec_.kind == TrajectoryKind::sines) {
+    double fmax = 0, fmin = 1e300;
+    for (double f : spec_.sines.frequencies_hz) {
+      fmax = std::max(fmax, f);
+      fmin = std::min(fmin, f);
+    }
+    sine_h_ = 1.0 / (64.0 * fmax);
+    // an extremum exists within one period of the slowest component for any sum
+    // whose slowest component dominates; search up to 2 of those periods
+    sine_max_steps_ = std::min<std::size_t>(1u << 16, static_cast<std::size_t>(std::ceil(2.0 / fmin / sine_h_)) + 1);
+    if (spec_.sines.phases_rad.empty()) spec_.sines.phases_rad.assign(spec_.sines.amplitudes_um.size(), 0.0);
+  }
+  if (spec_.kind == TrajectoryKind::csv) {
+    const auto& z = spec_.csv.z;
+    const std::size_t n = z.size();
+    csv_next_ext_.assign(n, n - 1);
+    // a row is a turning point when the direction changes there (plateaus belong to
+    // the run that ends in them)
+    std::size_t next = n - 1;
+    for (std::size_t i = n - 1; i-- > 0;) {
+      if (i + 1 < n - 1) {
+        const double d1 = z[i + 1] - z[i], d2 = z[i + 2] - z[i + 1];
+        if ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) next = i + 1;
+      }
+      csv_next_ext_[i] = next;
+    }
+  }
+  restart();
+}
+
+void Trajectory::restart() noexcept {
+  rng_ = spec_.ramps.seed * 0x9E3779B97F4A7C15ull + 0x632BE59BD9B4E019ull;
+  seg_t0_ = seg_t1_ = 0.0;
+  seg_z0_ = seg_z1_ = spec_.ramps.z_min_um;
+  ramp_rise_ = false;
+  if (spec_.kind == TrajectoryKind::ramps) ramps_next_segment();
+  sine_ext_t_ = -1.0;
+  csv_i_ = 0;
+}
+
+Setpoint Trajectory::at(double t) noexcept {
+  switch (spec_.kind) {
+    case TrajectoryKind::triangle: return triangle_at(t);
+    case TrajectoryKind::ramps: return ramps_at(t);
+    case TrajectoryKind::sines: return sines_at(t);
+    case TrajectoryKind::csv: return csv_at(t);
+  }
+  return {};
+}
+
+Setpoint Trajectory::triangle_at(double t) const noexcept {
+  const TriangleSpec& s = spec_.triangle;
+  const double period = 1.0 / s.frequency_hz;
+  const double cycles = std::floor(t / period);
+  const double u = t / period - cycles;  // phase in [0, 1)
+  const double h = s.z_max_um - s.z_min_um;
+  Setpoint sp;
+  if (u < 0.5) {
+    sp.z_um = s.z_min_um + 2.0 * u * h;
+    sp.next_extremum_um = s.z_max_um;
+    sp.next_extremum_t = (cycles + 0.5) * period;
+  } else {
+    sp.z_um = s.z_max_um - 2.0 * (u - 0.5) * h;
+    sp.next_extremum_um = s.z_min_um;
+    sp.next_extremum_t = (cycles + 1.0) * period;
+  }
+  return sp;
+}
+
+double Trajectory::ramps_uniform() noexcept {  // splitmix64 -> [0, 1)
+  std::uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  return static_cast<double>(z >> 11) * 0x1.0p-53;
+}
+
+void Trajectory::ramps_next_segment() noexcept {
+  const RampsSpec& s = spec_.ramps;
+  const double z0 = seg_z1_;
+  // the next extremum lies at least min_swing away, on whichever side has room
+  // (alternating direction when both do)
+  const bool rising_room = s.z_max_um - z0 >= s.min_swing_um;
+  bool rise = !ramp_rise_;  // alternate; turn back where there is no room
+  if (rise && !rising_room) rise = false;
+  if (!rise && !(z0 - s.z_min_um >= s.min_swing_um)) rise = true;
+  ramp_rise_ = rise;
+  const double lo = rise ? z0 + s.min_swing_um : s.z_min_um;
+  const double hi = rise ? s.z_max_um : z0 - s.min_swing_um;
+  const double z1 = lo + (hi - lo) * ramps_uniform();
+  const double v = s.velocity_min_um_s + (s.velocity_max_um_s - s.velocity_min_um_s) * ramps_uniform();
+  seg_t0_ = seg_t1_;
+  seg_z0_ = z0;
+  seg_z1_ = z1;
+  seg_t1_ = seg_t0_ + std::fabs(z1 - z0) / v;
+}
+
+Setpoint Trajectory::ramps_at(double t) noexcept {
+  if (t < seg_t0_) restart();
+  while (t >= seg_t1_) ramps_next_segment();
+  Setpoint sp;
+  const double a = (t - seg_t0_) / (seg_t1_ - seg_t0_);
+  sp.z_um = seg_z0_ + a * (seg_z1_ - seg_z0_);
+  sp.next_extremum_um = seg_z1_;
+  sp.next_extremum_t = seg_t1_;
+  return sp;
+}
+
+double Trajectory::sines_value(double t) const noexcept {
+  const SinesSpec& s = spec_.sines;
+  double z = s.offset_um;
+  for (std::size_t i = 0; i < s.amplitudes_um.size(); ++i)
+    z += s.amplitudes_um[i] * std::sin(kTwoPi * s.frequencies_hz[i] * t + s.phases_rad[i]);
+  return z;
+}
+
+double Trajectory::sines_slope(double t) const noexcept {
+  const SinesSpec& s = spec_.sines;
+  double d = 0;
+  for (std::size_t i = 0; i < s.amplitudes_um.size(); ++i)
+    d += s.amplitudes_um[i] * kTwoPi * s.frequencies_hz[i] * std::cos(kTwoPi * s.frequencies_hz[i] * t + s.phases_rad[i]);
+  return d;
+}
+
+Setpoint Trajectory::sines_at(double t) noexcept {
+  Setpoint sp;
+  sp.z_um = sines_value(t);
+  if (!(t < sine_ext_t_) || sine_ext_t_ - t > sine_h_ * static_cast<double>(sine_max_steps_)) {
+    // search forward for the next sign change of the slope, then bisect
+    double a = t, da = sines_slope(a);
+    double found = t + sine_h_ * static_cast<double>(sine_max_steps_);
+    for (std::size_t k = 1; k <= sine_max_steps_; ++k) {
+      const double b = t + sine_h_ * static_cast<double>(k);
+      const double db = sines_slope(b);
+      if ((da > 0 && db <= 0) || (da < 0 && db >= 0)) {
+        double lo = a, hi = b;
+        for (int it = 0; it < 50; ++it) {
+          const double mid = 0.5 * (lo + hi);
+          const double dm = sines_slope(mid);
+          if ((da > 0 && dm > 0) || (da < 0 && dm < 0)) lo = mid; else hi = mid;
+        }
+        found = 0.5 * (lo + hi);
+        break;
+      }
+      a = b;
+      da = db;
+    }
+    sine_ext_t_ = found > t ? found : t + sine_h_;
+    sine_ext_z_ = sines_value(sine_ext_t_);
+  }
+  sp.next_extremum_t = sine_ext_t_;
+  sp.next_extremum_um = sine_ext_z_;
+  return sp;
+}
+
+Setpoint Trajectory::csv_at(double t) noexcept {
+  const auto& ts = spec_.csv.t;
+  const auto& zs = spec_.csv.z;
+  const std::size_t n = ts.size();
+  double offset = 0.0;
+  double tt = t;
+  if (spec_.csv.repeat) {
+    const double period = ts[n - 1] - ts[0];
+    const double cycles = std::floor((t - ts[0]) / period);
+    if (cycles > 0) {
+      offset = cycles * period;
+      tt = t - offset;
+    }
+  }
+  Setpoint sp;
+  if (tt <= ts[0]) {
+    csv_i_ = 0;
+    sp.z_um = zs[0];
+  } else if (tt >= ts[n - 1]) {
+    csv_i_ = n - 2;
+    sp.z_um = zs[n - 1];
+  } else {
+    if (tt < ts[csv_i_]) csv_i_ = 0;
+    while (csv_i_ + 1 < n && ts[csv_i_ + 1] <= tt) ++csv_i_;
+    const double a = (tt - ts[csv_i_]) / (ts[csv_i_ + 1] - ts[csv_i_]);
+    sp.z_um = zs[csv_i_] + a * (zs[csv_i_ + 1] - zs[csv_i_]);
+  }
+  const std::size_t e = csv_next_ext_[std::min(csv_i_, n - 1)];
+  sp.next_extremum_um = zs[e];
+  sp.next_extremum_t = ts[e] + offset;
+  return sp;
+}
+
+}  // namespace pihyst::runtime
