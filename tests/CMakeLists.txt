@@ -45,3 +45,8 @@ if(PIHYST_INSTALL)
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
+
+if(PIHYST_BUILD_APPS)
+  pihyst_test(test_sim_plant LIBS pihyst_runtime)
+  pihyst_test(test_spsc_ring LIBS pihyst_runtime)
+endif()

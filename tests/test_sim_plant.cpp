@@ -1,0 +1,308 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <pihyst/model.hpp>
+#include <pihyst/paper.hpp>
+#include <pihyst/runtime/sim_plant.hpp>
+
+using namespace pihyst::runtime;
+
+namespace {
+
+constexpr double kPeriod = 1e-4;
+constexpr std::int64_t kPeriodNs = 100000;
+
+SimPlant make(SimPlantConfig c) {
+  SimPlant p(std::move(c));
+  p.configure(kPeriod);
+  p.activate();
+  return p;
+}
+
+SimPlantConfig quiet() {  // no noise, a fine sensor: the true position shows through
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.sensor_noise_um = 0.0;
+  c.sensor_resolution_um = 1e-6;
+  c.adc_bits = 24;
+  return c;
+}
+
+TEST(SimPlant, DacQuantisesToSixteenBits) {
+  SimPlant p = make(SimPlantConfig::defaults());
+  const double lsb = 10.0 / 65535.0;  // 0-10 V over 2^16 - 1 steps
+  for (double v : {0.0, 1e-5, 0.123456, 5.0, 7.77777, 9.99999, 10.0}) {
+    ASSERT_EQ(p.write(Command{0, v}), IoStatus::ok);
+    const double expected_code = std::nearbyint(v / lsb);
+    EXPECT_EQ(p.dac_code(), static_cast<std::uint32_t>(expected_code)) << v;
+    EXPECT_LE(std::fabs(p.dac_voltage() - v), lsb / 2 + 1e-12) << v;
+  }
+}
+
+TEST(SimPlant, DacAndAmplifierRangeLimits) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.amplifier_max_v = 80.0;  // the amplifier saturates before the D/A does
+  SimPlant p = make(c);
+  Reading r;
+  ASSERT_EQ(p.write(Command{0, 12.0}), IoStatus::ok);
+  EXPECT_EQ(p.dac_code(), 65535u);
+  ASSERT_EQ(p.read(kPeriodNs, r), IoStatus::ok);
+  EXPECT_DOUBLE_EQ(p.amplifier_output_v(), 80.0);
+  ASSERT_EQ(p.write(Command{0, 5.0}), IoStatus::ok);
+  ASSERT_EQ(p.read(2 * kPeriodNs, r), IoStatus::ok);
+  EXPECT_NEAR(p.amplifier_output_v(), 10.0 * 32768.0 * 10.0 / 65535.0, 1e-12);  // x10 of the quantised D/A
+  ASSERT_EQ(p.write(Command{0, -3.0}), IoStatus::ok);
+  EXPECT_EQ(p.dac_code(), 0u);
+  ASSERT_EQ(p.write(Command{0, std::numeric_limits<double>::quiet_NaN()}), IoStatus::ok);
+  EXPECT_EQ(p.dac_code(), 0u);  // NaN never reaches the D/A as anything but its minimum
+}
+
+// Rate law: S_0(v) = 0.4 - 2.003 v / 160 (from the header's construction), the paper's
+// S for k >= 1 (math.md reference values), ill-conditioned at 8 Hz, not at 1 Hz.
+TEST(SimPlant, DefaultRateLawIsIllConditionedAtEightHertzOnly) {
+  const SimPlant p(SimPlantConfig::defaults());
+  const std::vector<double> paper_s{-1.603, 0.5448, 4.9371, 1.6607, 2.4271, 2.6116,
+                                    2.8399, 3.1621, 3.5136, 3.7312, 3.867,  3.4681};
+  const std::vector<double> s160 = p.cumulative_weights_at(160.0);  // full-range 8 Hz: 2 x 10 V x 8 Hz
+  ASSERT_EQ(s160.size(), paper_s.size());
+  for (std::size_t k = 0; k < paper_s.size(); ++k) EXPECT_NEAR(s160[k], paper_s[k], 1e-4) << k;
+  const std::vector<double> s20 = p.cumulative_weights_at(20.0);  // full-range 1 Hz
+  EXPECT_NEAR(s20[0], 0.149625, 1e-12);
+  for (std::size_t k = 0; k < s20.size(); ++k) EXPECT_GT(s20[k], 0.0) << k;
+  for (std::size_t k = 1; k < s20.size(); ++k) EXPECT_NEAR(s20[k], s160[k], 1e-12) << k;
+}
+
+// With beta = 0 the plant is the Section III-D model: compare with the core PiModel
+// over the paper's triangle path (D/A-quantised inputs).
+TEST(SimPlant, RateIndependentPlantIsTheModel) {
+  SimPlantConfig c = quiet();
+  c.weight_alpha.assign(pihyst::paper::sec3d_weights.begin(), pihyst::paper::sec3d_weights.end());
+  c.weight_beta.assign(12, 0.0);
+  SimPlant p = make(c);
+  pihyst::PiModel<double, 12, 3> model;
+  ASSERT_FALSE(model.configure(pihyst::paper::sec3d_model()));
+  const pihyst::paper::TrianglePath path{10.0, 1e-2, 4};
+  double worst = 0;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    ASSERT_EQ(p.write(Command{0, path[i]}), IoStatus::ok);
+    Reading r;
+    ASSERT_EQ(p.read(static_cast<std::int64_t>(i) * kPeriodNs, r), IoStatus::ok);
+    const double z = model.step(p.dac_voltage());
+    worst = std::max(worst, std::fabs(p.true_position_um() - z));
+  }
+  EXPECT_LT(worst, 1e-12);
+}
+
+TEST(SimPlant, InterferometerResolutionAndAdc) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.sensor_noise_um = 0.0;
+  SimPlant p = make(c);
+  const double adc_lsb = 30.0 / 65535.0;  // -5..25 um over 16 bits
+  for (int i = 0; i < 2000; ++i) {
+    ASSERT_EQ(p.write(Command{0, 5.0 + 4.0 * std::sin(i * 0.01)}), IoStatus::ok);
+    Reading r;
+    ASSERT_EQ(p.read(i * kPeriodNs, r), IoStatus::ok);
+    // the interferometer rounds to 0.08 um, the A/D then to its own step
+    EXPECT_LE(std::fabs(r.position_um - p.true_position_um()), 0.04 + adc_lsb / 2 + 1e-12);
+    const double steps = r.position_um / 0.08;
+    EXPECT_LE(std::fabs(steps - std::nearbyint(steps)) * 0.08, adc_lsb / 2 + 1e-12);
+  }
+}
+
+TEST(SimPlant, SensorNoiseHasTheConfiguredDeviation) {
+  SimPlantConfig c = quiet();
+  c.sensor_noise_um = 0.05;
+  SimPlant p = make(c);
+  ASSERT_EQ(p.write(Command{0, 5.0}), IoStatus::ok);
+  double sum = 0, sum2 = 0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) {
+    Reading r;
+    ASSERT_EQ(p.read(i * kPeriodNs, r), IoStatus::ok);
+    const double e = r.position_um - p.true_position_um();
+    sum += e;
+    sum2 += e * e;
+  }
+  const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
+  EXPECT_NEAR(sd, 0.05, 0.05 * 0.05);        // 5 % (the estimate's sd is 0.5 %)
+  EXPECT_NEAR(mean, 0.0, 5 * 0.05 / std::sqrt(n));
+}
+
+std::vector<double> run_readings(std::uint64_t seed) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.seed = seed;
+  SimPlant p = make(c);
+  std::vector<double> out;
+  for (int i = 0; i < 500; ++i) {
+    (void)p.write(Command{0, 5.0 + 4.0 * std::sin(i * 0.05)});
+    Reading r;
+    (void)p.read(i * kPeriodNs, r);
+    out.push_back(r.position_um);
+  }
+  return out;
+}
+
+TEST(SimPlant, DeterministicPerSeed) {
+  EXPECT_EQ(run_readings(7), run_readings(7));
+  EXPECT_NE(run_readings(7), run_readings(8));
+}
+
+// Second order, zeta = 0.3: a step overshoots by exp(-pi zeta / sqrt(1 - zeta^2)) = 37.2 %.
+TEST(SimPlant, SecondOrderStepOvershoot) {
+  SimPlantConfig c = quiet();
+  c.dynamics = true;
+  c.natural_frequency_hz = 1000.0;
+  c.damping_ratio = 0.3;
+  c.weight_beta.assign(12, 0.0);
+  c.velocity_filter_s = 0.0;
+  SimPlant p = make(c);
+  (void)p.write(Command{0, 3.0});
+  double peak = 0, last = 0;
+  for (int i = 0; i < 400; ++i) {  // 40 ms, 40 natural periods
+    Reading r;
+    (void)p.read(i * kPeriodNs, r);
+    peak = std::max(peak, p.true_position_um());
+    last = p.true_position_um();
+  }
+  pihyst::PiModel<double, 12, 3> model;
+  pihyst::ModelParams<double> mp = pihyst::paper::sec3d_model();
+  std::vector<double> w(c.weight_alpha);
+  mp.play_weights = w;
+  ASSERT_FALSE(model.configure(mp));
+  const double z_static = model.step(p.dac_voltage());
+  EXPECT_NEAR(last, z_static, 1e-6 * std::fabs(z_static));
+  const double overshoot = (peak - z_static) / z_static;
+  // sampled at 10 kHz (10 samples per period): the sampled peak is within 3 % of it
+  EXPECT_NEAR(overshoot, std::exp(-M_PI * 0.3 / std::sqrt(1 - 0.09)), 0.03 * 0.372);
+}
+
+SimPlantConfig with_fault(FaultKind k, double late_by = 0.0) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.fault.kind = k;
+  c.fault.start_s = 10 * kPeriod;
+  c.fault.duration_s = 5 * kPeriod;
+  c.fault.late_by_s = late_by;
+  return c;
+}
+
+TEST(SimPlantFault, SensorDropout) {
+  SimPlant p = make(with_fault(FaultKind::sensor_dropout));
+  for (int i = 0; i < 30; ++i) {
+    Reading r;
+    const IoStatus s = p.read(i * kPeriodNs, r);
+    const std::uint64_t step = p.steps();  // read i is plant step i + 1
+    const bool in = step >= 10 && step < 15;
+    EXPECT_EQ(s, in ? IoStatus::no_data : IoStatus::ok) << i;
+  }
+}
+
+TEST(SimPlantFault, NanReading) {
+  SimPlant p = make(with_fault(FaultKind::nan_reading));
+  for (int i = 0; i < 30; ++i) {
+    Reading r;
+    ASSERT_EQ(p.read(i * kPeriodNs, r), IoStatus::ok);
+    const bool in = p.steps() >= 10 && p.steps() < 15;
+    EXPECT_EQ(std::isnan(r.position_um), in) << i;
+  }
+}
+
+TEST(SimPlantFault, StuckDacReportsReadbackMismatch) {
+  SimPlant p = make(with_fault(FaultKind::stuck_dac));
+  (void)p.write(Command{0, 2.0});
+  const std::uint32_t before = p.code_for(2.0);
+  for (int i = 0; i < 30; ++i) {
+    Reading r;
+    (void)p.read(i * kPeriodNs, r);
+    const bool in = p.steps() >= 10 && p.steps() < 15;
+    const double v = 2.0 + 0.1 * (i + 1);
+    const IoStatus s = p.write(Command{0, v});
+    if (in) {
+      EXPECT_EQ(s, IoStatus::readback_mismatch) << i;
+      EXPECT_EQ(p.dac_code(), p.code_for(2.0 + 0.1 * 9)) << i;  // the code written before the fault
+    } else {
+      EXPECT_EQ(s, IoStatus::ok) << i;
+      EXPECT_EQ(p.dac_code(), p.code_for(v)) << i;
+    }
+  }
+  (void)before;
+  ASSERT_EQ(p.disable_output(), IoStatus::ok);
+  Reading r;
+  (void)p.read(31 * kPeriodNs, r);
+  EXPECT_EQ(p.amplifier_output_v(), 0.0);
+}
+
+TEST(SimPlantFault, LateSamplesCarryTheirAge) {
+  SimPlantConfig c = with_fault(FaultKind::late_samples, 3 * kPeriod);
+  c.sensor_noise_um = 0;
+  c.sensor_resolution_um = 1e-6;
+  c.adc_bits = 24;
+  SimPlant p = make(c);
+  std::vector<double> truth;
+  for (int i = 0; i < 30; ++i) {
+    (void)p.write(Command{0, 1.0 + 0.2 * i});
+    Reading r;
+    ASSERT_EQ(p.read(i * kPeriodNs, r), IoStatus::ok);
+    truth.push_back(p.true_position_um());
+    const bool in = p.steps() >= 10 && p.steps() < 15;
+    if (in) {
+      EXPECT_EQ(r.t_ns, i * kPeriodNs - 3 * kPeriodNs) << i;
+      EXPECT_NEAR(r.position_um, truth[static_cast<std::size_t>(i - 3)], 1e-5) << i;
+    } else {
+      EXPECT_EQ(r.t_ns, i * kPeriodNs) << i;
+      EXPECT_NEAR(r.position_um, truth.back(), 1e-5) << i;
+    }
+  }
+}
+
+TEST(SimPlantFault, DriverError) {
+  SimPlant p = make(with_fault(FaultKind::driver_error));
+  for (int i = 0; i < 30; ++i) {
+    Reading r;
+    const IoStatus s = p.read(i * kPeriodNs, r);
+    const bool in = p.steps() >= 10 && p.steps() < 15;
+    EXPECT_EQ(s, in ? IoStatus::error : IoStatus::ok) << i;
+    EXPECT_EQ(p.write(Command{0, 1.0}), in ? IoStatus::error : IoStatus::ok) << i;
+  }
+}
+
+TEST(SimPlant, NotActiveBeforeActivate) {
+  SimPlant p(SimPlantConfig::defaults());
+  Reading r;
+  EXPECT_EQ(p.read(0, r), IoStatus::not_active);
+  EXPECT_EQ(p.write(Command{0, 1.0}), IoStatus::not_active);
+  EXPECT_THROW(p.activate(), DriverError);
+}
+
+TEST(SimPlant, BadConfigNamesTheField) {
+  struct Case {
+    void (*mutate)(SimPlantConfig&);
+    const char* message;
+  };
+  const Case cases[] = {
+      {[](SimPlantConfig& c) { c.dac_bits = 1; }, "backend.sim.dac_bits = 1: must be an integer in [2, 24]"},
+      {[](SimPlantConfig& c) { c.dac_max_v = -1; }, "backend.sim.dac_max_v = -1: must be finite and > dac_min_v"},
+      {[](SimPlantConfig& c) { c.amplifier_gain = 0; }, "backend.sim.amplifier_gain = 0: must be a finite number > 0"},
+      {[](SimPlantConfig& c) { c.weight_beta.pop_back(); },
+       "backend.sim.weight_beta has 11 elements, expected 12 (one per play threshold)"},
+      {[](SimPlantConfig& c) { c.play_thresholds[3] = 0.05; },
+       "backend.sim.play_thresholds[3] = 0.05: thresholds must start at 0 and strictly increase"},
+      {[](SimPlantConfig& c) { c.sensor_resolution_um = 0; },
+       "backend.sim.sensor_resolution_um = 0: must be a finite number > 0"},
+      {[](SimPlantConfig& c) { c.fault.duration_s = -1; },
+       "backend.sim.fault.duration_s = -1: must be finite and >= 0 (0: until the end)"},
+  };
+  for (const Case& k : cases) {
+    SimPlantConfig c = SimPlantConfig::defaults();
+    k.mutate(c);
+    try {
+      SimPlant p(c);
+      ADD_FAILURE() << "accepted: " << k.message;
+    } catch (const DriverError& e) {
+      EXPECT_EQ(std::string(e.what()), k.message);
+    }
+  }
+}
+
+}  // namespace
