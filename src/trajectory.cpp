@@ -138,15 +138,23 @@ Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)) {
     const auto& z = spec_.csv.z;
     const std::size_t n = z.size();
     csv_next_ext_.assign(n, n - 1);
-    // a row is a turning point when the direction changes there (plateaus belong to
-    // the run that ends in them)
-    std::size_t next = n - 1;
-    for (std::size_t i = n - 1; i-- > 0;) {
-      if (i + 1 < n - 1) {
-        const double d1 = z[i + 1] - z[i], d2 = z[i + 2] - z[i + 1];
-        if ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) next = i + 1;
+    // Row j is a turning point where the motion reverses: the step leaving it is not
+    // flat and has the opposite sign of the last non-flat step into it (a plateau
+    // belongs to the run that ends in it, so the turning point is its last row).
+    std::vector<bool> turning(n, false);
+    int last = 0;
+    for (std::size_t j = 0; j + 1 < n; ++j) {
+      const double d = z[j + 1] - z[j];
+      const int sgn = d > 0 ? 1 : (d < 0 ? -1 : 0);
+      if (sgn != 0) {
+        if (last != 0 && sgn != last) turning[j] = true;
+        last = sgn;
       }
+    }
+    std::size_t next = n - 1;
+    for (std::size_t i = n; i-- > 0;) {
       csv_next_ext_[i] = next;
+      if (turning[i]) next = i;
     }
   }
   restart();

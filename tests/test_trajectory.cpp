@@ -1,0 +1,171 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include <pihyst/runtime/trajectory.hpp>
+
+using namespace pihyst::runtime;
+
+namespace {
+
+TEST(Trajectory, TriangleValuesAndPreview) {
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::triangle;
+  s.triangle = {8.0, 1.0, 15.0};
+  Trajectory t(s);
+  // period 0.125 s: 1 -> 15 in 62.5 ms, back by 125 ms
+  EXPECT_NEAR(t.at(0.0).z_um, 1.0, 1e-12);
+  EXPECT_NEAR(t.at(0.03125).z_um, 8.0, 1e-12);
+  EXPECT_NEAR(t.at(0.0625).z_um, 15.0, 1e-9);
+  EXPECT_NEAR(t.at(0.09375).z_um, 8.0, 1e-9);
+  const Setpoint up = t.at(0.01);
+  EXPECT_DOUBLE_EQ(up.next_extremum_um, 15.0);
+  EXPECT_NEAR(up.next_extremum_t, 0.0625, 1e-12);
+  const Setpoint down = t.at(0.2);  // second cycle, falling
+  EXPECT_DOUBLE_EQ(down.next_extremum_um, 1.0);
+  EXPECT_NEAR(down.next_extremum_t, 0.25, 1e-12);
+}
+
+TEST(Trajectory, RampsAreSeededBoundedAndPreviewTheirEnd) {
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::ramps;
+  s.ramps = {42, 2.0, 12.0, 50.0, 300.0, 1.0};
+  Trajectory a(s), b(s);
+  s.ramps.seed = 43;
+  Trajectory c(s);
+  const double dt = 1e-4;
+  double prev = a.at(0).z_um;
+  bool differs = false;
+  int reversals = 0;
+  double last_dir = 0;
+  for (int i = 1; i < 20000; ++i) {
+    const Setpoint p = a.at(i * dt);
+    EXPECT_EQ(p.z_um, b.at(i * dt).z_um);
+    differs = differs || p.z_um != c.at(i * dt).z_um;
+    EXPECT_GE(p.z_um, 2.0 - 1e-12);
+    EXPECT_LE(p.z_um, 12.0 + 1e-12);
+    const double v = (p.z_um - prev) / dt;
+    EXPECT_LE(std::fabs(v), 300.0 * (1 + 1e-9));  // a reversal sample is slower, never faster
+    if (v != 0 && last_dir != 0 && (v > 0) != (last_dir > 0)) ++reversals;
+    if (v != 0) last_dir = v;
+    EXPECT_GE(p.next_extremum_t, i * dt);
+    // the preview lies in the direction the set-point is moving now
+    const double ahead = a.at(i * dt + 1e-7).z_um - p.z_um;
+    if (ahead > 0) {
+      EXPECT_GE(p.next_extremum_um, p.z_um);
+    } else if (ahead < 0) {
+      EXPECT_LE(p.next_extremum_um, p.z_um);
+    }
+    prev = p.z_um;
+  }
+  EXPECT_TRUE(differs);
+  EXPECT_GE(reversals, 5);  // 2 s of 1-10 um ramps at 50-300 um/s
+}
+
+// Sum of sinusoids: the preview is a zero of the slope, and the value there.
+TEST(Trajectory, SinesPreviewIsTheNextStationaryPoint) {
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::sines;
+  s.sines.offset_um = 7.0;
+  s.sines.amplitudes_um = {4.0, 1.5, 0.5};
+  s.sines.frequencies_hz = {5.0, 13.0, 31.0};
+  s.sines.phases_rad = {0.0, 1.0, 2.0};
+  Trajectory t(s);
+  const double two_pi = 6.283185307179586;
+  auto z = [&](double x) {
+    return 7.0 + 4.0 * std::sin(two_pi * 5 * x) + 1.5 * std::sin(two_pi * 13 * x + 1) + 0.5 * std::sin(two_pi * 31 * x + 2);
+  };
+  auto dz = [&](double x) {
+    return 4.0 * two_pi * 5 * std::cos(two_pi * 5 * x) + 1.5 * two_pi * 13 * std::cos(two_pi * 13 * x + 1) +
+           0.5 * two_pi * 31 * std::cos(two_pi * 31 * x + 2);
+  };
+  for (int i = 0; i < 5000; ++i) {
+    const double x = i * 1e-4;
+    const Setpoint p = t.at(x);
+    EXPECT_NEAR(p.z_um, z(x), 1e-12);
+    EXPECT_GT(p.next_extremum_t, x);
+    EXPECT_NEAR(dz(p.next_extremum_t), 0.0, 1e-6);
+    EXPECT_NEAR(p.next_extremum_um, z(p.next_extremum_t), 1e-12);
+    // no stationary point between now and the preview (scan at 10 us)
+    for (double y = x + 1e-5; y < p.next_extremum_t - 1e-5; y += 1e-5)
+      if ((dz(y) > 0) != (dz(x + 1e-9) > 0)) {
+        ADD_FAILURE() << "slope changes sign at " << y << " before the preview " << p.next_extremum_t;
+        return;
+      }
+  }
+}
+
+TEST(Trajectory, CsvInterpolatesHoldsAndRepeats) {
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::csv;
+  s.csv.file = "inline";
+  s.csv.t = {0.0, 0.1, 0.2, 0.3, 0.4};
+  s.csv.z = {1.0, 5.0, 3.0, 3.0, 6.0};
+  Trajectory hold(s);
+  EXPECT_NEAR(hold.at(0.05).z_um, 3.0, 1e-12);
+  const Setpoint p = hold.at(0.05);
+  EXPECT_DOUBLE_EQ(p.next_extremum_um, 5.0);
+  EXPECT_DOUBLE_EQ(p.next_extremum_t, 0.1);
+  EXPECT_DOUBLE_EQ(hold.at(0.15).next_extremum_um, 3.0);  // falling to the plateau's end
+  EXPECT_NEAR(hold.at(0.35).z_um, 4.5, 1e-12);
+  EXPECT_DOUBLE_EQ(hold.at(1.0).z_um, 6.0);  // held
+  s.csv.repeat = true;
+  Trajectory rep(s);
+  EXPECT_NEAR(rep.at(0.45).z_um, 3.0, 1e-9);  // period 0.4: 0.45 -> 0.05
+}
+
+TEST(Trajectory, CsvFileIsRead) {
+  const std::string path = ::testing::TempDir() + "/traj_ok.csv";
+  {
+    std::ofstream f(path);
+    f << "t,z\n0,1\n0.5,2\n1,1.5\n";
+  }
+  CsvSpec c;
+  c.file = path;
+  load_csv_trajectory(c);
+  ASSERT_EQ(c.t.size(), 3u);
+  EXPECT_DOUBLE_EQ(c.z[1], 2.0);
+}
+
+TEST(Trajectory, BadSpecsNameTheField) {
+  struct Case {
+    void (*mutate)(TrajectorySpec&);
+    const char* message;
+  };
+  const Case cases[] = {
+      {[](TrajectorySpec& s) { s.triangle.frequency_hz = 0; }, "trajectory.frequency_hz = 0: must be a finite number > 0"},
+      {[](TrajectorySpec& s) { s.triangle.z_max_um = -1; }, "trajectory.z_max_um = -1: must be > z_min_um"},
+      {[](TrajectorySpec& s) {
+         s.kind = TrajectoryKind::ramps;
+         s.ramps.velocity_max_um_s = 10;
+       },
+       "trajectory.velocity_max_um_s = 10: must be >= velocity_min_um_s"},
+      {[](TrajectorySpec& s) {
+         s.kind = TrajectoryKind::sines;
+         s.sines.amplitudes_um = {1, 2};
+         s.sines.frequencies_hz = {1};
+       },
+       "trajectory.frequencies_hz has 1 elements, expected 2 (one per amplitude)"},
+      {[](TrajectorySpec& s) {
+         s.kind = TrajectoryKind::sines;
+         s.sines.amplitudes_um = {1};
+         s.sines.frequencies_hz = {-3};
+       },
+       "trajectory.frequencies_hz[0] = -3: must be a finite number > 0"},
+  };
+  for (const Case& k : cases) {
+    TrajectorySpec s;
+    s.triangle = {8, 0, 10};
+    k.mutate(s);
+    try {
+      s.validate();
+      ADD_FAILURE() << "accepted: " << k.message;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()), k.message);
+    }
+  }
+}
+
+}  // namespace
