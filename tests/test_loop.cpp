@@ -1,0 +1,260 @@
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <thread>
+#include <vector>
+
+#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/runtime/loop.hpp>
+#include <pihyst/runtime/sim_plant.hpp>
+
+// Counts every global allocation in this test executable.
+namespace {
+std::atomic<long> g_allocations{0};
+}
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace pihyst::runtime;
+
+namespace {
+
+constexpr double kPeriod = 1e-4;
+
+// The simulated plant, plus a record (preallocated) of what the loop wrote in each
+// sample and of the amplifier output over each period.
+class RecordingDriver final : public IoDriver {
+ public:
+  explicit RecordingDriver(SimPlantConfig c) : plant(std::move(c)), last_write(200000, NAN), amp_during(200000, NAN) {}
+  void configure(double p) override { plant.configure(p); }
+  void activate() override { plant.activate(); }
+  void deactivate() override { plant.deactivate(); }
+  IoStatus read(std::int64_t now, Reading& out) noexcept override {
+    const IoStatus s = plant.read(now, out);
+    const std::uint64_t i = plant.steps() - 1;  // this loop sample
+    if (i < amp_during.size() && i > 0) amp_during[i - 1] = plant.amplifier_output_v();  // period after sample i-1
+    return s;
+  }
+  IoStatus write(const Command& c) noexcept override {
+    const IoStatus s = plant.write(c);
+    const std::uint64_t i = plant.steps() - 1;
+    if (i < last_write.size()) last_write[i] = c.volts;
+    return s;
+  }
+  IoStatus disable_output() noexcept override { return plant.disable_output(); }
+  OutputRange output_range() const noexcept override { return plant.output_range(); }
+  const char* name() const noexcept override { return "recording-sim"; }
+
+  SimPlant plant;
+  std::vector<double> last_write, amp_during;
+};
+
+struct Rig {
+  FfctlConfig cfg = embedded_default_config();
+  std::unique_ptr<RecordingDriver> driver;
+  std::unique_ptr<RtCompensator> comp;
+  std::unique_ptr<FeedforwardLoop> loop;
+  void build() {
+    driver = std::make_unique<RecordingDriver>(cfg.sim);
+    comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
+    loop = std::make_unique<FeedforwardLoop>(cfg.loop, *driver, *comp, Trajectory(cfg.trajectory));
+  }
+  std::vector<TraceSample> run(std::uint64_t samples) {
+    cfg.loop.max_samples = samples;
+    build();
+    loop->start();
+    std::vector<TraceSample> out;
+    out.reserve(samples + 1000);
+    TraceSample buf[512];
+    while (!loop->finished()) {
+      const std::size_t n = loop->traces().pop(buf, 512);
+      out.insert(out.end(), buf, buf + n);
+      if (n == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    loop->wait();
+    while (const std::size_t n = loop->traces().pop(buf, 512)) out.insert(out.end(), buf, buf + n);
+    return out;
+  }
+};
+
+// The real-time claim: after start, nothing on the loop allocates, including a
+// trajectory hand-over, disarm/arm and a fault.
+TEST(FeedforwardLoop, RunningLoopAllocatesNothing) {
+  Rig rig;
+  rig.cfg.sim.fault.kind = FaultKind::nan_reading;
+  rig.cfg.sim.fault.start_s = 0.9;
+  rig.cfg.sim.fault.duration_s = 0.01;
+  rig.cfg.loop.max_samples = 14000;
+  rig.build();
+  TrajectorySpec sines;
+  sines.kind = TrajectoryKind::sines;
+  sines.sines.offset_um = 7.0;
+  sines.sines.amplitudes_um = {3.0, 1.0};
+  sines.sines.frequencies_hz = {10.0, 27.0};
+  Trajectory prebuilt(sines);
+  rig.loop->start();
+  auto wait_for = [&](std::uint64_t n) {
+    while (rig.loop->samples() < n && !rig.loop->finished()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  };
+  wait_for(2000);
+  const long before = g_allocations.load();
+  const bool accepted = rig.loop->submit_trajectory(std::move(prebuilt));
+  wait_for(4000);
+  rig.loop->disarm();
+  wait_for(6000);
+  rig.loop->arm();
+  wait_for(12000);  // the fault comes at 0.9 s
+  const long after = g_allocations.load();
+  rig.loop->wait();
+  EXPECT_TRUE(accepted);
+  EXPECT_EQ(after - before, 0);
+  EXPECT_GE(rig.loop->faults(), 1u);
+  EXPECT_EQ(rig.loop->last_fault(), FaultCode::reading_not_finite);
+}
+
+struct FaultCase {
+  FaultKind kind;
+  double sensor_timeout_s;
+  double late_by_s;
+  FaultCode code;
+  int detection_delay;  // samples after the first faulty sample
+  bool output_disabled;
+};
+
+// Injected at 20 ms (loop sample 199 is the first faulty read): the fault is
+// detected where the timeout says and the safe output goes out in that same sample.
+TEST(FeedforwardLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
+  const FaultCase cases[] = {
+      {FaultKind::nan_reading, 0.0005, 0.0, FaultCode::reading_not_finite, 0, false},
+      {FaultKind::driver_error, 0.0005, 0.0, FaultCode::read_error, 0, true},
+      {FaultKind::stuck_dac, 0.0005, 0.0, FaultCode::dac_readback_mismatch, 0, true},
+      {FaultKind::sensor_dropout, 0.0, 0.0, FaultCode::sensor_timeout, 0, false},
+      // 0.5 ms time-out: the 6th missing reading is older than 5 periods
+      {FaultKind::sensor_dropout, 0.0005, 0.0, FaultCode::sensor_timeout, 5, false},
+      {FaultKind::late_samples, 0.0, 3 * kPeriod, FaultCode::sensor_timeout, 0, false},
+  };
+  for (const FaultCase& fc : cases) {
+    SCOPED_TRACE(std::string(fault_kind_name(fc.kind)) + " timeout " + std::to_string(fc.sensor_timeout_s));
+    Rig rig;
+    rig.cfg.sim.fault.kind = fc.kind;
+    rig.cfg.sim.fault.start_s = 0.02;
+    rig.cfg.sim.fault.late_by_s = fc.late_by_s;
+    rig.cfg.loop.safety.sensor_timeout_s = fc.sensor_timeout_s;
+    rig.cfg.loop.safety.safe_output_v = 0.0;
+    const auto trace = rig.run(600);
+    const std::int64_t first_faulty = 199;
+    std::int64_t d = -1;
+    for (const auto& s : trace)
+      if (s.flags & trace_fault_event) {
+        d = s.index;
+        break;
+      }
+    ASSERT_EQ(d, first_faulty + fc.detection_delay);
+    ASSERT_EQ(rig.loop->stats().fault_events[0].code, fc.code);
+    const auto& at = trace[static_cast<std::size_t>(d)];
+    EXPECT_EQ(at.command_v, 0.0);
+    EXPECT_NE(trace[static_cast<std::size_t>(d - 1)].command_v, 0.0);  // it was tracking
+    EXPECT_TRUE(at.flags & trace_faulted);
+    const auto di = static_cast<std::size_t>(d);
+    if (fc.output_disabled) {
+      EXPECT_TRUE(at.flags & trace_output_disabled);
+      EXPECT_FALSE(rig.driver->plant.amplifier_enabled());
+    } else {
+      EXPECT_EQ(rig.driver->last_write[di], 0.0);  // written in the detecting sample
+    }
+    EXPECT_EQ(rig.driver->amp_during[di], 0.0);  // the amplifier is at 0 V for the next period
+    for (std::size_t i = di; i < trace.size(); ++i) EXPECT_EQ(trace[i].command_v, 0.0) << i;  // latched
+  }
+}
+
+// A set-point that overflows (2 x 1e308 x sin) faults the loop in the sample that
+// would have used it.
+TEST(FeedforwardLoop, NonFiniteSetpointFaults) {
+  Rig rig;
+  rig.cfg.trajectory = TrajectorySpec{};
+  rig.cfg.trajectory.kind = TrajectoryKind::sines;
+  rig.cfg.trajectory.sines.offset_um = 0.0;
+  rig.cfg.trajectory.sines.amplitudes_um = {1e308, 1e308};
+  rig.cfg.trajectory.sines.frequencies_hz = {5.0, 5.0};
+  rig.cfg.loop.safety.safe_output_v = 1.0;
+  std::int64_t expected = -1;
+  for (int i = 0; i < 1000 && expected < 0; ++i) {
+    const double t = (i + 1) * kPeriod;  // sample i computes the command for t_(i+1)
+    const double z = 1e308 * std::sin(6.283185307179586 * 5 * t) + 1e308 * std::sin(6.283185307179586 * 5 * t);
+    if (!std::isfinite(z)) expected = i;
+  }
+  ASSERT_GT(expected, 100);
+  const auto trace = rig.run(600);
+  std::int64_t d = -1;
+  for (const auto& s : trace)
+    if (s.flags & trace_fault_event) {
+      d = s.index;
+      break;
+    }
+  ASSERT_EQ(d, expected);
+  EXPECT_EQ(rig.loop->stats().fault_events[0].code, FaultCode::setpoint_not_finite);
+  EXPECT_EQ(trace[static_cast<std::size_t>(d)].command_v, 1.0);
+  EXPECT_EQ(rig.driver->last_write[static_cast<std::size_t>(d)], 1.0);
+}
+
+// A stop request ramps at safety.ramp_rate_v_per_s to the safe output, then ends.
+TEST(FeedforwardLoop, StopRampsToTheSafeOutput) {
+  Rig rig;
+  rig.cfg.loop.safety.ramp_rate_v_per_s = 200.0;  // 0.02 V per sample
+  // stop at 31 ms, near the top of the triangle (x ~ 5 V)
+  const auto trace = rig.run(310);
+  ASSERT_GT(trace.size(), 310u);
+  EXPECT_EQ(rig.loop->state(), LoopState::stopped);
+  const double start = trace[309].command_v;
+  ASSERT_GT(start, 1.0);
+  for (std::size_t i = 310; i < trace.size(); ++i) {
+    EXPECT_TRUE(trace[i].flags & trace_stopping) << i;
+    const double expect = std::max(0.0, start - 0.02 * static_cast<double>(i - 309));
+    EXPECT_NEAR(trace[i].command_v, expect, 1e-9) << i;
+  }
+  EXPECT_EQ(trace.back().command_v, 0.0);
+  EXPECT_EQ(trace.size(), 310u + static_cast<std::size_t>(std::ceil(start / 0.02 - 1e-9)));
+  EXPECT_EQ(rig.loop->samples(), trace.size());
+  EXPECT_EQ(rig.loop->trace_dropped(), 0u);
+}
+
+TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
+  Rig rig;
+  rig.cfg.loop.start_armed = false;  // disarmed: holds the safe output
+  rig.build();
+  TrajectorySpec s = rig.cfg.trajectory;
+  EXPECT_TRUE(rig.loop->submit_trajectory(Trajectory(s)));
+  EXPECT_TRUE(rig.loop->trajectory_pending());
+  EXPECT_FALSE(rig.loop->submit_trajectory(Trajectory(s)));  // the loop has not taken the first yet
+  rig.loop->start();
+  while (rig.loop->trajectory_pending()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  EXPECT_TRUE(rig.loop->submit_trajectory(Trajectory(s)));
+  rig.loop->request_stop();
+  rig.loop->wait();
+  EXPECT_EQ(rig.loop->state(), LoopState::stopped);
+}
+
+TEST(FeedforwardLoop, RefusesBadLoopConfig) {
+  Rig rig;
+  rig.cfg.loop.safety.safe_output_v = 11.0;
+  try {
+    rig.build();
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "safety.safe_output_v = 11: must lie in [safety.output_min_v, safety.output_max_v]");
+  }
+}
+
+}  // namespace
