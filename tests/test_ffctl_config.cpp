@@ -1,0 +1,170 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <string>
+
+#include <pihyst/runtime/ffctl.hpp>
+#include <pihyst/runtime/ffctl_config.hpp>
+
+using namespace pihyst::runtime;
+
+namespace {
+
+const std::string kModel = std::string(PIHYST_SOURCE_DIR) + "/configs/models/tan2009-sec3d.toml";
+
+// 7 lines; a case's extra text starts on line 8.
+std::string base(const std::string& trajectory_extra = "") {
+  return "[model]\n"
+         "file = \"" + kModel + "\"\n"
+         "[trajectory]\n"
+         "kind = \"triangle\"\n"
+         "frequency_hz = 8.0\n"
+         "z_min_um = 0.6\n"
+         "z_max_um = 15.0\n" + trajectory_extra;
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    (void)parse_ffctl_config(text, "t.toml", PIHYST_SOURCE_DIR);
+  } catch (const pihyst::io::InputError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(FfctlConfig, ShippedSimConfigParses) {
+  const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sim.toml");
+  EXPECT_EQ(c.method, pihyst::Method::singularity_free);
+  EXPECT_EQ(c.trajectory.kind, TrajectoryKind::triangle);
+  EXPECT_DOUBLE_EQ(c.trajectory.triangle.frequency_hz, 8.0);
+  EXPECT_DOUBLE_EQ(c.loop.rate_hz, 10000.0);
+  EXPECT_EQ(c.model.play_thresholds.size(), 12u);
+  EXPECT_EQ(c.sim.dac_bits, 16);
+  EXPECT_DOUBLE_EQ(c.sim.sensor_resolution_um, 0.08);
+  EXPECT_EQ(c.lcm.url, "");
+  EXPECT_EQ(c.lcm.batch_size, 100);
+}
+
+TEST(FfctlConfig, EmbeddedDefaultIsTheShippedSimConfig) {
+  const FfctlConfig e = embedded_default_config();
+  const FfctlConfig f = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sim.toml");
+  EXPECT_EQ(e.model.play_weights, f.model.play_weights);
+  EXPECT_EQ(e.model.dz_weights, f.model.dz_weights);
+  EXPECT_EQ(e.trajectory.describe(), f.trajectory.describe());
+  EXPECT_EQ(e.sim.weight_beta, f.sim.weight_beta);
+  EXPECT_EQ(e.loop.safety.slew_rate_v_per_s, f.loop.safety.slew_rate_v_per_s);
+}
+
+TEST(FfctlConfig, MinimalConfigTakesDefaults) {
+  const FfctlConfig c = parse_ffctl_config(base(), "t.toml", PIHYST_SOURCE_DIR);
+  EXPECT_EQ(c.lcm.url, "udpm://239.255.76.67:7667?ttl=0");
+  EXPECT_FALSE(c.lcm.commands);
+  EXPECT_EQ(c.loop.priority, 50);
+  EXPECT_FALSE(c.loop.realtime);
+  EXPECT_EQ(c.sim.fault.kind, FaultKind::none);
+}
+
+struct BadCase {
+  std::string extra;     // appended after line 7
+  std::string expected;  // the whole message
+};
+
+TEST(FfctlConfig, BadInputNamesFieldAndValue) {
+  const std::vector<BadCase> cases = {
+      {"[loops]\n", "t.toml:8: unknown key 'loops' (allowed: model, compensator, backend, trajectory, loop, lcm, safety)"},
+      {"[loop]\nrate_hz = \"fast\"\n", "t.toml:9: loop.rate_hz = \"fast\": expected a number, got a string"},
+      {"[loop]\nrate_hz = 0\n", "t.toml:8: loop.rate_hz = 0: must be a number in [1, 100000]"},
+      {"[loop]\npriority = 120\n", "t.toml:9: loop.priority = 120: must be an integer in [1, 99]"},
+      {"[loop]\nrealtime = 1\n", "t.toml:9: loop.realtime = 1: expected true or false, got an integer"},
+      {"[loop]\nperiod = 1\n",
+       "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, realtime, priority, lock_memory, cpu, start_armed)"},
+      {"[compensator]\nmethod = \"kuhnen\"\n",
+       "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\" or \"classical\""},
+      {"[backend]\nkind = \"can\"\n",
+       "t.toml:9: backend.kind = \"can\": must be \"sim\" (the simulated plant; hardware backends are separate issues)"},
+      {"[backend.sim]\ndac_bits = 30\n", "t.toml:9: backend.sim.dac_bits = 30: must be an integer in [2, 24]"},
+      {"[backend.sim]\nsensor_noise_um = -1\n", "t.toml:8: backend.sim.sensor_noise_um = -1: must be finite and >= 0"},
+      {"[backend.sim]\nweight_alpha = [1.0]\n",
+       "t.toml:8: backend.sim.play_thresholds, weight_alpha and weight_beta go together (give all three)"},
+      {"[backend.sim.fault]\nkind = \"gremlins\"\n",
+       "t.toml:9: backend.sim.fault.kind = \"gremlins\": must be \"none\", \"sensor_dropout\", \"nan_reading\", "
+       "\"stuck_dac\", \"late_samples\" or \"driver_error\""},
+      {"amplitudes_um = [1.0]\n",
+       "t.toml:8: unknown key 'trajectory.amplitudes_um' (allowed: kind, frequency_hz, z_min_um, z_max_um)"},
+      {"[lcm]\nurl = \"http://x\"\n",
+       "t.toml:8: lcm.url = \"http://x\": must start with udpm://, memq://, tcpq:// or file://"},
+      {"[lcm]\nbatch_size = 0\n", "t.toml:9: lcm.batch_size = 0: must be an integer in [1, 10000]"},
+      {"[lcm]\nring_capacity = 1000\n", "t.toml:9: lcm.ring_capacity = 1000: must be an integer in [1024, 16777216]"},
+      {"[lcm]\nring_capacity = 3000\n", "t.toml: lcm.ring_capacity = 3000: must be a power of two in [1024, 16777216]"},
+      {"[lcm]\ncommands = true\nurl = \"\"\n",
+       "t.toml:8: lcm.commands = true: needs lcm.url (commands arrive on the live bus)"},
+      {"[lcm]\ntrace_channel = \"a b\"\n",
+       "t.toml:8: lcm.trace_channel = \"a b\": must be 1-63 characters of letters, digits, _ - / ."},
+      {"[safety]\nslew_rate_v_per_s = nan\n", "t.toml:9: safety.slew_rate_v_per_s = nan: must be a finite number"},
+      {"[safety]\nsafe_output_v = 12.0\n",
+       "t.toml: safety.safe_output_v = 12: must lie in [safety.output_min_v, safety.output_max_v]"},
+      {"[safety]\nsensor_timeout_s = 2\n", "t.toml: safety.sensor_timeout_s = 2: must be a number in [0, 1] s"},
+  };
+  for (const BadCase& c : cases) EXPECT_EQ(error_of(base() + c.extra), c.expected) << c.extra;
+}
+
+TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
+  auto traj = [](const std::string& body) { return "[model]\nfile = \"" + kModel + "\"\n[trajectory]\n" + body; };
+  EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
+            "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
+  EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
+            "t.toml:3: trajectory.frequency_hz = -8: must be a finite number > 0");
+  EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
+            "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
+  EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
+            "t.toml:3: missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
+  EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
+            "t.toml:3: trajectory.frequencies_hz has 1 elements, expected 2 (one per amplitude)");
+  EXPECT_EQ(error_of(traj("kind = \"ramps\"\nvelocity_min_um_s = 0\n")),
+            "t.toml:3: trajectory.velocity_min_um_s = 0: must be a finite number > 0");
+  const std::string missing = error_of(traj("kind = \"csv\"\nfile = \"no/such.csv\"\n"));
+  EXPECT_NE(missing.find("no/such.csv"), std::string::npos) << missing;
+}
+
+TEST(FfctlConfig, MissingPiecesAreNamed) {
+  EXPECT_EQ(error_of("[trajectory]\nkind = \"triangle\"\n"), "t.toml: missing section [model] (file = \"MODEL.toml\")");
+  EXPECT_EQ(error_of("[model]\n[trajectory]\nkind = \"triangle\"\n"),
+            "t.toml:1: missing model.file (a model file, see README \"Model file\")");
+  EXPECT_EQ(error_of("[model]\nfile = \"" + kModel + "\"\n"), "t.toml: missing section [trajectory]");
+  const std::string nofile = error_of("[model]\nfile = \"nope.toml\"\n[trajectory]\nkind = \"triangle\"\n");
+  EXPECT_NE(nofile.find("nope.toml"), std::string::npos) << nofile;
+  const std::string syntax = error_of("[model\n");
+  EXPECT_EQ(syntax.rfind("t.toml:1: TOML syntax:", 0), 0u) << syntax;
+}
+
+// Refusals that come from the parts the configuration builds.
+TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
+  FfctlConfig c = parse_ffctl_config(base("[compensator]\nmethod = \"classical\"\n"), "t.toml", PIHYST_SOURCE_DIR);
+  try {
+    FfctlRunner r(c);
+    ADD_FAILURE() << "classical on S_0 < 0 accepted";
+  } catch (const pihyst::io::InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              kModel + ": classical compensator: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every "
+                       "cumulative play weight sum S_k > 0 (use the singularity-free method)");
+  }
+  const std::string five = ::testing::TempDir() + "/five_plays.toml";
+  {
+    std::ofstream f(five);
+    f << "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
+         "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n";
+  }
+  FfctlConfig d = parse_ffctl_config("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n", "t.toml",
+                                     PIHYST_SOURCE_DIR);
+  try {
+    FfctlRunner r(d);
+    ADD_FAILURE() << "5 plays accepted";
+  } catch (const pihyst::io::InputError& e) {
+    EXPECT_EQ(std::string(e.what()), five + ": model has 5 plays and 1 dead zones; the real-time loop is compiled for "
+                                            "plays x dead zones in {" + supported_sizes() + "}");
+  }
+  EXPECT_TRUE(size_supported(12, 3));
+  EXPECT_FALSE(size_supported(5, 1));
+}
+
+}  // namespace
