@@ -59,3 +59,17 @@ endif()
 if(PIHYST_BUILD_APPS)
   pihyst_test(test_ffctl_config LIBS pihyst_runtime)
 endif()
+if(PIHYST_BUILD_APPS)
+  set(PIHYST_VENV_PYTHON "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH
+      "Python with LCM's Python package (scripts/setup.sh creates .venv)")
+  add_executable(lcm_trace_listener lcm_trace_listener.cpp)
+  target_link_libraries(lcm_trace_listener PRIVATE pihyst_lcm)
+  target_compile_options(lcm_trace_listener PRIVATE ${PIHYST_WARNINGS})
+  pihyst_test(test_ffctl LIBS pihyst_runtime pihyst_lcm nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_ffctl PRIVATE
+    PIHYST_FFCTL="$<TARGET_FILE:ffctl>"
+    PIHYST_LISTENER="$<TARGET_FILE:lcm_trace_listener>"
+    PIHYST_VENV_PYTHON="${PIHYST_VENV_PYTHON}"
+    PIHYST_LCM_PY_DIR="${PROJECT_BINARY_DIR}/lcm_gen/python")
+  add_dependencies(test_ffctl ffctl lcm_trace_listener)
+endif()

@@ -1,0 +1,294 @@
+// End-to-end: ffctl on the simulated plant, traces received over LCM (memq in
+// process; udpm inside a private network namespace), the LCM log decoded by LCM's own
+// Python package, signals. Loop timing is never asserted.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+#include <nlohmann/json.hpp>
+#include <pihyst_lcm/loop_status_t.hpp>
+#include <pihyst_lcm/trace_batch_t.hpp>
+
+#include <pihyst/runtime/ffctl.hpp>
+
+using namespace pihyst::runtime;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+const std::string kSource = PIHYST_SOURCE_DIR;
+
+std::string tmp(const std::string& name) {
+  const fs::path d = fs::path(::testing::TempDir()) / "pihyst_ffctl_test";
+  fs::create_directories(d);
+  return (d / name).string();
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+int sh(const std::string& cmd) {
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+std::string q(const std::string& s) { return "'" + s + "'"; }
+
+// Decodes the log with LCM's Python package (ffctl_plot.py, no plot).
+json python_decode(const std::string& log) {
+  if (!fs::exists(PIHYST_VENV_PYTHON))
+    ADD_FAILURE() << PIHYST_VENV_PYTHON << " is missing: scripts/setup.sh creates the venv with LCM's Python package";
+  const std::string out = log + ".py.json";
+  const int rc = sh(q(PIHYST_VENV_PYTHON) + " " + q(kSource + "/python/ffctl_plot.py") + " " + q(log) + " --types " +
+                    q(PIHYST_LCM_PY_DIR) + " > " + q(out));
+  EXPECT_EQ(rc, 0) << "python decoder failed on " << log;
+  return json::parse(slurp(out), nullptr, false);
+}
+
+// The ffctl configuration file the process tests use: configs/sim.toml with its
+// model path made absolute (the file lives in a temporary directory).
+std::string write_config(const std::string& name, const std::string& trajectory_replacement = "",
+                         const std::string& extra_replace_from = "", const std::string& extra_replace_to = "") {
+  std::string text = slurp(kSource + "/configs/sim.toml");
+  auto replace = [&](const std::string& from, const std::string& to) {
+    const auto p = text.find(from);
+    if (p == std::string::npos) {
+      ADD_FAILURE() << "configs/sim.toml has no '" << from << "'";
+      return;
+    }
+    text.replace(p, from.size(), to);
+  };
+  replace("file = \"models/tan2009-sec3d.toml\"", "file = \"" + kSource + "/configs/models/tan2009-sec3d.toml\"");
+  if (!trajectory_replacement.empty()) {
+    const auto a = text.find("[trajectory]"), b = text.find("[loop]");
+    text.replace(a, b - a, trajectory_replacement);
+  }
+  if (!extra_replace_from.empty()) replace(extra_replace_from, extra_replace_to);
+  const std::string path = tmp(name);
+  std::ofstream(path) << text;
+  return path;
+}
+
+// 2 s at 10 kHz, traces over memq to an in-process subscriber and into a log file.
+TEST(Ffctl, MemqSubscriberAndPythonDecoderSeeEverySample) {
+  FfctlConfig cfg = embedded_default_config();
+  const std::string log = tmp("memq.lcmlog");
+  cfg.lcm.url = "memq://";
+  cfg.lcm.log_file = log;
+  cfg.loop.max_samples = 20000;
+  FfctlRunner runner(cfg);
+  ASSERT_NE(runner.publisher(), nullptr);
+  struct Seen {
+    long long samples = 0, expected = 0, batches = 0;
+    bool contiguous = true, final_status = false;
+    long long final_samples = -1;
+  } seen;
+  lcm::LCM* bus = runner.publisher()->live();
+  ASSERT_NE(bus, nullptr);
+  bus->subscribeFunction<pihyst_lcm::trace_batch_t, Seen*>(
+      "PIHYST_TRACE",
+      [](const lcm::ReceiveBuffer*, const std::string&, const pihyst_lcm::trace_batch_t* m, Seen* s) {
+        if (s->batches++ > 0 && m->first_sample != s->expected) s->contiguous = false;
+        s->expected = m->first_sample + m->n;
+        s->samples += m->n;
+      },
+      &seen);
+  bus->subscribeFunction<pihyst_lcm::loop_status_t, Seen*>(
+      "PIHYST_STATUS",
+      [](const lcm::ReceiveBuffer*, const std::string&, const pihyst_lcm::loop_status_t* m, Seen* s) {
+        if (m->final) {
+          s->final_status = true;
+          s->final_samples = m->samples;
+        }
+      },
+      &seen);
+  runner.start();
+  const FfctlSummary s = runner.finish();
+
+  EXPECT_GE(s.samples, 20000u);  // plus the ramp to the safe output
+  EXPECT_EQ(s.trace_published + s.trace_dropped, s.samples);
+  EXPECT_EQ(static_cast<unsigned long long>(seen.samples), s.trace_published);
+  EXPECT_TRUE(seen.contiguous || s.trace_dropped > 0);
+  EXPECT_TRUE(seen.final_status);
+  EXPECT_EQ(static_cast<unsigned long long>(seen.final_samples), s.samples);
+  EXPECT_EQ(s.faults, 0u);
+  EXPECT_EQ(s.final_state, "stopped");
+  // about 100 samples a message
+  EXPECT_GE(seen.batches, static_cast<long long>(s.trace_published / 100));
+  EXPECT_LE(seen.batches, static_cast<long long>(s.trace_published / 100 + 20));
+
+  const json py = python_decode(log);
+  ASSERT_FALSE(py.is_discarded());
+  EXPECT_EQ(py["samples"].get<unsigned long long>(), s.trace_published);
+  EXPECT_EQ(py["gaps"].get<long long>(), static_cast<long long>(s.trace_dropped));
+  EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), s.samples);
+  EXPECT_EQ(py["final_status"]["trace_published"].get<unsigned long long>() +
+                py["final_status"]["trace_dropped"].get<unsigned long long>(),
+            s.samples);
+  // the error statistic is the loop's own, recomputed from the log
+  EXPECT_EQ(py["tracking_samples"].get<unsigned long long>(), s.tracking_samples);
+  EXPECT_NEAR(py["rmse_um"].get<double>(), s.rmse_um, 1e-12 + 1e-9 * s.rmse_um);
+}
+
+TEST(Ffctl, UdpmInsidePrivateNetworkNamespace) {
+  if (sh("unshare -rn true 2>/dev/null") != 0) GTEST_SKIP() << "unshare -rn is not permitted here (user namespaces off)";
+  if (sh("unshare -rn sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo' 2>/dev/null") != 0)
+    GTEST_SKIP() << "cannot set up loopback multicast in a private network namespace (ip from iproute2 missing?)";
+  const std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  const std::string ready = tmp("udpm.ready"), out = tmp("udpm.listener.json"), summary = tmp("udpm.summary.json");
+  fs::remove(ready);
+  fs::remove(out);
+  // everything multicast stays inside the namespace (its own loopback)
+  const std::string script = "ip link set lo up && ip route add 224.0.0.0/4 dev lo && " + q(PIHYST_LISTENER) + " " +
+                             q(url) + " " + q(ready) + " " + q(out) + " 30 & " + "n=0; while [ ! -f " + q(ready) +
+                             " ] && [ $n -lt 200 ]; do sleep 0.05; n=$((n+1)); done; " + q(PIHYST_FFCTL) +
+                             " --duration 2 --summary json --lcm-url " + q(url) + " > " + q(summary) + " 2>/dev/null; " +
+                             "rc=$?; wait; exit $rc";
+  ASSERT_EQ(sh("unshare -rn sh -c " + q(script)), 0);
+  const json s = json::parse(slurp(summary), nullptr, false);
+  const json l = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(summary);
+  ASSERT_FALSE(l.is_discarded()) << slurp(out);
+  const auto samples = s["samples"].get<unsigned long long>();
+  EXPECT_GE(samples, 20000u);
+  EXPECT_EQ(s["trace_published"].get<unsigned long long>() + s["trace_dropped"].get<unsigned long long>(), samples);
+  EXPECT_TRUE(l["final_seen"].get<bool>());
+  EXPECT_EQ(l["samples"].get<unsigned long long>(), s["trace_published"].get<unsigned long long>());
+  EXPECT_TRUE(l["contiguous"].get<bool>());
+  EXPECT_EQ(l["final_samples"].get<unsigned long long>(), samples);
+}
+
+struct Child {
+  pid_t pid = -1;
+};
+
+Child spawn(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
+  Child c;
+  c.pid = fork();
+  if (c.pid == 0) {
+    std::freopen(out.c_str(), "w", stdout);
+    std::freopen(err.c_str(), "w", stderr);
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return c;
+}
+
+int wait_exit(const Child& c) {
+  int status = 0;
+  waitpid(c.pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+TEST(Ffctl, SigtermMidRunExitsZeroWithTheLogComplete) {
+  const std::string log = tmp("sigterm.lcmlog"), out = tmp("sigterm.out"), err = tmp("sigterm.err");
+  const Child c = spawn({PIHYST_FFCTL, "--summary", "json", "--lcm-log", log}, out, err);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
+  ASSERT_EQ(wait_exit(c), 0) << slurp(err);
+  const json s = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(out);
+  const auto samples = s["samples"].get<unsigned long long>();
+  EXPECT_GT(samples, 0u);
+  EXPECT_EQ(s["trace_published"].get<unsigned long long>() + s["trace_dropped"].get<unsigned long long>(), samples);
+  EXPECT_EQ(s["final_state"], "stopped");
+  EXPECT_NE(slurp(err).find("stopped by SIGTERM"), std::string::npos) << slurp(err);
+  const json py = python_decode(log);
+  ASSERT_FALSE(py.is_discarded());
+  EXPECT_EQ(py["samples"].get<unsigned long long>(), s["trace_published"].get<unsigned long long>());
+  EXPECT_EQ(py["final_status"]["final"].get<int>(), 1);
+  EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), samples);
+}
+
+// SIGHUP re-reads [trajectory] and the loop switches without stopping: after the
+// switch sample s, desired(s + k) is the new trajectory at k periods.
+TEST(Ffctl, SighupSwitchesTheTrajectoryWithoutStopping) {
+  const std::string cfg = write_config("sighup.toml");
+  const std::string log = tmp("sighup.lcmlog"), out = tmp("sighup.out"), err = tmp("sighup.err");
+  const Child c = spawn({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  {
+    std::string text = slurp(cfg);
+    const auto a = text.find("[trajectory]"), b = text.find("[loop]");
+    text.replace(a, b - a,
+                 "[trajectory]\nkind = \"sines\"\noffset_um = 7.0\namplitudes_um = [3.0, 1.0]\n"
+                 "frequencies_hz = [10.0, 37.0]\nphases_rad = [0.0, 0.5]\n\n");
+    std::ofstream(cfg) << text;
+  }
+  ASSERT_EQ(kill(c.pid, SIGHUP), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
+  ASSERT_EQ(wait_exit(c), 0) << slurp(err);
+  EXPECT_NE(slurp(err).find("SIGHUP: trajectory -> sum of 2 sinusoids"), std::string::npos) << slurp(err);
+
+  lcm::LogFile lf(log, "r");
+  ASSERT_TRUE(lf.good());
+  std::vector<double> desired;
+  std::vector<int> flags;
+  while (const lcm::LogEvent* ev = lf.readNextEvent()) {
+    if (ev->channel != "PIHYST_TRACE") continue;
+    pihyst_lcm::trace_batch_t m;
+    ASSERT_GE(m.decode(ev->data, 0, ev->datalen), 0);
+    desired.insert(desired.end(), m.desired_um.begin(), m.desired_um.end());
+    flags.insert(flags.end(), m.flags.begin(), m.flags.end());
+  }
+  std::size_t sw = 0;
+  for (std::size_t i = 0; i < flags.size(); ++i)
+    if (flags[i] & trace_trajectory_switch) {
+      sw = i;
+      break;
+    }
+  ASSERT_GT(sw, 1000u) << "no trajectory switch in the log";
+  EXPECT_TRUE(flags[sw] & trace_tracking);  // never stopped
+  const double two_pi = 6.283185307179586;
+  for (std::size_t k = 1; k < 200 && sw + k < desired.size(); ++k) {
+    const double t = static_cast<double>(k) * 1e-4;
+    const double z = 7.0 + 3.0 * std::sin(two_pi * 10.0 * t) + 1.0 * std::sin(two_pi * 37.0 * t + 0.5);
+    EXPECT_NEAR(desired[sw + k], z, 1e-9) << k;
+  }
+}
+
+TEST(Ffctl, InjectedFaultIsReportedAndExitsThree) {
+  const std::string cfg = write_config("fault.toml", "", "kind = \"none\"",
+                                       "kind = \"nan_reading\"\nstart_s = 0.1\nduration_s = 0.01");
+  const std::string out = tmp("fault.out");
+  const int rc = sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.3 --summary json > " + q(out) + " 2>/dev/null");
+  EXPECT_EQ(rc, 3);
+  const json s = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(out);
+  EXPECT_EQ(s["faults"].get<int>(), 1);
+  EXPECT_EQ(s["fault_events"][0]["code"], "reading_not_finite");
+  EXPECT_EQ(s["fault_events"][0]["sample"].get<int>(), 999);  // plant step 1000 = loop sample 999
+  EXPECT_EQ(s["final_state"], "stopped");
+}
+
+TEST(Ffctl, BadConfigExitsTwoNamingTheField) {
+  const std::string cfg = write_config("bad.toml", "", "rate_hz = 10000.0", "rate_hz = -5");
+  const std::string err = tmp("bad.err");
+  EXPECT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.1 2> " + q(err)), 2);
+  EXPECT_NE(slurp(err).find("loop.rate_hz = -5: must be a number in [1, 100000]"), std::string::npos) << slurp(err);
+}
+
+}  // namespace
