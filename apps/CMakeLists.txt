@@ -11,7 +11,8 @@ target_compile_definitions(pihyst_cli PRIVATE
 
 if(PIHYST_INSTALL)
   install(TARGETS pihyst_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
+  install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py ${PROJECT_SOURCE_DIR}/python/ffctl_plot.py
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst/configs)
 endif()
 

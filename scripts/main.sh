@@ -1,10 +1,17 @@
 #!/usr/bin/env bash
-# The main job. Until ffctl exists: reproduce the paper's Fig. 11-12 feed-forward
-# linearisation, print the summary and write out/fig11.{json,csv,png}.
+# The main job: ffctl runs the singularity-free feed-forward loop at 10 kHz on the
+# simulated plant (8 Hz triangle) for a few seconds, prints its summary, writes the LCM
+# log and plots desired vs measured and the error from that log:
+#   out/ffctl-summary.json, out/ffctl.lcmlog, out/ffctl.png
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 scripts/build.sh
+B=${PIHYST_BUILD_DIR:-build}
+DURATION=${PIHYST_MAIN_DURATION:-3}
 mkdir -p out
-"${PIHYST_BUILD_DIR:-build}/apps/pihyst" repro fig11 --csv out/fig11.csv --plot out/fig11.png | tee out/fig11.json
-echo "main: summary out/fig11.json, traces out/fig11.csv, plot out/fig11.png" >&2
+"$B/apps/ffctl" --config configs/sim.toml --duration "$DURATION" --summary json \
+  --lcm-log out/ffctl.lcmlog | tee out/ffctl-summary.json
+"${PIHYST_VENV:-.venv}/bin/python" python/ffctl_plot.py out/ffctl.lcmlog --types "$B/lcm_gen/python" \
+  --png out/ffctl.png --from 0 --to 0.5 > out/ffctl-log.json
+echo "main: summary out/ffctl-summary.json, LCM log out/ffctl.lcmlog (decoded: out/ffctl-log.json), plot out/ffctl.png" >&2

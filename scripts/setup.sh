@@ -1,30 +1,45 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages pihyst needs to build, test and plot (skips what is
-# already there). Runs apt-get as root, or through sudo.
+# Installs what pihyst needs to build, test and plot: the Debian 12 packages below
+# (skips what is already there; apt-get as root, or through sudo) and a virtual
+# environment .venv (Debian's python3 with its numpy/matplotlib visible, plus LCM's
+# Python package from PyPI, which decodes ffctl's LCM logs).
 set -euo pipefail
+cd "$(dirname "$0")/.."
 
 PACKAGES=(
   g++ cmake ninja-build pkg-config
   libgtest-dev libgmock-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
-  python3 python3-numpy python3-matplotlib
+  liblcm-dev liblcm-bin libglib2.0-dev
+  python3 python3-numpy python3-matplotlib python3-venv
+  iproute2 util-linux
 )
+LCM_PY_VERSION=1.5.3
 
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-[ ${#missing[@]} -eq 0 ] && exit 0
-
-echo "setup: installing ${missing[*]}" >&2
-if [ "$(id -u)" -eq 0 ]; then
-  SUDO=()
-elif command -v sudo >/dev/null 2>&1; then
-  SUDO=(sudo)
-else
-  echo "setup: need root (or sudo) to apt-get install: ${missing[*]}" >&2
-  exit 1
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}" >&2
+  if [ "$(id -u)" -eq 0 ]; then
+    SUDO=()
+  elif command -v sudo >/dev/null 2>&1; then
+    SUDO=(sudo)
+  else
+    echo "setup: need root (or sudo) to apt-get install: ${missing[*]}" >&2
+    exit 1
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  "${SUDO[@]}" apt-get update -q
+  "${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
-export DEBIAN_FRONTEND=noninteractive
-"${SUDO[@]}" apt-get update -q
-"${SUDO[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
+
+# .venv: Debian's interpreter (its python3-numpy/matplotlib stay visible) + lcm.
+VENV=${PIHYST_VENV:-.venv}
+if ! "$VENV/bin/python" -c "import lcm, matplotlib, numpy" >/dev/null 2>&1; then
+  echo "setup: creating $VENV with LCM's Python package $LCM_PY_VERSION" >&2
+  /usr/bin/python3 -m venv --system-site-packages "$VENV"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check "lcm==$LCM_PY_VERSION"
+  "$VENV/bin/python" -c "import lcm, matplotlib, numpy"
+fi
