@@ -20,6 +20,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
+#include <pihyst_lcm/command_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
@@ -289,6 +290,107 @@ TEST(Ffctl, BadConfigExitsTwoNamingTheField) {
   const std::string err = tmp("bad.err");
   EXPECT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.1 2> " + q(err)), 2);
   EXPECT_NE(slurp(err).find("loop.rate_hz = -5: must be a number in [1, 100000]"), std::string::npos) << slurp(err);
+}
+
+}  // namespace
+
+namespace {
+
+pihyst_lcm::command_t command(const std::string& action, const std::string& kind = "") {
+  pihyst_lcm::command_t c{};
+  c.utime = 0;
+  c.sequence = 1;
+  c.action = action;
+  c.kind = kind;
+  c.frequency_hz = 0;
+  c.z_min_um = 0;
+  c.z_max_um = 0;
+  c.velocity_min_um_s = 0;
+  c.velocity_max_um_s = 0;
+  c.seed = 0;
+  c.offset_um = 0;
+  c.n_components = 0;
+  return c;
+}
+
+TEST(FfctlCommands, ValidatedFieldByField) {
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 2.0;
+  tri.z_min_um = 1.0;
+  tri.z_max_um = 10.0;
+  TrajectorySpec spec;
+  EXPECT_EQ(validate_command(tri, &spec), "");
+  EXPECT_EQ(spec.kind, TrajectoryKind::triangle);
+  EXPECT_EQ(validate_command(command("arm"), nullptr), "");
+  EXPECT_EQ(validate_command(command("fire"), nullptr),
+            "command.action = \"fire\": must be \"arm\", \"disarm\" or \"trajectory\"");
+  EXPECT_EQ(validate_command(command("trajectory", "csv"), nullptr),
+            "command.kind = \"csv\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
+  auto bad_f = tri;
+  bad_f.frequency_hz = std::nan("");
+  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a finite number > 0");
+  auto bad_range = tri;
+  bad_range.z_max_um = 0.5;
+  EXPECT_EQ(validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
+  auto sines = command("trajectory", "sines");
+  sines.n_components = 0;
+  EXPECT_EQ(validate_command(sines, nullptr), "command.n_components = 0: must be in [1, 16]");
+  sines.n_components = 1;
+  sines.offset_um = 5;
+  sines.amplitudes_um = {2.0};
+  sines.frequencies_hz = {-1.0};
+  sines.phases_rad = {0.0};
+  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a finite number > 0");
+  auto ramps = command("trajectory", "ramps");
+  ramps.seed = -4;
+  EXPECT_EQ(validate_command(ramps, nullptr), "command.seed = -4: must be >= 0");
+}
+
+// Commands over the live bus (memq, in process): disarm ramps to the safe output, a
+// bad command is refused and counted, arm resumes, a trajectory command switches.
+TEST(FfctlCommands, ArmDisarmAndTrajectoryOverTheBus) {
+  FfctlConfig cfg = embedded_default_config();
+  cfg.lcm.url = "memq://";
+  cfg.lcm.commands = true;
+  FfctlRunner runner(cfg);
+  lcm::LCM* bus = runner.publisher()->live();
+  ASSERT_NE(bus, nullptr);
+  runner.start();
+  auto wait_state = [&](LoopState s) {
+    for (int i = 0; i < 400 && runner.loop().state() != s; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    return runner.loop().state() == s;
+  };
+  auto send = [&](const pihyst_lcm::command_t& c) {
+    const auto before = runner.publisher()->commands_accepted() + runner.publisher()->commands_rejected();
+    ASSERT_EQ(bus->publish("PIHYST_COMMAND", &c), 0);
+    for (int i = 0; i < 400; ++i) {
+      if (runner.publisher()->commands_accepted() + runner.publisher()->commands_rejected() > before) return;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    ADD_FAILURE() << "command not handled";
+  };
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  send(command("disarm"));
+  EXPECT_TRUE(wait_state(LoopState::disarmed));
+  send(command("launch"));
+  EXPECT_EQ(runner.publisher()->commands_rejected(), 1u);
+  EXPECT_EQ(runner.publisher()->last_command_error(),
+            "command.action = \"launch\": must be \"arm\", \"disarm\" or \"trajectory\"");
+  send(command("arm"));
+  EXPECT_TRUE(wait_state(LoopState::running));
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 1.0;
+  tri.z_min_um = 1.0;
+  tri.z_max_um = 12.0;
+  send(tri);
+  for (int i = 0; i < 400 && runner.loop().trajectory_pending(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_FALSE(runner.loop().trajectory_pending());
+  runner.request_stop();
+  const FfctlSummary s = runner.finish();
+  EXPECT_EQ(s.commands_accepted, 3u);
+  EXPECT_EQ(s.commands_rejected, 1u);
+  EXPECT_EQ(s.faults, 0u);
+  EXPECT_EQ(s.trace_published + s.trace_dropped, s.samples);
 }
 
 }  // namespace
