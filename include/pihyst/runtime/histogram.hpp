@@ -30,10 +30,10 @@ class LatencyHistogram {
   }
   // Lower edge of a bin in µs.
   static constexpr double lower_us(std::size_t b) noexcept {
-    if (b < linear) return 0.1 * static_cast<double>(b);
+    if (b < linear) return static_cast<double>(b) / 10.0;
     const std::size_t octave = (b - linear) / per_octave, sub = (b - linear) % per_octave;
     const double base = static_cast<double>(std::uint64_t{1} << (octave + 10));
-    return 0.1 * (base + static_cast<double>(sub) * base / static_cast<double>(per_octave));
+    return (base + static_cast<double>(sub) * base / static_cast<double>(per_octave)) / 10.0;
   }
 
   void record(std::int64_t ns) noexcept {
