@@ -55,12 +55,12 @@ int sh(const std::string& cmd) {
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
 // Decodes the log with LCM's Python package (ffctl_plot.py, no plot).
-json python_decode(const std::string& log) {
+json python_decode(const std::string& log, const std::string& png = "") {
   if (!fs::exists(PIHYST_VENV_PYTHON))
     ADD_FAILURE() << PIHYST_VENV_PYTHON << " is missing: scripts/setup.sh creates the venv with LCM's Python package";
   const std::string out = log + ".py.json";
   const int rc = sh(q(PIHYST_VENV_PYTHON) + " " + q(kSource + "/python/ffctl_plot.py") + " " + q(log) + " --types " +
-                    q(PIHYST_LCM_PY_DIR) + " > " + q(out));
+                    q(PIHYST_LCM_PY_DIR) + (png.empty() ? "" : " --png " + q(png)) + " > " + q(out));
   EXPECT_EQ(rc, 0) << "python decoder failed on " << log;
   return json::parse(slurp(out), nullptr, false);
 }
@@ -216,8 +216,11 @@ TEST(Ffctl, SigtermMidRunExitsZeroWithTheLogComplete) {
   EXPECT_EQ(s["trace_published"].get<unsigned long long>() + s["trace_dropped"].get<unsigned long long>(), samples);
   EXPECT_EQ(s["final_state"], "stopped");
   EXPECT_NE(slurp(err).find("stopped by SIGTERM"), std::string::npos) << slurp(err);
-  const json py = python_decode(log);
+  const std::string png = tmp("sigterm.png");
+  fs::remove(png);
+  const json py = python_decode(log, png);
   ASSERT_FALSE(py.is_discarded());
+  EXPECT_EQ(slurp(png).substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));  // the plot was written
   EXPECT_EQ(py["samples"].get<unsigned long long>(), s["trace_published"].get<unsigned long long>());
   EXPECT_EQ(py["final_status"]["final"].get<int>(), 1);
   EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), samples);

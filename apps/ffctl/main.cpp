@@ -124,5 +124,9 @@ int main(int argc, char** argv) {
             << " published / " << s.trace_dropped << " dropped"
             << (stop_signal ? std::string(", stopped by ") + (stop_signal == SIGINT ? "SIGINT" : "SIGTERM") : "")
             << "\n";
+  for (const auto& e : s.fault_events)
+    std::cerr << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "
+              << static_cast<double>(e.sample) * s.period_s << " s); output held at the safe "
+              << cfg.loop.safety.safe_output_v << " V from that sample on\n";
   return s.faults > 0 && !stop_signal ? 3 : 0;
 }
