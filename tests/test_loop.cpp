@@ -10,9 +10,14 @@
 
 #include <pihyst/runtime/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
+#include <pihyst/runtime/plan.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
-// Counts every global allocation in this test executable.
+// Counts every global allocation in this test executable. (GCC cannot see that the
+// replaced operator new is malloc-backed and warns on the matching free.)
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
 namespace {
 std::atomic<long> g_allocations{0};
 }
@@ -244,6 +249,34 @@ TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
   rig.loop->request_stop();
   rig.loop->wait();
   EXPECT_EQ(rig.loop->state(), LoopState::stopped);
+}
+
+// On a plant that is the compensator's model (rate-independent, noiseless, fine
+// sensor), the loop's measured tracking error is the error the offline planner
+// (pihyst plan, io::plan_trajectory) predicts for the same set-points, to the D/A's
+// quantisation: 16 bits over 10 V, times a slope below 2 um/V, is 1.5e-4 um.
+TEST(FeedforwardLoop, MatchesTheOfflinePlanOnTheModelPlant) {
+  Rig rig;
+  rig.cfg.sim.weight_alpha = rig.cfg.model.play_weights;
+  rig.cfg.sim.weight_beta.assign(rig.cfg.sim.weight_alpha.size(), 0.0);
+  rig.cfg.sim.sensor_noise_um = 0.0;
+  rig.cfg.sim.sensor_resolution_um = 1e-6;
+  rig.cfg.sim.adc_bits = 24;
+  const std::size_t n = 2500;  // 0.25 s: two periods of the 8 Hz triangle
+  const auto trace = rig.run(n);
+  Trajectory traj(rig.cfg.trajectory);
+  std::vector<double> z;
+  for (std::size_t i = 0; i < n; ++i) z.push_back(traj.at(static_cast<double>(i) * kPeriod).z_um);
+  const pihyst::io::PlanResult plan = pihyst::io::plan_trajectory(rig.cfg.model, rig.cfg.method, z, "test");
+  double worst = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    ASSERT_EQ(trace[i].index, static_cast<std::int64_t>(i));
+    ASSERT_TRUE(trace[i].flags & trace_tracking) << i;
+    EXPECT_NEAR(trace[i].desired_um, z[i], 1e-12) << i;
+    worst = std::max(worst, std::fabs(trace[i].error_um - plan.error[i]));
+  }
+  EXPECT_LT(worst, 1e-3);
+  EXPECT_GT(plan.max_error, 0.1);  // the comparison is not trivial: the plan itself has errors
 }
 
 TEST(FeedforwardLoop, RefusesBadLoopConfig) {
