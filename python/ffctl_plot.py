@@ -16,6 +16,7 @@ import os
 import sys
 
 TRACE_TRACKING = 1 << 0
+TRACE_STOPPING = 1 << 3
 
 
 def main(argv=None):
@@ -101,8 +102,15 @@ def main(argv=None):
         ax[0].set_title("ffctl feed-forward tracking" + (f" — rms {rms:.4f} µm" if rms is not None else ""))
         ax[1].plot(sel(ts), sel(command), lw=0.8, color="tab:green")
         ax[1].set_ylabel("D/A (V)")
-        ax[2].plot(sel(ts), sel(error), lw=0.6, color="tab:red")
-        ax[2].set_ylabel("error (µm)")
+        # the error panel shows tracking samples only (not the stop/disarm ramp or faults)
+        err_track = [e if f & TRACE_TRACKING else float("nan") for e, f in zip(error, flags)]
+        ax[2].plot(sel(ts), sel(err_track), lw=0.6, color="tab:red")
+        ax[2].set_ylabel("error (µm), tracking")
+        stop = next((x for x, f in zip(ts, flags) if f & TRACE_STOPPING), None)
+        if stop is not None and stop <= hi:
+            for x in ax:
+                x.axvspan(max(stop, lo), hi, color="0.9", zorder=0)
+            ax[0].text(max(stop, lo), ax[0].get_ylim()[0], " ramp to\n safe output", va="bottom", fontsize=8)
         ax[2].set_xlabel("time (s)")
         for x in ax:
             x.grid(alpha=0.3)

@@ -168,3 +168,17 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(FfctlConfig, EveryShippedConfigParsesAndBuilds) {
+  for (const char* name : {"sim", "ramps", "sines"}) {
+    SCOPED_TRACE(name);
+    const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/" + name + ".toml");
+    EXPECT_NO_THROW(FfctlRunner r(c));
+  }
+  EXPECT_EQ(load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/ramps.toml").trajectory.kind, TrajectoryKind::ramps);
+  EXPECT_EQ(load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sines.toml").trajectory.kind, TrajectoryKind::sines);
+}
+
+}  // namespace
