@@ -349,8 +349,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                    {"safe_output_v", "output_min_v", "output_max_v", "slew_rate_v_per_s", "ramp_rate_v_per_s",
                     "sensor_timeout_s"});
     SafetyConfig& s = cfg.loop.safety;
-    s.output_min_v = cfg.sim.dac_min_v;
-    s.output_max_v = cfg.sim.dac_max_v;
+    s.output_min_v = effective_output_range(cfg.sim).min_v;
+    s.output_max_v = effective_output_range(cfg.sim).max_v;
     get_number(c, *sf, "safety", "safe_output_v", s.safe_output_v);
     get_number(c, *sf, "safety", "output_min_v", s.output_min_v);
     get_number(c, *sf, "safety", "output_max_v", s.output_max_v);
@@ -358,8 +358,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     get_number(c, *sf, "safety", "ramp_rate_v_per_s", s.ramp_rate_v_per_s);
     get_number(c, *sf, "safety", "sensor_timeout_s", s.sensor_timeout_s);
   } else {
-    cfg.loop.safety.output_min_v = cfg.sim.dac_min_v;
-    cfg.loop.safety.output_max_v = cfg.sim.dac_max_v;
+    cfg.loop.safety.output_min_v = effective_output_range(cfg.sim).min_v;
+    cfg.loop.safety.output_max_v = effective_output_range(cfg.sim).max_v;
   }
 
   // [lcm]
@@ -381,11 +381,15 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   }
 
   // Cross-field checks.
-  checked(c, root.get("loop"), [&] { cfg.loop.validate(OutputRange{cfg.sim.dac_min_v, cfg.sim.dac_max_v}); });
-  if (cfg.model.input_min < cfg.sim.dac_min_v || cfg.model.input_max > cfg.sim.dac_max_v)
+  checked(c, root.get("loop"), [&] { cfg.loop.validate(effective_output_range(cfg.sim)); });
+  // The compensator clamps to the model's input range and stays in step with what it
+  // clamped to; a narrower safety clamp would silently put it out of step.
+  const SafetyConfig& sc = cfg.loop.safety;
+  if (cfg.model.input_min < sc.output_min_v || cfg.model.input_max > sc.output_max_v)
     throw io::InputError(cfg.model_path + ": input range [" + fmt(cfg.model.input_min) + ", " + fmt(cfg.model.input_max) +
-                         "] V exceeds the D/A range [" + fmt(cfg.sim.dac_min_v) + ", " + fmt(cfg.sim.dac_max_v) +
-                         "] V of backend.sim");
+                         "] V exceeds the usable output range [" + fmt(sc.output_min_v) + ", " + fmt(sc.output_max_v) +
+                         "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
+                         "model file");
   return cfg;
 }
 

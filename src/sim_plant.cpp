@@ -48,6 +48,10 @@ const char* fault_kind_name(FaultKind k) noexcept {
   return "unknown";
 }
 
+OutputRange effective_output_range(const SimPlantConfig& c) noexcept {
+  return {std::max(c.dac_min_v, c.amplifier_min_v / c.amplifier_gain), std::min(c.dac_max_v, c.amplifier_max_v / c.amplifier_gain)};
+}
+
 SimPlantConfig SimPlantConfig::defaults() {
   SimPlantConfig c;
   const auto& r = paper::sec3d_thresholds;
@@ -80,6 +84,8 @@ void SimPlantConfig::validate() const {
   if (!std::isfinite(amplifier_min_v)) bad("amplifier_min_v", amplifier_min_v, "must be finite");
   if (!(std::isfinite(amplifier_max_v) && amplifier_max_v > amplifier_min_v))
     bad("amplifier_max_v", amplifier_max_v, "must be finite and > amplifier_min_v");
+  if (!(effective_output_range(*this).max_v > effective_output_range(*this).min_v))
+    bad("amplifier_max_v", amplifier_max_v, "leaves no usable D/A range: amplifier range / gain must overlap the D/A range");
   const std::size_t n = play_thresholds.size();
   if (n == 0) throw DriverError("backend.sim.play_thresholds: must not be empty");
   for (std::size_t k = 0; k < n; ++k) {

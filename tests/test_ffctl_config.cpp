@@ -104,6 +104,14 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[safety]\nsafe_output_v = 12.0\n",
        "t.toml: safety.safe_output_v = 12: must lie in [safety.output_min_v, safety.output_max_v]"},
       {"[safety]\nsensor_timeout_s = 2\n", "t.toml: safety.sensor_timeout_s = 2: must be a number in [0, 1] s"},
+      {"[safety]\noutput_max_v = 10.5\n",
+       "t.toml: safety.output_max_v = 10.5: must be finite, > safety.output_min_v and <= the driver's usable maximum 10 V"},
+      {"[safety]\noutput_max_v = 9.0\n",
+       kModel + ": input range [0, 10] V exceeds the usable output range [0, 9] V (safety.output_min_v/max_v within "
+                "the D/A and amplifier ranges); narrow [input] in the model file"},
+      {"[backend.sim]\namplifier_max_v = 80.0\n",
+       kModel + ": input range [0, 10] V exceeds the usable output range [0, 8] V (safety.output_min_v/max_v within "
+                "the D/A and amplifier ranges); narrow [input] in the model file"},
   };
   for (const BadCase& c : cases) EXPECT_EQ(error_of(base() + c.extra), c.expected) << c.extra;
 }

@@ -45,6 +45,8 @@ TEST(SimPlant, DacAndAmplifierRangeLimits) {
   SimPlantConfig c = SimPlantConfig::defaults();
   c.amplifier_max_v = 80.0;  // the amplifier saturates before the D/A does
   SimPlant p = make(c);
+  EXPECT_DOUBLE_EQ(p.output_range().min_v, 0.0);
+  EXPECT_DOUBLE_EQ(p.output_range().max_v, 8.0);  // what the loop may use: 80 V / 10
   Reading r;
   ASSERT_EQ(p.write(Command{0, 12.0}), IoStatus::ok);
   EXPECT_EQ(p.dac_code(), 65535u);

@@ -32,6 +32,9 @@ enum class FaultKind : std::uint8_t {
 
 const char* fault_kind_name(FaultKind k) noexcept;
 
+struct SimPlantConfig;
+OutputRange effective_output_range(const SimPlantConfig& c) noexcept;
+
 struct FaultInjection {
   FaultKind kind = FaultKind::none;
   double start_s = 0.0;     // plant time after activate()
@@ -85,7 +88,9 @@ class SimPlant final : public IoDriver {
   [[nodiscard]] IoStatus read(std::int64_t now_ns, Reading& out) noexcept override;
   [[nodiscard]] IoStatus write(const Command& cmd) noexcept override;
   [[nodiscard]] IoStatus disable_output() noexcept override;
-  OutputRange output_range() const noexcept override { return {cfg_.dac_min_v, cfg_.dac_max_v}; }
+  // The D/A range that the amplifier passes unclipped: [dac_min, dac_max] within
+  // [amplifier_min_v, amplifier_max_v] / amplifier_gain.
+  OutputRange output_range() const noexcept override { return effective_output_range(cfg_); }
   const char* name() const noexcept override { return "sim"; }
 
   // Inspection (tests, tools).
