@@ -397,3 +397,19 @@ TEST(FfctlCommands, ArmDisarmAndTrajectoryOverTheBus) {
 }
 
 }  // namespace
+
+namespace {
+
+// Inside a user namespace (root there, no CAP_SYS_NICE outside) SCHED_FIFO is refused:
+// ffctl must say so and exit 2 rather than run without real-time scheduling.
+TEST(Ffctl, RefusedRealtimeSchedulingIsAConfigurationError) {
+  if (sh("unshare -r true 2>/dev/null") != 0) GTEST_SKIP() << "unshare -r is not permitted here (user namespaces off)";
+  const std::string cfg = write_config("rt.toml", "", "realtime = false", "realtime = true");
+  const std::string err = tmp("rt.err");
+  EXPECT_EQ(sh("unshare -r " + q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.1 2> " + q(err)), 2);
+  EXPECT_NE(slurp(err).find("loop.realtime = true: SCHED_FIFO priority 50 refused: Operation not permitted"),
+            std::string::npos)
+      << slurp(err);
+}
+
+}  // namespace
