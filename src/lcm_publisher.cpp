@@ -1,5 +1,6 @@
 #include "pihyst/runtime/lcm_publisher.hpp"
 
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -135,10 +136,8 @@ void TracePublisher::start() {
 }
 
 std::string TracePublisher::last_command_error() const {
-  while (err_lock_.exchange(1, std::memory_order_acquire)) std::this_thread::yield();
-  std::string s = last_cmd_error_;
-  err_lock_.store(0, std::memory_order_release);
-  return s;
+  std::lock_guard<std::mutex> g(err_mutex_);
+  return last_cmd_error_;
 }
 
 void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
@@ -162,9 +161,8 @@ void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
     cmd_ok_.fetch_add(1);
   } else {
     cmd_bad_.fetch_add(1);
-    while (err_lock_.exchange(1, std::memory_order_acquire)) std::this_thread::yield();
+    std::lock_guard<std::mutex> g(err_mutex_);
     last_cmd_error_ = err;
-    err_lock_.store(0, std::memory_order_release);
   }
 }
 

@@ -144,6 +144,7 @@ void SimPlant::configure(double period_s) {
         "must be less than " + std::to_string(history - 1) + " loop periods (" +
             fmt(static_cast<double>(history - 1) * period_s) + " s)");
   period_s_ = period_s;
+  v_alpha_ = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s / cfg_.velocity_filter_s) : 1.0;
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;
   play_state_.assign(cfg_.play_thresholds.size(), 0.0);
   if (cfg_.dynamics) {
@@ -253,8 +254,7 @@ void SimPlant::advance() noexcept {
   const double x = amp_v_ / cfg_.amplifier_gain;
   const double v_inst = std::fabs(x - x_prev_) / period_s_;
   x_prev_ = x;
-  const double a = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s_ / cfg_.velocity_filter_s) : 1.0;
-  v_filt_ += a * (v_inst - v_filt_);
+  v_filt_ += v_alpha_ * (v_inst - v_filt_);
   double y = 0.0;
   for (std::size_t k = 0; k < play_state_.size(); ++k) {
     play_state_[k] = play(x, cfg_.play_thresholds[k], play_state_[k]);

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -78,7 +79,7 @@ class TracePublisher {
   std::thread thread_;
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> published_{0}, failed_{0}, cmd_ok_{0}, cmd_bad_{0};
-  mutable std::atomic<int> err_lock_{0};
+  mutable std::mutex err_mutex_;  // publisher thread vs. readers; never the loop
   std::string last_cmd_error_;
 };
 

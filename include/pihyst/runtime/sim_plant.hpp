@@ -116,6 +116,7 @@ class SimPlant final : public IoDriver {
   static constexpr std::size_t history = 64;
   SimPlantConfig cfg_;
   double period_s_ = 1e-4;
+  double v_alpha_ = 1.0;  // velocity low-pass coefficient per period
   bool configured_ = false;
   bool active_ = false;
   std::uint32_t dac_max_code_ = 65535;
