@@ -76,6 +76,8 @@ FfctlSummary FfctlRunner::finish() {
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
   s.final_state = loop_state_name(st.final_state);
   s.period_s = loop_->period_s();
+  s.method = method_name(cfg_.method);
+  s.preview = comp_->preview_status();
   return s;
 }
 

@@ -258,7 +258,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     if (get_string(c, *t, "compensator", "method", m)) {
       if (m == "singularity-free" || m == "singularity_free") cfg.method = Method::singularity_free;
       else if (m == "classical") cfg.method = Method::classical;
-      else fail(c, *t->get("method"), "compensator.method", "must be \"singularity-free\" or \"classical\"");
+      else if (m == "preview") cfg.method = Method::preview;
+      else fail(c, *t->get("method"), "compensator.method", "must be \"singularity-free\", \"preview\" or \"classical\"");
     }
     get_bool(c, *t, "compensator", "allow_ill_conditioned", cfg.allow_ill_conditioned);
   }

@@ -300,11 +300,13 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   double x = command_v_;
   double model_next = model_um_;
   if (cur_state_ == LoopState::running) {
-    if (!std::isfinite(next.z_um)) {
+    // only the preview method uses the next extremum (the others get the set-point)
+    const double target = comp_.method() == Method::preview ? next.next_extremum_um : next.z_um;
+    if (!std::isfinite(next.z_um) || !std::isfinite(target)) {
       cur_flags_ |= trace_setpoint_rejected;
       raise(FaultCode::setpoint_not_finite);
     } else {
-      const StepResult<double> r = comp_.step(next.z_um);
+      const StepResult<double> r = comp_.step(next.z_um, target);
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);

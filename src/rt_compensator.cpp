@@ -11,13 +11,14 @@ template <std::size_t N, std::size_t M>
 class Fixed final : public RtCompensator {
  public:
   Error configure(const ModelParams<double>& p, const CompensatorOptions<double>& o) { return comp_.configure(p, o); }
-  StepResult<double> step(double z) noexcept override { return comp_.step(z); }
+  StepResult<double> step(double z, double target) noexcept override { return comp_.step(z, target, true); }
   void reset() noexcept override { comp_.reset(); }
   std::size_t plays() const noexcept override { return N; }
   std::size_t dead_zones() const noexcept override { return M; }
   Method method() const noexcept override { return comp_.method(); }
   double input_min() const noexcept override { return comp_.input_min(); }
   double input_max() const noexcept override { return comp_.input_max(); }
+  PreviewStatus preview_status() const noexcept override { return comp_.preview_status(); }
 
  private:
   InverseCompensator<double, N, M> comp_;

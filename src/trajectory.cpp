@@ -151,6 +151,7 @@ Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)) {
         last = sgn;
       }
     }
+    csv_turning_.assign(turning.begin(), turning.end());
     std::size_t next = n - 1;
     for (std::size_t i = n; i-- > 0;) {
       csv_next_ext_[i] = next;
@@ -187,7 +188,18 @@ Setpoint Trajectory::triangle_at(double t) const noexcept {
   const double u = t / period - cycles;  // phase in [0, 1)
   const double h = s.z_max_um - s.z_min_um;
   Setpoint sp;
-  if (u < 0.5) {
+  // The preview is the next extremum at or after t: on a turning point, that one.
+  constexpr double at = 1e-9;
+  if (u < at || u > 1.0 - at) {
+    const double c = u < at ? cycles : cycles + 1.0;
+    sp.z_um = s.z_min_um;
+    sp.next_extremum_um = s.z_min_um;
+    sp.next_extremum_t = c * period;
+  } else if (std::fabs(u - 0.5) < at) {
+    sp.z_um = s.z_max_um;
+    sp.next_extremum_um = s.z_max_um;
+    sp.next_extremum_t = (cycles + 0.5) * period;
+  } else if (u < 0.5) {
     sp.z_um = s.z_min_um + 2.0 * u * h;
     sp.next_extremum_um = s.z_max_um;
     sp.next_extremum_t = (cycles + 0.5) * period;
@@ -229,7 +241,7 @@ void Trajectory::ramps_next_segment() noexcept {
 
 Setpoint Trajectory::ramps_at(double t) noexcept {
   if (t < seg_t0_) restart();
-  while (t >= seg_t1_) ramps_next_segment();
+  while (t > seg_t1_) ramps_next_segment();  // on a turning point, it is the preview
   Setpoint sp;
   const double a = (t - seg_t0_) / (seg_t1_ - seg_t0_);
   sp.z_um = seg_z0_ + a * (seg_z1_ - seg_z0_);
@@ -312,7 +324,8 @@ Setpoint Trajectory::csv_at(double t) noexcept {
     const double a = (tt - ts[csv_i_]) / (ts[csv_i_ + 1] - ts[csv_i_]);
     sp.z_um = zs[csv_i_] + a * (zs[csv_i_ + 1] - zs[csv_i_]);
   }
-  const std::size_t e = csv_next_ext_[std::min(csv_i_, n - 1)];
+  std::size_t e = csv_next_ext_[std::min(csv_i_, n - 1)];
+  if (tt == ts[csv_i_] && csv_turning_[csv_i_]) e = csv_i_;  // on a turning point, it is the preview
   sp.next_extremum_um = zs[e];
   sp.next_extremum_t = ts[e] + offset;
   return sp;

@@ -79,7 +79,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[loop]\nperiod = 1\n",
        "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, realtime, priority, lock_memory, cpu, start_armed)"},
       {"[compensator]\nmethod = \"kuhnen\"\n",
-       "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\" or \"classical\""},
+       "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\", \"preview\" or \"classical\""},
       {"[backend]\nkind = \"can\"\n",
        "t.toml:9: backend.kind = \"can\": must be \"sim\" (the simulated plant; hardware backends are separate issues)"},
       {"[backend.sim]\ndac_bits = 30\n", "t.toml:9: backend.sim.dac_bits = 30: must be an integer in [2, 24]"},

@@ -17,7 +17,20 @@
 
 namespace {
 
+nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s);
+
 nlohmann::json to_json(const pihyst::runtime::FfctlSummary& s) {
+  nlohmann::json j = to_json_base(s);
+  if (s.method == "preview")
+    j["preview"] = {{"reversals", s.preview.reversals},
+                    {"inexact_samples", s.preview.inexact_samples},
+                    {"infeasible_segments", s.preview.infeasible_segments},
+                    {"late_reversals", s.preview.late_reversals},
+                    {"unfollowed_overshoots", s.preview.unfollowed_overshoots}};
+  return j;
+}
+
+nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s) {
   nlohmann::json faults = nlohmann::json::array();
   for (const auto& e : s.fault_events)
     faults.push_back({{"code", pihyst::runtime::fault_code_name(e.code)},
@@ -38,7 +51,8 @@ nlohmann::json to_json(const pihyst::runtime::FfctlSummary& s) {
           {"clamped_samples", s.clamped},
           {"commands_accepted", s.commands_accepted},
           {"commands_rejected", s.commands_rejected},
-          {"final_state", s.final_state}};
+          {"final_state", s.final_state},
+          {"method", s.method}};
 }
 
 }  // namespace

@@ -30,6 +30,8 @@ struct FfctlSummary {
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
   std::string final_state;
   double period_s = 0;
+  std::string method;
+  PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
 };
 
 class FfctlRunner {

@@ -14,13 +14,16 @@ namespace pihyst::runtime {
 class RtCompensator {
  public:
   virtual ~RtCompensator() = default;
-  virtual StepResult<double> step(double z_desired) noexcept = 0;
+  // z_target: the next extremum of the desired trajectory at or after this set-point
+  // (Method::preview uses it; the others ignore it).
+  virtual StepResult<double> step(double z_desired, double z_target) noexcept = 0;
   virtual void reset() noexcept = 0;
   virtual std::size_t plays() const noexcept = 0;
   virtual std::size_t dead_zones() const noexcept = 0;
   virtual Method method() const noexcept = 0;
   virtual double input_min() const noexcept = 0;
   virtual double input_max() const noexcept = 0;
+  virtual PreviewStatus preview_status() const noexcept = 0;
 };
 
 // "N x M" pairs the loop is compiled for, e.g. "6x1, 8x1, ...".

@@ -60,7 +60,7 @@ void load_csv_trajectory(CsvSpec& spec);
 
 struct Setpoint {
   double z_um = 0.0;
-  double next_extremum_um = 0.0;  // preview: the value of the next turning point
+  double next_extremum_um = 0.0;  // preview: the next turning point at or after t
   double next_extremum_t = 0.0;   // and when it comes (s, trajectory time)
 };
 
@@ -93,7 +93,8 @@ class Trajectory {
   std::size_t sine_max_steps_ = 0;
   // csv
   std::size_t csv_i_ = 0;
-  std::vector<std::size_t> csv_next_ext_;  // per row: index of the next turning point
+  std::vector<std::size_t> csv_next_ext_;  // per row: index of the next turning point after it
+  std::vector<unsigned char> csv_turning_;  // per row: is a turning point
 };
 
 }  // namespace pihyst::runtime
