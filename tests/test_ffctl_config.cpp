@@ -62,6 +62,8 @@ TEST(FfctlConfig, MinimalConfigTakesDefaults) {
   EXPECT_EQ(c.loop.priority, 50);
   EXPECT_FALSE(c.loop.realtime);
   EXPECT_EQ(c.sim.fault.kind, FaultKind::none);
+  EXPECT_EQ(parse_ffctl_config(base("[compensator]\nmethod = \"preview\"\n"), "t.toml", PIHYST_SOURCE_DIR).method,
+            pihyst::Method::preview);
 }
 
 struct BadCase {

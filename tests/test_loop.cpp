@@ -96,8 +96,13 @@ struct Rig {
 
 // The real-time claim: after start, nothing on the loop allocates, including a
 // trajectory hand-over, disarm/arm and a fault.
-TEST(FeedforwardLoop, RunningLoopAllocatesNothing) {
+class LoopMethods : public ::testing::TestWithParam<pihyst::Method> {};
+INSTANTIATE_TEST_SUITE_P(Methods, LoopMethods, ::testing::Values(pihyst::Method::singularity_free, pihyst::Method::preview),
+                         [](const auto& i) { return i.param == pihyst::Method::preview ? "Preview" : "SingularityFree"; });
+
+TEST_P(LoopMethods, RunningLoopAllocatesNothing) {
   Rig rig;
+  rig.cfg.method = GetParam();
   rig.cfg.sim.fault.kind = FaultKind::nan_reading;
   rig.cfg.sim.fault.start_s = 0.9;
   rig.cfg.sim.fault.duration_s = 0.01;
@@ -255,8 +260,9 @@ TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
 // sensor), the loop's measured tracking error is the error the offline planner
 // (pihyst plan, io::plan_trajectory) predicts for the same set-points, to the D/A's
 // quantisation: 16 bits over 10 V, times a slope below 2 um/V, is 1.5e-4 um.
-TEST(FeedforwardLoop, MatchesTheOfflinePlanOnTheModelPlant) {
+TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
   Rig rig;
+  rig.cfg.method = GetParam();
   rig.cfg.sim.weight_alpha = rig.cfg.model.play_weights;
   rig.cfg.sim.weight_beta.assign(rig.cfg.sim.weight_alpha.size(), 0.0);
   rig.cfg.sim.sensor_noise_um = 0.0;
@@ -266,7 +272,8 @@ TEST(FeedforwardLoop, MatchesTheOfflinePlanOnTheModelPlant) {
   const auto trace = rig.run(n);
   Trajectory traj(rig.cfg.trajectory);
   std::vector<double> z;
-  for (std::size_t i = 0; i < n; ++i) z.push_back(traj.at(static_cast<double>(i) * kPeriod).z_um);
+  // the plan sees past the run's end, as the loop's trajectory preview does
+  for (std::size_t i = 0; i < n + 1000; ++i) z.push_back(traj.at(static_cast<double>(i) * kPeriod).z_um);
   const pihyst::io::PlanResult plan = pihyst::io::plan_trajectory(rig.cfg.model, rig.cfg.method, z, "test");
   double worst = 0;
   for (std::size_t i = 1; i < n; ++i) {
@@ -276,7 +283,22 @@ TEST(FeedforwardLoop, MatchesTheOfflinePlanOnTheModelPlant) {
     worst = std::max(worst, std::fabs(trace[i].error_um - plan.error[i]));
   }
   EXPECT_LT(worst, 1e-3);
-  EXPECT_GT(plan.max_error, 0.1);  // the comparison is not trivial: the plan itself has errors
+  if (GetParam() == pihyst::Method::singularity_free)
+    EXPECT_GT(plan.max_error, 0.1);  // the comparison is not trivial: the plan itself has errors
+  else
+    EXPECT_LT(plan.max_error, 0.05);  // preview: exact but for a sample per reversal (math.md §4)
+}
+
+// On the default (rate-dependent, noisy) plant the preview inverse removes the
+// falling-branch offset Table I leaves on a triangle in z: a property, not a number.
+TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
+  Rig a, b;
+  b.cfg.method = pihyst::Method::preview;
+  (void)a.run(2500);
+  (void)b.run(2500);
+  const LoopStats sa = a.loop->stats(), sb = b.loop->stats();
+  EXPECT_LT(sb.rmse_um, 0.5 * sa.rmse_um) << sa.rmse_um << " vs " << sb.rmse_um;
+  EXPECT_EQ(sb.faults, 0u);
 }
 
 TEST(FeedforwardLoop, RefusesBadLoopConfig) {
