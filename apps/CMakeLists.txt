@@ -11,6 +11,14 @@ target_compile_definitions(pihyst_cli PRIVATE
 
 if(PIHYST_INSTALL)
   install(TARGETS pihyst_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
+  install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py ${PROJECT_SOURCE_DIR}/python/ffctl_plot.py
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst/configs)
+endif()
+
+add_executable(ffctl ffctl/main.cpp)
+target_link_libraries(ffctl PRIVATE pihyst::runtime CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(ffctl PRIVATE ${PIHYST_WARNINGS})
+if(PIHYST_INSTALL)
+  install(TARGETS ffctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
