@@ -1,6 +1,9 @@
 #include "pihyst/runtime/lcm_publisher.hpp"
 
 #include <cctype>
+#include <cstdint>
+#include <initializer_list>
+#include <string>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -115,10 +118,16 @@ TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std:
     if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
   }
   if (cfg_.commands && live_) {
-    live_->subscribeFunction<pihyst_lcm::command_t, TracePublisher*>(
+    live_->subscribeFunction<TracePublisher*>(  // raw frames: decode_command checks them first
         cfg_.command_channel,
-        [](const lcm::ReceiveBuffer*, const std::string&, const pihyst_lcm::command_t* msg, TracePublisher* self) {
-          self->on_command(*msg);
+        [](const lcm::ReceiveBuffer* rbuf, const std::string&, TracePublisher* self) {
+          pihyst_lcm::command_t msg;
+          const std::string err = decode_command(rbuf->data, rbuf->data_size, msg);
+          if (err.empty()) {
+            self->on_command(msg);
+          } else {
+            self->reject_command(err);
+          }
         },
         this);
   }
@@ -160,10 +169,47 @@ void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
   if (err.empty()) {
     cmd_ok_.fetch_add(1);
   } else {
-    cmd_bad_.fetch_add(1);
-    std::lock_guard<std::mutex> g(err_mutex_);
-    last_cmd_error_ = err;
+    reject_command(err);
   }
+}
+
+void TracePublisher::reject_command(const std::string& why) {
+  cmd_bad_.fetch_add(1);
+  std::lock_guard<std::mutex> g(err_mutex_);
+  last_cmd_error_ = why;
+}
+
+std::string decode_command(const void* data, std::size_t size, pihyst_lcm::command_t& out) {
+  constexpr std::size_t max_frame = 4096;  // the largest valid frame is well under 1 KiB
+  if (size > max_frame)
+    return "command frame of " + std::to_string(size) + " bytes: larger than " + std::to_string(max_frame);
+  const auto* b = static_cast<const unsigned char*>(data);
+  auto read_i32 = [&](std::size_t at, std::int64_t& v) {
+    if (at + 4 > size) return false;
+    v = static_cast<std::int32_t>((std::uint32_t{b[at]} << 24) | (std::uint32_t{b[at + 1]} << 16) |
+                                  (std::uint32_t{b[at + 2]} << 8) | std::uint32_t{b[at + 3]});
+    return true;
+  };
+  // fingerprint, utime, sequence; then two strings (int32 length with the NUL, bytes)
+  std::size_t pos = 8 + 8 + 8;
+  for (const char* field : {"action", "kind"}) {
+    std::int64_t len = 0;
+    if (!read_i32(pos, len) || len < 1 || static_cast<std::size_t>(len) > size - pos - 4)
+      return std::string("command frame truncated or corrupt at command.") + field;
+    pos += 4 + static_cast<std::size_t>(len);
+  }
+  pos += 5 * 8 + 8 + 8;  // frequency, z range, velocity range, seed, offset
+  std::int64_t n = 0;
+  if (!read_i32(pos, n)) return "command frame truncated before command.n_components";
+  if (n < 0 || n > static_cast<std::int64_t>(SinesSpec::max_components))
+    return "command.n_components = " + std::to_string(n) + ": must be in [0, " +
+           std::to_string(SinesSpec::max_components) + "]";
+  if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n))
+    return "command frame of " + std::to_string(size) + " bytes: does not match command.n_components = " +
+           std::to_string(n);
+  if (out.decode(data, 0, static_cast<int>(size)) < 0)
+    return "command frame: not a pihyst_lcm.command_t (wrong fingerprint)";
+  return "";
 }
 
 void TracePublisher::publish_batch() {

@@ -77,6 +77,7 @@ if(PIHYST_BUILD_APPS)
 endif()
 if(PIHYST_BUILD_APPS)
   pihyst_test(test_ffctl_config LIBS pihyst_runtime)
+  pihyst_test(test_lcm_command LIBS pihyst_runtime)
 endif()
 if(PIHYST_BUILD_APPS)
   set(PIHYST_VENV_PYTHON "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH

@@ -42,6 +42,12 @@ struct LcmConfig {
 // valid, otherwise the reason (naming the field and the value).
 std::string validate_command(const pihyst_lcm::command_t& cmd, TrajectorySpec* out);
 
+// Decodes one command frame; returns "" on success, otherwise why it was refused. The
+// declared array length is checked against the frame first: LCM's generated decoder
+// allocates n_components doubles before it checks that the frame holds them, so a
+// 100-byte frame could otherwise ask for 16 GiB (or a negative size) and kill ffctl.
+std::string decode_command(const void* data, std::size_t size, pihyst_lcm::command_t& out);
+
 class TracePublisher {
  public:
   // Opens the live URL and the log file (throws std::runtime_error naming them).
@@ -70,6 +76,7 @@ class TracePublisher {
   void publish_batch();
   void publish_status(bool final_status);
   void on_command(const pihyst_lcm::command_t& cmd);
+  void reject_command(const std::string& why);
 
   LcmConfig cfg_;
   FeedforwardLoop& loop_;
