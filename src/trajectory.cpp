@@ -131,7 +131,9 @@ Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)) {
     sine_h_ = 1.0 / (64.0 * fmax);
     // an extremum exists within one period of the slowest component for any sum
     // whose slowest component dominates; search up to 2 of those periods
-    sine_max_steps_ = std::min<std::size_t>(1u << 16, static_cast<std::size_t>(std::ceil(2.0 / fmin / sine_h_)) + 1);
+    // (in double first: a wide frequency ratio overflows size_t)
+    const double steps = std::ceil(2.0 / fmin / sine_h_) + 1;
+    sine_max_steps_ = steps < 65536.0 ? static_cast<std::size_t>(steps) : std::size_t{1} << 16;
     if (spec_.sines.phases_rad.empty()) spec_.sines.phases_rad.assign(spec_.sines.amplitudes_um.size(), 0.0);
   }
   if (spec_.kind == TrajectoryKind::csv) {
