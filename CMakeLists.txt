@@ -24,6 +24,17 @@ target_include_directories(pihyst_core INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(pihyst_core INTERFACE cxx_std_17)
 
+# --- pihyst::identify: header-only identification from measured data (+ Eigen, NLopt) --
+option(PIHYST_BUILD_IDENTIFY "Build and export pihyst::identify (needs Eigen3 and NLopt)" ON)
+if(PIHYST_BUILD_IDENTIFY)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  find_package(NLopt REQUIRED)
+  add_library(pihyst_identify INTERFACE)
+  add_library(pihyst::identify ALIAS pihyst_identify)
+  set_target_properties(pihyst_identify PROPERTIES EXPORT_NAME identify)
+  target_link_libraries(pihyst_identify INTERFACE pihyst_core Eigen3::Eigen NLopt::nlopt)
+endif()
+
 # Warnings for our own compiled code (not pushed onto consumers of the INTERFACE target).
 set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
 
@@ -42,7 +53,11 @@ if(PIHYST_INSTALL)
   install(DIRECTORY include/pihyst DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
           PATTERN "runtime" EXCLUDE)
   install(TARGETS pihyst_core EXPORT pihystTargets)
+  if(PIHYST_BUILD_IDENTIFY)
+    install(TARGETS pihyst_identify EXPORT pihystTargets)
+  endif()
   install(EXPORT pihystTargets NAMESPACE pihyst:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)
+  set(PIHYST_CONFIG_IDENTIFY ${PIHYST_BUILD_IDENTIFY})
   configure_package_config_file(cmake/pihystConfig.cmake.in
     ${PROJECT_BINARY_DIR}/pihystConfig.cmake
     INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)

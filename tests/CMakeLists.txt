@@ -20,6 +20,11 @@ pihyst_test(test_singularity_free)
 pihyst_test(test_compensator)
 pihyst_test(test_paper_reproduction)
 
+pihyst_test(test_rate_dependent)
+if(PIHYST_BUILD_IDENTIFY)
+  pihyst_test(test_identify LIBS pihyst::identify)
+endif()
+
 # The core headers must build for firmware: no exceptions, no RTTI.
 add_executable(test_core_no_exceptions core_no_exceptions.cpp)
 target_link_libraries(test_core_no_exceptions PRIVATE pihyst::core)

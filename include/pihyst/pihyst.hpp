@@ -8,5 +8,6 @@
 #include "pihyst/model.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/play_operator.hpp"
+#include "pihyst/rate_dependent.hpp"
 #include "pihyst/singularity_free.hpp"
 #include "pihyst/span.hpp"

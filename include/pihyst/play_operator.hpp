@@ -56,6 +56,13 @@ class PlayBank {
     for (std::size_t k = 0; k < state_.size() && k < s.size(); ++k) state_[k] = s[k];
   }
 
+  // Overwrite the thresholds (same size as the bank), keeping the states: a rate-dependent
+  // inverse re-derives r' every sample. No allocation, no validation (the caller checks
+  // finiteness); used by RateDependentCompensator.
+  void set_thresholds(Span<const T> r) noexcept {
+    for (std::size_t k = 0; k < r_.size() && k < r.size(); ++k) r_[k] = r[k];
+  }
+
   std::size_t size() const noexcept { return r_.size(); }
   Span<const T> thresholds() const noexcept { return {r_.data(), r_.size()}; }
   Span<const T> state() const noexcept { return {state_.data(), state_.size()}; }
@@ -99,6 +106,12 @@ class PiOperator {
     return output();
   }
   T output() const noexcept { return weighted_sum<T>(weights(), bank_.state()); }
+
+  // Overwrite the weights (same size), keeping the play states. No allocation, no
+  // validation (the caller checks finiteness); used by rate-dependent models.
+  void set_weights(Span<const T> w) noexcept {
+    for (std::size_t k = 0; k < w_.size() && k < w.size(); ++k) w_[k] = w[k];
+  }
 
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   PlayBank<T, N>& bank() noexcept { return bank_; }

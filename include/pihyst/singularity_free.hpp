@@ -122,6 +122,9 @@ class TableOneMapping {
     pts_ = pts;
     reset();
   }
+  // New points for the same path (the weights changed, e.g. with the rate), keeping the
+  // row and the previous y: the state machine stays where the trajectory is.
+  void update_points(const TableOnePoints<T>& pts) noexcept { pts_ = pts; }
   void reset() noexcept {
     row_ = Row::virgin_fall;
     y_prev_ = pts_.a[0];

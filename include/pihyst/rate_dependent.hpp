@@ -1,0 +1,386 @@
+#pragma once
+// Rate-dependent PI model and compensator (math.md §5, after Ang et al. 2007, the
+// paper's reference [21]): the play weights follow a law in the rate v, affine by
+// default, w_k(v) = alpha_k + beta_k * v; thresholds and dead zone stay fixed. At high
+// rate the first weight may turn negative and the model becomes ill-conditioned, which
+// the singularity-free method handles.
+//
+// Every sample the compensator evaluates the law, the conditioning (sign pattern of S),
+// the transform (13), the inverse weights and thresholds (9), the Table I points (12)
+// and (14), and re-derives the inverse play states from the forward play states with
+// the y'0 map of eq (9). Standard library only, noexcept, no allocation (fixed sizes),
+// -fno-exceptions safe.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "pihyst/classical_inverse.hpp"
+#include "pihyst/compensator.hpp"
+#include "pihyst/conditioning.hpp"
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/error.hpp"
+#include "pihyst/model.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/singularity_free.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+// Where the rate v comes from.
+enum class RateSource : std::uint8_t {
+  desired_output,  // |dz_desired/dt| (µm/s), finite difference of the set-points (default)
+  input,           // |dx/dt| (V/s) of the applied input; the compensator uses the previous samples.
+                   // This closes an algebraic loop (x depends on the rate, the rate on the last
+                   // x differences, gain ~ |dx/dv| / T): unfiltered it is unstable at high sample
+                   // rates; use a time_constant far above the sample period, or another source.
+
+  external,        // given by the caller every sample (e.g. a trajectory planner's velocity)
+};
+
+constexpr const char* rate_source_name(RateSource s) noexcept {
+  return s == RateSource::desired_output ? "desired_output" : s == RateSource::input ? "input" : "external";
+}
+
+template <class T>
+struct RateOptions {
+  RateSource source = RateSource::desired_output;
+  T sample_period = T(1e-4);  // s, the finite-difference step
+  T time_constant = T(0);     // s, first-order low-pass on |rate|; 0 = no filter
+  T initial_rate = T(0);      // the estimate until two samples exist (and the filter's start)
+};
+
+template <class T>
+[[nodiscard]] Error validate_rate_options(const RateOptions<T>& o) noexcept {
+  if (!(std::isfinite(o.sample_period) && o.sample_period > T(0)))
+    return make_error(Errc::bad_constant, "rate.sample_period", no_index, static_cast<double>(o.sample_period));
+  if (!(std::isfinite(o.time_constant) && o.time_constant >= T(0)))
+    return make_error(Errc::bad_constant, "rate.time_constant", no_index, static_cast<double>(o.time_constant));
+  if (!(std::isfinite(o.initial_rate) && o.initial_rate >= T(0)))
+    return make_error(Errc::bad_constant, "rate.initial_rate", no_index, static_cast<double>(o.initial_rate));
+  return {};
+}
+
+// |d/dt| of a sampled signal: backward difference over one sample period, then the
+// first-order filter v += a (|raw| - v), a = 1 - exp(-T / tau) (a = 1 without filter).
+template <class T>
+class RateEstimator {
+ public:
+  [[nodiscard]] Error configure(const RateOptions<T>& o) noexcept {
+    if (Error e = validate_rate_options(o)) return e;
+    dt_ = o.sample_period;
+    alpha_ = o.time_constant > T(0) ? T(1) - std::exp(-o.sample_period / o.time_constant) : T(1);
+    initial_ = o.initial_rate;
+    reset();
+    return {};
+  }
+  void reset() noexcept {
+    have_prev_ = false;
+    prev_ = T(0);
+    rate_ = initial_;
+  }
+  // One sample of the signal; returns the new estimate. The first sample only primes it.
+  T update(T value) noexcept {
+    if (!have_prev_) {
+      have_prev_ = true;
+      prev_ = value;
+      return rate_;
+    }
+    const T raw = std::fabs(value - prev_) / dt_;
+    prev_ = value;
+    rate_ += alpha_ * (raw - rate_);
+    return rate_;
+  }
+  T rate() const noexcept { return rate_; }
+  T filter_gain() const noexcept { return alpha_; }
+
+ private:
+  T dt_ = T(1);
+  T alpha_ = T(1);
+  T initial_ = T(0);
+  T prev_ = T(0);
+  T rate_ = T(0);
+  bool have_prev_ = false;
+};
+
+// The default weight law: w_k(v) = alpha_k + beta_k v. A custom law provides the same
+// three members (configure at configuration time; size; weights noexcept, no allocation).
+template <class T, std::size_t N = dynamic_size>
+class AffineLaw {
+ public:
+  [[nodiscard]] Error configure(Span<const T> base, Span<const T> slopes) {
+    if (!slopes.empty() && slopes.size() != base.size())
+      return make_error(Errc::size_mismatch, "play.rate_slopes", base.size(), static_cast<double>(slopes.size()));
+    if (!resize_storage<T, N>(alpha_, base.size()))
+      return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(base.size()));
+    (void)resize_storage<T, N>(beta_, base.size());
+    for (std::size_t k = 0; k < base.size(); ++k) {
+      const T b = slopes.empty() ? T(0) : slopes[k];
+      if (!std::isfinite(base[k])) return make_error(Errc::not_finite, "play.weights", k, static_cast<double>(base[k]));
+      if (!std::isfinite(b)) return make_error(Errc::not_finite, "play.rate_slopes", k, static_cast<double>(b));
+      alpha_[k] = base[k];
+      beta_[k] = b;
+    }
+    return {};
+  }
+  std::size_t size() const noexcept { return alpha_.size(); }
+  void weights(T v, Span<T> w) const noexcept {
+    for (std::size_t k = 0; k < alpha_.size(); ++k) w[k] = alpha_[k] + beta_[k] * v;
+  }
+  Span<const T> base() const noexcept { return {alpha_.data(), alpha_.size()}; }
+  Span<const T> slopes() const noexcept { return {beta_.data(), beta_.size()}; }
+
+ private:
+  Storage<T, N> alpha_{};
+  Storage<T, N> beta_{};
+};
+
+// A rate-dependent model: ModelParams (play_weights = the law's base alpha), the law's
+// slopes beta (empty = rate-independent) and the rate estimate.
+template <class T>
+struct RateModelParams {
+  ModelParams<T> model{};
+  Span<const T> rate_slopes{};
+  RateOptions<T> rate{};
+};
+
+// Gamma_v[x] = ws^T S_d[ w(v)^T H_r[x, y0] ]: the plays are rate-independent, only the
+// weights follow the law.
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, class Law = AffineLaw<T, N>>
+class RateDependentPiModel {
+ public:
+  [[nodiscard]] Error configure(const RateModelParams<T>& p) {
+    if (Error e = pi_model_.configure(p.model)) return e;
+    if (Error e = law_.configure(p.model.play_weights, p.rate_slopes)) return e;
+    if (Error e = est_.configure(p.rate)) return e;
+    (void)resize_storage<T, N>(w_, p.model.play_weights.size());
+    reset();
+    return {};
+  }
+  void reset() noexcept {
+    pi_model_.reset();
+    est_.reset();
+  }
+  // One sample with the rate given.
+  T step(T x, T rate) noexcept {
+    law_.weights(rate, Span<T>(w_));
+    pi_model_.pi().set_weights(Span<const T>(w_));
+    rate_ = rate;
+    return pi_model_.step(x);
+  }
+  // One sample, the rate estimated from the input itself (this sample included).
+  T step(T x) noexcept { return step(x, est_.update(x)); }
+
+  T rate() const noexcept { return rate_; }
+  Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
+  const PiModel<T, N, M>& model() const noexcept { return pi_model_; }
+  const Law& law() const noexcept { return law_; }
+
+ private:
+  PiModel<T, N, M> pi_model_{};
+  Law law_{};
+  RateEstimator<T> est_{};
+  Storage<T, N> w_{};
+  T rate_ = T(0);
+};
+
+// Bit of RateStepResult::flags beyond StepFlag: the law gave weights this method cannot
+// invert (unsupported sign pattern, a zero S_k, or ill-conditioned for `classical`), so
+// the last invertible weights were kept for this sample.
+inline constexpr std::uint32_t step_weights_held = 1u << 8;
+
+template <class T>
+struct RateStepResult {
+  T x = T(0);          // input to apply (volts), within [input.min, input.max]
+  T x_request = T(0);  // before clamping
+  T z_model = T(0);    // displacement the model predicts for x (with this sample's weights)
+  T rate = T(0);       // the rate the weights were computed from
+  std::uint32_t flags = step_ok;
+};
+
+// The fixed-size rate-dependent inverse compensator. step() is noexcept, allocates
+// nothing and loops only over N and M (and Table I's 9 points).
+template <class T, std::size_t N, std::size_t M, class Law = AffineLaw<T, N>>
+class RateDependentCompensator {
+  static_assert(N != dynamic_size && M != dynamic_size,
+                "RateDependentCompensator is the real-time compensator: fixed sizes only");
+
+ public:
+  [[nodiscard]] Error configure(const RateModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
+    const ModelParams<T>& m = p.model;
+    if (Error e = validate_model(m)) return e;
+    if (Error e = check_reachable_initial(m)) return e;
+    if (Error e = validate_rate_options(p.rate)) return e;
+    if (!(opt.zero_tolerance >= T(0) && opt.zero_tolerance < T(1)))
+      return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, static_cast<double>(opt.zero_tolerance));
+    if (!(std::isfinite(opt.c) && opt.c > T(0)))
+      return make_error(Errc::bad_constant, "singularity_free.c", no_index, static_cast<double>(opt.c));
+    const std::size_t n = m.play_weights.size();
+    if (n != N) return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(n));
+    if (Error e = law_.configure(m.play_weights, p.rate_slopes)) return e;
+    if (Error e = est_.configure(p.rate)) return e;
+    if (Error e = fwd_.configure(m.play_thresholds, m.play_initial)) return e;
+    if (Error e = dz_.configure(m.dz_thresholds, m.dz_weights)) return e;
+    if (Error e = invert_dead_zone(dz_, dz_inv_)) return e;
+    if (opt.method == Method::singularity_free)
+      for (std::size_t k = 0; k < m.play_initial.size(); ++k)
+        if (m.play_initial[k] != T(0))
+          return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(m.play_initial[k]));
+    for (std::size_t k = 0; k < N; ++k) r_[k] = m.play_thresholds[k];
+    opt_ = opt;
+    source_ = p.rate.source;
+    input_min_ = m.input_min;
+    input_max_ = m.input_max;
+    (void)cond_.prepare(N);
+    // The inverse at the initial rate must exist: it is the fallback of every sample.
+    law_.weights(p.rate.initial_rate, Span<T>(w_new_));
+    if (Error e = derive(Span<const T>(w_new_))) return e;
+    if (Error e = inv_.configure(Span<const T>(r_inv_), Span<const T>(w_inv_), fwd_.initial())) return e;
+    init_w_ = w_;
+    init_w_dom_ = w_dom_;
+    init_w_inv_ = w_inv_;
+    init_r_inv_ = r_inv_;
+    init_pts_ = pts_;
+    reset();
+    return {};
+  }
+
+  // Back to the initial state: plays at their initial states, the weights at the
+  // initial rate, Table I at x0.
+  void reset() noexcept {
+    fwd_.reset();
+    est_.reset();
+    w_ = init_w_;
+    w_dom_ = init_w_dom_;
+    w_inv_ = init_w_inv_;
+    r_inv_ = init_r_inv_;
+    pts_ = init_pts_;
+    table_.configure(pts_);
+    inv_.set_weights(Span<const T>(w_inv_));
+    inv_.bank().set_thresholds(Span<const T>(r_inv_));
+    inv_.reset();
+    rate_ = est_.rate();
+    last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
+  }
+
+  // One sample: desired displacement -> input. The rate comes from the configured source
+  // (for RateSource::external this overload uses the last rate given).
+  RateStepResult<T> step(T z_desired) noexcept {
+    T v = rate_;
+    if (source_ == RateSource::desired_output && std::isfinite(z_desired)) v = est_.update(z_desired);
+    if (source_ == RateSource::input) v = est_.rate();
+    return step_with_rate(z_desired, v);
+  }
+  // One sample with the rate given by the caller (any source).
+  RateStepResult<T> step(T z_desired, T rate) noexcept { return step_with_rate(z_desired, rate); }
+
+  RateSource rate_source() const noexcept { return source_; }
+  T rate() const noexcept { return rate_; }
+  Method method() const noexcept { return opt_.method; }
+  const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
+  Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
+  Span<const T> inverted_weights() const noexcept { return {w_dom_.data(), w_dom_.size()}; }
+  const TableOnePoints<T>& table_one() const noexcept { return pts_; }
+  const PiOperator<T, N>& inverse_pi() const noexcept { return inv_; }
+  const Law& law() const noexcept { return law_; }
+
+ private:
+  RateStepResult<T> step_with_rate(T z_desired, T v) noexcept {
+    RateStepResult<T> out;
+    if (!std::isfinite(z_desired) || !std::isfinite(v)) {
+      out.x = last_x_;
+      out.x_request = last_x_;
+      out.rate = rate_;
+      out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+      out.flags = step_rejected;
+      return out;
+    }
+    rate_ = v;
+    out.rate = v;
+    law_.weights(v, Span<T>(w_new_));
+    if (derive(Span<const T>(w_new_))) out.flags |= step_weights_held;  // keeps the last valid set
+    // The inverse plays with the current r', w' and the states that match the forward
+    // plays for the current weights (eq 9, y'0 map).
+    inv_.set_weights(Span<const T>(w_inv_));
+    inv_.bank().set_thresholds(Span<const T>(r_inv_));
+    inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
+    inv_.bank().set_state(Span<const T>(q_));
+
+    const T y = dz_inv_.apply(z_desired);
+    const T y_inv = opt_.method == Method::singularity_free ? table_.map(y) : y;
+    T x = inv_.step(y_inv);
+    out.x_request = x;
+    if (!(x >= input_min_)) {
+      x = input_min_;
+      out.flags |= step_clamped_low;
+    } else if (x > input_max_) {
+      x = input_max_;
+      out.flags |= step_clamped_high;
+    }
+    fwd_.update(x);
+    if (source_ == RateSource::input) (void)est_.update(x);
+    last_x_ = x;
+    out.x = x;
+    out.z_model = dz_.apply(weighted_sum<T>(Span<const T>(w_), fwd_.state()));
+    return out;
+  }
+
+  // Conditioning, transform (13), Table I points (12)/(14) and eq (9) for weights w.
+  // Commits them only when the result is invertible; otherwise returns the reason and
+  // leaves the previous set in place.
+  Error derive(Span<const T> w) noexcept {
+    analyse_conditioning<T, N>(w, opt_.zero_tolerance, cond_);
+    std::array<T, N> w_dom{};
+    TableOnePoints<T> pts = pts_;
+    if (opt_.method == Method::classical) {
+      if (!cond_.well_conditioned() && !opt_.allow_ill_conditioned) {
+        std::size_t k = 0;
+        while (k < N && cond_.sign[k] == SlopeSign::positive) ++k;
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+      }
+      for (std::size_t k = 0; k < N; ++k) w_dom[k] = w[k];
+    } else {
+      if (cond_.pattern == SignPattern::unsupported) {
+        const std::size_t k = cond_.offending;
+        return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
+                          k < N ? static_cast<double>(cond_.cumulative[k]) : 0.0);
+      }
+      transform_weights<T, N>(cond_, opt_.c, Span<T>(w_dom));
+      if (Error e = compute_table_one<T, N>(Span<const T>(r_), w, cond_, opt_.loop, opt_.c, input_min_, input_max_, pts))
+        return e;
+    }
+    std::array<T, N> w_inv{}, r_inv{};
+    inverse_weights<T>(Span<const T>(w_dom), Span<const T>(r_), Span<T>(w_inv), Span<T>(r_inv));
+    for (std::size_t k = 0; k < N; ++k)
+      if (!std::isfinite(w_inv[k]) || !std::isfinite(r_inv[k]))
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+    for (std::size_t k = 0; k < N; ++k) w_[k] = w[k];
+    w_dom_ = w_dom;
+    w_inv_ = w_inv;
+    r_inv_ = r_inv;
+    if (opt_.method == Method::singularity_free) {
+      pts_ = pts;
+      table_.update_points(pts_);
+    }
+    return {};
+  }
+
+  CompensatorOptions<T> opt_{};
+  RateSource source_ = RateSource::desired_output;
+  Law law_{};
+  RateEstimator<T> est_{};
+  Conditioning<T, N> cond_{};
+  PlayBank<T, N> fwd_{};
+  PiOperator<T, N> inv_{};
+  DeadZoneSet<T, M> dz_{};
+  DeadZoneSet<T, M> dz_inv_{};
+  TableOneMapping<T> table_{};
+  std::array<T, N> r_{}, w_{}, w_new_{}, w_dom_{}, w_inv_{}, r_inv_{}, q_{};
+  std::array<T, N> init_w_{}, init_w_dom_{}, init_w_inv_{}, init_r_inv_{};
+  TableOnePoints<T> pts_{}, init_pts_{};
+  T rate_ = T(0);
+  T input_min_ = T(0);
+  T input_max_ = T(10);
+  T last_x_ = T(0);
+};
+
+}  // namespace pihyst

@@ -1,0 +1,223 @@
+// The rate-dependent model and compensator (math.md §5).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <random>
+#include <vector>
+
+#include <pihyst/compensator.hpp>
+#include <pihyst/paper.hpp>
+#include <pihyst/rate_dependent.hpp>
+
+#include "test_support.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+using pihyst::paper::TrianglePath;
+
+// Section III-D plant whose first weight follows w_0(v) = 0.5 - 0.05 v (v in V/s): it
+// turns negative above v = 10 V/s. The other weights drift by 0.2 % per V/s... of 1 V/s.
+struct Law {
+  std::vector<double> alpha, beta;
+  Law() {
+    alpha.assign(pihyst::paper::sec3d_weights.begin(), pihyst::paper::sec3d_weights.end());
+    alpha[0] = 0.5;
+    beta.assign(12, 0.0);
+    beta[0] = -0.05;
+    for (std::size_t k = 1; k < 12; ++k) beta[k] = 0.002 * alpha[k];
+  }
+  std::vector<double> at(double v) const {
+    std::vector<double> w(12);
+    for (std::size_t k = 0; k < 12; ++k) w[k] = alpha[k] + beta[k] * v;
+    return w;
+  }
+};
+
+pihyst::RateModelParams<double> rate_params(const Law& law, pihyst::RateSource source, double period, double initial) {
+  pihyst::RateModelParams<double> p;
+  p.model = pihyst::paper::sec3d_model();
+  p.model.play_weights = law.alpha;
+  p.rate_slopes = law.beta;
+  p.rate.source = source;
+  p.rate.sample_period = period;
+  p.rate.initial_rate = initial;
+  return p;
+}
+
+TEST(RateEstimator, RampAndFilterStepResponse) {
+  pihyst::RateEstimator<double> est;
+  pihyst::RateOptions<double> o;
+  o.sample_period = 1e-3;
+  ASSERT_FALSE(est.configure(o));
+  EXPECT_EQ(est.update(1.0), 0.0);  // primes: the initial rate
+  for (int i = 1; i <= 10; ++i) EXPECT_NEAR(est.update(1.0 - 0.25 * i), 250.0, 1e-9);  // |slope| of the ramp
+  // First-order filter: a ramp of slope 100 from rest; after k samples the estimate is
+  // 100 (1 - (1 - a)^k), a = 1 - exp(-T / tau).
+  o.time_constant = 5e-3;
+  ASSERT_FALSE(est.configure(o));
+  const double a = 1.0 - std::exp(-1e-3 / 5e-3);
+  (void)est.update(0.0);
+  for (int k = 1; k <= 20; ++k) EXPECT_NEAR(est.update(0.1 * k), 100.0 * (1.0 - std::pow(1.0 - a, k)), 1e-9) << k;
+  o.sample_period = 0;
+  EXPECT_TRUE(est.configure(o));
+}
+
+// At constant velocity the rate-dependent model is the rate-independent one with the
+// law's weights, sample by sample.
+TEST(RateDependentModel, ConstantVelocityEqualsLawWeights) {
+  const Law law;
+  for (double v : {0.0, 4.0, 25.0}) {
+    pihyst::RateDependentPiModel<double, 12, 3> rd;
+    ASSERT_FALSE(rd.configure(rate_params(law, pihyst::RateSource::external, 1e-4, 0.0)));
+    const auto w = law.at(v);
+    pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
+    p.play_weights = w;
+    pihyst::PiModel<double, 12, 3> ri;
+    ASSERT_FALSE(ri.configure(p));
+    std::mt19937 rng(3);
+    const auto x = pihyst::test::random_path(rng, 20000, 0.0, 10.0, 0.0);
+    double worst = 0;
+    for (double xi : x) worst = std::max(worst, std::fabs(rd.step(xi, v) - ri.step(xi)));
+    EXPECT_LE(worst, 1e-12) << "v = " << v;
+  }
+}
+
+// ... and so is the compensator: with the rate held at v it gives the inputs of the
+// InverseCompensator configured with w(v) (ill-conditioned at v = 25 V/s).
+TEST(RateDependentCompensator, ConstantVelocityEqualsRateIndependentCompensator) {
+  const Law law;
+  for (double v : {4.0, 25.0}) {
+    pihyst::RateDependentCompensator<double, 12, 3> rd;
+    ASSERT_FALSE(rd.configure(rate_params(law, pihyst::RateSource::external, 1e-4, v)));
+    const auto w = law.at(v);
+    pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
+    p.play_weights = w;
+    pihyst::InverseCompensator<double, 12, 3> ri;
+    ASSERT_FALSE(ri.configure(p));
+    pihyst::PiModel<double, 12, 3> plant;
+    ASSERT_FALSE(plant.configure(p));
+    const TrianglePath path{10.0, 2e-3, 4};
+    double worst = 0;
+    for (std::size_t i = 0; i < path.size(); ++i) {
+      const double z = plant.step(path[i]);
+      const auto a = rd.step(z, v);
+      const auto b = ri.step(z);
+      worst = std::max(worst, std::fabs(a.x - b.x));
+    }
+    EXPECT_LE(worst, 1e-10) << "v = " << v;
+  }
+}
+
+// model = plant: the plant's weights follow the same law at the triangle's velocity v
+// (V/s), which the compensator is given (RateSource::external, as from a trajectory
+// planner). Below 10 V/s the plant is well conditioned, above it S_0 = w_0 < 0. The
+// singularity-free compensator inverts it exactly at both velocities; the classical
+// inverse (eq 9 on the ill-conditioned weights) only below.
+TEST(RateDependentCompensator, ExactAcrossTheIllConditionedVelocity) {
+  const Law law;
+  const double T = 1e-4;
+  for (double v : {5.0, 20.0}) {
+    for (pihyst::Method method : {pihyst::Method::singularity_free, pihyst::Method::classical}) {
+      const auto params = rate_params(law, pihyst::RateSource::external, T, v);
+      pihyst::RateDependentPiModel<double, 12, 3> reference, plant;
+      ASSERT_FALSE(reference.configure(params));
+      ASSERT_FALSE(plant.configure(params));
+      pihyst::CompensatorOptions<double> opt;
+      opt.method = method;
+      opt.allow_ill_conditioned = true;
+      pihyst::RateDependentCompensator<double, 12, 3> comp;
+      ASSERT_FALSE(comp.configure(params, opt));
+      const TrianglePath path{10.0, v * T, 4};
+      std::vector<double> err;
+      bool ill = false;
+      for (std::size_t i = 0; i < path.size(); ++i) {
+        const double z_desired = reference.step(path[i], v);
+        const auto r = comp.step(z_desired, v);
+        ill = ill || !comp.conditioning().well_conditioned();
+        err.push_back(plant.step(r.x, v) - z_desired);
+      }
+      EXPECT_EQ(ill, v > 10.0);
+      const double e = pihyst::test::max_abs(err);
+      std::printf("[ info ] v = %g V/s, %s: max |z - z_desired| = %.3g um, rms %.3g\n", v, pihyst::method_name(method), e,
+                  pihyst::test::rms(err));
+      if (method == pihyst::Method::singularity_free || v < 10.0) {
+        EXPECT_LE(e, 1e-9) << v << " " << pihyst::method_name(method);
+      } else {
+        EXPECT_GT(e, 0.1) << "the classical inverse should fail above 10 V/s";
+      }
+    }
+  }
+}
+
+// The rate from the desired output: on a ramp of the desired displacement the estimate
+// is the ramp's slope, and the compensator uses the law at that rate.
+TEST(RateDependentCompensator, DesiredOutputRateDrivesTheLaw) {
+  const Law law;
+  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  ASSERT_FALSE(comp.configure(rate_params(law, pihyst::RateSource::desired_output, 1e-3, 0.0)));
+  double z = 0;
+  for (int i = 0; i < 50; ++i) {
+    (void)comp.step(z);
+    z += 0.004;  // 4 um/s
+  }
+  EXPECT_NEAR(comp.rate(), 4.0, 1e-9);
+  const auto w = law.at(4.0);
+  for (std::size_t k = 0; k < 12; ++k) EXPECT_NEAR(comp.weights()[k], w[k], 1e-12) << k;
+}
+
+TEST(RateDependentCompensator, StepIsNoexceptAndAllocatesNothing) {
+  const Law law;
+  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  static_assert(noexcept(comp.step(1.0)), "step must be noexcept");
+  static_assert(noexcept(comp.step(1.0, 2.0)), "step must be noexcept");
+  for (pihyst::RateSource src : {pihyst::RateSource::desired_output, pihyst::RateSource::input}) {
+    auto params = rate_params(law, src, 1e-4, 0.0);
+    params.rate.time_constant = 1e-3;
+    ASSERT_FALSE(comp.configure(params));
+    pihyst::RateDependentPiModel<double, 12, 3> reference;
+    ASSERT_FALSE(reference.configure(rate_params(law, pihyst::RateSource::input, 1e-4, 0.0)));
+    const TrianglePath path{10.0, 2e-3, 4};
+    double sink = 0;
+    const long before = g_allocations.load();
+    for (std::size_t i = 0; i < path.size(); ++i) sink += comp.step(reference.step(path[i])).x;
+    sink += comp.step(std::nan("")).x;
+    sink += comp.step(1e9).x;
+    sink += comp.step(3.0, 1e6).x;  // a rate whose weights cannot be inverted
+    EXPECT_EQ(g_allocations.load() - before, 0);
+    EXPECT_TRUE(std::isfinite(sink));
+  }
+}
+
+// A rate at which the law's S has an unsupported sign pattern keeps the last invertible
+// weights and says so.
+TEST(RateDependentCompensator, HoldsWeightsWhereTheLawIsNotInvertible) {
+  const Law law;
+  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  ASSERT_FALSE(comp.configure(rate_params(law, pihyst::RateSource::external, 1e-4, 1.0)));
+  const auto ok = comp.step(1.0, 2.0);
+  EXPECT_EQ(ok.flags & pihyst::step_weights_held, 0u);
+  // v = 1000: w_0 = -49.5, every S_k < 0: no positive slope, unsupported
+  const auto held = comp.step(1.1, 1000.0);
+  EXPECT_NE(held.flags & pihyst::step_weights_held, 0u);
+  EXPECT_NEAR(comp.weights()[0], law.at(2.0)[0], 1e-15);
+  EXPECT_TRUE(std::isfinite(held.x));
+}
+
+}  // namespace
