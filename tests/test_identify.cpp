@@ -27,7 +27,7 @@ std::vector<double> legs(const std::vector<double>& extrema, double step) {
   std::vector<double> x{0.0};
   double at = 0.0;
   for (double e : extrema) {
-    const auto n = static_cast<std::size_t>(std::ceil(std::fabs(e - at) / step));
+    const auto n = static_cast<std::size_t>(std::ceil(std::fabs(e - at) / step - 1e-9));
     for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
     at = e;
   }
@@ -219,7 +219,7 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
   const double T = 1e-4;  // s
   std::vector<id::Record> recs;
   std::vector<std::vector<double>> times;
-  for (double v : {20.0, 60.0, 100.0}) {  // V/s
+  for (double v : {20.0, 50.0, 100.0}) {  // V/s; every leg a whole number of samples
     id::Record r;
     r.x = legs({10, 0, 10, 0, 6, 2, 8, 0}, v * T);
     std::vector<double> w(12), t;
@@ -245,7 +245,9 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
     worst = std::max(worst, std::fabs(m.rate_slopes[k] / beta[k] - 1));
   }
   expect_relative(m.dz_weights, sec3d_dz_weights.data(), 3, 1e-6, "ws");
-  std::printf("[ info ] rate fit: max relative slope error %.3g, rms %.3g um\n", worst, m.report.rms_error);
+  std::printf("[ info ] rate fit: max relative slope error %.3g, rms %.3g um, condition %.3g, v = %.17g %.17g %.17g\n", worst,
+              m.report.rms_error, m.report.condition_number, m.report.record_velocities[0], m.report.record_velocities[1],
+              m.report.record_velocities[2]);
 }
 
 TEST(FitErrors, SayWhy) {
