@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""Draws the paper's figures from the CSV data that `pihyst repro` writes.
+"""Draws the paper's figures from the CSV data that `pihyst repro` writes, and the
+identification report of `pihyst identify --report`.
 
-usage: pihyst_plot.py {eq9|fig5|fig11} DATA.csv OUT.png
+usage: pihyst_plot.py {eq9|fig5|fig11|identify} DATA.csv OUT.png
+(identify: the data `pihyst identify --report` writes: record,t,x,z,z_fit,error)
 Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
 """
 import sys
@@ -78,14 +80,40 @@ def plot_fig11(d, out):
     fig.savefig(out, dpi=110)
 
 
+def plot_identify(d, out):
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5))
+    records = np.unique(d["record"]).astype(int)
+    e = d["error"]
+    rms = float(np.sqrt(np.mean(e**2)))
+    for r in records:
+        m = d["record"] == r
+        ax1.plot(d["x"][m], d["z"][m], color="0.55", linewidth=1.6, label="measured" if r == records[0] else None)
+        ax1.plot(d["x"][m], d["z_fit"][m], linestyle="--", linewidth=0.9, label=f"fitted, record {r}")
+        ax2.plot(d["t"][m], e[m], linewidth=0.7, label=f"record {r}")
+    ax1.set_xlabel("input x (V)")
+    ax1.set_ylabel("displacement z (µm)")
+    ax1.set_title("Measured and fitted hysteresis loops")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax1.grid(True, alpha=0.3)
+    ax2.set_xlabel("time t (s)")
+    ax2.set_ylabel("z_fit − z (µm)")
+    ax2.set_title(f"Model error: rms {rms:.4f} µm, max {float(np.max(np.abs(e))):.4f} µm")
+    ax2.legend(loc="upper right", fontsize=8)
+    ax2.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11"):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "identify"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, data_path, out = argv[1], argv[2], argv[3]
     d = load(data_path)
     if kind == "fig11":
         plot_fig11(d, out)
+    elif kind == "identify":
+        plot_identify(d, out)
     else:
         plot_fig5(d, out, "Section II example, eq (9)" if kind == "eq9" else "")
     return 0

@@ -94,6 +94,46 @@ std::string optional_string(const toml::table& t, const std::string& source, con
   throw InputError(where(source, *n) + ": " + key + ": expected a string, got " + type_name(*n));
 }
 
+// [rate]: source, sample_period (required), time_constant, initial. Only with
+// play.rate_slopes, which must match play.weights.
+void parse_rate_section(const toml::table& root, const std::string& source, ModelFile& m) {
+  const toml::node* n = root.get("rate");
+  if (!m.rate_dependent()) {
+    if (n) throw InputError(where(source, *n) + ": [rate] needs play.rate_slopes (the weights' slopes in the rate)");
+    return;
+  }
+  if (m.rate_slopes.size() != m.play_weights.size())
+    throw InputError(source + ": " + to_string(make_error(Errc::size_mismatch, "play.rate_slopes", m.play_weights.size(),
+                                                          static_cast<double>(m.rate_slopes.size()))));
+  for (std::size_t k = 0; k < m.rate_slopes.size(); ++k)
+    if (!std::isfinite(m.rate_slopes[k]))
+      throw InputError(source + ": " + to_string(make_error(Errc::not_finite, "play.rate_slopes", k, m.rate_slopes[k])));
+  if (!n) throw InputError(source + ": missing section [rate] (play.rate_slopes needs rate.sample_period)");
+  if (!n->is_table()) throw InputError(where(source, *n) + ": rate: expected a table [rate]");
+  const toml::table& t = *n->as_table();
+  refuse_unknown_keys(t, source, "rate.", {"source", "sample_period", "time_constant", "initial"});
+  const std::string src = optional_string(t, source, "source");
+  if (src.empty() || src == "desired_output") {
+    m.rate.source = RateSource::desired_output;
+  } else if (src == "input") {
+    m.rate.source = RateSource::input;
+  } else if (src == "external") {
+    m.rate.source = RateSource::external;
+  } else {
+    throw InputError(where(source, *t.get("source")) + ": rate.source: '" + src +
+                     "' is not one of desired_output, input, external");
+  }
+  if (!optional_number(t, source, "rate", "sample_period", m.rate.sample_period))
+    throw InputError(source + ": missing rate.sample_period (s, the finite-difference step of the rate estimate)");
+  optional_number(t, source, "rate", "time_constant", m.rate.time_constant);
+  optional_number(t, source, "rate", "initial", m.rate.initial_rate);
+  if (Error e = validate_rate_options(m.rate)) {
+    Error named = e;
+    if (std::string(e.field) == "rate.initial_rate") named.field = "rate.initial";
+    throw InputError(source + ": " + to_string(named));
+  }
+}
+
 }  // namespace
 
 ModelParams<double> ModelFile::params() const {
@@ -105,6 +145,14 @@ ModelParams<double> ModelFile::params() const {
   p.dz_weights = dz_weights;
   p.input_min = input_min;
   p.input_max = input_max;
+  return p;
+}
+
+RateModelParams<double> ModelFile::rate_params() const {
+  RateModelParams<double> p;
+  p.model = params();
+  p.rate_slopes = rate_slopes;
+  p.rate = rate;
   return p;
 }
 
@@ -125,17 +173,18 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
     throw InputError(source + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
                      std::string(e.description()));
   }
-  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free"});
+  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free", "rate"});
   const toml::table empty;
   ModelFile m;
   m.name = optional_string(root, source, "name");
   m.description = optional_string(root, source, "description");
 
   const toml::table& play = section(root, source, "play", true, empty);
-  refuse_unknown_keys(play, source, "play.", {"thresholds", "weights", "initial"});
+  refuse_unknown_keys(play, source, "play.", {"thresholds", "weights", "initial", "rate_slopes"});
   m.play_thresholds = number_array(play, source, "play", "thresholds", true);
   m.play_weights = number_array(play, source, "play", "weights", true);
   m.play_initial = number_array(play, source, "play", "initial", false);
+  m.rate_slopes = number_array(play, source, "play", "rate_slopes", false);
 
   const toml::table& dz = section(root, source, "dead_zone", true, empty);
   refuse_unknown_keys(dz, source, "dead_zone.", {"thresholds", "weights"});
@@ -155,6 +204,8 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   optional_number(sf, source, "singularity_free", "zero_tolerance", m.zero_tolerance);
   optional_number(sf, source, "singularity_free", "loop_bottom", m.loop.bottom);
   optional_number(sf, source, "singularity_free", "loop_top", m.loop.top);
+
+  parse_rate_section(root, source, m);
 
   if (Error e = validate_model(m.params())) throw InputError(source + ": " + to_string(e));
   if (Error e = check_reachable_initial(m.params())) throw InputError(source + ": " + to_string(e));
@@ -204,12 +255,18 @@ std::string to_toml(const ModelFile& m) {
   o << "\n[play]\nthresholds = " << format_array(m.play_thresholds) << "\nweights = " << format_array(m.play_weights)
     << "\n";
   if (!m.play_initial.empty()) o << "initial = " << format_array(m.play_initial) << "\n";
+  if (m.rate_dependent()) o << "rate_slopes = " << format_array(m.rate_slopes) << "\n";
   o << "\n[dead_zone]\nthresholds = " << format_array(m.dz_thresholds)
     << "\nweights = " << format_array(m.dz_weights) << "\n";
   o << "\n[input]\nmin = " << format_number(m.input_min) << "\nmax = " << format_number(m.input_max) << "\n";
   o << "\n[singularity_free]\nc = " << format_number(m.c) << "\nzero_tolerance = " << format_number(m.zero_tolerance)
     << "\nloop_bottom = " << format_number(m.loop.bottom) << "\n";
   if (!std::isnan(m.loop.top)) o << "loop_top = " << format_number(m.loop.top) << "\n";
+  if (m.rate_dependent())
+    o << "\n[rate]\nsource = " << quote(rate_source_name(m.rate.source))
+      << "\nsample_period = " << format_number(m.rate.sample_period)
+      << "\ntime_constant = " << format_number(m.rate.time_constant)
+      << "\ninitial = " << format_number(m.rate.initial_rate) << "\n";
   return o.str();
 }
 

@@ -2,22 +2,41 @@
 
 #include <cmath>
 #include <cstdio>
+#include <type_traits>
+
+#include "pihyst/rate_dependent.hpp"
 
 #include "pihyst/error_text.hpp"
 
 namespace pihyst::io {
 
-PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
-                           const std::string& source, const std::vector<std::size_t>& lines) {
-  InverseCompensator<double> comp;
-  if (Error e = comp.configure(model.params(), model.compensator_options(method)))
-    throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+namespace {
+// A rate-dependent model (play.rate_slopes): the weights follow the law every sample.
+template <class Comp>
+void configure_compensator(Comp& comp, const ModelFile& model, Method method) {
+  if constexpr (std::is_same_v<Comp, RateDependentCompensator<double>>) {
+    if (model.rate.source == RateSource::external)
+      throw InputError("model: rate.source = \"external\" needs the rate from a controller; plan uses "
+                       "desired_output or input");
+    if (Error e = comp.configure(model.rate_params(), model.compensator_options(method)))
+      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ", rate-dependent)");
+  } else {
+    if (Error e = comp.configure(model.params(), model.compensator_options(method)))
+      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+  }
+}
+
+template <class Comp>
+PlanResult plan_with(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                     const std::string& source, const std::vector<std::size_t>& lines) {
+  Comp comp;
+  configure_compensator(comp, model, method);
   const double slack = 1e-9 * (model.input_max - model.input_min);
   PlanResult out;
   out.x.reserve(z_desired.size());
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
-    const StepResult<double> r = comp.step(z_desired[i]);
+    const auto r = comp.step(z_desired[i]);
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
       char buf[200];
@@ -37,6 +56,13 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
   }
   out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
   return out;
+}
+}  // namespace
+
+PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                           const std::string& source, const std::vector<std::size_t>& lines) {
+  if (model.rate_dependent()) return plan_with<RateDependentCompensator<double>>(model, method, z_desired, source, lines);
+  return plan_with<InverseCompensator<double>>(model, method, z_desired, source, lines);
 }
 
 }  // namespace pihyst::io

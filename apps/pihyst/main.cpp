@@ -18,6 +18,7 @@
 #include "pihyst/runtime/model_file.hpp"
 #include "pihyst/runtime/plan.hpp"
 #include "pihyst/runtime/repro.hpp"
+#include "identify_command.hpp"
 #include "plot.hpp"
 
 namespace {
@@ -208,12 +209,16 @@ int main(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "Conditioning, transformed weights and Table I points of a model");
   info->add_option("--model", model, "Model file (TOML)")->required();
 
+  pihyst::app::IdentifyOptions identify_options;
+  auto* identify = pihyst::app::add_identify_command(app, identify_options);
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);
     if (*sim) return run_simulate(model, input, out);
     if (*info) return run_info(model);
+    if (*identify) return pihyst::app::run_identify(identify_options, argv[0]);
   } catch (const io::InputError& e) {
     std::cerr << "pihyst: " << e.what() << "\n";
     return exit_bad_input;

@@ -197,13 +197,12 @@ struct RateStepResult {
   std::uint32_t flags = step_ok;
 };
 
-// The fixed-size rate-dependent inverse compensator. step() is noexcept, allocates
-// nothing and loops only over N and M (and Table I's 9 points).
-template <class T, std::size_t N, std::size_t M, class Law = AffineLaw<T, N>>
+// The rate-dependent inverse compensator. For fixed N and M (the real-time variant)
+// step() is noexcept, allocates nothing and loops only over N and M (and Table I's 9
+// points). The dynamic_size variant is for tools (planning): its Table I points are
+// computed in a vector every sample.
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, class Law = AffineLaw<T, N>>
 class RateDependentCompensator {
-  static_assert(N != dynamic_size && M != dynamic_size,
-                "RateDependentCompensator is the real-time compensator: fixed sizes only");
-
  public:
   [[nodiscard]] Error configure(const RateModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
     const ModelParams<T>& m = p.model;
@@ -215,7 +214,10 @@ class RateDependentCompensator {
     if (!(std::isfinite(opt.c) && opt.c > T(0)))
       return make_error(Errc::bad_constant, "singularity_free.c", no_index, static_cast<double>(opt.c));
     const std::size_t n = m.play_weights.size();
-    if (n != N) return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(n));
+    if (!cond_.prepare(n)) return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(n));
+    for (Storage<T, N>* s : {&r_, &w_, &w_new_, &w_dom_, &w_inv_, &r_inv_, &q_, &init_w_, &init_w_dom_, &init_w_inv_,
+                             &init_r_inv_, &tmp_dom_, &tmp_inv_, &tmp_rinv_})
+      (void)resize_storage<T, N>(*s, n);
     if (Error e = law_.configure(m.play_weights, p.rate_slopes)) return e;
     if (Error e = est_.configure(p.rate)) return e;
     if (Error e = fwd_.configure(m.play_thresholds, m.play_initial)) return e;
@@ -225,12 +227,11 @@ class RateDependentCompensator {
       for (std::size_t k = 0; k < m.play_initial.size(); ++k)
         if (m.play_initial[k] != T(0))
           return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(m.play_initial[k]));
-    for (std::size_t k = 0; k < N; ++k) r_[k] = m.play_thresholds[k];
+    for (std::size_t k = 0; k < n; ++k) r_[k] = m.play_thresholds[k];
     opt_ = opt;
     source_ = p.rate.source;
     input_min_ = m.input_min;
     input_max_ = m.input_max;
-    (void)cond_.prepare(N);
     // The inverse at the initial rate must exist: it is the fallback of every sample.
     law_.weights(p.rate.initial_rate, Span<T>(w_new_));
     if (Error e = derive(Span<const T>(w_new_))) return e;
@@ -329,34 +330,38 @@ class RateDependentCompensator {
   // leaves the previous set in place.
   Error derive(Span<const T> w) noexcept {
     analyse_conditioning<T, N>(w, opt_.zero_tolerance, cond_);
-    std::array<T, N> w_dom{};
+    const std::size_t n = r_.size();
+    Storage<T, N>& w_dom = tmp_dom_;
     TableOnePoints<T> pts = pts_;
     if (opt_.method == Method::classical) {
       if (!cond_.well_conditioned() && !opt_.allow_ill_conditioned) {
         std::size_t k = 0;
-        while (k < N && cond_.sign[k] == SlopeSign::positive) ++k;
+        while (k < n && cond_.sign[k] == SlopeSign::positive) ++k;
         return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
       }
-      for (std::size_t k = 0; k < N; ++k) w_dom[k] = w[k];
+      for (std::size_t k = 0; k < n; ++k) w_dom[k] = w[k];
     } else {
       if (cond_.pattern == SignPattern::unsupported) {
         const std::size_t k = cond_.offending;
         return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", k,
-                          k < N ? static_cast<double>(cond_.cumulative[k]) : 0.0);
+                          k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
       }
       transform_weights<T, N>(cond_, opt_.c, Span<T>(w_dom));
       if (Error e = compute_table_one<T, N>(Span<const T>(r_), w, cond_, opt_.loop, opt_.c, input_min_, input_max_, pts))
         return e;
     }
-    std::array<T, N> w_inv{}, r_inv{};
+    Storage<T, N>& w_inv = tmp_inv_;
+    Storage<T, N>& r_inv = tmp_rinv_;
     inverse_weights<T>(Span<const T>(w_dom), Span<const T>(r_), Span<T>(w_inv), Span<T>(r_inv));
-    for (std::size_t k = 0; k < N; ++k)
+    for (std::size_t k = 0; k < n; ++k)
       if (!std::isfinite(w_inv[k]) || !std::isfinite(r_inv[k]))
         return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
-    for (std::size_t k = 0; k < N; ++k) w_[k] = w[k];
-    w_dom_ = w_dom;
-    w_inv_ = w_inv;
-    r_inv_ = r_inv;
+    for (std::size_t k = 0; k < n; ++k) {
+      w_[k] = w[k];
+      w_dom_[k] = w_dom[k];
+      w_inv_[k] = w_inv[k];
+      r_inv_[k] = r_inv[k];
+    }
     if (opt_.method == Method::singularity_free) {
       pts_ = pts;
       table_.update_points(pts_);
@@ -374,8 +379,9 @@ class RateDependentCompensator {
   DeadZoneSet<T, M> dz_{};
   DeadZoneSet<T, M> dz_inv_{};
   TableOneMapping<T> table_{};
-  std::array<T, N> r_{}, w_{}, w_new_{}, w_dom_{}, w_inv_{}, r_inv_{}, q_{};
-  std::array<T, N> init_w_{}, init_w_dom_{}, init_w_inv_{}, init_r_inv_{};
+  Storage<T, N> r_{}, w_{}, w_new_{}, w_dom_{}, w_inv_{}, r_inv_{}, q_{};
+  Storage<T, N> init_w_{}, init_w_dom_{}, init_w_inv_{}, init_r_inv_{};
+  Storage<T, N> tmp_dom_{}, tmp_inv_{}, tmp_rinv_{};  // scratch of derive()
   TableOnePoints<T> pts_{}, init_pts_{};
   T rate_ = T(0);
   T input_min_ = T(0);

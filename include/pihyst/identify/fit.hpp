@@ -85,7 +85,8 @@ struct FitOptions {
 
 struct FitReport {
   bool ok = false;
-  std::string error;   // why the fit failed (empty when ok)
+  std::string error;      // why the fit failed (empty when ok)
+  bool bad_data = false;  // the failure is the data's (NaN, too few samples, rank deficiency, ...)
   std::string method;  // ls | constrained | output-error | rate
   std::size_t samples = 0;
   std::size_t parameters = 0;
@@ -450,6 +451,7 @@ inline FittedModel fit_equation_error(const std::vector<Record>& recs, const Fit
   m.report.solver = "Eigen blocked Householder QR + SVD of the column-scaled factor";
   if (!reg.error.empty()) {
     m.report.error = reg.error;
+    m.report.bad_data = true;
     return m;
   }
   detail::unpack(m, reg.ls.x, o, rate);
@@ -468,6 +470,7 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   detail::report_ls(m.report, reg);
   if (!reg.error.empty()) {
     m.report.error = reg.error;
+    m.report.bad_data = true;
     return m;
   }
   const std::size_t n = o.play_thresholds.size(), mz = o.dz_output_thresholds.size();

@@ -7,6 +7,7 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/model.hpp"
+#include "pihyst/rate_dependent.hpp"
 #include "pihyst/runtime/input_error.hpp"
 
 namespace pihyst::io {
@@ -21,7 +22,13 @@ struct ModelFile {
   double c = 1.0;
   double zero_tolerance = default_zero_tolerance<double>();
   MajorLoop<double> loop{};
+  // Rate-dependent models (README "Rate-dependent models"): w_k(v) = weights_k +
+  // rate_slopes_k * v. Empty rate_slopes: a rate-independent model ([rate] not allowed).
+  std::vector<double> rate_slopes;
+  RateOptions<double> rate{};
 
+  bool rate_dependent() const { return !rate_slopes.empty(); }
+  RateModelParams<double> rate_params() const;
   ModelParams<double> params() const;
   CompensatorOptions<double> compensator_options(Method method) const;
 };

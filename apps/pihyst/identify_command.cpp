@@ -1,0 +1,252 @@
+#include "identify_command.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "pihyst/identify/fit.hpp"
+#include "pihyst/identify/layout.hpp"
+#include "pihyst/runtime/csv.hpp"
+#include "pihyst/runtime/model_file.hpp"
+#include "plot.hpp"
+
+namespace pihyst::app {
+namespace {
+
+namespace io = pihyst::io;
+namespace id = pihyst::identify;
+using nlohmann::json;
+
+// A progress bar on stderr, only when stderr is a terminal and the fit is long.
+class Progress {
+ public:
+  explicit Progress(std::size_t samples) : on_(samples > 100000 && ::isatty(STDERR_FILENO) == 1) {}
+  ~Progress() {
+    if (on_ && drawn_) std::fputs("\r\033[K", stderr);
+  }
+  Progress(const Progress&) = delete;
+  Progress& operator=(const Progress&) = delete;
+  void operator()(double f) {
+    if (!on_) return;
+    const int pct = static_cast<int>(std::clamp(f, 0.0, 1.0) * 100.0);
+    if (pct == last_) return;
+    last_ = pct;
+    drawn_ = true;
+    const int width = 40, filled = pct * width / 100;
+    std::fprintf(stderr, "\ridentify [%.*s%*s] %3d%%", filled, "########################################",
+                 width - filled, "", pct);
+    std::fflush(stderr);
+  }
+  bool enabled() const { return on_; }
+
+ private:
+  bool on_;
+  bool drawn_ = false;
+  int last_ = -1;
+};
+
+void write_text_atomically(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw io::InputError(path + ": cannot write (" + std::string(std::strerror(errno)) + ")");
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size() && std::fflush(f) == 0;
+  if (std::fclose(f) != 0 || !ok) {
+    std::remove(tmp.c_str());
+    throw io::InputError(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw io::InputError(path + ": cannot rename the temporary file into place");
+  }
+}
+
+id::FitMethod parse_method(const std::string& m) {
+  if (m == "constrained") return id::FitMethod::constrained;
+  if (m == "output-error") return id::FitMethod::output_error;
+  if (m == "rate") return id::FitMethod::rate;
+  return id::FitMethod::equation_error;
+}
+
+id::Constraints parse_constraints(const std::string& c) {
+  if (c == "kuhnen") return id::Constraints::kuhnen;
+  if (c == "none") return id::Constraints::none;
+  return id::Constraints::invertibility;
+}
+
+std::string joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
+
+}  // namespace
+
+CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
+  auto* c = app.add_subcommand("identify", "Fit a model file (TOML) to measured records t,x,z (s, V, um)");
+  c->add_option("--data", o.data, "Record CSV with columns t,x,z (repeat for several records)")->required();
+  c->add_option("--plays", o.plays, "Number of play operators N")->check(CLI::Range(1, 200));
+  c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(CLI::Range(1, 50));
+  c->add_option("--method", o.method, "ls | constrained | output-error | rate")
+      ->check(CLI::IsMember({"ls", "constrained", "output-error", "rate"}));
+  c->add_option("--out", o.out, "Model file to write (TOML)")->required();
+  c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
+  c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")
+      ->check(CLI::IsMember({"one-sided", "uniform"}));
+  c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V), overrides --layout/--plays");
+  c->add_option("--dz-thresholds", o.dz_thresholds,
+                "Explicit inverse dead-zone thresholds d' on the displacement axis (um), overrides --dead-zones");
+  c->add_option("--constraints", o.constraints, "constrained/output-error: invertibility (S_k >= eps) | kuhnen | none")
+      ->check(CLI::IsMember({"invertibility", "kuhnen", "none"}));
+  c->add_option("--dead-zone-weight", o.dead_zone_weight, "Normalisation: the first dead-zone weight ws_0 (default 1)");
+  c->add_flag("--free-thresholds", o.free_thresholds, "output-error: also fit the thresholds (kept increasing)");
+  c->add_option("--rate-signal", o.rate_signal, "rate: velocity of the output z (default) or of the input x")
+      ->check(CLI::IsMember({"output", "input"}));
+  c->add_option("--input-min", o.input_min, "Lowest input (V), default 0");
+  c->add_option("--input-max", o.input_max, "Highest input (V), default 10");
+  c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(CLI::Range(1, 1000000));
+  c->add_option("--name", o.name, "Model name written to the file");
+  return c;
+}
+
+int run_identify(const IdentifyOptions& o, const std::string& argv0) {
+  const id::FitMethod method = parse_method(o.method);
+  std::vector<id::Record> recs;
+  std::vector<std::vector<double>> times;
+  std::size_t total = 0;
+  double z_max = -HUGE_VAL;
+  for (const std::string& path : o.data) {
+    const io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
+    io::require_increasing_time(t, path);
+    id::Record r;
+    r.source = path;
+    r.x = t.column("x");
+    r.z = t.column("z");
+    r.lines = t.lines;
+    for (std::size_t i = 0; i < r.x.size(); ++i)
+      if (r.x[i] < o.input_min || r.x[i] > o.input_max) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, ", column x: %.10g V is outside the input range [%g, %g] (--input-min/--input-max)",
+                      r.x[i], o.input_min, o.input_max);
+        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + buf);
+      }
+    for (double z : r.z) z_max = std::max(z_max, z);
+    total += r.x.size();
+    times.push_back(t.column("t"));
+    recs.push_back(std::move(r));
+  }
+
+  id::FitOptions fo;
+  fo.input_min = o.input_min;
+  fo.input_max = o.input_max;
+  try {
+    fo.play_thresholds = o.thresholds.empty()
+                             ? id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
+                                                   o.plays, o.input_min, o.input_max)
+                             : o.thresholds;
+    fo.dz_output_thresholds = o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
+  } catch (const std::invalid_argument& e) {
+    throw io::InputError(std::string("identify: ") + e.what() + " (data: " + joined(o.data) + ")");
+  }
+  fo.dead_zone_first_weight = o.dead_zone_weight;
+  fo.constraints = parse_constraints(o.constraints);
+  fo.free_thresholds = o.free_thresholds;
+  fo.max_evaluations = o.max_evaluations;
+  fo.rate_signal = o.rate_signal == "input" ? id::RateSignal::input : id::RateSignal::output;
+  Progress progress(total);
+  if (progress.enabled()) fo.progress = [&progress](double f) { progress(f); };
+
+  const id::FittedModel m = id::fit(method, recs, fo, times);
+  fo.progress = nullptr;
+  if (!m.report.ok) {
+    const std::string msg = "identify (" + joined(o.data) + "): " + m.report.error;
+    if (m.report.bad_data) throw io::InputError(msg);
+    throw std::runtime_error(msg + " [" + m.report.solver + "]");
+  }
+
+  io::ModelFile mf;
+  mf.name = o.name;
+  mf.description = "identified by pihyst identify --method " + o.method + " from " + joined(o.data);
+  mf.play_thresholds = m.play_thresholds;
+  mf.play_weights = m.play_weights;
+  mf.dz_thresholds = m.dz_thresholds;
+  mf.dz_weights = m.dz_weights;
+  mf.input_min = o.input_min;
+  mf.input_max = o.input_max;
+  if (method == id::FitMethod::rate) {
+    mf.rate_slopes = m.rate_slopes;
+    const auto& t0 = times.front();
+    std::vector<double> dt;
+    for (std::size_t i = 1; i < t0.size(); ++i) dt.push_back(t0[i] - t0[i - 1]);
+    std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
+    mf.rate.sample_period = dt[dt.size() / 2];
+    mf.rate.source = o.rate_signal == "input" ? RateSource::input : RateSource::desired_output;
+  }
+  const std::string text = io::to_toml(mf);
+  (void)io::parse_model(text, o.out);  // the file must load back (validation of the result)
+  write_text_atomically(o.out, text);
+
+  json j;
+  j["samples"] = m.report.samples;
+  j["records"] = recs.size();
+  j["rms_error"] = m.report.rms_error;
+  j["max_error"] = m.report.max_error;
+  j["well_conditioned"] = m.report.well_conditioned;
+  j["method"] = o.method;
+  j["sign_pattern"] = m.report.sign_pattern;
+  j["cumulative_sums"] = m.report.cumulative;
+  j["equation_error_rms"] = m.report.equation_rms;
+  j["condition_number"] = m.report.condition_number;
+  j["parameters"] = m.report.parameters;
+  j["solver"] = m.report.solver;
+  j["play_thresholds"] = m.play_thresholds;
+  j["play_weights"] = m.play_weights;
+  if (method == id::FitMethod::rate) {
+    j["rate_slopes"] = m.rate_slopes;
+    j["record_velocities"] = m.report.record_velocities;
+  }
+  j["dead_zone_thresholds"] = m.dz_thresholds;
+  j["dead_zone_weights"] = m.dz_weights;
+  j["units"] = "um";
+  j["out"] = o.out;
+
+  if (!o.report.empty()) {
+    std::vector<double> rec_idx, tt, xx, zz, zf, err;
+    for (std::size_t r = 0; r < recs.size(); ++r) {
+      const auto zp = id::predict(m, recs[r]);
+      for (std::size_t i = 0; i < zp.size(); ++i) {
+        rec_idx.push_back(static_cast<double>(r));
+        tt.push_back(times[r][i]);
+        xx.push_back(recs[r].x[i]);
+        zz.push_back(recs[r].z[i]);
+        zf.push_back(zp[i]);
+        err.push_back(zp[i] - recs[r].z[i]);
+      }
+    }
+    char tmpl[] = "/tmp/pihyst-identify-XXXXXX";
+    const int fd = ::mkstemp(tmpl);
+    if (fd < 0) throw std::runtime_error("cannot create a temporary file for the report data");
+    ::close(fd);
+    const std::string csv = tmpl;
+    try {
+      io::write_csv(csv, {"record", "t", "x", "z", "z_fit", "error"}, {&rec_idx, &tt, &xx, &zz, &zf, &err});
+      draw_plot("identify", csv, o.report, argv0);
+    } catch (...) {
+      std::remove(csv.c_str());
+      throw;
+    }
+    std::remove(csv.c_str());
+    j["report"] = o.report;
+  }
+  std::cout << j.dump(2) << std::endl;
+  return 0;
+}
+
+}  // namespace pihyst::app
