@@ -191,6 +191,30 @@ TEST_F(CliIdentify, RateFitWritesTheLaw) {
   const auto at = model.find(rate_head);
   ASSERT_NE(at, std::string::npos) << model;
   EXPECT_NEAR(std::strtod(model.c_str() + at + rate_head.size(), nullptr), 1e-4, 1e-12);  // the records' period
+  // simulate runs the law: the 100 V/s record's input through the written model gives
+  // its output (the rate estimated from the input at the records' sample period)
+  {
+    std::istringstream rec(slurp(path("rec100.csv")));
+    std::string line, in = "t,x\n";
+    std::vector<double> z_rec;
+    std::getline(rec, line);
+    while (std::getline(rec, line)) {
+      const auto c1 = line.find(','), c2 = line.rfind(',');
+      in += line.substr(0, c2) + "\n";
+      z_rec.push_back(std::strtod(line.c_str() + c2 + 1, nullptr));
+      (void)c1;
+    }
+    ASSERT_EQ(run("simulate --model " + path("rate.toml") + " --input " + write("in100.csv", in) + " --out " +
+                  path("sim100.csv"))
+                  .code,
+              0);
+    std::istringstream sim(slurp(path("sim100.csv")));
+    std::getline(sim, line);
+    double worst = 0;
+    for (std::size_t i = 0; std::getline(sim, line); ++i)
+      worst = std::max(worst, std::fabs(std::strtod(line.c_str() + line.rfind(',') + 1, nullptr) - z_rec.at(i)));
+    EXPECT_LE(worst, 1e-6) << "simulate must use the rate law";
+  }
   // a slow ramp of the desired displacement, planned with the rate-dependent model
   const Result p = run("plan --model " + path("rate.toml") + " --trajectory " +
                        write("ramp.csv", "t,z\n0,0\n0.0001,0.0005\n0.0002,0.001\n0.0003,0.0015\n0.0004,0.002\n") +

@@ -129,8 +129,8 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
-  pihyst::PiModel<double> g;
-  if (pihyst::Error e = g.configure(model.params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
+  pihyst::RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
+  if (pihyst::Error e = g.configure(model.rate_params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
   const auto& x = in.column("x");
   std::vector<double> z;
   z.reserve(x.size());

@@ -152,6 +152,7 @@ class RateDependentPiModel {
     if (Error e = pi_model_.configure(p.model)) return e;
     if (Error e = law_.configure(p.model.play_weights, p.rate_slopes)) return e;
     if (Error e = est_.configure(p.rate)) return e;
+    source_ = p.rate.source;
     (void)resize_storage<T, N>(w_, p.model.play_weights.size());
     reset();
     return {};
@@ -159,6 +160,7 @@ class RateDependentPiModel {
   void reset() noexcept {
     pi_model_.reset();
     est_.reset();
+    rate_ = est_.rate();
   }
   // One sample with the rate given.
   T step(T x, T rate) noexcept {
@@ -167,8 +169,17 @@ class RateDependentPiModel {
     rate_ = rate;
     return pi_model_.step(x);
   }
-  // One sample, the rate estimated from the input itself (this sample included).
-  T step(T x) noexcept { return step(x, est_.update(x)); }
+  // One sample, the rate from the configured source: `input`, the rate of x (this sample
+  // included); `desired_output`, for a forward simulation the rate of the model's own
+  // output over the previous samples (one sample behind: z depends on it); `external`,
+  // the last rate given.
+  T step(T x) noexcept {
+    if (source_ == RateSource::input) return step(x, est_.update(x));
+    if (source_ == RateSource::external) return step(x, rate_);
+    const T z = step(x, est_.rate());
+    (void)est_.update(z);
+    return z;
+  }
 
   T rate() const noexcept { return rate_; }
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
@@ -179,6 +190,7 @@ class RateDependentPiModel {
   PiModel<T, N, M> pi_model_{};
   Law law_{};
   RateEstimator<T> est_{};
+  RateSource source_ = RateSource::desired_output;
   Storage<T, N> w_{};
   T rate_ = T(0);
 };
