@@ -1,5 +1,6 @@
 // Built with -fno-exceptions -fno-rtti -Werror: proves the core headers fit firmware.
-// Runs the fixed-size float compensator on the paper's plant and checks it works.
+// Runs the fixed-size float compensators (rate-independent and rate-dependent) on the
+// paper's plant and checks they work.
 #include <cmath>
 #include <pihyst/pihyst.hpp>
 
@@ -23,5 +24,22 @@ int main() {
     const float z = reference.step(x);
     worst = std::fmax(worst, std::fabs(plant.step(comp.step(z).x) - z));
   }
-  return worst < 1e-3f ? 0 : 2;
+  if (!(worst < 1e-3f)) return 2;
+  // The rate-dependent compensator too (float, fixed size), at a constant 4 V/s.
+  static const float slopes[12] = {-0.05f, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  pihyst::RateModelParams<float> rp;
+  rp.model = p;
+  rp.rate_slopes = slopes;
+  rp.rate.source = pihyst::RateSource::external;
+  rp.rate.initial_rate = 4.0f;
+  pihyst::RateDependentCompensator<float, 12, 3> rcomp;
+  pihyst::RateDependentPiModel<float, 12, 3> rplant, rref;
+  if (rcomp.configure(rp) || rplant.configure(rp) || rref.configure(rp)) return 3;
+  worst = 0;
+  for (int i = 0; i <= 2000; ++i) {
+    const float x = i <= 1000 ? 0.01f * static_cast<float>(i) : 0.01f * static_cast<float>(2000 - i);
+    const float z = rref.step(x, 4.0f);
+    worst = std::fmax(worst, std::fabs(rplant.step(rcomp.step(z, 4.0f).x, 4.0f) - z));
+  }
+  return worst < 1e-3f ? 0 : 4;
 }
