@@ -5,6 +5,7 @@ project(pihyst VERSION 0.1.0 LANGUAGES CXX
 option(PIHYST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_BUILD_BENCHMARKS "Build the benchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -41,6 +42,10 @@ set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
 if(PIHYST_BUILD_APPS)
   add_subdirectory(src)
   add_subdirectory(apps)
+endif()
+
+if(PIHYST_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
 endif()
 
 if(PIHYST_BUILD_TESTS)

@@ -7,7 +7,7 @@ PACKAGES=(
   g++ cmake ninja-build pkg-config
   libgtest-dev libgmock-dev
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
-  libeigen3-dev libnlopt-cxx-dev
+  libeigen3-dev libnlopt-cxx-dev libbenchmark-dev
   python3 python3-numpy python3-matplotlib
 )
 
