@@ -218,6 +218,8 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   j["out"] = o.out;
 
   if (!o.report.empty()) {
+    for (std::size_t r = 0; r < recs.size() && r < m.report.record_velocities.size(); ++r)
+      recs[r].velocity = m.report.record_velocities[r];  // rate fits: predict at each record's velocity
     std::vector<double> rec_idx, tt, xx, zz, zf, err;
     for (std::size_t r = 0; r < recs.size(); ++r) {
       const auto zp = id::predict(m, recs[r]);

@@ -247,7 +247,8 @@ class RateDependentCompensator {
     // The inverse at the initial rate must exist: it is the fallback of every sample.
     law_.weights(p.rate.initial_rate, Span<T>(w_new_));
     if (Error e = derive(Span<const T>(w_new_))) return e;
-    if (Error e = inv_.configure(Span<const T>(r_inv_), Span<const T>(w_inv_), fwd_.initial())) return e;
+    inverse_states<T>(Span<const T>(w_dom_), fwd_.initial(), Span<T>(q_));
+    if (Error e = inv_.configure(Span<const T>(r_inv_), Span<const T>(w_inv_), Span<const T>(q_))) return e;
     init_w_ = w_;
     init_w_dom_ = w_dom_;
     init_w_inv_ = w_inv_;

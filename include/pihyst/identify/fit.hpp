@@ -52,8 +52,8 @@ enum class Constraints {
   kuhnen,         // eq (10)-(11): w_0 >= eps, w_k >= 0 (sufficient for invertibility)
   invertibility,  // only what the inverse needs: S_k = sum_{j<=k} w_j >= eps
 };
-// In both constrained modes the dead zone keeps its cumulative inverse weights
-// sum_{i<=j} ws'_i >= eps_dz (equivalently forward cumulative weights in (0, 1/eps_dz]).
+// In both constrained modes the dead zone's cumulative slopes stay in [1e-3, 1e3] times
+// its first one, forward and inverse (they are reciprocal): the dead zone is invertible.
 
 enum class FitMethod { equation_error, constrained, output_error, rate };
 
@@ -502,7 +502,10 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
     for (std::size_t k = 0; k < n; ++k) lb[k] = eps;
   }
   if (o.constraints != Constraints::none)
-    for (std::size_t j = 1; j < mz; ++j) lb[n + j - 1] = eps_dz;
+    for (std::size_t j = 1; j < mz; ++j) {
+      lb[n + j - 1] = eps_dz;      // inverse cumulative slope >= 1e-3 ws'_0
+      ub[n + j - 1] = 1e6 * eps_dz;  // so the forward one (its reciprocal) >= 1e-3 ws_0
+    }
   // start: the unconstrained solution in the new variables
   const Eigen::VectorXd phi0 = tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0);
   std::vector<double> phi(phi0.data(), phi0.data() + p);
@@ -678,7 +681,10 @@ inline FittedModel fit_output_error(const std::vector<Record>& recs, const FitOp
     for (std::size_t k = 0; k < n; ++k) lb[k] = eps;
   }
   if (cum_dz)
-    for (std::size_t j = 1; j < mz; ++j) lb[n + j - 1] = 1e-3 * m.dz_weights[0];
+    for (std::size_t j = 1; j < mz; ++j) {
+      lb[n + j - 1] = 1e-3 * m.dz_weights[0];  // forward cumulative slope >= 1e-3 ws_0
+      ub[n + j - 1] = 1e3 * m.dz_weights[0];   // inverse one >= 1e-3 ws'_0
+    }
   for (std::size_t i = 0; i < nv; ++i) scale[i] = std::max(std::fabs(phi[i]), 1e-3);
 
   detail::OeContext ctx{&recs, &m, n, mz, m.report.samples, cum_plays, cum_dz, free_r, &scale};
