@@ -61,7 +61,8 @@ PlanResult plan_with(const ModelFile& model, Method method, const std::vector<do
 
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
                            const std::string& source, const std::vector<std::size_t>& lines) {
-  if (model.rate_dependent()) return plan_with<RateDependentCompensator<double>>(model, method, z_desired, source, lines);
+  if (model.rate_dependent())
+    return plan_with<RateDependentCompensator<double>>(model, method, z_desired, source, lines);
   return plan_with<InverseCompensator<double>>(model, method, z_desired, source, lines);
 }
 

@@ -133,8 +133,9 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     for (std::size_t i = 0; i < r.x.size(); ++i)
       if (r.x[i] < o.input_min || r.x[i] > o.input_max) {
         char buf[160];
-        std::snprintf(buf, sizeof buf, ", column x: %.10g V is outside the input range [%g, %g] (--input-min/--input-max)",
-                      r.x[i], o.input_min, o.input_max);
+        std::snprintf(buf, sizeof buf,
+                      ", column x: %.10g V is outside the input range [%g, %g] (--input-min/--input-max)", r.x[i],
+                      o.input_min, o.input_max);
         throw io::InputError(path + " line " + std::to_string(r.lines[i]) + buf);
       }
     for (double z : r.z) z_max = std::max(z_max, z);
@@ -151,7 +152,8 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
                              ? id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
                                                    o.plays, o.input_min, o.input_max)
                              : o.thresholds;
-    fo.dz_output_thresholds = o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
+    fo.dz_output_thresholds =
+        o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
   } catch (const std::invalid_argument& e) {
     throw io::InputError(std::string("identify: ") + e.what() + " (data: " + joined(o.data) + ")");
   }

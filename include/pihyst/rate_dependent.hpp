@@ -222,7 +222,8 @@ class RateDependentCompensator {
     if (Error e = check_reachable_initial(m)) return e;
     if (Error e = validate_rate_options(p.rate)) return e;
     if (!(opt.zero_tolerance >= T(0) && opt.zero_tolerance < T(1)))
-      return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, static_cast<double>(opt.zero_tolerance));
+      return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index,
+                        static_cast<double>(opt.zero_tolerance));
     if (!(std::isfinite(opt.c) && opt.c > T(0)))
       return make_error(Errc::bad_constant, "singularity_free.c", no_index, static_cast<double>(opt.c));
     const std::size_t n = m.play_weights.size();
@@ -350,7 +351,8 @@ class RateDependentCompensator {
       if (!cond_.well_conditioned() && !opt_.allow_ill_conditioned) {
         std::size_t k = 0;
         while (k < n && cond_.sign[k] == SlopeSign::positive) ++k;
-        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k,
+                          static_cast<double>(cond_.cumulative[k]));
       }
       for (std::size_t k = 0; k < n; ++k) w_dom[k] = w[k];
     } else {
@@ -360,7 +362,8 @@ class RateDependentCompensator {
                           k < n ? static_cast<double>(cond_.cumulative[k]) : 0.0);
       }
       transform_weights<T, N>(cond_, opt_.c, Span<T>(w_dom));
-      if (Error e = compute_table_one<T, N>(Span<const T>(r_), w, cond_, opt_.loop, opt_.c, input_min_, input_max_, pts))
+      if (Error e =
+              compute_table_one<T, N>(Span<const T>(r_), w, cond_, opt_.loop, opt_.c, input_min_, input_max_, pts))
         return e;
     }
     Storage<T, N>& w_inv = tmp_inv_;
@@ -368,7 +371,8 @@ class RateDependentCompensator {
     inverse_weights<T>(Span<const T>(w_dom), Span<const T>(r_), Span<T>(w_inv), Span<T>(r_inv));
     for (std::size_t k = 0; k < n; ++k)
       if (!std::isfinite(w_inv[k]) || !std::isfinite(r_inv[k]))
-        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond_.cumulative[k]));
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k,
+                          static_cast<double>(cond_.cumulative[k]));
     for (std::size_t k = 0; k < n; ++k) {
       w_[k] = w[k];
       w_dom_[k] = w_dom[k];

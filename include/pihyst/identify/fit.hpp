@@ -216,7 +216,8 @@ void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std
         for (std::size_t k = 0; k < n; ++k) a[c++] = v * p[k];
       for (std::size_t j = 1; j < g.d.size(); ++j) a[c++] = -dead_zone(rec.z[i], g.d[j]);
       f(a.data(), rec.z[i], ri, i);
-      if (progress && (++done % 65536 == 0)) progress(base + span * static_cast<double>(done) / static_cast<double>(total));
+      if (progress && (++done % 65536 == 0))
+        progress(base + span * static_cast<double>(done) / static_cast<double>(total));
     }
   }
 }
@@ -275,7 +276,8 @@ inline double record_velocity(const std::vector<double>& t, const std::vector<do
 inline std::vector<double> predict(const FittedModel& m, const Record& rec) {
   std::vector<double> w = m.play_weights;
   if (!m.rate_slopes.empty())
-    for (std::size_t k = 0; k < w.size(); ++k) w[k] += m.rate_slopes[k] * (std::isfinite(rec.velocity) ? rec.velocity : 0.0);
+    for (std::size_t k = 0; k < w.size(); ++k)
+      w[k] += m.rate_slopes[k] * (std::isfinite(rec.velocity) ? rec.velocity : 0.0);
   std::vector<double> p(w.size(), 0.0), z(rec.x.size());
   DeadZoneSet<double> dz;
   (void)dz.configure(m.dz_thresholds, m.dz_weights);

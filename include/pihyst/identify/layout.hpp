@@ -38,7 +38,8 @@ inline std::vector<double> play_thresholds(Layout layout, std::size_t n, double 
 inline std::vector<double> dead_zone_output_thresholds(std::size_t m, double z_max) {
   if (m == 0) throw std::invalid_argument("the number of dead zones must be at least 1");
   if (m > 1 && !(std::isfinite(z_max) && z_max > 0))
-    throw std::invalid_argument("dead-zone layout needs a positive displacement range (z max = " + std::to_string(z_max) + ")");
+    throw std::invalid_argument("dead-zone layout needs a positive displacement range (z max = " +
+                                std::to_string(z_max) + ")");
   std::vector<double> d(m, 0.0);
   for (std::size_t j = 1; j < m; ++j) d[j] = z_max * static_cast<double>(j) / static_cast<double>(m);
   return d;
