@@ -134,6 +134,21 @@ TEST_F(CliIdentify, IdentifiedModelIsUsedByPlan) {
   EXPECT_LE(pj.at("max_error").get<double>(), 1e-9);
 }
 
+// On a terminal (a pseudo-terminal from script(1)) a fit over 1e5 samples shows a
+// progress bar on stderr; the non-terminal case (quiet) is checked above.
+TEST_F(CliIdentify, ProgressBarOnATerminal) {
+  if (!exists("/usr/bin/script")) GTEST_SKIP() << "script(1) (bsdutils) is not installed";
+  const std::string in = input_csv("in.csv", legs({10, 0, 10, 0, 7, 2, 9, 1, 5, 3, 8, 0, 10, 4, 6, 0}, 1e-3));
+  ASSERT_EQ(run("simulate --model " + plant() + " --input " + in + " --out " + path("rec.csv")).code, 0);
+  const std::string cmd = "/usr/bin/script -qec \"" + std::string(PIHYST_CLI) + " identify --data " + path("rec.csv") +
+                          " --out " + path("fit.toml") + " >/dev/null\" /dev/null >'" + path("tty") + "' 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << slurp(path("tty"));
+  const std::string tty = slurp(path("tty"));
+  EXPECT_NE(tty.find("identify ["), std::string::npos) << tty;
+  EXPECT_NE(tty.find("100%"), std::string::npos) << tty;
+  EXPECT_TRUE(exists(path("fit.toml")));
+}
+
 // Default layout with the constrained fit: an invertible model the classical inverse
 // plans with, exactly on the model's own output.
 TEST_F(CliIdentify, ConstrainedFitPlansWithTheClassicalInverse) {

@@ -245,6 +245,14 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
     worst = std::max(worst, std::fabs(m.rate_slopes[k] / beta[k] - 1));
   }
   expect_relative(m.dz_weights, sec3d_dz_weights.data(), 3, 1e-6, "ws");
+  // S_k(v) = S_k(0) + v sum_{j<=k} beta_j: the lowest positive root, computed here
+  double a = 0, b = 0, first = HUGE_VAL;
+  for (std::size_t k = 0; k < 12; ++k) {
+    a += alpha[k];
+    b += beta[k];
+    if (b != 0 && -a / b > 0) first = std::min(first, -a / b);
+  }
+  EXPECT_NEAR(m.report.sign_change_velocity, first, 1e-6 * first);
   std::printf("[ info ] rate fit: max relative slope error %.3g, rms %.3g um, condition %.3g, v = %.17g %.17g %.17g\n", worst,
               m.report.rms_error, m.report.condition_number, m.report.record_velocities[0], m.report.record_velocities[1],
               m.report.record_velocities[2]);

@@ -213,6 +213,8 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   if (method == id::FitMethod::rate) {
     j["rate_slopes"] = m.rate_slopes;
     j["record_velocities"] = m.report.record_velocities;
+    j["sign_change_velocity"] = std::isnan(m.report.sign_change_velocity) ? json(nullptr)
+                                                                           : json(m.report.sign_change_velocity);
   }
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;

@@ -99,6 +99,9 @@ struct FitReport {
   bool well_conditioned = false;
   std::string solver;  // what the solver(s) reported
   std::vector<double> record_velocities;  // rate fits
+  // rate fits: the lowest velocity > 0 at which some S_k(v) = S_k(0) + v sum_{j<=k} beta_j
+  // changes sign (the conditioning changes there; NaN if it never does)
+  double sign_change_velocity = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct FittedModel {
@@ -314,6 +317,14 @@ inline bool finish(FittedModel& m, const std::vector<Record>& recs) {
   rep.cumulative.assign(cond.cumulative.begin(), cond.cumulative.end());
   rep.sign_pattern = sign_string(cond);
   rep.well_conditioned = cond.well_conditioned();
+  if (!m.rate_slopes.empty()) {
+    double a = 0, b = 0;
+    for (std::size_t k = 0; k < m.play_weights.size(); ++k) {
+      a += m.play_weights[k];
+      b += m.rate_slopes[k];
+      if (b != 0 && -a / b > 0 && !(rep.sign_change_velocity <= -a / b)) rep.sign_change_velocity = -a / b;
+    }
+  }
   double se = 0, me = 0;
   std::size_t n = 0;
   for (const Record& r : recs) {
