@@ -205,6 +205,15 @@ TEST(RateDependentCompensator, StepIsNoexceptAndAllocatesNothing) {
   }
 }
 
+TEST(RateDependentCompensator, RefusesThePreviewMethod) {
+  const Law law;
+  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  pihyst::CompensatorOptions<double> opt;
+  opt.method = pihyst::Method::preview;
+  const pihyst::Error e = comp.configure(rate_params(law, pihyst::RateSource::external, 1e-4, 1.0), opt);
+  EXPECT_EQ(e.code, pihyst::Errc::unsupported_method);
+}
+
 // A rate at which the law's S has an unsupported sign pattern keeps the last invertible
 // weights and says so.
 TEST(RateDependentCompensator, HoldsWeightsWhereTheLawIsNotInvertible) {

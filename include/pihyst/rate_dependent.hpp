@@ -221,6 +221,8 @@ class RateDependentCompensator {
     if (Error e = validate_model(m)) return e;
     if (Error e = check_reachable_initial(m)) return e;
     if (Error e = validate_rate_options(p.rate)) return e;
+    if (opt.method != Method::classical && opt.method != Method::singularity_free)
+      return make_error(Errc::unsupported_method, "compensator.method", no_index, static_cast<double>(opt.method));
     if (!(opt.zero_tolerance >= T(0) && opt.zero_tolerance < T(1)))
       return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index,
                         static_cast<double>(opt.zero_tolerance));
