@@ -14,6 +14,9 @@
 
 #include "test_support.hpp"
 
+// Counts every global allocation in this test executable. (GCC 12 flags free() in a
+// replaced operator delete as mismatched; it is the matching malloc.)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 namespace {
 std::atomic<long> g_allocations{0};
 }
