@@ -5,7 +5,7 @@ project(pihyst VERSION 0.1.0 LANGUAGES CXX
 option(PIHYST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
-option(PIHYST_BUILD_BENCHMARKS "Build the benchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_BUILD_BENCH "Build the microbenchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -15,6 +15,13 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 
 include(GNUInstallDirs)
+
+# e.g. -DPIHYST_SANITIZE=address,undefined or =thread (scripts/test.sh runs both).
+set(PIHYST_SANITIZE "" CACHE STRING "Sanitizers for every target (-fsanitize=...)")
+if(PIHYST_SANITIZE)
+  add_compile_options(-fsanitize=${PIHYST_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${PIHYST_SANITIZE})
+endif()
 
 # --- pihyst::core: header-only, standard library only -------------------------------
 add_library(pihyst_core INTERFACE)
@@ -44,13 +51,13 @@ if(PIHYST_BUILD_APPS)
   add_subdirectory(apps)
 endif()
 
-if(PIHYST_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()
-
 if(PIHYST_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(PIHYST_BUILD_BENCH)
+  add_subdirectory(bench)
 endif()
 
 if(PIHYST_INSTALL)

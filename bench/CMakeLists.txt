@@ -1,7 +1,22 @@
 find_package(benchmark REQUIRED)
 
+add_executable(bench_core bench_core.cpp)
+target_link_libraries(bench_core PRIVATE pihyst::core benchmark::benchmark)
+
+# Instruction counts per sample under callgrind (bench/instructions.sh).
+add_executable(bench_instructions bench_instructions.cpp)
+target_link_libraries(bench_instructions PRIVATE pihyst::core)
+
+# Identification: 12 plays + 3 dead zones from 10^6 samples (issue 8), equation error and
+# constrained; run by hand (build/bench/bench_identify), about 1 s.
 if(PIHYST_BUILD_IDENTIFY)
   add_executable(bench_identify bench_identify.cpp)
   target_link_libraries(bench_identify PRIVATE pihyst::identify benchmark::benchmark)
   target_compile_options(bench_identify PRIVATE ${PIHYST_WARNINGS})
+endif()
+
+if(PIHYST_BUILD_TESTS)
+  # Benchmarks are never timed tests: CI runs each once, briefly, so they cannot rot.
+  add_test(NAME Bench.CoreRunsOnce COMMAND bench_core --benchmark_min_time=0.001)
+  add_test(NAME Bench.InstructionsDriverRuns COMMAND bench_instructions singularity-free 12 1000)
 endif()

@@ -5,9 +5,9 @@ set -euo pipefail
 
 PACKAGES=(
   g++ cmake ninja-build pkg-config
-  libgtest-dev libgmock-dev
+  libgtest-dev libgmock-dev libbenchmark-dev valgrind
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
-  libeigen3-dev libnlopt-cxx-dev libbenchmark-dev
+  libeigen3-dev libnlopt-cxx-dev
   python3 python3-numpy python3-matplotlib
 )
 
