@@ -6,6 +6,7 @@ option(PIHYST_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_BENCH "Build the microbenchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
+option(PIHYST_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -33,7 +34,16 @@ target_include_directories(pihyst_core INTERFACE
 target_compile_features(pihyst_core INTERFACE cxx_std_17)
 
 # --- pihyst::identify: header-only identification from measured data (+ Eigen, NLopt) --
-option(PIHYST_BUILD_IDENTIFY "Build and export pihyst::identify (needs Eigen3 and NLopt)" ON)
+# Off by default in cross builds (Eigen and NLopt live on the build machine only).
+if(CMAKE_CROSSCOMPILING)
+  set(PIHYST_IDENTIFY_DEFAULT OFF)
+else()
+  set(PIHYST_IDENTIFY_DEFAULT ON)
+endif()
+option(PIHYST_BUILD_IDENTIFY "Build and export pihyst::identify (needs Eigen3 and NLopt)" ${PIHYST_IDENTIFY_DEFAULT})
+if(PIHYST_BUILD_APPS AND NOT PIHYST_BUILD_IDENTIFY)
+  message(FATAL_ERROR "the pihyst tool (PIHYST_BUILD_APPS) needs PIHYST_BUILD_IDENTIFY=ON (Eigen3, NLopt)")
+endif()
 if(PIHYST_BUILD_IDENTIFY)
   find_package(Eigen3 3.3 REQUIRED NO_MODULE)
   find_package(NLopt REQUIRED)
@@ -58,6 +68,10 @@ endif()
 
 if(PIHYST_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+
+if(PIHYST_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(PIHYST_INSTALL)

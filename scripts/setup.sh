@@ -9,6 +9,7 @@ PACKAGES=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libeigen3-dev libnlopt-cxx-dev
   python3 python3-numpy python3-matplotlib
+  gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )
 
 missing=()
