@@ -7,6 +7,14 @@ target_link_libraries(bench_core PRIVATE pihyst::core benchmark::benchmark)
 add_executable(bench_instructions bench_instructions.cpp)
 target_link_libraries(bench_instructions PRIVATE pihyst::core)
 
+# Identification: 12 plays + 3 dead zones from 10^6 samples (issue 8), equation error and
+# constrained; run by hand (build/bench/bench_identify), about 1 s.
+if(PIHYST_BUILD_IDENTIFY)
+  add_executable(bench_identify bench_identify.cpp)
+  target_link_libraries(bench_identify PRIVATE pihyst::identify benchmark::benchmark)
+  target_compile_options(bench_identify PRIVATE ${PIHYST_WARNINGS})
+endif()
+
 if(PIHYST_BUILD_TESTS)
   # Benchmarks are never timed tests: CI runs each once, briefly, so they cannot rot.
   add_test(NAME Bench.CoreRunsOnce COMMAND bench_core --benchmark_min_time=0.001)

@@ -13,6 +13,7 @@ PACKAGES=(
   liblcm-dev liblcm-bin libglib2.0-dev
   python3 python3-numpy python3-matplotlib python3-venv
   iproute2 util-linux
+  libeigen3-dev libnlopt-cxx-dev
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )
 LCM_PY_VERSION=1.5.3

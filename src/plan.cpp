@@ -2,17 +2,35 @@
 
 #include <cmath>
 #include <cstdio>
+#include <type_traits>
 
 #include "pihyst/error_text.hpp"
+#include "pihyst/rate_dependent.hpp"
 #include "pihyst/runtime/trajectory_tools.hpp"
 
 namespace pihyst::io {
 
-PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
-                           const std::string& source, const std::vector<std::size_t>& lines) {
-  InverseCompensator<double> comp;
-  if (Error e = comp.configure(model.params(), model.compensator_options(method)))
-    throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+namespace {
+// A rate-dependent model (play.rate_slopes): the weights follow the law every sample.
+template <class Comp>
+void configure_compensator(Comp& comp, const ModelFile& model, Method method) {
+  if constexpr (std::is_same_v<Comp, RateDependentCompensator<double>>) {
+    if (model.rate.source == RateSource::external)
+      throw InputError("model: rate.source = \"external\" needs the rate from a controller; plan uses "
+                       "desired_output or input");
+    if (Error e = comp.configure(model.rate_params(), model.compensator_options(method)))
+      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ", rate-dependent)");
+  } else {
+    if (Error e = comp.configure(model.params(), model.compensator_options(method)))
+      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+  }
+}
+
+template <class Comp>
+PlanResult plan_with(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                     const std::string& source, const std::vector<std::size_t>& lines) {
+  Comp comp;
+  configure_compensator(comp, model, method);
   const double slack = 1e-9 * (model.input_max - model.input_min);
   PlanResult out;
   out.x.reserve(z_desired.size());
@@ -20,9 +38,14 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
   if (method == Method::preview) targets = next_extremum_targets(z_desired);
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
-    const StepResult<double> r = method == Method::preview
-                                     ? comp.step(z_desired[i], targets.value[i], targets.known[i] != 0)
-                                     : comp.step(z_desired[i]);
+    const auto r = [&] {
+      if constexpr (std::is_same_v<Comp, InverseCompensator<double>>) {
+        return method == Method::preview ? comp.step(z_desired[i], targets.value[i], targets.known[i] != 0)
+                                         : comp.step(z_desired[i]);
+      } else {
+        return comp.step(z_desired[i]);
+      }
+    }();
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
       char buf[200];
@@ -40,9 +63,17 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
     sum_sq += e * e;
     out.max_error = std::fmax(out.max_error, std::fabs(e));
   }
-  out.preview = comp.preview_status();
+  if constexpr (std::is_same_v<Comp, InverseCompensator<double>>) out.preview = comp.preview_status();
   out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
   return out;
+}
+}  // namespace
+
+PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+                           const std::string& source, const std::vector<std::size_t>& lines) {
+  if (model.rate_dependent())
+    return plan_with<RateDependentCompensator<double>>(model, method, z_desired, source, lines);
+  return plan_with<InverseCompensator<double>>(model, method, z_desired, source, lines);
 }
 
 }  // namespace pihyst::io

@@ -32,6 +32,11 @@ pihyst_test(test_preview)
 target_sources(test_compensator PRIVATE ${PROJECT_SOURCE_DIR}/src/trajectory_tools.cpp)
 target_sources(test_preview PRIVATE ${PROJECT_SOURCE_DIR}/src/trajectory_tools.cpp)
 
+pihyst_test(test_rate_dependent)
+if(PIHYST_BUILD_IDENTIFY)
+  pihyst_test(test_identify LIBS pihyst::identify)
+endif()
+
 # The core headers must build for firmware: no exceptions, no RTTI.
 add_executable(test_core_no_exceptions core_no_exceptions.cpp)
 target_link_libraries(test_core_no_exceptions PRIVATE pihyst::core)
@@ -42,9 +47,15 @@ if(PIHYST_BUILD_APPS)
   find_package(nlohmann_json 3.10 REQUIRED)
   pihyst_test(test_model_file LIBS pihyst_runtime)
   pihyst_test(test_csv LIBS pihyst_runtime)
+  pihyst_test(test_model_file_rate LIBS pihyst_runtime)
   pihyst_test(test_cli LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(test_cli PRIVATE PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
   add_dependencies(test_cli pihyst_cli)
+  if(PIHYST_BUILD_IDENTIFY)
+    pihyst_test(test_cli_identify LIBS nlohmann_json::nlohmann_json)
+    target_compile_definitions(test_cli_identify PRIVATE PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
+    add_dependencies(test_cli_identify pihyst_cli)
+  endif()
 endif()
 
 # The core compensator as Cortex-M4F firmware: no exceptions, no RTTI, no heap.
@@ -62,6 +73,7 @@ if(PIHYST_INSTALL)
       -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
       -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-test
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
 

@@ -18,6 +18,7 @@
 #include "pihyst/runtime/model_file.hpp"
 #include "pihyst/runtime/plan.hpp"
 #include "pihyst/runtime/repro.hpp"
+#include "identify_command.hpp"
 #include "plot.hpp"
 
 namespace {
@@ -165,8 +166,8 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
-  pihyst::PiModel<double> g;
-  if (pihyst::Error e = g.configure(model.params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
+  pihyst::RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
+  if (pihyst::Error e = g.configure(model.rate_params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
   const auto& x = in.column("x");
   std::vector<double> z;
   z.reserve(x.size());
@@ -249,6 +250,9 @@ int main(int argc, char** argv) {
   auto* info = app.add_subcommand("info", "Conditioning, transformed weights and Table I points of a model");
   info->add_option("--model", model, "Model file (TOML)")->required();
 
+  pihyst::app::IdentifyOptions identify_options;
+  auto* identify = pihyst::app::add_identify_command(app, identify_options);
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
@@ -256,6 +260,7 @@ int main(int argc, char** argv) {
     if (*plan) return run_plan(model, trajectory, method, out);
     if (*sim) return run_simulate(model, input, out);
     if (*info) return run_info(model);
+    if (*identify) return pihyst::app::run_identify(identify_options, argv[0]);
   } catch (const io::InputError& e) {
     std::cerr << "pihyst: " << e.what() << "\n";
     return exit_bad_input;

@@ -23,6 +23,7 @@ enum class Errc : std::uint8_t {
   bad_major_loop,
   nonzero_initial_state,
   initial_state_not_reachable,
+  unsupported_method,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -67,6 +68,9 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::initial_state_not_reachable:
       return "initial play states must be reachable: |y0_k - y0_(k-1)| <= r_k - r_(k-1), "
              "otherwise eq (9) does not invert the model";
+    case Errc::unsupported_method:
+      return "method not available here: the rate-dependent compensator supports classical and "
+             "singularity-free";
   }
   return "unknown error";
 }

@@ -10,5 +10,6 @@
 #include "pihyst/play_operator.hpp"
 #include "pihyst/preview.hpp"
 #include "pihyst/preview_delay_line.hpp"
+#include "pihyst/rate_dependent.hpp"
 #include "pihyst/singularity_free.hpp"
 #include "pihyst/span.hpp"
