@@ -12,7 +12,7 @@ PACKAGES=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   liblcm-dev liblcm-bin libglib2.0-dev
   python3 python3-numpy python3-matplotlib python3-venv
-  iproute2 util-linux
+  iproute2 util-linux rt-tests
   libeigen3-dev libnlopt-cxx-dev
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )
