@@ -304,7 +304,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
       get_number(c, *s, sec, "sensor_min_um", p.sensor_min_um);
       get_number(c, *s, sec, "sensor_max_um", p.sensor_max_um);
       if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) {
-        refuse_unknown(c, *f, "backend.sim.fault.", {"kind", "start_s", "duration_s", "late_by_s"});
+        refuse_unknown(c, *f, "backend.sim.fault.", {"kind", "start_s", "duration_s", "period_s", "late_by_s"});
         std::string k;
         if (get_string(c, *f, "backend.sim.fault", "kind", k)) {
           bool found = false;
@@ -322,6 +322,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
         get_number(c, *f, "backend.sim.fault", "start_s", p.fault.start_s);
         get_number(c, *f, "backend.sim.fault", "duration_s", p.fault.duration_s);
         get_number(c, *f, "backend.sim.fault", "late_by_s", p.fault.late_by_s);
+        get_number(c, *f, "backend.sim.fault", "period_s", p.fault.period_s);
       }
       checked(c, s, [&] { p.validate(); });
     }

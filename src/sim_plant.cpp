@@ -130,6 +130,9 @@ void SimPlantConfig::validate() const {
   if (!(std::isfinite(fault.start_s) && fault.start_s >= 0)) bad("fault.start_s", fault.start_s, "must be finite and >= 0");
   if (!(std::isfinite(fault.duration_s) && fault.duration_s >= 0))
     bad("fault.duration_s", fault.duration_s, "must be finite and >= 0 (0: until the end)");
+  if (!(std::isfinite(fault.period_s) && fault.period_s >= 0)) bad("fault.period_s", fault.period_s, "must be finite and >= 0 (0: once)");
+  if (fault.period_s > 0 && !(fault.duration_s > 0 && fault.duration_s < fault.period_s))
+    bad("fault.period_s", fault.period_s, "a repeating fault needs 0 < duration_s < period_s");
   if (!(std::isfinite(fault.late_by_s) && fault.late_by_s >= 0))
     bad("fault.late_by_s", fault.late_by_s, "must be finite and >= 0");
 }
@@ -218,7 +221,11 @@ bool SimPlant::fault_active() const noexcept {
   const double now = static_cast<double>(steps_);
   if (now < start) return false;
   (void)t;
-  return f.duration_s == 0.0 || now < start + std::ceil(f.duration_s / period_s_ - 1e-9);
+  if (f.duration_s == 0.0) return true;
+  const double len = std::ceil(f.duration_s / period_s_ - 1e-9);
+  if (f.period_s == 0.0) return now < start + len;
+  const double every = std::ceil(f.period_s / period_s_ - 1e-9);
+  return std::fmod(now - start, every) < len;
 }
 
 std::uint64_t SimPlant::next_u64() noexcept {  // xoshiro256**

@@ -200,6 +200,23 @@ TEST(SimPlantFault, SensorDropout) {
   }
 }
 
+// A repeating window: steps [10, 15), [30, 35), [50, 55), ...
+TEST(SimPlantFault, PeriodicWindowRepeats) {
+  SimPlantConfig c = with_fault(FaultKind::sensor_dropout);
+  c.fault.period_s = 20 * kPeriod;
+  SimPlant p = make(c);
+  int faulted = 0;
+  for (int i = 0; i < 100; ++i) {
+    Reading r;
+    const IoStatus s = p.read(i * kPeriodNs, r);
+    const std::uint64_t step = p.steps();
+    const bool in = step >= 10 && (step - 10) % 20 < 5;
+    EXPECT_EQ(s, in ? IoStatus::no_data : IoStatus::ok) << i;
+    faulted += in;
+  }
+  EXPECT_EQ(faulted, 5 * 5);  // windows at steps 10, 30, 50, 70 and 90, 5 steps each
+}
+
 TEST(SimPlantFault, NanReading) {
   SimPlant p = make(with_fault(FaultKind::nan_reading));
   for (int i = 0; i < 30; ++i) {

@@ -39,6 +39,7 @@ struct FaultInjection {
   FaultKind kind = FaultKind::none;
   double start_s = 0.0;     // plant time after activate()
   double duration_s = 0.0;  // 0: until the end
+  double period_s = 0.0;    // > 0: the window [start, start + duration) repeats every period
   double late_by_s = 0.0;   // late_samples: age of the readings (< 64 periods)
 };
 
