@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
+#include <pihyst/rate_dependent.hpp>
 
 #include "bench_models.hpp"
 
@@ -123,6 +124,28 @@ void BM_Compensator_Step(benchmark::State& st) {
   st.SetLabel(method_name(kMethod));
 }
 
+// Rate-dependent singularity-free compensator: every sample the weights from the rate
+// (affine law), then conditioning, eq (13), eq (9) and the Table I points.
+template <class T, std::size_t N>
+void BM_RateCompensator_Step(benchmark::State& st) {
+  const bench::BenchModel<T> m(N);
+  std::vector<T> slopes(N, T(0));
+  slopes[0] = T(-2e-3);  // w_0 falls with the rate, as in the paper's experiments
+  RateModelParams<T> rp;
+  rp.model = m.params();
+  rp.rate_slopes = slopes;
+  rp.rate.time_constant = T(2e-3);
+  RateDependentCompensator<T, N, 3> comp;
+  PiModel<T, N, 3> model;
+  if (comp.configure(rp) || model.configure(m.params())) st.SkipWithError("configure");
+  const auto sp = bench::make_set_points<T>(model, kStream);
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(sp.z[i]));
+  });
+  st.SetLabel("rate-dependent singularity-free");
+}
+
 #define PIHYST_BENCH_N(F, ...)                                                                             \
   BENCHMARK_TEMPLATE(F, __VA_ARGS__, 4);                                                                  \
   BENCHMARK_TEMPLATE(F, __VA_ARGS__, 8);                                                                  \
@@ -136,6 +159,7 @@ PIHYST_BENCH_N(BM_PlayBank_Update, double);
 PIHYST_BENCH_N(BM_PlayBank_Update, float);
 PIHYST_BENCH_N(BM_PiModel_Step, double);
 PIHYST_BENCH_N(BM_ClassicalInverse_Step, double);
+PIHYST_BENCH_N(BM_RateCompensator_Step, double);
 BENCHMARK_TEMPLATE(BM_DeadZoneSet_Apply, double);
 BENCHMARK_TEMPLATE(BM_DeadZoneSet_Apply, float);
 
