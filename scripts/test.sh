@@ -2,9 +2,13 @@
 # Builds everything and runs every test (GoogleTest through ctest).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+SUMMARY=$(mktemp)
+trap 'rm -f "$SUMMARY"' EXIT
+# Every ctest stage's closing line is kept, so the last line of this script can total them.
+ctest_stage() { ctest "$@" 2>&1 | tee -a "$SUMMARY"; }
 scripts/setup.sh
 scripts/build.sh
-ctest --test-dir "${PIHYST_BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)"
+ctest_stage --test-dir "${PIHYST_BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)"
 
 # The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks and the
 # install/consumer check add nothing there).
@@ -12,7 +16,7 @@ echo "test: AddressSanitizer + UndefinedBehaviorSanitizer" >&2
 PIHYST_BUILD_DIR=build-asan scripts/build.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SANITIZE=address,undefined \
   -DPIHYST_BUILD_BENCH=OFF
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-  ctest --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^Package\.'
+  ctest_stage --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^Package\.'
 
 # The loop, the SPSC ring, the LCM publisher thread and ffctl end to end under
 # ThreadSanitizer (only the targets those tests need).
@@ -21,12 +25,16 @@ cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SAN
   -DPIHYST_BUILD_BENCH=OFF -DPIHYST_INSTALL=OFF >/dev/null
 cmake --build build-tsan --parallel "$(nproc)" --target test_loop test_spsc_ring test_ffctl ffctl lcm_trace_listener
 TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-  ctest --test-dir build-tsan --output-on-failure -R '^(FeedforwardLoop|SpscRing|Ffctl|FfctlCommands)\.'
+  ctest_stage --test-dir build-tsan --output-on-failure -R '^(FeedforwardLoop|SpscRing|Ffctl|FfctlCommands)\.'
 
 # The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
 echo "test: aarch64 cross build under qemu" >&2
-scripts/cross.sh
+scripts/cross.sh | tee -a "$SUMMARY"
 
 # Each libFuzzer target briefly (clang, ASan + UBSan), from its seed corpus.
 echo "test: fuzzing" >&2
 tests/fuzz/run.sh "${PIHYST_FUZZ_SECONDS:-20}"
+
+total=$(grep -Eo 'tests failed out of [0-9]+' "$SUMMARY" | awk '{s += $5} END {print s + 0}')
+echo "test: every stage passed (ctest plain, ASan+UBSan, TSan, aarch64 under qemu; fuzzing found nothing)"
+echo "tests: $total passed, 0 failed"
