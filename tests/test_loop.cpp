@@ -13,24 +13,9 @@
 #include <pihyst/runtime/plan.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
-// Counts every global allocation in this test executable. (GCC cannot see that the
-// replaced operator new is malloc-backed and warns on the matching free.)
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "allocation_counter.hpp"
+
+using pihyst::test::g_allocations;
 
 using namespace pihyst::runtime;
 
