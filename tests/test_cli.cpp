@@ -11,66 +11,24 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_fixture.hpp"
+
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
+using pihyst::test::exists;
+using pihyst::test::slurp;
+using Result = pihyst::test::CliResult;
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
-
-class Cli : public ::testing::Test {
+class Cli : public pihyst::test::CliFixture {
  protected:
-  void SetUp() override {
-    char tmpl[] = "/tmp/pihyst-cli-XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl), nullptr);
-    dir_ = tmpl;
-  }
-  void TearDown() override { std::system(("rm -rf '" + dir_ + "'").c_str()); }
-
-  std::string path(const std::string& name) const { return dir_ + "/" + name; }
-  std::string write(const std::string& name, const std::string& text) const {
-    std::ofstream(path(name), std::ios::binary) << text;
-    return path(name);
-  }
-  Result run(const std::string& args) const {
-    const std::string cmd = std::string(PIHYST_CLI) + " " + args + " >'" + path("stdout") + "' 2>'" + path("stderr") + "'";
-    const int status = std::system(cmd.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(path("stdout"));
-    r.err = slurp(path("stderr"));
-    return r;
-  }
   // The plant's own major-loop output (t,z) from the shipped triangle input.
   std::string major_loop_trajectory() const {
     const Result sim = run("simulate --model " + model() + " --input " PIHYST_SOURCE_DIR
                            "/configs/trajectories/triangle-0-10V.csv --out " + path("sim.csv"));
     EXPECT_EQ(sim.code, 0) << sim.err;
-    std::istringstream in(slurp(path("sim.csv")));
-    std::string line, traj = "t,z\n";
-    std::getline(in, line);
-    EXPECT_EQ(line, "t,x,z");
-    while (std::getline(in, line)) {
-      const auto c1 = line.find(','), c2 = line.rfind(',');
-      traj += line.substr(0, c1) + "," + line.substr(c2 + 1) + "\n";
-    }
-    return write("major-loop.csv", traj);
+    return trajectory_from(path("sim.csv"), "major-loop.csv");
   }
   static std::string model() { return PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml"; }
-
-  std::string dir_;
 };
 
 TEST_F(Cli, ReproFig11PrintsThePaperNumbers) {

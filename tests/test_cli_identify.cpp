@@ -14,27 +14,16 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "cli_fixture.hpp"
 #include <pihyst/paper.hpp>
 #include <pihyst/rate_dependent.hpp>
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
+using pihyst::test::exists;
+using pihyst::test::slurp;
+using Result = pihyst::test::CliResult;
 
 // Monotone legs through the extrema, `step` volts per sample, from 0.
 std::vector<double> legs(const std::vector<double>& extrema, double step) {
@@ -48,29 +37,8 @@ std::vector<double> legs(const std::vector<double>& extrema, double step) {
   return x;
 }
 
-class CliIdentify : public ::testing::Test {
+class CliIdentify : public pihyst::test::CliFixture {
  protected:
-  void SetUp() override {
-    char tmpl[] = "/tmp/pihyst-cli-id-XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl), nullptr);
-    dir_ = tmpl;
-  }
-  void TearDown() override { std::system(("rm -rf '" + dir_ + "'").c_str()); }
-
-  std::string path(const std::string& name) const { return dir_ + "/" + name; }
-  std::string write(const std::string& name, const std::string& text) const {
-    std::ofstream(path(name), std::ios::binary) << text;
-    return path(name);
-  }
-  Result run(const std::string& args) const {
-    const std::string cmd = std::string(PIHYST_CLI) + " " + args + " >'" + path("stdout") + "' 2>'" + path("stderr") + "'";
-    const int status = std::system(cmd.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(path("stdout"));
-    r.err = slurp(path("stderr"));
-    return r;
-  }
   // t,x CSV at 10 kHz.
   std::string input_csv(const std::string& name, const std::vector<double>& x) const {
     std::string s = "t,x\n";
@@ -81,21 +49,9 @@ class CliIdentify : public ::testing::Test {
     }
     return write(name, s);
   }
-  // t,z from a t,x,z file (the plant's output as a desired trajectory).
-  std::string trajectory_from(const std::string& sim_csv, const std::string& name) const {
-    std::istringstream in(slurp(sim_csv));
-    std::string line, traj = "t,z\n";
-    std::getline(in, line);
-    while (std::getline(in, line)) {
-      const auto c1 = line.find(','), c2 = line.rfind(',');
-      traj += line.substr(0, c1) + "," + line.substr(c2 + 1) + "\n";
-    }
-    return write(name, traj);
-  }
   static std::string plant() { return PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml"; }
   static std::string triangle() { return PIHYST_SOURCE_DIR "/configs/trajectories/triangle-0-10V.csv"; }
 
-  std::string dir_;
 };
 
 // The done-criterion: a simulated record of the Section III-D plant (triangles, then
