@@ -2,8 +2,9 @@
 """Draws the paper's figures from the CSV data that `pihyst repro` writes, and the
 identification report of `pihyst identify --report`.
 
-usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify} DATA.csv OUT.png
-(identify: the data `pihyst identify --report` writes: record,t,x,z,z_fit,error)
+usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify|table2} DATA.csv OUT.png
+(identify: the data `pihyst identify --report` writes: record,t,x,z,z_fit,error;
+ table2: `pihyst repro table2 --csv`: motion,method,t,desired,measured)
 Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
 """
 import sys
@@ -129,8 +130,40 @@ def plot_nonperiodic(d, out):
     fig.savefig(out, dpi=110)
 
 
+TABLE2_MOTIONS = ("8 Hz triangle", "non-periodic ramps", "sum of sinusoids")
+TABLE2_METHODS = (("without mapping (classical)", "tab:red"), ("with mapping (singularity-free)", "tab:blue"),
+                  ("preview inverse", "tab:green"))
+
+
+def plot_table2(d, out):
+    fig, axes = plt.subplots(3, 2, figsize=(15, 11), gridspec_kw={"width_ratios": [3, 2]})
+    rms = lambda e: float(np.sqrt(np.nanmean(e**2)))  # noqa: E731
+    for m, motion in enumerate(TABLE2_MOTIONS):
+        ax_z, ax_e = axes[m]
+        sel = d["motion"] == m
+        first = sel & (d["method"] == 0)
+        ax_z.plot(d["t"][first], d["desired"][first], color="black", linewidth=2.0, label="desired")
+        for k, (name, color) in enumerate(TABLE2_METHODS):
+            rows = sel & (d["method"] == k)
+            e = d["measured"][rows] - d["desired"][rows]
+            ax_z.plot(d["t"][rows], d["measured"][rows], color=color, linewidth=0.6, label=name)
+            ax_e.plot(d["t"][rows], e, color=color, linewidth=0.6, label=f"{name}: rms {rms(e):.4f} µm")
+        ax_z.set_ylabel("z (µm)")
+        ax_z.set_title(f"{motion}: desired and measured")
+        ax_e.set_ylabel("measured − desired (µm)")
+        ax_e.set_title(f"{motion}: error")
+        for ax in (ax_z, ax_e):
+            ax.grid(True, alpha=0.3)
+            ax.set_xlabel("t (s)")
+        ax_z.legend(loc="upper right", fontsize=7)
+        ax_e.legend(loc="upper right", fontsize=7)
+    fig.suptitle("Table II, simulated plant: model identified from the plant's records")
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+
+
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify"):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify", "table2"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, data_path, out = argv[1], argv[2], argv[3]
@@ -141,6 +174,8 @@ def main(argv):
         plot_identify(d, out)
     elif kind == "nonperiodic":
         plot_nonperiodic(d, out)
+    elif kind == "table2":
+        plot_table2(d, out)
     else:
         plot_fig5(d, out, "Section II example, eq (9)" if kind == "eq9" else "")
     return 0

@@ -37,9 +37,10 @@ add_custom_command(
   OUTPUT ${PIHYST_EMBED_HPP}
   COMMAND ${CMAKE_COMMAND} -DOUT=${PIHYST_EMBED_HPP}
           -DSIM=${PROJECT_SOURCE_DIR}/configs/sim.toml
-          -DMODEL=${PROJECT_SOURCE_DIR}/configs/models/tan2009-sec3d.toml
+          -DMODEL=${PROJECT_SOURCE_DIR}/configs/models/sim-identified-rate.toml
+          -DMODEL_NAME=models/sim-identified-rate.toml
           -P ${PROJECT_SOURCE_DIR}/cmake/embed_configs.cmake
-  DEPENDS ${PROJECT_SOURCE_DIR}/configs/sim.toml ${PROJECT_SOURCE_DIR}/configs/models/tan2009-sec3d.toml
+  DEPENDS ${PROJECT_SOURCE_DIR}/configs/sim.toml ${PROJECT_SOURCE_DIR}/configs/models/sim-identified-rate.toml
           ${PROJECT_SOURCE_DIR}/cmake/embed_configs.cmake
   COMMENT "embedding configs/sim.toml"
   VERBATIM)
@@ -47,7 +48,7 @@ add_custom_command(
 # Loaders, planning, paper reproductions, and the real-time runtime (driver interface,
 # simulated plant, trajectories, loop, LCM tracing, ffctl configuration).
 add_library(pihyst_runtime STATIC
-  model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
+  atomic_file.cpp model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
   sim_plant.cpp trajectory.cpp rt_compensator.cpp loop.cpp
   lcm_publisher.cpp ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
 add_library(pihyst::runtime ALIAS pihyst_runtime)
@@ -55,3 +56,9 @@ target_include_directories(pihyst_runtime PRIVATE ${PROJECT_BINARY_DIR}/embedded
 target_link_libraries(pihyst_runtime PUBLIC pihyst::core Threads::Threads pihyst_lcm
                       PRIVATE tomlplusplus::tomlplusplus)
 target_compile_options(pihyst_runtime PRIVATE ${PIHYST_WARNINGS})
+
+# The paper's Table II on the simulated plant (pihyst repro table2): identification
+# (Eigen, NLopt) + the loop, so a library of its own.
+add_library(pihyst_table2 STATIC table2.cpp)
+target_link_libraries(pihyst_table2 PUBLIC pihyst_runtime pihyst::identify)
+target_compile_options(pihyst_table2 PRIVATE ${PIHYST_WARNINGS})

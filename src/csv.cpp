@@ -1,5 +1,7 @@
 #include "pihyst/runtime/csv.hpp"
 
+#include "pihyst/runtime/atomic_file.hpp"
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -114,27 +116,19 @@ void require_increasing_time(const CsvTable& t, const std::string& source, const
 
 void write_csv(const std::string& path, const std::vector<std::string>& header,
                const std::vector<const std::vector<double>*>& columns) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw InputError(path + ": cannot write (" + std::string(std::strerror(errno)) + ")");
-    for (std::size_t i = 0; i < header.size(); ++i) std::fprintf(f, "%s%s", i ? "," : "", header[i].c_str());
-    std::fputc('\n', f);
-    const std::size_t rows = columns.empty() ? 0 : columns[0]->size();
-    for (std::size_t r = 0; r < rows; ++r) {
-      for (std::size_t c = 0; c < columns.size(); ++c) std::fprintf(f, "%s%.17g", c ? "," : "", (*columns[c])[r]);
-      std::fputc('\n', f);
+  std::string text;
+  for (std::size_t i = 0; i < header.size(); ++i) text += (i ? "," : "") + header[i];
+  text += '\n';
+  const std::size_t rows = columns.empty() ? 0 : columns[0]->size();
+  char num[32];
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      std::snprintf(num, sizeof num, "%s%.17g", c ? "," : "", (*columns[c])[r]);
+      text += num;
     }
-    const bool ok = std::fflush(f) == 0 && !std::ferror(f);
-    if (std::fclose(f) != 0 || !ok) {
-      std::remove(tmp.c_str());
-      throw InputError(path + ": write failed");
-    }
+    text += '\n';
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw InputError(path + ": cannot rename the temporary file into place");
-  }
+  write_file_atomically(path, text);
 }
 
 }  // namespace pihyst::io

@@ -7,7 +7,8 @@ namespace pihyst::runtime {
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
   driver_ = std::make_unique<SimPlant>(cfg_.sim);
-  comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path);
+  comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
+                           1.0 / cfg_.loop.rate_hz);
   loop_ = std::make_unique<FeedforwardLoop>(cfg_.loop, *driver_, *comp_, Trajectory(cfg_.trajectory));
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
     pub_ = std::make_unique<TracePublisher>(cfg_.lcm, *loop_);
@@ -57,6 +58,7 @@ FfctlSummary FfctlRunner::finish() {
   s.samples = st.samples;
   s.tracking_samples = st.tracking_samples;
   s.overruns = st.overruns;
+  s.skipped_periods = st.skipped_periods;
   s.rmse_um = st.rmse_um;
   s.max_error_um = st.max_error_um;
   s.latency_p50_us = loop_->latency().percentile_us(0.5);

@@ -335,8 +335,14 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
   // [loop]
   if (const toml::table* l = table(c, root, "loop", "loop")) {
-    refuse_unknown(c, *l, "loop.", {"rate_hz", "realtime", "priority", "lock_memory", "cpu", "start_armed"});
+    refuse_unknown(c, *l, "loop.", {"rate_hz", "overrun_policy", "realtime", "priority", "lock_memory", "cpu", "start_armed"});
     get_number(c, *l, "loop", "rate_hz", cfg.loop.rate_hz);
+    std::string policy;
+    if (get_string(c, *l, "loop", "overrun_policy", policy)) {
+      if (policy == "catch-up" || policy == "catch_up") cfg.loop.overrun_policy = OverrunPolicy::catch_up;
+      else if (policy == "skip") cfg.loop.overrun_policy = OverrunPolicy::skip;
+      else fail(c, *l->get("overrun_policy"), "loop.overrun_policy", "must be \"catch-up\" or \"skip\"");
+    }
     get_bool(c, *l, "loop", "realtime", cfg.loop.realtime);
     get_int(c, *l, "loop", "priority", cfg.loop.priority, 1, 99);
     get_bool(c, *l, "loop", "lock_memory", cfg.loop.lock_memory);
@@ -392,6 +398,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                          "] V exceeds the usable output range [" + fmt(sc.output_min_v) + ", " + fmt(sc.output_max_v) +
                          "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
                          "model file");
+  // The model with the method and the loop rate: size, conditioning, a rate law's step.
+  (void)make_compensator(cfg.model, cfg.method, cfg.allow_ill_conditioned, cfg.model_path, 1.0 / cfg.loop.rate_hz);
   return cfg;
 }
 

@@ -1,5 +1,7 @@
 #include "pihyst/runtime/loop.hpp"
 
+#include "pihyst/rate_dependent.hpp"
+
 #include <pthread.h>
 #include <sched.h>
 #include <sys/prctl.h>
@@ -54,6 +56,10 @@ const char* loop_state_name(LoopState s) noexcept {
     case LoopState::stopped: return "stopped";
   }
   return "unknown";
+}
+
+const char* overrun_policy_name(OverrunPolicy p) noexcept {
+  return p == OverrunPolicy::skip ? "skip" : "catch-up";
 }
 
 const char* fault_code_name(FaultCode c) noexcept {
@@ -158,6 +164,7 @@ LoopStats FeedforwardLoop::stats() const {
   LoopStats s;
   s.samples = samples();
   s.overruns = overruns();
+  s.skipped_periods = skipped_periods();
   s.faults = faults();
   s.trace_dropped = trace_dropped();
   s.final_state = state();
@@ -208,6 +215,12 @@ void FeedforwardLoop::run() noexcept {
   std::int64_t deadline = now_ns() + period_ns_;
   last_good_reading_ns_ = deadline;
   for (;;) {
+    if (!cfg_.paced) {  // simulated time: no clock, no timing statistics
+      iterate(deadline, deadline);
+      deadline += period_ns_;
+      if (state_.load(std::memory_order_relaxed) == LoopState::stopped) break;
+      continue;
+    }
     const timespec ts = to_timespec(deadline);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
@@ -216,10 +229,20 @@ void FeedforwardLoop::run() noexcept {
     iterate(deadline, wake);
     const std::int64_t end = now_ns();
     compute_.record(end - wake);
-    const std::int64_t next = deadline + period_ns_;
+    std::int64_t next = deadline + period_ns_;
     if (end > next) {
       overruns_.store(overruns_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
       pending_flags_ |= trace_overrun;
+      if (cfg_.overrun_policy == OverrunPolicy::skip) {
+        // Deadlines next, next + T, ... up to end have passed: skip them; the sample
+        // index (and so the set-point) follows the clock.
+        const std::int64_t missed = (end - next) / period_ns_ + 1;
+        next += missed * period_ns_;
+        index_ += missed;
+        skipped_.store(skipped_.load(std::memory_order_relaxed) + static_cast<std::uint64_t>(missed),
+                       std::memory_order_relaxed);
+        pending_flags_ |= trace_periods_skipped;
+      }
     }
     deadline = next;
     if (state_.load(std::memory_order_relaxed) == LoopState::stopped) break;
@@ -317,6 +340,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
         model_next = r.z_model;
         if (r.flags & step_clamped_low) cur_flags_ |= trace_clamped_low;
         if (r.flags & step_clamped_high) cur_flags_ |= trace_clamped_high;
+        if (r.flags & step_weights_held) cur_flags_ |= trace_weights_held;
         const double max_step = sc.slew_rate_v_per_s * period_s_;
         if (x > command_v_ + max_step) {
           x = command_v_ + max_step;
@@ -387,7 +411,13 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   ts.model_um = model_um_;
   ts.error_um = error;
   ts.flags = cur_flags_;
-  if (!ring_.push(ts)) dropped_.store(dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  if (!ring_.push(ts)) {
+    if (cfg_.paced) {
+      dropped_.store(dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+    } else {  // off-line: wait for the consumer rather than lose a sample
+      while (!ring_.push(ts)) std::this_thread::yield();
+    }
+  }
   model_um_ = model_next;
 
   if (cur_state_ == LoopState::stopping && reached_safe) cur_state_ = LoopState::stopped;

@@ -18,6 +18,7 @@
 #include "cli_fixture.hpp"
 #include <pihyst/paper.hpp>
 #include <pihyst/rate_dependent.hpp>
+#include <pihyst/runtime/model_file.hpp>
 
 namespace {
 
@@ -228,3 +229,30 @@ TEST_F(CliIdentify, BadDataIsRefusedAndWritesNothing) {
 }
 
 }  // namespace
+
+// pihyst repro table2: the report, the identified model (loadable, rate-dependent) and
+// the plot; the numbers themselves are tested in test_table2.
+TEST_F(CliIdentify, ReproTable2WritesReportModelAndPlot) {
+  const Result r = run("repro table2 --write-model " + path("id.toml") + " --plot " + path("t2.png") + " --csv " +
+                       path("t2.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j.at("rows").size(), 9u);
+  for (const char* motion : {"triangle", "nonperiodic", "sines"})
+    EXPECT_LT(j.at("reduction_with_mapping").at(motion).get<double>(), 0.0) << motion;
+  // the paper prints -40.1 % and -41.4 %; its rms values give -40.16 % and -41.42 %
+  EXPECT_NEAR(j.at("paper").at("triangle").at("reduction").get<double>(), -0.401, 1e-3);
+  EXPECT_NEAR(j.at("paper").at("nonperiodic").at("reduction").get<double>(), -0.414, 1e-3);
+  const auto model = pihyst::io::load_model_file(path("id.toml"));
+  EXPECT_TRUE(model.rate_dependent());
+  EXPECT_EQ(model.play_thresholds.size(), 12u);
+  EXPECT_EQ(slurp(path("t2.png")).substr(1, 3), "PNG");
+  const std::string csv = slurp(path("t2.csv"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "motion,method,t,desired,measured");
+  EXPECT_FALSE(exists(path("t2.png.csv.tmp")));
+  // a bad option: named, nothing written
+  const Result bad = run("repro table2 --thresholds 0,1,1,3 --write-model " + path("bad.toml"));
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.err.find("table2.play_thresholds[2] = 1: must start at 0 and increase"), std::string::npos) << bad.err;
+  EXPECT_FALSE(exists(path("bad.toml")));
+}

@@ -78,7 +78,8 @@ std::string write_config(const std::string& name, const std::string& trajectory_
     }
     text.replace(p, from.size(), to);
   };
-  replace("file = \"models/tan2009-sec3d.toml\"", "file = \"" + kSource + "/configs/models/tan2009-sec3d.toml\"");
+  replace("file = \"models/sim-identified-rate.toml\"",
+          "file = \"" + kSource + "/configs/models/sim-identified-rate.toml\"");
   if (!trajectory_replacement.empty()) {
     const auto a = text.find("[trajectory]"), b = text.find("[loop]");
     text.replace(a, b - a, trajectory_replacement);

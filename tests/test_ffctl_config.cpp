@@ -79,7 +79,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[loop]\npriority = 120\n", "t.toml:9: loop.priority = 120: must be an integer in [1, 99]"},
       {"[loop]\nrealtime = 1\n", "t.toml:9: loop.realtime = 1: expected true or false, got an integer"},
       {"[loop]\nperiod = 1\n",
-       "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, realtime, priority, lock_memory, cpu, start_armed)"},
+       "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, overrun_policy, realtime, priority, lock_memory, cpu, start_armed)"},
       {"[compensator]\nmethod = \"kuhnen\"\n",
        "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\", \"preview\" or \"classical\""},
       {"[backend]\nkind = \"can\"\n",
@@ -148,33 +148,65 @@ TEST(FfctlConfig, MissingPiecesAreNamed) {
 }
 
 // Refusals that come from the parts the configuration builds.
+// Refused when the configuration is read (validated once), not when ffctl starts.
+std::string refusal(const std::string& text) {
+  try {
+    (void)parse_ffctl_config(text, "t.toml", PIHYST_SOURCE_DIR);
+  } catch (const pihyst::io::InputError& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path) << text;
+  return path;
+}
+
 TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
-  FfctlConfig c = parse_ffctl_config(base("[compensator]\nmethod = \"classical\"\n"), "t.toml", PIHYST_SOURCE_DIR);
-  try {
-    FfctlRunner r(c);
-    ADD_FAILURE() << "classical on S_0 < 0 accepted";
-  } catch (const pihyst::io::InputError& e) {
-    EXPECT_EQ(std::string(e.what()),
-              kModel + ": classical compensator: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every "
-                       "cumulative play weight sum S_k > 0 (use the singularity-free method)");
-  }
-  const std::string five = ::testing::TempDir() + "/five_plays.toml";
-  {
-    std::ofstream f(five);
-    f << "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
-         "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n";
-  }
-  FfctlConfig d = parse_ffctl_config("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n", "t.toml",
-                                     PIHYST_SOURCE_DIR);
-  try {
-    FfctlRunner r(d);
-    ADD_FAILURE() << "5 plays accepted";
-  } catch (const pihyst::io::InputError& e) {
-    EXPECT_EQ(std::string(e.what()), five + ": model has 5 plays and 1 dead zones; the real-time loop is compiled for "
-                                            "plays x dead zones in {" + supported_sizes() + "}");
-  }
+  EXPECT_EQ(refusal(base("[compensator]\nmethod = \"classical\"\n")),
+            kModel + ": classical compensator: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every "
+                     "cumulative play weight sum S_k > 0 (use the singularity-free method)");
+  const std::string five = write_temp("five_plays.toml",
+                                      "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
+                                      "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n");
+  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n"),
+            five + ": model has 5 plays and 1 dead zones; the real-time loop is compiled for plays x dead zones in {" +
+                supported_sizes() + "}");
   EXPECT_TRUE(size_supported(12, 3));
   EXPECT_FALSE(size_supported(5, 1));
+  EXPECT_FALSE(size_supported(12, 5));
+}
+
+// A rate-dependent model (play.rate_slopes): the loop recomputes the weights every
+// sample; its rate estimate steps once per loop period, and it has no preview.
+constexpr const char* kRateModel =
+    "[play]\nthresholds = [0, 1, 2, 3]\nweights = [1, 0.2, 0.2, 0.2]\nrate_slopes = [-0.001, 0, 0, 0]\n"
+    "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n"
+    "[rate]\nsource = \"desired_output\"\nsample_period = 0.0001\n";
+
+TEST(FfctlConfig, RateDependentModelIsCheckedAgainstTheLoop) {
+  const std::string rate = write_temp("rate_model.toml", kRateModel);
+  const std::string head = "[model]\nfile = \"" + rate + "\"\n[trajectory]\nkind = \"triangle\"\nz_min_um = 0.5\nz_max_um = 3\n";
+  EXPECT_EQ(refusal(head), "accepted");
+  FfctlConfig ok = parse_ffctl_config(head, "t.toml", PIHYST_SOURCE_DIR);
+  FfctlRunner runner(ok);  // builds the rate-dependent compensator for the loop
+  EXPECT_EQ(refusal(head + "[compensator]\nmethod = \"preview\"\n"),
+            rate + ": compensator.method = preview: not available for a rate-dependent model (play.rate_slopes); use "
+                   "singularity-free or classical");
+  EXPECT_EQ(refusal(head + "[loop]\nrate_hz = 1000.0\n"),
+            rate + ": rate.sample_period = 0.0001 s but the loop period is 0.001 s (loop.rate_hz = 1000); "
+                   "the rate is estimated once per loop sample, so they must be equal");
+}
+
+TEST(FfctlConfig, OverrunPolicy) {
+  EXPECT_EQ(parse_ffctl_config(base(""), "t.toml", PIHYST_SOURCE_DIR).loop.overrun_policy, OverrunPolicy::catch_up);
+  EXPECT_EQ(parse_ffctl_config(base("[loop]\noverrun_policy = \"skip\"\n"), "t.toml", PIHYST_SOURCE_DIR)
+                .loop.overrun_policy,
+            OverrunPolicy::skip);
+  EXPECT_EQ(refusal(base("[loop]\noverrun_policy = \"drop\"\n")),
+            "t.toml:9: loop.overrun_policy = \"drop\": must be \"catch-up\" or \"skip\"");
 }
 
 }  // namespace

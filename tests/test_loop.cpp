@@ -56,6 +56,15 @@ struct Rig {
   std::unique_ptr<RecordingDriver> driver;
   std::unique_ptr<RtCompensator> comp;
   std::unique_ptr<FeedforwardLoop> loop;
+  // The paper's static Section III-D model instead of the default (identified,
+  // rate-dependent) one: preview, the off-line plan, and set-points whose rate overflows.
+  Rig& static_model() {
+    cfg.model_path = PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml";
+    cfg.model = pihyst::io::load_model_file(cfg.model_path);
+    cfg.trajectory.triangle.z_min_um = 0.594;  // its major loop
+    cfg.trajectory.triangle.z_max_um = 15.29;
+    return *this;
+  }
   void build() {
     driver = std::make_unique<RecordingDriver>(cfg.sim);
     comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
@@ -87,6 +96,8 @@ INSTANTIATE_TEST_SUITE_P(Methods, LoopMethods, ::testing::Values(pihyst::Method:
 
 TEST_P(LoopMethods, RunningLoopAllocatesNothing) {
   Rig rig;
+  if (GetParam() == pihyst::Method::preview) rig.static_model();  // the default model is rate-dependent
+  ASSERT_EQ(rig.cfg.model.rate_dependent(), GetParam() != pihyst::Method::preview);
   rig.cfg.method = GetParam();
   rig.cfg.sim.fault.kind = FaultKind::nan_reading;
   rig.cfg.sim.fault.start_s = 0.9;
@@ -178,6 +189,7 @@ TEST(FeedforwardLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
 // would have used it.
 TEST(FeedforwardLoop, NonFiniteSetpointFaults) {
   Rig rig;
+  rig.static_model();
   rig.cfg.trajectory = TrajectorySpec{};
   rig.cfg.trajectory.kind = TrajectoryKind::sines;
   rig.cfg.trajectory.sines.offset_um = 0.0;
@@ -247,6 +259,7 @@ TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
 // quantisation: 16 bits over 10 V, times a slope below 2 um/V, is 1.5e-4 um.
 TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
   Rig rig;
+  rig.static_model();
   rig.cfg.method = GetParam();
   rig.cfg.sim.weight_alpha = rig.cfg.model.play_weights;
   rig.cfg.sim.weight_beta.assign(rig.cfg.sim.weight_alpha.size(), 0.0);
@@ -278,6 +291,8 @@ TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
 // falling-branch offset Table I leaves on a triangle in z: a property, not a number.
 TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
   Rig a, b;
+  a.static_model();
+  b.static_model();
   b.cfg.method = pihyst::Method::preview;
   (void)a.run(2500);
   (void)b.run(2500);
@@ -294,6 +309,111 @@ TEST(FeedforwardLoop, RefusesBadLoopConfig) {
     ADD_FAILURE() << "accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_STREQ(e.what(), "safety.safe_output_v = 11: must lie in [safety.output_min_v, safety.output_max_v]");
+  }
+}
+
+// Off-line runs (LoopConfig::paced = false): simulated time, and a full ring waits for
+// its consumer, so a slow consumer loses nothing and a seed gives the same run.
+TEST(FeedforwardLoop, UnpacedRunIsDeterministicAndLosesNothing) {
+  auto run = [](int consumer_sleep_ms) {
+    Rig rig;
+    rig.cfg.loop.paced = false;
+    rig.cfg.loop.ring_capacity = 1024;
+    rig.cfg.loop.max_samples = 20000;  // 2 s of plant time
+    rig.build();
+    rig.loop->start();
+    std::vector<TraceSample> out;
+    TraceSample buf[256];
+    for (;;) {
+      const bool done = rig.loop->finished();
+      const std::size_t n = rig.loop->traces().pop(buf, 256);
+      out.insert(out.end(), buf, buf + n);
+      if (done && n == 0) break;
+      if (n == 0 || consumer_sleep_ms) std::this_thread::sleep_for(std::chrono::milliseconds(consumer_sleep_ms));
+    }
+    rig.loop->wait();
+    EXPECT_EQ(rig.loop->trace_dropped(), 0u);
+    EXPECT_EQ(rig.loop->stats().samples, out.size());
+    return out;
+  };
+  const auto a = run(0), b = run(1);  // b's consumer is slow: the loop waits, drops nothing
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_GT(a.size(), 20000u);  // plus the stop ramp
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].index, static_cast<std::int64_t>(i));
+    ASSERT_EQ(a[i].command_v, b[i].command_v) << i;
+    ASSERT_EQ(a[i].measured_um, b[i].measured_um) << i;
+  }
+}
+
+// A driver that stalls once, for `stall` periods, in the read of sample `at`.
+class StallingDriver final : public IoDriver {
+ public:
+  StallingDriver(SimPlantConfig c, std::uint64_t at, double stall_s) : plant_(std::move(c)), at_(at), stall_s_(stall_s) {}
+  void configure(double p) override { plant_.configure(p); }
+  void activate() override { plant_.activate(); }
+  void deactivate() override { plant_.deactivate(); }
+  IoStatus read(std::int64_t now, Reading& out) noexcept override {
+    if (reads_++ == at_) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(stall_s_);
+      while (std::chrono::steady_clock::now() < until) {
+      }
+    }
+    return plant_.read(now, out);
+  }
+  IoStatus write(const Command& c) noexcept override { return plant_.write(c); }
+  IoStatus disable_output() noexcept override { return plant_.disable_output(); }
+  OutputRange output_range() const noexcept override { return plant_.output_range(); }
+  const char* name() const noexcept override { return "stalling-sim"; }
+
+ private:
+  SimPlant plant_;
+  std::uint64_t at_, reads_ = 0;
+  double stall_s_;
+};
+
+// After a sample that ends k periods late: catch-up runs every index back to back;
+// skip realigns to the clock, and the skipped periods show as a gap in the indices,
+// counted in skipped_periods and flagged on the next sample.
+TEST(FeedforwardLoop, OverrunPolicies) {
+  for (OverrunPolicy policy : {OverrunPolicy::catch_up, OverrunPolicy::skip}) {
+    FfctlConfig cfg = embedded_default_config();
+    cfg.loop.overrun_policy = policy;
+    cfg.loop.max_samples = 3000;
+    cfg.loop.safety.sensor_timeout_s = 1.0;  // the stall is not a sensor fault here
+    StallingDriver driver(cfg.sim, 500, 5.5 * kPeriod);
+    auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
+    FeedforwardLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
+    loop.start();
+    std::vector<TraceSample> out;
+    TraceSample buf[512];
+    while (!loop.finished()) {
+      const std::size_t n = loop.traces().pop(buf, 512);
+      out.insert(out.end(), buf, buf + n);
+      if (n == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    loop.wait();
+    while (const std::size_t n = loop.traces().pop(buf, 512)) out.insert(out.end(), buf, buf + n);
+    const LoopStats st = loop.stats();
+    EXPECT_GE(st.overruns, 1u) << overrun_policy_name(policy);
+    std::uint64_t gaps = 0;
+    for (std::size_t i = 1; i < out.size(); ++i) {
+      const std::int64_t step = out[i].index - out[i - 1].index;
+      ASSERT_GE(step, 1);
+      if (step > 1) {
+        gaps += static_cast<std::uint64_t>(step - 1);
+        EXPECT_TRUE(out[i].flags & trace_periods_skipped) << i;
+      }
+      // the nominal time follows the index: set-points stay on the clock's schedule
+      ASSERT_EQ(out[i].t_ns - out[i - 1].t_ns, step * static_cast<std::int64_t>(std::llround(kPeriod * 1e9)));
+    }
+    if (policy == OverrunPolicy::catch_up) {
+      EXPECT_EQ(gaps, 0u);
+      EXPECT_EQ(st.skipped_periods, 0u);
+    } else {
+      EXPECT_GE(st.skipped_periods, 5u);  // the stall alone (a noisy machine may add more)
+      EXPECT_EQ(gaps, st.skipped_periods);
+    }
   }
 }
 

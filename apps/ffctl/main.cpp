@@ -39,6 +39,7 @@ nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s) {
   return {{"samples", s.samples},
           {"tracking_samples", s.tracking_samples},
           {"overruns", s.overruns},
+          {"skipped_periods", s.skipped_periods},
           {"rmse_um", s.rmse_um},
           {"max_error_um", s.max_error_um},
           {"latency_us", {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}}},

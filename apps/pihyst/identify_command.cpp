@@ -14,6 +14,7 @@
 
 #include "pihyst/identify/fit.hpp"
 #include "pihyst/identify/layout.hpp"
+#include "pihyst/runtime/atomic_file.hpp"
 #include "pihyst/runtime/csv.hpp"
 #include "pihyst/runtime/model_file.hpp"
 #include "plot.hpp"
@@ -52,21 +53,6 @@ class Progress {
   bool drawn_ = false;
   int last_ = -1;
 };
-
-void write_text_atomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw io::InputError(path + ": cannot write (" + std::string(std::strerror(errno)) + ")");
-  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size() && std::fflush(f) == 0;
-  if (std::fclose(f) != 0 || !ok) {
-    std::remove(tmp.c_str());
-    throw io::InputError(path + ": write failed");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw io::InputError(path + ": cannot rename the temporary file into place");
-  }
-}
 
 id::FitMethod parse_method(const std::string& m) {
   if (m == "constrained") return id::FitMethod::constrained;
@@ -193,7 +179,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   }
   const std::string text = io::to_toml(mf);
   (void)io::parse_model(text, o.out);  // the file must load back (validation of the result)
-  write_text_atomically(o.out, text);
+  io::write_file_atomically(o.out, text);
 
   json j;
   j["samples"] = m.report.samples;

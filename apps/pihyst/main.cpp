@@ -19,6 +19,7 @@
 #include "pihyst/runtime/plan.hpp"
 #include "pihyst/runtime/repro.hpp"
 #include "identify_command.hpp"
+#include "table2_command.hpp"
 #include "plot.hpp"
 
 namespace {
@@ -225,11 +226,18 @@ int main(int argc, char** argv) {
 
   std::string figure, csv, plot;
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
-  repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic")
+  repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant)")
       ->required()
-      ->check(CLI::IsMember({"eq9", "fig5", "fig11", "nonperiodic"}));
+      ->check(CLI::IsMember({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic: seed of the random extrema");
+  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise");
+  std::string table2_model;
+  std::vector<double> table2_thresholds;
+  repro->add_option("--write-model", table2_model, "table2: write the identified rate-dependent model (TOML)");
+  repro->add_option("--thresholds", table2_thresholds,
+                    "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
+                    "Section III-D layout)")
+      ->delimiter(',');
   repro->add_option("--csv", csv, "Also write the reproduced curves to this CSV file");
   repro->add_option("--plot", plot, "Draw the figure to this PNG file");
 
@@ -256,6 +264,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
+    if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);
     if (*sim) return run_simulate(model, input, out);

@@ -17,6 +17,7 @@ struct FfctlSummary {
   std::uint64_t samples = 0;
   std::uint64_t tracking_samples = 0;
   std::uint64_t overruns = 0;
+  std::uint64_t skipped_periods = 0;
   double rmse_um = 0.0;
   double max_error_um = 0.0;
   double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;

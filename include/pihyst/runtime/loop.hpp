@@ -34,8 +34,23 @@ struct SafetyConfig {
   double sensor_timeout_s = 0.0005;   // oldest acceptable reading
 };
 
+// What the loop does after a sample finished past the next deadline.
+enum class OverrunPolicy : std::uint8_t {
+  catch_up,  // run the missed periods back to back (every set-point is commanded; the plant
+             // sees them late). The simulated plant advances per sample, so runs stay
+             // deterministic.
+  skip,      // realign to the next deadline still ahead; the missed periods are skipped
+             // (their set-points never commanded, the D/A holds) and counted.
+};
+const char* overrun_policy_name(OverrunPolicy p) noexcept;
+
 struct LoopConfig {
   double rate_hz = 10000.0;
+  OverrunPolicy overrun_policy = OverrunPolicy::catch_up;
+  // false: no clock at all; deadlines are simulated time (t0 + k period) and a full trace
+  // ring waits for its consumer instead of dropping. For off-line runs on the simulated
+  // plant (pihyst repro table2); never for hardware.
+  bool paced = true;
   bool realtime = false;        // SCHED_FIFO
   int priority = 50;
   bool lock_memory = false;     // mlockall(MCL_CURRENT | MCL_FUTURE)
@@ -80,6 +95,8 @@ enum TraceFlag : std::uint32_t {
   trace_overrun = 1u << 12,         // the previous sample finished after this one's deadline
   trace_output_disabled = 1u << 13, // amplifier disabled (D/A untrustworthy)
   trace_trajectory_switch = 1u << 14,
+  trace_weights_held = 1u << 15,    // rate law gave non-invertible weights; last ones kept
+  trace_periods_skipped = 1u << 16, // OverrunPolicy::skip skipped periods before this sample
 };
 
 struct TraceSample {
@@ -101,6 +118,7 @@ struct FaultEvent {
 struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t samples = 0;
   std::uint64_t overruns = 0;
+  std::uint64_t skipped_periods = 0;  // OverrunPolicy::skip
   std::uint64_t faults = 0;
   std::uint64_t trace_dropped = 0;
   std::uint64_t tracking_samples = 0;  // error statistics are over these
@@ -139,6 +157,7 @@ class FeedforwardLoop {
   LoopState state() const noexcept { return state_.load(std::memory_order_acquire); }
   std::uint64_t samples() const noexcept { return samples_.load(std::memory_order_relaxed); }
   std::uint64_t overruns() const noexcept { return overruns_.load(std::memory_order_relaxed); }
+  std::uint64_t skipped_periods() const noexcept { return skipped_.load(std::memory_order_relaxed); }
   std::uint64_t faults() const noexcept { return faults_.load(std::memory_order_relaxed); }
   std::uint64_t trace_dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
   FaultCode last_fault() const noexcept { return last_fault_.load(std::memory_order_relaxed); }
@@ -166,7 +185,7 @@ class FeedforwardLoop {
   std::string setup_error_;
   std::atomic<bool> stop_request_{false}, arm_request_{false}, disarm_request_{false};
   std::atomic<LoopState> state_{LoopState::stopped};
-  std::atomic<std::uint64_t> samples_{0}, overruns_{0}, faults_{0}, dropped_{0};
+  std::atomic<std::uint64_t> samples_{0}, overruns_{0}, skipped_{0}, faults_{0}, dropped_{0};
   std::atomic<FaultCode> last_fault_{FaultCode::none};
   LatencyHistogram latency_, compute_;
 

@@ -1,0 +1,71 @@
+#pragma once
+// The paper's Table II, simulated (pihyst repro table2): on the simulated plant,
+// identify a rate-dependent model from the plant's own records (input triangles at
+// several speeds; never its parameters), then run the feed-forward loop (the real
+// FeedforwardLoop, unpaced: simulated time) on the 8 Hz triangle, 200 ms of
+// non-periodic ramps and the sinusoid sum, without the mapping (classical inverse of the
+// identified weights, ill-conditioned at speed), with it (singularity-free), and with
+// the preview inverse (rate-independent model fitted at the fastest record's speed).
+// Errors are desired - measured (sensor noise and quantisation included), as on the
+// hardware. Not real-time: allocates and throws.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/runtime/sim_plant.hpp"
+#include "pihyst/runtime/trajectory.hpp"
+
+namespace pihyst::repro {
+
+struct Table2Options {
+  std::uint64_t seed = 1;
+  double rate_hz = 10000.0;
+  // The identified model's structure. Play thresholds: the paper's Section III-D layout
+  // (dense near 0 V, where the first loading slope turns negative at speed); the
+  // simulated plant happens to use the same ones, which the weights do not learn from.
+  // A coarse layout (e.g. identify::Layout::one_sided) merges that region and fits a
+  // well-conditioned model, for which the mapping changes nothing. The inverse
+  // dead-zone thresholds are spread over the records' displacement range.
+  std::vector<double> play_thresholds{0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4, 5};
+  std::size_t dead_zones = 3;
+  std::vector<double> identification_hz{1.0, 2.0, 4.0, 6.0, 8.0};  // 0-10-0 V input triangles
+  double identification_periods = 3.0;
+  double triangle_hz = 8.0;
+  double triangle_s = 0.5;
+  double ramps_s = 0.2;
+  double sines_s = 1.0;
+  double rate_filter_s = 0.002;  // the compensator's |dz/dt| low-pass (a tuning, not identified)
+  bool keep_traces = false;      // keep t, desired, measured for plots
+  // Throws std::invalid_argument naming the field and the value.
+  void validate() const;
+};
+
+struct Table2Row {
+  std::string motion;  // triangle | nonperiodic | sines
+  std::string method;  // without-mapping | with-mapping | preview
+  double rms_um = 0, max_um = 0;
+  double true_rms_um = 0;  // against the actuator's true displacement (no sensor)
+  std::uint64_t samples = 0, clamped = 0, slew_limited = 0, weights_held = 0, faults = 0;
+  std::vector<double> t, desired, measured;  // keep_traces
+};
+
+struct Table2Result {
+  io::ModelFile model;       // identified, rate-dependent
+  io::ModelFile model_fast;  // identified, rate-independent, at the fastest record
+  double fit_rms_um = 0, fit_max_um = 0;            // model on its records
+  double fast_fit_rms_um = 0;
+  std::string sign_pattern_slow, sign_pattern_fast;  // S_k signs at the slowest/fastest record's rate
+  double sign_change_rate = 0;                       // rate where the conditioning changes (NaN: none)
+  double z_low_um = 0, z_high_um = 0;               // the motions' range (model's major loop)
+  std::vector<double> record_rates;                 // of the identification records
+  std::vector<Table2Row> rows;
+  const Table2Row* row(const std::string& motion, const std::string& method) const;
+  // (rms without - rms with) / rms without, negative when the mapping helps (as in Table II)
+  double reduction(const std::string& motion) const;
+};
+
+Table2Result table2(const Table2Options& options = {});
+
+}  // namespace pihyst::repro
