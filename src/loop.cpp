@@ -329,7 +329,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       cur_flags_ |= trace_setpoint_rejected;
       raise(FaultCode::setpoint_not_finite);
     } else {
-      const StepResult<double> r = comp_.step(next.z_um, target);
+      // The slew window goes into the compensator, which clamps to it and stays in step
+      // with the command actually written.
+      const double max_step = sc.slew_rate_v_per_s * period_s_;
+      const StepResult<double> r = comp_.step(next.z_um, target, command_v_ - max_step, command_v_ + max_step);
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);
@@ -338,10 +341,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       } else {
         x = r.x;
         model_next = r.z_model;
-        if (r.flags & step_clamped_low) cur_flags_ |= trace_clamped_low;
-        if (r.flags & step_clamped_high) cur_flags_ |= trace_clamped_high;
+        // A clamp at the model's input range is a clamp; one inside it is the slew window.
+        if (r.flags & step_clamped_low) cur_flags_ |= x <= comp_.input_min() ? trace_clamped_low : trace_slew_limited;
+        if (r.flags & step_clamped_high) cur_flags_ |= x >= comp_.input_max() ? trace_clamped_high : trace_slew_limited;
         if (r.flags & step_weights_held) cur_flags_ |= trace_weights_held;
-        const double max_step = sc.slew_rate_v_per_s * period_s_;
+        // Defence in depth: never step past the slew limit, whatever the compensator did.
         if (x > command_v_ + max_step) {
           x = command_v_ + max_step;
           cur_flags_ |= trace_slew_limited;

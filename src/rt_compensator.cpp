@@ -20,7 +20,9 @@ template <std::size_t N, std::size_t M>
 class Fixed final : public RtCompensator {
  public:
   Error configure(const ModelParams<double>& p, const CompensatorOptions<double>& o) { return comp_.configure(p, o); }
-  StepResult<double> step(double z, double target) noexcept override { return comp_.step(z, target, true); }
+  StepResult<double> step(double z, double target, double lo, double hi) noexcept override {
+    return comp_.step_within(z, target, true, lo, hi);
+  }
   void reset() noexcept override { comp_.reset(); }
   std::size_t plays() const noexcept override { return N; }
   std::size_t dead_zones() const noexcept override { return M; }
@@ -41,8 +43,8 @@ class RateFixed final : public RtCompensator {
   Error configure(const RateModelParams<double>& p, const CompensatorOptions<double>& o) {
     return comp_.configure(p, o);
   }
-  StepResult<double> step(double z, double /*target*/) noexcept override {
-    const RateStepResult<double> r = comp_.step(z);
+  StepResult<double> step(double z, double /*target*/, double lo, double hi) noexcept override {
+    const RateStepResult<double> r = comp_.step_within(z, lo, hi);
     return StepResult<double>{r.x, r.x_request, r.z_model, r.flags};
   }
   void reset() noexcept override { comp_.reset(); }

@@ -287,6 +287,33 @@ TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
     EXPECT_LT(plan.max_error, 0.05);  // preview: exact but for a sample per reversal (math.md §4)
 }
 
+// The slew limit goes into the compensator, so its model follows the command actually
+// written: the model output the trace reports for each period is the static model
+// driven by the written commands (an independent PiModel run over them), to rounding.
+// Were the loop to clamp after the compensator, the two would part at the first
+// limited sample (by up to the model's slope times the clipped step).
+TEST(FeedforwardLoop, SlewLimitedCommandsKeepTheModelInStep) {
+  Rig rig;
+  rig.static_model();
+  rig.cfg.loop.safety.slew_rate_v_per_s = 120.0;  // below the 8 Hz triangle's ~150 V/s
+  const std::size_t n = 2500;
+  const auto trace = rig.run(n);
+  pihyst::PiModel<double> model;
+  const pihyst::io::ModelFile& m = rig.cfg.model;
+  ASSERT_FALSE(model.configure(m.params()));
+  std::size_t limited = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i + 1 < n; ++i) {
+    ASSERT_EQ(trace[i].index, static_cast<std::int64_t>(i));
+    if (trace[i].flags & trace_slew_limited) ++limited;
+    const double z = model.step(trace[i].command_v);  // the output over the period after sample i
+    worst = std::max(worst, std::fabs(trace[i + 1].model_um - z));
+    ASSERT_LE(std::fabs(trace[i + 1].command_v - trace[i].command_v), 120.0 * kPeriod * (1 + 1e-12)) << i;
+  }
+  EXPECT_GT(limited, 200u);
+  EXPECT_LT(worst, 1e-9);
+}
+
 // On the default (rate-dependent, noisy) plant the preview inverse removes the
 // falling-branch offset Table I leaves on a triangle in z: a property, not a number.
 TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {

@@ -44,8 +44,8 @@ struct CompensatorOptions {
 // Bits of StepResult::flags.
 enum StepFlag : std::uint32_t {
   step_ok = 0,
-  step_clamped_low = 1u << 0,   // x was below input.min and was clamped
-  step_clamped_high = 1u << 1,  // x was above input.max and was clamped
+  step_clamped_low = 1u << 0,   // x was below input.min (or step_within's lo) and was clamped
+  step_clamped_high = 1u << 1,  // x was above input.max (or step_within's hi) and was clamped
   step_rejected = 1u << 2,      // non-finite set-point: previous x held, state untouched
 };
 
@@ -152,6 +152,14 @@ class InverseCompensator {
   // or after this sample (target_known), or, when none is in view yet, the farthest
   // value known (target_known false). Only Method::preview uses it.
   StepResult<T> step(T z_desired, T z_target, bool target_known = true) noexcept {
+    return step_within(z_desired, z_target, target_known, input_min_, input_max_);
+  }
+
+  // One sample whose input must also lie in [lo, hi] this sample (e.g. a slew-rate window
+  // around the last command): clamped like the input range, so the model and the inverse
+  // stay in step with the input actually applied. An empty window collapses to its
+  // nearer end.
+  StepResult<T> step_within(T z_desired, T z_target, bool target_known, T lo, T hi) noexcept {
     StepResult<T> out;
     if (!std::isfinite(z_desired) || !std::isfinite(z_target)) {
       out.x = last_x_;
@@ -170,11 +178,14 @@ class InverseCompensator {
     }
     T x = inv_.step(y_inv);
     out.x_request = x;
-    if (!(x >= input_min_)) {  // also catches NaN
-      x = input_min_;
+    const T x_lo = lo > input_min_ ? lo : input_min_;
+    T x_hi = hi < input_max_ ? hi : input_max_;
+    if (x_hi < x_lo) x_hi = x_lo;
+    if (!(x >= x_lo)) {  // also catches NaN
+      x = x_lo;
       out.flags |= step_clamped_low;
-    } else if (x > input_max_) {
-      x = input_max_;
+    } else if (x > x_hi) {
+      x = x_hi;
       out.flags |= step_clamped_high;
     }
     fwd_.update_and_sum(x, w_.data(), w_inv_domain_.data(), y_model_, y1_model_);

@@ -281,14 +281,19 @@ class RateDependentCompensator {
 
   // One sample: desired displacement -> input. The rate comes from the configured source
   // (for RateSource::external this overload uses the last rate given).
-  RateStepResult<T> step(T z_desired) noexcept {
+  RateStepResult<T> step(T z_desired) noexcept { return step_within(z_desired, input_min_, input_max_); }
+  // One sample with the rate given by the caller (any source).
+  RateStepResult<T> step(T z_desired, T rate) noexcept {
+    return step_with_rate(z_desired, rate, input_min_, input_max_);
+  }
+  // One sample whose input must also lie in [lo, hi] (e.g. a slew-rate window), clamped
+  // like the input range so the model stays in step with the input applied.
+  RateStepResult<T> step_within(T z_desired, T lo, T hi) noexcept {
     T v = rate_;
     if (source_ == RateSource::desired_output && std::isfinite(z_desired)) v = est_.update(z_desired);
     if (source_ == RateSource::input) v = est_.rate();
-    return step_with_rate(z_desired, v);
+    return step_with_rate(z_desired, v, lo, hi);
   }
-  // One sample with the rate given by the caller (any source).
-  RateStepResult<T> step(T z_desired, T rate) noexcept { return step_with_rate(z_desired, rate); }
 
   RateSource rate_source() const noexcept { return source_; }
   T rate() const noexcept { return rate_; }
@@ -301,7 +306,7 @@ class RateDependentCompensator {
   const Law& law() const noexcept { return law_; }
 
  private:
-  RateStepResult<T> step_with_rate(T z_desired, T v) noexcept {
+  RateStepResult<T> step_with_rate(T z_desired, T v, T lo, T hi) noexcept {
     RateStepResult<T> out;
     if (!std::isfinite(z_desired) || !std::isfinite(v)) {
       out.x = last_x_;
@@ -326,11 +331,14 @@ class RateDependentCompensator {
     const T y_inv = opt_.method == Method::singularity_free ? table_.map(y) : y;
     T x = inv_.step(y_inv);
     out.x_request = x;
-    if (!(x >= input_min_)) {
-      x = input_min_;
+    const T x_lo = lo > input_min_ ? lo : input_min_;
+    T x_hi = hi < input_max_ ? hi : input_max_;
+    if (x_hi < x_lo) x_hi = x_lo;
+    if (!(x >= x_lo)) {  // also catches NaN
+      x = x_lo;
       out.flags |= step_clamped_low;
-    } else if (x > input_max_) {
-      x = input_max_;
+    } else if (x > x_hi) {
+      x = x_hi;
       out.flags |= step_clamped_high;
     }
     fwd_.update(x);

@@ -15,8 +15,9 @@ class RtCompensator {
  public:
   virtual ~RtCompensator() = default;
   // z_target: the next extremum of the desired trajectory at or after this set-point
-  // (Method::preview uses it; the others ignore it).
-  virtual StepResult<double> step(double z_desired, double z_target) noexcept = 0;
+  // (Method::preview uses it; the others ignore it). The input also stays in [lo, hi]
+  // (the loop's slew window), so the compensator's model follows the input applied.
+  virtual StepResult<double> step(double z_desired, double z_target, double lo, double hi) noexcept = 0;
   virtual void reset() noexcept = 0;
   virtual std::size_t plays() const noexcept = 0;
   virtual std::size_t dead_zones() const noexcept = 0;
