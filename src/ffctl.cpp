@@ -26,7 +26,8 @@ FfctlRunner::~FfctlRunner() {
 void FfctlRunner::start() {
   if (pub_) pub_->start();
   else drain_ = std::thread([this] { discard_traces(); });
-  loop_->start();
+  loop_->start();             // throws when it cannot (e.g. SCHED_FIFO refused): no log is left
+  if (pub_) pub_->keep_log();
 }
 
 void FfctlRunner::discard_traces() {

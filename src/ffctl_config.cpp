@@ -382,8 +382,23 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     checked(c, l, [&] { cfg.lcm.validate(); });
   }
 
-  // Cross-field checks.
-  checked(c, root.get("loop"), [&] { cfg.loop.validate(effective_output_range(cfg.sim)); });
+  // Cross-field checks. The message starts with the field it refuses ("safety.output_max_v = 12: ...");
+  // point at that key's line where the file has it, else at its section's.
+  try {
+    cfg.loop.validate(effective_output_range(cfg.sim));
+  } catch (const std::exception& e) {
+    const std::string m = e.what();
+    const toml::node* at = nullptr;
+    const auto eq = m.find(" = "), dot = m.find('.');
+    if (eq != std::string::npos && dot < eq) {
+      if (const toml::node* sec = root.get(m.substr(0, dot))) {
+        at = sec;
+        if (const toml::table* st = sec->as_table())
+          if (const toml::node* key = st->get(m.substr(dot + 1, eq - dot - 1))) at = key;
+      }
+    }
+    throw io::InputError((at ? where(c, *at) : c.source) + ": " + m);
+  }
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
   const SafetyConfig& sc = cfg.loop.safety;

@@ -114,7 +114,9 @@ TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std:
     if (p.has_parent_path() && !fs::is_directory(p.parent_path()))
       throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": directory " + p.parent_path().string() +
                                " does not exist");
-    log_ = std::make_unique<lcm::LCM>("file://" + p.string() + "?mode=w");
+    log_path_ = p.string();
+    log_tmp_ = log_path_ + ".tmp";
+    log_ = std::make_unique<lcm::LCM>("file://" + log_tmp_ + "?mode=w");
     if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
   }
   if (cfg_.commands && live_) {
@@ -138,6 +140,17 @@ TracePublisher::~TracePublisher() {
     stop_.store(true);
     thread_.join();
   }
+  if (!log_tmp_.empty() && !log_kept_) {
+    log_.reset();
+    std::remove(log_tmp_.c_str());
+  }
+}
+
+void TracePublisher::keep_log() {
+  if (log_tmp_.empty() || log_kept_) return;
+  if (std::rename(log_tmp_.c_str(), log_path_.c_str()) != 0)
+    throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot rename " + log_tmp_ + " into place");
+  log_kept_ = true;
 }
 
 void TracePublisher::start() {

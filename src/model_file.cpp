@@ -5,6 +5,7 @@
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
+#include <type_traits>
 
 #include <toml++/toml.h>
 
@@ -47,10 +48,27 @@ void refuse_unknown_keys(const toml::table& t, const std::string& source, const 
   }
 }
 
+// The value as the file spells it, for messages: "x" for strings, the number, true/false.
+std::string show(const toml::node& n) {
+  std::ostringstream os;
+  n.visit([&](auto&& v) {
+    using V = std::decay_t<decltype(v)>;
+    if constexpr (std::is_same_v<V, toml::array>) os << "[...]";
+    else if constexpr (std::is_same_v<V, toml::table>) os << "{...}";
+    else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
+    else if constexpr (std::is_same_v<V, toml::value<double>>) {
+      char b[40];
+      std::snprintf(b, sizeof b, "%.10g", v.get());
+      os << b;
+    } else os << v;
+  });
+  return os.str();
+}
+
 double number(const toml::node& n, const std::string& source, const std::string& field) {
   if (auto v = n.value_exact<double>()) return *v;
   if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
-  throw InputError(where(source, n) + ": " + field + ": expected a number, got " + type_name(n));
+  throw InputError(where(source, n) + ": " + field + " = " + show(n) + ": expected a number, got " + type_name(n));
 }
 
 const toml::table& section(const toml::table& root, const std::string& source, const char* name, bool required,
@@ -73,7 +91,9 @@ std::vector<double> number_array(const toml::table& t, const std::string& source
     return {};
   }
   const toml::array* a = n->as_array();
-  if (!a) throw InputError(where(source, *n) + ": " + field + ": expected an array of numbers, got " + type_name(*n));
+  if (!a)
+    throw InputError(where(source, *n) + ": " + field + " = " + show(*n) + ": expected an array of numbers, got " +
+                     type_name(*n));
   std::vector<double> out;
   for (std::size_t i = 0; i < a->size(); ++i) out.push_back(number((*a)[i], source, field + "[" + std::to_string(i) + "]"));
   return out;
@@ -91,7 +111,7 @@ std::string optional_string(const toml::table& t, const std::string& source, con
   const toml::node* n = t.get(key);
   if (!n) return {};
   if (auto s = n->value_exact<std::string>()) return *s;
-  throw InputError(where(source, *n) + ": " + key + ": expected a string, got " + type_name(*n));
+  throw InputError(where(source, *n) + ": " + key + " = " + show(*n) + ": expected a string, got " + type_name(*n));
 }
 
 // [rate]: source, sample_period (required), time_constant, initial. Only with
@@ -176,6 +196,7 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free", "rate"});
   const toml::table empty;
   ModelFile m;
+  m.source = source;
   m.name = optional_string(root, source, "name");
   m.description = optional_string(root, source, "description");
 

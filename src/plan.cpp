@@ -11,18 +11,21 @@
 namespace pihyst::io {
 
 namespace {
+std::string model_name(const ModelFile& m) { return m.source.empty() ? "model" : m.source; }
+
 // A rate-dependent model (play.rate_slopes): the weights follow the law every sample.
 template <class Comp>
 void configure_compensator(Comp& comp, const ModelFile& model, Method method) {
   if constexpr (std::is_same_v<Comp, RateDependentCompensator<double>>) {
     if (model.rate.source == RateSource::external)
-      throw InputError("model: rate.source = \"external\" needs the rate from a controller; plan uses "
+      throw InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
                        "desired_output or input");
     if (Error e = comp.configure(model.rate_params(), model.compensator_options(method)))
-      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ", rate-dependent)");
+      throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) +
+                       ", rate-dependent)");
   } else {
     if (Error e = comp.configure(model.params(), model.compensator_options(method)))
-      throw InputError("model: " + to_string(e) + " (method " + method_name(method) + ")");
+      throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) + ")");
   }
 }
 

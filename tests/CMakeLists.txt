@@ -104,6 +104,12 @@ if(PIHYST_BUILD_APPS)
     PIHYST_VENV_PYTHON="${PIHYST_VENV_PYTHON}"
     PIHYST_LCM_PY_DIR="${PROJECT_BINARY_DIR}/lcm_gen/python")
   add_dependencies(test_ffctl ffctl lcm_trace_listener)
+  # Issue 7's bad-input table: both programs as processes on malformed input.
+  pihyst_test(test_bad_input LIBS pihyst_lcm nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_bad_input PRIVATE
+    PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
+    PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
+  add_dependencies(test_bad_input pihyst_cli ffctl)
 endif()
 if(PIHYST_BUILD_APPS)
   pihyst_test(test_histogram LIBS pihyst_runtime)

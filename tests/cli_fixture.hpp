@@ -2,8 +2,6 @@
 // Runs the pihyst command line as a user would: a scratch directory per test, real
 // files, a real process, its exit code and output captured.
 #include <gtest/gtest.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -11,24 +9,14 @@
 #include <sstream>
 #include <string>
 
+#include "process_support.hpp"
+
 namespace pihyst::test {
 
 struct CliResult {
   int code = -1;
   std::string out, err;
 };
-
-inline std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-inline bool exists(const std::string& path) {
-  struct stat st {};
-  return ::stat(path.c_str(), &st) == 0;
-}
 
 class CliFixture : public ::testing::Test {
  protected:
@@ -44,11 +32,12 @@ class CliFixture : public ::testing::Test {
     std::ofstream(path(name), std::ios::binary) << text;
     return path(name);
   }
-  CliResult run(const std::string& args) const {
-    const std::string cmd = std::string(PIHYST_CLI) + " " + args + " >'" + path("stdout") + "' 2>'" + path("stderr") + "'";
-    const int status = std::system(cmd.c_str());
+  CliResult run(const std::string& args) const { return run_program(PIHYST_CLI, args); }
+  // Any program; args is a sh command-line tail (quote paths with q()).
+  CliResult run_program(const std::string& program, const std::string& args) const {
+    const std::string cmd = q(program) + " " + args + " >" + q(path("stdout")) + " 2>" + q(path("stderr"));
     CliResult r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.code = sh(cmd);
     r.out = slurp(path("stdout"));
     r.err = slurp(path("stderr"));
     return r;

@@ -150,7 +150,7 @@ TEST_F(Cli, PlanBadInputIsRefusedAndWritesNothing) {
       {model_with("m1.toml", "weights = [1.0, 0.5, 0.25]\n", ""), good_traj, "singularity-free",
        "m1.toml: missing play.weights"},
       {model_with("m2.toml", "0.5, 0.25", "\"half\", 0.25"), good_traj, "singularity-free",
-       "m2.toml:3: play.weights[1]: expected a number, got a string"},
+       "m2.toml:3: play.weights[1] = \"half\": expected a number, got a string"},
       {model_with("m3.toml", "[0, 0.5, 1]", "[0, 1, 0.5]"), good_traj, "singularity-free",
        "m3.toml: play.thresholds[2] = 0.5: thresholds must be strictly increasing"},
       {model_with("m4.toml", "[1.0, 0.5, 0.25]", "[1.0, 0.5]"), good_traj, "singularity-free",

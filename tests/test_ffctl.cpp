@@ -26,6 +26,8 @@
 
 #include <pihyst/runtime/ffctl.hpp>
 
+#include "ffctl_fixture.hpp"
+
 using namespace pihyst::runtime;
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -40,19 +42,9 @@ std::string tmp(const std::string& name) {
   return (d / name).string();
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-int sh(const std::string& cmd) {
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-std::string q(const std::string& s) { return "'" + s + "'"; }
+using pihyst::test::q;
+using pihyst::test::sh;
+using pihyst::test::slurp;
 
 // Decodes the log with LCM's Python package (ffctl_plot.py, no plot).
 json python_decode(const std::string& log, const std::string& png = "") {
@@ -69,21 +61,11 @@ json python_decode(const std::string& log, const std::string& png = "") {
 // model path made absolute (the file lives in a temporary directory).
 std::string write_config(const std::string& name, const std::string& trajectory_replacement = "",
                          const std::string& extra_replace_from = "", const std::string& extra_replace_to = "") {
-  std::string text = slurp(kSource + "/configs/sim.toml");
-  auto replace = [&](const std::string& from, const std::string& to) {
-    const auto p = text.find(from);
-    if (p == std::string::npos) {
-      ADD_FAILURE() << "configs/sim.toml has no '" << from << "'";
-      return;
-    }
-    text.replace(p, from.size(), to);
-  };
-  replace("file = \"models/tan2009-sec3d.toml\"", "file = \"" + kSource + "/configs/models/tan2009-sec3d.toml\"");
-  if (!trajectory_replacement.empty()) {
-    const auto a = text.find("[trajectory]"), b = text.find("[loop]");
-    text.replace(a, b - a, trajectory_replacement);
-  }
-  if (!extra_replace_from.empty()) replace(extra_replace_from, extra_replace_to);
+  std::vector<std::pair<std::string, std::string>> repl;
+  if (!extra_replace_from.empty()) repl.emplace_back(extra_replace_from, extra_replace_to);
+  const std::string text = trajectory_replacement.empty()
+                               ? pihyst::test::sim_config_text(repl)
+                               : pihyst::test::sim_config_with_trajectory(trajectory_replacement, repl);
   const std::string path = tmp(name);
   std::ofstream(path) << text;
   return path;
@@ -247,17 +229,10 @@ TEST(Ffctl, SighupSwitchesTheTrajectoryWithoutStopping) {
   ASSERT_EQ(wait_exit(c), 0) << slurp(err);
   EXPECT_NE(slurp(err).find("SIGHUP: trajectory -> sum of 2 sinusoids"), std::string::npos) << slurp(err);
 
-  lcm::LogFile lf(log, "r");
-  ASSERT_TRUE(lf.good());
-  std::vector<double> desired;
-  std::vector<int> flags;
-  while (const lcm::LogEvent* ev = lf.readNextEvent()) {
-    if (ev->channel != "PIHYST_TRACE") continue;
-    pihyst_lcm::trace_batch_t m;
-    ASSERT_GE(m.decode(ev->data, 0, ev->datalen), 0);
-    desired.insert(desired.end(), m.desired_um.begin(), m.desired_um.end());
-    flags.insert(flags.end(), m.flags.begin(), m.flags.end());
-  }
+  const pihyst::test::TraceLog tl = pihyst::test::read_trace_log(log);
+  ASSERT_TRUE(tl.opened) << log;
+  const std::vector<double>& desired = tl.desired_um;
+  const std::vector<int>& flags = tl.flags;
   std::size_t sw = 0;
   for (std::size_t i = 0; i < flags.size(); ++i)
     if (flags[i] & trace_trajectory_switch) {

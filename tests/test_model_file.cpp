@@ -85,7 +85,7 @@ TEST(ModelFile, BadInputIsRefusedWithFieldAndValue) {
   const Case cases[] = {
       {with("weights = [1.0, 0.5, 0.25]\n", ""), "m.toml: missing play.weights (an array of numbers in [play])"},
       {with("weights = [1.0, 0.5, 0.25]", "weights = [1.0, \"x\", 0.25]"),
-       "m.toml:5: play.weights[1]: expected a number, got a string"},
+       "m.toml:5: play.weights[1] = \"x\": expected a number, got a string"},
       {with("[0, 0.5, 1.0]", "[0, 1.0, 0.5]"),
        "m.toml: play.thresholds[2] = 0.5: thresholds must be strictly increasing"},
       {with("[0, 0.5, 1.0]", "[0.1, 0.5, 1.0]"), "m.toml: play.thresholds[0] = 0.1: the first threshold must be 0"},
@@ -102,7 +102,7 @@ TEST(ModelFile, BadInputIsRefusedWithFieldAndValue) {
        "m.toml: singularity_free.c = 0: the constant c must be finite and > 0"},
       {"[play\nthresholds = 1", "m.toml:1: TOML syntax error"},
       {with("weights = [1.0]\n[input]", "weights = 1.0\n[input]"),
-       "m.toml:8: dead_zone.weights: expected an array of numbers, got a single number"},
+       "m.toml:8: dead_zone.weights = 1: expected an array of numbers, got a single number"},
   };
   for (const auto& c : cases) {
     const std::string got = error_of(c.text);

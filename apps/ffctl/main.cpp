@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <string>
 
@@ -63,8 +64,18 @@ int main(int argc, char** argv) {
   double duration = -1.0;
   bool print_default = false, url_given = false;
   app.add_option("--config", config_path, "configuration file (default: the embedded configs/sim.toml)");
+  // CLI::Range says "Value abc not in range 0.000000 to 10000000.000000" for a non-number.
+  const CLI::Validator seconds(
+      [](std::string& v) -> std::string {
+        char* end = nullptr;
+        const double d = std::strtod(v.c_str(), &end);
+        if (v.empty() || end != v.c_str() + v.size()) return "'" + v + "' is not a number of seconds";
+        if (!(d >= 0.0 && d <= 1e7)) return v + " s is outside [0, 1e7] s";
+        return "";
+      },
+      "SECONDS in [0, 1e7]");
   app.add_option("--duration", duration, "run this many seconds (loop time), then stop; default: until SIGINT/SIGTERM")
-      ->check(CLI::Range(0.0, 1e7));
+      ->check(seconds);
   app.add_option("--summary", summary, "print a summary at exit: json")->check(CLI::IsMember({"json"}));
   auto* url_opt = app.add_option("--lcm-url", lcm_url, "override lcm.url (\"\" : no live bus)");
   app.add_option("--lcm-log", lcm_log, "override lcm.log_file (an LCM log written alongside)");

@@ -172,10 +172,12 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   std::vector<double> z;
   z.reserve(x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
-    if (x[i] < model.input_min || x[i] > model.input_max)
-      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + std::to_string(x[i]) +
-                           " V is outside the model's input range [" + std::to_string(model.input_min) + ", " +
-                           std::to_string(model.input_max) + "]");
+    if (x[i] < model.input_min || x[i] > model.input_max) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, ", column x: %.10g V is outside the model's input range [%g, %g]", x[i],
+                    model.input_min, model.input_max);
+      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + buf + " (" + model_path + ")");
+    }
     z.push_back(g.step(x[i]));
   }
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
@@ -253,6 +255,20 @@ int main(int argc, char** argv) {
   pihyst::app::IdentifyOptions identify_options;
   auto* identify = pihyst::app::add_identify_command(app, identify_options);
 
+  // CLI11 reports a mistyped command only as "A subcommand is required"; name it.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string names;
+    bool known = false;
+    for (const CLI::App* sub : static_cast<const CLI::App&>(app).get_subcommands([](const CLI::App*) { return true; })) {
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+      known = known || sub->get_name() == argv[1];
+    }
+    if (!known) {
+      std::cerr << "pihyst: unknown command '" << argv[1] << "' (expected one of: " << names
+                << ")\nRun with --help for more information.\n";
+      return static_cast<int>(CLI::ExitCodes::ExtrasError);
+    }
+  }
   CLI11_PARSE(app, argc, argv);
   try {
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);

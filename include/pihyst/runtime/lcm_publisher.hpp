@@ -50,13 +50,18 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
 
 class TracePublisher {
  public:
-  // Opens the live URL and the log file (throws std::runtime_error naming them).
+  // Opens the live URL and the log file (throws std::runtime_error naming them). The log
+  // is written to "<log_file>.tmp" until keep_log(): a run that never starts (the loop
+  // refused to start) leaves no log behind and an existing log_file untouched.
   TracePublisher(LcmConfig cfg, FeedforwardLoop& loop);
   ~TracePublisher();
   TracePublisher(const TracePublisher&) = delete;
   TracePublisher& operator=(const TracePublisher&) = delete;
 
   void start();
+  // The loop is running: the log gets its name (renames "<log_file>.tmp"; throws on failure).
+  // Without it the destructor removes the temporary log.
+  void keep_log();
   // Once the loop has stopped: drains the ring, publishes the rest and a final status,
   // closes the log file, joins the thread.
   void finish();
@@ -81,6 +86,8 @@ class TracePublisher {
   LcmConfig cfg_;
   FeedforwardLoop& loop_;
   std::unique_ptr<lcm::LCM> live_, log_;
+  std::string log_path_, log_tmp_;  // log_file made absolute, and where it is written until keep_log()
+  bool log_kept_ = false;
   std::vector<TraceSample> batch_;
   std::size_t fill_ = 0;
   std::thread thread_;

@@ -15,6 +15,7 @@ namespace pihyst::io {
 struct ModelFile {
   std::string name;         // optional, informational
   std::string description;  // optional, informational
+  std::string source;       // where it was read from (parse_model's source), for messages; not written
   std::vector<double> play_thresholds, play_weights, play_initial;
   std::vector<double> dz_thresholds, dz_weights;
   double input_min = 0.0;
