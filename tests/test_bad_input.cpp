@@ -15,6 +15,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <ostream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -265,6 +266,9 @@ std::vector<Row> rows() {
   };
 }
 
+// ctest names the cases after these (gtest_discover_tests shows the parameter).
+void PrintTo(const Row& r, std::ostream* os) { *os << r.name; }
+
 const std::string kSentinel = "pre-existing output: must survive a refused run\n";
 
 class BadInput : public pihyst::test::CliFixture, public ::testing::WithParamInterface<Row> {
@@ -331,6 +335,8 @@ struct FaultRow {
   std::string code;        // the loop's fault code
   long long sample;        // the first faulted loop sample, -1: not exact (wall-clock time-out)
 };
+
+void PrintTo(const FaultRow& r, std::ostream* os) { *os << r.name; }
 
 class RuntimeFault : public pihyst::test::CliFixture, public ::testing::WithParamInterface<FaultRow> {};
 
