@@ -27,7 +27,8 @@ FfctlRunner::~FfctlRunner() {
 void FfctlRunner::start() {
   if (pub_) pub_->start();
   else drain_ = std::thread([this] { discard_traces(); });
-  loop_->start();
+  loop_->start();             // throws when it cannot (e.g. SCHED_FIFO refused): no log is left
+  if (pub_) pub_->keep_log();
 }
 
 void FfctlRunner::discard_traces() {
@@ -74,6 +75,7 @@ FfctlSummary FfctlRunner::finish() {
   for (std::size_t i = 0; i < st.fault_events.size() && i < st.faults; ++i) s.fault_events.push_back(st.fault_events[i]);
   s.slew_limited = st.slew_limited;
   s.clamped = st.clamped;
+  s.weights_held = st.weights_held;
   s.commands_accepted = pub_ ? pub_->commands_accepted() : 0;
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
   s.final_state = loop_state_name(st.final_state);

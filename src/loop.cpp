@@ -174,6 +174,7 @@ LoopStats FeedforwardLoop::stats() const {
     s.max_error_um = max_err_;
     s.slew_limited = slew_limited_;
     s.clamped = clamped_;
+    s.weights_held = weights_held_;
     s.fault_events = events_;
   }
   return s;
@@ -398,6 +399,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   }
   if (cur_flags_ & trace_slew_limited) ++slew_limited_;
   if (cur_flags_ & (trace_clamped_low | trace_clamped_high)) ++clamped_;
+  if (cur_flags_ & trace_weights_held) ++weights_held_;
   prev_running_ = running;
 
   switch (cur_state_) {

@@ -314,6 +314,20 @@ TEST(FeedforwardLoop, SlewLimitedCommandsKeepTheModelInStep) {
   EXPECT_LT(worst, 1e-9);
 }
 
+// The default model is ill-conditioned at the 8 Hz triangle's rate (S_0 < 0): classical
+// keeps the last invertible weights (rate 0's) and says so in every such sample, while
+// the singularity-free method inverts every sample's own weights.
+TEST(FeedforwardLoop, ClassicalOnTheRateModelCountsHeldWeights) {
+  Rig classical, sf;
+  classical.cfg.method = pihyst::Method::classical;
+  (void)classical.run(5000);
+  (void)sf.run(5000);
+  const LoopStats c = classical.loop->stats(), s = sf.loop->stats();
+  EXPECT_GT(c.weights_held, 4000u);
+  EXPECT_EQ(s.weights_held, 0u);
+  EXPECT_EQ(c.faults, 0u);
+}
+
 // On the default (rate-dependent, noisy) plant the preview inverse removes the
 // falling-branch offset Table I leaves on a triangle in z: a property, not a number.
 TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {

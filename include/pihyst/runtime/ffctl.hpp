@@ -28,6 +28,7 @@ struct FfctlSummary {
   std::vector<FaultEvent> fault_events;
   std::uint64_t slew_limited = 0;
   std::uint64_t clamped = 0;
+  std::uint64_t weights_held = 0;
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
   std::string final_state;
   double period_s = 0;

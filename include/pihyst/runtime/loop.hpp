@@ -126,6 +126,7 @@ struct LoopStats {  // valid after wait(); the counters also while running
   double max_error_um = 0.0;
   std::uint64_t slew_limited = 0;
   std::uint64_t clamped = 0;
+  std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
   std::array<FaultEvent, 16> fault_events{};  // the first 16
   LoopState final_state = LoopState::stopped;
 };
@@ -203,7 +204,7 @@ class FeedforwardLoop {
   bool output_disabled_ = false;
   std::uint32_t pending_flags_ = 0;
   double sum_sq_ = 0.0, max_err_ = 0.0;
-  std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0;
+  std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
   std::array<FaultEvent, 16> events_{};
 };
 
