@@ -108,3 +108,5 @@ endif()
 if(PIHYST_BUILD_APPS)
   pihyst_test(test_histogram LIBS pihyst_runtime)
 endif()
+# The CAN protocol codec: header only, no I/O.
+pihyst_test(test_can_protocol)
