@@ -48,7 +48,7 @@ add_custom_command(
 # simulated plant, trajectories, loop, LCM tracing, ffctl configuration).
 add_library(pihyst_runtime STATIC
   model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
-  sim_plant.cpp trajectory.cpp rt_compensator.cpp loop.cpp
+  sim_plant.cpp can_socket.cpp can_driver.cpp trajectory.cpp rt_compensator.cpp loop.cpp
   lcm_publisher.cpp ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
 add_library(pihyst::runtime ALIAS pihyst_runtime)
 target_include_directories(pihyst_runtime PRIVATE ${PROJECT_BINARY_DIR}/embedded)

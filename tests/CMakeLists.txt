@@ -110,3 +110,7 @@ if(PIHYST_BUILD_APPS)
 endif()
 # The CAN protocol codec: header only, no I/O.
 pihyst_test(test_can_protocol)
+if(PIHYST_BUILD_APPS)
+  # The SocketCAN driver over socketpair(AF_UNIX, SOCK_SEQPACKET).
+  pihyst_test(test_can_driver LIBS pihyst_runtime)
+endif()
