@@ -6,7 +6,8 @@
 namespace pihyst::runtime {
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
-  driver_ = std::make_unique<SimPlant>(cfg_.sim);
+  if (cfg_.backend == "can") driver_ = std::make_unique<CanDriver>(cfg_.can);
+  else driver_ = std::make_unique<SimPlant>(cfg_.sim);
   comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path);
   loop_ = std::make_unique<FeedforwardLoop>(cfg_.loop, *driver_, *comp_, Trajectory(cfg_.trajectory));
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
@@ -78,6 +79,28 @@ FfctlSummary FfctlRunner::finish() {
   s.period_s = loop_->period_s();
   s.method = method_name(cfg_.method);
   s.preview = comp_->preview_status();
+  if (const auto* can = dynamic_cast<const CanDriver*>(driver_.get())) {
+    const CanCounters& c = can->counters();
+    s.driver_fault = can_fault_name(can->fault());
+    s.driver_counters = {{"frames_rx", c.frames_rx},
+                         {"samples_accepted", c.samples_accepted},
+                         {"samples_used", c.samples_used},
+                         {"superseded", c.superseded},
+                         {"bursts", c.bursts},
+                         {"seq_gaps", c.seq_gaps},
+                         {"samples_lost", c.samples_lost},
+                         {"duplicates", c.duplicates},
+                         {"stale", c.stale},
+                         {"malformed", c.malformed},
+                         {"heartbeats", c.heartbeats},
+                         {"fault_frames", c.fault_frames},
+                         {"error_frames", c.error_frames},
+                         {"no_data_reads", c.no_data_reads},
+                         {"readback_mismatches", c.readback_mismatches},
+                         {"setpoints_sent", c.setpoints_sent},
+                         {"tx_eagain", c.tx_eagain},
+                         {"tx_errors", c.tx_errors}};
+  }
   return s;
 }
 

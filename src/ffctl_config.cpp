@@ -266,10 +266,31 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
   // [backend], [backend.sim], [backend.sim.fault]
   if (const toml::table* b = table(c, root, "backend", "backend")) {
-    refuse_unknown(c, *b, "backend.", {"kind", "sim"});
-    if (get_string(c, *b, "backend", "kind", cfg.backend) && cfg.backend != "sim")
+    refuse_unknown(c, *b, "backend.", {"kind", "sim", "can"});
+    if (get_string(c, *b, "backend", "kind", cfg.backend) && cfg.backend != "sim" && cfg.backend != "can")
       fail(c, *b->get("kind"), "backend.kind",
-           "must be \"sim\" (the simulated plant; hardware backends are separate issues)");
+           "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+    if (const toml::table* cn = table(c, *b, "can", "backend.can")) {
+      refuse_unknown(c, *cn, "backend.can.",
+                     {"transport", "fd", "id_base", "timeout_s", "heartbeat_timeout_s", "connect_timeout_s", "dac_min_v",
+                      "dac_max_v"});
+      const std::string sec = "backend.can";
+      CanDriverConfig& k = cfg.can;
+      get_string(c, *cn, sec, "transport", k.transport);
+      get_bool(c, *cn, sec, "fd", k.fd);
+      if (get_int(c, *cn, sec, "id_base", k.id_base, 0, 0x1FFFFFFF) && k.id_base > can::kMaxIdBase)
+        fail(c, *cn->get("id_base"), "backend.can.id_base",
+             "must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
+      get_number(c, *cn, sec, "timeout_s", k.timeout_s);
+      get_number(c, *cn, sec, "heartbeat_timeout_s", k.heartbeat_timeout_s);
+      get_number(c, *cn, sec, "connect_timeout_s", k.connect_timeout_s);
+      get_number(c, *cn, sec, "dac_min_v", k.dac_min_v);
+      get_number(c, *cn, sec, "dac_max_v", k.dac_max_v);
+      checked(c, cn, [&] { k.validate(); });
+    } else if (cfg.backend == "can") {
+      throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
+                           "\"unix:PATH\" or \"can:IFNAME\")");
+    }
     if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
       refuse_unknown(c, *s, "backend.sim.",
                      {"seed", "dac_bits", "dac_min_v", "dac_max_v", "amplifier_gain", "amplifier_min_v", "amplifier_max_v",
@@ -351,8 +372,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                    {"safe_output_v", "output_min_v", "output_max_v", "slew_rate_v_per_s", "ramp_rate_v_per_s",
                     "sensor_timeout_s"});
     SafetyConfig& s = cfg.loop.safety;
-    s.output_min_v = effective_output_range(cfg.sim).min_v;
-    s.output_max_v = effective_output_range(cfg.sim).max_v;
+    s.output_min_v = backend_output_range(cfg).min_v;
+    s.output_max_v = backend_output_range(cfg).max_v;
     get_number(c, *sf, "safety", "safe_output_v", s.safe_output_v);
     get_number(c, *sf, "safety", "output_min_v", s.output_min_v);
     get_number(c, *sf, "safety", "output_max_v", s.output_max_v);
@@ -360,8 +381,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     get_number(c, *sf, "safety", "ramp_rate_v_per_s", s.ramp_rate_v_per_s);
     get_number(c, *sf, "safety", "sensor_timeout_s", s.sensor_timeout_s);
   } else {
-    cfg.loop.safety.output_min_v = effective_output_range(cfg.sim).min_v;
-    cfg.loop.safety.output_max_v = effective_output_range(cfg.sim).max_v;
+    cfg.loop.safety.output_min_v = backend_output_range(cfg).min_v;
+    cfg.loop.safety.output_max_v = backend_output_range(cfg).max_v;
   }
 
   // [lcm]
@@ -383,7 +404,15 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   }
 
   // Cross-field checks.
-  checked(c, root.get("loop"), [&] { cfg.loop.validate(effective_output_range(cfg.sim)); });
+  checked(c, root.get("loop"), [&] { cfg.loop.validate(backend_output_range(cfg)); });
+  if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz)) {
+    const toml::node* b = root.get("backend");
+    const toml::node* n = b && b->as_table() && b->as_table()->get("can") ? b->as_table()->get("can")->as_table()->get("timeout_s")
+                                                                        : nullptr;
+    throw io::InputError((n ? where(c, *n) : source) + ": backend.can.timeout_s = " + fmt(cfg.can.timeout_s) +
+                         ": must be less than half the loop period (" + fmt(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
+                         fmt(cfg.loop.rate_hz) + ")");
+  }
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
   const SafetyConfig& sc = cfg.loop.safety;
@@ -393,6 +422,11 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                          "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
                          "model file");
   return cfg;
+}
+
+OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
+  if (cfg.backend == "can") return {cfg.can.dac_min_v, cfg.can.dac_max_v};
+  return effective_output_range(cfg.sim);
 }
 
 FfctlConfig load_ffctl_config(const std::string& path) {

@@ -45,6 +45,24 @@ TEST(FfctlConfig, ShippedSimConfigParses) {
   EXPECT_EQ(c.lcm.batch_size, 100);
 }
 
+TEST(FfctlConfig, ShippedCanConfigParses) {
+  const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/can.toml");
+  EXPECT_EQ(c.backend, "can");
+  EXPECT_EQ(c.can.transport, "unix:/tmp/pihyst-can.sock");
+  EXPECT_FALSE(c.can.fd);
+  EXPECT_EQ(c.can.id_base, 0x100u);
+  EXPECT_DOUBLE_EQ(c.can.heartbeat_timeout_s, 0.5);
+  EXPECT_DOUBLE_EQ(c.loop.rate_hz, 1000.0);
+  EXPECT_DOUBLE_EQ(c.loop.safety.output_max_v, 10.0);  // the CAN D/A range
+  EXPECT_EQ(c.sim.dac_bits, 16);                       // the plant ffcan-sim serves
+  const FfctlConfig fd = parse_ffctl_config(base("[backend]\nkind = \"can\"\n[backend.can]\ntransport = \"can:vcan0\"\n"
+                                                 "fd = true\nid_base = 0x7FC\n"),
+                                            "t.toml", PIHYST_SOURCE_DIR);
+  EXPECT_EQ(fd.can.transport, "can:vcan0");
+  EXPECT_TRUE(fd.can.fd);
+  EXPECT_EQ(fd.can.id_base, 0x7FCu);
+}
+
 TEST(FfctlConfig, EmbeddedDefaultIsTheShippedSimConfig) {
   const FfctlConfig e = embedded_default_config();
   const FfctlConfig f = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sim.toml");
@@ -82,8 +100,40 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
        "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, realtime, priority, lock_memory, cpu, start_armed)"},
       {"[compensator]\nmethod = \"kuhnen\"\n",
        "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\", \"preview\" or \"classical\""},
+      {"[backend]\nkind = \"canopen\"\n",
+       "t.toml:9: backend.kind = \"canopen\": must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, "
+       "docs/can-protocol.md)"},
       {"[backend]\nkind = \"can\"\n",
-       "t.toml:9: backend.kind = \"can\": must be \"sim\" (the simulated plant; hardware backends are separate issues)"},
+       "t.toml:8: backend.kind = \"can\" needs a [backend.can] section (transport = \"unix:PATH\" or \"can:IFNAME\")"},
+      {"[backend.can]\ntransport = \"tcp:x\"\n",
+       "t.toml:8: backend.can.transport = \"tcp:x\": must be \"can:IFNAME\" (SocketCAN) or \"unix:PATH\" (AF_UNIX "
+       "SOCK_SEQPACKET, e.g. ffcan-sim)"},
+      {"[backend.can]\ntransport = \"can:\"\n",
+       "t.toml:8: backend.can.transport = \"can:\": an interface name has 1 to 15 characters"},
+      {"[backend.can]\ntransport = \"unix:\"\n",
+       "t.toml:8: backend.can.transport = \"unix:\": a socket path has 1 to 107 characters"},
+      {"[backend.can]\ntransport = 5\n", "t.toml:9: backend.can.transport = 5: expected a string, got an integer"},
+      {"[backend.can]\nid_base = 0x7FD\n",
+       "t.toml:9: backend.can.id_base = 0x7FD: must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard "
+       "identifier (<= 0x7FF)"},
+      {"[backend.can]\nid_base = -1\n", "t.toml:9: backend.can.id_base = -1: must be an integer in [0, 536870911]"},
+      {"[backend.can]\nid_base = 1.5\n", "t.toml:9: backend.can.id_base = 1.5: expected an integer, got a number"},
+      {"[backend.can]\nfd = \"yes\"\n", "t.toml:9: backend.can.fd = \"yes\": expected true or false, got a string"},
+      {"[backend.can]\nheartbeat_timeout_s = -1\n",
+       "t.toml:8: backend.can.heartbeat_timeout_s = -1: must be a number in [0, 60] s (0: not checked)"},
+      {"[backend.can]\ntimeout_s = inf\n", "t.toml:9: backend.can.timeout_s = inf: must be a finite number"},
+      {"[backend.can]\nconnect_timeout_s = 1000\n",
+       "t.toml:8: backend.can.connect_timeout_s = 1000: must be a number in [0, 600] s"},
+      {"[backend.can]\ndac_max_v = 0\n", "t.toml:8: backend.can.dac_max_v = 0: must be finite and > dac_min_v"},
+      {"[backend.can]\nbitrate = 500000\n",
+       "t.toml:9: unknown key 'backend.can.bitrate' (allowed: transport, fd, id_base, timeout_s, heartbeat_timeout_s, "
+       "connect_timeout_s, dac_min_v, dac_max_v)"},
+      {"[backend]\nkind = \"can\"\n[backend.can]\ntimeout_s = 0.0001\n",
+       "t.toml:11: backend.can.timeout_s = 0.0001: must be less than half the loop period (5e-05 s at loop.rate_hz = "
+       "10000)"},
+      {"[backend]\nkind = \"can\"\n[backend.can]\ndac_max_v = 8.0\n",
+       kModel + ": input range [0, 10] V exceeds the usable output range [0, 8] V (safety.output_min_v/max_v within "
+                "the D/A and amplifier ranges); narrow [input] in the model file"},
       {"[backend.sim]\ndac_bits = 30\n", "t.toml:9: backend.sim.dac_bits = 30: must be an integer in [2, 24]"},
       {"[backend.sim]\nsensor_noise_um = -1\n", "t.toml:8: backend.sim.sensor_noise_um = -1: must be finite and >= 0"},
       {"[backend.sim]\nweight_alpha = [1.0]\n",
@@ -182,7 +232,7 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
 namespace {
 
 TEST(FfctlConfig, EveryShippedConfigParsesAndBuilds) {
-  for (const char* name : {"sim", "ramps", "sines"}) {
+  for (const char* name : {"sim", "ramps", "sines", "can"}) {  // "can" connects at start(), not here
     SCOPED_TRACE(name);
     const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/" + name + ".toml");
     EXPECT_NO_THROW(FfctlRunner r(c));

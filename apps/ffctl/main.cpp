@@ -27,6 +27,11 @@ nlohmann::json to_json(const pihyst::runtime::FfctlSummary& s) {
                     {"infeasible_segments", s.preview.infeasible_segments},
                     {"late_reversals", s.preview.late_reversals},
                     {"unfollowed_overshoots", s.preview.unfollowed_overshoots}};
+  if (!s.driver_counters.empty()) {
+    nlohmann::json d = {{"fault", s.driver_fault}};
+    for (const auto& [k, v] : s.driver_counters) d[k] = v;
+    j["driver"] = d;
+  }
   return j;
 }
 

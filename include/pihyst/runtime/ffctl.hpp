@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "pihyst/runtime/ffctl_config.hpp"
@@ -32,6 +33,9 @@ struct FfctlSummary {
   double period_s = 0;
   std::string method;
   PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
+  // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
+  std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
+  std::string driver_fault;
 };
 
 class FfctlRunner {

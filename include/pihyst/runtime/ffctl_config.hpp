@@ -7,6 +7,7 @@
 #include <string_view>
 
 #include "pihyst/compensator.hpp"
+#include "pihyst/runtime/can_driver.hpp"
 #include "pihyst/runtime/input_error.hpp"
 #include "pihyst/runtime/lcm_publisher.hpp"
 #include "pihyst/runtime/loop.hpp"
@@ -22,8 +23,9 @@ struct FfctlConfig {
   io::ModelFile model;
   Method method = Method::singularity_free;
   bool allow_ill_conditioned = false;
-  std::string backend = "sim";
-  SimPlantConfig sim = SimPlantConfig::defaults();
+  std::string backend = "sim";                  // "sim" or "can"
+  SimPlantConfig sim = SimPlantConfig::defaults();  // the plant (kind = "sim"; ffcan-sim serves it for "can")
+  CanDriverConfig can;                           // [backend.can]
   TrajectorySpec trajectory;
   LoopConfig loop;
   LcmConfig lcm;
@@ -35,6 +37,8 @@ struct FfctlConfig {
 FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
                                bool embedded = false);
 FfctlConfig load_ffctl_config(const std::string& path);
+// The D/A range of the configured backend (what the safety clamp defaults to).
+OutputRange backend_output_range(const FfctlConfig& cfg) noexcept;
 FfctlConfig embedded_default_config();
 const char* embedded_default_text() noexcept;
 
