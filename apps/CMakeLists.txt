@@ -22,3 +22,11 @@ target_compile_options(ffctl PRIVATE ${PIHYST_WARNINGS})
 if(PIHYST_INSTALL)
   install(TARGETS ffctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# The CAN device simulator: SimPlant behind the CAN protocol (docs/can-protocol.md).
+add_executable(ffcan-sim ffcan-sim/main.cpp)
+target_link_libraries(ffcan-sim PRIVATE pihyst::runtime CLI11::CLI11)
+target_compile_options(ffcan-sim PRIVATE ${PIHYST_WARNINGS})
+if(PIHYST_INSTALL)
+  install(TARGETS ffcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
