@@ -114,3 +114,10 @@ if(PIHYST_BUILD_APPS)
   # The SocketCAN driver over socketpair(AF_UNIX, SOCK_SEQPACKET).
   pihyst_test(test_can_driver LIBS pihyst_runtime)
 endif()
+if(PIHYST_BUILD_APPS)
+  # ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
+  pihyst_test(test_ffcan_sim LIBS nlohmann_json::nlohmann_json)
+  target_compile_definitions(test_ffcan_sim PRIVATE PIHYST_FFCTL="$<TARGET_FILE:ffctl>"
+                                                    PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")
+  add_dependencies(test_ffcan_sim ffctl ffcan-sim)
+endif()
