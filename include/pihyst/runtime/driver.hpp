@@ -2,8 +2,8 @@
 // The I/O driver interface of the feed-forward loop (ros2_control-style split).
 // configure/activate/deactivate are not real-time and throw DriverError; read, write
 // and disable_output are real-time: noexcept, no allocation, no blocking, and return
-// an IoStatus. The simulated plant (sim_plant.hpp) is the default backend; hardware
-// backends (SocketCAN, a separate issue) implement the same interface.
+// an IoStatus. The simulated plant (sim_plant.hpp) is the default backend; the SocketCAN
+// backend (can_driver.hpp) implements the same interface.
 #include <cstdint>
 #include <stdexcept>
 #include <string>
