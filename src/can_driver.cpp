@@ -12,15 +12,10 @@
 #include <limits>
 
 #include "pihyst/runtime/can_socket.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
-
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
 
 [[noreturn]] void bad(const std::string& field, const std::string& value, const std::string& why) {
   throw DriverError("backend.can." + field + " = " + value + ": " + why);
@@ -56,13 +51,13 @@ void CanDriverConfig::validate() const {
     bad("id_base", b, "must be at most 0x7FC: base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
   }
   if (!(std::isfinite(timeout_s) && timeout_s >= 0 && timeout_s <= 1.0))
-    bad("timeout_s", fmt(timeout_s), "must be a number in [0, 1] s (and less than half the loop period)");
+    bad("timeout_s", number_text(timeout_s), "must be a number in [0, 1] s (and less than half the loop period)");
   if (!(std::isfinite(heartbeat_timeout_s) && heartbeat_timeout_s >= 0 && heartbeat_timeout_s <= 60.0))
-    bad("heartbeat_timeout_s", fmt(heartbeat_timeout_s), "must be a number in [0, 60] s (0: not checked)");
+    bad("heartbeat_timeout_s", number_text(heartbeat_timeout_s), "must be a number in [0, 60] s (0: not checked)");
   if (!(std::isfinite(connect_timeout_s) && connect_timeout_s >= 0 && connect_timeout_s <= 600.0))
-    bad("connect_timeout_s", fmt(connect_timeout_s), "must be a number in [0, 600] s");
-  if (!std::isfinite(dac_min_v)) bad("dac_min_v", fmt(dac_min_v), "must be finite");
-  if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v)) bad("dac_max_v", fmt(dac_max_v), "must be finite and > dac_min_v");
+    bad("connect_timeout_s", number_text(connect_timeout_s), "must be a number in [0, 600] s");
+  if (!std::isfinite(dac_min_v)) bad("dac_min_v", number_text(dac_min_v), "must be finite");
+  if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v)) bad("dac_max_v", number_text(dac_max_v), "must be finite and > dac_min_v");
 }
 
 CanDriver::CanDriver(CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base) { cfg_.validate(); }
@@ -83,9 +78,9 @@ CanDriver::~CanDriver() {
 }
 
 void CanDriver::configure(double period_s) {
-  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("can driver: period must be > 0, got " + fmt(period_s));
+  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("can driver: period must be > 0, got " + number_text(period_s));
   if (!(cfg_.timeout_s < period_s / 2))
-    bad("timeout_s", fmt(cfg_.timeout_s), "must be less than half the loop period (" + fmt(period_s / 2) + " s)");
+    bad("timeout_s", number_text(cfg_.timeout_s), "must be less than half the loop period (" + number_text(period_s / 2) + " s)");
   timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.timeout_s * 1e9));
   hb_timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.heartbeat_timeout_s * 1e9));
   if (fd_ < 0 && own_transport_) {

@@ -10,6 +10,7 @@
 #include <toml++/toml.h>
 
 #include "pihyst_embedded_configs.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
@@ -19,12 +20,6 @@ struct Ctx {
   std::string base_dir;
   bool embedded = false;
 };
-
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
 
 std::string where(const Ctx& c, const toml::node& n) {
   const auto line = n.source().begin.line;
@@ -38,7 +33,7 @@ std::string show(const toml::node& n) {
     if constexpr (std::is_same_v<V, toml::array>) os << "an array";
     else if constexpr (std::is_same_v<V, toml::table>) os << "a table";
     else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
-    else if constexpr (std::is_same_v<V, toml::value<double>>) os << fmt(v.get());
+    else if constexpr (std::is_same_v<V, toml::value<double>>) os << number_text(v.get());
     else os << v;
   });
   return os.str();
@@ -430,16 +425,16 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     const toml::node* b = root.get("backend");
     const toml::node* n = b && b->as_table() && b->as_table()->get("can") ? b->as_table()->get("can")->as_table()->get("timeout_s")
                                                                         : nullptr;
-    throw io::InputError((n ? where(c, *n) : source) + ": backend.can.timeout_s = " + fmt(cfg.can.timeout_s) +
-                         ": must be less than half the loop period (" + fmt(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
-                         fmt(cfg.loop.rate_hz) + ")");
+    throw io::InputError((n ? where(c, *n) : source) + ": backend.can.timeout_s = " + number_text(cfg.can.timeout_s) +
+                         ": must be less than half the loop period (" + number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
+                         number_text(cfg.loop.rate_hz) + ")");
   }
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
   const SafetyConfig& sc = cfg.loop.safety;
   if (cfg.model.input_min < sc.output_min_v || cfg.model.input_max > sc.output_max_v)
-    throw io::InputError(cfg.model_path + ": input range [" + fmt(cfg.model.input_min) + ", " + fmt(cfg.model.input_max) +
-                         "] V exceeds the usable output range [" + fmt(sc.output_min_v) + ", " + fmt(sc.output_max_v) +
+    throw io::InputError(cfg.model_path + ": input range [" + number_text(cfg.model.input_min) + ", " + number_text(cfg.model.input_max) +
+                         "] V exceeds the usable output range [" + number_text(sc.output_min_v) + ", " + number_text(sc.output_max_v) +
                          "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
                          "model file");
   // The model with the method and the loop rate: size, conditioning, a rate law's step.

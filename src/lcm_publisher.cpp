@@ -14,15 +14,10 @@
 #include <pihyst_lcm/command_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
-
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
 
 std::int64_t utime_now() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
@@ -51,7 +46,7 @@ void LcmConfig::validate() const {
   if (batch_size < 1 || batch_size > 10000)
     throw std::invalid_argument("lcm.batch_size = " + std::to_string(batch_size) + ": must be an integer in [1, 10000]");
   if (!(std::isfinite(status_period_s) && status_period_s >= 0.01 && status_period_s <= 3600))
-    throw std::invalid_argument("lcm.status_period_s = " + fmt(status_period_s) + ": must be a number in [0.01, 3600]");
+    throw std::invalid_argument("lcm.status_period_s = " + number_text(status_period_s) + ": must be a number in [0.01, 3600]");
   if (commands && url.empty())
     throw std::invalid_argument("lcm.commands = true: needs lcm.url (commands arrive on the live bus)");
 }

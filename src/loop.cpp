@@ -16,18 +16,13 @@
 #include <limits>
 #include <stdexcept>
 #include <utility>
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
-
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument(field + " = " + fmt(value) + ": " + why);
+  throw std::invalid_argument(field + " = " + number_text(value) + ": " + why);
 }
 
 std::int64_t now_ns() noexcept {
@@ -85,10 +80,10 @@ void LoopConfig::validate(const OutputRange& range) const {
     bad("lcm.ring_capacity", static_cast<double>(ring_capacity), "must be a power of two in [1024, 16777216]");
   const SafetyConfig& s = safety;
   if (!(std::isfinite(s.output_min_v) && s.output_min_v >= range.min_v))
-    bad("safety.output_min_v", s.output_min_v, "must be finite and >= the driver's usable minimum " + fmt(range.min_v) + " V");
+    bad("safety.output_min_v", s.output_min_v, "must be finite and >= the driver's usable minimum " + number_text(range.min_v) + " V");
   if (!(std::isfinite(s.output_max_v) && s.output_max_v <= range.max_v && s.output_max_v > s.output_min_v))
     bad("safety.output_max_v", s.output_max_v,
-        "must be finite, > safety.output_min_v and <= the driver's usable maximum " + fmt(range.max_v) + " V");
+        "must be finite, > safety.output_min_v and <= the driver's usable maximum " + number_text(range.max_v) + " V");
   if (!(std::isfinite(s.safe_output_v) && s.safe_output_v >= s.output_min_v && s.safe_output_v <= s.output_max_v))
     bad("safety.safe_output_v", s.safe_output_v, "must lie in [safety.output_min_v, safety.output_max_v]");
   if (!(std::isfinite(s.slew_rate_v_per_s) && s.slew_rate_v_per_s > 0))

@@ -10,6 +10,7 @@
 #include <toml++/toml.h>
 
 #include "pihyst/error_text.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::io {
 namespace {
@@ -56,11 +57,8 @@ std::string show(const toml::node& n) {
     if constexpr (std::is_same_v<V, toml::array>) os << "[...]";
     else if constexpr (std::is_same_v<V, toml::table>) os << "{...}";
     else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
-    else if constexpr (std::is_same_v<V, toml::value<double>>) {
-      char b[40];
-      std::snprintf(b, sizeof b, "%.10g", v.get());
-      os << b;
-    } else os << v;
+    else if constexpr (std::is_same_v<V, toml::value<double>>) os << number_text(v.get());
+    else os << v;
   });
   return os.str();
 }

@@ -6,15 +6,10 @@
 
 #include "pihyst/error_text.hpp"
 #include "pihyst/rate_dependent.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
-
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
 
 template <std::size_t N, std::size_t M>
 class Fixed final : public RtCompensator {
@@ -123,8 +118,8 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
                                     "(play.rate_slopes); use singularity-free or classical");
     const double dt = model.rate.sample_period;
     if (loop_period_s > 0.0 && std::fabs(dt - loop_period_s) > 1e-9 * loop_period_s)
-      throw io::InputError(source + ": rate.sample_period = " + fmt(dt) + " s but the loop period is " +
-                           fmt(loop_period_s) + " s (loop.rate_hz = " + fmt(1.0 / loop_period_s) +
+      throw io::InputError(source + ": rate.sample_period = " + number_text(dt) + " s but the loop period is " +
+                           number_text(loop_period_s) + " s (loop.rate_hz = " + number_text(1.0 / loop_period_s) +
                            "); the rate is estimated once per loop sample, so they must be equal");
     const RateModelParams<double> p = model.rate_params();
     c = pick<RateFixed>(n, m, [&](auto& r) {

@@ -9,20 +9,15 @@
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/play_operator.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
-
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw DriverError("backend.sim." + field + " = " + fmt(value) + ": " + why);
+  throw DriverError("backend.sim." + field + " = " + number_text(value) + ": " + why);
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -140,12 +135,12 @@ void SimPlantConfig::validate() const {
 SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
 
 void SimPlant::configure(double period_s) {
-  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + fmt(period_s));
+  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
   if (cfg_.fault.kind == FaultKind::late_samples &&
       !(cfg_.fault.late_by_s < static_cast<double>(history - 1) * period_s))
     bad("fault.late_by_s", cfg_.fault.late_by_s,
         "must be less than " + std::to_string(history - 1) + " loop periods (" +
-            fmt(static_cast<double>(history - 1) * period_s) + " s)");
+            number_text(static_cast<double>(history - 1) * period_s) + " s)");
   period_s_ = period_s;
   v_alpha_ = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s / cfg_.velocity_filter_s) : 1.0;
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;

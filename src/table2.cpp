@@ -14,6 +14,7 @@
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/runtime/loop.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::repro {
 namespace {
@@ -23,9 +24,7 @@ using runtime::SimPlant;
 using runtime::SimPlantConfig;
 
 [[noreturn]] void bad(const std::string& field, double v, const std::string& why) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  throw std::invalid_argument("table2." + field + " = " + b + ": " + why);
+  throw std::invalid_argument("table2." + field + " = " + number_text(v) + ": " + why);
 }
 
 // An identification record: a 0 -> 10 -> 0 V input triangle at `hz` from the virgin

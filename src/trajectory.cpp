@@ -6,20 +6,15 @@
 #include <stdexcept>
 
 #include "pihyst/runtime/csv.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
-
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument("trajectory." + field + " = " + fmt(value) + ": " + why);
+  throw std::invalid_argument("trajectory." + field + " = " + number_text(value) + ": " + why);
 }
 
 void finite(const std::string& f, double v) {
@@ -99,10 +94,10 @@ void TrajectorySpec::validate() const {
 std::string TrajectorySpec::describe() const {
   switch (kind) {
     case TrajectoryKind::triangle:
-      return "triangle " + fmt(triangle.frequency_hz) + " Hz, " + fmt(triangle.z_min_um) + ".." + fmt(triangle.z_max_um) + " um";
+      return "triangle " + number_text(triangle.frequency_hz) + " Hz, " + number_text(triangle.z_min_um) + ".." + number_text(triangle.z_max_um) + " um";
     case TrajectoryKind::ramps:
-      return "ramps seed " + std::to_string(ramps.seed) + ", " + fmt(ramps.z_min_um) + ".." + fmt(ramps.z_max_um) + " um, " +
-             fmt(ramps.velocity_min_um_s) + ".." + fmt(ramps.velocity_max_um_s) + " um/s";
+      return "ramps seed " + std::to_string(ramps.seed) + ", " + number_text(ramps.z_min_um) + ".." + number_text(ramps.z_max_um) + " um, " +
+             number_text(ramps.velocity_min_um_s) + ".." + number_text(ramps.velocity_max_um_s) + " um/s";
     case TrajectoryKind::sines: return "sum of " + std::to_string(sines.amplitudes_um.size()) + " sinusoids";
     case TrajectoryKind::csv: return "csv " + csv.file + " (" + std::to_string(csv.t.size()) + " rows)";
   }

@@ -12,26 +12,13 @@
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
+#include "config_text.hpp"
 #include "process_support.hpp"
 
 namespace pihyst::test {
 
-// configs/sim.toml with its model path made absolute (the copy lives elsewhere), then
-// each (from, to) replacement applied once; a `from` the file lacks fails the test.
 inline std::string sim_config_text(const std::vector<std::pair<std::string, std::string>>& replacements = {}) {
-  const std::string source = PIHYST_SOURCE_DIR;
-  std::string text = slurp(source + "/configs/sim.toml");
-  auto replace = [&](const std::string& from, const std::string& to) {
-    const auto p = text.find(from);
-    if (p == std::string::npos) {
-      ADD_FAILURE() << "configs/sim.toml has no '" << from << "'";
-      return;
-    }
-    text.replace(p, from.size(), to);
-  };
-  replace("file = \"models/", "file = \"" + source + "/configs/models/");  // whichever model it names
-  for (const auto& [from, to] : replacements) replace(from, to);
-  return text;
+  return config_text("sim.toml", replacements);
 }
 
 // The [trajectory] section of sim.toml replaced by `section` (which must end in a blank line).

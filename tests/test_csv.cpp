@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <fstream>
 #include <string>
@@ -44,7 +46,7 @@ TEST(Csv, BadInputNamesLineColumnAndValue) {
 }
 
 TEST(Csv, WriteIsAtomicAndReadsBack) {
-  const std::string path = ::testing::TempDir() + "/pihyst_csv_test.csv";
+  const std::string path = ::testing::TempDir() + "/pihyst_csv_test_" + std::to_string(::getpid()) + ".csv";
   const std::vector<double> a{0.1, 1.0 / 3.0}, b{-5, 1e-300};
   pihyst::io::write_csv(path, {"a", "b"}, {&a, &b});
   const auto t = pihyst::io::read_csv(path, {"a", "b"});

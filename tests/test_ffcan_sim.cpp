@@ -4,10 +4,7 @@
 // Loop timing is never asserted.
 #include <gtest/gtest.h>
 
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -16,21 +13,23 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-extern char** environ;
+#include "config_text.hpp"
+#include "process_support.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using pihyst::test::Child;
+using pihyst::test::q;
+using pihyst::test::sh;
+using pihyst::test::slurp;
 
 namespace {
-
-const std::string kSource = PIHYST_SOURCE_DIR;
 
 std::string tmp(const std::string& name) {
   const fs::path d = fs::path(::testing::TempDir()) / ("pihyst_ffcan_" + std::to_string(::getpid()));
@@ -38,79 +37,23 @@ std::string tmp(const std::string& name) {
   return (d / name).string();
 }
 
-std::string slurp(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-std::string q(const std::string& s) { return "'" + s + "'"; }
-
-int sh(const std::string& cmd) {
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-// configs/can.toml with the model path made absolute, the transport on `sock`, and
-// (from, to) replacements.
+// configs/can.toml (model path absolute) with the transport on `sock` and (from, to) replacements.
 std::string write_config(const std::string& name, const std::string& sock,
-                         const std::vector<std::pair<std::string, std::string>>& repl = {}) {
-  std::string text = slurp(kSource + "/configs/can.toml");
-  auto replace = [&](const std::string& from, const std::string& to) {
-    const auto p = text.find(from);
-    if (p == std::string::npos) {
-      ADD_FAILURE() << "configs/can.toml has no '" << from << "'";
-      return;
-    }
-    text.replace(p, from.size(), to);
-  };
-  replace("file = \"models/tan2009-sec3d.toml\"", "file = \"" + kSource + "/configs/models/tan2009-sec3d.toml\"");
-  replace("transport = \"unix:/tmp/pihyst-can.sock\"", "transport = \"unix:" + sock + "\"");
-  for (const auto& [from, to] : repl) replace(from, to);
+                         std::vector<std::pair<std::string, std::string>> repl = {}) {
+  repl.insert(repl.begin(), {"transport = \"unix:/tmp/pihyst-can.sock\"", "transport = \"unix:" + sock + "\""});
+  // Two processes on two shared cores (under the sanitizers too) are not a real-time
+  // system: the device may be late by several periods, which the shipped 5 ms would fault.
+  repl.insert(repl.begin(), {"sensor_timeout_s = 0.005", "sensor_timeout_s = 0.05"});
   const std::string path = tmp(name);
-  std::ofstream(path) << text;
+  std::ofstream(path) << pihyst::test::config_text("can.toml", repl);
   return path;
 }
 
-struct Child {
-  pid_t pid = -1;
-  int wait(double timeout_s = 10.0) {  // exit code, -signal, or -1000 on time-out (then killed)
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    int st = 0;
-    while (std::chrono::steady_clock::now() < until) {
-      const pid_t r = ::waitpid(pid, &st, WNOHANG);
-      if (r == pid) {
-        pid = -1;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    ::kill(pid, SIGKILL);
-    ::waitpid(pid, &st, 0);
-    pid = -1;
-    return -1000;
-  }
-  ~Child() {
-    if (pid > 0) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, nullptr, 0);
-    }
-  }
-};
-
 // Starts ffcan-sim with `args`, stderr to `log`, and waits for its socket.
 void start_sim(Child& c, const std::vector<std::string>& args, const std::string& sock, const std::string& log) {
-  std::vector<std::string> argv_s = {PIHYST_FFCAN_SIM};
-  argv_s.insert(argv_s.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : argv_s) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  ASSERT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ), 0);
-  posix_spawn_file_actions_destroy(&fa);
+  std::vector<std::string> argv = {PIHYST_FFCAN_SIM};
+  argv.insert(argv.end(), args.begin(), args.end());
+  ASSERT_TRUE(c.start(argv, "", log));
   for (int i = 0; i < 500 && !fs::exists(sock); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_TRUE(fs::exists(sock)) << "ffcan-sim did not listen on " << sock << ": " << slurp(log);
 }
@@ -242,7 +185,7 @@ TEST(FfcanSim, DeviceLossFaultsTheLoop) {
   start_sim(dev, {"--config", cfg}, sock, tmp("loss.sim.log"));
   std::thread killer([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
-    ::kill(dev.pid, SIGKILL);
+    ::kill(dev.pid(), SIGKILL);
   });
   int rc = 0;
   const json s = run_ffctl(cfg, "--duration 2", rc, "loss");
@@ -258,7 +201,7 @@ TEST(FfcanSim, ExitsCleanlyOnSigterm) {
   const std::string sock = tmp("term.sock");
   Child dev;
   start_sim(dev, {"--listen", "unix:" + sock}, sock, tmp("term.sim.log"));
-  ::kill(dev.pid, SIGTERM);
+  ::kill(dev.pid(), SIGTERM);
   EXPECT_EQ(dev.wait(), 0) << slurp(tmp("term.sim.log"));
   EXPECT_FALSE(fs::exists(sock));
   EXPECT_NE(slurp(tmp("term.sim.log")).find("stopped by signal"), std::string::npos);

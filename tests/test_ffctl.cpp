@@ -37,11 +37,12 @@ namespace {
 const std::string kSource = PIHYST_SOURCE_DIR;
 
 std::string tmp(const std::string& name) {
-  const fs::path d = fs::path(::testing::TempDir()) / "pihyst_ffctl_test";
+  const fs::path d = fs::path(::testing::TempDir()) / ("pihyst_ffctl_" + std::to_string(::getpid()));
   fs::create_directories(d);
   return (d / name).string();
 }
 
+using pihyst::test::Child;
 using pihyst::test::q;
 using pihyst::test::sh;
 using pihyst::test::slurp;
@@ -160,37 +161,12 @@ TEST(Ffctl, UdpmInsidePrivateNetworkNamespace) {
   EXPECT_EQ(l["final_samples"].get<unsigned long long>(), samples);
 }
 
-struct Child {
-  pid_t pid = -1;
-};
-
-Child spawn(const std::vector<std::string>& args, const std::string& out, const std::string& err) {
-  Child c;
-  c.pid = fork();
-  if (c.pid == 0) {
-    std::freopen(out.c_str(), "w", stdout);
-    std::freopen(err.c_str(), "w", stderr);
-    std::vector<char*> argv;
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return c;
-}
-
-int wait_exit(const Child& c) {
-  int status = 0;
-  waitpid(c.pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
 TEST(Ffctl, SigtermMidRunExitsZeroWithTheLogComplete) {
   const std::string log = tmp("sigterm.lcmlog"), out = tmp("sigterm.out"), err = tmp("sigterm.err");
-  const Child c = spawn({PIHYST_FFCTL, "--summary", "json", "--lcm-log", log}, out, err);
+  Child c({PIHYST_FFCTL, "--summary", "json", "--lcm-log", log}, out, err);
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
-  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
-  ASSERT_EQ(wait_exit(c), 0) << slurp(err);
+  ASSERT_EQ(::kill(c.pid(), SIGTERM), 0);
+  ASSERT_EQ(c.wait(), 0) << slurp(err);
   const json s = json::parse(slurp(out), nullptr, false);
   ASSERT_FALSE(s.is_discarded()) << slurp(out);
   const auto samples = s["samples"].get<unsigned long long>();
@@ -213,7 +189,7 @@ TEST(Ffctl, SigtermMidRunExitsZeroWithTheLogComplete) {
 TEST(Ffctl, SighupSwitchesTheTrajectoryWithoutStopping) {
   const std::string cfg = write_config("sighup.toml");
   const std::string log = tmp("sighup.lcmlog"), out = tmp("sighup.out"), err = tmp("sighup.err");
-  const Child c = spawn({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  Child c({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
   std::this_thread::sleep_for(std::chrono::milliseconds(400));
   {
     std::string text = slurp(cfg);
@@ -223,10 +199,10 @@ TEST(Ffctl, SighupSwitchesTheTrajectoryWithoutStopping) {
                  "frequencies_hz = [10.0, 37.0]\nphases_rad = [0.0, 0.5]\n\n");
     std::ofstream(cfg) << text;
   }
-  ASSERT_EQ(kill(c.pid, SIGHUP), 0);
+  ASSERT_EQ(::kill(c.pid(), SIGHUP), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(400));
-  ASSERT_EQ(kill(c.pid, SIGTERM), 0);
-  ASSERT_EQ(wait_exit(c), 0) << slurp(err);
+  ASSERT_EQ(::kill(c.pid(), SIGTERM), 0);
+  ASSERT_EQ(c.wait(), 0) << slurp(err);
   EXPECT_NE(slurp(err).find("SIGHUP: trajectory -> sum of 2 sinusoids"), std::string::npos) << slurp(err);
 
   const pihyst::test::TraceLog tl = pihyst::test::read_trace_log(log);

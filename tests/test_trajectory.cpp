@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <fstream>
 #include <stdexcept>
@@ -117,7 +119,7 @@ TEST(Trajectory, CsvInterpolatesHoldsAndRepeats) {
 }
 
 TEST(Trajectory, CsvFileIsRead) {
-  const std::string path = ::testing::TempDir() + "/traj_ok.csv";
+  const std::string path = ::testing::TempDir() + "/traj_ok_" + std::to_string(::getpid()) + ".csv";
   {
     std::ofstream f(path);
     f << "t,z\n0,1\n0.5,2\n1,1.5\n";

@@ -34,6 +34,7 @@
 #include "pihyst/identify/least_squares.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/play_operator.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -125,12 +126,6 @@ struct FittedModel {
 
 namespace detail {
 
-inline std::string fmt(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
-
 inline std::string sample_ref(const Record& r, std::size_t i) {
   return r.source + (i < r.lines.size() ? " line " + std::to_string(r.lines[i]) : " sample " + std::to_string(i));
 }
@@ -143,11 +138,11 @@ inline std::string check_records(const std::vector<Record>& recs, const FitOptio
     if (r.x.size() != r.z.size())
       return r.source + ": x has " + std::to_string(r.x.size()) + " samples, z has " + std::to_string(r.z.size());
     for (std::size_t i = 0; i < r.x.size(); ++i) {
-      if (!std::isfinite(r.x[i])) return sample_ref(r, i) + ", column x: " + fmt(r.x[i]) + " is not a finite number";
-      if (!std::isfinite(r.z[i])) return sample_ref(r, i) + ", column z: " + fmt(r.z[i]) + " is not a finite number";
+      if (!std::isfinite(r.x[i])) return sample_ref(r, i) + ", column x: " + number_text(r.x[i]) + " is not a finite number";
+      if (!std::isfinite(r.z[i])) return sample_ref(r, i) + ", column z: " + number_text(r.z[i]) + " is not a finite number";
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        return sample_ref(r, i) + ", column x: " + fmt(r.x[i]) + " V is outside the input range [" + fmt(o.input_min) +
-               ", " + fmt(o.input_max) + "]";
+        return sample_ref(r, i) + ", column x: " + number_text(r.x[i]) + " V is outside the input range [" + number_text(o.input_min) +
+               ", " + number_text(o.input_max) + "]";
     }
     total += r.x.size();
   }
@@ -167,7 +162,7 @@ inline std::string check_layout(const FitOptions& o) {
   p.input_max = o.input_max;
   if (Error e = validate_model(p)) return "layout: " + to_string(e);
   if (!(std::isfinite(o.dead_zone_first_weight) && o.dead_zone_first_weight > 0))
-    return "normalisation: dead_zone_first_weight must be finite and > 0 (got " + fmt(o.dead_zone_first_weight) + ")";
+    return "normalisation: dead_zone_first_weight must be finite and > 0 (got " + number_text(o.dead_zone_first_weight) + ")";
   return {};
 }
 
@@ -184,13 +179,13 @@ inline std::string rank_message(const LsSolution& s, const FitOptions& o, bool r
     const std::size_t plays = rate ? 2 * n : n;
     std::string why = s.zero_column < plays ? "the play never leaves 0 (or every record has velocity 0)"
                                             : "the displacement never exceeds that dead-zone threshold d' = " +
-                                                  fmt(o.dz_output_thresholds[s.zero_column - plays + 1]);
+                                                  number_text(o.dz_output_thresholds[s.zero_column - plays + 1]);
     return "rank-deficient excitation: the regressor of " + parameter_name(s.zero_column, n, rate) + " is zero (" +
            why + ")";
   }
   return "rank-deficient excitation: rank " + std::to_string(s.rank) + " of " + std::to_string(s.column_norms.size()) +
-         " (condition number " + fmt(s.condition_number) + " of the column-scaled regression, tolerance " +
-         fmt(o.rank_tolerance) + "); the least-determined parameter is " + parameter_name(s.weakest, n, rate) +
+         " (condition number " + number_text(s.condition_number) + " of the column-scaled regression, tolerance " +
+         number_text(o.rank_tolerance) + "); the least-determined parameter is " + parameter_name(s.weakest, n, rate) +
          ": the input must reach every threshold and reverse with varied amplitudes";
 }
 
@@ -302,7 +297,7 @@ inline bool finish(FittedModel& m, const std::vector<Record>& recs) {
     s += m.dz_inverse_weights[j];
     if (!(s > 0)) {
       rep.error = "the fitted inverse dead zone is not invertible: cumulative weight " + std::to_string(j) + " = " +
-                  fmt(s) + " <= 0 (use fewer dead zones, or a constrained fit)";
+                  number_text(s) + " <= 0 (use fewer dead zones, or a constrained fit)";
       return false;
     }
   }
@@ -411,7 +406,7 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
   if (rate) {
     for (const Record& r : recs) {
       if (!std::isfinite(r.velocity) || r.velocity < 0) {
-        out.error = r.source + ": the record's velocity is unknown (" + fmt(r.velocity) + ")";
+        out.error = r.source + ": the record's velocity is unknown (" + number_text(r.velocity) + ")";
         return out;
       }
       out.velocities.push_back(r.velocity);
@@ -523,7 +518,7 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   const Eigen::VectorXd phi0 = tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0);
   std::vector<double> phi(phi0.data(), phi0.data() + p);
   const SolverOutcome so = solve_bounded_ls(r * tm, c - r * t0, lb, ub, phi, o.max_evaluations);
-  m.report.solver = so.message + " (epsilon " + detail::fmt(eps) + ")";
+  m.report.solver = so.message + " (epsilon " + number_text(eps) + ")";
   if (!so.ok) {
     m.report.error = "constrained fit: the solver failed: " + so.message;
     return m;
