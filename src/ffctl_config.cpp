@@ -11,6 +11,7 @@
 
 #include "pihyst_embedded_configs.hpp"
 #include "pihyst/number_text.hpp"
+#include "toml_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
@@ -21,23 +22,9 @@ struct Ctx {
   bool embedded = false;
 };
 
-std::string where(const Ctx& c, const toml::node& n) {
-  const auto line = n.source().begin.line;
-  return line > 0 ? c.source + ":" + std::to_string(line) : c.source;
-}
+std::string where(const Ctx& c, const toml::node& n) { return io::toml_text::where(c.source, n); }
 
-std::string show(const toml::node& n) {
-  std::ostringstream os;
-  n.visit([&](auto&& v) {
-    using V = std::decay_t<decltype(v)>;
-    if constexpr (std::is_same_v<V, toml::array>) os << "an array";
-    else if constexpr (std::is_same_v<V, toml::table>) os << "a table";
-    else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
-    else if constexpr (std::is_same_v<V, toml::value<double>>) os << number_text(v.get());
-    else os << v;
-  });
-  return os.str();
-}
+std::string show(const toml::node& n) { return io::toml_text::show(n, "an array", "a table"); }
 
 const char* type_name(const toml::node& n) {
   switch (n.type()) {
@@ -57,16 +44,7 @@ const char* type_name(const toml::node& n) {
 
 void refuse_unknown(const Ctx& c, const toml::table& t, const std::string& prefix,
                     std::initializer_list<std::string_view> allowed) {
-  for (auto&& [key, node] : t) {
-    bool known = false;
-    for (auto a : allowed) known = known || key.str() == a;
-    if (!known) {
-      std::string list;
-      for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-      throw io::InputError(where(c, node) + ": unknown key '" + prefix + std::string(key.str()) + "' (allowed: " + list +
-                           ")");
-    }
-  }
+  io::toml_text::refuse_unknown_keys(t, c.source, prefix, allowed);
 }
 
 const toml::table* table(const Ctx& c, const toml::table& root, const char* key, const std::string& field) {

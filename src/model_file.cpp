@@ -11,14 +11,13 @@
 
 #include "pihyst/error_text.hpp"
 #include "pihyst/number_text.hpp"
+#include "toml_text.hpp"
 
 namespace pihyst::io {
 namespace {
 
-std::string where(const std::string& source, const toml::node& node) {
-  const auto line = node.source().begin.line;
-  return line > 0 ? source + ":" + std::to_string(line) : source;
-}
+using toml_text::refuse_unknown_keys;
+using toml_text::where;
 
 const char* type_name(const toml::node& n) {
   switch (n.type()) {
@@ -35,33 +34,8 @@ const char* type_name(const toml::node& n) {
   }
 }
 
-void refuse_unknown_keys(const toml::table& t, const std::string& source, const std::string& prefix,
-                         std::initializer_list<std::string_view> allowed) {
-  for (auto&& [key, node] : t) {
-    bool known = false;
-    for (auto a : allowed) known = known || key.str() == a;
-    if (!known) {
-      std::string list;
-      for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-      throw InputError(where(source, node) + ": unknown key '" + prefix + std::string(key.str()) +
-                       "' (allowed: " + list + ")");
-    }
-  }
-}
-
-// The value as the file spells it, for messages: "x" for strings, the number, true/false.
-std::string show(const toml::node& n) {
-  std::ostringstream os;
-  n.visit([&](auto&& v) {
-    using V = std::decay_t<decltype(v)>;
-    if constexpr (std::is_same_v<V, toml::array>) os << "[...]";
-    else if constexpr (std::is_same_v<V, toml::table>) os << "{...}";
-    else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
-    else if constexpr (std::is_same_v<V, toml::value<double>>) os << number_text(v.get());
-    else os << v;
-  });
-  return os.str();
-}
+// The value as the file spells it, for messages.
+std::string show(const toml::node& n) { return toml_text::show(n, "[...]", "{...}"); }
 
 double number(const toml::node& n, const std::string& source, const std::string& field) {
   if (auto v = n.value_exact<double>()) return *v;
