@@ -128,18 +128,6 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
 
 }  // namespace
 
-ModelParams<double> ModelFile::params() const {
-  ModelParams<double> p;
-  p.play_thresholds = play_thresholds;
-  p.play_weights = play_weights;
-  p.play_initial = play_initial;
-  p.dz_thresholds = dz_thresholds;
-  p.dz_weights = dz_weights;
-  p.input_min = input_min;
-  p.input_max = input_max;
-  return p;
-}
-
 RateModelParams<double> ModelFile::rate_params() const {
   RateModelParams<double> p;
   p.model = params();

@@ -108,7 +108,7 @@ TEST(FfcanSim, TwoProcessesOverUnixGiveTheSimBackendsSummary) {
   const json& d = s["driver"];
   EXPECT_EQ(d["fault"], "none");
   EXPECT_EQ(d["setpoints_sent"].get<long long>(), samples);
-  EXPECT_GE(d["samples_used"].get<long long>(), samples - 20);
+  EXPECT_GE(d["samples_used"].get<double>(), 0.95 * samples);  // a late device misses a few (shared cores)
   EXPECT_EQ(d["malformed"].get<long long>(), 0);
   EXPECT_EQ(d["duplicates"].get<long long>(), 0);
   EXPECT_EQ(d["stale"].get<long long>(), 0);

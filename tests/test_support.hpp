@@ -8,33 +8,19 @@
 #include <vector>
 
 #include <pihyst/model.hpp>
+#include <pihyst/owned_model.hpp>
 
 namespace pihyst::test {
 
-// Owning model for tests.
-struct OwnedModel {
-  std::vector<double> r, w, y0, d, ws;
-  double input_min = 0.0, input_max = 10.0;
-  ModelParams<double> params() const {
-    ModelParams<double> p;
-    p.play_thresholds = r;
-    p.play_weights = w;
-    p.play_initial = y0;
-    p.dz_thresholds = d;
-    p.dz_weights = ws;
-    p.input_min = input_min;
-    p.input_max = input_max;
-    return p;
-  }
-};
+using OwnedModel = pihyst::OwnedModel<double>;
 
 // A PI model without dead zone (identity: d = [0], ws = [1]), input 0-10 V.
 inline OwnedModel pi_only(std::vector<double> r, std::vector<double> w) {
   OwnedModel om;
-  om.r = std::move(r);
-  om.w = std::move(w);
-  om.d = {0.0};
-  om.ws = {1.0};
+  om.play_thresholds = std::move(r);
+  om.play_weights = std::move(w);
+  om.dz_thresholds = {0.0};
+  om.dz_weights = {1.0};
   return om;
 }
 // S = [-0.2, 0, 0.3, 0.5, 0.7, 0.9]: an exact zero slope after a negative one.
@@ -55,26 +41,26 @@ inline OwnedModel random_well_conditioned(std::mt19937& rng, std::size_t n, std:
   OwnedModel om;
   double r = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    om.r.push_back(r);
+    om.play_thresholds.push_back(r);
     r += 0.05 + 0.6 * u(rng);
   }
   double s = 0;
   for (std::size_t k = 0; k < n; ++k) {
     // target cumulative sum in [0.2, 3]; the weight is its increment (may be negative)
     const double target = 0.2 + 2.8 * u(rng);
-    om.w.push_back(target - s);
+    om.play_weights.push_back(target - s);
     s = target;
   }
   if (initial_states) {  // a reachable state: 1-Lipschitz in the threshold
-    om.y0.push_back(-1.0 + 2.0 * u(rng));
-    for (std::size_t k = 1; k < n; ++k) om.y0.push_back(om.y0.back() + (om.r[k] - om.r[k - 1]) * (2.0 * u(rng) - 1.0));
+    om.play_initial.push_back(-1.0 + 2.0 * u(rng));
+    for (std::size_t k = 1; k < n; ++k) om.play_initial.push_back(om.play_initial.back() + (om.play_thresholds[k] - om.play_thresholds[k - 1]) * (2.0 * u(rng) - 1.0));
   }
   double d = 0, cs = 0;
   for (std::size_t j = 0; j < m; ++j) {
-    om.d.push_back(d);
+    om.dz_thresholds.push_back(d);
     d += 2.0 + 6.0 * u(rng);
     const double target = 0.3 + 0.7 * u(rng);
-    om.ws.push_back(j == 0 ? target : target - cs);
+    om.dz_weights.push_back(j == 0 ? target : target - cs);
     cs = target;
   }
   return om;

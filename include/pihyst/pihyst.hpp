@@ -6,6 +6,7 @@
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/error.hpp"
 #include "pihyst/model.hpp"
+#include "pihyst/owned_model.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/play_operator.hpp"
 #include "pihyst/preview.hpp"

@@ -30,6 +30,7 @@
 #include "pihyst/conditioning.hpp"
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/error_text.hpp"
+#include "pihyst/owned_model.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/identify/least_squares.hpp"
 #include "pihyst/model.hpp"
@@ -105,23 +106,12 @@ struct FitReport {
   double sign_change_velocity = std::numeric_limits<double>::quiet_NaN();
 };
 
-struct FittedModel {
-  std::vector<double> play_thresholds, play_weights, rate_slopes;  // rate_slopes empty unless rate fit
-  std::vector<double> dz_thresholds, dz_weights;                   // forward (y axis)
-  std::vector<double> dz_inverse_thresholds, dz_inverse_weights;   // d', ws' (z axis)
-  double input_min = 0, input_max = 10;
+// The fitted parameters (OwnedModel: play, forward dead zone on the y axis, input range;
+// play_initial stays empty: fits start from the virgin state) and what the fit adds.
+struct FittedModel : OwnedModel<double> {
+  std::vector<double> rate_slopes;                                // empty unless rate fit
+  std::vector<double> dz_inverse_thresholds, dz_inverse_weights;  // d', ws' (z axis)
   FitReport report;
-
-  ModelParams<double> params() const {
-    ModelParams<double> p;
-    p.play_thresholds = play_thresholds;
-    p.play_weights = play_weights;
-    p.dz_thresholds = dz_thresholds;
-    p.dz_weights = dz_weights;
-    p.input_min = input_min;
-    p.input_max = input_max;
-    return p;
-  }
 };
 
 namespace detail {

@@ -7,19 +7,18 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/model.hpp"
+#include "pihyst/owned_model.hpp"
 #include "pihyst/rate_dependent.hpp"
 #include "pihyst/runtime/input_error.hpp"
 
 namespace pihyst::io {
 
-struct ModelFile {
+// The model's parameters (OwnedModel: play, dead zone, input range) and what else a
+// model file holds.
+struct ModelFile : OwnedModel<double> {
   std::string name;         // optional, informational
   std::string description;  // optional, informational
   std::string source;       // where it was read from (parse_model's source), for messages; not written
-  std::vector<double> play_thresholds, play_weights, play_initial;
-  std::vector<double> dz_thresholds, dz_weights;
-  double input_min = 0.0;
-  double input_max = 10.0;
   double c = 1.0;
   double zero_tolerance = default_zero_tolerance<double>();
   MajorLoop<double> loop{};
@@ -30,7 +29,6 @@ struct ModelFile {
 
   bool rate_dependent() const { return !rate_slopes.empty(); }
   RateModelParams<double> rate_params() const;
-  ModelParams<double> params() const;
   CompensatorOptions<double> compensator_options(Method method) const;
 };
 
