@@ -227,3 +227,27 @@ TEST(InverseCompensator, RandomModelsTrackRandomPaths) {
 }
 
 }  // namespace
+
+// The clamp both compensators apply per sample: input range, then the sample's window.
+TEST(ClampInput, RangeWindowAndWindowsThatMissTheRange) {
+  auto clamp = [](double x, double lo, double hi, std::uint32_t& f) {
+    f = 0;
+    return pihyst::clamp_input(x, 0.0, 10.0, lo, hi, f);
+  };
+  std::uint32_t f = 0;
+  EXPECT_EQ(clamp(5.0, 4.0, 6.0, f), 5.0);
+  EXPECT_EQ(f, 0u);
+  EXPECT_EQ(clamp(7.0, 4.0, 6.0, f), 6.0);  // the window
+  EXPECT_EQ(f, pihyst::step_clamped_high);
+  EXPECT_EQ(clamp(3.0, 4.0, 6.0, f), 4.0);
+  EXPECT_EQ(f, pihyst::step_clamped_low);
+  EXPECT_EQ(clamp(12.0, 9.0, 11.0, f), 10.0);  // the range inside the window
+  EXPECT_EQ(f, pihyst::step_clamped_high);
+  EXPECT_EQ(clamp(5.0, 11.0, 12.0, f), 10.0);  // a window above the range: its top
+  EXPECT_EQ(clamp(5.0, -3.0, -1.0, f), 0.0);   // below: its bottom
+  EXPECT_EQ(clamp(5.0, 7.0, 6.0, f), 7.0);     // an inverted window: its lower bound
+  EXPECT_EQ(clamp(std::nan(""), 4.0, 6.0, f), 4.0);
+  EXPECT_EQ(f, pihyst::step_clamped_low);
+  EXPECT_EQ(clamp(5.0, std::nan(""), std::nan(""), f), 5.0);  // NaN bounds: no bound
+  EXPECT_EQ(clamp(11.0, std::nan(""), std::nan(""), f), 10.0);
+}

@@ -6,6 +6,8 @@
 #include <pihyst/paper.hpp>
 #include <pihyst/runtime/model_file.hpp>
 
+#include "model_file_fixture.hpp"
+
 namespace {
 
 using pihyst::io::InputError;
@@ -24,22 +26,10 @@ min = 0.0
 max = 10
 )";
 
-// Replaces the first occurrence of `from` in the valid model by `to`.
-std::string with(const std::string& from, const std::string& to) {
-  std::string s = kValid;
-  const auto pos = s.find(from);
-  EXPECT_NE(pos, std::string::npos) << from;
-  return s.replace(pos, from.size(), to);
-}
+// The valid model with the first `from` replaced by `to`.
+std::string with(const std::string& from, const std::string& to) { return pihyst::test::replaced_in(kValid, from, to); }
 
-std::string error_of(const std::string& text) {
-  try {
-    parse_model(text, "m.toml");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+std::string error_of(const std::string& text) { return pihyst::test::model_error(text); }
 
 TEST(ModelFile, ParsesValidModelWithDefaults) {
   const auto m = parse_model(kValid, "m.toml");

@@ -5,6 +5,8 @@
 
 #include <pihyst/runtime/model_file.hpp>
 
+#include "model_file_fixture.hpp"
+
 namespace {
 
 using pihyst::io::InputError;
@@ -28,21 +30,10 @@ time_constant = 2e-3
 initial = 5
 )";
 
-std::string with(const std::string& from, const std::string& to) {
-  std::string s = kRate;
-  const auto pos = s.find(from);
-  EXPECT_NE(pos, std::string::npos) << from;
-  return s.replace(pos, from.size(), to);
-}
+// The valid model with the first `from` replaced by `to`.
+std::string with(const std::string& from, const std::string& to) { return pihyst::test::replaced_in(kRate, from, to); }
 
-std::string error_of(const std::string& text) {
-  try {
-    parse_model(text, "m.toml");
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+std::string error_of(const std::string& text) { return pihyst::test::model_error(text); }
 
 TEST(ModelFileRate, ParsesAndRoundTrips) {
   const auto m = parse_model(kRate, "m.toml");

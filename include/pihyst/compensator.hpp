@@ -49,6 +49,25 @@ enum StepFlag : std::uint32_t {
   step_rejected = 1u << 2,      // non-finite set-point: previous x held, state untouched
 };
 
+// x clamped to [input_min, input_max] and to the sample's window [lo, hi] (e.g. a slew
+// window); sets step_clamped_low/high. A window that misses the range gives the range's
+// end nearest to it; the result is always within the range (a NaN bound is no bound).
+template <class T>
+T clamp_input(T x, T input_min, T input_max, T lo, T hi, std::uint32_t& flags) noexcept {
+  T x_lo = lo > input_min ? lo : input_min;
+  T x_hi = hi < input_max ? hi : input_max;
+  if (x_hi < x_lo) x_lo = x_hi = x_lo < input_max ? x_lo : input_max;
+  if (!(x >= x_lo)) {  // also catches NaN
+    flags |= step_clamped_low;
+    return x_lo;
+  }
+  if (x > x_hi) {
+    flags |= step_clamped_high;
+    return x_hi;
+  }
+  return x;
+}
+
 template <class T>
 struct StepResult {
   T x = T(0);          // input to apply (volts), always within [input.min, input.max]
@@ -157,8 +176,7 @@ class InverseCompensator {
 
   // One sample whose input must also lie in [lo, hi] this sample (e.g. a slew-rate window
   // around the last command): clamped like the input range, so the model and the inverse
-  // stay in step with the input actually applied. An empty window collapses to its
-  // nearer end.
+  // stay in step with the input actually applied (see clamp_input).
   StepResult<T> step_within(T z_desired, T z_target, bool target_known, T lo, T hi) noexcept {
     StepResult<T> out;
     if (!std::isfinite(z_desired) || !std::isfinite(z_target)) {
@@ -178,16 +196,7 @@ class InverseCompensator {
     }
     T x = inv_.step(y_inv);
     out.x_request = x;
-    const T x_lo = lo > input_min_ ? lo : input_min_;
-    T x_hi = hi < input_max_ ? hi : input_max_;
-    if (x_hi < x_lo) x_hi = x_lo;
-    if (!(x >= x_lo)) {  // also catches NaN
-      x = x_lo;
-      out.flags |= step_clamped_low;
-    } else if (x > x_hi) {
-      x = x_hi;
-      out.flags |= step_clamped_high;
-    }
+    x = clamp_input(x, input_min_, input_max_, lo, hi, out.flags);
     fwd_.update_and_sum(x, w_.data(), w_inv_domain_.data(), y_model_, y1_model_);
     if (out.flags != step_ok) {
       inverse_states<T>(Span<const T>(w_inv_domain_), fwd_.state(), Span<T>(q_scratch_));

@@ -331,16 +331,7 @@ class RateDependentCompensator {
     const T y_inv = opt_.method == Method::singularity_free ? table_.map(y) : y;
     T x = inv_.step(y_inv);
     out.x_request = x;
-    const T x_lo = lo > input_min_ ? lo : input_min_;
-    T x_hi = hi < input_max_ ? hi : input_max_;
-    if (x_hi < x_lo) x_hi = x_lo;
-    if (!(x >= x_lo)) {  // also catches NaN
-      x = x_lo;
-      out.flags |= step_clamped_low;
-    } else if (x > x_hi) {
-      x = x_hi;
-      out.flags |= step_clamped_high;
-    }
+    x = clamp_input(x, input_min_, input_max_, lo, hi, out.flags);
     fwd_.update(x);
     if (source_ == RateSource::input) (void)est_.update(x);
     last_x_ = x;
