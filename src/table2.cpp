@@ -65,12 +65,7 @@ io::ModelFile to_model_file(const id::FittedModel& m, const std::string& name, c
   io::ModelFile mf;
   mf.name = name;
   mf.description = description;
-  mf.play_thresholds = m.play_thresholds;
-  mf.play_weights = m.play_weights;
-  mf.dz_thresholds = m.dz_thresholds;
-  mf.dz_weights = m.dz_weights;
-  mf.input_min = m.input_min;
-  mf.input_max = m.input_max;
+  static_cast<OwnedModel<double>&>(mf) = m;  // play, dead zone, input range
   mf.rate_slopes = m.rate_slopes;
   // The round trip through the loader validates the result.
   return io::parse_model(io::to_toml(mf), name);

@@ -19,6 +19,7 @@
 #include <pihyst/paper.hpp>
 #include <pihyst/rate_dependent.hpp>
 #include <pihyst/runtime/model_file.hpp>
+#include "test_support.hpp"
 
 namespace {
 
@@ -26,17 +27,7 @@ using pihyst::test::exists;
 using pihyst::test::slurp;
 using Result = pihyst::test::CliResult;
 
-// Monotone legs through the extrema, `step` volts per sample, from 0.
-std::vector<double> legs(const std::vector<double>& extrema, double step) {
-  std::vector<double> x{0.0};
-  double at = 0.0;
-  for (double e : extrema) {
-    const auto n = static_cast<std::size_t>(std::ceil(std::fabs(e - at) / step - 1e-9));
-    for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
-    at = e;
-  }
-  return x;
-}
+using pihyst::test::legs;
 
 class CliIdentify : public pihyst::test::CliFixture {
  protected:

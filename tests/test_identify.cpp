@@ -22,17 +22,7 @@ using pihyst::paper::sec3d_dz_weights;
 using pihyst::paper::sec3d_thresholds;
 using pihyst::paper::sec3d_weights;
 
-// Monotone legs through the given extrema, `step` volts per sample, from 0.
-std::vector<double> legs(const std::vector<double>& extrema, double step) {
-  std::vector<double> x{0.0};
-  double at = 0.0;
-  for (double e : extrema) {
-    const auto n = static_cast<std::size_t>(std::ceil(std::fabs(e - at) / step - 1e-9));
-    for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
-    at = e;
-  }
-  return x;
-}
+using pihyst::test::legs;
 
 // Triangles 0 -> 10 -> 0 twice, then 14 random extrema in [0, 10] (non-periodic).
 std::vector<double> excitation(unsigned seed, double step) {

@@ -81,6 +81,18 @@ inline std::vector<double> random_path(std::mt19937& rng, std::size_t samples, d
   return x;
 }
 
+// Monotone legs through the extrema, `step` volts per sample (at most), from 0 V.
+inline std::vector<double> legs(const std::vector<double>& extrema, double step) {
+  std::vector<double> x{0.0};
+  double at = 0.0;
+  for (double e : extrema) {
+    const auto n = static_cast<std::size_t>(std::ceil(std::fabs(e - at) / step - 1e-9));
+    for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
+    at = e;
+  }
+  return x;
+}
+
 inline double rms(const std::vector<double>& e) {
   double s = 0;
   for (double v : e) s += v * v;

@@ -162,12 +162,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   io::ModelFile mf;
   mf.name = o.name;
   mf.description = "identified by pihyst identify --method " + o.method + " from " + joined(o.data);
-  mf.play_thresholds = m.play_thresholds;
-  mf.play_weights = m.play_weights;
-  mf.dz_thresholds = m.dz_thresholds;
-  mf.dz_weights = m.dz_weights;
-  mf.input_min = o.input_min;
-  mf.input_max = o.input_max;
+  static_cast<OwnedModel<double>&>(mf) = m;  // play, dead zone, input range
   if (method == id::FitMethod::rate) {
     mf.rate_slopes = m.rate_slopes;
     const auto& t0 = times.front();
