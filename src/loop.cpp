@@ -297,6 +297,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     } else {
       if (rd.t_ns < deadline) cur_flags_ |= trace_late_reading;
       if (rd.flags & reading_saturated) cur_flags_ |= trace_saturated_reading;
+      if (rd.flags & reading_before_last_command) cur_flags_ |= trace_reading_lags;
       if (deadline - rd.t_ns <= timeout_ns) {
         measured = rd.position_um;
         if (rd.t_ns > last_good_reading_ns_) last_good_reading_ns_ = rd.t_ns;
@@ -386,7 +387,8 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   // Statistics over samples whose reading answers a tracking command.
   const bool running = cur_state_ == LoopState::running;
   const double error = measured - desired;
-  if (running && prev_running_ && !std::isnan(measured)) {
+  // (a reading that lags the command compares an older position with this set-point)
+  if (running && prev_running_ && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags)) {
     cur_flags_ |= trace_tracking;
     sum_sq_ += error * error;
     if (std::fabs(error) > max_err_) max_err_ = std::fabs(error);

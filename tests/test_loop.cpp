@@ -328,6 +328,59 @@ TEST(FeedforwardLoop, ClassicalOnTheRateModelCountsHeldWeights) {
   EXPECT_EQ(c.faults, 0u);
 }
 
+// A driver whose every 10th reading answers an older command (a device that was late):
+// the loop keeps it in the trace but not in the tracking statistics.
+class LaggingDriver final : public IoDriver {
+ public:
+  explicit LaggingDriver(SimPlantConfig c) : plant(std::move(c)) {}
+  void configure(double p) override { plant.configure(p); }
+  void activate() override { plant.activate(); }
+  void deactivate() override { plant.deactivate(); }
+  IoStatus read(std::int64_t now, Reading& out) noexcept override {
+    const IoStatus s = plant.read(now, out);
+    if (++reads % 10 == 0) out.flags |= reading_before_last_command;
+    return s;
+  }
+  IoStatus write(const Command& c) noexcept override { return plant.write(c); }
+  IoStatus disable_output() noexcept override { return plant.disable_output(); }
+  OutputRange output_range() const noexcept override { return plant.output_range(); }
+  const char* name() const noexcept override { return "lagging-sim"; }
+  SimPlant plant;
+  std::uint64_t reads = 0;
+};
+
+TEST(FeedforwardLoop, ReadingsThatLagTheCommandAreNotTracking) {
+  FfctlConfig cfg = embedded_default_config();
+  cfg.loop.max_samples = 2000;
+  cfg.loop.paced = false;
+  LaggingDriver driver(cfg.sim);
+  auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, kPeriod);
+  FeedforwardLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
+  loop.start();
+  std::vector<TraceSample> out;
+  TraceSample buf[256];
+  for (;;) {
+    const bool done = loop.finished();
+    const std::size_t n = loop.traces().pop(buf, 256);
+    out.insert(out.end(), buf, buf + n);
+    if (done && n == 0) break;
+    if (n == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  loop.wait();
+  std::size_t lagging = 0, tracking = 0;
+  for (const TraceSample& t : out) {
+    if (t.flags & trace_reading_lags) {
+      ++lagging;
+      EXPECT_FALSE(t.flags & trace_tracking) << t.index;
+      EXPECT_TRUE(std::isfinite(t.measured_um)) << t.index;  // still in the trace
+    }
+    if (t.flags & trace_tracking) ++tracking;
+  }
+  EXPECT_EQ(lagging, out.size() / 10);
+  EXPECT_EQ(loop.stats().tracking_samples, tracking);
+  EXPECT_GT(tracking, 1700u);
+}
+
 // On the default (rate-dependent, noisy) plant the preview inverse removes the
 // falling-branch offset Table I leaves on a triangle in z: a property, not a number.
 TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {

@@ -33,6 +33,9 @@ constexpr const char* io_status_name(IoStatus s) noexcept {
 enum ReadingFlag : std::uint32_t {
   reading_ok = 0,
   reading_saturated = 1u << 0,  // A/D at the end of its range
+  // Taken before the last command written was applied (e.g. a CAN device answering an
+  // older set-point late): a true position, but not the answer to that command.
+  reading_before_last_command = 1u << 1,
 };
 
 // A position sample: when it was acquired (CLOCK_MONOTONIC ns on the loop's time

@@ -97,6 +97,7 @@ enum TraceFlag : std::uint32_t {
   trace_trajectory_switch = 1u << 14,
   trace_weights_held = 1u << 15,    // rate law gave non-invertible weights; last ones kept
   trace_periods_skipped = 1u << 16, // OverrunPolicy::skip skipped periods before this sample
+  trace_reading_lags = 1u << 17,    // the reading answers an older command: not tracking
 };
 
 struct TraceSample {
