@@ -4,12 +4,18 @@
 // Loop timing is never asserted.
 #include <gtest/gtest.h>
 
+#include <linux/can.h>
+#include <poll.h>
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -49,10 +55,17 @@ std::string write_config(const std::string& name, const std::string& sock,
   return path;
 }
 
-// Starts ffcan-sim with `args`, stderr to `log`, and waits for its socket.
+// Starts ffcan-sim with `args`, stderr to `log`, and waits for its socket. Unless a test
+// sets --watchdog-ms, the set-point watchdog gets 250 ms: ffctl and ffcan-sim on two
+// shared cores may stall for several periods, which the default (20 ms at 1 kHz) would
+// take for a dead host.
 void start_sim(Child& c, const std::vector<std::string>& args, const std::string& sock, const std::string& log) {
   std::vector<std::string> argv = {PIHYST_FFCAN_SIM};
   argv.insert(argv.end(), args.begin(), args.end());
+  if (std::find(args.begin(), args.end(), "--watchdog-ms") == args.end()) {
+    argv.push_back("--watchdog-ms");
+    argv.push_back("250");
+  }
   ASSERT_TRUE(c.start(argv, "", log));
   for (int i = 0; i < 500 && !fs::exists(sock); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_TRUE(fs::exists(sock)) << "ffcan-sim did not listen on " << sock << ": " << slurp(log);
@@ -65,6 +78,75 @@ json run_ffctl(const std::string& config, const std::string& extra, int& rc, con
   const json j = json::parse(slurp(out), nullptr, false);
   if (j.is_discarded()) ADD_FAILURE() << tag << ": no JSON summary; stderr: " << slurp(err);
   return j;
+}
+
+// The host played by the test: a unix:PATH connection to ffcan-sim exchanging struct
+// can_frame records built byte by byte from docs/can-protocol.md (id base 0x100).
+class TestHost {
+ public:
+  explicit TestHost(const std::string& path) {
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
+    for (int i = 0; i < 500 && fd_ < 0; ++i) {
+      fd_ = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0);
+      if (::connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) break;
+      ::close(fd_);
+      fd_ = -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+  ~TestHost() { close(); }
+  TestHost(const TestHost&) = delete;
+  TestHost& operator=(const TestHost&) = delete;
+  bool connected() const { return fd_ >= 0; }
+  void close() {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+  // A set-point frame (base + 1): seq, enable bit, D/A code.
+  bool setpoint(int seq, bool enable, int code) const {
+    can_frame f{};
+    f.can_id = 0x101;
+    f.len = 8;
+    f.data[0] = static_cast<std::uint8_t>(seq);
+    f.data[1] = enable ? 1 : 0;
+    f.data[2] = static_cast<std::uint8_t>(code & 0xFF);
+    f.data[3] = static_cast<std::uint8_t>((code >> 8) & 0xFF);
+    pollfd p{fd_, POLLOUT, 0};  // bounded: a device that stopped reading fails the test, not hangs it
+    if (::poll(&p, 1, 5000) <= 0) return false;
+    return ::send(fd_, &f, sizeof f, MSG_NOSIGNAL | MSG_DONTWAIT) == static_cast<ssize_t>(sizeof f);
+  }
+  // The next frame within timeout_s; false on time-out or when the device closed.
+  bool next(can_frame& f, double timeout_s) const {
+    pollfd p{fd_, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(timeout_s * 1000)) <= 0) return false;
+    return ::recv(fd_, &f, sizeof f, 0) == static_cast<ssize_t>(sizeof f);
+  }
+  // Reads frames until one satisfies `pred` (true), or timeout_s has passed or the
+  // device closed (false).
+  template <class Pred>
+  bool until(Pred pred, double timeout_s, can_frame* out = nullptr) const {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (std::chrono::steady_clock::now() < end) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      can_frame f{};
+      if (::recv(fd_, &f, sizeof f, 0) != static_cast<ssize_t>(sizeof f)) return false;
+      if (pred(f)) {
+        if (out) *out = f;
+        return true;
+      }
+    }
+    return false;
+  }
+
+ private:
+  int fd_ = -1;
+};
+
+bool is_sample_answering(const can_frame& f, int sp_seq) {
+  return f.can_id == 0x102 && (f.data[7] & 0x08) && f.data[1] == sp_seq;
 }
 
 }  // namespace
@@ -221,4 +303,199 @@ TEST(FfcanSim, BadOptionsAreRefused) {
   EXPECT_NE(sh(q(PIHYST_FFCAN_SIM) + " --listen tcp:1 2>/dev/null"), 0);
   EXPECT_NE(sh(q(PIHYST_FFCAN_SIM) + " --oversample 4 --listen unix:" + q(tmp("x.sock")) + " 2>/dev/null"), 0);  // needs --fd
   EXPECT_NE(sh(q(PIHYST_FFCAN_SIM) + " --fault gremlins --listen unix:" + q(tmp("y.sock")) + " 2>/dev/null"), 0);
+}
+
+// A host that stops sending set-points without closing (hung, SIGSTOPped): after the
+// watchdog (default: 3 periods, at least 20 ms) the device disables its output, reports
+// fault 5 "watchdog" once and stays faulted.
+TEST(FfcanSim, WatchdogDisablesTheOutputWhenSetpointsStop) {
+  const std::string sock = tmp("wd.sock"), log = tmp("wd.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "20"}, sock, log);
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(h.setpoint(i, true, 30000));
+    ASSERT_TRUE(h.until([&](const can_frame& f) { return is_sample_answering(f, i); }, 5.0)) << slurp(log);
+  }
+  // no more set-points: the fault frame (base + 0, code 5) comes, then faulted heartbeats
+  can_frame fault{};
+  ASSERT_TRUE(h.until([](const can_frame& f) { return f.can_id == 0x100; }, 5.0, &fault)) << slurp(log);
+  EXPECT_EQ(fault.data[0], 5);  // watchdog
+  EXPECT_TRUE(h.until([](const can_frame& f) { return f.can_id == 0x103 && f.data[0] == 4 && f.data[1] == 5; }, 5.0));
+  // a set-point now is not applied: no sample answers it
+  ASSERT_TRUE(h.setpoint(5, true, 30000));
+  EXPECT_FALSE(h.until([](const can_frame& f) { return f.can_id == 0x102; }, 0.3));
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("watchdog: no set-point for"), std::string::npos) << l;
+  EXPECT_NE(l.find("output disabled"), std::string::npos) << l;
+  EXPECT_NE(l.find("1 faults"), std::string::npos) << l;
+}
+
+// The default watchdog is on: a host that goes quiet faults the device with no option.
+TEST(FfcanSim, WatchdogIsOnByDefault) {
+  const std::string sock = tmp("wd0.sock"), log = tmp("wd0.sim.log");
+  Child dev;
+  std::vector<std::string> argv = {PIHYST_FFCAN_SIM, "--listen", "unix:" + sock};
+  ASSERT_TRUE(dev.start(argv, "", log));
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  ASSERT_TRUE(h.setpoint(0, true, 30000));
+  can_frame fault{};
+  ASSERT_TRUE(h.until([](const can_frame& f) { return f.can_id == 0x100; }, 5.0, &fault)) << slurp(log);
+  EXPECT_EQ(fault.data[0], 5);
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+}
+
+// --watchdog-ms 0 disables it: a quiet host leaves the device running.
+TEST(FfcanSim, WatchdogZeroDisablesIt) {
+  const std::string sock = tmp("wdoff.sock"), log = tmp("wdoff.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "0", "--heartbeat-ms", "20"}, sock, log);
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  ASSERT_TRUE(h.setpoint(0, true, 30000));
+  // heartbeats keep coming, state running (2), and no fault frame
+  int running = 0;
+  can_frame f{};
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(300);
+  while (std::chrono::steady_clock::now() < until && h.next(f, 1.0)) {
+    EXPECT_NE(f.can_id, 0x100u);
+    if (f.can_id == 0x103 && f.data[0] == 2) ++running;
+  }
+  EXPECT_GE(running, 2);
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+}
+
+// A host that closes without sending the disable frame: the device disables its output
+// before it closes the connection.
+TEST(FfcanSim, HostDisconnectDisablesTheOutput) {
+  const std::string sock = tmp("disc.sock"), log = tmp("disc.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "0"}, sock, log);
+  {
+    TestHost h(sock);
+    ASSERT_TRUE(h.connected());
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(h.setpoint(i, true, 40000));
+    ASSERT_TRUE(h.until([](const can_frame& f) { return is_sample_answering(f, 2); }, 5.0));
+  }
+  EXPECT_EQ(dev.wait(), 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("host disconnected: output disabled"), std::string::npos) << l;
+}
+
+// A device fault disables the output at once, and a faulted device still takes the
+// disable frame (the host's fault path sends exactly that).
+TEST(FfcanSim, FaultedDeviceDisablesItsOutputAndTakesTheDisableFrame) {
+  const std::string sock = tmp("fdis.sock"), log = tmp("fdis.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "0", "--fault", "driver_error", "--fault-start", "0.005"},
+            sock, log);
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  int seq = 0;
+  bool faulted = false;
+  for (; seq < 200 && !faulted; ++seq) {  // 1 ms of plant time a set-point
+    ASSERT_TRUE(h.setpoint(seq, true, 30000));
+    (void)h.until(
+        [&](const can_frame& f) {
+          faulted = faulted || f.can_id == 0x100;
+          return faulted || is_sample_answering(f, seq);
+        },
+        2.0);
+  }
+  ASSERT_TRUE(faulted) << slurp(log);
+  ASSERT_TRUE(h.setpoint(seq, false, 0));  // the disable frame
+  // the heartbeat still says faulted (plant_error)
+  EXPECT_TRUE(h.until([](const can_frame& f) { return f.can_id == 0x103 && f.data[0] == 4 && f.data[1] == 1; }, 5.0));
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("fault plant_error"), std::string::npos) << l;
+  EXPECT_NE(l.find("output disabled"), std::string::npos) << l;
+  EXPECT_NE(l.find("1 disable frames"), std::string::npos) << l;
+}
+
+// Duplicate and stale set-points are skipped and counted, never applied.
+TEST(FfcanSim, DuplicateAndStaleSetpointsAreSkipped) {
+  const std::string sock = tmp("dup.sock"), log = tmp("dup.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "0"}, sock, log);
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  ASSERT_TRUE(h.setpoint(10, true, 1000));
+  ASSERT_TRUE(h.setpoint(10, true, 2000));  // duplicate
+  ASSERT_TRUE(h.setpoint(5, true, 3000));   // stale (behind 10)
+  ASSERT_TRUE(h.setpoint(11, true, 4000));
+  std::vector<int> echoed;  // D/A echoes of the samples answering set-points
+  EXPECT_TRUE(h.until(
+      [&](const can_frame& f) {
+        if (f.can_id != 0x102 || !(f.data[7] & 0x08)) return false;
+        echoed.push_back(f.data[2] | (f.data[3] << 8));
+        return f.data[1] == 11;
+      },
+      5.0));
+  EXPECT_EQ(echoed, (std::vector<int>{1000, 4000}));
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("1 duplicate, 1 stale skipped"), std::string::npos) << l;
+}
+
+// A host that does not read: the device's frames that do not fit are dropped and
+// counted (EAGAIN), the device does not block or take the host for gone.
+TEST(FfcanSim, FullSendQueueDropsFramesAndKeepsServing) {
+  const std::string sock = tmp("full.sock"), log = tmp("full.sim.log");
+  Child dev;
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "0", "--heartbeat-ms", "10000"}, sock, log);
+  TestHost h(sock);
+  ASSERT_TRUE(h.connected());
+  // a unix socket's send buffer (~200 kB) holds a few hundred records
+  constexpr int kSetpoints = 1500;
+  for (int i = 0; i < kSetpoints; ++i) ASSERT_TRUE(h.setpoint(i & 0xFF, true, i));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // let the device answer all (no timing asserted)
+  (void)h.until([](const can_frame&) { return false; }, 0.3);  // drain
+  ASSERT_TRUE(h.setpoint(kSetpoints & 0xFF, true, 2000));
+  EXPECT_TRUE(h.until([](const can_frame& g) { return is_sample_answering(g, kSetpoints & 0xFF); }, 5.0)) << slurp(log);
+  h.close();
+  EXPECT_EQ(dev.wait(), 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("frames dropped (send queue full)"), std::string::npos) << l;
+  EXPECT_EQ(l.find(" 0 frames dropped"), std::string::npos) << l;
+}
+
+// [backend.sim]'s D/A must be the protocol's: 16 bits over [backend.can]'s range.
+TEST(FfcanSim, PlantDacMustMatchTheProtocol) {
+  const std::string sock = tmp("dac.sock");
+  struct Case {
+    std::string from, to, want;
+  };
+  for (const Case& c : {Case{"dac_bits = 16", "dac_bits = 12", "backend.sim.dac_bits = 12"},
+                        Case{"[backend.sim]\nseed = 1\ndac_bits = 16\ndac_min_v = 0.0\ndac_max_v = 10.0",
+                             "[backend.sim]\nseed = 1\ndac_bits = 16\ndac_min_v = 0.0\ndac_max_v = 5.0",
+                             "backend.sim.dac_max_v = 5"}}) {
+    const std::string cfg = write_config("dac.toml", sock, {{c.from, c.to}});
+    ASSERT_NE(slurp(cfg).find(c.to), std::string::npos) << "replacement did not apply: " << c.from;
+    const std::string log = tmp("dac.sim.log");
+    Child dev;
+    ASSERT_TRUE(dev.start({PIHYST_FFCAN_SIM, "--config", cfg}, "", log));
+    EXPECT_EQ(dev.wait(10.0), 2) << slurp(log);
+    const std::string l = slurp(log);
+    EXPECT_NE(l.find(c.want), std::string::npos) << l;
+    EXPECT_NE(l.find(c.want.find("bits") != std::string::npos ? "16" : "backend.can.dac_max_v = 10"), std::string::npos) << l;
+  }
+}
+
+// An identifier base that does not fit says which value and where it came from.
+TEST(FfcanSim, IdBaseErrorNamesTheOptionAndValue) {
+  const std::string log = tmp("idb.log");
+  const int rc = sh(q(PIHYST_FFCAN_SIM) + " --id-base 0x7FD --listen unix:" + q(tmp("idb.sock")) + " 2> " + q(log));
+  EXPECT_NE(rc, 0);
+  const std::string l = slurp(log);
+  EXPECT_NE(l.find("--id-base"), std::string::npos) << l;
+  EXPECT_TRUE(l.find("0x7FD") != std::string::npos || l.find("2045") != std::string::npos) << l;
 }

@@ -8,6 +8,9 @@
 // answers with a sample frame (FD: --oversample samples a frame). It sends a sample when
 // a host connects (the plant's first period, as the in-process backend reads it), a
 // heartbeat every --heartbeat-ms, and a fault frame when the plant reports an error.
+// Safe output (docs/can-protocol.md "Watchdog"): a fault, the disable frame (also when
+// faulted), a host that stops sending set-points for --watchdog-ms while the output is
+// enabled, and a host that disconnects all disable the plant's output.
 // It exits cleanly on SIGINT/SIGTERM, or when the host closes the connection (unless
 // --keep-listening).
 #include <poll.h>
@@ -15,11 +18,13 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <iostream>
+#include <sstream>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -28,6 +33,7 @@
 #include "pihyst/runtime/can_socket.hpp"
 #include "pihyst/runtime/ffctl_config.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace can = pihyst::runtime::can;
 using pihyst::runtime::Command;
@@ -47,15 +53,23 @@ std::int64_t mono_ns() {
 }
 
 struct Stats {
-  std::uint64_t setpoints = 0, setpoint_gaps = 0, malformed = 0, samples_sent = 0, samples_dropped = 0,
-                frames_sent = 0, heartbeats = 0, faults = 0, connections = 0;
+  std::uint64_t setpoints = 0, setpoint_gaps = 0, setpoint_duplicates = 0, setpoint_stale = 0, disable_frames = 0,
+                malformed = 0, samples_sent = 0, samples_dropped = 0, frames_sent = 0, frames_dropped = 0,
+                heartbeats = 0, faults = 0, connections = 0;
 };
 
 class Device {
  public:
+  // watchdog_ns: no set-point for this long while running disables the output (0: off).
   Device(pihyst::runtime::SimPlantConfig plant_cfg, can::IdMap ids, bool fd, int oversample, double period_s,
-         double dac_min_v, double dac_max_v)
-      : plant_(std::move(plant_cfg)), ids_(ids), fd_(fd), oversample_(oversample), dac_min_(dac_min_v), dac_max_(dac_max_v) {
+         double dac_min_v, double dac_max_v, std::int64_t watchdog_ns)
+      : plant_(std::move(plant_cfg)),
+        ids_(ids),
+        fd_(fd),
+        oversample_(oversample),
+        dac_min_(dac_min_v),
+        dac_max_(dac_max_v),
+        watchdog_ns_(watchdog_ns) {
     plant_.configure(period_s / oversample);
     t0_ = mono_ns();
   }
@@ -67,6 +81,7 @@ class Device {
     fault_sent_ = false;
     applied_ = false;
     disabled_ = false;
+    link_error_.clear();
     sp_seq_.reset();
     produce(0, false);  // the plant's first period, before any set-point
   }
@@ -85,14 +100,23 @@ class Device {
     }
     ++stats.setpoints;
     const can::SeqCheck sc = sp_seq_.check(m.setpoint.seq);
+    const bool fresh = sc.status != can::SeqStatus::duplicate && sc.status != can::SeqStatus::stale;
+    // A repeated or reordered set-point is an old command: applying it would step the
+    // output back. The disable frame is taken whatever its counter (the safe direction).
+    if (!fresh && m.setpoint.enable) {
+      ++(sc.status == can::SeqStatus::duplicate ? stats.setpoint_duplicates : stats.setpoint_stale);
+      return ok_;
+    }
     if (sc.status == can::SeqStatus::gap) stats.setpoint_gaps += sc.missing;
-    sp_seq_.accept(m.setpoint.seq);
-    if (state_ == can::DeviceState::faulted) return ok_;
-    if (!m.setpoint.enable) {
-      (void)plant_.disable_output();
-      disabled_ = true;
-      state_ = can::DeviceState::output_disabled;
-    } else {
+    if (fresh) sp_seq_.accept(m.setpoint.seq);
+    if (!m.setpoint.enable) {  // honoured in every state, faulted too
+      ++stats.disable_frames;
+      disable("disable frame");
+      if (state_ != can::DeviceState::faulted) state_ = can::DeviceState::output_disabled;
+    }
+    if (state_ == can::DeviceState::faulted) return ok_;  // applies nothing more until restarted
+    if (m.setpoint.enable) {
+      last_setpoint_ns_ = mono_ns();
       const IoStatus ws =
           plant_.write(Command{mono_ns(), can::dac_volts(m.setpoint.dac_code, dac_min_, dac_max_)});
       if (ws == IoStatus::error) return fault(can::DeviceFault::plant_error, 1);
@@ -103,6 +127,26 @@ class Device {
     produce(m.setpoint.seq, true);
     return ok_;
   }
+
+  // The set-point watchdog: only while running (output enabled, set-points applied);
+  // a disabled or faulted output is already safe. The fault's detail is the silence in ms.
+  void check_watchdog(std::int64_t now) {
+    if (watchdog_ns_ <= 0 || state_ != can::DeviceState::running || now - last_setpoint_ns_ <= watchdog_ns_) return;
+    const std::int64_t ms = (now - last_setpoint_ns_) / 1000000;
+    std::cerr << "ffcan-sim: watchdog: no set-point for " << ms << " ms (limit " << static_cast<double>(watchdog_ns_) * 1e-6
+              << " ms)" << std::endl;
+    (void)fault(can::DeviceFault::watchdog, static_cast<std::uint16_t>(std::min<std::int64_t>(ms, 0xFFFF)));
+  }
+  // When the watchdog would fire (mono ns), or -1 when it is not armed.
+  std::int64_t watchdog_deadline() const {
+    return watchdog_ns_ > 0 && state_ == can::DeviceState::running ? last_setpoint_ns_ + watchdog_ns_ : -1;
+  }
+
+  // The host is gone: nobody commands the output any more.
+  void end_session(const char* why) { disable(why); }
+
+  // Why the link failed (a send error), or empty.
+  const std::string& link_error() const { return link_error_; }
 
   bool heartbeat() {
     can::Frame f;
@@ -117,15 +161,27 @@ class Device {
  private:
   std::uint32_t uptime_ms() const { return static_cast<std::uint32_t>((mono_ns() - t0_) / 1000000); }
 
+  // Disables the plant's output (the amplifier, 0 V); logs the first time.
+  void disable(const char* why) {
+    const bool was_enabled = plant_.amplifier_enabled();
+    (void)plant_.disable_output();
+    disabled_ = true;
+    if (was_enabled) std::cerr << "ffcan-sim: " << why << ": output disabled" << std::endl;
+  }
+
+  // A faulted device must not keep driving the actuator: the output goes off first.
   bool fault(can::DeviceFault code, std::uint16_t detail) {
     if (!fault_sent_) {
+      std::cerr << "ffcan-sim: fault " << can::device_fault_name(code) << " (detail " << detail << ")" << std::endl;
+      disable("fault");
       can::Frame f;
       if (can::encode(ids_, can::FaultReport{code, detail, uptime_ms()}, f)) send(f);
       fault_sent_ = true;
       ++stats.faults;
+      state_ = can::DeviceState::faulted;
+      fault_code_ = static_cast<std::uint8_t>(code);
     }
-    state_ = can::DeviceState::faulted;
-    fault_code_ = static_cast<std::uint8_t>(code);
+    disable("fault");
     return ok_;
   }
 
@@ -185,12 +241,18 @@ class Device {
     unsigned char rec[pihyst::runtime::kCanFdRecordSize];
     const std::size_t n = pihyst::runtime::record_from_frame(f, rec);
     for (;;) {
-      const ssize_t w = ::send(sock_, rec, n, MSG_NOSIGNAL);
+      // Never block: a host that does not read must not stall the watchdog and heartbeat.
+      const ssize_t w = ::send(sock_, rec, n, MSG_NOSIGNAL | MSG_DONTWAIT);
       if (w == static_cast<ssize_t>(n)) {
         ++stats.frames_sent;
         return;
       }
       if (w < 0 && errno == EINTR && !g_stop) continue;
+      if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS)) {
+        ++stats.frames_dropped;  // a full TX queue (CAN: ENOBUFS) loses this frame, not the host
+        return;
+      }
+      link_error_ = std::string("send failed: ") + (w < 0 ? std::strerror(errno) : "short write");
       ok_ = false;  // EPIPE / ECONNRESET: the host is gone
       return;
     }
@@ -206,6 +268,9 @@ class Device {
   bool fd_;
   int oversample_;
   double dac_min_, dac_max_;
+  std::int64_t watchdog_ns_ = 0;
+  std::int64_t last_setpoint_ns_ = 0;  // arrival of the last enable set-point applied
+  std::string link_error_;
   std::int64_t t0_ = 0;
   int sock_ = -1;
   can::DeviceState state_ = can::DeviceState::booting;
@@ -222,7 +287,7 @@ int main(int argc, char** argv) {
   std::string config_path, listen, fault_kind;
   bool fd_flag = false, keep_listening = false;
   long long id_base = -1, seed = -1;
-  double rate_hz = 0, heartbeat_ms = 100, fault_start = -1, fault_duration = -1;
+  double rate_hz = 0, heartbeat_ms = 100, fault_start = -1, fault_duration = -1, watchdog_ms = -1;
   int oversample = 1;
   app.add_option("--config", config_path,
                  "an ffctl configuration: [backend.sim] is the plant, [backend.can] the transport/id_base/fd, "
@@ -230,7 +295,7 @@ int main(int argc, char** argv) {
                  "unix:/tmp/pihyst-can.sock)");
   app.add_option("--listen", listen, "unix:PATH (AF_UNIX SOCK_SEQPACKET) or can:IFNAME (SocketCAN)");
   app.add_flag("--fd", fd_flag, "send CAN FD sample frames");
-  app.add_option("--id-base", id_base, "identifier base (0..0x7FC)")->check(CLI::Range(0LL, 0x7FCLL));
+  app.add_option("--id-base", id_base, "identifier base (0..0x7FC)");
   app.add_option("--rate-hz", rate_hz, "set-point rate the plant period is matched to")->check(CLI::Range(1.0, 100000.0));
   app.add_option("--seed", seed, "plant noise seed")->check(CLI::Range(0LL, 1LL << 62));
   app.add_option("--heartbeat-ms", heartbeat_ms, "heartbeat period, ms")->check(CLI::Range(1.0, 10000.0));
@@ -241,6 +306,10 @@ int main(int argc, char** argv) {
   app.add_option("--fault-start", fault_start, "fault start, s of plant time")->check(CLI::Range(0.0, 1e7));
   app.add_option("--fault-duration", fault_duration, "fault duration, s (0: until the end)")->check(CLI::Range(0.0, 1e7));
   app.add_flag("--keep-listening", keep_listening, "unix: accept the next host after one disconnects");
+  app.add_option("--watchdog-ms", watchdog_ms,
+                 "no set-point for this long while the output is enabled: disable it and fault (watchdog); "
+                 "0: off (default: 3 set-point periods, at least 20 ms)")
+      ->check(CLI::Range(0.0, 60000.0));
   CLI11_PARSE(app, argc, argv);
 
   int lsock = -1, sock = -1;
@@ -251,7 +320,17 @@ int main(int argc, char** argv) {
     if (config_path.empty()) cfg.loop.rate_hz = 1000.0;
     if (listen.empty()) listen = cfg.can.transport;
     if (fd_flag) cfg.can.fd = true;
-    if (id_base >= 0) cfg.can.id_base = static_cast<std::uint32_t>(id_base);
+    std::string id_base_from = config_path.empty() ? "the default" : "backend.can.id_base in " + config_path;
+    if (id_base != -1) {
+      if (id_base < 0 || id_base > static_cast<long long>(can::kMaxIdBase)) {
+        std::ostringstream m;
+        m << "--id-base " << id_base << " (0x" << std::hex << std::uppercase << id_base
+          << "): must be in 0 ... 0x7FC, so that base + 3 stays an 11-bit standard identifier (<= 0x7FF)";
+        throw DriverError(m.str());
+      }
+      cfg.can.id_base = static_cast<std::uint32_t>(id_base);
+      id_base_from = "--id-base";
+    }
     if (rate_hz > 0) cfg.loop.rate_hz = rate_hz;
     if (seed >= 0) cfg.sim.seed = static_cast<std::uint64_t>(seed);
     if (oversample > 1 && !cfg.can.fd) throw DriverError("--oversample " + std::to_string(oversample) + " needs --fd");
@@ -270,7 +349,28 @@ int main(int argc, char** argv) {
     if (fault_duration >= 0) cfg.sim.fault.duration_s = fault_duration;
     const pihyst::runtime::TransportSpec t = pihyst::runtime::parse_transport(listen, "--listen");
     const can::IdMap ids(cfg.can.id_base);
-    if (!ids.valid()) throw DriverError("id_base must be at most 0x7FC");
+    if (!ids.valid()) {
+      std::ostringstream m;
+      m << "id_base 0x" << std::hex << std::uppercase << cfg.can.id_base << " (from " << id_base_from
+        << "): must be at most 0x7FC, so that base + 3 stays an 11-bit standard identifier (<= 0x7FF)";
+      throw DriverError(m.str());
+    }
+    // The plant's D/A is what the protocol's code drives: 16 bits over [backend.can]'s range.
+    using pihyst::number_text;
+    if (cfg.sim.dac_bits != 16)
+      throw DriverError("backend.sim.dac_bits = " + std::to_string(cfg.sim.dac_bits) +
+                        ": must be 16, the protocol's D/A code (0 ... 65535, docs/can-protocol.md)");
+    if (cfg.sim.dac_min_v != cfg.can.dac_min_v)
+      throw DriverError("backend.sim.dac_min_v = " + number_text(cfg.sim.dac_min_v) + " differs from backend.can.dac_min_v = " +
+                        number_text(cfg.can.dac_min_v) + ": the plant's D/A range must be the one the codes span");
+    if (cfg.sim.dac_max_v != cfg.can.dac_max_v)
+      throw DriverError("backend.sim.dac_max_v = " + number_text(cfg.sim.dac_max_v) + " differs from backend.can.dac_max_v = " +
+                        number_text(cfg.can.dac_max_v) + ": the plant's D/A range must be the one the codes span");
+    // Default watchdog: 3 set-point periods, but never below 20 ms (scheduling jitter of a
+    // non-real-time host must not look like a dead one).
+    const double period_s = 1.0 / cfg.loop.rate_hz;
+    if (watchdog_ms < 0) watchdog_ms = std::max(3.0 * period_s * 1e3, 20.0);
+    const auto watchdog_ns = static_cast<std::int64_t>(watchdog_ms * 1e6);
 
     struct sigaction sa {};
     sa.sa_handler = on_signal;
@@ -280,7 +380,7 @@ int main(int argc, char** argv) {
     sigaction(SIGTERM, &sa, nullptr);
     signal(SIGPIPE, SIG_IGN);
 
-    Device dev(cfg.sim, ids, cfg.can.fd, oversample, 1.0 / cfg.loop.rate_hz, cfg.can.dac_min_v, cfg.can.dac_max_v);
+    Device dev(cfg.sim, ids, cfg.can.fd, oversample, period_s, cfg.can.dac_min_v, cfg.can.dac_max_v, watchdog_ns);
     if (t.kind == pihyst::runtime::TransportKind::can) {
       const std::uint32_t sp_id[1] = {ids.id(can::FrameKind::setpoint)};
       sock = pihyst::runtime::open_can_raw(t.name, cfg.can.fd, sp_id, 1, false);
@@ -291,7 +391,8 @@ int main(int argc, char** argv) {
     std::cerr << "ffcan-sim: serving the simulated plant on " << listen << " (id base 0x" << std::hex
               << cfg.can.id_base << std::dec << (cfg.can.fd ? ", CAN FD" : ", classic CAN") << ", " << cfg.loop.rate_hz
               << " Hz, seed " << cfg.sim.seed << ", fault " << pihyst::runtime::fault_kind_name(cfg.sim.fault.kind)
-              << ")" << std::endl;
+              << ", watchdog " << (watchdog_ns > 0 ? number_text(watchdog_ms) + " ms" : std::string("off")) << ")"
+              << std::endl;
 
     const auto hb_ns = static_cast<std::int64_t>(heartbeat_ms * 1e6);
     std::int64_t next_hb = mono_ns();
@@ -307,13 +408,20 @@ int main(int argc, char** argv) {
         next_hb = now + hb_ns;
       }
       pollfd p{sock >= 0 ? sock : lsock, POLLIN, 0};
-      const int wait_ms = sock >= 0 ? static_cast<int>(std::max<std::int64_t>(0, (next_hb - now) / 1000000)) : 100;
+      std::int64_t wake = next_hb;
+      const std::int64_t wd = dev.watchdog_deadline();
+      if (sock >= 0 && wd >= 0 && wd < wake) wake = wd;
+      // rounded up, so that the watchdog is checked after its deadline, not spun on
+      const int wait_ms = sock >= 0 ? static_cast<int>(std::max<std::int64_t>(0, (wake - now + 999999) / 1000000)) : 100;
       const int r = ::poll(&p, 1, wait_ms);
       if (r < 0) {
         if (errno == EINTR) continue;
         throw DriverError(std::string("poll failed: ") + std::strerror(errno));
       }
-      if (r == 0) continue;
+      if (r == 0) {  // nothing pending: every set-point that came has been applied
+        if (sock >= 0) dev.check_watchdog(mono_ns());
+        continue;
+      }
       if (sock < 0) {  // a host connects
         if (served && !keep_listening) break;
         sock = ::accept4(lsock, nullptr, nullptr, SOCK_CLOEXEC);
@@ -328,27 +436,39 @@ int main(int argc, char** argv) {
       unsigned char rec[pihyst::runtime::kCanFdRecordSize + 8];
       const ssize_t n = ::recv(sock, rec, sizeof rec, MSG_DONTWAIT);
       bool gone = false;
+      std::string why;
       if (n < 0) {
-        if (errno == EAGAIN || errno == EINTR) continue;
+        if (errno == EAGAIN || errno == EINTR) {
+          dev.check_watchdog(mono_ns());  // drained (a flood of other frames must not hide a silent host)
+          continue;
+        }
+        why = std::string("recv failed: ") + std::strerror(errno);
         gone = true;
       } else if (n == 0) {
         gone = true;  // SOCK_SEQPACKET: the host closed
+        why = "the host closed the connection";
       } else if (!dev.on_record(rec, static_cast<std::size_t>(n))) {
         gone = true;
+        why = dev.link_error();
       }
       if (gone) {
-        if (lsock < 0) throw DriverError(std::string("recv failed: ") + std::strerror(errno));
+        dev.end_session(lsock < 0 ? "link lost" : "host disconnected");
+        if (lsock < 0) throw DriverError(why);
         ::close(sock);
         sock = -1;
         served = true;
-        std::cerr << "ffcan-sim: host disconnected" << std::endl;
+        std::cerr << "ffcan-sim: host disconnected (" << why << ")" << std::endl;
         if (!keep_listening) break;
       }
     }
+    if (sock >= 0) dev.end_session("stopping");
     const Stats& s = dev.stats;
-    std::cerr << "ffcan-sim: " << s.setpoints << " set-points (" << s.setpoint_gaps << " missing), " << s.samples_sent
-              << " samples sent, " << s.samples_dropped << " dropped, " << s.heartbeats << " heartbeats, " << s.faults
-              << " faults, " << s.malformed << " malformed frames" << (g_stop ? ", stopped by signal" : "") << std::endl;
+    std::cerr << "ffcan-sim: " << s.setpoints << " set-points (" << s.setpoint_gaps << " missing, "
+              << s.setpoint_duplicates << " duplicate, " << s.setpoint_stale << " stale skipped), " << s.disable_frames
+              << " disable frames, " << s.samples_sent << " samples sent, " << s.samples_dropped << " dropped, "
+              << s.heartbeats << " heartbeats, " << s.faults << " faults, " << s.malformed << " malformed frames, "
+              << s.frames_dropped << " frames dropped (send queue full)" << (g_stop ? ", stopped by signal" : "")
+              << std::endl;
   } catch (const std::exception& e) {
     std::cerr << "ffcan-sim: " << e.what() << std::endl;
     if (!unix_path.empty()) ::unlink(unix_path.c_str());
