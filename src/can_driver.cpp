@@ -39,6 +39,7 @@ const char* can_fault_name(CanFault f) noexcept {
     case CanFault::controller: return "controller";
     case CanFault::tx_timeout: return "tx_timeout";
     case CanFault::heartbeat_timeout: return "heartbeat_timeout";
+    case CanFault::output_disabled_unexpected: return "output_disabled_unexpected";
   }
   return "unknown";
 }
@@ -57,7 +58,8 @@ void CanDriverConfig::validate() const {
   if (!(std::isfinite(connect_timeout_s) && connect_timeout_s >= 0 && connect_timeout_s <= 600.0))
     bad("connect_timeout_s", number_text(connect_timeout_s), "must be a number in [0, 600] s");
   if (!std::isfinite(dac_min_v)) bad("dac_min_v", number_text(dac_min_v), "must be finite");
-  if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v)) bad("dac_max_v", number_text(dac_max_v), "must be finite and > dac_min_v");
+  if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v))
+    bad("dac_max_v", number_text(dac_max_v), "must be finite and > backend.can.dac_min_v = " + number_text(dac_min_v));
 }
 
 CanDriver::CanDriver(CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base) { cfg_.validate(); }
@@ -113,6 +115,9 @@ void CanDriver::activate() {
   sent_valid_.fill(false);
   have_pending_ = false;
   mismatch_pending_ = false;
+  output_off_ = false;
+  last_sent_enable_ = false;
+  // disable_pending_ survives: a disable frame the device never got must still go out
   newest_raw_ns_ = std::numeric_limits<std::int64_t>::min();
   last_heartbeat_ns_ = clock_ns(CLOCK_MONOTONIC);  // a heartbeat period of grace
   c_ = CanCounters{};
@@ -151,12 +156,21 @@ void CanDriver::handle(const can::Frame& f, std::int64_t t_ns, std::int64_t raw_
         if (device_fault_ == can::DeviceFault::none) device_fault_ = static_cast<can::DeviceFault>(m.heartbeat.fault_code);
         latch(CanFault::device_fault);
       }
+      if (m.heartbeat.state == can::DeviceState::output_disabled && last_sent_enable_)
+        latch(CanFault::output_disabled_unexpected);
       return;
     case can::FrameKind::setpoint: ++c_.unexpected; return;
     case can::FrameKind::sample: break;
   }
   for (std::size_t i = 0; i < m.samples.count; ++i) {
     const can::SampleRecord& r = m.samples.rec[i];
+    // The device's state bits count on every record, also one the counters refuse below:
+    // a replayed or late record still says the device is faulted / not driving.
+    if (r.status & can::sample_device_fault) {
+      if (device_fault_ == can::DeviceFault::none) device_fault_ = can::DeviceFault::plant_error;
+      latch(CanFault::device_fault);
+    }
+    if ((r.status & can::sample_output_disabled) && last_sent_enable_) latch(CanFault::output_disabled_unexpected);
     const can::SeqCheck sc = rx_seq_.check(r.seq);
     if (sc.status == can::SeqStatus::duplicate) {
       ++c_.duplicates;
@@ -178,10 +192,6 @@ void CanDriver::handle(const can::Frame& f, std::int64_t t_ns, std::int64_t raw_
     pending_t_ns_ = t_ns;
     newest_raw_ns_ = raw_ns;
     ++fresh_this_read_;
-    if (r.status & can::sample_device_fault) {
-      if (device_fault_ == can::DeviceFault::none) device_fault_ = can::DeviceFault::plant_error;
-      latch(CanFault::device_fault);
-    }
   }
 }
 
@@ -235,10 +245,26 @@ void CanDriver::drain(std::int64_t rt_to_mono_ns) noexcept {
 
 IoStatus CanDriver::read(std::int64_t /*now_ns*/, Reading& out) noexcept {
   if (!active_) return IoStatus::not_active;
+  if (disable_pending_) {  // the loop stops writing once it disabled: read() keeps trying
+    ++c_.disable_retries;
+    (void)flush_disable();
+  }
   if (fault_ != CanFault::none) return IoStatus::error;
+  // The realtime -> monotonic offset for the kernel's receive stamps: a realtime reading
+  // bracketed by two monotonic ones, the tightest of up to 3 tries (a preemption between
+  // the calls would otherwise shift every t_ns of this read by its length).
   const std::int64_t mono0 = clock_ns(CLOCK_MONOTONIC);
-  const std::int64_t rt_now = clock_ns(CLOCK_REALTIME);
-  const std::int64_t rt_to_mono = rt_now - mono0;
+  std::int64_t rt_now = 0, rt_to_mono = 0, best_gap = std::numeric_limits<std::int64_t>::max();
+  for (int k = 0; k < 3 && best_gap > 20000; ++k) {
+    const std::int64_t m0 = k == 0 ? mono0 : clock_ns(CLOCK_MONOTONIC);
+    const std::int64_t rt = clock_ns(CLOCK_REALTIME);
+    const std::int64_t m1 = clock_ns(CLOCK_MONOTONIC);
+    if (m1 - m0 < best_gap) {
+      best_gap = m1 - m0;
+      rt_now = rt;
+      rt_to_mono = rt - (m0 + (m1 - m0) / 2);
+    }
+  }
   // Ordering is judged on the kernel's (realtime) receive stamps, not on converted ones
   // (the conversion offset jitters); a realtime clock step backwards must not make every
   // later sample look stale.
@@ -308,10 +334,19 @@ IoStatus CanDriver::send(const can::Frame& f) noexcept {
 
 IoStatus CanDriver::write(const Command& cmd) noexcept {
   if (!active_) return IoStatus::not_active;
+  if (disable_pending_) {
+    ++c_.disable_retries;
+    (void)flush_disable();
+  }
+  if (output_off_) return IoStatus::error;  // disabled: an enable set-point now would contradict it
   if (fault_ != CanFault::none) return IoStatus::error;
   if (mismatch_pending_) {  // the D/A did not take an earlier code: report before sending more
     mismatch_pending_ = false;
     return IoStatus::readback_mismatch;
+  }
+  if (!std::isfinite(cmd.volts)) {  // no code stands for NaN (dac_code_for would say 0)
+    ++c_.nonfinite_commands;
+    return IoStatus::error;
   }
   const can::Setpoint sp{tx_seq_, true, can::dac_code_for(cmd.volts, cfg_.dac_min_v, cfg_.dac_max_v)};
   can::Frame f;
@@ -322,21 +357,33 @@ IoStatus CanDriver::write(const Command& cmd) noexcept {
   sent_valid_[tx_seq_] = true;
   ++tx_seq_;
   ++c_.setpoints_sent;
+  last_sent_enable_ = true;
   return IoStatus::ok;
+}
+
+bool CanDriver::flush_disable() noexcept {
+  if (!disable_pending_) return true;
+  if (fault_ == CanFault::peer_closed) return false;  // nobody to tell
+  const can::Setpoint sp{tx_seq_, false, can::dac_code_for(0.0, cfg_.dac_min_v, cfg_.dac_max_v)};
+  can::Frame f;
+  (void)can::encode(ids_, sp, f);
+  if (send(f) != IoStatus::ok) return false;  // EAGAIN/ENOBUFS: the next call tries again
+  disable_pending_ = false;
+  sent_valid_[tx_seq_] = false;
+  ++tx_seq_;
+  ++c_.setpoints_sent;
+  last_sent_enable_ = false;
+  return true;
 }
 
 IoStatus CanDriver::disable_output() noexcept {
   if (!active_) return IoStatus::not_active;
-  if (fault_ == CanFault::peer_closed) return IoStatus::error;
-  const can::Setpoint sp{tx_seq_, false, can::dac_code_for(0.0, cfg_.dac_min_v, cfg_.dac_max_v)};
-  can::Frame f;
-  (void)can::encode(ids_, sp, f);
-  const IoStatus s = send(f);
-  if (s != IoStatus::ok) return s;
-  sent_valid_[tx_seq_] = false;
-  ++tx_seq_;
-  ++c_.setpoints_sent;
-  return IoStatus::ok;
+  // Latched first: a frame the full queue refuses now must not be lost (the loop writes
+  // nothing after this call), read()/write() retry it.
+  if (disable_pending_) ++c_.disable_retries;
+  disable_pending_ = true;
+  output_off_ = true;
+  return flush_disable() ? IoStatus::ok : IoStatus::error;
 }
 
 }  // namespace pihyst::runtime

@@ -103,6 +103,8 @@ FfctlSummary FfctlRunner::finish() {
                          {"readback_mismatches", c.readback_mismatches},
                          {"setpoints_sent", c.setpoints_sent},
                          {"tx_eagain", c.tx_eagain},
+                         {"disable_retries", c.disable_retries},
+                         {"nonfinite_commands", c.nonfinite_commands},
                          {"tx_errors", c.tx_errors}};
   }
   return s;

@@ -126,7 +126,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[backend.can]\ntimeout_s = inf\n", "t.toml:9: backend.can.timeout_s = inf: must be a finite number"},
       {"[backend.can]\nconnect_timeout_s = 1000\n",
        "t.toml:8: backend.can.connect_timeout_s = 1000: must be a number in [0, 600] s"},
-      {"[backend.can]\ndac_max_v = 0\n", "t.toml:8: backend.can.dac_max_v = 0: must be finite and > dac_min_v"},
+      {"[backend.can]\ndac_max_v = 0\n", "t.toml:8: backend.can.dac_max_v = 0: must be finite and > backend.can.dac_min_v = 0"},
       {"[backend.can]\nbitrate = 500000\n",
        "t.toml:9: unknown key 'backend.can.bitrate' (allowed: transport, fd, id_base, timeout_s, heartbeat_timeout_s, "
        "connect_timeout_s, dac_min_v, dac_max_v)"},

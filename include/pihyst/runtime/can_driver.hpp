@@ -18,7 +18,14 @@
 // (the loop's sensor time-out decides when that becomes a fault). A D/A echo that
 // differs from the code of the set-point it names is reported by the next write() as
 // readback_mismatch (a stuck D/A). write() sends one set-point per call; EAGAIN on send
-// is counted and returned as error, never waited for.
+// is counted and returned as error, never waited for; a non-finite command is an error
+// (nothing sent). A sample with output_disabled or a heartbeat in state output_disabled
+// while the last set-point sent was an enable one latches output_disabled_unexpected;
+// the device-fault bit counts on every record, also a duplicate or stale one.
+// disable_output() latches the disable: a frame the full queue refuses is retried (one
+// non-blocking send) by every later read(), write() and disable_output() until it goes
+// out, also while a fault is latched and across activate(); after it write() sends no
+// enable set-point until activate() (the device keeps its output disabled anyway).
 #include <array>
 #include <cstdint>
 #include <string>
@@ -50,6 +57,7 @@ enum class CanFault : std::uint8_t {
   controller,         // error frame CAN_ERR_CRTL
   tx_timeout,         // error frame CAN_ERR_TX_TIMEOUT
   heartbeat_timeout,  // no heartbeat within heartbeat_timeout_s
+  output_disabled_unexpected,  // the device disabled its output while the host commands it enabled
 };
 const char* can_fault_name(CanFault f) noexcept;
 
@@ -75,6 +83,8 @@ struct CanCounters {
   std::uint64_t readback_mismatches = 0;
   std::uint64_t setpoints_sent = 0;
   std::uint64_t tx_eagain = 0;            // send would block: counted, reported as error
+  std::uint64_t disable_retries = 0;      // later tries of a disable frame the full queue refused
+  std::uint64_t nonfinite_commands = 0;   // write() refused a NaN / infinite command
   std::uint64_t tx_errors = 0;
   std::uint64_t drain_limited = 0;        // reads that stopped at kMaxDrain frames
 };
@@ -116,6 +126,7 @@ class CanDriver final : public IoDriver {
   void drain(std::int64_t rt_to_mono_ns) noexcept;
   void handle(const can::Frame& f, std::int64_t t_ns, std::int64_t raw_ns) noexcept;
   IoStatus send(const can::Frame& f) noexcept;
+  bool flush_disable() noexcept;  // true: no disable frame is waiting
 
   CanDriverConfig cfg_;
   can::IdMap ids_;
@@ -137,6 +148,9 @@ class CanDriver final : public IoDriver {
   std::int64_t newest_raw_ns_ = 0;  // kernel receive stamp (CLOCK_REALTIME) of the newest sample
   int fresh_this_read_ = 0;
   bool mismatch_pending_ = false;
+  bool disable_pending_ = false;    // a disable frame was requested and has not gone out yet
+  bool output_off_ = false;         // disable_output() since activate(): no enable set-points
+  bool last_sent_enable_ = false;   // the last set-point sent had the enable bit
   std::int64_t last_heartbeat_ns_ = 0;
   CanCounters c_;
 };

@@ -431,7 +431,9 @@ class SequenceTracker {
 };
 
 // ---- scales ----------------------------------------------------------------------------
-// D/A: code 0..65535 spans [dac_min_v, dac_max_v] linearly; volts round to nearest.
+// D/A: code 0..65535 spans [dac_min_v, dac_max_v] linearly; volts round to nearest and
+// clamp. NaN gives 0 here, so a caller must refuse non-finite volts first (CanDriver::write
+// returns error for them).
 constexpr std::uint32_t kDacMaxCode = 65535;
 inline std::uint16_t dac_code_for(double volts, double dac_min_v, double dac_max_v) noexcept {
   const double c = (volts - dac_min_v) / (dac_max_v - dac_min_v) * static_cast<double>(kDacMaxCode);
