@@ -124,7 +124,15 @@ void CanDriver::activate() {
   active_ = true;
 }
 
-void CanDriver::deactivate() { active_ = false; }
+void CanDriver::deactivate() {
+  // Not real-time: a disable frame still waiting for queue space gets a last, bounded
+  // chance (about 100 ms) before the loop lets go of the device.
+  for (int k = 0; k < 10 && active_ && disable_pending_ && !flush_disable() && fault_ != CanFault::peer_closed; ++k) {
+    pollfd p{fd_, POLLOUT, 0};
+    (void)::poll(&p, 1, 10);
+  }
+  active_ = false;
+}
 
 void CanDriver::handle(const can::Frame& f, std::int64_t t_ns, std::int64_t raw_ns) noexcept {
   if (f.error) {

@@ -661,6 +661,22 @@ TEST(CanDriver, DisableFrameIsRetriedUntilItGoesOut) {
   EXPECT_FALSE(p.recv_setpoint(f));
 }
 
+// The loop stops (deactivate) with the disable frame still refused: deactivate() gives
+// it a last bounded try once the queue has room.
+TEST(CanDriver, DeactivateFlushesAPendingDisableFrame) {
+  Pair p(quiet_cfg());
+  const int small = 1;
+  ASSERT_EQ(setsockopt(p.drv->fd(), SOL_SOCKET, SO_SNDBUF, &small, sizeof small), 0);
+  int sent = 0;
+  while (sent < 100000 && p.drv->write(Command{0, 1.0}) == IoStatus::ok) ++sent;
+  ASSERT_EQ(p.drv->disable_output(), IoStatus::error);
+  can_frame f{};
+  for (int i = 0; i < sent; ++i) ASSERT_TRUE(p.recv_setpoint(f));
+  p.drv->deactivate();
+  ASSERT_TRUE(p.recv_setpoint(f)) << "the disable frame did not go out";
+  EXPECT_EQ(f.data[1], 0x00);
+}
+
 // The device disabled its output while the host sends enable set-points: a fault
 // (sample bit or heartbeat state), not data; after the host's own disable frame it is
 // expected.

@@ -343,7 +343,9 @@ int main(int argc, char** argv) {
           cfg.sim.fault.kind = k;
           found = true;
         }
-      if (!found) throw DriverError("--fault " + fault_kind + ": unknown fault kind");
+      if (!found)
+        throw DriverError("--fault " + fault_kind +
+                          ": unknown fault kind (sensor_dropout, nan_reading, stuck_dac, late_samples, driver_error)");
     }
     if (fault_start >= 0) cfg.sim.fault.start_s = fault_start;
     if (fault_duration >= 0) cfg.sim.fault.duration_s = fault_duration;
