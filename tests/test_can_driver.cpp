@@ -729,3 +729,62 @@ TEST(CanDriver, DeviceFaultBitOnADuplicateIsSeen) {
     EXPECT_EQ(p.drv->fault(), CanFault::device_fault) << seq;
   }
 }
+
+// The loop's fault path against a device that stops reading: the send queue fills, the
+// safe output and the disable frame cannot go out, the loop disables and writes no more.
+// The latched disable frame still reaches the device once it reads again (read() retries
+// it every period); no timing is asserted, only what the device finally received.
+TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
+  int sv[2];
+  ASSERT_EQ(socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0, sv), 0);
+  const int small = 1;
+  ASSERT_EQ(setsockopt(sv[0], SOL_SOCKET, SO_SNDBUF, &small, sizeof small), 0);
+  CanDriver drv(sv[0], quiet_cfg());
+  std::atomic<bool> stop{false};
+  std::atomic<int> last_flags{-1};
+  std::atomic<long> disable_frames{0};
+  std::thread device([&] {
+    can_frame f{};
+    std::uint8_t seq = 0;
+    for (int answered = 0; answered < 50 && !stop.load();) {  // a good device at first
+      if (::recv(sv[1], &f, sizeof f, MSG_DONTWAIT) != static_cast<ssize_t>(sizeof f)) {
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+        continue;
+      }
+      can_frame s{};
+      s.can_id = 0x102;
+      s.len = 8;
+      s.data[0] = seq++;
+      s.data[1] = f.data[0];
+      s.data[2] = f.data[2];
+      s.data[3] = f.data[3];
+      s.data[7] = 0x08;
+      (void)::send(sv[1], &s, sizeof s, MSG_DONTWAIT);
+      ++answered;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // hangs: reads nothing
+    while (!stop.load()) {  // reads again, answers nothing
+      if (::recv(sv[1], &f, sizeof f, MSG_DONTWAIT) == static_cast<ssize_t>(sizeof f)) {
+        last_flags.store(f.data[1]);
+        if (f.data[1] == 0) disable_frames.fetch_add(1);
+      } else {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
+    }
+  });
+  FfctlConfig cfg = embedded_default_config();
+  cfg.loop.rate_hz = 1000.0;
+  cfg.loop.max_samples = 1000;
+  auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
+  FeedforwardLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
+  loop.start();
+  loop.wait();
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let the device read the rest
+  stop.store(true);
+  device.join();
+  ::close(sv[1]);
+  ASSERT_GE(loop.stats().faults, 1u);
+  EXPECT_GE(drv.counters().tx_eagain, 1u) << "the queue never filled: the test did not test";
+  EXPECT_EQ(last_flags.load(), 0) << "the last frame the device got was not the disable frame";
+  EXPECT_EQ(disable_frames.load(), 1);
+}

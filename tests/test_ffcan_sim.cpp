@@ -311,7 +311,7 @@ TEST(FfcanSim, BadOptionsAreRefused) {
 TEST(FfcanSim, WatchdogDisablesTheOutputWhenSetpointsStop) {
   const std::string sock = tmp("wd.sock"), log = tmp("wd.sim.log");
   Child dev;
-  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "20"}, sock, log);
+  start_sim(dev, {"--listen", "unix:" + sock, "--watchdog-ms", "200"}, sock, log);  // > a stall of this test
   TestHost h(sock);
   ASSERT_TRUE(h.connected());
   for (int i = 0; i < 5; ++i) {
@@ -358,15 +358,18 @@ TEST(FfcanSim, WatchdogZeroDisablesIt) {
   TestHost h(sock);
   ASSERT_TRUE(h.connected());
   ASSERT_TRUE(h.setpoint(0, true, 30000));
-  // heartbeats keep coming, state running (2), and no fault frame
+  // 5 heartbeats (100 ms and more of silence) in state running (2), and no fault frame
   int running = 0;
-  can_frame f{};
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(300);
-  while (std::chrono::steady_clock::now() < until && h.next(f, 1.0)) {
-    EXPECT_NE(f.can_id, 0x100u);
-    if (f.can_id == 0x103 && f.data[0] == 2) ++running;
-  }
-  EXPECT_GE(running, 2);
+  bool fault = false;
+  EXPECT_TRUE(h.until(
+      [&](const can_frame& f) {
+        fault = fault || f.can_id == 0x100;
+        if (f.can_id == 0x103 && f.data[0] == 2) ++running;
+        return fault || running >= 5;
+      },
+      10.0));
+  EXPECT_FALSE(fault);
+  EXPECT_GE(running, 5);
   h.close();
   EXPECT_EQ(dev.wait(), 0);
 }

@@ -440,10 +440,7 @@ int main(int argc, char** argv) {
       bool gone = false;
       std::string why;
       if (n < 0) {
-        if (errno == EAGAIN || errno == EINTR) {
-          dev.check_watchdog(mono_ns());  // drained (a flood of other frames must not hide a silent host)
-          continue;
-        }
+        if (errno == EAGAIN || errno == EINTR) continue;
         why = std::string("recv failed: ") + std::strerror(errno);
         gone = true;
       } else if (n == 0) {
@@ -452,6 +449,12 @@ int main(int argc, char** argv) {
       } else if (!dev.on_record(rec, static_cast<std::size_t>(n))) {
         gone = true;
         why = dev.link_error();
+      } else {
+        // Checked once the queue is empty, so that set-points queued while this process
+        // was not scheduled are applied first, and so that a stream of other frames does
+        // not hide a host that sends no set-points.
+        pollfd more{sock, POLLIN, 0};
+        if (::poll(&more, 1, 0) == 0) dev.check_watchdog(mono_ns());
       }
       if (gone) {
         dev.end_session(lsock < 0 ? "link lost" : "host disconnected");
