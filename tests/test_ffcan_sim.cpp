@@ -211,7 +211,9 @@ TEST(FfcanSim, FdFramesWithSeveralSamplesEach) {
   EXPECT_EQ(s["faults"].get<long long>(), 0) << s["fault_events"].dump();
   const json& d = s["driver"];
   const auto used = d["samples_used"].get<long long>();
-  EXPECT_GE(used, 990);
+  // most periods: a sample the scheduler delays past the next read is superseded, not
+  // used (seen: 985 of 1000 with two suites at once), so no tight count
+  EXPECT_GE(used, 900);
   // 4 records a frame, the newest used: 3 of every 4 superseded
   EXPECT_GE(d["samples_accepted"].get<long long>(), 4 * used);
   EXPECT_GE(d["superseded"].get<long long>(), 3 * used);
