@@ -125,6 +125,9 @@ void CanDriver::activate() {
 }
 
 void CanDriver::deactivate() {
+  // The loop lets go of the device (after its ramp to the safe output): the device's
+  // output is disabled, so neither its watchdog nor a later bus glitch finds it enabled.
+  if (active_ && last_sent_enable_ && fault_ != CanFault::peer_closed) disable_pending_ = true;
   // Not real-time: a disable frame still waiting for queue space gets a last, bounded
   // chance (about 100 ms) before the loop lets go of the device.
   for (int k = 0; k < 10 && active_ && disable_pending_ && !flush_disable() && fault_ != CanFault::peer_closed; ++k) {
@@ -310,6 +313,13 @@ IoStatus CanDriver::read(std::int64_t /*now_ns*/, Reading& out) noexcept {
   const can::SampleRecord& r = pending_;
   out.t_ns = pending_t_ns_;
   out.flags = (r.status & can::sample_saturated) ? reading_saturated : reading_ok;
+  // The answer to the last set-point echoes its seq; an older echo is a late device (the
+  // loop keeps the position out of its tracking statistics).
+  if (last_sent_enable_ && c_.setpoints_sent > 0 &&
+      (!(r.status & can::sample_setpoint_applied) || r.setpoint_seq != static_cast<std::uint8_t>(tx_seq_ - 1))) {
+    out.flags |= reading_before_last_command;
+    ++c_.lagging_samples;
+  }
   out.position_um = (r.status & can::sample_sensor_invalid) ? std::numeric_limits<double>::quiet_NaN()
                                                              : can::position_um(r.position_nm);
   if ((r.status & can::sample_setpoint_applied) && !(r.status & can::sample_output_disabled) &&

@@ -101,6 +101,7 @@ FfctlSummary FfctlRunner::finish() {
                          {"error_frames", c.error_frames},
                          {"no_data_reads", c.no_data_reads},
                          {"readback_mismatches", c.readback_mismatches},
+                         {"lagging_samples", c.lagging_samples},
                          {"setpoints_sent", c.setpoints_sent},
                          {"tx_eagain", c.tx_eagain},
                          {"disable_retries", c.disable_retries},

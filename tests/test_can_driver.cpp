@@ -788,3 +788,51 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   EXPECT_EQ(last_flags.load(), 0) << "the last frame the device got was not the disable frame";
   EXPECT_EQ(disable_frames.load(), 1);
 }
+
+// A sample echoes the seq of the set-point the device had applied: one older than the
+// last set-point sent answers an older command (a late device), and read() says so.
+TEST(CanDriver, SampleEchoingAnOlderSetpointIsFlaggedLagging) {
+  Pair p(quiet_cfg());
+  Reading r;
+  p.send_sample(0, 10, 0, 0, 0x00);  // before any set-point: nothing to lag behind
+  ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
+  EXPECT_FALSE(r.flags & reading_before_last_command);
+  ASSERT_EQ(p.drv->write(Command{0, 5.0}), IoStatus::ok);  // seq 0, code 0x8000
+  p.send_sample(1, 10, 0, 0x8000, 0x08);                   // answers seq 0
+  ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
+  EXPECT_FALSE(r.flags & reading_before_last_command);
+  ASSERT_EQ(p.drv->write(Command{0, 5.0}), IoStatus::ok);  // seq 1
+  p.send_sample(2, 10, 0, 0x8000, 0x08);                   // still seq 0: late
+  ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
+  EXPECT_TRUE(r.flags & reading_before_last_command);
+  p.send_sample(3, 10, 1, 0x8000, 0x08);  // caught up
+  ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
+  EXPECT_FALSE(r.flags & reading_before_last_command);
+  ASSERT_EQ(p.drv->write(Command{0, 5.0}), IoStatus::ok);  // seq 2
+  p.send_sample(4, 10, 0, 0, 0x00);                        // no set-point applied at all
+  ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
+  EXPECT_TRUE(r.flags & reading_before_last_command);
+  EXPECT_EQ(p.drv->counters().lagging_samples, 2u);
+  EXPECT_EQ(p.drv->fault(), CanFault::none);
+}
+
+// A clean stop: deactivate() disables the device's output (a disable frame), so the
+// device's watchdog does not find it enabled; nothing is sent after a disable already.
+TEST(CanDriver, DeactivateDisablesTheOutput) {
+  Pair p(quiet_cfg());
+  ASSERT_EQ(p.drv->write(Command{0, 0.0}), IoStatus::ok);
+  can_frame f{};
+  ASSERT_TRUE(p.recv_setpoint(f));
+  p.drv->deactivate();
+  ASSERT_TRUE(p.recv_setpoint(f));
+  EXPECT_EQ(f.data[0], 1);     // the next seq
+  EXPECT_EQ(f.data[1], 0x00);  // enable bit clear
+  EXPECT_FALSE(p.recv_setpoint(f));
+  Pair q(quiet_cfg());
+  ASSERT_EQ(q.drv->write(Command{0, 0.0}), IoStatus::ok);
+  ASSERT_EQ(q.drv->disable_output(), IoStatus::ok);
+  ASSERT_TRUE(q.recv_setpoint(f));
+  ASSERT_TRUE(q.recv_setpoint(f));
+  q.drv->deactivate();
+  EXPECT_FALSE(q.recv_setpoint(f));  // already disabled: no second frame
+}

@@ -189,7 +189,7 @@ TEST(FfcanSim, TwoProcessesOverUnixGiveTheSimBackendsSummary) {
   // every period one set-point out and (nearly always) its sample back
   const json& d = s["driver"];
   EXPECT_EQ(d["fault"], "none");
-  EXPECT_EQ(d["setpoints_sent"].get<long long>(), samples);
+  EXPECT_EQ(d["setpoints_sent"].get<long long>(), samples + 1);  // and the disable frame at the end
   EXPECT_GE(d["samples_used"].get<double>(), 0.9 * samples);  // a late device misses some (shared cores)
   EXPECT_EQ(d["malformed"].get<long long>(), 0);
   EXPECT_EQ(d["duplicates"].get<long long>(), 0);

@@ -81,6 +81,7 @@ struct CanCounters {
   std::uint64_t error_frames = 0;         // SocketCAN error frames (all classes)
   std::uint64_t no_data_reads = 0;
   std::uint64_t readback_mismatches = 0;
+  std::uint64_t lagging_samples = 0;      // used, but answering a set-point before the last one sent
   std::uint64_t setpoints_sent = 0;
   std::uint64_t tx_eagain = 0;            // send would block: counted, reported as error
   std::uint64_t disable_retries = 0;      // later tries of a disable frame the full queue refused
