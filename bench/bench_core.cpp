@@ -51,7 +51,7 @@ template <class T, std::size_t N>
 void BM_PlayBank_Update(benchmark::State& st) {
   const bench::BenchModel<T> m(N);
   PlayBank<T, N> bank;
-  if (bank.configure(m.r)) st.SkipWithError("configure");
+  if (bank.configure(m.play_thresholds)) st.SkipWithError("configure");
   std::vector<T> x(kStream);
   for (std::size_t i = 0; i < kStream; ++i) x[i] = static_cast<T>(5.0 + 4.5 * std::sin(0.01 * static_cast<double>(i)));
   std::size_t i = 0;
@@ -80,7 +80,7 @@ template <class T>
 void BM_DeadZoneSet_Apply(benchmark::State& st) {
   const bench::BenchModel<T> m(4);
   DeadZoneSet<T, 3> dz;
-  if (dz.configure(m.d, m.ws)) st.SkipWithError("configure");
+  if (dz.configure(m.dz_thresholds, m.dz_weights)) st.SkipWithError("configure");
   std::size_t i = 0;
   BatchTimer(st).run([&] {
     for (std::size_t k = 0; k < kBatch; ++k, ++i) benchmark::DoNotOptimize(dz.apply(static_cast<T>(i % 4000) * T(0.01)));
@@ -91,7 +91,7 @@ void BM_DeadZoneSet_Apply(benchmark::State& st) {
 template <class T, std::size_t N>
 void BM_ClassicalInverse_Step(benchmark::State& st) {
   bench::BenchModel<T> m(N);
-  m.w[0] = T(0.5);  // well-conditioned
+  m.play_weights[0] = T(0.5);  // well-conditioned
   ClassicalInverse<T, N, 3> inv;
   PiModel<T, N, 3> model;
   if (inv.configure(m.params()) || model.configure(m.params())) st.SkipWithError("configure");
@@ -107,7 +107,7 @@ template <class T, std::size_t N, Method kMethod>
 void BM_Compensator_Step(benchmark::State& st) {
   const std::size_t n = N == dynamic_size ? static_cast<std::size_t>(st.range(0)) : N;
   bench::BenchModel<T> m(n);
-  if (kMethod == Method::classical) m.w[0] = T(0.5);  // classical needs S_k > 0
+  if (kMethod == Method::classical) m.play_weights[0] = T(0.5);  // classical needs S_k > 0
   CompensatorOptions<T> opt;
   opt.method = kMethod;
   InverseCompensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;

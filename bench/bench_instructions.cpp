@@ -17,7 +17,7 @@ using namespace pihyst;
 template <std::size_t N>
 int run(Method method, std::size_t samples) {
   bench::BenchModel<double> m(N);
-  if (method == Method::classical) m.w[0] = 0.5;
+  if (method == Method::classical) m.play_weights[0] = 0.5;
   CompensatorOptions<double> opt;
   opt.method = method;
   InverseCompensator<double, N, 3> comp;

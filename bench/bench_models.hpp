@@ -4,6 +4,7 @@
 #include <vector>
 
 #include <pihyst/model.hpp>
+#include <pihyst/owned_model.hpp>
 #include <pihyst/paper.hpp>
 
 namespace pihyst::bench {
@@ -11,25 +12,17 @@ namespace pihyst::bench {
 // N plays over 0-10 V with the Section III-D shape: S_0 < 0 (ill-conditioned, so the
 // singularity-free and preview mappings do real work), all later S_k > 0.
 template <class T>
-struct BenchModel {
-  std::vector<T> r, w, d, ws;
+struct BenchModel : OwnedModel<T> {
   explicit BenchModel(std::size_t n) {
     for (std::size_t k = 0; k < n; ++k) {
-      r.push_back(static_cast<T>(k == 0 ? 0.0 : 0.05 + 4.95 * static_cast<double>(k - 1) / static_cast<double>(n - 2)));
-      w.push_back(static_cast<T>(k == 0 ? -1.6 : (k == 1 ? 2.2 : 3.0 / static_cast<double>(n))));
+      this->play_thresholds.push_back(
+          static_cast<T>(k == 0 ? 0.0 : 0.05 + 4.95 * static_cast<double>(k - 1) / static_cast<double>(n - 2)));
+      this->play_weights.push_back(static_cast<T>(k == 0 ? -1.6 : (k == 1 ? 2.2 : 3.0 / static_cast<double>(n))));
     }
     for (std::size_t j = 0; j < 3; ++j) {
-      d.push_back(static_cast<T>(paper::sec3d_dz_thresholds[j]));
-      ws.push_back(static_cast<T>(paper::sec3d_dz_weights[j]));
+      this->dz_thresholds.push_back(static_cast<T>(paper::sec3d_dz_thresholds[j]));
+      this->dz_weights.push_back(static_cast<T>(paper::sec3d_dz_weights[j]));
     }
-  }
-  ModelParams<T> params() const {
-    ModelParams<T> p;
-    p.play_thresholds = r;
-    p.play_weights = w;
-    p.dz_thresholds = d;
-    p.dz_weights = ws;
-    return p;
   }
 };
 

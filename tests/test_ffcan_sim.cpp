@@ -219,14 +219,21 @@ TEST(FfcanSim, FdFramesWithSeveralSamplesEach) {
   EXPECT_LT(s["rmse_um"].get<double>(), 0.5);
 }
 
-TEST(FfcanSim, StuckDacOnTheDeviceIsAReadbackFault) {
-  const std::string sock = tmp("stuck.sock");
-  const std::string cfg = write_config("stuck.toml", sock);
+// ffctl for 1 s against ffcan-sim with `--fault KIND` from 0.3 s; its summary (the
+// device must exit cleanly when the host closes).
+json run_with_device_fault(const std::string& kind, const std::string& tag) {
+  const std::string sock = tmp(tag + ".sock");
+  const std::string cfg = write_config(tag + ".toml", sock);
   Child dev;
-  start_sim(dev, {"--config", cfg, "--fault", "stuck_dac", "--fault-start", "0.3"}, sock, tmp("stuck.sim.log"));
+  start_sim(dev, {"--config", cfg, "--fault", kind, "--fault-start", "0.3"}, sock, tmp(tag + ".sim.log"));
   int rc = 0;
-  const json s = run_ffctl(cfg, "--duration 1", rc, "stuck");
-  EXPECT_EQ(dev.wait(), 0);
+  const json s = run_ffctl(cfg, "--duration 1", rc, tag);
+  EXPECT_EQ(dev.wait(), 0) << slurp(tmp(tag + ".sim.log"));
+  return s;
+}
+
+TEST(FfcanSim, StuckDacOnTheDeviceIsAReadbackFault) {
+  const json s = run_with_device_fault("stuck_dac", "stuck");
   ASSERT_GE(s["faults"].get<long long>(), 1);
   EXPECT_EQ(s["fault_events"][0]["code"], "dac_readback_mismatch");
   // detected within a few periods of 0.3 s (the answer to a set-point is read one period later)
@@ -236,13 +243,7 @@ TEST(FfcanSim, StuckDacOnTheDeviceIsAReadbackFault) {
 }
 
 TEST(FfcanSim, DeviceErrorIsAReadFault) {
-  const std::string sock = tmp("err.sock");
-  const std::string cfg = write_config("err.toml", sock);
-  Child dev;
-  start_sim(dev, {"--config", cfg, "--fault", "driver_error", "--fault-start", "0.3"}, sock, tmp("err.sim.log"));
-  int rc = 0;
-  const json s = run_ffctl(cfg, "--duration 1", rc, "err");
-  EXPECT_EQ(dev.wait(), 0);
+  const json s = run_with_device_fault("driver_error", "err");
   ASSERT_GE(s["faults"].get<long long>(), 1);
   EXPECT_EQ(s["fault_events"][0]["code"], "read_error");
   EXPECT_EQ(s["driver"]["fault"], "device_fault");
@@ -250,13 +251,7 @@ TEST(FfcanSim, DeviceErrorIsAReadFault) {
 }
 
 TEST(FfcanSim, SensorDropoutOnTheDeviceIsASensorTimeout) {
-  const std::string sock = tmp("drop.sock");
-  const std::string cfg = write_config("drop.toml", sock);
-  Child dev;
-  start_sim(dev, {"--config", cfg, "--fault", "sensor_dropout", "--fault-start", "0.3"}, sock, tmp("drop.sim.log"));
-  int rc = 0;
-  const json s = run_ffctl(cfg, "--duration 1", rc, "drop");
-  EXPECT_EQ(dev.wait(), 0);
+  const json s = run_with_device_fault("sensor_dropout", "drop");
   ASSERT_GE(s["faults"].get<long long>(), 1);
   EXPECT_EQ(s["fault_events"][0]["code"], "sensor_timeout");
 }
