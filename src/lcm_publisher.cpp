@@ -14,6 +14,7 @@
 #include <pihyst_lcm/command_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
+
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {

@@ -16,6 +16,7 @@
 #include <limits>
 #include <stdexcept>
 #include <utility>
+
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
