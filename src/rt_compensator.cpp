@@ -1,7 +1,6 @@
 #include "pihyst/runtime/rt_compensator.hpp"
 
 #include <cmath>
-#include <cstdio>
 #include <utility>
 
 #include "pihyst/error_text.hpp"
@@ -46,19 +45,14 @@ class RateFixed final : public RtCompensator {
   std::size_t plays() const noexcept override { return N; }
   std::size_t dead_zones() const noexcept override { return M; }
   Method method() const noexcept override { return comp_.method(); }
-  double input_min() const noexcept override { return input_min_; }
-  double input_max() const noexcept override { return input_max_; }
+  double input_min() const noexcept override { return comp_.input_min(); }
+  double input_max() const noexcept override { return comp_.input_max(); }
   PreviewStatus preview_status() const noexcept override { return {}; }
   bool rate_dependent() const noexcept override { return true; }
   double rate() const noexcept override { return comp_.rate(); }
-  void set_input_range(double lo, double hi) noexcept {
-    input_min_ = lo;
-    input_max_ = hi;
-  }
 
  private:
   RateDependentCompensator<double, N, M> comp_;
-  double input_min_ = 0.0, input_max_ = 10.0;
 };
 
 template <std::size_t... Ns>
@@ -122,10 +116,7 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
                            number_text(loop_period_s) + " s (loop.rate_hz = " + number_text(1.0 / loop_period_s) +
                            "); the rate is estimated once per loop sample, so they must be equal");
     const RateModelParams<double> p = model.rate_params();
-    c = pick<RateFixed>(n, m, [&](auto& r) {
-      r.set_input_range(model.input_min, model.input_max);
-      e = r.configure(p, o);
-    }, Plays{});
+    c = pick<RateFixed>(n, m, [&](auto& r) { e = r.configure(p, o); }, Plays{});
   } else {
     const ModelParams<double> p = model.params();
     c = pick<Fixed>(n, m, [&](auto& f) { e = f.configure(p, o); }, Plays{});

@@ -137,6 +137,7 @@ Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model
   row.samples = st.tracking_samples;
   row.clamped = st.clamped;
   row.slew_limited = st.slew_limited;
+  row.weights_held = st.weights_held;
   row.faults = st.faults;
   row.rms_um = st.rmse_um;
   row.max_um = st.max_error_um;
@@ -144,7 +145,6 @@ Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model
   std::size_t count = 0;
   const std::vector<double>& truth = tap.truth();
   for (const runtime::TraceSample& s : traces) {
-    if (s.flags & runtime::trace_weights_held) ++row.weights_held;
     if (!(s.flags & runtime::trace_tracking)) continue;
     const auto i = static_cast<std::size_t>(s.index);
     if (i < truth.size()) {

@@ -298,6 +298,8 @@ class RateDependentCompensator {
   RateSource rate_source() const noexcept { return source_; }
   T rate() const noexcept { return rate_; }
   Method method() const noexcept { return opt_.method; }
+  T input_min() const noexcept { return input_min_; }
+  T input_max() const noexcept { return input_max_; }
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   Span<const T> inverted_weights() const noexcept { return {w_dom_.data(), w_dom_.size()}; }
