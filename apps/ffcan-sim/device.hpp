@@ -60,7 +60,6 @@ class Device {
     plant_.activate();
     state_ = can::DeviceState::idle;
     fault_sent_ = false;
-    applied_ = false;
     disabled_ = false;
     link_error_.clear();
     sp_seq_.reset();
@@ -103,8 +102,6 @@ class Device {
       if (ws == IoStatus::error) return fault(can::DeviceFault::plant_error, 1);
       if (!disabled_) state_ = can::DeviceState::running;
     }
-    applied_ = true;
-    last_sp_seq_ = m.setpoint.seq;
     produce(m.setpoint.seq, true);
     return ok_;
   }
@@ -128,6 +125,7 @@ class Device {
 
   // Why the link failed (a send error), or empty.
   const std::string& link_error() const { return link_error_; }
+  void reset_link() { ok_ = true; }
 
   bool heartbeat() {
     can::Frame f;
@@ -152,9 +150,9 @@ class Device {
 
   // A faulted device must not keep driving the actuator: the output goes off first.
   bool fault(can::DeviceFault code, std::uint16_t detail) {
+    disable("fault");
     if (!fault_sent_) {
       std::cerr << "ffcan-sim: fault " << can::device_fault_name(code) << " (detail " << detail << ")" << std::endl;
-      disable("fault");
       can::Frame f;
       if (can::encode(ids_, can::FaultReport{code, detail, uptime_ms()}, f)) send(f);
       fault_sent_ = true;
@@ -162,7 +160,6 @@ class Device {
       state_ = can::DeviceState::faulted;
       fault_code_ = static_cast<std::uint8_t>(code);
     }
-    disable("fault");
     return ok_;
   }
 
@@ -239,11 +236,6 @@ class Device {
     }
   }
 
- public:
-  bool ok_ = true;
-  void reset_link() { ok_ = true; }
-
- private:
   pihyst::runtime::SimPlant plant_;
   can::IdMap ids_;
   bool fd_;
@@ -256,8 +248,9 @@ class Device {
   int sock_ = -1;
   can::DeviceState state_ = can::DeviceState::booting;
   std::uint8_t fault_code_ = 0;
-  bool fault_sent_ = false, applied_ = false, disabled_ = false;
-  std::uint8_t sample_seq_ = 0, last_sp_seq_ = 0;
+  bool fault_sent_ = false, disabled_ = false;
+  bool ok_ = true;  // false once a send failed for good (the host is gone)
+  std::uint8_t sample_seq_ = 0;
   can::SequenceTracker sp_seq_;
 };
 
