@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pihyst/identify/fit.hpp"
+#include "pihyst/number_text.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/runtime/atomic_file.hpp"
 #include "pihyst/runtime/csv.hpp"
@@ -117,13 +118,10 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     r.z = t.column("z");
     r.lines = t.lines;
     for (std::size_t i = 0; i < r.x.size(); ++i)
-      if (r.x[i] < o.input_min || r.x[i] > o.input_max) {
-        char buf[160];
-        std::snprintf(buf, sizeof buf,
-                      ", column x: %.10g V is outside the input range [%g, %g] (--input-min/--input-max)", r.x[i],
-                      o.input_min, o.input_max);
-        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + buf);
-      }
+      if (r.x[i] < o.input_min || r.x[i] > o.input_max)
+        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + ", column x: " + number_text(r.x[i]) +
+                             " V is outside the input range [" + number_text(o.input_min) + ", " +
+                             number_text(o.input_max) + "] (--input-min/--input-max)");
     for (double z : r.z) z_max = std::max(z_max, z);
     total += r.x.size();
     times.push_back(t.column("t"));

@@ -14,6 +14,7 @@
 #include "pihyst/compensator.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/error_text.hpp"
+#include "pihyst/number_text.hpp"
 #include "pihyst/runtime/csv.hpp"
 #include "pihyst/runtime/model_file.hpp"
 #include "pihyst/runtime/plan.hpp"
@@ -26,6 +27,7 @@ namespace {
 
 using nlohmann::json;
 namespace io = pihyst::io;
+using pihyst::number_text;
 
 constexpr int exit_bad_input = 2;
 
@@ -173,12 +175,10 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   std::vector<double> z;
   z.reserve(x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
-    if (x[i] < model.input_min || x[i] > model.input_max) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, ", column x: %.10g V is outside the model's input range [%g, %g]", x[i],
-                    model.input_min, model.input_max);
-      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + buf + " (" + model_path + ")");
-    }
+    if (x[i] < model.input_min || x[i] > model.input_max)
+      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + number_text(x[i]) +
+                           " V is outside the model's input range [" + number_text(model.input_min) + ", " +
+                           number_text(model.input_max) + "] (" + model_path + ")");
     z.push_back(g.step(x[i]));
   }
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
