@@ -77,7 +77,7 @@ endif()
 if(PIHYST_INSTALL)
   include(CMakePackageConfigHelpers)
   install(DIRECTORY include/pihyst DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-          PATTERN "runtime" EXCLUDE)
+          PATTERN "runtime" EXCLUDE PATTERN "io" EXCLUDE PATTERN "repro" EXCLUDE)
   install(TARGETS pihyst_core EXPORT pihystTargets)
   if(PIHYST_BUILD_IDENTIFY)
     install(TARGETS pihyst_identify EXPORT pihystTargets)

@@ -1,10 +1,10 @@
-#include "pihyst/runtime/atomic_file.hpp"
+#include "pihyst/io/atomic_file.hpp"
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 
-#include "pihyst/runtime/input_error.hpp"
+#include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io {
 

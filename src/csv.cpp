@@ -1,6 +1,6 @@
-#include "pihyst/runtime/csv.hpp"
+#include "pihyst/io/csv.hpp"
 
-#include "pihyst/runtime/atomic_file.hpp"
+#include "pihyst/io/atomic_file.hpp"
 
 #include <cerrno>
 #include <cmath>

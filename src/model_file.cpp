@@ -1,4 +1,4 @@
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/model_file.hpp"
 
 #include <cmath>
 #include <cstdio>

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/plan.hpp"
+#include "pihyst/io/plan.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -6,7 +6,7 @@
 
 #include "pihyst/error_text.hpp"
 #include "pihyst/rate_dependent.hpp"
-#include "pihyst/runtime/trajectory_tools.hpp"
+#include "pihyst/io/trajectory_tools.hpp"
 
 namespace pihyst::io {
 

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/repro.hpp"
+#include "pihyst/repro/repro.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 #include "pihyst/conditioning.hpp"
 #include "pihyst/error_text.hpp"
 #include "pihyst/paper.hpp"
-#include "pihyst/runtime/trajectory_tools.hpp"
+#include "pihyst/io/trajectory_tools.hpp"
 
 namespace pihyst::repro {
 namespace {

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/table2.hpp"
+#include "pihyst/repro/table2.hpp"
 
 #include <algorithm>
 #include <cmath>

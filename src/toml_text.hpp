@@ -11,7 +11,7 @@
 #include <toml++/toml.h>
 
 #include "pihyst/number_text.hpp"
-#include "pihyst/runtime/input_error.hpp"
+#include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io::toml_text {
 

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <stdexcept>
 
-#include "pihyst/runtime/csv.hpp"
+#include "pihyst/io/csv.hpp"
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/trajectory_tools.hpp"
+#include "pihyst/io/trajectory_tools.hpp"
 
 #include <random>
 #include <stdexcept>

@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include <pihyst/runtime/model_file.hpp>
+#include <pihyst/io/model_file.hpp>
 
 namespace pihyst::test {
 

@@ -18,7 +18,7 @@
 #include "cli_fixture.hpp"
 #include <pihyst/paper.hpp>
 #include <pihyst/rate_dependent.hpp>
-#include <pihyst/runtime/model_file.hpp>
+#include <pihyst/io/model_file.hpp>
 #include "test_support.hpp"
 
 namespace {

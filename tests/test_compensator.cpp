@@ -11,7 +11,7 @@
 #include <pihyst/compensator.hpp>
 #include <pihyst/error_text.hpp>
 #include <pihyst/paper.hpp>
-#include <pihyst/runtime/trajectory_tools.hpp>
+#include <pihyst/io/trajectory_tools.hpp>
 
 #include "test_support.hpp"
 

@@ -6,7 +6,7 @@
 #include <fstream>
 #include <string>
 
-#include <pihyst/runtime/csv.hpp>
+#include <pihyst/io/csv.hpp>
 
 namespace {
 

@@ -10,7 +10,7 @@
 
 #include <pihyst/runtime/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
-#include <pihyst/runtime/plan.hpp>
+#include <pihyst/io/plan.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
 #include "allocation_counter.hpp"

@@ -4,7 +4,7 @@
 #include <string>
 
 #include <pihyst/paper.hpp>
-#include <pihyst/runtime/model_file.hpp>
+#include <pihyst/io/model_file.hpp>
 
 #include "model_file_fixture.hpp"
 

@@ -8,7 +8,7 @@
 #include <pihyst/error_text.hpp>
 #include <pihyst/paper.hpp>
 #include <pihyst/preview_delay_line.hpp>
-#include <pihyst/runtime/trajectory_tools.hpp>
+#include <pihyst/io/trajectory_tools.hpp>
 
 #include "test_support.hpp"
 

@@ -9,8 +9,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include <pihyst/runtime/model_file.hpp>
-#include <pihyst/runtime/table2.hpp>
+#include <pihyst/io/model_file.hpp>
+#include <pihyst/repro/table2.hpp>
 
 namespace {
 

@@ -15,9 +15,9 @@
 #include "pihyst/identify/fit.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/identify/layout.hpp"
-#include "pihyst/runtime/atomic_file.hpp"
-#include "pihyst/runtime/csv.hpp"
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/atomic_file.hpp"
+#include "pihyst/io/csv.hpp"
+#include "pihyst/io/model_file.hpp"
 #include "plot.hpp"
 
 namespace pihyst::app {

@@ -6,10 +6,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "pihyst/runtime/atomic_file.hpp"
-#include "pihyst/runtime/csv.hpp"
-#include "pihyst/runtime/model_file.hpp"
-#include "pihyst/runtime/table2.hpp"
+#include "pihyst/io/atomic_file.hpp"
+#include "pihyst/io/csv.hpp"
+#include "pihyst/io/model_file.hpp"
+#include "pihyst/repro/table2.hpp"
 #include "plot.hpp"
 
 namespace pihyst::app {

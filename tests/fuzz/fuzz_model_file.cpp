@@ -7,7 +7,7 @@
 #include <string_view>
 
 #include <pihyst/compensator.hpp>
-#include <pihyst/runtime/model_file.hpp>
+#include <pihyst/io/model_file.hpp>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);

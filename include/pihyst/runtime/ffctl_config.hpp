@@ -8,10 +8,10 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/runtime/can_driver.hpp"
-#include "pihyst/runtime/input_error.hpp"
+#include "pihyst/io/input_error.hpp"
 #include "pihyst/runtime/lcm_publisher.hpp"
 #include "pihyst/runtime/loop.hpp"
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/model_file.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 #include "pihyst/runtime/trajectory.hpp"
 

@@ -7,7 +7,7 @@
 #include <string>
 
 #include "pihyst/compensator.hpp"
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/model_file.hpp"
 
 namespace pihyst::runtime {
 

@@ -6,7 +6,7 @@
 #include <string_view>
 #include <vector>
 
-#include "pihyst/runtime/input_error.hpp"
+#include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io {
 

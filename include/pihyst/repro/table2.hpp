@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/model_file.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 #include "pihyst/runtime/trajectory.hpp"
 

@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "pihyst/compensator.hpp"
-#include "pihyst/runtime/model_file.hpp"
+#include "pihyst/io/model_file.hpp"
 
 namespace pihyst::io {
 

@@ -9,7 +9,7 @@
 #include "pihyst/model.hpp"
 #include "pihyst/owned_model.hpp"
 #include "pihyst/rate_dependent.hpp"
-#include "pihyst/runtime/input_error.hpp"
+#include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io {
 
