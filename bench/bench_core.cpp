@@ -7,10 +7,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 #include <vector>
 
 #include <pihyst/compensator.hpp>
-#include <pihyst/rate_dependent.hpp>
 
 #include "bench_models.hpp"
 
@@ -110,14 +110,14 @@ void BM_Compensator_Step(benchmark::State& st) {
   if (kMethod == Method::classical) m.play_weights[0] = T(0.5);  // classical needs S_k > 0
   CompensatorOptions<T> opt;
   opt.method = kMethod;
-  InverseCompensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
+  Compensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
   PiModel<T, N, N == dynamic_size ? dynamic_size : 3> model;
   if (comp.configure(m.params(), opt) || model.configure(m.params())) st.SkipWithError("configure");
   const auto sp = bench::make_set_points<T>(model, kStream);
   std::size_t i = 0;
   BatchTimer(st).run([&] {
     for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
-      const auto r = kMethod == Method::preview ? comp.step(sp.z[i], sp.target[i], true) : comp.step(sp.z[i]);
+      const auto r = kMethod == Method::preview ? comp.step({sp.z[i], sp.target[i], true}) : comp.step(sp.z[i]);
       benchmark::DoNotOptimize(r);
     }
   });
@@ -135,7 +135,7 @@ void BM_RateCompensator_Step(benchmark::State& st) {
   rp.model = m.params();
   rp.rate_slopes = slopes;
   rp.rate.time_constant = T(2e-3);
-  RateDependentCompensator<T, N, 3> comp;
+  RateCompensator<T, N, 3> comp;
   PiModel<T, N, 3> model;
   if (comp.configure(rp) || model.configure(m.params())) st.SkipWithError("configure");
   const auto sp = bench::make_set_points<T>(model, kStream);
@@ -145,6 +145,35 @@ void BM_RateCompensator_Step(benchmark::State& st) {
   });
   st.SetLabel("rate-dependent singularity-free");
 }
+
+// The cost of a capacity above the model's size (N, M are capacities): an n-play,
+// 3-dead-zone model singularity-free in the loop's Compensator<double, 32, 8> and
+// <double, 128, 8>, constant and affine laws (slopes 0 beyond w_0), beside the exact
+// <double, 12, 3> of BM_Compensator_Step and BM_RateCompensator_Step.
+template <std::size_t Cap, bool kRate>
+void BM_Compensator_Capacity(benchmark::State& st) {
+  const std::size_t n = static_cast<std::size_t>(st.range(0));
+  const bench::BenchModel<double> m(n);
+  std::vector<double> slopes(n, 0.0);
+  slopes[0] = -2e-3;
+  RateModelParams<double> rp;
+  rp.model = m.params();
+  if (kRate) rp.rate_slopes = slopes;
+  rp.rate.time_constant = 2e-3;
+  std::conditional_t<kRate, RateCompensator<double, Cap, 8>, Compensator<double, Cap, 8>> comp;
+  PiModel<double> model;
+  if (comp.configure(rp) || model.configure(m.params())) st.SkipWithError("configure");
+  const auto sp = bench::make_set_points<double>(model, kStream);
+  std::size_t i = 0;
+  BatchTimer(st).run([&] {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(sp.z[i]));
+  });
+  st.SetLabel(kRate ? "rate-dependent singularity-free" : "singularity-free");
+}
+BENCHMARK_TEMPLATE(BM_Compensator_Capacity, 32, false)->Arg(12)->Arg(32);
+BENCHMARK_TEMPLATE(BM_Compensator_Capacity, 128, false)->Arg(12)->Arg(128);
+BENCHMARK_TEMPLATE(BM_Compensator_Capacity, 32, true)->Arg(12)->Arg(32);
+BENCHMARK_TEMPLATE(BM_Compensator_Capacity, 128, true)->Arg(12)->Arg(128);
 
 #define PIHYST_BENCH_N(F, ...)                                                                             \
   BENCHMARK_TEMPLATE(F, __VA_ARGS__, 4);                                                                  \

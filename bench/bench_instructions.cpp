@@ -20,14 +20,14 @@ int run(Method method, std::size_t samples) {
   if (method == Method::classical) m.play_weights[0] = 0.5;
   CompensatorOptions<double> opt;
   opt.method = method;
-  InverseCompensator<double, N, 3> comp;
+  Compensator<double, N, 3> comp;
   PiModel<double, N, 3> model;
   if (comp.configure(m.params(), opt) || model.configure(m.params())) return 2;
   const auto sp = bench::make_set_points<double>(model, 1 << 14);
   double sink = 0;
   for (std::size_t i = 0; i < samples; ++i) {
     const std::size_t j = i % sp.z.size();
-    sink += (method == Method::preview ? comp.step(sp.z[j], sp.target[j], true) : comp.step(sp.z[j])).x;
+    sink += (method == Method::preview ? comp.step({sp.z[j], sp.target[j], true}) : comp.step(sp.z[j])).x;
   }
   std::printf("%g\n", sink);  // keeps the work observable
   return 0;

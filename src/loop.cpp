@@ -1,6 +1,5 @@
 #include "pihyst/runtime/loop.hpp"
 
-#include "pihyst/rate_dependent.hpp"
 
 #include <pthread.h>
 #include <sched.h>
@@ -330,7 +329,13 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       // The slew window goes into the compensator, which clamps to it and stays in step
       // with the command actually written.
       const double max_step = sc.slew_rate_v_per_s * period_s_;
-      const StepResult<double> r = comp_.step(next.z_um, target, command_v_ - max_step, command_v_ + max_step);
+      StepInput<double> in;
+      in.z = next.z_um;
+      in.target = target;
+      in.target_known = true;
+      in.lo = command_v_ - max_step;
+      in.hi = command_v_ + max_step;
+      const StepResult<double> r = comp_.step(in);
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);

@@ -2,10 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
-#include <type_traits>
 
 #include "pihyst/error_text.hpp"
-#include "pihyst/rate_dependent.hpp"
 #include "pihyst/io/trajectory_tools.hpp"
 
 namespace pihyst::io {
@@ -13,27 +11,14 @@ namespace pihyst::io {
 namespace {
 std::string model_name(const ModelFile& m) { return m.source.empty() ? "model" : m.source; }
 
-// A rate-dependent model (play.rate_slopes): the weights follow the law every sample.
-template <class Comp>
-void configure_compensator(Comp& comp, const ModelFile& model, Method method) {
-  if constexpr (std::is_same_v<Comp, RateDependentCompensator<double>>) {
-    if (model.rate.source == RateSource::external)
-      throw InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
-                       "desired_output or input");
-    if (Error e = comp.configure(model.rate_params(), model.compensator_options(method)))
-      throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) +
-                       ", rate-dependent)");
-  } else {
-    if (Error e = comp.configure(model.params(), model.compensator_options(method)))
-      throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) + ")");
-  }
-}
-
-template <class Comp>
-PlanResult plan_with(const ModelFile& model, Method method, const std::vector<double>& z_desired,
-                     const std::string& source, const std::vector<std::size_t>& lines) {
-  Comp comp;
-  configure_compensator(comp, model, method);
+// Any Compensator (constant or rate law) over the whole trajectory.
+template <class Comp, class Params>
+PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, Method method,
+                     const std::vector<double>& z_desired, const std::string& source,
+                     const std::vector<std::size_t>& lines) {
+  if (Error e = comp.configure(params, model.compensator_options(method)))
+    throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) +
+                     (Comp::rate_dependent() ? ", rate-dependent)" : ")"));
   const double slack = 1e-9 * (model.input_max - model.input_min);
   PlanResult out;
   out.x.reserve(z_desired.size());
@@ -41,14 +26,13 @@ PlanResult plan_with(const ModelFile& model, Method method, const std::vector<do
   if (method == Method::preview) targets = next_extremum_targets(z_desired);
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
-    const auto r = [&] {
-      if constexpr (std::is_same_v<Comp, InverseCompensator<double>>) {
-        return method == Method::preview ? comp.step(z_desired[i], targets.value[i], targets.known[i] != 0)
-                                         : comp.step(z_desired[i]);
-      } else {
-        return comp.step(z_desired[i]);
-      }
-    }();
+    StepInput<double> in;
+    in.z = z_desired[i];
+    if (method == Method::preview) {
+      in.target = targets.value[i];
+      in.target_known = targets.known[i] != 0;
+    }
+    const StepResult<double> r = comp.step(in);
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
       char buf[200];
@@ -66,7 +50,7 @@ PlanResult plan_with(const ModelFile& model, Method method, const std::vector<do
     sum_sq += e * e;
     out.max_error = std::fmax(out.max_error, std::fabs(e));
   }
-  if constexpr (std::is_same_v<Comp, InverseCompensator<double>>) out.preview = comp.preview_status();
+  out.preview = comp.preview_status();
   out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
   return out;
 }
@@ -74,9 +58,15 @@ PlanResult plan_with(const ModelFile& model, Method method, const std::vector<do
 
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
                            const std::string& source, const std::vector<std::size_t>& lines) {
-  if (model.rate_dependent())
-    return plan_with<RateDependentCompensator<double>>(model, method, z_desired, source, lines);
-  return plan_with<InverseCompensator<double>>(model, method, z_desired, source, lines);
+  if (model.rate_dependent()) {
+    if (model.rate.source == RateSource::external)
+      throw InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
+                       "desired_output or input");
+    RateCompensator<double> comp;
+    return plan_with(comp, model.rate_params(), model, method, z_desired, source, lines);
+  }
+  Compensator<double> comp;
+  return plan_with(comp, model.params(), model, method, z_desired, source, lines);
 }
 
 }  // namespace pihyst::io

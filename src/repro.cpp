@@ -49,7 +49,7 @@ Fig11Result fig11(double step) {
   Fig11Result out;
   const ModelParams<double> p = paper::sec3d_model();
   PiModel<double, 12, 3> reference, plant_with, plant_without;
-  InverseCompensator<double, 12, 3> with;
+  Compensator<double, 12, 3> with;
   ClassicalInverse<double, 12, 3> without;  // eq (9) as is, unclamped, as in the paper
   check(reference.configure(p));
   check(plant_with.configure(p));
@@ -97,14 +97,20 @@ double solve_increasing(F f, double target, double lo, double hi) {
   return lo;
 }
 
-MethodError drive(InverseCompensator<double, 12, 3>& comp, const std::vector<double>& z,
+MethodError drive(Compensator<double, 12, 3>& comp, const std::vector<double>& z,
                   const io::ExtremumTargets* targets, std::vector<double>& z_out, std::vector<double>* x_out) {
   PiModel<double, 12, 3> plant;
   check(plant.configure(paper::sec3d_model()));
   MethodError e;
   double sq = 0;
   for (std::size_t i = 0; i < z.size(); ++i) {
-    const auto r = targets ? comp.step(z[i], targets->value[i], targets->known[i] != 0) : comp.step(z[i]);
+    StepInput<double> in;
+    in.z = z[i];
+    if (targets) {
+      in.target = targets->value[i];
+      in.target_known = targets->known[i] != 0;
+    }
+    const auto r = comp.step(in);
     const double zo = plant.step(r.x);
     z_out.push_back(zo);
     if (x_out) x_out->push_back(r.x);
@@ -127,7 +133,7 @@ NonperiodicResult nonperiodic(std::uint64_t seed) {
   for (std::size_t i = 0; i < z.size(); ++i) out.sample.push_back(static_cast<double>(i));
   out.z_desired = z;
 
-  InverseCompensator<double, 12, 3> classical, table, preview;
+  Compensator<double, 12, 3> classical, table, preview;
   CompensatorOptions<double> opt;
   opt.method = Method::classical;
   opt.allow_ill_conditioned = true;

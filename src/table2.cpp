@@ -193,10 +193,11 @@ void Table2Options::validate() const {
   for (std::size_t k = 0; k < play_thresholds.size(); ++k)
     if (!(std::isfinite(play_thresholds[k]) && (k == 0 ? play_thresholds[k] == 0 : play_thresholds[k] > play_thresholds[k - 1])))
       bad("play_thresholds[" + std::to_string(k) + "]", play_thresholds[k], "must start at 0 and increase");
-  if (!runtime::size_supported(play_thresholds.size(), dead_zones))
+  if (play_thresholds.size() > runtime::max_loop_plays || dead_zones < 1 || dead_zones > runtime::max_loop_dead_zones)
     throw std::invalid_argument("table2: " + std::to_string(play_thresholds.size()) + " play thresholds and " +
-                                std::to_string(dead_zones) + " dead zones: the loop is compiled for plays x dead zones in {" +
-                                runtime::supported_sizes() + "}");
+                                std::to_string(dead_zones) + " dead zones: the loop takes 1 to " +
+                                std::to_string(runtime::max_loop_plays) + " plays and 1 to " +
+                                std::to_string(runtime::max_loop_dead_zones) + " dead zones");
   if (identification_hz.size() < 2)
     throw std::invalid_argument("table2.identification_hz: " + std::to_string(identification_hz.size()) +
                                 " speed(s) given, the rate law needs at least two");

@@ -15,7 +15,7 @@ int main() {
   p.play_weights = w;
   p.dz_thresholds = d;
   p.dz_weights = ws;
-  pihyst::InverseCompensator<float, 12, 3> comp;
+  pihyst::Compensator<float, 12, 3> comp;
   pihyst::PiModel<float, 12, 3> plant, reference;
   if (comp.configure(p) || plant.configure(p) || reference.configure(p)) return 1;
   float worst = 0;
@@ -32,14 +32,17 @@ int main() {
   rp.rate_slopes = slopes;
   rp.rate.source = pihyst::RateSource::external;
   rp.rate.initial_rate = 4.0f;
-  pihyst::RateDependentCompensator<float, 12, 3> rcomp;
+  pihyst::RateCompensator<float, 12, 3> rcomp;
   pihyst::RateDependentPiModel<float, 12, 3> rplant, rref;
   if (rcomp.configure(rp) || rplant.configure(rp) || rref.configure(rp)) return 3;
   worst = 0;
   for (int i = 0; i <= 2000; ++i) {
     const float x = i <= 1000 ? 0.01f * static_cast<float>(i) : 0.01f * static_cast<float>(2000 - i);
     const float z = rref.step(x, 4.0f);
-    worst = std::fmax(worst, std::fabs(rplant.step(rcomp.step(z, 4.0f).x, 4.0f) - z));
+    pihyst::StepInput<float> in;
+    in.z = z;
+    in.rate = 4.0f;
+    worst = std::fmax(worst, std::fabs(rplant.step(rcomp.step(in).x, 4.0f) - z));
   }
   return worst < 1e-3f ? 0 : 4;
 }

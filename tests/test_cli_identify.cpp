@@ -17,7 +17,7 @@
 
 #include "cli_fixture.hpp"
 #include <pihyst/paper.hpp>
-#include <pihyst/rate_dependent.hpp>
+#include <pihyst/compensator.hpp>
 #include <pihyst/io/model_file.hpp>
 #include "test_support.hpp"
 

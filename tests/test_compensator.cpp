@@ -23,16 +23,16 @@ namespace {
 
 using pihyst::paper::TrianglePath;
 
-TEST(InverseCompensator, StepIsNoexcept) {
-  pihyst::InverseCompensator<double, 12, 3> comp;
+TEST(Compensator, StepIsNoexcept) {
+  pihyst::Compensator<double, 12, 3> comp;
   static_assert(noexcept(comp.step(1.0)), "step must be noexcept");
   static_assert(noexcept(comp.reset()), "reset must be noexcept");
 }
 
 // The real-time claim: no allocation in step(), for both methods, fixed size.
-TEST(InverseCompensator, StepAllocatesNothing) {
+TEST(Compensator, StepAllocatesNothing) {
   for (pihyst::Method method : {pihyst::Method::singularity_free, pihyst::Method::classical}) {
-    pihyst::InverseCompensator<double, 12, 3> comp;
+    pihyst::Compensator<double, 12, 3> comp;
     pihyst::CompensatorOptions<double> opt;
     opt.method = method;
     opt.allow_ill_conditioned = true;
@@ -61,8 +61,8 @@ TYPED_TEST_SUITE(CompensatorTyped, Scalars);
 
 // The preview method too, on the plant's own triangle output (virgin dip included):
 // next-extremum targets precomputed, then counted steps.
-TEST(InverseCompensator, PreviewStepAllocatesNothing) {
-  pihyst::InverseCompensator<double, 12, 3> comp;
+TEST(Compensator, PreviewStepAllocatesNothing) {
+  pihyst::Compensator<double, 12, 3> comp;
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
   ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model(), opt));
@@ -75,7 +75,7 @@ TEST(InverseCompensator, PreviewStepAllocatesNothing) {
   const auto targets = pihyst::io::next_extremum_targets(z);
   std::vector<pihyst::StepResult<double>> out(z.size());
   const long before = g_allocations.load();
-  for (std::size_t i = 0; i < z.size(); ++i) out[i] = comp.step(z[i], targets.value[i], targets.known[i] != 0);
+  for (std::size_t i = 0; i < z.size(); ++i) out[i] = comp.step({z[i], targets.value[i], targets.known[i] != 0});
   const long after = g_allocations.load();
   EXPECT_EQ(after - before, 0);
   // turns at 10, 0 and 10 V; the virgin dip is the first branch's own overshoot
@@ -103,7 +103,7 @@ TYPED_TEST(CompensatorTyped, TracksMajorLoop) {
   p.play_weights = w;
   p.dz_thresholds = d;
   p.dz_weights = ws;
-  pihyst::InverseCompensator<T, 12, 3> comp;
+  pihyst::Compensator<T, 12, 3> comp;
   pihyst::PiModel<T, 12, 3> reference, plant;
   ASSERT_FALSE(comp.configure(p));
   ASSERT_FALSE(reference.configure(p));
@@ -119,9 +119,9 @@ TYPED_TEST(CompensatorTyped, TracksMajorLoop) {
   }
 }
 
-TEST(InverseCompensator, FixedAndDynamicAgree) {
-  pihyst::InverseCompensator<double, 12, 3> fixed;
-  pihyst::InverseCompensator<double> dyn;
+TEST(Compensator, FixedAndDynamicAgree) {
+  pihyst::Compensator<double, 12, 3> fixed;
+  pihyst::Compensator<double> dyn;
   ASSERT_FALSE(fixed.configure(pihyst::paper::sec3d_model()));
   ASSERT_FALSE(dyn.configure(pihyst::paper::sec3d_model()));
   pihyst::PiModel<double> reference;
@@ -133,10 +133,150 @@ TEST(InverseCompensator, FixedAndDynamicAgree) {
   }
 }
 
+// N and M are capacities: a 12 x 3 model in a 128 x 8 compensator (the loop's), in an
+// exact 12 x 3 one and in the dynamic one gives the same inputs to the last bit (same
+// loops over n, same order of additions), for every method.
+TEST(Compensator, CapacityAboveTheModelSizeChangesNothing) {
+  for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    opt.allow_ill_conditioned = true;
+    pihyst::Compensator<double, 12, 3> exact;
+    pihyst::Compensator<double, 128, 8> large;
+    pihyst::Compensator<double> dyn;
+    ASSERT_FALSE(exact.configure(pihyst::paper::sec3d_model(), opt));
+    ASSERT_FALSE(large.configure(pihyst::paper::sec3d_model(), opt));
+    ASSERT_FALSE(dyn.configure(pihyst::paper::sec3d_model(), opt));
+    EXPECT_EQ(large.plays(), 12u);
+    EXPECT_EQ(large.dead_zones(), 3u);
+    pihyst::PiModel<double> reference;
+    ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+    const TrianglePath path{10.0, 1e-2, 6};
+    std::vector<double> z;
+    for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
+    const auto targets = pihyst::io::next_extremum_targets(z);
+    for (std::size_t i = 0; i < z.size(); ++i) {
+      const pihyst::StepInput<double> in{z[i], targets.value[i], targets.known[i] != 0};
+      const auto a = exact.step(in), b = large.step(in), c = dyn.step(in);
+      ASSERT_EQ(a.x, b.x) << pihyst::method_name(method) << " " << i;
+      ASSERT_EQ(a.x, c.x) << pihyst::method_name(method) << " " << i;
+      ASSERT_EQ(a.z_model, b.z_model) << i;
+    }
+  }
+}
+
+// A model larger than the capacity is refused with the capacity and the count.
+TEST(Compensator, RefusesAModelAboveItsCapacity) {
+  pihyst::Compensator<double, 8, 3> plays_short;
+  pihyst::Error e = plays_short.configure(pihyst::paper::sec3d_model());
+  EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
+  EXPECT_EQ(pihyst::to_string(e), "play.weights has 12 elements, more than the capacity 8 this type was compiled for");
+  pihyst::Compensator<double, 12, 2> zones_short;
+  e = zones_short.configure(pihyst::paper::sec3d_model());
+  EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
+  EXPECT_EQ(std::string(e.field), "dead_zone.thresholds");
+}
+
+// The constant law is the rate law with zero slopes, without the per-sample derivation:
+// both give the same inputs (to round-off of re-deriving eq (9) every sample), and the
+// constant law refuses a model that has slopes.
+TEST(Compensator, ConstantLawEqualsTheRateLawAtZeroSlopes) {
+  for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free}) {
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    opt.allow_ill_conditioned = true;
+    // classical on a well-conditioned variant (w_0 = 0.5): on the ill-conditioned plant
+    // eq (9) is no inverse, so re-deriving its states each sample gives other inputs
+    std::vector<double> w(pihyst::paper::sec3d_weights.begin(), pihyst::paper::sec3d_weights.end());
+    if (method == pihyst::Method::classical) w[0] = 0.5;
+    pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
+    p.play_weights = w;
+    pihyst::Compensator<double, 32, 8> constant;
+    pihyst::RateCompensator<double, 32, 8> rate;
+    ASSERT_FALSE(constant.configure(p, opt));
+    ASSERT_FALSE(rate.configure(p, opt));
+    pihyst::PiModel<double> reference;
+    ASSERT_FALSE(reference.configure(p));
+    const TrianglePath path{10.0, 1e-2, 6};
+    double worst = 0;
+    for (std::size_t i = 0; i < path.size(); ++i) {
+      const double z = reference.step(path[i]);
+      worst = std::max(worst, std::fabs(constant.step(z).x - rate.step(z).x));
+    }
+    EXPECT_LE(worst, 1e-12) << pihyst::method_name(method);
+  }
+  const double slopes[12] = {-0.05, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  pihyst::RateModelParams<double> rp;
+  rp.model = pihyst::paper::sec3d_model();
+  rp.rate_slopes = slopes;
+  pihyst::Compensator<double, 12, 3> constant;
+  const pihyst::Error e = constant.configure(rp);
+  EXPECT_EQ(e.code, pihyst::Errc::needs_rate_law);
+  EXPECT_EQ(e.index, 0u);
+}
+
+// The input window of a sample (the loop's slew window) clamps like the range, and the
+// model follows the input applied.
+TEST(Compensator, StepInputWindowClampsAndTheModelFollows) {
+  pihyst::Compensator<double, 32, 8> comp;
+  ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model()));
+  pihyst::PiModel<double> plant;
+  ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
+  pihyst::StepInput<double> in;
+  in.z = 10.0;
+  in.lo = 0.0;
+  in.hi = 0.5;
+  const auto r = comp.step(in);
+  EXPECT_EQ(r.x, 0.5);
+  EXPECT_NE(r.flags & pihyst::step_clamped_high, 0u);
+  EXPECT_GT(r.x_request, 0.5);
+  EXPECT_NEAR(r.z_model, plant.step(0.5), 1e-12);
+}
+
+// The zero-allocation claim for the loop's instantiations: capacity 32 x 8 and 128 x 8,
+// constant and affine laws, every method each law takes.
+TEST(Compensator, LoopCapacitiesAllocateNothing) {
+  auto run = [](auto& comp, pihyst::Method method) {
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    opt.allow_ill_conditioned = true;
+    const double slopes[12] = {-0.05, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+    pihyst::RateModelParams<double> rp;
+    rp.model = pihyst::paper::sec3d_model();
+    if (comp.rate_dependent()) rp.rate_slopes = slopes;
+    ASSERT_FALSE(comp.configure(rp, opt));
+    pihyst::PiModel<double> reference;
+    ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+    const TrianglePath path{10.0, 1e-2, 4};
+    std::vector<double> z;
+    for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
+    const auto targets = pihyst::io::next_extremum_targets(z);
+    double sink = 0;
+    const long before = g_allocations.load();
+    for (std::size_t i = 0; i < z.size(); ++i) sink += comp.step({z[i], targets.value[i], targets.known[i] != 0}).x;
+    sink += comp.step(std::nan("")).x + comp.step(1e9).x;
+    comp.reset();
+    EXPECT_EQ(g_allocations.load() - before, 0) << pihyst::method_name(method);
+    EXPECT_TRUE(std::isfinite(sink));
+  };
+  for (pihyst::Method m : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
+    pihyst::Compensator<double, 32, 8> a;
+    pihyst::Compensator<double, 128, 8> b;
+    run(a, m);
+    run(b, m);
+  }
+  for (pihyst::Method m : {pihyst::Method::classical, pihyst::Method::singularity_free}) {
+    pihyst::RateCompensator<double, 32, 8> a;
+    pihyst::RateCompensator<double, 128, 8> b;
+    run(a, m);
+    run(b, m);
+  }
+}
+
 // Never drives outside the input range; after a clamp the inverse follows the input
 // actually applied, so tracking resumes exactly once the set-point is reachable again.
-TEST(InverseCompensator, ClampsAndResynchronises) {
-  pihyst::InverseCompensator<double> comp;
+TEST(Compensator, ClampsAndResynchronises) {
+  pihyst::Compensator<double> comp;
   pihyst::PiModel<double> plant;
   std::mt19937 rng(5);
   const auto om = pihyst::test::random_well_conditioned(rng, 8, 2, false);
@@ -162,8 +302,8 @@ TEST(InverseCompensator, ClampsAndResynchronises) {
   }
 }
 
-TEST(InverseCompensator, NonFiniteSetPointHoldsPreviousInput) {
-  pihyst::InverseCompensator<double, 12, 3> comp;
+TEST(Compensator, NonFiniteSetPointHoldsPreviousInput) {
+  pihyst::Compensator<double, 12, 3> comp;
   ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model()));
   const double x1 = comp.step(5.0).x;
   for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
@@ -174,8 +314,8 @@ TEST(InverseCompensator, NonFiniteSetPointHoldsPreviousInput) {
   EXPECT_NEAR(comp.step(5.0).x, x1, 1e-12);  // state untouched by the rejected samples
 }
 
-TEST(InverseCompensator, RefusesWhatItCannotInvert) {
-  pihyst::InverseCompensator<double> comp;
+TEST(Compensator, RefusesWhatItCannotInvert) {
+  pihyst::Compensator<double> comp;
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::classical;
   pihyst::Error e = comp.configure(pihyst::paper::sec3d_model(), opt);
@@ -205,14 +345,14 @@ TEST(InverseCompensator, RefusesWhatItCannotInvert) {
 
 // Seeded property: random well-conditioned models, random reachable set-points inside
 // the range: compensator o model is the identity to 1e-9 with both methods.
-TEST(InverseCompensator, RandomModelsTrackRandomPaths) {
+TEST(Compensator, RandomModelsTrackRandomPaths) {
   std::mt19937 rng(424242);
   for (int trial = 0; trial < 20; ++trial) {
     const auto om = pihyst::test::random_well_conditioned(rng, 3 + static_cast<std::size_t>(trial), 2, false);
     for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free}) {
       pihyst::CompensatorOptions<double> opt;
       opt.method = method;
-      pihyst::InverseCompensator<double> comp;
+      pihyst::Compensator<double> comp;
       pihyst::PiModel<double> reference, plant;
       ASSERT_FALSE(comp.configure(om.params(), opt));
       ASSERT_FALSE(reference.configure(om.params()));

@@ -220,15 +220,25 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
   EXPECT_EQ(refusal(base("[compensator]\nmethod = \"classical\"\n")),
             kModel + ": classical compensator: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every "
                      "cumulative play weight sum S_k > 0 (use the singularity-free method)");
+  // N x M are capacities: any model up to the loop's maximum is taken, a larger one is
+  // refused with the limits.
   const std::string five = write_temp("five_plays.toml",
                                       "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
                                       "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n");
-  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n"),
-            five + ": model has 5 plays and 1 dead zones; the real-time loop is compiled for plays x dead zones in {" +
-                supported_sizes() + "}");
-  EXPECT_TRUE(size_supported(12, 3));
-  EXPECT_FALSE(size_supported(5, 1));
-  EXPECT_FALSE(size_supported(12, 5));
+  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  auto plays = [](std::size_t n) {
+    std::string r = "[play]\nthresholds = [", w = "weights = [";
+    for (std::size_t k = 0; k < n; ++k) {
+      r += (k ? ", " : "") + std::to_string(0.01 * static_cast<double>(k));
+      w += k ? ", 0.001" : "1";
+    }
+    return r + "]\n" + w + "]\n[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n";
+  };
+  const std::string most = write_temp("max_plays.toml", plays(max_loop_plays));
+  EXPECT_EQ(refusal("[model]\nfile = \"" + most + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  const std::string over = write_temp("too_many_plays.toml", plays(max_loop_plays + 1));
+  EXPECT_EQ(refusal("[model]\nfile = \"" + over + "\"\n[trajectory]\nkind = \"triangle\"\n"),
+            over + ": model has 129 plays and 1 dead zones; the real-time loop takes at most 128 plays and 8 dead zones");
 }
 
 // A rate-dependent model (play.rate_slopes): the loop recomputes the weights every

@@ -20,7 +20,7 @@ struct FeedforwardRun {
 // Desired z = the plant's own output on `path`; compensate; drive a fresh plant.
 FeedforwardRun feedforward(const pihyst::ModelParams<double>& p, const TrianglePath& path, const pihyst::CompensatorOptions<double>& opt) {
   pihyst::PiModel<double> reference, plant;
-  pihyst::InverseCompensator<double> comp;
+  pihyst::Compensator<double> comp;
   EXPECT_FALSE(reference.configure(p));
   EXPECT_FALSE(plant.configure(p));
   EXPECT_FALSE(comp.configure(p, opt));
@@ -94,7 +94,7 @@ TEST(PaperReproduction, MappingIsIdentityWhenWellConditioned) {
   const auto om = pihyst::test::random_well_conditioned(rng, 12, 3, false);
   pihyst::CompensatorOptions<double> sf, cl;
   cl.method = pihyst::Method::classical;
-  pihyst::InverseCompensator<double> a, b;
+  pihyst::Compensator<double> a, b;
   ASSERT_FALSE(a.configure(om.params(), sf));
   ASSERT_FALSE(b.configure(om.params(), cl));
   pihyst::PiModel<double> g;

@@ -85,10 +85,14 @@ TEST(PlayBank, FixedAndDynamicAgree) {
 
 TEST(PlayBank, RefusesBadInput) {
   pihyst::PlayBank<double, 3> bank;
+  // 3 is a capacity: 2 plays fit, 4 do not
   const std::array<double, 2> two{0, 1};
-  pihyst::Error e = bank.configure(two);
-  EXPECT_EQ(e.code, pihyst::Errc::size_mismatch);
-  EXPECT_EQ(pihyst::to_string(e), "play.thresholds has 2 elements, expected 3: has the wrong number of elements");
+  EXPECT_FALSE(bank.configure(two));
+  EXPECT_EQ(bank.size(), 2u);
+  const std::array<double, 4> four{0, 1, 2, 3};
+  pihyst::Error e = bank.configure(four);
+  EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
+  EXPECT_EQ(pihyst::to_string(e), "play.thresholds has 4 elements, more than the capacity 3 this type was compiled for");
   const std::array<double, 3> nan_r{0, std::nan(""), 1};
   e = bank.configure(nan_r);
   EXPECT_EQ(e.code, pihyst::Errc::not_finite);

@@ -30,7 +30,7 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
   const auto targets = pihyst::io::next_extremum_targets(z);
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
-  pihyst::InverseCompensator<double> comp;
+  pihyst::Compensator<double> comp;
   pihyst::PiModel<double> plant;
   EXPECT_FALSE(comp.configure(p, opt));
   EXPECT_FALSE(plant.configure(p));
@@ -49,7 +49,7 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
     }
   };
   if constexpr (K == 0) {
-    for (std::size_t i = 0; i < z.size(); ++i) account(i, comp.step(z[i], targets.value[i], targets.known[i] != 0));
+    for (std::size_t i = 0; i < z.size(); ++i) account(i, comp.step({z[i], targets.value[i], targets.known[i] != 0}));
   } else {
     pihyst::PreviewDelayLine<double, K> line;
     pihyst::PreviewSample<double> s;
@@ -57,7 +57,7 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
     for (std::size_t i = 0; i < z.size() + K; ++i) {
       // after the end, hold the last value (a plateau) to drain the line
       if (line.push(z[std::min(i, z.size() - 1)], s)) {
-        if (out < z.size()) account(out++, comp.step(s.z, s.target, s.target_known));
+        if (out < z.size()) account(out++, comp.step({s.z, s.target, s.target_known}));
       }
     }
   }
@@ -217,7 +217,7 @@ TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::classical;
   opt.allow_ill_conditioned = true;
-  pihyst::InverseCompensator<double> classical;
+  pihyst::Compensator<double> classical;
   pihyst::PiModel<double> plant;
   ASSERT_FALSE(classical.configure(pihyst::paper::sec3d_model(), opt));
   ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
@@ -232,7 +232,7 @@ TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
 TEST(Preview, ExtremaBetweenSamplesWithAnalyticTargets) {
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
-  pihyst::InverseCompensator<double> comp;
+  pihyst::Compensator<double> comp;
   pihyst::PiModel<double> plant;
   ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model(), opt));
   ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
@@ -244,7 +244,7 @@ TEST(Preview, ExtremaBetweenSamplesWithAnalyticTargets) {
     // the next extremum ahead: +5 while the phase is rising through (-pi/2, pi/2) mod 2 pi
     const double ph = std::fmod(w * i + phase + 2.5 * M_PI, 2 * M_PI);  // 0 at a minimum
     const double target = ph < M_PI ? 13.0 : 3.0;
-    const double e = plant.step(comp.step(z, target).x) - z;
+    const double e = plant.step(comp.step({z, target, true}).x) - z;
     if (std::fabs(e) > 1e-9) {
       ++inexact;
       if (std::fabs(e) > std::fabs(z - prev) + 1e-12) ++over_step;
@@ -262,7 +262,7 @@ TEST(Preview, RefusesUnsupportedSignPattern) {
   const pihyst::ModelParams<double> p = pihyst::test::two_turning_points_model().params();
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
-  pihyst::InverseCompensator<double> comp;
+  pihyst::Compensator<double> comp;
   EXPECT_EQ(comp.configure(p, opt).code, pihyst::Errc::unsupported_sign_pattern);
 }
 

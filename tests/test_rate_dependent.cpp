@@ -6,11 +6,12 @@
 #include <cstdlib>
 #include <new>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include <pihyst/compensator.hpp>
 #include <pihyst/paper.hpp>
-#include <pihyst/rate_dependent.hpp>
+#include <pihyst/rate_model.hpp>
 
 #include "test_support.hpp"
 
@@ -21,6 +22,14 @@ using pihyst::test::g_allocations;
 namespace {
 
 using pihyst::paper::TrianglePath;
+
+// One sample at a rate given by the caller.
+pihyst::StepInput<double> at_rate(double z, double v) {
+  pihyst::StepInput<double> in;
+  in.z = z;
+  in.rate = v;
+  return in;
+}
 
 // Section III-D plant whose first weight follows w_0(v) = 0.5 - 0.05 v (v in V/s): it
 // turns negative above v = 10 V/s. The other weights drift by 0.2 % per V/s... of 1 V/s.
@@ -90,16 +99,16 @@ TEST(RateDependentModel, ConstantVelocityEqualsLawWeights) {
 }
 
 // ... and so is the compensator: with the rate held at v it gives the inputs of the
-// InverseCompensator configured with w(v) (ill-conditioned at v = 25 V/s).
-TEST(RateDependentCompensator, ConstantVelocityEqualsRateIndependentCompensator) {
+// Compensator configured with w(v) (ill-conditioned at v = 25 V/s).
+TEST(RateCompensator, ConstantVelocityEqualsRateIndependentCompensator) {
   const Law law;
   for (double v : {4.0, 25.0}) {
-    pihyst::RateDependentCompensator<double, 12, 3> rd;
+    pihyst::RateCompensator<double, 12, 3> rd;
     ASSERT_FALSE(rd.configure(rate_params(law, pihyst::RateSource::external, 1e-4, v)));
     const auto w = law.at(v);
     pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
     p.play_weights = w;
-    pihyst::InverseCompensator<double, 12, 3> ri;
+    pihyst::Compensator<double, 12, 3> ri;
     ASSERT_FALSE(ri.configure(p));
     pihyst::PiModel<double, 12, 3> plant;
     ASSERT_FALSE(plant.configure(p));
@@ -107,7 +116,7 @@ TEST(RateDependentCompensator, ConstantVelocityEqualsRateIndependentCompensator)
     double worst = 0;
     for (std::size_t i = 0; i < path.size(); ++i) {
       const double z = plant.step(path[i]);
-      const auto a = rd.step(z, v);
+      const auto a = rd.step(at_rate(z, v));
       const auto b = ri.step(z);
       worst = std::max(worst, std::fabs(a.x - b.x));
     }
@@ -120,7 +129,7 @@ TEST(RateDependentCompensator, ConstantVelocityEqualsRateIndependentCompensator)
 // planner). Below 10 V/s the plant is well conditioned, above it S_0 = w_0 < 0. The
 // singularity-free compensator inverts it exactly at both velocities; the classical
 // inverse (eq 9 on the ill-conditioned weights) only below.
-TEST(RateDependentCompensator, ExactAcrossTheIllConditionedVelocity) {
+TEST(RateCompensator, ExactAcrossTheIllConditionedVelocity) {
   const Law law;
   const double T = 1e-4;
   for (double v : {5.0, 20.0}) {
@@ -132,14 +141,14 @@ TEST(RateDependentCompensator, ExactAcrossTheIllConditionedVelocity) {
       pihyst::CompensatorOptions<double> opt;
       opt.method = method;
       opt.allow_ill_conditioned = true;
-      pihyst::RateDependentCompensator<double, 12, 3> comp;
+      pihyst::RateCompensator<double, 12, 3> comp;
       ASSERT_FALSE(comp.configure(params, opt));
       const TrianglePath path{10.0, v * T, 4};
       std::vector<double> err;
       bool ill = false;
       for (std::size_t i = 0; i < path.size(); ++i) {
         const double z_desired = reference.step(path[i], v);
-        const auto r = comp.step(z_desired, v);
+        const auto r = comp.step(at_rate(z_desired, v));
         ill = ill || !comp.conditioning().well_conditioned();
         err.push_back(plant.step(r.x, v) - z_desired);
       }
@@ -158,9 +167,9 @@ TEST(RateDependentCompensator, ExactAcrossTheIllConditionedVelocity) {
 
 // The rate from the desired output: on a ramp of the desired displacement the estimate
 // is the ramp's slope, and the compensator uses the law at that rate.
-TEST(RateDependentCompensator, DesiredOutputRateDrivesTheLaw) {
+TEST(RateCompensator, DesiredOutputRateDrivesTheLaw) {
   const Law law;
-  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  pihyst::RateCompensator<double, 12, 3> comp;
   ASSERT_FALSE(comp.configure(rate_params(law, pihyst::RateSource::desired_output, 1e-3, 0.0)));
   double z = 0;
   for (int i = 0; i < 50; ++i) {
@@ -172,11 +181,11 @@ TEST(RateDependentCompensator, DesiredOutputRateDrivesTheLaw) {
   for (std::size_t k = 0; k < 12; ++k) EXPECT_NEAR(comp.weights()[k], w[k], 1e-12) << k;
 }
 
-TEST(RateDependentCompensator, StepIsNoexceptAndAllocatesNothing) {
+TEST(RateCompensator, StepIsNoexceptAndAllocatesNothing) {
   const Law law;
-  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  pihyst::RateCompensator<double, 12, 3> comp;
   static_assert(noexcept(comp.step(1.0)), "step must be noexcept");
-  static_assert(noexcept(comp.step(1.0, 2.0)), "step must be noexcept");
+  static_assert(noexcept(comp.step(std::declval<const pihyst::StepInput<double>&>())), "step must be noexcept");
   for (pihyst::RateSource src : {pihyst::RateSource::desired_output, pihyst::RateSource::input}) {
     auto params = rate_params(law, src, 1e-4, 0.0);
     params.rate.time_constant = 1e-3;
@@ -189,15 +198,15 @@ TEST(RateDependentCompensator, StepIsNoexceptAndAllocatesNothing) {
     for (std::size_t i = 0; i < path.size(); ++i) sink += comp.step(reference.step(path[i])).x;
     sink += comp.step(std::nan("")).x;
     sink += comp.step(1e9).x;
-    sink += comp.step(3.0, 1e6).x;  // a rate whose weights cannot be inverted
+    sink += comp.step(at_rate(3.0, 1e6)).x;  // a rate whose weights cannot be inverted
     EXPECT_EQ(g_allocations.load() - before, 0);
     EXPECT_TRUE(std::isfinite(sink));
   }
 }
 
-TEST(RateDependentCompensator, RefusesThePreviewMethod) {
+TEST(RateCompensator, RefusesThePreviewMethod) {
   const Law law;
-  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  pihyst::RateCompensator<double, 12, 3> comp;
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
   const pihyst::Error e = comp.configure(rate_params(law, pihyst::RateSource::external, 1e-4, 1.0), opt);
@@ -206,14 +215,14 @@ TEST(RateDependentCompensator, RefusesThePreviewMethod) {
 
 // A rate at which the law's S has an unsupported sign pattern keeps the last invertible
 // weights and says so.
-TEST(RateDependentCompensator, HoldsWeightsWhereTheLawIsNotInvertible) {
+TEST(RateCompensator, HoldsWeightsWhereTheLawIsNotInvertible) {
   const Law law;
-  pihyst::RateDependentCompensator<double, 12, 3> comp;
+  pihyst::RateCompensator<double, 12, 3> comp;
   ASSERT_FALSE(comp.configure(rate_params(law, pihyst::RateSource::external, 1e-4, 1.0)));
-  const auto ok = comp.step(1.0, 2.0);
+  const auto ok = comp.step(at_rate(1.0, 2.0));
   EXPECT_EQ(ok.flags & pihyst::step_weights_held, 0u);
   // v = 1000: w_0 = -49.5, every S_k < 0: no positive slope, unsupported
-  const auto held = comp.step(1.1, 1000.0);
+  const auto held = comp.step(at_rate(1.1, 1000.0));
   EXPECT_NE(held.flags & pihyst::step_weights_held, 0u);
   EXPECT_NEAR(comp.weights()[0], law.at(2.0)[0], 1e-15);
   EXPECT_TRUE(std::isfinite(held.x));

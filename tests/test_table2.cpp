@@ -90,12 +90,14 @@ TEST(Table2, SameSeedSameTable) {
 
 TEST(Table2, RefusesBadOptionsNamingThem) {
   Table2Options o;
-  o.play_thresholds = {0, 1, 2, 3, 4};
+  o.play_thresholds.clear();
+  for (int k = 0; k <= 128; ++k) o.play_thresholds.push_back(0.01 * k);  // one more than the loop takes
   try {
     (void)pihyst::repro::table2(o);
-    ADD_FAILURE() << "5 plays accepted";
+    ADD_FAILURE() << "129 plays accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("table2: 5 play thresholds and 3 dead zones"), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()),
+              "table2: 129 play thresholds and 3 dead zones: the loop takes 1 to 128 plays and 1 to 8 dead zones");
   }
   o = Table2Options{};
   o.play_thresholds = {0, 1, 1, 3};

@@ -204,7 +204,7 @@ int run_info(const std::string& model_path) {
   j["sign_pattern"] = cond.pattern == pihyst::SignPattern::well_conditioned    ? "well-conditioned"
                       : cond.pattern == pihyst::SignPattern::nonpositive_prefix ? "non-positive prefix"
                                                                                 : "unsupported";
-  pihyst::InverseCompensator<double> comp;
+  pihyst::Compensator<double> comp;
   const pihyst::Error e = comp.configure(model.params(), model.compensator_options(pihyst::Method::singularity_free));
   if (e) {
     j["singularity_free"] = pihyst::to_string(e);

@@ -73,13 +73,9 @@ class ClassicalInverse {
     if (Error e = validate_model(p)) return e;
     Conditioning<T, N> cond;
     if (!cond.prepare(p.play_weights.size()))
-      return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(p.play_weights.size()));
+      return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(p.play_weights.size()));
     analyse_conditioning<T, N>(p.play_weights, zero_tolerance, cond);
-    if (!cond.well_conditioned()) {
-      std::size_t k = 0;
-      while (k < cond.size() && cond.sign[k] == SlopeSign::positive) ++k;
-      return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k, static_cast<double>(cond.cumulative[k]));
-    }
+    if (Error e = not_well_conditioned_error(cond)) return e;
     return configure_unchecked(p);
   }
 
@@ -94,7 +90,7 @@ class ClassicalInverse {
     const std::size_t n = p.play_weights.size();
     Storage<T, N> w_inv{}, r_inv{}, q0{}, p0{};
     if (!resize_storage<T, N>(w_inv, n))
-      return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(n));
+      return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(n));
     (void)resize_storage<T, N>(r_inv, n);
     (void)resize_storage<T, N>(q0, n);
     (void)resize_storage<T, N>(p0, n);

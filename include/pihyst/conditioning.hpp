@@ -84,6 +84,23 @@ void analyse_conditioning(Span<const T> w, T rel_tol, Conditioning<T, N>& out) n
   }
 }
 
+// The first k whose S_k is not positive (size() when every S_k > 0): where eq (9) fails.
+template <class T, std::size_t N>
+std::size_t first_nonpositive(const Conditioning<T, N>& c) noexcept {
+  std::size_t k = 0;
+  while (k < c.size() && c.sign[k] == SlopeSign::positive) ++k;
+  return k;
+}
+
+// The refusal of eq (9) for a model that is not well conditioned (no error when it is).
+template <class T, std::size_t N>
+Error not_well_conditioned_error(const Conditioning<T, N>& c) noexcept {
+  if (c.well_conditioned()) return {};
+  const std::size_t k = first_nonpositive(c);
+  return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k,
+                    k < c.size() ? static_cast<double>(c.cumulative[k]) : 0.0);
+}
+
 // The refusal for a pattern the mappings cannot handle (no error when supported).
 template <class T, std::size_t N>
 Error sign_pattern_error(const Conditioning<T, N>& c) noexcept {

@@ -24,7 +24,7 @@ class DeadZoneSet {
     const std::size_t m = thresholds.size();
     if (m == 0) return make_error(Errc::empty, "dead_zone.thresholds");
     if (!resize_storage<T, M>(d_, m))
-      return make_error(Errc::size_mismatch, "dead_zone.thresholds", M, static_cast<double>(m));
+      return make_error(Errc::over_capacity, "dead_zone.thresholds", M, static_cast<double>(m));
     if (weights.size() != m)
       return make_error(Errc::size_mismatch, "dead_zone.weights", m, static_cast<double>(weights.size()));
     (void)resize_storage<T, M>(ws_, m);

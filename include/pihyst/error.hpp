@@ -25,6 +25,7 @@ enum class Errc : std::uint8_t {
   initial_state_not_reachable,
   unsupported_method,
   needs_rate_law,
+  over_capacity,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -72,6 +73,7 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::unsupported_method:
       return "method not available here: the rate-dependent compensator supports classical and "
              "singularity-free";
+    case Errc::over_capacity: return "more elements than the capacity this type was compiled for";
     case Errc::needs_rate_law:
       return "the model has rate slopes but the compensator was built for a constant weight law "
              "(use a rate-dependent law)";

@@ -15,6 +15,12 @@ inline std::string to_string(const Error& e) {
          std::to_string(e.index) + ": " + describe(e.code);
     return s;
   }
+  if (e.code == Errc::over_capacity) {
+    // index holds the capacity, value the count found
+    s += " has " + std::to_string(static_cast<long long>(e.value)) + " elements, more than the capacity " +
+         std::to_string(e.index) + " this type was compiled for";
+    return s;
+  }
   if (e.index != no_index) s += "[" + std::to_string(e.index) + "]";
   if (e.code != Errc::empty) {
     char buf[64];

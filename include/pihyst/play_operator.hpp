@@ -27,7 +27,7 @@ class PlayBank {
     const std::size_t n = thresholds.size();
     if (n == 0) return make_error(Errc::empty, "play.thresholds");
     if (!resize_storage<T, N>(r_, n))
-      return make_error(Errc::size_mismatch, "play.thresholds", N, static_cast<double>(n));
+      return make_error(Errc::over_capacity, "play.thresholds", N, static_cast<double>(n));
     if (!initial.empty() && initial.size() != n)
       return make_error(Errc::size_mismatch, "play.initial", n, static_cast<double>(initial.size()));
     (void)resize_storage<T, N>(initial_, n);
@@ -83,7 +83,7 @@ class PlayBank {
 
   // Overwrite the thresholds (same size as the bank), keeping the states: a rate-dependent
   // inverse re-derives r' every sample. No allocation, no validation (the caller checks
-  // finiteness); used by RateDependentCompensator.
+  // finiteness); used by the Compensator with a rate law.
   void set_thresholds(Span<const T> r) noexcept {
     for (std::size_t k = 0; k < r_.size() && k < r.size(); ++k) r_[k] = r[k];
   }

@@ -91,11 +91,7 @@ template <class T, std::size_t N>
   // Evaluate y at every x_i along the path: between consecutive points the input is
   // monotone, and plays are rate-independent, so one update per point is exact.
   Storage<T, N> p{};
-  if constexpr (N == dynamic_size) {
-    p.assign(n, T(0));  // configuration time: the dynamic variant may allocate here
-  } else {
-    p.fill(T(0));
-  }
+  (void)resize_storage<T, N>(p, n);  // zeros; the dynamic variant allocates (tools only)
   for (std::size_t i = 0; i < 9; ++i) {
     for (std::size_t k = 0; k < n; ++k) p[k] = play(x[i], r[k], p[k]);
     out.a[i] = weighted_sum<T>(w, Span<const T>(p.data(), n));

@@ -1,16 +1,15 @@
 #pragma once
-// A minimal non-owning view (C++17 has no std::span) and the storage choice
-// behind every sized type: std::array for a fixed size, std::vector for
-// `dynamic_size` (tools only, never the real-time loop).
+// A minimal non-owning view (C++17 has no std::span). storage.hpp (included here,
+// since every sized type uses both) holds the owning storage.
 #include <array>
 #include <cstddef>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
-namespace pihyst {
+#include "pihyst/storage.hpp"
 
-inline constexpr std::size_t dynamic_size = 0;
+namespace pihyst {
 
 template <class T>
 class Span {
@@ -38,21 +37,5 @@ class Span {
   T* data_ = nullptr;
   std::size_t size_ = 0;
 };
-
-template <class T, std::size_t N>
-using Storage = std::conditional_t<N == dynamic_size, std::vector<T>, std::array<T, N>>;
-
-// Sizes a storage to n elements. A fixed size cannot change: returns false when
-// n differs from N. Configuration time only (a vector may allocate).
-template <class T, std::size_t N>
-bool resize_storage(Storage<T, N>& s, std::size_t n) {
-  if constexpr (N == dynamic_size) {
-    s.assign(n, T{});
-    return true;
-  } else {
-    (void)s;
-    return n == N;
-  }
-}
 
 }  // namespace pihyst

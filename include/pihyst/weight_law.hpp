@@ -30,7 +30,7 @@ class ConstantLaw {
     for (std::size_t k = 0; k < slopes.size(); ++k)
       if (slopes[k] != T(0)) return make_error(Errc::needs_rate_law, "play.rate_slopes", k, static_cast<double>(slopes[k]));
     if (!resize_storage<T, N>(alpha_, base.size()))
-      return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(base.size()));
+      return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(base.size()));
     for (std::size_t k = 0; k < base.size(); ++k) {
       if (!std::isfinite(base[k])) return make_error(Errc::not_finite, "play.weights", k, static_cast<double>(base[k]));
       alpha_[k] = base[k];
@@ -58,7 +58,7 @@ class AffineLaw {
     if (!slopes.empty() && slopes.size() != base.size())
       return make_error(Errc::size_mismatch, "play.rate_slopes", base.size(), static_cast<double>(slopes.size()));
     if (!resize_storage<T, N>(alpha_, base.size()))
-      return make_error(Errc::size_mismatch, "play.weights", N, static_cast<double>(base.size()));
+      return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(base.size()));
     (void)resize_storage<T, N>(beta_, base.size());
     for (std::size_t k = 0; k < base.size(); ++k) {
       const T b = slopes.empty() ? T(0) : slopes[k];

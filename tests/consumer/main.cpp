@@ -4,7 +4,7 @@
 #include <pihyst/pihyst.hpp>
 
 int main() {
-  pihyst::InverseCompensator<double, 12, 3> comp;
+  pihyst::Compensator<double, 12, 3> comp;
   pihyst::PiModel<double, 12, 3> plant;
   if (comp.configure(pihyst::paper::sec3d_model()) || plant.configure(pihyst::paper::sec3d_model())) return 1;
   pihyst::PiModel<double, 12, 3> reference = plant;

@@ -11,7 +11,7 @@ constexpr float kW[12] = {-1.6030f, 2.1478f, 4.3923f, -3.2764f, 0.7664f, 0.1845f
 constexpr float kD[3] = {0, 8, 12};
 constexpr float kWs[3] = {0.48538f, -0.02548f, -0.01384f};
 
-pihyst::InverseCompensator<float, 12, 3> g_comp;
+pihyst::Compensator<float, 12, 3> g_comp;
 
 }  // namespace
 
@@ -29,7 +29,7 @@ extern "C" int pihyst_fw_configure(int method) {
 
 // One control period: desired displacement (um) and next extremum -> D/A volts.
 extern "C" float pihyst_fw_step(float z, float z_next_extremum) {
-  return g_comp.step(z, z_next_extremum, true).x;
+  return g_comp.step({z, z_next_extremum, true}).x;
 }
 
 #ifdef PIHYST_FW_MAIN

@@ -19,11 +19,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   if (m.play_weights.size() > 256) return 0;  // keep each run short
   for (auto method : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
-    pihyst::InverseCompensator<double> comp;
+    pihyst::Compensator<double> comp;
     if (comp.configure(m.params(), m.compensator_options(method))) continue;
     for (int i = 0; i < 64; ++i) {
       const double z = 20.0 * std::sin(0.3 * i);
-      const auto r = comp.step(z, 20.0 * std::sin(0.3 * (i + 3)), true);
+      const auto r = comp.step({z, 20.0 * std::sin(0.3 * (i + 3)), true});
       if (!(r.x >= m.input_min && r.x <= m.input_max)) __builtin_trap();
     }
   }

@@ -8,7 +8,7 @@
 #include "pihyst/compensator.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/owned_model.hpp"
-#include "pihyst/rate_dependent.hpp"
+#include "pihyst/rate_model.hpp"
 #include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io {
