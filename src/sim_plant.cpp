@@ -5,11 +5,11 @@
 #include <cstdio>
 #include <limits>
 
-#include "pihyst/conditioning.hpp"
-#include "pihyst/dead_zone.hpp"
-#include "pihyst/paper.hpp"
-#include "pihyst/play_operator.hpp"
+#include "pihyst/error_text.hpp"
+#include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/paper.hpp"
+#include "pihyst/weight_law.hpp"
 
 namespace pihyst::runtime {
 namespace {
@@ -18,6 +18,10 @@ constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
   throw DriverError("backend.sim." + field + " = " + number_text(value) + ": " + why);
+}
+
+void require(const Error& e) {
+  if (e) throw DriverError(to_string(e));
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -81,35 +85,22 @@ void SimPlantConfig::validate() const {
     bad("amplifier_max_v", amplifier_max_v, "must be finite and > amplifier_min_v");
   if (!(effective_output_range(*this).max_v > effective_output_range(*this).min_v))
     bad("amplifier_max_v", amplifier_max_v, "leaves no usable D/A range: amplifier range / gain must overlap the D/A range");
+  // The model's own checks (model.hpp), under the configuration's field names.
+  require(detail::check_ordered_thresholds<double>(play_thresholds, "backend.sim.play_thresholds"));
   const std::size_t n = play_thresholds.size();
-  if (n == 0) throw DriverError("backend.sim.play_thresholds: must not be empty");
-  for (std::size_t k = 0; k < n; ++k) {
-    const double r = play_thresholds[k];
-    if (!std::isfinite(r) || (k == 0 && r != 0.0) || (k > 0 && !(r > play_thresholds[k - 1])))
-      bad("play_thresholds[" + std::to_string(k) + "]", r, "thresholds must start at 0 and strictly increase");
-  }
   if (weight_alpha.size() != n)
     throw DriverError("backend.sim.weight_alpha has " + std::to_string(weight_alpha.size()) + " elements, expected " +
                       std::to_string(n) + " (one per play threshold)");
   if (weight_beta.size() != n)
     throw DriverError("backend.sim.weight_beta has " + std::to_string(weight_beta.size()) + " elements, expected " +
                       std::to_string(n) + " (one per play threshold)");
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!std::isfinite(weight_alpha[k])) bad("weight_alpha[" + std::to_string(k) + "]", weight_alpha[k], "must be finite");
-    if (!std::isfinite(weight_beta[k])) bad("weight_beta[" + std::to_string(k) + "]", weight_beta[k], "must be finite");
-  }
-  const std::size_t m = dz_thresholds.size();
-  if (m == 0) throw DriverError("backend.sim.dz_thresholds: must not be empty");
-  for (std::size_t j = 0; j < m; ++j) {
-    const double d = dz_thresholds[j];
-    if (!std::isfinite(d) || (j == 0 && d != 0.0) || (j > 0 && !(d > dz_thresholds[j - 1])))
-      bad("dz_thresholds[" + std::to_string(j) + "]", d, "thresholds must start at 0 and strictly increase");
-  }
-  if (dz_weights.size() != m)
+  require(detail::check_finite<double>(weight_alpha, "backend.sim.weight_alpha"));
+  require(detail::check_finite<double>(weight_beta, "backend.sim.weight_beta"));
+  require(detail::check_ordered_thresholds<double>(dz_thresholds, "backend.sim.dz_thresholds"));
+  if (dz_weights.size() != dz_thresholds.size())
     throw DriverError("backend.sim.dz_weights has " + std::to_string(dz_weights.size()) + " elements, expected " +
-                      std::to_string(m));
-  for (std::size_t j = 0; j < m; ++j)
-    if (!std::isfinite(dz_weights[j])) bad("dz_weights[" + std::to_string(j) + "]", dz_weights[j], "must be finite");
+                      std::to_string(dz_thresholds.size()));
+  require(detail::check_finite<double>(dz_weights, "backend.sim.dz_weights"));
   if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
   if (dynamics) {
@@ -132,7 +123,19 @@ void SimPlantConfig::validate() const {
     bad("fault.late_by_s", fault.late_by_s, "must be finite and >= 0");
 }
 
-SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
+SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  RateModelParams<double> p;
+  p.model.play_thresholds = cfg_.play_thresholds;
+  p.model.play_weights = cfg_.weight_alpha;
+  p.model.dz_thresholds = cfg_.dz_thresholds;
+  p.model.dz_weights = cfg_.dz_weights;
+  p.model.input_min = cfg_.amplifier_min_v / cfg_.amplifier_gain;  // what the amplifier can apply
+  p.model.input_max = cfg_.amplifier_max_v / cfg_.amplifier_gain;
+  p.rate_slopes = cfg_.weight_beta;
+  p.rate.source = RateSource::external;  // the plant gives the rate of its input (below)
+  require(actuator_.configure(p));
+}
 
 void SimPlant::configure(double period_s) {
   if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
@@ -142,9 +145,12 @@ void SimPlant::configure(double period_s) {
         "must be less than " + std::to_string(history - 1) + " loop periods (" +
             number_text(static_cast<double>(history - 1) * period_s) + " s)");
   period_s_ = period_s;
-  v_alpha_ = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s / cfg_.velocity_filter_s) : 1.0;
+  RateOptions<double> ro;
+  ro.source = RateSource::input;
+  ro.sample_period = period_s;
+  ro.time_constant = cfg_.velocity_filter_s;
+  require(rate_.configure(ro));
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;
-  play_state_.assign(cfg_.play_thresholds.size(), 0.0);
   if (cfg_.dynamics) {
     // Exact zero-order-hold transition of e'' = -w^2 e - 2 zeta w e' over one period,
     // by RK4 with 2000 sub-steps on the two basis states.
@@ -178,17 +184,15 @@ void SimPlant::activate() {
   std::uint64_t s = cfg_.seed;
   for (auto& r : rng_) r = splitmix64(s);
   have_spare_ = false;
-  std::fill(play_state_.begin(), play_state_.end(), 0.0);
+  actuator_.reset();  // virgin plays
   z_ = z_dot_ = 0.0;
   z_history_.fill(0.0);
-  x_prev_ = 0.0;
-  v_filt_ = 0.0;
   steps_ = 0;
   stuck_latched_ = false;
   amp_enabled_ = true;
   dac_code_ = code_for(0.0);
   amp_v_ = std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v);
-  x_prev_ = amp_v_ / cfg_.amplifier_gain;
+  rate_.reset(amp_v_ / cfg_.amplifier_gain);  // the first period's rate is against the power-up input
   active_ = true;
 }
 
@@ -254,16 +258,7 @@ void SimPlant::advance() noexcept {
   amp_v_ = amp_enabled_ ? std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v)
                         : 0.0;
   const double x = amp_v_ / cfg_.amplifier_gain;
-  const double v_inst = std::fabs(x - x_prev_) / period_s_;
-  x_prev_ = x;
-  v_filt_ += v_alpha_ * (v_inst - v_filt_);
-  double y = 0.0;
-  for (std::size_t k = 0; k < play_state_.size(); ++k) {
-    play_state_[k] = play(x, cfg_.play_thresholds[k], play_state_[k]);
-    y += (cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v_filt_) * play_state_[k];
-  }
-  double zs = 0.0;
-  for (std::size_t j = 0; j < cfg_.dz_thresholds.size(); ++j) zs += cfg_.dz_weights[j] * dead_zone(y, cfg_.dz_thresholds[j]);
+  const double zs = actuator_.step(x, rate_.update(x));  // quasi-static displacement
   if (cfg_.dynamics) {
     const double e = z_ - zs;
     const double e1 = phi_[0][0] * e + phi_[0][1] * z_dot_;
@@ -342,7 +337,7 @@ std::vector<double> SimPlant::cumulative_weights_at(double v) const {
   std::vector<double> s;
   double acc = 0.0;
   for (std::size_t k = 0; k < cfg_.weight_alpha.size(); ++k) {
-    acc += cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v;
+    acc += affine_weight(cfg_.weight_alpha[k], cfg_.weight_beta[k], v);
     s.push_back(acc);
   }
   return s;

@@ -12,6 +12,7 @@
 #include "pihyst/error_text.hpp"
 #include "pihyst/identify/fit.hpp"
 #include "pihyst/identify/layout.hpp"
+#include "pihyst/rate_model.hpp"
 #include "pihyst/runtime/loop.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
 #include "pihyst/number_text.hpp"
@@ -75,7 +76,7 @@ std::string signs_at(const io::ModelFile& m, double v) {
   std::string s;
   double acc = 0;
   for (std::size_t k = 0; k < m.play_weights.size(); ++k) {
-    acc += m.play_weights[k] + (m.rate_slopes.empty() ? 0.0 : m.rate_slopes[k] * v);
+    acc += affine_weight(m.play_weights[k], m.rate_slopes.empty() ? 0.0 : m.rate_slopes[k], v);
     s += acc > 0 ? '+' : acc < 0 ? '-' : '0';
   }
   return s;
@@ -164,17 +165,13 @@ Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model
 
 // z at 10 V and back at 0 V on the model's major loop (x: 0 -> 10 -> 0 -> 10).
 std::pair<double, double> major_loop_range(const io::ModelFile& m, double rate) {
-  ModelParams<double> p = m.params();
-  std::vector<double> w = m.play_weights;
-  for (std::size_t k = 0; k < w.size() && !m.rate_slopes.empty(); ++k) w[k] += m.rate_slopes[k] * rate;
-  p.play_weights = {w.data(), w.size()};
-  PiModel<double> g;
-  if (Error e = g.configure(p)) throw std::runtime_error("table2: identified model: " + to_string(e));
+  RateDependentPiModel<double> g;  // Gamma_v (math.md §5) at the fixed rate
+  if (Error e = g.configure(m.rate_params())) throw std::runtime_error("table2: identified model: " + to_string(e));
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (int leg = 0; leg < 3; ++leg)
     for (int k = 0; k <= 1000; ++k) {
       const double x = leg % 2 == 0 ? 0.01 * k : 10.0 - 0.01 * k;
-      const double z = g.step(x);
+      const double z = g.step(x, rate);
       if (leg >= 1) {
         lo = std::min(lo, z);
         hi = std::max(hi, z);

@@ -306,7 +306,7 @@ TEST(SimPlant, BadConfigNamesTheField) {
       {[](SimPlantConfig& c) { c.weight_beta.pop_back(); },
        "backend.sim.weight_beta has 11 elements, expected 12 (one per play threshold)"},
       {[](SimPlantConfig& c) { c.play_thresholds[3] = 0.05; },
-       "backend.sim.play_thresholds[3] = 0.05: thresholds must start at 0 and strictly increase"},
+       "backend.sim.play_thresholds[3] = 0.05: thresholds must be strictly increasing"},
       {[](SimPlantConfig& c) { c.sensor_resolution_um = 0; },
        "backend.sim.sensor_resolution_um = 0: must be a finite number > 0"},
       {[](SimPlantConfig& c) { c.fault.duration_s = -1; },

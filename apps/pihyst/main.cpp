@@ -16,6 +16,7 @@
 #include "pihyst/error_text.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/io/csv.hpp"
+#include "pihyst/io/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/io/plan.hpp"
 #include "pihyst/repro/repro.hpp"
@@ -176,9 +177,9 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   z.reserve(x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (x[i] < model.input_min || x[i] > model.input_max)
-      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + number_text(x[i]) +
-                           " V is outside the model's input range [" + number_text(model.input_min) + ", " +
-                           number_text(model.input_max) + "] (" + model_path + ")");
+      throw io::InputError(io::outside_input_range_text(input_path + " line " + std::to_string(in.lines[i]), x[i],
+                                                        model.input_min, model.input_max, "the model's input range") +
+                           " (" + model_path + ")");
     z.push_back(g.step(x[i]));
   }
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});

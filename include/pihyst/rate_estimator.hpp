@@ -61,7 +61,15 @@ class RateEstimator {
     prev_ = T(0);
     rate_ = initial_;
   }
-  // One sample of the signal; returns the new estimate. The first sample only primes it.
+  // Starts from a known previous value (a plant's output at power-up): the first update
+  // then already differences against it instead of only priming.
+  void reset(T previous) noexcept {
+    reset();
+    have_prev_ = true;
+    prev_ = previous;
+  }
+  // One sample of the signal; returns the new estimate. The first sample only primes it
+  // (unless reset(previous) gave the value before it).
   T update(T value) noexcept {
     if (!have_prev_) {
       have_prev_ = true;

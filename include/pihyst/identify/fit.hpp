@@ -33,9 +33,11 @@
 #include "pihyst/owned_model.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/identify/least_squares.hpp"
+#include "pihyst/io/input_range_text.hpp"
 #include "pihyst/model.hpp"
-#include "pihyst/play_operator.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/rate_model.hpp"
 
 namespace pihyst::identify {
 
@@ -131,8 +133,7 @@ inline std::string check_records(const std::vector<Record>& recs, const FitOptio
       if (!std::isfinite(r.x[i])) return sample_ref(r, i) + ", column x: " + number_text(r.x[i]) + " is not a finite number";
       if (!std::isfinite(r.z[i])) return sample_ref(r, i) + ", column z: " + number_text(r.z[i]) + " is not a finite number";
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        return sample_ref(r, i) + ", column x: " + number_text(r.x[i]) + " V is outside the input range [" + number_text(o.input_min) +
-               ", " + number_text(o.input_max) + "]";
+        return io::outside_input_range_text(sample_ref(r, i), r.x[i], o.input_min, o.input_max);
     }
     total += r.x.size();
   }
@@ -190,14 +191,17 @@ template <class F>
 void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std::vector<double>& velocities, F&& f,
                   const std::function<void(double)>& progress, std::size_t total, double base, double span) {
   const std::size_t n = g.r.size();
-  std::vector<double> p(n), a(g.size());
+  std::vector<double> a(g.size());
+  PlayBank<double> bank;  // H_r, eq (1), from the virgin state
+  if (bank.configure(g.r)) return;  // the layout was validated before
   std::size_t done = 0;
   for (std::size_t ri = 0; ri < recs.size(); ++ri) {
     const Record& rec = recs[ri];
     const double v = velocities.empty() ? 0.0 : velocities[ri];
-    std::fill(p.begin(), p.end(), 0.0);
+    bank.reset();
     for (std::size_t i = 0; i < rec.x.size(); ++i) {
-      for (std::size_t k = 0; k < n; ++k) p[k] = play(rec.x[i], g.r[k], p[k]);
+      bank.update(rec.x[i]);
+      const Span<const double> p = bank.state();
       std::size_t c = 0;
       for (std::size_t k = 0; k < n; ++k) a[c++] = p[k];
       if (g.rate)
@@ -260,19 +264,19 @@ inline double record_velocity(const std::vector<double>& t, const std::vector<do
   return variation / (t.back() - t.front());
 }
 
-// z predicted by a fitted model on a record's input (from the virgin state).
+// z predicted by a fitted model on a record's input (from the virgin state): the forward
+// model Gamma_v of math.md §5 (rate_model.hpp) at the record's velocity, which for a
+// rate-independent fit (no slopes) is eq (5). Non-finite values if the model is invalid.
 inline std::vector<double> predict(const FittedModel& m, const Record& rec) {
-  std::vector<double> w = m.play_weights;
-  if (!m.rate_slopes.empty())
-    for (std::size_t k = 0; k < w.size(); ++k)
-      w[k] += m.rate_slopes[k] * (std::isfinite(rec.velocity) ? rec.velocity : 0.0);
-  std::vector<double> p(w.size(), 0.0), z(rec.x.size());
-  DeadZoneSet<double> dz;
-  (void)dz.configure(m.dz_thresholds, m.dz_weights);
-  for (std::size_t i = 0; i < rec.x.size(); ++i) {
-    for (std::size_t k = 0; k < p.size(); ++k) p[k] = play(rec.x[i], m.play_thresholds[k], p[k]);
-    z[i] = dz.apply(weighted_sum<double>(w, p));
-  }
+  RateModelParams<double> p;
+  p.model = m.params();
+  p.rate_slopes = m.rate_slopes;
+  p.rate.source = RateSource::external;
+  RateDependentPiModel<double> gamma;
+  std::vector<double> z(rec.x.size(), std::numeric_limits<double>::quiet_NaN());
+  if (gamma.configure(p)) return z;
+  const double v = std::isfinite(rec.velocity) ? rec.velocity : 0.0;
+  for (std::size_t i = 0; i < rec.x.size(); ++i) z[i] = gamma.step(rec.x[i], v);
   return z;
 }
 
@@ -541,93 +545,100 @@ struct OeContext {
   double z2 = 1;
 };
 
-inline double output_error_objective(unsigned nvars, const double* xs, double* grad, void* data) {
-    auto* c = static_cast<OeContext*>(data);
-    ++c->evals;
-    std::vector<double> ph(nvars);
-    for (unsigned i = 0; i < nvars; ++i) ph[i] = xs[i] * (*c->scale)[i];
-    std::vector<double> w, ws, r, d;
-    // decode (duplicated from the lambda above to keep this a plain function pointer)
-    w.resize(c->n);
-    ws.resize(c->mz);
-    r = c->start->play_thresholds;
-    d = c->start->dz_thresholds;
-    for (std::size_t k = 0; k < c->n; ++k) w[k] = c->cum_plays ? ph[k] - (k ? ph[k - 1] : 0.0) : ph[k];
-    ws[0] = c->start->dz_weights[0];
-    for (std::size_t j = 1; j < c->mz; ++j) {
-      const double prev = j == 1 ? ws[0] : ph[c->n + j - 2];
-      ws[j] = c->cum_dz ? ph[c->n + j - 1] - prev : ph[c->n + j - 1];
-    }
-    const std::size_t o1 = c->n + c->mz - 1, o2 = o1 + c->n - 1;
-    if (c->free_r) {
-      for (std::size_t k = 1; k < c->n; ++k) r[k] = r[k - 1] + ph[o1 + k - 1];
-      for (std::size_t j = 1; j < c->mz; ++j) d[j] = d[j - 1] + ph[o2 + j - 1];
-    }
-    const std::size_t n = c->n, mz = c->mz;
-    std::vector<double> gw(n, 0.0), gws(mz, 0.0), gr(n, 0.0), gd(mz, 0.0);
-    std::vector<double> p(n), dp(n);
-    double sse = 0;
-    for (const Record& rec : *c->recs) {
-      std::fill(p.begin(), p.end(), 0.0);
-      std::fill(dp.begin(), dp.end(), 0.0);
-      for (std::size_t i = 0; i < rec.x.size(); ++i) {
-        const double x = rec.x[i];
-        double y = 0;
-        for (std::size_t k = 0; k < n; ++k) {
-          const double lo = x - r[k], hi = x + r[k];
-          if (lo >= std::min(hi, p[k])) {
-            p[k] = lo;
-            dp[k] = -1.0;
-          } else if (hi < p[k]) {
-            p[k] = hi;
-            dp[k] = 1.0;
-          }
-          y += w[k] * p[k];
-        }
-        double z = 0, dzdy = 0;
-        for (std::size_t j = 0; j < mz; ++j) {
-          const bool on = j == 0 || d[j] <= 0 || y > d[j];
-          const double sj = j == 0 || d[j] <= 0 ? y : std::max(y - d[j], 0.0);
-          z += ws[j] * sj;
-          if (on) dzdy += ws[j];
-        }
-        const double e = z - rec.z[i];
-        sse += e * e;
-        if (grad) {
-          const double g2 = 2.0 * e;
-          for (std::size_t k = 0; k < n; ++k) {
-            gw[k] += g2 * dzdy * p[k];
-            gr[k] += g2 * dzdy * w[k] * dp[k];
-          }
-          for (std::size_t j = 1; j < mz; ++j) {
-            const bool on = y > d[j];
-            gws[j] += g2 * (on ? y - d[j] : 0.0);
-            gd[j] += g2 * (on ? -ws[j] : 0.0);
-          }
-        }
-      }
-    }
-    if (grad) {
-      std::vector<double> g(nvars, 0.0);
-      for (std::size_t k = 0; k < n; ++k) g[k] = c->cum_plays ? gw[k] - (k + 1 < n ? gw[k + 1] : 0.0) : gw[k];
-      for (std::size_t j = 1; j < mz; ++j)
-        g[n + j - 1] = c->cum_dz ? gws[j] - (j + 1 < mz ? gws[j + 1] : 0.0) : gws[j];
-      if (c->free_r) {
-        double acc = 0;
-        for (std::size_t k = n; k-- > 1;) {
-          acc += gr[k];
-          g[o1 + k - 1] = acc;
-        }
-        acc = 0;
-        for (std::size_t j = mz; j-- > 1;) {
-          acc += gd[j];
-          g[o2 + j - 1] = acc;
-        }
-      }
-      for (unsigned i = 0; i < nvars; ++i) grad[i] = g[i] * (*c->scale)[i] / c->z2;
-    }
-    return sse / c->z2;
+// Decodes phi (unscaled) into w, ws, r, d:
+// phi = [plays (w or S): n][dz (ws_j or cumulative cs_j), j >= 1: mz-1][r gaps: n-1][d gaps: mz-1].
+inline void decode(const OeContext& c, const double* ph, std::vector<double>& w, std::vector<double>& ws,
+                   std::vector<double>& r, std::vector<double>& d) {
+  w.resize(c.n);
+  ws.resize(c.mz);
+  r = c.start->play_thresholds;
+  d = c.start->dz_thresholds;
+  for (std::size_t k = 0; k < c.n; ++k) w[k] = c.cum_plays ? ph[k] - (k ? ph[k - 1] : 0.0) : ph[k];
+  ws[0] = c.start->dz_weights[0];
+  for (std::size_t j = 1; j < c.mz; ++j) {
+    const double prev = j == 1 ? ws[0] : ph[c.n + j - 2];
+    ws[j] = c.cum_dz ? ph[c.n + j - 1] - prev : ph[c.n + j - 1];
   }
+  if (c.free_r) {
+    const std::size_t o1 = c.n + c.mz - 1, o2 = o1 + c.n - 1;
+    for (std::size_t k = 1; k < c.n; ++k) r[k] = r[k - 1] + ph[o1 + k - 1];
+    for (std::size_t j = 1; j < c.mz; ++j) d[j] = d[j - 1] + ph[o2 + j - 1];
+  }
+}
+
+// The sum of squared displacement errors of Gamma (eq (1), (3), (5): play() and
+// dead_zone()) over the records, with its exact gradient by forward sensitivities:
+// dp_k/dr_k is -1 on the rising branch (p = x - r), +1 on the falling one (p = x + r),
+// and carried over while the play holds.
+inline double output_error_objective(unsigned nvars, const double* xs, double* grad, void* data) {
+  auto* c = static_cast<OeContext*>(data);
+  ++c->evals;
+  std::vector<double> ph(nvars);
+  for (unsigned i = 0; i < nvars; ++i) ph[i] = xs[i] * (*c->scale)[i];
+  std::vector<double> w, ws, r, d;
+  decode(*c, ph.data(), w, ws, r, d);
+  const std::size_t n = c->n, mz = c->mz;
+  const std::size_t o1 = n + mz - 1, o2 = o1 + n - 1;
+  std::vector<double> gw(n, 0.0), gws(mz, 0.0), gr(n, 0.0), gd(mz, 0.0);
+  std::vector<double> p(n), dp(n);
+  double sse = 0;
+  for (const Record& rec : *c->recs) {
+    std::fill(p.begin(), p.end(), 0.0);
+    std::fill(dp.begin(), dp.end(), 0.0);
+    for (std::size_t i = 0; i < rec.x.size(); ++i) {
+      const double x = rec.x[i];
+      double y = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        const double next = play(x, r[k], p[k]);
+        if (next == x - r[k]) {
+          dp[k] = -1.0;
+        } else if (next != p[k]) {
+          dp[k] = 1.0;
+        }
+        p[k] = next;
+        y += w[k] * p[k];
+      }
+      double z = 0, dzdy = 0;
+      for (std::size_t j = 0; j < mz; ++j) {
+        z += ws[j] * dead_zone(y, d[j]);
+        if (j == 0 || d[j] <= 0 || y > d[j]) dzdy += ws[j];
+      }
+      const double e = z - rec.z[i];
+      sse += e * e;
+      if (grad) {
+        const double g2 = 2.0 * e;
+        for (std::size_t k = 0; k < n; ++k) {
+          gw[k] += g2 * dzdy * p[k];
+          gr[k] += g2 * dzdy * w[k] * dp[k];
+        }
+        for (std::size_t j = 1; j < mz; ++j) {
+          const bool on = y > d[j];
+          gws[j] += g2 * (on ? y - d[j] : 0.0);
+          gd[j] += g2 * (on ? -ws[j] : 0.0);
+        }
+      }
+    }
+  }
+  if (grad) {
+    std::vector<double> g(nvars, 0.0);
+    for (std::size_t k = 0; k < n; ++k) g[k] = c->cum_plays ? gw[k] - (k + 1 < n ? gw[k + 1] : 0.0) : gw[k];
+    for (std::size_t j = 1; j < mz; ++j) g[n + j - 1] = c->cum_dz ? gws[j] - (j + 1 < mz ? gws[j + 1] : 0.0) : gws[j];
+    if (c->free_r) {
+      double acc = 0;
+      for (std::size_t k = n; k-- > 1;) {
+        acc += gr[k];
+        g[o1 + k - 1] = acc;
+      }
+      acc = 0;
+      for (std::size_t j = mz; j-- > 1;) {
+        acc += gd[j];
+        g[o2 + j - 1] = acc;
+      }
+    }
+    for (unsigned i = 0; i < nvars; ++i) grad[i] = g[i] * (*c->scale)[i] / c->z2;
+  }
+  return sse / c->z2;
+}
 
 }  // namespace detail
 
@@ -691,26 +702,6 @@ inline FittedModel fit_output_error(const std::vector<Record>& recs, const FitOp
     for (double z : r.z) zz += z * z;
   ctx.z2 = std::max(zz, 1e-300);
 
-  // Decodes phi (unscaled) into w, ws, r, d.
-  auto decode = [](const detail::OeContext& c, const double* ph, std::vector<double>& w, std::vector<double>& ws,
-                   std::vector<double>& r, std::vector<double>& d) {
-    w.resize(c.n);
-    ws.resize(c.mz);
-    r = c.start->play_thresholds;
-    d = c.start->dz_thresholds;
-    for (std::size_t k = 0; k < c.n; ++k) w[k] = c.cum_plays ? ph[k] - (k ? ph[k - 1] : 0.0) : ph[k];
-    ws[0] = c.start->dz_weights[0];
-    for (std::size_t j = 1; j < c.mz; ++j) {
-      const double prev = j == 1 ? ws[0] : ph[c.n + j - 2];
-      ws[j] = c.cum_dz ? ph[c.n + j - 1] - prev : ph[c.n + j - 1];
-    }
-    if (c.free_r) {
-      const std::size_t o1 = c.n + c.mz - 1, o2 = o1 + c.n - 1;
-      for (std::size_t k = 1; k < c.n; ++k) r[k] = r[k - 1] + ph[o1 + k - 1];
-      for (std::size_t j = 1; j < c.mz; ++j) d[j] = d[j - 1] + ph[o2 + j - 1];
-    }
-  };
-
   nlopt::opt opt(nlopt::LD_SLSQP, static_cast<unsigned>(nv));
   std::vector<double> xs(nv), lbs(nv), ubs(nv);
   for (std::size_t i = 0; i < nv; ++i) {
@@ -747,7 +738,7 @@ inline FittedModel fit_output_error(const std::vector<Record>& recs, const FitOp
   }
   for (std::size_t i = 0; i < nv; ++i) phi[i] = std::min(std::max(xs[i] * scale[i], lb[i]), ub[i]);
   std::vector<double> w, ws, r, d;
-  decode(ctx, phi.data(), w, ws, r, d);
+  detail::decode(ctx, phi.data(), w, ws, r, d);
   FittedModel out = m;
   out.play_weights = w;
   out.play_thresholds = r;

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "pihyst/rate_estimator.hpp"
+#include "pihyst/rate_model.hpp"
 #include "pihyst/runtime/driver.hpp"
 
 namespace pihyst::runtime {
@@ -101,7 +103,7 @@ class SimPlant final : public IoDriver {
   double amplifier_output_v() const noexcept { return amp_v_; }
   bool amplifier_enabled() const noexcept { return amp_enabled_; }
   double true_position_um() const noexcept { return z_; }  // before the sensor
-  double filtered_velocity() const noexcept { return v_filt_; }
+  double filtered_velocity() const noexcept { return rate_.rate(); }
   std::uint64_t steps() const noexcept { return steps_; }
   // Cumulative weight sums S_k of the plant at input velocity v (V/s).
   std::vector<double> cumulative_weights_at(double v) const;
@@ -117,7 +119,6 @@ class SimPlant final : public IoDriver {
   static constexpr std::size_t history = 64;
   SimPlantConfig cfg_;
   double period_s_ = 1e-4;
-  double v_alpha_ = 1.0;  // velocity low-pass coefficient per period
   bool configured_ = false;
   bool active_ = false;
   std::uint32_t dac_max_code_ = 65535;
@@ -126,9 +127,9 @@ class SimPlant final : public IoDriver {
   bool stuck_latched_ = false;
   bool amp_enabled_ = true;
   double amp_v_ = 0.0;
-  double x_prev_ = 0.0;
-  double v_filt_ = 0.0;
-  std::vector<double> play_state_;
+  // The actuator: math.md §5's rate-dependent model on the filtered |dx/dt| of its input.
+  RateDependentPiModel<double> actuator_;
+  RateEstimator<double> rate_;
   double z_ = 0.0, z_dot_ = 0.0;
   double phi_[2][2] = {{1, 0}, {0, 1}};  // dynamics: ZOH transition over one period
   std::array<double, history> z_history_{};
