@@ -17,7 +17,7 @@
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
-#include "pihyst/io/input_range_text.hpp"
+#include "pihyst/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "plot.hpp"
 
@@ -120,7 +120,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     r.lines = t.lines;
     for (std::size_t i = 0; i < r.x.size(); ++i)
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        throw io::InputError(io::outside_input_range_text(path + " line " + std::to_string(r.lines[i]), r.x[i],
+        throw io::InputError(outside_input_range_text(path + " line " + std::to_string(r.lines[i]), r.x[i],
                                                           o.input_min, o.input_max) +
                              " (--input-min/--input-max)");
     for (double z : r.z) z_max = std::max(z_max, z);

@@ -16,7 +16,7 @@
 #include "pihyst/error_text.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/io/csv.hpp"
-#include "pihyst/io/input_range_text.hpp"
+#include "pihyst/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/io/plan.hpp"
 #include "pihyst/repro/repro.hpp"
@@ -177,7 +177,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   z.reserve(x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (x[i] < model.input_min || x[i] > model.input_max)
-      throw io::InputError(io::outside_input_range_text(input_path + " line " + std::to_string(in.lines[i]), x[i],
+      throw io::InputError(pihyst::outside_input_range_text(input_path + " line " + std::to_string(in.lines[i]), x[i],
                                                         model.input_min, model.input_max, "the model's input range") +
                            " (" + model_path + ")");
     z.push_back(g.step(x[i]));

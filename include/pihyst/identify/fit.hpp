@@ -33,7 +33,7 @@
 #include "pihyst/owned_model.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/identify/least_squares.hpp"
-#include "pihyst/io/input_range_text.hpp"
+#include "pihyst/input_range_text.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/play_operator.hpp"
@@ -133,7 +133,7 @@ inline std::string check_records(const std::vector<Record>& recs, const FitOptio
       if (!std::isfinite(r.x[i])) return sample_ref(r, i) + ", column x: " + number_text(r.x[i]) + " is not a finite number";
       if (!std::isfinite(r.z[i])) return sample_ref(r, i) + ", column z: " + number_text(r.z[i]) + " is not a finite number";
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        return io::outside_input_range_text(sample_ref(r, i), r.x[i], o.input_min, o.input_max);
+        return outside_input_range_text(sample_ref(r, i), r.x[i], o.input_min, o.input_max);
     }
     total += r.x.size();
   }

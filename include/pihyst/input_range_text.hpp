@@ -6,7 +6,7 @@
 
 #include "pihyst/number_text.hpp"
 
-namespace pihyst::io {
+namespace pihyst {
 
 // "<where>, column x: <x> V is outside <range> [<lo>, <hi>]", e.g.
 // "d.csv line 3, column x: 12 V is outside the input range [0, 10]".
@@ -16,4 +16,4 @@ inline std::string outside_input_range_text(const std::string& where, double x, 
          number_text(hi) + "]";
 }
 
-}  // namespace pihyst::io
+}  // namespace pihyst
