@@ -56,6 +56,15 @@ endif()
 # Warnings for our own compiled code (not pushed onto consumers of the INTERFACE target).
 set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
 
+# --- pihyst::trajectory_tools: off-line helpers for whole trajectories (standard library
+# only). The tools link it, and so do the core tests, also in cross builds without the runtime.
+if(PIHYST_BUILD_APPS OR PIHYST_BUILD_TESTS)
+  add_library(pihyst_trajectory_tools STATIC src/trajectory_tools.cpp)
+  add_library(pihyst::trajectory_tools ALIAS pihyst_trajectory_tools)
+  target_link_libraries(pihyst_trajectory_tools PUBLIC pihyst_core)
+  target_compile_options(pihyst_trajectory_tools PRIVATE ${PIHYST_WARNINGS})
+endif()
+
 if(PIHYST_BUILD_APPS)
   add_subdirectory(src)
   add_subdirectory(apps)

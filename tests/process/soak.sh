@@ -6,11 +6,11 @@
 # memory 2 s after start and just before the end. Fails on any lost trace sample at the
 # default ring size, on resident-memory growth beyond 64 KiB (16 pages of allocator
 # slack), or if ffctl does not exit cleanly on SIGTERM.
-# usage: tests/soak.sh MINUTES [BUILD_DIR]
+# usage: tests/process/soak.sh MINUTES [BUILD_DIR]
 set -euo pipefail
-MINUTES=${1:?usage: tests/soak.sh MINUTES [BUILD_DIR]}
+MINUTES=${1:?usage: tests/process/soak.sh MINUTES [BUILD_DIR]}
 BUILD=${2:-build}
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 if [ -z "${PIHYST_SOAK_IN_NETNS:-}" ]; then
   exec unshare -rn env PIHYST_SOAK_IN_NETNS=1 "$0" "$@"
 fi

@@ -1,0 +1,42 @@
+# Tests that run the programs as processes: the pihyst CLI, ffctl (LCM inside a private
+# network namespace), ffctl against ffcan-sim, the bad-input table, and a consumer project
+# built against the installed package. soak.sh is the long run by hand.
+pihyst_add_test(NAME test_cli SOURCES test_cli.cpp LIBS nlohmann_json::nlohmann_json
+  PROGRAMS pihyst_cli DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
+pihyst_add_test(NAME test_cli_identify SOURCES test_cli_identify.cpp
+  LIBS pihyst_runtime pihyst::identify nlohmann_json::nlohmann_json
+  PROGRAMS pihyst_cli DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
+
+if(TARGET pihyst_lcm)
+  set(PIHYST_VENV_PYTHON "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH
+      "Python with LCM's Python package (scripts/setup.sh creates .venv)")
+  # Subscribes to ffctl's trace and status channels and prints what it received.
+  add_executable(lcm_trace_listener lcm_trace_listener.cpp)
+  target_link_libraries(lcm_trace_listener PRIVATE pihyst_lcm)
+  target_compile_options(lcm_trace_listener PRIVATE ${PIHYST_WARNINGS})
+endif()
+pihyst_add_test(NAME test_ffctl SOURCES test_ffctl.cpp
+  LIBS pihyst_runtime pihyst_lcm nlohmann_json::nlohmann_json PROGRAMS ffctl lcm_trace_listener
+  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_LISTENER="$<TARGET_FILE:lcm_trace_listener>"
+              PIHYST_VENV_PYTHON="${PIHYST_VENV_PYTHON}" PIHYST_LCM_PY_DIR="${PROJECT_BINARY_DIR}/lcm_gen/python")
+# Issue 7's bad-input table: both programs as processes on malformed input.
+pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
+  LIBS pihyst_lcm nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
+  DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
+# ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
+pihyst_add_test(NAME test_ffcan_sim SOURCES test_ffcan_sim.cpp
+  LIBS nlohmann_json::nlohmann_json PROGRAMS ffctl ffcan-sim
+  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")
+
+# A consumer project builds against the installed package (find_package(pihyst CONFIG)).
+if(PIHYST_INSTALL)
+  add_test(NAME Package.ConsumerBuildsAgainstInstall
+    COMMAND ${CMAKE_COMMAND}
+      -DPIHYST_BINARY_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-test
+      -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+  set_tests_properties(Package.ConsumerBuildsAgainstInstall PROPERTIES LABELS process)
+endif()

@@ -1,0 +1,15 @@
+# Loaders, the simulated plant, trajectories, the loop and its ring, histogram, ffctl
+# configuration, LCM commands, and CAN (the protocol codec is header only, so it is also
+# cross-built; the SocketCAN driver runs over socketpair(AF_UNIX, SOCK_SEQPACKET)).
+pihyst_add_test(NAME test_can_protocol SOURCES test_can_protocol.cpp)
+pihyst_add_test(NAME test_model_file SOURCES test_model_file.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_model_file_rate SOURCES test_model_file_rate.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_csv SOURCES test_csv.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_sim_plant SOURCES test_sim_plant.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_spsc_ring SOURCES test_spsc_ring.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_trajectory SOURCES test_trajectory.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_loop SOURCES test_loop.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_ffctl_config SOURCES test_ffctl_config.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_lcm_command SOURCES test_lcm_command.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_histogram SOURCES test_histogram.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_can_driver SOURCES test_can_driver.cpp LIBS pihyst_runtime)
