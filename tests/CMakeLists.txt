@@ -18,7 +18,7 @@ if(PIHYST_BUILD_APPS)
 endif()
 
 # pihyst_add_test(NAME <executable> SOURCES <file>... [LIBS <target>...]
-#                 [PROGRAMS <target>...] [DEFINITIONS <name=value>...] [LABELS <label>...])
+#                 [PROGRAMS <target>...] [DEFINITIONS <name=value>...] [LABELS <label>])
 # One GoogleTest executable linked with pihyst::core, GTest::gtest_main and LIBS, its cases
 # discovered into ctest and labelled with the folder's layer (core, identify, runtime,
 # process) plus LABELS. PROGRAMS are the executables the test runs as processes (built
@@ -36,7 +36,6 @@ function(pihyst_add_test)
       return()
     endif()
   endforeach()
-  get_filename_component(layer ${CMAKE_CURRENT_SOURCE_DIR} NAME)
   add_executable(${T_NAME} ${T_SOURCES})
   target_link_libraries(${T_NAME} PRIVATE pihyst::core GTest::gtest_main ${T_LIBS})
   target_compile_options(${T_NAME} PRIVATE ${PIHYST_WARNINGS})
@@ -45,22 +44,23 @@ function(pihyst_add_test)
   if(T_PROGRAMS)
     add_dependencies(${T_NAME} ${T_PROGRAMS})
   endif()
-  # The label list goes through gtest's discovery script, hence the escaped separator.
-  list(JOIN T_LABELS "\\;" labels)
-  if(labels)
-    set(labels "${layer}\\;${labels}")
+  if(T_LABELS)
+    list(LENGTH T_LABELS n)
+    if(n GREATER 1)  # gtest discovery splits a list-valued property into separate arguments
+      message(FATAL_ERROR "pihyst_add_test(${T_NAME}): one LABELS value (besides the folder's layer)")
+    endif()
+    gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
   else()
-    set(labels "${layer}")
+    gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 60)
   endif()
-  gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${labels}")
 endfunction()
 set(PIHYST_TEST_SUPPORT_DIR ${CMAKE_CURRENT_SOURCE_DIR}/support)
 
-add_subdirectory(core)
-add_subdirectory(identify)
-add_subdirectory(runtime)
-add_subdirectory(process)
-add_subdirectory(embedded)
+# Every test is labelled with its folder: ctest -L core, -L process, ...
+foreach(layer core identify runtime process embedded)
+  add_subdirectory(${layer})
+  set_property(DIRECTORY ${layer} PROPERTY LABELS ${layer})
+endforeach()
 
 get_property(left_out GLOBAL PROPERTY PIHYST_TESTS_LEFT_OUT)
 if(left_out)

@@ -38,5 +38,4 @@ if(PIHYST_INSTALL)
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
-  set_tests_properties(Package.ConsumerBuildsAgainstInstall PROPERTIES LABELS process)
 endif()
