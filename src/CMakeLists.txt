@@ -1,6 +1,7 @@
 find_package(tomlplusplus REQUIRED)
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
 # Debian's LCM 1.3.1 ships pkg-config only (and needs libglib2.0-dev).
 pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
 find_program(LCM_GEN lcm-gen REQUIRED)
@@ -50,10 +51,10 @@ add_custom_command(
 add_library(pihyst_runtime STATIC
   atomic_file.cpp model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
   sim_plant.cpp can_socket.cpp can_driver.cpp trajectory.cpp rt_compensator.cpp loop.cpp
-  lcm_publisher.cpp ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
+  lcm_publisher.cpp ffctl_config.cpp ffctl.cpp stats_json.cpp ${PIHYST_EMBED_HPP})
 add_library(pihyst::runtime ALIAS pihyst_runtime)
 target_include_directories(pihyst_runtime PRIVATE ${PROJECT_BINARY_DIR}/embedded)
-target_link_libraries(pihyst_runtime PUBLIC pihyst::core Threads::Threads pihyst_lcm
+target_link_libraries(pihyst_runtime PUBLIC pihyst::core Threads::Threads pihyst_lcm nlohmann_json::nlohmann_json
                       PRIVATE tomlplusplus::tomlplusplus)
 target_compile_options(pihyst_runtime PRIVATE ${PIHYST_WARNINGS})
 

@@ -13,12 +13,13 @@
 
 #include "pihyst/runtime/can_socket.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 [[noreturn]] void bad(const std::string& field, const std::string& value, const std::string& why) {
-  throw DriverError("backend.can." + field + " = " + value + ": " + why);
+  throw ConfigError("backend.can." + field, value, why);
 }
 
 std::int64_t clock_ns(clockid_t c) noexcept {
@@ -44,12 +45,36 @@ const char* can_fault_name(CanFault f) noexcept {
   return "unknown";
 }
 
+std::vector<std::pair<std::string, std::uint64_t>> can_counter_list(const CanCounters& c) {
+  return {{"frames_rx", c.frames_rx},
+          {"samples_accepted", c.samples_accepted},
+          {"samples_used", c.samples_used},
+          {"superseded", c.superseded},
+          {"bursts", c.bursts},
+          {"seq_gaps", c.seq_gaps},
+          {"samples_lost", c.samples_lost},
+          {"duplicates", c.duplicates},
+          {"stale", c.stale},
+          {"malformed", c.malformed},
+          {"heartbeats", c.heartbeats},
+          {"fault_frames", c.fault_frames},
+          {"error_frames", c.error_frames},
+          {"no_data_reads", c.no_data_reads},
+          {"readback_mismatches", c.readback_mismatches},
+          {"lagging_samples", c.lagging_samples},
+          {"setpoints_sent", c.setpoints_sent},
+          {"tx_eagain", c.tx_eagain},
+          {"disable_retries", c.disable_retries},
+          {"nonfinite_commands", c.nonfinite_commands},
+          {"tx_errors", c.tx_errors}};
+}
+
 void CanDriverConfig::validate() const {
   (void)parse_transport(transport);
   if (id_base > can::kMaxIdBase) {
     char b[16];
     std::snprintf(b, sizeof b, "0x%X", id_base);
-    bad("id_base", b, "must be at most 0x7FC: base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
+    bad("id_base", b, "must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
   }
   if (!(std::isfinite(timeout_s) && timeout_s >= 0 && timeout_s <= 1.0))
     bad("timeout_s", number_text(timeout_s), "must be a number in [0, 1] s (and less than half the loop period)");
@@ -82,7 +107,8 @@ CanDriver::~CanDriver() {
 void CanDriver::configure(double period_s) {
   if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("can driver: period must be > 0, got " + number_text(period_s));
   if (!(cfg_.timeout_s < period_s / 2))
-    bad("timeout_s", number_text(cfg_.timeout_s), "must be less than half the loop period (" + number_text(period_s / 2) + " s)");
+    throw DriverError("backend.can.timeout_s = " + number_text(cfg_.timeout_s) + ": must be less than half the loop period (" +
+                      number_text(period_s / 2) + " s)");
   timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.timeout_s * 1e9));
   hb_timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.heartbeat_timeout_s * 1e9));
   if (fd_ < 0 && own_transport_) {

@@ -16,6 +16,8 @@
 #include <vector>
 #include <thread>
 
+#include "pihyst/runtime/config_error.hpp"
+
 namespace pihyst::runtime {
 namespace {
 
@@ -43,7 +45,7 @@ sockaddr_un unix_address(const std::string& path) {
 
 TransportSpec parse_transport(const std::string& text, const std::string& field) {
   TransportSpec s;
-  auto bad = [&](const std::string& why) { throw DriverError(field + " = \"" + text + "\": " + why); };
+  auto bad = [&](const std::string& why) { throw ConfigError(field, "\"" + text + "\"", why); };
   if (text.rfind("can:", 0) == 0) {
     s.kind = TransportKind::can;
     s.name = text.substr(4);

@@ -1,5 +1,9 @@
 #include "pihyst/runtime/ffctl.hpp"
 
+#include "pihyst/io/preview_json.hpp"
+#include "pihyst/runtime/stats_json.hpp"
+
+#include <algorithm>
 #include <chrono>
 #include <utility>
 
@@ -55,14 +59,9 @@ FfctlSummary FfctlRunner::finish() {
     drain_.join();
   }
   finished_ = true;
-  const LoopStats st = loop_->stats();
   FfctlSummary s;
-  s.samples = st.samples;
-  s.tracking_samples = st.tracking_samples;
-  s.overruns = st.overruns;
-  s.skipped_periods = st.skipped_periods;
-  s.rmse_um = st.rmse_um;
-  s.max_error_um = st.max_error_um;
+  s.loop = loop_->stats();
+  if (pub_) s.loop.trace_dropped += pub_->publish_failures();
   s.latency_p50_us = loop_->latency().percentile_us(0.5);
   s.latency_p99_us = loop_->latency().percentile_us(0.99);
   s.latency_p999_us = loop_->latency().percentile_us(0.999);
@@ -71,44 +70,59 @@ FfctlSummary FfctlRunner::finish() {
   s.compute_p99_us = loop_->compute_time().percentile_us(0.99);
   s.compute_max_us = loop_->compute_time().max_us();
   s.trace_published = pub_ ? pub_->published() : 0;
-  s.trace_dropped = st.trace_dropped + (pub_ ? pub_->publish_failures() : 0);
-  s.faults = st.faults;
-  for (std::size_t i = 0; i < st.fault_events.size() && i < st.faults; ++i) s.fault_events.push_back(st.fault_events[i]);
-  s.slew_limited = st.slew_limited;
-  s.clamped = st.clamped;
-  s.weights_held = st.weights_held;
   s.commands_accepted = pub_ ? pub_->commands_accepted() : 0;
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
-  s.final_state = loop_state_name(st.final_state);
-  s.period_s = loop_->period_s();
-  s.method = method_name(cfg_.method);
+  s.method = cfg_.method;
   s.preview = comp_->preview_status();
   if (const auto* can = dynamic_cast<const CanDriver*>(driver_.get())) {
-    const CanCounters& c = can->counters();
     s.driver_fault = can_fault_name(can->fault());
-    s.driver_counters = {{"frames_rx", c.frames_rx},
-                         {"samples_accepted", c.samples_accepted},
-                         {"samples_used", c.samples_used},
-                         {"superseded", c.superseded},
-                         {"bursts", c.bursts},
-                         {"seq_gaps", c.seq_gaps},
-                         {"samples_lost", c.samples_lost},
-                         {"duplicates", c.duplicates},
-                         {"stale", c.stale},
-                         {"malformed", c.malformed},
-                         {"heartbeats", c.heartbeats},
-                         {"fault_frames", c.fault_frames},
-                         {"error_frames", c.error_frames},
-                         {"no_data_reads", c.no_data_reads},
-                         {"readback_mismatches", c.readback_mismatches},
-                         {"lagging_samples", c.lagging_samples},
-                         {"setpoints_sent", c.setpoints_sent},
-                         {"tx_eagain", c.tx_eagain},
-                         {"disable_retries", c.disable_retries},
-                         {"nonfinite_commands", c.nonfinite_commands},
-                         {"tx_errors", c.tx_errors}};
+    s.driver_counters = can_counter_list(can->counters());
   }
   return s;
+}
+
+nlohmann::json summary_json(const FfctlSummary& s) {
+  nlohmann::json j = loop_stats_json(s.loop);
+  j["latency_us"] = {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}};
+  j["compute_us"] = {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}};
+  j["trace_published"] = s.trace_published;
+  j["commands_accepted"] = s.commands_accepted;
+  j["commands_rejected"] = s.commands_rejected;
+  j["method"] = method_name(s.method);
+  if (s.method == Method::preview) j["preview"] = io::preview_json(s.preview);
+  if (!s.driver_counters.empty()) {
+    nlohmann::json d = {{"fault", s.driver_fault}};
+    for (const auto& [k, v] : s.driver_counters) d[k] = v;
+    j["driver"] = d;
+  }
+  return j;
+}
+
+namespace {
+
+void key_paths(const nlohmann::json& j, const std::string& prefix, std::vector<std::string>& out) {
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) key_paths(v, prefix.empty() ? k : prefix + "." + k, out);
+  } else if (j.is_array() && !j.empty() && j.front().is_object()) {
+    key_paths(j.front(), prefix + "[]", out);
+  } else {
+    out.push_back(prefix);
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> summary_keys() {
+  // A summary with every optional part present: a fault event, the preview counters
+  // and the CAN driver's counters.
+  FfctlSummary s;
+  s.loop.faults = 1;
+  s.method = Method::preview;
+  s.driver_counters = can_counter_list(CanCounters{});
+  std::vector<std::string> keys;
+  key_paths(summary_json(s), "", keys);
+  std::sort(keys.begin(), keys.end());
+  return keys;
 }
 
 }  // namespace pihyst::runtime

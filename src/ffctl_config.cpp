@@ -4,12 +4,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <initializer_list>
 #include <sstream>
+#include <type_traits>
+#include <utility>
 
 #include <toml++/toml.h>
 
 #include "pihyst_embedded_configs.hpp"
+#include "pihyst/io/method_text.hpp"
 #include "pihyst/number_text.hpp"
 #include "toml_text.hpp"
 
@@ -42,66 +44,38 @@ const char* type_name(const toml::node& n) {
   throw io::InputError(where(c, n) + ": " + field + " = " + show(n) + ": " + why);
 }
 
-void refuse_unknown(const Ctx& c, const toml::table& t, const std::string& prefix,
-                    std::initializer_list<std::string_view> allowed) {
-  io::toml_text::refuse_unknown_keys(t, c.source, prefix, allowed);
-}
+// ---- Readers: one TOML value into one C++ field, refusing the wrong type ----------------
 
-const toml::table* table(const Ctx& c, const toml::table& root, const char* key, const std::string& field) {
-  const toml::node* n = root.get(key);
-  if (!n) return nullptr;
-  if (!n->is_table()) fail(c, *n, field, "expected a table [" + field + "]");
-  return n->as_table();
-}
-
-bool get_number(const Ctx& c, const toml::table& t, const std::string& sec, const char* key, double& out) {
-  const toml::node* n = t.get(key);
-  if (!n) return false;
-  const std::string field = sec + "." + key;
-  if (auto v = n->value_exact<double>()) out = *v;
-  else if (auto i = n->value_exact<int64_t>()) out = static_cast<double>(*i);
-  else fail(c, *n, field, std::string("expected a number, got ") + type_name(*n));
-  if (!std::isfinite(out)) fail(c, *n, field, "must be a finite number");
-  return true;
+void read_number(const Ctx& c, const toml::node& n, const std::string& field, double& out) {
+  if (auto v = n.value_exact<double>()) out = *v;
+  else if (auto i = n.value_exact<int64_t>()) out = static_cast<double>(*i);
+  else fail(c, n, field, std::string("expected a number, got ") + type_name(n));
+  if (!std::isfinite(out)) fail(c, n, field, "must be a finite number");
 }
 
 template <class I>
-bool get_int(const Ctx& c, const toml::table& t, const std::string& sec, const char* key, I& out, long long lo,
-             long long hi) {
-  const toml::node* n = t.get(key);
-  if (!n) return false;
-  const std::string field = sec + "." + key;
-  auto i = n->value_exact<int64_t>();
-  if (!i) fail(c, *n, field, std::string("expected an integer, got ") + type_name(*n));
-  if (*i < lo || *i > hi) fail(c, *n, field, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+void read_int(const Ctx& c, const toml::node& n, const std::string& field, I& out, long long lo, long long hi) {
+  auto i = n.value_exact<int64_t>();
+  if (!i) fail(c, n, field, std::string("expected an integer, got ") + type_name(n));
+  if (*i < lo || *i > hi) fail(c, n, field, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
   out = static_cast<I>(*i);
-  return true;
 }
 
-bool get_bool(const Ctx& c, const toml::table& t, const std::string& sec, const char* key, bool& out) {
-  const toml::node* n = t.get(key);
-  if (!n) return false;
-  auto b = n->value_exact<bool>();
-  if (!b) fail(c, *n, sec + "." + key, std::string("expected true or false, got ") + type_name(*n));
+void read_bool(const Ctx& c, const toml::node& n, const std::string& field, bool& out) {
+  auto b = n.value_exact<bool>();
+  if (!b) fail(c, n, field, std::string("expected true or false, got ") + type_name(n));
   out = *b;
-  return true;
 }
 
-bool get_string(const Ctx& c, const toml::table& t, const std::string& sec, const char* key, std::string& out) {
-  const toml::node* n = t.get(key);
-  if (!n) return false;
-  auto s = n->value_exact<std::string>();
-  if (!s) fail(c, *n, sec + "." + key, std::string("expected a string, got ") + type_name(*n));
+void read_string(const Ctx& c, const toml::node& n, const std::string& field, std::string& out) {
+  auto s = n.value_exact<std::string>();
+  if (!s) fail(c, n, field, std::string("expected a string, got ") + type_name(n));
   out = *s;
-  return true;
 }
 
-bool get_numbers(const Ctx& c, const toml::table& t, const std::string& sec, const char* key, std::vector<double>& out) {
-  const toml::node* n = t.get(key);
-  if (!n) return false;
-  const std::string field = sec + "." + key;
-  const toml::array* a = n->as_array();
-  if (!a) fail(c, *n, field, std::string("expected an array of numbers, got ") + type_name(*n));
+void read_numbers(const Ctx& c, const toml::node& n, const std::string& field, std::vector<double>& out) {
+  const toml::array* a = n.as_array();
+  if (!a) fail(c, n, field, std::string("expected an array of numbers, got ") + type_name(n));
   out.clear();
   for (std::size_t i = 0; i < a->size(); ++i) {
     const toml::node& e = (*a)[i];
@@ -112,19 +86,281 @@ bool get_numbers(const Ctx& c, const toml::table& t, const std::string& sec, con
     if (!std::isfinite(v)) fail(c, e, field + "[" + std::to_string(i) + "]", "must be a finite number");
     out.push_back(v);
   }
-  return true;
 }
 
-// Runs a validator that throws std::invalid_argument / DriverError and re-throws as
-// InputError with the file name (and the section's line).
+// Keys whose text names one of a few choices.
+void read_method(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string m;
+  read_string(c, n, field, m);
+  const auto method = io::parse_method(m);
+  if (!method) fail(c, n, field, "must be " + io::method_choices_text());
+  cfg.method = *method;
+}
+
+void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  read_string(c, n, field, cfg.backend);
+  if (cfg.backend != "sim" && cfg.backend != "can")
+    fail(c, n, field, "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+}
+
+void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string policy;
+  read_string(c, n, field, policy);
+  if (policy == "catch-up" || policy == "catch_up") cfg.loop.overrun_policy = OverrunPolicy::catch_up;
+  else if (policy == "skip") cfg.loop.overrun_policy = OverrunPolicy::skip;
+  else fail(c, n, field, "must be \"catch-up\" or \"skip\"");
+}
+
+void read_fault_kind(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string k;
+  read_string(c, n, field, k);
+  for (FaultKind fk : {FaultKind::none, FaultKind::sensor_dropout, FaultKind::nan_reading, FaultKind::stuck_dac,
+                       FaultKind::late_samples, FaultKind::driver_error})
+    if (k == fault_kind_name(fk)) {
+      cfg.sim.fault.kind = fk;
+      return;
+    }
+  fail(c, n, field,
+       "must be \"none\", \"sensor_dropout\", \"nan_reading\", \"stuck_dac\", \"late_samples\" or \"driver_error\"");
+}
+
+// ---- The key table: every key of the file, once --------------------------------------
+// The parser refuses what the table does not list and reads what it lists, in its
+// order; config_keys() prints it. A plain key names its field by a path of member
+// pointers, and its value type follows from the field's C++ type.
+
+using Reader = void (*)(const Ctx&, const toml::node&, const std::string& field, FfctlConfig&);
+
+struct Key {
+  std::string_view section;  // "" (top level), "backend.sim", ...
+  std::string_view name;
+  ConfigKey::Type type;
+  std::string_view when;  // trajectory keys: the trajectory.kind they belong to
+  long long lo = 0, hi = 0;  // integers
+  Reader read = nullptr;     // nullptr: a section (a table), or read by the parser itself
+};
+
+template <auto M, auto... Rest, class T>
+auto& member(T& obj) {
+  if constexpr (sizeof...(Rest) == 0) return obj.*M;
+  else return member<Rest...>(obj.*M);
+}
+
+template <auto... Path>
+void read_field(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg, long long lo, long long hi) {
+  auto& f = member<Path...>(cfg);
+  using F = std::decay_t<decltype(f)>;
+  if constexpr (std::is_same_v<F, double>) read_number(c, n, field, f);
+  else if constexpr (std::is_same_v<F, bool>) read_bool(c, n, field, f);
+  else if constexpr (std::is_same_v<F, std::string>) read_string(c, n, field, f);
+  else if constexpr (std::is_same_v<F, std::vector<double>>) read_numbers(c, n, field, f);
+  else {
+    static_assert(std::is_integral_v<F>, "a configuration field is a number, boolean, string or array of numbers");
+    read_int(c, n, field, f, lo, hi);
+  }
+}
+
 template <class F>
-void checked(const Ctx& c, const toml::node* n, F&& f) {
+constexpr ConfigKey::Type type_of() {
+  if constexpr (std::is_same_v<F, double>) return ConfigKey::Type::number;
+  else if constexpr (std::is_same_v<F, bool>) return ConfigKey::Type::boolean;
+  else if constexpr (std::is_same_v<F, std::string>) return ConfigKey::Type::string;
+  else if constexpr (std::is_same_v<F, std::vector<double>>) return ConfigKey::Type::numbers;
+  else return ConfigKey::Type::integer;
+}
+
+// A plain key: a number, boolean, string or array of numbers.
+template <auto... Path>
+constexpr Key field(std::string_view section, std::string_view name, std::string_view when = {}) {
+  using F = std::decay_t<decltype(member<Path...>(std::declval<FfctlConfig&>()))>;
+  static_assert(!std::is_integral_v<F> || std::is_same_v<F, bool>, "an integer key needs its range: integer<>()");
+  return {section, name, type_of<F>(), when, 0, 0,
+          [](const Ctx& c, const toml::node& n, const std::string& f, FfctlConfig& cfg) { read_field<Path...>(c, n, f, cfg, 0, 0); }};
+}
+
+// An integer key in [Lo, Hi].
+template <long long Lo, long long Hi, auto... Path>
+constexpr Key integer(std::string_view section, std::string_view name, std::string_view when = {}) {
+  return {section, name, ConfigKey::Type::integer, when, Lo, Hi,
+          [](const Ctx& c, const toml::node& n, const std::string& f, FfctlConfig& cfg) { read_field<Path...>(c, n, f, cfg, Lo, Hi); }};
+}
+
+constexpr Key section(std::string_view parent, std::string_view name) { return {parent, name, ConfigKey::Type::table, {}}; }
+constexpr Key choice(std::string_view sec, std::string_view name, Reader read) {
+  return {sec, name, ConfigKey::Type::string, {}, 0, 0, read};
+}
+
+using C = FfctlConfig;
+using Sim = SimPlantConfig;
+using Can = CanDriverConfig;
+using Traj = TrajectorySpec;
+using Loop = LoopConfig;
+using Safety = SafetyConfig;
+using Lcm = LcmConfig;
+constexpr long long kSeedMax = 1ll << 62;
+
+const Key kKeys[] = {
+    section("", "model"),
+    section("", "compensator"),
+    section("", "backend"),
+    section("", "trajectory"),
+    section("", "loop"),
+    section("", "lcm"),
+    section("", "safety"),
+
+    field<&C::model_path>("model", "file"),  // resolved and loaded by the parser
+
+    choice("compensator", "method", read_method),
+    field<&C::allow_ill_conditioned>("compensator", "allow_ill_conditioned"),
+
+    choice("backend", "kind", read_backend_kind),
+    section("backend", "sim"),
+    section("backend", "can"),
+
+    field<&C::can, &Can::transport>("backend.can", "transport"),
+    field<&C::can, &Can::fd>("backend.can", "fd"),
+    integer<0, 0x1FFFFFFF, &C::can, &Can::id_base>("backend.can", "id_base"),
+    field<&C::can, &Can::timeout_s>("backend.can", "timeout_s"),
+    field<&C::can, &Can::heartbeat_timeout_s>("backend.can", "heartbeat_timeout_s"),
+    field<&C::can, &Can::connect_timeout_s>("backend.can", "connect_timeout_s"),
+    field<&C::can, &Can::dac_min_v>("backend.can", "dac_min_v"),
+    field<&C::can, &Can::dac_max_v>("backend.can", "dac_max_v"),
+
+    integer<0, kSeedMax, &C::sim, &Sim::seed>("backend.sim", "seed"),
+    integer<2, 24, &C::sim, &Sim::dac_bits>("backend.sim", "dac_bits"),
+    field<&C::sim, &Sim::dac_min_v>("backend.sim", "dac_min_v"),
+    field<&C::sim, &Sim::dac_max_v>("backend.sim", "dac_max_v"),
+    field<&C::sim, &Sim::amplifier_gain>("backend.sim", "amplifier_gain"),
+    field<&C::sim, &Sim::amplifier_min_v>("backend.sim", "amplifier_min_v"),
+    field<&C::sim, &Sim::amplifier_max_v>("backend.sim", "amplifier_max_v"),
+    field<&C::sim, &Sim::play_thresholds>("backend.sim", "play_thresholds"),
+    field<&C::sim, &Sim::weight_alpha>("backend.sim", "weight_alpha"),
+    field<&C::sim, &Sim::weight_beta>("backend.sim", "weight_beta"),
+    field<&C::sim, &Sim::dz_thresholds>("backend.sim", "dz_thresholds"),
+    field<&C::sim, &Sim::dz_weights>("backend.sim", "dz_weights"),
+    field<&C::sim, &Sim::velocity_filter_s>("backend.sim", "velocity_filter_s"),
+    field<&C::sim, &Sim::dynamics>("backend.sim", "dynamics"),
+    field<&C::sim, &Sim::natural_frequency_hz>("backend.sim", "natural_frequency_hz"),
+    field<&C::sim, &Sim::damping_ratio>("backend.sim", "damping_ratio"),
+    field<&C::sim, &Sim::sensor_resolution_um>("backend.sim", "sensor_resolution_um"),
+    field<&C::sim, &Sim::sensor_noise_um>("backend.sim", "sensor_noise_um"),
+    integer<2, 24, &C::sim, &Sim::adc_bits>("backend.sim", "adc_bits"),
+    field<&C::sim, &Sim::sensor_min_um>("backend.sim", "sensor_min_um"),
+    field<&C::sim, &Sim::sensor_max_um>("backend.sim", "sensor_max_um"),
+    section("backend.sim", "fault"),
+
+    choice("backend.sim.fault", "kind", read_fault_kind),
+    field<&C::sim, &Sim::fault, &FaultInjection::start_s>("backend.sim.fault", "start_s"),
+    field<&C::sim, &Sim::fault, &FaultInjection::duration_s>("backend.sim.fault", "duration_s"),
+    field<&C::sim, &Sim::fault, &FaultInjection::period_s>("backend.sim.fault", "period_s"),
+    field<&C::sim, &Sim::fault, &FaultInjection::late_by_s>("backend.sim.fault", "late_by_s"),
+
+    // trajectory.kind is read first: it decides which of the others the section may have.
+    {"trajectory", "kind", ConfigKey::Type::string, {}},
+    field<&C::trajectory, &Traj::triangle, &TriangleSpec::frequency_hz>("trajectory", "frequency_hz", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_min_um>("trajectory", "z_min_um", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_max_um>("trajectory", "z_max_um", "triangle"),
+    integer<0, kSeedMax, &C::trajectory, &Traj::ramps, &RampsSpec::seed>("trajectory", "seed", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &RampsSpec::z_min_um>("trajectory", "z_min_um", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &RampsSpec::z_max_um>("trajectory", "z_max_um", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &RampsSpec::velocity_min_um_s>("trajectory", "velocity_min_um_s", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &RampsSpec::velocity_max_um_s>("trajectory", "velocity_max_um_s", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &RampsSpec::min_swing_um>("trajectory", "min_swing_um", "ramps"),
+    field<&C::trajectory, &Traj::sines, &SinesSpec::offset_um>("trajectory", "offset_um", "sines"),
+    field<&C::trajectory, &Traj::sines, &SinesSpec::amplitudes_um>("trajectory", "amplitudes_um", "sines"),
+    field<&C::trajectory, &Traj::sines, &SinesSpec::frequencies_hz>("trajectory", "frequencies_hz", "sines"),
+    field<&C::trajectory, &Traj::sines, &SinesSpec::phases_rad>("trajectory", "phases_rad", "sines"),
+    field<&C::trajectory, &Traj::csv, &CsvSpec::file>("trajectory", "file", "csv"),
+    field<&C::trajectory, &Traj::csv, &CsvSpec::repeat>("trajectory", "repeat", "csv"),
+
+    field<&C::loop, &Loop::rate_hz>("loop", "rate_hz"),
+    choice("loop", "overrun_policy", read_overrun_policy),
+    field<&C::loop, &Loop::realtime>("loop", "realtime"),
+    integer<1, 99, &C::loop, &Loop::priority>("loop", "priority"),
+    field<&C::loop, &Loop::lock_memory>("loop", "lock_memory"),
+    integer<-1, 1023, &C::loop, &Loop::cpu>("loop", "cpu"),
+    field<&C::loop, &Loop::start_armed>("loop", "start_armed"),
+
+    field<&C::loop, &Loop::safety, &Safety::safe_output_v>("safety", "safe_output_v"),
+    field<&C::loop, &Loop::safety, &Safety::output_min_v>("safety", "output_min_v"),
+    field<&C::loop, &Loop::safety, &Safety::output_max_v>("safety", "output_max_v"),
+    field<&C::loop, &Loop::safety, &Safety::slew_rate_v_per_s>("safety", "slew_rate_v_per_s"),
+    field<&C::loop, &Loop::safety, &Safety::ramp_rate_v_per_s>("safety", "ramp_rate_v_per_s"),
+    field<&C::loop, &Loop::safety, &Safety::sensor_timeout_s>("safety", "sensor_timeout_s"),
+
+    field<&C::lcm, &Lcm::enabled>("lcm", "enabled"),
+    field<&C::lcm, &Lcm::url>("lcm", "url"),
+    field<&C::lcm, &Lcm::log_file>("lcm", "log_file"),
+    field<&C::lcm, &Lcm::trace_channel>("lcm", "trace_channel"),
+    field<&C::lcm, &Lcm::status_channel>("lcm", "status_channel"),
+    field<&C::lcm, &Lcm::command_channel>("lcm", "command_channel"),
+    field<&C::lcm, &Lcm::commands>("lcm", "commands"),
+    integer<1, 10000, &C::lcm, &Lcm::batch_size>("lcm", "batch_size"),
+    integer<1024, 1 << 24, &C::loop, &Loop::ring_capacity>("lcm", "ring_capacity"),
+    field<&C::lcm, &Lcm::status_period_s>("lcm", "status_period_s"),
+};
+
+std::string full_name(std::string_view section, std::string_view key) {
+  return section.empty() ? std::string(key) : std::string(section) + "." + std::string(key);
+}
+
+bool belongs(const Key& k, std::string_view sec, std::string_view when) {
+  return k.section == sec && (k.when.empty() || k.when == when);
+}
+
+// Refuses a key the table does not list for this section (and trajectory kind).
+void refuse_unknown(const Ctx& c, const toml::table& t, std::string_view sec, std::string_view when = {}) {
+  for (auto&& [key, node] : t) {
+    bool known = false;
+    for (const Key& k : kKeys) known = known || (belongs(k, sec, when) && k.name == key.str());
+    if (!known) {
+      std::string list;
+      for (const Key& k : kKeys)
+        if (belongs(k, sec, when)) list += (list.empty() ? "" : ", ") + std::string(k.name);
+      throw io::InputError(where(c, node) + ": unknown key '" + (sec.empty() ? "" : std::string(sec) + ".") +
+                           std::string(key.str()) + "' (allowed: " + list + ")");
+    }
+  }
+}
+
+// Reads every key of the section `t` that the table lists and the file has, in the
+// table's order.
+void read_section(const Ctx& c, const toml::table& t, std::string_view sec, FfctlConfig& cfg, std::string_view when = {}) {
+  refuse_unknown(c, t, sec, when);
+  for (const Key& k : kKeys)
+    if (k.read && belongs(k, sec, when))
+      if (const toml::node* n = t.get(k.name)) k.read(c, *n, full_name(sec, k.name), cfg);
+}
+
+const toml::table* table(const Ctx& c, const toml::table& parent, const char* key, const std::string& field) {
+  const toml::node* n = parent.get(key);
+  if (!n) return nullptr;
+  if (!n->is_table()) fail(c, *n, field, "expected a table [" + field + "]");
+  return n->as_table();
+}
+
+// Where a validator's refusal points: the field's key (or its element) where the file
+// has it, else the nearest section the file has, else just the file.
+std::string locate(const Ctx& c, const toml::table& root, const ConfigError& e) {
+  std::string path = e.field();
+  if (const toml::node* n = root.at_path(path).node()) {
+    if (const toml::array* a = n->as_array(); a && e.index() < a->size()) return where(c, *a->get(e.index()));
+    return where(c, *n);
+  }
+  for (auto dot = path.rfind('.'); dot != std::string::npos; dot = path.rfind('.')) {
+    path.resize(dot);
+    if (const toml::node* n = root.at_path(path).node()) return where(c, *n);
+  }
+  return c.source;
+}
+
+// Runs a validator; its ConfigError comes back as an InputError at the field's line.
+template <class F>
+void checked(const Ctx& c, const toml::table& root, F&& f) {
   try {
     f();
-  } catch (const io::InputError&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw io::InputError((n ? where(c, *n) : c.source) + ": " + e.what());
+  } catch (const ConfigError& e) {
+    throw io::InputError(locate(c, root, e) + ": " + e.what());
   }
 }
 
@@ -134,49 +370,30 @@ std::string resolve(const Ctx& c, const std::string& p) {
   return (fs::path(c.base_dir) / p).lexically_normal().string();
 }
 
-TrajectorySpec parse_trajectory(const Ctx& c, const toml::table& t) {
-  TrajectorySpec s;
+// [trajectory] of `root` into cfg.trajectory, validated (and a CSV loaded).
+void parse_trajectory(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
+  const toml::table* t = table(c, root, "trajectory", "trajectory");
+  if (!t) throw io::InputError(c.source + ": missing section [trajectory]");
+  TrajectorySpec& s = cfg.trajectory;
+  const toml::node* kn = t->get("kind");
+  if (!kn) throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
   std::string kind;
-  const toml::node* kn = t.get("kind");
-  if (!get_string(c, t, "trajectory", "kind", kind))
-    throw io::InputError(where(c, t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
-  const std::string sec = "trajectory";
-  if (kind == "triangle") {
-    s.kind = TrajectoryKind::triangle;
-    refuse_unknown(c, t, "trajectory.", {"kind", "frequency_hz", "z_min_um", "z_max_um"});
-    get_number(c, t, sec, "frequency_hz", s.triangle.frequency_hz);
-    get_number(c, t, sec, "z_min_um", s.triangle.z_min_um);
-    get_number(c, t, sec, "z_max_um", s.triangle.z_max_um);
-  } else if (kind == "ramps") {
-    s.kind = TrajectoryKind::ramps;
-    refuse_unknown(c, t, "trajectory.",
-                   {"kind", "seed", "z_min_um", "z_max_um", "velocity_min_um_s", "velocity_max_um_s", "min_swing_um"});
-    get_int(c, t, sec, "seed", s.ramps.seed, 0, (1ll << 62));
-    get_number(c, t, sec, "z_min_um", s.ramps.z_min_um);
-    get_number(c, t, sec, "z_max_um", s.ramps.z_max_um);
-    get_number(c, t, sec, "velocity_min_um_s", s.ramps.velocity_min_um_s);
-    get_number(c, t, sec, "velocity_max_um_s", s.ramps.velocity_max_um_s);
-    get_number(c, t, sec, "min_swing_um", s.ramps.min_swing_um);
-  } else if (kind == "sines") {
-    s.kind = TrajectoryKind::sines;
-    refuse_unknown(c, t, "trajectory.", {"kind", "offset_um", "amplitudes_um", "frequencies_hz", "phases_rad"});
-    get_number(c, t, sec, "offset_um", s.sines.offset_um);
-    get_numbers(c, t, sec, "amplitudes_um", s.sines.amplitudes_um);
-    get_numbers(c, t, sec, "frequencies_hz", s.sines.frequencies_hz);
-    get_numbers(c, t, sec, "phases_rad", s.sines.phases_rad);
-  } else if (kind == "csv") {
-    s.kind = TrajectoryKind::csv;
-    refuse_unknown(c, t, "trajectory.", {"kind", "file", "repeat"});
-    if (!get_string(c, t, sec, "file", s.csv.file))
-      throw io::InputError(where(c, t) + ": missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
-    get_bool(c, t, sec, "repeat", s.csv.repeat);
+  read_string(c, *kn, "trajectory.kind", kind);
+  bool known = false;
+  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv})
+    if (kind == trajectory_kind_name(k)) {
+      s.kind = k;
+      known = true;
+    }
+  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
+  read_section(c, *t, "trajectory", cfg, kind);
+  if (s.kind == TrajectoryKind::csv) {
+    if (!t->get("file"))
+      throw io::InputError(where(c, *t) + ": missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
     s.csv.file = resolve(c, s.csv.file);
     load_csv_trajectory(s.csv);
-  } else {
-    fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
   }
-  checked(c, &t, [&] { s.validate(); });
-  return s;
+  checked(c, root, [&] { s.validate(); });
 }
 
 toml::table parse_toml(std::string_view text, const std::string& source) {
@@ -199,217 +416,104 @@ std::string read_file(const std::string& path) {
 
 }  // namespace
 
+const char* config_key_type_name(ConfigKey::Type t) noexcept {
+  switch (t) {
+    case ConfigKey::Type::number: return "number";
+    case ConfigKey::Type::integer: return "integer";
+    case ConfigKey::Type::boolean: return "boolean";
+    case ConfigKey::Type::string: return "string";
+    case ConfigKey::Type::numbers: return "array of numbers";
+    case ConfigKey::Type::table: return "table";
+  }
+  return "unknown";
+}
+
+std::vector<ConfigKey> config_keys() {
+  std::vector<ConfigKey> v;
+  for (const Key& k : kKeys)
+    v.push_back({full_name(k.section, k.name), k.type,
+                 k.when.empty() ? std::string() : "trajectory.kind = \"" + std::string(k.when) + "\"", k.lo, k.hi});
+  return v;
+}
+
 const char* embedded_default_text() noexcept { return embedded::sim_toml; }
 
 FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
                                bool embedded_cfg) {
   const Ctx c{source, base_dir, embedded_cfg};
   const toml::table root = parse_toml(text, source);
-  refuse_unknown(c, root, "", {"model", "compensator", "backend", "trajectory", "loop", "lcm", "safety"});
+  refuse_unknown(c, root, "");
   FfctlConfig cfg;
   cfg.source = source;
 
   // [model]
   const toml::table* model = table(c, root, "model", "model");
   if (!model) throw io::InputError(source + ": missing section [model] (file = \"MODEL.toml\")");
-  refuse_unknown(c, *model, "model.", {"file"});
-  std::string mfile;
-  if (!get_string(c, *model, "model", "file", mfile))
+  read_section(c, *model, "model", cfg);
+  if (!model->get("file"))
     throw io::InputError(where(c, *model) + ": missing model.file (a model file, see README \"Model file\")");
-  if (embedded_cfg && mfile == embedded::sim_model_path) {
+  if (embedded_cfg && cfg.model_path == embedded::sim_model_path) {
     cfg.model_path = std::string("<embedded configs/") + embedded::sim_model_path + ">";
     cfg.model = io::parse_model(embedded::sim_model_toml, cfg.model_path);
   } else {
-    cfg.model_path = resolve(c, mfile);
+    cfg.model_path = resolve(c, cfg.model_path);
     cfg.model = io::load_model_file(cfg.model_path);
   }
 
   // [compensator]
-  if (const toml::table* t = table(c, root, "compensator", "compensator")) {
-    refuse_unknown(c, *t, "compensator.", {"method", "allow_ill_conditioned"});
-    std::string m;
-    if (get_string(c, *t, "compensator", "method", m)) {
-      if (m == "singularity-free" || m == "singularity_free") cfg.method = Method::singularity_free;
-      else if (m == "classical") cfg.method = Method::classical;
-      else if (m == "preview") cfg.method = Method::preview;
-      else fail(c, *t->get("method"), "compensator.method", "must be \"singularity-free\", \"preview\" or \"classical\"");
-    }
-    get_bool(c, *t, "compensator", "allow_ill_conditioned", cfg.allow_ill_conditioned);
-  }
+  if (const toml::table* t = table(c, root, "compensator", "compensator")) read_section(c, *t, "compensator", cfg);
 
-  // [backend], [backend.sim], [backend.sim.fault]
+  // [backend], [backend.can], [backend.sim], [backend.sim.fault]
   if (const toml::table* b = table(c, root, "backend", "backend")) {
-    refuse_unknown(c, *b, "backend.", {"kind", "sim", "can"});
-    if (get_string(c, *b, "backend", "kind", cfg.backend) && cfg.backend != "sim" && cfg.backend != "can")
-      fail(c, *b->get("kind"), "backend.kind",
-           "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+    read_section(c, *b, "backend", cfg);
     if (const toml::table* cn = table(c, *b, "can", "backend.can")) {
-      refuse_unknown(c, *cn, "backend.can.",
-                     {"transport", "fd", "id_base", "timeout_s", "heartbeat_timeout_s", "connect_timeout_s", "dac_min_v",
-                      "dac_max_v"});
-      const std::string sec = "backend.can";
-      CanDriverConfig& k = cfg.can;
-      get_string(c, *cn, sec, "transport", k.transport);
-      get_bool(c, *cn, sec, "fd", k.fd);
-      if (get_int(c, *cn, sec, "id_base", k.id_base, 0, 0x1FFFFFFF) && k.id_base > can::kMaxIdBase)
-        fail(c, *cn->get("id_base"), "backend.can.id_base",
-             "must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
-      get_number(c, *cn, sec, "timeout_s", k.timeout_s);
-      get_number(c, *cn, sec, "heartbeat_timeout_s", k.heartbeat_timeout_s);
-      get_number(c, *cn, sec, "connect_timeout_s", k.connect_timeout_s);
-      get_number(c, *cn, sec, "dac_min_v", k.dac_min_v);
-      get_number(c, *cn, sec, "dac_max_v", k.dac_max_v);
-      checked(c, cn, [&] { k.validate(); });
+      read_section(c, *cn, "backend.can", cfg);
+      checked(c, root, [&] { cfg.can.validate(); });
     } else if (cfg.backend == "can") {
       throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
                            "\"unix:PATH\" or \"can:IFNAME\")");
     }
     if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
-      refuse_unknown(c, *s, "backend.sim.",
-                     {"seed", "dac_bits", "dac_min_v", "dac_max_v", "amplifier_gain", "amplifier_min_v", "amplifier_max_v",
-                      "play_thresholds", "weight_alpha", "weight_beta", "dz_thresholds", "dz_weights",
-                      "velocity_filter_s", "dynamics", "natural_frequency_hz", "damping_ratio", "sensor_resolution_um",
-                      "sensor_noise_um", "adc_bits", "sensor_min_um", "sensor_max_um", "fault"});
-      const std::string sec = "backend.sim";
-      SimPlantConfig& p = cfg.sim;
-      get_int(c, *s, sec, "seed", p.seed, 0, (1ll << 62));
-      get_int(c, *s, sec, "dac_bits", p.dac_bits, 2, 24);
-      get_int(c, *s, sec, "adc_bits", p.adc_bits, 2, 24);
-      get_number(c, *s, sec, "dac_min_v", p.dac_min_v);
-      get_number(c, *s, sec, "dac_max_v", p.dac_max_v);
-      get_number(c, *s, sec, "amplifier_gain", p.amplifier_gain);
-      get_number(c, *s, sec, "amplifier_min_v", p.amplifier_min_v);
-      get_number(c, *s, sec, "amplifier_max_v", p.amplifier_max_v);
-      const bool r = get_numbers(c, *s, sec, "play_thresholds", p.play_thresholds);
-      const bool a = get_numbers(c, *s, sec, "weight_alpha", p.weight_alpha);
-      const bool be = get_numbers(c, *s, sec, "weight_beta", p.weight_beta);
+      read_section(c, *s, "backend.sim", cfg);
+      const bool r = s->get("play_thresholds"), a = s->get("weight_alpha"), be = s->get("weight_beta");
       if ((r || a || be) && !(r && a && be))
         throw io::InputError(where(c, *s) +
                              ": backend.sim.play_thresholds, weight_alpha and weight_beta go together (give all three)");
-      const bool d = get_numbers(c, *s, sec, "dz_thresholds", p.dz_thresholds);
-      const bool w = get_numbers(c, *s, sec, "dz_weights", p.dz_weights);
-      if (d != w) throw io::InputError(where(c, *s) + ": backend.sim.dz_thresholds and dz_weights go together");
-      get_number(c, *s, sec, "velocity_filter_s", p.velocity_filter_s);
-      get_bool(c, *s, sec, "dynamics", p.dynamics);
-      get_number(c, *s, sec, "natural_frequency_hz", p.natural_frequency_hz);
-      get_number(c, *s, sec, "damping_ratio", p.damping_ratio);
-      get_number(c, *s, sec, "sensor_resolution_um", p.sensor_resolution_um);
-      get_number(c, *s, sec, "sensor_noise_um", p.sensor_noise_um);
-      get_number(c, *s, sec, "sensor_min_um", p.sensor_min_um);
-      get_number(c, *s, sec, "sensor_max_um", p.sensor_max_um);
-      if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) {
-        refuse_unknown(c, *f, "backend.sim.fault.", {"kind", "start_s", "duration_s", "period_s", "late_by_s"});
-        std::string k;
-        if (get_string(c, *f, "backend.sim.fault", "kind", k)) {
-          bool found = false;
-          for (FaultKind fk : {FaultKind::none, FaultKind::sensor_dropout, FaultKind::nan_reading, FaultKind::stuck_dac,
-                               FaultKind::late_samples, FaultKind::driver_error})
-            if (k == fault_kind_name(fk)) {
-              p.fault.kind = fk;
-              found = true;
-            }
-          if (!found)
-            fail(c, *f->get("kind"), "backend.sim.fault.kind",
-                 "must be \"none\", \"sensor_dropout\", \"nan_reading\", \"stuck_dac\", \"late_samples\" or "
-                 "\"driver_error\"");
-        }
-        get_number(c, *f, "backend.sim.fault", "start_s", p.fault.start_s);
-        get_number(c, *f, "backend.sim.fault", "duration_s", p.fault.duration_s);
-        get_number(c, *f, "backend.sim.fault", "late_by_s", p.fault.late_by_s);
-        get_number(c, *f, "backend.sim.fault", "period_s", p.fault.period_s);
-      }
-      checked(c, s, [&] { p.validate(); });
+      if (static_cast<bool>(s->get("dz_thresholds")) != static_cast<bool>(s->get("dz_weights")))
+        throw io::InputError(where(c, *s) + ": backend.sim.dz_thresholds and dz_weights go together");
+      if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
+      checked(c, root, [&] { cfg.sim.validate(); });
     }
   }
 
   // [trajectory]
-  const toml::table* tr = table(c, root, "trajectory", "trajectory");
-  if (!tr) throw io::InputError(source + ": missing section [trajectory]");
-  cfg.trajectory = parse_trajectory(c, *tr);
+  parse_trajectory(c, root, cfg);
 
   // [loop]
-  if (const toml::table* l = table(c, root, "loop", "loop")) {
-    refuse_unknown(c, *l, "loop.", {"rate_hz", "overrun_policy", "realtime", "priority", "lock_memory", "cpu", "start_armed"});
-    get_number(c, *l, "loop", "rate_hz", cfg.loop.rate_hz);
-    std::string policy;
-    if (get_string(c, *l, "loop", "overrun_policy", policy)) {
-      if (policy == "catch-up" || policy == "catch_up") cfg.loop.overrun_policy = OverrunPolicy::catch_up;
-      else if (policy == "skip") cfg.loop.overrun_policy = OverrunPolicy::skip;
-      else fail(c, *l->get("overrun_policy"), "loop.overrun_policy", "must be \"catch-up\" or \"skip\"");
-    }
-    get_bool(c, *l, "loop", "realtime", cfg.loop.realtime);
-    get_int(c, *l, "loop", "priority", cfg.loop.priority, 1, 99);
-    get_bool(c, *l, "loop", "lock_memory", cfg.loop.lock_memory);
-    get_int(c, *l, "loop", "cpu", cfg.loop.cpu, -1, 1023);
-    get_bool(c, *l, "loop", "start_armed", cfg.loop.start_armed);
-  }
+  if (const toml::table* l = table(c, root, "loop", "loop")) read_section(c, *l, "loop", cfg);
 
-  // [safety]
-  const toml::table* sf = table(c, root, "safety", "safety");
-  if (sf) {
-    refuse_unknown(c, *sf, "safety.",
-                   {"safe_output_v", "output_min_v", "output_max_v", "slew_rate_v_per_s", "ramp_rate_v_per_s",
-                    "sensor_timeout_s"});
-    SafetyConfig& s = cfg.loop.safety;
-    s.output_min_v = backend_output_range(cfg).min_v;
-    s.output_max_v = backend_output_range(cfg).max_v;
-    get_number(c, *sf, "safety", "safe_output_v", s.safe_output_v);
-    get_number(c, *sf, "safety", "output_min_v", s.output_min_v);
-    get_number(c, *sf, "safety", "output_max_v", s.output_max_v);
-    get_number(c, *sf, "safety", "slew_rate_v_per_s", s.slew_rate_v_per_s);
-    get_number(c, *sf, "safety", "ramp_rate_v_per_s", s.ramp_rate_v_per_s);
-    get_number(c, *sf, "safety", "sensor_timeout_s", s.sensor_timeout_s);
-  } else {
-    cfg.loop.safety.output_min_v = backend_output_range(cfg).min_v;
-    cfg.loop.safety.output_max_v = backend_output_range(cfg).max_v;
-  }
+  // [safety]: the clamp defaults to the backend's D/A range.
+  SafetyConfig& sc = cfg.loop.safety;
+  sc.output_min_v = backend_output_range(cfg).min_v;
+  sc.output_max_v = backend_output_range(cfg).max_v;
+  if (const toml::table* sf = table(c, root, "safety", "safety")) read_section(c, *sf, "safety", cfg);
 
   // [lcm]
   if (const toml::table* l = table(c, root, "lcm", "lcm")) {
-    refuse_unknown(c, *l, "lcm.",
-                   {"enabled", "url", "log_file", "trace_channel", "status_channel", "command_channel", "commands",
-                    "batch_size", "ring_capacity", "status_period_s"});
-    get_bool(c, *l, "lcm", "enabled", cfg.lcm.enabled);
-    get_string(c, *l, "lcm", "url", cfg.lcm.url);
-    get_string(c, *l, "lcm", "log_file", cfg.lcm.log_file);
-    get_string(c, *l, "lcm", "trace_channel", cfg.lcm.trace_channel);
-    get_string(c, *l, "lcm", "status_channel", cfg.lcm.status_channel);
-    get_string(c, *l, "lcm", "command_channel", cfg.lcm.command_channel);
-    get_bool(c, *l, "lcm", "commands", cfg.lcm.commands);
-    get_int(c, *l, "lcm", "batch_size", cfg.lcm.batch_size, 1, 10000);
-    get_int(c, *l, "lcm", "ring_capacity", cfg.loop.ring_capacity, 1024, 1 << 24);
-    get_number(c, *l, "lcm", "status_period_s", cfg.lcm.status_period_s);
-    checked(c, l, [&] { cfg.lcm.validate(); });
+    read_section(c, *l, "lcm", cfg);
+    checked(c, root, [&] { cfg.lcm.validate(); });
   }
 
-  // Cross-field checks. The message starts with the field it refuses ("safety.output_max_v = 12: ...");
-  // point at that key's line where the file has it, else at its section's.
-  try {
-    cfg.loop.validate(backend_output_range(cfg));
-  } catch (const std::exception& e) {
-    const std::string m = e.what();
-    const toml::node* at = nullptr;
-    const auto eq = m.find(" = "), dot = m.find('.');
-    if (eq != std::string::npos && dot < eq) {
-      if (const toml::node* sec = root.get(m.substr(0, dot))) {
-        at = sec;
-        if (const toml::table* st = sec->as_table())
-          if (const toml::node* key = st->get(m.substr(dot + 1, eq - dot - 1))) at = key;
-      }
-    }
-    throw io::InputError((at ? where(c, *at) : c.source) + ": " + m);
-  }
-  if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz)) {
-    const toml::node* b = root.get("backend");
-    const toml::node* n = b && b->as_table() && b->as_table()->get("can") ? b->as_table()->get("can")->as_table()->get("timeout_s")
-                                                                        : nullptr;
-    throw io::InputError((n ? where(c, *n) : source) + ": backend.can.timeout_s = " + number_text(cfg.can.timeout_s) +
-                         ": must be less than half the loop period (" + number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
-                         number_text(cfg.loop.rate_hz) + ")");
-  }
+  // Cross-field checks, each at the line of the field it refuses.
+  checked(c, root, [&] { cfg.loop.validate(backend_output_range(cfg)); });
+  if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
+    checked(c, root, [&] {
+      throw ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
+                        "must be less than half the loop period (" + number_text(0.5 / cfg.loop.rate_hz) +
+                            " s at loop.rate_hz = " + number_text(cfg.loop.rate_hz) + ")");
+    });
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
-  const SafetyConfig& sc = cfg.loop.safety;
   if (cfg.model.input_min < sc.output_min_v || cfg.model.input_max > sc.output_max_v)
     throw io::InputError(cfg.model_path + ": input range [" + number_text(cfg.model.input_min) + ", " + number_text(cfg.model.input_max) +
                          "] V exceeds the usable output range [" + number_text(sc.output_min_v) + ", " + number_text(sc.output_max_v) +
@@ -440,9 +544,9 @@ TrajectorySpec load_trajectory_section(const std::string& path) {
   const std::string text = read_file(path);
   const Ctx c{path, fs::absolute(path).parent_path().string(), false};
   const toml::table root = parse_toml(text, path);
-  const toml::table* tr = table(c, root, "trajectory", "trajectory");
-  if (!tr) throw io::InputError(path + ": missing section [trajectory]");
-  return parse_trajectory(c, *tr);
+  FfctlConfig cfg;
+  parse_trajectory(c, root, cfg);
+  return std::move(cfg.trajectory);
 }
 
 }  // namespace pihyst::runtime

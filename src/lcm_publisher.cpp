@@ -37,19 +37,16 @@ bool valid_channel(const std::string& c) {
 void LcmConfig::validate() const {
   if (!url.empty() && url.rfind("udpm://", 0) != 0 && url.rfind("memq://", 0) != 0 && url.rfind("file://", 0) != 0 &&
       url.rfind("tcpq://", 0) != 0)
-    throw std::invalid_argument("lcm.url = \"" + url + "\": must start with udpm://, memq://, tcpq:// or file://");
+    throw ConfigError("lcm.url", "\"" + url + "\"", "must start with udpm://, memq://, tcpq:// or file://");
   for (auto [name, v] : {std::pair<const char*, const std::string*>{"lcm.trace_channel", &trace_channel},
                          {"lcm.status_channel", &status_channel},
                          {"lcm.command_channel", &command_channel}})
-    if (!valid_channel(*v))
-      throw std::invalid_argument(std::string(name) + " = \"" + *v +
-                                  "\": must be 1-63 characters of letters, digits, _ - / .");
+    if (!valid_channel(*v)) throw ConfigError(name, "\"" + *v + "\"", "must be 1-63 characters of letters, digits, _ - / .");
   if (batch_size < 1 || batch_size > 10000)
-    throw std::invalid_argument("lcm.batch_size = " + std::to_string(batch_size) + ": must be an integer in [1, 10000]");
+    throw ConfigError("lcm.batch_size", std::to_string(batch_size), "must be an integer in [1, 10000]");
   if (!(std::isfinite(status_period_s) && status_period_s >= 0.01 && status_period_s <= 3600))
-    throw std::invalid_argument("lcm.status_period_s = " + number_text(status_period_s) + ": must be a number in [0.01, 3600]");
-  if (commands && url.empty())
-    throw std::invalid_argument("lcm.commands = true: needs lcm.url (commands arrive on the live bus)");
+    throw ConfigError("lcm.status_period_s", status_period_s, "must be a number in [0.01, 3600]");
+  if (commands && url.empty()) throw ConfigError("lcm.commands", "true", "needs lcm.url (commands arrive on the live bus)");
 }
 
 std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out) {
@@ -85,10 +82,10 @@ std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out
   }
   try {
     s.validate();
-  } catch (const std::invalid_argument& e) {
-    std::string m = e.what();
-    if (m.rfind("trajectory.", 0) == 0) m = "command." + m.substr(11);
-    return m;
+  } catch (const ConfigError& e) {
+    // The command's fields have the configuration's names under "command."
+    const std::string& f = e.field();
+    return e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
   }
   if (out) *out = std::move(s);
   return "";

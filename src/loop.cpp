@@ -18,13 +18,12 @@
 #include <utility>
 
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument(field + " = " + number_text(value) + ": " + why);
-}
+[[noreturn]] void bad(const char* field, double value, const std::string& why) { throw ConfigError(field, value, why); }
 
 std::int64_t now_ns() noexcept {
   timespec ts{};
@@ -164,6 +163,7 @@ LoopStats FeedforwardLoop::stats() const {
   s.faults = faults();
   s.trace_dropped = trace_dropped();
   s.final_state = state();
+  s.period_s = period_s_;
   if (!thread_.joinable()) {
     s.tracking_samples = tracking_;
     s.rmse_um = tracking_ ? std::sqrt(sum_sq_ / static_cast<double>(tracking_)) : 0.0;

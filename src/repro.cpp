@@ -164,12 +164,7 @@ NonperiodicResult nonperiodic(std::uint64_t seed) {
   check(preview.configure(p, opt));
   const io::ExtremumTargets targets = io::next_extremum_targets(z);
   out.preview = drive(preview, z, &targets, out.z_preview, &out.x_preview);
-  const PreviewStatus& st = preview.preview_status();
-  out.reversals = st.reversals;
-  out.inexact_samples = st.inexact_samples;
-  out.infeasible_segments = st.infeasible_segments;
-  out.late_reversals = st.late_reversals;
-  out.unfollowed_overshoots = st.unfollowed_overshoots;
+  out.preview_status = preview.preview_status();
   return out;
 }
 

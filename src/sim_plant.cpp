@@ -10,14 +10,22 @@
 #include "pihyst/paper.hpp"
 #include "pihyst/play_operator.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw DriverError("backend.sim." + field + " = " + number_text(value) + ": " + why);
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why,
+                      std::size_t index = ConfigError::no_index) {
+  throw ConfigError("backend.sim." + field, value, why, index);
+}
+
+// An array field whose length does not match: no single value to show.
+[[noreturn]] void bad_length(const char* field, std::size_t have, std::size_t expected, const char* why) {
+  throw ConfigError(std::string("backend.sim.") + field, "",
+                    "has " + std::to_string(have) + " elements, expected " + std::to_string(expected) + why);
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -82,34 +90,28 @@ void SimPlantConfig::validate() const {
   if (!(effective_output_range(*this).max_v > effective_output_range(*this).min_v))
     bad("amplifier_max_v", amplifier_max_v, "leaves no usable D/A range: amplifier range / gain must overlap the D/A range");
   const std::size_t n = play_thresholds.size();
-  if (n == 0) throw DriverError("backend.sim.play_thresholds: must not be empty");
+  if (n == 0) throw ConfigError("backend.sim.play_thresholds", "", "must not be empty");
   for (std::size_t k = 0; k < n; ++k) {
     const double r = play_thresholds[k];
     if (!std::isfinite(r) || (k == 0 && r != 0.0) || (k > 0 && !(r > play_thresholds[k - 1])))
-      bad("play_thresholds[" + std::to_string(k) + "]", r, "thresholds must start at 0 and strictly increase");
+      bad("play_thresholds", r, "thresholds must start at 0 and strictly increase", k);
   }
-  if (weight_alpha.size() != n)
-    throw DriverError("backend.sim.weight_alpha has " + std::to_string(weight_alpha.size()) + " elements, expected " +
-                      std::to_string(n) + " (one per play threshold)");
-  if (weight_beta.size() != n)
-    throw DriverError("backend.sim.weight_beta has " + std::to_string(weight_beta.size()) + " elements, expected " +
-                      std::to_string(n) + " (one per play threshold)");
+  if (weight_alpha.size() != n) bad_length("weight_alpha", weight_alpha.size(), n, " (one per play threshold)");
+  if (weight_beta.size() != n) bad_length("weight_beta", weight_beta.size(), n, " (one per play threshold)");
   for (std::size_t k = 0; k < n; ++k) {
-    if (!std::isfinite(weight_alpha[k])) bad("weight_alpha[" + std::to_string(k) + "]", weight_alpha[k], "must be finite");
-    if (!std::isfinite(weight_beta[k])) bad("weight_beta[" + std::to_string(k) + "]", weight_beta[k], "must be finite");
+    if (!std::isfinite(weight_alpha[k])) bad("weight_alpha", weight_alpha[k], "must be finite", k);
+    if (!std::isfinite(weight_beta[k])) bad("weight_beta", weight_beta[k], "must be finite", k);
   }
   const std::size_t m = dz_thresholds.size();
-  if (m == 0) throw DriverError("backend.sim.dz_thresholds: must not be empty");
+  if (m == 0) throw ConfigError("backend.sim.dz_thresholds", "", "must not be empty");
   for (std::size_t j = 0; j < m; ++j) {
     const double d = dz_thresholds[j];
     if (!std::isfinite(d) || (j == 0 && d != 0.0) || (j > 0 && !(d > dz_thresholds[j - 1])))
-      bad("dz_thresholds[" + std::to_string(j) + "]", d, "thresholds must start at 0 and strictly increase");
+      bad("dz_thresholds", d, "thresholds must start at 0 and strictly increase", j);
   }
-  if (dz_weights.size() != m)
-    throw DriverError("backend.sim.dz_weights has " + std::to_string(dz_weights.size()) + " elements, expected " +
-                      std::to_string(m));
+  if (dz_weights.size() != m) bad_length("dz_weights", dz_weights.size(), m, " (one per dead-zone threshold)");
   for (std::size_t j = 0; j < m; ++j)
-    if (!std::isfinite(dz_weights[j])) bad("dz_weights[" + std::to_string(j) + "]", dz_weights[j], "must be finite");
+    if (!std::isfinite(dz_weights[j])) bad("dz_weights", dz_weights[j], "must be finite", j);
   if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
   if (dynamics) {

@@ -128,19 +128,11 @@ Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model
     if (got == 0) std::this_thread::yield();
   }
   loop.wait();
-  const runtime::LoopStats st = loop.stats();
-
   Table2Row row;
+  row.loop = loop.stats();
   row.method = method == Method::classical ? "without-mapping"
                : method == Method::singularity_free ? "with-mapping"
                                                     : "preview";
-  row.samples = st.tracking_samples;
-  row.clamped = st.clamped;
-  row.slew_limited = st.slew_limited;
-  row.weights_held = st.weights_held;
-  row.faults = st.faults;
-  row.rms_um = st.rmse_um;
-  row.max_um = st.max_error_um;
   double sum_sq = 0;
   std::size_t count = 0;
   const std::vector<double>& truth = tap.truth();
@@ -220,8 +212,8 @@ const Table2Row* Table2Result::row(const std::string& motion, const std::string&
 double Table2Result::reduction(const std::string& motion) const {
   const Table2Row* without = row(motion, "without-mapping");
   const Table2Row* with = row(motion, "with-mapping");
-  if (!without || !with || !(without->rms_um > 0)) return std::numeric_limits<double>::quiet_NaN();
-  return (with->rms_um - without->rms_um) / without->rms_um;
+  if (!without || !with || !(without->loop.rmse_um > 0)) return std::numeric_limits<double>::quiet_NaN();
+  return (with->loop.rmse_um - without->loop.rmse_um) / without->loop.rmse_um;
 }
 
 Table2Result table2(const Table2Options& o) {

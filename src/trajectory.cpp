@@ -7,21 +7,28 @@
 
 #include "pihyst/io/csv.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument("trajectory." + field + " = " + number_text(value) + ": " + why);
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why,
+                      std::size_t index = ConfigError::no_index) {
+  throw ConfigError("trajectory." + field, value, why, index);
 }
 
-void finite(const std::string& f, double v) {
-  if (!std::isfinite(v)) bad(f, v, "must be a finite number");
+void finite(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+  if (!std::isfinite(v)) bad(f, v, "must be a finite number", index);
 }
-void positive(const std::string& f, double v) {
-  if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0");
+void positive(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+  if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0", index);
+}
+
+// An array field whose length does not match: no single value to show.
+[[noreturn]] void bad_length(const std::string& field, std::size_t have, const std::string& expected) {
+  throw ConfigError("trajectory." + field, "", "has " + std::to_string(have) + " elements, " + expected);
 }
 
 }  // namespace
@@ -59,35 +66,38 @@ void TrajectorySpec::validate() const {
     case TrajectoryKind::sines: {
       finite("offset_um", sines.offset_um);
       const std::size_t n = sines.amplitudes_um.size();
-      if (n == 0) throw std::invalid_argument("trajectory.amplitudes_um: must not be empty");
+      if (n == 0) throw ConfigError("trajectory.amplitudes_um", "", "must not be empty");
       if (n > SinesSpec::max_components)
-        throw std::invalid_argument("trajectory.amplitudes_um has " + std::to_string(n) + " elements, at most " +
-                                    std::to_string(SinesSpec::max_components) + " allowed");
+        bad_length("amplitudes_um", n, "at most " + std::to_string(SinesSpec::max_components) + " allowed");
       if (sines.frequencies_hz.size() != n)
-        throw std::invalid_argument("trajectory.frequencies_hz has " + std::to_string(sines.frequencies_hz.size()) +
-                                    " elements, expected " + std::to_string(n) + " (one per amplitude)");
+        bad_length("frequencies_hz", sines.frequencies_hz.size(), "expected " + std::to_string(n) + " (one per amplitude)");
       if (!sines.phases_rad.empty() && sines.phases_rad.size() != n)
-        throw std::invalid_argument("trajectory.phases_rad has " + std::to_string(sines.phases_rad.size()) +
-                                    " elements, expected " + std::to_string(n) + " (one per amplitude) or none");
+        bad_length("phases_rad", sines.phases_rad.size(), "expected " + std::to_string(n) + " (one per amplitude) or none");
       for (std::size_t i = 0; i < n; ++i) {
-        finite("amplitudes_um[" + std::to_string(i) + "]", sines.amplitudes_um[i]);
-        positive("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i]);
-        if (!sines.phases_rad.empty()) finite("phases_rad[" + std::to_string(i) + "]", sines.phases_rad[i]);
+        finite("amplitudes_um", sines.amplitudes_um[i], i);
+        positive("frequencies_hz", sines.frequencies_hz[i], i);
+        if (!sines.phases_rad.empty()) finite("phases_rad", sines.phases_rad[i], i);
       }
       break;
     }
-    case TrajectoryKind::csv:
+    case TrajectoryKind::csv: {
+      // The file's rows (load_csv_trajectory refuses a bad file with its line first).
+      const std::string file = "\"" + csv.file + "\"";
+      auto bad_row = [&](const char* column, std::size_t i, double v, const std::string& why) {
+        throw ConfigError("trajectory.file", file,
+                          std::string(column) + "[" + std::to_string(i) + "] = " + number_text(v) + ": " + why);
+      };
       if (csv.t.size() < 2)
-        throw std::invalid_argument("trajectory.file '" + csv.file + "': needs at least 2 rows of t,z, has " +
-                                    std::to_string(csv.t.size()));
-      if (csv.z.size() != csv.t.size()) throw std::invalid_argument("trajectory.file '" + csv.file + "': t and z differ in length");
-      if (!(csv.t[0] >= 0)) bad("file t[0]", csv.t[0], "the first time must be >= 0");
+        throw ConfigError("trajectory.file", file, "needs at least 2 rows of t,z, has " + std::to_string(csv.t.size()));
+      if (csv.z.size() != csv.t.size()) throw ConfigError("trajectory.file", file, "t and z differ in length");
+      if (!(csv.t[0] >= 0)) bad_row("t", 0, csv.t[0], "the first time must be >= 0");
       for (std::size_t i = 0; i < csv.t.size(); ++i) {
-        finite("file t[" + std::to_string(i) + "]", csv.t[i]);
-        finite("file z[" + std::to_string(i) + "]", csv.z[i]);
-        if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad("file t[" + std::to_string(i) + "]", csv.t[i], "time must strictly increase");
+        if (!std::isfinite(csv.t[i])) bad_row("t", i, csv.t[i], "must be a finite number");
+        if (!std::isfinite(csv.z[i])) bad_row("z", i, csv.z[i], "must be a finite number");
+        if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad_row("t", i, csv.t[i], "time must strictly increase");
       }
       break;
+    }
   }
 }
 

@@ -102,23 +102,27 @@ TEST(CanDriver, ConfigValidationNamesTheField) {
   try {
     c.validate();
     FAIL();
-  } catch (const DriverError& e) {
-    EXPECT_NE(std::string(e.what()).find("backend.can.id_base = 0x7FD"), std::string::npos) << e.what();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.can.id_base");
+    EXPECT_EQ(e.value(), "0x7FD");
+    EXPECT_STREQ(e.what(),
+                 "backend.can.id_base = 0x7FD: must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard "
+                 "identifier (<= 0x7FF)");
   }
   c = {};
   c.transport = "tcp:1234";
-  EXPECT_THROW(c.validate(), DriverError);
+  EXPECT_THROW(c.validate(), ConfigError);
   c.transport = "can:";
-  EXPECT_THROW(c.validate(), DriverError);
+  EXPECT_THROW(c.validate(), ConfigError);
   c.transport = "can:averyveryverylongname";  // > 15 characters
-  EXPECT_THROW(c.validate(), DriverError);
+  EXPECT_THROW(c.validate(), ConfigError);
   c = {};
   c.dac_min_v = 2.0;
   c.dac_max_v = 1.5;
   try {
     c.validate();
     FAIL();
-  } catch (const DriverError& e) {  // both values: the one refused and the one it is compared with
+  } catch (const ConfigError& e) {  // both values: the one refused and the one it is compared with
     const std::string w = e.what();
     EXPECT_NE(w.find("backend.can.dac_max_v = 1.5"), std::string::npos) << w;
     EXPECT_NE(w.find("backend.can.dac_min_v = 2"), std::string::npos) << w;

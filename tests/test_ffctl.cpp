@@ -7,12 +7,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -108,14 +110,14 @@ TEST(Ffctl, MemqSubscriberAndPythonDecoderSeeEverySample) {
   runner.start();
   const FfctlSummary s = runner.finish();
 
-  EXPECT_GE(s.samples, 20000u);  // plus the ramp to the safe output
-  EXPECT_EQ(s.trace_published + s.trace_dropped, s.samples);
+  EXPECT_GE(s.loop.samples, 20000u);  // plus the ramp to the safe output
+  EXPECT_EQ(s.trace_published + s.loop.trace_dropped, s.loop.samples);
   EXPECT_EQ(static_cast<unsigned long long>(seen.samples), s.trace_published);
-  EXPECT_TRUE(seen.contiguous || s.trace_dropped > 0);
+  EXPECT_TRUE(seen.contiguous || s.loop.trace_dropped > 0);
   EXPECT_TRUE(seen.final_status);
-  EXPECT_EQ(static_cast<unsigned long long>(seen.final_samples), s.samples);
-  EXPECT_EQ(s.faults, 0u);
-  EXPECT_EQ(s.final_state, "stopped");
+  EXPECT_EQ(static_cast<unsigned long long>(seen.final_samples), s.loop.samples);
+  EXPECT_EQ(s.loop.faults, 0u);
+  EXPECT_EQ(s.loop.final_state, LoopState::stopped);
   // about 100 samples a message
   EXPECT_GE(seen.batches, static_cast<long long>(s.trace_published / 100));
   EXPECT_LE(seen.batches, static_cast<long long>(s.trace_published / 100 + 20));
@@ -123,14 +125,14 @@ TEST(Ffctl, MemqSubscriberAndPythonDecoderSeeEverySample) {
   const json py = python_decode(log);
   ASSERT_FALSE(py.is_discarded());
   EXPECT_EQ(py["samples"].get<unsigned long long>(), s.trace_published);
-  EXPECT_EQ(py["gaps"].get<long long>(), static_cast<long long>(s.trace_dropped));
-  EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), s.samples);
+  EXPECT_EQ(py["gaps"].get<long long>(), static_cast<long long>(s.loop.trace_dropped));
+  EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), s.loop.samples);
   EXPECT_EQ(py["final_status"]["trace_published"].get<unsigned long long>() +
                 py["final_status"]["trace_dropped"].get<unsigned long long>(),
-            s.samples);
+            s.loop.samples);
   // the error statistic is the loop's own, recomputed from the log
-  EXPECT_EQ(py["tracking_samples"].get<unsigned long long>(), s.tracking_samples);
-  EXPECT_NEAR(py["rmse_um"].get<double>(), s.rmse_um, 1e-12 + 1e-9 * s.rmse_um);
+  EXPECT_EQ(py["tracking_samples"].get<unsigned long long>(), s.loop.tracking_samples);
+  EXPECT_NEAR(py["rmse_um"].get<double>(), s.loop.rmse_um, 1e-12 + 1e-9 * s.loop.rmse_um);
 }
 
 TEST(Ffctl, UdpmInsidePrivateNetworkNamespace) {
@@ -246,6 +248,55 @@ TEST(Ffctl, BadConfigExitsTwoNamingTheField) {
   EXPECT_NE(slurp(err).find("loop.rate_hz = -5: must be a number in [1, 100000]"), std::string::npos) << slurp(err);
 }
 
+// What docs/ffctl.md lists comes from the code: the program prints the library's tables.
+TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
+  const std::string out = tmp("lists.txt");
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-config-keys > " + q(out)), 0);
+  std::string want;
+  for (const auto& k : pihyst::runtime::config_keys()) {
+    want += k.name + "\t" + pihyst::runtime::config_key_type_name(k.type);
+    if (k.type == pihyst::runtime::ConfigKey::Type::integer)
+      want += " in [" + std::to_string(k.min) + ", " + std::to_string(k.max) + "]";
+    want += "\t" + k.when + "\n";
+  }
+  EXPECT_EQ(slurp(out), want);
+  EXPECT_NE(want.find("backend.sim.dac_bits\tinteger in [2, 24]\t\n"), std::string::npos) << want;
+  EXPECT_NE(want.find("trajectory.seed\tinteger in [0, 4611686018427387904]\ttrajectory.kind = \"ramps\"\n"),
+            std::string::npos);
+
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-summary-keys > " + q(out)), 0);
+  want.clear();
+  for (const std::string& k : pihyst::runtime::summary_keys()) want += k + "\n";
+  EXPECT_EQ(slurp(out), want);
+  for (const char* k : {"samples\n", "rmse_um\n", "latency_us.p999\n", "fault_events[].t_s\n", "preview.reversals\n",
+                        "driver.fault\n", "driver.frames_rx\n", "weights_held_samples\n", "method\n"})
+    EXPECT_NE(want.find(k), std::string::npos) << k;
+
+  // a real run's summary (simulated plant, singularity-free) has exactly the listed keys
+  // but the preview's and the CAN driver's
+  const std::string json_out = tmp("lists.json");
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
+  const json run = json::parse(slurp(json_out));
+  std::set<std::string> listed, got;
+  for (const std::string& k : pihyst::runtime::summary_keys())
+    if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0) listed.insert(k);
+  listed.insert("fault_events");  // an empty array in a run without faults
+  for (const auto& [k, v] : run.items()) {
+    if (v.is_object())
+      for (const auto& [k2, v2] : v.items()) got.insert(k + "." + k2);
+    else
+      got.insert(k);
+  }
+  EXPECT_EQ(got, listed);
+
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-trace-flags > " + q(out)), 0);
+  const std::string flags = slurp(out);
+  EXPECT_EQ(flags.substr(0, flags.find('\n')), "0\t1\ttracking");
+  EXPECT_NE(flags.find("\n15\t32768\tweights_held\n"), std::string::npos) << flags;
+  EXPECT_NE(flags.find("\n17\t131072\treading_lags\n"), std::string::npos) << flags;
+  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 18);
+}
+
 }  // namespace
 
 namespace {
@@ -343,8 +394,8 @@ TEST(FfctlCommands, ArmDisarmAndTrajectoryOverTheBus) {
   const FfctlSummary s = runner.finish();
   EXPECT_EQ(s.commands_accepted, 3u);
   EXPECT_EQ(s.commands_rejected, 1u);
-  EXPECT_EQ(s.faults, 0u);
-  EXPECT_EQ(s.trace_published + s.trace_dropped, s.samples);
+  EXPECT_EQ(s.loop.faults, 0u);
+  EXPECT_EQ(s.trace_published + s.loop.trace_dropped, s.loop.samples);
 }
 
 }  // namespace

@@ -4,9 +4,12 @@
 
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <pihyst/runtime/ffctl.hpp>
 #include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/number_text.hpp>
 
 using namespace pihyst::runtime;
 
@@ -88,7 +91,7 @@ TEST(FfctlConfig, MinimalConfigTakesDefaults) {
 
 struct BadCase {
   std::string extra;     // appended after line 7
-  std::string expected;  // the whole message
+  std::string expected;  // the whole message, at the refused key's line (the section's for a key it lacks)
 };
 
 TEST(FfctlConfig, BadInputNamesFieldAndValue) {
@@ -108,12 +111,12 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[backend]\nkind = \"can\"\n",
        "t.toml:8: backend.kind = \"can\" needs a [backend.can] section (transport = \"unix:PATH\" or \"can:IFNAME\")"},
       {"[backend.can]\ntransport = \"tcp:x\"\n",
-       "t.toml:8: backend.can.transport = \"tcp:x\": must be \"can:IFNAME\" (SocketCAN) or \"unix:PATH\" (AF_UNIX "
+       "t.toml:9: backend.can.transport = \"tcp:x\": must be \"can:IFNAME\" (SocketCAN) or \"unix:PATH\" (AF_UNIX "
        "SOCK_SEQPACKET, e.g. ffcan-sim)"},
       {"[backend.can]\ntransport = \"can:\"\n",
-       "t.toml:8: backend.can.transport = \"can:\": an interface name has 1 to 15 characters"},
+       "t.toml:9: backend.can.transport = \"can:\": an interface name has 1 to 15 characters"},
       {"[backend.can]\ntransport = \"unix:\"\n",
-       "t.toml:8: backend.can.transport = \"unix:\": a socket path has 1 to 107 characters"},
+       "t.toml:9: backend.can.transport = \"unix:\": a socket path has 1 to 107 characters"},
       {"[backend.can]\ntransport = 5\n", "t.toml:9: backend.can.transport = 5: expected a string, got an integer"},
       {"[backend.can]\nid_base = 0x7FD\n",
        "t.toml:9: backend.can.id_base = 0x7FD: must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard "
@@ -122,11 +125,11 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[backend.can]\nid_base = 1.5\n", "t.toml:9: backend.can.id_base = 1.5: expected an integer, got a number"},
       {"[backend.can]\nfd = \"yes\"\n", "t.toml:9: backend.can.fd = \"yes\": expected true or false, got a string"},
       {"[backend.can]\nheartbeat_timeout_s = -1\n",
-       "t.toml:8: backend.can.heartbeat_timeout_s = -1: must be a number in [0, 60] s (0: not checked)"},
+       "t.toml:9: backend.can.heartbeat_timeout_s = -1: must be a number in [0, 60] s (0: not checked)"},
       {"[backend.can]\ntimeout_s = inf\n", "t.toml:9: backend.can.timeout_s = inf: must be a finite number"},
       {"[backend.can]\nconnect_timeout_s = 1000\n",
-       "t.toml:8: backend.can.connect_timeout_s = 1000: must be a number in [0, 600] s"},
-      {"[backend.can]\ndac_max_v = 0\n", "t.toml:8: backend.can.dac_max_v = 0: must be finite and > backend.can.dac_min_v = 0"},
+       "t.toml:9: backend.can.connect_timeout_s = 1000: must be a number in [0, 600] s"},
+      {"[backend.can]\ndac_max_v = 0\n", "t.toml:9: backend.can.dac_max_v = 0: must be finite and > backend.can.dac_min_v = 0"},
       {"[backend.can]\nbitrate = 500000\n",
        "t.toml:9: unknown key 'backend.can.bitrate' (allowed: transport, fd, id_base, timeout_s, heartbeat_timeout_s, "
        "connect_timeout_s, dac_min_v, dac_max_v)"},
@@ -137,7 +140,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
        kModel + ": input range [0, 10] V exceeds the usable output range [0, 8] V (safety.output_min_v/max_v within "
                 "the D/A and amplifier ranges); narrow [input] in the model file"},
       {"[backend.sim]\ndac_bits = 30\n", "t.toml:9: backend.sim.dac_bits = 30: must be an integer in [2, 24]"},
-      {"[backend.sim]\nsensor_noise_um = -1\n", "t.toml:8: backend.sim.sensor_noise_um = -1: must be finite and >= 0"},
+      {"[backend.sim]\nsensor_noise_um = -1\n", "t.toml:9: backend.sim.sensor_noise_um = -1: must be finite and >= 0"},
       {"[backend.sim]\nweight_alpha = [1.0]\n",
        "t.toml:8: backend.sim.play_thresholds, weight_alpha and weight_beta go together (give all three)"},
       {"[backend.sim.fault]\nkind = \"gremlins\"\n",
@@ -146,14 +149,14 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"amplitudes_um = [1.0]\n",
        "t.toml:8: unknown key 'trajectory.amplitudes_um' (allowed: kind, frequency_hz, z_min_um, z_max_um)"},
       {"[lcm]\nurl = \"http://x\"\n",
-       "t.toml:8: lcm.url = \"http://x\": must start with udpm://, memq://, tcpq:// or file://"},
+       "t.toml:9: lcm.url = \"http://x\": must start with udpm://, memq://, tcpq:// or file://"},
       {"[lcm]\nbatch_size = 0\n", "t.toml:9: lcm.batch_size = 0: must be an integer in [1, 10000]"},
       {"[lcm]\nring_capacity = 1000\n", "t.toml:9: lcm.ring_capacity = 1000: must be an integer in [1024, 16777216]"},
       {"[lcm]\nring_capacity = 3000\n", "t.toml:9: lcm.ring_capacity = 3000: must be a power of two in [1024, 16777216]"},
       {"[lcm]\ncommands = true\nurl = \"\"\n",
-       "t.toml:8: lcm.commands = true: needs lcm.url (commands arrive on the live bus)"},
+       "t.toml:9: lcm.commands = true: needs lcm.url (commands arrive on the live bus)"},
       {"[lcm]\ntrace_channel = \"a b\"\n",
-       "t.toml:8: lcm.trace_channel = \"a b\": must be 1-63 characters of letters, digits, _ - / ."},
+       "t.toml:9: lcm.trace_channel = \"a b\": must be 1-63 characters of letters, digits, _ - / ."},
       {"[safety]\nslew_rate_v_per_s = nan\n", "t.toml:9: safety.slew_rate_v_per_s = nan: must be a finite number"},
       {"[safety]\nsafe_output_v = 12.0\n",
        "t.toml:9: safety.safe_output_v = 12: must lie in [safety.output_min_v, safety.output_max_v]"},
@@ -175,15 +178,15 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
             "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
-            "t.toml:3: trajectory.frequency_hz = -8: must be a finite number > 0");
+            "t.toml:5: trajectory.frequency_hz = -8: must be a finite number > 0");
   EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
             "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
   EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
             "t.toml:3: missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
-            "t.toml:3: trajectory.frequencies_hz has 1 elements, expected 2 (one per amplitude)");
+            "t.toml:6: trajectory.frequencies_hz: has 1 elements, expected 2 (one per amplitude)");
   EXPECT_EQ(error_of(traj("kind = \"ramps\"\nvelocity_min_um_s = 0\n")),
-            "t.toml:3: trajectory.velocity_min_um_s = 0: must be a finite number > 0");
+            "t.toml:5: trajectory.velocity_min_um_s = 0: must be a finite number > 0");
   const std::string missing = error_of(traj("kind = \"csv\"\nfile = \"no/such.csv\"\n"));
   EXPECT_NE(missing.find("no/such.csv"), std::string::npos) << missing;
 }
@@ -273,6 +276,118 @@ TEST(FfctlConfig, EveryShippedConfigParsesAndBuilds) {
   }
   EXPECT_EQ(load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/ramps.toml").trajectory.kind, TrajectoryKind::ramps);
   EXPECT_EQ(load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sines.toml").trajectory.kind, TrajectoryKind::sines);
+}
+
+}  // namespace
+
+namespace {
+
+// The allowed list of an unknown-key refusal: "(allowed: a, b, c)" -> {a, b, c}.
+std::vector<std::string> allowed_in(const std::string& message) {
+  const auto open = message.find("(allowed: ");
+  std::vector<std::string> keys;
+  if (open == std::string::npos) return keys;
+  std::string list = message.substr(open + 10, message.size() - open - 11);
+  for (std::size_t at = 0; at <= list.size();) {
+    const auto comma = list.find(", ", at);
+    keys.push_back(list.substr(at, comma == std::string::npos ? std::string::npos : comma - at));
+    if (comma == std::string::npos) break;
+    at = comma + 2;
+  }
+  return keys;
+}
+
+// The table config_keys() lists is the one the parser reads with: every section refuses
+// an unknown key naming exactly the table's keys of that section.
+TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
+  const std::vector<ConfigKey> table = config_keys();
+  auto keys_of = [&](const std::string& section, const std::string& kind) {
+    std::vector<std::string> v;
+    for (const ConfigKey& k : table) {
+      const auto dot = k.name.rfind('.');
+      const std::string sec = dot == std::string::npos ? "" : k.name.substr(0, dot);
+      if (sec == section && (k.when.empty() || k.when == "trajectory.kind = \"" + kind + "\""))
+        v.push_back(k.name.substr(dot == std::string::npos ? 0 : dot + 1));
+    }
+    return v;
+  };
+  // A file that has the section, with one key it does not know.
+  struct Section {
+    std::string name, text, kind;
+  };
+  const std::string traj = "[trajectory]\nkind = \"";
+  const std::string model = "[model]\nfile = \"" + kModel + "\"\n";
+  const std::vector<Section> sections = {
+      {"", "not_a_key = 1\n" + model + traj + "triangle\"\n", ""},
+      {"model", "[model]\nnot_a_key = 1\n" + traj + "triangle\"\n", ""},
+      {"compensator", base("[compensator]\nnot_a_key = 1\n"), ""},
+      {"backend", base("[backend]\nnot_a_key = 1\n"), ""},
+      {"backend.can", base("[backend.can]\nnot_a_key = 1\n"), ""},
+      {"backend.sim", base("[backend.sim]\nnot_a_key = 1\n"), ""},
+      {"backend.sim.fault", base("[backend.sim.fault]\nnot_a_key = 1\n"), ""},
+      {"loop", base("[loop]\nnot_a_key = 1\n"), ""},
+      {"lcm", base("[lcm]\nnot_a_key = 1\n"), ""},
+      {"safety", base("[safety]\nnot_a_key = 1\n"), ""},
+      {"trajectory", model + traj + "triangle\"\nnot_a_key = 1\n", "triangle"},
+      {"trajectory", model + traj + "ramps\"\nnot_a_key = 1\n", "ramps"},
+      {"trajectory", model + traj + "sines\"\nnot_a_key = 1\n", "sines"},
+      {"trajectory", model + traj + "csv\"\nnot_a_key = 1\n", "csv"},
+  };
+  std::size_t listed = 0;
+  for (const Section& s : sections) {
+    const std::string m = error_of(s.text);
+    EXPECT_NE(m.find("unknown key '" + (s.name.empty() ? "" : s.name + ".") + "not_a_key'"), std::string::npos) << m;
+    const std::vector<std::string> want = keys_of(s.name, s.kind);
+    EXPECT_EQ(allowed_in(m), want) << s.name << " " << s.kind;
+    listed += want.size();
+  }
+  // every entry is in some section's list (trajectory.kind in all four of its kinds)
+  EXPECT_EQ(listed, table.size() + 3);
+  for (const ConfigKey& k : table) {
+    if (k.type == ConfigKey::Type::integer) {
+      EXPECT_LT(k.min, k.max) << k.name;
+    }
+    EXPECT_STRNE(config_key_type_name(k.type), "unknown") << k.name;
+  }
+}
+
+// A validator's refusal (ConfigError: field, index, value, reason) points at the line of
+// the refused array element.
+TEST(FfctlConfig, ValidatorErrorPointsAtTheElement) {
+  const std::string text = base(
+      "[backend.sim]\n"
+      "play_thresholds = [\n"
+      "  0.0,\n"
+      "  0.5,\n"
+      "  0.4,\n"
+      "]\n"
+      "weight_alpha = [1.0, 0.1, 0.1]\n"
+      "weight_beta = [0.0, 0.0, 0.0]\n");
+  EXPECT_EQ(error_of(text),
+            "t.toml:12: backend.sim.play_thresholds[2] = 0.4: thresholds must start at 0 and strictly increase");
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.play_thresholds[3] = c.play_thresholds[2];
+  try {
+    c.validate();
+    ADD_FAILURE() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.play_thresholds");
+    EXPECT_EQ(e.index(), 3u);
+    EXPECT_EQ(e.value(), pihyst::number_text(c.play_thresholds[2]));
+    EXPECT_EQ(e.reason(), "thresholds must start at 0 and strictly increase");
+  }
+}
+
+// compensator.method and `pihyst plan --method` read with one parser (io::parse_method).
+TEST(FfctlConfig, MethodSpellings) {
+  for (const auto& [text, method] : std::vector<std::pair<std::string, pihyst::Method>>{
+           {"singularity-free", pihyst::Method::singularity_free},
+           {"singularity_free", pihyst::Method::singularity_free},
+           {"classical", pihyst::Method::classical},
+           {"preview", pihyst::Method::preview}}) {
+    const std::string m = "[compensator]\nmethod = \"" + text + "\"\nallow_ill_conditioned = true\n";
+    EXPECT_EQ(parse_ffctl_config(base(m), "t.toml", PIHYST_SOURCE_DIR).method, method) << text;
+  }
 }
 
 }  // namespace

@@ -304,7 +304,7 @@ TEST(SimPlant, BadConfigNamesTheField) {
       {[](SimPlantConfig& c) { c.dac_max_v = -1; }, "backend.sim.dac_max_v = -1: must be finite and > dac_min_v"},
       {[](SimPlantConfig& c) { c.amplifier_gain = 0; }, "backend.sim.amplifier_gain = 0: must be a finite number > 0"},
       {[](SimPlantConfig& c) { c.weight_beta.pop_back(); },
-       "backend.sim.weight_beta has 11 elements, expected 12 (one per play threshold)"},
+       "backend.sim.weight_beta: has 11 elements, expected 12 (one per play threshold)"},
       {[](SimPlantConfig& c) { c.play_thresholds[3] = 0.05; },
        "backend.sim.play_thresholds[3] = 0.05: thresholds must start at 0 and strictly increase"},
       {[](SimPlantConfig& c) { c.sensor_resolution_um = 0; },
@@ -318,7 +318,7 @@ TEST(SimPlant, BadConfigNamesTheField) {
     try {
       SimPlant p(c);
       ADD_FAILURE() << "accepted: " << k.message;
-    } catch (const DriverError& e) {
+    } catch (const ConfigError& e) {
       EXPECT_EQ(std::string(e.what()), k.message);
     }
   }

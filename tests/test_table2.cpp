@@ -56,20 +56,20 @@ TEST(Table2, TheMappingReducesTheErrorAsInThePaper) {
     EXPECT_LT(r.reduction(motion), -0.40) << motion;
     // measured errors: never below the sensor floor, and the true error below them
     for (const auto* row : {without, with, preview}) {
-      EXPECT_GT(row->rms_um, kSensorFloor * 0.95) << motion << " " << row->method;
-      EXPECT_LT(row->true_rms_um, row->rms_um) << motion << " " << row->method;
-      EXPECT_EQ(row->faults, 0u) << motion << " " << row->method;
-      EXPECT_EQ(row->weights_held, 0u) << motion << " " << row->method;
-      EXPECT_GE(row->max_um, row->rms_um);
+      EXPECT_GT(row->loop.rmse_um, kSensorFloor * 0.95) << motion << " " << row->method;
+      EXPECT_LT(row->true_rms_um, row->loop.rmse_um) << motion << " " << row->method;
+      EXPECT_EQ(row->loop.faults, 0u) << motion << " " << row->method;
+      EXPECT_EQ(row->loop.weights_held, 0u) << motion << " " << row->method;
+      EXPECT_GE(row->loop.max_error_um, row->loop.rmse_um);
     }
     // with the mapping, the error is within about twice the sensor floor
-    EXPECT_LT(with->rms_um, 2.0 * kSensorFloor) << motion;
+    EXPECT_LT(with->loop.rmse_um, 2.0 * kSensorFloor) << motion;
   }
   // The run lengths of the paper's motions: 0.5 s, 200 ms, 1 s at 10 kHz (the first
   // sample answers no command yet).
-  EXPECT_EQ(r.row("triangle", "with-mapping")->samples, 4999u);
-  EXPECT_EQ(r.row("nonperiodic", "with-mapping")->samples, 1999u);
-  EXPECT_EQ(r.row("sines", "with-mapping")->samples, 9999u);
+  EXPECT_EQ(r.row("triangle", "with-mapping")->loop.tracking_samples, 4999u);
+  EXPECT_EQ(r.row("nonperiodic", "with-mapping")->loop.tracking_samples, 1999u);
+  EXPECT_EQ(r.row("sines", "with-mapping")->loop.tracking_samples, 9999u);
 }
 
 TEST(Table2, SameSeedSameTable) {
@@ -80,12 +80,12 @@ TEST(Table2, SameSeedSameTable) {
   const Table2Result a = pihyst::repro::table2(o), b = pihyst::repro::table2(o);
   ASSERT_EQ(a.rows.size(), b.rows.size());
   for (std::size_t i = 0; i < a.rows.size(); ++i) {
-    EXPECT_EQ(a.rows[i].rms_um, b.rows[i].rms_um) << i;
-    EXPECT_EQ(a.rows[i].max_um, b.rows[i].max_um) << i;
+    EXPECT_EQ(a.rows[i].loop.rmse_um, b.rows[i].loop.rmse_um) << i;
+    EXPECT_EQ(a.rows[i].loop.max_error_um, b.rows[i].loop.max_error_um) << i;
   }
   o.seed = 2;
   const Table2Result c = pihyst::repro::table2(o);
-  EXPECT_NE(a.rows[1].rms_um, c.rows[1].rms_um);  // the seed reaches the plant's noise
+  EXPECT_NE(a.rows[1].loop.rmse_um, c.rows[1].loop.rmse_um);  // the seed reaches the plant's noise
 }
 
 TEST(Table2, RefusesBadOptionsNamingThem) {

@@ -149,7 +149,7 @@ TEST(Trajectory, BadSpecsNameTheField) {
          s.sines.amplitudes_um = {1, 2};
          s.sines.frequencies_hz = {1};
        },
-       "trajectory.frequencies_hz has 1 elements, expected 2 (one per amplitude)"},
+       "trajectory.frequencies_hz: has 1 elements, expected 2 (one per amplitude)"},
       {[](TrajectorySpec& s) {
          s.kind = TrajectoryKind::sines;
          s.sines.amplitudes_um = {1};
@@ -164,7 +164,7 @@ TEST(Trajectory, BadSpecsNameTheField) {
     try {
       s.validate();
       ADD_FAILURE() << "accepted: " << k.message;
-    } catch (const std::invalid_argument& e) {
+    } catch (const ConfigError& e) {
       EXPECT_EQ(std::string(e.what()), k.message);
     }
   }

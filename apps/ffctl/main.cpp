@@ -8,62 +8,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <iostream>
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "pihyst/runtime/ffctl.hpp"
-
-namespace {
-
-nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s);
-
-nlohmann::json to_json(const pihyst::runtime::FfctlSummary& s) {
-  nlohmann::json j = to_json_base(s);
-  if (s.method == "preview")
-    j["preview"] = {{"reversals", s.preview.reversals},
-                    {"inexact_samples", s.preview.inexact_samples},
-                    {"infeasible_segments", s.preview.infeasible_segments},
-                    {"late_reversals", s.preview.late_reversals},
-                    {"unfollowed_overshoots", s.preview.unfollowed_overshoots}};
-  if (!s.driver_counters.empty()) {
-    nlohmann::json d = {{"fault", s.driver_fault}};
-    for (const auto& [k, v] : s.driver_counters) d[k] = v;
-    j["driver"] = d;
-  }
-  return j;
-}
-
-nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s) {
-  nlohmann::json faults = nlohmann::json::array();
-  for (const auto& e : s.fault_events)
-    faults.push_back({{"code", pihyst::runtime::fault_code_name(e.code)},
-                      {"sample", e.sample},
-                      {"t_s", static_cast<double>(e.sample) * s.period_s}});
-  return {{"samples", s.samples},
-          {"tracking_samples", s.tracking_samples},
-          {"overruns", s.overruns},
-          {"skipped_periods", s.skipped_periods},
-          {"rmse_um", s.rmse_um},
-          {"max_error_um", s.max_error_um},
-          {"latency_us", {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}}},
-          {"compute_us", {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}}},
-          {"trace_published", s.trace_published},
-          {"trace_dropped", s.trace_dropped},
-          {"faults", s.faults},
-          {"fault_events", faults},
-          {"slew_limited_samples", s.slew_limited},
-          {"clamped_samples", s.clamped},
-          {"weights_held_samples", s.weights_held},
-          {"commands_accepted", s.commands_accepted},
-          {"commands_rejected", s.commands_rejected},
-          {"final_state", s.final_state},
-          {"method", s.method}};
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"ffctl: real-time Prandtl-Ishlinskii feed-forward controller (pihyst)"};
@@ -87,11 +38,32 @@ int main(int argc, char** argv) {
   auto* url_opt = app.add_option("--lcm-url", lcm_url, "override lcm.url (\"\" : no live bus)");
   app.add_option("--lcm-log", lcm_log, "override lcm.log_file (an LCM log written alongside)");
   app.add_flag("--print-default-config", print_default, "print the embedded configs/sim.toml and exit");
+  // What the documentation lists, from the code itself (docs/ffctl.md is checked against these).
+  bool list_config = false, list_summary = false, list_flags = false;
+  app.add_flag("--list-config-keys", list_config,
+               "print every configuration key (name, type, condition; tab-separated) and exit");
+  app.add_flag("--list-summary-keys", list_summary, "print every key --summary json can write and exit");
+  app.add_flag("--list-trace-flags", list_flags, "print the trace flags (bit, value, name; tab-separated) and exit");
   CLI11_PARSE(app, argc, argv);
   url_given = url_opt->count() > 0;
 
   if (print_default) {
     std::cout << pihyst::runtime::embedded_default_text();
+    return 0;
+  }
+  if (list_config || list_summary || list_flags) {
+    if (list_config)
+      for (const auto& k : pihyst::runtime::config_keys()) {
+        std::cout << k.name << '\t' << pihyst::runtime::config_key_type_name(k.type);
+        if (k.type == pihyst::runtime::ConfigKey::Type::integer) std::cout << " in [" << k.min << ", " << k.max << "]";
+        std::cout << '\t' << k.when << '\n';
+      }
+    if (list_summary)
+      for (const std::string& k : pihyst::runtime::summary_keys()) std::cout << k << '\n';
+    if (list_flags)
+      for (std::size_t i = 0; i < std::size(pihyst::runtime::trace_flag_names); ++i)
+        std::cout << i << '\t' << pihyst::runtime::trace_flag_names[i].flag << '\t' << pihyst::runtime::trace_flag_names[i].name
+                  << '\n';
     return 0;
   }
 
@@ -150,15 +122,18 @@ int main(int argc, char** argv) {
     }
   }
   const pihyst::runtime::FfctlSummary s = runner->finish();
-  if (summary == "json") std::cout << to_json(s).dump(2) << std::endl;
-  std::cerr << "ffctl: " << s.samples << " samples, rms error " << s.rmse_um << " um, max " << s.max_error_um
-            << " um, " << s.overruns << " overruns, " << s.faults << " faults, traces " << s.trace_published
-            << " published / " << s.trace_dropped << " dropped"
+  const pihyst::runtime::LoopStats& st = s.loop;
+  if (summary == "json") std::cout << pihyst::runtime::summary_json(s).dump(2) << std::endl;
+  std::cerr << "ffctl: " << st.samples << " samples, rms error " << st.rmse_um << " um, max " << st.max_error_um
+            << " um, " << st.overruns << " overruns, " << st.faults << " faults, traces " << s.trace_published
+            << " published / " << st.trace_dropped << " dropped"
             << (stop_signal ? std::string(", stopped by ") + (stop_signal == SIGINT ? "SIGINT" : "SIGTERM") : "")
             << "\n";
-  for (const auto& e : s.fault_events)
+  for (std::size_t i = 0; i < st.recorded_fault_events(); ++i) {
+    const pihyst::runtime::FaultEvent& e = st.fault_events[i];
     std::cerr << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "
-              << static_cast<double>(e.sample) * s.period_s << " s); output held at the safe "
+              << static_cast<double>(e.sample) * st.period_s << " s); output held at the safe "
               << cfg.loop.safety.safe_output_v << " V from that sample on\n";
-  return s.faults > 0 && !stop_signal ? 3 : 0;
+  }
+  return st.faults > 0 && !stop_signal ? 3 : 0;
 }

@@ -17,7 +17,9 @@
 #include "pihyst/number_text.hpp"
 #include "pihyst/io/csv.hpp"
 #include "pihyst/io/model_file.hpp"
+#include "pihyst/io/method_text.hpp"
 #include "pihyst/io/plan.hpp"
+#include "pihyst/io/preview_json.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "identify_command.hpp"
 #include "table2_command.hpp"
@@ -115,11 +117,7 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
   j["singularity_free"] = err(r.singularity_free);
   j["singularity_free"]["loop"] = {r.loop_bottom, r.loop_top};
   j["preview"] = err(r.preview);
-  j["preview"]["reversals"] = r.reversals;
-  j["preview"]["inexact_samples"] = r.inexact_samples;
-  j["preview"]["infeasible_segments"] = r.infeasible_segments;
-  j["preview"]["late_reversals"] = r.late_reversals;
-  j["preview"]["unfollowed_overshoots"] = r.unfollowed_overshoots;
+  j["preview"].update(io::preview_json(r.preview_status));
   j["rms_ratio_classical_to_preview"] = r.classical.rms / r.preview.rms;
   if (!csv.empty() || !plot.empty()) {
     PlotData data(csv);
@@ -131,18 +129,12 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
   return 0;
 }
 
-pihyst::Method parse_method(const std::string& m) {
-  return m == "classical" ? pihyst::Method::classical
-         : m == "preview" ? pihyst::Method::preview
-                          : pihyst::Method::singularity_free;
-}
-
 int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
              const std::string& out_path) {
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
-  const pihyst::Method method = parse_method(method_name);
+  const pihyst::Method method = *io::parse_method(method_name);  // the option accepts io::method_texts() only
   const io::PlanResult plan = io::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines);
   io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
                 {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error});
@@ -150,15 +142,9 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
   j["samples"] = traj.rows();
   j["rms_error"] = plan.rms_error;
   j["max_error"] = plan.max_error;
-  j["method"] = method_name;
+  j["method"] = pihyst::method_name(method);
   j["clamped_samples"] = plan.clamped;
-  if (method == pihyst::Method::preview) {
-    j["reversals"] = plan.preview.reversals;
-    j["inexact_samples"] = plan.preview.inexact_samples;
-    j["infeasible_segments"] = plan.preview.infeasible_segments;
-    j["late_reversals"] = plan.preview.late_reversals;
-    j["unfollowed_overshoots"] = plan.preview.unfollowed_overshoots;
-  }
+  if (method == pihyst::Method::preview) j.update(io::preview_json(plan.preview));
   j["model"] = model_path;
   j["out"] = out_path;
   emit(j);
@@ -247,8 +233,8 @@ int main(int argc, char** argv) {
   auto* plan = app.add_subcommand("plan", "Input voltage for a desired trajectory (t,z), and the model's prediction");
   plan->add_option("--model", model, "Model file (TOML)")->required();
   plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
-  plan->add_option("--method", method, "classical | singularity-free | preview")
-      ->check(CLI::IsMember({"classical", "singularity-free", "preview"}));
+  plan->add_option("--method", method, "classical | singularity-free (or singularity_free) | preview")
+      ->check(CLI::IsMember(io::method_texts()));
   plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
 
   std::string input;

@@ -10,6 +10,7 @@
 #include "pihyst/io/csv.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/repro/table2.hpp"
+#include "pihyst/runtime/stats_json.hpp"
 #include "plot.hpp"
 
 namespace pihyst::app {
@@ -43,7 +44,7 @@ int run_table2(const Table2CommandOptions& o, const std::string& argv0) {
   j["figure"] = "table2";
   j["seed"] = o.seed;
   j["units"] = "um";
-  j["error"] = "desired - measured (interferometer noise and quantisation included); true_rms: against the true displacement";
+  j["error"] = "desired - measured (interferometer noise and quantisation included); true_rmse_um: against the true displacement";
   j["identification"] = {
       {"records_input_triangle_hz", opt.identification_hz},
       {"record_rates_um_per_s", r.record_rates},
@@ -59,17 +60,13 @@ int run_table2(const Table2CommandOptions& o, const std::string& argv0) {
       {"motion_range", {r.z_low_um, r.z_high_um}},
   };
   json rows = json::array();
-  for (const repro::Table2Row& row : r.rows)
-    rows.push_back({{"motion", row.motion},
-                    {"method", row.method},
-                    {"rms", row.rms_um},
-                    {"max", row.max_um},
-                    {"true_rms", row.true_rms_um},
-                    {"samples", row.samples},
-                    {"clamped", row.clamped},
-                    {"slew_limited", row.slew_limited},
-                    {"weights_held", row.weights_held},
-                    {"faults", row.faults}});
+  for (const repro::Table2Row& row : r.rows) {
+    json jr = runtime::loop_stats_json(row.loop);  // the keys of ffctl's summary
+    jr["motion"] = row.motion;
+    jr["method"] = row.method;
+    jr["true_rmse_um"] = row.true_rms_um;
+    rows.push_back(jr);
+  }
   j["rows"] = rows;
   json red, paper;
   for (const PaperRow& p : paper_rows) {

@@ -3,6 +3,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "pihyst/preview.hpp"
+
 namespace pihyst::repro {
 
 // Section II example, eq (9): inverse parameters of the ill-conditioned weights and the
@@ -33,8 +35,7 @@ struct MethodError {
 struct NonperiodicResult {
   MethodError classical, singularity_free, preview;
   double loop_bottom = 0, loop_top = 0;  // Table I loop [x6, x3] fitted to the range
-  std::uint64_t reversals = 0, inexact_samples = 0, infeasible_segments = 0, late_reversals = 0,
-                unfollowed_overshoots = 0;
+  PreviewStatus preview_status;  // of the preview inverse
   std::vector<double> sample, z_desired, z_classical, z_singularity_free, z_preview, x_preview;
 };
 NonperiodicResult nonperiodic(std::uint64_t seed);

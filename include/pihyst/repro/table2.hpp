@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pihyst/io/model_file.hpp"
+#include "pihyst/runtime/loop.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 #include "pihyst/runtime/trajectory.hpp"
 
@@ -45,9 +46,8 @@ struct Table2Options {
 struct Table2Row {
   std::string motion;  // triangle | nonperiodic | sines
   std::string method;  // without-mapping | with-mapping | preview
-  double rms_um = 0, max_um = 0;
-  double true_rms_um = 0;  // against the actuator's true displacement (no sensor)
-  std::uint64_t samples = 0, clamped = 0, slew_limited = 0, weights_held = 0, faults = 0;
+  runtime::LoopStats loop;  // the loop's own statistics: rmse_um, max_error_um over its tracking samples, ...
+  double true_rms_um = 0;   // against the actuator's true displacement (no sensor)
   std::vector<double> t, desired, measured;  // keep_traces
 };
 
@@ -62,7 +62,7 @@ struct Table2Result {
   std::vector<double> record_rates;                 // of the identification records
   std::vector<Table2Row> rows;
   const Table2Row* row(const std::string& motion, const std::string& method) const;
-  // (rms without - rms with) / rms without, negative when the mapping helps (as in Table II)
+  // (rms without - rms with) / rms without (LoopStats::rmse_um), negative when the mapping helps (as in Table II)
   double reduction(const std::string& motion) const;
 };
 

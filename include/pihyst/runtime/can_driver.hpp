@@ -29,8 +29,11 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "pihyst/runtime/can_protocol.hpp"
+#include "pihyst/runtime/config_error.hpp"
 #include "pihyst/runtime/driver.hpp"
 
 namespace pihyst::runtime {
@@ -44,7 +47,7 @@ struct CanDriverConfig {
   double connect_timeout_s = 2.0;     // unix:PATH: keep retrying connect() this long
   double dac_min_v = 0.0;             // the device's D/A range: code 0 ... 65535
   double dac_max_v = 10.0;
-  // Throws DriverError naming the field ("backend.can.*") and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("backend.can.*") and the value.
   void validate() const;
 };
 
@@ -89,6 +92,9 @@ struct CanCounters {
   std::uint64_t tx_errors = 0;
   std::uint64_t drain_limited = 0;        // reads that stopped at kMaxDrain frames
 };
+
+// The counters a run reports (ffctl's summary "driver"), by name.
+std::vector<std::pair<std::string, std::uint64_t>> can_counter_list(const CanCounters& c);
 
 class CanDriver final : public IoDriver {
  public:

@@ -22,7 +22,7 @@ struct TransportSpec {
   std::string name;  // interface name or socket path
 };
 
-// "can:IFNAME" or "unix:PATH"; throws DriverError naming `field` and the value.
+// "can:IFNAME" or "unix:PATH"; throws ConfigError naming `field` and the value.
 TransportSpec parse_transport(const std::string& text, const std::string& field = "backend.can.transport");
 
 // true if this kernel can open an AF_CAN raw socket; else false and `why` says why.

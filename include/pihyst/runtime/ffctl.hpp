@@ -10,35 +10,34 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "pihyst/runtime/ffctl_config.hpp"
 
 namespace pihyst::runtime {
 
+// What an ffctl run did: the loop's statistics and what the rest of the engine adds.
+// summary_json() is its one JSON form (ffctl --summary json).
 struct FfctlSummary {
-  std::uint64_t samples = 0;
-  std::uint64_t tracking_samples = 0;
-  std::uint64_t overruns = 0;
-  std::uint64_t skipped_periods = 0;
-  double rmse_um = 0.0;
-  double max_error_um = 0.0;
+  LoopStats loop;  // its trace_dropped also counts records the publisher failed to send
   double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   std::uint64_t trace_published = 0;
-  std::uint64_t trace_dropped = 0;
-  std::uint64_t faults = 0;
-  std::vector<FaultEvent> fault_events;
-  std::uint64_t slew_limited = 0;
-  std::uint64_t clamped = 0;
-  std::uint64_t weights_held = 0;
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
-  std::string final_state;
-  double period_s = 0;
-  std::string method;
+  Method method = Method::singularity_free;
   PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
   // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
 };
+
+// loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
+// trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
+// and driver {fault, counters...} (the CAN backend).
+nlohmann::json summary_json(const FfctlSummary& s);
+// Every key summary_json() can write, as paths ("latency_us.p50", "fault_events[].code"),
+// sorted (`ffctl --list-summary-keys`; docs/ffctl.md is checked against it).
+std::vector<std::string> summary_keys();
 
 class FfctlRunner {
  public:

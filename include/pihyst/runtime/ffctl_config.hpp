@@ -3,8 +3,10 @@
 // backend, trajectory, loop, lcm and safety sections. Every field is validated once,
 // unknown keys are refused, and every error (io::InputError) names the file, the line,
 // the field and the value.
+#include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/runtime/can_driver.hpp"
@@ -41,6 +43,18 @@ FfctlConfig load_ffctl_config(const std::string& path);
 OutputRange backend_output_range(const FfctlConfig& cfg) noexcept;
 FfctlConfig embedded_default_config();
 const char* embedded_default_text() noexcept;
+
+// Every key of the configuration file, from the one table the parser reads with
+// (`ffctl --list-config-keys` prints it; the docs test checks docs/ffctl.md against it).
+struct ConfigKey {
+  enum class Type : std::uint8_t { number, integer, boolean, string, numbers, table };
+  std::string name;  // "backend.sim.dac_bits"; a section ("backend.sim") has Type::table
+  Type type;
+  std::string when;  // "" or the condition it belongs to, e.g. trajectory.kind = "ramps"
+  long long min = 0, max = 0;  // Type::integer: the accepted range
+};
+std::vector<ConfigKey> config_keys();
+const char* config_key_type_name(ConfigKey::Type t) noexcept;  // "number", "array of numbers", ...
 
 // SIGHUP: the [trajectory] section of the file alone, validated (and CSV loaded).
 TrajectorySpec load_trajectory_section(const std::string& path);

@@ -34,7 +34,7 @@ struct LcmConfig {
   bool commands = false;  // subscribe to the command channel
   int batch_size = 100;   // samples per trace message
   double status_period_s = 0.5;
-  // Throws std::invalid_argument naming the field ("lcm.*") and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("lcm.*") and the value.
   void validate() const;
 };
 

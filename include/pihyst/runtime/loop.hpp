@@ -14,9 +14,11 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <iterator>
 #include <string>
 #include <thread>
 
+#include "pihyst/runtime/config_error.hpp"
 #include "pihyst/runtime/driver.hpp"
 #include "pihyst/runtime/histogram.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
@@ -59,7 +61,7 @@ struct LoopConfig {
   std::size_t ring_capacity = 65536;  // trace records (power of two)
   std::uint64_t max_samples = 0;      // samples before an automatic stop request, 0: none
   SafetyConfig safety{};
-  // Throws std::invalid_argument naming the field ("loop.*", "safety.*") and value.
+  // Throws ConfigError (config_error.hpp) naming the field ("loop.*", "safety.*") and value.
   void validate(const OutputRange& driver_range) const;
 };
 
@@ -100,6 +102,39 @@ enum TraceFlag : std::uint32_t {
   trace_reading_lags = 1u << 17,    // the reading answers an older command: not tracking
 };
 
+// The flags by name, bit i at index i (`ffctl --list-trace-flags`; docs/ffctl.md is checked against it).
+struct TraceFlagName {
+  TraceFlag flag;
+  const char* name;
+};
+inline constexpr TraceFlagName trace_flag_names[] = {
+    {trace_tracking, "tracking"},
+    {trace_disarmed, "disarmed"},
+    {trace_faulted, "faulted"},
+    {trace_stopping, "stopping"},
+    {trace_fault_event, "fault_event"},
+    {trace_clamped_low, "clamped_low"},
+    {trace_clamped_high, "clamped_high"},
+    {trace_slew_limited, "slew_limited"},
+    {trace_no_reading, "no_reading"},
+    {trace_late_reading, "late_reading"},
+    {trace_saturated_reading, "saturated_reading"},
+    {trace_setpoint_rejected, "setpoint_rejected"},
+    {trace_overrun, "overrun"},
+    {trace_output_disabled, "output_disabled"},
+    {trace_trajectory_switch, "trajectory_switch"},
+    {trace_weights_held, "weights_held"},
+    {trace_periods_skipped, "periods_skipped"},
+    {trace_reading_lags, "reading_lags"},
+};
+constexpr bool trace_flag_names_in_bit_order() {
+  for (std::size_t i = 0; i < std::size(trace_flag_names); ++i)
+    if (trace_flag_names[i].flag != (1u << i)) return false;
+  return true;
+}
+static_assert(trace_flag_names_in_bit_order(), "trace_flag_names: one entry per bit, in bit order");
+static_assert(std::size(trace_flag_names) == 18, "a new TraceFlag needs its name in trace_flag_names");
+
 struct TraceSample {
   std::int64_t index = 0;
   std::int64_t t_ns = 0;   // nominal sample time (CLOCK_MONOTONIC)
@@ -116,6 +151,7 @@ struct FaultEvent {
   std::int64_t sample = 0;
 };
 
+// What a run of the loop did; loop_stats_json() (stats_json.hpp) is its one JSON form.
 struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t samples = 0;
   std::uint64_t overruns = 0;
@@ -130,6 +166,10 @@ struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
   std::array<FaultEvent, 16> fault_events{};  // the first 16
   LoopState final_state = LoopState::stopped;
+  double period_s = 0.0;  // the loop period (fault event times are sample * period_s)
+  std::size_t recorded_fault_events() const noexcept {
+    return faults < fault_events.size() ? static_cast<std::size_t>(faults) : fault_events.size();
+  }
 };
 
 class FeedforwardLoop {

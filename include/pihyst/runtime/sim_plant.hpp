@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "pihyst/runtime/config_error.hpp"
 #include "pihyst/runtime/driver.hpp"
 
 namespace pihyst::runtime {
@@ -74,7 +75,7 @@ struct SimPlantConfig {
 
   // The shipped defaults (see the header comment).
   static SimPlantConfig defaults();
-  // Throws DriverError naming the field and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("backend.sim.*") and the value.
   void validate() const;
 };
 

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "pihyst/runtime/config_error.hpp"
+
 namespace pihyst::runtime {
 
 enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv };
@@ -50,7 +52,7 @@ struct TrajectorySpec {
   RampsSpec ramps;
   SinesSpec sines;
   CsvSpec csv;
-  // Throws std::invalid_argument naming the field (prefix "trajectory.") and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("trajectory.*") and the value.
   void validate() const;
   std::string describe() const;
 };
@@ -67,7 +69,7 @@ struct Setpoint {
 class Trajectory {
  public:
   Trajectory();  // a constant 0 um (triangle of zero height) until assigned
-  explicit Trajectory(TrajectorySpec spec);  // validates; throws std::invalid_argument
+  explicit Trajectory(TrajectorySpec spec);  // validates; throws ConfigError
 
   Setpoint at(double t) noexcept;
   void restart() noexcept;

@@ -1,0 +1,15 @@
+#pragma once
+// The loop's statistics as JSON: the one spelling of their keys, for ffctl's
+// --summary json (ffctl.hpp's summary_json) and pihyst repro table2's rows.
+#include <nlohmann/json.hpp>
+
+#include "pihyst/runtime/loop.hpp"
+
+namespace pihyst::runtime {
+
+// samples, tracking_samples, overruns, skipped_periods, rmse_um, max_error_um,
+// trace_dropped, faults, fault_events [{code, sample, t_s}], slew_limited_samples,
+// clamped_samples, weights_held_samples, final_state.
+nlohmann::json loop_stats_json(const LoopStats& s);
+
+}  // namespace pihyst::runtime

@@ -1,0 +1,26 @@
+#include "pihyst/runtime/stats_json.hpp"
+
+namespace pihyst::runtime {
+
+nlohmann::json loop_stats_json(const LoopStats& s) {
+  nlohmann::json events = nlohmann::json::array();
+  for (std::size_t i = 0; i < s.recorded_fault_events(); ++i) {
+    const FaultEvent& e = s.fault_events[i];
+    events.push_back({{"code", fault_code_name(e.code)}, {"sample", e.sample}, {"t_s", static_cast<double>(e.sample) * s.period_s}});
+  }
+  return {{"samples", s.samples},
+          {"tracking_samples", s.tracking_samples},
+          {"overruns", s.overruns},
+          {"skipped_periods", s.skipped_periods},
+          {"rmse_um", s.rmse_um},
+          {"max_error_um", s.max_error_um},
+          {"trace_dropped", s.trace_dropped},
+          {"faults", s.faults},
+          {"fault_events", events},
+          {"slew_limited_samples", s.slew_limited},
+          {"clamped_samples", s.clamped},
+          {"weights_held_samples", s.weights_held},
+          {"final_state", loop_state_name(s.final_state)}};
+}
+
+}  // namespace pihyst::runtime
