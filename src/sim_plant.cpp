@@ -5,27 +5,30 @@
 #include <cstdio>
 #include <limits>
 
-#include "pihyst/conditioning.hpp"
-#include "pihyst/dead_zone.hpp"
-#include "pihyst/paper.hpp"
-#include "pihyst/play_operator.hpp"
+#include "pihyst/error_text.hpp"
+#include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/runtime/config_error.hpp"
+#include "pihyst/paper.hpp"
+#include "pihyst/weight_law.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why,
-                      std::size_t index = ConfigError::no_index) {
-  throw ConfigError("backend.sim." + field, value, why, index);
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
+  throw ConfigError("backend.sim." + field, value, why);
 }
 
 // An array field whose length does not match: no single value to show.
 [[noreturn]] void bad_length(const char* field, std::size_t have, std::size_t expected, const char* why) {
   throw ConfigError(std::string("backend.sim.") + field, "",
                     "has " + std::to_string(have) + " elements, expected " + std::to_string(expected) + why);
+}
+
+void require(const Error& e) {
+  if (e) throw ConfigError::from(e);
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -89,29 +92,17 @@ void SimPlantConfig::validate() const {
     bad("amplifier_max_v", amplifier_max_v, "must be finite and > amplifier_min_v");
   if (!(effective_output_range(*this).max_v > effective_output_range(*this).min_v))
     bad("amplifier_max_v", amplifier_max_v, "leaves no usable D/A range: amplifier range / gain must overlap the D/A range");
+  // The model's own checks (model.hpp), under the configuration's field names.
+  require(detail::check_ordered_thresholds<double>(play_thresholds, "backend.sim.play_thresholds"));
   const std::size_t n = play_thresholds.size();
-  if (n == 0) throw ConfigError("backend.sim.play_thresholds", "", "must not be empty");
-  for (std::size_t k = 0; k < n; ++k) {
-    const double r = play_thresholds[k];
-    if (!std::isfinite(r) || (k == 0 && r != 0.0) || (k > 0 && !(r > play_thresholds[k - 1])))
-      bad("play_thresholds", r, "thresholds must start at 0 and strictly increase", k);
-  }
   if (weight_alpha.size() != n) bad_length("weight_alpha", weight_alpha.size(), n, " (one per play threshold)");
   if (weight_beta.size() != n) bad_length("weight_beta", weight_beta.size(), n, " (one per play threshold)");
-  for (std::size_t k = 0; k < n; ++k) {
-    if (!std::isfinite(weight_alpha[k])) bad("weight_alpha", weight_alpha[k], "must be finite", k);
-    if (!std::isfinite(weight_beta[k])) bad("weight_beta", weight_beta[k], "must be finite", k);
-  }
-  const std::size_t m = dz_thresholds.size();
-  if (m == 0) throw ConfigError("backend.sim.dz_thresholds", "", "must not be empty");
-  for (std::size_t j = 0; j < m; ++j) {
-    const double d = dz_thresholds[j];
-    if (!std::isfinite(d) || (j == 0 && d != 0.0) || (j > 0 && !(d > dz_thresholds[j - 1])))
-      bad("dz_thresholds", d, "thresholds must start at 0 and strictly increase", j);
-  }
-  if (dz_weights.size() != m) bad_length("dz_weights", dz_weights.size(), m, " (one per dead-zone threshold)");
-  for (std::size_t j = 0; j < m; ++j)
-    if (!std::isfinite(dz_weights[j])) bad("dz_weights", dz_weights[j], "must be finite", j);
+  require(detail::check_finite<double>(weight_alpha, "backend.sim.weight_alpha"));
+  require(detail::check_finite<double>(weight_beta, "backend.sim.weight_beta"));
+  require(detail::check_ordered_thresholds<double>(dz_thresholds, "backend.sim.dz_thresholds"));
+  if (dz_weights.size() != dz_thresholds.size())
+    bad_length("dz_weights", dz_weights.size(), dz_thresholds.size(), " (one per dead-zone threshold)");
+  require(detail::check_finite<double>(dz_weights, "backend.sim.dz_weights"));
   if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
   if (dynamics) {
@@ -134,7 +125,19 @@ void SimPlantConfig::validate() const {
     bad("fault.late_by_s", fault.late_by_s, "must be finite and >= 0");
 }
 
-SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
+SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  RateModelParams<double> p;
+  p.model.play_thresholds = cfg_.play_thresholds;
+  p.model.play_weights = cfg_.weight_alpha;
+  p.model.dz_thresholds = cfg_.dz_thresholds;
+  p.model.dz_weights = cfg_.dz_weights;
+  p.model.input_min = cfg_.amplifier_min_v / cfg_.amplifier_gain;  // what the amplifier can apply
+  p.model.input_max = cfg_.amplifier_max_v / cfg_.amplifier_gain;
+  p.rate_slopes = cfg_.weight_beta;
+  p.rate.source = RateSource::external;  // the plant gives the rate of its input (below)
+  require(actuator_.configure(p));
+}
 
 void SimPlant::configure(double period_s) {
   if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
@@ -144,9 +147,12 @@ void SimPlant::configure(double period_s) {
         "must be less than " + std::to_string(history - 1) + " loop periods (" +
             number_text(static_cast<double>(history - 1) * period_s) + " s)");
   period_s_ = period_s;
-  v_alpha_ = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s / cfg_.velocity_filter_s) : 1.0;
+  RateOptions<double> ro;
+  ro.source = RateSource::input;
+  ro.sample_period = period_s;
+  ro.time_constant = cfg_.velocity_filter_s;
+  require(rate_.configure(ro));
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;
-  play_state_.assign(cfg_.play_thresholds.size(), 0.0);
   if (cfg_.dynamics) {
     // Exact zero-order-hold transition of e'' = -w^2 e - 2 zeta w e' over one period,
     // by RK4 with 2000 sub-steps on the two basis states.
@@ -180,17 +186,15 @@ void SimPlant::activate() {
   std::uint64_t s = cfg_.seed;
   for (auto& r : rng_) r = splitmix64(s);
   have_spare_ = false;
-  std::fill(play_state_.begin(), play_state_.end(), 0.0);
+  actuator_.reset();  // virgin plays
   z_ = z_dot_ = 0.0;
   z_history_.fill(0.0);
-  x_prev_ = 0.0;
-  v_filt_ = 0.0;
   steps_ = 0;
   stuck_latched_ = false;
   amp_enabled_ = true;
   dac_code_ = code_for(0.0);
   amp_v_ = std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v);
-  x_prev_ = amp_v_ / cfg_.amplifier_gain;
+  rate_.reset(amp_v_ / cfg_.amplifier_gain);  // the first period's rate is against the power-up input
   active_ = true;
 }
 
@@ -256,16 +260,7 @@ void SimPlant::advance() noexcept {
   amp_v_ = amp_enabled_ ? std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v)
                         : 0.0;
   const double x = amp_v_ / cfg_.amplifier_gain;
-  const double v_inst = std::fabs(x - x_prev_) / period_s_;
-  x_prev_ = x;
-  v_filt_ += v_alpha_ * (v_inst - v_filt_);
-  double y = 0.0;
-  for (std::size_t k = 0; k < play_state_.size(); ++k) {
-    play_state_[k] = play(x, cfg_.play_thresholds[k], play_state_[k]);
-    y += (cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v_filt_) * play_state_[k];
-  }
-  double zs = 0.0;
-  for (std::size_t j = 0; j < cfg_.dz_thresholds.size(); ++j) zs += cfg_.dz_weights[j] * dead_zone(y, cfg_.dz_thresholds[j]);
+  const double zs = actuator_.step(x, rate_.update(x));  // quasi-static displacement
   if (cfg_.dynamics) {
     const double e = z_ - zs;
     const double e1 = phi_[0][0] * e + phi_[0][1] * z_dot_;
@@ -344,7 +339,7 @@ std::vector<double> SimPlant::cumulative_weights_at(double v) const {
   std::vector<double> s;
   double acc = 0.0;
   for (std::size_t k = 0; k < cfg_.weight_alpha.size(); ++k) {
-    acc += cfg_.weight_alpha[k] + cfg_.weight_beta[k] * v;
+    acc += affine_weight(cfg_.weight_alpha[k], cfg_.weight_beta[k], v);
     s.push_back(acc);
   }
   return s;

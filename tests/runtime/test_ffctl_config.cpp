@@ -364,7 +364,7 @@ TEST(FfctlConfig, ValidatorErrorPointsAtTheElement) {
       "weight_alpha = [1.0, 0.1, 0.1]\n"
       "weight_beta = [0.0, 0.0, 0.0]\n");
   EXPECT_EQ(error_of(text),
-            "t.toml:12: backend.sim.play_thresholds[2] = 0.4: thresholds must start at 0 and strictly increase");
+            "t.toml:12: backend.sim.play_thresholds[2] = 0.4: thresholds must be strictly increasing");
   SimPlantConfig c = SimPlantConfig::defaults();
   c.play_thresholds[3] = c.play_thresholds[2];
   try {
@@ -374,7 +374,7 @@ TEST(FfctlConfig, ValidatorErrorPointsAtTheElement) {
     EXPECT_EQ(e.field(), "backend.sim.play_thresholds");
     EXPECT_EQ(e.index(), 3u);
     EXPECT_EQ(e.value(), pihyst::number_text(c.play_thresholds[2]));
-    EXPECT_EQ(e.reason(), "thresholds must start at 0 and strictly increase");
+    EXPECT_EQ(e.reason(), "thresholds must be strictly increasing");
   }
 }
 

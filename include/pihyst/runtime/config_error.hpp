@@ -10,6 +10,7 @@
 #include <string>
 #include <utility>
 
+#include "pihyst/error.hpp"
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
@@ -31,6 +32,14 @@ class ConfigError : public std::invalid_argument {
   std::size_t index() const noexcept { return index_; }         // no_index: the whole field
   const std::string& value() const noexcept { return value_; }  // empty: none to show
   const std::string& reason() const noexcept { return reason_; }
+  // A core Error (error.hpp: code, field, index, value) with the same parts.
+  static ConfigError from(const Error& e) {
+    if (e.code == Errc::size_mismatch)  // index: the count expected, value: the count found
+      return ConfigError(e.field, "",
+                         "has " + std::to_string(static_cast<long long>(e.value)) + " elements, expected " + std::to_string(e.index));
+    return ConfigError(e.field, e.code == Errc::empty ? std::string() : number_text(e.value), describe(e.code),
+                       e.index == pihyst::no_index ? no_index : e.index);
+  }
   // The same error for a field named differently by the caller (e.g. an LCM command's
   // "command.frequency_hz" for the configuration's "trajectory.frequency_hz").
   ConfigError renamed(std::string field) const { return ConfigError(std::move(field), value_, reason_, index_); }
