@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <limits>
 
-#include "pihyst/error_text.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/runtime/config_error.hpp"
