@@ -42,10 +42,14 @@ void BM_Identify_Fit(benchmark::State& state, id::FitMethod method) {
   o.dz_output_thresholds = id::dead_zone_output_thresholds(3, 15.0);
   double rms = 0;
   for (auto _ : state) {
-    id::FittedModel m = id::fit(method, recs, o);
-    benchmark::DoNotOptimize(m);
-    if (!m.report.ok) state.SkipWithError(m.report.error.c_str());
-    rms = m.report.rms_error;
+    try {
+      id::FittedModel m = id::fit(method, recs, o);
+      benchmark::DoNotOptimize(m);
+      rms = m.report.rms_error;
+    } catch (const id::FitError& e) {
+      state.SkipWithError(e.what());
+      break;
+    }
   }
   state.counters["samples"] = static_cast<double>(recs[0].x.size());
   state.counters["rms_um"] = rms;

@@ -38,6 +38,7 @@ id::Record record_triangle(const SimPlantConfig& plant_cfg, double hz, double pe
   const auto n = static_cast<std::size_t>(std::llround(periods * rate_hz / hz));
   id::Record r;
   r.source = "sim plant, " + std::to_string(hz) + " Hz input triangle";
+  r.t.reserve(n);
   r.x.reserve(n);
   r.z.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {
@@ -49,6 +50,7 @@ id::Record record_triangle(const SimPlantConfig& plant_cfg, double hz, double pe
     runtime::Reading rd;
     if (plant.read(t_ns + static_cast<std::int64_t>(std::llround(dt * 1e9)), rd) != runtime::IoStatus::ok)
       throw std::runtime_error("table2: the simulated plant gave no reading");
+    r.t.push_back(static_cast<double>(k) / rate_hz);
     r.x.push_back(plant.dac_voltage());  // what the D/A put out (its code)
     r.z.push_back(rd.position_um);       // after one period at that voltage
   }
@@ -56,10 +58,13 @@ id::Record record_triangle(const SimPlantConfig& plant_cfg, double hz, double pe
   return r;
 }
 
-std::vector<double> times_of(const id::Record& r, double rate_hz) {
-  std::vector<double> t(r.x.size());
-  for (std::size_t k = 0; k < t.size(); ++k) t[k] = static_cast<double>(k) / rate_hz;
-  return t;
+id::FittedModel fit_or_throw(id::FitMethod method, const std::vector<id::Record>& recs, const id::FitOptions& fo,
+                             const char* what) {
+  try {
+    return id::fit(method, recs, fo);
+  } catch (const id::FitError& e) {
+    throw std::runtime_error(std::string("table2: ") + what + " failed: " + e.what());
+  }
 }
 
 io::ModelFile to_model_file(const id::FittedModel& m, const std::string& name, const std::string& description) {
@@ -229,13 +234,11 @@ Table2Result table2(const Table2Options& o) {
 
   // 1. Records: input triangles at several speeds, each from the virgin state.
   std::vector<id::Record> recs;
-  std::vector<std::vector<double>> times;
   double z_max = 0;
   for (std::size_t i = 0; i < o.identification_hz.size(); ++i) {
     SimPlantConfig c = plant;
     c.seed = o.seed * 1000 + i + 1;  // independent noise per record
     recs.push_back(record_triangle(c, o.identification_hz[i], o.identification_periods, o.rate_hz));
-    times.push_back(times_of(recs.back(), o.rate_hz));
     for (double z : recs.back().z) z_max = std::max(z_max, z);
   }
 
@@ -245,8 +248,7 @@ Table2Result table2(const Table2Options& o) {
   fo.play_thresholds = o.play_thresholds;
   fo.dz_output_thresholds = id::dead_zone_output_thresholds(o.dead_zones, z_max);
   fo.rate_signal = id::RateSignal::output;
-  const id::FittedModel rate_fit = id::fit(id::FitMethod::rate, recs, fo, times);
-  if (!rate_fit.report.ok) throw std::runtime_error("table2: rate fit failed: " + rate_fit.report.error);
+  const id::FittedModel rate_fit = fit_or_throw(id::FitMethod::rate, recs, fo, "rate fit");
   res.model = to_model_file(rate_fit, "table2-identified-rate",
                             "identified by pihyst repro table2 from the simulated plant's records");
   res.model.rate.source = RateSource::desired_output;
@@ -259,8 +261,7 @@ Table2Result table2(const Table2Options& o) {
 
   const std::size_t fastest = static_cast<std::size_t>(
       std::max_element(o.identification_hz.begin(), o.identification_hz.end()) - o.identification_hz.begin());
-  const id::FittedModel fast_fit = id::fit(id::FitMethod::equation_error, {recs[fastest]}, fo);
-  if (!fast_fit.report.ok) throw std::runtime_error("table2: fit of the fastest record failed: " + fast_fit.report.error);
+  const id::FittedModel fast_fit = fit_or_throw(id::FitMethod::equation_error, {recs[fastest]}, fo, "fit of the fastest record");
   res.model_fast = to_model_file(fast_fit, "table2-identified-fast",
                                  "identified by pihyst repro table2 from the fastest record");
   res.fast_fit_rms_um = fast_fit.report.rms_error;

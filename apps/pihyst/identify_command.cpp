@@ -107,7 +107,6 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
 int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   const id::FitMethod method = parse_method(o.method);
   std::vector<id::Record> recs;
-  std::vector<std::vector<double>> times;
   std::size_t total = 0;
   double z_max = -HUGE_VAL;
   for (const std::string& path : o.data) {
@@ -115,6 +114,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     io::require_increasing_time(t, path);
     id::Record r;
     r.source = path;
+    r.t = t.column("t");
     r.x = t.column("x");
     r.z = t.column("z");
     r.lines = t.lines;
@@ -125,7 +125,6 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
                              " (--input-min/--input-max)");
     for (double z : r.z) z_max = std::max(z_max, z);
     total += r.x.size();
-    times.push_back(t.column("t"));
     recs.push_back(std::move(r));
   }
 
@@ -139,7 +138,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
                              : o.thresholds;
     fo.dz_output_thresholds =
         o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
-  } catch (const std::invalid_argument& e) {
+  } catch (const id::FitError& e) {
     throw io::InputError(std::string("identify: ") + e.what() + " (data: " + joined(o.data) + ")");
   }
   fo.dead_zone_first_weight = o.dead_zone_weight;
@@ -150,13 +149,16 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   Progress progress(total);
   if (progress.enabled()) fo.progress = [&progress](double f) { progress(f); };
 
-  const id::FittedModel m = id::fit(method, recs, fo, times);
-  fo.progress = nullptr;
-  if (!m.report.ok) {
-    const std::string msg = "identify (" + joined(o.data) + "): " + m.report.error;
-    if (m.report.bad_data) throw io::InputError(msg);
-    throw std::runtime_error(msg + " [" + m.report.solver + "]");
+  id::FittedModel m;
+  try {
+    m = id::fit(method, recs, fo);
+  } catch (const id::FitError& e) {
+    // the data's or the options' fault: exit 2, like every bad input; a failed solve: 1
+    const std::string msg = "identify (" + joined(o.data) + "): " + e.what();
+    if (e.kind() == id::FitError::Kind::result) throw std::runtime_error(msg);
+    throw io::InputError(msg);
   }
+  fo.progress = nullptr;
 
   io::ModelFile mf;
   mf.name = o.name;
@@ -164,7 +166,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   static_cast<OwnedModel<double>&>(mf) = m;  // play, dead zone, input range
   if (method == id::FitMethod::rate) {
     mf.rate_slopes = m.rate_slopes;
-    const auto& t0 = times.front();
+    const auto& t0 = recs.front().t;
     std::vector<double> dt;
     for (std::size_t i = 1; i < t0.size(); ++i) dt.push_back(t0[i] - t0[i - 1]);
     std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
@@ -209,7 +211,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
       const auto zp = id::predict(m, recs[r]);
       for (std::size_t i = 0; i < zp.size(); ++i) {
         rec_idx.push_back(static_cast<double>(r));
-        tt.push_back(times[r][i]);
+        tt.push_back(recs[r].t[i]);
         xx.push_back(recs[r].x[i]);
         zz.push_back(recs[r].z[i]);
         zf.push_back(zp[i]);

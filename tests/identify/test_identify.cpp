@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <random>
 #include <vector>
 
@@ -81,7 +82,7 @@ TEST(Layout, UniformAndOneSided) {
   const auto d = id::dead_zone_output_thresholds(3, 15.0);
   EXPECT_DOUBLE_EQ(d[1], 5.0);
   EXPECT_DOUBLE_EQ(d[2], 10.0);
-  EXPECT_THROW(id::play_thresholds(id::Layout::uniform, 0, 0.0, 10.0), std::invalid_argument);
+  EXPECT_THROW(id::play_thresholds(id::Layout::uniform, 0, 0.0, 10.0), id::FitError);
 }
 
 // Noise-free: eq (6) recovers the plant, negative weights included, to 1e-6 relative.
@@ -91,7 +92,6 @@ TEST(EquationError, RecoversSec3dPlantWeightsNoiseFree) {
   recs[1].x = excitation(7, 2e-3);                        // non-periodic
   for (auto& r : recs) r.z = simulate(pihyst::paper::sec3d_model(), r.x);
   const id::FittedModel m = id::fit_equation_error(recs, sec3d_options());
-  ASSERT_TRUE(m.report.ok) << m.report.error;
   expect_relative(m.play_weights, sec3d_weights.data(), 12, 1e-6, "w");
   expect_relative(m.dz_weights, sec3d_dz_weights.data(), 3, 1e-6, "ws");
   const double d[3] = {0, 8, 12};
@@ -133,7 +133,6 @@ TEST(EquationError, NoisyFitPredictsFreshRecord) {
   recs[0].z = train.z_meas;
   for (id::FitMethod method : {id::FitMethod::equation_error, id::FitMethod::constrained, id::FitMethod::output_error}) {
     const id::FittedModel m = id::fit(method, recs, sec3d_options());
-    ASSERT_TRUE(m.report.ok) << id::fit_method_name(method) << ": " << m.report.error;
     id::Record f;
     f.x = fresh.x;
     const auto zp = id::predict(m, f);
@@ -164,7 +163,6 @@ TEST(Constrained, NeverYieldsNonInvertibleModel) {
       id::FitOptions o = sec3d_options();
       o.constraints = c;
       const id::FittedModel m = id::fit_constrained(recs, o);
-      ASSERT_TRUE(m.report.ok) << m.report.error;
       EXPECT_TRUE(m.report.well_conditioned) << m.report.sign_pattern;
       pihyst::ClassicalInverse<double> inv;
       EXPECT_FALSE(inv.configure(m.params())) << "seed " << seed;
@@ -188,11 +186,9 @@ TEST(OutputError, FreeThresholdsStayIncreasingAndImprove) {
   o.dz_output_thresholds = id::dead_zone_output_thresholds(2, 15.0);
   o.constraints = id::Constraints::none;
   const id::FittedModel ls = id::fit_equation_error(recs, o);
-  ASSERT_TRUE(ls.report.ok) << ls.report.error;
   o.free_thresholds = true;
   o.max_evaluations = 400;
   const id::FittedModel oe = id::fit_output_error(recs, o);
-  ASSERT_TRUE(oe.report.ok) << oe.report.error;
   std::printf("[ info ] 6 plays, 2 dead zones: equation error rms %.4f um, output error (free thresholds) %.4f um; %s\n",
               ls.report.rms_error, oe.report.rms_error, oe.report.solver.c_str());
   EXPECT_LE(oe.report.rms_error, ls.report.rms_error);
@@ -208,23 +204,20 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
   for (std::size_t k = 0; k < 12; ++k) beta[k] = 0.01 * (static_cast<double>(k % 4) - 1.5) * (1 + 0.1 * static_cast<double>(k));
   const double T = 1e-4;  // s
   std::vector<id::Record> recs;
-  std::vector<std::vector<double>> times;
   for (double v : {20.0, 50.0, 100.0}) {  // V/s; every leg a whole number of samples
     id::Record r;
     r.x = legs({10, 0, 10, 0, 6, 2, 8, 0}, v * T);
-    std::vector<double> w(12), t;
+    std::vector<double> w(12);
     for (std::size_t k = 0; k < 12; ++k) w[k] = alpha[k] + beta[k] * v;
     pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
     p.play_weights = w;
     r.z = simulate(p, r.x);
-    for (std::size_t i = 0; i < r.x.size(); ++i) t.push_back(static_cast<double>(i) * T);
+    for (std::size_t i = 0; i < r.x.size(); ++i) r.t.push_back(static_cast<double>(i) * T);  // the record's own time column
     recs.push_back(r);
-    times.push_back(t);
   }
   id::FitOptions o = sec3d_options();
   o.rate_signal = id::RateSignal::input;  // velocities estimated from x (the triangles' rate)
-  const id::FittedModel m = id::fit_rate(recs, o, times);
-  ASSERT_TRUE(m.report.ok) << m.report.error;
+  const id::FittedModel m = id::fit_rate(recs, o);
   ASSERT_EQ(m.report.record_velocities.size(), 3u);
   EXPECT_NEAR(m.report.record_velocities[0], 20.0, 20.0 * 1e-9);
   EXPECT_NEAR(m.report.record_velocities[2], 100.0, 100.0 * 1e-9);
@@ -248,6 +241,29 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
               m.report.record_velocities[2]);
 }
 
+// The FitError a fit throws (every identification failure is one), or none.
+template <class F>
+std::optional<id::FitError> thrown(F&& f) {
+  try {
+    (void)f();
+  } catch (const id::FitError& e) {
+    return e;
+  }
+  return std::nullopt;
+}
+
+// Its sentence, checking that it is of the kind wanted.
+template <class F>
+std::string fit_error(F&& f, id::FitError::Kind want = id::FitError::Kind::data) {
+  const std::optional<id::FitError> e = thrown(f);
+  if (!e) {
+    ADD_FAILURE() << "the fit did not fail";
+    return {};
+  }
+  EXPECT_EQ(static_cast<int>(e->kind()), static_cast<int>(want)) << e->what();
+  return e->what();
+}
+
 TEST(FitErrors, SayWhy) {
   id::FitOptions o = sec3d_options();
   {  // input never above 2 V: plays with r > 2 never move from the virgin state... the
@@ -255,9 +271,8 @@ TEST(FitErrors, SayWhy) {
     std::vector<id::Record> recs(1);
     recs[0].x = legs({2, 0, 1.5, 0.5, 2, 0}, 1e-3);
     recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
-    const auto m = id::fit_equation_error(recs, o);
-    EXPECT_FALSE(m.report.ok);
-    EXPECT_NE(m.report.error.find("rank-deficient"), std::string::npos) << m.report.error;
+    const std::string e = fit_error([&] { return id::fit_equation_error(recs, o); });
+    EXPECT_NE(e.find("rank-deficient"), std::string::npos) << e;
   }
   {  // NaN in the data names the record and the line
     std::vector<id::Record> recs(1);
@@ -267,17 +282,15 @@ TEST(FitErrors, SayWhy) {
     recs[0].lines.resize(recs[0].x.size());
     for (std::size_t i = 0; i < recs[0].lines.size(); ++i) recs[0].lines[i] = i + 2;
     recs[0].z[100] = std::nan("");
-    const auto m = id::fit_equation_error(recs, o);
-    EXPECT_FALSE(m.report.ok);
-    EXPECT_NE(m.report.error.find("rec.csv line 102, column z"), std::string::npos) << m.report.error;
+    const std::string e = fit_error([&] { return id::fit_equation_error(recs, o); });
+    EXPECT_NE(e.find("rec.csv line 102, column z"), std::string::npos) << e;
   }
   {  // too few samples for 14 parameters
     std::vector<id::Record> recs(1);
     recs[0].x = {0, 1, 2, 3, 4};
     recs[0].z = {0, 1, 2, 3, 4};
-    const auto m = id::fit_equation_error(recs, o);
-    EXPECT_FALSE(m.report.ok);
-    EXPECT_NE(m.report.error.find("too few samples"), std::string::npos) << m.report.error;
+    const std::string e = fit_error([&] { return id::fit_equation_error(recs, o); });
+    EXPECT_NE(e.find("too few samples"), std::string::npos) << e;
   }
   {  // rate fit at one velocity only
     std::vector<id::Record> recs(2);
@@ -286,9 +299,75 @@ TEST(FitErrors, SayWhy) {
       r.z = simulate(pihyst::paper::sec3d_model(), r.x);
       r.velocity = 5.0;
     }
-    const auto m = id::fit_rate(recs, o);
-    EXPECT_FALSE(m.report.ok);
-    EXPECT_NE(m.report.error.find("different velocities"), std::string::npos) << m.report.error;
+    const std::string e = fit_error([&] { return id::fit_rate(recs, o); });
+    EXPECT_NE(e.find("different velocities"), std::string::npos) << e;
+  }
+}
+
+// Every identification failure is a FitError with the core Error's shape: the record
+// column, the sample and the value (the sentence names the record and its line); the
+// layout's options by the model's own validation, under model.hpp's field names.
+TEST(FitErrors, CarryFieldIndexAndValue) {
+  const id::FitOptions o = sec3d_options();
+  std::vector<id::Record> recs(1);
+  recs[0].source = "rec.csv";
+  recs[0].x = legs({10, 0}, 1e-2);
+  recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+  recs[0].x[7] = 11.0;  // above input_max = 10
+  const auto range = thrown([&] { return id::fit_equation_error(recs, o); });
+  ASSERT_TRUE(range) << "x = 11 V outside [0, 10] was accepted";
+  EXPECT_EQ(range->kind(), id::FitError::Kind::data);
+  EXPECT_EQ(range->field(), "x");
+  EXPECT_EQ(range->index(), 7u);
+  EXPECT_EQ(range->value(), 11.0);
+  EXPECT_STREQ(range->what(), "rec.csv sample 7, column x: 11 V is outside the input range [0, 10]");
+  id::FitOptions bad = o;
+  bad.play_thresholds[3] = bad.play_thresholds[2];  // not increasing
+  recs[0].x[7] = 0.0;
+  const auto layout = thrown([&] { return id::fit_constrained(recs, bad); });
+  ASSERT_TRUE(layout) << "a repeated threshold was accepted";
+  EXPECT_EQ(layout->kind(), id::FitError::Kind::options);
+  EXPECT_EQ(layout->field(), "play.thresholds");
+  EXPECT_EQ(layout->index(), 3u);
+  EXPECT_EQ(layout->value(), bad.play_thresholds[3]);
+  const auto none = thrown([] { return id::dead_zone_output_thresholds(0, 15.0); });
+  ASSERT_TRUE(none) << "zero dead zones were accepted";
+  EXPECT_EQ(none->kind(), id::FitError::Kind::options);
+  EXPECT_EQ(none->field(), "dead_zones");
+}
+
+// Record::t is the record's own time column: checked with the record (one time per
+// sample, strictly increasing), and what a rate fit estimates each velocity from.
+TEST(Records, TimeColumnIsCheckedAndGivesTheVelocity) {
+  const id::FitOptions o = sec3d_options();
+  std::vector<id::Record> recs(1);
+  recs[0].source = "rec.csv";
+  recs[0].x = legs({10, 0, 10, 0}, 1e-2);
+  recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+  for (std::size_t i = 0; i < recs[0].x.size(); ++i) recs[0].t.push_back(1e-3 * static_cast<double>(i));
+  recs[0].lines.resize(recs[0].x.size());
+  for (std::size_t i = 0; i < recs[0].lines.size(); ++i) recs[0].lines[i] = i + 2;
+  // x moves 1e-2 V per 1e-3 s: 10 V/s, total variation 40 V over the duration
+  const double duration = 1e-3 * static_cast<double>(recs[0].x.size() - 1);
+  EXPECT_NEAR(id::record_velocity(recs[0], id::RateSignal::input), 40.0 / duration, 1e-12 * 40.0 / duration);
+  {
+    std::vector<id::Record> r = recs;
+    r[0].t[50] = r[0].t[49];
+    const std::string e = fit_error([&] { return id::fit_equation_error(r, o); });
+    EXPECT_NE(e.find("rec.csv line 52, column t: 0.049 is not after the previous"), std::string::npos) << e;
+  }
+  {
+    std::vector<id::Record> r = recs;
+    r[0].t.pop_back();
+    const std::string e = fit_error([&] { return id::fit_equation_error(r, o); });
+    // four legs of 10 V in steps of 0.01 V: 4 x 1000 + 1 samples
+    EXPECT_NE(e.find("rec.csv: t has 4000 samples, x has 4001"), std::string::npos) << e;
+  }
+  {  // a rate fit without t nor velocity cannot know the record's velocity
+    std::vector<id::Record> r(2, recs[0]);
+    for (auto& x : r) x.t.clear();
+    const std::string e = fit_error([&] { return id::fit_rate(r, o); });
+    EXPECT_NE(e.find("the record's velocity is unknown"), std::string::npos) << e;
   }
 }
 

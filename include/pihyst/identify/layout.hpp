@@ -3,9 +3,11 @@
 // volts) and the M inverse dead-zone thresholds d' (displacement axis) go.
 #include <cmath>
 #include <cstddef>
-#include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "pihyst/identify/fit_error.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -16,17 +18,19 @@ enum class Layout {
 
 inline const char* layout_name(Layout l) { return l == Layout::uniform ? "uniform" : "one-sided"; }
 
-// N play thresholds, r_0 = 0 < r_1 < ... Throws std::invalid_argument on bad sizes/ranges.
+// N play thresholds, r_0 = 0 < r_1 < ... Throws FitError (options) on bad sizes/ranges.
 inline std::vector<double> play_thresholds(Layout layout, std::size_t n, double input_min, double input_max) {
-  if (n == 0) throw std::invalid_argument("the number of plays must be at least 1");
+  if (n == 0) throw FitError(FitError::Kind::options, "the number of plays must be at least 1", "plays", no_index, 0.0);
   if (!(std::isfinite(input_min) && std::isfinite(input_max) && input_max > input_min))
-    throw std::invalid_argument("input range needs finite min < max");
+    throw FitError(FitError::Kind::options, "input range needs finite min < max", "input_max", no_index, input_max);
   std::vector<double> r(n, 0.0);
   if (layout == Layout::uniform) {
     const double step = (input_max - input_min) / (2.0 * static_cast<double>(n));
     for (std::size_t k = 0; k < n; ++k) r[k] = static_cast<double>(k) * step;
   } else {
-    if (!(input_max > 0)) throw std::invalid_argument("one-sided layout needs input max > 0 (r_n = max / 2)");
+    if (!(input_max > 0))
+      throw FitError(FitError::Kind::options, "one-sided layout needs input max > 0 (r_n = max / 2)", "input_max", no_index,
+                     input_max);
     const double rn = input_max / 2.0;
     for (std::size_t k = 1; k < n; ++k) r[k] = rn * static_cast<double>(k) / static_cast<double>(n - 1);
   }
@@ -34,12 +38,14 @@ inline std::vector<double> play_thresholds(Layout layout, std::size_t n, double 
 }
 
 // M thresholds of the inverse dead zone on the displacement axis: d'_j = j z_max / M
-// (d'_0 = 0; the identity dead zone for M = 1).
+// (d'_0 = 0; the identity dead zone for M = 1). Throws FitError (options).
 inline std::vector<double> dead_zone_output_thresholds(std::size_t m, double z_max) {
-  if (m == 0) throw std::invalid_argument("the number of dead zones must be at least 1");
+  if (m == 0)
+    throw FitError(FitError::Kind::options, "the number of dead zones must be at least 1", "dead_zones", no_index, 0.0);
   if (m > 1 && !(std::isfinite(z_max) && z_max > 0))
-    throw std::invalid_argument("dead-zone layout needs a positive displacement range (z max = " +
-                                std::to_string(z_max) + ")");
+    throw FitError(FitError::Kind::options,
+                   "dead-zone layout needs a positive displacement range (z max = " + number_text(z_max) + ")", "z_max",
+                   no_index, z_max);
   std::vector<double> d(m, 0.0);
   for (std::size_t j = 1; j < m; ++j) d[j] = z_max * static_cast<double>(j) / static_cast<double>(m);
   return d;

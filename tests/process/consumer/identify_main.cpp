@@ -23,9 +23,11 @@ int main() {
   const double ws0 = pihyst::paper::sec3d_dz_weights[0], ws1 = pihyst::paper::sec3d_dz_weights[1];
   o.dz_output_thresholds = {0.0, ws0 * 8.0, ws0 * 12.0 + ws1 * 4.0};
   o.dead_zone_first_weight = ws0;
-  const id::FittedModel m = id::fit_equation_error({rec}, o);
-  if (!m.report.ok) {
-    std::printf("fit failed: %s\n", m.report.error.c_str());
+  id::FittedModel m;
+  try {
+    m = id::fit_equation_error({rec}, o);
+  } catch (const id::FitError& e) {
+    std::printf("fit failed: %s\n", e.what());
     return 1;
   }
   std::printf("w0 = %.9f (plant -1.603), rms %.3g um\n", m.play_weights[0], m.report.rms_error);
