@@ -3,7 +3,9 @@
 // nothing else of its own), with the core Error's shape (error.hpp: field, index,
 // value) plus the reason as text, since identification names records, lines and
 // solvers, which the core's fixed reasons cannot. Identification is off-line (it
-// allocates and throws); the real-time core keeps returning Error.
+// allocates and throws); the real-time core keeps returning Error. The solvers of
+// least_squares.hpp return their status (LsSolution, SolverOutcome) to the fits, which
+// turn a failure into a FitError.
 #include <cstddef>
 #include <limits>
 #include <stdexcept>
