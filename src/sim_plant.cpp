@@ -5,9 +5,9 @@
 #include <cstdio>
 #include <limits>
 
-#include "pihyst/error_text.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/weight_law.hpp"
 
@@ -17,11 +17,17 @@ namespace {
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw DriverError("backend.sim." + field + " = " + number_text(value) + ": " + why);
+  throw ConfigError("backend.sim." + field, value, why);
+}
+
+// An array field whose length does not match: no single value to show.
+[[noreturn]] void bad_length(const char* field, std::size_t have, std::size_t expected, const char* why) {
+  throw ConfigError(std::string("backend.sim.") + field, "",
+                    "has " + std::to_string(have) + " elements, expected " + std::to_string(expected) + why);
 }
 
 void require(const Error& e) {
-  if (e) throw DriverError(to_string(e));
+  if (e) throw ConfigError::from(e);
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -88,18 +94,13 @@ void SimPlantConfig::validate() const {
   // The model's own checks (model.hpp), under the configuration's field names.
   require(detail::check_ordered_thresholds<double>(play_thresholds, "backend.sim.play_thresholds"));
   const std::size_t n = play_thresholds.size();
-  if (weight_alpha.size() != n)
-    throw DriverError("backend.sim.weight_alpha has " + std::to_string(weight_alpha.size()) + " elements, expected " +
-                      std::to_string(n) + " (one per play threshold)");
-  if (weight_beta.size() != n)
-    throw DriverError("backend.sim.weight_beta has " + std::to_string(weight_beta.size()) + " elements, expected " +
-                      std::to_string(n) + " (one per play threshold)");
+  if (weight_alpha.size() != n) bad_length("weight_alpha", weight_alpha.size(), n, " (one per play threshold)");
+  if (weight_beta.size() != n) bad_length("weight_beta", weight_beta.size(), n, " (one per play threshold)");
   require(detail::check_finite<double>(weight_alpha, "backend.sim.weight_alpha"));
   require(detail::check_finite<double>(weight_beta, "backend.sim.weight_beta"));
   require(detail::check_ordered_thresholds<double>(dz_thresholds, "backend.sim.dz_thresholds"));
   if (dz_weights.size() != dz_thresholds.size())
-    throw DriverError("backend.sim.dz_weights has " + std::to_string(dz_weights.size()) + " elements, expected " +
-                      std::to_string(dz_thresholds.size()));
+    bad_length("dz_weights", dz_weights.size(), dz_thresholds.size(), " (one per dead-zone threshold)");
   require(detail::check_finite<double>(dz_weights, "backend.sim.dz_weights"));
   if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");

@@ -19,6 +19,7 @@
 
 #include "pihyst/rate_estimator.hpp"
 #include "pihyst/rate_model.hpp"
+#include "pihyst/runtime/config_error.hpp"
 #include "pihyst/runtime/driver.hpp"
 
 namespace pihyst::runtime {
@@ -76,7 +77,7 @@ struct SimPlantConfig {
 
   // The shipped defaults (see the header comment).
   static SimPlantConfig defaults();
-  // Throws DriverError naming the field and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("backend.sim.*") and the value.
   void validate() const;
 };
 
