@@ -1,9 +1,9 @@
 #include "pihyst/io/plan.hpp"
 
 #include <cmath>
-#include <cstdio>
 
 #include "pihyst/error_text.hpp"
+#include "pihyst/number_text.hpp"
 #include "pihyst/io/trajectory_tools.hpp"
 
 namespace pihyst::io {
@@ -34,24 +34,31 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
     }
     const StepResult<double> r = comp.step(in);
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
-    if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request)) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf,
-                    "z = %.10g is outside the model's reachable range: it needs x = %.6g V, outside input [%g, %g]",
-                    z_desired[i], r.x_request, model.input_min, model.input_max);
-      const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
-      throw InputError(source + where + ": " + buf);
+    const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
+    if (r.flags & step_unreachable) {
+      const OutputRange<double> z = comp.reachable_z();
+      throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
+                       " is outside the model's reachable range [" + number_text(z.lo) + ", " + number_text(z.hi) +
+                       "] (its major loop over input [" + number_text(model.input_min) + ", " +
+                       number_text(model.input_max) + "])");
     }
+    if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request))
+      throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
+                       " is outside the model's reachable range from here: it needs x = " + number_text(r.x_request) +
+                       " V, outside input [" + number_text(model.input_min) + ", " + number_text(model.input_max) + "]");
     if (r.flags != step_ok) ++out.clamped;
     out.x.push_back(r.x);
     out.z_model.push_back(r.z_model);
     const double e = r.z_model - z_desired[i];
     out.error.push_back(e);
-    sum_sq += e * e;
     out.max_error = std::fmax(out.max_error, std::fabs(e));
   }
   out.preview = comp.preview_status();
-  out.rms_error = z_desired.empty() ? 0.0 : std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
+  // rms scaled by the largest error, so no square overflows whatever the unit of z
+  for (double e : out.error)
+    if (out.max_error > 0) sum_sq += (e / out.max_error) * (e / out.max_error);
+  out.rms_error =
+      z_desired.empty() ? 0.0 : out.max_error * std::sqrt(sum_sq / static_cast<double>(z_desired.size()));
   return out;
 }
 }  // namespace

@@ -1,27 +1,44 @@
 #include "pihyst/io/trajectory_tools.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <stdexcept>
 
 namespace pihyst::io {
 
-ExtremumTargets next_extremum_targets(const std::vector<double>& z) {
+ExtremumTargets next_extremum_targets(const std::vector<double>& z, double tolerance) {
   const std::size_t n = z.size();
-  auto sign = [](double d) { return d > 0 ? 1 : (d < 0 ? -1 : 0); };
-  std::vector<int> in_dir(n, 0), out_dir(n, 0);  // last nonzero step into i, first out of i
-  for (std::size_t i = 1; i < n; ++i) {
-    const int d = sign(z[i] - z[i - 1]);
-    in_dir[i] = d != 0 ? d : in_dir[i - 1];
-  }
-  for (std::size_t i = n; i-- > 1;) {
-    const int d = sign(z[i] - z[i - 1]);
-    out_dir[i - 1] = d != 0 ? d : out_dir[i];
-  }
   ExtremumTargets t;
   t.value.assign(n, n ? z.back() : 0.0);
   t.known.assign(n, 0);
+  if (n == 0) return t;
+  if (!(tolerance >= 0)) {
+    const auto [lo, hi] = std::minmax_element(z.begin(), z.end());
+    tolerance = default_turn_tolerance * std::fmax(*hi - *lo, std::fmax(std::fabs(*lo), std::fabs(*hi)));
+  }
+  // Zig-zag: a turning point is an extremum that the set-points then leave by more than
+  // the tolerance, so round-off wiggles on a flat stretch are no turns; on a plateau
+  // the turn is its last sample (the samples before it target the same value).
+  std::vector<unsigned char> turn(n, 0);
+  int dir = 0;
+  std::size_t cand = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    if (dir == 0) {
+      if (std::fabs(z[i] - z[0]) > tolerance) {
+        dir = z[i] > z[0] ? 1 : -1;
+        cand = i;
+      }
+    } else if (dir * (z[i] - z[cand]) >= 0) {
+      cand = i;
+    } else if (dir * (z[cand] - z[i]) > tolerance) {
+      turn[cand] = 1;
+      dir = -dir;
+      cand = i;
+    }
+  }
   for (std::size_t i = n; i-- > 0;) {
-    if (in_dir[i] != 0 && out_dir[i] != 0 && in_dir[i] != out_dir[i]) {
+    if (turn[i]) {
       t.value[i] = z[i];
       t.known[i] = 1;
     } else if (i + 1 < n) {

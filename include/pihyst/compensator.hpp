@@ -27,6 +27,7 @@
 #include "pihyst/preview.hpp"
 #include "pihyst/rate_estimator.hpp"
 #include "pihyst/rate_model.hpp"
+#include "pihyst/reachable_range.hpp"
 #include "pihyst/singularity_free.hpp"
 #include "pihyst/span.hpp"
 #include "pihyst/weight_law.hpp"
@@ -48,8 +49,10 @@ struct CompensatorOptions {
   // Classical only: apply eq (9) to an ill-conditioned model anyway (to show the
   // paper's failure). Off by default: such a model is refused.
   bool allow_ill_conditioned = false;
-  // Preview only: a sample counts as inexact when |z_model - z_desired| exceeds this.
-  T inexact_tolerance = std::is_same_v<T, float> ? T(1e-3) : T(1e-9);
+  // Preview only: a sample counts as inexact when |z_model - z_desired| exceeds this
+  // times the span of the model's reachable z (relative, so the count does not depend
+  // on the unit of z).
+  T inexact_tolerance = std::is_same_v<T, float> ? T(1e-4) : T(1e-10);
 };
 
 // The checks every compensator applies to its options, once, at configuration.
@@ -74,6 +77,9 @@ enum StepFlag : std::uint32_t {
   step_clamped_low = 1u << 0,   // x was below input.min (or the window's lo) and was clamped
   step_clamped_high = 1u << 1,  // x was above input.max (or the window's hi) and was clamped
   step_rejected = 1u << 2,      // non-finite set-point, target or rate: previous x held, state untouched
+  // Constant law: z is outside the model's reachable range (reachable_range.hpp) by more
+  // than round-off; x is the inverse's best (clamped) answer, the model cannot follow.
+  step_unreachable = 1u << 3,
   // Rate laws: this sample's weights cannot be inverted by the method (unsupported sign
   // pattern, a zero S_k, or ill-conditioned for classical): the last invertible set was kept.
   step_weights_held = 1u << 8,
@@ -173,12 +179,21 @@ class Compensator {
       for (std::size_t k = 0; k < m.play_initial.size(); ++k)
         if (m.play_initial[k] != T(0))
           return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(m.play_initial[k]));
+    // The reachable outputs (at the initial weights for a rate law): the scale of every
+    // round-off tolerance, and what a constant law can follow.
+    y_range_ = reachable_pi_range<T, N>(fwd_.thresholds(), Span<const T>(w_), fwd_.initial(), input_min_, input_max_);
+    z_range_ = reachable_output_range(y_range_, dz_);
+    if (!(std::isfinite(z_range_.lo) && std::isfinite(z_range_.hi)))
+      return make_error(Errc::overflows, "play.weights", no_index, static_cast<double>(z_range_.hi));
+    const T z_scale = std::fmax(z_range_.span(), std::fmax(std::fabs(z_range_.lo), std::fabs(z_range_.hi)));
+    reach_margin_ = T(1e-9) * z_scale;
+    inexact_abs_ = opt.inexact_tolerance * z_scale;
     if (opt.method == Method::preview) {
       T u_bound = 0;
       for (std::size_t k = 0; k < cond_.first_zero; ++k)
         u_bound = std::fabs(cond_.cumulative[k]) > u_bound ? std::fabs(cond_.cumulative[k]) : u_bound;
       u_bound *= 2 * m.play_thresholds[cond_.first_zero];
-      preview_.configure(opt.c, u_bound);
+      preview_.configure(opt.c, u_bound, std::fmax(y_range_.span(), std::fmax(std::fabs(y_range_.lo), std::fabs(y_range_.hi))));
     }
 
     // The inverse of the model the input is computed from (y- or y1-domain), eq (9),
@@ -245,6 +260,9 @@ class Compensator {
       inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
       inv_.bank().set_state(Span<const T>(q_));
     }
+    if constexpr (!rate_law) {
+      if (in.z > z_range_.hi + reach_margin_ || in.z < z_range_.lo - reach_margin_) out.flags |= step_unreachable;
+    }
     const T y = dz_inv_.apply(in.z);
     T y_inv = y;
     if (opt_.method == Method::singularity_free) {
@@ -264,7 +282,7 @@ class Compensator {
       y_model_ = fwd_.update_and_sum(x, w_.data());
     }
     if constexpr (!rate_law) {
-      if (out.flags & (step_clamped_low | step_clamped_high)) {
+      if (out.flags & (step_clamped_low | step_clamped_high)) {  // resynchronise
         inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
         inv_.bank().set_state(Span<const T>(q_));
       }
@@ -274,7 +292,7 @@ class Compensator {
     last_x_ = x;
     out.x = x;
     out.z_model = dz_.apply(y_model_);
-    if (opt_.method == Method::preview && std::fabs(out.z_model - in.z) > opt_.inexact_tolerance)
+    if (opt_.method == Method::preview && std::fabs(out.z_model - in.z) > inexact_abs_)
       ++preview_status_.inexact_samples;
     return out;
   }
@@ -297,6 +315,9 @@ class Compensator {
   T rate() const noexcept { return rate_; }  // the rate of the last sample
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
   const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
+  // What the model can reach over its major loop (at the initial weights for a rate law).
+  const OutputRange<T>& reachable_z() const noexcept { return z_range_; }
+  const OutputRange<T>& reachable_y() const noexcept { return y_range_; }
   // The y-domain weights of the last sample (the law's at its rate).
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).
@@ -362,6 +383,10 @@ class Compensator {
     BranchAhead<T> ahead(T dir) const noexcept {
       return branch_ahead<T, N>(c.fwd_.thresholds(), c.fwd_.state(), x(), dir, c.cond_);
     }
+    T y1_at(T x_to) noexcept {
+      c.fwd_scratch_.set_state(c.fwd_.state());
+      return c.fwd_scratch_.update_and_sum(x_to, c.w_dom_.data());
+    }
     T reversal_overshoot(T s, T dir) noexcept {
       c.inv_scratch_.bank().set_state(c.inv_.bank().state());
       const T x_s = c.inv_scratch_.step(y1() + dir * s);
@@ -402,6 +427,9 @@ class Compensator {
   // Scratch copies for the preview's look-ahead (configured once, states overwritten).
   PlayBank<T, N> fwd_scratch_{};
   PiOperator<T, N> inv_scratch_{};
+  OutputRange<T> y_range_{}, z_range_{};
+  T reach_margin_ = T(0);  // round-off allowance of the reachable range
+  T inexact_abs_ = T(0);   // inexact_tolerance x the z scale
   T rate_ = T(0);
   T input_min_ = T(0);
   T input_max_ = T(10);

@@ -26,6 +26,7 @@ enum class Errc : std::uint8_t {
   unsupported_method,
   needs_rate_law,
   over_capacity,
+  overflows,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -55,8 +56,8 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::dead_zone_not_invertible:
       return "dead-zone cumulative weight sum must be > 0 for the inverse to exist";
     case Errc::not_well_conditioned:
-      return "classical inverse (eq 9) needs every cumulative play weight sum S_k > 0 "
-             "(use the singularity-free method)";
+      return "classical inverse (eq 9) needs every cumulative play weight sum S_k clearly positive "
+             "(S_k > zero_tolerance x max |S_k|; use the singularity-free method)";
     case Errc::unsupported_sign_pattern:
       return "sign pattern of S not supported: Table I needs negative S_k, then zero S_k, "
              "then only positive S_k (one max and one min turning point)";
@@ -73,6 +74,8 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::unsupported_method:
       return "method not available here: the rate-dependent compensator supports classical and "
              "singularity-free";
+    case Errc::overflows:
+      return "too large: the model's sums, eq (9) or its outputs (and their squares) would overflow the number type";
     case Errc::over_capacity: return "more elements than the capacity this type was compiled for";
     case Errc::needs_rate_law:
       return "the model has rate slopes but the compensator was built for a constant weight law "

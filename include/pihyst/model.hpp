@@ -42,10 +42,52 @@ Error check_finite(Span<const T> v, const char* field) noexcept {
     if (!std::isfinite(v[k])) return make_error(Errc::not_finite, field, k, static_cast<double>(v[k]));
   return {};
 }
+// Bounds every quantity the model, its inverses (eq 9, eq 13) and the error statistics
+// compute: |y| <= sum|w| (max|x| + r_n), S_k S_(k-1) <= (sum|w|)^2, |z| <= sum|ws| (|y| +
+// d_m); each of these and its square must be finite, so no sum, eq (9) product or
+// squared error overflows (a weight of 1e200 passes every other check).
+template <class T>
+Error check_magnitudes(const ModelParams<T>& p) noexcept {
+  auto sum_abs = [](Span<const T> v) {
+    T s = 0;
+    for (T x : v) s += std::fabs(x);
+    return s;
+  };
+  auto fits = [](T v) { return std::isfinite(v) && std::isfinite(v * v); };
+  auto largest = [](Span<const T> v) {
+    std::size_t k = 0;
+    for (std::size_t i = 1; i < v.size(); ++i)
+      if (std::fabs(v[i]) > std::fabs(v[k])) k = i;
+    return k;
+  };
+  const T sw = sum_abs(p.play_weights), sws = sum_abs(p.dz_weights);
+  const T xr = std::fmax(std::fabs(p.input_min), std::fabs(p.input_max)) + p.play_thresholds[p.play_thresholds.size() - 1];
+  if (!fits(xr)) {
+    const std::size_t n = p.play_thresholds.size();
+    return std::fabs(p.play_thresholds[n - 1]) >= std::fmax(std::fabs(p.input_min), std::fabs(p.input_max))
+               ? make_error(Errc::overflows, "play.thresholds", n - 1, static_cast<double>(p.play_thresholds[n - 1]))
+               : make_error(Errc::overflows, "input.max", no_index, static_cast<double>(p.input_max));
+  }
+  const T yb = sw * xr;
+  if (!fits(sw) || !fits(yb)) {
+    const std::size_t k = largest(p.play_weights);
+    return make_error(Errc::overflows, "play.weights", k, static_cast<double>(p.play_weights[k]));
+  }
+  const std::size_t m = p.dz_thresholds.size();
+  if (!fits(p.dz_thresholds[m - 1]))
+    return make_error(Errc::overflows, "dead_zone.thresholds", m - 1, static_cast<double>(p.dz_thresholds[m - 1]));
+  const T zb = sws * (yb + p.dz_thresholds[m - 1]);
+  if (!fits(sws) || !fits(zb)) {
+    const std::size_t j = largest(p.dz_weights);
+    return make_error(Errc::overflows, "dead_zone.weights", j, static_cast<double>(p.dz_weights[j]));
+  }
+  return {};
+}
 }  // namespace detail
 
 // Everything a model must satisfy to be evaluated: finite numbers, thresholds that
-// start at 0 and strictly increase, consistent lengths, a finite input range.
+// start at 0 and strictly increase, consistent lengths, a finite input range, and
+// magnitudes whose sums, products and squares stay finite.
 template <class T>
 Error validate_model(const ModelParams<T>& p) noexcept {
   if (Error e = detail::check_ordered_thresholds(p.play_thresholds, "play.thresholds")) return e;
@@ -64,7 +106,7 @@ Error validate_model(const ModelParams<T>& p) noexcept {
   if (!std::isfinite(p.input_min)) return make_error(Errc::bad_input_range, "input.min", no_index, static_cast<double>(p.input_min));
   if (!std::isfinite(p.input_max) || !(p.input_max > p.input_min))
     return make_error(Errc::bad_input_range, "input.max", no_index, static_cast<double>(p.input_max));
-  return {};
+  return detail::check_magnitudes(p);
 }
 
 // The inverse (eq 9 with y'0) is exact only from a state the plays can reach: play

@@ -74,14 +74,19 @@ struct PreviewStatus {
 //   BranchAhead<T> ahead(T dir)        from the current state, input moving in dir
 //   T reversal_overshoot(T s, T dir)   overshoot U if the y1-branch advances by s (in
 //                                      dir) from the current state and then reverses
+//   T y1_at(T x)                       y1 if the input moved from the current state to x
 template <class T>
 class PreviewMapping {
  public:
   // c: eq (13) slope for zero S_k; u_bound: an upper bound of any overshoot U
-  // (max_{k<z} |S_k| * 2 r_z), which lets most samples skip the look-ahead.
-  void configure(T c, T u_bound) noexcept {
+  // (max_{k<z} |S_k| * 2 r_z), which lets most samples skip the look-ahead; scale: the
+  // span of the model's reachable y, which every round-off tolerance is relative to (so
+  // the counters do not depend on the unit of z).
+  void configure(T c, T u_bound, T scale) noexcept {
     c_ = c;
     u_bound_ = u_bound;
+    scale_ = scale > T(0) ? scale : T(1);
+    tol_ = T(1024) * std::numeric_limits<T>::epsilon() * scale_;
   }
   void reset() noexcept {
     dir_ = T(1);
@@ -124,12 +129,12 @@ class PreviewMapping {
       // y_d passed it: from here y follows the input. What is left of the overshoot is
       // crossed within one step; it is only unfollowed if it ends away from that
       // extremum (the desired reached it between two samples otherwise).
-      if (std::fabs(y_turn - target_) > overshoot_tolerance_ * (T(1) + std::fabs(target_))) note_unfollowed(ahead, y_a, status);
+      if (std::fabs(y_turn - target_) > tol_) note_unfollowed(ahead, status);
       overshooting_ = false;
       target_ = target;
       target_known_ = target_known;
       const T s = s_turn + positive(d * (y_d - y_turn));
-      return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
+      return y1_a + d * reverse_at_range_end(place_reversal(s, s_turn, y_turn, false, false, model, status), model, status);
     }
     bool passed = target_known_ && target != target_;  // y_d turned at target_
     bool came_into_view = target_known && !target_known_;
@@ -137,7 +142,7 @@ class PreviewMapping {
       target_ = target;
       target_known_ = target_known;
     }
-    if (!target_known_ && d * (y_d - y_prev_) < T(0)) {
+    if (!target_known_ && d * (y_d - y_prev_) < -tol_) {
       // No preview and y_d turned: its extremum was the previous sample (too late).
       target_ = y_prev_;
       target_known_ = true;
@@ -146,8 +151,9 @@ class PreviewMapping {
     }
     y_prev_ = y_d;
     const T s = s_turn + positive(d * (y_d - y_turn));
-    note_unfollowed(ahead, y_a, status);
-    return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
+    note_unfollowed(ahead, status);
+    return y1_a + d * reverse_at_range_end(place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status),
+                                           model, status);
   }
 
   T direction() const noexcept { return dir_; }
@@ -158,8 +164,26 @@ class PreviewMapping {
 
   // Advancing past the turning point of a branch whose overshoot is still ahead: the
   // output moves against the desired between two samples.
-  void note_unfollowed(const BranchAhead<T>& ahead, T y_a, PreviewStatus& status) const noexcept {
-    if (ahead.against > overshoot_tolerance_ * (T(1) + std::fabs(y_a))) ++status.unfollowed_overshoots;
+  void note_unfollowed(const BranchAhead<T>& ahead, PreviewStatus& status) const noexcept {
+    if (ahead.against > tol_) ++status.unfollowed_overshoots;
+  }
+
+  // A planned advance s past the end of the input range: where reversing there has an
+  // overshoot, the input reverses at the end and the overshoot carries the output on in
+  // the same direction (a trajectory that ends inside an overshoot, e.g. 0 -> 10 ->
+  // 9.95 V on the Section III-D plant, is reachable only so). Without an overshoot the
+  // set-point is out of reach and the caller clamps.
+  template <class Model>
+  T reverse_at_range_end(T s, Model& model, PreviewStatus& status) noexcept {
+    if (overshooting_) return s;  // a reversal is already placed
+    const T x_end = dir_ > T(0) ? model.input_max() : model.input_min();
+    const T s_end = dir_ * (model.y1_at(x_end) - model.y1());
+    if (!(s > s_end + tol_) || s_end < T(0)) return s;
+    if (!(model.reversal_overshoot(s_end, dir_) > tol_)) return s;
+    ++status.reversals;
+    dir_ = -dir_;
+    overshooting_ = true;
+    return s_end;
   }
 
   // Approaching target_ in direction dir_ with planned y1 advance s. The reversal is
@@ -199,7 +223,7 @@ class PreviewMapping {
         s_rev = (lo * h_hi - hi * h_lo) / (h_hi - h_lo);
         if (!(s_rev > lo && s_rev < hi)) s_rev = T(0.5) * (lo + hi);
         const T hv = h(s_rev);
-        if (hv == T(0) || hi - lo <= std::numeric_limits<T>::epsilon() * (T(1) + std::fabs(hi))) break;
+        if (hv == T(0) || hi - lo <= std::numeric_limits<T>::epsilon() * (scale_ + std::fabs(hi))) break;
         if (hv > T(0)) {
           hi = s_rev;
           h_hi = hv;
@@ -221,8 +245,10 @@ class PreviewMapping {
 
   T c_ = T(1);
   T u_bound_ = T(0);
-  // an overshoot left over from an exact reversal is round-off only
-  T overshoot_tolerance_ = T(1024) * std::numeric_limits<T>::epsilon();
+  T scale_ = T(1);
+  // round-off of the model's scale: an overshoot left over from an exact reversal, a
+  // turn of the set-points on a flat branch
+  T tol_ = T(1024) * std::numeric_limits<T>::epsilon();
   T dir_ = T(1);
   bool overshooting_ = false;
   bool started_ = false;

@@ -114,12 +114,17 @@ class TableOneMapping {
   enum class Row : std::uint8_t { virgin_fall, virgin_rise, top_overshoot, fall, bottom_undershoot, rise };
 
   void configure(const TableOnePoints<T>& pts) noexcept {
-    pts_ = pts;
+    update_points(pts);
     reset();
   }
   // New points for the same path (the weights changed, e.g. with the rate), keeping the
   // row and the previous y: the state machine stays where the trajectory is.
-  void update_points(const TableOnePoints<T>& pts) noexcept { pts_ = pts; }
+  void update_points(const TableOnePoints<T>& pts) noexcept {
+    pts_ = pts;
+    T scale = 0;
+    for (T a : pts.a) scale = std::fabs(a) > scale ? std::fabs(a) : scale;
+    turn_tolerance_ = T(64) * std::numeric_limits<T>::epsilon() * scale;
+  }
   void reset() noexcept {
     row_ = Row::virgin_fall;
     y_prev_ = pts_.a[0];
@@ -130,7 +135,9 @@ class TableOneMapping {
     for (int guard = 0; guard < 6; ++guard) {
       const Spec s = spec(row_);
       const T ahead = s.dir * (y - pts_.a[s.end]);
-      const bool done = s.overshoot ? (ahead >= T(0) || s.dir * (y - y_prev_) < T(0)) : (ahead > T(0));
+      // y "turns back" only by more than round-off of the loop's scale: a set-point of
+      // 1e-16 at the virgin start is no turn (it would mirror the whole virgin dip).
+      const bool done = s.overshoot ? (ahead >= T(0) || s.dir * (y - y_prev_) < -turn_tolerance_) : (ahead > T(0));
       if (!done) break;
       row_ = s.next;
       y_prev_ = pts_.a[spec(row_).start];
@@ -165,6 +172,7 @@ class TableOneMapping {
   }
 
   TableOnePoints<T> pts_{};
+  T turn_tolerance_ = T(0);  // 64 eps x max |a_i|
   Row row_ = Row::virgin_fall;
   T y_prev_ = T(0);
 };

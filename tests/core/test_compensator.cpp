@@ -289,11 +289,11 @@ TEST(Compensator, ClampsAndResynchronises) {
   const double z_top = probe.step(10.0);
   auto r = comp.step(z_top * 2);
   EXPECT_EQ(r.x, 10.0);
-  EXPECT_EQ(r.flags, pihyst::step_clamped_high);
+  EXPECT_EQ(r.flags, pihyst::step_clamped_high | pihyst::step_unreachable);
   EXPECT_NEAR(plant.step(r.x), r.z_model, 1e-12);
   r = comp.step(-50.0);
   EXPECT_EQ(r.x, 0.0);
-  EXPECT_EQ(r.flags, pihyst::step_clamped_low);
+  EXPECT_EQ(r.flags, pihyst::step_clamped_low | pihyst::step_unreachable);
   plant.step(r.x);
   for (double z = 0.0; z < z_top * 0.9; z += z_top / 500) {
     r = comp.step(z);

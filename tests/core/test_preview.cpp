@@ -19,6 +19,7 @@ struct Outcome {
   std::vector<std::size_t> inexact;  // sample indices with |error| > 1e-9
   std::size_t over_step = 0;         // inexact samples whose error exceeds the local step of z
   std::size_t clamped = 0;
+  std::size_t unreachable = 0;  // set-points beyond the model's reachable outputs
   double x_min = 1e300, x_max = -1e300;
   pihyst::PreviewStatus status;
 };
@@ -41,6 +42,7 @@ Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<doub
     o.x_min = std::fmin(o.x_min, r.x);
     o.x_max = std::fmax(o.x_max, r.x);
     if (r.flags & (pihyst::step_clamped_low | pihyst::step_clamped_high)) ++o.clamped;
+    if (r.flags & pihyst::step_unreachable) ++o.unreachable;
     if (std::fabs(e) > 1e-9) {
       o.inexact.push_back(i);
       const double step = std::fmax(i > 0 ? std::fabs(z[i] - z[i - 1]) : 0.0,
@@ -188,8 +190,9 @@ TEST(Preview, InfeasibleSwingIsCountedAndTrackingRecovers) {
   EXPECT_LE(late_inexact, 2u);
 }
 
-// Targets outside the reachable range are clamped (input stays in range) and tracking
-// is exact again once the trajectory comes back.
+// Targets outside the reachable range are flagged (the input stays in range: at 10 V
+// the preview reverses into the top overshoot, the most the model can reach) and
+// tracking is exact again once the trajectory comes back.
 TEST(Preview, UnreachableTargetIsClampedThenRecovers) {
   const std::vector<double> extrema{20, 5, 12, 3};  // 20 um is beyond the 15.3 um stroke
   std::vector<double> z{0.0};
@@ -200,7 +203,10 @@ TEST(Preview, UnreachableTargetIsClampedThenRecovers) {
     for (int k = 1; k <= 400; ++k) z.push_back(from + (e - from) * k / 400.0);
   }
   const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
-  EXPECT_GT(o.clamped, 0u);
+  std::size_t beyond = 0;  // samples above the top of the overshoot, 15.3 + U um
+  for (double v : z) beyond += v > 15.37;
+  EXPECT_GE(o.unreachable, beyond);
+  EXPECT_GT(o.unreachable, 0u);
   EXPECT_GE(o.x_min, 0.0);
   EXPECT_LE(o.x_max, 10.0);
   for (std::size_t i = ramp_start[1] + 200; i < z.size(); ++i)

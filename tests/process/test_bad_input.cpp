@@ -141,7 +141,8 @@ std::vector<Row> rows() {
            "pihyst: m.toml: missing section [rate] (play.rate_slopes needs rate.sample_period)"),
       plan("ModelIllConditionedRefusedForClassical", kModel, kTrajectory,
            "pihyst: m.toml: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every cumulative play "
-           "weight sum S_k > 0 (use the singularity-free method) (method classical)",
+           "weight sum S_k clearly positive (S_k > zero_tolerance x max |S_k|; use the singularity-free method) "
+           "(method classical)",
            "classical"),
       simulate("ModelBadConstantC", model_with("c = 1.0", "c = 0.0"), kInput,
                "pihyst: m.toml: singularity_free.c = 0: the constant c must be finite and > 0"),
@@ -159,8 +160,8 @@ std::vector<Row> rows() {
       plan("CsvHeaderOnly", kModel, "t,z\n", "pihyst: t.csv: no data rows after the header"),
       plan("CsvRaggedRow", kModel, "t,z\n0,1\n0.001\n", "pihyst: t.csv line 3: 1 fields, expected 2 (as in the header)"),
       plan("CsvSetPointBeyondModelRange", kModel, "t,z\n0,1\n0.001,40\n",
-           "pihyst: t.csv line 3: z = 40 is outside the model's reachable range: it needs x = 25.8781 V, outside input "
-           "[0, 10]"),
+           "pihyst: t.csv line 3: z = 40 is outside the model's reachable range [-0.038903207, 15.36543126] (its "
+           "major loop over input [0, 10])"),
       simulate("CsvInfInput", kModel, "t,x\n0,0\n0.001,inf\n", "pihyst: x.csv line 3, column x: inf is not a finite number"),
       simulate("CsvInputBeyondModelRange", kModel, "t,x\n0,0\n0.001,11\n",
                "pihyst: x.csv line 3, column x: 11 V is outside the model's input range [0, 10] (m.toml)"),
@@ -204,7 +205,7 @@ std::vector<Row> rows() {
             config_with({{"method = \"singularity-free\"", "method = \"classical\""},
                          {"models/sim-identified-rate.toml", "models/tan2009-sec3d.toml"}}),
             "/configs/models/tan2009-sec3d.toml: classical compensator: play.weights (S_k)[0] = -1.603: classical "
-            "inverse (eq 9) needs every cumulative play weight sum S_k > 0"),
+            "inverse (eq 9) needs every cumulative play weight sum S_k clearly positive"),
       ffctl("ConfigMissingModelFile",
             {{"c.toml", replaced(pihyst::test::sim_config_text(), "file = \"" PIHYST_SOURCE_DIR
                                                                   "/configs/models/sim-identified-rate.toml\"",

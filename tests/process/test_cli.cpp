@@ -165,7 +165,7 @@ TEST_F(Cli, PlanBadInputIsRefusedAndWritesNothing) {
       {good_model, write("text.csv", "t,z\n0,0\n0.1,one\n"), "singularity-free",
        "text.csv line 3, column z: 'one' is not a number"},
       {good_model, write("far.csv", "t,z\n0,0\n0.1,5\n0.2,40\n"), "singularity-free",
-       "far.csv line 4: z = 40 is outside the model's reachable range: it needs x ="},
+       "far.csv line 4: z = 40 is outside the model's reachable range [-0.038903207, 15.36543126]"},
       {good_model, write("below.csv", "t,z\n0,0\n0.1,-3\n"), "singularity-free",
        "below.csv line 3: z = -3 is outside the model's reachable range"},
       {good_model, good_traj, "classical", "play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs"},

@@ -222,7 +222,8 @@ std::string write_temp(const std::string& name, const std::string& text) {
 TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
   EXPECT_EQ(refusal(base("[compensator]\nmethod = \"classical\"\n")),
             kModel + ": classical compensator: play.weights (S_k)[0] = -1.603: classical inverse (eq 9) needs every "
-                     "cumulative play weight sum S_k > 0 (use the singularity-free method)");
+                     "cumulative play weight sum S_k clearly positive (S_k > zero_tolerance x max |S_k|; use the "
+                     "singularity-free method)");
   // N x M are capacities: any model up to the loop's maximum is taken, a larger one is
   // refused with the limits.
   const std::string five = write_temp("five_plays.toml",

@@ -1,0 +1,69 @@
+#pragma once
+// The outputs a rate-independent PI model can reach (math.md §1, §4): the envelope of
+// the major loop. Along a monotone input segment every play is piecewise linear in x
+// and starts to move at x = p_k +- r_k, so y = w^T H_r[x] (eq 3) takes its extremes at
+// those points or at the segment's ends; the path start -> max -> min -> max -> min ->
+// max visits every branch of the major loop, including the overshoots after each
+// reversal at a range end (the turning points of an ill-conditioned model). The dead
+// zone (eq 5) is increasing (its cumulative weights are > 0), so z's range is S_d of
+// y's. Exact for the models of the paper (2 r_n <= the input span, so a sweep pins
+// every play); an envelope of the major loop otherwise. Configuration time: O(n^2);
+// for a rate law the compensator evaluates it once, at the initial weights.
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+template <class T>
+struct OutputRange {
+  T lo = T(0);
+  T hi = T(0);
+  T span() const noexcept { return hi - lo; }
+};
+
+// y range of w^T H_r over the major loop of [x_min, x_max] from the play states p0.
+template <class T, std::size_t N>
+OutputRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<const T> p0, T x_min, T x_max) {
+  const std::size_t n = r.size();
+  Storage<T, N> p{};
+  (void)resize_storage<T, N>(p, n);
+  for (std::size_t k = 0; k < n; ++k) p[k] = p0.empty() ? T(0) : p0[k];
+  OutputRange<T> out;
+  out.lo = out.hi = weighted_sum<T>(w, Span<const T>(p.data(), n));
+  T x = p.size() ? p[0] : T(0);  // play 0 has threshold 0: its state is the last input
+  const T ends[5] = {x_max, x_min, x_max, x_min, x_max};
+  Storage<T, N> bp{};
+  (void)resize_storage<T, N>(bp, n);
+  for (T end : ends) {
+    const T dir = end >= x ? T(1) : T(-1);
+    // Where each play starts to move on this segment (fixed until it does: a play that
+    // moves is behind the input), visited in the direction of motion, then the end.
+    std::size_t count = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const T b = p[k] + dir * r[k];
+      if (dir * (b - x) > T(0) && dir * (b - end) < T(0)) bp[count++] = b;
+    }
+    std::sort(bp.begin(), bp.begin() + count, [dir](T a, T b) { return dir * a < dir * b; });
+    for (std::size_t i = 0; i <= count; ++i) {
+      x = i < count ? bp[i] : end;
+      for (std::size_t k = 0; k < n; ++k) p[k] = play(x, r[k], p[k]);
+      const T y = weighted_sum<T>(w, Span<const T>(p.data(), n));
+      out.lo = y < out.lo ? y : out.lo;
+      out.hi = y > out.hi ? y : out.hi;
+    }
+  }
+  return out;
+}
+
+// z range of the model: the dead zone applied to y's range.
+template <class T, std::size_t M>
+OutputRange<T> reachable_output_range(const OutputRange<T>& y, const DeadZoneSet<T, M>& dz) noexcept {
+  return {dz.apply(y.lo), dz.apply(y.hi)};
+}
+
+}  // namespace pihyst
