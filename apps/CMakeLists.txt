@@ -30,3 +30,8 @@ target_compile_options(ffcan-sim PRIVATE ${PIHYST_WARNINGS})
 if(PIHYST_INSTALL)
   install(TARGETS ffcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# apps/cli_values.hpp: the command-line value checks every program shares.
+foreach(app pihyst_cli ffctl ffcan-sim)
+  target_include_directories(${app} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endforeach()

@@ -48,7 +48,7 @@ add_custom_command(
 # Loaders, planning, paper reproductions, and the real-time runtime (driver interface,
 # simulated plant, trajectories, loop, LCM tracing, ffctl configuration).
 add_library(pihyst_runtime STATIC
-  atomic_file.cpp model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
+  atomic_file.cpp input_file.cpp model_file.cpp csv.cpp plan.cpp repro.cpp trajectory_tools.cpp
   sim_plant.cpp can_socket.cpp can_driver.cpp trajectory.cpp rt_compensator.cpp loop.cpp
   lcm_publisher.cpp ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
 add_library(pihyst::runtime ALIAS pihyst_runtime)

@@ -2,13 +2,13 @@
 
 #include "pihyst/io/atomic_file.hpp"
 
-#include <cerrno>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
-#include <fstream>
-#include <sstream>
+#include <unordered_set>
+
+#include "pihyst/io/echo_text.hpp"
+#include "pihyst/io/input_file.hpp"
+#include "pihyst/io/number_parse.hpp"
+#include "pihyst/number_text.hpp"
 
 namespace pihyst::io {
 namespace {
@@ -20,8 +20,8 @@ std::string trim(std::string_view s) {
   return std::string(s.substr(b, e - b));
 }
 
-std::vector<std::string> split(std::string_view line) {
-  std::vector<std::string> out;
+void split(std::string_view line, std::vector<std::string>& out) {
+  out.clear();
   std::size_t start = 0;
   for (std::size_t i = 0; i <= line.size(); ++i) {
     if (i == line.size() || line[i] == ',') {
@@ -29,7 +29,6 @@ std::vector<std::string> split(std::string_view line) {
       start = i + 1;
     }
   }
-  return out;
 }
 
 std::string line_ref(const std::string& source, std::size_t line) { return source + " line " + std::to_string(line); }
@@ -37,15 +36,20 @@ std::string line_ref(const std::string& source, std::size_t line) { return sourc
 }  // namespace
 
 const std::vector<double>& CsvTable::column(const std::string& name) const {
-  for (std::size_t i = 0; i < header.size(); ++i)
-    if (header[i] == name) return columns[i];
-  throw InputError("no column '" + name + "'");
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (names[i] == name) return columns[i];
+  throw InputError("no column '" + echo_text(name) + "'");
 }
 
 CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required) {
   CsvTable t;
+  const std::string src = path_text(source);
+  // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name.
+  if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
   std::size_t line_no = 0, pos = 0;
   bool have_header = false;
+  std::vector<std::size_t> take;  // header index of each required column
+  std::vector<std::string> fields;
   while (pos < text.size()) {
     std::size_t nl = text.find('\n', pos);
     if (nl == std::string_view::npos) nl = text.size();
@@ -53,64 +57,70 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
     pos = nl + 1;
     ++line_no;
     if (trim(line).empty()) continue;
-    auto fields = split(line);
+    split(line, fields);
     if (!have_header) {
       t.header = fields;
+      // linear in the number of columns (a hash set, not a pairwise comparison)
+      std::unordered_set<std::string_view> seen;
+      seen.reserve(fields.size());
       for (std::size_t i = 0; i < fields.size(); ++i) {
-        if (fields[i].empty()) throw InputError(line_ref(source, line_no) + ": header field " + std::to_string(i + 1) + " is empty");
-        for (std::size_t j = 0; j < i; ++j)
-          if (fields[j] == fields[i]) throw InputError(line_ref(source, line_no) + ": header repeats column '" + fields[i] + "'");
+        if (fields[i].empty()) throw InputError(line_ref(src, line_no) + ": header field " + std::to_string(i + 1) + " is empty");
+        if (!seen.insert(t.header[i]).second)
+          throw InputError(line_ref(src, line_no) + ": header repeats column '" + echo_text(fields[i]) + "'");
       }
       for (const auto& r : required) {
-        bool found = false;
-        for (const auto& h : fields) found = found || h == r;
-        if (!found) {
+        std::size_t at = fields.size();
+        for (std::size_t i = 0; i < fields.size() && at == fields.size(); ++i)
+          if (fields[i] == r) at = i;
+        if (at == fields.size()) {
           std::string want, got;
           for (const auto& x : required) want += (want.empty() ? "" : ",") + x;
-          for (const auto& x : fields) got += (got.empty() ? "" : ",") + x;
-          throw InputError(line_ref(source, line_no) + ": header must have the columns " + want + " (found: " + got + ")");
+          for (std::size_t i = 0; i < fields.size() && got.size() <= echo_max_bytes; ++i) got += (i ? "," : "") + fields[i];
+          throw InputError(line_ref(src, line_no) + ": header must have the columns " + want + " (found: " +
+                           echo_text(got) + (fields.size() > 1 ? ", " + std::to_string(fields.size()) + " columns" : "") +
+                           ")");
         }
+        take.push_back(at);
+        t.names.push_back(r);
       }
-      t.columns.assign(fields.size(), {});
+      t.columns.assign(take.size(), {});
       have_header = true;
       continue;
     }
     if (fields.size() != t.header.size())
-      throw InputError(line_ref(source, line_no) + ": " + std::to_string(fields.size()) + " fields, expected " +
+      throw InputError(line_ref(src, line_no) + ": " + std::to_string(fields.size()) + " fields, expected " +
                        std::to_string(t.header.size()) + " (as in the header)");
-    for (std::size_t i = 0; i < fields.size(); ++i) {
-      const std::string& f = fields[i];
-      char* end = nullptr;
-      errno = 0;
-      const double v = f.empty() ? 0.0 : std::strtod(f.c_str(), &end);
-      if (f.empty() || end != f.c_str() + f.size())
-        throw InputError(line_ref(source, line_no) + ", column " + t.header[i] + ": '" + f + "' is not a number");
-      if (!std::isfinite(v) || errno == ERANGE)
-        throw InputError(line_ref(source, line_no) + ", column " + t.header[i] + ": " + f + " is not a finite number");
-      t.columns[i].push_back(v);
+    for (std::size_t c = 0; c < take.size(); ++c) {
+      const std::string& f = fields[take[c]];
+      const std::string where = line_ref(src, line_no) + ", column " + t.names[c] + ": ";
+      double v = 0.0;
+      switch (parse_number(f, v)) {
+        case NumberParse::ok: break;
+        case NumberParse::not_a_number: throw InputError(where + "'" + echo_text(f) + "' is not a number");
+        case NumberParse::out_of_range:
+          throw InputError(where + echo_text(f) + " is beyond the range of a double (not a finite number)");
+      }
+      if (!std::isfinite(v)) throw InputError(where + echo_text(f) + " is not a finite number");
+      t.columns[c].push_back(v);
     }
     t.lines.push_back(line_no);
   }
-  if (!have_header) throw InputError(source + ": empty file (expected a header line and data rows)");
-  if (t.rows() == 0) throw InputError(source + ": no data rows after the header");
+  if (!have_header) throw InputError(src + ": empty file (expected a header line and data rows)");
+  if (t.rows() == 0) throw InputError(src + ": no data rows after the header");
   return t;
 }
 
 CsvTable read_csv(const std::string& path, const std::vector<std::string>& required) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_csv(ss.str(), path, required);
+  return parse_csv(read_input_file(path, csv_file_kind), path, required);
 }
 
 void require_increasing_time(const CsvTable& t, const std::string& source, const std::string& name) {
   const auto& c = t.column(name);
   for (std::size_t i = 1; i < c.size(); ++i)
     if (!(c[i] > c[i - 1])) {
-      char buf[96];
-      std::snprintf(buf, sizeof buf, "%.10g is not after the previous %s = %.10g", c[i], name.c_str(), c[i - 1]);
-      throw InputError(line_ref(source, t.lines[i]) + ", column " + name + ": " + buf + " (time must increase)");
+      throw InputError(line_ref(path_text(source), t.lines[i]) + ", column " + name + ": " + number_text_apart(c[i], c[i - 1]) +
+                       " is not after the previous " + name + " = " + number_text_apart(c[i - 1], c[i]) +
+                       " (time must increase)");
     }
 }
 
@@ -120,11 +130,10 @@ void write_csv(const std::string& path, const std::vector<std::string>& header,
   for (std::size_t i = 0; i < header.size(); ++i) text += (i ? "," : "") + header[i];
   text += '\n';
   const std::size_t rows = columns.empty() ? 0 : columns[0]->size();
-  char num[32];
   for (std::size_t r = 0; r < rows; ++r) {
     for (std::size_t c = 0; c < columns.size(); ++c) {
-      std::snprintf(num, sizeof num, "%s%.17g", c ? "," : "", (*columns[c])[r]);
-      text += num;
+      if (c) text += ',';
+      text += exact_number_text((*columns[c])[r]);
     }
     text += '\n';
   }

@@ -43,6 +43,8 @@ void FfctlRunner::discard_traces() {
 
 void FfctlRunner::request_stop() noexcept { loop_->request_stop(); }
 
+void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
+
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
 bool FfctlRunner::change_trajectory(const TrajectorySpec& spec) { return loop_->submit_trajectory(Trajectory(spec)); }
@@ -80,6 +82,8 @@ FfctlSummary FfctlRunner::finish() {
   s.commands_accepted = pub_ ? pub_->commands_accepted() : 0;
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
   s.final_state = loop_state_name(st.final_state);
+  s.stop_end = stop_end_name(st.stop_end);
+  s.stop_s = static_cast<double>(st.stop_samples) * loop_->period_s();
   s.period_s = loop_->period_s();
   s.method = method_name(cfg_.method);
   s.preview = comp_->preview_status();

@@ -72,6 +72,16 @@ const char* fault_code_name(FaultCode c) noexcept {
   return "unknown";
 }
 
+const char* stop_end_name(StopEnd e) noexcept {
+  switch (e) {
+    case StopEnd::none: return "none";
+    case StopEnd::ramp: return "ramp";
+    case StopEnd::max_stop_s: return "max_stop_s";
+    case StopEnd::second_request: return "second_request";
+  }
+  return "unknown";
+}
+
 void LoopConfig::validate(const OutputRange& range) const {
   if (!(std::isfinite(rate_hz) && rate_hz >= 1.0 && rate_hz <= 100000.0))
     bad("loop.rate_hz", rate_hz, "must be a number in [1, 100000]");
@@ -91,6 +101,18 @@ void LoopConfig::validate(const OutputRange& range) const {
     bad("safety.slew_rate_v_per_s", s.slew_rate_v_per_s, "must be a finite number > 0");
   if (!(std::isfinite(s.ramp_rate_v_per_s) && s.ramp_rate_v_per_s > 0 && s.ramp_rate_v_per_s <= s.slew_rate_v_per_s))
     bad("safety.ramp_rate_v_per_s", s.ramp_rate_v_per_s, "must be finite, > 0 and <= safety.slew_rate_v_per_s");
+  if (!(std::isfinite(s.max_stop_s) && s.max_stop_s > 0 && s.max_stop_s <= 60.0))
+    bad("safety.max_stop_s", s.max_stop_s, "must be a number in (0, 60] s");
+  if (s.max_stop_s * rate_hz < 1.0)
+    bad("safety.max_stop_s", s.max_stop_s,
+        "must be at least one loop period (" + number_text(1.0 / rate_hz) + " s at loop.rate_hz = " + number_text(rate_hz) + ")");
+  // The stop must reach the safe output from anywhere in the output range within the bound.
+  const double far = std::max(s.output_max_v - s.safe_output_v, s.safe_output_v - s.output_min_v);
+  if (s.ramp_rate_v_per_s * s.max_stop_s < far)
+    bad("safety.ramp_rate_v_per_s", s.ramp_rate_v_per_s,
+        "cannot ramp to safety.safe_output_v = " + number_text(s.safe_output_v) + " V from the far end of [" +
+            number_text(s.output_min_v) + ", " + number_text(s.output_max_v) + "] V within safety.max_stop_s = " +
+            number_text(s.max_stop_s) + " s (needs >= " + number_text(far / s.max_stop_s) + " V/s)");
   if (!(std::isfinite(s.sensor_timeout_s) && s.sensor_timeout_s >= 0 && s.sensor_timeout_s <= 1.0))
     bad("safety.sensor_timeout_s", s.sensor_timeout_s, "must be a number in [0, 1] s");
 }
@@ -104,6 +126,7 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator
       ring_(cfg_.ring_capacity) {
   cfg_.validate(driver_.output_range());
   period_s_ = static_cast<double>(period_ns_) * 1e-9;
+  max_stop_samples_ = static_cast<std::int64_t>(std::ceil(cfg_.safety.max_stop_s / period_s_));
   traj_[0] = std::move(initial);
 }
 
@@ -136,6 +159,11 @@ void FeedforwardLoop::start() {
 
 void FeedforwardLoop::request_stop() noexcept { stop_request_.store(true, std::memory_order_release); }
 
+void FeedforwardLoop::request_stop_now() noexcept {
+  stop_now_request_.store(true, std::memory_order_release);
+  stop_request_.store(true, std::memory_order_release);
+}
+
 void FeedforwardLoop::wait() {
   if (thread_.joinable()) {
     thread_.join();
@@ -165,6 +193,8 @@ LoopStats FeedforwardLoop::stats() const {
   s.trace_dropped = trace_dropped();
   s.final_state = state();
   if (!thread_.joinable()) {
+    s.stop_end = stop_end_;
+    s.stop_samples = stop_start_index_ >= 0 ? static_cast<std::uint64_t>(index_ - stop_start_index_) : 0;
     s.tracking_samples = tracking_;
     s.rmse_um = tracking_ ? std::sqrt(sum_sq_ / static_cast<double>(tracking_)) : 0.0;
     s.max_error_um = max_err_;
@@ -276,6 +306,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     cur_state_ = LoopState::running;
   }
   if (stop && (cur_state_ == LoopState::running || cur_state_ == LoopState::disarmed)) cur_state_ = LoopState::stopping;
+  if (stop && stop_start_index_ < 0) stop_start_index_ = index_;
   const int requested = traj_requested_.load(std::memory_order_acquire);
   int active = traj_active_.load(std::memory_order_relaxed);
   if (requested != active) {
@@ -355,11 +386,25 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     }
   }
   bool reached_safe = false;
+  bool cut_stop = false;  // the stop ends in this sample whatever the ramp
   if (cur_state_ == LoopState::stopping || cur_state_ == LoopState::disarmed) {
     const double max_step = sc.ramp_rate_v_per_s * period_s_;
     const double d = sc.safe_output_v - command_v_;
     x = std::fabs(d) <= max_step ? sc.safe_output_v : command_v_ + (d > 0 ? max_step : -max_step);
     reached_safe = x == sc.safe_output_v;
+    if (cur_state_ == LoopState::stopping && !reached_safe) {
+      if (stop_now_request_.load(std::memory_order_acquire)) {
+        stop_end_ = StopEnd::second_request;
+        cut_stop = true;
+      } else if (index_ - stop_start_index_ + 1 >= max_stop_samples_) {
+        stop_end_ = StopEnd::max_stop_s;
+        cut_stop = true;
+      }
+      if (cut_stop) {
+        x = sc.safe_output_v;
+        cur_flags_ |= trace_stop_cut;
+      }
+    }
   }
   if (cur_state_ == LoopState::faulted) x = sc.safe_output_v;
   if (x < sc.output_min_v) {
@@ -381,6 +426,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
         output_disabled_ = true;
       }
     }
+  }
+  // The stop bound elapsed: the safe output is written, then the amplifier is switched off.
+  if (cut_stop && stop_end_ == StopEnd::max_stop_s && !output_disabled_) {
+    (void)driver_.disable_output();
+    output_disabled_ = true;
   }
   if (output_disabled_) cur_flags_ |= trace_output_disabled;
   command_v_ = x;
@@ -424,7 +474,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   }
   model_um_ = model_next;
 
-  if (cur_state_ == LoopState::stopping && reached_safe) cur_state_ = LoopState::stopped;
+  if (cur_state_ == LoopState::stopping && reached_safe) {
+    stop_end_ = StopEnd::ramp;
+    cur_state_ = LoopState::stopped;
+  }
+  if (cur_state_ == LoopState::stopping && cut_stop) cur_state_ = LoopState::stopped;
   if (stop && (cur_state_ == LoopState::faulted)) cur_state_ = LoopState::stopped;
   ++index_;
   samples_.store(samples_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);

@@ -2,14 +2,16 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <initializer_list>
 #include <sstream>
+#include <utility>
 #include <type_traits>
 
 #include <toml++/toml.h>
 
 #include "pihyst/error_text.hpp"
+#include "pihyst/io/echo_text.hpp"
+#include "pihyst/io/input_file.hpp"
 #include "pihyst/number_text.hpp"
 #include "toml_text.hpp"
 
@@ -112,17 +114,22 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
   } else if (src == "external") {
     m.rate.source = RateSource::external;
   } else {
-    throw InputError(where(source, *t.get("source")) + ": rate.source: '" + src +
+    throw InputError(where(source, *t.get("source")) + ": rate.source: '" + echo_text(src) +
                      "' is not one of desired_output, input, external");
   }
   if (!optional_number(t, source, "rate", "sample_period", m.rate.sample_period))
     throw InputError(source + ": missing rate.sample_period (s, the finite-difference step of the rate estimate)");
   optional_number(t, source, "rate", "time_constant", m.rate.time_constant);
   optional_number(t, source, "rate", "initial", m.rate.initial_rate);
+  // (validate_rate_options says "bad_constant" for all three; name what each must be)
   if (Error e = validate_rate_options(m.rate)) {
-    Error named = e;
-    if (std::string(e.field) == "rate.initial_rate") named.field = "rate.initial";
-    throw InputError(source + ": " + to_string(named));
+    const std::string f = e.field;
+    const char* why = f == "rate.sample_period"
+                          ? "must be a finite number > 0 (s, the finite-difference step of the rate estimate)"
+                      : f == "rate.time_constant" ? "must be a finite number >= 0 (s, the rate filter's time constant; 0: none)"
+                                                  : "must be a finite number >= 0 (um/s, the rate before the first sample)";
+    throw InputError(source + ": " + (f == "rate.initial_rate" ? std::string("rate.initial") : f) + " = " +
+                     number_text(e.value) + ": " + why);
   }
 }
 
@@ -183,8 +190,12 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   refuse_unknown_keys(sf, source, "singularity_free.", {"c", "zero_tolerance", "loop_bottom", "loop_top"});
   optional_number(sf, source, "singularity_free", "c", m.c);
   optional_number(sf, source, "singularity_free", "zero_tolerance", m.zero_tolerance);
-  optional_number(sf, source, "singularity_free", "loop_bottom", m.loop.bottom);
-  optional_number(sf, source, "singularity_free", "loop_top", m.loop.top);
+  // given, they must be numbers: nan is not "the default" (omit the key for that)
+  for (auto [key, dest] : {std::pair<const char*, double*>{"loop_bottom", &m.loop.bottom}, {"loop_top", &m.loop.top}}) {
+    if (optional_number(sf, source, "singularity_free", key, *dest) && !std::isfinite(*dest))
+      throw InputError(where(source, *sf.get(key)) + ": singularity_free." + key + " = " + number_text(*dest) +
+                       ": must be a finite number (V; leave the key out for the default)");
+  }
 
   parse_rate_section(root, source, m);
 
@@ -199,18 +210,12 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
 }
 
 ModelFile load_model_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path + ": cannot open model file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_model(ss.str(), path);
+  return parse_model(read_input_file(path, model_file_kind), path);
 }
 
 namespace {
 std::string format_number(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  std::string s = buf;
+  std::string s = exact_number_text(v);
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
   return s;
 }
@@ -221,9 +226,23 @@ std::string format_array(const std::vector<double>& v) {
 }
 std::string quote(const std::string& s) {
   std::string out = "\"";
+  static const char hex[] = "0123456789ABCDEF";
   for (char ch : s) {
-    if (ch == '"' || ch == '\\') out += '\\';
-    out += ch;
+    const auto c = static_cast<unsigned char>(ch);
+    if (ch == '"' || ch == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (ch == '\n') {
+      out += "\\n";
+    } else if (ch == '\t') {
+      out += "\\t";
+    } else if (c < 0x20 || c == 0x7f) {  // TOML basic strings take no raw control characters
+      out += "\\u00";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    } else {
+      out += ch;
+    }
   }
   return out + "\"";
 }
@@ -231,6 +250,7 @@ std::string quote(const std::string& s) {
 
 std::string to_toml(const ModelFile& m) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   if (!m.name.empty()) o << "name = " << quote(m.name) << "\n";
   if (!m.description.empty()) o << "description = " << quote(m.description) << "\n";
   o << "\n[play]\nthresholds = " << format_array(m.play_thresholds) << "\nweights = " << format_array(m.play_weights)

@@ -3,6 +3,7 @@
 // messages: where it is (file:line), its value as the file spells it, and the refusal
 // of keys a section does not have. Private to the library's sources.
 #include <initializer_list>
+#include <locale>
 #include <sstream>
 #include <string>
 #include <string_view>
@@ -11,6 +12,7 @@
 #include <toml++/toml.h>
 
 #include "pihyst/number_text.hpp"
+#include "pihyst/io/echo_text.hpp"
 #include "pihyst/io/input_error.hpp"
 
 namespace pihyst::io::toml_text {
@@ -24,11 +26,12 @@ inline std::string where(const std::string& source, const toml::node& node) {
 // tables (which a message cannot show whole) as the caller names them.
 inline std::string show(const toml::node& n, const char* array_text, const char* table_text) {
   std::ostringstream os;
+  os.imbue(std::locale::classic());  // integers, dates: not in a host's locale
   n.visit([&](auto&& v) {
     using V = std::decay_t<decltype(v)>;
     if constexpr (std::is_same_v<V, toml::array>) os << array_text;
     else if constexpr (std::is_same_v<V, toml::table>) os << table_text;
-    else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << v.get() << '"';
+    else if constexpr (std::is_same_v<V, toml::value<std::string>>) os << '"' << echo_text(v.get()) << '"';
     else if constexpr (std::is_same_v<V, toml::value<double>>) os << number_text(v.get());
     else os << v;
   });
@@ -44,8 +47,8 @@ inline void refuse_unknown_keys(const toml::table& t, const std::string& source,
     if (!known) {
       std::string list;
       for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-      throw InputError(where(source, node) + ": unknown key '" + prefix + std::string(key.str()) + "' (allowed: " + list +
-                       ")");
+      throw InputError(where(source, node) + ": unknown key '" + echo_text(prefix + std::string(key.str())) +
+                       "' (allowed: " + list + ")");
     }
   }
 }

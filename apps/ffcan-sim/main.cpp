@@ -33,6 +33,7 @@
 #include "pihyst/runtime/can_socket.hpp"
 #include "pihyst/runtime/ffctl_config.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
+#include "cli_values.hpp"
 #include "pihyst/number_text.hpp"
 
 #include "device.hpp"
@@ -63,21 +64,22 @@ int main(int argc, char** argv) {
                  "unix:/tmp/pihyst-can.sock)");
   app.add_option("--listen", listen, "unix:PATH (AF_UNIX SOCK_SEQPACKET) or can:IFNAME (SocketCAN)");
   app.add_flag("--fd", fd_flag, "send CAN FD sample frames");
-  app.add_option("--id-base", id_base, "identifier base (0..0x7FC)");
-  app.add_option("--rate-hz", rate_hz, "set-point rate the plant period is matched to")->check(CLI::Range(1.0, 100000.0));
-  app.add_option("--seed", seed, "plant noise seed")->check(CLI::Range(0LL, 1LL << 62));
-  app.add_option("--heartbeat-ms", heartbeat_ms, "heartbeat period, ms")->check(CLI::Range(1.0, 10000.0));
+  app.add_option("--id-base", id_base, "identifier base (0..0x7FC)")->check(pihyst::app::integer_in<long long>());
+  app.add_option("--rate-hz", rate_hz, "set-point rate the plant period is matched to")->check(pihyst::app::number_in(1.0, 100000.0, "Hz"));
+  app.add_option("--seed", seed, "plant noise seed")->check(pihyst::app::integer_in<long long>(0, 1LL << 62));
+  app.add_option("--heartbeat-ms", heartbeat_ms, "heartbeat period, ms")->check(pihyst::app::number_in(1.0, 10000.0, "ms"));
   app.add_option("--oversample", oversample, "FD: samples a set-point (plant periods of 1/(rate*N)): 1, 2, 3, 4, 6 or 8")
-      ->check(CLI::IsMember({1, 2, 3, 4, 6, 8}));
+      ->check(pihyst::app::one_of({"1", "2", "3", "4", "6", "8"}));
   app.add_option("--fault", fault_kind, "inject a plant fault: sensor_dropout, nan_reading, stuck_dac, late_samples, "
                                         "driver_error");
-  app.add_option("--fault-start", fault_start, "fault start, s of plant time")->check(CLI::Range(0.0, 1e7));
-  app.add_option("--fault-duration", fault_duration, "fault duration, s (0: until the end)")->check(CLI::Range(0.0, 1e7));
+  app.add_option("--fault-start", fault_start, "fault start, s of plant time")->check(pihyst::app::number_in(0.0, 1e7, "s"));
+  app.add_option("--fault-duration", fault_duration, "fault duration, s (0: until the end)")->check(pihyst::app::number_in(0.0, 1e7, "s"));
   app.add_flag("--keep-listening", keep_listening, "unix: accept the next host after one disconnects");
   app.add_option("--watchdog-ms", watchdog_ms,
                  "no set-point for this long while the output is enabled: disable it and fault (watchdog); "
                  "0: off (default: 3 set-point periods, at least 20 ms)")
-      ->check(CLI::Range(0.0, 60000.0));
+      ->check(pihyst::app::number_in(0.0, 60000.0, "ms"));
+  pihyst::app::refuse_options_as_values(app);
   CLI11_PARSE(app, argc, argv);
 
   int lsock = -1, sock = -1;

@@ -14,6 +14,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "cli_values.hpp"
+#include "pihyst/io/input_error.hpp"
+#include "pihyst/number_text.hpp"
 #include "pihyst/runtime/ffctl.hpp"
 
 namespace {
@@ -71,22 +74,13 @@ int main(int argc, char** argv) {
   double duration = -1.0;
   bool print_default = false, url_given = false;
   app.add_option("--config", config_path, "configuration file (default: the embedded configs/sim.toml)");
-  // CLI::Range says "Value abc not in range 0.000000 to 10000000.000000" for a non-number.
-  const CLI::Validator seconds(
-      [](std::string& v) -> std::string {
-        char* end = nullptr;
-        const double d = std::strtod(v.c_str(), &end);
-        if (v.empty() || end != v.c_str() + v.size()) return "'" + v + "' is not a number of seconds";
-        if (!(d >= 0.0 && d <= 1e7)) return v + " s is outside [0, 1e7] s";
-        return "";
-      },
-      "SECONDS in [0, 1e7]");
   app.add_option("--duration", duration, "run this many seconds (loop time), then stop; default: until SIGINT/SIGTERM")
-      ->check(seconds);
-  app.add_option("--summary", summary, "print a summary at exit: json")->check(CLI::IsMember({"json"}));
+      ->check(pihyst::app::number_in(0.0, 1e7, "s"));
+  app.add_option("--summary", summary, "print a summary at exit: json")->check(pihyst::app::one_of({"json"}));
   auto* url_opt = app.add_option("--lcm-url", lcm_url, "override lcm.url (\"\" : no live bus)");
   app.add_option("--lcm-log", lcm_log, "override lcm.log_file (an LCM log written alongside)");
   app.add_flag("--print-default-config", print_default, "print the embedded configs/sim.toml and exit");
+  pihyst::app::refuse_options_as_values(app);
   CLI11_PARSE(app, argc, argv);
   url_given = url_opt->count() > 0;
 
@@ -112,7 +106,15 @@ int main(int argc, char** argv) {
     if (!lcm_log.empty()) cfg.lcm.log_file = lcm_log;
     if (url_given || !lcm_log.empty()) cfg.lcm.enabled = true;
     cfg.lcm.validate();
-    if (duration >= 0) cfg.loop.max_samples = static_cast<std::uint64_t>(std::llround(duration * cfg.loop.rate_hz));
+    if (duration >= 0) {
+      // loop.max_samples = 0 means "no limit": a duration that rounds to no sample is refused
+      const double samples = std::round(duration * cfg.loop.rate_hz);
+      if (samples < 1)
+        throw pihyst::io::InputError("--duration " + pihyst::number_text(duration) + " s is less than half a loop period (" +
+                                     pihyst::number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
+                                     pihyst::number_text(cfg.loop.rate_hz) + "): it runs no sample");
+      cfg.loop.max_samples = static_cast<std::uint64_t>(samples);
+    }
     runner = std::make_unique<pihyst::runtime::FfctlRunner>(std::move(cfg));
     runner->start();
   } catch (const std::exception& e) {
@@ -132,6 +134,9 @@ int main(int argc, char** argv) {
       if (!stop_signal) {
         stop_signal = sig;
         runner->request_stop();
+      } else {
+        // a second signal: no more ramp, the safe output now
+        runner->request_stop_now();
       }
     } else if (sig == SIGHUP) {
       if (config_path.empty()) {

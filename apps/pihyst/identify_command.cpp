@@ -18,6 +18,7 @@
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
 #include "pihyst/io/model_file.hpp"
+#include "cli_values.hpp"
 #include "plot.hpp"
 
 namespace pihyst::app {
@@ -79,31 +80,48 @@ std::string joined(const std::vector<std::string>& v) {
 CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   auto* c = app.add_subcommand("identify", "Fit a model file (TOML) to measured records t,x,z (s, V, um)");
   c->add_option("--data", o.data, "Record CSV with columns t,x,z (repeat for several records)")->required();
-  c->add_option("--plays", o.plays, "Number of play operators N")->check(CLI::Range(1, 200));
-  c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(CLI::Range(1, 50));
+  c->add_option("--plays", o.plays, "Number of play operators N")->check(pihyst::app::integer_in<std::size_t>(1, 200));
+  c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(pihyst::app::integer_in<std::size_t>(1, 50));
   c->add_option("--method", o.method, "ls | constrained | output-error | rate")
-      ->check(CLI::IsMember({"ls", "constrained", "output-error", "rate"}));
+      ->check(pihyst::app::one_of({"ls", "constrained", "output-error", "rate"}));
   c->add_option("--out", o.out, "Model file to write (TOML)")->required();
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")
-      ->check(CLI::IsMember({"one-sided", "uniform"}));
-  c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V), overrides --layout/--plays");
+      ->check(pihyst::app::one_of({"one-sided", "uniform"}));
+  c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V), instead of --layout/--plays")
+      ->check(pihyst::app::finite_number());
   c->add_option("--dz-thresholds", o.dz_thresholds,
-                "Explicit inverse dead-zone thresholds d' on the displacement axis (um), overrides --dead-zones");
+                "Explicit inverse dead-zone thresholds d' on the displacement axis (um), overrides --dead-zones")
+      ->check(pihyst::app::finite_number());
   c->add_option("--constraints", o.constraints, "constrained/output-error: invertibility (S_k >= eps) | kuhnen | none")
-      ->check(CLI::IsMember({"invertibility", "kuhnen", "none"}));
-  c->add_option("--dead-zone-weight", o.dead_zone_weight, "Normalisation: the first dead-zone weight ws_0 (default 1)");
+      ->check(pihyst::app::one_of({"invertibility", "kuhnen", "none"}));
+  c->add_option("--dead-zone-weight", o.dead_zone_weight, "Normalisation: the first dead-zone weight ws_0 (default 1)")
+      ->check(pihyst::app::finite_number());
   c->add_flag("--free-thresholds", o.free_thresholds, "output-error: also fit the thresholds (kept increasing)");
   c->add_option("--rate-signal", o.rate_signal, "rate: velocity of the output z (default) or of the input x")
-      ->check(CLI::IsMember({"output", "input"}));
-  c->add_option("--input-min", o.input_min, "Lowest input (V), default 0");
-  c->add_option("--input-max", o.input_max, "Highest input (V), default 10");
-  c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(CLI::Range(1, 1000000));
+      ->check(pihyst::app::one_of({"output", "input"}));
+  c->add_option("--input-min", o.input_min, "Lowest input (V), default 0")
+      ->check(pihyst::app::finite_number());
+  c->add_option("--input-max", o.input_max, "Highest input (V), default 10")
+      ->check(pihyst::app::finite_number());
+  c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, 1000000));
   c->add_option("--name", o.name, "Model name written to the file");
   return c;
 }
 
 int run_identify(const IdentifyOptions& o, const std::string& argv0) {
+  // Options that say the same thing twice must agree (no silent override).
+  if (o.plays_given && !o.thresholds.empty() && o.thresholds.size() != o.plays)
+    throw io::InputError("--plays " + std::to_string(o.plays) + " disagrees with the " +
+                         std::to_string(o.thresholds.size()) + " --thresholds given (give one or the other)");
+  if (o.dead_zones_given && !o.dz_thresholds.empty() && o.dz_thresholds.size() != o.dead_zones)
+    throw io::InputError("--dead-zones " + std::to_string(o.dead_zones) + " disagrees with the " +
+                         std::to_string(o.dz_thresholds.size()) + " --dz-thresholds given (give one or the other)");
+  if (!(o.input_min < o.input_max))
+    throw io::InputError("--input-min " + number_text(o.input_min) + " must be below --input-max " +
+                         number_text(o.input_max));
+  io::check_output_path(o.out, "--out");
+  if (!o.report.empty()) io::check_output_path(o.report, "--report");
   const id::FitMethod method = parse_method(o.method);
   std::vector<id::Record> recs;
   std::vector<std::vector<double>> times;
@@ -119,7 +137,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     r.lines = t.lines;
     for (std::size_t i = 0; i < r.x.size(); ++i)
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + ", column x: " + number_text(r.x[i]) +
+        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + ", column x: " + number_text_apart(r.x[i], o.input_min, o.input_max) +
                              " V is outside the input range [" + number_text(o.input_min) + ", " +
                              number_text(o.input_max) + "] (--input-min/--input-max)");
     for (double z : r.z) z_max = std::max(z_max, z);

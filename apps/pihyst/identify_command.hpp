@@ -12,6 +12,7 @@ struct IdentifyOptions {
   std::vector<std::string> data;  // REC.csv files, header t,x,z (s, V, µm)
   std::size_t plays = 12;
   std::size_t dead_zones = 3;
+  bool plays_given = false, dead_zones_given = false;  // on the command line (they must agree with the thresholds)
   std::string method = "ls";             // ls | constrained | output-error | rate
   std::string layout = "one-sided";      // uniform | one-sided
   std::vector<double> thresholds;        // explicit r (overrides the layout)

@@ -15,10 +15,12 @@
 #include "pihyst/paper.hpp"
 #include "pihyst/error_text.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/io/plan.hpp"
 #include "pihyst/repro/repro.hpp"
+#include "cli_values.hpp"
 #include "identify_command.hpp"
 #include "table2_command.hpp"
 #include "plot.hpp"
@@ -28,6 +30,7 @@ namespace {
 using nlohmann::json;
 namespace io = pihyst::io;
 using pihyst::number_text;
+using pihyst::number_text_apart;
 
 constexpr int exit_bad_input = 2;
 
@@ -139,6 +142,7 @@ pihyst::Method parse_method(const std::string& m) {
 
 int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
              const std::string& out_path) {
+  io::check_output_path(out_path, "--out");
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
@@ -166,6 +170,7 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
 }
 
 int run_simulate(const std::string& model_path, const std::string& input_path, const std::string& out_path) {
+  io::check_output_path(out_path, "--out");
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
@@ -176,7 +181,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   z.reserve(x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (x[i] < model.input_min || x[i] > model.input_max)
-      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + number_text(x[i]) +
+      throw io::InputError(input_path + " line " + std::to_string(in.lines[i]) + ", column x: " + number_text_apart(x[i], model.input_min, model.input_max) +
                            " V is outside the model's input range [" + number_text(model.input_min) + ", " +
                            number_text(model.input_max) + "] (" + model_path + ")");
     z.push_back(g.step(x[i]));
@@ -230,16 +235,18 @@ int main(int argc, char** argv) {
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
   repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant)")
       ->required()
-      ->check(CLI::IsMember({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise");
+  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise")
+      ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
   repro->add_option("--write-model", table2_model, "table2: write the identified rate-dependent model (TOML)");
   repro->add_option("--thresholds", table2_thresholds,
                     "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
                     "Section III-D layout)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(pihyst::app::finite_number());
   repro->add_option("--csv", csv, "Also write the reproduced curves to this CSV file");
   repro->add_option("--plot", plot, "Draw the figure to this PNG file");
 
@@ -248,7 +255,7 @@ int main(int argc, char** argv) {
   plan->add_option("--model", model, "Model file (TOML)")->required();
   plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
   plan->add_option("--method", method, "classical | singularity-free | preview")
-      ->check(CLI::IsMember({"classical", "singularity-free", "preview"}));
+      ->check(pihyst::app::one_of({"classical", "singularity-free", "preview"}));
   plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
 
   std::string input;
@@ -262,6 +269,8 @@ int main(int argc, char** argv) {
 
   pihyst::app::IdentifyOptions identify_options;
   auto* identify = pihyst::app::add_identify_command(app, identify_options);
+
+  pihyst::app::refuse_options_as_values(app);
 
   // CLI11 reports a mistyped command only as "A subcommand is required"; name it.
   if (argc > 1 && argv[1][0] != '-') {
@@ -278,7 +287,15 @@ int main(int argc, char** argv) {
     }
   }
   CLI11_PARSE(app, argc, argv);
+  identify_options.plays_given = identify->get_option("--plays")->count() > 0;
+  identify_options.dead_zones_given = identify->get_option("--dead-zones")->count() > 0;
   try {
+    // outputs are checked before any work, so a refused path costs nothing
+    if (*repro) {
+      if (!csv.empty()) io::check_output_path(csv, "--csv");
+      if (!plot.empty()) io::check_output_path(plot, "--plot");
+      if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");
+    }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
@@ -287,6 +304,9 @@ int main(int argc, char** argv) {
     if (*info) return run_info(model);
     if (*identify) return pihyst::app::run_identify(identify_options, argv[0]);
   } catch (const io::InputError& e) {
+    std::cerr << "pihyst: " << e.what() << "\n";
+    return exit_bad_input;
+  } catch (const std::invalid_argument& e) {  // a validation of the options (e.g. table2.*)
     std::cerr << "pihyst: " << e.what() << "\n";
     return exit_bad_input;
   } catch (const std::exception& e) {

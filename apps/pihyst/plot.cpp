@@ -4,9 +4,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
 #include <vector>
+
+#include "pihyst/io/atomic_file.hpp"
+#include "pihyst/io/input_file.hpp"
 
 namespace pihyst::app {
 namespace {
@@ -39,7 +43,18 @@ void draw_plot(const std::string& kind, const std::string& csv_path, const std::
   if (!exists(script)) throw std::runtime_error("plot script not found: " + script + " (set PIHYST_PLOT_SCRIPT)");
   const char* py_env = std::getenv("PIHYST_PYTHON");
   const std::string python = py_env ? py_env : "/usr/bin/python3";
-  std::vector<std::string> args{python, script, kind, csv_path, png_path};
+  // The plotter draws into a unique temporary; the PNG then goes through the one atomic
+  // writer like every other output (never a half-drawn or clobbered file).
+  char tmpl[] = "/tmp/pihyst-plot-XXXXXX.png";
+  const int tfd = ::mkstemps(tmpl, 4);
+  if (tfd < 0) throw std::runtime_error("cannot create a temporary file for the plot");
+  ::close(tfd);
+  const std::string tmp_png = tmpl;
+  struct Remove {
+    std::string p;
+    ~Remove() { std::remove(p.c_str()); }
+  } remove_tmp{tmp_png};
+  std::vector<std::string> args{python, script, kind, csv_path, tmp_png};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -55,6 +70,7 @@ void draw_plot(const std::string& kind, const std::string& csv_path, const std::
     throw std::runtime_error("plotting with " + python + " " + script +
                              " failed (status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
                              "); it needs matplotlib (Debian: python3-matplotlib)");
+  io::write_file_atomically(png_path, io::read_input_file(tmp_png, io::InputKind{"plot", std::size_t{256} << 20}));
 }
 
 }  // namespace pihyst::app

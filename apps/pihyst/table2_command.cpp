@@ -1,6 +1,10 @@
 #include "table2_command.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
+#include <stdexcept>
 #include <iostream>
 #include <vector>
 
@@ -96,10 +100,17 @@ int run_table2(const Table2CommandOptions& o, const std::string& argv0) {
         measured.push_back(row.measured[k]);
       }
     }
-    // A temporary CSV when only the plot is asked for.
-    const std::string csv = o.csv.empty() ? o.plot + ".csv.tmp" : o.csv;
-    io::write_csv(csv, {"motion", "method", "t", "desired", "measured"}, {&motion, &method, &t, &desired, &measured});
+    // A temporary CSV (a unique name, mkstemp) when only the plot is asked for.
+    std::string csv = o.csv;
+    if (csv.empty()) {
+      char tmpl[] = "/tmp/pihyst-table2-XXXXXX";
+      const int fd = ::mkstemp(tmpl);
+      if (fd < 0) throw std::runtime_error("cannot create a temporary file for the plot data");
+      ::close(fd);
+      csv = tmpl;
+    }
     try {
+      io::write_csv(csv, {"motion", "method", "t", "desired", "measured"}, {&motion, &method, &t, &desired, &measured});
       if (!o.plot.empty()) draw_plot("table2", csv, o.plot, argv0);
     } catch (...) {
       if (o.csv.empty()) std::remove(csv.c_str());

@@ -1,6 +1,9 @@
 #pragma once
 // Plain numeric CSV with a header line: reading with named columns, and writing
-// through a temporary file so a failed run never leaves a partial output.
+// through io::write_file_atomically so a failed run never leaves a partial output.
+// Reading: a UTF-8 byte-order mark is skipped; the required columns must hold finite
+// numbers (locale-independent, io::parse_number); other columns may hold anything and
+// are ignored, but every row must have as many fields as the header.
 #include <cstddef>
 #include <string>
 #include <string_view>
@@ -11,8 +14,9 @@
 namespace pihyst::io {
 
 struct CsvTable {
-  std::vector<std::string> header;
-  std::vector<std::vector<double>> columns;  // one per header entry
+  std::vector<std::string> header;           // every column of the file, in order
+  std::vector<std::string> names;            // the required columns, in the order asked for
+  std::vector<std::vector<double>> columns;  // one per entry of names
   std::vector<std::size_t> lines;            // file line number of each row (1-based)
 
   std::size_t rows() const { return lines.size(); }
@@ -20,8 +24,8 @@ struct CsvTable {
   const std::vector<double>& column(const std::string& name) const;
 };
 
-// Every field must be a finite number; every row must have as many fields as the
-// header; `required` columns must be present (others are kept too).
+// `required` columns must be present and hold finite numbers; every row must have as
+// many fields as the header. read_csv reads through io::read_input_file (csv_file_kind).
 CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required);
 CsvTable read_csv(const std::string& path, const std::vector<std::string>& required);
 

@@ -32,6 +32,8 @@ struct FfctlSummary {
   std::uint64_t weights_held = 0;
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
   std::string final_state;
+  std::string stop_end;            // StopEnd: ramp, max_stop_s, second_request, none
+  double stop_s = 0;               // loop time from the stop request to the stopped state
   double period_s = 0;
   std::string method;
   PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
@@ -48,6 +50,7 @@ class FfctlRunner {
 
   void start();
   void request_stop() noexcept;
+  void request_stop_now() noexcept;  // a second SIGINT/SIGTERM: safe output at once
   bool finished() const noexcept;
   // SIGHUP / command path: false while a previous hand-over is pending.
   [[nodiscard]] bool change_trajectory(const TrajectorySpec& spec);

@@ -31,6 +31,10 @@ struct SafetyConfig {
   double output_max_v = 10.0;
   double slew_rate_v_per_s = 10000.0; // |dx/dt| limit on the command (D/A volts/s)
   double ramp_rate_v_per_s = 100.0;   // stop/disarm ramp to the safe output
+  // Bound of the stop ramp (loop time): a stop that has not reached the safe output after
+  // this long sets it and disables the driver's output. validate() refuses a ramp rate
+  // that cannot cover the whole output range within it, so the bound is a backstop.
+  double max_stop_s = 1.0;
   double sensor_timeout_s = 0.0005;   // oldest acceptable reading
 };
 
@@ -98,7 +102,17 @@ enum TraceFlag : std::uint32_t {
   trace_weights_held = 1u << 15,    // rate law gave non-invertible weights; last ones kept
   trace_periods_skipped = 1u << 16, // OverrunPolicy::skip skipped periods before this sample
   trace_reading_lags = 1u << 17,    // the reading answers an older command: not tracking
+  trace_stop_cut = 1u << 18,        // the stop ramp was cut short (max_stop_s or a second request)
 };
+
+// How the last stop ended (LoopStats::stop_end).
+enum class StopEnd : std::uint8_t {
+  none,             // not stopped (yet), or stopped from a fault
+  ramp,             // the ramp reached the safe output
+  max_stop_s,       // safety.max_stop_s elapsed: safe output written, driver output disabled
+  second_request,   // request_stop_now() (ffctl: a second SIGINT/SIGTERM): safe output at once
+};
+const char* stop_end_name(StopEnd e) noexcept;
 
 struct TraceSample {
   std::int64_t index = 0;
@@ -130,6 +144,8 @@ struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
   std::array<FaultEvent, 16> fault_events{};  // the first 16
   LoopState final_state = LoopState::stopped;
+  StopEnd stop_end = StopEnd::none;
+  std::uint64_t stop_samples = 0;  // samples from the stop request to the stopped state
 };
 
 class FeedforwardLoop {
@@ -145,6 +161,9 @@ class FeedforwardLoop {
   // (with the errno text) if any of those fails.
   void start();
   void request_stop() noexcept;  // ramp to safe output, then the thread ends
+  // Ends a stop (or the run) at once: the next sample writes the safe output and the
+  // thread ends; what a second SIGINT/SIGTERM does.
+  void request_stop_now() noexcept;
   void wait();                   // joins; deactivates the driver
   bool finished() const noexcept { return state_.load(std::memory_order_acquire) == LoopState::stopped; }
 
@@ -185,7 +204,7 @@ class FeedforwardLoop {
   std::thread thread_;
   std::atomic<int> setup_{0};  // 0 pending, 1 ok, -1 failed
   std::string setup_error_;
-  std::atomic<bool> stop_request_{false}, arm_request_{false}, disarm_request_{false};
+  std::atomic<bool> stop_request_{false}, stop_now_request_{false}, arm_request_{false}, disarm_request_{false};
   std::atomic<LoopState> state_{LoopState::stopped};
   std::atomic<std::uint64_t> samples_{0}, overruns_{0}, skipped_{0}, faults_{0}, dropped_{0};
   std::atomic<FaultCode> last_fault_{FaultCode::none};
@@ -203,6 +222,9 @@ class FeedforwardLoop {
   double model_um_ = 0.0;
   bool prev_running_ = false;
   bool output_disabled_ = false;
+  std::int64_t stop_start_index_ = -1;  // sample of the stop request, -1: none
+  std::int64_t max_stop_samples_ = 0;   // safety.max_stop_s in samples
+  StopEnd stop_end_ = StopEnd::none;
   std::uint32_t pending_flags_ = 0;
   double sum_sq_ = 0.0, max_err_ = 0.0;
   std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
