@@ -77,7 +77,7 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
           for (const auto& x : required) want += (want.empty() ? "" : ",") + x;
           for (std::size_t i = 0; i < fields.size() && got.size() <= echo_max_bytes; ++i) got += (i ? "," : "") + fields[i];
           throw InputError(line_ref(src, line_no) + ": header must have the columns " + want + " (found: " +
-                           echo_text(got) + (fields.size() > 1 ? ", " + std::to_string(fields.size()) + " columns" : "") +
+                           echo_text(got) + (got.size() > echo_max_bytes ? ", " + std::to_string(fields.size()) + " columns" : "") +
                            ")");
         }
         take.push_back(at);
@@ -98,7 +98,7 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
         case NumberParse::ok: break;
         case NumberParse::not_a_number: throw InputError(where + "'" + echo_text(f) + "' is not a number");
         case NumberParse::out_of_range:
-          throw InputError(where + echo_text(f) + " is beyond the range of a double (not a finite number)");
+          throw InputError(where + echo_text(f) + " is not a finite number (beyond the range of a double)");
       }
       if (!std::isfinite(v)) throw InputError(where + echo_text(f) + " is not a finite number");
       t.columns[c].push_back(v);

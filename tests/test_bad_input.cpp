@@ -176,7 +176,7 @@ std::vector<Row> rows() {
       {"CliMissingRequiredOption", Program::pihyst, "plan --model m.toml --out out.csv", plan_files,
        "--trajectory is required", 106, {"out.csv"}},
       {"CliNonNumericNumber", Program::pihyst, "repro nonperiodic --seed abc --csv out.csv", {},
-       "Could not convert: --seed = abc", 104, {"out.csv"}},
+       "--seed: 'abc' is not an integer", 105, {"out.csv"}},
       {"CliBadMethod", Program::pihyst, plan_ok + " --method fancy", plan_files,
        "--method: fancy not in {classical,singularity-free,preview}", 105, {"out.csv"}},
       {"CliUnknownCommand", Program::pihyst, "frobnicate --out out.csv", {},
@@ -184,9 +184,9 @@ std::vector<Row> rows() {
       {"CliNonexistentModelFile", Program::pihyst, "plan --model nothere.toml --trajectory t.csv --out out.csv",
        {{"t.csv", kTrajectory}}, "pihyst: nothere.toml: cannot open model file", 2, {"out.csv"}},
       {"CliNonexistentDataFile", Program::pihyst, "identify --data nothere.csv --out fitted.toml", {},
-       "pihyst: nothere.csv: cannot open file", 2, {"fitted.toml"}},
+       "pihyst: nothere.csv: cannot open CSV file (no such file)", 2, {"fitted.toml"}},
       {"CliIdentifyPlaysOutOfRange", Program::pihyst, "identify --data d.csv --out fitted.toml --plays 0",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}}, "--plays: Value 0 not in range 1 to 200", 105, {"fitted.toml"}},
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}}, "--plays: 0 is outside [1, 200]", 105, {"fitted.toml"}},
 
       // ---- ffctl configuration (refused before the loop starts) ----
       ffctl("ConfigUnknownKey", config_with({{"priority = 50", "priority = 50\nturbo = true"}}),
@@ -244,9 +244,9 @@ std::vector<Row> rows() {
             "ffctl: c.toml:47: TOML syntax: Error while parsing table header"),
 
       // ---- ffctl command line ----
-      ffctl("FfctlNonNumericDuration", config_with({}), "--duration: 'abc' is not a number of seconds",
+      ffctl("FfctlNonNumericDuration", config_with({}), "--duration: 'abc' is not a number",
             "--config c.toml --duration abc --lcm-log run.lcmlog", 105),
-      ffctl("FfctlNegativeDuration", config_with({}), "--duration: -1 s is outside [0, 1e7] s",
+      ffctl("FfctlNegativeDuration", config_with({}), "--duration: -1 s is outside [0, 10000000] s",
             "--config c.toml --duration -1 --lcm-log run.lcmlog", 105),
       ffctl("FfctlMissingArgument", config_with({}), "--duration: 1 required",
             "--config c.toml --lcm-log run.lcmlog --duration", 114),

@@ -241,9 +241,9 @@ TEST_F(CliIdentify, ReproTable2WritesReportModelAndPlot) {
   const std::string csv = slurp(path("t2.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "motion,method,t,desired,measured");
   EXPECT_FALSE(exists(path("t2.png.csv.tmp")));
-  // a bad option: named, nothing written
+  // a bad option: named, exit 2 (bad input), nothing written
   const Result bad = run("repro table2 --thresholds 0,1,1,3 --write-model " + path("bad.toml"));
-  EXPECT_EQ(bad.code, 1);
+  EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("table2.play_thresholds[2] = 1: must start at 0 and increase"), std::string::npos) << bad.err;
   EXPECT_FALSE(exists(path("bad.toml")));
 }

@@ -39,7 +39,7 @@ TEST(Csv, BadInputNamesLineColumnAndValue) {
   EXPECT_EQ(error_of("t,z\n0,abc\n"), "traj.csv line 2, column z: 'abc' is not a number");
   EXPECT_EQ(error_of("t,z\n0,\n"), "traj.csv line 2, column z: '' is not a number");
   EXPECT_EQ(error_of("t,z\n0,nan\n"), "traj.csv line 2, column z: nan is not a finite number");
-  EXPECT_EQ(error_of("t,z\n0,1e999\n"), "traj.csv line 2, column z: 1e999 is not a finite number");
+  EXPECT_EQ(error_of("t,z\n0,1e999\n"), "traj.csv line 2, column z: 1e999 is not a finite number (beyond the range of a double)");
   EXPECT_EQ(error_of("t,z\n0,1\n0,2\n", true),
             "traj.csv line 3, column t: 0 is not after the previous t = 0 (time must increase)");
   EXPECT_EQ(error_of("t,t\n0,1\n"), "traj.csv line 1: header repeats column 't'");

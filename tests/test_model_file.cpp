@@ -105,7 +105,7 @@ TEST(ModelFile, MissingFileIsNamed) {
     pihyst::io::load_model_file("/nonexistent/model.toml");
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_STREQ(e.what(), "/nonexistent/model.toml: cannot open model file");
+    EXPECT_STREQ(e.what(), "/nonexistent/model.toml: cannot open model file (no such file)");
   }
 }
 
