@@ -1,11 +1,54 @@
 #include "pihyst/runtime/ffctl.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <stdexcept>
 #include <utility>
 
+#include "pihyst/model.hpp"
+#include "pihyst/number_text.hpp"
+
 namespace pihyst::runtime {
+namespace {
+
+// The model's reachable displacement: min and max of z over its major loop (virgin state,
+// input_min -> input_max -> input_min), with the rate-independent weights.
+void reachable_range(const io::ModelFile& m, double& lo, double& hi) {
+  PiModel<double> g;
+  lo = hi = 0.0;
+  if (g.configure(m.params())) return;  // the loader validated it; nothing to add
+  lo = HUGE_VAL;
+  hi = -HUGE_VAL;
+  constexpr int steps = 2000;
+  for (int pass = 0; pass < 2; ++pass)
+    for (int i = 0; i <= steps; ++i) {
+      const double u = static_cast<double>(pass == 0 ? i : steps - i) / steps;
+      const double z = g.step(m.input_min + u * (m.input_max - m.input_min));
+      lo = std::min(lo, z);
+      hi = std::max(hi, z);
+    }
+}
+
+}  // namespace
+
+void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path) {
+  double zlo = 0, zhi = 0, rlo = 0, rhi = 0;
+  spec.z_range(zlo, zhi);
+  reachable_range(model, rlo, rhi);
+  const double margin = 0.1 * (rhi - rlo);
+  if (!(rhi > rlo)) return;
+  if (zlo < rlo - margin || zhi > rhi + margin) {
+    const bool low = zlo < rlo - margin;
+    throw std::invalid_argument(
+        "trajectory: set-points " + number_text(zlo) + ".." + number_text(zhi) + " um leave the model's reachable range [" +
+        number_text(rlo) + ", " + number_text(rhi) + "] um (" + model_path + ") by more than 10 % of its span: " +
+        number_text(low ? zlo : zhi) + " um cannot be followed (set-points within the margin are clamped and counted)");
+  }
+}
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
+  check_trajectory_reachable(cfg_.trajectory, cfg_.model, cfg_.model_path);
   if (cfg_.backend == "can") driver_ = std::make_unique<CanDriver>(cfg_.can);
   else driver_ = std::make_unique<SimPlant>(cfg_.sim);
   comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
@@ -34,11 +77,14 @@ void FfctlRunner::start() {
 
 void FfctlRunner::discard_traces() {
   TraceSample buf[256];
+  std::uint64_t n = 0;
   while (!drain_stop_.load(std::memory_order_acquire)) {
-    if (loop_->traces().pop(buf, 256) == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    const std::size_t got = loop_->traces().pop(buf, 256);
+    n += got;
+    if (got == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  while (loop_->traces().pop(buf, 256) > 0) {
-  }
+  for (std::size_t got; (got = loop_->traces().pop(buf, 256)) > 0;) n += got;
+  discarded_ = n;
 }
 
 void FfctlRunner::request_stop() noexcept { loop_->request_stop(); }
@@ -47,7 +93,10 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
-bool FfctlRunner::change_trajectory(const TrajectorySpec& spec) { return loop_->submit_trajectory(Trajectory(spec)); }
+bool FfctlRunner::change_trajectory(const TrajectorySpec& spec) {
+  check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
+  return loop_->submit_trajectory(Trajectory(spec));
+}
 
 FfctlSummary FfctlRunner::finish() {
   loop_->wait();
@@ -74,6 +123,11 @@ FfctlSummary FfctlRunner::finish() {
   s.compute_max_us = loop_->compute_time().max_us();
   s.trace_published = pub_ ? pub_->published() : 0;
   s.trace_dropped = st.trace_dropped + (pub_ ? pub_->publish_failures() : 0);
+  s.trace_discarded = discarded_;
+  s.trace_sink = pub_ ? std::string(cfg_.lcm.url.empty() ? "" : "lcm.url") +
+                            (cfg_.lcm.url.empty() || cfg_.lcm.log_file.empty() ? "" : " and ") +
+                            (cfg_.lcm.log_file.empty() ? "" : "lcm.log_file")
+                      : std::string("none (no lcm.url and no lcm.log_file: the traces were discarded, not published)");
   s.faults = st.faults;
   for (std::size_t i = 0; i < st.fault_events.size() && i < st.faults; ++i) s.fault_events.push_back(st.fault_events[i]);
   s.slew_limited = st.slew_limited;

@@ -1,6 +1,11 @@
 #include "pihyst/runtime/lcm_publisher.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cctype>
+#include <cerrno>
+#include <cstring>
 #include <cstdint>
 #include <initializer_list>
 #include <string>
@@ -15,6 +20,8 @@
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
+#include "pihyst/io/atomic_file.hpp"
+#include "pihyst/io/input_error.hpp"
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
@@ -106,12 +113,23 @@ TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std:
   }
   if (!cfg_.log_file.empty()) {
     namespace fs = std::filesystem;
+    // Everything about the log path is checked here, before the loop writes a first
+    // set-point: a directory, a missing directory (io::check_output_path).
+    try {
+      io::check_output_path(cfg_.log_file, "lcm.log_file");
+    } catch (const io::InputError& e) {
+      throw std::runtime_error(e.what());
+    }
     const fs::path p = fs::absolute(cfg_.log_file);
-    if (p.has_parent_path() && !fs::is_directory(p.parent_path()))
-      throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": directory " + p.parent_path().string() +
-                               " does not exist");
     log_path_ = p.string();
-    log_tmp_ = log_path_ + ".tmp";
+    // a unique temporary in the log's directory (never a user's "<log>.tmp")
+    std::string tmpl = (p.parent_path() / ("." + p.filename().string() + ".XXXXXX")).string();
+    const int fd = ::mkstemp(tmpl.data());
+    if (fd < 0)
+      throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot create a file in " +
+                               p.parent_path().string() + " (" + std::strerror(errno) + ")");
+    ::close(fd);
+    log_tmp_ = tmpl;
     log_ = std::make_unique<lcm::LCM>("file://" + log_tmp_ + "?mode=w");
     if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
   }
@@ -147,6 +165,12 @@ void TracePublisher::keep_log() {
   if (std::rename(log_tmp_.c_str(), log_path_.c_str()) != 0)
     throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot rename " + log_tmp_ + " into place");
   log_kept_ = true;
+  // the name is durable once its directory is
+  const int dfd = ::open(std::filesystem::path(log_path_).parent_path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
+  }
 }
 
 void TracePublisher::start() {
@@ -326,6 +350,14 @@ void TracePublisher::finish() {
     while (live_->handleTimeout(0) > 0) {
     }
   log_.reset();  // closes the log file
+  // durable: a power cut after exit never leaves a named but empty log
+  if (log_kept_) {
+    const int fd = ::open(log_path_.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd >= 0) {
+      (void)::fsync(fd);
+      ::close(fd);
+    }
+  }
 }
 
 }  // namespace pihyst::runtime

@@ -127,6 +127,7 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator
   cfg_.validate(driver_.output_range());
   period_s_ = static_cast<double>(period_ns_) * 1e-9;
   max_stop_samples_ = static_cast<std::int64_t>(std::ceil(cfg_.safety.max_stop_s / period_s_));
+  initial.check_sampling(cfg_.rate_hz);
   traj_[0] = std::move(initial);
 }
 
@@ -176,6 +177,7 @@ bool FeedforwardLoop::trajectory_pending() const noexcept {
 }
 
 bool FeedforwardLoop::submit_trajectory(Trajectory&& next) {
+  next.check_sampling(cfg_.rate_hz);  // throws: the running trajectory stays
   const int active = traj_active_.load(std::memory_order_acquire);
   if (traj_requested_.load(std::memory_order_acquire) != active) return false;
   const int slot = 1 - active;

@@ -114,7 +114,9 @@ void SimPlantConfig::validate() const {
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
   if (dynamics) {
     finite_pos("natural_frequency_hz", natural_frequency_hz);
-    finite_pos("damping_ratio", damping_ratio);
+    // (with the Nyquist bound of validate_period this keeps the RK4 sub-steps stable)
+    if (!(std::isfinite(damping_ratio) && damping_ratio > 0 && damping_ratio <= 100))
+      bad("damping_ratio", damping_ratio, "must be a number in (0, 100]");
   }
   finite_pos("sensor_resolution_um", sensor_resolution_um);
   if (!(std::isfinite(sensor_noise_um) && sensor_noise_um >= 0))
@@ -132,15 +134,24 @@ void SimPlantConfig::validate() const {
     bad("fault.late_by_s", fault.late_by_s, "must be finite and >= 0");
 }
 
+void SimPlantConfig::validate_period(double period_s) const {
+  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
+  if (fault.kind == FaultKind::late_samples && !(fault.late_by_s < static_cast<double>(reading_history - 1) * period_s))
+    bad("fault.late_by_s", fault.late_by_s,
+        "must be less than " + std::to_string(reading_history - 1) + " loop periods (" +
+            number_text(static_cast<double>(reading_history - 1) * period_s) + " s)");
+  // the sampled resonance must be below Nyquist (above it the discrete plant is meaningless
+  // and its transition matrix overflows to NaN within the first sample)
+  if (dynamics && !(natural_frequency_hz < 0.5 / period_s))
+    bad("natural_frequency_hz", natural_frequency_hz,
+        "must be below half the loop rate (" + number_text(0.5 / period_s) + " Hz at loop.rate_hz = " +
+            number_text(1.0 / period_s) + ")");
+}
+
 SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
 
 void SimPlant::configure(double period_s) {
-  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
-  if (cfg_.fault.kind == FaultKind::late_samples &&
-      !(cfg_.fault.late_by_s < static_cast<double>(history - 1) * period_s))
-    bad("fault.late_by_s", cfg_.fault.late_by_s,
-        "must be less than " + std::to_string(history - 1) + " loop periods (" +
-            number_text(static_cast<double>(history - 1) * period_s) + " s)");
+  cfg_.validate_period(period_s);
   period_s_ = period_s;
   v_alpha_ = cfg_.velocity_filter_s > 0 ? 1.0 - std::exp(-period_s / cfg_.velocity_filter_s) : 1.0;
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;

@@ -23,6 +23,19 @@ void finite(const std::string& f, double v) {
 void positive(const std::string& f, double v) {
   if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0");
 }
+using L = TrajectoryLimits;
+void position(const std::string& f, double v) {
+  if (!(std::isfinite(v) && std::fabs(v) <= L::max_abs_um))
+    bad(f, v, "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um");
+}
+void frequency(const std::string& f, double v) {
+  if (!(std::isfinite(v) && v >= L::min_frequency_hz && v <= L::max_frequency_hz))
+    bad(f, v, "must be a number in [" + number_text(L::min_frequency_hz) + ", " + number_text(L::max_frequency_hz) + "] Hz");
+}
+void velocity(const std::string& f, double v) {
+  if (!(std::isfinite(v) && v >= L::min_velocity_um_s))
+    bad(f, v, "must be a finite number >= " + number_text(L::min_velocity_um_s) + " um/s");
+}
 
 }  // namespace
 
@@ -39,17 +52,17 @@ const char* trajectory_kind_name(TrajectoryKind k) noexcept {
 void TrajectorySpec::validate() const {
   switch (kind) {
     case TrajectoryKind::triangle:
-      positive("frequency_hz", triangle.frequency_hz);
-      finite("z_min_um", triangle.z_min_um);
-      finite("z_max_um", triangle.z_max_um);
+      frequency("frequency_hz", triangle.frequency_hz);
+      position("z_min_um", triangle.z_min_um);
+      position("z_max_um", triangle.z_max_um);
       if (!(triangle.z_max_um > triangle.z_min_um)) bad("z_max_um", triangle.z_max_um, "must be > z_min_um");
       break;
     case TrajectoryKind::ramps:
-      finite("z_min_um", ramps.z_min_um);
-      finite("z_max_um", ramps.z_max_um);
+      position("z_min_um", ramps.z_min_um);
+      position("z_max_um", ramps.z_max_um);
       if (!(ramps.z_max_um > ramps.z_min_um)) bad("z_max_um", ramps.z_max_um, "must be > z_min_um");
-      positive("velocity_min_um_s", ramps.velocity_min_um_s);
-      positive("velocity_max_um_s", ramps.velocity_max_um_s);
+      velocity("velocity_min_um_s", ramps.velocity_min_um_s);
+      velocity("velocity_max_um_s", ramps.velocity_max_um_s);
       if (ramps.velocity_max_um_s < ramps.velocity_min_um_s)
         bad("velocity_max_um_s", ramps.velocity_max_um_s, "must be >= velocity_min_um_s");
       positive("min_swing_um", ramps.min_swing_um);
@@ -69,10 +82,24 @@ void TrajectorySpec::validate() const {
       if (!sines.phases_rad.empty() && sines.phases_rad.size() != n)
         throw std::invalid_argument("trajectory.phases_rad has " + std::to_string(sines.phases_rad.size()) +
                                     " elements, expected " + std::to_string(n) + " (one per amplitude) or none");
+      position("offset_um", sines.offset_um);
       for (std::size_t i = 0; i < n; ++i) {
-        finite("amplitudes_um[" + std::to_string(i) + "]", sines.amplitudes_um[i]);
-        positive("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i]);
+        position("amplitudes_um[" + std::to_string(i) + "]", sines.amplitudes_um[i]);
+        frequency("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i]);
         if (!sines.phases_rad.empty()) finite("phases_rad[" + std::to_string(i) + "]", sines.phases_rad[i]);
+      }
+      {
+        const auto [fmin, fmax] = std::minmax_element(sines.frequencies_hz.begin(), sines.frequencies_hz.end());
+        if (*fmax > L::max_sines_frequency_ratio * *fmin)
+          bad("frequencies_hz", *fmax,
+              "the fastest component may be at most " + number_text(L::max_sines_frequency_ratio) +
+                  " times the slowest (" + number_text(*fmin) + " Hz): that bounds the search for the next extremum");
+        double lo = 0, hi = 0;
+        z_range(lo, hi);
+        if (!(lo >= -L::max_abs_um && hi <= L::max_abs_um))
+          bad("amplitudes_um", hi - sines.offset_um,
+              "offset_um -/+ the sum of |amplitudes_um| must stay within [-" + number_text(L::max_abs_um) + ", " +
+                  number_text(L::max_abs_um) + "] um");
       }
       break;
     }
@@ -83,11 +110,57 @@ void TrajectorySpec::validate() const {
       if (csv.z.size() != csv.t.size()) throw std::invalid_argument("trajectory.file '" + csv.file + "': t and z differ in length");
       if (!(csv.t[0] >= 0)) bad("file t[0]", csv.t[0], "the first time must be >= 0");
       for (std::size_t i = 0; i < csv.t.size(); ++i) {
-        finite("file t[" + std::to_string(i) + "]", csv.t[i]);
-        finite("file z[" + std::to_string(i) + "]", csv.z[i]);
+        if (!(std::isfinite(csv.t[i]) && csv.t[i] <= L::max_time_s))
+          bad("file t[" + std::to_string(i) + "]", csv.t[i], "must be a finite number <= " + number_text(L::max_time_s) + " s");
+        position("file z[" + std::to_string(i) + "]", csv.z[i]);
         if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad("file t[" + std::to_string(i) + "]", csv.t[i], "time must strictly increase");
       }
       break;
+  }
+}
+
+void TrajectorySpec::validate_sampling(double rate_hz) const {
+  validate();
+  const double nyquist = 0.5 * rate_hz;
+  const std::string at = " at loop.rate_hz = " + number_text(rate_hz) + ")";
+  switch (kind) {
+    case TrajectoryKind::triangle:
+      if (triangle.frequency_hz > nyquist)
+        bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at);
+      break;
+    case TrajectoryKind::sines:
+      for (std::size_t i = 0; i < sines.frequencies_hz.size(); ++i)
+        if (sines.frequencies_hz[i] > nyquist)
+          bad("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i],
+              "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at);
+      break;
+    case TrajectoryKind::ramps:
+      // the shortest ramp (min_swing at velocity_max) lasts at least one period, so one
+      // sample never walks through more than one ramp
+      if (ramps.velocity_max_um_s > ramps.min_swing_um * rate_hz)
+        bad("velocity_max_um_s", ramps.velocity_max_um_s,
+            "must be at most min_swing_um x loop.rate_hz = " + number_text(ramps.min_swing_um * rate_hz) +
+                " um/s (the shortest ramp must last one loop period" + at);
+      break;
+    case TrajectoryKind::csv: break;
+  }
+}
+
+void TrajectorySpec::z_range(double& lo, double& hi) const {
+  switch (kind) {
+    case TrajectoryKind::triangle: lo = triangle.z_min_um; hi = triangle.z_max_um; return;
+    case TrajectoryKind::ramps: lo = ramps.z_min_um; hi = ramps.z_max_um; return;
+    case TrajectoryKind::sines: {
+      double sum = 0;
+      for (double a : sines.amplitudes_um) sum += std::fabs(a);
+      lo = sines.offset_um - sum;
+      hi = sines.offset_um + sum;
+      return;
+    }
+    case TrajectoryKind::csv:
+      lo = csv.z.empty() ? 0.0 : *std::min_element(csv.z.begin(), csv.z.end());
+      hi = csv.z.empty() ? 0.0 : *std::max_element(csv.z.begin(), csv.z.end());
+      return;
   }
 }
 
@@ -115,7 +188,11 @@ Trajectory::Trajectory() {
   spec_.triangle.z_min_um = spec_.triangle.z_max_um = 0.0;
 }
 
-Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)) {
+void Trajectory::check_sampling(double rate_hz) const {
+  if (from_spec_) spec_.validate_sampling(rate_hz);
+}
+
+Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)), from_spec_(true) {
   spec_.validate();
   if (spec_.kind == TrajectoryKind::sines) {
     double fmax = 0, fmin = 1e300;
@@ -238,7 +315,10 @@ void Trajectory::ramps_next_segment() noexcept {
 
 Setpoint Trajectory::ramps_at(double t) noexcept {
   if (t < seg_t0_) restart();
-  while (t > seg_t1_) ramps_next_segment();  // on a turning point, it is the preview
+  // validate_sampling keeps this at one ramp per sample; the cap bounds the work whatever
+  // the spec (a capped call lags behind t and catches up over the next samples)
+  for (int n = 0; t > seg_t1_ && n < 1024; ++n) ramps_next_segment();  // on a turning point, it is the preview
+  if (t > seg_t1_) t = seg_t1_;
   Setpoint sp;
   const double a = (t - seg_t0_) / (seg_t1_ - seg_t0_);
   sp.z_um = seg_z0_ + a * (seg_z1_ - seg_z0_);

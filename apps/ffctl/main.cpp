@@ -55,6 +55,8 @@ nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s) {
           {"compute_us", {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}}},
           {"trace_published", s.trace_published},
           {"trace_dropped", s.trace_dropped},
+          {"trace_discarded", s.trace_discarded},
+          {"trace_sink", s.trace_sink},
           {"faults", s.faults},
           {"fault_events", faults},
           {"slew_limited_samples", s.slew_limited},
@@ -63,6 +65,7 @@ nlohmann::json to_json_base(const pihyst::runtime::FfctlSummary& s) {
           {"commands_accepted", s.commands_accepted},
           {"commands_rejected", s.commands_rejected},
           {"final_state", s.final_state},
+          {"stop", {{"end", s.stop_end}, {"s", s.stop_s}}},
           {"method", s.method}};
 }
 
@@ -159,6 +162,7 @@ int main(int argc, char** argv) {
   std::cerr << "ffctl: " << s.samples << " samples, rms error " << s.rmse_um << " um, max " << s.max_error_um
             << " um, " << s.overruns << " overruns, " << s.faults << " faults, traces " << s.trace_published
             << " published / " << s.trace_dropped << " dropped"
+            << (s.trace_discarded ? " / " + std::to_string(s.trace_discarded) + " discarded (no LCM sink)" : std::string())
             << (stop_signal ? std::string(", stopped by ") + (stop_signal == SIGINT ? "SIGINT" : "SIGTERM") : "")
             << "\n";
   for (const auto& e : s.fault_events)

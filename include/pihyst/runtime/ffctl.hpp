@@ -25,6 +25,10 @@ struct FfctlSummary {
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   std::uint64_t trace_published = 0;
   std::uint64_t trace_dropped = 0;
+  // Without a sink (no lcm.url, no lcm.log_file) every trace is discarded:
+  // published + dropped + discarded = samples always.
+  std::uint64_t trace_discarded = 0;
+  std::string trace_sink;  // "lcm.url", "lcm.log_file", both, or "none (...)"
   std::uint64_t faults = 0;
   std::vector<FaultEvent> fault_events;
   std::uint64_t slew_limited = 0;
@@ -41,6 +45,11 @@ struct FfctlSummary {
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
 };
+
+// Refuses (std::invalid_argument) a trajectory whose set-points leave the model's reachable
+// displacement (its major loop) by more than 10 % of that range's span: the compensator
+// clamps and counts set-points within the margin; beyond it the run would track nothing.
+void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path);
 
 class FfctlRunner {
  public:
@@ -73,6 +82,7 @@ class FfctlRunner {
   std::unique_ptr<TracePublisher> pub_;
   std::thread drain_;  // without LCM: empties the ring
   std::atomic<bool> drain_stop_{false};
+  std::uint64_t discarded_ = 0;  // written by the drain thread, read after join
   bool finished_ = false;
 };
 

@@ -76,6 +76,10 @@ struct SimPlantConfig {
   static SimPlantConfig defaults();
   // Throws DriverError naming the field and the value.
   void validate() const;
+  // What depends on the loop period: the resonance below Nyquist, late_by_s within the
+  // reading history. configure() calls it; a configuration loader may call it first.
+  void validate_period(double period_s) const;
+  static constexpr std::size_t reading_history = 64;  // periods of readings kept (late_samples)
 };
 
 class SimPlant final : public IoDriver {
@@ -114,7 +118,7 @@ class SimPlant final : public IoDriver {
   double gaussian() noexcept;
   std::uint64_t next_u64() noexcept;
 
-  static constexpr std::size_t history = 64;
+  static constexpr std::size_t history = SimPlantConfig::reading_history;
   SimPlantConfig cfg_;
   double period_s_ = 1e-4;
   double v_alpha_ = 1.0;  // velocity low-pass coefficient per period

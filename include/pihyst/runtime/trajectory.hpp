@@ -44,6 +44,19 @@ struct CsvSpec {  // columns t (s, strictly increasing), z (um); linear interpol
   std::vector<double> t, z;  // filled by load_csv_trajectory or given directly
 };
 
+// Bounds of every trajectory parameter (README/docs "Trajectory limits"): they keep one
+// sample's work bounded and the set-points finite, whatever the configuration.
+struct TrajectoryLimits {
+  static constexpr double max_abs_um = 1e6;          // |z| of any set-point (1 m)
+  static constexpr double min_frequency_hz = 1e-6;   // triangle, sines
+  static constexpr double max_frequency_hz = 5e4;    // Nyquist of the fastest loop (100 kHz)
+  static constexpr double max_sines_frequency_ratio = 100.0;  // bounds the extremum search
+  static constexpr double min_velocity_um_s = 1e-6;  // ramps
+  static constexpr double max_time_s = 1e7;          // csv t (116 days)
+  // ramps: each ramp lasts at least one loop period (min_swing / velocity_max >= 1/rate);
+  // triangle and sines: at most rate/2 (Nyquist); checked by validate_sampling(rate_hz).
+};
+
 struct TrajectorySpec {
   TrajectoryKind kind = TrajectoryKind::triangle;
   TriangleSpec triangle;
@@ -52,6 +65,10 @@ struct TrajectorySpec {
   CsvSpec csv;
   // Throws std::invalid_argument naming the field (prefix "trajectory.") and the value.
   void validate() const;
+  // validate() and the limits that depend on the loop rate (Nyquist, one ramp per sample).
+  void validate_sampling(double rate_hz) const;
+  // The lowest and highest set-point it can give (sines: offset -/+ the sum of |a_i|).
+  void z_range(double& lo, double& hi) const;
   std::string describe() const;
 };
 
@@ -71,6 +88,9 @@ class Trajectory {
 
   Setpoint at(double t) noexcept;
   void restart() noexcept;
+  // spec().validate_sampling(rate_hz) (nothing for the default constant): the loop calls it
+  // for every trajectory it is given. Throws std::invalid_argument.
+  void check_sampling(double rate_hz) const;
   const TrajectorySpec& spec() const noexcept { return spec_; }
 
  private:
@@ -84,6 +104,7 @@ class Trajectory {
   double ramps_uniform() noexcept;
 
   TrajectorySpec spec_;
+  bool from_spec_ = false;  // false: the default constant 0
   // ramps: current segment [t0, t1] from z0 to z1
   std::uint64_t rng_ = 0;
   double seg_t0_ = 0, seg_t1_ = 0, seg_z0_ = 0, seg_z1_ = 0;
