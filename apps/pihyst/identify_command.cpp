@@ -17,6 +17,7 @@
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
+#include "pihyst/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "cli_values.hpp"
 #include "plot.hpp"
@@ -137,9 +138,9 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     r.lines = t.lines;
     for (std::size_t i = 0; i < r.x.size(); ++i)
       if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        throw io::InputError(path + " line " + std::to_string(r.lines[i]) + ", column x: " + number_text_apart(r.x[i], o.input_min, o.input_max) +
-                             " V is outside the input range [" + number_text(o.input_min) + ", " +
-                             number_text(o.input_max) + "] (--input-min/--input-max)");
+        throw io::InputError(outside_input_range_text(path + " line " + std::to_string(r.lines[i]), r.x[i],
+                                                          o.input_min, o.input_max) +
+                             " (--input-min/--input-max)");
     for (double z : r.z) z_max = std::max(z_max, z);
     total += r.x.size();
     times.push_back(t.column("t"));

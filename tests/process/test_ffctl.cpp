@@ -364,3 +364,44 @@ TEST(Ffctl, RefusedRealtimeSchedulingIsAConfigurationError) {
 }
 
 }  // namespace
+
+namespace {
+
+// The stop after SIGTERM on a slow ramp (10 V/s: up to 1 s from 10 V), and a second
+// SIGTERM 30 ms after the first. The second either cuts the ramp (stop.end
+// "second_request") or arrives after the ramp ended ("ramp"): a race, both accepted.
+// Either way the process exits 0, well within a generous bound, with the D/A at the safe
+// output, and the stop took at most safety.max_stop_s (1 s default) of loop time.
+void stop_with_signals(const std::string& name, int signals) {
+  const std::string cfg = write_config(name + ".toml", "", "ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 10.0");
+  const std::string log = tmp(name + ".lcmlog"), out = tmp(name + ".out"), err = tmp(name + ".err");
+  Child c({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(::kill(c.pid(), SIGTERM), 0);
+  if (signals > 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    (void)::kill(c.pid(), SIGTERM);  // may find the process gone: that is the other outcome
+  }
+  ASSERT_EQ(c.wait(), 0) << slurp(err);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(wall_s, 30.0);  // generous: the bound is 1 s of loop time (timing is not asserted tighter)
+  const json s = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(out);
+  EXPECT_EQ(s["final_state"], "stopped");
+  const std::string end = s["stop"]["end"].get<std::string>();
+  if (signals == 1) EXPECT_EQ(end, "ramp");
+  else EXPECT_TRUE(end == "ramp" || end == "second_request") << end;
+  EXPECT_LE(s["stop"]["s"].get<double>(), 1.0 + 1e-9);
+  const auto log_data = pihyst::test::read_trace_log(log);
+  ASSERT_TRUE(log_data.opened);
+  ASSERT_FALSE(log_data.command_v.empty());
+  EXPECT_EQ(log_data.command_v.back(), 0.0);  // safety.safe_output_v
+  const bool cut = (log_data.flags.back() & trace_stop_cut) != 0;
+  EXPECT_EQ(cut, end == "second_request");
+}
+
+TEST(FfctlStop, SigtermRampsToTheSafeOutputWithinMaxStopS) { stop_with_signals("stop1", 1); }
+TEST(FfctlStop, SecondSigtermEndsTheRampAtOnceAtTheSafeOutput) { stop_with_signals("stop2", 2); }
+
+}  // namespace

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <new>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -509,6 +511,80 @@ TEST(FeedforwardLoop, OverrunPolicies) {
       EXPECT_EQ(gaps, st.skipped_periods);
     }
   }
+}
+
+}  // namespace
+
+namespace {
+
+// A stop ends within safety.max_stop_s of loop time, at the safe output; a second stop
+// request (ffctl: a second SIGINT/SIGTERM) ends the ramp at once. Which comes first, the
+// ramp's end or the second request, is a race: both outcomes are checked, neither assumed.
+TEST(FeedforwardLoop, SecondStopRequestEndsTheRampAtTheSafeOutput) {
+  Rig rig;
+  rig.cfg.loop.safety.ramp_rate_v_per_s = 10.0;  // 0.001 V per sample: ~0.5 s from 5 V
+  rig.cfg.loop.safety.max_stop_s = 1.0;          // 10 V/s x 1 s covers [0, 10] V
+  rig.cfg.loop.max_samples = 310;                // stop near the top of the triangle
+  rig.build();
+  rig.loop->start();
+  std::vector<TraceSample> out;
+  TraceSample buf[512];
+  bool second_sent = false;
+  while (!rig.loop->finished()) {
+    const std::size_t n = rig.loop->traces().pop(buf, 512);
+    out.insert(out.end(), buf, buf + n);
+    if (!second_sent && rig.loop->samples() > 400) {
+      rig.loop->request_stop_now();
+      second_sent = true;
+    }
+    if (n == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  rig.loop->wait();
+  while (const std::size_t n = rig.loop->traces().pop(buf, 512)) out.insert(out.end(), buf, buf + n);
+  const LoopStats st = rig.loop->stats();
+  ASSERT_GT(out.size(), 310u);
+  EXPECT_EQ(out.back().command_v, 0.0);  // the safe output, whichever way the stop ended
+  EXPECT_LE(static_cast<double>(st.stop_samples) * rig.loop->period_s(), 1.0 + 1e-9);
+  ASSERT_TRUE(st.stop_end == StopEnd::second_request || st.stop_end == StopEnd::ramp) << stop_end_name(st.stop_end);
+  if (st.stop_end == StopEnd::second_request) {
+    EXPECT_TRUE(out.back().flags & trace_stop_cut);
+    EXPECT_GT(out[out.size() - 2].command_v, 0.001);  // cut, not ramped: the step before was not at the safe output
+  } else {
+    EXPECT_FALSE(out.back().flags & trace_stop_cut);
+    EXPECT_LE(out[out.size() - 2].command_v, 0.001 + 1e-12);
+  }
+}
+
+// The stop ramp must be able to reach the safe output from anywhere in the output range
+// within safety.max_stop_s; max_stop_s itself is bounded.
+TEST(LoopConfig, RefusesARampThatCannotStopWithinMaxStopS) {
+  const OutputRange range{0.0, 10.0};
+  auto error_of = [&](double ramp, double max_stop, double safe = 0.0) {
+    LoopConfig c;
+    c.safety.ramp_rate_v_per_s = ramp;
+    c.safety.max_stop_s = max_stop;
+    c.safety.safe_output_v = safe;
+    try {
+      c.validate(range);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error_of(100.0, 1.0), "");
+  EXPECT_EQ(error_of(10.0, 1.0), "");  // exactly the full range in 1 s
+  EXPECT_EQ(error_of(1e-300, 1.0),
+            "safety.ramp_rate_v_per_s = 1e-300: cannot ramp to safety.safe_output_v = 0 V from the far end of [0, 10] V "
+            "within safety.max_stop_s = 1 s (needs >= 10 V/s)");
+  EXPECT_NE(error_of(0.01, 60.0).find("needs >= 0.1666666667 V/s"), std::string::npos);
+  // from a safe output in the middle, half the range is the far end
+  EXPECT_EQ(error_of(5.0, 1.0, 5.0), "");
+  EXPECT_EQ(error_of(0.0, 1.0), "safety.ramp_rate_v_per_s = 0: must be finite, > 0 and <= safety.slew_rate_v_per_s");
+  for (double bad : {0.0, -1.0, 61.0, std::nan(""), HUGE_VAL})
+    EXPECT_EQ(error_of(100.0, bad).rfind("safety.max_stop_s = ", 0), 0u) << bad;
+  EXPECT_NE(error_of(10000.0, 1e-5).find("must be at least one loop period (0.0001 s at loop.rate_hz = 10000)"),
+            std::string::npos)
+      << error_of(10000.0, 1e-5);
 }
 
 }  // namespace
