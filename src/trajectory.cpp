@@ -120,19 +120,19 @@ void TrajectorySpec::validate() const {
 }
 
 void TrajectorySpec::validate_sampling(double rate_hz) const {
-  validate();
+  // (allocates only to say what is wrong: the loop's hand-over calls it)
   const double nyquist = 0.5 * rate_hz;
-  const std::string at = " at loop.rate_hz = " + number_text(rate_hz) + ")";
+  auto at = [rate_hz] { return " at loop.rate_hz = " + number_text(rate_hz) + ")"; };
   switch (kind) {
     case TrajectoryKind::triangle:
       if (triangle.frequency_hz > nyquist)
-        bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at);
+        bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at());
       break;
     case TrajectoryKind::sines:
       for (std::size_t i = 0; i < sines.frequencies_hz.size(); ++i)
         if (sines.frequencies_hz[i] > nyquist)
           bad("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i],
-              "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at);
+              "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at());
       break;
     case TrajectoryKind::ramps:
       // the shortest ramp (min_swing at velocity_max) lasts at least one period, so one
@@ -140,7 +140,7 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
       if (ramps.velocity_max_um_s > ramps.min_swing_um * rate_hz)
         bad("velocity_max_um_s", ramps.velocity_max_um_s,
             "must be at most min_swing_um x loop.rate_hz = " + number_text(ramps.min_swing_um * rate_hz) +
-                " um/s (the shortest ramp must last one loop period" + at);
+                " um/s (the shortest ramp must last one loop period" + at());
       break;
     case TrajectoryKind::csv: break;
   }
@@ -192,8 +192,14 @@ void Trajectory::check_sampling(double rate_hz) const {
   if (from_spec_) spec_.validate_sampling(rate_hz);
 }
 
-Trajectory::Trajectory(TrajectorySpec spec) : spec_(std::move(spec)), from_spec_(true) {
-  spec_.validate();
+Trajectory Trajectory::without_validation(TrajectorySpec spec) {
+  return Trajectory(std::move(spec), false);
+}
+
+Trajectory::Trajectory(TrajectorySpec spec) : Trajectory(std::move(spec), true) {}
+
+Trajectory::Trajectory(TrajectorySpec spec, bool validated) : spec_(std::move(spec)), from_spec_(validated) {
+  if (validated) spec_.validate();
   if (spec_.kind == TrajectoryKind::sines) {
     double fmax = 0, fmin = 1e300;
     for (double f : spec_.sines.frequencies_hz) {

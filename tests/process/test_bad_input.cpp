@@ -217,7 +217,7 @@ std::vector<Row> rows() {
              {"m.toml", model_with("0.48538", "nan")}},
             "/m.toml: dead_zone.weights[0] = nan: must be a finite number"),
       ffctl("ConfigTrajectoryBadFrequency", config_with({{"frequency_hz = 8.0", "frequency_hz = -8.0"}}),
-            "ffctl: c.toml:41: trajectory.frequency_hz = -8: must be a finite number > 0"),
+            "ffctl: c.toml:41: trajectory.frequency_hz = -8: must be a number in [1e-06, 50000] Hz"),
       ffctl("ConfigTrajectoryEmptyRange", config_with({{"z_max_um = 15.368", "z_max_um = 0.1"}}),
             "ffctl: c.toml:41: trajectory.z_max_um = 0.1: must be > z_min_um"),
       ffctl("ConfigTrajectoryBadKind", config_with({{"kind = \"triangle\"", "kind = \"zigzag\""}}),

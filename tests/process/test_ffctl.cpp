@@ -282,7 +282,7 @@ TEST(FfctlCommands, ValidatedFieldByField) {
             "command.kind = \"csv\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
   auto bad_f = tri;
   bad_f.frequency_hz = std::nan("");
-  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a finite number > 0");
+  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a number in [1e-06, 50000] Hz");
   auto bad_range = tri;
   bad_range.z_max_um = 0.5;
   EXPECT_EQ(validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
@@ -294,7 +294,7 @@ TEST(FfctlCommands, ValidatedFieldByField) {
   sines.amplitudes_um = {2.0};
   sines.frequencies_hz = {-1.0};
   sines.phases_rad = {0.0};
-  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a finite number > 0");
+  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a number in [1e-06, 50000] Hz");
   auto ramps = command("trajectory", "ramps");
   ramps.seed = -4;
   EXPECT_EQ(validate_command(ramps, nullptr), "command.seed = -4: must be >= 0");

@@ -175,7 +175,7 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
             "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
-            "t.toml:3: trajectory.frequency_hz = -8: must be a finite number > 0");
+            "t.toml:3: trajectory.frequency_hz = -8: must be a number in [1e-06, 50000] Hz");
   EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
             "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
   EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
@@ -183,7 +183,7 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
             "t.toml:3: trajectory.frequencies_hz has 1 elements, expected 2 (one per amplitude)");
   EXPECT_EQ(error_of(traj("kind = \"ramps\"\nvelocity_min_um_s = 0\n")),
-            "t.toml:3: trajectory.velocity_min_um_s = 0: must be a finite number > 0");
+            "t.toml:3: trajectory.velocity_min_um_s = 0: must be a finite number >= 1e-06 um/s");
   const std::string missing = error_of(traj("kind = \"csv\"\nfile = \"no/such.csv\"\n"));
   EXPECT_NE(missing.find("no/such.csv"), std::string::npos) << missing;
 }

@@ -67,10 +67,13 @@ struct Rig {
     cfg.trajectory.triangle.z_max_um = 15.29;
     return *this;
   }
+  bool unvalidated_trajectory = false;  // fault injection: set-points no configuration can give
   void build() {
     driver = std::make_unique<RecordingDriver>(cfg.sim);
     comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
-    loop = std::make_unique<FeedforwardLoop>(cfg.loop, *driver, *comp, Trajectory(cfg.trajectory));
+    loop = std::make_unique<FeedforwardLoop>(cfg.loop, *driver, *comp,
+                                             unvalidated_trajectory ? Trajectory::without_validation(cfg.trajectory)
+                                                                    : Trajectory(cfg.trajectory));
   }
   std::vector<TraceSample> run(std::uint64_t samples) {
     cfg.loop.max_samples = samples;
@@ -188,10 +191,12 @@ TEST(FeedforwardLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
 }
 
 // A set-point that overflows (2 x 1e308 x sin) faults the loop in the sample that
-// would have used it.
+// would have used it. (TrajectorySpec::validate refuses amplitudes beyond 1e6 um, so the
+// trajectory is injected unvalidated: this is the loop's own defence.)
 TEST(FeedforwardLoop, NonFiniteSetpointFaults) {
   Rig rig;
   rig.static_model();
+  rig.unvalidated_trajectory = true;
   rig.cfg.trajectory = TrajectorySpec{};
   rig.cfg.trajectory.kind = TrajectoryKind::sines;
   rig.cfg.trajectory.sines.offset_um = 0.0;

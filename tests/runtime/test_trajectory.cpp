@@ -137,7 +137,7 @@ TEST(Trajectory, BadSpecsNameTheField) {
     const char* message;
   };
   const Case cases[] = {
-      {[](TrajectorySpec& s) { s.triangle.frequency_hz = 0; }, "trajectory.frequency_hz = 0: must be a finite number > 0"},
+      {[](TrajectorySpec& s) { s.triangle.frequency_hz = 0; }, "trajectory.frequency_hz = 0: must be a number in [1e-06, 50000] Hz"},
       {[](TrajectorySpec& s) { s.triangle.z_max_um = -1; }, "trajectory.z_max_um = -1: must be > z_min_um"},
       {[](TrajectorySpec& s) {
          s.kind = TrajectoryKind::ramps;
@@ -155,7 +155,7 @@ TEST(Trajectory, BadSpecsNameTheField) {
          s.sines.amplitudes_um = {1};
          s.sines.frequencies_hz = {-3};
        },
-       "trajectory.frequencies_hz[0] = -3: must be a finite number > 0"},
+       "trajectory.frequencies_hz[0] = -3: must be a number in [1e-06, 50000] Hz"},
   };
   for (const Case& k : cases) {
     TrajectorySpec s;

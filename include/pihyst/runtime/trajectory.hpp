@@ -85,6 +85,10 @@ class Trajectory {
  public:
   Trajectory();  // a constant 0 um (triangle of zero height) until assigned
   explicit Trajectory(TrajectorySpec spec);  // validates; throws std::invalid_argument
+  // Fault injection only: no validation at all (the loop does not check it either), so a
+  // test can give the loop the set-points a configuration can no longer produce (not
+  // finite) and see its own defences act.
+  static Trajectory without_validation(TrajectorySpec spec);
 
   Setpoint at(double t) noexcept;
   void restart() noexcept;
@@ -94,6 +98,7 @@ class Trajectory {
   const TrajectorySpec& spec() const noexcept { return spec_; }
 
  private:
+  Trajectory(TrajectorySpec spec, bool validated);
   Setpoint triangle_at(double t) const noexcept;
   Setpoint ramps_at(double t) noexcept;
   Setpoint sines_at(double t) noexcept;
