@@ -18,13 +18,12 @@
 #include <utility>
 
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument(field + " = " + number_text(value) + ": " + why);
-}
+[[noreturn]] void bad(const char* field, double value, const std::string& why) { throw ConfigError(field, value, why); }
 
 std::int64_t now_ns() noexcept {
   timespec ts{};
@@ -194,6 +193,7 @@ LoopStats FeedforwardLoop::stats() const {
   s.faults = faults();
   s.trace_dropped = trace_dropped();
   s.final_state = state();
+  s.period_s = period_s_;
   if (!thread_.joinable()) {
     s.stop_end = stop_end_;
     s.stop_samples = stop_start_index_ >= 0 ? static_cast<std::uint64_t>(index_ - stop_start_index_) : 0;

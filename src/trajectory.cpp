@@ -7,34 +7,41 @@
 
 #include "pihyst/io/csv.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/runtime/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
-[[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw std::invalid_argument("trajectory." + field + " = " + number_text(value) + ": " + why);
+[[noreturn]] void bad(const std::string& field, double value, const std::string& why,
+                      std::size_t index = ConfigError::no_index) {
+  throw ConfigError("trajectory." + field, value, why, index);
 }
 
-void finite(const std::string& f, double v) {
-  if (!std::isfinite(v)) bad(f, v, "must be a finite number");
+void finite(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+  if (!std::isfinite(v)) bad(f, v, "must be a finite number", index);
 }
-void positive(const std::string& f, double v) {
-  if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0");
+void positive(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+  if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0", index);
+}
+
+// An array field whose length does not match: no single value to show.
+[[noreturn]] void bad_length(const std::string& field, std::size_t have, const std::string& expected) {
+  throw ConfigError("trajectory." + field, "", "has " + std::to_string(have) + " elements, " + expected);
 }
 using L = TrajectoryLimits;
-void position(const std::string& f, double v) {
+void position(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
   if (!(std::isfinite(v) && std::fabs(v) <= L::max_abs_um))
-    bad(f, v, "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um");
+    bad(f, v, "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um", index);
 }
-void frequency(const std::string& f, double v) {
+void frequency(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
   if (!(std::isfinite(v) && v >= L::min_frequency_hz && v <= L::max_frequency_hz))
-    bad(f, v, "must be a number in [" + number_text(L::min_frequency_hz) + ", " + number_text(L::max_frequency_hz) + "] Hz");
+    bad(f, v, "must be a number in [" + number_text(L::min_frequency_hz) + ", " + number_text(L::max_frequency_hz) + "] Hz", index);
 }
-void velocity(const std::string& f, double v) {
+void velocity(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
   if (!(std::isfinite(v) && v >= L::min_velocity_um_s))
-    bad(f, v, "must be a finite number >= " + number_text(L::min_velocity_um_s) + " um/s");
+    bad(f, v, "must be a finite number >= " + number_text(L::min_velocity_um_s) + " um/s", index);
 }
 
 }  // namespace
@@ -72,21 +79,18 @@ void TrajectorySpec::validate() const {
     case TrajectoryKind::sines: {
       finite("offset_um", sines.offset_um);
       const std::size_t n = sines.amplitudes_um.size();
-      if (n == 0) throw std::invalid_argument("trajectory.amplitudes_um: must not be empty");
+      if (n == 0) throw ConfigError("trajectory.amplitudes_um", "", "must not be empty");
       if (n > SinesSpec::max_components)
-        throw std::invalid_argument("trajectory.amplitudes_um has " + std::to_string(n) + " elements, at most " +
-                                    std::to_string(SinesSpec::max_components) + " allowed");
+        bad_length("amplitudes_um", n, "at most " + std::to_string(SinesSpec::max_components) + " allowed");
       if (sines.frequencies_hz.size() != n)
-        throw std::invalid_argument("trajectory.frequencies_hz has " + std::to_string(sines.frequencies_hz.size()) +
-                                    " elements, expected " + std::to_string(n) + " (one per amplitude)");
+        bad_length("frequencies_hz", sines.frequencies_hz.size(), "expected " + std::to_string(n) + " (one per amplitude)");
       if (!sines.phases_rad.empty() && sines.phases_rad.size() != n)
-        throw std::invalid_argument("trajectory.phases_rad has " + std::to_string(sines.phases_rad.size()) +
-                                    " elements, expected " + std::to_string(n) + " (one per amplitude) or none");
+        bad_length("phases_rad", sines.phases_rad.size(), "expected " + std::to_string(n) + " (one per amplitude) or none");
       position("offset_um", sines.offset_um);
       for (std::size_t i = 0; i < n; ++i) {
-        position("amplitudes_um[" + std::to_string(i) + "]", sines.amplitudes_um[i]);
-        frequency("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i]);
-        if (!sines.phases_rad.empty()) finite("phases_rad[" + std::to_string(i) + "]", sines.phases_rad[i]);
+        position("amplitudes_um", sines.amplitudes_um[i], i);
+        frequency("frequencies_hz", sines.frequencies_hz[i], i);
+        if (!sines.phases_rad.empty()) finite("phases_rad", sines.phases_rad[i], i);
       }
       {
         const auto [fmin, fmax] = std::minmax_element(sines.frequencies_hz.begin(), sines.frequencies_hz.end());
@@ -103,19 +107,26 @@ void TrajectorySpec::validate() const {
       }
       break;
     }
-    case TrajectoryKind::csv:
+    case TrajectoryKind::csv: {
+      // The file's rows (load_csv_trajectory refuses a bad file with its line first).
+      const std::string file = "\"" + csv.file + "\"";
+      auto bad_row = [&](const char* column, std::size_t i, double v, const std::string& why) {
+        throw ConfigError("trajectory.file", file,
+                          std::string(column) + "[" + std::to_string(i) + "] = " + number_text(v) + ": " + why);
+      };
       if (csv.t.size() < 2)
-        throw std::invalid_argument("trajectory.file '" + csv.file + "': needs at least 2 rows of t,z, has " +
-                                    std::to_string(csv.t.size()));
-      if (csv.z.size() != csv.t.size()) throw std::invalid_argument("trajectory.file '" + csv.file + "': t and z differ in length");
-      if (!(csv.t[0] >= 0)) bad("file t[0]", csv.t[0], "the first time must be >= 0");
+        throw ConfigError("trajectory.file", file, "needs at least 2 rows of t,z, has " + std::to_string(csv.t.size()));
+      if (csv.z.size() != csv.t.size()) throw ConfigError("trajectory.file", file, "t and z differ in length");
+      if (!(csv.t[0] >= 0)) bad_row("t", 0, csv.t[0], "the first time must be >= 0");
       for (std::size_t i = 0; i < csv.t.size(); ++i) {
         if (!(std::isfinite(csv.t[i]) && csv.t[i] <= L::max_time_s))
-          bad("file t[" + std::to_string(i) + "]", csv.t[i], "must be a finite number <= " + number_text(L::max_time_s) + " s");
-        position("file z[" + std::to_string(i) + "]", csv.z[i]);
-        if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad("file t[" + std::to_string(i) + "]", csv.t[i], "time must strictly increase");
+          bad_row("t", i, csv.t[i], "must be a finite number <= " + number_text(L::max_time_s) + " s");
+        if (!(std::isfinite(csv.z[i]) && std::fabs(csv.z[i]) <= L::max_abs_um))
+          bad_row("z", i, csv.z[i], "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um");
+        if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad_row("t", i, csv.t[i], "time must strictly increase");
       }
       break;
+    }
   }
 }
 
@@ -131,8 +142,8 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
     case TrajectoryKind::sines:
       for (std::size_t i = 0; i < sines.frequencies_hz.size(); ++i)
         if (sines.frequencies_hz[i] > nyquist)
-          bad("frequencies_hz[" + std::to_string(i) + "]", sines.frequencies_hz[i],
-              "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at());
+          bad("frequencies_hz", sines.frequencies_hz[i], "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at(),
+              i);
       break;
     case TrajectoryKind::ramps:
       // the shortest ramp (min_swing at velocity_max) lasts at least one period, so one

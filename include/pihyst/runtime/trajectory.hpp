@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "pihyst/runtime/config_error.hpp"
+
 namespace pihyst::runtime {
 
 enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv };
@@ -63,7 +65,7 @@ struct TrajectorySpec {
   RampsSpec ramps;
   SinesSpec sines;
   CsvSpec csv;
-  // Throws std::invalid_argument naming the field (prefix "trajectory.") and the value.
+  // Throws ConfigError (config_error.hpp) naming the field ("trajectory.*") and the value.
   void validate() const;
   // validate() and the limits that depend on the loop rate (Nyquist, one ramp per sample).
   void validate_sampling(double rate_hz) const;
@@ -84,7 +86,7 @@ struct Setpoint {
 class Trajectory {
  public:
   Trajectory();  // a constant 0 um (triangle of zero height) until assigned
-  explicit Trajectory(TrajectorySpec spec);  // validates; throws std::invalid_argument
+  explicit Trajectory(TrajectorySpec spec);  // validates; throws ConfigError
   // Fault injection only: no validation at all (the loop does not check it either), so a
   // test can give the loop the set-points a configuration can no longer produce (not
   // finite) and see its own defences act.
