@@ -3,7 +3,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <type_traits>
 #include <utility>
@@ -11,7 +10,9 @@
 #include <toml++/toml.h>
 
 #include "pihyst_embedded_configs.hpp"
+#include "pihyst/io/input_file.hpp"
 #include "pihyst/io/method_text.hpp"
+#include "pihyst/runtime/ffctl.hpp"
 #include "pihyst/number_text.hpp"
 #include "toml_text.hpp"
 
@@ -286,6 +287,7 @@ const Key kKeys[] = {
     field<&C::loop, &Loop::safety, &Safety::output_max_v>("safety", "output_max_v"),
     field<&C::loop, &Loop::safety, &Safety::slew_rate_v_per_s>("safety", "slew_rate_v_per_s"),
     field<&C::loop, &Loop::safety, &Safety::ramp_rate_v_per_s>("safety", "ramp_rate_v_per_s"),
+    field<&C::loop, &Loop::safety, &Safety::max_stop_s>("safety", "max_stop_s"),
     field<&C::loop, &Loop::safety, &Safety::sensor_timeout_s>("safety", "sensor_timeout_s"),
 
     field<&C::lcm, &Lcm::enabled>("lcm", "enabled"),
@@ -406,13 +408,7 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
   }
 }
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw io::InputError(path + ": cannot open the configuration file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+std::string read_file(const std::string& path) { return io::read_input_file(path, io::config_file_kind); }
 
 }  // namespace
 
@@ -506,6 +502,11 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
   // Cross-field checks, each at the line of the field it refuses.
   checked(c, root, [&] { cfg.loop.validate(backend_output_range(cfg)); });
+  // What depends on the loop rate: bounded work per sample (trajectory), a plant
+  // resonance below Nyquist; and set-points the model can follow.
+  checked(c, root, [&] { cfg.trajectory.validate_sampling(cfg.loop.rate_hz); });
+  if (cfg.backend == "sim") checked(c, root, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
+
   if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
     checked(c, root, [&] {
       throw ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
@@ -521,6 +522,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                          "model file");
   // The model with the method and the loop rate: size, conditioning, a rate law's step.
   (void)make_compensator(cfg.model, cfg.method, cfg.allow_ill_conditioned, cfg.model_path, 1.0 / cfg.loop.rate_hz);
+  // ... and set-points that model can follow
+  checked(c, root, [&] { check_trajectory_reachable(cfg.trajectory, cfg.model, cfg.model_path); });
   return cfg;
 }
 

@@ -254,7 +254,7 @@ std::vector<Row> rows() {
             kFfctlRun + " --turbo", 109),
       ffctl("FfctlBadSummaryFormat", config_with({}), "--summary: xml not in {json}",
             "--config c.toml --duration 0.2 --summary xml --lcm-log run.lcmlog", 105),
-      ffctl("FfctlNonexistentConfig", {}, "ffctl: nothere.toml: cannot open the configuration file",
+      ffctl("FfctlNonexistentConfig", {}, "ffctl: nothere.toml: cannot open configuration file (no such file)",
             "--config nothere.toml --duration 0.2 --summary json --lcm-log run.lcmlog"),
       ffctl("FfctlBadLcmUrlOption", config_with({}),
             "ffctl: lcm.url = \"bogus://x\": must start with udpm://, memq://, tcpq:// or file://",

@@ -294,7 +294,8 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   EXPECT_EQ(flags.substr(0, flags.find('\n')), "0\t1\ttracking");
   EXPECT_NE(flags.find("\n15\t32768\tweights_held\n"), std::string::npos) << flags;
   EXPECT_NE(flags.find("\n17\t131072\treading_lags\n"), std::string::npos) << flags;
-  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 18);
+  EXPECT_NE(flags.find("\n18\t262144\tstop_cut\n"), std::string::npos) << flags;
+  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 19);
 }
 
 }  // namespace
