@@ -270,7 +270,11 @@ TEST(FfcanSim, DeviceLossFaultsTheLoop) {
   killer.join();
   EXPECT_EQ(dev.wait(), -SIGKILL);
   ASSERT_GE(s["faults"].get<long long>(), 1);
-  EXPECT_EQ(s["fault_events"][0]["code"], "read_error");
+  // The lost device is seen by whichever comes first in the sample after the kill: the
+  // read (EOF: read_error) or the write (EPIPE: write_error). Both are the detection; which
+  // one wins is a race (a loaded machine gave write_error), so both are accepted.
+  const std::string first = s["fault_events"][0]["code"].get<std::string>();
+  EXPECT_TRUE(first == "read_error" || first == "write_error") << first;
   EXPECT_EQ(s["driver"]["fault"], "peer_closed");
   EXPECT_EQ(s["final_state"], "stopped");
 }

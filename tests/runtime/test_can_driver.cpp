@@ -747,6 +747,7 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   std::atomic<bool> stop{false};
   std::atomic<int> last_flags{-1};
   std::atomic<long> disable_frames{0};
+  std::atomic<bool> resumed{false};
   std::thread device([&] {
     can_frame f{};
     std::uint8_t seq = 0;
@@ -767,6 +768,7 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
       ++answered;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // hangs: reads nothing
+    resumed.store(true);
     while (!stop.load()) {  // reads again, answers nothing
       if (::recv(sv[1], &f, sizeof f, MSG_DONTWAIT) == static_cast<ssize_t>(sizeof f)) {
         last_flags.store(f.data[1]);
@@ -778,12 +780,21 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   });
   FfctlConfig cfg = embedded_default_config();
   cfg.loop.rate_hz = 1000.0;
-  cfg.loop.max_samples = 1000;
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
   FeedforwardLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
   loop.start();
+  // The loop runs until the device reads again (or a generous 30 s), then stops; the
+  // disable frame reaches the device by the loop's retry or by deactivate(), whichever
+  // comes first (both are the contract; a fixed sample count raced a loaded machine).
+  auto wait_until = [](const auto& done, int seconds) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
+    while (!done() && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  };
+  wait_until([&] { return resumed.load() && loop.samples() >= 1000; }, 30);
+  loop.request_stop();
   loop.wait();
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // let the device read the rest
+  wait_until([&] { return disable_frames.load() >= 1; }, 10);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // and whatever follows it
   stop.store(true);
   device.join();
   ::close(sv[1]);
