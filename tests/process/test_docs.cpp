@@ -1,0 +1,188 @@
+// The tables docs/ffctl.md lists (configuration keys, summary keys, trace flags) against
+// what ffctl itself lists (--list-config-keys, --list-summary-keys, --list-trace-flags),
+// and the model-file keys docs/model-file.md shows against the keys the loader accepts:
+// a key added, renamed or removed in the code fails here until the documentation follows.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <memory>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "process_support.hpp"
+
+namespace {
+
+const std::string kSource = PIHYST_SOURCE_DIR;
+
+// stdout of a command line.
+std::string output_of(const std::string& cmd) {
+  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
+  std::string out;
+  if (!p) return out;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p.get())) > 0) out.append(buf, n);
+  return out;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> parts;
+  std::string cur;
+  for (char ch : s) {
+    if (ch == sep) {
+      parts.push_back(cur);
+      cur.clear();
+    } else {
+      cur += ch;
+    }
+  }
+  parts.push_back(cur);
+  return parts;
+}
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t");
+  return s.substr(b, e - b + 1);
+}
+
+// Without the backticks a cell's code is written in.
+std::string unquote(std::string s) {
+  s = trim(s);
+  if (s.size() >= 2 && s.front() == '`' && s.back() == '`') s = s.substr(1, s.size() - 2);
+  return s;
+}
+
+// The rows (cells, trimmed) of the Markdown table whose header row is `header` exactly.
+std::vector<std::vector<std::string>> table(const std::string& markdown, const std::string& header) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(markdown);
+  std::string line;
+  bool inside = false, seen = false;
+  while (std::getline(in, line)) {
+    if (!inside) {
+      if (line == header) inside = seen = true;
+      continue;
+    }
+    if (line.rfind("|---", 0) == 0) continue;
+    if (line.empty() || line[0] != '|') break;
+    auto cells = split(line.substr(1, line.size() - (line.back() == '|' ? 2 : 1)), '|');
+    for (auto& c : cells) c = trim(c);
+    rows.push_back(cells);
+  }
+  EXPECT_TRUE(seen) << "no table with the header " << header;
+  return rows;
+}
+
+std::string listed(const std::set<std::string>& s) {
+  std::string out;
+  for (const auto& v : s) out += "\n  " + v;
+  return out;
+}
+
+// Compares two sets and names what only one of them has.
+void expect_same(const std::set<std::string>& docs, const std::set<std::string>& code, const std::string& what) {
+  std::set<std::string> missing, extra;
+  for (const auto& c : code)
+    if (!docs.count(c)) missing.insert(c);
+  for (const auto& d : docs)
+    if (!code.count(d)) extra.insert(d);
+  EXPECT_TRUE(missing.empty()) << what << ": in the code, not in the docs:" << listed(missing);
+  EXPECT_TRUE(extra.empty()) << what << ": in the docs, not in the code:" << listed(extra);
+}
+
+const std::string& ffctl_md() {
+  static const std::string s = pihyst::test::slurp(kSource + "/docs/ffctl.md");
+  return s;
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty()) out.push_back(line);
+  return out;
+}
+
+// name, type and condition of every configuration key: "name | type | when".
+TEST(Docs, ConfigKeyTableMatchesTheCode) {
+  std::set<std::string> code, docs;
+  const auto lines = lines_of(output_of(pihyst::test::q(PIHYST_FFCTL) + " --list-config-keys"));
+  ASSERT_GT(lines.size(), 50u) << "ffctl --list-config-keys printed too little";
+  for (const auto& l : lines) {
+    const auto f = split(l, '\t');
+    ASSERT_EQ(f.size(), 3u) << l;
+    code.insert(f[0] + " | " + f[1] + " | " + f[2]);
+  }
+  for (const auto& row : table(ffctl_md(), "| key | type | when | default, meaning |")) {
+    ASSERT_GE(row.size(), 3u);
+    docs.insert(unquote(row[0]) + " | " + row[1] + " | " + row[2]);
+  }
+  expect_same(docs, code, "configuration keys (docs/ffctl.md)");
+}
+
+TEST(Docs, SummaryKeyTableMatchesTheCode) {
+  std::set<std::string> code, docs;
+  for (const auto& l : lines_of(output_of(pihyst::test::q(PIHYST_FFCTL) + " --list-summary-keys"))) code.insert(l);
+  ASSERT_GT(code.size(), 20u) << "ffctl --list-summary-keys printed too little";
+  for (const auto& row : table(ffctl_md(), "| key | meaning |")) docs.insert(unquote(row.at(0)));
+  expect_same(docs, code, "summary keys (docs/ffctl.md)");
+}
+
+// bit, value and name of every trace flag, in bit order.
+TEST(Docs, TraceFlagTableMatchesTheCode) {
+  std::vector<std::string> code, docs;
+  for (const auto& l : lines_of(output_of(pihyst::test::q(PIHYST_FFCTL) + " --list-trace-flags"))) {
+    const auto f = split(l, '\t');
+    ASSERT_EQ(f.size(), 3u) << l;
+    code.push_back(f[0] + " " + f[1] + " " + f[2]);
+  }
+  ASSERT_GT(code.size(), 10u) << "ffctl --list-trace-flags printed too little";
+  for (const auto& row : table(ffctl_md(), "| bit | value | name | set when |"))
+    docs.push_back(row.at(0) + " " + row.at(1) + " " + unquote(row.at(2)));
+  EXPECT_EQ(docs, code) << "the trace-flag table of docs/ffctl.md";
+}
+
+// The keys in docs/model-file.md's TOML examples ("section.key"), against the loader's
+// lists of allowed keys (src/model_file.cpp: refuse_unknown_keys(table, source, "prefix.",
+// {...})), which are what it accepts.
+TEST(Docs, ModelFileKeysMatchTheLoader) {
+  std::set<std::string> code, docs;
+  const std::string src = pihyst::test::slurp(kSource + "/src/model_file.cpp");
+  const std::regex call(R"re(refuse_unknown_keys\(\s*\w+\s*,\s*\w+\s*,\s*"([a-z_.]*)"\s*,\s*\{([^}]*)\})re");
+  const std::regex word("\"([a-z_]+)\"");
+  for (std::sregex_iterator it(src.begin(), src.end(), call), end; it != end; ++it) {
+    const std::string prefix = (*it)[1], keys = (*it)[2];
+    for (std::sregex_iterator k(keys.begin(), keys.end(), word); k != end; ++k) code.insert(prefix + (*k)[1].str());
+  }
+  ASSERT_GT(code.size(), 15u) << "the loader's key lists were not found in src/model_file.cpp";
+  const std::string md = pihyst::test::slurp(kSource + "/docs/model-file.md");
+  std::istringstream in(md);
+  std::string line, section;
+  bool toml = false;
+  const std::regex header(R"(^\[([a-z_.]+)\])"), key(R"(^([a-z_]+)\s*=)");
+  std::smatch m;
+  while (std::getline(in, line)) {
+    if (line.rfind("```", 0) == 0) {
+      toml = line == "```toml";
+      section.clear();
+      continue;
+    }
+    if (!toml) continue;
+    if (std::regex_search(line, m, header)) {
+      section = m[1];
+      docs.insert(section);  // a section is a key of the top level
+    } else if (std::regex_search(line, m, key)) {
+      docs.insert(section.empty() ? m[1].str() : section + "." + m[1].str());
+    }
+  }
+  expect_same(docs, code, "model-file keys (docs/model-file.md)");
+}
+
+}  // namespace
