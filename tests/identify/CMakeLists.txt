@@ -2,3 +2,4 @@
 # simulated plant.
 pihyst_add_test(NAME test_identify SOURCES test_identify.cpp LIBS pihyst::identify)
 pihyst_add_test(NAME test_table2 SOURCES test_table2.cpp LIBS pihyst_table2)
+pihyst_add_test(NAME test_table2_layouts SOURCES test_table2_layouts.cpp LIBS pihyst_table2)

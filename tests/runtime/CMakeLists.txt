@@ -13,3 +13,4 @@ pihyst_add_test(NAME test_ffctl_config SOURCES test_ffctl_config.cpp LIBS pihyst
 pihyst_add_test(NAME test_lcm_command SOURCES test_lcm_command.cpp LIBS pihyst_runtime)
 pihyst_add_test(NAME test_histogram SOURCES test_histogram.cpp LIBS pihyst_runtime)
 pihyst_add_test(NAME test_can_driver SOURCES test_can_driver.cpp LIBS pihyst_runtime)
+pihyst_add_test(NAME test_shipped_configs SOURCES test_shipped_configs.cpp LIBS pihyst_runtime)
