@@ -18,7 +18,7 @@ using pihyst::repro::Table2Result;
 double rms(const Table2Result& r, const char* motion, const char* method) {
   const auto* row = r.row(motion, method);
   EXPECT_TRUE(row) << motion << " " << method;
-  return row ? row->rms_um : NAN;
+  return row ? row->loop.rmse_um : NAN;
 }
 
 Table2Result with_thresholds(double (*r_k)(double k)) {

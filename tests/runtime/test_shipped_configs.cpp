@@ -53,11 +53,11 @@ Outcome run(const std::string& name, const std::vector<std::pair<std::string, st
   runner.start();
   const FfctlSummary s = runner.finish();
   Outcome r;
-  r.rms = s.rmse_um;
-  r.max = s.max_error_um;
-  r.samples = s.samples;
-  r.weights_held = s.weights_held;
-  r.faults = s.faults;
+  r.rms = s.loop.rmse_um;
+  r.max = s.loop.max_error_um;
+  r.samples = s.loop.samples;
+  r.weights_held = s.loop.weights_held;
+  r.faults = s.loop.faults;
   std::printf("[ info ] %s: rms %.4f um, max %.4f um, %llu samples, %llu weights held\n", name.c_str(), r.rms, r.max,
               static_cast<unsigned long long>(r.samples), static_cast<unsigned long long>(r.weights_held));
   return r;
