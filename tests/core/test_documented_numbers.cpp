@@ -1,6 +1,6 @@
 // Numbers the documentation states (docs/numbers.md) that no other test checked, each
-// against an independent computation: the machine epsilon, and eq (9) written out here
-// from the paper (math.md §1-§2) without pihyst's operators.
+// against an independent computation (the machine epsilon; eq (9) written out here from the
+// paper, math.md §1-§2, without pihyst's operators) or math.md's reference values.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,8 +8,10 @@
 #include <limits>
 #include <vector>
 
+#include <pihyst/compensator.hpp>
 #include <pihyst/conditioning.hpp>
 #include <pihyst/io/trajectory_tools.hpp>
+#include <pihyst/model.hpp>
 #include <pihyst/paper.hpp>
 
 namespace {
@@ -130,6 +132,27 @@ TEST(DocumentedNumbers, NonperiodicSeed1ClassicalError) {
   EXPECT_LE(x_hi, 10.0);
   EXPECT_NEAR(std::sqrt(sum_sq / static_cast<double>(z.size())), 0.2005, 5e-5);
   EXPECT_NEAR(worst, 0.496, 5e-4);
+}
+
+// Fig. 11-12 with the mapping: math.md's reference is rms 6.8e-15, max 3.7e-14 um, i.e.
+// exact to rounding (z is about 30 um, whose spacing of doubles is 3.6e-15). Asserted at
+// 1e-13 um, a few dozen of those spacings (PaperReproduction asserts 1e-9).
+TEST(DocumentedNumbers, Fig11WithMappingExactToRounding) {
+  const pihyst::paper::TrianglePath path{10.0, 1e-3, 6};
+  pihyst::PiModel<double, 12, 3> reference, plant;
+  pihyst::Compensator<double, 12, 3> comp;
+  ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+  ASSERT_FALSE(plant.configure(pihyst::paper::sec3d_model()));
+  ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model()));
+  double sum_sq = 0, worst = 0;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    const double z = reference.step(path[i]);
+    const double e = plant.step(comp.step(z).x) - z;
+    sum_sq += e * e;
+    worst = std::max(worst, std::fabs(e));
+  }
+  EXPECT_LE(std::sqrt(sum_sq / static_cast<double>(path.size())), 1e-13);
+  EXPECT_LE(worst, 1e-13);
 }
 
 }  // namespace
