@@ -228,7 +228,8 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
   const std::string five = write_temp("five_plays.toml",
                                       "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
                                       "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n");
-  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  // (a triangle within the models' reach: 0..10 um; the default 15 um is beyond these)
+  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\nz_max_um = 10.0\n"), "accepted");
   auto plays = [](std::size_t n) {
     std::string r = "[play]\nthresholds = [", w = "weights = [";
     for (std::size_t k = 0; k < n; ++k) {
@@ -238,7 +239,7 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
     return r + "]\n" + w + "]\n[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n";
   };
   const std::string most = write_temp("max_plays.toml", plays(max_loop_plays));
-  EXPECT_EQ(refusal("[model]\nfile = \"" + most + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  EXPECT_EQ(refusal("[model]\nfile = \"" + most + "\"\n[trajectory]\nkind = \"triangle\"\nz_max_um = 10.0\n"), "accepted");
   const std::string over = write_temp("too_many_plays.toml", plays(max_loop_plays + 1));
   EXPECT_EQ(refusal("[model]\nfile = \"" + over + "\"\n[trajectory]\nkind = \"triangle\"\n"),
             over + ": model has 129 plays and 1 dead zones; the real-time loop takes at most 128 plays and 8 dead zones");
