@@ -1,23 +1,29 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 
-add_executable(pihyst_cli pihyst/main.cpp pihyst/plot.cpp pihyst/identify_command.cpp pihyst/table2_command.cpp)
-set_target_properties(pihyst_cli PROPERTIES OUTPUT_NAME pihyst)
-target_link_libraries(pihyst_cli PRIVATE pihyst::runtime pihyst_table2 pihyst::identify CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_options(pihyst_cli PRIVATE ${PIHYST_WARNINGS})
-target_compile_definitions(pihyst_cli PRIVATE
-  PIHYST_SOURCE_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/pihyst_plot.py"
-  PIHYST_INSTALLED_PLOT_SCRIPT="../${CMAKE_INSTALL_DATADIR}/pihyst/pihyst_plot.py")
+# The pihyst tool: identification and planning (pihyst::tools, which links pihyst::identify).
+if(TARGET pihyst_tools)
+  add_executable(pihyst_cli pihyst/main.cpp pihyst/plot.cpp pihyst/identify_command.cpp pihyst/table2_command.cpp)
+  set_target_properties(pihyst_cli PROPERTIES OUTPUT_NAME pihyst)
+  target_link_libraries(pihyst_cli PRIVATE pihyst::tools pihyst::identify CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_options(pihyst_cli PRIVATE ${PIHYST_WARNINGS})
+  target_compile_definitions(pihyst_cli PRIVATE
+    PIHYST_SOURCE_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/pihyst_plot.py"
+    PIHYST_INSTALLED_PLOT_SCRIPT="../${CMAKE_INSTALL_DATADIR}/pihyst/pihyst_plot.py")
+  if(PIHYST_INSTALL)
+    install(TARGETS pihyst_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  endif()
+endif()
 
 if(PIHYST_INSTALL)
-  install(TARGETS pihyst_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py ${PROJECT_SOURCE_DIR}/python/ffctl_plot.py
           DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst/configs)
 endif()
 
 add_executable(ffctl ffctl/main.cpp)
-target_link_libraries(ffctl PRIVATE pihyst::runtime CLI11::CLI11 nlohmann_json::nlohmann_json)
+# The daemon links neither Eigen nor NLopt (pihyst::ffctl does not link pihyst::identify).
+target_link_libraries(ffctl PRIVATE pihyst::ffctl CLI11::CLI11)
 target_compile_options(ffctl PRIVATE ${PIHYST_WARNINGS})
 if(PIHYST_INSTALL)
   install(TARGETS ffctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -25,7 +31,7 @@ endif()
 
 # The CAN device simulator: SimPlant behind the CAN protocol (docs/can-protocol.md).
 add_executable(ffcan-sim ffcan-sim/main.cpp)
-target_link_libraries(ffcan-sim PRIVATE pihyst::runtime CLI11::CLI11)
+target_link_libraries(ffcan-sim PRIVATE pihyst::ffctl CLI11::CLI11)
 target_compile_options(ffcan-sim PRIVATE ${PIHYST_WARNINGS})
 if(PIHYST_INSTALL)
   install(TARGETS ffcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -10,13 +10,13 @@ scripts/setup.sh
 scripts/build.sh
 ctest_stage --test-dir "${PIHYST_BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)"
 
-# The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks and the
-# install/consumer check add nothing there).
+# The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks, the
+# install/consumer check and the build without Eigen/NLopt add nothing there).
 echo "test: AddressSanitizer + UndefinedBehaviorSanitizer" >&2
 PIHYST_BUILD_DIR=build-asan scripts/build.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SANITIZE=address,undefined \
   -DPIHYST_BUILD_BENCH=OFF
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
-  ctest_stage --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^Package\.'
+  ctest_stage --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^(Package|Layering)\.'
 
 # The loop, the SPSC ring, the LCM publisher thread, ffctl end to end and the CAN driver
 # (with the loop; ffctl's CAN backend against ffcan-sim) under ThreadSanitizer (only the

@@ -1,7 +1,10 @@
 # libFuzzer targets (clang): configure with CXX=clang++ -DPIHYST_FUZZ=ON; tests/fuzz/run.sh does.
-foreach(target model_file csv ffctl_config lcm_command can_frame)
+foreach(target_lib model_file:io csv:io ffctl_config:ffctl lcm_command:lcm can_frame:can)
+  string(REPLACE ":" ";" target_lib ${target_lib})
+  list(GET target_lib 0 target)
+  list(GET target_lib 1 lib)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
-  target_link_libraries(fuzz_${target} PRIVATE pihyst::runtime)
+  target_link_libraries(fuzz_${target} PRIVATE pihyst::${lib})
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_compile_definitions(fuzz_${target} PRIVATE PIHYST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

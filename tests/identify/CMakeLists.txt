@@ -1,4 +1,4 @@
 # Identification from measured data (pihyst::identify) and the paper's Table II on the
 # simulated plant.
 pihyst_add_test(NAME test_identify SOURCES test_identify.cpp LIBS pihyst::identify)
-pihyst_add_test(NAME test_table2 SOURCES test_table2.cpp LIBS pihyst_table2)
+pihyst_add_test(NAME test_table2 SOURCES test_table2.cpp LIBS pihyst::tools)

@@ -4,24 +4,24 @@
 pihyst_add_test(NAME test_cli SOURCES test_cli.cpp LIBS nlohmann_json::nlohmann_json
   PROGRAMS pihyst_cli DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
 pihyst_add_test(NAME test_cli_identify SOURCES test_cli_identify.cpp
-  LIBS pihyst_runtime pihyst::identify nlohmann_json::nlohmann_json
+  LIBS pihyst::io nlohmann_json::nlohmann_json
   PROGRAMS pihyst_cli DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>")
 
-if(TARGET pihyst_lcm)
+if(TARGET pihyst_lcm_types)
   set(PIHYST_VENV_PYTHON "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH
       "Python with LCM's Python package (scripts/setup.sh creates .venv)")
   # Subscribes to ffctl's trace and status channels and prints what it received.
   add_executable(lcm_trace_listener lcm_trace_listener.cpp)
-  target_link_libraries(lcm_trace_listener PRIVATE pihyst_lcm)
+  target_link_libraries(lcm_trace_listener PRIVATE pihyst::lcm_types)
   target_compile_options(lcm_trace_listener PRIVATE ${PIHYST_WARNINGS})
 endif()
 pihyst_add_test(NAME test_ffctl SOURCES test_ffctl.cpp
-  LIBS pihyst_runtime pihyst_lcm nlohmann_json::nlohmann_json PROGRAMS ffctl lcm_trace_listener
+  LIBS pihyst::ffctl nlohmann_json::nlohmann_json PROGRAMS ffctl lcm_trace_listener
   DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_LISTENER="$<TARGET_FILE:lcm_trace_listener>"
               PIHYST_VENV_PYTHON="${PIHYST_VENV_PYTHON}" PIHYST_LCM_PY_DIR="${PROJECT_BINARY_DIR}/lcm_gen/python")
 # Issue 7's bad-input table: both programs as processes on malformed input.
 pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
-  LIBS pihyst_lcm nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
+  LIBS pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
   DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
 # ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
 pihyst_add_test(NAME test_ffcan_sim SOURCES test_ffcan_sim.cpp
@@ -38,4 +38,18 @@ if(PIHYST_INSTALL)
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+endif()
+
+# ffctl and ffcan-sim build (and run) without Eigen3 and NLopt, and do not load NLopt.
+if(TARGET ffctl)
+  add_test(NAME Layering.FfctlBuildsWithoutEigenAndNLopt
+    COMMAND ${CMAKE_COMMAND}
+      -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/layering-test
+      -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+      -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+      -DCOMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
+      -DMAIN_FFCTL=$<TARGET_FILE:ffctl>
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/layering/ffctl_without_identify.cmake)
+  set_tests_properties(Layering.FfctlBuildsWithoutEigenAndNLopt PROPERTIES TIMEOUT 1800)
 endif()

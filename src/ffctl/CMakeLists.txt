@@ -1,0 +1,21 @@
+# pihyst::ffctl: ffctl's configuration file (one key table) and its engine (driver,
+# compensator, loop, publisher; the summary and its JSON). apps/ffctl adds the command
+# line and the signals.
+
+# The embedded default configuration (configs/sim.toml and the model it names).
+set(PIHYST_EMBED_HPP ${PROJECT_BINARY_DIR}/embedded/pihyst_embedded_configs.hpp)
+add_custom_command(
+  OUTPUT ${PIHYST_EMBED_HPP}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${PIHYST_EMBED_HPP}
+          -DSIM=${PROJECT_SOURCE_DIR}/configs/sim.toml
+          -DMODEL=${PROJECT_SOURCE_DIR}/configs/models/sim-identified-rate.toml
+          -DMODEL_NAME=models/sim-identified-rate.toml
+          -P ${PROJECT_SOURCE_DIR}/cmake/embed_configs.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/configs/sim.toml ${PROJECT_SOURCE_DIR}/configs/models/sim-identified-rate.toml
+          ${PROJECT_SOURCE_DIR}/cmake/embed_configs.cmake
+  COMMENT "embedding configs/sim.toml"
+  VERBATIM)
+
+pihyst_add_library(ffctl ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
+target_include_directories(pihyst_ffctl PRIVATE ${PROJECT_BINARY_DIR}/embedded ${PROJECT_SOURCE_DIR}/src/io)
+target_link_libraries(pihyst_ffctl PUBLIC pihyst::runtime pihyst::can pihyst::lcm PRIVATE tomlplusplus::tomlplusplus)
