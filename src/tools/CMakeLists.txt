@@ -3,6 +3,6 @@
 # table2.cpp is the one source here that needs pihyst::identify, i.e. Eigen and NLopt;
 # no public header of this target includes an identify header).
 # trajectory_tools.cpp is pihyst::trajectory_tools (top-level CMakeLists.txt: the core
-# tests link it too). plan.cpp stays in src/ until the unified compensator lands.
-pihyst_add_library(tools ${PROJECT_SOURCE_DIR}/src/plan.cpp repro.cpp table2.cpp)
+# tests link it too).
+pihyst_add_library(tools plan.cpp repro.cpp table2.cpp)
 target_link_libraries(pihyst_tools PUBLIC pihyst::runtime pihyst::io pihyst::trajectory_tools PRIVATE pihyst::identify)
