@@ -150,18 +150,18 @@ TEST(Docs, TraceFlagTableMatchesTheCode) {
 }
 
 // The keys in docs/model-file.md's TOML examples ("section.key"), against the loader's
-// lists of allowed keys (src/model_file.cpp: refuse_unknown_keys(table, source, "prefix.",
+// lists of allowed keys (src/io/model_file.cpp: refuse_unknown_keys(table, source, "prefix.",
 // {...})), which are what it accepts.
 TEST(Docs, ModelFileKeysMatchTheLoader) {
   std::set<std::string> code, docs;
-  const std::string src = pihyst::test::slurp(kSource + "/src/model_file.cpp");
+  const std::string src = pihyst::test::slurp(kSource + "/src/io/model_file.cpp");
   const std::regex call(R"re(refuse_unknown_keys\(\s*\w+\s*,\s*\w+\s*,\s*"([a-z_.]*)"\s*,\s*\{([^}]*)\})re");
   const std::regex word("\"([a-z_]+)\"");
   for (std::sregex_iterator it(src.begin(), src.end(), call), end; it != end; ++it) {
     const std::string prefix = (*it)[1], keys = (*it)[2];
     for (std::sregex_iterator k(keys.begin(), keys.end(), word); k != end; ++k) code.insert(prefix + (*k)[1].str());
   }
-  ASSERT_GT(code.size(), 15u) << "the loader's key lists were not found in src/model_file.cpp";
+  ASSERT_GT(code.size(), 15u) << "the loader's key lists were not found in src/io/model_file.cpp";
   const std::string md = pihyst::test::slurp(kSource + "/docs/model-file.md");
   std::istringstream in(md);
   std::string line, section;
