@@ -39,6 +39,8 @@ if(PIHYST_INSTALL)
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
-# docs/ffctl.md's tables against ffctl --list-*, docs/model-file.md against the loader.
-pihyst_add_test(NAME test_docs SOURCES test_docs.cpp PROGRAMS ffctl
-  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
+# docs/ffctl.md's tables against ffctl --list-*, docs/model-file.md against the loader, the
+# documented options against --help.
+pihyst_add_test(NAME test_docs SOURCES test_docs.cpp PROGRAMS ffctl pihyst_cli ffcan-sim
+  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
+              PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")

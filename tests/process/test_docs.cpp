@@ -1,6 +1,7 @@
 // The tables docs/ffctl.md lists (configuration keys, summary keys, trace flags) against
 // what ffctl itself lists (--list-config-keys, --list-summary-keys, --list-trace-flags),
-// and the model-file keys docs/model-file.md shows against the keys the loader accepts:
+// the model-file keys docs/model-file.md shows against the keys the loader accepts, and
+// the documented command-line options against the programs' --help:
 // a key added, renamed or removed in the code fails here until the documentation follows.
 #include <gtest/gtest.h>
 
@@ -183,6 +184,61 @@ TEST(Docs, ModelFileKeysMatchTheLoader) {
     }
   }
   expect_same(docs, code, "model-file keys (docs/model-file.md)");
+}
+
+// The options a --help lists (its "Options:" lines), without --help.
+std::set<std::string> help_options(const std::string& cmd) {
+  std::set<std::string> out;
+  const std::string help = output_of(cmd + " --help");
+  const std::regex opt(R"(^\s+(?:-[a-z],)?(--[a-z][a-z-]*))");
+  std::smatch m;
+  for (const auto& line : lines_of(help))
+    if (std::regex_search(line, m, opt) && m[1] != "--help") out.insert(m[1]);
+  return out;
+}
+
+// The --options in `text`.
+std::set<std::string> options_in(const std::string& text) {
+  std::set<std::string> out;
+  const std::regex opt(R"(--[a-z][a-z-]*)");
+  for (std::sregex_iterator it(text.begin(), text.end(), opt), end; it != end; ++it) out.insert(it->str());
+  return out;
+}
+
+// The usage lines of `command` in the first ```sh block of `markdown`: the lines that
+// start with it, and the indented lines that continue them.
+std::string usage_of(const std::string& markdown, const std::string& command) {
+  std::string out;
+  std::istringstream in(markdown);
+  std::string line;
+  bool block = false, inside = false, done = false;
+  while (!done && std::getline(in, line)) {
+    if (line.rfind("```", 0) == 0) {
+      if (block) done = true;
+      block = line == "```sh";
+      continue;
+    }
+    if (!block) continue;
+    if (line.rfind(command + " ", 0) == 0) inside = true;
+    else if (line.empty() || line[0] != ' ') inside = false;
+    if (inside) out += line.substr(0, line.find('#')) + "\n";  // without the comment
+  }
+  return out;
+}
+
+// docs/cli.md's usage block and docs/ffctl.md's (ffctl) and ffcan-sim paragraph against
+// the programs' --help.
+TEST(Docs, CommandLineOptionsMatchTheHelp) {
+  const std::string cli = pihyst::test::slurp(kSource + "/docs/cli.md");
+  for (const char* sub : {"repro", "plan", "simulate", "info", "identify"})
+    expect_same(options_in(usage_of(cli, std::string("pihyst ") + sub)),
+                help_options(pihyst::test::q(PIHYST_CLI) + " " + sub), std::string("pihyst ") + sub + " (docs/cli.md)");
+  expect_same(options_in(usage_of(ffctl_md(), "ffctl")), help_options(pihyst::test::q(PIHYST_FFCTL)),
+              "ffctl (docs/ffctl.md)");
+  const auto at = ffctl_md().find("`ffcan-sim` reads");
+  ASSERT_NE(at, std::string::npos) << "docs/ffctl.md: no paragraph on ffcan-sim's options";
+  const std::string para = ffctl_md().substr(at, ffctl_md().find("\n\n", at) - at);
+  expect_same(options_in(para), help_options(pihyst::test::q(PIHYST_FFCAN_SIM)), "ffcan-sim (docs/ffctl.md)");
 }
 
 }  // namespace
