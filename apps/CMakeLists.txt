@@ -39,5 +39,7 @@ endif()
 
 # apps/cli_values.hpp: the command-line value checks every program shares.
 foreach(app pihyst_cli ffctl ffcan-sim)
-  target_include_directories(${app} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(TARGET ${app})  # pihyst_cli is absent in a build without identification
+    target_include_directories(${app} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  endif()
 endforeach()
