@@ -1,11 +1,13 @@
 // The tables docs/ffctl.md lists (configuration keys, summary keys, trace flags) against
 // what ffctl itself lists (--list-config-keys, --list-summary-keys, --list-trace-flags),
 // the model-file keys docs/model-file.md shows against the keys the loader accepts, and
-// the documented command-line options against the programs' --help:
+// the documented command-line options against the programs' --help, and the code's
+// citations of math.md against its sections:
 // a key added, renamed or removed in the code fails here until the documentation follows.
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <regex>
 #include <set>
@@ -239,6 +241,30 @@ TEST(Docs, CommandLineOptionsMatchTheHelp) {
   ASSERT_NE(at, std::string::npos) << "docs/ffctl.md: no paragraph on ffcan-sim's options";
   const std::string para = ffctl_md().substr(at, ffctl_md().find("\n\n", at) - at);
   expect_same(options_in(para), help_options(pihyst::test::q(PIHYST_FFCAN_SIM)), "ffcan-sim (docs/ffctl.md)");
+}
+
+// Every "math.md §N" (or §N.M) the code cites names a section docs/math.md has.
+TEST(Docs, MathCitationsNameSectionsOfMathMd) {
+  const std::string math = pihyst::test::slurp(kSource + "/docs/math.md");
+  std::set<std::string> sections;
+  const std::regex heading(R"((?:^## |^\*\*)§([0-9]+(?:\.[0-9]+)?) )");
+  for (const auto& line : lines_of(math)) {
+    std::smatch m;
+    if (std::regex_search(line, m, heading)) sections.insert(m[1]);
+  }
+  ASSERT_GT(sections.size(), 20u) << "docs/math.md: no numbered sections found";
+  const std::regex cite(R"(math\.md §([0-9]+(?:\.[0-9]+)?))");
+  std::size_t citations = 0;
+  for (const char* dir : {"include", "src", "apps", "tests", "bench"})
+    for (const auto& e : std::filesystem::recursive_directory_iterator(kSource + "/" + dir)) {
+      const std::string ext = e.path().extension().string();
+      if (!e.is_regular_file() || (ext != ".hpp" && ext != ".cpp" && ext != ".h")) continue;
+      const std::string text = pihyst::test::slurp(e.path().string());
+      for (std::sregex_iterator it(text.begin(), text.end(), cite), end; it != end; ++it, ++citations)
+        EXPECT_TRUE(sections.count((*it)[1])) << e.path().string() << " cites math.md §" << (*it)[1]
+                                              << ", which docs/math.md does not have";
+    }
+  EXPECT_GT(citations, 10u);
 }
 
 }  // namespace
