@@ -15,6 +15,7 @@
 #include "pihyst/paper.hpp"
 #include "pihyst/error_text.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
 #include "pihyst/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
@@ -22,6 +23,7 @@
 #include "pihyst/io/plan.hpp"
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/repro/repro.hpp"
+#include "cli_values.hpp"
 #include "identify_command.hpp"
 #include "table2_command.hpp"
 #include "plot.hpp"
@@ -132,6 +134,7 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
 
 int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
              const std::string& out_path) {
+  io::check_output_path(out_path, "--out");
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
@@ -153,6 +156,7 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
 }
 
 int run_simulate(const std::string& model_path, const std::string& input_path, const std::string& out_path) {
+  io::check_output_path(out_path, "--out");
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
@@ -217,16 +221,18 @@ int main(int argc, char** argv) {
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
   repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant)")
       ->required()
-      ->check(CLI::IsMember({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise");
+  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise")
+      ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
   repro->add_option("--write-model", table2_model, "table2: write the identified rate-dependent model (TOML)");
   repro->add_option("--thresholds", table2_thresholds,
                     "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
                     "Section III-D layout)")
-      ->delimiter(',');
+      ->delimiter(',')
+      ->check(pihyst::app::finite_number());
   repro->add_option("--csv", csv, "Also write the reproduced curves to this CSV file");
   repro->add_option("--plot", plot, "Draw the figure to this PNG file");
 
@@ -235,7 +241,7 @@ int main(int argc, char** argv) {
   plan->add_option("--model", model, "Model file (TOML)")->required();
   plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
   plan->add_option("--method", method, "classical | singularity-free (or singularity_free) | preview")
-      ->check(CLI::IsMember(io::method_texts()));
+      ->check(pihyst::app::one_of(io::method_texts()));
   plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
 
   std::string input;
@@ -249,6 +255,8 @@ int main(int argc, char** argv) {
 
   pihyst::app::IdentifyOptions identify_options;
   auto* identify = pihyst::app::add_identify_command(app, identify_options);
+
+  pihyst::app::refuse_options_as_values(app);
 
   // CLI11 reports a mistyped command only as "A subcommand is required"; name it.
   if (argc > 1 && argv[1][0] != '-') {
@@ -265,7 +273,15 @@ int main(int argc, char** argv) {
     }
   }
   CLI11_PARSE(app, argc, argv);
+  identify_options.plays_given = identify->get_option("--plays")->count() > 0;
+  identify_options.dead_zones_given = identify->get_option("--dead-zones")->count() > 0;
   try {
+    // outputs are checked before any work, so a refused path costs nothing
+    if (*repro) {
+      if (!csv.empty()) io::check_output_path(csv, "--csv");
+      if (!plot.empty()) io::check_output_path(plot, "--plot");
+      if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");
+    }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
@@ -274,6 +290,9 @@ int main(int argc, char** argv) {
     if (*info) return run_info(model);
     if (*identify) return pihyst::app::run_identify(identify_options, argv[0]);
   } catch (const io::InputError& e) {
+    std::cerr << "pihyst: " << e.what() << "\n";
+    return exit_bad_input;
+  } catch (const std::invalid_argument& e) {  // a validation of the options (e.g. table2.*)
     std::cerr << "pihyst: " << e.what() << "\n";
     return exit_bad_input;
   } catch (const std::exception& e) {

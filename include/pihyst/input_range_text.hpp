@@ -12,7 +12,8 @@ namespace pihyst {
 // "d.csv line 3, column x: 12 V is outside the input range [0, 10]".
 inline std::string outside_input_range_text(const std::string& where, double x, double lo, double hi,
                                             const std::string& range = "the input range") {
-  return where + ", column x: " + number_text(x) + " V is outside " + range + " [" + number_text(lo) + ", " +
+  // (as many digits as it takes to differ from the bounds: never "10 V is outside [0, 10]")
+  return where + ", column x: " + number_text_apart(x, lo, hi) + " V is outside " + range + " [" + number_text(lo) + ", " +
          number_text(hi) + "]";
 }
 

@@ -294,7 +294,8 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   EXPECT_EQ(flags.substr(0, flags.find('\n')), "0\t1\ttracking");
   EXPECT_NE(flags.find("\n15\t32768\tweights_held\n"), std::string::npos) << flags;
   EXPECT_NE(flags.find("\n17\t131072\treading_lags\n"), std::string::npos) << flags;
-  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 18);
+  EXPECT_NE(flags.find("\n18\t262144\tstop_cut\n"), std::string::npos) << flags;
+  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 19);
 }
 
 }  // namespace
@@ -333,7 +334,7 @@ TEST(FfctlCommands, ValidatedFieldByField) {
             "command.kind = \"csv\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
   auto bad_f = tri;
   bad_f.frequency_hz = std::nan("");
-  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a finite number > 0");
+  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a number in [1e-06, 50000] Hz");
   auto bad_range = tri;
   bad_range.z_max_um = 0.5;
   EXPECT_EQ(validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
@@ -345,7 +346,7 @@ TEST(FfctlCommands, ValidatedFieldByField) {
   sines.amplitudes_um = {2.0};
   sines.frequencies_hz = {-1.0};
   sines.phases_rad = {0.0};
-  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a finite number > 0");
+  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a number in [1e-06, 50000] Hz");
   auto ramps = command("trajectory", "ramps");
   ramps.seed = -4;
   EXPECT_EQ(validate_command(ramps, nullptr), "command.seed = -4: must be >= 0");
@@ -413,5 +414,46 @@ TEST(Ffctl, RefusedRealtimeSchedulingIsAConfigurationError) {
             std::string::npos)
       << slurp(err);
 }
+
+}  // namespace
+
+namespace {
+
+// The stop after SIGTERM on a slow ramp (10 V/s: up to 1 s from 10 V), and a second
+// SIGTERM 30 ms after the first. The second either cuts the ramp (stop.end
+// "second_request") or arrives after the ramp ended ("ramp"): a race, both accepted.
+// Either way the process exits 0, well within a generous bound, with the D/A at the safe
+// output, and the stop took at most safety.max_stop_s (1 s default) of loop time.
+void stop_with_signals(const std::string& name, int signals) {
+  const std::string cfg = write_config(name + ".toml", "", "ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 10.0");
+  const std::string log = tmp(name + ".lcmlog"), out = tmp(name + ".out"), err = tmp(name + ".err");
+  Child c({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(::kill(c.pid(), SIGTERM), 0);
+  if (signals > 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    (void)::kill(c.pid(), SIGTERM);  // may find the process gone: that is the other outcome
+  }
+  ASSERT_EQ(c.wait(), 0) << slurp(err);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(wall_s, 30.0);  // generous: the bound is 1 s of loop time (timing is not asserted tighter)
+  const json s = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(out);
+  EXPECT_EQ(s["final_state"], "stopped");
+  const std::string end = s["stop"]["end"].get<std::string>();
+  if (signals == 1) EXPECT_EQ(end, "ramp");
+  else EXPECT_TRUE(end == "ramp" || end == "second_request") << end;
+  EXPECT_LE(s["stop"]["s"].get<double>(), 1.0 + 1e-9);
+  const auto log_data = pihyst::test::read_trace_log(log);
+  ASSERT_TRUE(log_data.opened);
+  ASSERT_FALSE(log_data.command_v.empty());
+  EXPECT_EQ(log_data.command_v.back(), 0.0);  // safety.safe_output_v
+  const bool cut = (log_data.flags.back() & trace_stop_cut) != 0;
+  EXPECT_EQ(cut, end == "second_request");
+}
+
+TEST(FfctlStop, SigtermRampsToTheSafeOutputWithinMaxStopS) { stop_with_signals("stop1", 1); }
+TEST(FfctlStop, SecondSigtermEndsTheRampAtOnceAtTheSafeOutput) { stop_with_signals("stop2", 2); }
 
 }  // namespace

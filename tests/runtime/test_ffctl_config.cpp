@@ -178,7 +178,7 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
             "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
-            "t.toml:5: trajectory.frequency_hz = -8: must be a finite number > 0");
+            "t.toml:5: trajectory.frequency_hz = -8: must be a number in [1e-06, 50000] Hz");
   EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
             "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
   EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
@@ -186,7 +186,7 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
             "t.toml:6: trajectory.frequencies_hz: has 1 elements, expected 2 (one per amplitude)");
   EXPECT_EQ(error_of(traj("kind = \"ramps\"\nvelocity_min_um_s = 0\n")),
-            "t.toml:5: trajectory.velocity_min_um_s = 0: must be a finite number > 0");
+            "t.toml:5: trajectory.velocity_min_um_s = 0: must be a finite number >= 1e-06 um/s");
   const std::string missing = error_of(traj("kind = \"csv\"\nfile = \"no/such.csv\"\n"));
   EXPECT_NE(missing.find("no/such.csv"), std::string::npos) << missing;
 }
@@ -229,7 +229,8 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
   const std::string five = write_temp("five_plays.toml",
                                       "[play]\nthresholds = [0, 1, 2, 3, 4]\nweights = [1, 0.1, 0.1, 0.1, 0.1]\n"
                                       "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n");
-  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  // (a triangle within the models' reach: 0..10 um; the default 15 um is beyond these)
+  EXPECT_EQ(refusal("[model]\nfile = \"" + five + "\"\n[trajectory]\nkind = \"triangle\"\nz_max_um = 10.0\n"), "accepted");
   auto plays = [](std::size_t n) {
     std::string r = "[play]\nthresholds = [", w = "weights = [";
     for (std::size_t k = 0; k < n; ++k) {
@@ -239,7 +240,7 @@ TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {
     return r + "]\n" + w + "]\n[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0.0\nmax = 10.0\n";
   };
   const std::string most = write_temp("max_plays.toml", plays(max_loop_plays));
-  EXPECT_EQ(refusal("[model]\nfile = \"" + most + "\"\n[trajectory]\nkind = \"triangle\"\n"), "accepted");
+  EXPECT_EQ(refusal("[model]\nfile = \"" + most + "\"\n[trajectory]\nkind = \"triangle\"\nz_max_um = 10.0\n"), "accepted");
   const std::string over = write_temp("too_many_plays.toml", plays(max_loop_plays + 1));
   EXPECT_EQ(refusal("[model]\nfile = \"" + over + "\"\n[trajectory]\nkind = \"triangle\"\n"),
             over + ": model has 129 plays and 1 dead zones; the real-time loop takes at most 128 plays and 8 dead zones");

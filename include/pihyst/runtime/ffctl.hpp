@@ -23,6 +23,10 @@ struct FfctlSummary {
   double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   std::uint64_t trace_published = 0;
+  // Without a sink (no lcm.url, no lcm.log_file) every trace is discarded:
+  // published + dropped + discarded = samples always.
+  std::uint64_t trace_discarded = 0;
+  std::string trace_sink;  // "lcm.url", "lcm.log_file", both, or "none (...)"
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
   Method method = Method::singularity_free;
   PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
@@ -30,6 +34,11 @@ struct FfctlSummary {
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
 };
+
+// Refuses (ConfigError) a trajectory whose set-points leave the model's reachable
+// displacement (its major loop) by more than 10 % of that range's span: the compensator
+// clamps and counts set-points within the margin; beyond it the run would track nothing.
+void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path);
 
 // loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
 // trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
@@ -47,6 +56,7 @@ class FfctlRunner {
 
   void start();
   void request_stop() noexcept;
+  void request_stop_now() noexcept;  // a second SIGINT/SIGTERM: safe output at once
   bool finished() const noexcept;
   // SIGHUP / command path: false while a previous hand-over is pending.
   [[nodiscard]] bool change_trajectory(const TrajectorySpec& spec);
@@ -69,6 +79,7 @@ class FfctlRunner {
   std::unique_ptr<TracePublisher> pub_;
   std::thread drain_;  // without LCM: empties the ring
   std::atomic<bool> drain_stop_{false};
+  std::uint64_t discarded_ = 0;  // written by the drain thread, read after join
   bool finished_ = false;
 };
 

@@ -79,6 +79,10 @@ struct SimPlantConfig {
   static SimPlantConfig defaults();
   // Throws ConfigError (config_error.hpp) naming the field ("backend.sim.*") and the value.
   void validate() const;
+  // What depends on the loop period: the resonance below Nyquist, late_by_s within the
+  // reading history. configure() calls it; a configuration loader may call it first.
+  void validate_period(double period_s) const;
+  static constexpr std::size_t reading_history = 64;  // periods of readings kept (late_samples)
 };
 
 class SimPlant final : public IoDriver {
@@ -117,7 +121,7 @@ class SimPlant final : public IoDriver {
   double gaussian() noexcept;
   std::uint64_t next_u64() noexcept;
 
-  static constexpr std::size_t history = 64;
+  static constexpr std::size_t history = SimPlantConfig::reading_history;
   SimPlantConfig cfg_;
   double period_s_ = 1e-4;
   bool configured_ = false;

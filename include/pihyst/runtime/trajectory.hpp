@@ -46,6 +46,19 @@ struct CsvSpec {  // columns t (s, strictly increasing), z (um); linear interpol
   std::vector<double> t, z;  // filled by load_csv_trajectory or given directly
 };
 
+// Bounds of every trajectory parameter (README/docs "Trajectory limits"): they keep one
+// sample's work bounded and the set-points finite, whatever the configuration.
+struct TrajectoryLimits {
+  static constexpr double max_abs_um = 1e6;          // |z| of any set-point (1 m)
+  static constexpr double min_frequency_hz = 1e-6;   // triangle, sines
+  static constexpr double max_frequency_hz = 5e4;    // Nyquist of the fastest loop (100 kHz)
+  static constexpr double max_sines_frequency_ratio = 100.0;  // bounds the extremum search
+  static constexpr double min_velocity_um_s = 1e-6;  // ramps
+  static constexpr double max_time_s = 1e7;          // csv t (116 days)
+  // ramps: each ramp lasts at least one loop period (min_swing / velocity_max >= 1/rate);
+  // triangle and sines: at most rate/2 (Nyquist); checked by validate_sampling(rate_hz).
+};
+
 struct TrajectorySpec {
   TrajectoryKind kind = TrajectoryKind::triangle;
   TriangleSpec triangle;
@@ -54,6 +67,10 @@ struct TrajectorySpec {
   CsvSpec csv;
   // Throws ConfigError (config_error.hpp) naming the field ("trajectory.*") and the value.
   void validate() const;
+  // validate() and the limits that depend on the loop rate (Nyquist, one ramp per sample).
+  void validate_sampling(double rate_hz) const;
+  // The lowest and highest set-point it can give (sines: offset -/+ the sum of |a_i|).
+  void z_range(double& lo, double& hi) const;
   std::string describe() const;
 };
 
@@ -70,12 +87,20 @@ class Trajectory {
  public:
   Trajectory();  // a constant 0 um (triangle of zero height) until assigned
   explicit Trajectory(TrajectorySpec spec);  // validates; throws ConfigError
+  // Fault injection only: no validation at all (the loop does not check it either), so a
+  // test can give the loop the set-points a configuration can no longer produce (not
+  // finite) and see its own defences act.
+  static Trajectory without_validation(TrajectorySpec spec);
 
   Setpoint at(double t) noexcept;
   void restart() noexcept;
+  // spec().validate_sampling(rate_hz) (nothing for the default constant): the loop calls it
+  // for every trajectory it is given. Throws std::invalid_argument.
+  void check_sampling(double rate_hz) const;
   const TrajectorySpec& spec() const noexcept { return spec_; }
 
  private:
+  Trajectory(TrajectorySpec spec, bool validated);
   Setpoint triangle_at(double t) const noexcept;
   Setpoint ramps_at(double t) noexcept;
   Setpoint sines_at(double t) noexcept;
@@ -86,6 +111,7 @@ class Trajectory {
   double ramps_uniform() noexcept;
 
   TrajectorySpec spec_;
+  bool from_spec_ = false;  // false: the default constant 0
   // ramps: current segment [t0, t1] from z0 to z1
   std::uint64_t rng_ = 0;
   double seg_t0_ = 0, seg_t1_ = 0, seg_z0_ = 0, seg_z1_ = 0;

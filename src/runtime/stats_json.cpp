@@ -20,7 +20,8 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
           {"slew_limited_samples", s.slew_limited},
           {"clamped_samples", s.clamped},
           {"weights_held_samples", s.weights_held},
-          {"final_state", loop_state_name(s.final_state)}};
+          {"final_state", loop_state_name(s.final_state)},
+          {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}}};
 }
 
 }  // namespace pihyst::runtime

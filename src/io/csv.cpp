@@ -1,0 +1,143 @@
+#include "pihyst/io/csv.hpp"
+
+#include "pihyst/io/atomic_file.hpp"
+
+#include <cmath>
+#include <unordered_set>
+
+#include "pihyst/io/echo_text.hpp"
+#include "pihyst/io/input_file.hpp"
+#include "pihyst/io/number_parse.hpp"
+#include "pihyst/number_text.hpp"
+
+namespace pihyst::io {
+namespace {
+
+std::string trim(std::string_view s) {
+  std::size_t b = 0, e = s.size();
+  while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r')) ++b;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r')) --e;
+  return std::string(s.substr(b, e - b));
+}
+
+void split(std::string_view line, std::vector<std::string>& out) {
+  out.clear();
+  std::size_t start = 0;
+  for (std::size_t i = 0; i <= line.size(); ++i) {
+    if (i == line.size() || line[i] == ',') {
+      out.push_back(trim(line.substr(start, i - start)));
+      start = i + 1;
+    }
+  }
+}
+
+std::string line_ref(const std::string& source, std::size_t line) { return source + " line " + std::to_string(line); }
+
+}  // namespace
+
+const std::vector<double>& CsvTable::column(const std::string& name) const {
+  for (std::size_t i = 0; i < names.size(); ++i)
+    if (names[i] == name) return columns[i];
+  throw InputError("no column '" + echo_text(name) + "'");
+}
+
+CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required) {
+  CsvTable t;
+  const std::string src = path_text(source);
+  // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name.
+  if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
+  std::size_t line_no = 0, pos = 0;
+  bool have_header = false;
+  std::vector<std::size_t> take;  // header index of each required column
+  std::vector<std::string> fields;
+  while (pos < text.size()) {
+    std::size_t nl = text.find('\n', pos);
+    if (nl == std::string_view::npos) nl = text.size();
+    const std::string_view line = text.substr(pos, nl - pos);
+    pos = nl + 1;
+    ++line_no;
+    if (trim(line).empty()) continue;
+    split(line, fields);
+    if (!have_header) {
+      t.header = fields;
+      // linear in the number of columns (a hash set, not a pairwise comparison)
+      std::unordered_set<std::string_view> seen;
+      seen.reserve(fields.size());
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        if (fields[i].empty()) throw InputError(line_ref(src, line_no) + ": header field " + std::to_string(i + 1) + " is empty");
+        if (!seen.insert(t.header[i]).second)
+          throw InputError(line_ref(src, line_no) + ": header repeats column '" + echo_text(fields[i]) + "'");
+      }
+      for (const auto& r : required) {
+        std::size_t at = fields.size();
+        for (std::size_t i = 0; i < fields.size() && at == fields.size(); ++i)
+          if (fields[i] == r) at = i;
+        if (at == fields.size()) {
+          std::string want, got;
+          for (const auto& x : required) want += (want.empty() ? "" : ",") + x;
+          for (std::size_t i = 0; i < fields.size() && got.size() <= echo_max_bytes; ++i) got += (i ? "," : "") + fields[i];
+          throw InputError(line_ref(src, line_no) + ": header must have the columns " + want + " (found: " +
+                           echo_text(got) + (got.size() > echo_max_bytes ? ", " + std::to_string(fields.size()) + " columns" : "") +
+                           ")");
+        }
+        take.push_back(at);
+        t.names.push_back(r);
+      }
+      t.columns.assign(take.size(), {});
+      have_header = true;
+      continue;
+    }
+    if (fields.size() != t.header.size())
+      throw InputError(line_ref(src, line_no) + ": " + std::to_string(fields.size()) + " fields, expected " +
+                       std::to_string(t.header.size()) + " (as in the header)");
+    for (std::size_t c = 0; c < take.size(); ++c) {
+      const std::string& f = fields[take[c]];
+      const std::string where = line_ref(src, line_no) + ", column " + t.names[c] + ": ";
+      double v = 0.0;
+      switch (parse_number(f, v)) {
+        case NumberParse::ok: break;
+        case NumberParse::not_a_number: throw InputError(where + "'" + echo_text(f) + "' is not a number");
+        case NumberParse::out_of_range:
+          throw InputError(where + echo_text(f) + " is not a finite number (beyond the range of a double)");
+      }
+      if (!std::isfinite(v)) throw InputError(where + echo_text(f) + " is not a finite number");
+      t.columns[c].push_back(v);
+    }
+    t.lines.push_back(line_no);
+  }
+  if (!have_header) throw InputError(src + ": empty file (expected a header line and data rows)");
+  if (t.rows() == 0) throw InputError(src + ": no data rows after the header");
+  return t;
+}
+
+CsvTable read_csv(const std::string& path, const std::vector<std::string>& required) {
+  return parse_csv(read_input_file(path, csv_file_kind), path, required);
+}
+
+void require_increasing_time(const CsvTable& t, const std::string& source, const std::string& name) {
+  const auto& c = t.column(name);
+  for (std::size_t i = 1; i < c.size(); ++i)
+    if (!(c[i] > c[i - 1])) {
+      throw InputError(line_ref(path_text(source), t.lines[i]) + ", column " + name + ": " + number_text_apart(c[i], c[i - 1]) +
+                       " is not after the previous " + name + " = " + number_text_apart(c[i - 1], c[i]) +
+                       " (time must increase)");
+    }
+}
+
+void write_csv(const std::string& path, const std::vector<std::string>& header,
+               const std::vector<const std::vector<double>*>& columns) {
+  std::string text;
+  for (std::size_t i = 0; i < header.size(); ++i) text += (i ? "," : "") + header[i];
+  text += '\n';
+  const std::size_t rows = columns.empty() ? 0 : columns[0]->size();
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      if (c) text += ',';
+      text += exact_number_text((*columns[c])[r]);
+    }
+    text += '\n';
+  }
+  write_file_atomically(path, text);
+}
+
+}  // namespace pihyst::io
