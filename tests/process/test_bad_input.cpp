@@ -44,6 +44,7 @@ struct Row {
   int code;                      // expected exit status
   std::vector<std::string> outputs;  // files the command would write: must stay absent / unchanged
   std::string wrapper = "";      // e.g. "unshare -r " (rows that need it skip where it is refused)
+  std::string setup = "";        // shell command run in the scratch directory first (mkdir, truncate)
 };
 
 // The Section III-D model (ill-conditioned: S_0 = -1.603 < 0), one statement per line
@@ -105,6 +106,18 @@ const std::string kFfctlRun = "--config c.toml --duration 0.2 --summary json --l
 Row ffctl(std::string name, Files files, std::string expect, std::string args = kFfctlRun, int code = 2) {
   return {std::move(name), Program::ffctl, std::move(args), std::move(files), std::move(expect), code, {"run.lcmlog"}};
 }
+Row with_setup(Row r, std::string setup) {
+  r.setup = std::move(setup);
+  return r;
+}
+Files ramps_config(const std::string& body) {
+  return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"ramps\"\n" + body + "\n")}};
+}
+Files sines_config(const std::string& body) {
+  return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"sines\"\n" + body + "\n")}};
+}
+// A field longer than any message may echo, with a control byte (ESC) at its start.
+const std::string kLongField = "\x1b" + std::string(100000, 'a');
 
 std::vector<Row> rows() {
   const std::string plan_ok = "plan --model m.toml --trajectory t.csv --out out.csv";
@@ -168,7 +181,86 @@ std::vector<Row> rows() {
                "pihyst: d.csv line 3, column x: 12 V is outside the input range [0, 10] (--input-min/--input-max)"),
       identify("CsvIdentifyRepeatedColumn", "t,x,x\n0,0,0\n", "pihyst: d.csv line 1: header repeats column 'x'"),
 
+      // ---- input files: the bounded reader (size limit, regular file, directory) ----
+      with_setup({"ModelIsADirectory", Program::pihyst, "plan --model mdir --trajectory t.csv --out out.csv",
+                  {{"t.csv", kTrajectory}}, "pihyst: mdir: is a directory, not a model file", 2, {"out.csv"}},
+                 "mkdir -p mdir"),
+      {"ModelIsNotARegularFile", Program::pihyst, "plan --model /dev/zero --trajectory t.csv --out out.csv",
+       {{"t.csv", kTrajectory}}, "pihyst: /dev/zero: not a regular file (a model file must be a regular file)", 2,
+       {"out.csv"}},
+      with_setup({"ModelTooLarge", Program::pihyst, "plan --model big.toml --trajectory t.csv --out out.csv",
+                  {{"t.csv", kTrajectory}},
+                  "pihyst: big.toml: 17825792 bytes, more than the 16777216 bytes a model file may have", 2, {"out.csv"}},
+                 "truncate -s 17M big.toml"),
+      {"ModelEmptyPath", Program::pihyst, "plan --model '' --trajectory t.csv --out out.csv", {{"t.csv", kTrajectory}},
+       "pihyst: '': no model file given (the path is empty)", 2, {"out.csv"}},
+      with_setup({"CsvIsADirectory", Program::pihyst, "plan --model m.toml --trajectory tdir --out out.csv",
+                  {{"m.toml", kModel}}, "pihyst: tdir: is a directory, not a CSV file", 2, {"out.csv"}},
+                 "mkdir -p tdir"),
+      {"CsvIsNotARegularFile", Program::pihyst, "plan --model m.toml --trajectory /dev/zero --out out.csv",
+       {{"m.toml", kModel}}, "pihyst: /dev/zero: not a regular file (a CSV file must be a regular file)", 2, {"out.csv"}},
+      with_setup({"CsvTooLarge", Program::pihyst, "simulate --model m.toml --input big.csv --out out.csv",
+                  {{"m.toml", kModel}},
+                  "pihyst: big.csv: 537919488 bytes, more than the 536870912 bytes a CSV file may have", 2, {"out.csv"}},
+                 "truncate -s 513M big.csv"),
+      with_setup({"CsvIdentifyDataIsAFifo", Program::pihyst, "identify --data fifo.csv --out fitted.toml", {},
+                  "pihyst: fifo.csv: not a regular file (a CSV file must be a regular file)", 2, {"fitted.toml"}},
+                 "test -p fifo.csv || mkfifo fifo.csv"),
+      // ---- CSV fields: echoed truncated and escaped; numbers out of a double's range ----
+      plan("CsvHugeFieldIsTruncated", kModel, "t,z\n0,1\n0.001," + kLongField + "\n",
+           "pihyst: t.csv line 3, column z: '\\x1b" + std::string(79, 'a') + "...[99921 more bytes]' is not a number"),
+      plan("CsvNulInFieldIsEscaped", kModel, std::string("t,z\n0,1\n0.001,2\0003\n", 18),
+           "pihyst: t.csv line 3, column z: '2\\03' is not a number"),
+      plan("CsvNumberBeyondDouble", kModel, "t,z\n0,1\n0.001,1e-400\n",
+           "pihyst: t.csv line 3, column z: 1e-400 is not a finite number (beyond the range of a double)"),
+      plan("CsvHugeHeaderIsTruncated", kModel, "t," + std::string(100000, 'y') + "\n0,1\n",
+           "pihyst: t.csv line 1: header must have the columns t,z (found: t," + std::string(78, 'y') +
+               "...[99922 more bytes], 2 columns)"),
+      plan("CsvTimeNotAfterAtTenDigits", kModel, "t,z\n0,1\n0.0010000000001,2\n0.001,3\n",
+           "pihyst: t.csv line 4, column t: 0.001 is not after the previous t = 0.0010000000001 (time must increase)"),
+      simulate("CsvInputJustAboveRange", kModel, "t,x\n0,0\n0.001,10.0000000001\n",
+               "pihyst: x.csv line 3, column x: 10.0000000001 V is outside the model's input range [0, 10]"),
+
+      // ---- outputs: refused before any work, no temporary ----
+      {"CliEmptyOut", Program::pihyst, "plan --model m.toml --trajectory t.csv --out ''", plan_files,
+       "pihyst: --out '': the output path is empty (it must name a file)", 2, {".tmp"}},
+      with_setup({"CliOutEndsInSlash", Program::pihyst, "plan --model m.toml --trajectory t.csv --out d/", plan_files,
+                  "pihyst: --out d/: names a directory (ends in '/'); it must name a file", 2, {"d/.tmp"}},
+                 "mkdir -p d"),
+      with_setup({"CliOutIsADirectory", Program::pihyst, "plan --model m.toml --trajectory t.csv --out d", plan_files,
+                  "pihyst: --out d: is a directory; it must name a file", 2, {"d/.tmp"}},
+                 "mkdir -p d"),
+      {"CliOutInMissingDirectory", Program::pihyst, "simulate --model m.toml --input x.csv --out nodir/out.csv",
+       {{"m.toml", kModel}, {"x.csv", kInput}}, "pihyst: --out nodir/out.csv: the directory nodir does not exist", 2,
+       {"out.csv.tmp"}},
+      {"CliReproCsvIsADirectory", Program::pihyst, "repro eq9 --csv out.csv/", {},
+       "pihyst: --csv out.csv/: names a directory (ends in '/'); it must name a file", 2, {"out.csv"}},
+
       // ---- pihyst command line ----
+      {"CliMissingValueBeforeOption", Program::pihyst, "plan --model --trajectory t.csv --out out.csv", plan_files,
+       "--model: missing its value (the next argument '--trajectory' is an option)", 105, {"out.csv"}},
+      {"CliMissingValueBeforeOptionIdentify", Program::pihyst, "identify --data d.csv --plays --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}},
+       "--plays: missing its value (the next argument '--out' is an option)", 105, {"fitted.toml"}},
+      {"CliMissingValueBeforeOptionMethod", Program::pihyst, "plan --model m.toml --trajectory t.csv --method --out out.csv",
+       plan_files, "--method: missing its value (the next argument '--out' is an option)", 105, {"out.csv"}},
+      {"CliSeedNegative", Program::pihyst, "repro nonperiodic --seed -1 --csv out.csv", {},
+       "--seed: -1 is outside [0, 18446744073709551615]", 105, {"out.csv"}},
+      {"CliSeedOverflow", Program::pihyst, "repro nonperiodic --seed 99999999999999999999 --csv out.csv", {},
+       "--seed: 99999999999999999999 is outside [0, 18446744073709551615]", 105, {"out.csv"}},
+      {"CliSeedNotAnInteger", Program::pihyst, "repro nonperiodic --seed 1.5 --csv out.csv", {},
+       "--seed: '1.5' is not an integer", 105, {"out.csv"}},
+      {"CliIdentifyPlaysDisagreeWithThresholds", Program::pihyst,
+       "identify --data d.csv --plays 3 --thresholds 0 1 2 3 --out fitted.toml", {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}},
+       "pihyst: --plays 3 disagrees with the 4 --thresholds given (give one or the other)", 2, {"fitted.toml"}},
+      {"CliIdentifyInputRangeReversed", Program::pihyst, "identify --data d.csv --input-min 10 --input-max 0 --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}}, "pihyst: --input-min 10 must be below --input-max 0", 2,
+       {"fitted.toml"}},
+      {"CliIdentifyNonFiniteThreshold", Program::pihyst, "identify --data d.csv --thresholds 0 nan --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n"}}, "--thresholds: nan is not a finite number", 105, {"fitted.toml"}},
+      {"CliTable2BadThresholdsExitTwo", Program::pihyst, "repro table2 --thresholds 0,1,1,3 --write-model out.toml", {},
+       "pihyst: table2.play_thresholds[2] = 1: must start at 0 and increase", 2, {"out.toml"}},
+
       {"CliUnknownOption", Program::pihyst, plan_ok + " --bogus", plan_files,
        "The following argument was not expected: --bogus", 109, {"out.csv"}},
       {"CliMissingArgument", Program::pihyst, "plan --model m.toml --trajectory t.csv --out", plan_files,
@@ -243,7 +335,77 @@ std::vector<Row> rows() {
       ffctl("ConfigTomlSyntax", config_with({{"[loop]", "[loop"}}),
             "ffctl: c.toml:47: TOML syntax: Error while parsing table header"),
 
+      // ---- ffctl: the stop is bounded, the work per sample too ----
+      ffctl("ConfigRampTooSlowToStop", config_with({{"ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 1e-300"}}),
+            "safety.ramp_rate_v_per_s = 1e-300: cannot ramp to safety.safe_output_v = 0 V from the far end of [0, 10] V "
+            "within safety.max_stop_s = 1 s (needs >= 10 V/s)"),
+      ffctl("ConfigRampSlowerThanMaxStop", config_with({{"ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 0.01"}}),
+            "safety.ramp_rate_v_per_s = 0.01: cannot ramp"),
+      ffctl("ConfigMaxStopZero", config_with({{"max_stop_s = 1.0", "max_stop_s = 0.0"}}),
+            "safety.max_stop_s = 0: must be a number in (0, 60] s"),
+      ffctl("ConfigMaxStopNaN", config_with({{"max_stop_s = 1.0", "max_stop_s = nan"}}),
+            "safety.max_stop_s = nan: must be a finite number"),
+      ffctl("ConfigMaxStopTooLong", config_with({{"max_stop_s = 1.0", "max_stop_s = 3600.0"}}),
+            "safety.max_stop_s = 3600: must be a number in (0, 60] s"),
+      ffctl("ConfigTrajectoryRampsTooFast", ramps_config("velocity_max_um_s = 1e300"),
+            "trajectory.velocity_max_um_s = 1e+300: must be at most min_swing_um x loop.rate_hz = 10000 um/s"),
+      ffctl("ConfigTrajectoryRampsTooSlow", ramps_config("velocity_min_um_s = 1e-300"),
+            "trajectory.velocity_min_um_s = 1e-300: must be a finite number >= 1e-06 um/s"),
+      ffctl("ConfigTrajectoryTriangleHugeFrequency", config_with({{"frequency_hz = 8.0", "frequency_hz = 1e300"}}),
+            "trajectory.frequency_hz = 1e+300: must be a number in [1e-06, 50000] Hz"),
+      ffctl("ConfigTrajectoryTriangleAboveNyquist", config_with({{"frequency_hz = 8.0", "frequency_hz = 6000.0"}}),
+            "trajectory.frequency_hz = 6000: must be at most half the loop rate (5000 Hz at loop.rate_hz = 10000)"),
+      ffctl("ConfigTrajectoryTriangleUnreachable", config_with({{"z_max_um = 15.368", "z_max_um = 1e6"}}),
+            "trajectory.z_max_um = 1000000: set-points 0.525..1000000 um leave the model's reachable range"),
+      ffctl("ConfigTrajectoryTriangleBeyondLimit", config_with({{"z_max_um = 15.368", "z_max_um = 1e7"}}),
+            "trajectory.z_max_um = 10000000: must be a finite number in [-1000000, 1000000] um"),
+      ffctl("ConfigTrajectorySinesHugeAmplitude", sines_config("amplitudes_um = [1e300]\nfrequencies_hz = [5.0]"),
+            "trajectory.amplitudes_um[0] = 1e+300: must be a finite number in [-1000000, 1000000] um"),
+      ffctl("ConfigTrajectorySinesFrequencyRatio", sines_config("amplitudes_um = [1.0, 1.0]\nfrequencies_hz = [0.01, 100.0]"),
+            "trajectory.frequencies_hz = 100: the fastest component may be at most 100 times the slowest"),
+      ffctl("ConfigTrajectorySinesAboveNyquist", sines_config("amplitudes_um = [1.0]\nfrequencies_hz = [6000.0]"),
+            "trajectory.frequencies_hz[0] = 6000: must be at most half the loop rate"),
+      ffctl("ConfigTrajectoryCsvFarOutside", csv_trajectory_config("t,z\n0,1\n0.001,900\n"),
+            "um leave the model's reachable range"),
+      ffctl("ConfigTrajectoryCsvBeyondLimit", csv_trajectory_config("t,z\n0,1\n0.001,1e9\n"),
+            "must be a finite number in [-1000000, 1000000] um"),
+      ffctl("ConfigPlantResonanceAboveNyquist",
+            config_with({{"dynamics = false", "dynamics = true"}, {"natural_frequency_hz = 3000.0", "natural_frequency_hz = 1e7"}}),
+            "backend.sim.natural_frequency_hz = 10000000: must be below half the loop rate (5000 Hz at loop.rate_hz = 10000)"),
+      ffctl("ConfigPlantDampingUnbounded",
+            config_with({{"dynamics = false", "dynamics = true"}, {"damping_ratio = 0.3", "damping_ratio = 1e9"}}),
+            "backend.sim.damping_ratio = 1000000000: must be a number in (0, 100]"),
+      ffctl("ConfigModelPathEmpty",
+            {{"c.toml", replaced(pihyst::test::sim_config_text(), "file = \"" PIHYST_SOURCE_DIR
+                                                                  "/configs/models/sim-identified-rate.toml\"",
+                                 "file = \"\"")}},
+            "ffctl: '': no model file given (the path is empty)"),
+      with_setup(ffctl("FfctlConfigIsADirectory", {}, "ffctl: cdir: is a directory, not a configuration file",
+                       "--config cdir --duration 0.2 --summary json --lcm-log run.lcmlog"),
+                 "mkdir -p cdir"),
+      ffctl("FfctlConfigIsNotARegularFile", {}, "ffctl: /dev/zero: not a regular file (a configuration file must be a regular file)",
+            "--config /dev/zero --duration 0.2 --summary json --lcm-log run.lcmlog"),
+      with_setup(ffctl("FfctlConfigTooLarge", {}, "ffctl: big.toml: 2097152 bytes, more than the 1048576 bytes a configuration file may have",
+                       "--config big.toml --duration 0.2 --summary json --lcm-log run.lcmlog"),
+                 "truncate -s 2M big.toml"),
+      // The LCM log path is checked before the first set-point: refused, nothing driven.
+      with_setup(ffctl("FfctlLcmLogIsADirectory", config_with({}), "ffctl: lcm.log_file logdir: is a directory; it must name a file",
+                       "--config c.toml --duration 0.2 --summary json --lcm-log logdir"),
+                 "mkdir -p logdir"),
+      ffctl("FfctlLcmLogInMissingDirectory", config_with({}),
+            "ffctl: lcm.log_file nodir/run.lcmlog: the directory nodir does not exist",
+            "--config c.toml --duration 0.2 --summary json --lcm-log nodir/run.lcmlog"),
+
       // ---- ffctl command line ----
+      ffctl("FfctlDurationZero", config_with({}),
+            "ffctl: --duration 0 s is less than half a loop period (5e-05 s at loop.rate_hz = 10000): it runs no sample",
+            "--config c.toml --duration 0 --summary json --lcm-log run.lcmlog"),
+      ffctl("FfctlDurationBelowHalfAPeriod", config_with({}),
+            "ffctl: --duration 4e-05 s is less than half a loop period",
+            "--config c.toml --duration 0.00004 --summary json --lcm-log run.lcmlog"),
+      ffctl("FfctlDurationMissingValue", config_with({}), "--duration: missing its value (the next argument '--summary' is an option)",
+            "--config c.toml --duration --summary json --lcm-log run.lcmlog", 105),
+
       ffctl("FfctlNonNumericDuration", config_with({}), "--duration: 'abc' is not a number",
             "--config c.toml --duration abc --lcm-log run.lcmlog", 105),
       ffctl("FfctlNegativeDuration", config_with({}), "--duration: -1 s is outside [0, 10000000] s",
@@ -276,6 +438,9 @@ class BadInput : public pihyst::test::CliFixture, public ::testing::WithParamInt
  protected:
   pihyst::test::CliResult run_row(const Row& row) const {
     for (const auto& [name, text] : row.files) write(name, text);
+    if (!row.setup.empty()) {
+      EXPECT_EQ(sh("cd " + q(dir_) + " && " + row.setup), 0) << row.setup;
+    }
     const std::string program = row.program == Program::pihyst ? PIHYST_CLI : PIHYST_FFCTL;
     pihyst::test::CliResult r;
     r.code = sh("cd " + q(dir_) + " && " + row.wrapper + q(program) + " " + row.args + " >stdout 2>stderr");
@@ -307,6 +472,8 @@ TEST_P(BadInput, RefusedWithTheErrorAndNothingWritten) {
       }
       EXPECT_FALSE(exists(path(o + ".tmp"))) << o << ".tmp was left behind";
     }
+    // nor a unique temporary of the atomic writer (".NAME.XXXXXX") anywhere in the scratch directory
+    EXPECT_EQ(pihyst::test::sh("cd " + q(dir_) + " && ! find . -name '.*.[A-Za-z0-9][A-Za-z0-9][A-Za-z0-9][A-Za-z0-9][A-Za-z0-9][A-Za-z0-9]' | grep -q ."), 0) << "a temporary was left behind";
   }
 }
 
@@ -412,10 +579,15 @@ TEST_F(ValidInput, DoWriteTheOutput) {
   write("m.toml", kModel);
   write("t.csv", kTrajectory);
   write("x.csv", kInput);
+  // the user's files that a fixed temporary name would have overwritten or consumed
+  write("out.csv.tmp", kSentinel);
+  write(".tmp", kSentinel);
   const auto p = run("plan --model " + q(path("m.toml")) + " --trajectory " + q(path("t.csv")) + " --out " +
                      q(path("out.csv")));
   EXPECT_EQ(p.code, 0) << p.err;
   EXPECT_EQ(slurp(path("out.csv")).rfind("t,z_desired,x,z_model,error\n", 0), 0u);
+  EXPECT_EQ(slurp(path("out.csv.tmp")), kSentinel);
+  EXPECT_EQ(slurp(path(".tmp")), kSentinel);
   write("sim.csv", kSentinel);
   const auto s = run("simulate --model " + q(path("m.toml")) + " --input " + q(path("x.csv")) + " --out " +
                      q(path("sim.csv")));
@@ -423,12 +595,13 @@ TEST_F(ValidInput, DoWriteTheOutput) {
   EXPECT_EQ(slurp(path("sim.csv")).rfind("t,x,z\n", 0), 0u);  // replaced the pre-existing file
   write("c.toml", pihyst::test::sim_config_text());
   write("run.lcmlog", kSentinel);
+  write("run.lcmlog.tmp", kSentinel);
   const auto f = run_program(PIHYST_FFCTL, "--config " + q(path("c.toml")) + " --duration 0.05 --summary json --lcm-log " +
                                                q(path("run.lcmlog")));
   EXPECT_EQ(f.code, 0) << f.err;
   EXPECT_GT(nlohmann::json::parse(f.out, nullptr, false).value("samples", 0), 0);
   EXPECT_GT(pihyst::test::read_trace_log(path("run.lcmlog")).command_v.size(), 0u);
-  EXPECT_FALSE(exists(path("run.lcmlog.tmp")));
+  EXPECT_EQ(slurp(path("run.lcmlog.tmp")), kSentinel);  // the log's temporary had a unique name
 }
 
 }  // namespace

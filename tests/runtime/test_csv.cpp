@@ -6,7 +6,14 @@
 #include <fstream>
 #include <string>
 
+#include <locale>
+#include <sstream>
+#include <vector>
+
 #include <pihyst/io/csv.hpp>
+#include <pihyst/io/model_file.hpp>
+#include <pihyst/io/number_parse.hpp>
+#include <pihyst/number_text.hpp>
 
 namespace {
 
@@ -56,6 +63,73 @@ TEST(Csv, WriteIsAtomicAndReadsBack) {
   EXPECT_FALSE(tmp.good());
   std::remove(path.c_str());
   EXPECT_THROW(pihyst::io::write_csv("/nonexistent-dir/x.csv", {"a"}, {&a}), InputError);
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 13: what the CSV reader accepts and how its messages stay bounded.
+TEST(Csv, ByteOrderMarkSubnormalsAndIgnoredTextColumns) {
+  const auto t = pihyst::io::parse_csv("\xEF\xBB\xBFt,z,note\n0,5e-324,first row\n1e-310,2,\"x\"\n", "b.csv", {"t", "z"});
+  ASSERT_EQ(t.rows(), 2u);
+  EXPECT_EQ(t.column("z")[0], 4.9406564584124654e-324);  // the smallest subnormal (2^-1074)
+  EXPECT_EQ(t.column("t")[1], 1e-310);
+  EXPECT_EQ(t.header, (std::vector<std::string>{"t", "z", "note"}));
+  EXPECT_THROW(t.column("note"), pihyst::io::InputError);  // text columns are not parsed, and not kept
+  // a leading '+' reads; hex, commas and trailing text do not (from_chars, no locale)
+  EXPECT_EQ(pihyst::io::parse_csv("t,z\n+1,2\n", "p.csv", {"t", "z"}).column("t")[0], 1.0);
+  for (const char* bad : {"0x10", "1,5", "1.5abc", " 1e", "--1"}) {
+    double v = 0;
+    EXPECT_NE(pihyst::io::parse_number(bad, v), pihyst::io::NumberParse::ok) << bad;
+  }
+}
+
+// The duplicate-header check is linear: a million distinct columns parse (the old pairwise
+// check took hours), and a repeat at the very end is found. No time is asserted.
+TEST(Csv, WideHeaderIsCheckedInLinearTime) {
+  std::string header = "t,z";
+  for (int i = 0; i < 1000000; ++i) header += ",c" + std::to_string(i);
+  std::string row = "0,1";
+  for (int i = 0; i < 1000000; ++i) row += ",x";
+  const auto t = pihyst::io::parse_csv(header + "\n" + row + "\n", "w.csv", {"t", "z"});
+  EXPECT_EQ(t.header.size(), 1000002u);
+  try {
+    pihyst::io::parse_csv(header + ",c999999\n", "w.csv", {"t", "z"});
+    FAIL();
+  } catch (const pihyst::io::InputError& e) {
+    EXPECT_STREQ(e.what(), "w.csv line 1: header repeats column 'c999999'");
+  }
+}
+
+// Numbers print the same whatever the process locale: a host that installs a global C++
+// locale with a decimal comma and digit grouping changes no message (to_chars, and the
+// TOML value echo imbues the classic locale).
+struct CommaGrouping : std::numpunct<char> {
+  char do_decimal_point() const override { return ','; }
+  char do_thousands_sep() const override { return '.'; }
+  std::string do_grouping() const override { return "\3"; }
+};
+
+TEST(Csv, NumbersDoNotDependOnTheLocale) {
+  const std::locale saved = std::locale::global(std::locale(std::locale::classic(), new CommaGrouping));
+  std::ostringstream probe;
+  probe << 12345 << ' ' << 0.5;
+  const std::string grouped = probe.str();
+  EXPECT_EQ(pihyst::number_text(0.5), "0.5");
+  EXPECT_EQ(pihyst::exact_number_text(0.1), "0.10000000000000001");
+  double v = 0;
+  EXPECT_EQ(pihyst::io::parse_number("2.5", v), pihyst::io::NumberParse::ok);
+  EXPECT_EQ(v, 2.5);
+  std::string msg;
+  try {
+    (void)pihyst::io::parse_model("name = 12345\n", "l.toml");
+  } catch (const pihyst::io::InputError& e) {
+    msg = e.what();
+  }
+  std::locale::global(saved);
+  EXPECT_EQ(grouped, "12.345 0,5");  // the locale is in effect: the checks above could fail
+  EXPECT_EQ(msg, "l.toml:1: name = 12345: expected a string, got a single number");
 }
 
 }  // namespace
