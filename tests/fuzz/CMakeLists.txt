@@ -1,5 +1,5 @@
 # libFuzzer targets (clang): configure with CXX=clang++ -DPIHYST_FUZZ=ON; tests/fuzz/run.sh does.
-foreach(target_lib model_file:io csv:io ffctl_config:ffctl lcm_command:lcm can_frame:can)
+foreach(target_lib model_file:io csv:io ffctl_config:ffctl lcm_command:lcm can_frame:can text:io)
   string(REPLACE ":" ";" target_lib ${target_lib})
   list(GET target_lib 0 target)
   list(GET target_lib 1 lib)

@@ -10,7 +10,7 @@ command -v clang++ >/dev/null || { echo "fuzz: needs clang (Debian: clang)" >&2;
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_FUZZ=ON \
   -DPIHYST_SANITIZE=address,undefined,fuzzer-no-link -DPIHYST_BUILD_TESTS=OFF -DPIHYST_BUILD_BENCH=OFF \
   -DPIHYST_INSTALL=OFF >/dev/null
-targets=(model_file csv ffctl_config lcm_command can_frame)
+targets=(model_file csv ffctl_config lcm_command can_frame text)
 cmake --build build-fuzz --parallel "$(nproc)" --target "${targets[@]/#/fuzz_}"
 mkdir -p build-fuzz/findings
 for t in "${targets[@]}"; do
