@@ -316,8 +316,8 @@ class Compensator {
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
   const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
   // What the model can reach over its major loop (at the initial weights for a rate law).
-  const OutputRange<T>& reachable_z() const noexcept { return z_range_; }
-  const OutputRange<T>& reachable_y() const noexcept { return y_range_; }
+  const ReachableRange<T>& reachable_z() const noexcept { return z_range_; }
+  const ReachableRange<T>& reachable_y() const noexcept { return y_range_; }
   // The y-domain weights of the last sample (the law's at its rate).
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).
@@ -427,7 +427,7 @@ class Compensator {
   // Scratch copies for the preview's look-ahead (configured once, states overwritten).
   PlayBank<T, N> fwd_scratch_{};
   PiOperator<T, N> inv_scratch_{};
-  OutputRange<T> y_range_{}, z_range_{};
+  ReachableRange<T> y_range_{}, z_range_{};
   T reach_margin_ = T(0);  // round-off allowance of the reachable range
   T inexact_abs_ = T(0);   // inexact_tolerance x the z scale
   T rate_ = T(0);

@@ -20,7 +20,7 @@
 namespace pihyst {
 
 template <class T>
-struct OutputRange {
+struct ReachableRange {
   T lo = T(0);
   T hi = T(0);
   T span() const noexcept { return hi - lo; }
@@ -28,12 +28,12 @@ struct OutputRange {
 
 // y range of w^T H_r over the major loop of [x_min, x_max] from the play states p0.
 template <class T, std::size_t N>
-OutputRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<const T> p0, T x_min, T x_max) {
+ReachableRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<const T> p0, T x_min, T x_max) {
   const std::size_t n = r.size();
   Storage<T, N> p{};
   (void)resize_storage<T, N>(p, n);
   for (std::size_t k = 0; k < n; ++k) p[k] = p0.empty() ? T(0) : p0[k];
-  OutputRange<T> out;
+  ReachableRange<T> out;
   out.lo = out.hi = weighted_sum<T>(w, Span<const T>(p.data(), n));
   T x = p.size() ? p[0] : T(0);  // play 0 has threshold 0: its state is the last input
   const T ends[5] = {x_max, x_min, x_max, x_min, x_max};
@@ -62,7 +62,7 @@ OutputRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<const T
 
 // z range of the model: the dead zone applied to y's range.
 template <class T, std::size_t M>
-OutputRange<T> reachable_output_range(const OutputRange<T>& y, const DeadZoneSet<T, M>& dz) noexcept {
+ReachableRange<T> reachable_output_range(const ReachableRange<T>& y, const DeadZoneSet<T, M>& dz) noexcept {
   return {dz.apply(y.lo), dz.apply(y.hi)};
 }
 

@@ -10,35 +10,30 @@
 #include <utility>
 
 #include "pihyst/model.hpp"
+#include "pihyst/reachable_range.hpp"
 #include "pihyst/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-// The model's reachable displacement: min and max of z over its major loop (virgin state,
-// input_min -> input_max -> input_min), with the rate-independent weights.
-void reachable_range(const io::ModelFile& m, double& lo, double& hi) {
+// The model's reachable displacement over its major loop (reachable_range.hpp), with the
+// rate-independent weights.
+pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
   PiModel<double> g;
-  lo = hi = 0.0;
-  if (g.configure(m.params())) return;  // the loader validated it; nothing to add
-  lo = HUGE_VAL;
-  hi = -HUGE_VAL;
-  constexpr int steps = 2000;
-  for (int pass = 0; pass < 2; ++pass)
-    for (int i = 0; i <= steps; ++i) {
-      const double u = static_cast<double>(pass == 0 ? i : steps - i) / steps;
-      const double z = g.step(m.input_min + u * (m.input_max - m.input_min));
-      lo = std::min(lo, z);
-      hi = std::max(hi, z);
-    }
+  if (g.configure(m.params())) return {};  // the loader validated it; nothing to add
+  const pihyst::ReachableRange<double> y = reachable_pi_range<double, dynamic_size>(
+      Span<const double>(m.play_thresholds), Span<const double>(m.play_weights), Span<const double>(m.play_initial),
+      m.input_min, m.input_max);
+  return reachable_output_range(y, g.dead_zone());
 }
 
 }  // namespace
 
 void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path) {
-  double zlo = 0, zhi = 0, rlo = 0, rhi = 0;
+  double zlo = 0, zhi = 0;
   spec.z_range(zlo, zhi);
-  reachable_range(model, rlo, rhi);
+  const pihyst::ReachableRange<double> reach = reachable_z(model);
+  const double rlo = reach.lo, rhi = reach.hi;
   const double margin = 0.1 * (rhi - rlo);
   if (!(rhi > rlo)) return;
   if (zlo < rlo - margin || zhi > rhi + margin) {

@@ -36,7 +36,7 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
     const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
     if (r.flags & step_unreachable) {
-      const OutputRange<double> z = comp.reachable_z();
+      const ReachableRange<double> z = comp.reachable_z();
       throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
                        " is outside the model's reachable range [" + number_text(z.lo) + ", " + number_text(z.hi) +
                        "] (its major loop over input [" + number_text(model.input_min) + ", " +
