@@ -204,6 +204,7 @@ class Compensator {
       inv_scratch_ = inv_;  // same parameters; only their states are overwritten (no allocation)
       fwd_scratch_ = fwd_;
     }
+    table_.configure(table_.points());  // its round-off tolerance from the initial points
     init_ = {w_, w_dom_, w_inv_, r_inv_, table_.points()};
     reset();
     return {};
@@ -274,6 +275,18 @@ class Compensator {
       }
     }
     T x = inv_.step(y_inv);
+    if constexpr (!rate_law) {
+      if (opt_.method == Method::preview && (x > input_max_ || x < input_min_)) {
+        // Past the range end: the preview may reverse there into an overshoot instead.
+        ModelView view{*this};
+        const T y1_end = preview_.reverse_at_range_end(y_inv, view, preview_status_);
+        if (y1_end != y_inv) {
+          inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));  // undo the step
+          inv_.bank().set_state(Span<const T>(q_));
+          x = inv_.step(y1_end);
+        }
+      }
+    }
     out.x_request = x;
     x = clamp_input(x, input_min_, input_max_, in.lo, in.hi, out.flags);
     if (opt_.method == Method::preview) {

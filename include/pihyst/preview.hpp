@@ -134,7 +134,7 @@ class PreviewMapping {
       target_ = target;
       target_known_ = target_known;
       const T s = s_turn + positive(d * (y_d - y_turn));
-      return y1_a + d * reverse_at_range_end(place_reversal(s, s_turn, y_turn, false, false, model, status), model, status);
+      return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
     }
     bool passed = target_known_ && target != target_;  // y_d turned at target_
     bool came_into_view = target_known && !target_known_;
@@ -152,8 +152,27 @@ class PreviewMapping {
     y_prev_ = y_d;
     const T s = s_turn + positive(d * (y_d - y_turn));
     note_unfollowed(ahead, status);
-    return y1_a + d * reverse_at_range_end(place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status),
-                                           model, status);
+    return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
+  }
+
+  // y1 = map()'s result asks for an input past the end of the range (the caller checks,
+  // so this costs nothing on other samples). Where reversing at the end has an
+  // overshoot, the input reverses there and the overshoot carries the output on in the
+  // same direction: returns the y1 of the range end (a trajectory that ends inside an
+  // overshoot, e.g. 0 -> 10 -> 9.95 V on the Section III-D plant, is reachable only so).
+  // Otherwise returns y1 unchanged: the set-point is out of reach and the caller clamps.
+  template <class Model>
+  T reverse_at_range_end(T y1, Model& model, PreviewStatus& status) noexcept {
+    if (overshooting_) return y1;  // a reversal is already placed
+    const T x_end = dir_ > T(0) ? model.input_max() : model.input_min();
+    const T y1_end = model.y1_at(x_end);
+    const T s = dir_ * (y1 - model.y1()), s_end = dir_ * (y1_end - model.y1());
+    if (!(s > s_end + tol_) || s_end < T(0)) return y1;
+    if (!(model.reversal_overshoot(s_end, dir_) > tol_)) return y1;
+    ++status.reversals;
+    dir_ = -dir_;
+    overshooting_ = true;
+    return y1_end;
   }
 
   T direction() const noexcept { return dir_; }
@@ -168,23 +187,7 @@ class PreviewMapping {
     if (ahead.against > tol_) ++status.unfollowed_overshoots;
   }
 
-  // A planned advance s past the end of the input range: where reversing there has an
-  // overshoot, the input reverses at the end and the overshoot carries the output on in
-  // the same direction (a trajectory that ends inside an overshoot, e.g. 0 -> 10 ->
-  // 9.95 V on the Section III-D plant, is reachable only so). Without an overshoot the
-  // set-point is out of reach and the caller clamps.
-  template <class Model>
-  T reverse_at_range_end(T s, Model& model, PreviewStatus& status) noexcept {
-    if (overshooting_) return s;  // a reversal is already placed
-    const T x_end = dir_ > T(0) ? model.input_max() : model.input_min();
-    const T s_end = dir_ * (model.y1_at(x_end) - model.y1());
-    if (!(s > s_end + tol_) || s_end < T(0)) return s;
-    if (!(model.reversal_overshoot(s_end, dir_) > tol_)) return s;
-    ++status.reversals;
-    dir_ = -dir_;
-    overshooting_ = true;
-    return s_end;
-  }
+
 
   // Approaching target_ in direction dir_ with planned y1 advance s. The reversal is
   // due where the output reaches E - dir U(s_rev), U being the overshoot of reversing

@@ -114,17 +114,15 @@ class TableOneMapping {
   enum class Row : std::uint8_t { virgin_fall, virgin_rise, top_overshoot, fall, bottom_undershoot, rise };
 
   void configure(const TableOnePoints<T>& pts) noexcept {
-    update_points(pts);
-    reset();
-  }
-  // New points for the same path (the weights changed, e.g. with the rate), keeping the
-  // row and the previous y: the state machine stays where the trajectory is.
-  void update_points(const TableOnePoints<T>& pts) noexcept {
     pts_ = pts;
     T scale = 0;
     for (T a : pts.a) scale = std::fabs(a) > scale ? std::fabs(a) : scale;
     turn_tolerance_ = T(64) * std::numeric_limits<T>::epsilon() * scale;
+    reset();
   }
+  // New points for the same path (the weights changed, e.g. with the rate), keeping the
+  // row, the previous y and the tolerance: the state machine stays where the trajectory is.
+  void update_points(const TableOnePoints<T>& pts) noexcept { pts_ = pts; }
   void reset() noexcept {
     row_ = Row::virgin_fall;
     y_prev_ = pts_.a[0];
@@ -172,7 +170,7 @@ class TableOneMapping {
   }
 
   TableOnePoints<T> pts_{};
-  T turn_tolerance_ = T(0);  // 64 eps x max |a_i|
+  T turn_tolerance_ = T(0);  // 64 eps x max |a_i| of the configured points
   Row row_ = Row::virgin_fall;
   T y_prev_ = T(0);
 };
