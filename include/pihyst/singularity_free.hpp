@@ -9,6 +9,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
+#include <vector>
 
 #include "pihyst/conditioning.hpp"
 #include "pihyst/error.hpp"
@@ -90,8 +92,15 @@ template <class T, std::size_t N>
     return make_error(Errc::bad_major_loop, "singularity_free.loop_bottom", no_index, static_cast<double>(bottom));
   // Evaluate y at every x_i along the path: between consecutive points the input is
   // monotone, and plays are rate-independent, so one update per point is exact.
-  Storage<T, N> p{};
-  (void)resize_storage<T, N>(p, n);  // zeros; the dynamic variant allocates (tools only)
+  // The play states along the path: n zeros. A fixed capacity stays on the stack and only
+  // its first n elements are set (this runs every sample for a rate law); the dynamic
+  // variant allocates (tools only).
+  std::conditional_t<N == dynamic_size, std::vector<T>, std::array<T, N == dynamic_size ? 1 : N>> p;
+  if constexpr (N == dynamic_size) {
+    p.assign(n, T(0));
+  } else {
+    for (std::size_t k = 0; k < n; ++k) p[k] = T(0);
+  }
   for (std::size_t i = 0; i < 9; ++i) {
     for (std::size_t k = 0; k < n; ++k) p[k] = play(x[i], r[k], p[k]);
     out.a[i] = weighted_sum<T>(w, Span<const T>(p.data(), n));
