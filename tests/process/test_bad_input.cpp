@@ -162,6 +162,15 @@ std::vector<Row> rows() {
        "pihyst: m.toml:13: unknown key 'plant' (allowed: name, description, play, dead_zone, input, singularity_free, rate)",
        2, {}},
 
+      plan("ModelLoopTopNaN", model_with("c = 1.0\n", "c = 1.0\nloop_top = nan\n"), kTrajectory,
+           "pihyst: m.toml:13: singularity_free.loop_top = nan: must be a finite number (V; leave the key out for the default)"),
+      plan("ModelRateSamplePeriodZero",
+           model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n[dead_zone]") +
+               "[rate]\nsample_period = 0\n",
+           kTrajectory,
+           "pihyst: m.toml: rate.sample_period = 0: must be a finite number > 0 (s, the finite-difference step of the rate "
+           "estimate)"),
+
       // ---- CSV (trajectory t,z; input t,x; identification data t,x,z) ----
       plan("CsvNonNumeric", kModel, "t,z\n0,1\n0.001,abc\n", "pihyst: t.csv line 3, column z: 'abc' is not a number"),
       plan("CsvMissingColumn", kModel, "t,y\n0,1\n", "pihyst: t.csv line 1: header must have the columns t,z (found: t,y)"),

@@ -751,11 +751,16 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   std::thread device([&] {
     can_frame f{};
     std::uint8_t seq = 0;
-    for (int answered = 0; answered < 50 && !stop.load();) {  // a good device at first
+    // a good device at first (until 50 answers, or 200 ms without a frame: a loop that
+    // faulted early on a loaded machine sends nothing more)
+    auto last_frame = std::chrono::steady_clock::now();
+    for (int answered = 0; answered < 50 && !stop.load();) {
       if (::recv(sv[1], &f, sizeof f, MSG_DONTWAIT) != static_cast<ssize_t>(sizeof f)) {
+        if (std::chrono::steady_clock::now() - last_frame > std::chrono::milliseconds(200)) break;
         std::this_thread::sleep_for(std::chrono::microseconds(100));
         continue;
       }
+      last_frame = std::chrono::steady_clock::now();
       can_frame s{};
       s.can_id = 0x102;
       s.len = 8;
@@ -780,6 +785,9 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   });
   FfctlConfig cfg = embedded_default_config();
   cfg.loop.rate_hz = 1000.0;
+  // a generous reading timeout: the fault comes from the full queue (or the 300 ms hang),
+  // not from a device thread the scheduler delayed by a millisecond
+  cfg.loop.safety.sensor_timeout_s = 0.25;
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
   FeedforwardLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
   loop.start();

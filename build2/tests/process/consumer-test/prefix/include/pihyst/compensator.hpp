@@ -1,0 +1,415 @@
+#pragma once
+// The inverse feed-forward compensator (Fig. 3 and Fig. 7): desired displacement z
+// -> inverse dead zone -> y -> [y -> y1 mapping] -> inverse PI (eq 9) -> input x.
+// The mapping is the identity (classical), Table I (singularity_free, the paper) or
+// the preview mapping of preview.hpp (exact on non-periodic motion, math.md §4).
+//
+// One class for every model: the weight law `Law` says how the play weights follow the
+// rate (weight_law.hpp). With the ConstantLaw (the paper's model) the weights, the
+// transform (13), eq (9) and Table I are derived once at configuration; with a rate law
+// (math.md §5) they are re-derived every sample, and the inverse play states re-mapped
+// from the forward states (eq 9, y'0). `if constexpr` keeps the constant path free of
+// that work. N and M are capacities (n <= N plays, m <= M dead zones), or dynamic_size
+// for tools. Configuration validates and may allocate (dynamic size only); step() is
+// noexcept, allocation-free and loops only over n and m.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <type_traits>
+
+#include "pihyst/classical_inverse.hpp"
+#include "pihyst/conditioning.hpp"
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/error.hpp"
+#include "pihyst/model.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/preview.hpp"
+#include "pihyst/rate_estimator.hpp"
+#include "pihyst/rate_model.hpp"
+#include "pihyst/singularity_free.hpp"
+#include "pihyst/span.hpp"
+#include "pihyst/weight_law.hpp"
+
+namespace pihyst {
+
+enum class Method : std::uint8_t { classical, singularity_free, preview };
+
+constexpr const char* method_name(Method m) noexcept {
+  return m == Method::classical ? "classical" : m == Method::singularity_free ? "singularity-free" : "preview";
+}
+
+template <class T>
+struct CompensatorOptions {
+  Method method = Method::singularity_free;
+  T c = T(1);                                     // eq (13) slope for S_k = 0
+  T zero_tolerance = default_zero_tolerance<T>();  // relative, see conditioning.hpp
+  MajorLoop<T> loop{};                            // Table I major loop
+  // Classical only: apply eq (9) to an ill-conditioned model anyway (to show the
+  // paper's failure). Off by default: such a model is refused.
+  bool allow_ill_conditioned = false;
+  // Preview only: a sample counts as inexact when |z_model - z_desired| exceeds this.
+  T inexact_tolerance = std::is_same_v<T, float> ? T(1e-3) : T(1e-9);
+};
+
+// The checks every compensator applies to its options, once, at configuration.
+template <class T>
+[[nodiscard]] Error validate_options(const CompensatorOptions<T>& opt) noexcept {
+  if (opt.method != Method::classical && opt.method != Method::singularity_free && opt.method != Method::preview)
+    return make_error(Errc::unsupported_method, "compensator.method", no_index, static_cast<double>(opt.method));
+  if (!(opt.zero_tolerance >= T(0) && opt.zero_tolerance < T(1)))
+    return make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index,
+                      static_cast<double>(opt.zero_tolerance));
+  if (!(std::isfinite(opt.c) && opt.c > T(0)))
+    return make_error(Errc::bad_constant, "singularity_free.c", no_index, static_cast<double>(opt.c));
+  if (!(opt.inexact_tolerance >= T(0)))
+    return make_error(Errc::bad_tolerance, "preview.inexact_tolerance", no_index,
+                      static_cast<double>(opt.inexact_tolerance));
+  return {};
+}
+
+// Bits of StepResult::flags.
+enum StepFlag : std::uint32_t {
+  step_ok = 0,
+  step_clamped_low = 1u << 0,   // x was below input.min (or the window's lo) and was clamped
+  step_clamped_high = 1u << 1,  // x was above input.max (or the window's hi) and was clamped
+  step_rejected = 1u << 2,      // non-finite set-point, target or rate: previous x held, state untouched
+  // Rate laws: this sample's weights cannot be inverted by the method (unsupported sign
+  // pattern, a zero S_k, or ill-conditioned for classical): the last invertible set was kept.
+  step_weights_held = 1u << 8,
+};
+
+// x clamped to [input_min, input_max] and to the sample's window [lo, hi] (e.g. a slew
+// window); sets step_clamped_low/high. A window that misses the range gives the range's
+// end nearest to it; the result is always within the range (a NaN bound is no bound).
+template <class T>
+T clamp_input(T x, T input_min, T input_max, T lo, T hi, std::uint32_t& flags) noexcept {
+  T x_lo = lo > input_min ? lo : input_min;
+  T x_hi = hi < input_max ? hi : input_max;
+  if (x_hi < x_lo) x_lo = x_hi = x_lo < input_max ? x_lo : input_max;
+  if (!(x >= x_lo)) {  // also catches NaN
+    flags |= step_clamped_low;
+    return x_lo;
+  }
+  if (x > x_hi) {
+    flags |= step_clamped_high;
+    return x_hi;
+  }
+  return x;
+}
+
+// One sample's input. Only z is required: step({z}).
+template <class T>
+struct StepInput {
+  T z = T(0);  // desired displacement
+  // Preview: the next extremum of the desired trajectory at or after this sample
+  // (target_known), or, when none is in view yet, the farthest value known. NaN: z.
+  T target = std::numeric_limits<T>::quiet_NaN();
+  bool target_known = false;
+  // Rate laws: the rate of this sample; NaN takes it from the configured RateSource.
+  T rate = std::numeric_limits<T>::quiet_NaN();
+  // This sample's input window (e.g. a slew window around the last command), clamped
+  // like the input range so the model and the inverse follow the input applied.
+  T lo = -std::numeric_limits<T>::infinity();
+  T hi = std::numeric_limits<T>::infinity();
+};
+
+template <class T>
+struct StepResult {
+  T x = T(0);          // input to apply (volts), always within [input.min, input.max] and [lo, hi]
+  T x_request = T(0);  // what the inverse asked for before clamping
+  T z_model = T(0);    // displacement the model predicts for that input
+  T rate = T(0);       // the rate the weights were computed from (0 for a constant law)
+  std::uint32_t flags = step_ok;
+};
+
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, class Law = ConstantLaw<T, N>>
+class Compensator {
+  static constexpr bool rate_law = Law::rate_dependent;
+
+ public:
+  using value_type = T;
+  using law_type = Law;
+  static constexpr std::size_t play_capacity = N;
+  static constexpr std::size_t dead_zone_capacity = M;
+
+  // A rate-independent model (for a rate law: zero slopes, the default rate options).
+  [[nodiscard]] Error configure(const ModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
+    RateModelParams<T> rp;
+    rp.model = p;
+    return configure(rp, opt);
+  }
+
+  [[nodiscard]] Error configure(const RateModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
+    const ModelParams<T>& m = p.model;
+    if (Error e = validate_model(m)) return e;
+    if (Error e = check_reachable_initial(m)) return e;
+    if (Error e = validate_options(opt)) return e;
+    if constexpr (rate_law) {
+      if (Error e = validate_rate_options(p.rate)) return e;
+      if (opt.method == Method::preview)
+        return make_error(Errc::unsupported_method, "compensator.method", no_index, static_cast<double>(opt.method));
+    }
+    const std::size_t n = m.play_weights.size();
+    if (!cond_.prepare(n)) return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(n));
+    if (Error e = law_.configure(m.play_weights, p.rate_slopes)) return e;
+    if constexpr (rate_law) {
+      if (Error e = est_.configure(p.rate)) return e;
+    }
+    if (Error e = fwd_.configure(m.play_thresholds, m.play_initial)) return e;
+    if (Error e = dz_.configure(m.dz_thresholds, m.dz_weights)) return e;
+    if (Error e = invert_dead_zone(dz_, dz_inv_)) return e;
+    for (Storage<T, N>* s : {&w_, &w_new_, &w_dom_, &w_inv_, &r_inv_, &q_, &tmp_dom_, &tmp_inv_, &tmp_rinv_})
+      (void)resize_storage<T, N>(*s, n);
+    opt_ = opt;
+    source_ = p.rate.source;
+    input_min_ = m.input_min;
+    input_max_ = m.input_max;
+
+    // The weights at the initial rate must be invertible: the fallback of every sample.
+    law_.weights(rate_law ? p.rate.initial_rate : T(0), Span<T>(w_new_));
+    if (Error e = derive(Span<const T>(w_new_))) return e;
+    if (opt.method == Method::singularity_free)
+      for (std::size_t k = 0; k < m.play_initial.size(); ++k)
+        if (m.play_initial[k] != T(0))
+          return make_error(Errc::nonzero_initial_state, "play.initial", k, static_cast<double>(m.play_initial[k]));
+    if (opt.method == Method::preview) {
+      T u_bound = 0;
+      for (std::size_t k = 0; k < cond_.first_zero; ++k)
+        u_bound = std::fabs(cond_.cumulative[k]) > u_bound ? std::fabs(cond_.cumulative[k]) : u_bound;
+      u_bound *= 2 * m.play_thresholds[cond_.first_zero];
+      preview_.configure(opt.c, u_bound);
+    }
+
+    // The inverse of the model the input is computed from (y- or y1-domain), eq (9),
+    // from the initial play states.
+    inverse_states<T>(Span<const T>(w_dom_), fwd_.initial(), Span<T>(q_));
+    if (Error e = inv_.configure(Span<const T>(r_inv_), Span<const T>(w_inv_), Span<const T>(q_))) return e;
+    if (opt.method == Method::preview) {
+      inv_scratch_ = inv_;  // same parameters; only their states are overwritten (no allocation)
+      fwd_scratch_ = fwd_;
+    }
+    init_ = {w_, w_dom_, w_inv_, r_inv_, table_.points()};
+    reset();
+    return {};
+  }
+
+  // Back to the initial state: plays at their initial states, the weights at the initial
+  // rate, Table I at x0, the preview counters cleared.
+  void reset() noexcept {
+    fwd_.reset();
+    est_.reset();
+    if constexpr (rate_law) {
+      w_ = init_.w;
+      w_dom_ = init_.w_dom;
+      w_inv_ = init_.w_inv;
+      r_inv_ = init_.r_inv;
+      table_.update_points(init_.table);
+      inv_.set_weights(Span<const T>(w_inv_));
+      inv_.bank().set_thresholds(Span<const T>(r_inv_));
+    }
+    y_model_ = weighted_sum<T>(Span<const T>(w_), fwd_.state());
+    y1_model_ = weighted_sum<T>(Span<const T>(w_dom_), fwd_.state());
+    inv_.reset();
+    table_.reset();
+    preview_.reset();
+    preview_status_ = {};
+    rate_ = est_.rate();
+    last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
+  }
+
+  // One sample: desired displacement -> input x within the input range and the window.
+  // A clamped sample re-synchronises the inverse with the input actually applied.
+  StepResult<T> step(const StepInput<T>& in) noexcept {
+    StepResult<T> out;
+    const T target = std::isnan(in.target) ? in.z : in.target;
+    T v = T(0);
+    if constexpr (rate_law) v = sample_rate(in);
+    if (!std::isfinite(in.z) || (opt_.method == Method::preview && !std::isfinite(target)) || !std::isfinite(v)) {
+      out.x = last_x_;
+      out.x_request = last_x_;
+      out.rate = rate_;
+      out.z_model = dz_.apply(y_model_);
+      out.flags = step_rejected;
+      return out;
+    }
+    if constexpr (rate_law) {
+      rate_ = v;
+      out.rate = v;
+      law_.weights(v, Span<T>(w_new_));
+      if (derive(Span<const T>(w_new_))) out.flags |= step_weights_held;  // keeps the last valid set
+      // The inverse plays with this sample's r', w' and the states that match the forward
+      // plays for these weights (eq 9, y'0 map).
+      inv_.set_weights(Span<const T>(w_inv_));
+      inv_.bank().set_thresholds(Span<const T>(r_inv_));
+      inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
+      inv_.bank().set_state(Span<const T>(q_));
+    }
+    const T y = dz_inv_.apply(in.z);
+    T y_inv = y;
+    if (opt_.method == Method::singularity_free) {
+      y_inv = table_.map(y);
+    } else if (opt_.method == Method::preview) {
+      if constexpr (!rate_law) {
+        ModelView view{*this};
+        y_inv = preview_.map(y, dz_inv_.apply(target), in.target_known, view, preview_status_);
+      }
+    }
+    T x = inv_.step(y_inv);
+    out.x_request = x;
+    x = clamp_input(x, input_min_, input_max_, in.lo, in.hi, out.flags);
+    if (opt_.method == Method::preview) {
+      fwd_.update_and_sum(x, w_.data(), w_dom_.data(), y_model_, y1_model_);  // the preview reads y1
+    } else {
+      y_model_ = fwd_.update_and_sum(x, w_.data());
+    }
+    if constexpr (!rate_law) {
+      if (out.flags & (step_clamped_low | step_clamped_high)) {
+        inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
+        inv_.bank().set_state(Span<const T>(q_));
+      }
+    } else {
+      if (source_ == RateSource::input) (void)est_.update(x);
+    }
+    last_x_ = x;
+    out.x = x;
+    out.z_model = dz_.apply(y_model_);
+    if (opt_.method == Method::preview && std::fabs(out.z_model - in.z) > opt_.inexact_tolerance)
+      ++preview_status_.inexact_samples;
+    return out;
+  }
+
+  // Shorthand: no preview, no window, the rate from the configured source.
+  StepResult<T> step(T z_desired) noexcept {
+    StepInput<T> in;
+    in.z = z_desired;
+    return step(in);
+  }
+
+  Method method() const noexcept { return opt_.method; }
+  const CompensatorOptions<T>& options() const noexcept { return opt_; }
+  T input_min() const noexcept { return input_min_; }
+  T input_max() const noexcept { return input_max_; }
+  std::size_t plays() const noexcept { return fwd_.size(); }
+  std::size_t dead_zones() const noexcept { return dz_.size(); }
+  static constexpr bool rate_dependent() noexcept { return rate_law; }
+  RateSource rate_source() const noexcept { return source_; }
+  T rate() const noexcept { return rate_; }  // the rate of the last sample
+  const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
+  const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
+  // The y-domain weights of the last sample (the law's at its rate).
+  Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
+  // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).
+  Span<const T> inverted_weights() const noexcept { return {w_dom_.data(), w_dom_.size()}; }
+  const PiOperator<T, N>& inverse_pi() const noexcept { return inv_; }
+  const DeadZoneSet<T, M>& dead_zone_inverse() const noexcept { return dz_inv_; }
+  // What the preview mapping could not track exactly (Method::preview).
+  const PreviewStatus& preview_status() const noexcept { return preview_status_; }
+  const Law& law() const noexcept { return law_; }
+
+ private:
+  // The rate this sample's weights follow: the caller's, or the configured source's.
+  T sample_rate(const StepInput<T>& in) noexcept {
+    if (!std::isnan(in.rate)) return in.rate;
+    if (source_ == RateSource::desired_output && std::isfinite(in.z)) return est_.update(in.z);
+    if (source_ == RateSource::input) return est_.rate();  // of the inputs applied so far
+    return rate_;                                           // external: the last rate given
+  }
+
+  // Conditioning, transform (13), Table I points (12)/(14) and eq (9) for weights w.
+  // Commits them only when the result is invertible; otherwise returns the reason and
+  // leaves the previous set in place. noexcept, no allocation for a fixed capacity.
+  Error derive(Span<const T> w) noexcept {
+    analyse_conditioning<T, N>(w, opt_.zero_tolerance, cond_);
+    const std::size_t n = w.size();
+    TableOnePoints<T> pts = table_.points();
+    if (opt_.method == Method::classical) {
+      if (!opt_.allow_ill_conditioned)
+        if (Error e = not_well_conditioned_error(cond_)) return e;
+      for (std::size_t k = 0; k < n; ++k) tmp_dom_[k] = w[k];
+    } else {
+      if (Error e = sign_pattern_error(cond_)) return e;
+      transform_weights<T, N>(cond_, opt_.c, Span<T>(tmp_dom_));
+      if (opt_.method == Method::singularity_free)
+        if (Error e = compute_table_one<T, N>(fwd_.thresholds(), w, cond_, opt_.loop, opt_.c, input_min_, input_max_,
+                                              pts))
+          return e;
+    }
+    inverse_weights<T>(Span<const T>(tmp_dom_), fwd_.thresholds(), Span<T>(tmp_inv_), Span<T>(tmp_rinv_));
+    for (std::size_t k = 0; k < n; ++k)
+      if (!std::isfinite(tmp_inv_[k]) || !std::isfinite(tmp_rinv_[k]))
+        return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k,
+                          static_cast<double>(cond_.cumulative[k]));
+    for (std::size_t k = 0; k < n; ++k) {
+      w_[k] = w[k];
+      w_dom_[k] = tmp_dom_[k];
+      w_inv_[k] = tmp_inv_[k];
+      r_inv_[k] = tmp_rinv_[k];
+    }
+    if (opt_.method == Method::singularity_free) table_.update_points(pts);
+    return {};
+  }
+
+  // The forward model as the preview mapping sees it (preview.hpp).
+  struct ModelView {
+    Compensator& c;
+    // Play 0 has threshold 0, so its state is the last input.
+    T x() const noexcept { return c.fwd_.state()[0]; }
+    T input_min() const noexcept { return c.input_min_; }
+    T input_max() const noexcept { return c.input_max_; }
+    T y() const noexcept { return c.y_model_; }
+    T y1() const noexcept { return c.y1_model_; }
+    BranchAhead<T> ahead(T dir) const noexcept {
+      return branch_ahead<T, N>(c.fwd_.thresholds(), c.fwd_.state(), x(), dir, c.cond_);
+    }
+    T reversal_overshoot(T s, T dir) noexcept {
+      c.inv_scratch_.bank().set_state(c.inv_.bank().state());
+      const T x_s = c.inv_scratch_.step(y1() + dir * s);
+      c.fwd_scratch_.set_state(c.fwd_.state());
+      c.fwd_scratch_.update(x_s);
+      return branch_ahead<T, N>(c.fwd_scratch_.thresholds(), c.fwd_scratch_.state(), x_s, -dir, c.cond_).against;
+    }
+  };
+
+  // What reset() restores for a rate law (the set derived at the initial rate).
+  struct Initial {
+    Storage<T, N> w{}, w_dom{}, w_inv{}, r_inv{};
+    TableOnePoints<T> table{};
+  };
+
+  CompensatorOptions<T> opt_{};
+  Law law_{};
+  RateEstimator<T> est_{};
+  RateSource source_ = RateSource::desired_output;
+  Conditioning<T, N> cond_{};
+  PlayBank<T, N> fwd_{};     // forward plays (thresholds r), driven by the applied x
+  T y_model_ = T(0);         // y-domain output of fwd_ (w)
+  T y1_model_ = T(0);        // output of the inverted model on fwd_ (w or w2); preview only
+  Storage<T, N> w_{};        // y-domain weights
+  Storage<T, N> w_new_{};    // the law's weights for this sample
+  Storage<T, N> w_dom_{};    // weights of the inverted model (w or w2)
+  Storage<T, N> w_inv_{};    // eq (9) weights w' of w_dom_
+  Storage<T, N> r_inv_{};    // eq (9) thresholds r'
+  Storage<T, N> q_{};        // inverse play states (y'0 map)
+  Storage<T, N> tmp_dom_{}, tmp_inv_{}, tmp_rinv_{};  // scratch of derive()
+  Initial init_{};
+  PiOperator<T, N> inv_{};   // inverse plays (r', w'), eq (9)
+  DeadZoneSet<T, M> dz_{};
+  DeadZoneSet<T, M> dz_inv_{};
+  TableOneMapping<T> table_{};
+  PreviewMapping<T> preview_{};
+  PreviewStatus preview_status_{};
+  // Scratch copies for the preview's look-ahead (configured once, states overwritten).
+  PlayBank<T, N> fwd_scratch_{};
+  PiOperator<T, N> inv_scratch_{};
+  T rate_ = T(0);
+  T input_min_ = T(0);
+  T input_max_ = T(10);
+  T last_x_ = T(0);
+};
+
+// The rate-dependent compensator of math.md §5: weights w_k(v) = alpha_k + beta_k v.
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size>
+using RateCompensator = Compensator<T, N, M, AffineLaw<T, N>>;
+
+}  // namespace pihyst

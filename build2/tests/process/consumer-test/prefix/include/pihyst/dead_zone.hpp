@@ -1,0 +1,57 @@
+#pragma once
+// One-sided dead-zone operators and their weighted set, eq (4)-(5).
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+
+#include "pihyst/error.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+// eq (4): S_d[y] = max(y - d, 0) for d > 0, and y itself for d = 0.
+template <class T>
+constexpr T dead_zone(T y, T d) noexcept {
+  return d > T(0) ? std::max(y - d, T(0)) : y;
+}
+
+// z = ws^T S_d[y], eq (5). Memoryless. Thresholds are only checked for finiteness
+// (the model checks their order); the inverse set is of the same form.
+template <class T, std::size_t M = dynamic_size>
+class DeadZoneSet {
+ public:
+  [[nodiscard]] Error configure(Span<const T> thresholds, Span<const T> weights) {
+    const std::size_t m = thresholds.size();
+    if (m == 0) return make_error(Errc::empty, "dead_zone.thresholds");
+    if (!resize_storage<T, M>(d_, m))
+      return make_error(Errc::over_capacity, "dead_zone.thresholds", M, static_cast<double>(m));
+    if (weights.size() != m)
+      return make_error(Errc::size_mismatch, "dead_zone.weights", m, static_cast<double>(weights.size()));
+    (void)resize_storage<T, M>(ws_, m);
+    for (std::size_t j = 0; j < m; ++j) {
+      if (!std::isfinite(thresholds[j]))
+        return make_error(Errc::not_finite, "dead_zone.thresholds", j, static_cast<double>(thresholds[j]));
+      if (!std::isfinite(weights[j]))
+        return make_error(Errc::not_finite, "dead_zone.weights", j, static_cast<double>(weights[j]));
+      d_[j] = thresholds[j];
+      ws_[j] = weights[j];
+    }
+    return {};
+  }
+
+  T apply(T y) const noexcept {
+    T z = 0;
+    for (std::size_t j = 0; j < d_.size(); ++j) z += ws_[j] * dead_zone(y, d_[j]);
+    return z;
+  }
+
+  std::size_t size() const noexcept { return d_.size(); }
+  Span<const T> thresholds() const noexcept { return {d_.data(), d_.size()}; }
+  Span<const T> weights() const noexcept { return {ws_.data(), ws_.size()}; }
+
+ private:
+  Storage<T, M> d_{};
+  Storage<T, M> ws_{};
+};
+
+}  // namespace pihyst

@@ -1,0 +1,77 @@
+#pragma once
+// Equation-error least squares, eq (6), under constraints: eq (10)-(11) (Kuhnen) or
+// only what the inverse needs (S_k >= eps), with an invertible dead zone (NLopt LD_SLSQP
+// on the QR factor; the constraints are bounds after a change of variables, so they hold
+// exactly). The result is a model the classical inverse (eq 9) accepts.
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "pihyst/identify/equation_error.hpp"
+#include "pihyst/identify/fit_error.hpp"
+#include "pihyst/identify/fitted_model.hpp"
+#include "pihyst/identify/least_squares.hpp"
+#include "pihyst/identify/options.hpp"
+#include "pihyst/identify/records.hpp"
+#include "pihyst/number_text.hpp"
+
+namespace pihyst::identify {
+
+// Throws FitError.
+inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOptions& o) {
+  FittedModel m;
+  m.report.method = "constrained";
+  const detail::Regression reg = detail::regress(recs, o, {}, 0.8, m.report);
+  const std::size_t n = o.play_thresholds.size(), mz = o.dz_output_thresholds.size();
+  const auto p = static_cast<Eigen::Index>(reg.g.size());
+  const Eigen::MatrixXd r = reg.raug.topLeftCorner(p, p);
+  const Eigen::VectorXd c = reg.raug.col(p).head(p);
+  // theta = T phi + t0. Plays: phi = w (kuhnen) or S (invertibility). Dead zone:
+  // phi_j = S'_j = ws'_0 + ws'_1 + ... + ws'_j (j >= 1), ws'_0 fixed.
+  Eigen::MatrixXd tm = Eigen::MatrixXd::Identity(p, p);
+  Eigen::VectorXd t0 = Eigen::VectorXd::Zero(p);
+  const bool cum_plays = o.constraints == Constraints::invertibility;
+  const auto ni = static_cast<Eigen::Index>(n);
+  if (cum_plays)
+    for (Eigen::Index k = 1; k < ni; ++k) tm(k, k - 1) = -1.0;
+  const double s0 = 1.0 / o.dead_zone_first_weight;
+  for (Eigen::Index j = 1; j < static_cast<Eigen::Index>(mz); ++j) {
+    const Eigen::Index i = ni + j - 1;
+    if (j > 1) tm(i, i - 1) = -1.0;
+  }
+  if (mz > 1) t0(ni) = -s0;
+  const std::vector<double> w_ls(reg.ls.x.data(), reg.ls.x.data() + ni);
+  const double eps = detail::auto_epsilon(o, w_ls);
+  const double eps_dz = 1e-3 * s0;
+  std::vector<double> lb(static_cast<std::size_t>(p), -HUGE_VAL), ub(static_cast<std::size_t>(p), HUGE_VAL);
+  if (o.constraints == Constraints::kuhnen) {
+    lb[0] = eps;
+    for (std::size_t k = 1; k < n; ++k) lb[k] = 0.0;
+  } else if (o.constraints == Constraints::invertibility) {
+    for (std::size_t k = 0; k < n; ++k) lb[k] = eps;
+  }
+  if (o.constraints != Constraints::none)
+    for (std::size_t j = 1; j < mz; ++j) {
+      lb[n + j - 1] = eps_dz;        // inverse cumulative slope >= 1e-3 ws'_0
+      ub[n + j - 1] = 1e6 * eps_dz;  // so the forward one (its reciprocal) >= 1e-3 ws_0
+    }
+  // start: the unconstrained solution in the new variables
+  const Eigen::VectorXd phi0 = tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0);
+  std::vector<double> phi(phi0.data(), phi0.data() + p);
+  const SolverOutcome so = solve_bounded_ls(r * tm, c - r * t0, lb, ub, phi, o.max_evaluations);
+  m.report.solver = so.message + " (epsilon " + number_text(eps) + ")";
+  if (!so.ok)
+    throw FitError(FitError::Kind::result, "constrained fit: the solver failed: " + so.message, "solver", no_index,
+                   static_cast<double>(so.status));
+  const Eigen::VectorXd theta = tm * Eigen::Map<const Eigen::VectorXd>(phi.data(), p) + t0;
+  detail::unpack(m, theta, o, false);
+  detail::equation_residual(m, recs, reg.g, {}, theta, s0);
+  detail::finish(m, recs);
+  if (o.constraints != Constraints::none) detail::require_invertible(m, "constrained fit");
+  if (o.progress) o.progress(1.0);
+  return m;
+}
+
+}  // namespace pihyst::identify

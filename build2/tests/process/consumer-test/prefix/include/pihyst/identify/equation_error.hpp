@@ -1,0 +1,201 @@
+#pragma once
+// Equation error, eq (6) (Kuhnen), by unconstrained least squares (Eigen QR).
+//
+// With the inverse dead zone y = ws'^T S_d'[z] on the displacement axis, the error
+// E(t) = w^T H_r[x](t) - ws'^T S_d'[z(t)]  is linear in the play weights w and the
+// inverse dead-zone weights ws'. It is homogeneous (w = 0, ws' = 0 gives E = 0), and the
+// data cannot tell Gamma from the rescaled model (a w, ws / a, a d), which has the same
+// input-output map. NORMALISATION: the forward dead-zone weight ws_0 is fixed to
+// FitOptions::dead_zone_first_weight (default 1), i.e. ws'_0 = 1 / ws_0, so the
+// regression is
+//     sum_k w_k p_k(t) - sum_{j>=1} ws'_j S_d'_j[z(t)] = ws'_0 z(t).
+// The thresholds d' of the inverse dead zone are given on the displacement axis (they
+// do not depend on the scale); the forward (ws, d) follow from eq (9).
+// Every record starts from the virgin state (plays at 0, as after the actuator was
+// discharged), and is sampled densely enough that the plays see every input sample.
+// With record velocities (rate.hpp) the weights are affine in the velocity, math.md §5:
+// the regressors are p_k and v p_k, the unknowns alpha_k and beta_k, the dead zone shared.
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "pihyst/dead_zone.hpp"
+#include "pihyst/identify/fit_error.hpp"
+#include "pihyst/identify/fitted_model.hpp"
+#include "pihyst/identify/least_squares.hpp"
+#include "pihyst/identify/options.hpp"
+#include "pihyst/identify/records.hpp"
+#include "pihyst/number_text.hpp"
+#include "pihyst/play_operator.hpp"
+
+namespace pihyst::identify {
+namespace detail {
+
+inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate) {
+  const std::size_t plays = rate ? 2 * n : n;
+  if (idx < n) return "play weight " + std::to_string(idx) + (rate ? " (alpha)" : "");
+  if (idx < plays) return "play weight " + std::to_string(idx - n) + " rate slope (beta)";
+  return "dead-zone weight " + std::to_string(idx - plays + 1);
+}
+
+// Rank deficiency is the data's: FitError (data, field "excitation", index the parameter).
+[[noreturn]] inline void rank_deficient(const LsSolution& s, const FitOptions& o, bool rate) {
+  const std::size_t n = o.play_thresholds.size();
+  if (s.zero_column != std::numeric_limits<std::size_t>::max()) {
+    const std::size_t plays = rate ? 2 * n : n;
+    std::string why = s.zero_column < plays ? "the play never leaves 0 (or every record has velocity 0)"
+                                            : "the displacement never exceeds that dead-zone threshold d' = " +
+                                                  number_text(o.dz_output_thresholds[s.zero_column - plays + 1]);
+    throw FitError(FitError::Kind::data,
+                   "rank-deficient excitation: the regressor of " + parameter_name(s.zero_column, n, rate) + " is zero (" +
+                       why + ")",
+                   "excitation", s.zero_column, 0.0);
+  }
+  throw FitError(FitError::Kind::data,
+                 "rank-deficient excitation: rank " + std::to_string(s.rank) + " of " +
+                     std::to_string(s.column_norms.size()) + " (condition number " + number_text(s.condition_number) +
+                     " of the column-scaled regression, tolerance " + number_text(o.rank_tolerance) +
+                     "); the least-determined parameter is " + parameter_name(s.weakest, n, rate) +
+                     ": the input must reach every threshold and reverse with varied amplitudes",
+                 "excitation", s.weakest, s.condition_number);
+}
+
+// Regressor of one sample: play states (times v too for rate fits), then -S_d'_j[z], j >= 1.
+struct Regressor {
+  std::vector<double> r, d;
+  bool rate = false;
+  std::size_t size() const { return (rate ? 2 : 1) * r.size() + d.size() - 1; }
+};
+
+template <class F>
+void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std::vector<double>& velocities, F&& f,
+                  const std::function<void(double)>& progress, std::size_t total, double base, double span) {
+  const std::size_t n = g.r.size();
+  std::vector<double> a(g.size());
+  PlayBank<double> bank;  // H_r, eq (1), from the virgin state
+  if (bank.configure(g.r)) return;  // the layout was validated before
+  std::size_t done = 0;
+  for (std::size_t ri = 0; ri < recs.size(); ++ri) {
+    const Record& rec = recs[ri];
+    const double v = velocities.empty() ? 0.0 : velocities[ri];
+    bank.reset();
+    for (std::size_t i = 0; i < rec.x.size(); ++i) {
+      bank.update(rec.x[i]);
+      const Span<const double> p = bank.state();
+      std::size_t c = 0;
+      for (std::size_t k = 0; k < n; ++k) a[c++] = p[k];
+      if (g.rate)
+        for (std::size_t k = 0; k < n; ++k) a[c++] = v * p[k];
+      for (std::size_t j = 1; j < g.d.size(); ++j) a[c++] = -dead_zone(rec.z[i], g.d[j]);
+      f(a.data(), rec.z[i], ri, i);
+      if (progress && (++done % 65536 == 0))
+        progress(base + span * static_cast<double>(done) / static_cast<double>(total));
+    }
+  }
+}
+
+// The eq (6) residual of parameters theta over the records (report only).
+inline void equation_residual(FittedModel& m, const std::vector<Record>& recs, const Regressor& g,
+                              const std::vector<double>& vel, const Eigen::VectorXd& theta, double rhs_scale) {
+  double se = 0, me = 0;
+  std::size_t n = 0;
+  const auto p = static_cast<std::size_t>(theta.size());
+  for_each_row(
+      recs, g, vel,
+      [&](const double* a, double z, std::size_t, std::size_t) {
+        double e = -rhs_scale * z;
+        for (std::size_t j = 0; j < p; ++j) e += a[j] * theta(static_cast<Eigen::Index>(j));
+        se += e * e;
+        me = std::max(me, std::fabs(e));
+        ++n;
+      },
+      {}, 1, 0, 0);
+  m.report.equation_rms = std::sqrt(se / static_cast<double>(std::max<std::size_t>(n, 1)));
+  m.report.equation_max = me;
+}
+
+// Unpacks theta = (w | alpha, beta | ws'_1..) into the model.
+inline void unpack(FittedModel& m, const Eigen::VectorXd& theta, const FitOptions& o, bool rate) {
+  const std::size_t n = o.play_thresholds.size(), mz = o.dz_output_thresholds.size();
+  m.play_thresholds = o.play_thresholds;
+  m.play_weights.assign(n, 0.0);
+  for (std::size_t k = 0; k < n; ++k) m.play_weights[k] = theta(static_cast<Eigen::Index>(k));
+  if (rate) {
+    m.rate_slopes.assign(n, 0.0);
+    for (std::size_t k = 0; k < n; ++k) m.rate_slopes[k] = theta(static_cast<Eigen::Index>(n + k));
+  }
+  const std::size_t off = rate ? 2 * n : n;
+  m.dz_inverse_thresholds = o.dz_output_thresholds;
+  m.dz_inverse_weights.assign(mz, 0.0);
+  m.dz_inverse_weights[0] = 1.0 / o.dead_zone_first_weight;
+  for (std::size_t j = 1; j < mz; ++j) m.dz_inverse_weights[j] = theta(static_cast<Eigen::Index>(off + j - 1));
+  m.dz_thresholds.clear();
+  m.dz_weights.clear();
+  m.input_min = o.input_min;
+  m.input_max = o.input_max;
+}
+
+struct Regression {
+  Eigen::MatrixXd raug;
+  LsSolution ls;
+  Regressor g;
+  std::vector<double> velocities;
+  std::size_t total = 0;
+};
+
+// The eq (6) regression over the records (streaming QR), checked options and records
+// first; `velocities` (one per record, or empty) makes it the rate regression. Fills the
+// report's sizes and conditioning, then throws FitError (data) on rank deficiency.
+inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, const std::vector<double>& velocities,
+                          double progress_span, FitReport& rep) {
+  Regression out;
+  out.g.r = o.play_thresholds;
+  out.g.d = o.dz_output_thresholds;
+  out.g.rate = !velocities.empty();
+  out.velocities = velocities;
+  check_options(o);
+  out.total = check_records(recs, o.input_min, o.input_max, out.g.size());
+  QrAccumulator acc(out.g.size());
+  const double rhs = 1.0 / o.dead_zone_first_weight;
+  for_each_row(
+      recs, out.g, out.velocities, [&](const double* a, double z, std::size_t, std::size_t) { acc.add(a, rhs * z); },
+      o.progress, out.total, 0.0, progress_span);
+  out.raug = acc.factor();
+  out.ls = solve_unconstrained(out.raug, o.rank_tolerance);
+  rep.samples = out.total;
+  rep.parameters = out.g.size();
+  rep.condition_number = out.ls.condition_number;
+  rep.rank = out.ls.rank;
+  rep.record_velocities = out.velocities;
+  if (!out.ls.ok) rank_deficient(out.ls, o, out.g.rate);
+  return out;
+}
+
+// fit_equation_error, at the records' velocities when `velocities` is not empty.
+inline FittedModel fit_equation_error(const std::vector<Record>& recs, const FitOptions& o,
+                                      const std::vector<double>& velocities, const char* method) {
+  FittedModel m;
+  m.report.method = method;
+  m.report.solver = "Eigen blocked Householder QR + SVD of the column-scaled factor";
+  const Regression reg = regress(recs, o, velocities, 0.8, m.report);
+  unpack(m, reg.ls.x, o, reg.g.rate);
+  equation_residual(m, recs, reg.g, reg.velocities, reg.ls.x, 1.0 / o.dead_zone_first_weight);
+  finish(m, recs);
+  if (o.progress) o.progress(1.0);
+  return m;
+}
+
+}  // namespace detail
+
+// Equation-error least squares, eq (6), unconstrained. Throws FitError.
+inline FittedModel fit_equation_error(const std::vector<Record>& recs, const FitOptions& o) {
+  return detail::fit_equation_error(recs, o, {}, "ls");
+}
+
+}  // namespace pihyst::identify

@@ -1,0 +1,73 @@
+#pragma once
+// What an identification fits: the threshold layout, the normalisation, the constraints
+// and the solver settings, and their check (every fit makes it first).
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <vector>
+
+#include "pihyst/error_text.hpp"
+#include "pihyst/identify/fit_error.hpp"
+#include "pihyst/identify/records.hpp"
+#include "pihyst/model.hpp"
+#include "pihyst/number_text.hpp"
+
+namespace pihyst::identify {
+
+enum class Constraints {
+  none,           // unconstrained: ill-conditioned plants keep their negative slopes
+  kuhnen,         // eq (10)-(11): w_0 >= eps, w_k >= 0 (sufficient for invertibility)
+  invertibility,  // only what the inverse needs: S_k = sum_{j<=k} w_j >= eps
+};
+// In both constrained modes the dead zone's cumulative slopes stay in [1e-3, 1e3] times
+// its first one, forward and inverse (they are reciprocal): the dead zone is invertible.
+
+struct FitOptions {
+  std::vector<double> play_thresholds;       // r: r_0 = 0 < r_1 < ... (volts)
+  std::vector<double> dz_output_thresholds;  // d' (µm): d'_0 = 0 < d'_1 < ... ; size M
+  double dead_zone_first_weight = 1.0;       // the normalisation: forward ws_0
+  Constraints constraints = Constraints::invertibility;  // constrained / output-error fits
+  double epsilon = std::numeric_limits<double>::quiet_NaN();  // NaN: 1e-3 max|S_k| of the LS fit
+  double rank_tolerance = 1e-10;  // sigma_min / sigma_max of the column-scaled regression
+  bool free_thresholds = false;   // output error: also fit r_1.. and d_1.. (kept increasing)
+  int max_evaluations = 3000;     // NLopt
+  RateSignal rate_signal = RateSignal::output;  // rate fits: velocity of z (default) or of x
+  double input_min = 0.0, input_max = 10.0;
+  std::function<void(double)> progress;  // called with the fraction done (0..1), may be empty
+};
+
+namespace detail {
+
+// The layout by the model's own validation (model.hpp: thresholds start at 0 and
+// increase, finite input range), and the normalisation. Throws FitError (options) with
+// the core Error's field, index and value.
+inline void check_options(const FitOptions& o) {
+  ModelParams<double> p;
+  p.play_thresholds = o.play_thresholds;
+  p.play_weights = o.play_thresholds;  // only the thresholds are checked here
+  p.dz_thresholds = o.dz_output_thresholds;
+  p.dz_weights = o.dz_output_thresholds;
+  p.input_min = o.input_min;
+  p.input_max = o.input_max;
+  if (Error e = validate_model(p)) throw FitError(FitError::Kind::options, "layout: " + to_string(e), e.field, e.index, e.value);
+  if (!(std::isfinite(o.dead_zone_first_weight) && o.dead_zone_first_weight > 0))
+    throw FitError(FitError::Kind::options,
+                   "normalisation: dead_zone_first_weight must be finite and > 0 (got " +
+                       number_text(o.dead_zone_first_weight) + ")",
+                   "dead_zone_first_weight", no_index, o.dead_zone_first_weight);
+}
+
+// The constraints' epsilon: FitOptions::epsilon, or 1e-3 max|S_k| of the weights w.
+inline double auto_epsilon(const FitOptions& o, const std::vector<double>& w) {
+  if (std::isfinite(o.epsilon) && o.epsilon > 0) return o.epsilon;
+  double s = 0, mx = 0;
+  for (double v : w) {
+    s += v;
+    mx = std::max(mx, std::fabs(s));
+  }
+  return 1e-3 * (mx > 0 ? mx : 1.0);
+}
+
+}  // namespace detail
+}  // namespace pihyst::identify

@@ -1,0 +1,148 @@
+#pragma once
+// The play (backlash) operator, eq (1)-(2), and a bank of plays sharing one input.
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+
+#include "pihyst/error.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+// eq (1): p(t) = max(x(t) - r, min(x(t) + r, p(t - T))). With p(t - T) = y0 this is
+// also the initial condition eq (2).
+template <class T>
+constexpr T play(T x, T r, T previous) noexcept {
+  return std::max(x - r, std::min(x + r, previous));
+}
+
+// N plays driven by the same input. Thresholds are only checked for finiteness here:
+// the inverse of an ill-conditioned model has unordered (even negative) thresholds,
+// which the paper's failure example needs; PiModel checks the model's own ordering.
+template <class T, std::size_t N = dynamic_size>
+class PlayBank {
+ public:
+  // Empty `initial` means every play starts at 0.
+  [[nodiscard]] Error configure(Span<const T> thresholds, Span<const T> initial = {}) {
+    const std::size_t n = thresholds.size();
+    if (n == 0) return make_error(Errc::empty, "play.thresholds");
+    if (!resize_storage<T, N>(r_, n))
+      return make_error(Errc::over_capacity, "play.thresholds", N, static_cast<double>(n));
+    if (!initial.empty() && initial.size() != n)
+      return make_error(Errc::size_mismatch, "play.initial", n, static_cast<double>(initial.size()));
+    (void)resize_storage<T, N>(initial_, n);
+    (void)resize_storage<T, N>(state_, n);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (!std::isfinite(thresholds[k]))
+        return make_error(Errc::not_finite, "play.thresholds", k, static_cast<double>(thresholds[k]));
+      r_[k] = thresholds[k];
+      const T y0 = initial.empty() ? T(0) : initial[k];
+      if (!std::isfinite(y0)) return make_error(Errc::not_finite, "play.initial", k, static_cast<double>(y0));
+      initial_[k] = y0;
+    }
+    reset();
+    return {};
+  }
+
+  // Back to the initial states (the next update applies eq (2)).
+  void reset() noexcept { state_ = initial_; }
+
+  void update(T x) noexcept {
+    for (std::size_t k = 0; k < r_.size(); ++k) state_[k] = play(x, r_[k], state_[k]);
+  }
+
+  // update(x) fused with the weighted sums of the new states for two weight vectors
+  // (one pass over the plays instead of three).
+  // update(x) fused with the weighted sums of the new states for two weight vectors
+  // (one pass over the plays instead of three).
+  void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
+    T a = 0, b = 0;
+    for (std::size_t k = 0; k < r_.size(); ++k) {
+      const T p = play(x, r_[k], state_[k]);
+      state_[k] = p;
+      a += w_a[k] * p;
+      b += w_b[k] * p;
+    }
+    sum_a = a;
+    sum_b = b;
+  }
+  T update_and_sum(T x, const T* w) noexcept {
+    T a = 0;
+    for (std::size_t k = 0; k < r_.size(); ++k) {
+      const T p = play(x, r_[k], state_[k]);
+      state_[k] = p;
+      a += w[k] * p;
+    }
+    return a;
+  }
+
+  // Overwrite the states (same size as the bank). Used to resynchronise an inverse.
+  void set_state(Span<const T> s) noexcept {
+    for (std::size_t k = 0; k < state_.size() && k < s.size(); ++k) state_[k] = s[k];
+  }
+
+  // Overwrite the thresholds (same size as the bank), keeping the states: a rate-dependent
+  // inverse re-derives r' every sample. No allocation, no validation (the caller checks
+  // finiteness); used by the Compensator with a rate law.
+  void set_thresholds(Span<const T> r) noexcept {
+    for (std::size_t k = 0; k < r_.size() && k < r.size(); ++k) r_[k] = r[k];
+  }
+
+  std::size_t size() const noexcept { return r_.size(); }
+  Span<const T> thresholds() const noexcept { return {r_.data(), r_.size()}; }
+  Span<const T> state() const noexcept { return {state_.data(), state_.size()}; }
+  Span<const T> initial() const noexcept { return {initial_.data(), initial_.size()}; }
+
+ private:
+  Storage<T, N> r_{};
+  Storage<T, N> initial_{};
+  Storage<T, N> state_{};
+};
+
+// Weighted sum of a bank's states: the PI operator output, eq (3).
+// Same order of additions as PlayBank::update_and_sum, so both give identical results.
+template <class T>
+constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+  T y = 0;
+  for (std::size_t k = 0; k < w.size(); ++k) y += w[k] * p[k];
+  return y;
+}
+
+// The Prandtl-Ishlinskii operator y = w^T H_r[x, y0], eq (3).
+template <class T, std::size_t N = dynamic_size>
+class PiOperator {
+ public:
+  [[nodiscard]] Error configure(Span<const T> thresholds, Span<const T> weights,
+                                Span<const T> initial = {}) {
+    if (Error e = bank_.configure(thresholds, initial)) return e;
+    if (weights.size() != thresholds.size())
+      return make_error(Errc::size_mismatch, "play.weights", thresholds.size(),
+                        static_cast<double>(weights.size()));
+    (void)resize_storage<T, N>(w_, weights.size());
+    for (std::size_t k = 0; k < weights.size(); ++k) {
+      if (!std::isfinite(weights[k])) return make_error(Errc::not_finite, "play.weights", k, static_cast<double>(weights[k]));
+      w_[k] = weights[k];
+    }
+    return {};
+  }
+
+  void reset() noexcept { bank_.reset(); }
+  T step(T x) noexcept { return bank_.update_and_sum(x, w_.data()); }  // one pass
+  T output() const noexcept { return weighted_sum<T>(weights(), bank_.state()); }
+
+  // Overwrite the weights (same size), keeping the play states. No allocation, no
+  // validation (the caller checks finiteness); used by rate-dependent models.
+  void set_weights(Span<const T> w) noexcept {
+    for (std::size_t k = 0; k < w_.size() && k < w.size(); ++k) w_[k] = w[k];
+  }
+
+  Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
+  PlayBank<T, N>& bank() noexcept { return bank_; }
+  const PlayBank<T, N>& bank() const noexcept { return bank_; }
+
+ private:
+  PlayBank<T, N> bank_{};
+  Storage<T, N> w_{};
+};
+
+}  // namespace pihyst

@@ -1,0 +1,234 @@
+#pragma once
+// Exact inverse for non-periodic motion (math.md section 4), beyond the paper.
+//
+// Along every input branch the y1-domain output advances by the total variation of y
+// (plus c per unit of input across flat parts), so y1 is monotone between input
+// reversals. A branch that starts by reversing first moves y *against* the new input
+// direction by the overshoot U, then holds for the flat travel F (zero slopes), then
+// follows the input. To reach a desired extremum E exactly the input must reverse
+// when the output passes E - dir U(at the reversal point): that needs the next
+// extremum ahead (preview). The mapping here works sample by sample and re-anchors on
+// the model's actual output every sample, so an infeasible segment never makes it
+// drift.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+
+#include "pihyst/conditioning.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+// What the output does as the input keeps moving in one direction from a state:
+// first `against` (output travel opposite to the input direction), then `flat`
+// (input travel with zero slope), then it follows the input.
+template <class T>
+struct BranchAhead {
+  T against = T(0);
+  T flat = T(0);
+};
+
+// delta_k = input travel after which play k starts to move, for input direction dir:
+// dir * (p_k - x) + r_k, clipped at 0 (already moving). Plays join in index order for
+// reachable states, so slope S_k applies over [delta_k, delta_(k+1)).
+template <class T, std::size_t N>
+BranchAhead<T> branch_ahead(Span<const T> r, Span<const T> p, T x, T dir, const Conditioning<T, N>& cond) noexcept {
+  const std::size_t z = cond.first_zero, m = cond.first_positive;
+  auto delta = [&](std::size_t k) {
+    const T d = dir * (p[k] - x) + r[k];
+    return d > T(0) ? d : T(0);
+  };
+  BranchAhead<T> out;
+  if (m == 0) return out;
+  T prev = delta(0);
+  for (std::size_t k = 0; k < m; ++k) {
+    const T next = k + 1 < r.size() ? delta(k + 1) : prev;
+    const T travel = next > prev ? next - prev : T(0);
+    if (k < z) {
+      out.against += std::fabs(cond.cumulative[k]) * travel;
+    } else {
+      out.flat += travel;
+    }
+    prev = next > prev ? next : prev;
+  }
+  return out;
+}
+
+// Counters of what could not be tracked exactly (never silent).
+struct PreviewStatus {
+  std::uint64_t reversals = 0;            // input reversals placed
+  std::uint64_t inexact_samples = 0;      // samples where the model output missed the set-point
+  std::uint64_t infeasible_segments = 0;  // swings smaller than their overshoot
+  std::uint64_t late_reversals = 0;       // extremum known too late to reverse in time
+  // Samples whose input crossed an overshoot the set-point did not follow: between two
+  // samples the output moved against the desired direction (the virgin-start dip when
+  // the desired does not dip, or the aftermath of an infeasible or late reversal).
+  std::uint64_t unfollowed_overshoots = 0;
+};
+
+// The y -> y1 mapping with preview, as a state machine over input branches.
+// `Model` is the compensator's view of its forward model (see compensator.hpp):
+//   T x(), T input_min(), T input_max() the last input and its range
+//   T y() / T y1()                     outputs at the current state
+//   BranchAhead<T> ahead(T dir)        from the current state, input moving in dir
+//   T reversal_overshoot(T s, T dir)   overshoot U if the y1-branch advances by s (in
+//                                      dir) from the current state and then reverses
+template <class T>
+class PreviewMapping {
+ public:
+  // c: eq (13) slope for zero S_k; u_bound: an upper bound of any overshoot U
+  // (max_{k<z} |S_k| * 2 r_z), which lets most samples skip the look-ahead.
+  void configure(T c, T u_bound) noexcept {
+    c_ = c;
+    u_bound_ = u_bound;
+  }
+  void reset() noexcept {
+    dir_ = T(1);
+    overshooting_ = false;
+    started_ = false;
+    target_ = T(0);
+    target_known_ = false;
+  }
+
+  // y_d: desired y (after the inverse dead zone). target: the next extremum of y_d at or
+  // after this sample (y domain); target_known false means no extremum is in view yet
+  // (target is then the farthest value seen, in the current direction).
+  // Returns the y1 set-point for the inverse of the y1-domain model.
+  template <class Model>
+  T map(T y_d, T target, bool target_known, Model& model, PreviewStatus& status) noexcept {
+    const T y_a = model.y();
+    const T y1_a = model.y1();
+    if (!started_) {
+      // First branch: move with the desired output, unless the input sits at an end
+      // of its range; then the desired may be the start of that branch's overshoot
+      // (the virgin dip: rising input first lowers y), which is followed exactly.
+      started_ = true;
+      y_prev_ = y_d;
+      const T want = target >= y_a ? T(1) : T(-1);
+      dir_ = model.x() <= model.input_min() ? T(1) : (model.x() >= model.input_max() ? T(-1) : want);
+      overshooting_ = want != dir_ && model.ahead(dir_).against > T(0);
+      target_ = target;
+      target_known_ = target_known;
+    }
+    const BranchAhead<T> ahead = model.ahead(dir_);
+    const T s_turn = ahead.against + c_ * ahead.flat;  // y1 travel until y follows the input
+    const T y_turn = y_a - dir_ * ahead.against;       // y where it starts to follow
+    const T d = dir_;
+    if (overshooting_) {
+      y_prev_ = y_d;
+      if (target == target_) {  // y_d still heads for the extremum we overshoot towards
+        const T want = -d * (y_d - y_a);
+        return y1_a + d * (want < T(0) ? T(0) : (want > ahead.against ? ahead.against : want));
+      }
+      // y_d passed it: from here y follows the input. What is left of the overshoot is
+      // crossed within one step; it is only unfollowed if it ends away from that
+      // extremum (the desired reached it between two samples otherwise).
+      if (std::fabs(y_turn - target_) > overshoot_tolerance_ * (T(1) + std::fabs(target_))) note_unfollowed(ahead, y_a, status);
+      overshooting_ = false;
+      target_ = target;
+      target_known_ = target_known;
+      const T s = s_turn + positive(d * (y_d - y_turn));
+      return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
+    }
+    bool passed = target_known_ && target != target_;  // y_d turned at target_
+    bool came_into_view = target_known && !target_known_;
+    if (!passed) {
+      target_ = target;
+      target_known_ = target_known;
+    }
+    if (!target_known_ && d * (y_d - y_prev_) < T(0)) {
+      // No preview and y_d turned: its extremum was the previous sample (too late).
+      target_ = y_prev_;
+      target_known_ = true;
+      passed = true;
+      came_into_view = true;
+    }
+    y_prev_ = y_d;
+    const T s = s_turn + positive(d * (y_d - y_turn));
+    note_unfollowed(ahead, y_a, status);
+    return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
+  }
+
+  T direction() const noexcept { return dir_; }
+  bool overshooting() const noexcept { return overshooting_; }
+
+ private:
+  static T positive(T v) noexcept { return v > T(0) ? v : T(0); }
+
+  // Advancing past the turning point of a branch whose overshoot is still ahead: the
+  // output moves against the desired between two samples.
+  void note_unfollowed(const BranchAhead<T>& ahead, T y_a, PreviewStatus& status) const noexcept {
+    if (ahead.against > overshoot_tolerance_ * (T(1) + std::fabs(y_a))) ++status.unfollowed_overshoots;
+  }
+
+  // Approaching target_ in direction dir_ with planned y1 advance s. The reversal is
+  // due where the output reaches E - dir U(s_rev), U being the overshoot of reversing
+  // at s_rev. h(s) = s - s_turn - dir (E - y_turn) + U(s) increases with s (U does not
+  // decrease along a branch), so its root is bracketed and found by regula falsi
+  // (Illinois); U is piecewise linear, so this is exact in a few steps.
+  template <class Model>
+  T place_reversal(T s, T s_turn, T y_turn, bool passed, bool came_into_view, Model& model,
+                   PreviewStatus& status) noexcept {
+    if (!target_known_) return s;
+    const T base = s_turn + dir_ * (target_ - y_turn);
+    if (!passed && s - base + u_bound_ < T(0)) return s;  // far from any threshold
+    auto h = [&](T v) { return v - base + model.reversal_overshoot(v, dir_); };
+    T hi = s, h_hi = h(s);
+    if (h_hi < T(0)) {
+      if (!passed) return s;  // threshold not reached this sample
+      // y_d turned at E between two samples: reverse at E's threshold (one inexact sample)
+      hi = base > s ? base : s;  // h(base) = U(base) >= 0 brackets the root
+      h_hi = h(hi);
+    }
+    T s_rev;
+    const T h_lo0 = h(s_turn);
+    if (h_lo0 >= T(0)) {
+      // Threshold already behind the turning point: reverse as early as possible.
+      if (came_into_view) {
+        ++status.late_reversals;
+      } else {
+        ++status.infeasible_segments;
+      }
+      s_rev = s_turn;
+    } else {
+      T lo = s_turn, h_lo = h_lo0;
+      s_rev = hi;
+      int side = 0;
+      for (int it = 0; it < 60; ++it) {
+        s_rev = (lo * h_hi - hi * h_lo) / (h_hi - h_lo);
+        if (!(s_rev > lo && s_rev < hi)) s_rev = T(0.5) * (lo + hi);
+        const T hv = h(s_rev);
+        if (hv == T(0) || hi - lo <= std::numeric_limits<T>::epsilon() * (T(1) + std::fabs(hi))) break;
+        if (hv > T(0)) {
+          hi = s_rev;
+          h_hi = hv;
+          if (side == 1) h_lo *= T(0.5);
+          side = 1;
+        } else {
+          lo = s_rev;
+          h_lo = hv;
+          if (side == -1) h_hi *= T(0.5);
+          side = -1;
+        }
+      }
+    }
+    ++status.reversals;
+    dir_ = -dir_;
+    overshooting_ = true;
+    return s_rev;
+  }
+
+  T c_ = T(1);
+  T u_bound_ = T(0);
+  // an overshoot left over from an exact reversal is round-off only
+  T overshoot_tolerance_ = T(1024) * std::numeric_limits<T>::epsilon();
+  T dir_ = T(1);
+  bool overshooting_ = false;
+  bool started_ = false;
+  T target_ = T(0);
+  bool target_known_ = false;
+  T y_prev_ = T(0);
+};
+
+}  // namespace pihyst

@@ -1,0 +1,172 @@
+#pragma once
+// The singularity-free transform of Tan et al.: the y-domain model is mapped to a
+// y1-domain PI model with the same plays whose slopes are |S_k| (c where S_k = 0),
+// eq (13); Table I maps y to y1 along the major loop, with the points of eq (12)
+// and (14). The y1-domain model is always invertible by eq (9).
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+
+#include "pihyst/conditioning.hpp"
+#include "pihyst/error.hpp"
+#include "pihyst/play_operator.hpp"
+#include "pihyst/span.hpp"
+
+namespace pihyst {
+
+// eq (13), 0-based: S2_k = |S_k| where S_k != 0, c where S_k = 0; w2_k = S2_k - S2_{k-1}.
+template <class T, std::size_t N>
+void transform_weights(const Conditioning<T, N>& cond, T c, Span<T> w2) noexcept {
+  T prev = 0;
+  for (std::size_t k = 0; k < cond.size(); ++k) {
+    const T s2 = cond.sign[k] == SlopeSign::zero ? c : std::fabs(cond.cumulative[k]);
+    w2[k] = s2 - prev;
+    prev = s2;
+  }
+}
+
+// The major loop the Table I mapping is built for: input from `bottom` (x6) to
+// `top` (x3). A NaN top means the paper's default 2 r_n (capped at input.max).
+template <class T>
+struct MajorLoop {
+  T bottom = T(0);
+  T top = std::numeric_limits<T>::quiet_NaN();
+};
+
+// x_i, a_i (y at x_i) and b_i (y1 at x_i) for i = 0..8, Fig. 8-9.
+template <class T>
+struct TableOnePoints {
+  std::array<T, 9> x{};
+  std::array<T, 9> a{};
+  std::array<T, 9> b{};
+};
+
+// eq (14): b from a, x and c.
+template <class T>
+constexpr std::array<T, 9> table_one_b(const std::array<T, 9>& a, const std::array<T, 9>& x, T c) noexcept {
+  std::array<T, 9> b{};
+  const T flat = c * (x[2] - x[1]);
+  b[0] = 0;
+  b[1] = -a[1];
+  b[2] = b[1] + flat;
+  b[3] = b[2] + (a[3] - a[2]);
+  b[4] = b[3] - (a[4] - a[3]);
+  b[5] = b[4] - 2 * flat;
+  b[6] = b[5] + (a[6] - a[5]);
+  b[7] = b[6] - (a[7] - a[6]);
+  b[8] = b[7] + 2 * flat;
+  return b;
+}
+
+// eq (12) and the a_i along 0 -> x3 -> x6 -> x8 from the virgin state, then eq (14).
+// `r` are the play thresholds, `w` the y-domain weights, `cond` their conditioning
+// (pattern well_conditioned or nonpositive_prefix).
+template <class T, std::size_t N>
+[[nodiscard]] Error compute_table_one(Span<const T> r, Span<const T> w, const Conditioning<T, N>& cond,
+                                      MajorLoop<T> loop, T c, T input_min, T input_max,
+                                      TableOnePoints<T>& out) noexcept {
+  const std::size_t n = r.size();
+  const std::size_t m = cond.first_positive;
+  if (Error e = sign_pattern_error(cond)) return e;
+  if (m >= n) return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", n - 1, 0.0);
+  const T top = std::isnan(loop.top) ? std::min(2 * r[n - 1], input_max) : loop.top;
+  const T bottom = loop.bottom;
+  auto& x = out.x;
+  x[0] = 0;
+  x[1] = cond.first_zero < m ? r[cond.first_zero] : r[m];
+  x[2] = r[m];
+  x[3] = top;
+  x[4] = top - 2 * x[1];
+  x[5] = top - 2 * x[2];
+  x[6] = bottom;
+  x[7] = bottom + 2 * x[1];
+  x[8] = bottom + 2 * x[2];
+  if (!std::isfinite(top) || top > input_max || !(top > x[2]))
+    return make_error(Errc::bad_major_loop, "singularity_free.loop_top", no_index, static_cast<double>(top));
+  if (!std::isfinite(bottom) || bottom < input_min || !(top - bottom >= 2 * x[2]))
+    return make_error(Errc::bad_major_loop, "singularity_free.loop_bottom", no_index, static_cast<double>(bottom));
+  // Evaluate y at every x_i along the path: between consecutive points the input is
+  // monotone, and plays are rate-independent, so one update per point is exact.
+  Storage<T, N> p{};
+  (void)resize_storage<T, N>(p, n);  // zeros; the dynamic variant allocates (tools only)
+  for (std::size_t i = 0; i < 9; ++i) {
+    for (std::size_t k = 0; k < n; ++k) p[k] = play(x[i], r[k], p[k]);
+    out.a[i] = weighted_sum<T>(w, Span<const T>(p.data(), n));
+  }
+  out.b = table_one_b(out.a, x, c);
+  return {};
+}
+
+// Table I as a state machine. Which row applies depends on where the desired
+// trajectory has been, not only on y: the path is
+//   virgin fall [a0,a1] -> (flat) -> virgin rise [a2,a3] -> overshoot [a3,a4] -> (flat)
+//   -> fall [a5,a6] -> undershoot [a6,a7] -> (flat) -> rise [a8,a3] -> overshoot ...
+// On each row y1 = b_start + sigma (y - a_start), sigma = -1 where the slope is negative.
+// A flat part is crossed in one step (y1 jumps from b1 to b2: any x there gives the
+// same y). An overshoot row ends when y reaches its end or turns back; a monotone row
+// ends when y passes its end.
+template <class T>
+class TableOneMapping {
+ public:
+  enum class Row : std::uint8_t { virgin_fall, virgin_rise, top_overshoot, fall, bottom_undershoot, rise };
+
+  void configure(const TableOnePoints<T>& pts) noexcept {
+    pts_ = pts;
+    reset();
+  }
+  // New points for the same path (the weights changed, e.g. with the rate), keeping the
+  // row and the previous y: the state machine stays where the trajectory is.
+  void update_points(const TableOnePoints<T>& pts) noexcept { pts_ = pts; }
+  void reset() noexcept {
+    row_ = Row::virgin_fall;
+    y_prev_ = pts_.a[0];
+  }
+
+  T map(T y) noexcept {
+    // At most one full cycle of rows can be crossed in one sample.
+    for (int guard = 0; guard < 6; ++guard) {
+      const Spec s = spec(row_);
+      const T ahead = s.dir * (y - pts_.a[s.end]);
+      const bool done = s.overshoot ? (ahead >= T(0) || s.dir * (y - y_prev_) < T(0)) : (ahead > T(0));
+      if (!done) break;
+      row_ = s.next;
+      y_prev_ = pts_.a[spec(row_).start];
+    }
+    const Spec s = spec(row_);
+    y_prev_ = y;
+    return pts_.b[s.start] + s.sigma * (y - pts_.a[s.start]);
+  }
+
+  Row row() const noexcept { return row_; }
+  const TableOnePoints<T>& points() const noexcept { return pts_; }
+
+ private:
+  struct Spec {
+    std::uint8_t start;  // index of a_i/b_i the row starts at
+    std::uint8_t end;    // index of a_i the row ends at
+    T sigma;             // slope of y1 against y on the row
+    T dir;               // +1 where y rises along the row, -1 where it falls
+    bool overshoot;      // a negative-slope row (ends at its end or where y turns)
+    Row next;
+  };
+  static constexpr Spec spec(Row r) noexcept {
+    switch (r) {
+      case Row::virgin_fall: return {0, 1, T(-1), T(-1), true, Row::virgin_rise};
+      case Row::virgin_rise: return {2, 3, T(1), T(1), false, Row::top_overshoot};
+      case Row::top_overshoot: return {3, 4, T(-1), T(1), true, Row::fall};
+      case Row::fall: return {5, 6, T(1), T(-1), false, Row::bottom_undershoot};
+      case Row::bottom_undershoot: return {6, 7, T(-1), T(-1), true, Row::rise};
+      case Row::rise: return {8, 3, T(1), T(1), false, Row::top_overshoot};
+    }
+    return {0, 1, T(-1), T(-1), true, Row::virgin_rise};
+  }
+
+  TableOnePoints<T> pts_{};
+  Row row_ = Row::virgin_fall;
+  T y_prev_ = T(0);
+};
+
+}  // namespace pihyst

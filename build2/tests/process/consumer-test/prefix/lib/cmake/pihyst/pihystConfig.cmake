@@ -1,0 +1,35 @@
+
+####### Expanded from @PACKAGE_INIT@ by configure_package_config_file() #######
+####### Any changes to this file will be overwritten by the next CMake run ####
+####### The input file was pihystConfig.cmake.in                            ########
+
+get_filename_component(PACKAGE_PREFIX_DIR "${CMAKE_CURRENT_LIST_DIR}/../../../" ABSOLUTE)
+
+macro(set_and_check _var _file)
+  set(${_var} "${_file}")
+  if(NOT EXISTS "${_file}")
+    message(FATAL_ERROR "File or directory ${_file} referenced by variable ${_var} does not exist !")
+  endif()
+endmacro()
+
+macro(check_required_components _NAME)
+  foreach(comp ${${_NAME}_FIND_COMPONENTS})
+    if(NOT ${_NAME}_${comp}_FOUND)
+      if(${_NAME}_FIND_REQUIRED_${comp})
+        set(${_NAME}_FOUND FALSE)
+      endif()
+    endif()
+  endforeach()
+endmacro()
+
+####################################################################################
+# pihyst::core - header-only Prandtl-Ishlinskii models and inverses (C++17, std only).
+# pihyst::identify - header-only identification from measured data (+ Eigen3, NLopt).
+set(PIHYST_HAS_IDENTIFY ON)
+if(PIHYST_HAS_IDENTIFY)
+  include(CMakeFindDependencyMacro)
+  find_dependency(Eigen3 3.3 NO_MODULE)
+  find_dependency(NLopt)
+endif()
+include("${CMAKE_CURRENT_LIST_DIR}/pihystTargets.cmake")
+check_required_components(pihyst)
