@@ -204,6 +204,7 @@ class Compensator {
       inv_scratch_ = inv_;  // same parameters; only their states are overwritten (no allocation)
       fwd_scratch_ = fwd_;
     }
+    table_.configure(table_.points());  // its round-off tolerance from the initial points
     init_ = {w_, w_dom_, w_inv_, r_inv_, table_.points()};
     reset();
     return {};
@@ -274,6 +275,18 @@ class Compensator {
       }
     }
     T x = inv_.step(y_inv);
+    if constexpr (!rate_law) {
+      if (opt_.method == Method::preview && (x > input_max_ || x < input_min_)) {
+        // Past the range end: the preview may reverse there into an overshoot instead.
+        ModelView view{*this};
+        const T y1_end = preview_.reverse_at_range_end(y_inv, view, preview_status_);
+        if (y1_end != y_inv) {
+          inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));  // undo the step
+          inv_.bank().set_state(Span<const T>(q_));
+          x = inv_.step(y1_end);
+        }
+      }
+    }
     out.x_request = x;
     x = clamp_input(x, input_min_, input_max_, in.lo, in.hi, out.flags);
     if (opt_.method == Method::preview) {
@@ -316,8 +329,8 @@ class Compensator {
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
   const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
   // What the model can reach over its major loop (at the initial weights for a rate law).
-  const OutputRange<T>& reachable_z() const noexcept { return z_range_; }
-  const OutputRange<T>& reachable_y() const noexcept { return y_range_; }
+  const ReachableRange<T>& reachable_z() const noexcept { return z_range_; }
+  const ReachableRange<T>& reachable_y() const noexcept { return y_range_; }
   // The y-domain weights of the last sample (the law's at its rate).
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).
@@ -427,7 +440,7 @@ class Compensator {
   // Scratch copies for the preview's look-ahead (configured once, states overwritten).
   PlayBank<T, N> fwd_scratch_{};
   PiOperator<T, N> inv_scratch_{};
-  OutputRange<T> y_range_{}, z_range_{};
+  ReachableRange<T> y_range_{}, z_range_{};
   T reach_margin_ = T(0);  // round-off allowance of the reachable range
   T inexact_abs_ = T(0);   // inexact_tolerance x the z scale
   T rate_ = T(0);
