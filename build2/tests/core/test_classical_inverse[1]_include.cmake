@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/core/test_classical_inverse[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/core/test_classical_inverse[1]_tests.cmake")
-else()
-  add_test(test_classical_inverse_NOT_BUILT test_classical_inverse_NOT_BUILT)
-endif()

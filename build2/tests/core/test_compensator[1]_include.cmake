@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/core/test_compensator[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/core/test_compensator[1]_tests.cmake")
-else()
-  add_test(test_compensator_NOT_BUILT test_compensator_NOT_BUILT)
-endif()

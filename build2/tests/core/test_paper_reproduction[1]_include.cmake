@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/core/test_paper_reproduction[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/core/test_paper_reproduction[1]_tests.cmake")
-else()
-  add_test(test_paper_reproduction_NOT_BUILT test_paper_reproduction_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/core/test_play_operator[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/core/test_play_operator[1]_tests.cmake")
-else()
-  add_test(test_play_operator_NOT_BUILT test_play_operator_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/core/test_preview[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/core/test_preview[1]_tests.cmake")
-else()
-  add_test(test_preview_NOT_BUILT test_preview_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/identify/test_identify[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/identify/test_identify[1]_tests.cmake")
-else()
-  add_test(test_identify_NOT_BUILT test_identify_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-add_test([=[Table2Layouts.OneSidedLayoutIsWellConditionedAndTheMappingChangesNothing]=]  /work/wt-robust/build2/tests/identify/test_table2_layouts [==[--gtest_filter=Table2Layouts.OneSidedLayoutIsWellConditionedAndTheMappingChangesNothing]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[Table2Layouts.OneSidedLayoutIsWellConditionedAndTheMappingChangesNothing]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/identify SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[Table2Layouts.QuadraticLayoutTheMappingHelpsOnTheLoopOnly]=]  /work/wt-robust/build2/tests/identify/test_table2_layouts [==[--gtest_filter=Table2Layouts.QuadraticLayoutTheMappingHelpsOnTheLoopOnly]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[Table2Layouts.QuadraticLayoutTheMappingHelpsOnTheLoopOnly]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/identify SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-set(  test_table2_layouts_TESTS Table2Layouts.OneSidedLayoutIsWellConditionedAndTheMappingChangesNothing Table2Layouts.QuadraticLayoutTheMappingHelpsOnTheLoopOnly)

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/process/test_bad_input[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/process/test_bad_input[1]_tests.cmake")
-else()
-  add_test(test_bad_input_NOT_BUILT test_bad_input_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/process/test_ffcan_sim[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/process/test_ffcan_sim[1]_tests.cmake")
-else()
-  add_test(test_ffcan_sim_NOT_BUILT test_ffcan_sim_NOT_BUILT)
-endif()

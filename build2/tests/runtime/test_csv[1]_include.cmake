@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/runtime/test_csv[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/runtime/test_csv[1]_tests.cmake")
-else()
-  add_test(test_csv_NOT_BUILT test_csv_NOT_BUILT)
-endif()

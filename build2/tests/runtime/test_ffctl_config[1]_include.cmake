@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/runtime/test_ffctl_config[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/runtime/test_ffctl_config[1]_tests.cmake")
-else()
-  add_test(test_ffctl_config_NOT_BUILT test_ffctl_config_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-add_test([=[LatencyHistogram.BinsAreMonotoneAndCoverTheirValues]=]  /work/wt-robust/build2/tests/runtime/test_histogram [==[--gtest_filter=LatencyHistogram.BinsAreMonotoneAndCoverTheirValues]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[LatencyHistogram.BinsAreMonotoneAndCoverTheirValues]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[LatencyHistogram.PercentilesOfAKnownSample]=]  /work/wt-robust/build2/tests/runtime/test_histogram [==[--gtest_filter=LatencyHistogram.PercentilesOfAKnownSample]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[LatencyHistogram.PercentilesOfAKnownSample]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-set(  test_histogram_TESTS LatencyHistogram.BinsAreMonotoneAndCoverTheirValues LatencyHistogram.PercentilesOfAKnownSample)

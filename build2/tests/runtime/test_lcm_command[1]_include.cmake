@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/runtime/test_lcm_command[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/runtime/test_lcm_command[1]_tests.cmake")
-else()
-  add_test(test_lcm_command_NOT_BUILT test_lcm_command_NOT_BUILT)
-endif()

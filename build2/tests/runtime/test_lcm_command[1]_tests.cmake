@@ -1,7 +1,0 @@
-add_test([=[LcmCommandDecode.ValidFramesDecode]=]  /work/wt-robust/build2/tests/runtime/test_lcm_command [==[--gtest_filter=LcmCommandDecode.ValidFramesDecode]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[LcmCommandDecode.ValidFramesDecode]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[LcmCommandDecode.HugeOrNegativeArrayLengthIsRefusedBeforeDecoding]=]  /work/wt-robust/build2/tests/runtime/test_lcm_command [==[--gtest_filter=LcmCommandDecode.HugeOrNegativeArrayLengthIsRefusedBeforeDecoding]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[LcmCommandDecode.HugeOrNegativeArrayLengthIsRefusedBeforeDecoding]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[LcmCommandDecode.TruncatedCorruptAndForeignFramesAreRefused]=]  /work/wt-robust/build2/tests/runtime/test_lcm_command [==[--gtest_filter=LcmCommandDecode.TruncatedCorruptAndForeignFramesAreRefused]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[LcmCommandDecode.TruncatedCorruptAndForeignFramesAreRefused]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-set(  test_lcm_command_TESTS LcmCommandDecode.ValidFramesDecode LcmCommandDecode.HugeOrNegativeArrayLengthIsRefusedBeforeDecoding LcmCommandDecode.TruncatedCorruptAndForeignFramesAreRefused)

@@ -1,7 +1,0 @@
-add_test([=[ModelFileRate.ParsesAndRoundTrips]=]  /work/wt-robust/build2/tests/runtime/test_model_file_rate [==[--gtest_filter=ModelFileRate.ParsesAndRoundTrips]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[ModelFileRate.ParsesAndRoundTrips]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[ModelFileRate.OldFilesStayValid]=]  /work/wt-robust/build2/tests/runtime/test_model_file_rate [==[--gtest_filter=ModelFileRate.OldFilesStayValid]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[ModelFileRate.OldFilesStayValid]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[ModelFileRate.BadRateSectionsAreRefused]=]  /work/wt-robust/build2/tests/runtime/test_model_file_rate [==[--gtest_filter=ModelFileRate.BadRateSectionsAreRefused]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[ModelFileRate.BadRateSectionsAreRefused]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-set(  test_model_file_rate_TESTS ModelFileRate.ParsesAndRoundTrips ModelFileRate.OldFilesStayValid ModelFileRate.BadRateSectionsAreRefused)

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/runtime/test_shipped_configs[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/runtime/test_shipped_configs[1]_tests.cmake")
-else()
-  add_test(test_shipped_configs_NOT_BUILT test_shipped_configs_NOT_BUILT)
-endif()

@@ -1,5 +1,0 @@
-if(EXISTS "/work/wt-robust/build2/tests/runtime/test_spsc_ring[1]_tests.cmake")
-  include("/work/wt-robust/build2/tests/runtime/test_spsc_ring[1]_tests.cmake")
-else()
-  add_test(test_spsc_ring_NOT_BUILT test_spsc_ring_NOT_BUILT)
-endif()

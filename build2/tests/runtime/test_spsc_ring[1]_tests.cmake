@@ -1,7 +1,0 @@
-add_test([=[SpscRing.RefusesCapacityThatIsNotAPowerOfTwo]=]  /work/wt-robust/build2/tests/runtime/test_spsc_ring [==[--gtest_filter=SpscRing.RefusesCapacityThatIsNotAPowerOfTwo]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[SpscRing.RefusesCapacityThatIsNotAPowerOfTwo]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[SpscRing.FullRingRefusesWithoutBlockingAndKeepsOrder]=]  /work/wt-robust/build2/tests/runtime/test_spsc_ring [==[--gtest_filter=SpscRing.FullRingRefusesWithoutBlockingAndKeepsOrder]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[SpscRing.FullRingRefusesWithoutBlockingAndKeepsOrder]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-add_test([=[SpscRing.TwoThreadsEveryAcceptedRecordArrivesInOrder]=]  /work/wt-robust/build2/tests/runtime/test_spsc_ring [==[--gtest_filter=SpscRing.TwoThreadsEveryAcceptedRecordArrivesInOrder]==] --gtest_also_run_disabled_tests)
-set_tests_properties([=[SpscRing.TwoThreadsEveryAcceptedRecordArrivesInOrder]=]  PROPERTIES WORKING_DIRECTORY /work/wt-robust/build2/tests/runtime SKIP_REGULAR_EXPRESSION [==[\[  SKIPPED \]]==])
-set(  test_spsc_ring_TESTS SpscRing.RefusesCapacityThatIsNotAPowerOfTwo SpscRing.FullRingRefusesWithoutBlockingAndKeepsOrder SpscRing.TwoThreadsEveryAcceptedRecordArrivesInOrder)
