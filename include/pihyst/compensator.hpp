@@ -292,8 +292,7 @@ class Compensator {
     if (opt_.method == Method::preview) {
       fwd_.update_and_sum(x, w_.data(), w_dom_.data(), y_model_, y1_model_);  // the preview reads y1
     } else {
-      fwd_.update(x);  // apart from the sum, so the play update vectorises
-      y_model_ = weighted_sum<T>(Span<const T>(w_), fwd_.state());
+      y_model_ = fwd_.update_and_sum(x, w_.data());
     }
     if constexpr (!rate_law) {
       if (out.flags & (step_clamped_low | step_clamped_high)) {  // resynchronise
