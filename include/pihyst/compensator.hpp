@@ -258,8 +258,7 @@ class Compensator {
       // plays for these weights (eq 9, y'0 map).
       inv_.set_weights(Span<const T>(w_inv_));
       inv_.bank().set_thresholds(Span<const T>(r_inv_));
-      inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
-      inv_.bank().set_state(Span<const T>(q_));
+      resync_inverse();
     }
     if constexpr (!rate_law) {
       if (in.z > z_range_.hi + reach_margin_ || in.z < z_range_.lo - reach_margin_) out.flags |= step_unreachable;
@@ -281,8 +280,7 @@ class Compensator {
         ModelView view{*this};
         const T y1_end = preview_.reverse_at_range_end(y_inv, view, preview_status_);
         if (y1_end != y_inv) {
-          inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));  // undo the step
-          inv_.bank().set_state(Span<const T>(q_));
+          resync_inverse();  // undo the step
           x = inv_.step(y1_end);
         }
       }
@@ -295,10 +293,7 @@ class Compensator {
       y_model_ = fwd_.update_and_sum(x, w_.data());
     }
     if constexpr (!rate_law) {
-      if (out.flags & (step_clamped_low | step_clamped_high)) {  // resynchronise
-        inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
-        inv_.bank().set_state(Span<const T>(q_));
-      }
+      if (out.flags & (step_clamped_low | step_clamped_high)) resync_inverse();
     } else {
       if (source_ == RateSource::input) (void)est_.update(x);
     }
@@ -342,6 +337,13 @@ class Compensator {
   const Law& law() const noexcept { return law_; }
 
  private:
+  // The inverse plays' states from the forward plays' (eq 9, y'0 map): after a clamp, a
+  // rate law's new weights, or a step to undo.
+  void resync_inverse() noexcept {
+    inverse_states<T>(Span<const T>(w_dom_), fwd_.state(), Span<T>(q_));
+    inv_.bank().set_state(Span<const T>(q_));
+  }
+
   // The rate this sample's weights follow: the caller's, or the configured source's.
   T sample_rate(const StepInput<T>& in) noexcept {
     if (!std::isnan(in.rate)) return in.rate;
