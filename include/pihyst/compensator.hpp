@@ -12,6 +12,10 @@
 // that work. N and M are capacities (n <= N plays, m <= M dead zones), or dynamic_size
 // for tools. Configuration validates and may allocate (dynamic size only); step() is
 // noexcept, allocation-free and loops only over n and m.
+//
+// Creep (math.md §8.4) is one stage around this: y = S^-1[z] minus the creep output K_k
+// (known before x_k is chosen) is what the hysteresis inverse tracks, and the creep
+// states then advance with the x actually applied. K is the creep capacity in operators.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -20,6 +24,7 @@
 
 #include "pihyst/classical_inverse.hpp"
 #include "pihyst/conditioning.hpp"
+#include "pihyst/creep.hpp"
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/error.hpp"
 #include "pihyst/model.hpp"
@@ -129,7 +134,8 @@ struct StepResult {
   std::uint32_t flags = step_ok;
 };
 
-template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, class Law = ConstantLaw<T, N>>
+template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, class Law = ConstantLaw<T, N>,
+          std::size_t K = default_creep_capacity(N)>
 class Compensator {
   static constexpr bool rate_law = Law::rate_dependent;
 
@@ -165,6 +171,7 @@ class Compensator {
     if (Error e = fwd_.configure(m.play_thresholds, m.play_initial)) return e;
     if (Error e = dz_.configure(m.dz_thresholds, m.dz_weights)) return e;
     if (Error e = invert_dead_zone(dz_, dz_inv_)) return e;
+    if (Error e = creep_.configure(p.creep)) return e;
     for (Storage<T, N>* s : {&w_, &w_new_, &w_dom_, &w_inv_, &r_inv_, &q_, &tmp_dom_, &tmp_inv_, &tmp_rinv_})
       (void)resize_storage<T, N>(*s, n);
     opt_ = opt;
@@ -232,7 +239,11 @@ class Compensator {
     preview_status_ = {};
     rate_ = est_.rate();
     last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
+    creep_.relax(last_x_);  // at rest at the initial input
   }
+
+  // The creep states at rest at input x (e.g. the actuator has been held at x).
+  void relax_creep(T x) noexcept { creep_.relax(x); }
 
   // One sample: desired displacement -> input x within the input range and the window.
   // A clamped sample re-synchronises the inverse with the input actually applied.
@@ -245,7 +256,7 @@ class Compensator {
       out.x = last_x_;
       out.x_request = last_x_;
       out.rate = rate_;
-      out.z_model = dz_.apply(y_model_);
+      out.z_model = dz_.apply(y_model_ + creep_.output());
       out.flags = step_rejected;
       return out;
     }
@@ -263,14 +274,15 @@ class Compensator {
     if constexpr (!rate_law) {
       if (in.z > z_range_.hi + reach_margin_ || in.z < z_range_.lo - reach_margin_) out.flags |= step_unreachable;
     }
-    const T y = dz_inv_.apply(in.z);
+    const T creep = creep_.output();            // K_k: from the inputs before this one
+    const T y = dz_inv_.apply(in.z) - creep;  // what the hysteresis H must give
     T y_inv = y;
     if (opt_.method == Method::singularity_free) {
       y_inv = table_.map(y);
     } else if (opt_.method == Method::preview) {
       if constexpr (!rate_law) {
         ModelView view{*this};
-        y_inv = preview_.map(y, dz_inv_.apply(target), in.target_known, view, preview_status_);
+        y_inv = preview_.map(y, dz_inv_.apply(target) - creep, in.target_known, view, preview_status_);
       }
     }
     T x = inv_.step(y_inv);
@@ -297,9 +309,10 @@ class Compensator {
     } else {
       if (source_ == RateSource::input) (void)est_.update(x);
     }
+    creep_.advance(x);  // with the input applied
     last_x_ = x;
     out.x = x;
-    out.z_model = dz_.apply(y_model_);
+    out.z_model = dz_.apply(y_model_ + creep);
     if (opt_.method == Method::preview && std::fabs(out.z_model - in.z) > inexact_abs_)
       ++preview_status_.inexact_samples;
     return out;
@@ -335,6 +348,7 @@ class Compensator {
   // What the preview mapping could not track exactly (Method::preview).
   const PreviewStatus& preview_status() const noexcept { return preview_status_; }
   const Law& law() const noexcept { return law_; }
+  const CreepBank<T, K>& creep() const noexcept { return creep_; }
 
  private:
   // The inverse plays' states from the forward plays' (eq 9, y'0 map): after a clamp, a
@@ -436,6 +450,7 @@ class Compensator {
   PiOperator<T, N> inv_{};   // inverse plays (r', w'), eq (9)
   DeadZoneSet<T, M> dz_{};
   DeadZoneSet<T, M> dz_inv_{};
+  CreepBank<T, K> creep_{};  // creep operator K (math.md §8), driven by the applied x
   TableOneMapping<T> table_{};
   PreviewMapping<T> preview_{};
   PreviewStatus preview_status_{};

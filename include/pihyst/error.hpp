@@ -27,6 +27,9 @@ enum class Errc : std::uint8_t {
   needs_rate_law,
   over_capacity,
   overflows,
+  negative_threshold,
+  bad_time_constant,
+  bad_sample_period,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -77,6 +80,10 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::overflows:
       return "too large: the model's sums, eq (9) or its outputs (and their squares) would overflow the number type";
     case Errc::over_capacity: return "more elements than the capacity this type was compiled for";
+    case Errc::negative_threshold: return "must be >= 0";
+    case Errc::bad_time_constant: return "time constants must be finite and > 0 (s)";
+    case Errc::bad_sample_period:
+      return "the sample period must be finite and > 0 (s; creep's coefficients 1 - exp(-T/tau) need it)";
     case Errc::needs_rate_law:
       return "the model has rate slopes but the compensator was built for a constant weight law "
              "(use a rate-dependent law)";

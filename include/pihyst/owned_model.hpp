@@ -4,6 +4,9 @@
 // apart from model.hpp, which stays free of the heap (embedded builds).
 #include <vector>
 
+#include <limits>
+
+#include "pihyst/creep.hpp"
 #include "pihyst/model.hpp"
 
 namespace pihyst {
@@ -14,6 +17,20 @@ struct OwnedModel {
   std::vector<T> dz_thresholds, dz_weights;
   T input_min = T(0);
   T input_max = T(10);
+  // The creep operator (creep.hpp; all empty: no creep). Weights: n_r (tau averaged) or
+  // n_r n_tau (per tau, thresholds-major).
+  std::vector<T> creep_thresholds, creep_time_constants, creep_weights;
+
+  bool has_creep() const { return !creep_thresholds.empty() || !creep_time_constants.empty() || !creep_weights.empty(); }
+  // A view of the creep at the run's sample period (s).
+  CreepParams<T> creep_params(T sample_period = std::numeric_limits<T>::quiet_NaN()) const {
+    CreepParams<T> c;
+    c.thresholds = creep_thresholds;
+    c.time_constants = creep_time_constants;
+    c.weights = creep_weights;
+    c.sample_period = sample_period;
+    return c;
+  }
 
   // A view: valid while this object lives and its vectors are not resized.
   ModelParams<T> params() const {

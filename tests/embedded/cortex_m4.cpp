@@ -10,6 +10,10 @@ constexpr float kW[12] = {-1.6030f, 2.1478f, 4.3923f, -3.2764f, 0.7664f, 0.1845f
                           0.2283f,  0.3222f, 0.3515f, 0.2176f,  0.1358f, -0.3989f};
 constexpr float kD[3] = {0, 8, 12};
 constexpr float kWs[3] = {0.48538f, -0.02548f, -0.01384f};
+// Creep (math.md §8): 3 thresholds x 4 time constants, tau averaged, at a 10 kHz loop.
+constexpr float kCreepR[3] = {0, 1, 2.5f};
+constexpr float kCreepTau[4] = {1e-3f, 1e-2f, 0.1f, 1};
+constexpr float kCreepU[3] = {0.05f, 0.02f, 0.01f};
 
 pihyst::Compensator<float, 12, 3> g_comp;
 
@@ -17,14 +21,16 @@ pihyst::Compensator<float, 12, 3> g_comp;
 
 // Returns 0 when configured; the error code otherwise.
 extern "C" int pihyst_fw_configure(int method) {
-  pihyst::ModelParams<float> p;
+  pihyst::RateModelParams<float> rp;
+  pihyst::ModelParams<float>& p = rp.model;
   p.play_thresholds = {kR, 12};
   p.play_weights = {kW, 12};
   p.dz_thresholds = {kD, 3};
   p.dz_weights = {kWs, 3};
+  rp.creep = {{kCreepR, 3}, {kCreepTau, 4}, {kCreepU, 3}, 1e-4f};
   pihyst::CompensatorOptions<float> opt;
   opt.method = static_cast<pihyst::Method>(method);
-  return static_cast<int>(g_comp.configure(p, opt).code);
+  return static_cast<int>(g_comp.configure(rp, opt).code);
 }
 
 // One control period: desired displacement (um) and next extremum -> D/A volts.
