@@ -107,6 +107,19 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
       ->check(pihyst::app::finite_number());
   c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, 1000000));
   c->add_option("--name", o.name, "Model name written to the file");
+  c->add_option("--creep", o.creep,
+                "Creep operators (math.md §8): N thresholds in the plays' layout (0: none); needs a uniform time column")
+      ->check(pihyst::app::integer_in<std::size_t>(0, 200));
+  c->add_option("--creep-time-constants", o.creep_time_constants,
+                "Creep time constants tau (s, comma-separated; default one per decade, 1e-3 ... 10)")
+      ->delimiter(',')
+      ->check(pihyst::app::finite_number());
+  c->add_option("--creep-weights", o.creep_weights,
+                "per-tau (one weight per threshold and tau, default) | averaged (one per threshold, Kuhnen's form)")
+      ->check(pihyst::app::one_of({"per-tau", "averaged"}));
+  c->add_option("--creep-ridge", o.creep_ridge,
+                "Ridge on the column-scaled creep weights (default 1e-6; 0: plain least squares)")
+      ->check(pihyst::app::finite_number());
   return c;
 }
 
@@ -158,6 +171,38 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
         o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
   } catch (const id::FitError& e) {
     throw io::InputError(std::string("identify: ") + e.what() + " (data: " + joined(o.data) + ")");
+  }
+  if (o.creep == 0 && (!o.creep_time_constants.empty()))
+    throw io::InputError("--creep-time-constants needs --creep N (the number of creep thresholds)");
+  if (o.creep > 0) {
+    if (method == id::FitMethod::output_error)
+      throw io::InputError("--creep " + std::to_string(o.creep) +
+                           ": the output-error fit has no creep stage; use --method ls, constrained or rate");
+    for (std::size_t i = 0; i < o.creep_time_constants.size(); ++i)
+      if (!(o.creep_time_constants[i] > 0))
+        throw io::InputError("--creep-time-constants: tau[" + std::to_string(i) + "] = " +
+                             number_text(o.creep_time_constants[i]) + " must be finite and > 0 (s)");
+    if (!(o.creep_ridge >= 0))
+      throw io::InputError("--creep-ridge " + number_text(o.creep_ridge) + " must be >= 0");
+    try {
+      fo.creep.thresholds = o.creep == fo.play_thresholds.size()
+                                ? fo.play_thresholds
+                                : id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
+                                                      o.creep, o.input_min, o.input_max);
+    } catch (const id::FitError& e) {
+      throw io::InputError(std::string("identify: --creep: ") + e.what());
+    }
+    fo.creep.time_constants = o.creep_time_constants.empty() ? std::vector<double>{1e-3, 1e-2, 1e-1, 1.0, 10.0}
+                                                             : o.creep_time_constants;
+    fo.creep.averaged = o.creep_weights == "averaged";
+    fo.creep.ridge = o.creep_ridge;
+    for (const id::Record& r : recs) {  // the time column must be uniform (named by line)
+      const pihyst::UniformPeriod u = pihyst::uniform_period(r.t);
+      if (!u.uniform())
+        throw io::InputError(r.source + (u.bad < r.lines.size() ? " line " + std::to_string(r.lines[u.bad]) : "") +
+                             ", column t: the step " + number_text(u.bad_step) + " s differs from the mean sample period " +
+                             number_text(u.period) + " s by more than 1 % (--creep needs a uniform time column)");
+    }
   }
   fo.dead_zone_first_weight = o.dead_zone_weight;
   fo.constraints = parse_constraints(o.constraints);
@@ -216,6 +261,14 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     j["sign_change_velocity"] = std::isnan(m.report.sign_change_velocity) ? json(nullptr)
                                                                            : json(m.report.sign_change_velocity);
   }
+  if (m.has_creep()) {
+    j["creep_thresholds"] = m.creep_thresholds;
+    j["creep_time_constants"] = m.creep_time_constants;
+    j["creep_weights"] = m.creep_weights;
+    j["creep_weight_form"] = o.creep_weights;
+  }
+  j["warnings"] = m.report.warnings;
+  for (const std::string& w : m.report.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;
   j["units"] = "um";

@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <iostream>
 #include <stdexcept>
 #include <string>
@@ -139,7 +140,9 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
   const pihyst::Method method = *io::parse_method(method_name);  // the option accepts io::method_texts() only
-  const io::PlanResult plan = io::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines);
+  const double period = model.has_creep() ? io::require_uniform_period(traj, traj_path, "the model's creep ([creep] in " + model_path + ")")
+                                          : std::numeric_limits<double>::quiet_NaN();
+  const io::PlanResult plan = io::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines, period);
   io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
                 {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error});
   json j;
@@ -160,8 +163,11 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
-  pihyst::RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
-  if (pihyst::Error e = g.configure(model.rate_params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
+  const double period = model.has_creep() ? io::require_uniform_period(in, input_path, "the model's creep ([creep] in " + model_path + ")")
+                                          : std::numeric_limits<double>::quiet_NaN();
+  // rate-independent when the model has no rate_slopes; the creep at rest at the first input
+  pihyst::RateDependentPiModel<double> g;
+  if (pihyst::Error e = g.configure(model.rate_params(period))) throw io::InputError(model_path + ": " + pihyst::to_string(e));
   const auto& x = in.column("x");
   std::vector<double> z;
   z.reserve(x.size());

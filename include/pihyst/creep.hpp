@@ -111,9 +111,11 @@ class CreepBank {
   std::size_t size() const noexcept { return c_.size(); }
   bool empty() const noexcept { return c_.size() == 0; }
 
-  // Every state at rest at x.
+  // Every state at rest at x as reached from 0 long ago (the plays' virgin state):
+  // c = max(x - r, min(x + r, 0)) = d_r(x), the state a virgin play of threshold r has
+  // after x, so the creep states agree with the plays they shadow (c_(r, tau) -> p_r at rest).
   void relax(T x) noexcept {
-    for (std::size_t k = 0; k < c_.size(); ++k) c_[k] = x;
+    for (std::size_t k = 0; k < c_.size(); ++k) c_[k] = creep_dead_band(x, r_[k]);
   }
   // K_k = sum u c (the states before this sample's input).
   T output() const noexcept {

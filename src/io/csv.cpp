@@ -1,5 +1,7 @@
 #include "pihyst/io/csv.hpp"
 
+#include "pihyst/sample_period.hpp"
+
 #include "pihyst/io/atomic_file.hpp"
 
 #include <cmath>
@@ -122,6 +124,19 @@ void require_increasing_time(const CsvTable& t, const std::string& source, const
                        " is not after the previous " + name + " = " + number_text_apart(c[i - 1], c[i]) +
                        " (time must increase)");
     }
+}
+
+double require_uniform_period(const CsvTable& t, const std::string& source, const std::string& why,
+                              const std::string& name) {
+  const auto& c = t.column(name);
+  const UniformPeriod u = uniform_period(c);
+  if (!std::isfinite(u.period))
+    throw InputError(path_text(source) + ": column " + name + ": " + why + " needs at least two samples");
+  if (!u.uniform())
+    throw InputError(line_ref(path_text(source), t.lines[u.bad]) + ", column " + name + ": the step " +
+                     number_text(u.bad_step) + " s differs from the mean sample period " + number_text(u.period) +
+                     " s by more than 1 % (" + why + " needs a uniform time column)");
+  return u.period;
 }
 
 void write_csv(const std::string& path, const std::vector<std::string>& header,

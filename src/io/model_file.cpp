@@ -133,13 +133,38 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
   }
 }
 
+// [creep]: thresholds, time_constants, weights (math.md §8); all three required.
+void parse_creep_section(const toml::table& root, const std::string& source, ModelFile& m) {
+  const toml::node* n = root.get("creep");
+  if (!n) return;
+  if (!n->is_table()) throw InputError(where(source, *n) + ": creep: expected a table [creep]");
+  const toml::table& t = *n->as_table();
+  refuse_unknown_keys(t, source, "creep.", {"thresholds", "time_constants", "weights"});
+  m.creep_thresholds = number_array(t, source, "creep", "thresholds", true);
+  m.creep_time_constants = number_array(t, source, "creep", "time_constants", true);
+  m.creep_weights = number_array(t, source, "creep", "weights", true);
+  if (m.creep_thresholds.empty())
+    throw InputError(source + ": " + to_string(make_error(Errc::empty, "creep.thresholds")));
+  // everything but the sample period, which is the run's
+  if (Error e = validate_creep(m.creep_params(1.0))) {
+    std::string text = to_string(e);
+    if (e.code == Errc::size_mismatch)
+      text = std::string("creep.weights has ") + std::to_string(m.creep_weights.size()) + " elements, expected " +
+             std::to_string(m.creep_thresholds.size()) + " (one per threshold, tau averaged) or " +
+             std::to_string(m.creep_thresholds.size() * m.creep_time_constants.size()) +
+             " (per threshold and time constant, thresholds-major)";
+    throw InputError(source + ": " + text);
+  }
+}
+
 }  // namespace
 
-RateModelParams<double> ModelFile::rate_params() const {
+RateModelParams<double> ModelFile::rate_params(double creep_sample_period) const {
   RateModelParams<double> p;
   p.model = params();
   p.rate_slopes = rate_slopes;
   p.rate = rate;
+  p.creep = creep_params(creep_sample_period);
   return p;
 }
 
@@ -160,7 +185,7 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
     throw InputError(source + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
                      std::string(e.description()));
   }
-  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free", "rate"});
+  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free", "rate", "creep"});
   const toml::table empty;
   ModelFile m;
   m.source = source;
@@ -198,6 +223,7 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   }
 
   parse_rate_section(root, source, m);
+  parse_creep_section(root, source, m);
 
   if (Error e = validate_model(m.params())) throw InputError(source + ": " + to_string(e));
   if (Error e = check_reachable_initial(m.params())) throw InputError(source + ": " + to_string(e));
@@ -268,6 +294,10 @@ std::string to_toml(const ModelFile& m) {
       << "\nsample_period = " << format_number(m.rate.sample_period)
       << "\ntime_constant = " << format_number(m.rate.time_constant)
       << "\ninitial = " << format_number(m.rate.initial_rate) << "\n";
+  if (m.has_creep())
+    o << "\n[creep]\nthresholds = " << format_array(m.creep_thresholds)
+      << "\ntime_constants = " << format_array(m.creep_time_constants)
+      << "\nweights = " << format_array(m.creep_weights) << "\n";
   return o.str();
 }
 

@@ -64,16 +64,16 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
 }  // namespace
 
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
-                           const std::string& source, const std::vector<std::size_t>& lines) {
+                           const std::string& source, const std::vector<std::size_t>& lines, double sample_period) {
   if (model.rate_dependent()) {
     if (model.rate.source == RateSource::external)
       throw InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
                        "desired_output or input");
     RateCompensator<double> comp;
-    return plan_with(comp, model.rate_params(), model, method, z_desired, source, lines);
+    return plan_with(comp, model.rate_params(sample_period), model, method, z_desired, source, lines);
   }
   Compensator<double> comp;
-  return plan_with(comp, model.params(), model, method, z_desired, source, lines);
+  return plan_with(comp, model.rate_params(sample_period), model, method, z_desired, source, lines);
 }
 
 }  // namespace pihyst::io

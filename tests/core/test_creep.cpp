@@ -154,10 +154,9 @@ TEST(Creep, CompoundModelAddsTheCreepBeforeTheDeadZone) {
   for (int k = 0; k < 3000; ++k) {
     const double z = g.step(X, 0.0);
     (void)h.step(X);
-    // creep at rest at the first input (X): no creep moves, K = X sum u
+    // creep at rest at the first input X as reached from 0: c = X - r, no creep moves
     double kx = 0;
-    for (double w : cf.u) kx += w * X;
-    // the r = 0.5 operators sit inside their band: relaxed means c = X
+    for (std::size_t i = 0; i < 3; ++i) kx += cf.u[i] * X + cf.u[3 + i] * (X - 0.5);
     EXPECT_NEAR(z, h.dead_zone().apply(h.pi_output() + kx), 1e-12) << k;
   }
   // from rest at 0: a step to X

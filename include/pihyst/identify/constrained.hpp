@@ -2,7 +2,10 @@
 // Equation-error least squares, eq (6), under constraints: eq (10)-(11) (Kuhnen) or
 // only what the inverse needs (S_k >= eps), with an invertible dead zone (NLopt LD_SLSQP
 // on the QR factor; the constraints are bounds after a change of variables, so they hold
-// exactly). The result is a model the classical inverse (eq 9) accepts.
+// exactly). The result is a model the classical inverse (eq 9) accepts. With creep
+// (math.md §8) its weights are kept >= 0 (Kuhnen's constraint) in both constrained
+// modes; the play variables are those of H itself (a play's column also carries the creep
+// it shadows, equation_error.hpp), so S_k >= eps holds for the H the compensator inverts.
 #include <cmath>
 #include <cstddef>
 #include <vector>
@@ -42,6 +45,16 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
     if (j > 1) tm(i, i - 1) = -1.0;
   }
   if (mz > 1) t0(ni) = -s0;
+  // creep: phi = u; the play a creep threshold shadows carries sum of its u (theta_k = w_k + ...)
+  const std::size_t c0 = reg.g.creep_offset(), nc = reg.g.creep_columns();
+  if (nc > 0) {
+    const std::size_t nt = o.creep.averaged ? 1 : o.creep.time_constants.size();
+    for (std::size_t j = 0; j < o.creep.thresholds.size(); ++j) {
+      const std::size_t k = reg.g.creep_play[j];
+      if (k >= n) continue;
+      for (std::size_t t = 0; t < nt; ++t) tm(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(c0 + j * nt + t)) = 1.0;
+    }
+  }
   const std::vector<double> w_ls(reg.ls.x.data(), reg.ls.x.data() + ni);
   const double eps = detail::auto_epsilon(o, w_ls);
   const double eps_dz = 1e-3 * s0;
@@ -52,13 +65,16 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   } else if (o.constraints == Constraints::invertibility) {
     for (std::size_t k = 0; k < n; ++k) lb[k] = eps;
   }
-  if (o.constraints != Constraints::none)
+  if (o.constraints != Constraints::none) {
     for (std::size_t j = 1; j < mz; ++j) {
       lb[n + j - 1] = eps_dz;        // inverse cumulative slope >= 1e-3 ws'_0
       ub[n + j - 1] = 1e6 * eps_dz;  // so the forward one (its reciprocal) >= 1e-3 ws_0
     }
+    for (std::size_t q = 0; q < nc; ++q) lb[c0 + q] = 0.0;  // creep weights >= 0
+  }
   // start: the unconstrained solution in the new variables
-  const Eigen::VectorXd phi0 = tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0);
+  const Eigen::VectorXd phi0 = nc > 0 ? Eigen::VectorXd(tm.partialPivLu().solve(reg.ls.x - t0))
+                                      : Eigen::VectorXd(tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0));
   std::vector<double> phi(phi0.data(), phi0.data() + p);
   const SolverOutcome so = solve_bounded_ls(r * tm, c - r * t0, lb, ub, phi, o.max_evaluations);
   m.report.solver = so.message + " (epsilon " + number_text(eps) + ")";

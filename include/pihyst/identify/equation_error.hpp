@@ -15,6 +15,13 @@
 // discharged), and is sampled densely enough that the plays see every input sample.
 // With record velocities (rate.hpp) the weights are affine in the velocity, math.md §5:
 // the regressors are p_k and v p_k, the unknowns alpha_k and beta_k, the dead zone shared.
+// With creep (math.md §8) the regressors gain the creep states c_ji (one column per
+// (threshold, tau), or per threshold averaged over the tau), from rest at each record's
+// first input, after the dead-zone columns. A creep state shadows the play of its
+// threshold (c_(r,tau) -> p_r at rest), so where r_j is a play threshold the column is
+// the creep's transient c_ji - p_j and that play's coefficient absorbs sum_i u_ji (undone
+// in unpack): the same least-squares problem, far better conditioned. A small ridge on the
+// column-scaled creep weights (CreepFitOptions::ridge) keeps many taus well posed.
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -31,29 +38,33 @@
 #include "pihyst/identify/least_squares.hpp"
 #include "pihyst/identify/options.hpp"
 #include "pihyst/identify/records.hpp"
+#include "pihyst/creep.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/play_operator.hpp"
 
 namespace pihyst::identify {
 namespace detail {
 
-inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate) {
+inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate, std::size_t mz = 0) {
   const std::size_t plays = rate ? 2 * n : n;
   if (idx < n) return "play weight " + std::to_string(idx) + (rate ? " (alpha)" : "");
   if (idx < plays) return "play weight " + std::to_string(idx - n) + " rate slope (beta)";
-  return "dead-zone weight " + std::to_string(idx - plays + 1);
+  if (mz == 0 || idx < plays + mz - 1) return "dead-zone weight " + std::to_string(idx - plays + 1);
+  return "creep weight " + std::to_string(idx - plays - mz + 1);
 }
 
 // Rank deficiency is the data's: FitError (data, field "excitation", index the parameter).
 [[noreturn]] inline void rank_deficient(const LsSolution& s, const FitOptions& o, bool rate) {
   const std::size_t n = o.play_thresholds.size();
   if (s.zero_column != std::numeric_limits<std::size_t>::max()) {
-    const std::size_t plays = rate ? 2 * n : n;
+    const std::size_t plays = rate ? 2 * n : n, mz = o.dz_output_thresholds.size();
     std::string why = s.zero_column < plays ? "the play never leaves 0 (or every record has velocity 0)"
-                                            : "the displacement never exceeds that dead-zone threshold d' = " +
-                                                  number_text(o.dz_output_thresholds[s.zero_column - plays + 1]);
+                      : s.zero_column < plays + mz - 1
+                          ? "the displacement never exceeds that dead-zone threshold d' = " +
+                                number_text(o.dz_output_thresholds[s.zero_column - plays + 1])
+                          : std::string("that creep operator never moves");
     throw FitError(FitError::Kind::data,
-                   "rank-deficient excitation: the regressor of " + parameter_name(s.zero_column, n, rate) + " is zero (" +
+                   "rank-deficient excitation: the regressor of " + parameter_name(s.zero_column, n, rate, mz) + " is zero (" +
                        why + ")",
                    "excitation", s.zero_column, 0.0);
   }
@@ -61,17 +72,35 @@ inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate) {
                  "rank-deficient excitation: rank " + std::to_string(s.rank) + " of " +
                      std::to_string(s.column_norms.size()) + " (condition number " + number_text(s.condition_number) +
                      " of the column-scaled regression, tolerance " + number_text(o.rank_tolerance) +
-                     "); the least-determined parameter is " + parameter_name(s.weakest, n, rate) +
+                     "); the least-determined parameter is " + parameter_name(s.weakest, n, rate, o.dz_output_thresholds.size()) +
                      ": the input must reach every threshold and reverse with varied amplitudes",
                  "excitation", s.weakest, s.condition_number);
 }
 
-// Regressor of one sample: play states (times v too for rate fits), then -S_d'_j[z], j >= 1.
+// Regressor of one sample: play states (times v too for rate fits), then -S_d'_j[z], j >= 1,
+// then the creep columns.
 struct Regressor {
   std::vector<double> r, d;
   bool rate = false;
-  std::size_t size() const { return (rate ? 2 : 1) * r.size() + d.size() - 1; }
+  CreepFitOptions creep{};
+  std::vector<std::size_t> creep_play;  // per creep threshold: the play of the same r, or npos
+  std::vector<double> periods;          // per record (creep only)
+  std::size_t creep_columns() const {
+    if (!creep.enabled()) return 0;
+    return creep.averaged ? creep.thresholds.size() : creep.thresholds.size() * creep.time_constants.size();
+  }
+  std::size_t size() const { return (rate ? 2 : 1) * r.size() + d.size() - 1 + creep_columns(); }
+  std::size_t creep_offset() const { return size() - creep_columns(); }
 };
+
+// Each creep threshold's play (an equal threshold, relative 1e-12), or npos.
+inline std::vector<std::size_t> match_creep_plays(const std::vector<double>& cr, const std::vector<double>& r) {
+  std::vector<std::size_t> out(cr.size(), std::numeric_limits<std::size_t>::max());
+  for (std::size_t j = 0; j < cr.size(); ++j)
+    for (std::size_t k = 0; k < r.size(); ++k)
+      if (std::fabs(cr[j] - r[k]) <= 1e-12 * std::fmax(1.0, std::fabs(r[k]))) out[j] = k;
+  return out;
+}
 
 template <class F>
 void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std::vector<double>& velocities, F&& f,
@@ -80,11 +109,18 @@ void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std
   std::vector<double> a(g.size());
   PlayBank<double> bank;  // H_r, eq (1), from the virgin state
   if (bank.configure(g.r)) return;  // the layout was validated before
+  const std::size_t nr = g.creep.thresholds.size(), nt = g.creep.time_constants.size();
+  const std::vector<double> unit(nr * nt, 1.0);
   std::size_t done = 0;
   for (std::size_t ri = 0; ri < recs.size(); ++ri) {
     const Record& rec = recs[ri];
     const double v = velocities.empty() ? 0.0 : velocities[ri];
     bank.reset();
+    CreepBank<double> creep;  // the states c_ji (math.md §8.1), at rest at the first input
+    if (g.creep.enabled()) {
+      if (creep.configure({g.creep.thresholds, g.creep.time_constants, unit, g.periods[ri]})) return;  // validated before
+      if (!rec.x.empty()) creep.relax(rec.x[0]);
+    }
     for (std::size_t i = 0; i < rec.x.size(); ++i) {
       bank.update(rec.x[i]);
       const Span<const double> p = bank.state();
@@ -93,6 +129,20 @@ void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std
       if (g.rate)
         for (std::size_t k = 0; k < n; ++k) a[c++] = v * p[k];
       for (std::size_t j = 1; j < g.d.size(); ++j) a[c++] = -dead_zone(rec.z[i], g.d[j]);
+      if (g.creep.enabled()) {
+        const Span<const double> cs = creep.state();  // before x_i: K_i depends on x up to i - 1
+        for (std::size_t j = 0; j < nr; ++j) {
+          const double shadow = g.creep_play[j] < n ? p[g.creep_play[j]] : 0.0;
+          if (g.creep.averaged) {
+            double s = 0;
+            for (std::size_t t = 0; t < nt; ++t) s += cs[j * nt + t] - shadow;
+            a[c++] = s / static_cast<double>(nt);
+          } else {
+            for (std::size_t t = 0; t < nt; ++t) a[c++] = cs[j * nt + t] - shadow;
+          }
+        }
+        creep.advance(rec.x[i]);
+      }
       f(a.data(), rec.z[i], ri, i);
       if (progress && (++done % 65536 == 0))
         progress(base + span * static_cast<double>(done) / static_cast<double>(total));
@@ -120,7 +170,8 @@ inline void equation_residual(FittedModel& m, const std::vector<Record>& recs, c
   m.report.equation_max = me;
 }
 
-// Unpacks theta = (w | alpha, beta | ws'_1..) into the model.
+// Unpacks theta = (w | alpha, beta | ws'_1.. | creep) into the model; a play that
+// shadows creep columns gives back what it absorbed (w_k = theta_k - sum of their u).
 inline void unpack(FittedModel& m, const Eigen::VectorXd& theta, const FitOptions& o, bool rate) {
   const std::size_t n = o.play_thresholds.size(), mz = o.dz_output_thresholds.size();
   m.play_thresholds = o.play_thresholds;
@@ -135,10 +186,46 @@ inline void unpack(FittedModel& m, const Eigen::VectorXd& theta, const FitOption
   m.dz_inverse_weights.assign(mz, 0.0);
   m.dz_inverse_weights[0] = 1.0 / o.dead_zone_first_weight;
   for (std::size_t j = 1; j < mz; ++j) m.dz_inverse_weights[j] = theta(static_cast<Eigen::Index>(off + j - 1));
+  m.creep_thresholds.clear();
+  m.creep_time_constants.clear();
+  m.creep_weights.clear();
+  if (o.creep.enabled()) {
+    const std::size_t nr = o.creep.thresholds.size(), nt = o.creep.time_constants.size();
+    const std::size_t cols = o.creep.averaged ? nr : nr * nt, c0 = off + mz - 1;
+    m.creep_thresholds = o.creep.thresholds;
+    m.creep_time_constants = o.creep.time_constants;
+    for (std::size_t c = 0; c < cols; ++c) m.creep_weights.push_back(theta(static_cast<Eigen::Index>(c0 + c)));
+    const auto shadow = match_creep_plays(o.creep.thresholds, o.play_thresholds);
+    for (std::size_t j = 0; j < nr; ++j) {
+      if (shadow[j] >= n) continue;
+      double s = 0;
+      if (o.creep.averaged) {
+        s = m.creep_weights[j];
+      } else {
+        for (std::size_t t = 0; t < nt; ++t) s += m.creep_weights[j * nt + t];
+      }
+      m.play_weights[shadow[j]] -= s;
+    }
+  }
   m.dz_thresholds.clear();
   m.dz_weights.clear();
   m.input_min = o.input_min;
   m.input_max = o.input_max;
+}
+
+// The ridge on the creep weights: rows sqrt(ridge) |a_c| e_c (b = 0) folded into the
+// factor, i.e. ridge times the squared creep weights of the column-scaled problem.
+inline Eigen::MatrixXd add_creep_ridge(const Eigen::MatrixXd& raug, std::size_t first, std::size_t count, double ridge) {
+  if (count == 0 || !(ridge > 0)) return raug;
+  const Eigen::Index q = raug.rows(), p = q - 1;
+  Eigen::MatrixXd stacked = Eigen::MatrixXd::Zero(q + static_cast<Eigen::Index>(count), q);
+  stacked.topRows(q) = raug;
+  for (std::size_t c = 0; c < count; ++c) {
+    const auto col = static_cast<Eigen::Index>(first + c);
+    stacked(q + static_cast<Eigen::Index>(c), col) = std::sqrt(ridge) * raug.col(col).head(p).norm();
+  }
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(stacked);
+  return qr.matrixQR().topRows(q).triangularView<Eigen::Upper>();
 }
 
 struct Regression {
@@ -160,13 +247,38 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
   out.g.rate = !velocities.empty();
   out.velocities = velocities;
   check_options(o);
+  out.g.creep = o.creep;
+  out.g.creep_play = match_creep_plays(o.creep.thresholds, o.play_thresholds);
   out.total = check_records(recs, o.input_min, o.input_max, out.g.size());
+  if (o.creep.enabled()) {
+    double longest = 0;
+    std::size_t which = 0;
+    for (std::size_t i = 0; i < recs.size(); ++i) {
+      out.g.periods.push_back(record_period(recs[i]));
+      const double len = recs[i].t.back() - recs[i].t.front();
+      if (len > longest) {
+        longest = len;
+        which = i;
+      }
+    }
+    const double tau = *std::max_element(o.creep.time_constants.begin(), o.creep.time_constants.end());
+    const std::size_t ti = static_cast<std::size_t>(
+        std::max_element(o.creep.time_constants.begin(), o.creep.time_constants.end()) - o.creep.time_constants.begin());
+    const std::string what = "creep time constant " + number_text(tau) + " s (creep.time_constants[" +
+                             std::to_string(ti) + "]) and the longest record, " + recs[which].source + ", " +
+                             number_text(longest) + " s long";
+    // a record shorter than tau / 100 sees that operator move by less than 1 %: refused
+    if (tau > 100 * longest)
+      throw FitError(FitError::Kind::data, what + ": the records are too short to see the creep (need at least tau / 100)",
+                     "creep.time_constants", ti, tau);
+    if (tau > longest) rep.warnings.push_back(what + ": that creep weight is extrapolated beyond the records");
+  }
   QrAccumulator acc(out.g.size());
   const double rhs = 1.0 / o.dead_zone_first_weight;
   for_each_row(
       recs, out.g, out.velocities, [&](const double* a, double z, std::size_t, std::size_t) { acc.add(a, rhs * z); },
       o.progress, out.total, 0.0, progress_span);
-  out.raug = acc.factor();
+  out.raug = add_creep_ridge(acc.factor(), out.g.creep_offset(), out.g.creep_columns(), o.creep.ridge);
   out.ls = solve_unconstrained(out.raug, o.rank_tolerance);
   rep.samples = out.total;
   rep.parameters = out.g.size();

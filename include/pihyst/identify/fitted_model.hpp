@@ -35,6 +35,7 @@ struct FitReport {
   // rate fits: the lowest velocity > 0 at which some S_k(v) = S_k(0) + v sum_{j<=k} beta_j
   // changes sign (the conditioning changes there; NaN if it never does)
   double sign_change_velocity = std::numeric_limits<double>::quiet_NaN();
+  std::vector<std::string> warnings;  // e.g. a creep time constant longer than every record
 };
 
 // The fitted parameters (OwnedModel: play, forward dead zone on the y axis, input range;
@@ -54,6 +55,7 @@ inline std::vector<double> predict(const FittedModel& m, const Record& rec) {
   p.model = m.params();
   p.rate_slopes = m.rate_slopes;
   p.rate.source = RateSource::external;
+  if (m.has_creep()) p.creep = m.creep_params(detail::record_period(rec));  // at rest at the first input
   RateDependentPiModel<double> gamma;
   if (Error e = gamma.configure(p))
     throw FitError(FitError::Kind::result, "the fitted model is not a valid model: " + to_string(e), e.field, e.index,

@@ -10,6 +10,7 @@
 #include "pihyst/error_text.hpp"
 #include "pihyst/identify/fit_error.hpp"
 #include "pihyst/identify/records.hpp"
+#include "pihyst/creep.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/number_text.hpp"
 
@@ -23,6 +24,18 @@ enum class Constraints {
 // In both constrained modes the dead zone's cumulative slopes stay in [1e-3, 1e3] times
 // its first one, forward and inverse (they are reciprocal): the dead zone is invertible.
 
+// Creep regressors (math.md §8) in eq (6)'s equation error: the fit stays linear in the
+// creep weights. Empty thresholds: no creep.
+struct CreepFitOptions {
+  std::vector<double> thresholds;      // r_j (V): 0 <= r_0 < r_1 < ... (default: the plays')
+  std::vector<double> time_constants;  // tau_i (s), > 0
+  bool averaged = false;               // Kuhnen's form: one weight per threshold, the tau averaged
+  // Tikhonov weight on the creep weights in the column-scaled regression (each creep
+  // column scaled to unit norm): many tau regressors are nearly collinear.
+  double ridge = 1e-6;
+  bool enabled() const { return !thresholds.empty(); }
+};
+
 struct FitOptions {
   std::vector<double> play_thresholds;       // r: r_0 = 0 < r_1 < ... (volts)
   std::vector<double> dz_output_thresholds;  // d' (µm): d'_0 = 0 < d'_1 < ... ; size M
@@ -35,6 +48,7 @@ struct FitOptions {
   RateSignal rate_signal = RateSignal::output;  // rate fits: velocity of z (default) or of x
   double input_min = 0.0, input_max = 10.0;
   std::function<void(double)> progress;  // called with the fraction done (0..1), may be empty
+  CreepFitOptions creep{};  // ls, constrained, rate: creep regressors (constrained: weights >= 0)
 };
 
 namespace detail {
@@ -51,6 +65,17 @@ inline void check_options(const FitOptions& o) {
   p.input_min = o.input_min;
   p.input_max = o.input_max;
   if (Error e = validate_model(p)) throw FitError(FitError::Kind::options, "layout: " + to_string(e), e.field, e.index, e.value);
+  if (o.creep.enabled()) {
+    CreepParams<double> c;
+    c.thresholds = o.creep.thresholds;
+    c.time_constants = o.creep.time_constants;
+    c.weights = o.creep.thresholds;  // only the layout is checked here
+    c.sample_period = 1.0;
+    if (Error e = validate_creep(c)) throw FitError(FitError::Kind::options, "creep layout: " + to_string(e), e.field, e.index, e.value);
+    if (!(std::isfinite(o.creep.ridge) && o.creep.ridge >= 0))
+      throw FitError(FitError::Kind::options, "creep.ridge must be finite and >= 0 (got " + number_text(o.creep.ridge) + ")",
+                     "creep.ridge", no_index, o.creep.ridge);
+  }
   if (!(std::isfinite(o.dead_zone_first_weight) && o.dead_zone_first_weight > 0))
     throw FitError(FitError::Kind::options,
                    "normalisation: dead_zone_first_weight must be finite and > 0 (got " +

@@ -137,6 +137,9 @@ inline double output_error_objective(unsigned nvars, const double* xs, double* g
 // positive gaps (kept strictly increasing: every gap >= 1e-3 of its starting value).
 // Throws FitError.
 inline FittedModel fit_output_error(const std::vector<Record>& recs, const FitOptions& o) {
+  if (o.creep.enabled())
+    throw FitError(FitError::Kind::options, "the output-error fit has no creep stage; fit creep with ls or constrained",
+                   "creep", no_index, static_cast<double>(o.creep.thresholds.size()));
   FittedModel m = o.constraints == Constraints::none ? fit_equation_error(recs, o) : fit_constrained(recs, o);
   const std::string start_solver = m.report.solver;
   m.report.method = "output-error";

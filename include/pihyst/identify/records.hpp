@@ -11,6 +11,7 @@
 #include "pihyst/identify/fit_error.hpp"
 #include "pihyst/input_range_text.hpp"
 #include "pihyst/number_text.hpp"
+#include "pihyst/sample_period.hpp"
 
 namespace pihyst::identify {
 
@@ -124,6 +125,23 @@ inline std::size_t check_records(const std::vector<Record>& recs, double input_m
                        " parameters (need at least " + std::to_string(2 * parameters) + ")",
                    "samples", no_index, static_cast<double>(total));
   return total;
+}
+
+// The sample period of a record for creep's coefficients (math.md §8.1): its time
+// column, uniform to 1 %. Throws FitError (data) naming the line of the first step off.
+inline double record_period(const Record& r) {
+  if (r.t.size() != r.x.size() || r.t.size() < 2)
+    throw FitError(FitError::Kind::data,
+                   r.source + ": creep needs the record's time column t (one time per sample, at least two)", "t",
+                   no_index, static_cast<double>(r.t.size()));
+  const UniformPeriod u = uniform_period(r.t);
+  if (!u.uniform())
+    throw FitError(FitError::Kind::data,
+                   sample_ref(r, u.bad) + ", column t: the step " + number_text(u.bad_step) +
+                       " s differs from the mean sample period " + number_text(u.period) +
+                       " s by more than 1 % (creep needs a uniform time column)",
+                   "t", u.bad, u.bad_step);
+  return u.period;
 }
 
 }  // namespace detail

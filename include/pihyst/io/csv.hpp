@@ -32,6 +32,12 @@ CsvTable read_csv(const std::string& path, const std::vector<std::string>& requi
 // Checks that a time column strictly increases; the message names the line.
 void require_increasing_time(const CsvTable& table, const std::string& source, const std::string& name = "t");
 
+// The sample period of a time column that must be uniform to 1 % (math.md §8.1: creep's
+// coefficients need one period per run); `why` says who needs it. Otherwise refused
+// with the line of the first step that is off.
+double require_uniform_period(const CsvTable& table, const std::string& source, const std::string& why,
+                              const std::string& name = "t");
+
 // Writes header + columns (equal lengths) to `path` atomically (temp file + rename).
 void write_csv(const std::string& path, const std::vector<std::string>& header,
                const std::vector<const std::vector<double>*>& columns);

@@ -1,6 +1,7 @@
 #pragma once
 // The TOML model file (README "Model file"): play operators, dead zones, input range,
 // singularity-free options. Parsing validates everything and refuses unknown keys.
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -28,7 +29,9 @@ struct ModelFile : OwnedModel<double> {
   RateOptions<double> rate{};
 
   bool rate_dependent() const { return !rate_slopes.empty(); }
-  RateModelParams<double> rate_params() const;
+  // With creep, its coefficients need the run's sample period (s): the loop period or
+  // the input's time column. NaN: the model is refused if it has creep.
+  RateModelParams<double> rate_params(double creep_sample_period = std::numeric_limits<double>::quiet_NaN()) const;
   CompensatorOptions<double> compensator_options(Method method) const;
 };
 

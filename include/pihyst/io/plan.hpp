@@ -2,6 +2,7 @@
 // Off-line feed-forward planning: the input voltage for a whole desired trajectory and
 // the displacement the model predicts for it (pihyst plan).
 #include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -23,8 +24,10 @@ struct PlanResult {
 // Runs the compensator over z_desired (Method::preview gets the next turning point of
 // the whole trajectory as its preview). A set-point that needs an input outside
 // [input.min, input.max] (beyond a relative 1e-9 of the range) is refused with an
-// InputError naming `source`, the line (from `lines`, if given) and the values.
+// InputError naming `source`, the line (from `lines`, if given) and the values. A model
+// with creep needs the trajectory's sample period (s).
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
-                           const std::string& source, const std::vector<std::size_t>& lines = {});
+                           const std::string& source, const std::vector<std::size_t>& lines = {},
+                           double sample_period = std::numeric_limits<double>::quiet_NaN());
 
 }  // namespace pihyst::io
