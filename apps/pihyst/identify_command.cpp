@@ -118,7 +118,7 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
                 "per-tau (one weight per threshold and tau, default) | averaged (one per threshold, Kuhnen's form)")
       ->check(pihyst::app::one_of({"per-tau", "averaged"}));
   c->add_option("--creep-ridge", o.creep_ridge,
-                "Ridge on the column-scaled creep weights (default 1e-6; 0: plain least squares)")
+                "Ridge on the column-scaled creep weights (default 1e-4; 0: plain least squares)")
       ->check(pihyst::app::finite_number());
   return c;
 }

@@ -31,7 +31,7 @@ struct IdentifyOptions {
   std::size_t creep = 0;
   std::vector<double> creep_time_constants;
   std::string creep_weights = "per-tau";  // per-tau | averaged
-  double creep_ridge = 1e-6;
+  double creep_ridge = 1e-4;
 };
 
 // Registers the subcommand; the options are filled when it is parsed.

@@ -64,6 +64,11 @@ const std::string kModel =
     "[singularity_free]\n"                                                  // 11
     "c = 1.0\n";                                                            // 12
 
+// A [creep] section (two thresholds) with the time constants and weights given.
+std::string creep_section(const std::string& taus, const std::string& weights) {
+  return "[creep]\nthresholds = [0.0, 1.0]\ntime_constants = " + taus + "\nweights = " + weights + "\n";
+}
+
 const std::string kTrajectory = "t,z\n0,1\n0.001,2\n0.002,3\n";  // reachable: plan succeeds
 const std::string kInput = "t,x\n0,0\n0.001,5\n0.002,2\n";        // inside [0, 10] V: simulate succeeds
 
@@ -160,7 +165,8 @@ std::vector<Row> rows() {
       simulate("ModelBadConstantC", model_with("c = 1.0", "c = 0.0"), kInput,
                "pihyst: m.toml: singularity_free.c = 0: the constant c must be finite and > 0"),
       {"ModelUnknownSectionInfo", Program::pihyst, "info --model m.toml", {{"m.toml", kModel + "[plant]\ngain = 2\n"}},
-       "pihyst: m.toml:13: unknown key 'plant' (allowed: name, description, play, dead_zone, input, singularity_free, rate)",
+       "pihyst: m.toml:13: unknown key 'plant' (allowed: name, description, play, dead_zone, input, singularity_free, rate, "
+       "creep)",
        2, {}},
 
       plan("ModelLoopTopNaN", model_with("c = 1.0\n", "c = 1.0\nloop_top = nan\n"), kTrajectory,
@@ -171,6 +177,44 @@ std::vector<Row> rows() {
            kTrajectory,
            "pihyst: m.toml: rate.sample_period = 0: must be a finite number > 0 (s, the finite-difference step of the rate "
            "estimate)"),
+
+      // ---- creep (math.md §8): the [creep] section, the time column, the records' length ----
+      simulate("ModelCreepTimeConstantZero", kModel + creep_section("[0.01, 0]", "[0.1, 0.05]"), kInput,
+               "pihyst: m.toml: creep.time_constants[1] = 0: time constants must be finite and > 0 (s)"),
+      simulate("ModelCreepTimeConstantInfinite", kModel + creep_section("[inf, 1.0]", "[0.1, 0.05]"), kInput,
+               "pihyst: m.toml: creep.time_constants[0] = inf: time constants must be finite and > 0 (s)"),
+      simulate("ModelCreepTimeConstantNegative", kModel + creep_section("[0.01, -2]", "[0.1, 0.05]"), kInput,
+               "pihyst: m.toml: creep.time_constants[1] = -2: time constants must be finite and > 0 (s)"),
+      simulate("ModelCreepWeightNaN", kModel + creep_section("[0.01, 1.0]", "[0.1, nan]"), kInput,
+               "pihyst: m.toml: creep.weights[1] = nan: must be a finite number"),
+      simulate("ModelCreepWeightsWrongSize", kModel + creep_section("[0.01, 1.0]", "[0.1, 0.05, 1]"), kInput,
+               "pihyst: m.toml: creep.weights has 3 elements, expected 2 (one per threshold, tau averaged) or 4 (per "
+               "threshold and time constant, thresholds-major)"),
+      simulate("ModelCreepUnknownKey", kModel + "[creep]\nthresholds = [0.0]\ntau = [1.0]\n", kInput,
+               "pihyst: m.toml:15: unknown key 'creep.tau' (allowed: thresholds, time_constants, weights)"),
+      simulate("SimulateCreepTimeNotUniform", kModel + creep_section("[0.01, 1.0]", "[0.1, 0.05]"),
+               "t,x\n0,0\n0.001,5\n0.0025,2\n",
+               "pihyst: x.csv line 3, column t: the step 0.001 s differs from the mean sample period 0.00125 s by more "
+               "than 1 % (the model's creep ([creep] in m.toml) needs a uniform time column)"),
+      plan("PlanCreepTimeNotUniform", kModel + creep_section("[0.01, 1.0]", "[0.1, 0.05]"), "t,z\n0,1\n0.001,2\n0.0025,3\n",
+           "pihyst: t.csv line 3, column t: the step 0.001 s differs from the mean sample period 0.00125 s by more "
+           "than 1 % (the model's creep ([creep] in m.toml) needs a uniform time column)"),
+      {"IdentifyCreepTimeNotUniform", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.0045,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "pihyst: d.csv line 6, column t: the step 0.0015 s differs from the mean sample period 0.001 s by more than 1 % "
+       "(--creep needs a uniform time column)",
+       2, {"fitted.toml"}},
+      {"IdentifyCreepRecordTooShort", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --creep-time-constants 0.01,1000 --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "creep time constant 1000 s (creep.time_constants[1]) and the longest record, d.csv, 0.007 s long: the records "
+       "are too short to see the creep (need at least tau / 100)",
+       2, {"fitted.toml"}},
+      {"IdentifyCreepTimeConstantNotPositive", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --creep-time-constants 0.01,0 --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "pihyst: --creep-time-constants: tau[1] = 0 must be finite and > 0 (s)", 2, {"fitted.toml"}},
 
       // ---- CSV (trajectory t,z; input t,x; identification data t,x,z) ----
       plan("CsvNonNumeric", kModel, "t,z\n0,1\n0.001,abc\n", "pihyst: t.csv line 3, column z: 'abc' is not a number"),

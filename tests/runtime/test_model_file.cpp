@@ -110,3 +110,26 @@ TEST(ModelFile, MissingFileIsNamed) {
 }
 
 }  // namespace
+
+// [creep] (math.md §8): parsed, written back to the same numbers, and run at a sample
+// period given by the run; without one the model with creep is refused.
+namespace {
+TEST(ModelFileCreep, ParsesRoundTripsAndNeedsTheRunsPeriod) {
+  const std::string text = kValid + "[creep]\nthresholds = [0.0, 0.5]\ntime_constants = [0.01, 1]\nweights = [0.2, 0.1]\n";
+  const auto m = parse_model(text, "m.toml");
+  ASSERT_TRUE(m.has_creep());
+  EXPECT_EQ(m.creep_time_constants, (std::vector<double>{0.01, 1.0}));
+  const auto back = parse_model(pihyst::io::to_toml(m), "again.toml");
+  EXPECT_EQ(back.creep_thresholds, m.creep_thresholds);
+  EXPECT_EQ(back.creep_time_constants, m.creep_time_constants);
+  EXPECT_EQ(back.creep_weights, m.creep_weights);
+  pihyst::RateDependentPiModel<double> g;
+  EXPECT_EQ(g.configure(m.rate_params()).code, pihyst::Errc::bad_sample_period);
+  ASSERT_FALSE(g.configure(m.rate_params(1e-3)));
+  // averaged weights: u_j / 2 on each tau; at rest at the first input 2 (c = 2 and 1.5):
+  // z = H + K = (1*2 + 0.5*1.5 + 0.25*1) + (0.2*2 + 0.1*1.5)
+  EXPECT_NEAR(g.step(2.0), 2.0 + 0.75 + 0.25 + 0.4 + 0.15, 1e-12);
+  EXPECT_FALSE(parse_model(kValid, "m.toml").has_creep());
+  EXPECT_EQ(pihyst::io::to_toml(parse_model(kValid, "m.toml")).find("[creep]"), std::string::npos);
+}
+}  // namespace

@@ -32,7 +32,7 @@ struct CreepFitOptions {
   bool averaged = false;               // Kuhnen's form: one weight per threshold, the tau averaged
   // Tikhonov weight on the creep weights in the column-scaled regression (each creep
   // column scaled to unit norm): many tau regressors are nearly collinear.
-  double ridge = 1e-6;
+  double ridge = 1e-4;
   bool enabled() const { return !thresholds.empty(); }
 };
 
