@@ -7,6 +7,9 @@ option(PIHYST_BUILD_APPS "Build the pihyst command-line tool and the runtime" ${
 option(PIHYST_INSTALL "Install and export the package" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_BUILD_BENCH "Build the microbenchmarks (Google Benchmark)" ${PROJECT_IS_TOP_LEVEL})
 option(PIHYST_FUZZ "Build the libFuzzer targets (clang)" OFF)
+# The Python module pihyst (python/, nanobind): `pip install .` (pyproject.toml) turns it
+# on and the apps, tests, benchmarks and install rules off.
+option(PIHYST_BUILD_PYTHON "Build the Python module (nanobind; needs Python 3.8+ and nanobind)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -58,16 +61,30 @@ set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
 
 # --- pihyst::trajectory_tools: off-line helpers for whole trajectories (standard library
 # only). The tools link it, and so do the core tests, also in cross builds without the runtime.
-if(PIHYST_BUILD_APPS OR PIHYST_BUILD_TESTS)
+if(PIHYST_BUILD_APPS OR PIHYST_BUILD_TESTS OR PIHYST_BUILD_PYTHON)
   add_library(pihyst_trajectory_tools STATIC src/tools/trajectory_tools.cpp)
   add_library(pihyst::trajectory_tools ALIAS pihyst_trajectory_tools)
   target_link_libraries(pihyst_trajectory_tools PUBLIC pihyst_core)
   target_compile_options(pihyst_trajectory_tools PRIVATE ${PIHYST_WARNINGS})
 endif()
 
+if(PIHYST_BUILD_PYTHON)
+  if(NOT PIHYST_BUILD_IDENTIFY)
+    message(FATAL_ERROR "PIHYST_BUILD_PYTHON needs PIHYST_BUILD_IDENTIFY (Eigen3, NLopt)")
+  endif()
+  # the static libraries below are linked into the module, a shared object
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
+if(PIHYST_BUILD_APPS OR PIHYST_BUILD_PYTHON)
+  add_subdirectory(src)  # without the apps: only what the Python module needs
+endif()
 if(PIHYST_BUILD_APPS)
-  add_subdirectory(src)
   add_subdirectory(apps)
+endif()
+
+if(PIHYST_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 if(PIHYST_BUILD_TESTS)

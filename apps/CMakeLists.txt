@@ -5,7 +5,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 if(TARGET pihyst_tools)
   add_executable(pihyst_cli pihyst/main.cpp pihyst/plot.cpp pihyst/identify_command.cpp pihyst/table2_command.cpp)
   set_target_properties(pihyst_cli PROPERTIES OUTPUT_NAME pihyst)
-  target_link_libraries(pihyst_cli PRIVATE pihyst::tools pihyst::identify CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_link_libraries(pihyst_cli PRIVATE pihyst::tools pihyst::identify_tool CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_options(pihyst_cli PRIVATE ${PIHYST_WARNINGS})
   target_compile_definitions(pihyst_cli PRIVATE
     PIHYST_SOURCE_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/pihyst_plot.py"

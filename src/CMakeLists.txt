@@ -6,7 +6,11 @@
 #   pihyst::can      SocketCAN driver and transports                      runtime
 #   pihyst::lcm      trace publisher, command decoding, lcm-gen types     runtime, LCM
 #   pihyst::ffctl    ffctl's configuration and engine                     runtime, can, lcm (toml++ private)
-#   pihyst::tools    plan, paper reproductions, Table II                  runtime, trajectory_tools (identify private)
+#   pihyst::tools    plan, simulate, info, paper reproductions, Table II  runtime, trajectory_tools (identify private)
+#   pihyst::identify_tool  `pihyst identify` without its files             io, identify
+#
+# The Python module (PIHYST_BUILD_PYTHON, python/) needs io, runtime, tools and
+# identify_tool only: can, lcm and ffctl are built with the apps.
 #
 # ffctl (and ffcan-sim) need neither Eigen nor NLopt: only pihyst::tools links
 # pihyst::identify (tests/process: Layering.FfctlBuildsWithoutEigenAndNLopt), and the
@@ -23,9 +27,11 @@ endfunction()
 
 add_subdirectory(io)
 add_subdirectory(runtime)
-add_subdirectory(can)
-add_subdirectory(lcm)
-add_subdirectory(ffctl)
+if(PIHYST_BUILD_APPS)
+  add_subdirectory(can)
+  add_subdirectory(lcm)
+  add_subdirectory(ffctl)
+endif()
 if(PIHYST_BUILD_IDENTIFY)
   add_subdirectory(tools)
 endif()

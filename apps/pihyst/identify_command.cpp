@@ -57,19 +57,6 @@ class Progress {
   int last_ = -1;
 };
 
-id::FitMethod parse_method(const std::string& m) {
-  if (m == "constrained") return id::FitMethod::constrained;
-  if (m == "output-error") return id::FitMethod::output_error;
-  if (m == "rate") return id::FitMethod::rate;
-  return id::FitMethod::equation_error;
-}
-
-id::Constraints parse_constraints(const std::string& c) {
-  if (c == "kuhnen") return id::Constraints::kuhnen;
-  if (c == "none") return id::Constraints::none;
-  return id::Constraints::invertibility;
-}
-
 std::string joined(const std::vector<std::string>& v) {
   std::string s;
   for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
@@ -111,114 +98,26 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
 }
 
 int run_identify(const IdentifyOptions& o, const std::string& argv0) {
-  // Options that say the same thing twice must agree (no silent override).
-  if (o.plays_given && !o.thresholds.empty() && o.thresholds.size() != o.plays)
-    throw io::InputError("--plays " + std::to_string(o.plays) + " disagrees with the " +
-                         std::to_string(o.thresholds.size()) + " --thresholds given (give one or the other)");
-  if (o.dead_zones_given && !o.dz_thresholds.empty() && o.dz_thresholds.size() != o.dead_zones)
-    throw io::InputError("--dead-zones " + std::to_string(o.dead_zones) + " disagrees with the " +
-                         std::to_string(o.dz_thresholds.size()) + " --dz-thresholds given (give one or the other)");
-  if (!(o.input_min < o.input_max))
-    throw io::InputError("--input-min " + number_text(o.input_min) + " must be below --input-max " +
-                         number_text(o.input_max));
+  check_identify_settings(o);
   io::check_output_path(o.out, "--out");
   if (!o.report.empty()) io::check_output_path(o.report, "--report");
-  const id::FitMethod method = parse_method(o.method);
   std::vector<id::Record> recs;
   std::size_t total = 0;
-  double z_max = -HUGE_VAL;
   for (const std::string& path : o.data) {
-    const io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
+    io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
     io::require_increasing_time(t, path);
-    id::Record r;
-    r.source = path;
-    r.t = t.column("t");
-    r.x = t.column("x");
-    r.z = t.column("z");
-    r.lines = t.lines;
-    for (std::size_t i = 0; i < r.x.size(); ++i)
-      if (r.x[i] < o.input_min || r.x[i] > o.input_max)
-        throw io::InputError(outside_input_range_text(path + " line " + std::to_string(r.lines[i]), r.x[i],
-                                                          o.input_min, o.input_max) +
-                             " (--input-min/--input-max)");
-    for (double z : r.z) z_max = std::max(z_max, z);
-    total += r.x.size();
-    recs.push_back(std::move(r));
+    recs.push_back(io::identify_record(path, t.column("t"), t.column("x"), t.column("z"), t.lines, o));
+    total += recs.back().x.size();
   }
 
-  id::FitOptions fo;
-  fo.input_min = o.input_min;
-  fo.input_max = o.input_max;
-  try {
-    fo.play_thresholds = o.thresholds.empty()
-                             ? id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
-                                                   o.plays, o.input_min, o.input_max)
-                             : o.thresholds;
-    fo.dz_output_thresholds =
-        o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
-  } catch (const id::FitError& e) {
-    throw io::InputError(std::string("identify: ") + e.what() + " (data: " + joined(o.data) + ")");
-  }
-  fo.dead_zone_first_weight = o.dead_zone_weight;
-  fo.constraints = parse_constraints(o.constraints);
-  fo.free_thresholds = o.free_thresholds;
-  fo.max_evaluations = o.max_evaluations;
-  fo.rate_signal = o.rate_signal == "input" ? id::RateSignal::input : id::RateSignal::output;
   Progress progress(total);
-  if (progress.enabled()) fo.progress = [&progress](double f) { progress(f); };
+  io::IdentifySettings settings = o;
+  if (progress.enabled()) settings.progress = [&progress](double f) { progress(f); };
+  const io::IdentifiedModel im = io::identify_model(recs, settings, joined(o.data), o.out);
+  const id::FittedModel& m = im.fit;
+  io::write_file_atomically(o.out, io::to_toml(im.model));
 
-  id::FittedModel m;
-  try {
-    m = id::fit(method, recs, fo);
-  } catch (const id::FitError& e) {
-    // the data's or the options' fault: exit 2, like every bad input; a failed solve: 1
-    const std::string msg = "identify (" + joined(o.data) + "): " + e.what();
-    if (e.kind() == id::FitError::Kind::result) throw std::runtime_error(msg);
-    throw io::InputError(msg);
-  }
-  fo.progress = nullptr;
-
-  io::ModelFile mf;
-  mf.name = o.name;
-  mf.description = "identified by pihyst identify --method " + o.method + " from " + joined(o.data);
-  static_cast<OwnedModel<double>&>(mf) = m;  // play, dead zone, input range
-  if (method == id::FitMethod::rate) {
-    mf.rate_slopes = m.rate_slopes;
-    const auto& t0 = recs.front().t;
-    std::vector<double> dt;
-    for (std::size_t i = 1; i < t0.size(); ++i) dt.push_back(t0[i] - t0[i - 1]);
-    std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
-    mf.rate.sample_period = dt[dt.size() / 2];
-    mf.rate.source = o.rate_signal == "input" ? RateSource::input : RateSource::desired_output;
-  }
-  const std::string text = io::to_toml(mf);
-  (void)io::parse_model(text, o.out);  // the file must load back (validation of the result)
-  io::write_file_atomically(o.out, text);
-
-  json j;
-  j["samples"] = m.report.samples;
-  j["records"] = recs.size();
-  j["rms_error"] = m.report.rms_error;
-  j["max_error"] = m.report.max_error;
-  j["well_conditioned"] = m.report.well_conditioned;
-  j["method"] = o.method;
-  j["sign_pattern"] = m.report.sign_pattern;
-  j["cumulative_sums"] = m.report.cumulative;
-  j["equation_error_rms"] = m.report.equation_rms;
-  j["condition_number"] = m.report.condition_number;
-  j["parameters"] = m.report.parameters;
-  j["solver"] = m.report.solver;
-  j["play_thresholds"] = m.play_thresholds;
-  j["play_weights"] = m.play_weights;
-  if (method == id::FitMethod::rate) {
-    j["rate_slopes"] = m.rate_slopes;
-    j["record_velocities"] = m.report.record_velocities;
-    j["sign_change_velocity"] = std::isnan(m.report.sign_change_velocity) ? json(nullptr)
-                                                                           : json(m.report.sign_change_velocity);
-  }
-  j["dead_zone_thresholds"] = m.dz_thresholds;
-  j["dead_zone_weights"] = m.dz_weights;
-  j["units"] = "um";
+  json j = io::identify_json(im, o, recs.size());
   j["out"] = o.out;
 
   if (!o.report.empty()) {

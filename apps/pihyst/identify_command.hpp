@@ -1,29 +1,17 @@
 #pragma once
 // pihyst identify: fit a model file to measured records (t,x,z).
-#include <cstddef>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
+#include "pihyst/io/identify_model.hpp"
+
 namespace pihyst::app {
 
-struct IdentifyOptions {
+// The fit's options (io::IdentifySettings) and the files.
+struct IdentifyOptions : io::IdentifySettings {
   std::vector<std::string> data;  // REC.csv files, header t,x,z (s, V, µm)
-  std::size_t plays = 12;
-  std::size_t dead_zones = 3;
-  bool plays_given = false, dead_zones_given = false;  // on the command line (they must agree with the thresholds)
-  std::string method = "ls";             // ls | constrained | output-error | rate
-  std::string layout = "one-sided";      // uniform | one-sided
-  std::vector<double> thresholds;        // explicit r (overrides the layout)
-  std::vector<double> dz_thresholds;     // explicit d' on the displacement axis (µm)
-  std::string constraints = "invertibility";  // kuhnen | invertibility | none
-  double dead_zone_weight = 1.0;         // normalisation: forward ws_0
-  bool free_thresholds = false;
-  std::string rate_signal = "output";    // output | input
-  double input_min = 0.0, input_max = 10.0;
-  int max_evaluations = 3000;
-  std::string name;
   std::string out;
   std::string report;  // PNG
 };

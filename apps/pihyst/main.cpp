@@ -21,8 +21,11 @@
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/io/method_text.hpp"
 #include "pihyst/io/plan.hpp"
+#include "pihyst/io/model_info.hpp"
 #include "pihyst/io/preview_json.hpp"
+#include "pihyst/io/simulate.hpp"
 #include "pihyst/repro/repro.hpp"
+#include "pihyst/repro/repro_json.hpp"
 #include "cli_values.hpp"
 #include "identify_command.hpp"
 #include "table2_command.hpp"
@@ -67,18 +70,7 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
   const bool want_data = !csv.empty() || !plot.empty();
   if (figure == "eq9" || figure == "fig5") {
     const auto r = pihyst::repro::eq9();
-    json j;
-    j["figure"] = figure;
-    j["weights"] = std::vector<double>(pihyst::paper::sec2_weights.begin(), pihyst::paper::sec2_weights.end());
-    j["thresholds"] = std::vector<double>(pihyst::paper::sec2_thresholds.begin(), pihyst::paper::sec2_thresholds.end());
-    j["cumulative_sums"] = r.cumulative_sums;
-    if (figure == "eq9") {
-      j["w_inverse"] = r.w_inverse;
-      j["r_inverse"] = r.r_inverse;
-    }
-    j["max_roundtrip_error"] = r.max_roundtrip_error;
-    j["samples"] = r.x.size();
-    j["path"] = "0->10->0->10->0, step 1e-3";
+    const json j = pihyst::repro::eq9_json(figure, r);
     if (want_data) {
       PlotData data(csv);
       io::write_csv(data.path(), {"x", "y", "x_recovered"}, {&r.x, &r.y, &r.x_recovered});
@@ -88,16 +80,7 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
     return 0;
   }
   const auto r = pihyst::repro::fig11();
-  json j;
-  j["figure"] = "fig11";
-  j["rms_with_mapping"] = r.rms_with_mapping;
-  j["max_with_mapping"] = r.max_with_mapping;
-  j["rms_without_mapping"] = r.rms_without_mapping;
-  j["max_without_mapping"] = r.max_without_mapping;
-  j["x_range_without_mapping"] = {r.x_min_without_mapping, r.x_max_without_mapping};
-  j["samples"] = r.x_path.size();
-  j["units"] = "um";
-  j["path"] = "0->10->0->10->0->10->0 V, step 1e-3";
+  const json j = pihyst::repro::fig11_json(r);
   if (want_data) {
     PlotData data(csv);
     io::write_csv(data.path(), {"sample", "x_path", "z_desired", "x_with", "z_with", "x_without", "z_without"},
@@ -110,18 +93,7 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
 
 int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const auto r = pihyst::repro::nonperiodic(seed);
-  auto err = [](const pihyst::repro::MethodError& e) { return json{{"rms", e.rms}, {"max", e.max}}; };
-  json j;
-  j["figure"] = "nonperiodic";
-  j["seed"] = seed;
-  j["samples"] = r.z_desired.size();
-  j["units"] = "um";
-  j["classical"] = err(r.classical);
-  j["singularity_free"] = err(r.singularity_free);
-  j["singularity_free"]["loop"] = {r.loop_bottom, r.loop_top};
-  j["preview"] = err(r.preview);
-  j["preview"].update(io::preview_json(r.preview_status));
-  j["rms_ratio_classical_to_preview"] = r.classical.rms / r.preview.rms;
+  const json j = pihyst::repro::nonperiodic_json(seed, r);
   if (!csv.empty() || !plot.empty()) {
     PlotData data(csv);
     io::write_csv(data.path(), {"sample", "z_desired", "z_classical", "z_singularity_free", "z_preview", "x_preview"},
@@ -160,18 +132,8 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
-  pihyst::RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
-  if (pihyst::Error e = g.configure(model.rate_params())) throw io::InputError(model_path + ": " + pihyst::to_string(e));
   const auto& x = in.column("x");
-  std::vector<double> z;
-  z.reserve(x.size());
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    if (x[i] < model.input_min || x[i] > model.input_max)
-      throw io::InputError(pihyst::outside_input_range_text(input_path + " line " + std::to_string(in.lines[i]), x[i],
-                                                        model.input_min, model.input_max, "the model's input range") +
-                           " (" + model_path + ")");
-    z.push_back(g.step(x[i]));
-  }
+  const std::vector<double> z = io::simulate_model(model, x.data(), x.size(), input_path, in.lines);
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
   json j;
   j["samples"] = x.size();
@@ -181,32 +143,8 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
 }
 
 int run_info(const std::string& model_path) {
-  const io::ModelFile model = io::load_model_file(model_path);
-  pihyst::Conditioning<double> cond;
-  cond.prepare(model.play_weights.size());
-  pihyst::analyse_conditioning<double>(model.play_weights, model.zero_tolerance, cond);
-  json j;
+  json j = io::model_info_json(io::load_model_file(model_path));
   j["model"] = model_path;
-  if (!model.name.empty()) j["name"] = model.name;
-  j["plays"] = model.play_weights.size();
-  j["dead_zones"] = model.dz_weights.size();
-  j["cumulative_sums"] = std::vector<double>(cond.cumulative.begin(), cond.cumulative.end());
-  j["well_conditioned"] = cond.well_conditioned();
-  j["sign_pattern"] = cond.pattern == pihyst::SignPattern::well_conditioned    ? "well-conditioned"
-                      : cond.pattern == pihyst::SignPattern::nonpositive_prefix ? "non-positive prefix"
-                                                                                : "unsupported";
-  pihyst::Compensator<double> comp;
-  const pihyst::Error e = comp.configure(model.params(), model.compensator_options(pihyst::Method::singularity_free));
-  if (e) {
-    j["singularity_free"] = pihyst::to_string(e);
-  } else {
-    const auto& pts = comp.table_one();
-    const auto w2 = comp.inverted_weights();
-    j["singularity_free"] = {{"w2", std::vector<double>(w2.begin(), w2.end())},
-                             {"x", pts.x},
-                             {"a", pts.a},
-                             {"b", pts.b}};
-  }
   emit(j);
   return 0;
 }

@@ -36,13 +36,18 @@ const char* type_name(const toml::node& n) {
   }
 }
 
+// A core validation error of the model, with its field, index and value kept apart.
+[[noreturn]] void refuse(const std::string& source, const Error& e) {
+  throw InputError(source + ": " + to_string(e), e.field, e.index, e.value);
+}
+
 // The value as the file spells it, for messages.
 std::string show(const toml::node& n) { return toml_text::show(n, "[...]", "{...}"); }
 
 double number(const toml::node& n, const std::string& source, const std::string& field) {
   if (auto v = n.value_exact<double>()) return *v;
   if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
-  throw InputError(where(source, n) + ": " + field + " = " + show(n) + ": expected a number, got " + type_name(n));
+  throw InputError(where(source, n) + ": " + field + " = " + show(n) + ": expected a number, got " + type_name(n), field);
 }
 
 const toml::table& section(const toml::table& root, const std::string& source, const char* name, bool required,
@@ -97,11 +102,11 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
     return;
   }
   if (m.rate_slopes.size() != m.play_weights.size())
-    throw InputError(source + ": " + to_string(make_error(Errc::size_mismatch, "play.rate_slopes", m.play_weights.size(),
-                                                          static_cast<double>(m.rate_slopes.size()))));
+    refuse(source, make_error(Errc::size_mismatch, "play.rate_slopes", m.play_weights.size(),
+                              static_cast<double>(m.rate_slopes.size())));
   for (std::size_t k = 0; k < m.rate_slopes.size(); ++k)
     if (!std::isfinite(m.rate_slopes[k]))
-      throw InputError(source + ": " + to_string(make_error(Errc::not_finite, "play.rate_slopes", k, m.rate_slopes[k])));
+      refuse(source, make_error(Errc::not_finite, "play.rate_slopes", k, m.rate_slopes[k]));
   if (!n) throw InputError(source + ": missing section [rate] (play.rate_slopes needs rate.sample_period)");
   if (!n->is_table()) throw InputError(where(source, *n) + ": rate: expected a table [rate]");
   const toml::table& t = *n->as_table();
@@ -199,13 +204,11 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
 
   parse_rate_section(root, source, m);
 
-  if (Error e = validate_model(m.params())) throw InputError(source + ": " + to_string(e));
-  if (Error e = check_reachable_initial(m.params())) throw InputError(source + ": " + to_string(e));
-  if (!(std::isfinite(m.c) && m.c > 0))
-    throw InputError(source + ": " + to_string(make_error(Errc::bad_constant, "singularity_free.c", no_index, m.c)));
+  if (Error e = validate_model(m.params())) refuse(source, e);
+  if (Error e = check_reachable_initial(m.params())) refuse(source, e);
+  if (!(std::isfinite(m.c) && m.c > 0)) refuse(source, make_error(Errc::bad_constant, "singularity_free.c", no_index, m.c));
   if (!(m.zero_tolerance >= 0 && m.zero_tolerance < 1))
-    throw InputError(source + ": " +
-                     to_string(make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, m.zero_tolerance)));
+    refuse(source, make_error(Errc::bad_tolerance, "singularity_free.zero_tolerance", no_index, m.zero_tolerance));
   return m;
 }
 

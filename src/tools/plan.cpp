@@ -18,10 +18,14 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
                      const std::vector<std::size_t>& lines) {
   if (Error e = comp.configure(params, model.compensator_options(method)))
     throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) +
-                     (Comp::rate_dependent() ? ", rate-dependent)" : ")"));
+                         (Comp::rate_dependent() ? ", rate-dependent)" : ")"),
+                     e.field, e.index, e.value);
   const double slack = 1e-9 * (model.input_max - model.input_min);
   PlanResult out;
   out.x.reserve(z_desired.size());
+  out.z_model.reserve(z_desired.size());
+  out.error.reserve(z_desired.size());
+  out.flags.reserve(z_desired.size());
   ExtremumTargets targets;
   if (method == Method::preview) targets = next_extremum_targets(z_desired);
   double sum_sq = 0;
@@ -33,22 +37,25 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
       in.target_known = targets.known[i] != 0;
     }
     const StepResult<double> r = comp.step(in);
-    if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite");
+    if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite", "z", i, z_desired[i]);
     const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
     if (r.flags & step_unreachable) {
       const ReachableRange<double> z = comp.reachable_z();
       throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
                        " is outside the model's reachable range [" + number_text(z.lo) + ", " + number_text(z.hi) +
                        "] (its major loop over input [" + number_text(model.input_min) + ", " +
-                       number_text(model.input_max) + "])");
+                       number_text(model.input_max) + "])",
+                       "z", i, z_desired[i]);
     }
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request))
       throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
                        " is outside the model's reachable range from here: it needs x = " + number_text(r.x_request) +
-                       " V, outside input [" + number_text(model.input_min) + ", " + number_text(model.input_max) + "]");
+                       " V, outside input [" + number_text(model.input_min) + ", " + number_text(model.input_max) + "]",
+                       "z", i, z_desired[i]);
     if (r.flags != step_ok) ++out.clamped;
     out.x.push_back(r.x);
     out.z_model.push_back(r.z_model);
+    out.flags.push_back(r.flags);
     const double e = r.z_model - z_desired[i];
     out.error.push_back(e);
     out.max_error = std::fmax(out.max_error, std::fabs(e));

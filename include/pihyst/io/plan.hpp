@@ -2,6 +2,7 @@
 // Off-line feed-forward planning: the input voltage for a whole desired trajectory and
 // the displacement the model predicts for it (pihyst plan).
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@ struct PlanResult {
   std::vector<double> x;        // input, volts
   std::vector<double> z_model;  // predicted displacement
   std::vector<double> error;    // z_model - z_desired
+  std::vector<std::uint32_t> flags;  // each sample's StepResult::flags (StepFlag bits)
   double rms_error = 0.0;
   double max_error = 0.0;
   std::size_t clamped = 0;  // samples whose input touched the range by round-off only
@@ -23,7 +25,8 @@ struct PlanResult {
 // Runs the compensator over z_desired (Method::preview gets the next turning point of
 // the whole trajectory as its preview). A set-point that needs an input outside
 // [input.min, input.max] (beyond a relative 1e-9 of the range) is refused with an
-// InputError naming `source`, the line (from `lines`, if given) and the values.
+// InputError naming `source`, the line (from `lines`, if given) and the values (its
+// field() "z", index() the sample, value() the set-point).
 PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
                            const std::string& source, const std::vector<std::size_t>& lines = {});
 

@@ -1,0 +1,120 @@
+#include "pihyst/repro/repro_json.hpp"
+
+#include <cmath>
+#include <vector>
+
+#include "pihyst/io/preview_json.hpp"
+#include "pihyst/paper.hpp"
+#include "pihyst/runtime/stats_json.hpp"
+
+namespace pihyst::repro {
+
+using nlohmann::json;
+
+json eq9_json(const std::string& figure, const Eq9Result& r) {
+  json j;
+  j["figure"] = figure;
+  j["weights"] = std::vector<double>(paper::sec2_weights.begin(), paper::sec2_weights.end());
+  j["thresholds"] = std::vector<double>(paper::sec2_thresholds.begin(), paper::sec2_thresholds.end());
+  j["cumulative_sums"] = r.cumulative_sums;
+  if (figure == "eq9") {
+    j["w_inverse"] = r.w_inverse;
+    j["r_inverse"] = r.r_inverse;
+  }
+  j["max_roundtrip_error"] = r.max_roundtrip_error;
+  j["samples"] = r.x.size();
+  j["path"] = "0->10->0->10->0, step 1e-3";
+  return j;
+}
+
+json fig11_json(const Fig11Result& r) {
+  json j;
+  j["figure"] = "fig11";
+  j["rms_with_mapping"] = r.rms_with_mapping;
+  j["max_with_mapping"] = r.max_with_mapping;
+  j["rms_without_mapping"] = r.rms_without_mapping;
+  j["max_without_mapping"] = r.max_without_mapping;
+  j["x_range_without_mapping"] = {r.x_min_without_mapping, r.x_max_without_mapping};
+  j["samples"] = r.x_path.size();
+  j["units"] = "um";
+  j["path"] = "0->10->0->10->0->10->0 V, step 1e-3";
+  return j;
+}
+
+json nonperiodic_json(std::uint64_t seed, const NonperiodicResult& r) {
+  auto err = [](const MethodError& e) { return json{{"rms", e.rms}, {"max", e.max}}; };
+  json j;
+  j["figure"] = "nonperiodic";
+  j["seed"] = seed;
+  j["samples"] = r.z_desired.size();
+  j["units"] = "um";
+  j["classical"] = err(r.classical);
+  j["singularity_free"] = err(r.singularity_free);
+  j["singularity_free"]["loop"] = {r.loop_bottom, r.loop_top};
+  j["preview"] = err(r.preview);
+  j["preview"].update(io::preview_json(r.preview_status));
+  j["rms_ratio_classical_to_preview"] = r.classical.rms / r.preview.rms;
+  return j;
+}
+
+namespace {
+
+// Table II of the paper (measured on the P-885.50 stack): rms and max error, µm.
+struct PaperRow {
+  const char* motion;
+  double rms_without, max_without, rms_with, max_with;
+};
+constexpr PaperRow paper_rows[] = {
+    {"triangle", 0.2580, 0.5478, 0.1544, 0.4222},
+    {"nonperiodic", 0.2267, 0.4959, 0.1328, 0.3473},
+    {"sines", NAN, NAN, 0.14436, NAN},
+};
+
+json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+}  // namespace
+
+json table2_json(const Table2Options& opt, const Table2Result& r) {
+  json j;
+  j["figure"] = "table2";
+  j["seed"] = opt.seed;
+  j["units"] = "um";
+  j["error"] = "desired - measured (interferometer noise and quantisation included); true_rmse_um: against the true displacement";
+  j["identification"] = {
+      {"records_input_triangle_hz", opt.identification_hz},
+      {"record_rates_um_per_s", r.record_rates},
+      {"play_thresholds", r.model.play_thresholds},
+      {"dz_thresholds", r.model.dz_thresholds},
+      {"dead_zones", opt.dead_zones},
+      {"fit_rms", r.fit_rms_um},
+      {"fit_max", r.fit_max_um},
+      {"fastest_record_fit_rms", r.fast_fit_rms_um},
+      {"sign_pattern_slowest", r.sign_pattern_slow},
+      {"sign_pattern_fastest", r.sign_pattern_fast},
+      {"sign_change_rate_um_per_s", number_or_null(r.sign_change_rate)},
+      {"motion_range", {r.z_low_um, r.z_high_um}},
+  };
+  json rows = json::array();
+  for (const Table2Row& row : r.rows) {
+    json jr = runtime::loop_stats_json(row.loop);  // the keys of ffctl's summary
+    jr["motion"] = row.motion;
+    jr["method"] = row.method;
+    jr["true_rmse_um"] = row.true_rms_um;
+    rows.push_back(jr);
+  }
+  j["rows"] = rows;
+  json red, paper;
+  for (const PaperRow& p : paper_rows) {
+    red[p.motion] = number_or_null(r.reduction(p.motion));
+    paper[p.motion] = {{"rms_without", number_or_null(p.rms_without)},
+                       {"max_without", number_or_null(p.max_without)},
+                       {"rms_with", p.rms_with},
+                       {"max_with", number_or_null(p.max_with)},
+                       {"reduction", number_or_null((p.rms_with - p.rms_without) / p.rms_without)}};
+  }
+  j["reduction_with_mapping"] = red;
+  j["paper"] = paper;
+  return j;
+}
+
+}  // namespace pihyst::repro
