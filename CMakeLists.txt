@@ -17,6 +17,9 @@ endif()
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
+if(PIHYST_BUILD_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)  # the static libraries are linked into the module, a shared object
+endif()
 
 include(GNUInstallDirs)
 
@@ -68,14 +71,9 @@ if(PIHYST_BUILD_APPS OR PIHYST_BUILD_TESTS OR PIHYST_BUILD_PYTHON)
   target_compile_options(pihyst_trajectory_tools PRIVATE ${PIHYST_WARNINGS})
 endif()
 
-if(PIHYST_BUILD_PYTHON)
-  if(NOT PIHYST_BUILD_IDENTIFY)
-    message(FATAL_ERROR "PIHYST_BUILD_PYTHON needs PIHYST_BUILD_IDENTIFY (Eigen3, NLopt)")
-  endif()
-  # the static libraries below are linked into the module, a shared object
-  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(PIHYST_BUILD_PYTHON AND NOT PIHYST_BUILD_IDENTIFY)
+  message(FATAL_ERROR "PIHYST_BUILD_PYTHON needs PIHYST_BUILD_IDENTIFY (Eigen3, NLopt)")
 endif()
-
 if(PIHYST_BUILD_APPS OR PIHYST_BUILD_PYTHON)
   add_subdirectory(src)  # without the apps: only what the Python module needs
 endif()

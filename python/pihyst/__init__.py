@@ -1,0 +1,183 @@
+"""pihyst: Prandtl-Ishlinskii hysteresis models, their identification and their inverses.
+
+The same C++ code as the ``pihyst`` command-line tool (docs/python.md): ``Model``,
+``identify``, ``Compensator`` (classical, singularity-free, preview), ``sim.Plant`` (the
+simulated plant of the paper's Section IV experiment) and ``repro`` (the paper's numbers).
+Arrays in and out are float64 numpy arrays; batch work releases the GIL. Bad input raises
+``pihyst.Error`` (a ``ValueError``) with the tool's message and ``.field``, ``.index``,
+``.value``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any, Callable, List, Optional, Tuple, Union
+
+from . import _pihyst
+from ._pihyst import (
+    STEP_CLAMPED_HIGH,
+    STEP_CLAMPED_LOW,
+    STEP_OK,
+    STEP_REJECTED,
+    STEP_UNREACHABLE,
+    STEP_WEIGHTS_HELD,
+    Compensator,
+    Error,
+    Model,
+    Plan,
+)
+
+__all__ = [
+    "Model",
+    "Compensator",
+    "Plan",
+    "FitReport",
+    "Error",
+    "identify",
+    "sim",
+    "repro",
+    "plot",
+    "STEP_OK",
+    "STEP_CLAMPED_LOW",
+    "STEP_CLAMPED_HIGH",
+    "STEP_REJECTED",
+    "STEP_UNREACHABLE",
+    "STEP_WEIGHTS_HELD",
+]
+__version__ = "0.1.0"
+
+
+@dataclasses.dataclass(frozen=True)
+class FitReport:
+    """What ``pihyst identify`` prints about a fit (its keys and numbers), as a dataclass.
+
+    Errors are in µm: ``rms_error``/``max_error`` of the fitted model simulated on the
+    records, ``equation_error_rms``/``equation_error_max`` of eq (6)'s residual.
+    ``rate_slopes``, ``record_velocities`` and ``sign_change_velocity`` are set for rate
+    fits only (None otherwise; ``sign_change_velocity`` is also None when S never changes
+    sign).
+    """
+
+    samples: int
+    records: int
+    method: str
+    rms_error: float
+    max_error: float
+    equation_error_rms: float
+    equation_error_max: float
+    well_conditioned: bool
+    sign_pattern: str
+    cumulative_sums: List[float]
+    condition_number: float
+    rank: int
+    parameters: int
+    solver: str
+    play_thresholds: List[float]
+    play_weights: List[float]
+    dead_zone_thresholds: List[float]
+    dead_zone_weights: List[float]
+    rate_slopes: Optional[List[float]]
+    record_velocities: Optional[List[float]]
+    sign_change_velocity: Optional[float]
+    units: str = "um"
+
+    def to_dict(self) -> dict:
+        """The report as a plain dict (``pihyst identify``'s JSON keys)."""
+        return dataclasses.asdict(self)
+
+
+Record = Union[Mapping, Tuple[Any, Any, Any]]
+
+
+def _records(records: Union[Record, Sequence[Record]]) -> Tuple[list, list]:
+    """Normalises records to ([(t or None, x, z)], [source names])."""
+    single_tuple = isinstance(records, tuple) and len(records) == 3 and all(
+        e is None or hasattr(e, "ndim") for e in records)
+    if isinstance(records, Mapping) or single_tuple:
+        records = [records]
+    out, names = [], []
+    for i, r in enumerate(records):
+        if isinstance(r, Mapping):
+            missing = [k for k in ("x", "z") if k not in r]
+            if missing:
+                raise Error(f"records[{i}]: missing column {missing[0]} (a record has t, x, z)")
+            out.append((r.get("t"), r["x"], r["z"]))
+        elif isinstance(r, (tuple, list)) and len(r) == 3:
+            out.append(tuple(r))
+        else:
+            raise TypeError(f"records[{i}]: expected a mapping with keys t, x, z or a (t, x, z) tuple, "
+                            f"got {type(r).__name__}")
+        names.append(f"records[{i}]")
+    return out, names
+
+
+def identify(
+    records: Union[Record, Sequence[Record]],
+    plays: Optional[int] = None,
+    dead_zones: Optional[int] = None,
+    method: str = "ls",
+    *,
+    layout: str = "one-sided",
+    thresholds: Optional[Sequence[float]] = None,
+    dz_thresholds: Optional[Sequence[float]] = None,
+    constraints: str = "invertibility",
+    dead_zone_weight: float = 1.0,
+    free_thresholds: bool = False,
+    rate_signal: str = "output",
+    input_min: float = 0.0,
+    input_max: float = 10.0,
+    max_evaluations: int = 3000,
+    name: str = "",
+    progress: Optional[Callable[[float], None]] = None,
+) -> Tuple[Model, FitReport]:
+    """Fit a model to measured records, as ``pihyst identify`` does (docs/cli.md).
+
+    ``records``: one record or a list of them, each a mapping with keys ``t``, ``x``, ``z``
+    (s, V, µm; ``t`` may be omitted except for ``method="rate"``) or a ``(t, x, z)`` tuple,
+    of 1-D float64 arrays. Every option of ``pihyst identify``: ``plays`` (default 12) and
+    ``dead_zones`` (default 3), or explicit ``thresholds`` / ``dz_thresholds`` (given with
+    plays/dead_zones, the counts must agree); ``method`` ls | constrained | output-error |
+    rate; ``layout`` one-sided | uniform; ``constraints`` invertibility | kuhnen | none;
+    ``dead_zone_weight`` (the normalisation ws_0); ``free_thresholds``; ``rate_signal``
+    output | input; ``input_min``/``input_max``; ``max_evaluations``; ``name``.
+    ``progress(fraction)`` is called from the fit (with the GIL taken for it).
+
+    Returns ``(Model, FitReport)``; the model is what ``pihyst identify --out`` writes.
+    Bad data or options raise ``pihyst.Error`` with the tool's message; a failed solve
+    raises ``RuntimeError``.
+    """
+    recs, names = _records(records)
+    s = _pihyst._IdentifySettings()
+    s.plays = 12 if plays is None else int(plays)
+    s.dead_zones = 3 if dead_zones is None else int(dead_zones)
+    s.plays_given = plays is not None
+    s.dead_zones_given = dead_zones is not None
+    s.method = method
+    s.layout = layout
+    s.thresholds = [] if thresholds is None else [float(v) for v in thresholds]
+    s.dz_thresholds = [] if dz_thresholds is None else [float(v) for v in dz_thresholds]
+    s.constraints = constraints
+    s.dead_zone_weight = float(dead_zone_weight)
+    s.free_thresholds = bool(free_thresholds)
+    s.rate_signal = rate_signal
+    s.input_min = float(input_min)
+    s.input_max = float(input_max)
+    s.max_evaluations = int(max_evaluations)
+    s.name = name
+    model, report = _pihyst._identify(recs, names, s, progress)
+    fields = {f.name for f in dataclasses.fields(FitReport)}
+    return model, FitReport(**{k: v for k, v in report.items() if k in fields})
+
+
+def _lazy(name: str) -> Any:
+    import importlib
+
+    return importlib.import_module(f".{name}", __name__)
+
+
+def __getattr__(name: str) -> Any:  # sim, repro and plot load on first use
+    if name in ("sim", "repro", "plot"):
+        return _lazy(name)
+    raise AttributeError(f"module 'pihyst' has no attribute {name!r}")

@@ -1,0 +1,41 @@
+"""The paper's reproductions, as ``pihyst repro`` computes them (docs/numbers.md).
+
+Each function returns the dict ``pihyst repro <figure>`` prints (same keys, same numbers)
+plus ``"curves"``: the figure's data as float64 arrays (what ``--csv`` writes).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Sequence
+
+from . import _pihyst
+
+__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2"]
+
+
+def eq9() -> Dict[str, Any]:
+    """Section II, eq (9): the inverse parameters of the ill-conditioned weights (``w_inverse``,
+    ``r_inverse``, ``cumulative_sums``) and the round trip's failure (``max_roundtrip_error``)."""
+    return _pihyst._repro_eq9("eq9")
+
+
+def fig5() -> Dict[str, Any]:
+    """Fig. 4-5: G^-1(G(x)) over 0->10->0->10->0 fails (``max_roundtrip_error``)."""
+    return _pihyst._repro_eq9("fig5")
+
+
+def fig11() -> Dict[str, Any]:
+    """Fig. 11-12: Section III-D feed-forward with and without the mapping (rms/max, µm)."""
+    return _pihyst._repro_fig11()
+
+
+def nonperiodic(seed: int = 1) -> Dict[str, Any]:
+    """Ramps between 12 random extrema: classical, singularity-free and preview errors."""
+    return _pihyst._repro_nonperiodic(int(seed))
+
+
+def table2(seed: int = 1, thresholds: Optional[Sequence[float]] = None) -> Dict[str, Any]:
+    """Table II on the simulated plant: identification, then the real loop (unpaced). The dict
+    also holds ``"model"``, the identified rate-dependent ``pihyst.Model`` (``--write-model``).
+    Takes a few seconds; the GIL is released."""
+    return _pihyst._repro_table2(int(seed), None if thresholds is None else [float(v) for v in thresholds])
