@@ -351,6 +351,7 @@ class PyCompensator {
 nb::tuple identify(nb::list records, std::vector<std::string> sources, io::IdentifySettings s, nb::object progress) {
   if (records.size() == 0) throw BindingError("identify: no records given", "records");
   if (sources.size() != records.size()) throw nb::value_error("identify: one source name per record");
+  io::check_identify_settings(s);  // the options first, as the tool does
   std::vector<pihyst::identify::Record> recs;
   for (std::size_t r = 0; r < records.size(); ++r) {
     nb::handle rec = records[r];

@@ -1,0 +1,98 @@
+"""pihyst.identify: record forms, options, errors with the tool's fields, the report."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import pihyst
+from conftest import SEC3D
+
+THRESHOLDS = [0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4, 5]
+
+
+@pytest.fixture(scope="module")
+def record():
+    m = pihyst.Model.from_toml(str(SEC3D))
+    up = np.linspace(0, 10, 1001)
+    x = np.concatenate([up, up[::-1][1:], up[1:]])
+    return {"t": np.arange(len(x)) * 1e-3, "x": x, "z": m.simulate(x)}
+
+
+def test_identify_recovers_the_plant_from_its_own_record(record):
+    # the Section III-D model's own output, identified with its thresholds and dead-zone
+    # layout: the equation-error fit is exact up to round-off (eq (6) is linear in w)
+    model, report = pihyst.identify(record, thresholds=THRESHOLDS, dz_thresholds=[0, 3.88304, 5.72264],
+                                    dead_zone_weight=0.48538)
+    assert report.rms_error < 1e-3 and report.sign_pattern[0] == "-" and not report.well_conditioned
+    np.testing.assert_allclose(model.weights, pihyst.Model.from_toml(str(SEC3D)).weights, atol=1e-3)
+    assert dataclasses.is_dataclass(report) and report.to_dict()["rms_error"] == report.rms_error
+    assert report.rate_slopes is None and report.records == 1 and report.samples == len(record["x"])
+
+
+def test_record_forms_agree(record):
+    a = pihyst.identify(record, plays=6, dead_zones=2)[1]
+    b = pihyst.identify((record["t"], record["x"], record["z"]), plays=6, dead_zones=2)[1]
+    c = pihyst.identify([record, record], plays=6, dead_zones=2)[1]
+    d = pihyst.identify({"x": record["x"], "z": record["z"]}, plays=6, dead_zones=2)[1]
+    assert a == b == d
+    assert c.records == 2 and c.samples == 2 * a.samples
+
+
+def test_progress_is_called(record):
+    seen = []
+    pihyst.identify(record, plays=6, dead_zones=2, method="output-error", max_evaluations=50, progress=seen.append)
+    assert seen and all(0 <= f <= 1 for f in seen)
+
+
+def test_bad_options_are_refused_like_the_cli(record):
+    with pytest.raises(pihyst.Error) as e:
+        pihyst.identify(record, plays=5, thresholds=THRESHOLDS)
+    assert str(e.value) == "--plays 5 disagrees with the 12 --thresholds given (give one or the other)"
+    assert e.value.field == "--plays"
+    with pytest.raises(pihyst.Error, match="--method: 'lsq' is not one of ls, constrained, output-error, rate"):
+        pihyst.identify(record, method="lsq")
+    with pytest.raises(pihyst.Error, match="--input-min 5 must be below --input-max 1"):
+        pihyst.identify(record, input_min=5, input_max=1)
+    with pytest.raises(pihyst.Error, match="--plays: 0 is outside"):
+        pihyst.identify(record, plays=0)
+
+
+def test_bad_data_names_the_record_and_sample(record):
+    bad = dict(record, x=record["x"].copy())
+    bad["x"][7] = 11.0
+    with pytest.raises(pihyst.Error) as e:
+        pihyst.identify([record, bad])
+    assert str(e.value) == ("records[1] sample 7, column x: 11 V is outside the input range [0, 10] "
+                            "(--input-min/--input-max)")
+    assert (e.value.field, e.value.index, e.value.value) == ("x", 7, 11.0)
+    t = record["t"].copy()
+    t[3] = t[2]
+    with pytest.raises(pihyst.Error, match="records\\[0\\] sample 3, column t: .* is not after the previous t"):
+        pihyst.identify(dict(record, t=t))
+    with pytest.raises(pihyst.Error, match="columns of different lengths"):
+        pihyst.identify(dict(record, z=record["z"][:-1]))
+    with pytest.raises(TypeError, match="float64"):
+        pihyst.identify({"t": record["t"], "x": list(record["x"]), "z": record["z"]})
+    with pytest.raises(pihyst.Error, match="missing column z"):
+        pihyst.identify({"t": record["t"], "x": record["x"]})
+    with pytest.raises(pihyst.Error, match="needs the time column"):
+        pihyst.identify({"x": record["x"], "z": record["z"]}, method="rate")
+    with pytest.raises(pihyst.Error, match="rank"):
+        pihyst.identify({"x": np.full(100, 5.0), "z": np.full(100, 1.0)}, plays=3, dead_zones=1)
+
+
+def test_rate_fit_on_the_simulated_plant():
+    plant = pihyst.sim.Plant(seed=1)
+    recs = []
+    for hz in (1.0, 4.0, 8.0):
+        n = int(round(2 * 1e4 / hz))
+        phase = np.arange(n) * 1e-4 * hz % 1.0
+        x = 10 * np.where(phase < 0.5, 2 * phase, 2 - 2 * phase)
+        plant.reset()
+        recs.append(plant.record(x))
+    model, report = pihyst.identify(recs, thresholds=THRESHOLDS, method="rate")
+    assert model.rate_dependent and len(report.record_velocities) == 3 and report.rate_slopes is not None
+    assert report.rms_error < 0.2  # the plant's sensor noise (0.02 um) and quantisation (0.08 um) dominate
