@@ -4,10 +4,14 @@
 # or with -DPIHYST_BUILD_PYTHON=ON (then `import pihyst` from build/python after
 # copying python/pihyst/*.py next to the module: pip does that).
 find_package(Python 3.8 REQUIRED COMPONENTS Interpreter Development.Module)
-if(NOT nanobind_DIR)
-  execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
-                  OUTPUT_VARIABLE nanobind_DIR OUTPUT_STRIP_TRAILING_WHITESPACE)
+# nanobind of this interpreter, asked every configure (pip's isolated build environments
+# move between builds that share build-python/)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_VARIABLE PIHYST_NANOBIND_DIR OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE nb_rc)
+if(NOT nb_rc EQUAL 0)
+  message(FATAL_ERROR "nanobind is not installed for ${Python_EXECUTABLE} (pip install nanobind)")
 endif()
+set(nanobind_DIR "${PIHYST_NANOBIND_DIR}" CACHE PATH "nanobind's CMake directory" FORCE)
 find_package(nanobind CONFIG REQUIRED)
 find_package(tomlplusplus REQUIRED)  # (imported targets are per directory: to bundle it below)
 

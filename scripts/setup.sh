@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what pihyst needs to build, test and plot: the Debian 12 packages below
 # (skips what is already there; apt-get as root, or through sudo) and a virtual
-# environment .venv (Debian's python3 with its numpy/matplotlib visible, plus LCM's
-# Python package from PyPI, which decodes ffctl's LCM logs).
+# environment .venv (Debian's python3 with its numpy/matplotlib/pytest visible, plus LCM's
+# Python package from PyPI, which decodes ffctl's LCM logs, and the Python package pihyst
+# built from this checkout: docs/python.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,12 +12,16 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev valgrind
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   liblcm-dev liblcm-bin libglib2.0-dev
-  python3 python3-numpy python3-matplotlib python3-venv
+  python3 python3-numpy python3-matplotlib python3-venv python3-pytest python3-dev
   iproute2 util-linux rt-tests
   libeigen3-dev libnlopt-cxx-dev
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )
 LCM_PY_VERSION=1.5.3
+# The Python package's build tools (PyPI), pinned: pihyst is built without build
+# isolation, so a rebuild reuses build-python/ (incremental, ccache).
+NANOBIND_VERSION=3.1.0
+SCIKIT_BUILD_CORE_VERSION=1.2.0
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -45,3 +50,15 @@ if ! "$VENV/bin/python" -c "import lcm, matplotlib, numpy" >/dev/null 2>&1; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check "lcm==$LCM_PY_VERSION"
   "$VENV/bin/python" -c "import lcm, matplotlib, numpy"
 fi
+
+# pihyst's Python package into the venv (pip install .: pyproject.toml, python/).
+if ! "$VENV/bin/python" -c "import nanobind, scikit_build_core" >/dev/null 2>&1 ||
+   [ "$("$VENV/bin/python" -c "import nanobind; print(nanobind.__version__)")" != "$NANOBIND_VERSION" ]; then
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check "nanobind==$NANOBIND_VERSION" \
+    "scikit-build-core==$SCIKIT_BUILD_CORE_VERSION"
+fi
+echo "setup: building and installing the Python package pihyst into $VENV" >&2
+export CMAKE_BUILD_PARALLEL_LEVEL=${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}
+if command -v ccache >/dev/null 2>&1; then export CMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER:-ccache}; fi
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation .
+"$VENV/bin/python" -c "import pihyst"

@@ -10,6 +10,14 @@ scripts/setup.sh
 scripts/build.sh
 ctest_stage --test-dir "${PIHYST_BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)"
 
+# The Python package (installed into .venv by setup.sh) against the tool just built.
+echo "test: Python package (pytest tests/python)" >&2
+PIHYST_CLI="${PIHYST_BUILD_DIR:-build}/apps/pihyst" "${PIHYST_VENV:-.venv}/bin/python" -m pytest -q -p no:cacheprovider \
+  tests/python 2>&1 | tee "$SUMMARY.py"
+[ "${PIPESTATUS[0]}" -eq 0 ]
+py_passed=$(grep -Eo '[0-9]+ passed' "$SUMMARY.py" | tail -1 | awk '{print $1}')
+rm -f "$SUMMARY.py"
+
 # The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks, the
 # install/consumer check and the build without Eigen/NLopt add nothing there).
 echo "test: AddressSanitizer + UndefinedBehaviorSanitizer" >&2
@@ -37,6 +45,6 @@ scripts/cross.sh | tee -a "$SUMMARY"
 echo "test: fuzzing" >&2
 tests/fuzz/run.sh "${PIHYST_FUZZ_SECONDS:-20}"
 
-total=$(grep -Eo 'tests failed out of [0-9]+' "$SUMMARY" | awk '{s += $5} END {print s + 0}')
-echo "test: every stage passed (ctest plain, ASan+UBSan, TSan, aarch64 under qemu; fuzzing found nothing)"
+total=$(grep -Eo 'tests failed out of [0-9]+' "$SUMMARY" | awk -v py="${py_passed:-0}" '{s += $5} END {print s + py}')
+echo "test: every stage passed (ctest plain, pytest, ASan+UBSan, TSan, aarch64 under qemu; fuzzing found nothing)"
 echo "tests: $total passed, 0 failed"

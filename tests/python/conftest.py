@@ -26,7 +26,7 @@ def root() -> Path:
 
 @pytest.fixture(scope="session")
 def cli() -> Path:
-    path = Path(os.environ.get("PIHYST_CLI", ROOT / "build" / "apps" / "pihyst"))
+    path = Path(os.environ.get("PIHYST_CLI", ROOT / "build" / "apps" / "pihyst")).resolve()
     if not path.is_file():
         pytest.fail(f"the pihyst tool is not built at {path} (scripts/build.sh, or set PIHYST_CLI)")
     return path
