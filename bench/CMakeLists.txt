@@ -15,8 +15,20 @@ if(PIHYST_BUILD_IDENTIFY)
   target_compile_options(bench_identify PRIVATE ${PIHYST_WARNINGS})
 endif()
 
+# The tools' batch work (simulate, plan) on 10^6 samples: bench/python_speed.py compares
+# the Python module with it.
+if(TARGET pihyst_tools)
+  add_executable(bench_tools bench_tools.cpp)
+  target_link_libraries(bench_tools PRIVATE pihyst::tools benchmark::benchmark)
+  target_compile_options(bench_tools PRIVATE ${PIHYST_WARNINGS})
+  target_compile_definitions(bench_tools PRIVATE PIHYST_SEC3D_MODEL="${PROJECT_SOURCE_DIR}/configs/models/tan2009-sec3d.toml")
+endif()
+
 if(PIHYST_BUILD_TESTS)
   # Benchmarks are never timed tests: CI runs each once, briefly, so they cannot rot.
   add_test(NAME Bench.CoreRunsOnce COMMAND bench_core --benchmark_min_time=0.001)
   add_test(NAME Bench.InstructionsDriverRuns COMMAND bench_instructions singularity-free 12 1000)
+  if(TARGET bench_tools)
+    add_test(NAME Bench.ToolsRunOnce COMMAND bench_tools --benchmark_min_time=0.001)
+  endif()
 endif()

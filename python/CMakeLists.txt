@@ -15,7 +15,7 @@ set(nanobind_DIR "${PIHYST_NANOBIND_DIR}" CACHE PATH "nanobind's CMake directory
 find_package(nanobind CONFIG REQUIRED)
 find_package(tomlplusplus REQUIRED)  # (imported targets are per directory: to bundle it below)
 
-nanobind_add_module(_pihyst NB_STATIC src/module.cpp)
+nanobind_add_module(_pihyst NB_STATIC NOMINSIZE src/module.cpp)  # -O3 as the tools, not -Os
 target_link_libraries(_pihyst PRIVATE pihyst::tools pihyst::identify_tool)
 target_compile_options(_pihyst PRIVATE ${PIHYST_WARNINGS} -Wno-shadow)
 
