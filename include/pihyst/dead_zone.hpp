@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "pihyst/error.hpp"
 #include "pihyst/span.hpp"
@@ -28,6 +29,8 @@ class DeadZoneSet {
     if (weights.size() != m)
       return make_error(Errc::size_mismatch, "dead_zone.weights", m, static_cast<double>(weights.size()));
     (void)resize_storage<T, M>(ws_, m);
+    (void)resize_storage<T, M>(shift_, m);
+    (void)resize_storage<T, M>(floor_, m);
     for (std::size_t j = 0; j < m; ++j) {
       if (!std::isfinite(thresholds[j]))
         return make_error(Errc::not_finite, "dead_zone.thresholds", j, static_cast<double>(thresholds[j]));
@@ -35,13 +38,18 @@ class DeadZoneSet {
         return make_error(Errc::not_finite, "dead_zone.weights", j, static_cast<double>(weights[j]));
       d_[j] = thresholds[j];
       ws_[j] = weights[j];
+      // eq (4) without a branch per sample: max(y - shift, floor) is max(y - d, 0) for
+      // d > 0 and exactly y (y - 0, max with -inf) otherwise.
+      const bool zone = thresholds[j] > T(0);
+      shift_[j] = zone ? thresholds[j] : T(0);
+      floor_[j] = zone ? T(0) : -std::numeric_limits<T>::infinity();
     }
     return {};
   }
 
   T apply(T y) const noexcept {
     T z = 0;
-    for (std::size_t j = 0; j < d_.size(); ++j) z += ws_[j] * dead_zone(y, d_[j]);
+    for (std::size_t j = 0; j < d_.size(); ++j) z += ws_[j] * std::max(y - shift_[j], floor_[j]);
     return z;
   }
 
@@ -52,6 +60,8 @@ class DeadZoneSet {
  private:
   Storage<T, M> d_{};
   Storage<T, M> ws_{};
+  Storage<T, M> shift_{};  // d where d > 0, else 0
+  Storage<T, M> floor_{};  // 0 where d > 0, else -inf
 };
 
 }  // namespace pihyst

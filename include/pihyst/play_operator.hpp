@@ -16,6 +16,55 @@ constexpr T play(T x, T r, T previous) noexcept {
   return std::max(x - r, std::min(x + r, previous));
 }
 
+// How many partial sums a weighted sum keeps: element k adds into partial k mod L and
+// the partials are added pairwise at the end. Independent chains instead of one serial
+// chain: the compiler can vectorise the loop, and FMA contraction (4 cycles against an
+// add's 2 on x86) no longer lengthens a chain of n steps. One order for every sum of
+// eq (3), so weighted_sum and the fused updates below give identical results.
+template <class T>
+inline constexpr std::size_t sum_lanes = sizeof(T) >= sizeof(double) ? 4 : 8;
+
+template <class T, std::size_t L>
+constexpr T add_partials(T (&acc)[L]) noexcept {
+  for (std::size_t h = L / 2; h > 0; h /= 2)
+    for (std::size_t l = 0; l < h; ++l) acc[l] += acc[l + h];
+  return acc[0];
+}
+
+// Weighted sum of play states: the PI operator output, eq (3), in sum_lanes partials.
+template <class T>
+constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+  constexpr std::size_t L = sum_lanes<T>;
+  T acc[L] = {};
+  const std::size_t n = w.size();
+  std::size_t k = 0;
+  for (; k + L <= n; k += L)
+    for (std::size_t l = 0; l < L; ++l) acc[l] += w[k + l] * p[k + l];
+  for (std::size_t l = 0; k < n; ++k, ++l) acc[l] += w[k] * p[k];
+  return add_partials(acc);
+}
+
+// n plays with thresholds r and states s advanced by x (eq 1), returning sum_k w_k s_k
+// (eq 3) in the order of weighted_sum. The per-sample kernel of every PI operator.
+template <class T>
+T update_plays_and_sum(T x, const T* r, T* s, const T* w, std::size_t n) noexcept {
+  constexpr std::size_t L = sum_lanes<T>;
+  T acc[L] = {};
+  std::size_t k = 0;
+  for (; k + L <= n; k += L)
+    for (std::size_t l = 0; l < L; ++l) {
+      const T p = play(x, r[k + l], s[k + l]);
+      s[k + l] = p;
+      acc[l] += w[k + l] * p;
+    }
+  for (std::size_t l = 0; k < n; ++k, ++l) {
+    const T p = play(x, r[k], s[k]);
+    s[k] = p;
+    acc[l] += w[k] * p;
+  }
+  return add_partials(acc);
+}
+
 // N plays driven by the same input. Thresholds are only checked for finiteness here:
 // the inverse of an ill-conditioned model has unordered (even negative) thresholds,
 // which the paper's failure example needs; PiModel checks the model's own ordering.
@@ -51,29 +100,29 @@ class PlayBank {
     for (std::size_t k = 0; k < r_.size(); ++k) state_[k] = play(x, r_[k], state_[k]);
   }
 
-  // update(x) fused with the weighted sums of the new states for two weight vectors
-  // (one pass over the plays instead of three).
-  // update(x) fused with the weighted sums of the new states for two weight vectors
-  // (one pass over the plays instead of three).
+  // update(x) fused with the weighted sum of the new states (eq 3), one pass over the
+  // plays; and with two sums (w_a, w_b). Same order of additions as weighted_sum.
+  T update_and_sum(T x, const T* w) noexcept { return update_plays_and_sum<T>(x, r_.data(), state_.data(), w, r_.size()); }
   void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
-    T a = 0, b = 0;
-    for (std::size_t k = 0; k < r_.size(); ++k) {
+    constexpr std::size_t L = sum_lanes<T>;
+    T a[L] = {}, b[L] = {};
+    const std::size_t n = r_.size();
+    std::size_t k = 0;
+    for (; k + L <= n; k += L)
+      for (std::size_t l = 0; l < L; ++l) {
+        const T p = play(x, r_[k + l], state_[k + l]);
+        state_[k + l] = p;
+        a[l] += w_a[k + l] * p;
+        b[l] += w_b[k + l] * p;
+      }
+    for (std::size_t l = 0; k < n; ++k, ++l) {
       const T p = play(x, r_[k], state_[k]);
       state_[k] = p;
-      a += w_a[k] * p;
-      b += w_b[k] * p;
+      a[l] += w_a[k] * p;
+      b[l] += w_b[k] * p;
     }
-    sum_a = a;
-    sum_b = b;
-  }
-  T update_and_sum(T x, const T* w) noexcept {
-    T a = 0;
-    for (std::size_t k = 0; k < r_.size(); ++k) {
-      const T p = play(x, r_[k], state_[k]);
-      state_[k] = p;
-      a += w[k] * p;
-    }
-    return a;
+    sum_a = add_partials(a);
+    sum_b = add_partials(b);
   }
 
   // Overwrite the states (same size as the bank). Used to resynchronise an inverse.
@@ -98,15 +147,6 @@ class PlayBank {
   Storage<T, N> initial_{};
   Storage<T, N> state_{};
 };
-
-// Weighted sum of a bank's states: the PI operator output, eq (3).
-// Same order of additions as PlayBank::update_and_sum, so both give identical results.
-template <class T>
-constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
-  T y = 0;
-  for (std::size_t k = 0; k < w.size(); ++k) y += w[k] * p[k];
-  return y;
-}
 
 // The Prandtl-Ishlinskii operator y = w^T H_r[x, y0], eq (3).
 template <class T, std::size_t N = dynamic_size>

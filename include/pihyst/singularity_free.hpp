@@ -139,19 +139,19 @@ class TableOneMapping {
 
   T map(T y) noexcept {
     // At most one full cycle of rows can be crossed in one sample.
+    const Spec* s = &kRows[static_cast<std::size_t>(row_)];
     for (int guard = 0; guard < 6; ++guard) {
-      const Spec s = spec(row_);
-      const T ahead = s.dir * (y - pts_.a[s.end]);
+      const T ahead = s->dir * (y - pts_.a[s->end]);
       // y "turns back" only by more than round-off of the loop's scale: a set-point of
       // 1e-16 at the virgin start is no turn (it would mirror the whole virgin dip).
-      const bool done = s.overshoot ? (ahead >= T(0) || s.dir * (y - y_prev_) < -turn_tolerance_) : (ahead > T(0));
+      const bool done = s->overshoot ? (ahead >= T(0) || s->dir * (y - y_prev_) < -turn_tolerance_) : (ahead > T(0));
       if (!done) break;
-      row_ = s.next;
-      y_prev_ = pts_.a[spec(row_).start];
+      row_ = s->next;
+      s = &kRows[static_cast<std::size_t>(row_)];
+      y_prev_ = pts_.a[s->start];
     }
-    const Spec s = spec(row_);
     y_prev_ = y;
-    return pts_.b[s.start] + s.sigma * (y - pts_.a[s.start]);
+    return pts_.b[s->start] + s->sigma * (y - pts_.a[s->start]);
   }
 
   Row row() const noexcept { return row_; }
@@ -166,17 +166,15 @@ class TableOneMapping {
     bool overshoot;      // a negative-slope row (ends at its end or where y turns)
     Row next;
   };
-  static constexpr Spec spec(Row r) noexcept {
-    switch (r) {
-      case Row::virgin_fall: return {0, 1, T(-1), T(-1), true, Row::virgin_rise};
-      case Row::virgin_rise: return {2, 3, T(1), T(1), false, Row::top_overshoot};
-      case Row::top_overshoot: return {3, 4, T(-1), T(1), true, Row::fall};
-      case Row::fall: return {5, 6, T(1), T(-1), false, Row::bottom_undershoot};
-      case Row::bottom_undershoot: return {6, 7, T(-1), T(-1), true, Row::rise};
-      case Row::rise: return {8, 3, T(1), T(1), false, Row::top_overshoot};
-    }
-    return {0, 1, T(-1), T(-1), true, Row::virgin_rise};
-  }
+  // The rows of Table I, indexed by Row (a table, not a switch, on the per-sample path).
+  static constexpr Spec kRows[6] = {
+      {0, 1, T(-1), T(-1), true, Row::virgin_rise},        // virgin_fall
+      {2, 3, T(1), T(1), false, Row::top_overshoot},       // virgin_rise
+      {3, 4, T(-1), T(1), true, Row::fall},                // top_overshoot
+      {5, 6, T(1), T(-1), false, Row::bottom_undershoot},  // fall
+      {6, 7, T(-1), T(-1), true, Row::rise},               // bottom_undershoot
+      {8, 3, T(1), T(1), false, Row::top_overshoot},       // rise
+  };
 
   TableOnePoints<T> pts_{};
   T turn_tolerance_ = T(0);  // 64 eps x max |a_i| of the configured points
