@@ -48,9 +48,9 @@ class DeadZoneSet {
   }
 
   T apply(T y) const noexcept {
-    T z = 0;
-    for (std::size_t j = 0; j < d_.size(); ++j) z += ws_[j] * std::max(y - shift_[j], floor_[j]);
-    return z;
+    if constexpr (M != dynamic_size)
+      if (d_.size() == M) return apply_n(y, M);  // a set filled to its capacity: unrolled
+    return apply_n(y, d_.size());
   }
 
   std::size_t size() const noexcept { return d_.size(); }
@@ -58,6 +58,12 @@ class DeadZoneSet {
   Span<const T> weights() const noexcept { return {ws_.data(), ws_.size()}; }
 
  private:
+  T apply_n(T y, std::size_t m) const noexcept {
+    T z = 0;
+    for (std::size_t j = 0; j < m; ++j) z += ws_[j] * std::max(y - shift_[j], floor_[j]);
+    return z;
+  }
+
   Storage<T, M> d_{};
   Storage<T, M> ws_{};
   Storage<T, M> shift_{};  // d where d > 0, else 0

@@ -5,7 +5,13 @@
 #include <cstddef>
 
 #include "pihyst/error.hpp"
+#include "pihyst/lanes.hpp"
 #include "pihyst/span.hpp"
+
+// No-alias qualifier of the per-sample kernels' pointers (GCC, Clang and MSVC spell it so).
+#ifndef PIHYST_RESTRICT
+#define PIHYST_RESTRICT __restrict
+#endif
 
 namespace pihyst {
 
@@ -16,53 +22,106 @@ constexpr T play(T x, T r, T previous) noexcept {
   return std::max(x - r, std::min(x + r, previous));
 }
 
-// How many partial sums a weighted sum keeps: element k adds into partial k mod L and
-// the partials are added pairwise at the end. Independent chains instead of one serial
-// chain: the compiler can vectorise the loop, and FMA contraction (4 cycles against an
-// add's 2 on x86) no longer lengthens a chain of n steps. One order for every sum of
-// eq (3), so weighted_sum and the fused updates below give identical results.
+// Weighted sum of play states: the PI operator output, eq (3), in the lane order of
+// lanes.hpp (identical to the fused update below).
 template <class T>
-inline constexpr std::size_t sum_lanes = sizeof(T) >= sizeof(double) ? 4 : 8;
-
-template <class T, std::size_t L>
-constexpr T add_partials(T (&acc)[L]) noexcept {
-  for (std::size_t h = L / 2; h > 0; h /= 2)
-    for (std::size_t l = 0; l < h; ++l) acc[l] += acc[l + h];
-  return acc[0];
-}
-
-// Weighted sum of play states: the PI operator output, eq (3), in sum_lanes partials.
-template <class T>
-constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
   constexpr std::size_t L = sum_lanes<T>;
-  T acc[L] = {};
   const std::size_t n = w.size();
+  T acc[L] = {};
   std::size_t k = 0;
+#if defined(__GNUC__)
+  if constexpr (simd_lanes<T>) {
+    constexpr std::size_t W = vector_lanes<T>;
+    simd::V<T> a0{}, a1{};
+    for (; k + L <= n; k += L) {
+      a0 += simd::load(w.data() + k) * simd::load(p.data() + k);
+      a1 += simd::load(w.data() + k + W) * simd::load(p.data() + k + W);
+    }
+    if (k + W <= n) {
+      a0 += simd::load(w.data() + k) * simd::load(p.data() + k);
+      k += W;
+      std::memcpy(acc, &a0, sizeof a0);
+      std::memcpy(acc + W, &a1, sizeof a1);
+      for (std::size_t l = W; k < n; ++k, ++l) acc[l] += w[k] * p[k];
+      return add_partials(acc);
+    }
+    std::memcpy(acc, &a0, sizeof a0);
+    std::memcpy(acc + W, &a1, sizeof a1);
+  }
+#endif
   for (; k + L <= n; k += L)
     for (std::size_t l = 0; l < L; ++l) acc[l] += w[k + l] * p[k + l];
   for (std::size_t l = 0; k < n; ++k, ++l) acc[l] += w[k] * p[k];
   return add_partials(acc);
 }
 
-// n plays with thresholds r and states s advanced by x (eq 1), returning sum_k w_k s_k
-// (eq 3) in the order of weighted_sum. The per-sample kernel of every PI operator.
-template <class T>
-T update_plays_and_sum(T x, const T* r, T* s, const T* w, std::size_t n) noexcept {
+namespace detail {
+// The body of update_plays_and_sum for a count known at compile time (Fixed > 0) or at
+// run time (Fixed = 0, count n).
+template <class T, std::size_t Fixed>
+inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, const T* PIHYST_RESTRICT w,
+                       std::size_t n) noexcept {
   constexpr std::size_t L = sum_lanes<T>;
+  const std::size_t count = Fixed != 0 ? Fixed : n;
   T acc[L] = {};
   std::size_t k = 0;
-  for (; k + L <= n; k += L)
+#if defined(__GNUC__)
+  if constexpr (simd_lanes<T>) {
+    // Explicit vectors: after inlining into a class the compiler cannot prove that the
+    // states alias none of the thresholds and weights, and would stay scalar.
+    using V = simd::V<T>;
+    constexpr std::size_t W = vector_lanes<T>;
+    const V xv = V{} + x;
+    V a0{}, a1{};
+    auto block = [&](std::size_t i, V& a) {
+      const V rv = simd::load(r + i);
+      const V p = simd::max<T>(xv - rv, simd::min<T>(xv + rv, simd::load(s + i)));  // eq (1)
+      simd::store(s + i, p);
+      a += simd::load(w + i) * p;
+    };
+    for (; k + L <= count; k += L) {
+      block(k, a0);
+      block(k + W, a1);
+    }
+    if (k + W <= count) {
+      block(k, a0);
+      k += W;
+    }
+    std::memcpy(acc, &a0, sizeof a0);
+    std::memcpy(acc + W, &a1, sizeof a1);
+    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) {
+      const T p = play(x, r[k], s[k]);
+      s[k] = p;
+      acc[l] += w[k] * p;
+    }
+    return add_partials(acc);
+  }
+#endif
+  for (; k + L <= count; k += L)
     for (std::size_t l = 0; l < L; ++l) {
       const T p = play(x, r[k + l], s[k + l]);
       s[k + l] = p;
       acc[l] += w[k + l] * p;
     }
-  for (std::size_t l = 0; k < n; ++k, ++l) {
+  for (std::size_t l = 0; k < count; ++k, ++l) {
     const T p = play(x, r[k], s[k]);
     s[k] = p;
     acc[l] += w[k] * p;
   }
   return add_partials(acc);
+}
+}  // namespace detail
+
+// n plays with thresholds r and states s advanced by x (eq 1), returning sum_k w_k s_k
+// (eq 3) in the order of weighted_sum: the per-sample kernel of every PI operator.
+// Cap is the storage's capacity: a bank filled to it (the usual fixed-size case) runs
+// a loop of compile-time length. r, s and w must not overlap.
+template <class T, std::size_t Cap = dynamic_size>
+inline T update_plays_and_sum(T x, const T* r, T* s, const T* w, std::size_t n) noexcept {
+  if constexpr (Cap != dynamic_size)
+    if (n == Cap) return detail::plays_and_sum<T, Cap>(x, r, s, w, Cap);
+  return detail::plays_and_sum<T, 0>(x, r, s, w, n);
 }
 
 // N plays driven by the same input. Thresholds are only checked for finiteness here:
@@ -102,27 +161,10 @@ class PlayBank {
 
   // update(x) fused with the weighted sum of the new states (eq 3), one pass over the
   // plays; and with two sums (w_a, w_b). Same order of additions as weighted_sum.
-  T update_and_sum(T x, const T* w) noexcept { return update_plays_and_sum<T>(x, r_.data(), state_.data(), w, r_.size()); }
+  T update_and_sum(T x, const T* w) noexcept { return update_plays_and_sum<T, N>(x, r_.data(), state_.data(), w, r_.size()); }
   void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
-    constexpr std::size_t L = sum_lanes<T>;
-    T a[L] = {}, b[L] = {};
-    const std::size_t n = r_.size();
-    std::size_t k = 0;
-    for (; k + L <= n; k += L)
-      for (std::size_t l = 0; l < L; ++l) {
-        const T p = play(x, r_[k + l], state_[k + l]);
-        state_[k + l] = p;
-        a[l] += w_a[k + l] * p;
-        b[l] += w_b[k + l] * p;
-      }
-    for (std::size_t l = 0; k < n; ++k, ++l) {
-      const T p = play(x, r_[k], state_[k]);
-      state_[k] = p;
-      a[l] += w_a[k] * p;
-      b[l] += w_b[k] * p;
-    }
-    sum_a = add_partials(a);
-    sum_b = add_partials(b);
+    sum_a = update_and_sum(x, w_a);
+    sum_b = weighted_sum<T>(Span<const T>(w_b, r_.size()), state());
   }
 
   // Overwrite the states (same size as the bank). Used to resynchronise an inverse.
