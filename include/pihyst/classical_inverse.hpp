@@ -20,17 +20,26 @@ namespace pihyst {
 // All spans have the size of w.
 template <class T>
 void inverse_weights(Span<const T> w, Span<const T> r, Span<T> w_inv, Span<T> r_inv) noexcept {
-  T s_prev = 0;
+  // Two passes: the running sums S_k and sum_{j<=k} w_j r_j (serial), parked in the
+  // outputs, then the divisions, which do not depend on each other (they vectorise).
+  const std::size_t n = w.size();
   T s = 0;
-  T wr = 0;  // sum_{j<=k} w_j r_j
-  for (std::size_t k = 0; k < w.size(); ++k) {
+  T wr = 0;
+  for (std::size_t k = 0; k < n; ++k) {
     s += w[k];
     wr += w[k] * r[k];
-    w_inv[k] = k == 0 ? T(1) / w[0] : -w[k] / (s * s_prev);
-    r_inv[k] = s * r[k] - wr;
-    s_prev = s;
+    w_inv[k] = s;   // S_k
+    r_inv[k] = wr;  // sum_{j<=k} w_j r_j
   }
-  if (!r_inv.empty()) r_inv[0] = T(0);  // exactly, r'_0 = w_0 (r_0 - r_0)
+  for (std::size_t k = n; k-- > 1;) {
+    const T s_k = w_inv[k];
+    r_inv[k] = s_k * r[k] - r_inv[k];
+    w_inv[k] = -w[k] / (s_k * w_inv[k - 1]);
+  }
+  if (n != 0) {
+    w_inv[0] = T(1) / w[0];
+    r_inv[0] = T(0);  // exactly, r'_0 = w_0 (r_0 - r_0)
+  }
 }
 
 // eq (9): y'0_k = S_k y0_k + sum_{j>k} w_j y0_j, the inverse's play states that

@@ -158,6 +158,10 @@ class Compensator {
     }
     const std::size_t n = m.play_weights.size();
     if (!cond_.prepare(n)) return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(n));
+    if constexpr (rate_law) {
+      (void)path_.prepare(n);
+      path_.first_zero = path_.first_positive = no_index;  // derived with the first weights
+    }
     if (Error e = law_.configure(m.play_weights, p.rate_slopes)) return e;
     if constexpr (rate_law) {
       if (Error e = est_.configure(p.rate)) return e;
@@ -366,10 +370,20 @@ class Compensator {
     } else {
       if (Error e = sign_pattern_error(cond_)) return e;
       transform_weights<T, N>(cond_, opt_.c, Span<T>(tmp_dom_));
-      if (opt_.method == Method::singularity_free)
-        if (Error e = compute_table_one<T, N>(fwd_.thresholds(), w, cond_, opt_.loop, opt_.c, input_min_, input_max_,
-                                              pts))
-          return e;
+      if (opt_.method == Method::singularity_free) {
+        if constexpr (rate_law) {
+          // The path's play states hold while the sign pattern does: only the a_i follow w.
+          if (!path_.matches(cond_.first_zero, cond_.first_positive))
+            if (Error e = compute_table_one_path<T, N>(fwd_.thresholds(), cond_, opt_.loop, input_min_, input_max_,
+                                                       path_))
+              return e;
+          table_one_points<T, N>(path_, w, opt_.c, pts);
+        } else {
+          if (Error e = compute_table_one<T, N>(fwd_.thresholds(), w, cond_, opt_.loop, opt_.c, input_min_,
+                                                input_max_, pts))
+            return e;
+        }
+      }
     }
     inverse_weights<T>(Span<const T>(tmp_dom_), fwd_.thresholds(), Span<T>(tmp_inv_), Span<T>(tmp_rinv_));
     for (std::size_t k = 0; k < n; ++k)
@@ -433,6 +447,9 @@ class Compensator {
   Storage<T, N> q_{};        // inverse play states (y'0 map)
   Storage<T, N> tmp_dom_{}, tmp_inv_{}, tmp_rinv_{};  // scratch of derive()
   Initial init_{};
+  struct NoPath {};
+  // Rate law: Table I's path states for the current sign pattern (derive()).
+  std::conditional_t<rate_law, TableOnePath<T, N>, NoPath> path_{};
   PiOperator<T, N> inv_{};   // inverse plays (r', w'), eq (9)
   DeadZoneSet<T, M> dz_{};
   DeadZoneSet<T, M> dz_inv_{};

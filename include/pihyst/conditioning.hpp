@@ -58,11 +58,14 @@ void analyse_conditioning(Span<const T> w, T rel_tol, Conditioning<T, N>& out) n
     max_abs = std::fabs(s) > max_abs ? std::fabs(s) : max_abs;
   }
   out.zero_threshold = rel_tol * max_abs;
+  // zero where |S_k| <= threshold, else positive or negative (NaN: negative), without
+  // a branch per element (this runs every sample for a rate law).
+  static_assert(static_cast<int>(SlopeSign::zero) == 1 && static_cast<int>(SlopeSign::positive) == 2);
   for (std::size_t k = 0; k < n; ++k) {
     const T v = out.cumulative[k];
-    out.sign[k] = std::fabs(v) <= out.zero_threshold ? SlopeSign::zero
-                  : v > T(0)                         ? SlopeSign::positive
-                                                     : SlopeSign::negative;
+    const bool zero = std::fabs(v) <= out.zero_threshold;
+    const bool positive = !zero && v > T(0);
+    out.sign[k] = static_cast<SlopeSign>(static_cast<int>(zero) + 2 * static_cast<int>(positive));
   }
   // Walk the expected order: negatives, then zeros, then positives to the end.
   std::size_t k = 0;

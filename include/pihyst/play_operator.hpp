@@ -22,38 +22,46 @@ constexpr T play(T x, T r, T previous) noexcept {
   return std::max(x - r, std::min(x + r, previous));
 }
 
-// Weighted sum of play states: the PI operator output, eq (3), in the lane order of
-// lanes.hpp (identical to the fused update below).
-template <class T>
-T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+namespace detail {
+// The body of weighted_sum for a count known at compile time (Fixed > 0) or not.
+template <class T, std::size_t Fixed>
+inline T dot(const T* w, const T* p, std::size_t n) noexcept {
   constexpr std::size_t L = sum_lanes<T>;
-  const std::size_t n = w.size();
+  const std::size_t count = Fixed != 0 ? Fixed : n;
   T acc[L] = {};
   std::size_t k = 0;
 #if defined(__GNUC__)
   if constexpr (simd_lanes<T>) {
     constexpr std::size_t W = vector_lanes<T>;
     simd::V<T> a0{}, a1{};
-    for (; k + L <= n; k += L) {
-      a0 += simd::load(w.data() + k) * simd::load(p.data() + k);
-      a1 += simd::load(w.data() + k + W) * simd::load(p.data() + k + W);
+    for (; k + L <= count; k += L) {
+      a0 += simd::load(w + k) * simd::load(p + k);
+      a1 += simd::load(w + k + W) * simd::load(p + k + W);
     }
-    if (k + W <= n) {
-      a0 += simd::load(w.data() + k) * simd::load(p.data() + k);
+    if (k + W <= count) {
+      a0 += simd::load(w + k) * simd::load(p + k);
       k += W;
-      std::memcpy(acc, &a0, sizeof a0);
-      std::memcpy(acc + W, &a1, sizeof a1);
-      for (std::size_t l = W; k < n; ++k, ++l) acc[l] += w[k] * p[k];
-      return add_partials(acc);
     }
     std::memcpy(acc, &a0, sizeof a0);
     std::memcpy(acc + W, &a1, sizeof a1);
+    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) acc[l] += w[k] * p[k];
+    return add_partials(acc);
   }
 #endif
-  for (; k + L <= n; k += L)
+  for (; k + L <= count; k += L)
     for (std::size_t l = 0; l < L; ++l) acc[l] += w[k + l] * p[k + l];
-  for (std::size_t l = 0; k < n; ++k, ++l) acc[l] += w[k] * p[k];
+  for (std::size_t l = 0; k < count; ++k, ++l) acc[l] += w[k] * p[k];
   return add_partials(acc);
+}
+}  // namespace detail
+
+// Weighted sum of play states: the PI operator output, eq (3), in the lane order of
+// lanes.hpp (identical to the fused update below). Cap as for update_plays_and_sum.
+template <class T, std::size_t Cap = dynamic_size>
+inline T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+  if constexpr (Cap != dynamic_size)
+    if (w.size() == Cap) return detail::dot<T, Cap>(w.data(), p.data(), Cap);
+  return detail::dot<T, 0>(w.data(), p.data(), w.size());
 }
 
 namespace detail {
@@ -164,7 +172,7 @@ class PlayBank {
   T update_and_sum(T x, const T* w) noexcept { return update_plays_and_sum<T, N>(x, r_.data(), state_.data(), w, r_.size()); }
   void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
     sum_a = update_and_sum(x, w_a);
-    sum_b = weighted_sum<T>(Span<const T>(w_b, r_.size()), state());
+    sum_b = weighted_sum<T, N>(Span<const T>(w_b, r_.size()), state());
   }
 
   // Overwrite the states (same size as the bank). Used to resynchronise an inverse.

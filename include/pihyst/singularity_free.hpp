@@ -63,20 +63,37 @@ constexpr std::array<T, 9> table_one_b(const std::array<T, 9>& a, const std::arr
   return b;
 }
 
-// eq (12) and the a_i along 0 -> x3 -> x6 -> x8 from the virgin state, then eq (14).
-// `r` are the play thresholds, `w` the y-domain weights, `cond` their conditioning
-// (pattern well_conditioned or nonpositive_prefix).
+// The play states at the Table I points x_0..x_8 of eq (12), along 0 -> x3 -> x6 -> x8
+// from the virgin state. They depend on the thresholds, the loop and where the sign
+// pattern of S turns (first_zero, first_positive), not on the weights: a rate law keeps
+// them while the pattern holds and re-derives only the a_i (eq 3) from them.
 template <class T, std::size_t N>
-[[nodiscard]] Error compute_table_one(Span<const T> r, Span<const T> w, const Conditioning<T, N>& cond,
-                                      MajorLoop<T> loop, T c, T input_min, T input_max,
-                                      TableOnePoints<T>& out) noexcept {
+struct TableOnePath {
+  std::array<T, 9> x{};
+  std::array<Storage<T, N>, 9> p{};  // p[i]: the n play states at x_i
+  std::size_t first_zero = no_index, first_positive = no_index;  // the pattern they are for
+  bool matches(std::size_t z, std::size_t m) const noexcept { return z == first_zero && m == first_positive; }
+  bool prepare(std::size_t n) {
+    for (auto& s : p)
+      if (!resize_storage<T, N>(s, n)) return false;
+    return true;
+  }
+};
+
+// eq (12): the x_i and the play states along the path, for thresholds r and the
+// conditioning `cond` (pattern well_conditioned or nonpositive_prefix). `path` must be
+// prepared to r.size(). noexcept, no allocation.
+template <class T, std::size_t N>
+[[nodiscard]] Error compute_table_one_path(Span<const T> r, const Conditioning<T, N>& cond, MajorLoop<T> loop,
+                                           T input_min, T input_max, TableOnePath<T, N>& path) noexcept {
   const std::size_t n = r.size();
   const std::size_t m = cond.first_positive;
+  path.first_zero = path.first_positive = no_index;
   if (Error e = sign_pattern_error(cond)) return e;
   if (m >= n) return make_error(Errc::unsupported_sign_pattern, "play.weights (S_k)", n - 1, 0.0);
   const T top = std::isnan(loop.top) ? std::min(2 * r[n - 1], input_max) : loop.top;
   const T bottom = loop.bottom;
-  auto& x = out.x;
+  auto& x = path.x;
   x[0] = 0;
   x[1] = cond.first_zero < m ? r[cond.first_zero] : r[m];
   x[2] = r[m];
@@ -90,22 +107,34 @@ template <class T, std::size_t N>
     return make_error(Errc::bad_major_loop, "singularity_free.loop_top", no_index, static_cast<double>(top));
   if (!std::isfinite(bottom) || bottom < input_min || !(top - bottom >= 2 * x[2]))
     return make_error(Errc::bad_major_loop, "singularity_free.loop_bottom", no_index, static_cast<double>(bottom));
-  // Evaluate y at every x_i along the path: between consecutive points the input is
-  // monotone, and plays are rate-independent, so one update per point is exact.
-  // The play states along the path: n zeros. A fixed capacity stays on the stack and only
-  // its first n elements are set (this runs every sample for a rate law); the dynamic
-  // variant allocates (tools only).
-  std::conditional_t<N == dynamic_size, std::vector<T>, std::array<T, N == dynamic_size ? 1 : N>> p;
-  if constexpr (N == dynamic_size) {
-    p.assign(n, T(0));
-  } else {
-    for (std::size_t k = 0; k < n; ++k) p[k] = T(0);
-  }
-  for (std::size_t i = 0; i < 9; ++i) {
-    for (std::size_t k = 0; k < n; ++k) p[k] = play(x[i], r[k], p[k]);
-    out.a[i] = weighted_sum<T>(w, Span<const T>(p.data(), n));
-  }
-  out.b = table_one_b(out.a, x, c);
+  // Between consecutive points the input is monotone, and plays are rate-independent,
+  // so one update per point is exact.
+  for (std::size_t i = 0; i < 9; ++i)
+    for (std::size_t k = 0; k < n; ++k) path.p[i][k] = play(x[i], r[k], i == 0 ? T(0) : path.p[i - 1][k]);
+  path.first_zero = cond.first_zero;
+  path.first_positive = m;
+  return {};
+}
+
+// The a_i (y at x_i, eq 3 with the y-domain weights w) and b_i (eq 14) from a path.
+template <class T, std::size_t N>
+void table_one_points(const TableOnePath<T, N>& path, Span<const T> w, T c, TableOnePoints<T>& out) noexcept {
+  out.x = path.x;
+  for (std::size_t i = 0; i < 9; ++i) out.a[i] = weighted_sum<T, N>(w, Span<const T>(path.p[i].data(), w.size()));
+  out.b = table_one_b(out.a, out.x, c);
+}
+
+// eq (12) and the a_i along 0 -> x3 -> x6 -> x8 from the virgin state, then eq (14).
+// `r` are the play thresholds, `w` the y-domain weights, `cond` their conditioning
+// (pattern well_conditioned or nonpositive_prefix). Allocates for dynamic N (tools).
+template <class T, std::size_t N>
+[[nodiscard]] Error compute_table_one(Span<const T> r, Span<const T> w, const Conditioning<T, N>& cond,
+                                      MajorLoop<T> loop, T c, T input_min, T input_max,
+                                      TableOnePoints<T>& out) noexcept {
+  TableOnePath<T, N> path;
+  if (!path.prepare(r.size())) return make_error(Errc::over_capacity, "play.weights", N, static_cast<double>(r.size()));
+  if (Error e = compute_table_one_path<T, N>(r, cond, loop, input_min, input_max, path)) return e;
+  table_one_points<T, N>(path, w, c, out);
   return {};
 }
 
