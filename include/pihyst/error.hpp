@@ -27,6 +27,9 @@ enum class Errc : std::uint8_t {
   needs_rate_law,
   over_capacity,
   overflows,
+  bad_gain,
+  not_below_nyquist,
+  out_of_range,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -80,6 +83,10 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::needs_rate_law:
       return "the model has rate slopes but the compensator was built for a constant weight law "
              "(use a rate-dependent law)";
+    case Errc::bad_gain: return "a gain must be a finite number >= 0";
+    case Errc::not_below_nyquist:
+      return "a filter frequency must be > 0 and below the Nyquist frequency (half the sample rate)";
+    case Errc::out_of_range: return "outside the range this parameter accepts (see its documentation)";
   }
   return "unknown error";
 }

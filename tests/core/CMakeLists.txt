@@ -9,6 +9,7 @@ pihyst_add_test(NAME test_paper_reproduction SOURCES test_paper_reproduction.cpp
 pihyst_add_test(NAME test_compensator SOURCES test_compensator.cpp LIBS pihyst::trajectory_tools)
 pihyst_add_test(NAME test_preview SOURCES test_preview.cpp LIBS pihyst::trajectory_tools)
 pihyst_add_test(NAME test_rate_dependent SOURCES test_rate_dependent.cpp)
+pihyst_add_test(NAME test_control SOURCES test_control.cpp)
 pihyst_add_test(NAME test_numeric_edges SOURCES test_numeric_edges.cpp LIBS pihyst::trajectory_tools)
 pihyst_add_test(NAME test_documented_numbers SOURCES test_documented_numbers.cpp LIBS pihyst::trajectory_tools)
 
