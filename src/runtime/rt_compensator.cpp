@@ -1,6 +1,7 @@
 #include "pihyst/runtime/rt_compensator.hpp"
 
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "pihyst/error_text.hpp"
@@ -74,9 +75,13 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
       throw io::InputError(source + ": rate.sample_period = " + number_text(dt) + " s but the loop period is " +
                            number_text(loop_period_s) + " s (loop.rate_hz = " + number_text(1.0 / loop_period_s) +
                            "); the rate is estimated once per loop sample, so they must be equal");
-    c = configured<AffineLaw>(n, model.rate_params(), o, e);
+  }
+  // creep's coefficients (math.md §8.1) at the loop period
+  const double creep_period = loop_period_s > 0.0 ? loop_period_s : std::numeric_limits<double>::quiet_NaN();
+  if (model.rate_dependent()) {
+    c = configured<AffineLaw>(n, model.rate_params(creep_period), o, e);
   } else {
-    c = configured<ConstantLaw>(n, model.params(), o, e);
+    c = configured<ConstantLaw>(n, model.rate_params(creep_period), o, e);
   }
   if (e) throw io::InputError(source + ": " + method_name(method) + " compensator: " + to_string(e));
   return c;
