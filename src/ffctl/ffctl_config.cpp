@@ -248,7 +248,14 @@ const Key kKeys[] = {
     integer<2, 24, &C::sim, &Sim::adc_bits>("backend.sim", "adc_bits"),
     field<&C::sim, &Sim::sensor_min_um>("backend.sim", "sensor_min_um"),
     field<&C::sim, &Sim::sensor_max_um>("backend.sim", "sensor_max_um"),
+    integer<0, SimPlantConfig::max_sensor_delay_samples, &C::sim, &Sim::sensor_delay_samples>("backend.sim",
+                                                                                               "sensor_delay_samples"),
+    section("backend.sim", "disturbance"),
     section("backend.sim", "fault"),
+
+    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::enabled>("backend.sim.disturbance", "enabled"),
+    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::start_s>("backend.sim.disturbance", "start_s"),
+    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::step_um>("backend.sim.disturbance", "step_um"),
 
     choice("backend.sim.fault", "kind", read_fault_kind),
     field<&C::sim, &Sim::fault, &FaultInjection::start_s>("backend.sim.fault", "start_s"),
@@ -478,6 +485,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
       if (static_cast<bool>(s->get("dz_thresholds")) != static_cast<bool>(s->get("dz_weights")))
         throw io::InputError(where(c, *s) + ": backend.sim.dz_thresholds and dz_weights go together");
       if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
+      if (const toml::table* d = table(c, *s, "disturbance", "backend.sim.disturbance"))
+        read_section(c, *d, "backend.sim.disturbance", cfg);
       checked(c, root, [&] { cfg.sim.validate(); });
     }
   }

@@ -116,6 +116,13 @@ void SimPlantConfig::validate() const {
   if (!std::isfinite(sensor_min_um)) bad("sensor_min_um", sensor_min_um, "must be finite");
   if (!(std::isfinite(sensor_max_um) && sensor_max_um > sensor_min_um))
     bad("sensor_max_um", sensor_max_um, "must be finite and > sensor_min_um");
+  if (sensor_delay_samples < 0 || sensor_delay_samples > max_sensor_delay_samples)
+    bad("sensor_delay_samples", sensor_delay_samples,
+        "must be an integer in [0, " + std::to_string(max_sensor_delay_samples) + "]");
+  if (!(std::isfinite(disturbance.start_s) && disturbance.start_s >= 0))
+    bad("disturbance.start_s", disturbance.start_s, "must be finite and >= 0");
+  if (!(std::isfinite(disturbance.step_um) && std::fabs(disturbance.step_um) <= 1e3))
+    bad("disturbance.step_um", disturbance.step_um, "must be a finite number in [-1000, 1000] um");
   if (!(std::isfinite(fault.start_s) && fault.start_s >= 0)) bad("fault.start_s", fault.start_s, "must be finite and >= 0");
   if (!(std::isfinite(fault.duration_s) && fault.duration_s >= 0))
     bad("fault.duration_s", fault.duration_s, "must be finite and >= 0 (0: until the end)");
@@ -128,10 +135,12 @@ void SimPlantConfig::validate() const {
 
 void SimPlantConfig::validate_period(double period_s) const {
   if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
-  if (fault.kind == FaultKind::late_samples && !(fault.late_by_s < static_cast<double>(reading_history - 1) * period_s))
+  const std::size_t kept = reading_history - 1 - static_cast<std::size_t>(sensor_delay_samples);
+  if (fault.kind == FaultKind::late_samples && !(fault.late_by_s < static_cast<double>(kept) * period_s))
     bad("fault.late_by_s", fault.late_by_s,
-        "must be less than " + std::to_string(reading_history - 1) + " loop periods (" +
-            number_text(static_cast<double>(reading_history - 1) * period_s) + " s)");
+        "must be less than " + std::to_string(kept) + " loop periods (" +
+            number_text(static_cast<double>(kept) * period_s) + " s; " + std::to_string(reading_history - 1) +
+            " minus sensor_delay_samples)");
   // the sampled resonance must be below Nyquist (above it the discrete plant is meaningless
   // and its transition matrix overflows to NaN within the first sample)
   if (dynamics && !(natural_frequency_hz < 0.5 / period_s))
@@ -197,7 +206,7 @@ void SimPlant::activate() {
   for (auto& r : rng_) r = splitmix64(s);
   have_spare_ = false;
   actuator_.reset();  // virgin plays
-  z_ = z_dot_ = 0.0;
+  z_ = z_dot_ = disturb_um_ = 0.0;
   z_history_.fill(0.0);
   steps_ = 0;
   stuck_latched_ = false;
@@ -281,7 +290,10 @@ void SimPlant::advance() noexcept {
     z_ = zs;
   }
   ++steps_;
-  z_history_[steps_ % history] = z_;
+  const DisturbanceConfig& d = cfg_.disturbance;
+  // the step acts from the first period that ends after start_s (compared in samples)
+  disturb_um_ = d.enabled && static_cast<double>(steps_) > std::ceil(d.start_s / period_s_ - 1e-9) ? d.step_um : 0.0;
+  z_history_[steps_ % history] = z_ + disturb_um_;
 }
 
 IoStatus SimPlant::read(std::int64_t now_ns, Reading& out) noexcept {
@@ -291,11 +303,12 @@ IoStatus SimPlant::read(std::int64_t now_ns, Reading& out) noexcept {
   const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
   if (kind == FaultKind::driver_error) return IoStatus::error;
   if (kind == FaultKind::sensor_dropout) return IoStatus::no_data;
-  double z = z_;
+  const auto delay = static_cast<std::uint64_t>(cfg_.sensor_delay_samples);
+  double z = z_history_[(steps_ - std::min<std::uint64_t>(delay, steps_)) % history];
   out.t_ns = now_ns;
   if (kind == FaultKind::late_samples) {
     const auto lag = static_cast<std::uint64_t>(std::llround(cfg_.fault.late_by_s / period_s_));
-    z = z_history_[(steps_ - std::min<std::uint64_t>(lag, steps_)) % history];
+    z = z_history_[(steps_ - std::min<std::uint64_t>(lag + delay, steps_)) % history];
     out.t_ns = now_ns - static_cast<std::int64_t>(std::llround(cfg_.fault.late_by_s * 1e9));
   }
   // interferometer: noise, then its resolution

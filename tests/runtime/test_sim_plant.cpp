@@ -325,3 +325,59 @@ TEST(SimPlant, BadConfigNamesTheField) {
 }
 
 }  // namespace
+
+namespace {
+
+// A ramp of D/A voltages; the readings of the delayed plant are the undelayed plant's
+// readings n periods later (same seed-free, noise-free sensor: equal to 1e-6 um).
+TEST(SimPlant, SensorDelayShiftsReadingsByWholePeriods) {
+  SimPlantConfig c = quiet();
+  SimPlant now = make(c);
+  c.sensor_delay_samples = 1;
+  SimPlant late = make(c);
+  std::vector<double> a, b;
+  for (int k = 0; k < 300; ++k) {
+    const double v = 0.03 * k;
+    Reading r1, r2;
+    ASSERT_EQ(now.write(Command{0, v}), IoStatus::ok);
+    ASSERT_EQ(late.write(Command{0, v}), IoStatus::ok);
+    ASSERT_EQ(now.read((k + 1) * kPeriodNs, r1), IoStatus::ok);
+    ASSERT_EQ(late.read((k + 1) * kPeriodNs, r2), IoStatus::ok);
+    a.push_back(r1.position_um);
+    b.push_back(r2.position_um);
+    EXPECT_DOUBLE_EQ(late.true_position_um(), now.true_position_um());  // only the sensor lags
+  }
+  for (std::size_t k = 1; k < a.size(); ++k) EXPECT_NEAR(b[k], a[k - 1], 2e-6) << k;  // two A/D quanta
+}
+
+TEST(SimPlant, LoadDisturbanceIsAStepAtItsStartTime) {
+  SimPlantConfig c = quiet();
+  SimPlant ref = make(c);
+  c.disturbance = {true, 0.01, 2.5};  // at sample 100
+  SimPlant p = make(c);
+  for (int k = 1; k <= 200; ++k) {
+    Reading r1, r2;
+    ASSERT_EQ(ref.write(Command{0, 4.0}), IoStatus::ok);
+    ASSERT_EQ(p.write(Command{0, 4.0}), IoStatus::ok);
+    ASSERT_EQ(ref.read(k * kPeriodNs, r1), IoStatus::ok);
+    ASSERT_EQ(p.read(k * kPeriodNs, r2), IoStatus::ok);
+    EXPECT_DOUBLE_EQ(p.true_position_um() - ref.true_position_um(), k > 100 ? 2.5 : 0.0) << k;
+  }
+}
+
+TEST(SimPlant, RefusesABadDelayOrDisturbanceNamingTheField) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  c.sensor_delay_samples = 9;
+  try {
+    c.validate();
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.sensor_delay_samples");
+    EXPECT_EQ(e.value(), "9");
+  }
+  c.sensor_delay_samples = 0;
+  c.disturbance.step_um = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(c.validate(), ConfigError);
+}
+
+}  // namespace

@@ -1,8 +1,9 @@
 #pragma once
 // Simulated plant of the Section IV experiment (math.md §6), the default I/O backend:
 //   16-bit D/A (0-10 V) -> amplifier (x10, range-limited) -> rate-dependent PI +
-//   dead-zone actuator -> optional second-order dynamics -> interferometer (resolution,
-//   Gaussian noise) -> 16-bit A/D.
+//   dead-zone actuator -> optional second-order dynamics -> optional load disturbance (an
+//   additive displacement step) -> optional sensor delay (whole periods) -> interferometer
+//   (resolution, Gaussian noise) -> 16-bit A/D. Each option is off by default.
 // Plant time advances by one period per read(), never by the wall clock, so a run is
 // deterministic for a seed whatever the loop's latency. Faults can be injected.
 //
@@ -46,6 +47,14 @@ struct FaultInjection {
   double late_by_s = 0.0;   // late_samples: age of the readings (< 64 periods)
 };
 
+// A load disturbance: an additive displacement step at a given plant time (after the
+// actuator and its dynamics, before the sensor).
+struct DisturbanceConfig {
+  bool enabled = false;
+  double start_s = 0.0;  // plant time after activate()
+  double step_um = 0.0;  // added to the true displacement from start_s on
+};
+
 struct SimPlantConfig {
   std::uint64_t seed = 1;
   // D/A
@@ -73,6 +82,10 @@ struct SimPlantConfig {
   int adc_bits = 16;
   double sensor_min_um = -5.0;          // A/D range mapped to displacement
   double sensor_max_um = 25.0;
+  // Readings report the displacement this many periods old (a sensor's pipeline delay);
+  // 0: the displacement after the period just ended.
+  int sensor_delay_samples = 0;
+  DisturbanceConfig disturbance{};
   FaultInjection fault{};
 
   // The shipped defaults (see the header comment).
@@ -83,6 +96,7 @@ struct SimPlantConfig {
   // reading history. configure() calls it; a configuration loader may call it first.
   void validate_period(double period_s) const;
   static constexpr std::size_t reading_history = 64;  // periods of readings kept (late_samples)
+  static constexpr int max_sensor_delay_samples = 8;
 };
 
 class SimPlant final : public IoDriver {
@@ -107,7 +121,7 @@ class SimPlant final : public IoDriver {
   double dac_voltage() const noexcept;       // what the D/A outputs now
   double amplifier_output_v() const noexcept { return amp_v_; }
   bool amplifier_enabled() const noexcept { return amp_enabled_; }
-  double true_position_um() const noexcept { return z_; }  // before the sensor
+  double true_position_um() const noexcept { return z_ + disturb_um_; }  // before the sensor (and its delay)
   double filtered_velocity() const noexcept { return rate_.rate(); }
   std::uint64_t steps() const noexcept { return steps_; }
   // Cumulative weight sums S_k of the plant at input velocity v (V/s).
@@ -136,6 +150,7 @@ class SimPlant final : public IoDriver {
   RateDependentPiModel<double> actuator_;
   RateEstimator<double> rate_;
   double z_ = 0.0, z_dot_ = 0.0;
+  double disturb_um_ = 0.0;  // the load disturbance acting now
   double phi_[2][2] = {{1, 0}, {0, 1}};  // dynamics: ZOH transition over one period
   std::array<double, history> z_history_{};
   std::uint64_t steps_ = 0;
