@@ -118,6 +118,9 @@ struct StepInput {
   // like the input range so the model and the inverse follow the input applied.
   T lo = -std::numeric_limits<T>::infinity();
   T hi = std::numeric_limits<T>::infinity();
+  // Added to the inverse's answer before the clamp (a feedback correction in input units,
+  // docs/feedback.md); the model and the inverse follow the input applied, as after a clamp.
+  T x_offset = T(0);
 };
 
 template <class T>
@@ -286,6 +289,8 @@ class Compensator {
       }
     }
     out.x_request = x;
+    const bool offset = in.x_offset != T(0) && std::isfinite(in.x_offset);
+    if (offset) x += in.x_offset;
     x = clamp_input(x, input_min_, input_max_, in.lo, in.hi, out.flags);
     if (opt_.method == Method::preview) {
       fwd_.update_and_sum(x, w_.data(), w_dom_.data(), y_model_, y1_model_);  // the preview reads y1
@@ -293,7 +298,7 @@ class Compensator {
       y_model_ = fwd_.update_and_sum(x, w_.data());
     }
     if constexpr (!rate_law) {
-      if (out.flags & (step_clamped_low | step_clamped_high)) resync_inverse();
+      if (offset || (out.flags & (step_clamped_low | step_clamped_high))) resync_inverse();
     } else {
       if (source_ == RateSource::input) (void)est_.update(x);
     }

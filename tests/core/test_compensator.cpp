@@ -302,6 +302,38 @@ TEST(Compensator, ClampsAndResynchronises) {
   }
 }
 
+// A voltage-side feedback correction (StepInput::x_offset): the input applied is the
+// inverse's answer plus the offset, the model follows it, and once the offset is gone the
+// inverse tracks exactly again (it was re-synchronised with the applied input).
+TEST(Compensator, InputOffsetIsAppliedAndTheInverseFollows) {
+  for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free}) {
+    pihyst::Compensator<double> comp;
+    pihyst::PiModel<double> plant;
+    std::mt19937 rng(7);
+    const auto om = pihyst::test::random_well_conditioned(rng, 8, 2, false);
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    ASSERT_FALSE(comp.configure(om.params(), opt));
+    ASSERT_FALSE(plant.configure(om.params()));
+    pihyst::PiModel<double> probe;
+    ASSERT_FALSE(probe.configure(om.params()));
+    const double z_top = probe.step(10.0);
+    double z = 0;
+    for (int k = 0; k < 400; ++k) {  // rising, 100 samples with a varying offset in the middle
+      z = z_top * 0.8 * k / 400.0;
+      pihyst::StepInput<double> in;
+      in.z = z;
+      in.x_offset = (k >= 150 && k < 250) ? 0.2 * std::sin(0.1 * k) : 0.0;
+      const auto r = comp.step(in);
+      EXPECT_NEAR(r.x, std::clamp(r.x_request + in.x_offset, 0.0, 10.0), 1e-15) << k;
+      EXPECT_NEAR(plant.step(r.x), r.z_model, 1e-9) << k;  // the model follows the applied input
+      if (k >= 260) {  // tracks again
+        EXPECT_NEAR(r.z_model, z, 1e-9) << method_name(method) << " " << k;
+      }
+    }
+  }
+}
+
 TEST(Compensator, NonFiniteSetPointHoldsPreviousInput) {
   pihyst::Compensator<double, 12, 3> comp;
   ASSERT_FALSE(comp.configure(pihyst::paper::sec3d_model()));
