@@ -112,6 +112,25 @@ void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& f
   else fail(c, n, field, "must be \"catch-up\" or \"skip\"");
 }
 
+void read_control_mode(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string m;
+  read_string(c, n, field, m);
+  for (ControlMode k : {ControlMode::feedforward, ControlMode::feedback, ControlMode::both})
+    if (m == control_mode_name(k)) {
+      cfg.loop.control.mode = k;
+      return;
+    }
+  fail(c, n, field, "must be \"feedforward\", \"feedback\" or \"both\"");
+}
+
+void read_control_inject(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string m;
+  read_string(c, n, field, m);
+  if (m == "displacement") cfg.loop.control.inject = ControlInject::displacement;
+  else if (m == "voltage") cfg.loop.control.inject = ControlInject::voltage;
+  else fail(c, n, field, "must be \"displacement\" (before the inverse, um) or \"voltage\" (after it, V)");
+}
+
 void read_fault_kind(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string k;
   read_string(c, n, field, k);
@@ -198,6 +217,9 @@ using Traj = TrajectorySpec;
 using Loop = LoopConfig;
 using Safety = SafetyConfig;
 using Lcm = LcmConfig;
+using Ctl = ControlConfig;
+using PidO = control::PidOptions<double>;
+using Ilcc = IlcConfig;
 constexpr long long kSeedMax = 1ll << 62;
 
 const Key kKeys[] = {
@@ -208,6 +230,8 @@ const Key kKeys[] = {
     section("", "loop"),
     section("", "lcm"),
     section("", "safety"),
+    section("", "control"),
+    section("", "ilc"),
 
     field<&C::model_path>("model", "file"),  // resolved and loaded by the parser
 
@@ -296,6 +320,32 @@ const Key kKeys[] = {
     field<&C::loop, &Loop::safety, &Safety::ramp_rate_v_per_s>("safety", "ramp_rate_v_per_s"),
     field<&C::loop, &Loop::safety, &Safety::max_stop_s>("safety", "max_stop_s"),
     field<&C::loop, &Loop::safety, &Safety::sensor_timeout_s>("safety", "sensor_timeout_s"),
+
+    choice("control", "mode", read_control_mode),
+    choice("control", "inject", read_control_inject),
+    integer<0, 8, &C::loop, &Loop::control, &Ctl::sensor_delay_samples>("control", "sensor_delay_samples"),
+    field<&C::loop, &Loop::control, &Ctl::low_pass_hz>("control", "low_pass_hz"),
+    section("control", "pid"),
+    section("control", "notch"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::kp>("control.pid", "kp"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::ki>("control.pid", "ki"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::kd>("control.pid", "kd"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::setpoint_weight>("control.pid", "setpoint_weight"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::derivative_filter_s>("control.pid", "derivative_filter_s"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::output_min>("control.pid", "output_min"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::output_max>("control.pid", "output_max"),
+    field<&C::loop, &Loop::control, &Ctl::pid, &PidO::back_calculation>("control.pid", "back_calculation"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::frequencies_hz>("control.notch", "frequencies_hz"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::depths_db>("control.notch", "depths_db"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::widths_hz>("control.notch", "widths_hz"),
+
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::enabled>("ilc", "enabled"),
+    integer<0, 1ll << 40, &C::loop, &Loop::control, &Ctl::ilc, &Ilcc::period_samples>("ilc", "period_samples"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::gain>("ilc", "gain"),
+    integer<0, 1ll << 40, &C::loop, &Loop::control, &Ctl::ilc, &Ilcc::lead_samples>("ilc", "lead_samples"),
+    integer<1, 255, &C::loop, &Loop::control, &Ctl::ilc, &Ilcc::q_taps>("ilc", "q_taps"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::q_cutoff_hz>("ilc", "q_cutoff_hz"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::growth_tolerance>("ilc", "growth_tolerance"),
 
     field<&C::lcm, &Lcm::enabled>("lcm", "enabled"),
     field<&C::lcm, &Lcm::url>("lcm", "url"),
@@ -503,6 +553,14 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   sc.output_max_v = backend_output_range(cfg).max_v;
   if (const toml::table* sf = table(c, root, "safety", "safety")) read_section(c, *sf, "safety", cfg);
 
+  // [control], [control.pid], [control.notch], [ilc]
+  if (const toml::table* t = table(c, root, "control", "control")) {
+    read_section(c, *t, "control", cfg);
+    if (const toml::table* p = table(c, *t, "pid", "control.pid")) read_section(c, *p, "control.pid", cfg);
+    if (const toml::table* n = table(c, *t, "notch", "control.notch")) read_section(c, *n, "control.notch", cfg);
+  }
+  if (const toml::table* t = table(c, root, "ilc", "ilc")) read_section(c, *t, "ilc", cfg);
+
   // [lcm]
   if (const toml::table* l = table(c, root, "lcm", "lcm")) {
     read_section(c, *l, "lcm", cfg);
@@ -514,6 +572,13 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   // What depends on the loop rate: bounded work per sample (trajectory), a plant
   // resonance below Nyquist; and set-points the model can follow.
   checked(c, root, [&] { cfg.trajectory.validate_sampling(cfg.loop.rate_hz); });
+  checked(c, root, [&] { cfg.loop.control.validate_trajectory(cfg.trajectory, cfg.loop.rate_hz); });
+  if ((cfg.loop.control.feedback() || cfg.loop.control.ilc.enabled) && cfg.method == Method::preview)
+    checked(c, root, [&] {
+      throw ConfigError("compensator.method", "\"preview\"",
+                        "the preview inverse plans its reversals from the set-points it previews; feedback "
+                        "(control.mode) and ILC add corrections to them: use \"singularity-free\" or \"classical\"");
+    });
   if (cfg.backend == "sim") checked(c, root, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
 
   if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))

@@ -297,6 +297,14 @@ void TracePublisher::publish_status(bool final_status) {
   s.commands_accepted = static_cast<std::int64_t>(cmd_ok_.load());
   s.commands_rejected = static_cast<std::int64_t>(cmd_bad_.load());
   s.last_command_error = last_command_error();
+  const ControlStats c = loop_.control_stats();
+  s.control_mode = control_mode_name(c.mode);
+  s.feedback_output = c.feedback_output;
+  s.integrator = c.integrator;
+  s.ilc_iterations = static_cast<std::int64_t>(c.ilc_iterations);
+  s.ilc_period_rms_um = c.ilc_period_rms_um;
+  s.ilc_state = c.ilc_enabled ? control::ilc_state_name(c.ilc_state) : "";
+  s.ilc_holds = static_cast<std::int64_t>(c.ilc_holds);
   s.final = final_status ? 1 : 0;
   if (live_) live_->publish(cfg_.status_channel, &s);
   if (log_) log_->publish(cfg_.status_channel, &s);

@@ -113,6 +113,7 @@ void LoopConfig::validate(const OutputRange& range) const {
             number_text(s.max_stop_s) + " s (needs >= " + number_text(far / s.max_stop_s) + " V/s)");
   if (!(std::isfinite(s.sensor_timeout_s) && s.sensor_timeout_s >= 0 && s.sensor_timeout_s <= 1.0))
     bad("safety.sensor_timeout_s", s.sensor_timeout_s, "must be a number in [0, 1] s");
+  control.validate(rate_hz);
 }
 
 FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator& comp, Trajectory initial)
@@ -126,6 +127,31 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator
   period_s_ = static_cast<double>(period_ns_) * 1e-9;
   max_stop_samples_ = static_cast<std::int64_t>(std::ceil(cfg_.safety.max_stop_s / period_s_));
   initial.check_sampling(cfg_.rate_hz);
+  const ControlConfig& cc = cfg_.control;
+  cc.validate_trajectory(initial.spec(), cfg_.rate_hz);
+  if ((cc.feedback() || cc.ilc.enabled) && comp_.method() == Method::preview)
+    throw ConfigError(cc.feedback() ? "control.mode" : "ilc.enabled",
+                      cc.feedback() ? std::string("\"") + control_mode_name(cc.mode) + "\"" : std::string("true"),
+                      "the preview inverse plans its reversals from the set-points it previews; a correction added "
+                      "to them breaks that: use compensator.method = \"singularity-free\" or \"classical\"");
+  control::PidOptions<double> po = cc.pid;
+  po.sample_period_s = period_s_;
+  if (Error e = pid_.configure(po)) throw ConfigError::from(e).renamed(std::string("control.") + e.field);
+  notches_ = cc.notch.frequencies_hz.size();
+  for (std::size_t i = 0; i < notches_; ++i) {
+    control::BiquadCoefficients<double> c;
+    if (Error e = control::design_notch<double>(
+            {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
+      throw ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
+    notch_[i].set(c);
+  }
+  low_pass_on_ = cc.low_pass_hz > 0;
+  if (low_pass_on_)
+    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw ConfigError("control.low_pass_hz", e.value, describe(e.code));
+  if (cc.ilc.enabled) {
+    ilc_ = std::make_unique<control::Ilc<double, max_ilc_period>>();
+    if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw ConfigError::from(e);
+  }
   traj_[0] = std::move(initial);
 }
 
@@ -176,6 +202,7 @@ bool FeedforwardLoop::trajectory_pending() const noexcept {
 
 bool FeedforwardLoop::submit_trajectory(Trajectory&& next) {
   next.check_sampling(cfg_.rate_hz);  // throws: the running trajectory stays
+  cfg_.control.validate_trajectory(next.spec(), cfg_.rate_hz);  // ILC: the same period
   const int active = traj_active_.load(std::memory_order_acquire);
   if (traj_requested_.load(std::memory_order_acquire) != active) return false;
   const int slot = 1 - active;
@@ -193,6 +220,7 @@ LoopStats FeedforwardLoop::stats() const {
   s.trace_dropped = trace_dropped();
   s.final_state = state();
   s.period_s = period_s_;
+  s.control = control_stats();
   if (!thread_.joinable()) {
     s.stop_end = stop_end_;
     s.stop_samples = stop_start_index_ >= 0 ? static_cast<std::uint64_t>(index_ - stop_start_index_) : 0;
@@ -205,6 +233,53 @@ LoopStats FeedforwardLoop::stats() const {
     s.fault_events = events_;
   }
   return s;
+}
+
+ControlStats FeedforwardLoop::control_stats() const noexcept {
+  ControlStats c;
+  c.mode = cfg_.control.mode;
+  c.inject = cfg_.control.inject;
+  c.feedback_output = fb_output_.load(std::memory_order_relaxed);
+  c.integrator = fb_integrator_.load(std::memory_order_relaxed);
+  c.ilc_enabled = cfg_.control.ilc.enabled;
+  c.ilc_iterations = ilc_iterations_.load(std::memory_order_relaxed);
+  c.ilc_period_rms_um = ilc_rms_.load(std::memory_order_relaxed);
+  c.ilc_state = ilc_state_.load(std::memory_order_relaxed);
+  c.ilc_holds = ilc_holds_.load(std::memory_order_relaxed);
+  return c;
+}
+
+void FeedforwardLoop::control_arm(double r, double y) noexcept {
+  // bumpless: the feedback output continues from what is applied now (the command itself
+  // when the PID alone drives the D/A, else no correction)
+  const double u0 = cfg_.control.mode == ControlMode::feedback ? command_v_ : 0.0;
+  pid_.reset();
+  pid_.preset(u0, r, y);
+  const double u = pid_.output();
+  for (std::size_t i = 0; i < notches_; ++i) notch_[i].settle(u);
+  low_pass_.reset(u);
+  u_fb_ = u;
+  last_saturation_ = control::Saturation::none;
+  fb_armed_ = true;
+}
+
+double FeedforwardLoop::feedback_step(double r, double y, bool valid) noexcept {
+  double u = pid_.step(r, y, valid, last_saturation_);
+  for (std::size_t i = 0; i < notches_; ++i) u = notch_[i].step(u);
+  if (low_pass_on_) u = low_pass_.step(u);
+  u_fb_ = u;
+  return u;
+}
+
+void FeedforwardLoop::publish_control() noexcept {
+  fb_output_.store(u_fb_, std::memory_order_relaxed);
+  fb_integrator_.store(pid_.integrator(), std::memory_order_relaxed);
+  if (ilc_) {
+    ilc_iterations_.store(ilc_->iterations(), std::memory_order_relaxed);
+    ilc_rms_.store(ilc_->last_period_rms(), std::memory_order_relaxed);
+    ilc_state_.store(ilc_->state(), std::memory_order_relaxed);
+    ilc_holds_.store(ilc_->holds(), std::memory_order_relaxed);
+  }
 }
 
 void FeedforwardLoop::run() noexcept {
@@ -305,6 +380,8 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     traj_start_index_ = index_;
     have_next_ = false;
     cur_state_ = LoopState::running;
+    fb_armed_ = false;               // presets at the first valid reading (bumpless)
+    if (ilc_) ilc_->resume();        // same trajectory, restarted: the correction still fits
   }
   if (stop && (cur_state_ == LoopState::running || cur_state_ == LoopState::disarmed)) cur_state_ = LoopState::stopping;
   if (stop && stop_start_index_ < 0) stop_start_index_ = index_;
@@ -316,6 +393,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     traj_active_.store(active, std::memory_order_release);
     traj_start_index_ = index_;
     cur_flags_ |= trace_trajectory_switch;
+    if (ilc_) ilc_->reset();  // a correction learnt on another trajectory does not fit
   }
   Trajectory& traj = traj_[static_cast<std::size_t>(active)];
 
@@ -348,14 +426,40 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   const Setpoint next = traj.at(t_now + period_s_);
   desired_next_ = next.z_um;
   have_next_ = true;
+  desired_hist_[static_cast<std::size_t>(index_) % desired_history] = desired;
+  // The set-point this reading answers (control.sensor_delay_samples older), and whether
+  // the reading answers a running command at all.
+  const int delay = cfg_.control.sensor_delay_samples;
+  const double desired_answered =
+      delay == 0 ? desired : desired_hist_[static_cast<std::size_t>(index_ - delay) % desired_history];
+  const bool answers_running = cur_state_ == LoopState::running && running_samples_ > delay;
+  const bool reading_valid = answers_running && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags);
 
   // Command.
+  const ControlConfig& cc = cfg_.control;
   double x = command_v_;
   double model_next = model_um_;
+  if (cur_state_ != LoopState::running) fb_armed_ = false;
+  if (cur_state_ == LoopState::faulted && ilc_ && !ilc_->held()) ilc_->hold();
   if (cur_state_ == LoopState::running) {
+    // Feedback (PID, notches, low-pass) on the reading, and the learnt correction.
+    double u = 0.0;
+    if (cc.feedback()) {
+      if (!fb_armed_ && reading_valid) control_arm(desired_answered, measured);
+      if (fb_armed_) u = feedback_step(desired_answered, measured, reading_valid);
+      else if (cc.mode == ControlMode::feedback) u = command_v_;  // hold until the first reading
+    }
+    double correction = 0.0;
+    if (ilc_) {
+      ilc_->learn(index_ - delay - traj_start_index_, desired_answered - measured, reading_valid);
+      correction = ilc_->correction(index_ + 1 - traj_start_index_);
+    }
+    const bool inject_z = cc.mode == ControlMode::both && cc.inject == ControlInject::displacement;
+    const bool inject_v = cc.mode == ControlMode::both && cc.inject == ControlInject::voltage;
+    const double z_in = next.z_um + correction + (inject_z ? u : 0.0);
     // only the preview method uses the next extremum (the others get the set-point)
-    const double target = comp_.method() == Method::preview ? next.next_extremum_um : next.z_um;
-    if (!std::isfinite(next.z_um) || !std::isfinite(target)) {
+    const double target = comp_.method() == Method::preview ? next.next_extremum_um : z_in;
+    if (!std::isfinite(z_in) || !std::isfinite(target)) {
       cur_flags_ |= trace_setpoint_rejected;
       raise(FaultCode::setpoint_not_finite);
     } else {
@@ -363,12 +467,31 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       // with the command actually written.
       const double max_step = sc.slew_rate_v_per_s * period_s_;
       StepInput<double> in;
-      in.z = next.z_um;
+      in.z = z_in;
       in.target = target;
       in.target_known = true;
       in.lo = command_v_ - max_step;
       in.hi = command_v_ + max_step;
-      const StepResult<double> r = comp_.step(in);
+      if (inject_v) in.x_offset = u;
+      if (cc.mode == ControlMode::feedback) {
+        // The PID alone: its output is the command (within the window and the model's
+        // range); the compensator steps with its window pinned there, so its model follows.
+        const double lo = std::max(in.lo, comp_.input_min()), hi = std::min(in.hi, comp_.input_max());
+        const double xf = std::isfinite(u) ? std::min(std::max(u, lo), hi) : command_v_;
+        in.z = next.z_um;
+        in.lo = in.hi = xf;
+      }
+      StepResult<double> r = comp_.step(in);
+      if (cc.mode == ControlMode::feedback && !(r.flags & step_rejected)) {
+        // the clamp that counts is the PID output's, not the inverse's answer's
+        const double want = u;
+        r.flags &= ~static_cast<std::uint32_t>(step_clamped_low | step_clamped_high);
+        if (r.x > want) r.flags |= step_clamped_low;
+        if (r.x < want) r.flags |= step_clamped_high;
+      }
+      last_saturation_ = (r.flags & step_clamped_high)  ? control::Saturation::high
+                         : (r.flags & step_clamped_low) ? control::Saturation::low
+                                                        : control::Saturation::none;
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);
@@ -444,9 +567,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
 
   // Statistics over samples whose reading answers a tracking command.
   const bool running = cur_state_ == LoopState::running;
-  const double error = measured - desired;
+  const bool answered = running_samples_ > delay;  // the reading answers a running command
+  running_samples_ = running ? std::min(running_samples_ + 1, 1 << 20) : 0;
+  const double error = measured - desired_answered;
   // (a reading that lags the command compares an older position with this set-point)
-  if (running && prev_running_ && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags)) {
+  if (running && answered && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags)) {
     cur_flags_ |= trace_tracking;
     sum_sq_ += error * error;
     if (std::fabs(error) > max_err_) max_err_ = std::fabs(error);
@@ -456,6 +581,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   if (cur_flags_ & (trace_clamped_low | trace_clamped_high)) ++clamped_;
   if (cur_flags_ & trace_weights_held) ++weights_held_;
   prev_running_ = running;
+  publish_control();
 
   switch (cur_state_) {
     case LoopState::disarmed: cur_flags_ |= trace_disarmed; break;

@@ -21,7 +21,18 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
           {"clamped_samples", s.clamped},
           {"weights_held_samples", s.weights_held},
           {"final_state", loop_state_name(s.final_state)},
-          {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}}};
+          {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}},
+          {"control",
+           {{"mode", control_mode_name(s.control.mode)},
+            {"inject", control_inject_name(s.control.inject)},
+            {"feedback_output", s.control.feedback_output},
+            {"integrator", s.control.integrator},
+            {"ilc",
+             {{"enabled", s.control.ilc_enabled},
+              {"iterations", s.control.ilc_iterations},
+              {"period_rms_um", s.control.ilc_period_rms_um},
+              {"state", control::ilc_state_name(s.control.ilc_state)},
+              {"holds", s.control.ilc_holds}}}}}};
 }
 
 }  // namespace pihyst::runtime

@@ -425,4 +425,26 @@ Setpoint Trajectory::csv_at(double t) noexcept {
   return sp;
 }
 
+double TrajectorySpec::period_s() const noexcept {
+  switch (kind) {
+    case TrajectoryKind::triangle: return triangle.frequency_hz > 0 ? 1.0 / triangle.frequency_hz : 0.0;
+    case TrajectoryKind::sines: {
+      if (sines.frequencies_hz.empty()) return 0.0;
+      const double f_min = *std::min_element(sines.frequencies_hz.begin(), sines.frequencies_hz.end());
+      if (!(f_min > 0)) return 0.0;
+      // the smallest k / f_min at which every f_i completes a whole number of cycles
+      for (int k = 1; k <= 1000; ++k) {
+        const double t = k / f_min;
+        bool whole = true;
+        for (double f : sines.frequencies_hz) whole = whole && std::fabs(f * t - std::nearbyint(f * t)) < 1e-9 * f * t;
+        if (whole) return t;
+      }
+      return 0.0;
+    }
+    case TrajectoryKind::csv:
+      return csv.repeat && csv.t.size() >= 2 ? csv.t.back() - csv.t.front() : 0.0;
+    default: return 0.0;
+  }
+}
+
 }  // namespace pihyst::runtime

@@ -18,7 +18,14 @@
 #include <string>
 #include <thread>
 
+#include <memory>
+
+#include "pihyst/control/biquad.hpp"
+#include "pihyst/control/ilc.hpp"
+#include "pihyst/control/low_pass.hpp"
+#include "pihyst/control/pid.hpp"
 #include "pihyst/runtime/config_error.hpp"
+#include "pihyst/runtime/control_config.hpp"
 #include "pihyst/runtime/driver.hpp"
 #include "pihyst/runtime/histogram.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
@@ -65,7 +72,9 @@ struct LoopConfig {
   std::size_t ring_capacity = 65536;  // trace records (power of two)
   std::uint64_t max_samples = 0;      // samples before an automatic stop request, 0: none
   SafetyConfig safety{};
-  // Throws ConfigError (config_error.hpp) naming the field ("loop.*", "safety.*") and value.
+  ControlConfig control{};  // feedback and learning beside the inverse (docs/feedback.md)
+  // Throws ConfigError (config_error.hpp) naming the field ("loop.*", "safety.*",
+  // "control.*", "ilc.*") and value.
   void validate(const OutputRange& driver_range) const;
 };
 
@@ -166,6 +175,19 @@ struct FaultEvent {
   std::int64_t sample = 0;
 };
 
+// The feedback path and the learning as they stand (LoopStats::control, the LCM status).
+struct ControlStats {
+  ControlMode mode = ControlMode::feedforward;
+  ControlInject inject = ControlInject::displacement;
+  double feedback_output = 0.0;  // the filtered PID output of the last sample (um or V, as injected)
+  double integrator = 0.0;       // the PID's integral term
+  bool ilc_enabled = false;
+  std::uint64_t ilc_iterations = 0;  // periods learnt over
+  double ilc_period_rms_um = 0.0;    // rms error of the last period
+  control::IlcState ilc_state = control::IlcState::idle;
+  std::uint64_t ilc_holds = 0;       // times learning was paused (fault, growing rms)
+};
+
 // What a run of the loop did; loop_stats_json() (stats_json.hpp) is its one JSON form.
 struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t samples = 0;
@@ -184,6 +206,7 @@ struct LoopStats {  // valid after wait(); the counters also while running
   StopEnd stop_end = StopEnd::none;
   std::uint64_t stop_samples = 0;  // samples from the stop request to the stopped state
   double period_s = 0.0;  // the loop period (fault event times are sample * period_s)
+  ControlStats control{};
   std::size_t recorded_fault_events() const noexcept {
     return faults < fault_events.size() ? static_cast<std::size_t>(faults) : fault_events.size();
   }
@@ -226,12 +249,16 @@ class FeedforwardLoop {
   const LatencyHistogram& latency() const noexcept { return latency_; }
   const LatencyHistogram& compute_time() const noexcept { return compute_; }
   double period_s() const noexcept { return period_s_; }
-  LoopStats stats() const;  // after wait(): everything; before: counters only
+  LoopStats stats() const;  // after wait(): everything; before: counters (and control) only
+  ControlStats control_stats() const noexcept;  // live (atomics), any thread
 
  private:
   void run() noexcept;
   void iterate(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
   void raise(FaultCode c) noexcept;
+  void control_arm(double r, double y) noexcept;  // bumpless start of the feedback path
+  double feedback_step(double r, double y, bool valid) noexcept;  // PID, notches, low-pass
+  void publish_control() noexcept;
 
   LoopConfig cfg_;
   IoDriver& driver_;
@@ -270,6 +297,23 @@ class FeedforwardLoop {
   double sum_sq_ = 0.0, max_err_ = 0.0;
   std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
   std::array<FaultEvent, 16> events_{};
+
+  // feedback and learning (loop thread; configured in the constructor)
+  control::Pid<double> pid_{};
+  std::array<control::Biquad<double>, NotchSet::max_notches> notch_{};
+  std::size_t notches_ = 0;
+  control::FirstOrderLowPass<double> low_pass_{};
+  bool low_pass_on_ = false;
+  std::unique_ptr<control::Ilc<double, max_ilc_period>> ilc_;  // null: ILC off
+  static constexpr std::size_t desired_history = 16;  // > the largest sensor delay + 1
+  std::array<double, desired_history> desired_hist_{};  // desired_hist_[i % 16]: set-point of sample i
+  control::Saturation last_saturation_ = control::Saturation::none;
+  double u_fb_ = 0.0;
+  bool fb_armed_ = false;
+  int running_samples_ = 0;  // consecutive running samples (saturates)
+  std::atomic<double> fb_output_{0.0}, fb_integrator_{0.0}, ilc_rms_{0.0};
+  std::atomic<std::uint64_t> ilc_iterations_{0}, ilc_holds_{0};
+  std::atomic<control::IlcState> ilc_state_{control::IlcState::idle};
 };
 
 }  // namespace pihyst::runtime

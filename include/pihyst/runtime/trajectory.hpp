@@ -71,6 +71,10 @@ struct TrajectorySpec {
   void validate_sampling(double rate_hz) const;
   // The lowest and highest set-point it can give (sines: offset -/+ the sum of |a_i|).
   void z_range(double& lo, double& hi) const;
+  // The repetition period (s): triangle 1/f, sines the common period of the components
+  // (0 when they have none within 1000 periods of the lowest), csv with repeat its span;
+  // 0 for a non-periodic trajectory (ramps, csv without repeat).
+  double period_s() const noexcept;
   std::string describe() const;
 };
 
