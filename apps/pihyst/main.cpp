@@ -22,6 +22,7 @@
 #include "pihyst/io/method_text.hpp"
 #include "pihyst/io/plan.hpp"
 #include "pihyst/io/preview_json.hpp"
+#include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "cli_values.hpp"
 #include "identify_command.hpp"
@@ -62,6 +63,44 @@ class PlotData {
 };
 
 void emit(const json& j) { std::cout << j.dump(2) << std::endl; }
+
+// pihyst repro feedback: docs/feedback.md's table (JSON).
+int run_feedback(std::uint64_t seed) {
+  pihyst::repro::FeedbackStudyOptions o;
+  o.seed = seed;
+  const pihyst::repro::FeedbackStudy st = pihyst::repro::feedback_study(o);
+  json rows = json::array();
+  for (const auto& r : st.rows) {
+    json j = {{"motion", r.motion},
+              {"config", r.config},
+              {"window_s", {r.window_start_s, r.window_end_s}},
+              {"rms_measured_um", r.rms_measured_um},
+              {"rms_true_um", r.rms_true_um},
+              {"max_true_um", r.max_true_um}};
+    if (r.ilc_periods > 0) {
+      j["ilc_periods"] = r.ilc_periods;
+      j["ilc_holds"] = r.ilc_holds;
+    }
+    if (r.motion == "step-disturbance") {
+      j["settle_step_s"] = r.settle_step_s >= 0 ? json(r.settle_step_s) : json(nullptr);
+      j["settle_disturbance_s"] = r.settle_disturbance_s >= 0 ? json(r.settle_disturbance_s) : json(nullptr);
+    }
+    rows.push_back(j);
+  }
+  json out = {{"figure", "feedback"},
+              {"seed", seed},
+              {"units", "um"},
+              {"plant",
+               {{"natural_frequency_hz", st.plant.natural_frequency_hz},
+                {"damping_ratio", st.plant.damping_ratio},
+                {"sensor_delay_samples", st.plant.sensor_delay_samples},
+                {"creep", false}}},
+              {"sensor_floor_um", st.sensor_floor_um},
+              {"settle_band_um", st.settle_band_um},
+              {"rows", rows}};
+  std::cout << out.dump(2) << std::endl;
+  return 0;
+}
 
 int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const bool want_data = !csv.empty() || !plot.empty();
@@ -219,11 +258,13 @@ int main(int argc, char** argv) {
 
   std::string figure, csv, plot;
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
-  repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant)")
+  repro->add_option("figure", figure,
+                    "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant) | feedback (PID and ILC beside the "
+                    "feed-forward, simulated plant with a resonance)")
       ->required()
-      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise")
+  repro->add_option("--seed", seed, "nonperiodic, table2, feedback: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
@@ -283,6 +324,7 @@ int main(int argc, char** argv) {
       if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");
     }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
+    if (*repro && figure == "feedback") return run_feedback(seed);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

@@ -346,6 +346,7 @@ const Key kKeys[] = {
     integer<1, 255, &C::loop, &Loop::control, &Ctl::ilc, &Ilcc::q_taps>("ilc", "q_taps"),
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::q_cutoff_hz>("ilc", "q_cutoff_hz"),
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::growth_tolerance>("ilc", "growth_tolerance"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::error_notch>("ilc", "error_notch"),
 
     field<&C::lcm, &Lcm::enabled>("lcm", "enabled"),
     field<&C::lcm, &Lcm::url>("lcm", "url"),

@@ -96,6 +96,8 @@ void ControlConfig::validate(double rate_hz) const {
     if (ilc.period_samples > max_ilc_period)
       bad("ilc.period_samples", static_cast<double>(ilc.period_samples),
           "is longer than the loop's ILC capacity of " + std::to_string(max_ilc_period) + " samples");
+    if (ilc.error_notch && notch.frequencies_hz.empty())
+      throw ConfigError("ilc.error_notch", "true", "learns through [control.notch]'s notches, but control.notch has none");
     control::Ilc<double, dynamic_size> probe;
     require(probe.configure(ilc_options(rate_hz)), "");
   }

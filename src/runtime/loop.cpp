@@ -144,7 +144,9 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator
             {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
       throw ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
     notch_[i].set(c);
+    ilc_notch_[i].set(c);
   }
+  ilc_notches_ = cc.ilc.enabled && cc.ilc.error_notch ? notches_ : 0;
   low_pass_on_ = cc.low_pass_hz > 0;
   if (low_pass_on_)
     if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw ConfigError("control.low_pass_hz", e.value, describe(e.code));
@@ -443,16 +445,24 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   if (cur_state_ == LoopState::faulted && ilc_ && !ilc_->held()) ilc_->hold();
   if (cur_state_ == LoopState::running) {
     // Feedback (PID, notches, low-pass) on the reading, and the learnt correction.
+    // The ILC learns from the tracking error of the sample this reading answers; its
+    // correction shifts the PID's set-point too (serial learning: the PID then does not
+    // fight the correction, and the loop from correction to position is close to 1).
+    double correction = 0.0, correction_answered = 0.0;
+    if (ilc_) {
+      const std::int64_t k_answered = index_ - delay - traj_start_index_;
+      double e = reading_valid ? desired_answered - measured : 0.0;
+      for (std::size_t i = 0; i < ilc_notches_; ++i) e = ilc_notch_[i].step(e);
+      ilc_->learn(k_answered, e, reading_valid);
+      correction = ilc_->correction(index_ + 1 - traj_start_index_);
+      correction_answered = ilc_->correction(k_answered);
+    }
     double u = 0.0;
     if (cc.feedback()) {
-      if (!fb_armed_ && reading_valid) control_arm(desired_answered, measured);
-      if (fb_armed_) u = feedback_step(desired_answered, measured, reading_valid);
+      const double r = desired_answered + correction_answered;
+      if (!fb_armed_ && reading_valid) control_arm(r, measured);
+      if (fb_armed_) u = feedback_step(r, measured, reading_valid);
       else if (cc.mode == ControlMode::feedback) u = command_v_;  // hold until the first reading
-    }
-    double correction = 0.0;
-    if (ilc_) {
-      ilc_->learn(index_ - delay - traj_start_index_, desired_answered - measured, reading_valid);
-      correction = ilc_->correction(index_ + 1 - traj_start_index_);
     }
     const bool inject_z = cc.mode == ControlMode::both && cc.inject == ControlInject::displacement;
     const bool inject_v = cc.mode == ControlMode::both && cc.inject == ControlInject::voltage;

@@ -4,5 +4,5 @@
 # no public header of this target includes an identify header).
 # trajectory_tools.cpp is pihyst::trajectory_tools (top-level CMakeLists.txt: the core
 # tests link it too).
-pihyst_add_library(tools plan.cpp repro.cpp table2.cpp)
+pihyst_add_library(tools plan.cpp repro.cpp table2.cpp feedback.cpp)
 target_link_libraries(pihyst_tools PUBLIC pihyst::runtime pihyst::io pihyst::trajectory_tools PRIVATE pihyst::identify)

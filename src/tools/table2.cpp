@@ -111,38 +111,52 @@ class TruthTap final : public runtime::IoDriver {
   std::vector<double> truth_;
 };
 
-Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model, Method method,
-                     const runtime::TrajectorySpec& motion, double seconds, const Table2Options& o) {
+}  // namespace
+
+MotionRun run_on_plant(const SimPlantConfig& plant_cfg, const io::ModelFile& model, Method method,
+                       const runtime::TrajectorySpec& motion, double seconds, double rate_hz,
+                       const runtime::ControlConfig& control) {
   SimPlant plant(plant_cfg);
-  const auto n = static_cast<std::uint64_t>(std::llround(seconds * o.rate_hz));
-  TruthTap tap(plant, static_cast<std::size_t>(n) + static_cast<std::size_t>(o.rate_hz));  // + the stop ramp
-  auto comp = runtime::make_compensator(model, method, method == Method::classical, model.name, 1.0 / o.rate_hz);
+  const auto n = static_cast<std::uint64_t>(std::llround(seconds * rate_hz));
+  TruthTap tap(plant, static_cast<std::size_t>(n) + static_cast<std::size_t>(rate_hz));  // + the stop ramp
+  auto comp = runtime::make_compensator(model, method, method == Method::classical, model.name, 1.0 / rate_hz);
   runtime::LoopConfig lc;
-  lc.rate_hz = o.rate_hz;
+  lc.rate_hz = rate_hz;
   lc.paced = false;
   lc.max_samples = n;
+  lc.control = control;
   runtime::FeedforwardLoop loop(lc, tap, *comp, runtime::Trajectory(motion));
-  std::vector<runtime::TraceSample> traces;
-  traces.reserve(static_cast<std::size_t>(n) + 4096);
+  MotionRun run;
+  run.traces.reserve(static_cast<std::size_t>(n) + 4096);
   runtime::TraceSample buf[512];
   loop.start();
   for (;;) {
     const bool done = loop.finished();
     const std::size_t got = loop.traces().pop(buf, 512);
-    traces.insert(traces.end(), buf, buf + got);
+    run.traces.insert(run.traces.end(), buf, buf + got);
     if (done && got == 0) break;
     if (got == 0) std::this_thread::yield();
   }
   loop.wait();
+  run.loop = loop.stats();
+  run.truth = tap.truth();
+  return run;
+}
+
+namespace {
+
+Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model, Method method,
+                     const runtime::TrajectorySpec& motion, double seconds, const Table2Options& o) {
+  const MotionRun run = run_on_plant(plant_cfg, model, method, motion, seconds, o.rate_hz, {});
   Table2Row row;
-  row.loop = loop.stats();
+  row.loop = run.loop;
   row.method = method == Method::classical ? "without-mapping"
                : method == Method::singularity_free ? "with-mapping"
                                                     : "preview";
   double sum_sq = 0;
   std::size_t count = 0;
-  const std::vector<double>& truth = tap.truth();
-  for (const runtime::TraceSample& s : traces) {
+  const std::vector<double>& truth = run.truth;
+  for (const runtime::TraceSample& s : run.traces) {
     if (!(s.flags & runtime::trace_tracking)) continue;
     const auto i = static_cast<std::size_t>(s.index);
     if (i < truth.size()) {
@@ -219,10 +233,8 @@ double Table2Result::reduction(const std::string& motion) const {
   return (with->loop.rmse_um - without->loop.rmse_um) / without->loop.rmse_um;
 }
 
-Table2Result table2(const Table2Options& o) {
+Table2Result identify_on_plant(const SimPlantConfig& plant, const Table2Options& o) {
   o.validate();
-  SimPlantConfig plant = SimPlantConfig::defaults();
-  plant.seed = o.seed;
   Table2Result res;
 
   // 1. Records: input triangles at several speeds, each from the virgin state.
@@ -267,6 +279,11 @@ Table2Result table2(const Table2Options& o) {
   const auto [lo, hi] = major_loop_range(res.model_fast, 0.0);
   res.z_low_um = lo;
   res.z_high_um = hi;
+  return res;
+}
+
+Table2Motions table2_motions(const Table2Result& res, const Table2Options& o) {
+  const double lo = res.z_low_um, hi = res.z_high_um;
   runtime::TrajectorySpec tri;
   tri.kind = runtime::TrajectoryKind::triangle;
   tri.triangle = {o.triangle_hz, lo, hi};
@@ -284,7 +301,14 @@ Table2Result table2(const Table2Options& o) {
   sines.sines.amplitudes_um = {0.5 * half, 0.28 * half, 0.14 * half};  // Fig. 19: varying frequency and amplitude
   sines.sines.frequencies_hz = {2.0, 5.3, 11.7};
   sines.sines.phases_rad = {-1.5707963267948966, -1.5707963267948966, -1.5707963267948966};
+  return {tri, ramps, sines};
+}
 
+Table2Result table2(const Table2Options& o) {
+  SimPlantConfig plant = SimPlantConfig::defaults();
+  plant.seed = o.seed;
+  Table2Result res = identify_on_plant(plant, o);
+  const auto [tri, ramps, sines] = table2_motions(res, o);
   struct Motion {
     const char* name;
     runtime::TrajectorySpec spec;

@@ -31,7 +31,7 @@ struct IlcOptions {
   T gain = T(0.5);                 // gamma, in (0, 2]
   std::size_t lead_samples = 1;    // delta, < P
   std::size_t q_taps = 63;         // 2h + 1, odd, 1 (Q = identity) .. max_q_taps
-  T q_cutoff_hz = T(1000);         // Q's -6 dB frequency, below Nyquist (q_taps = 1: unused)
+  T q_cutoff_hz = T(500);          // Q's -6 dB frequency, below Nyquist (q_taps = 1: unused)
   T sample_rate_hz = T(10000);
   T growth_tolerance = T(0.1);     // a period "grows" when rms > (1 + tol) x the previous
   static constexpr std::size_t max_q_taps = 255;

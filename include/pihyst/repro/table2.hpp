@@ -68,4 +68,26 @@ struct Table2Result {
 
 Table2Result table2(const Table2Options& options = {});
 
+// The steps of table2() on any plant configuration (pihyst repro feedback uses them on a
+// plant with a resonance and a sensor delay): the identification from the plant's records
+// (model, model_fast, fits, z_low_um/z_high_um; no rows), and Table II's three motions in
+// the identified range.
+Table2Result identify_on_plant(const runtime::SimPlantConfig& plant, const Table2Options& options);
+struct Table2Motions {
+  runtime::TrajectorySpec triangle, nonperiodic, sines;
+};
+Table2Motions table2_motions(const Table2Result& identified, const Table2Options& options);
+
+// One motion through the real loop (unpaced) on the plant, with the loop's statistics, its
+// traces and the plant's true displacement at every read (truth[i] answers the command of
+// sample i - 1, like the reading of sample i without sensor delay).
+struct MotionRun {
+  runtime::LoopStats loop;
+  std::vector<runtime::TraceSample> traces;
+  std::vector<double> truth;
+};
+MotionRun run_on_plant(const runtime::SimPlantConfig& plant, const io::ModelFile& model, Method method,
+                       const runtime::TrajectorySpec& motion, double seconds, double rate_hz,
+                       const runtime::ControlConfig& control);
+
 }  // namespace pihyst::repro

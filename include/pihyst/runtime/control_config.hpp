@@ -40,8 +40,11 @@ struct IlcConfig {  // [ilc]
   double gain = 0.5;
   std::size_t lead_samples = 1;
   std::size_t q_taps = 63;
-  double q_cutoff_hz = 1000.0;
+  double q_cutoff_hz = 500.0;
   double growth_tolerance = 0.1;
+  // Learn from the error through [control.notch]'s notches: a learning filter that keeps
+  // the learning off the resonance they sit on (then lead_samples makes up their delay).
+  bool error_notch = false;
 };
 
 struct ControlConfig {

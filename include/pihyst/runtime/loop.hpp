@@ -305,6 +305,8 @@ class FeedforwardLoop {
   control::FirstOrderLowPass<double> low_pass_{};
   bool low_pass_on_ = false;
   std::unique_ptr<control::Ilc<double, max_ilc_period>> ilc_;  // null: ILC off
+  std::array<control::Biquad<double>, NotchSet::max_notches> ilc_notch_{};  // ilc.error_notch
+  std::size_t ilc_notches_ = 0;
   static constexpr std::size_t desired_history = 16;  // > the largest sensor delay + 1
   std::array<double, desired_history> desired_hist_{};  // desired_hist_[i % 16]: set-point of sample i
   control::Saturation last_saturation_ = control::Saturation::none;
