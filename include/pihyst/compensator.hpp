@@ -114,6 +114,9 @@ struct StepInput {
   bool target_known = false;
   // Rate laws: the rate of this sample; NaN takes it from the configured RateSource.
   T rate = std::numeric_limits<T>::quiet_NaN();
+  // RateSource::desired_output: the displacement whose rate the weights follow, when z
+  // carries corrections (feedback, learning) that are not motion; NaN: z.
+  T rate_z = std::numeric_limits<T>::quiet_NaN();
   // This sample's input window (e.g. a slew window around the last command), clamped
   // like the input range so the model and the inverse follow the input applied.
   T lo = -std::numeric_limits<T>::infinity();
@@ -352,7 +355,8 @@ class Compensator {
   // The rate this sample's weights follow: the caller's, or the configured source's.
   T sample_rate(const StepInput<T>& in) noexcept {
     if (!std::isnan(in.rate)) return in.rate;
-    if (source_ == RateSource::desired_output && std::isfinite(in.z)) return est_.update(in.z);
+    if (source_ == RateSource::desired_output && std::isfinite(in.z))
+      return est_.update(std::isfinite(in.rate_z) ? in.rate_z : in.z);
     if (source_ == RateSource::input) return est_.rate();  // of the inputs applied so far
     return rate_;                                           // external: the last rate given
   }

@@ -478,6 +478,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       const double max_step = sc.slew_rate_v_per_s * period_s_;
       StepInput<double> in;
       in.z = z_in;
+      in.rate_z = next.z_um;  // the weights follow the motion, not the corrections
       in.target = target;
       in.target_known = true;
       in.lo = command_v_ - max_step;
