@@ -148,6 +148,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
     };
     ControlConfig ff;  // feed-forward alone
     for (const Config& c : {Config{"pid", pa}, Config{"ff", ff}, Config{"ff+pid", fp}}) {
+      const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, m.seconds, o.rate_hz, c.control);
       FeedbackRow r;
       r.motion = m.name;
       r.config = c.name;
@@ -190,6 +191,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
       st.ilc = fi.ilc;
       const std::uint64_t longest = *std::max_element(o.ilc_periods.begin(), o.ilc_periods.end());
       const double seconds = static_cast<double>(longest + 1) * static_cast<double>(m.period) / o.rate_hz;
+      const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, seconds, o.rate_hz, fi);
       for (std::uint64_t n : o.ilc_periods) {
         FeedbackRow r;
         r.motion = m.name;
