@@ -1,0 +1,192 @@
+// Feedback and learning in the real loop (docs/feedback.md), unpaced on the simulated plant of
+// configs/feedback.toml and configs/scan-ilc.toml (1 kHz resonance, zeta 0.05, one sample of
+// sensor delay). References are physics and the configuration, not earlier output: the sensor
+// floor sqrt(sigma^2 + q^2/12) = 0.0306 um, the disturbance's size, the safe output.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/runtime/loop.hpp>
+#include <pihyst/runtime/sim_plant.hpp>
+
+#include "allocation_counter.hpp"
+
+namespace {
+
+using namespace pihyst::runtime;
+using pihyst::test::g_allocations;
+
+const std::string kConfigs = std::string(PIHYST_SOURCE_DIR) + "/configs";
+const double kSensorFloor = std::sqrt(0.02 * 0.02 + 0.08 * 0.08 / 12.0);  // 0.0306 um
+
+FfctlConfig config(const std::string& name, const std::vector<std::pair<std::string, std::string>>& edits = {}) {
+  std::ifstream in(kConfigs + "/" + name);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  for (const auto& [from, to] : edits) {
+    const auto p = text.find(from);
+    EXPECT_NE(p, std::string::npos) << name << " has no '" << from << "'";
+    if (p != std::string::npos) text.replace(p, from.size(), to);
+  }
+  FfctlConfig cfg = parse_ffctl_config(text, name, kConfigs);
+  cfg.loop.paced = false;
+  return cfg;
+}
+
+// A nearly constant set-point at 8 um (a 1 nm, 1 Hz sine: the sines kind needs a component).
+const std::pair<std::string, std::string> kHold{
+    "[trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 0.525                 # the identified model's major "
+    "loop: z at 0 V after unloading ...\nz_max_um = 15.368                # ... and at 10 V (Table I assumes the motion spans it)",
+    "[trajectory]\nkind = \"sines\"\noffset_um = 8.0\namplitudes_um = [0.001]\nfrequencies_hz = [1.0]"};
+
+struct LoopRun {
+  std::unique_ptr<SimPlant> plant;
+  std::unique_ptr<RtCompensator> comp;
+  std::unique_ptr<FeedforwardLoop> loop;
+  std::vector<TraceSample> traces;
+  long allocations = -1;  // while the loop ran (after start() returned)
+};
+
+LoopRun run(FfctlConfig cfg, std::uint64_t samples) {
+  LoopRun r;
+  cfg.loop.max_samples = samples;
+  r.plant = std::make_unique<SimPlant>(cfg.sim);
+  r.comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
+  r.loop = std::make_unique<FeedforwardLoop>(cfg.loop, *r.plant, *r.comp, Trajectory(cfg.trajectory));
+  r.traces.reserve(samples + 20000);
+  r.loop->start();
+  const long before = g_allocations.load();
+  TraceSample buf[512];
+  for (;;) {
+    const bool done = r.loop->finished();
+    const std::size_t n = r.loop->traces().pop(buf, 512);
+    for (std::size_t i = 0; i < n && r.traces.size() < r.traces.capacity(); ++i) r.traces.push_back(buf[i]);
+    if (done && n == 0) break;
+    if (n == 0) std::this_thread::yield();
+  }
+  r.allocations = g_allocations.load() - before;
+  r.loop->wait();
+  return r;
+}
+
+// Mean and rms of the measured error over tracking samples in [from, to).
+struct Window {
+  double mean = 0, rms = 0;
+  std::size_t n = 0;
+};
+Window window(const std::vector<TraceSample>& t, std::int64_t from, std::int64_t to) {
+  Window w;
+  double s = 0, s2 = 0;
+  for (const TraceSample& x : t)
+    if (x.index >= from && x.index < to && (x.flags & trace_tracking)) {
+      s += x.error_um;
+      s2 += x.error_um * x.error_um;
+      ++w.n;
+    }
+  if (w.n) {
+    w.mean = s / static_cast<double>(w.n);
+    w.rms = std::sqrt(s2 / static_cast<double>(w.n));
+  }
+  return w;
+}
+
+// A 1 um load step at 0.3 s: feed-forward alone keeps it as an offset of +1 um (measured -
+// desired); feed-forward + PID removes it. Over the last 100 ms (1000 samples) the mean of the
+// sensor noise has a standard deviation of 0.031/sqrt(1000) = 0.001 um, so 0.02 um is far
+// outside chance, and 0.9 um is what is left of the 1 um step by any loop without feedback.
+TEST(FeedbackLoop, PidRejectsALoadDisturbanceThatFeedForwardKeeps) {
+  const std::vector<std::pair<std::string, std::string>> edits = {kHold, {"enabled = false                  # a load step", "enabled = true                   # a load step"}};
+  const LoopRun ff = run(config("feedback.toml", [&] {
+                       auto e = edits;
+                       e.push_back({"mode = \"both\"", "mode = \"feedforward\""});
+                       return e;
+                     }()),
+                     6000);
+  const LoopRun fb = run(config("feedback.toml", edits), 6000);
+  const Window wf = window(ff.traces, 5000, 6000), wb = window(fb.traces, 5000, 6000);
+  EXPECT_GT(wf.n, 900u);
+  EXPECT_NEAR(wf.mean, 1.0, 0.1);
+  EXPECT_LT(std::fabs(wb.mean), 0.02);
+  EXPECT_LT(wb.rms, 0.1 * wf.rms);  // FF alone: the 1 um offset dominates its rms
+  EXPECT_NEAR(fb.loop->control_stats().integrator, -1.0, 0.2);  // the integrator holds the load
+  EXPECT_EQ(fb.loop->faults(), 0u);
+}
+
+// A NaN reading at 0.4 s while the integrator holds -2 um of a load: the detecting sample
+// writes the safe output (0 V), whatever the PID would have asked for.
+TEST(FeedbackLoop, SensorFaultWritesTheSafeOutputInTheDetectingSample) {
+  FfctlConfig cfg = config("feedback.toml", {kHold, {"enabled = false                  # a load step", "enabled = true                   # a load step"},
+                                             {"step_um = 1.0", "step_um = -2.0"}});
+  cfg.sim.fault.kind = FaultKind::nan_reading;
+  cfg.sim.fault.start_s = 0.4;
+  const LoopRun r = run(cfg, 5000);
+  bool seen = false;
+  for (const TraceSample& t : r.traces) {
+    if (t.flags & trace_fault_event) {
+      seen = true;
+      EXPECT_EQ(t.command_v, cfg.loop.safety.safe_output_v) << t.index;
+      EXPECT_EQ(t.index, 3999);  // plant step 4000 is the first faulty read (0.4 s)
+    }
+    if (t.index >= 3999) {
+      EXPECT_EQ(t.command_v, cfg.loop.safety.safe_output_v) << t.index;
+    }
+  }
+  EXPECT_TRUE(seen);
+  EXPECT_GT(r.loop->control_stats().integrator, 1.5);  // what it held: the fault ignored it
+}
+
+// Feedback, notch and ILC on the loop thread allocate nothing.
+TEST(FeedbackLoop, FeedbackAndLearningAllocateNothing) {
+  const LoopRun r = run(config("scan-ilc.toml"), 20000);
+  EXPECT_EQ(r.allocations, 0);
+  EXPECT_GT(r.loop->control_stats().ilc_iterations, 90u);
+}
+
+// ILC on the 50 Hz scan: learning lowers the measured error of feed-forward + PID by at least
+// a quarter, and over 1000 periods (unpaced) it does not diverge: the last ten periods are no
+// worse than the 30th-39th (25 % for the noise of 2000-sample rms estimates and the slow
+// drift of a learnt correction).
+TEST(FeedbackLoop, IlcLearnsAndDoesNotDivergeOver1000Periods) {
+  const std::int64_t P = 200;
+  const LoopRun r = run(config("scan-ilc.toml"), 1000 * P);
+  const LoopRun plain = run(config("scan-ilc.toml", {{"enabled = true\nperiod_samples", "enabled = false\nperiod_samples"}}), 40 * P);
+  const Window without = window(plain.traces, 30 * P, 40 * P), at30 = window(r.traces, 30 * P, 40 * P),
+               last = window(r.traces, 990 * P, 1000 * P);
+  std::printf("[ info ] scan-ilc: periods 30-39 without ILC rms %.4f, with %.4f, periods 990-999 %.4f, holds %llu\n",
+              without.rms, at30.rms, last.rms, static_cast<unsigned long long>(r.loop->control_stats().ilc_holds));
+  EXPECT_LT(at30.rms, 0.75 * without.rms);
+  EXPECT_LT(last.rms, 1.25 * at30.rms);
+  EXPECT_GT(last.rms, 0.95 * kSensorFloor);  // never below what the sensor can show
+  EXPECT_EQ(r.loop->control_stats().ilc_iterations, 999u);
+}
+
+// The ILC period against the trajectory's, and ILC on a non-periodic trajectory.
+TEST(FeedbackConfig, IlcPeriodMustMatchTheTrajectory) {
+  try {
+    (void)config("scan-ilc.toml", {{"period_samples = 200", "period_samples = 250"}});
+    FAIL();
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("ilc.period_samples = 250"), std::string::npos) << what;
+    EXPECT_NE(what.find("200 samples"), std::string::npos) << what;
+  }
+  FfctlConfig cfg = config("feedback.toml");
+  TrajectorySpec ramps;
+  ramps.kind = TrajectoryKind::ramps;
+  cfg.loop.control.ilc.enabled = true;
+  cfg.loop.control.ilc.period_samples = 1250;
+  EXPECT_NO_THROW(cfg.loop.control.validate_trajectory(cfg.trajectory, cfg.loop.rate_hz));
+  EXPECT_THROW(cfg.loop.control.validate_trajectory(ramps, cfg.loop.rate_hz), ConfigError);
+}
+
+}  // namespace
