@@ -82,6 +82,10 @@ Files config_with(std::vector<std::pair<std::string, std::string>> repl, Files m
   more.emplace_back("c.toml", pihyst::test::sim_config_text(std::move(repl)));
   return more;
 }
+// configs/feedback.toml (feed-forward + PID) or scan-ilc.toml (+ ILC) with replacements, as c.toml.
+Files feedback_with(std::vector<std::pair<std::string, std::string>> repl, const std::string& name = "feedback.toml") {
+  return {{"c.toml", pihyst::test::config_text(name, repl)}};
+}
 Files csv_trajectory_config(const std::string& csv) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"csv\"\nfile = \"t.csv\"\n\n")},
           {"t.csv", csv}};
@@ -405,6 +409,37 @@ std::vector<Row> rows() {
       ffctl("FfctlLcmLogInMissingDirectory", config_with({}),
             "ffctl: lcm.log_file nodir/run.lcmlog: the directory nodir does not exist",
             "--config c.toml --duration 0.2 --summary json --lcm-log nodir/run.lcmlog"),
+
+      // ---- feedback and learning ([control], [control.pid], [control.notch], [ilc]) ----
+      ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.1", "kp = -0.1"}}),
+            "control.pid.kp = -0.1: a gain must be a finite number >= 0"),
+      ffctl("FfctlPidNonFiniteGain", feedback_with({{"ki = 1500.0", "ki = inf"}}), "control.pid.ki = inf: must be a finite number"),
+      ffctl("FfctlPidNegativeBackCalculation", feedback_with({{"back_calculation = 1000.0", "back_calculation = -5"}}),
+            "control.pid.back_calculation = -5: a gain must be a finite number >= 0"),
+      ffctl("FfctlNotchAtNyquist", feedback_with({{"frequencies_hz = [1000.0]", "frequencies_hz = [5000.0]"}}),
+            "control.notch.frequencies_hz[0] = 5000: a filter frequency must be > 0 and below the Nyquist frequency"),
+      ffctl("FfctlNotchAboveNyquist", feedback_with({{"frequencies_hz = [1000.0]", "frequencies_hz = [7500.0]"}}),
+            "control.notch.frequencies_hz[0] = 7500: a filter frequency must be > 0 and below the Nyquist frequency"),
+      ffctl("FfctlLowPassAtNyquist", feedback_with({{"low_pass_hz = 0.0", "low_pass_hz = 5000.0"}}),
+            "control.low_pass_hz = 5000: a filter frequency must be > 0 and below the Nyquist frequency"),
+      ffctl("FfctlControlModeMisspelled", feedback_with({{"mode = \"both\"", "mode = \"feedbak\""}}),
+            "control.mode = \"feedbak\": must be \"feedforward\", \"feedback\" or \"both\""),
+      ffctl("FfctlControlInjectMisspelled", feedback_with({{"inject = \"displacement\"", "inject = \"volts\""}}),
+            "control.inject = \"volts\": must be \"displacement\""),
+      ffctl("FfctlIlcPeriodAboveCapacity",
+            feedback_with({{"period_samples = 200", "period_samples = 200000"}}, "scan-ilc.toml"),
+            "ilc.period_samples = 200000: is longer than the loop's ILC capacity of 100000 samples"),
+      ffctl("FfctlIlcPeriodNotTheTrajectorys", feedback_with({{"period_samples = 200", "period_samples = 250"}}, "scan-ilc.toml"),
+            "ilc.period_samples = 250: must equal the trajectory's period: the trajectory's period is 0.02 s = 200 samples"),
+      ffctl("FfctlIlcOnNonPeriodicTrajectory",
+            feedback_with({{"kind = \"sines\"                   # period 20 ms = 200 samples (ilc.period_samples)\n"
+                            "offset_um = 7.9465               # the middle of the identified model's range 0.525..15.368 um\n"
+                            "amplitudes_um = [2.2265, 0.7422]\nfrequencies_hz = [50.0, 150.0]\n"
+                            "phases_rad = [-1.5707963267948966, 0.0]",
+                            "kind = \"ramps\"\nz_min_um = 1.0\nz_max_um = 14.0"}},
+                          "scan-ilc.toml"),
+            "ilc.enabled = true: learning needs a periodic trajectory; trajectory.kind = \"ramps\" is not"),
+      ffctl("FfctlIlcNegativeGain", feedback_with({{"gain = 0.5", "gain = -0.5"}}, "scan-ilc.toml"), "ilc.gain = -0.5"),
 
       // ---- ffctl command line ----
       ffctl("FfctlDurationZero", config_with({}),
