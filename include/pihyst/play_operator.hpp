@@ -5,7 +5,13 @@
 #include <cstddef>
 
 #include "pihyst/error.hpp"
+#include "pihyst/lanes.hpp"
 #include "pihyst/span.hpp"
+
+// No-alias qualifier of the per-sample kernels' pointers (GCC, Clang and MSVC spell it so).
+#ifndef PIHYST_RESTRICT
+#define PIHYST_RESTRICT __restrict
+#endif
 
 namespace pihyst {
 
@@ -14,6 +20,116 @@ namespace pihyst {
 template <class T>
 constexpr T play(T x, T r, T previous) noexcept {
   return std::max(x - r, std::min(x + r, previous));
+}
+
+namespace detail {
+// The body of weighted_sum for a count known at compile time (Fixed > 0) or not.
+template <class T, std::size_t Fixed>
+inline T dot(const T* w, const T* p, std::size_t n) noexcept {
+  constexpr std::size_t L = sum_lanes<T>;
+  const std::size_t count = Fixed != 0 ? Fixed : n;
+  T acc[L] = {};
+  std::size_t k = 0;
+#if defined(__GNUC__)
+  if constexpr (simd_lanes<T>) {
+    constexpr std::size_t W = vector_lanes<T>;
+    simd::V<T> a0{}, a1{};
+    for (; k + L <= count; k += L) {
+      a0 += simd::load(w + k) * simd::load(p + k);
+      a1 += simd::load(w + k + W) * simd::load(p + k + W);
+    }
+    if (k + W <= count) {
+      a0 += simd::load(w + k) * simd::load(p + k);
+      k += W;
+    }
+    std::memcpy(acc, &a0, sizeof a0);
+    std::memcpy(acc + W, &a1, sizeof a1);
+    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) acc[l] += w[k] * p[k];
+    return add_partials(acc);
+  }
+#endif
+  for (; k + L <= count; k += L)
+    for (std::size_t l = 0; l < L; ++l) acc[l] += w[k + l] * p[k + l];
+  for (std::size_t l = 0; k < count; ++k, ++l) acc[l] += w[k] * p[k];
+  return add_partials(acc);
+}
+}  // namespace detail
+
+// Weighted sum of play states: the PI operator output, eq (3), in the lane order of
+// lanes.hpp (identical to the fused update below). Cap as for update_plays_and_sum.
+template <class T, std::size_t Cap = dynamic_size>
+inline T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+  if constexpr (Cap != dynamic_size)
+    if (w.size() == Cap) return detail::dot<T, Cap>(w.data(), p.data(), Cap);
+  return detail::dot<T, 0>(w.data(), p.data(), w.size());
+}
+
+namespace detail {
+// The body of update_plays_and_sum for a count known at compile time (Fixed > 0) or at
+// run time (Fixed = 0, count n).
+template <class T, std::size_t Fixed>
+inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, const T* PIHYST_RESTRICT w,
+                       std::size_t n) noexcept {
+  constexpr std::size_t L = sum_lanes<T>;
+  const std::size_t count = Fixed != 0 ? Fixed : n;
+  T acc[L] = {};
+  std::size_t k = 0;
+#if defined(__GNUC__)
+  if constexpr (simd_lanes<T>) {
+    // Explicit vectors: after inlining into a class the compiler cannot prove that the
+    // states alias none of the thresholds and weights, and would stay scalar.
+    using V = simd::V<T>;
+    constexpr std::size_t W = vector_lanes<T>;
+    const V xv = V{} + x;
+    V a0{}, a1{};
+    auto block = [&](std::size_t i, V& a) {
+      const V rv = simd::load(r + i);
+      const V p = simd::max<T>(xv - rv, simd::min<T>(xv + rv, simd::load(s + i)));  // eq (1)
+      simd::store(s + i, p);
+      a += simd::load(w + i) * p;
+    };
+    for (; k + L <= count; k += L) {
+      block(k, a0);
+      block(k + W, a1);
+    }
+    if (k + W <= count) {
+      block(k, a0);
+      k += W;
+    }
+    std::memcpy(acc, &a0, sizeof a0);
+    std::memcpy(acc + W, &a1, sizeof a1);
+    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) {
+      const T p = play(x, r[k], s[k]);
+      s[k] = p;
+      acc[l] += w[k] * p;
+    }
+    return add_partials(acc);
+  }
+#endif
+  for (; k + L <= count; k += L)
+    for (std::size_t l = 0; l < L; ++l) {
+      const T p = play(x, r[k + l], s[k + l]);
+      s[k + l] = p;
+      acc[l] += w[k + l] * p;
+    }
+  for (std::size_t l = 0; k < count; ++k, ++l) {
+    const T p = play(x, r[k], s[k]);
+    s[k] = p;
+    acc[l] += w[k] * p;
+  }
+  return add_partials(acc);
+}
+}  // namespace detail
+
+// n plays with thresholds r and states s advanced by x (eq 1), returning sum_k w_k s_k
+// (eq 3) in the order of weighted_sum: the per-sample kernel of every PI operator.
+// Cap is the storage's capacity: a bank filled to it (the usual fixed-size case) runs
+// a loop of compile-time length. r, s and w must not overlap.
+template <class T, std::size_t Cap = dynamic_size>
+inline T update_plays_and_sum(T x, const T* r, T* s, const T* w, std::size_t n) noexcept {
+  if constexpr (Cap != dynamic_size)
+    if (n == Cap) return detail::plays_and_sum<T, Cap>(x, r, s, w, Cap);
+  return detail::plays_and_sum<T, 0>(x, r, s, w, n);
 }
 
 // N plays driven by the same input. Thresholds are only checked for finiteness here:
@@ -51,29 +167,12 @@ class PlayBank {
     for (std::size_t k = 0; k < r_.size(); ++k) state_[k] = play(x, r_[k], state_[k]);
   }
 
-  // update(x) fused with the weighted sums of the new states for two weight vectors
-  // (one pass over the plays instead of three).
-  // update(x) fused with the weighted sums of the new states for two weight vectors
-  // (one pass over the plays instead of three).
+  // update(x) fused with the weighted sum of the new states (eq 3), one pass over the
+  // plays; and with two sums (w_a, w_b). Same order of additions as weighted_sum.
+  T update_and_sum(T x, const T* w) noexcept { return update_plays_and_sum<T, N>(x, r_.data(), state_.data(), w, r_.size()); }
   void update_and_sum(T x, const T* w_a, const T* w_b, T& sum_a, T& sum_b) noexcept {
-    T a = 0, b = 0;
-    for (std::size_t k = 0; k < r_.size(); ++k) {
-      const T p = play(x, r_[k], state_[k]);
-      state_[k] = p;
-      a += w_a[k] * p;
-      b += w_b[k] * p;
-    }
-    sum_a = a;
-    sum_b = b;
-  }
-  T update_and_sum(T x, const T* w) noexcept {
-    T a = 0;
-    for (std::size_t k = 0; k < r_.size(); ++k) {
-      const T p = play(x, r_[k], state_[k]);
-      state_[k] = p;
-      a += w[k] * p;
-    }
-    return a;
+    sum_a = update_and_sum(x, w_a);
+    sum_b = weighted_sum<T, N>(Span<const T>(w_b, r_.size()), state());
   }
 
   // Overwrite the states (same size as the bank). Used to resynchronise an inverse.
@@ -98,15 +197,6 @@ class PlayBank {
   Storage<T, N> initial_{};
   Storage<T, N> state_{};
 };
-
-// Weighted sum of a bank's states: the PI operator output, eq (3).
-// Same order of additions as PlayBank::update_and_sum, so both give identical results.
-template <class T>
-constexpr T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
-  T y = 0;
-  for (std::size_t k = 0; k < w.size(); ++k) y += w[k] * p[k];
-  return y;
-}
 
 // The Prandtl-Ishlinskii operator y = w^T H_r[x, y0], eq (3).
 template <class T, std::size_t N = dynamic_size>
