@@ -96,7 +96,7 @@ struct BadCase {
 
 TEST(FfctlConfig, BadInputNamesFieldAndValue) {
   const std::vector<BadCase> cases = {
-      {"[loops]\n", "t.toml:8: unknown key 'loops' (allowed: model, compensator, backend, trajectory, loop, lcm, safety)"},
+      {"[loops]\n", "t.toml:8: unknown key 'loops' (allowed: model, compensator, backend, trajectory, loop, lcm, safety, control, ilc)"},
       {"[loop]\nrate_hz = \"fast\"\n", "t.toml:9: loop.rate_hz = \"fast\": expected a number, got a string"},
       {"[loop]\nrate_hz = 0\n", "t.toml:9: loop.rate_hz = 0: must be a number in [1, 100000]"},
       {"[loop]\npriority = 120\n", "t.toml:9: loop.priority = 120: must be an integer in [1, 99]"},
@@ -337,6 +337,11 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
       {"backend.can", base("[backend.can]\nnot_a_key = 1\n"), ""},
       {"backend.sim", base("[backend.sim]\nnot_a_key = 1\n"), ""},
       {"backend.sim.fault", base("[backend.sim.fault]\nnot_a_key = 1\n"), ""},
+      {"backend.sim.disturbance", base("[backend.sim.disturbance]\nnot_a_key = 1\n"), ""},
+      {"control", base("[control]\nnot_a_key = 1\n"), ""},
+      {"control.pid", base("[control.pid]\nnot_a_key = 1\n"), ""},
+      {"control.notch", base("[control.notch]\nnot_a_key = 1\n"), ""},
+      {"ilc", base("[ilc]\nnot_a_key = 1\n"), ""},
       {"loop", base("[loop]\nnot_a_key = 1\n"), ""},
       {"lcm", base("[lcm]\nnot_a_key = 1\n"), ""},
       {"safety", base("[safety]\nnot_a_key = 1\n"), ""},
