@@ -27,12 +27,11 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
             {"inject", control_inject_name(s.control.inject)},
             {"feedback_output", s.control.feedback_output},
             {"integrator", s.control.integrator},
-            {"ilc",
-             {{"enabled", s.control.ilc_enabled},
-              {"iterations", s.control.ilc_iterations},
-              {"period_rms_um", s.control.ilc_period_rms_um},
-              {"state", control::ilc_state_name(s.control.ilc_state)},
-              {"holds", s.control.ilc_holds}}}}}};
+            {"ilc_enabled", s.control.ilc_enabled},
+            {"ilc_iterations", s.control.ilc_iterations},
+            {"ilc_period_rms_um", s.control.ilc_period_rms_um},
+            {"ilc_state", control::ilc_state_name(s.control.ilc_state)},
+            {"ilc_holds", s.control.ilc_holds}}}};
 }
 
 }  // namespace pihyst::runtime
