@@ -130,17 +130,20 @@ std::vector<double> to_vector(const InArray& a) {
   return v;
 }
 
+template <class T>
+using OutArray = nb::ndarray<nb::numpy, T, nb::ndim<1>>;
+
 // A numpy array that owns `v` (moved, not copied).
 template <class T>
-nb::object to_numpy(std::vector<T>&& v) {
+OutArray<T> to_numpy(std::vector<T>&& v) {
   auto* owned = new std::vector<T>(std::move(v));
   nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
   const std::size_t n = owned->size();
-  return nb::cast(nb::ndarray<nb::numpy, T, nb::ndim<1>>(owned->data(), {n}, owner));
+  return OutArray<T>(owned->data(), {n}, owner);
 }
 
 template <class T>
-nb::object to_numpy(const std::vector<T>& v) {
+OutArray<T> to_numpy(const std::vector<T>& v) {
   return to_numpy(std::vector<T>(v));
 }
 
@@ -226,7 +229,7 @@ Model model_from_arrays(std::vector<double> thresholds, std::vector<double> weig
   return out;
 }
 
-nb::object simulate(const Model& m, nb::handle x_obj, nb::handle t_obj) {
+OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj) {
   const InArray x = as_array(x_obj, "x");
   if (!t_obj.is_none()) {
     const InArray t = as_array(t_obj, "t");
@@ -258,7 +261,8 @@ nb::object simulate(const Model& m, nb::handle x_obj, nb::handle t_obj) {
 // ---- Compensator --------------------------------------------------------------------
 
 struct Plan {
-  nb::object x, z_model, flags, error;
+  OutArray<double> x, z_model, error;
+  OutArray<std::uint32_t> flags;
   double rms_error = 0, max_error = 0;
   std::size_t clamped_samples = 0, samples = 0;
   std::string method;
@@ -423,7 +427,7 @@ class Plant {
     return rd.position_um;
   }
 
-  nb::tuple run(nb::handle x_obj) {
+  std::tuple<OutArray<double>, OutArray<double>, OutArray<double>> run(nb::handle x_obj) {
     const std::vector<double> x = to_vector(as_array(x_obj, "x"));
     std::vector<double> z(x.size()), zt(x.size()), applied(x.size());
     {
@@ -435,10 +439,10 @@ class Plant {
         applied[i] = plant_->dac_voltage();
       }
     }
-    return nb::make_tuple(to_numpy(std::move(z)), to_numpy(std::move(zt)), to_numpy(std::move(applied)));
+    return {to_numpy(std::move(z)), to_numpy(std::move(zt)), to_numpy(std::move(applied))};
   }
 
-  nb::tuple track(nb::handle z_obj, PyCompensator& comp) {
+  std::tuple<OutArray<double>, OutArray<double>, OutArray<double>> track(nb::handle z_obj, PyCompensator& comp) {
     const std::vector<double> zd = to_vector(as_array(z_obj, "z_desired"));
     std::vector<double> x(zd.size()), z(zd.size()), zt(zd.size());
     {
@@ -457,7 +461,7 @@ class Plant {
         z[i] = sample(x[i], zt[i]);
       }
     }
-    return nb::make_tuple(to_numpy(std::move(x)), to_numpy(std::move(z)), to_numpy(std::move(zt)));
+    return {to_numpy(std::move(x)), to_numpy(std::move(z)), to_numpy(std::move(zt))};
   }
 
   double period() const { return period_; }
@@ -477,7 +481,7 @@ class Plant {
 nb::dict with_curves(const json& j, std::initializer_list<std::pair<const char*, const std::vector<double>*>> curves) {
   nb::dict d = nb::borrow<nb::dict>(to_python(j));
   nb::dict c;
-  for (const auto& [name, v] : curves) c[name] = to_numpy(*v);
+  for (const auto& [name, v] : curves) c[name] = nb::cast(to_numpy(*v));
   d["curves"] = c;
   return d;
 }
@@ -539,6 +543,8 @@ NB_MODULE(_pihyst, m) {
           "The model file's text (17 significant digits: it loads back to the same numbers); with `path`, also\n"
           "written there atomically (a temporary file renamed over it).")
       .def("simulate", &simulate, "x"_a, "t"_a = nb::none(),
+           nb::sig("def simulate(self, x: numpy.typing.NDArray[numpy.float64], t: numpy.typing.NDArray[numpy.float64] | "
+                   "None = None) -> numpy.typing.NDArray[numpy.float64]"),
            "z = Gamma[x] over a whole input record (V -> um) from the model's initial state, with its rate law\n"
            "if it has one, as `pihyst simulate` computes it. `t` (optional, s) must increase; it is checked,\n"
            "not used (the rate law's sample period is the model's). The GIL is released.")
@@ -599,10 +605,12 @@ NB_MODULE(_pihyst, m) {
   nb::class_<Plan>(m, "Plan",
                    "The result of Compensator.plan: unpacks as (x, z_model, flags); also error, rms_error, max_error,\n"
                    "clamped_samples, samples, method and preview (the preview counters, or None).")
-      .def_ro("x", &Plan::x, "Input (V), float64 array.")
-      .def_ro("z_model", &Plan::z_model, "Displacement the model predicts for x, float64 array.")
-      .def_ro("flags", &Plan::flags, "Each sample's step flags (uint32 array of pihyst.STEP_* bits).")
-      .def_ro("error", &Plan::error, "z_model - z_desired, float64 array.")
+      .def_prop_ro("x", [](const Plan& p) { return p.x; }, nb::rv_policy::automatic, "Input (V), float64 array.")
+      .def_prop_ro("z_model", [](const Plan& p) { return p.z_model; }, nb::rv_policy::automatic,
+                   "Displacement the model predicts for x, float64 array.")
+      .def_prop_ro("flags", [](const Plan& p) { return p.flags; }, nb::rv_policy::automatic,
+                   "Each sample's step flags (uint32 array of pihyst.STEP_* bits).")
+      .def_prop_ro("error", [](const Plan& p) { return p.error; }, nb::rv_policy::automatic, "z_model - z_desired, float64 array.")
       .def_ro("rms_error", &Plan::rms_error, "rms of error (as `pihyst plan` prints it).")
       .def_ro("max_error", &Plan::max_error, "max |error|.")
       .def_ro("clamped_samples", &Plan::clamped_samples, "Samples with any flag set (round-off clamps).")
@@ -617,9 +625,9 @@ NB_MODULE(_pihyst, m) {
           "__getitem__",
           [](const Plan& p, int i) -> nb::object {
             if (i < 0) i += 3;
-            if (i == 0) return p.x;
-            if (i == 1) return p.z_model;
-            if (i == 2) return p.flags;
+            if (i == 0) return nb::cast(p.x);
+            if (i == 1) return nb::cast(p.z_model);
+            if (i == 2) return nb::cast(p.flags);
             throw nb::index_error("Plan unpacks as (x, z_model, flags)");
           },
           "i"_a, "(x, z_model, flags)[i].")
@@ -634,6 +642,7 @@ NB_MODULE(_pihyst, m) {
            "A compensator for `model` with method 'singularity-free' (default), 'classical' or 'preview'.\n"
            "The model's conditioning decides whether it exists: pihyst.Error names the field and value.")
       .def("plan", &PyCompensator::plan, "z_desired"_a,
+           nb::sig("def plan(self, z_desired: numpy.typing.NDArray[numpy.float64]) -> Plan"),
            "The input for a whole desired trajectory (um), as `pihyst plan` computes it: a fresh compensator\n"
            "(this object's step() state is left alone); the preview method gets each sample's next turning\n"
            "point from the whole trajectory. Returns a Plan, which unpacks as (x, z_model, flags). A set-point\n"
@@ -705,8 +714,13 @@ NB_MODULE(_pihyst, m) {
   nb::class_<Plant>(m, "_Plant", "The simulated plant (internal; use pihyst.sim.Plant).")
       .def(nb::init<pihyst::runtime::SimPlantConfig, double>(), "config"_a, "rate_hz"_a)
       .def("reset", &Plant::reset, "Back to time 0, the virgin state and the seed's noise.")
-      .def("run", &Plant::run, "x"_a, "Drive x (V); returns (z_measured, z_true, x_applied).")
+      .def("run", &Plant::run, "x"_a,
+           nb::sig("def run(self, x: numpy.typing.NDArray[numpy.float64]) -> tuple[numpy.typing.NDArray[numpy.float64], "
+                   "numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]"), "Drive x (V); returns (z_measured, z_true, x_applied).")
       .def("track", &Plant::track, "z_desired"_a, "compensator"_a,
+           nb::sig("def track(self, z_desired: numpy.typing.NDArray[numpy.float64], compensator: Compensator) -> "
+                   "tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], "
+                   "numpy.typing.NDArray[numpy.float64]]"),
            "Feed-forward: returns (x, z_measured, z_true).")
       .def_prop_ro("period", &Plant::period, "The sample period (s).")
       .def_prop_ro("samples", &Plant::samples, "Samples run since the last reset.")

@@ -33,6 +33,22 @@ def test_stubs_and_py_typed_are_installed():
         assert name in stub, name
 
 
+def test_stub_matches_the_module():
+    # the stub parses, and names what the module has (nanobind's stubgen wrote it at build time)
+    import ast
+
+    from pihyst import _pihyst
+
+    tree = ast.parse((Path(pihyst.__file__).parent / "_pihyst.pyi").read_text())
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+    for name in ("Model", "Compensator", "Plan"):
+        members = {n.name for n in classes[name].body if isinstance(n, ast.FunctionDef)}
+        public = {a for a in dir(getattr(_pihyst, name)) if not a.startswith("_")}
+        assert public <= members, f"{name}: {public - members} missing from the stub"
+    simulate = next(n for n in classes["Model"].body if isinstance(n, ast.FunctionDef) and n.name == "simulate")
+    assert "NDArray" in ast.unparse(simulate.returns)  # arrays are typed as arrays
+
+
 def test_every_public_function_has_a_docstring():
     for module, names in PUBLIC.items():
         assert module.__doc__, module.__name__
