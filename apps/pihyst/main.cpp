@@ -72,36 +72,7 @@ int run_feedback(std::uint64_t seed) {
   pihyst::repro::FeedbackStudyOptions o;
   o.seed = seed;
   const pihyst::repro::FeedbackStudy st = pihyst::repro::feedback_study(o);
-  json rows = json::array();
-  for (const auto& r : st.rows) {
-    json j = {{"motion", r.motion},
-              {"config", r.config},
-              {"window_s", {r.window_start_s, r.window_end_s}},
-              {"rms_measured_um", r.rms_measured_um},
-              {"rms_true_um", r.rms_true_um},
-              {"max_true_um", r.max_true_um}};
-    if (r.ilc_periods > 0) {
-      j["ilc_periods"] = r.ilc_periods;
-      j["ilc_holds"] = r.ilc_holds;
-    }
-    if (r.motion == "step-disturbance") {
-      j["settle_step_s"] = r.settle_step_s >= 0 ? json(r.settle_step_s) : json(nullptr);
-      j["settle_disturbance_s"] = r.settle_disturbance_s >= 0 ? json(r.settle_disturbance_s) : json(nullptr);
-    }
-    rows.push_back(j);
-  }
-  json out = {{"figure", "feedback"},
-              {"seed", seed},
-              {"units", "um"},
-              {"plant",
-               {{"natural_frequency_hz", st.plant.natural_frequency_hz},
-                {"damping_ratio", st.plant.damping_ratio},
-                {"sensor_delay_samples", st.plant.sensor_delay_samples},
-                {"creep", false}}},
-              {"sensor_floor_um", st.sensor_floor_um},
-              {"settle_band_um", st.settle_band_um},
-              {"rows", rows}};
-  std::cout << out.dump(2) << std::endl;
+  emit(pihyst::repro::feedback_json(seed, st));
   return 0;
 }
 

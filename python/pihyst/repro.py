@@ -10,7 +10,7 @@ from typing import Any, Dict, Optional, Sequence
 
 from . import _pihyst
 
-__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2"]
+__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"]
 
 
 def eq9() -> Dict[str, Any]:
@@ -39,3 +39,11 @@ def table2(seed: int = 1, thresholds: Optional[Sequence[float]] = None) -> Dict[
     also holds ``"model"``, the identified rate-dependent ``pihyst.Model`` (``--write-model``).
     Takes a few seconds; the GIL is released."""
     return _pihyst._repro_table2(int(seed), None if thresholds is None else [float(v) for v in thresholds])
+
+
+def feedback(seed: int = 1) -> Dict[str, Any]:
+    """The feedback study (docs/feedback.md): PID, feed-forward, feed-forward + PID and ILC on
+    the simulated plant with a 1 kHz resonance and a sensor delay, through the real loop
+    (unpaced). The dict also holds ``"model"``, the model identified from that plant. The GIL is
+    released."""
+    return _pihyst._repro_feedback(int(seed))

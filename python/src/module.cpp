@@ -772,6 +772,21 @@ NB_MODULE(_pihyst, m) {
       },
       "seed"_a, "`pihyst repro nonperiodic` (internal; use pihyst.repro).");
   m.def(
+      "_repro_feedback",
+      [](std::uint64_t seed) {
+        pihyst::repro::FeedbackStudyOptions opt;
+        opt.seed = seed;
+        pihyst::repro::FeedbackStudy st;
+        {
+          nb::gil_scoped_release release;
+          st = pihyst::repro::feedback_study(opt);
+        }
+        nb::dict d = nb::borrow<nb::dict>(to_python(pihyst::repro::feedback_json(seed, st)));
+        d["model"] = Model{st.model};
+        return d;
+      },
+      "seed"_a, "`pihyst repro feedback` (internal; use pihyst.repro).");
+  m.def(
       "_repro_table2",
       [](std::uint64_t seed, std::optional<std::vector<double>> thresholds) {
         pihyst::repro::Table2Options opt;

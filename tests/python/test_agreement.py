@@ -43,6 +43,13 @@ def test_repro_table2_matches_the_cli(cli, tmp_path):
     assert py["model"].to_toml() == (tmp_path / "t2.toml").read_text()
 
 
+def test_repro_feedback_matches_the_cli(cli):
+    ref = cli_json(cli, "repro", "feedback", "--seed", "1")
+    py = pihyst.repro.feedback(1)
+    assert_same_numbers(without_curves(py), ref)
+    assert isinstance(py["model"], pihyst.Model)
+
+
 def test_repro_curves_match_the_cli_csv(cli, tmp_path):
     cli_json(cli, "repro", "fig11", "--csv", tmp_path / "fig11.csv")
     ref = read_csv(tmp_path / "fig11.csv")

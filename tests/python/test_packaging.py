@@ -20,7 +20,7 @@ import pihyst.sim
 PUBLIC = {
     pihyst: ["Model", "Compensator", "Plan", "FitReport", "Error", "identify"],
     pihyst.sim: ["Plant", "Run", "Track"],
-    pihyst.repro: ["eq9", "fig5", "fig11", "nonperiodic", "table2"],
+    pihyst.repro: ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"],
     pihyst.plot: ["loops", "tracking"],
 }
 

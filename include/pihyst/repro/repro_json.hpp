@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/table2.hpp"
 
@@ -15,6 +16,8 @@ namespace pihyst::repro {
 nlohmann::json eq9_json(const std::string& figure, const Eq9Result& r);
 nlohmann::json fig11_json(const Fig11Result& r);
 nlohmann::json nonperiodic_json(std::uint64_t seed, const NonperiodicResult& r);
+// docs/feedback.md's table: PID, feed-forward and ILC on the resonant plant.
+nlohmann::json feedback_json(std::uint64_t seed, const FeedbackStudy& study);
 // With the paper's measured Table II beside the simulated rows.
 nlohmann::json table2_json(const Table2Options& options, const Table2Result& r);
 
