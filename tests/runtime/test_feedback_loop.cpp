@@ -16,6 +16,7 @@
 
 #include <pihyst/runtime/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
+#include <pihyst/model.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
 #include "allocation_counter.hpp"
@@ -168,6 +169,39 @@ TEST(FeedbackLoop, IlcLearnsAndDoesNotDivergeOver1000Periods) {
   EXPECT_LT(last.rms, 1.25 * at30.rms);
   EXPECT_GT(last.rms, 0.95 * kSensorFloor);  // never below what the sensor can show
   EXPECT_EQ(r.loop->control_stats().ilc_iterations, 999u);
+}
+
+// With the PID's output added after the inverse (inject = "voltage") or driving the D/A alone
+// (mode = "feedback"), the compensator's model follows the input actually applied: the trace's
+// model output of sample i is the model (the static Section III-D parameters, run here
+// independently) on the commands of samples 0..i-1.
+TEST(FeedbackLoop, TheModelFollowsTheAppliedInputWhateverTheInjection) {
+  for (const char* mode : {"both", "feedback"}) {
+    FfctlConfig cfg = config("feedback.toml", {{"models/sim-identified-rate.toml", "models/tan2009-sec3d.toml"},
+                                               {"z_min_um = 0.525", "z_min_um = 0.594"},
+                                               {"z_max_um = 15.368", "z_max_um = 15.29"},
+                                               {"mode = \"both\"", std::string("mode = \"") + mode + "\""},
+                                               {"inject = \"displacement\"", "inject = \"voltage\""},
+                                               {"kp = 0.1", "kp = 0.07"},
+                                               {"ki = 1500.0", "ki = 1000.0"},
+                                               {"output_min = -3.0", "output_min = -10.0"},
+                                               {"output_max = 3.0", "output_max = 10.0"}});
+    const LoopRun r = run(cfg, 3000);
+    pihyst::PiModel<double> model;
+    ASSERT_FALSE(model.configure(cfg.model.params()));
+    ASSERT_GT(r.traces.size(), 2900u);
+    double worst = 0, fb = 0;
+    for (std::size_t i = 1; i < r.traces.size(); ++i) {
+      if (r.traces[i - 1].flags & trace_stopping) break;  // the stop ramp does not step the compensator
+      const double z = model.step(r.traces[i - 1].command_v);
+      worst = std::max(worst, std::fabs(z - r.traces[i].model_um));
+    }
+    fb = std::fabs(r.loop->control_stats().feedback_output);
+    EXPECT_LT(worst, 1e-9) << mode;  // the same arithmetic on the same inputs, up to summation order
+    EXPECT_EQ(r.loop->faults(), 0u) << mode;
+    EXPECT_GT(fb, 0.0) << mode;  // the PID did act
+    EXPECT_LT(window(r.traces, 1250, 2500).rms, 0.5) << mode;  // and tracks (loosely: the PID alone is the worse)
+  }
 }
 
 // The ILC period against the trajectory's, and ILC on a non-periodic trajectory.
