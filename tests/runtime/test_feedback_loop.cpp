@@ -204,6 +204,47 @@ TEST(FeedbackLoop, TheModelFollowsTheAppliedInputWhateverTheInjection) {
   }
 }
 
+// A trajectory hand-over resets the learnt correction (the iterations count again from the
+// switch); a fault holds learning (counted) and keeps the correction.
+TEST(FeedbackLoop, IlcResetsOnATrajectoryChangeAndHoldsOnAFault) {
+  FfctlConfig cfg = config("scan-ilc.toml");
+  cfg.loop.max_samples = 20000;  // 100 periods
+  // unpaced, the loop waits for the trace consumer: with the smallest ring it is never more
+  // than ~1500 samples ahead, so the hand-over below lands long before the end
+  cfg.loop.ring_capacity = 1024;
+  SimPlant plant(cfg.sim);
+  auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
+  FeedforwardLoop loop(cfg.loop, plant, *comp, Trajectory(cfg.trajectory));
+  loop.start();
+  TraceSample buf[512];
+  bool submitted = false;
+  std::int64_t switch_index = -1;
+  for (;;) {
+    const bool done = loop.finished();
+    const std::size_t n = loop.traces().pop(buf, 512);
+    for (std::size_t i = 0; i < n; ++i)
+      if ((buf[i].flags & trace_trajectory_switch) && switch_index < 0) switch_index = buf[i].index;
+    if (!submitted && loop.samples() >= 10000) submitted = loop.submit_trajectory(Trajectory(cfg.trajectory));
+    if (done && n == 0) break;
+    if (n == 0) std::this_thread::yield();
+  }
+  loop.wait();
+  ASSERT_TRUE(submitted);
+  ASSERT_GT(switch_index, 9999);
+  // whole periods completed after the switch (the ILC counts a period at its last sample)
+  const auto after = static_cast<std::uint64_t>((20000 - switch_index) / 200);
+  EXPECT_LE(loop.control_stats().ilc_iterations, after);
+  EXPECT_GE(loop.control_stats().ilc_iterations + 1, after);
+  EXPECT_EQ(loop.control_stats().ilc_holds, 0u);
+
+  FfctlConfig faulty = config("scan-ilc.toml");
+  faulty.sim.fault.kind = FaultKind::nan_reading;
+  faulty.sim.fault.start_s = 0.5;
+  const LoopRun r = run(faulty, 8000);
+  EXPECT_EQ(r.loop->control_stats().ilc_holds, 1u);
+  EXPECT_EQ(r.loop->control_stats().ilc_state, pihyst::control::IlcState::held);
+}
+
 // The ILC period against the trajectory's, and ILC on a non-periodic trajectory.
 TEST(FeedbackConfig, IlcPeriodMustMatchTheTrajectory) {
   try {
