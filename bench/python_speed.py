@@ -40,12 +40,13 @@ def python_times(repetitions):
     out = {}
     for name, f in work.items():
         f()  # warm up
-        ts = []
+        ts, cs = [], []
         for _ in range(repetitions):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             f()
             ts.append(time.perf_counter() - t0)
-        out[name] = statistics.median(ts) * 1e3
+            cs.append(time.process_time() - c0)
+        out[name] = (statistics.median(ts) * 1e3, statistics.median(cs) * 1e3)
     return out
 
 
@@ -55,7 +56,7 @@ def cxx_times(bench, repetitions):
     out = {}
     for b in json.loads(p.stdout)["benchmarks"]:
         if b.get("aggregate_name") == "median":
-            out[b["run_name"]] = b["real_time"]  # ms (Unit(kMillisecond))
+            out[b["run_name"]] = (b["real_time"], b["cpu_time"])  # ms (Unit(kMillisecond))
     return out
 
 
@@ -70,10 +71,13 @@ def main():
     py1 = python_times(a.repetitions)
     cxx = cxx_times(a.bench, a.repetitions)
     py2 = python_times(a.repetitions)
-    print(f"{'work (10^6 samples)':44s} {'C++ ms':>9s} {'Python ms':>10s} {'ratio':>6s}")
-    for name, c in cxx.items():
-        p = 0.5 * (py1[name] + py2[name])  # the medians before and after the C++ run
-        print(f"{name:44s} {c:9.1f} {p:10.1f} {p / c:6.2f}")
+    # wall time, and CPU time (less disturbed by other processes on a shared machine)
+    print(f"{'work (10^6 samples), median ms':44s} {'C++':>7s} {'Python':>7s} {'ratio':>6s}"
+          f" {'C++ cpu':>8s} {'Py cpu':>7s} {'ratio':>6s}")
+    for name, (c, c_cpu) in cxx.items():
+        p = 0.5 * (py1[name][0] + py2[name][0])  # the medians before and after the C++ run
+        p_cpu = 0.5 * (py1[name][1] + py2[name][1])
+        print(f"{name:44s} {c:7.1f} {p:7.1f} {p / c:6.2f} {c_cpu:8.1f} {p_cpu:7.1f} {p_cpu / c_cpu:6.2f}")
 
 
 if __name__ == "__main__":
