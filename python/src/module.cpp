@@ -370,10 +370,21 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
   }
   std::string data;
   for (const auto& src : sources) data += (data.empty() ? "" : ", ") + src;
+  // The callback is called with the GIL taken for it. It captures a handle (no reference
+  // counting: the fit copies the std::function without the GIL; `progress` outlives the
+  // fit); an exception it raises is kept, later calls are skipped, and it is raised after
+  // the fit (never thrown through the solver's C code).
+  std::optional<nb::python_error> callback_error;
   if (!progress.is_none()) {
-    s.progress = [progress](double f) {
+    nb::handle callback = progress;
+    s.progress = [callback, &callback_error](double f) {
       nb::gil_scoped_acquire acquire;
-      progress(f);
+      if (callback_error) return;
+      try {
+        callback(f);
+      } catch (nb::python_error& e) {
+        callback_error.emplace(std::move(e));
+      }
     };
   }
   io::IdentifiedModel im;
@@ -382,6 +393,10 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
     im = io::identify_model(recs, s, data);
   }
   s.progress = nullptr;
+  if (callback_error) {
+    callback_error->restore();
+    throw nb::python_error();
+  }
   json j = io::identify_json(im, s, recs.size());
   const auto& rep = im.fit.report;
   j["equation_error_max"] = rep.equation_max;

@@ -47,6 +47,18 @@ def test_progress_is_called(record):
     assert seen and all(0 <= f <= 1 for f in seen)
 
 
+def test_an_exception_in_the_progress_callback_reaches_the_caller(record):
+    calls = []
+
+    def progress(f):
+        calls.append(f)
+        raise KeyboardInterrupt  # e.g. the user stops a long fit
+
+    with pytest.raises(KeyboardInterrupt):
+        pihyst.identify(record, plays=6, dead_zones=2, method="output-error", max_evaluations=50, progress=progress)
+    assert len(calls) == 1  # not called again after it raised
+
+
 def test_bad_options_are_refused_like_the_cli(record):
     with pytest.raises(pihyst.Error) as e:
         pihyst.identify(record, plays=5, thresholds=THRESHOLDS)
