@@ -25,6 +25,7 @@
 #include "pihyst/io/model_info.hpp"
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/io/simulate.hpp"
+#include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
 #include "cli_values.hpp"
@@ -66,6 +67,15 @@ class PlotData {
 };
 
 void emit(const json& j) { std::cout << j.dump(2) << std::endl; }
+
+// pihyst repro feedback: docs/feedback.md's table (JSON).
+int run_feedback(std::uint64_t seed) {
+  pihyst::repro::FeedbackStudyOptions o;
+  o.seed = seed;
+  const pihyst::repro::FeedbackStudy st = pihyst::repro::feedback_study(o);
+  emit(pihyst::repro::feedback_json(seed, st));
+  return 0;
+}
 
 int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const bool want_data = !csv.empty() || !plot.empty();
@@ -162,11 +172,13 @@ int main(int argc, char** argv) {
 
   std::string figure, csv, plot;
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
-  repro->add_option("figure", figure, "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant)")
+  repro->add_option("figure", figure,
+                    "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant) | feedback (PID and ILC beside the "
+                    "feed-forward, simulated plant with a resonance)")
       ->required()
-      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2: seed of the random extrema / the plant's noise")
+  repro->add_option("--seed", seed, "nonperiodic, table2, feedback: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
@@ -226,6 +238,7 @@ int main(int argc, char** argv) {
       if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");
     }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
+    if (*repro && figure == "feedback") return run_feedback(seed);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

@@ -119,10 +119,16 @@ struct StepInput {
   bool target_known = false;
   // Rate laws: the rate of this sample; NaN takes it from the configured RateSource.
   T rate = std::numeric_limits<T>::quiet_NaN();
+  // RateSource::desired_output: the displacement whose rate the weights follow, when z
+  // carries corrections (feedback, learning) that are not motion; NaN: z.
+  T rate_z = std::numeric_limits<T>::quiet_NaN();
   // This sample's input window (e.g. a slew window around the last command), clamped
   // like the input range so the model and the inverse follow the input applied.
   T lo = -std::numeric_limits<T>::infinity();
   T hi = std::numeric_limits<T>::infinity();
+  // Added to the inverse's answer before the clamp (a feedback correction in input units,
+  // docs/feedback.md); the model and the inverse follow the input applied, as after a clamp.
+  T x_offset = T(0);
 };
 
 template <class T>
@@ -302,6 +308,8 @@ class Compensator {
       }
     }
     out.x_request = x;
+    const bool offset = in.x_offset != T(0) && std::isfinite(in.x_offset);
+    if (offset) x += in.x_offset;
     x = clamp_input(x, input_min_, input_max_, in.lo, in.hi, out.flags);
     if (opt_.method == Method::preview) {
       fwd_.update_and_sum(x, w_.data(), w_dom_.data(), y_model_, y1_model_);  // the preview reads y1
@@ -309,7 +317,7 @@ class Compensator {
       y_model_ = fwd_.update_and_sum(x, w_.data());
     }
     if constexpr (!rate_law) {
-      if (out.flags & (step_clamped_low | step_clamped_high)) resync_inverse();
+      if (offset || (out.flags & (step_clamped_low | step_clamped_high))) resync_inverse();
     } else {
       if (source_ == RateSource::input) (void)est_.update(x);
     }
@@ -365,7 +373,8 @@ class Compensator {
   // The rate this sample's weights follow: the caller's, or the configured source's.
   T sample_rate(const StepInput<T>& in) noexcept {
     if (!std::isnan(in.rate)) return in.rate;
-    if (source_ == RateSource::desired_output && std::isfinite(in.z)) return est_.update(in.z);
+    if (source_ == RateSource::desired_output && std::isfinite(in.z))
+      return est_.update(std::isfinite(in.rate_z) ? in.rate_z : in.z);
     if (source_ == RateSource::input) return est_.rate();  // of the inputs applied so far
     return rate_;                                           // external: the last rate given
   }
