@@ -347,6 +347,8 @@ const Key kKeys[] = {
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::q_cutoff_hz>("ilc", "q_cutoff_hz"),
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::growth_tolerance>("ilc", "growth_tolerance"),
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::error_notch>("ilc", "error_notch"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::plant_resonance_hz>("ilc", "plant_resonance_hz"),
+    field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::plant_damping>("ilc", "plant_damping"),
 
     field<&C::lcm, &Lcm::enabled>("lcm", "enabled"),
     field<&C::lcm, &Lcm::url>("lcm", "url"),

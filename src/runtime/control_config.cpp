@@ -44,6 +44,8 @@ control::IlcOptions<double> ControlConfig::ilc_options(double rate_hz) const noe
   o.q_cutoff_hz = ilc.q_cutoff_hz;
   o.sample_rate_hz = rate_hz;
   o.growth_tolerance = ilc.growth_tolerance;
+  o.plant_resonance_hz = ilc.plant_resonance_hz;
+  o.plant_damping = ilc.plant_damping;
   return o;
 }
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <complex>
 #include <vector>
 
@@ -271,6 +272,104 @@ TEST(Ilc, ConvergesOnAKnownLinearPlant) {
   EXPECT_LT(rms.back(), 1e-3 * rms[0]);
   EXPECT_EQ(ilc.holds(), 0u);
   EXPECT_EQ(ilc.iterations(), 300u);
+}
+
+// The plant's 1 kHz, zeta = 0.05 resonance G(s) = w0^2 / (s^2 + 2 zeta w0 s + w0^2), exact for
+// a held input (the free response of e = y - u in closed form: sigma = zeta w0,
+// wd = w0 sqrt(1 - zeta^2)); y[k] answers u[k-1] as above.
+struct ResonantPlant {
+  double p11, p12, p21, p22, y = 0, v = 0;
+  ResonantPlant(double f0, double zeta, double fs) {
+    const double w0 = 2 * kPi * f0, s = zeta * w0, wd = w0 * std::sqrt(1 - zeta * zeta), T = 1 / fs;
+    const double ex = std::exp(-s * T), c = std::cos(wd * T), sn = std::sin(wd * T);
+    p11 = ex * (c + s / wd * sn);
+    p12 = ex * sn / wd;
+    p21 = -ex * w0 * w0 / wd * sn;
+    p22 = ex * (c - s / wd * sn);
+  }
+  double step(double u) {
+    const double out = y, e = y - u;
+    y = u + p11 * e + p12 * v;
+    v = p21 * e + p22 * v;
+    return out;
+  }
+};
+
+// A scan with content at the harmonics the P-type law cannot learn on a resonant plant: 50 Hz
+// and 150 Hz plus 0.05 at 950 Hz (harmonic 19, next to the resonance) and 0.02 at 1550 Hz.
+double scan_reference(std::int64_t k, std::size_t P) {
+  const double ph = 2 * kPi * static_cast<double>(k % static_cast<std::int64_t>(P)) / static_cast<double>(P);
+  return std::sin(ph) + 0.3 * std::sin(3 * ph) + 0.05 * std::sin(19 * ph) + 0.02 * std::sin(31 * ph);
+}
+
+std::vector<double> period_rms_on_resonance(const IlcOptions<double>& o, int periods, double f0, double zeta,
+                                            std::uint64_t* holds) {
+  Ilc<double, 400> ilc;
+  EXPECT_FALSE(ilc.configure(o));
+  ResonantPlant plant(f0, zeta, o.sample_rate_hz);
+  std::vector<double> rms;
+  double sum = 0;
+  const auto P = static_cast<std::int64_t>(o.period_samples);
+  for (std::int64_t k = 0; k < P * periods; ++k) {
+    const double e = scan_reference(k, o.period_samples) - plant.step(scan_reference(k, o.period_samples) + ilc.correction(k));
+    ilc.learn(k, e, true);
+    sum += e * e;
+    if ((k + 1) % P == 0) {
+      rms.push_back(std::sqrt(sum / static_cast<double>(P)));
+      sum = 0;
+    }
+  }
+  *holds = ilc.holds();
+  return rms;
+}
+
+// Model-inversion ILC (L = 1/G by central differences, exact at w0; lead 0 since y[k] answers
+// u[k-1] already; Q at 2.5 kHz, above the resonance). Linear analysis (numpy, the plant and
+// the law above): L G is close to (1 + z^-1)/2 shifted by one sample, so per frequency
+// |1 - gamma L G| <= 1 - gamma (2 - gamma) cos^2(wT/2)... < 1 up to Q's band: the error at
+// 950 and 1550 Hz is learnt too. After 30 periods (gamma = 0.5): the feed-forward-alone error
+// (the reference through 1 - G, dominated by the 950 Hz ringing, ~0.2) falls below 1/100.
+TEST(Ilc, ModelInversionLearnsThroughTheResonance) {
+  IlcOptions<double> o = ilc_opts(200);
+  o.lead_samples = 0;
+  o.q_cutoff_hz = 2500;
+  o.plant_resonance_hz = 1000;
+  o.plant_damping = 0.05;
+  // the rms undershoots to 0.00017 at period 12 and settles at Q's floor 0.00031 (Q < 1 at
+  // 950 and 1550 Hz): that rise is not divergence
+  o.growth_tolerance = 0.5;
+  std::uint64_t holds = 0;
+  const std::vector<double> rms = period_rms_on_resonance(o, 100, 1000, 0.05, &holds);
+  EXPECT_LT(rms[30], rms[1] / 100);
+  EXPECT_LT(rms[99], rms[1] / 100);  // no divergence
+  EXPECT_EQ(holds, 0u);
+  // The P-type law with the same Q diverges there (|1 - gamma G| > 1 near 1 kHz):
+  IlcOptions<double> p = o;
+  p.plant_resonance_hz = 0;
+  p.lead_samples = 1;
+  const std::vector<double> rp = period_rms_on_resonance(p, 100, 1000, 0.05, &holds);
+  EXPECT_GT(holds + (rp[99] > rp[1] ? 1u : 0u), 0u);
+}
+
+TEST(Ilc, LearningFilterIsTheResonanceInverseExactAtItsFrequency) {
+  IlcOptions<double> o = ilc_opts(200);
+  o.plant_resonance_hz = 1000;
+  o.plant_damping = 0.05;
+  Ilc<double, 400> ilc;
+  ASSERT_FALSE(ilc.configure(o));
+  ASSERT_EQ(ilc.l_taps(), 3u);
+  // L(e^{jwT}) = sum_i l_i e^{j w T (i - 1)}; at DC 1, at w0 1/G(j w0) = 2 j zeta
+  const double wt = 2 * kPi * 1000 / 10000;
+  double re = 0, im = 0, dc = 0;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const double n = static_cast<double>(i) - 1;
+    re += ilc.l_coefficient(i) * std::cos(wt * n);
+    im += ilc.l_coefficient(i) * std::sin(wt * n);
+    dc += ilc.l_coefficient(i);
+  }
+  EXPECT_NEAR(dc, 1.0, 1e-12);
+  EXPECT_NEAR(re, 0.0, 1e-12);
+  EXPECT_NEAR(im, 2 * 0.05, 1e-12);
 }
 
 TEST(Ilc, HoldsWhenThePeriodRmsGrowsThreeTimesInARow) {

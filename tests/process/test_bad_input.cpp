@@ -440,6 +440,13 @@ std::vector<Row> rows() {
                           "scan-ilc.toml"),
             "ilc.enabled = true: learning needs a periodic trajectory; trajectory.kind = \"ramps\" is not"),
       ffctl("FfctlIlcNegativeGain", feedback_with({{"gain = 0.5", "gain = -0.5"}}, "scan-ilc.toml"), "ilc.gain = -0.5"),
+      ffctl("FfctlIlcResonanceAtNyquist",
+            feedback_with({{"plant_resonance_hz = 0.0", "plant_resonance_hz = 5000.0"}}, "scan-ilc.toml"),
+            "ilc.plant_resonance_hz = 5000"),
+      ffctl("FfctlIlcDampingNotPositive",
+            feedback_with({{"plant_resonance_hz = 0.0", "plant_resonance_hz = 1000.0"}, {"plant_damping = 0.05", "plant_damping = 0.0"}},
+                          "scan-ilc.toml"),
+            "ilc.plant_damping = 0"),
 
       // ---- ffctl command line ----
       ffctl("FfctlDurationZero", config_with({}),

@@ -42,6 +42,10 @@ struct IlcConfig {  // [ilc]
   std::size_t q_taps = 63;
   double q_cutoff_hz = 500.0;
   double growth_tolerance = 0.1;
+  // The learning filter: the inverse of the plant's resonance (Hz, damping ratio) from the
+  // correction to the reading; 0: none (the P-type law, Q must then cut below the resonance).
+  double plant_resonance_hz = 0.0;
+  double plant_damping = 0.05;
   // Learn from the error through [control.notch]'s notches: a learning filter that keeps
   // the learning off the resonance they sit on (then lead_samples makes up their delay).
   bool error_notch = false;
