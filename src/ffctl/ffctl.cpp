@@ -173,6 +173,7 @@ std::vector<std::string> summary_keys() {
   // and the CAN driver's counters.
   FfctlSummary s;
   s.loop.faults = 1;
+  s.loop.cpu_dma_latency_warning = "refused";
   s.method = Method::preview;
   s.driver_counters = can_counter_list(CanCounters{});
   std::vector<std::string> keys;

@@ -280,6 +280,8 @@ const Key kKeys[] = {
     integer<1, 99, &C::loop, &Loop::priority>("loop", "priority"),
     field<&C::loop, &Loop::lock_memory>("loop", "lock_memory"),
     integer<-1, 1023, &C::loop, &Loop::cpu>("loop", "cpu"),
+    integer<-1, 1000000, &C::loop, &Loop::cpu_dma_latency_us>("loop", "cpu_dma_latency_us"),
+    field<&C::loop, &Loop::cpu_dma_latency_required>("loop", "cpu_dma_latency_required"),
     field<&C::loop, &Loop::start_armed>("loop", "start_armed"),
 
     field<&C::loop, &Loop::safety, &Safety::safe_output_v>("safety", "safe_output_v"),

@@ -1,7 +1,9 @@
 #include "pihyst/runtime/loop.hpp"
 
 
+#include <fcntl.h>
 #include <pthread.h>
+#include <unistd.h>
 #include <sched.h>
 #include <sys/prctl.h>
 #include <sys/mman.h>
@@ -85,6 +87,8 @@ void LoopConfig::validate(const OutputRange& range) const {
     bad("loop.rate_hz", rate_hz, "must be a number in [1, 100000]");
   if (priority < 1 || priority > 99) bad("loop.priority", priority, "must be an integer in [1, 99] (SCHED_FIFO)");
   if (cpu < -1 || cpu >= CPU_SETSIZE) bad("loop.cpu", cpu, "must be -1 (any) or a CPU number");
+  if (cpu_dma_latency_us != cpu_dma_latency_auto && (cpu_dma_latency_us < -1 || cpu_dma_latency_us > 1000000))
+    bad("loop.cpu_dma_latency_us", cpu_dma_latency_us, "must be -1 (off) or an integer in [0, 1000000] µs");
   if (ring_capacity < 1024 || (ring_capacity & (ring_capacity - 1)) != 0 || ring_capacity > (1u << 24))
     bad("lcm.ring_capacity", static_cast<double>(ring_capacity), "must be a power of two in [1024, 16777216]");
   const SafetyConfig& s = safety;
@@ -138,10 +142,37 @@ FeedforwardLoop::~FeedforwardLoop() {
     } catch (...) {
     }
   }
+  release_dma_latency();
+}
+
+// Writes the value (a binary 32-bit integer, as the kernel's PM QoS interface and
+// cyclictest expect) and keeps the descriptor open: the request lasts while it is open.
+void FeedforwardLoop::hold_dma_latency() {
+  const int us = cfg_.effective_cpu_dma_latency_us();
+  if (us < 0) return;
+  const std::int32_t value = us;
+  const int fd = ::open("/dev/cpu_dma_latency", O_WRONLY | O_CLOEXEC);
+  if (fd >= 0 && ::write(fd, &value, sizeof value) == static_cast<ssize_t>(sizeof value)) {
+    dma_fd_ = fd;
+    dma_held_us_ = us;
+    return;
+  }
+  const std::string why = std::string("loop.cpu_dma_latency_us = ") + std::to_string(us) +
+                          ": /dev/cpu_dma_latency " + (fd < 0 ? "open" : "write") + " failed: " +
+                          std::strerror(errno) + " (needs root or write access to /dev/cpu_dma_latency)";
+  if (fd >= 0) ::close(fd);
+  if (cfg_.cpu_dma_latency_required) throw std::runtime_error(why + "; loop.cpu_dma_latency_required = true");
+  dma_warning_ = why;
+}
+
+void FeedforwardLoop::release_dma_latency() noexcept {
+  if (dma_fd_ >= 0) ::close(dma_fd_);
+  dma_fd_ = -1;
 }
 
 void FeedforwardLoop::start() {
   if (thread_.joinable()) throw std::logic_error("FeedforwardLoop::start() called twice");
+  hold_dma_latency();
   driver_.configure(period_s_);
   driver_.activate();
   command_v_ = cfg_.safety.safe_output_v;
@@ -152,6 +183,7 @@ void FeedforwardLoop::start() {
   if (setup_.load() < 0) {
     thread_.join();
     driver_.deactivate();
+    release_dma_latency();
     throw std::runtime_error(setup_error_);
   }
 }
@@ -168,6 +200,7 @@ void FeedforwardLoop::wait() {
     thread_.join();
     driver_.deactivate();
   }
+  release_dma_latency();
 }
 
 bool FeedforwardLoop::trajectory_pending() const noexcept {
@@ -193,6 +226,10 @@ LoopStats FeedforwardLoop::stats() const {
   s.trace_dropped = trace_dropped();
   s.final_state = state();
   s.period_s = period_s_;
+  s.catch_up_samples = catch_up_.total();
+  s.catch_up_max_us = catch_up_.max_us();
+  s.cpu_dma_latency_us = dma_held_us_;
+  s.cpu_dma_latency_warning = dma_warning_;
   if (!thread_.joinable()) {
     s.stop_end = stop_end_;
     s.stop_samples = stop_start_index_ >= 0 ? static_cast<std::uint64_t>(index_ - stop_start_index_) : 0;
@@ -242,6 +279,7 @@ void FeedforwardLoop::run() noexcept {
 
   std::int64_t deadline = now_ns() + period_ns_;
   last_good_reading_ns_ = deadline;
+  bool catching_up = false;
   for (;;) {
     if (!cfg_.paced) {  // simulated time: no clock, no timing statistics
       iterate(deadline, deadline);
@@ -253,11 +291,14 @@ void FeedforwardLoop::run() noexcept {
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
     const std::int64_t wake = now_ns();
-    latency_.record(wake - deadline);
+    // A sample whose deadline had passed before the loop slept (catching up after an
+    // overrun) did not wake late: its lateness is the stall's, counted apart.
+    (catching_up ? catch_up_ : latency_).record(wake - deadline);
     iterate(deadline, wake);
     const std::int64_t end = now_ns();
     compute_.record(end - wake);
     std::int64_t next = deadline + period_ns_;
+    catching_up = false;
     if (end > next) {
       overruns_.store(overruns_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
       pending_flags_ |= trace_overrun;
@@ -270,6 +311,8 @@ void FeedforwardLoop::run() noexcept {
         skipped_.store(skipped_.load(std::memory_order_relaxed) + static_cast<std::uint64_t>(missed),
                        std::memory_order_relaxed);
         pending_flags_ |= trace_periods_skipped;
+      } else {
+        catching_up = true;
       }
     }
     deadline = next;

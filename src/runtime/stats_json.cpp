@@ -8,7 +8,7 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
     const FaultEvent& e = s.fault_events[i];
     events.push_back({{"code", fault_code_name(e.code)}, {"sample", e.sample}, {"t_s", static_cast<double>(e.sample) * s.period_s}});
   }
-  return {{"samples", s.samples},
+  nlohmann::json j = {{"samples", s.samples},
           {"tracking_samples", s.tracking_samples},
           {"overruns", s.overruns},
           {"skipped_periods", s.skipped_periods},
@@ -21,7 +21,12 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
           {"clamped_samples", s.clamped},
           {"weights_held_samples", s.weights_held},
           {"final_state", loop_state_name(s.final_state)},
-          {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}}};
+          {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}},
+          {"catch_up", {{"count", s.catch_up_samples}, {"max_us", s.catch_up_max_us}}}};
+  // The value held on /dev/cpu_dma_latency; null when off or refused (then the warning says why).
+  j["cpu_dma_latency_us"] = s.cpu_dma_latency_us >= 0 ? nlohmann::json(s.cpu_dma_latency_us) : nlohmann::json(nullptr);
+  if (!s.cpu_dma_latency_warning.empty()) j["cpu_dma_latency_warning"] = s.cpu_dma_latency_warning;
+  return j;
 }
 
 }  // namespace pihyst::runtime

@@ -293,13 +293,15 @@ std::vector<Row> rows() {
       // ---- ffctl configuration (refused before the loop starts) ----
       ffctl("ConfigUnknownKey", config_with({{"priority = 50", "priority = 50\nturbo = true"}}),
             "ffctl: c.toml:52: unknown key 'loop.turbo' (allowed: rate_hz, overrun_policy, realtime, priority, lock_memory, cpu, "
-            "start_armed)"),
+            "cpu_dma_latency_us, cpu_dma_latency_required, start_armed)"),
       ffctl("ConfigWrongType", config_with({{"rate_hz = 10000.0", "rate_hz = \"fast\""}}),
             "ffctl: c.toml:48: loop.rate_hz = \"fast\": expected a number, got a string"),
       ffctl("ConfigRateOutOfRange", config_with({{"rate_hz = 10000.0", "rate_hz = 1e6"}}),
             "ffctl: c.toml:48: loop.rate_hz = 1000000: must be a number in [1, 100000]"),
       ffctl("ConfigPriorityOutOfRange", config_with({{"priority = 50", "priority = 0"}}),
             "ffctl: c.toml:51: loop.priority = 0: must be an integer in [1, 99]"),
+      ffctl("ConfigCpuDmaLatencyOutOfRange", config_with({{"priority = 50", "priority = 50\ncpu_dma_latency_us = -5"}}),
+            "ffctl: c.toml:52: loop.cpu_dma_latency_us = -5: must be an integer in [-1, 1000000]"),
       ffctl("ConfigBadMethod", config_with({{"method = \"singularity-free\"", "method = \"magic\""}}),
             "ffctl: c.toml:15: compensator.method = \"magic\": must be \"singularity-free\", \"preview\" or \"classical\""),
       ffctl("ConfigIllConditionedRefusedForClassical",

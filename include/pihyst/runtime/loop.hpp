@@ -61,6 +61,18 @@ struct LoopConfig {
   int priority = 50;
   bool lock_memory = false;     // mlockall(MCL_CURRENT | MCL_FUTURE)
   int cpu = -1;                 // CPU affinity, -1: any
+  // /dev/cpu_dma_latency held at this many µs for the run (as cyclictest does): keeps the
+  // idle governor out of deep C-states / HLT between samples. -1: off; the default
+  // (cpu_dma_latency_auto) is 0 with realtime = true and off otherwise.
+  static constexpr int cpu_dma_latency_auto = -2;
+  int cpu_dma_latency_us = cpu_dma_latency_auto;
+  // A refused /dev/cpu_dma_latency (no permission, no such device): start() throws when
+  // true; otherwise the run goes on and LoopStats::cpu_dma_latency_warning says why.
+  bool cpu_dma_latency_required = false;
+  // The value start() writes: cpu_dma_latency_us resolved against realtime (-1: off).
+  int effective_cpu_dma_latency_us() const noexcept {
+    return cpu_dma_latency_us == cpu_dma_latency_auto ? (realtime ? 0 : -1) : cpu_dma_latency_us;
+  }
   bool start_armed = true;
   std::size_t ring_capacity = 65536;  // trace records (power of two)
   std::uint64_t max_samples = 0;      // samples before an automatic stop request, 0: none
@@ -184,6 +196,12 @@ struct LoopStats {  // valid after wait(); the counters also while running
   StopEnd stop_end = StopEnd::none;
   std::uint64_t stop_samples = 0;  // samples from the stop request to the stopped state
   double period_s = 0.0;  // the loop period (fault event times are sample * period_s)
+  // Catch-up samples (OverrunPolicy::catch_up: run because an earlier sample overran
+  // past their deadline). Their lateness is counted here, not in the wake-up latency.
+  std::uint64_t catch_up_samples = 0;
+  double catch_up_max_us = 0.0;
+  int cpu_dma_latency_us = -1;          // the value held on /dev/cpu_dma_latency, -1: none
+  std::string cpu_dma_latency_warning;  // why it is not held when it was asked for
   std::size_t recorded_fault_events() const noexcept {
     return faults < fault_events.size() ? static_cast<std::size_t>(faults) : fault_events.size();
   }
@@ -225,6 +243,7 @@ class FeedforwardLoop {
   FaultCode last_fault() const noexcept { return last_fault_.load(std::memory_order_relaxed); }
   const LatencyHistogram& latency() const noexcept { return latency_; }
   const LatencyHistogram& compute_time() const noexcept { return compute_; }
+  const LatencyHistogram& catch_up() const noexcept { return catch_up_; }
   double period_s() const noexcept { return period_s_; }
   LoopStats stats() const;  // after wait(): everything; before: counters only
 
@@ -232,6 +251,8 @@ class FeedforwardLoop {
   void run() noexcept;
   void iterate(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
   void raise(FaultCode c) noexcept;
+  void hold_dma_latency();
+  void release_dma_latency() noexcept;
 
   LoopConfig cfg_;
   IoDriver& driver_;
@@ -249,7 +270,10 @@ class FeedforwardLoop {
   std::atomic<LoopState> state_{LoopState::stopped};
   std::atomic<std::uint64_t> samples_{0}, overruns_{0}, skipped_{0}, faults_{0}, dropped_{0};
   std::atomic<FaultCode> last_fault_{FaultCode::none};
-  LatencyHistogram latency_, compute_;
+  LatencyHistogram latency_, compute_, catch_up_;
+  int dma_fd_ = -1;  // /dev/cpu_dma_latency, held from start() to wait()
+  int dma_held_us_ = -1;
+  std::string dma_warning_;
 
   // loop-thread state
   std::int64_t index_ = 0;
