@@ -7,9 +7,6 @@ target_link_libraries(bench_core PRIVATE pihyst::core benchmark::benchmark)
 add_executable(bench_floor bench_floor.cpp)
 target_link_libraries(bench_floor PRIVATE pihyst::core benchmark::benchmark)
 
-# Instruction counts per sample under callgrind (bench/instructions.sh).
-add_executable(bench_instructions bench_instructions.cpp)
-target_link_libraries(bench_instructions PRIVATE pihyst::core)
 
 # Identification: 12 plays + 3 dead zones from 10^6 samples (issue 8), equation error and
 # constrained; run by hand (build/bench/bench_identify), about 1 s.
@@ -23,5 +20,7 @@ if(PIHYST_BUILD_TESTS)
   # Benchmarks are never timed tests: CI runs each once, briefly, so they cannot rot.
   add_test(NAME Bench.CoreRunsOnce COMMAND bench_core --benchmark_min_time=0.001)
   add_test(NAME Bench.FloorRunsOnce COMMAND bench_floor --benchmark_min_time=0.001)
-  add_test(NAME Bench.InstructionsDriverRuns COMMAND bench_instructions singularity-free 12 1000)
+  # bench/instructions.sh's count mode (the timed batch functions alone).
+  add_test(NAME Bench.CountModeRuns COMMAND bench_core --count=rate:12 1024)
+  add_test(NAME Bench.FloorCountModeRuns COMMAND bench_floor --count=floor:12 1024)
 endif()

@@ -7,6 +7,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -19,6 +23,7 @@ namespace {
 using namespace pihyst;
 constexpr std::size_t kBatch = 256;
 constexpr std::size_t kStream = 1 << 14;
+long count_samples = 0;
 
 // Times each batch; reports per-sample percentiles over the batches.
 class BatchTimer {
@@ -103,46 +108,69 @@ void BM_ClassicalInverse_Step(benchmark::State& st) {
 }
 
 // The compensator, per method; N = dynamic_size runs the std::vector variant with n plays.
+// batch() is what BM_Compensator_Step times and what `bench_core --count=...` runs under
+// callgrind (bench/instructions.sh): one function, so the counts are of the timed code.
 template <class T, std::size_t N, Method kMethod>
-void BM_Compensator_Step(benchmark::State& st) {
-  const std::size_t n = N == dynamic_size ? static_cast<std::size_t>(st.range(0)) : N;
-  bench::BenchModel<T> m(n);
-  if (kMethod == Method::classical) m.play_weights[0] = T(0.5);  // classical needs S_k > 0
-  CompensatorOptions<T> opt;
-  opt.method = kMethod;
-  Compensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
-  PiModel<T, N, N == dynamic_size ? dynamic_size : 3> model;
-  if (comp.configure(m.params(), opt) || model.configure(m.params())) st.SkipWithError("configure");
-  const auto sp = bench::make_set_points<T>(model, kStream);
-  std::size_t i = 0;
-  BatchTimer(st).run([&] {
+struct CompensatorCase {
+  explicit CompensatorCase(std::size_t n) : m(n) {
+    if (kMethod == Method::classical) m.play_weights[0] = T(0.5);  // classical needs S_k > 0
+    CompensatorOptions<T> opt;
+    opt.method = kMethod;
+    PiModel<T, N, N == dynamic_size ? dynamic_size : 3> model;
+    ok = !comp.configure(m.params(), opt) && !model.configure(m.params());
+    sp = bench::make_set_points<T>(model, kStream);
+  }
+  [[gnu::noinline]] void batch() {
     for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
       const auto r = kMethod == Method::preview ? comp.step({sp.z[i], sp.target[i], true}) : comp.step(sp.z[i]);
       benchmark::DoNotOptimize(r);
     }
-  });
+  }
+  bench::BenchModel<T> m;
+  Compensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
+  bench::SetPoints<T> sp;
+  std::size_t i = 0;
+  bool ok = false;
+};
+
+template <class T, std::size_t N, Method kMethod>
+void BM_Compensator_Step(benchmark::State& st) {
+  CompensatorCase<T, N, kMethod> c(N == dynamic_size ? static_cast<std::size_t>(st.range(0)) : N);
+  if (!c.ok) st.SkipWithError("configure");
+  BatchTimer(st).run([&] { c.batch(); });
   st.SetLabel(method_name(kMethod));
 }
 
 // Rate-dependent singularity-free compensator: every sample the weights from the rate
 // (affine law), then conditioning, eq (13), eq (9) and the Table I points.
 template <class T, std::size_t N>
-void BM_RateCompensator_Step(benchmark::State& st) {
-  const bench::BenchModel<T> m(N);
-  std::vector<T> slopes(N, T(0));
-  slopes[0] = T(-2e-3);  // w_0 falls with the rate, as in the paper's experiments
-  RateModelParams<T> rp;
-  rp.model = m.params();
-  rp.rate_slopes = slopes;
-  rp.rate.time_constant = T(2e-3);
-  RateCompensator<T, N, 3> comp;
-  PiModel<T, N, 3> model;
-  if (comp.configure(rp) || model.configure(m.params())) st.SkipWithError("configure");
-  const auto sp = bench::make_set_points<T>(model, kStream);
-  std::size_t i = 0;
-  BatchTimer(st).run([&] {
+struct RateCase {
+  RateCase() : m(N) {
+    std::vector<T> slopes(N, T(0));
+    slopes[0] = T(-2e-3);  // w_0 falls with the rate, as in the paper's experiments
+    RateModelParams<T> rp;
+    rp.model = m.params();
+    rp.rate_slopes = slopes;
+    rp.rate.time_constant = T(2e-3);
+    PiModel<T, N, 3> model;
+    ok = !comp.configure(rp) && !model.configure(m.params());
+    sp = bench::make_set_points<T>(model, kStream);
+  }
+  [[gnu::noinline]] void batch() {
     for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(sp.z[i]));
-  });
+  }
+  bench::BenchModel<T> m;
+  RateCompensator<T, N, 3> comp;
+  bench::SetPoints<T> sp;
+  std::size_t i = 0;
+  bool ok = false;
+};
+
+template <class T, std::size_t N>
+void BM_RateCompensator_Step(benchmark::State& st) {
+  RateCase<T, N> c;
+  if (!c.ok) st.SkipWithError("configure");
+  BatchTimer(st).run([&] { c.batch(); });
   st.SetLabel("rate-dependent singularity-free");
 }
 
@@ -207,6 +235,57 @@ PIHYST_BENCH_COMP(double, Method::singularity_free);
 PIHYST_BENCH_COMP(double, Method::preview);
 PIHYST_BENCH_COMP(float, Method::singularity_free);
 
+// `--count=CASE SAMPLES`: runs SAMPLES / 256 batches of one case's batch() and nothing
+// else (bench/instructions.sh counts them under callgrind). CASE: classical|
+// singularity-free|preview|rate, then :N (12 or 128), then optionally :float or :dynamic.
+template <class Case>
+int run_count(Case&& c, long samples) {
+  if (!c.ok) return 2;
+  for (long b = 0; b < samples / static_cast<long>(kBatch); ++b) c.batch();
+  return 0;
+}
+
+template <class T, std::size_t N>
+int count_case(const std::string& method, bool dynamic) {
+  const long samples = count_samples;
+  if (dynamic) {
+    if (method == "classical") return run_count(CompensatorCase<T, dynamic_size, Method::classical>(N), samples);
+    if (method == "preview") return run_count(CompensatorCase<T, dynamic_size, Method::preview>(N), samples);
+    if (method == "singularity-free") return run_count(CompensatorCase<T, dynamic_size, Method::singularity_free>(N), samples);
+    return 2;
+  }
+  if (method == "classical") return run_count(CompensatorCase<T, N, Method::classical>(N), samples);
+  if (method == "preview") return run_count(CompensatorCase<T, N, Method::preview>(N), samples);
+  if (method == "singularity-free") return run_count(CompensatorCase<T, N, Method::singularity_free>(N), samples);
+  if (method == "rate") return run_count(RateCase<T, N>(), samples);
+  return 2;
+}
+
+int count_mode(const std::string& spec, long samples) {
+  count_samples = samples;
+  const auto c1 = spec.find(':');
+  if (c1 == std::string::npos) return 2;
+  const std::string method = spec.substr(0, c1);
+  const std::string rest = spec.substr(c1 + 1);
+  const std::size_t n = std::strtoul(rest.c_str(), nullptr, 10);
+  const bool is_float = rest.find(":float") != std::string::npos;
+  const bool dynamic = rest.find(":dynamic") != std::string::npos;
+  if (n == 12) return is_float ? count_case<float, 12>(method, dynamic) : count_case<double, 12>(method, dynamic);
+  if (n == 128) return is_float ? count_case<float, 128>(method, dynamic) : count_case<double, 128>(method, dynamic);
+  return 2;
+}
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::strncmp(argv[1], "--count=", 8) == 0) {
+    const int rc = count_mode(argv[1] + 8, argc > 2 ? std::atol(argv[2]) : 10240);
+    if (rc) std::fprintf(stderr, "bench_core: bad --count case '%s'\n", argv[1] + 8);
+    return rc;
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -6,6 +6,9 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
 #include <vector>
 
 #include <pihyst/compensator.hpp>
@@ -18,6 +21,22 @@ namespace {
 using namespace pihyst;
 constexpr std::size_t kBatch = 256;
 constexpr std::size_t kStream = 1 << 14;
+
+// One batch of the library or the kernel: what the benchmarks time and what
+// `bench_floor --count=...` runs under callgrind (bench/instructions.sh).
+template <class Comp, class T>
+[[gnu::noinline]] void library_batch(Comp& comp, const std::vector<T>& z, std::size_t& i) {
+  for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(z[i]));
+}
+template <class Kernel, class T>
+[[gnu::noinline]] void floor_batch(Kernel& kern, const std::vector<T>& z, std::size_t& i, const T (&dz_d)[3],
+                                   const T (&dz_w)[3]) {
+  for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
+    T zm;
+    benchmark::DoNotOptimize(kern.step(z[i], dz_d, dz_w, zm));
+    benchmark::DoNotOptimize(zm);
+  }
+}
 
 template <class T>
 struct Fixture {
@@ -38,8 +57,7 @@ void BM_Library_Step(benchmark::State& st) {
   Compensator<T, N, N == dynamic_size ? dynamic_size : 3> comp;
   if (comp.configure(f.m.params())) st.SkipWithError("configure");
   std::size_t i = 0;
-  for (auto _ : st)
-    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(f.sp.z[i]));
+  for (auto _ : st) library_batch(comp, f.sp.z, i);
   st.SetItemsProcessed(static_cast<std::int64_t>(st.iterations() * kBatch));
 }
 
@@ -71,12 +89,7 @@ void BM_Floor_Step(benchmark::State& st) {
   }
   bench::FloorKernel<T, N> kern(comp, Span<const T>(fr));
   std::size_t i = 0;
-  for (auto _ : st)
-    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
-      T zm;
-      benchmark::DoNotOptimize(kern.step(f.sp.z[i], dz_d, dz_w, zm));
-      benchmark::DoNotOptimize(zm);
-    }
+  for (auto _ : st) floor_batch(kern, f.sp.z, i, dz_d, dz_w);
   st.SetItemsProcessed(static_cast<std::int64_t>(st.iterations() * kBatch));
 }
 
@@ -93,8 +106,7 @@ void BM_LibraryRate_Step(benchmark::State& st) {
   RateCompensator<T, N, 3> comp;
   if (comp.configure(rp)) st.SkipWithError("configure");
   std::size_t i = 0;
-  for (auto _ : st)
-    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) benchmark::DoNotOptimize(comp.step(f.sp.z[i]));
+  for (auto _ : st) library_batch(comp, f.sp.z, i);
   st.SetItemsProcessed(static_cast<std::int64_t>(st.iterations() * kBatch));
 }
 
@@ -113,6 +125,39 @@ BENCHMARK_TEMPLATE(BM_LibraryRate_Step, double, 12);
 BENCHMARK_TEMPLATE(BM_LibraryRate_Step, float, 12);
 BENCHMARK_TEMPLATE(BM_LibraryRate_Step, double, 128);
 
+// `--count=floor:N[:float] SAMPLES`: only the kernel's batches (instructions.sh).
+template <class T, std::size_t N>
+int count_floor(long samples) {
+  const Fixture<T> f(N);
+  Compensator<T, N, 3> comp;
+  if (comp.configure(f.m.params())) return 2;
+  std::vector<T> fr(f.m.play_thresholds.begin(), f.m.play_thresholds.end());
+  T dz_d[3], dz_w[3];
+  for (std::size_t j = 0; j < 3; ++j) {
+    dz_d[j] = f.m.dz_thresholds[j];
+    dz_w[j] = f.m.dz_weights[j];
+  }
+  bench::FloorKernel<T, N> kern(comp, Span<const T>(fr));
+  std::size_t i = 0;
+  for (long b = 0; b < samples / static_cast<long>(kBatch); ++b) floor_batch(kern, f.sp.z, i, dz_d, dz_w);
+  return 0;
+}
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::strncmp(argv[1], "--count=floor:", 14) == 0) {
+    const std::string spec = argv[1] + 14;
+    const long samples = argc > 2 ? std::atol(argv[2]) : 10240;
+    const bool is_float = spec.find(":float") != std::string::npos;
+    const int n = std::atoi(spec.c_str());
+    if (n == 12) return is_float ? count_floor<float, 12>(samples) : count_floor<double, 12>(samples);
+    if (n == 128) return is_float ? count_floor<float, 128>(samples) : count_floor<double, 128>(samples);
+    return 2;
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Wake-up latency of ffctl's loop against cyclictest with the same period and priority,
 # run one after the other on this machine: ffctl on the simulated plant at 10 kHz for
-# DURATION s (SCHED_FIFO 50 + mlockall when permitted), then cyclictest -i 100 -p 50.
+# DURATION s (SCHED_FIFO 50 + mlockall when permitted; loop.cpu_dma_latency_us then
+# defaults to 0, as cyclictest holds /dev/cpu_dma_latency), then cyclictest -i 100 -p 50.
+# Catch-up samples after a VM stall are in ffctl's catch_up, not in its latency.
 # This VM has multi-millisecond spikes of its own; the ratios are the figure.
 # usage: bench/loop_latency.sh [BUILD_DIR] [DURATION_S]
 set -euo pipefail
@@ -29,7 +31,8 @@ cyclictest -q -i 100 -D "${DUR}s" -h 20000 "${prio[@]}" -t 1 >"$tmp/cyclictest.t
 
 /usr/bin/python3 - "$tmp/ffctl.json" "$tmp/cyclictest.txt" "$DUR" "$rt" <<'PY'
 import json, sys
-ff = json.load(open(sys.argv[1]))["latency_us"]
+summary = json.load(open(sys.argv[1]))
+ff = summary["latency_us"]
 hist, overflow, max_us = [], 0, 0.0
 for line in open(sys.argv[2]):
     if line.startswith("# Histogram Overflows"):
@@ -53,4 +56,9 @@ print(f"{'':10s} {'p50':>9s} {'p99':>9s} {'p99.9':>9s} {'max':>9s}")
 print(f"{'ffctl':10s} " + " ".join(f"{ff[k]:9.1f}" for k in ("p50", "p99", "p999", "max")))
 print(f"{'cyclictest':10s} " + " ".join(f"{ct[k]:9.1f}" for k in ("p50", "p99", "p999", "max")))
 print(f"{'ratio':10s} " + " ".join(f"{(ff[k] / ct[k] if ct[k] else float('nan')):9.2f}" for k in ("p50", "p99", "p999", "max")))
+cu = summary.get("catch_up", {})
+print(f"# ffctl: cpu_dma_latency_us = {summary.get('cpu_dma_latency_us')}, catch_up count = {cu.get('count')}, "
+      f"max = {cu.get('max_us', 0):.1f} us, overruns = {summary.get('overruns')}, samples = {summary.get('samples')}")
+if "cpu_dma_latency_warning" in summary:
+    print("# ffctl: " + summary["cpu_dma_latency_warning"])
 PY
