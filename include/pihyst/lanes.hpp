@@ -2,12 +2,11 @@
 // The lanes of the per-sample sums (eq 3) and play updates (eq 1): a native vector of
 // float or double where the compiler has one (GCC/Clang vector extensions on SSE2,
 // AVX or NEON), and the same lane structure in plain scalar code elsewhere (Cortex-M,
-// MSVC, long double). A weighted sum keeps sum_lanes<T> = 2 vectors of partial sums:
-// element k of the first floor(n / L) * L goes to partial k mod L, the rest to
-// partials 0, 1, ...; the partials are added pairwise at the end. One order, however the
-// sum is computed (vector or scalar), so every sum of eq (3) over the same weights and
-// states gives the identical result within one build. Independent partials also keep
-// FMA contraction (4 cycles against an add's 2 on x86) off a serial chain of n steps.
+// MSVC, long double). A weighted sum keeps two vectors of partial sums (the order is
+// spelled out in play_operator.hpp's detail::dot); weighted_sum and the fused play update
+// add in the same order, so every sum of eq (3) over the same weights and states gives
+// the identical result within one build. Independent partials also keep FMA contraction
+// (4 cycles against an add's 2 on x86) off a serial chain of n steps.
 #include <cstddef>
 #include <cstring>
 #include <type_traits>
@@ -30,18 +29,6 @@ inline constexpr bool simd_lanes = simd_bytes != 0 && (std::is_same_v<T, float> 
 template <class T>
 inline constexpr std::size_t vector_lanes = simd_lanes<T> ? simd_bytes / sizeof(T) : 2;
 
-// Partial sums per weighted sum: two vectors.
-template <class T>
-inline constexpr std::size_t sum_lanes = 2 * vector_lanes<T>;
-
-// The pairwise total of L partials (acc is overwritten).
-template <class T, std::size_t L>
-inline T add_partials(T (&acc)[L]) noexcept {
-  for (std::size_t h = L / 2; h > 0; h /= 2)
-    for (std::size_t l = 0; l < h; ++l) acc[l] += acc[l + h];
-  return acc[0];
-}
-
 #if defined(__GNUC__)
 namespace simd {
 template <class T>
@@ -50,6 +37,19 @@ struct Vec {
 };
 template <class T>
 using V = typename Vec<T>::type;
+// Half a vector (e.g. 4 floats with AVX): the tail of a sum.
+template <class T>
+struct HalfVec {
+  typedef T type __attribute__((vector_size(simd_bytes >= 2 * sizeof(T) ? simd_bytes / 2 : sizeof(T))));
+};
+template <class T>
+using Half = typename HalfVec<T>::type;
+template <class T>
+inline Half<T> load_half(const T* p) noexcept {
+  Half<T> v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
 
 template <class T>
 inline V<T> load(const T* p) noexcept {
@@ -62,12 +62,12 @@ inline void store(T* p, V<T> v) noexcept {
   std::memcpy(p, &v, sizeof v);
 }
 // Lane-wise min/max with std::min/std::max's semantics (the first operand on ties/NaN).
-template <class T>
-inline V<T> min(V<T> a, V<T> b) noexcept {
+template <class T, class Vx>
+inline Vx min(Vx a, Vx b) noexcept {
   return b < a ? b : a;
 }
-template <class T>
-inline V<T> max(V<T> a, V<T> b) noexcept {
+template <class T, class Vx>
+inline Vx max(Vx a, Vx b) noexcept {
   return a < b ? b : a;
 }
 }  // namespace simd

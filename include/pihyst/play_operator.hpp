@@ -23,18 +23,31 @@ constexpr T play(T x, T r, T previous) noexcept {
 }
 
 namespace detail {
-// The body of weighted_sum for a count known at compile time (Fixed > 0) or not.
+// The bodies of weighted_sum and update_plays_and_sum, for a count known at compile time
+// (Fixed > 0) or at run time (Fixed = 0, count n). The order of additions (lanes.hpp):
+// two W-lane partials a0, a1 over blocks of 2W elements, then one more W block into a0,
+// then one W/2 block into h (W >= 4), the last elements serially into t;
+// total = pairwise(a0 + a1) + (pairwise(h) + t). The reduction
+// stays in registers (scalar writes into a vector's lanes, read back as a vector, would
+// stall store forwarding).
+template <class T, std::size_t W>
+inline T pairwise(T (&v)[W]) noexcept {
+  for (std::size_t h = W / 2; h > 0; h /= 2)
+    for (std::size_t l = 0; l < h; ++l) v[l] += v[l + h];
+  return v[0];
+}
+
 template <class T, std::size_t Fixed>
 inline T dot(const T* w, const T* p, std::size_t n) noexcept {
-  constexpr std::size_t L = sum_lanes<T>;
+  constexpr std::size_t W = vector_lanes<T>, H = W / 2;
   const std::size_t count = Fixed != 0 ? Fixed : n;
-  T acc[L] = {};
   std::size_t k = 0;
+  T t = 0;
+  T lanes[W];
 #if defined(__GNUC__)
   if constexpr (simd_lanes<T>) {
-    constexpr std::size_t W = vector_lanes<T>;
     simd::V<T> a0{}, a1{};
-    for (; k + L <= count; k += L) {
+    for (; k + 2 * W <= count; k += 2 * W) {
       a0 += simd::load(w + k) * simd::load(p + k);
       a1 += simd::load(w + k + W) * simd::load(p + k + W);
     }
@@ -42,44 +55,53 @@ inline T dot(const T* w, const T* p, std::size_t n) noexcept {
       a0 += simd::load(w + k) * simd::load(p + k);
       k += W;
     }
-    std::memcpy(acc, &a0, sizeof a0);
-    std::memcpy(acc + W, &a1, sizeof a1);
-    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) acc[l] += w[k] * p[k];
-    return add_partials(acc);
+    T half[H] = {};
+    if constexpr (H >= 2) {
+      if (k + H <= count) {
+        const simd::Half<T> h = simd::load_half(w + k) * simd::load_half(p + k);
+        std::memcpy(half, &h, sizeof h);
+        k += H;
+      }
+    }
+    for (; k < count; ++k) t += w[k] * p[k];
+    const simd::V<T> v = a0 + a1;
+    std::memcpy(lanes, &v, sizeof v);
+    return pairwise(lanes) + (pairwise(half) + t);
   }
 #endif
-  for (; k + L <= count; k += L)
-    for (std::size_t l = 0; l < L; ++l) acc[l] += w[k + l] * p[k + l];
-  for (std::size_t l = 0; k < count; ++k, ++l) acc[l] += w[k] * p[k];
-  return add_partials(acc);
+  T a0[W] = {}, a1[W] = {};
+  for (; k + 2 * W <= count; k += 2 * W)
+    for (std::size_t l = 0; l < W; ++l) {
+      a0[l] += w[k + l] * p[k + l];
+      a1[l] += w[k + W + l] * p[k + W + l];
+    }
+  if (k + W <= count) {
+    for (std::size_t l = 0; l < W; ++l) a0[l] += w[k + l] * p[k + l];
+    k += W;
+  }
+  T half[H] = {};
+  if (H >= 2 && k + H <= count) {
+    for (std::size_t l = 0; l < H; ++l) half[l] = w[k + l] * p[k + l];
+    k += H;
+  }
+  for (; k < count; ++k) t += w[k] * p[k];
+  for (std::size_t l = 0; l < W; ++l) lanes[l] = a0[l] + a1[l];
+  return pairwise(lanes) + (pairwise(half) + t);
 }
-}  // namespace detail
 
-// Weighted sum of play states: the PI operator output, eq (3), in the lane order of
-// lanes.hpp (identical to the fused update below). Cap as for update_plays_and_sum.
-template <class T, std::size_t Cap = dynamic_size>
-inline T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
-  if constexpr (Cap != dynamic_size)
-    if (w.size() == Cap) return detail::dot<T, Cap>(w.data(), p.data(), Cap);
-  return detail::dot<T, 0>(w.data(), p.data(), w.size());
-}
-
-namespace detail {
-// The body of update_plays_and_sum for a count known at compile time (Fixed > 0) or at
-// run time (Fixed = 0, count n).
 template <class T, std::size_t Fixed>
 inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, const T* PIHYST_RESTRICT w,
                        std::size_t n) noexcept {
-  constexpr std::size_t L = sum_lanes<T>;
+  constexpr std::size_t W = vector_lanes<T>, H = W / 2;
   const std::size_t count = Fixed != 0 ? Fixed : n;
-  T acc[L] = {};
   std::size_t k = 0;
+  T t = 0;
+  T lanes[W];
 #if defined(__GNUC__)
   if constexpr (simd_lanes<T>) {
     // Explicit vectors: after inlining into a class the compiler cannot prove that the
     // states alias none of the thresholds and weights, and would stay scalar.
     using V = simd::V<T>;
-    constexpr std::size_t W = vector_lanes<T>;
     const V xv = V{} + x;
     V a0{}, a1{};
     auto block = [&](std::size_t i, V& a) {
@@ -88,7 +110,7 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
       simd::store(s + i, p);
       a += simd::load(w + i) * p;
     };
-    for (; k + L <= count; k += L) {
+    for (; k + 2 * W <= count; k += 2 * W) {
       block(k, a0);
       block(k + W, a1);
     }
@@ -96,30 +118,72 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
       block(k, a0);
       k += W;
     }
-    std::memcpy(acc, &a0, sizeof a0);
-    std::memcpy(acc + W, &a1, sizeof a1);
-    for (std::size_t l = k - (count / L) * L; k < count; ++k, ++l) {
+    T half[H] = {};
+    if constexpr (H >= 2) {
+      if (k + H <= count) {  // e.g. plays 8-11 of 12 floats with 8-float vectors
+        using HV = simd::Half<T>;
+        const HV xh = HV{} + x;
+        const HV rv = simd::load_half(r + k);
+        const HV p = simd::max<T>(xh - rv, simd::min<T>(xh + rv, simd::load_half(s + k)));  // eq (1)
+        std::memcpy(s + k, &p, sizeof p);
+        const HV h = simd::load_half(w + k) * p;
+        std::memcpy(half, &h, sizeof h);
+        k += H;
+      }
+    }
+    for (; k < count; ++k) {
       const T p = play(x, r[k], s[k]);
       s[k] = p;
-      acc[l] += w[k] * p;
+      t += w[k] * p;
     }
-    return add_partials(acc);
+    const V v = a0 + a1;
+    std::memcpy(lanes, &v, sizeof v);
+    return pairwise(lanes) + (pairwise(half) + t);
   }
 #endif
-  for (; k + L <= count; k += L)
-    for (std::size_t l = 0; l < L; ++l) {
+  T a0[W] = {}, a1[W] = {};
+  auto block = [&](std::size_t i, T (&a)[W]) {
+    for (std::size_t l = 0; l < W; ++l) {
+      const T p = play(x, r[i + l], s[i + l]);
+      s[i + l] = p;
+      a[l] += w[i + l] * p;
+    }
+  };
+  for (; k + 2 * W <= count; k += 2 * W) {
+    block(k, a0);
+    block(k + W, a1);
+  }
+  if (k + W <= count) {
+    block(k, a0);
+    k += W;
+  }
+  T half[H] = {};
+  if (H >= 2 && k + H <= count) {
+    for (std::size_t l = 0; l < H; ++l) {
       const T p = play(x, r[k + l], s[k + l]);
       s[k + l] = p;
-      acc[l] += w[k + l] * p;
+      half[l] = w[k + l] * p;
     }
-  for (std::size_t l = 0; k < count; ++k, ++l) {
+    k += H;
+  }
+  for (; k < count; ++k) {
     const T p = play(x, r[k], s[k]);
     s[k] = p;
-    acc[l] += w[k] * p;
+    t += w[k] * p;
   }
-  return add_partials(acc);
+  for (std::size_t l = 0; l < W; ++l) lanes[l] = a0[l] + a1[l];
+  return pairwise(lanes) + (pairwise(half) + t);
 }
 }  // namespace detail
+
+// Weighted sum of play states: the PI operator output, eq (3), in the order of
+// detail::dot (identical to the fused update below). Cap as for update_plays_and_sum.
+template <class T, std::size_t Cap = dynamic_size>
+inline T weighted_sum(Span<const T> w, Span<const T> p) noexcept {
+  if constexpr (Cap != dynamic_size)
+    if (w.size() == Cap) return detail::dot<T, Cap>(w.data(), p.data(), Cap);
+  return detail::dot<T, 0>(w.data(), p.data(), w.size());
+}
 
 // n plays with thresholds r and states s advanced by x (eq 1), returning sum_k w_k s_k
 // (eq 3) in the order of weighted_sum: the per-sample kernel of every PI operator.
