@@ -273,13 +273,16 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
     EXPECT_NE(want.find(k), std::string::npos) << k;
 
   // a real run's summary (simulated plant, singularity-free) has exactly the listed keys
-  // but the preview's and the CAN driver's
+  // but the preview's, the CAN driver's and the cpu_dma_latency warning (only on a refusal;
+  // this run asks for none: loop.realtime = false)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
   std::set<std::string> listed, got;
   for (const std::string& k : pihyst::runtime::summary_keys())
-    if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0) listed.insert(k);
+    if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
+        k != "cpu_dma_latency_warning")
+      listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults
   for (const auto& [k, v] : run.items()) {
     if (v.is_object())

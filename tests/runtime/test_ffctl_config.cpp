@@ -102,7 +102,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[loop]\npriority = 120\n", "t.toml:9: loop.priority = 120: must be an integer in [1, 99]"},
       {"[loop]\nrealtime = 1\n", "t.toml:9: loop.realtime = 1: expected true or false, got an integer"},
       {"[loop]\nperiod = 1\n",
-       "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, overrun_policy, realtime, priority, lock_memory, cpu, start_armed)"},
+       "t.toml:9: unknown key 'loop.period' (allowed: rate_hz, overrun_policy, realtime, priority, lock_memory, cpu, cpu_dma_latency_us, cpu_dma_latency_required, start_armed)"},
       {"[compensator]\nmethod = \"kuhnen\"\n",
        "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\", \"preview\" or \"classical\""},
       {"[backend]\nkind = \"canopen\"\n",

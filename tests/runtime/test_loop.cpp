@@ -508,14 +508,34 @@ TEST(FeedforwardLoop, OverrunPolicies) {
       // the nominal time follows the index: set-points stay on the clock's schedule
       ASSERT_EQ(out[i].t_ns - out[i - 1].t_ns, step * static_cast<std::int64_t>(std::llround(kPeriod * 1e9)));
     }
+    // Every paced sample is counted once: as a wake-up or, when its deadline had passed
+    // before the loop slept (catching up after an overrun), in catch_up.
+    EXPECT_EQ(loop.latency().total() + st.catch_up_samples, st.samples) << overrun_policy_name(policy);
     if (policy == OverrunPolicy::catch_up) {
       EXPECT_EQ(gaps, 0u);
       EXPECT_EQ(st.skipped_periods, 0u);
+      // the 5.5-period stall leaves at least 5 deadlines behind the clock
+      EXPECT_GE(st.catch_up_samples, 5u);
+      EXPECT_GE(st.catch_up_max_us, 0.0);
     } else {
       EXPECT_GE(st.skipped_periods, 5u);  // the stall alone (a noisy machine may add more)
       EXPECT_EQ(gaps, st.skipped_periods);
+      EXPECT_EQ(st.catch_up_samples, 0u);  // skip realigns to a deadline still ahead
     }
   }
+}
+
+// loop.cpu_dma_latency_us: unset means 0 with realtime and off without; -1 is off.
+TEST(LoopConfig, CpuDmaLatencyDefaultFollowsRealtime) {
+  LoopConfig c;
+  EXPECT_EQ(c.effective_cpu_dma_latency_us(), -1);
+  c.realtime = true;
+  EXPECT_EQ(c.effective_cpu_dma_latency_us(), 0);
+  c.cpu_dma_latency_us = -1;
+  EXPECT_EQ(c.effective_cpu_dma_latency_us(), -1);
+  c.cpu_dma_latency_us = 20;
+  c.realtime = false;
+  EXPECT_EQ(c.effective_cpu_dma_latency_us(), 20);
 }
 
 }  // namespace
