@@ -31,7 +31,7 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
             {"ilc_iterations", s.control.ilc_iterations},
             {"ilc_period_rms_um", s.control.ilc_period_rms_um},
             {"ilc_state", control::ilc_state_name(s.control.ilc_state)},
-            {"ilc_holds", s.control.ilc_holds}}}},
+            {"ilc_holds", s.control.ilc_holds}}},
           {"catch_up", {{"count", s.catch_up_samples}, {"max_us", s.catch_up_max_us}}}};
   // The value held on /dev/cpu_dma_latency; null when off or refused (then the warning says why).
   j["cpu_dma_latency_us"] = s.cpu_dma_latency_us >= 0 ? nlohmann::json(s.cpu_dma_latency_us) : nlohmann::json(nullptr);
