@@ -91,14 +91,17 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   const double lo = id.z_low_um, hi = id.z_high_um, mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
 
   // The controllers. FF + PID: the PID's output (um) before the inverse, which makes the
-  // loop close to unity gain below the resonance; a notch on the resonance lets the
-  // integral gain reach 1500/s (crossover ~240 Hz) with the sensor delay in the loop.
+  // loop close to unity gain below the resonance; a notch on the resonance.
+  // One tuning rule for both configurations (docs/feedback.md): kp = ki / 15000, and ki the
+  // largest of the grid 500, 750, 1000, 1500, 2250 /s (the PID alone: divided by the mean
+  // slope) whose 1.5 x still settles on every motion - a gain margin of 1.5 measured on the
+  // plant. Measured: 1500 settles for both and 2250 oscillates for both, so 1000 for both.
   ControlConfig& fp = st.ff_pid;
   fp.mode = ControlMode::both;
   fp.inject = ControlInject::displacement;
   fp.sensor_delay_samples = st.plant.sensor_delay_samples;
-  fp.pid.kp = 0.1;
-  fp.pid.ki = 1500.0;
+  fp.pid.ki = 1000.0;
+  fp.pid.kp = fp.pid.ki / 15000.0;
   fp.pid.derivative_filter_s = 1e-4;
   fp.pid.output_min = -3.0;
   fp.pid.output_max = 3.0;
