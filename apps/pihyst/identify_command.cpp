@@ -94,6 +94,19 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
       ->check(pihyst::app::finite_number());
   c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, 1000000));
   c->add_option("--name", o.name, "Model name written to the file");
+  c->add_option("--creep", o.creep,
+                "Creep operators (math.md §8): N thresholds in the plays' layout (0: none); needs a uniform time column")
+      ->check(pihyst::app::integer_in<std::size_t>(0, 200));
+  c->add_option("--creep-time-constants", o.creep_time_constants,
+                "Creep time constants tau (s, comma-separated; default one per decade, 1e-3 ... 10)")
+      ->delimiter(',')
+      ->check(pihyst::app::finite_number());
+  c->add_option("--creep-weights", o.creep_weights,
+                "per-tau (one weight per threshold and tau, default) | averaged (one per threshold, Kuhnen's form)")
+      ->check(pihyst::app::one_of({"per-tau", "averaged"}));
+  c->add_option("--creep-ridge", o.creep_ridge,
+                "Ridge on the column-scaled creep weights (default 1e-4; 0: plain least squares)")
+      ->check(pihyst::app::finite_number());
   return c;
 }
 
@@ -118,6 +131,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   io::write_file_atomically(o.out, io::to_toml(im.model));
 
   json j = io::identify_json(im, o, recs.size());
+  for (const std::string& w : m.report.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
   j["out"] = o.out;
 
   if (!o.report.empty()) {

@@ -67,6 +67,24 @@ void check_identify_settings(const IdentifySettings& o) {
     throw InputError("--input-min " + number_text(o.input_min) + " must be below --input-max " +
                          number_text(o.input_max),
                      "--input-min", no_index, o.input_min);
+  one_of("--creep-weights", o.creep_weights, {"per-tau", "averaged"});
+  if (o.creep > 200)
+    throw InputError("--creep: " + std::to_string(o.creep) + " is outside [0, 200]", "--creep", no_index,
+                     static_cast<double>(o.creep));
+  if (o.creep == 0 && !o.creep_time_constants.empty())
+    throw InputError("--creep-time-constants needs --creep N (the number of creep thresholds)", "--creep-time-constants");
+  if (o.creep > 0 && o.method == "output-error")
+    throw InputError("--creep " + std::to_string(o.creep) +
+                         ": the output-error fit has no creep stage; use --method ls, constrained or rate",
+                     "--creep", no_index, static_cast<double>(o.creep));
+  for (std::size_t i = 0; i < o.creep_time_constants.size(); ++i)
+    if (!(std::isfinite(o.creep_time_constants[i]) && o.creep_time_constants[i] > 0))
+      throw InputError("--creep-time-constants: tau[" + std::to_string(i) + "] = " + number_text(o.creep_time_constants[i]) +
+                           " must be finite and > 0 (s)",
+                       "--creep-time-constants", i, o.creep_time_constants[i]);
+  if (!(std::isfinite(o.creep_ridge) && o.creep_ridge >= 0))
+    throw InputError("--creep-ridge " + number_text(o.creep_ridge) + " must be finite and >= 0", "--creep-ridge", no_index,
+                     o.creep_ridge);
   for (double v : {o.dead_zone_weight, o.input_min, o.input_max})
     if (!std::isfinite(v)) throw InputError("identify: options must be finite numbers, got " + number_text(v), "", no_index, v);
   for (const auto* list : {&o.thresholds, &o.dz_thresholds})
@@ -133,6 +151,30 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
   } catch (const id::FitError& e) {
     throw InputError(std::string("identify: ") + e.what() + " (data: " + data + ")", e.field(), e.index(), e.value());
   }
+  if (o.creep > 0) {
+    try {
+      fo.creep.thresholds = o.creep == fo.play_thresholds.size()
+                                ? fo.play_thresholds
+                                : id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
+                                                      o.creep, o.input_min, o.input_max);
+    } catch (const id::FitError& e) {
+      throw InputError(std::string("identify: --creep: ") + e.what(), e.field(), e.index(), e.value());
+    }
+    fo.creep.time_constants = o.creep_time_constants.empty() ? std::vector<double>{1e-3, 1e-2, 1e-1, 1.0, 10.0}
+                                                             : o.creep_time_constants;
+    fo.creep.averaged = o.creep_weights == "averaged";
+    fo.creep.ridge = o.creep_ridge;
+    for (const id::Record& r : recs) {  // creep's coefficients need one sample period (named by line)
+      if (r.t.size() != r.x.size())
+        throw InputError("identify (" + data + "): " + r.source + ": --creep needs the time column t", "t");
+      const UniformPeriod u = uniform_period(r.t);
+      if (!u.uniform())
+        throw InputError(r.source + (u.bad < r.lines.size() ? " line " + std::to_string(r.lines[u.bad]) : " sample " + std::to_string(u.bad)) +
+                             ", column t: the step " + number_text(u.bad_step) + " s differs from the mean sample period " +
+                             number_text(u.period) + " s by more than 1 % (--creep needs a uniform time column)",
+                         "t", u.bad, u.bad_step);
+    }
+  }
   fo.dead_zone_first_weight = o.dead_zone_weight;
   fo.constraints = parse_constraints(o.constraints);
   fo.free_thresholds = o.free_thresholds;
@@ -192,6 +234,13 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
     j["sign_change_velocity"] = std::isnan(m.report.sign_change_velocity) ? json(nullptr)
                                                                            : json(m.report.sign_change_velocity);
   }
+  if (m.has_creep()) {
+    j["creep_thresholds"] = m.creep_thresholds;
+    j["creep_time_constants"] = m.creep_time_constants;
+    j["creep_weights"] = m.creep_weights;
+    j["creep_weight_form"] = o.creep_weights;
+  }
+  j["warnings"] = m.report.warnings;
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;
   j["units"] = "um";

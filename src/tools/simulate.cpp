@@ -7,10 +7,10 @@
 namespace pihyst::io {
 
 std::vector<double> simulate_model(const ModelFile& model, const double* x, std::size_t n, const std::string& source,
-                                   const std::vector<std::size_t>& lines) {
+                                   const std::vector<std::size_t>& lines, double sample_period) {
   const std::string model_name = model.source.empty() ? "model" : model.source;
   RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
-  if (Error e = g.configure(model.rate_params()))
+  if (Error e = g.configure(model.rate_params(sample_period)))
     throw InputError(model_name + ": " + to_string(e), e.field, e.index, e.value);
   std::vector<double> z(n);
   for (std::size_t i = 0; i < n; ++i) {

@@ -33,6 +33,12 @@ struct IdentifySettings {
   int max_evaluations = 3000;
   std::string name;
   std::function<void(double)> progress;  // fraction done (0..1), may be empty
+  // creep (math.md §8): N thresholds in the plays' layout (0: no creep), the time
+  // constants (default one per decade, 1 ms ... 10 s), the weight form, the ridge
+  std::size_t creep = 0;
+  std::vector<double> creep_time_constants;
+  std::string creep_weights = "per-tau";  // per-tau | averaged
+  double creep_ridge = 1e-4;
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
