@@ -57,7 +57,9 @@ class FitReport:
     records, ``equation_error_rms``/``equation_error_max`` of eq (6)'s residual.
     ``rate_slopes``, ``record_velocities`` and ``sign_change_velocity`` are set for rate
     fits only (None otherwise; ``sign_change_velocity`` is also None when S never changes
-    sign).
+    sign); the ``creep_*`` fields for fits with ``creep`` (None otherwise). ``warnings``:
+    what ``pihyst identify`` prints as warnings (e.g. a creep time constant longer than every
+    record).
     """
 
     samples: int
@@ -81,6 +83,11 @@ class FitReport:
     rate_slopes: Optional[List[float]]
     record_velocities: Optional[List[float]]
     sign_change_velocity: Optional[float]
+    creep_thresholds: Optional[List[float]] = None
+    creep_time_constants: Optional[List[float]] = None
+    creep_weights: Optional[List[float]] = None
+    creep_weight_form: Optional[str] = None
+    warnings: List[str] = dataclasses.field(default_factory=list)
     units: str = "um"
 
     def to_dict(self) -> dict:
@@ -130,6 +137,10 @@ def identify(
     input_max: float = 10.0,
     max_evaluations: int = 3000,
     name: str = "",
+    creep: int = 0,
+    creep_time_constants: Optional[Sequence[float]] = None,
+    creep_weights: str = "per-tau",
+    creep_ridge: float = 1e-4,
     progress: Optional[Callable[[float], None]] = None,
 ) -> Tuple[Model, FitReport]:
     """Fit a model to measured records, as ``pihyst identify`` does (docs/cli.md).
@@ -141,7 +152,9 @@ def identify(
     plays/dead_zones, the counts must agree); ``method`` ls | constrained | output-error |
     rate; ``layout`` one-sided | uniform; ``constraints`` invertibility | kuhnen | none;
     ``dead_zone_weight`` (the normalisation ws_0); ``free_thresholds``; ``rate_signal``
-    output | input; ``input_min``/``input_max``; ``max_evaluations``; ``name``.
+    output | input; ``input_min``/``input_max``; ``max_evaluations``; ``name``; ``creep``
+    (N creep thresholds, 0: none; needs uniform ``t``), ``creep_time_constants`` (s),
+    ``creep_weights`` per-tau | averaged, ``creep_ridge``.
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
 
     Returns ``(Model, FitReport)``; the model is what ``pihyst identify --out`` writes.
@@ -166,6 +179,10 @@ def identify(
     s.input_max = float(input_max)
     s.max_evaluations = int(max_evaluations)
     s.name = name
+    s.creep = int(creep)
+    s.creep_time_constants = [] if creep_time_constants is None else [float(v) for v in creep_time_constants]
+    s.creep_weights = creep_weights
+    s.creep_ridge = float(creep_ridge)
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})

@@ -38,6 +38,7 @@
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
 #include "pihyst/repro/table2.hpp"
+#include "pihyst/sample_period.hpp"
 #include "pihyst/runtime/config_error.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
@@ -199,8 +200,14 @@ Model model_from_arrays(std::vector<double> thresholds, std::vector<double> weig
                         std::optional<std::vector<double>> initial, std::optional<std::vector<double>> rate_slopes,
                         const std::string& rate_source, std::optional<double> sample_period, double time_constant,
                         double rate_initial, double c, std::optional<double> zero_tolerance, double loop_bottom,
-                        std::optional<double> loop_top, const std::string& name, const std::string& description) {
+                        std::optional<double> loop_top, const std::string& name, const std::string& description,
+                        std::optional<std::vector<double>> creep_thresholds,
+                        std::optional<std::vector<double>> creep_time_constants,
+                        std::optional<std::vector<double>> creep_weights) {
   io::ModelFile m;
+  if (creep_thresholds) m.creep_thresholds = std::move(*creep_thresholds);
+  if (creep_time_constants) m.creep_time_constants = std::move(*creep_time_constants);
+  if (creep_weights) m.creep_weights = std::move(*creep_weights);
   m.name = name;
   m.description = description;
   m.play_thresholds = std::move(thresholds);
@@ -229,7 +236,27 @@ Model model_from_arrays(std::vector<double> thresholds, std::vector<double> weig
   return out;
 }
 
-OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj) {
+// The sample period of a run for a model with creep (NaN without creep): `sample_period`,
+// else the uniform step of t (as the tool requires of its time column).
+double creep_period(const io::ModelFile& m, nb::handle t_obj, std::optional<double> sample_period) {
+  if (!m.has_creep()) return std::numeric_limits<double>::quiet_NaN();
+  if (sample_period) return *sample_period;  // validated by the creep configuration
+  if (t_obj.is_none())
+    throw BindingError("the model's creep ([creep]) needs the sample period: give t (uniform) or sample_period",
+                       "sample_period");
+  const std::vector<double> t = to_vector(as_array(t_obj, "t"));
+  const pihyst::UniformPeriod u = pihyst::uniform_period(t);
+  if (!std::isfinite(u.period))
+    throw BindingError("t: the model's creep ([creep]) needs at least two samples", "t");
+  if (!u.uniform())
+    throw BindingError("t sample " + std::to_string(u.bad) + ": the step " + pihyst::number_text(u.bad_step) +
+                           " s differs from the mean sample period " + pihyst::number_text(u.period) +
+                           " s by more than 1 % (the model's creep ([creep]) needs a uniform time column)",
+                       "t", u.bad, u.bad_step);
+  return u.period;
+}
+
+OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, std::optional<double> sample_period) {
   const InArray x = as_array(x_obj, "x");
   if (!t_obj.is_none()) {
     const InArray t = as_array(t_obj, "t");
@@ -245,14 +272,15 @@ OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj) {
                                " (time must increase)",
                            "t", i, tv(i));
   }
+  const double period = creep_period(m.file, t_obj, sample_period);
   std::vector<double> z;
   {
     nb::gil_scoped_release release;
     if (x.stride(0) == 1) {
-      z = io::simulate_model(m.file, x.data(), x.shape(0), "x");
+      z = io::simulate_model(m.file, x.data(), x.shape(0), "x", {}, period);
     } else {
       const std::vector<double> xv = to_vector(x);
-      z = io::simulate_model(m.file, xv.data(), xv.size(), "x");
+      z = io::simulate_model(m.file, xv.data(), xv.size(), "x", {}, period);
     }
   }
   return to_numpy(std::move(z));
@@ -271,7 +299,9 @@ struct Plan {
 
 class PyCompensator {
  public:
-  PyCompensator(const Model& model, const std::string& method) : model_(model.file), method_(method_of(method)) {
+  PyCompensator(const Model& model, const std::string& method, std::optional<double> sample_period)
+      : model_(model.file), method_(method_of(method)) {
+    if (model_.has_creep()) period_ = creep_period(model_, nb::none(), sample_period);
     reset();
   }
 
@@ -280,13 +310,13 @@ class PyCompensator {
     const auto opt = model_.compensator_options(method_);
     if (model_.rate_dependent()) {
       rate_ = std::make_unique<pihyst::RateCompensator<double>>();
-      if (pihyst::Error e = rate_->configure(model_.rate_params(), opt))
+      if (pihyst::Error e = rate_->configure(model_.rate_params(period_), opt))
         throw BindingError(what + ": " + pihyst::to_string(e) + " (method " + pihyst::method_name(method_) +
                                ", rate-dependent)",
                            e.field, e.index, e.value);
     } else {
       comp_ = std::make_unique<pihyst::Compensator<double>>();
-      if (pihyst::Error e = comp_->configure(model_.params(), opt))
+      if (pihyst::Error e = comp_->configure(model_.rate_params(period_), opt))
         throw BindingError(what + ": " + pihyst::to_string(e) + " (method " + pihyst::method_name(method_) + ")", e.field,
                            e.index, e.value);
     }
@@ -311,12 +341,14 @@ class PyCompensator {
     return {r.x, r.z_model, r.flags};
   }
 
-  Plan plan(nb::handle z_obj) const {
+  Plan plan(nb::handle z_obj, nb::handle t_obj) const {
     const std::vector<double> z = to_vector(as_array(z_obj, "z_desired"));
+    const double period =
+        model_.has_creep() && !t_obj.is_none() ? creep_period(model_, t_obj, std::nullopt) : period_;
     io::PlanResult r;
     {
       nb::gil_scoped_release release;
-      r = io::plan_trajectory(model_, method_, z, "z_desired");
+      r = io::plan_trajectory(model_, method_, z, "z_desired", {}, period);
     }
     Plan p;
     p.samples = z.size();
@@ -346,6 +378,7 @@ class PyCompensator {
  private:
   io::ModelFile model_;
   pihyst::Method method_;
+  double period_ = std::numeric_limits<double>::quiet_NaN();  // creep's sample period (s)
   std::unique_ptr<pihyst::Compensator<double>> comp_;
   std::unique_ptr<pihyst::RateCompensator<double>> rate_;
 };
@@ -401,6 +434,8 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
   const auto& rep = im.fit.report;
   j["equation_error_max"] = rep.equation_max;
   j["rank"] = rep.rank;
+  if (!im.fit.has_creep())
+    for (const char* k : {"creep_thresholds", "creep_time_constants", "creep_weights", "creep_weight_form"}) j[k] = nullptr;
   if (s.method != "rate") {
     j["rate_slopes"] = nullptr;
     j["record_velocities"] = nullptr;
@@ -523,22 +558,30 @@ NB_MODULE(_pihyst, m) {
                        std::optional<std::vector<double>> initial, std::optional<std::vector<double>> rate_slopes,
                        const std::string& rate_source, std::optional<double> sample_period, double time_constant,
                        double rate_initial, double c, std::optional<double> zero_tolerance, double loop_bottom,
-                       std::optional<double> loop_top, const std::string& name, const std::string& description) {
+                       std::optional<double> loop_top, const std::string& name, const std::string& description,
+                       std::optional<std::vector<double>> creep_thresholds,
+                       std::optional<std::vector<double>> creep_time_constants,
+                       std::optional<std::vector<double>> creep_weights) {
              new (self) Model(model_from_arrays(std::move(thresholds), std::move(weights), std::move(dz_thresholds),
                                                 std::move(dz_weights), input_min, input_max, std::move(initial),
                                                 std::move(rate_slopes), rate_source, sample_period, time_constant,
-                                                rate_initial, c, zero_tolerance, loop_bottom, loop_top, name, description));
+                                                rate_initial, c, zero_tolerance, loop_bottom, loop_top, name, description,
+                                                std::move(creep_thresholds), std::move(creep_time_constants),
+                                                std::move(creep_weights)));
            },
            "thresholds"_a, "weights"_a, "dz_thresholds"_a = std::vector<double>{0.0},
            "dz_weights"_a = std::vector<double>{1.0}, "input_min"_a = 0.0, "input_max"_a = 10.0, nb::kw_only(),
            "initial"_a = nb::none(), "rate_slopes"_a = nb::none(), "rate_source"_a = "desired_output",
            "sample_period"_a = nb::none(), "time_constant"_a = 0.0, "rate_initial"_a = 0.0, "c"_a = 1.0,
            "zero_tolerance"_a = nb::none(), "loop_bottom"_a = 0.0, "loop_top"_a = nb::none(), "name"_a = "",
-           "description"_a = "",
+           "description"_a = "", "creep_thresholds"_a = nb::none(), "creep_time_constants"_a = nb::none(),
+           "creep_weights"_a = nb::none(),
            "A model from its parameters: play thresholds r (V) and weights w, dead-zone thresholds d and\n"
            "weights ws (default: none, the identity), the input range (V); optionally initial play states,\n"
            "a rate law w_k(v) = weights_k + rate_slopes_k v with its rate estimate, and the singularity-free\n"
-           "options. Validated as a model file is; pihyst.Error names the model file's field.")
+           "options; a creep operator (creep_thresholds r_c, creep_time_constants tau (s), creep_weights u: one\n"
+           "per threshold, or per threshold and tau, thresholds-major; docs/math.md §8). Validated as a model\n"
+           "file is; pihyst.Error names the model file's field.")
       .def_static("from_toml", [](const std::string& path) { return Model{io::load_model_file(path)}; }, "path"_a,
                   "Load a model file (TOML, docs/model-file.md).")
       .def_static("from_toml_text",
@@ -557,12 +600,13 @@ NB_MODULE(_pihyst, m) {
           "path"_a = nb::none(),
           "The model file's text (17 significant digits: it loads back to the same numbers); with `path`, also\n"
           "written there atomically (a temporary file renamed over it).")
-      .def("simulate", &simulate, "x"_a, "t"_a = nb::none(),
+      .def("simulate", &simulate, "x"_a, "t"_a = nb::none(), "sample_period"_a = nb::none(),
            nb::sig("def simulate(self, x: numpy.typing.NDArray[numpy.float64], t: numpy.typing.NDArray[numpy.float64] | "
-                   "None = None) -> numpy.typing.NDArray[numpy.float64]"),
+                   "None = None, sample_period: float | None = None) -> numpy.typing.NDArray[numpy.float64]"),
            "z = Gamma[x] over a whole input record (V -> um) from the model's initial state, with its rate law\n"
-           "if it has one, as `pihyst simulate` computes it. `t` (optional, s) must increase; it is checked,\n"
-           "not used (the rate law's sample period is the model's). The GIL is released.")
+           "and creep if it has them, as `pihyst simulate` computes it. `t` (optional, s) must increase; the\n"
+           "rate law's sample period is the model's; creep needs the run's: `sample_period`, or t's uniform\n"
+           "step (as the tool takes it from its time column). The GIL is released.")
       .def(
           "conditioning", [](const Model& self) { return to_python(io::model_info_json(self.file)); },
           "What `pihyst info` prints: cumulative_sums (S), sign_pattern, well_conditioned, and singularity_free\n"
@@ -579,6 +623,14 @@ NB_MODULE(_pihyst, m) {
                    "Dead-zone weights ws, a read-only view.")
       .def_prop_ro("rate_slopes", [](nb::handle h) { return view_of(nb::cast<Model&>(h).file.rate_slopes, h); },
                    "Rate slopes beta (empty: rate-independent), a read-only view.")
+      .def_prop_ro("creep_thresholds", [](nb::handle h) { return view_of(nb::cast<Model&>(h).file.creep_thresholds, h); },
+                   "Creep thresholds (V; empty: no creep), a read-only view.")
+      .def_prop_ro("creep_time_constants",
+                   [](nb::handle h) { return view_of(nb::cast<Model&>(h).file.creep_time_constants, h); },
+                   "Creep time constants tau (s), a read-only view.")
+      .def_prop_ro("creep_weights", [](nb::handle h) { return view_of(nb::cast<Model&>(h).file.creep_weights, h); },
+                   "Creep weights (per threshold, or per threshold and tau), a read-only view.")
+      .def_prop_ro("has_creep", [](const Model& s) { return s.file.has_creep(); }, "True when the model has creep.")
       .def_prop_ro("input_min", [](const Model& s) { return s.file.input_min; }, "Lowest input (V).")
       .def_prop_ro("input_max", [](const Model& s) { return s.file.input_max; }, "Highest input (V).")
       .def_prop_ro("name", [](const Model& s) { return s.file.name; }, "The model's name (may be empty).")
@@ -653,16 +705,19 @@ NB_MODULE(_pihyst, m) {
 
   // Compensator
   nb::class_<PyCompensator>(m, "Compensator", "The feed-forward compensator: the inverse of a model (docs/library.md).")
-      .def(nb::init<const Model&, const std::string&>(), "model"_a, "method"_a = "singularity-free",
+      .def(nb::init<const Model&, const std::string&, std::optional<double>>(), "model"_a,
+           "method"_a = "singularity-free", "sample_period"_a = nb::none(),
            "A compensator for `model` with method 'singularity-free' (default), 'classical' or 'preview'.\n"
+           "A model with creep needs `sample_period` (s), the period of the samples step() and plan() get.\n"
            "The model's conditioning decides whether it exists: pihyst.Error names the field and value.")
-      .def("plan", &PyCompensator::plan, "z_desired"_a,
-           nb::sig("def plan(self, z_desired: numpy.typing.NDArray[numpy.float64]) -> Plan"),
+      .def("plan", &PyCompensator::plan, "z_desired"_a, "t"_a = nb::none(),
+           nb::sig("def plan(self, z_desired: numpy.typing.NDArray[numpy.float64], t: "
+                   "numpy.typing.NDArray[numpy.float64] | None = None) -> Plan"),
            "The input for a whole desired trajectory (um), as `pihyst plan` computes it: a fresh compensator\n"
            "(this object's step() state is left alone); the preview method gets each sample's next turning\n"
            "point from the whole trajectory. Returns a Plan, which unpacks as (x, z_model, flags). A set-point\n"
-           "that needs an input outside the range raises pihyst.Error (field 'z', index the sample). The GIL\n"
-           "is released.")
+           "that needs an input outside the range raises pihyst.Error (field 'z', index the sample). For a\n"
+           "model with creep, `t` (uniform) gives the sample period, else the constructor's. The GIL is released.")
       .def("step", &PyCompensator::step, "z"_a, "target"_a = nb::none(), "rate"_a = nb::none(), "lo"_a = nb::none(),
            "hi"_a = nb::none(),
            "One sample: returns (x, z_model, flags). `target`: the next extremum (preview); `rate`: this\n"
@@ -701,7 +756,11 @@ NB_MODULE(_pihyst, m) {
       .def_rw("input_min", &io::IdentifySettings::input_min)
       .def_rw("input_max", &io::IdentifySettings::input_max)
       .def_rw("max_evaluations", &io::IdentifySettings::max_evaluations)
-      .def_rw("name", &io::IdentifySettings::name);
+      .def_rw("name", &io::IdentifySettings::name)
+      .def_rw("creep", &io::IdentifySettings::creep)
+      .def_rw("creep_time_constants", &io::IdentifySettings::creep_time_constants)
+      .def_rw("creep_weights", &io::IdentifySettings::creep_weights)
+      .def_rw("creep_ridge", &io::IdentifySettings::creep_ridge);
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),
         "Fit (internal; use pihyst.identify): records as (t or None, x, z) tuples of float64 arrays. Returns\n"
         "(Model, report dict with `pihyst identify`'s keys). The GIL is released during the fit.");
