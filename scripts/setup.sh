@@ -57,8 +57,17 @@ if ! "$VENV/bin/python" -c "import nanobind, scikit_build_core" >/dev/null 2>&1 
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check "nanobind==$NANOBIND_VERSION" \
     "scikit-build-core==$SCIKIT_BUILD_CORE_VERSION"
 fi
-echo "setup: building and installing the Python package pihyst into $VENV" >&2
-export CMAKE_BUILD_PARALLEL_LEVEL=${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}
-if command -v ccache >/dev/null 2>&1; then export CMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER:-ccache}; fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation .
-"$VENV/bin/python" -c "import pihyst"
+# Rebuilt only when what it is built from changed (a hash of those files, kept in the venv):
+# main.sh and test.sh run this script every time.
+STAMP="$VENV/.pihyst-source-sha1"
+source_hash=$(find pyproject.toml CMakeLists.txt cmake include src python -type f -not -name '*.pyc' -print0 |
+  LC_ALL=C sort -z | xargs -0 sha1sum | sha1sum | cut -d' ' -f1)
+if [ "$(cat "$STAMP" 2>/dev/null)" != "$source_hash" ] || ! "$VENV/bin/python" -c "import pihyst" >/dev/null 2>&1; then
+  echo "setup: building and installing the Python package pihyst into $VENV" >&2
+  export CMAKE_BUILD_PARALLEL_LEVEL=${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}
+  if command -v ccache >/dev/null 2>&1; then export CMAKE_CXX_COMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER:-ccache}; fi
+  rm -f "$STAMP"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation .
+  "$VENV/bin/python" -c "import pihyst"
+  echo "$source_hash" > "$STAMP"
+fi
