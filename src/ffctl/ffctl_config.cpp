@@ -274,8 +274,15 @@ const Key kKeys[] = {
     field<&C::sim, &Sim::sensor_max_um>("backend.sim", "sensor_max_um"),
     integer<0, SimPlantConfig::max_sensor_delay_samples, &C::sim, &Sim::sensor_delay_samples>("backend.sim",
                                                                                                "sensor_delay_samples"),
+    section("backend.sim", "creep"),
     section("backend.sim", "disturbance"),
     section("backend.sim", "fault"),
+
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::enabled>("backend.sim.creep", "enabled"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::percent_per_decade>("backend.sim.creep", "percent_per_decade"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::min_time_s>("backend.sim.creep", "min_time_s"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::max_time_s>("backend.sim.creep", "max_time_s"),
+    integer<1, 10, &C::sim, &Sim::creep, &PlantCreepConfig::per_decade>("backend.sim.creep", "per_decade"),
 
     field<&C::sim, &Sim::disturbance, &DisturbanceConfig::enabled>("backend.sim.disturbance", "enabled"),
     field<&C::sim, &Sim::disturbance, &DisturbanceConfig::start_s>("backend.sim.disturbance", "start_s"),
@@ -542,6 +549,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
       if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
       if (const toml::table* d = table(c, *s, "disturbance", "backend.sim.disturbance"))
         read_section(c, *d, "backend.sim.disturbance", cfg);
+      if (const toml::table* k = table(c, *s, "creep", "backend.sim.creep")) read_section(c, *k, "backend.sim.creep", cfg);
       checked(c, root, [&] { cfg.sim.validate(); });
     }
   }

@@ -53,6 +53,23 @@ const char* fault_kind_name(FaultKind k) noexcept {
   return "unknown";
 }
 
+void plant_creep_spectrum(const PlantCreepConfig& c, std::vector<double>& time_constants, std::vector<double>& weights) {
+  time_constants.clear();
+  weights.clear();
+  if (!c.enabled) return;
+  // sum_i w_i (1 - e^(-t/tau_i)) with tau log-spaced and w = a dlog10(tau) approximates
+  // a integral (1 - e^(-t/tau)) dlog10(tau) = a log10(t e^gamma / tau_first) inside the
+  // band (math.md §8.6): the first tau sits at e^gamma min_time_s.
+  const double euler_gamma = 0.57721566490153286061;
+  const double a = c.percent_per_decade / 100.0, m = static_cast<double>(c.per_decade);
+  const double decades = std::log10(c.max_time_s / c.min_time_s);
+  const auto n = static_cast<std::size_t>(std::ceil(decades * m - 1e-9)) + 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    time_constants.push_back(std::exp(euler_gamma) * c.min_time_s * std::pow(10.0, static_cast<double>(i) / m));
+    weights.push_back(i == 0 || i + 1 == n ? a / (2 * m) : a / m);
+  }
+}
+
 OutputRange effective_output_range(const SimPlantConfig& c) noexcept {
   return {std::max(c.dac_min_v, c.amplifier_min_v / c.amplifier_gain), std::min(c.dac_max_v, c.amplifier_max_v / c.amplifier_gain)};
 }
@@ -119,6 +136,15 @@ void SimPlantConfig::validate() const {
   if (sensor_delay_samples < 0 || sensor_delay_samples > max_sensor_delay_samples)
     bad("sensor_delay_samples", sensor_delay_samples,
         "must be an integer in [0, " + std::to_string(max_sensor_delay_samples) + "]");
+  if (!(std::isfinite(creep.percent_per_decade) && creep.percent_per_decade >= 0 && creep.percent_per_decade <= 10))
+    bad("creep.percent_per_decade", creep.percent_per_decade, "must be a finite number in [0, 10] %");
+  if (!(std::isfinite(creep.min_time_s) && creep.min_time_s >= 1e-6 && creep.min_time_s <= 1e3))
+    bad("creep.min_time_s", creep.min_time_s, "must be a finite number in [1e-06, 1000] s");
+  if (!(std::isfinite(creep.max_time_s) && creep.max_time_s >= 10 * creep.min_time_s &&
+        creep.max_time_s <= creep.min_time_s * std::pow(10.0, PlantCreepConfig::max_decades)))
+    bad("creep.max_time_s", creep.max_time_s, "must be a finite number from 10 to 1e9 times creep.min_time_s");
+  if (creep.per_decade < 1 || creep.per_decade > 10)
+    bad("creep.per_decade", creep.per_decade, "must be an integer in [1, 10]");
   if (!(std::isfinite(disturbance.start_s) && disturbance.start_s >= 0))
     bad("disturbance.start_s", disturbance.start_s, "must be finite and >= 0");
   if (!(std::isfinite(disturbance.step_um) && std::fabs(disturbance.step_um) <= 1e3))
@@ -171,6 +197,14 @@ void SimPlant::configure(double period_s) {
   ro.sample_period = period_s;
   ro.time_constant = cfg_.velocity_filter_s;
   require(rate_.configure(ro));
+  {
+    std::vector<double> tau, w;
+    plant_creep_spectrum(cfg_.creep, tau, w);
+    const double r0 = 0.0;
+    CreepParams<double> cp;
+    if (!tau.empty()) cp = {Span<const double>(&r0, 1), {tau.data(), tau.size()}, {w.data(), w.size()}, period_s};
+    require(creep_.configure(cp));
+  }
   dac_max_code_ = (1u << cfg_.dac_bits) - 1u;
   if (cfg_.dynamics) {
     // Exact zero-order-hold transition of e'' = -w^2 e - 2 zeta w e' over one period,
@@ -206,6 +240,7 @@ void SimPlant::activate() {
   for (auto& r : rng_) r = splitmix64(s);
   have_spare_ = false;
   actuator_.reset();  // virgin plays
+  creep_.relax(0.0);
   z_ = z_dot_ = disturb_um_ = 0.0;
   z_history_.fill(0.0);
   steps_ = 0;
@@ -279,7 +314,11 @@ void SimPlant::advance() noexcept {
   amp_v_ = amp_enabled_ ? std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v)
                         : 0.0;
   const double x = amp_v_ / cfg_.amplifier_gain;
-  const double zs = actuator_.step(x, rate_.update(x));  // quasi-static displacement
+  double zs = actuator_.step(x, rate_.update(x));  // quasi-static displacement
+  if (!creep_.empty()) {
+    creep_.advance(zs);  // the states after zs held over this period (math.md §8.1)
+    zs += creep_.output();
+  }
   if (cfg_.dynamics) {
     const double e = z_ - zs;
     const double e1 = phi_[0][0] * e + phi_[0][1] * z_dot_;

@@ -8,6 +8,8 @@
 #include <pihyst/paper.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
+#include "allocation_counter.hpp"
+
 using namespace pihyst::runtime;
 
 namespace {
@@ -378,6 +380,117 @@ TEST(SimPlant, RefusesABadDelayOrDisturbanceNamingTheField) {
   c.sensor_delay_samples = 0;
   c.disturbance.step_um = std::numeric_limits<double>::infinity();
   EXPECT_THROW(c.validate(), ConfigError);
+}
+
+// Plant creep (math.md §8.6). A static plant (beta = 0) so that the quasi-static
+// displacement is constant after the step and only the creep moves it.
+SimPlantConfig static_quiet() {
+  SimPlantConfig c = quiet();
+  c.weight_beta.assign(c.weight_beta.size(), 0.0);
+  return c;
+}
+
+TEST(SimPlant, CreepStepResponseIsTheSumOfExponentialsAndFollowsTheLogLaw) {
+  SimPlantConfig c = static_quiet();
+  SimPlant ref = make(c);
+  c.creep.enabled = true;  // defaults: 1 %/decade over 1 ms .. 1000 s, 4 per decade
+  SimPlant p = make(c);
+  // The spectrum as math.md §8.6 states it, recomputed here: tau_i = e^gamma 1e-3 10^(i/4),
+  // i = 0..24, weights 0.01/4 (half at the ends).
+  const double a = 0.01, gamma = 0.5772156649015329;
+  std::vector<double> tau, w;
+  for (int i = 0; i <= 24; ++i) {
+    tau.push_back(std::exp(gamma) * 1e-3 * std::pow(10.0, i / 4.0));
+    w.push_back(i == 0 || i == 24 ? a / 8 : a / 4);
+  }
+  auto closed_form = [&](double t) {
+    double s = 0;
+    for (std::size_t i = 0; i < tau.size(); ++i) s -= w[i] * std::expm1(-t / tau[i]);
+    return s;
+  };
+  // Over [10 ms, 100 s] the closed form is within 0.0247 a of a log10(t / 1 ms) (a numpy
+  // evaluation on 2000 log-spaced points; the error is the spectrum's truncation at the
+  // band's ends): 0.03 a is asserted.
+  const double log_law_tol = 0.03 * a;
+  double worst_law = 0, worst_exact = 0;
+  const long n_max = 1000000;  // 100 s at 10 kHz
+  long next_check = 100;       // 10 ms
+  for (long k = 1; k <= n_max; ++k) {
+    Reading r1, r2;
+    ASSERT_EQ(ref.write(Command{0, 6.0}), IoStatus::ok);
+    ASSERT_EQ(p.write(Command{0, 6.0}), IoStatus::ok);
+    ASSERT_EQ(ref.read(k * kPeriodNs, r1), IoStatus::ok);
+    ASSERT_EQ(p.read(k * kPeriodNs, r2), IoStatus::ok);
+    if (k == next_check) {
+      const double t = static_cast<double>(k) * kPeriod, z0 = ref.true_position_um();
+      ASSERT_GT(z0, 5.0);
+      const double creep = p.true_position_um() / z0 - 1.0;
+      worst_exact = std::max(worst_exact, std::fabs(creep - closed_form(t)));
+      worst_law = std::max(worst_law, std::fabs(creep - a * std::log10(t / 1e-3)));
+      next_check = std::max(next_check + 1, static_cast<long>(static_cast<double>(next_check) * 1.1));
+    }
+  }
+  // the discrete update is exact for a held input (math.md §8.1): round-off only
+  EXPECT_LT(worst_exact, 1e-12);
+  EXPECT_LT(worst_law, log_law_tol);
+  // at 100 s: five decades after 1 ms, 5 % of the step
+  EXPECT_NEAR(p.true_position_um() / ref.true_position_um() - 1.0, 5 * a, log_law_tol);
+}
+
+TEST(SimPlant, CreepOffIsTodaysPlantAndOnAllocatesNothingPerSample) {
+  SimPlantConfig c = SimPlantConfig::defaults();
+  SimPlant off = make(c);
+  SimPlantConfig def = c;
+  def.creep.percent_per_decade = 5.0;  // not enabled: no effect
+  SimPlant also_off = make(def);
+  c.creep.enabled = true;
+  SimPlant on = make(c);
+  const long before = pihyst::test::g_allocations.load();
+  bool differs = false;
+  for (int k = 1; k <= 2000; ++k) {
+    const double v = 5.0 + 4.0 * std::sin(k * 0.005);
+    Reading r1, r2, r3;
+    ASSERT_EQ(off.write(Command{0, v}), IoStatus::ok);
+    ASSERT_EQ(also_off.write(Command{0, v}), IoStatus::ok);
+    ASSERT_EQ(on.write(Command{0, v}), IoStatus::ok);
+    ASSERT_EQ(off.read(k * kPeriodNs, r1), IoStatus::ok);
+    ASSERT_EQ(also_off.read(k * kPeriodNs, r2), IoStatus::ok);
+    ASSERT_EQ(on.read(k * kPeriodNs, r3), IoStatus::ok);
+    ASSERT_EQ(r1.position_um, r2.position_um) << k;
+    differs = differs || on.true_position_um() != off.true_position_um();
+  }
+  EXPECT_EQ(pihyst::test::g_allocations.load(), before);
+  EXPECT_TRUE(differs);
+}
+
+TEST(SimPlant, RefusesBadCreepNamingTheField) {
+  struct Row {
+    void (*set)(PlantCreepConfig&);
+    const char* field;
+    const char* value;
+  };
+  const Row rows[] = {
+      {[](PlantCreepConfig& k) { k.percent_per_decade = std::nan(""); }, "backend.sim.creep.percent_per_decade", "nan"},
+      {[](PlantCreepConfig& k) { k.percent_per_decade = -1; }, "backend.sim.creep.percent_per_decade", "-1"},
+      {[](PlantCreepConfig& k) { k.percent_per_decade = 11; }, "backend.sim.creep.percent_per_decade", "11"},
+      {[](PlantCreepConfig& k) { k.min_time_s = 0; }, "backend.sim.creep.min_time_s", "0"},
+      {[](PlantCreepConfig& k) { k.max_time_s = 5e-3; }, "backend.sim.creep.max_time_s", "0.005"},
+      {[](PlantCreepConfig& k) { k.max_time_s = std::numeric_limits<double>::infinity(); }, "backend.sim.creep.max_time_s", "inf"},
+      {[](PlantCreepConfig& k) { k.max_time_s = 1e7; }, "backend.sim.creep.max_time_s", "10000000"},
+      {[](PlantCreepConfig& k) { k.per_decade = 0; }, "backend.sim.creep.per_decade", "0"},
+  };
+  for (const Row& row : rows) {
+    SimPlantConfig c = SimPlantConfig::defaults();
+    c.creep.enabled = true;
+    row.set(c.creep);
+    try {
+      c.validate();
+      ADD_FAILURE() << row.field;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.field(), row.field);
+      EXPECT_EQ(e.value(), row.value);
+    }
+  }
 }
 
 }  // namespace

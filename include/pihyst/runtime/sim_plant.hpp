@@ -1,7 +1,7 @@
 #pragma once
 // Simulated plant of the Section IV experiment (math.md §6), the default I/O backend:
 //   16-bit D/A (0-10 V) -> amplifier (x10, range-limited) -> rate-dependent PI +
-//   dead-zone actuator -> optional second-order dynamics -> optional load disturbance (an
+//   dead-zone actuator -> optional logarithmic creep -> optional second-order dynamics -> optional load disturbance (an
 //   additive displacement step) -> optional sensor delay (whole periods) -> interferometer
 //   (resolution, Gaussian noise) -> 16-bit A/D. Each option is off by default.
 // Plant time advances by one period per read(), never by the wall clock, so a run is
@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "pihyst/creep.hpp"
 #include "pihyst/rate_estimator.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/runtime/config_error.hpp"
@@ -55,6 +56,24 @@ struct DisturbanceConfig {
   double step_um = 0.0;  // added to the true displacement from start_s on
 };
 
+// Logarithmic creep of the actuator's displacement (math.md §8.6): after a displacement
+// step D the creep adds about D (percent_per_decade / 100) log10(t / min_time_s) for
+// min_time_s <= t <= max_time_s, realised as first-order creep operators (r = 0) with
+// per_decade time constants per decade and equal weights.
+struct PlantCreepConfig {
+  bool enabled = false;
+  double percent_per_decade = 1.0;  // % of a step per decade of time, in [0, 10]
+  double min_time_s = 1e-3;         // the log law's band
+  double max_time_s = 1e3;
+  int per_decade = 4;               // time constants per decade, in [1, 10]
+  static constexpr double max_decades = 9.0;
+};
+
+// The spectrum of a PlantCreepConfig: tau_i = e^gamma min_time_s 10^(i/m), i = 0..m d
+// (d decades, m per decade, gamma Euler's constant), weights a/m with half weight at the
+// two ends, a = percent_per_decade / 100 (math.md §8.6).
+void plant_creep_spectrum(const PlantCreepConfig& c, std::vector<double>& time_constants, std::vector<double>& weights);
+
 struct SimPlantConfig {
   std::uint64_t seed = 1;
   // D/A
@@ -85,6 +104,7 @@ struct SimPlantConfig {
   // Readings report the displacement this many periods old (a sensor's pipeline delay);
   // 0: the displacement after the period just ended.
   int sensor_delay_samples = 0;
+  PlantCreepConfig creep{};
   DisturbanceConfig disturbance{};
   FaultInjection fault{};
 
@@ -149,6 +169,8 @@ class SimPlant final : public IoDriver {
   // The actuator: math.md §5's rate-dependent model on the filtered |dx/dt| of its input.
   RateDependentPiModel<double> actuator_;
   RateEstimator<double> rate_;
+  // The creep of the quasi-static displacement: its states follow it (r = 0).
+  CreepBank<double> creep_;
   double z_ = 0.0, z_dot_ = 0.0;
   double disturb_um_ = 0.0;  // the load disturbance acting now
   double phi_[2][2] = {{1, 0}, {0, 1}};  // dynamics: ZOH transition over one period
