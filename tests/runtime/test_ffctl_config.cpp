@@ -338,6 +338,7 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
       {"backend.sim", base("[backend.sim]\nnot_a_key = 1\n"), ""},
       {"backend.sim.fault", base("[backend.sim.fault]\nnot_a_key = 1\n"), ""},
       {"backend.sim.disturbance", base("[backend.sim.disturbance]\nnot_a_key = 1\n"), ""},
+      {"backend.sim.creep", base("[backend.sim.creep]\nnot_a_key = 1\n"), ""},
       {"control", base("[control]\nnot_a_key = 1\n"), ""},
       {"control.pid", base("[control.pid]\nnot_a_key = 1\n"), ""},
       {"control.notch", base("[control.notch]\nnot_a_key = 1\n"), ""},
