@@ -40,6 +40,7 @@ void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile&
     const bool low = zlo < rlo - margin;
     const char* field = spec.kind == TrajectoryKind::csv     ? "trajectory.file"
                         : spec.kind == TrajectoryKind::sines ? "trajectory.amplitudes_um"
+                        : spec.kind == TrajectoryKind::steps ? "trajectory.levels_um"
                         : low                                ? "trajectory.z_min_um"
                                                              : "trajectory.z_max_um";
     throw ConfigError(field, spec.kind == TrajectoryKind::csv ? "\"" + spec.csv.file + "\"" : number_text(low ? zlo : zhi),

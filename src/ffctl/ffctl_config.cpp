@@ -309,6 +309,8 @@ const Key kKeys[] = {
     field<&C::trajectory, &Traj::sines, &SinesSpec::amplitudes_um>("trajectory", "amplitudes_um", "sines"),
     field<&C::trajectory, &Traj::sines, &SinesSpec::frequencies_hz>("trajectory", "frequencies_hz", "sines"),
     field<&C::trajectory, &Traj::sines, &SinesSpec::phases_rad>("trajectory", "phases_rad", "sines"),
+    field<&C::trajectory, &Traj::steps, &StepsSpec::levels_um>("trajectory", "levels_um", "steps"),
+    field<&C::trajectory, &Traj::steps, &StepsSpec::holds_s>("trajectory", "holds_s", "steps"),
     field<&C::trajectory, &Traj::csv, &CsvSpec::file>("trajectory", "file", "csv"),
     field<&C::trajectory, &Traj::csv, &CsvSpec::repeat>("trajectory", "repeat", "csv"),
 
@@ -447,16 +449,18 @@ void parse_trajectory(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
   if (!t) throw io::InputError(c.source + ": missing section [trajectory]");
   TrajectorySpec& s = cfg.trajectory;
   const toml::node* kn = t->get("kind");
-  if (!kn) throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
+  if (!kn)
+    throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
   std::string kind;
   read_string(c, *kn, "trajectory.kind", kind);
   bool known = false;
-  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv})
+  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv,
+                           TrajectoryKind::steps})
     if (kind == trajectory_kind_name(k)) {
       s.kind = k;
       known = true;
     }
-  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
+  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
   read_section(c, *t, "trajectory", cfg, kind);
   if (s.kind == TrajectoryKind::csv) {
     if (!t->get("file"))

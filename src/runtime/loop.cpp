@@ -266,6 +266,8 @@ LoopStats FeedforwardLoop::stats() const {
     s.tracking_samples = tracking_;
     s.rmse_um = tracking_ ? std::sqrt(sum_sq_ / static_cast<double>(tracking_)) : 0.0;
     s.max_error_um = max_err_;
+    s.holds = hold_drift_.holds();
+    for (std::size_t i = 0; i < s.hold_drift_um.size(); ++i) s.hold_drift_um[i] = hold_drift_.drift(i);
     s.slew_limited = slew_limited_;
     s.clamped = clamped_;
     s.weights_held = weights_held_;
@@ -423,6 +425,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     comp_.reset();
     traj_[static_cast<std::size_t>(traj_active_.load(std::memory_order_relaxed))].restart();
     traj_start_index_ = index_;
+    hold_drift_.reset();
     have_next_ = false;
     cur_state_ = LoopState::running;
     fb_armed_ = false;               // presets at the first valid reading (bumpless)
@@ -437,6 +440,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     traj_[static_cast<std::size_t>(active)].restart();
     traj_active_.store(active, std::memory_order_release);
     traj_start_index_ = index_;
+    hold_drift_.reset();
     cur_flags_ |= trace_trajectory_switch;
     if (ilc_) ilc_->reset();  // a correction learnt on another trajectory does not fit
   }
@@ -630,6 +634,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     sum_sq_ += error * error;
     if (std::fabs(error) > max_err_) max_err_ = std::fabs(error);
     ++tracking_;
+    hold_drift_.add(traj, static_cast<double>(index_ - delay - traj_start_index_) * period_s_, error);
   }
   if (cur_flags_ & trace_slew_limited) ++slew_limited_;
   if (cur_flags_ & (trace_clamped_low | trace_clamped_high)) ++clamped_;

@@ -1,5 +1,7 @@
 #include "pihyst/runtime/stats_json.hpp"
 
+#include <cmath>
+
 namespace pihyst::runtime {
 
 nlohmann::json loop_stats_json(const LoopStats& s) {
@@ -35,6 +37,18 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
           {"catch_up", {{"count", s.catch_up_samples}, {"max_us", s.catch_up_max_us}}}};
   // The value held on /dev/cpu_dma_latency; null when off or refused (then the warning says why).
   j["cpu_dma_latency_us"] = s.cpu_dma_latency_us >= 0 ? nlohmann::json(s.cpu_dma_latency_us) : nlohmann::json(nullptr);
+  // Step trajectories: the hold drift per hold (null: too short or not reached) and its largest magnitude.
+  if (s.holds > 0) {
+    nlohmann::json d = nlohmann::json::array();
+    double worst = 0;
+    for (std::size_t i = 0; i < s.holds && i < s.hold_drift_um.size(); ++i) {
+      const double v = s.hold_drift_um[i];
+      d.push_back(std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v));
+      if (std::fabs(v) > worst) worst = std::fabs(v);
+    }
+    j["hold_drift_um"] = d;
+    j["hold_drift_max_um"] = worst;
+  }
   if (!s.cpu_dma_latency_warning.empty()) j["cpu_dma_latency_warning"] = s.cpu_dma_latency_warning;
   return j;
 }

@@ -52,6 +52,7 @@ const char* trajectory_kind_name(TrajectoryKind k) noexcept {
     case TrajectoryKind::ramps: return "ramps";
     case TrajectoryKind::sines: return "sines";
     case TrajectoryKind::csv: return "csv";
+    case TrajectoryKind::steps: return "steps";
   }
   return "unknown";
 }
@@ -107,6 +108,24 @@ void TrajectorySpec::validate() const {
       }
       break;
     }
+    case TrajectoryKind::steps: {
+      const std::size_t n = steps.levels_um.size();
+      if (n == 0) throw ConfigError("trajectory.levels_um", "", "must not be empty");
+      if (n > StepsSpec::max_holds)
+        bad_length("levels_um", n, "at most " + std::to_string(StepsSpec::max_holds) + " allowed");
+      if (steps.holds_s.size() != n)
+        bad_length("holds_s", steps.holds_s.size(), "expected " + std::to_string(n) + " (one per level)");
+      double total = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        position("levels_um", steps.levels_um[i], i);
+        if (!(std::isfinite(steps.holds_s[i]) && steps.holds_s[i] > 0 && steps.holds_s[i] <= L::max_time_s))
+          bad("holds_s", steps.holds_s[i], "must be a finite number in (0, " + number_text(L::max_time_s) + "] s", i);
+        total += steps.holds_s[i];
+      }
+      if (!(total <= L::max_time_s))
+        bad("holds_s", total, "the holds must sum to at most " + number_text(L::max_time_s) + " s");
+      break;
+    }
     case TrajectoryKind::csv: {
       // The file's rows (load_csv_trajectory refuses a bad file with its line first).
       const std::string file = "\"" + csv.file + "\"";
@@ -153,6 +172,12 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
             "must be at most min_swing_um x loop.rate_hz = " + number_text(ramps.min_swing_um * rate_hz) +
                 " um/s (the shortest ramp must last one loop period" + at());
       break;
+    case TrajectoryKind::steps:
+      // one hold per sample at most: the loop's hold bookkeeping sees every hold
+      for (std::size_t i = 0; i < steps.holds_s.size(); ++i)
+        if (steps.holds_s[i] * rate_hz < 1.0)
+          bad("holds_s", steps.holds_s[i], "must last at least one loop period (" + number_text(1.0 / rate_hz) + " s" + at(), i);
+      break;
     case TrajectoryKind::csv: break;
   }
 }
@@ -168,6 +193,10 @@ void TrajectorySpec::z_range(double& lo, double& hi) const {
       hi = sines.offset_um + sum;
       return;
     }
+    case TrajectoryKind::steps:
+      lo = steps.levels_um.empty() ? 0.0 : *std::min_element(steps.levels_um.begin(), steps.levels_um.end());
+      hi = steps.levels_um.empty() ? 0.0 : *std::max_element(steps.levels_um.begin(), steps.levels_um.end());
+      return;
     case TrajectoryKind::csv:
       lo = csv.z.empty() ? 0.0 : *std::min_element(csv.z.begin(), csv.z.end());
       hi = csv.z.empty() ? 0.0 : *std::max_element(csv.z.begin(), csv.z.end());
@@ -183,6 +212,7 @@ std::string TrajectorySpec::describe() const {
       return "ramps seed " + std::to_string(ramps.seed) + ", " + number_text(ramps.z_min_um) + ".." + number_text(ramps.z_max_um) + " um, " +
              number_text(ramps.velocity_min_um_s) + ".." + number_text(ramps.velocity_max_um_s) + " um/s";
     case TrajectoryKind::sines: return "sum of " + std::to_string(sines.amplitudes_um.size()) + " sinusoids";
+    case TrajectoryKind::steps: return "steps, " + std::to_string(steps.levels_um.size()) + " holds";
     case TrajectoryKind::csv: return "csv " + csv.file + " (" + std::to_string(csv.t.size()) + " rows)";
   }
   return "?";
@@ -224,6 +254,13 @@ Trajectory::Trajectory(TrajectorySpec spec, bool validated) : spec_(std::move(sp
     const double steps = std::ceil(2.0 / fmin / sine_h_) + 1;
     sine_max_steps_ = steps < 65536.0 ? static_cast<std::size_t>(steps) : std::size_t{1} << 16;
     if (spec_.sines.phases_rad.empty()) spec_.sines.phases_rad.assign(spec_.sines.amplitudes_um.size(), 0.0);
+  }
+  if (spec_.kind == TrajectoryKind::steps) {
+    double t0 = 0;
+    for (double h : spec_.steps.holds_s) {
+      step_start_.push_back(t0);
+      t0 += h;
+    }
   }
   if (spec_.kind == TrajectoryKind::csv) {
     const auto& z = spec_.csv.z;
@@ -268,8 +305,32 @@ Setpoint Trajectory::at(double t) noexcept {
     case TrajectoryKind::ramps: return ramps_at(t);
     case TrajectoryKind::sines: return sines_at(t);
     case TrajectoryKind::csv: return csv_at(t);
+    case TrajectoryKind::steps: return steps_at(t);
   }
   return {};
+}
+
+bool Trajectory::hold_at(double t, std::size_t& index, double& since) const noexcept {
+  if (spec_.kind != TrajectoryKind::steps || step_start_.empty() || !(t >= 0)) return false;
+  // the last hold whose start is <= t
+  const auto it = std::upper_bound(step_start_.begin(), step_start_.end(), t);
+  index = static_cast<std::size_t>(it - step_start_.begin()) - 1;
+  since = t - step_start_[index];
+  return true;
+}
+
+Setpoint Trajectory::steps_at(double t) const noexcept {
+  Setpoint sp;
+  std::size_t i = 0;
+  double since = 0;
+  if (!hold_at(t, i, since)) i = 0;
+  const auto& lv = spec_.steps.levels_um;
+  if (lv.empty()) return sp;
+  sp.z_um = lv[i];
+  // A plateau is its own turning point: the preview is this level until the hold ends.
+  sp.next_extremum_um = lv[i];
+  sp.next_extremum_t = i + 1 < lv.size() ? step_start_[i] + spec_.steps.holds_s[i] : (t > 0 ? t : 0.0);
+  return sp;
 }
 
 Setpoint Trajectory::triangle_at(double t) const noexcept {

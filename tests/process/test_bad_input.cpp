@@ -373,7 +373,7 @@ std::vector<Row> rows() {
       ffctl("ConfigTrajectoryEmptyRange", config_with({{"z_max_um = 15.368", "z_max_um = 0.1"}}),
             "ffctl: c.toml:45: trajectory.z_max_um = 0.1: must be > z_min_um"),
       ffctl("ConfigTrajectoryBadKind", config_with({{"kind = \"triangle\"", "kind = \"zigzag\""}}),
-            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\""),
+            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\""),
       ffctl("ConfigTrajectoryCsvNaN", csv_trajectory_config("t,z\n0,1\n0.001,nan\n"),
             "/t.csv line 3, column z: nan is not a finite number"),
       ffctl("ConfigTrajectoryCsvNonMonotonic", csv_trajectory_config("t,z\n0,1\n0,2\n"),

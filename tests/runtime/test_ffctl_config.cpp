@@ -176,11 +176,11 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
 TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   auto traj = [](const std::string& body) { return "[model]\nfile = \"" + kModel + "\"\n[trajectory]\n" + body; };
   EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
-            "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
+            "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
   EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
             "t.toml:5: trajectory.frequency_hz = -8: must be a number in [1e-06, 50000] Hz");
   EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
-            "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
+            "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
   EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
             "t.toml:3: missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
@@ -350,6 +350,7 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
       {"trajectory", model + traj + "ramps\"\nnot_a_key = 1\n", "ramps"},
       {"trajectory", model + traj + "sines\"\nnot_a_key = 1\n", "sines"},
       {"trajectory", model + traj + "csv\"\nnot_a_key = 1\n", "csv"},
+      {"trajectory", model + traj + "steps\"\nnot_a_key = 1\n", "steps"},
   };
   std::size_t listed = 0;
   for (const Section& s : sections) {
@@ -359,8 +360,8 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
     EXPECT_EQ(allowed_in(m), want) << s.name << " " << s.kind;
     listed += want.size();
   }
-  // every entry is in some section's list (trajectory.kind in all four of its kinds)
-  EXPECT_EQ(listed, table.size() + 3);
+  // every entry is in some section's list (trajectory.kind in all five of its kinds)
+  EXPECT_EQ(listed, table.size() + 4);
   for (const ConfigKey& k : table) {
     if (k.type == ConfigKey::Type::integer) {
       EXPECT_LT(k.min, k.max) << k.name;

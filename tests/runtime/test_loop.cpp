@@ -612,4 +612,25 @@ TEST(LoopConfig, RefusesARampThatCannotStopWithinMaxStopS) {
       << error_of(10000.0, 1e-5);
 }
 
+// Hold drift on a step trajectory: a load disturbance of 12 sensor quanta (0.96 um, so
+// that the quantisation bias is the same before and after it) in the middle of the
+// second hold is that hold's drift; the first hold has none. The feed-forward loop on
+// the plant without creep holds the error constant in a hold; what is left is the mean
+// of 100 noisy readings per window (sigma 0.0306 um / 10 per window, 0.0043 um for the
+// difference): 0.02 um is 4.6 sigma.
+TEST(Loop, StepTrajectoryReportsTheHoldDrift) {
+  Rig rig;
+  rig.cfg.trajectory = {};
+  rig.cfg.trajectory.kind = TrajectoryKind::steps;
+  rig.cfg.trajectory.steps.levels_um = {5.0, 8.0, 8.5};
+  rig.cfg.trajectory.steps.holds_s = {0.2, 0.3, 0.02};  // the last too short for a drift
+  rig.cfg.sim.disturbance = {true, 0.35, 0.96};
+  rig.run(5300);
+  const LoopStats st = rig.loop->stats();
+  ASSERT_EQ(st.holds, 3u);
+  EXPECT_NEAR(st.hold_drift_um[0], 0.0, 0.02);
+  EXPECT_NEAR(st.hold_drift_um[1], 0.96, 0.02);
+  EXPECT_TRUE(std::isnan(st.hold_drift_um[2]));
+}
+
 }  // namespace

@@ -170,4 +170,74 @@ TEST(Trajectory, BadSpecsNameTheField) {
   }
 }
 
+TEST(Trajectory, StepsHoldEachLevelThenTheLast) {
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::steps;
+  s.steps.levels_um = {0.0, 10.0, 4.0};
+  s.steps.holds_s = {1.0, 10.0, 0.5};
+  Trajectory t(s);
+  EXPECT_EQ(t.at(0.0).z_um, 0.0);
+  EXPECT_EQ(t.at(0.999).z_um, 0.0);
+  EXPECT_EQ(t.at(1.0).z_um, 10.0);
+  EXPECT_EQ(t.at(10.999).z_um, 10.0);
+  EXPECT_EQ(t.at(11.0).z_um, 4.0);
+  EXPECT_EQ(t.at(100.0).z_um, 4.0);  // the last level is held
+  // a plateau is its own turning point, until its hold ends
+  const Setpoint mid = t.at(5.0);
+  EXPECT_EQ(mid.next_extremum_um, 10.0);
+  EXPECT_DOUBLE_EQ(mid.next_extremum_t, 11.0);
+  std::size_t i = 9;
+  double since = -1;
+  ASSERT_TRUE(t.hold_at(3.5, i, since));
+  EXPECT_EQ(i, 1u);
+  EXPECT_DOUBLE_EQ(since, 2.5);
+  ASSERT_TRUE(t.hold_at(20.0, i, since));
+  EXPECT_EQ(i, 2u);
+  EXPECT_FALSE(t.hold_at(-1.0, i, since));
+  double lo = 0, hi = 0;
+  s.z_range(lo, hi);
+  EXPECT_EQ(lo, 0.0);
+  EXPECT_EQ(hi, 10.0);
+  TrajectorySpec tri;
+  EXPECT_FALSE(Trajectory(tri).hold_at(0.5, i, since));  // not a step trajectory
+}
+
+TEST(Trajectory, StepsRefuseBadLevelsAndHoldsNamingTheField) {
+  struct Row {
+    std::vector<double> levels, holds;
+    const char* field;
+    const char* value;
+  };
+  const Row rows[] = {
+      {{}, {}, "trajectory.levels_um", ""},
+      {{1.0, 2.0}, {1.0}, "trajectory.holds_s", ""},
+      {{1.0, NAN}, {1.0, 1.0}, "trajectory.levels_um[1]", "nan"},
+      {{1.0, 2e6}, {1.0, 1.0}, "trajectory.levels_um[1]", "2000000"},
+      {{1.0, 2.0}, {0.0, 1.0}, "trajectory.holds_s[0]", "0"},
+      {{1.0, 2.0}, {1.0, -3.0}, "trajectory.holds_s[1]", "-3"},
+      {{1.0, 2.0}, {1.0, INFINITY}, "trajectory.holds_s[1]", "inf"},
+      {std::vector<double>(65, 1.0), std::vector<double>(65, 1.0), "trajectory.levels_um", ""},
+  };
+  for (const Row& r : rows) {
+    TrajectorySpec s;
+    s.kind = TrajectoryKind::steps;
+    s.steps.levels_um = r.levels;
+    s.steps.holds_s = r.holds;
+    try {
+      s.validate();
+      ADD_FAILURE() << r.field;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(std::string(r.field) + (*r.value ? " = " + std::string(r.value) : ""), 0), 0u)
+          << e.what();
+    }
+  }
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::steps;
+  s.steps.levels_um = {1.0, 2.0};
+  s.steps.holds_s = {1.0, 5e-5};  // shorter than a 10 kHz period
+  EXPECT_NO_THROW(s.validate());
+  EXPECT_THROW(s.validate_sampling(1e4), ConfigError);
+  EXPECT_NO_THROW(s.validate_sampling(1e5));
+}
+
 }  // namespace

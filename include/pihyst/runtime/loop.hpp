@@ -28,6 +28,7 @@
 #include "pihyst/runtime/control_config.hpp"
 #include "pihyst/runtime/driver.hpp"
 #include "pihyst/runtime/histogram.hpp"
+#include "pihyst/runtime/hold_drift.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
 #include "pihyst/runtime/spsc_ring.hpp"
 #include "pihyst/runtime/trajectory.hpp"
@@ -225,6 +226,10 @@ struct LoopStats {  // valid after wait(); the counters also while running
   int cpu_dma_latency_us = -1;          // the value held on /dev/cpu_dma_latency, -1: none
   std::string cpu_dma_latency_warning;  // why it is not held when it was asked for
   ControlStats control{};
+  // Step trajectories: per hold, the error's change from 10 ms after the step to the end
+  // of the hold (hold_drift.hpp; NaN: the hold was too short or not reached).
+  std::size_t holds = 0;
+  std::array<double, HoldDrift::capacity> hold_drift_um{};
   std::size_t recorded_fault_events() const noexcept {
     return faults < fault_events.size() ? static_cast<std::size_t>(faults) : fault_events.size();
   }
@@ -319,6 +324,7 @@ class FeedforwardLoop {
   StopEnd stop_end_ = StopEnd::none;
   std::uint32_t pending_flags_ = 0;
   double sum_sq_ = 0.0, max_err_ = 0.0;
+  HoldDrift hold_drift_;
   std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
   std::array<FaultEvent, 16> events_{};
 

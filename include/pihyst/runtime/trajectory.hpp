@@ -14,7 +14,7 @@
 
 namespace pihyst::runtime {
 
-enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv };
+enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv, steps };
 const char* trajectory_kind_name(TrajectoryKind k) noexcept;
 
 struct TriangleSpec {  // starts at z_min_um, rising
@@ -38,6 +38,12 @@ struct SinesSpec {  // offset + sum a_i sin(2 pi f_i t + phi_i)
   std::vector<double> amplitudes_um;
   std::vector<double> frequencies_hz;
   std::vector<double> phases_rad;  // empty: all 0
+};
+
+struct StepsSpec {  // step-and-hold: levels_um[i] for holds_s[i], then the last level held
+  static constexpr std::size_t max_holds = 64;
+  std::vector<double> levels_um;
+  std::vector<double> holds_s;  // > 0, one per level
 };
 
 struct CsvSpec {  // columns t (s, strictly increasing), z (um); linear interpolation
@@ -65,6 +71,7 @@ struct TrajectorySpec {
   RampsSpec ramps;
   SinesSpec sines;
   CsvSpec csv;
+  StepsSpec steps;
   // Throws ConfigError (config_error.hpp) naming the field ("trajectory.*") and the value.
   void validate() const;
   // validate() and the limits that depend on the loop rate (Nyquist, one ramp per sample).
@@ -102,6 +109,9 @@ class Trajectory {
   // for every trajectory it is given. Throws std::invalid_argument.
   void check_sampling(double rate_hz) const;
   const TrajectorySpec& spec() const noexcept { return spec_; }
+  // Steps: the hold that trajectory time t is in and the time since it began (the last
+  // hold lasts for ever); false for any other kind or t < 0. Binary search: bounded.
+  bool hold_at(double t, std::size_t& index, double& since) const noexcept;
 
  private:
   Trajectory(TrajectorySpec spec, bool validated);
@@ -109,6 +119,7 @@ class Trajectory {
   Setpoint ramps_at(double t) noexcept;
   Setpoint sines_at(double t) noexcept;
   Setpoint csv_at(double t) noexcept;
+  Setpoint steps_at(double t) const noexcept;
   double sines_value(double t) const noexcept;
   double sines_slope(double t) const noexcept;
   void ramps_next_segment() noexcept;
@@ -127,6 +138,8 @@ class Trajectory {
   std::size_t csv_i_ = 0;
   std::vector<std::size_t> csv_next_ext_;  // per row: index of the next turning point after it
   std::vector<unsigned char> csv_turning_;  // per row: is a turning point
+  // steps: start time of each hold (cumulative holds_s)
+  std::vector<double> step_start_;
 };
 
 }  // namespace pihyst::runtime
