@@ -170,11 +170,12 @@ void key_paths(const nlohmann::json& j, const std::string& prefix, std::vector<s
 }  // namespace
 
 std::vector<std::string> summary_keys() {
-  // A summary with every optional part present: a fault event, the preview counters
+  // A summary with every optional part present: a fault event, a hold, the preview counters
   // and the CAN driver's counters.
   FfctlSummary s;
   s.loop.faults = 1;
   s.loop.cpu_dma_latency_warning = "refused";
+  s.loop.holds = 1;  // a step trajectory
   s.method = Method::preview;
   s.driver_counters = can_counter_list(CanCounters{});
   std::vector<std::string> keys;

@@ -122,6 +122,9 @@ Row with_setup(Row r, std::string setup) {
 Files ramps_config(const std::string& body) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"ramps\"\n" + body + "\n")}};
 }
+Files sim_steps_config(const std::string& body) {
+  return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"steps\"\n" + body + "\n")}};
+}
 Files sines_config(const std::string& body) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"sines\"\n" + body + "\n")}};
 }
@@ -425,6 +428,16 @@ std::vector<Row> rows() {
             "trajectory.frequencies_hz = 100: the fastest component may be at most 100 times the slowest"),
       ffctl("ConfigTrajectorySinesAboveNyquist", sines_config("amplitudes_um = [1.0]\nfrequencies_hz = [6000.0]"),
             "trajectory.frequencies_hz[0] = 6000: must be at most half the loop rate"),
+      ffctl("ConfigTrajectoryStepsHoldZero", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0, 0.0]"),
+            "trajectory.holds_s[1] = 0: must be a finite number in (0, 10000000] s"),
+      ffctl("ConfigTrajectoryStepsHoldsMismatch", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0]"),
+            "trajectory.holds_s: has 1 elements, expected 2 (one per level)"),
+      ffctl("ConfigTrajectoryStepsLevelUnreachable", sim_steps_config("levels_um = [1.0, 1e5]\nholds_s = [1.0, 1.0]"),
+            "trajectory.levels_um = 100000: set-points 1..100000 um leave the model's reachable range"),
+      ffctl("ConfigTrajectoryStepsLevelNaN", sim_steps_config("levels_um = [1.0, nan]\nholds_s = [1.0, 1.0]"),
+            "trajectory.levels_um[1] = nan: must be a finite number"),
+      ffctl("ConfigTrajectoryStepsHoldBelowPeriod", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0, 1e-5]"),
+            "trajectory.holds_s[1] = 1e-05: must last at least one loop period"),
       ffctl("ConfigTrajectoryCsvFarOutside", csv_trajectory_config("t,z\n0,1\n0.001,900\n"),
             "um leave the model's reachable range"),
       ffctl("ConfigTrajectoryCsvBeyondLimit", csv_trajectory_config("t,z\n0,1\n0.001,1e9\n"),
