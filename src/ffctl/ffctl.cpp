@@ -40,6 +40,7 @@ void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile&
     const bool low = zlo < rlo - margin;
     const char* field = spec.kind == TrajectoryKind::csv     ? "trajectory.file"
                         : spec.kind == TrajectoryKind::sines ? "trajectory.amplitudes_um"
+                        : spec.kind == TrajectoryKind::steps ? "trajectory.levels_um"
                         : low                                ? "trajectory.z_min_um"
                                                              : "trajectory.z_max_um";
     throw ConfigError(field, spec.kind == TrajectoryKind::csv ? "\"" + spec.csv.file + "\"" : number_text(low ? zlo : zhi),
@@ -169,11 +170,12 @@ void key_paths(const nlohmann::json& j, const std::string& prefix, std::vector<s
 }  // namespace
 
 std::vector<std::string> summary_keys() {
-  // A summary with every optional part present: a fault event, the preview counters
+  // A summary with every optional part present: a fault event, a hold, the preview counters
   // and the CAN driver's counters.
   FfctlSummary s;
   s.loop.faults = 1;
   s.loop.cpu_dma_latency_warning = "refused";
+  s.loop.holds = 1;  // a step trajectory
   s.method = Method::preview;
   s.driver_counters = can_counter_list(CanCounters{});
   std::vector<std::string> keys;

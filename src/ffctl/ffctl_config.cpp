@@ -274,8 +274,15 @@ const Key kKeys[] = {
     field<&C::sim, &Sim::sensor_max_um>("backend.sim", "sensor_max_um"),
     integer<0, SimPlantConfig::max_sensor_delay_samples, &C::sim, &Sim::sensor_delay_samples>("backend.sim",
                                                                                                "sensor_delay_samples"),
+    section("backend.sim", "creep"),
     section("backend.sim", "disturbance"),
     section("backend.sim", "fault"),
+
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::enabled>("backend.sim.creep", "enabled"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::percent_per_decade>("backend.sim.creep", "percent_per_decade"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::min_time_s>("backend.sim.creep", "min_time_s"),
+    field<&C::sim, &Sim::creep, &PlantCreepConfig::max_time_s>("backend.sim.creep", "max_time_s"),
+    integer<1, 10, &C::sim, &Sim::creep, &PlantCreepConfig::per_decade>("backend.sim.creep", "per_decade"),
 
     field<&C::sim, &Sim::disturbance, &DisturbanceConfig::enabled>("backend.sim.disturbance", "enabled"),
     field<&C::sim, &Sim::disturbance, &DisturbanceConfig::start_s>("backend.sim.disturbance", "start_s"),
@@ -302,6 +309,8 @@ const Key kKeys[] = {
     field<&C::trajectory, &Traj::sines, &SinesSpec::amplitudes_um>("trajectory", "amplitudes_um", "sines"),
     field<&C::trajectory, &Traj::sines, &SinesSpec::frequencies_hz>("trajectory", "frequencies_hz", "sines"),
     field<&C::trajectory, &Traj::sines, &SinesSpec::phases_rad>("trajectory", "phases_rad", "sines"),
+    field<&C::trajectory, &Traj::steps, &StepsSpec::levels_um>("trajectory", "levels_um", "steps"),
+    field<&C::trajectory, &Traj::steps, &StepsSpec::holds_s>("trajectory", "holds_s", "steps"),
     field<&C::trajectory, &Traj::csv, &CsvSpec::file>("trajectory", "file", "csv"),
     field<&C::trajectory, &Traj::csv, &CsvSpec::repeat>("trajectory", "repeat", "csv"),
 
@@ -440,16 +449,18 @@ void parse_trajectory(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
   if (!t) throw io::InputError(c.source + ": missing section [trajectory]");
   TrajectorySpec& s = cfg.trajectory;
   const toml::node* kn = t->get("kind");
-  if (!kn) throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\" or \"csv\")");
+  if (!kn)
+    throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
   std::string kind;
   read_string(c, *kn, "trajectory.kind", kind);
   bool known = false;
-  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv})
+  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv,
+                           TrajectoryKind::steps})
     if (kind == trajectory_kind_name(k)) {
       s.kind = k;
       known = true;
     }
-  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\" or \"csv\"");
+  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
   read_section(c, *t, "trajectory", cfg, kind);
   if (s.kind == TrajectoryKind::csv) {
     if (!t->get("file"))
@@ -542,6 +553,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
       if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
       if (const toml::table* d = table(c, *s, "disturbance", "backend.sim.disturbance"))
         read_section(c, *d, "backend.sim.disturbance", cfg);
+      if (const toml::table* k = table(c, *s, "creep", "backend.sim.creep")) read_section(c, *k, "backend.sim.creep", cfg);
       checked(c, root, [&] { cfg.sim.validate(); });
     }
   }

@@ -122,6 +122,9 @@ Row with_setup(Row r, std::string setup) {
 Files ramps_config(const std::string& body) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"ramps\"\n" + body + "\n")}};
 }
+Files sim_steps_config(const std::string& body) {
+  return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"steps\"\n" + body + "\n")}};
+}
 Files sines_config(const std::string& body) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"sines\"\n" + body + "\n")}};
 }
@@ -373,7 +376,7 @@ std::vector<Row> rows() {
       ffctl("ConfigTrajectoryEmptyRange", config_with({{"z_max_um = 15.368", "z_max_um = 0.1"}}),
             "ffctl: c.toml:45: trajectory.z_max_um = 0.1: must be > z_min_um"),
       ffctl("ConfigTrajectoryBadKind", config_with({{"kind = \"triangle\"", "kind = \"zigzag\""}}),
-            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\" or \"csv\""),
+            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\""),
       ffctl("ConfigTrajectoryCsvNaN", csv_trajectory_config("t,z\n0,1\n0.001,nan\n"),
             "/t.csv line 3, column z: nan is not a finite number"),
       ffctl("ConfigTrajectoryCsvNonMonotonic", csv_trajectory_config("t,z\n0,1\n0,2\n"),
@@ -425,6 +428,16 @@ std::vector<Row> rows() {
             "trajectory.frequencies_hz = 100: the fastest component may be at most 100 times the slowest"),
       ffctl("ConfigTrajectorySinesAboveNyquist", sines_config("amplitudes_um = [1.0]\nfrequencies_hz = [6000.0]"),
             "trajectory.frequencies_hz[0] = 6000: must be at most half the loop rate"),
+      ffctl("ConfigTrajectoryStepsHoldZero", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0, 0.0]"),
+            "trajectory.holds_s[1] = 0: must be a finite number in (0, 10000000] s"),
+      ffctl("ConfigTrajectoryStepsHoldsMismatch", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0]"),
+            "trajectory.holds_s: has 1 elements, expected 2 (one per level)"),
+      ffctl("ConfigTrajectoryStepsLevelUnreachable", sim_steps_config("levels_um = [1.0, 1e5]\nholds_s = [1.0, 1.0]"),
+            "trajectory.levels_um = 100000: set-points 1..100000 um leave the model's reachable range"),
+      ffctl("ConfigTrajectoryStepsLevelNaN", sim_steps_config("levels_um = [1.0, nan]\nholds_s = [1.0, 1.0]"),
+            "trajectory.levels_um[1] = nan: must be a finite number"),
+      ffctl("ConfigTrajectoryStepsHoldBelowPeriod", sim_steps_config("levels_um = [1.0, 10.0]\nholds_s = [1.0, 1e-5]"),
+            "trajectory.holds_s[1] = 1e-05: must last at least one loop period"),
       ffctl("ConfigTrajectoryCsvFarOutside", csv_trajectory_config("t,z\n0,1\n0.001,900\n"),
             "um leave the model's reachable range"),
       ffctl("ConfigTrajectoryCsvBeyondLimit", csv_trajectory_config("t,z\n0,1\n0.001,1e9\n"),
@@ -432,6 +445,24 @@ std::vector<Row> rows() {
       ffctl("ConfigPlantResonanceAboveNyquist",
             config_with({{"dynamics = false", "dynamics = true"}, {"natural_frequency_hz = 3000.0", "natural_frequency_hz = 1e7"}}),
             "backend.sim.natural_frequency_hz = 10000000: must be below half the loop rate (5000 Hz at loop.rate_hz = 10000)"),
+      ffctl("ConfigPlantCreepPercentNegative",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\npercent_per_decade = -1.0\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.percent_per_decade = -1: must be a finite number in [0, 10] %"),
+      ffctl("ConfigPlantCreepPercentNaN",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\npercent_per_decade = nan\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.percent_per_decade = nan: must be a finite number"),
+      ffctl("ConfigPlantCreepBandTooNarrow",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\nmax_time_s = 0.002\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.max_time_s = 0.002: must be a finite number from 10 to 1e9 times creep.min_time_s"),
+      ffctl("ConfigPlantCreepMinTimeZero",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\nmin_time_s = 0.0\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.min_time_s = 0: must be a finite number in [1e-06, 1000] s"),
+      ffctl("ConfigPlantCreepPerDecadeOutOfRange",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\nper_decade = 50\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.per_decade = 50: must be an integer in [1, 10]"),
+      ffctl("ConfigPlantCreepUnknownKey",
+            config_with({{"[backend.sim.fault]", "[backend.sim.creep]\nenabled = true\ntau = 1.0\n\n[backend.sim.fault]"}}),
+            "backend.sim.creep.tau"),
       ffctl("ConfigPlantDampingUnbounded",
             config_with({{"dynamics = false", "dynamics = true"}, {"damping_ratio = 0.3", "damping_ratio = 1e9"}}),
             "backend.sim.damping_ratio = 1000000000: must be a number in (0, 100]"),
