@@ -273,15 +273,15 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
     EXPECT_NE(want.find(k), std::string::npos) << k;
 
   // a real run's summary (simulated plant, singularity-free) has exactly the listed keys
-  // but the preview's, the CAN driver's and the cpu_dma_latency warning (only on a refusal;
-  // this run asks for none: loop.realtime = false)
+  // but the preview's, the CAN driver's, the hold drift's (step trajectories only) and the
+  // cpu_dma_latency warning (only on a refusal; this run asks for none: loop.realtime = false)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
   std::set<std::string> listed, got;
   for (const std::string& k : pihyst::runtime::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
-        k != "cpu_dma_latency_warning")
+        k.rfind("hold_drift", 0) != 0 && k != "cpu_dma_latency_warning")
       listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults
   for (const auto& [k, v] : run.items()) {
@@ -291,6 +291,21 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
       got.insert(k);
   }
   EXPECT_EQ(got, listed);
+  const std::vector<std::string> all_keys = pihyst::runtime::summary_keys();
+  for (const std::string k : {"hold_drift_um", "hold_drift_max_um"})
+    EXPECT_NE(std::find(all_keys.begin(), all_keys.end(), k), all_keys.end()) << k;
+
+  // a step trajectory's summary has the hold drift: one entry per hold of the trajectory
+  // (configs/creep.toml has two: 0 um for 0.5 s, then 10 um), null for a hold not yet
+  // reached or shorter than its two 10 ms windows, and the largest magnitude
+  const std::string steps_out = tmp("lists-steps.json");
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(kSource + "/configs/creep.toml") +
+               " --duration 0.05 --lcm-url '' --summary json > " + q(steps_out) + " 2>/dev/null"), 0);
+  const json steps = json::parse(slurp(steps_out));
+  ASSERT_TRUE(steps.contains("hold_drift_um") && steps["hold_drift_um"].is_array()) << steps.dump();
+  ASSERT_EQ(steps["hold_drift_um"].size(), 2u) << steps.dump();
+  EXPECT_TRUE(steps["hold_drift_um"][0].is_null() && steps["hold_drift_um"][1].is_null()) << steps.dump();
+  EXPECT_TRUE(steps.contains("hold_drift_max_um")) << steps.dump();
 
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-trace-flags > " + q(out)), 0);
   const std::string flags = slurp(out);
