@@ -135,7 +135,11 @@ TEST(Compensator, FixedAndDynamicAgree) {
 
 // N and M are capacities: a 12 x 3 model in a 128 x 8 compensator (the loop's), in an
 // exact 12 x 3 one and in the dynamic one gives the same inputs to the last bit (same
-// loops over n, same order of additions), for every method.
+// loops over n, same order of additions), for every method. Where the target has fused
+// multiply-add (__FP_FAST_FMA: aarch64, x86 with -mfma), GCC contracts a*b + c by the shape
+// of each loop, and a bank filled to its capacity runs a loop of compile-time length, so the
+// results then differ in their last bits; the plays are non-expansive, so those rounding
+// differences stay at rounding level: 1e-12 (relative, |x| and |z| about 10) bounds them.
 TEST(Compensator, CapacityAboveTheModelSizeChangesNothing) {
   for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
     pihyst::CompensatorOptions<double> opt;
@@ -158,9 +162,14 @@ TEST(Compensator, CapacityAboveTheModelSizeChangesNothing) {
     for (std::size_t i = 0; i < z.size(); ++i) {
       const pihyst::StepInput<double> in{z[i], targets.value[i], targets.known[i] != 0};
       const auto a = exact.step(in), b = large.step(in), c = dyn.step(in);
-      ASSERT_EQ(a.x, b.x) << pihyst::method_name(method) << " " << i;
-      ASSERT_EQ(a.x, c.x) << pihyst::method_name(method) << " " << i;
-      ASSERT_EQ(a.z_model, b.z_model) << i;
+#ifdef __FP_FAST_FMA
+      const auto same = [](double u, double v) { return std::fabs(u - v) <= 1e-12 * std::fmax(1.0, std::fabs(u)); };
+#else
+      const auto same = [](double u, double v) { return u == v; };
+#endif
+      ASSERT_TRUE(same(a.x, b.x)) << pihyst::method_name(method) << " " << i << ": " << a.x - b.x;
+      ASSERT_TRUE(same(a.x, c.x)) << pihyst::method_name(method) << " " << i << ": " << a.x - c.x;
+      ASSERT_TRUE(same(a.z_model, b.z_model)) << i << ": " << a.z_model - b.z_model;
     }
   }
 }
