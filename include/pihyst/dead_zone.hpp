@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "pihyst/error.hpp"
+#include "pihyst/lanes.hpp"
 #include "pihyst/span.hpp"
 
 namespace pihyst {
@@ -60,7 +61,7 @@ class DeadZoneSet {
  private:
   T apply_n(T y, std::size_t m) const noexcept {
     T z = 0;
-    for (std::size_t j = 0; j < m; ++j) z += ws_[j] * std::max(y - shift_[j], floor_[j]);
+    for (std::size_t j = 0; j < m; ++j) z = mul_add(ws_[j], std::max(y - shift_[j], floor_[j]), z);
     return z;
   }
 

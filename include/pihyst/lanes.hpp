@@ -5,11 +5,25 @@
 // MSVC, long double). A weighted sum keeps two vectors of partial sums (the order is
 // spelled out in play_operator.hpp's detail::dot); weighted_sum and the fused play update
 // add in the same order, so every sum of eq (3) over the same weights and states gives
-// the identical result within one build. Independent partials also keep FMA contraction
-// (4 cycles against an add's 2 on x86) off a serial chain of n steps.
+// the identical result within one build. Independent partials also keep a fused
+// multiply-add's latency off a serial chain of n steps.
+//
+// Every product of these sums goes through mul_add / product below, never through a
+// plain a * b + c: where the target has a fused multiply-add, GCC and Clang contract
+// a * b + c (-ffp-contract=fast, GCC's default) by the code they see after unrolling and
+// constant folding, so a bank filled to its capacity (a loop of compile-time length)
+// would round differently from the same bank in a larger capacity. Written out, the
+// rounding is the same for every capacity, inlined into any code and under any flags.
+#include <cmath>
 #include <cstddef>
 #include <cstring>
 #include <type_traits>
+
+#if defined(__GNUC__) && defined(__FMA__)
+#include <immintrin.h>
+#elif defined(__GNUC__) && defined(__aarch64__) && defined(__ARM_NEON)
+#include <arm_neon.h>
+#endif
 
 namespace pihyst {
 
@@ -20,6 +34,38 @@ inline constexpr std::size_t simd_bytes = 16;
 #else
 inline constexpr std::size_t simd_bytes = 0;  // no native vectors: scalar lanes
 #endif
+
+// Whether this build has a fused multiply-add instruction for T (aarch64, x86 with FMA,
+// Cortex-M4F for float); the compiler may then contract a * b + c into one.
+template <class T>
+inline constexpr bool fused_mul_add =
+#if defined(__FP_FAST_FMA)
+    std::is_same_v<T, double> ||
+#endif
+#if defined(__FP_FAST_FMAF)
+    std::is_same_v<T, float> ||
+#endif
+    false;
+
+// c + a * b for the sums of eq (1)-(5): one rounding (std::fma) where the target fuses,
+// two (a * b + c, which the compiler then cannot contract) elsewhere.
+template <class T>
+inline T mul_add(T a, T b, T c) noexcept {
+  if constexpr (fused_mul_add<T>)
+    return std::fma(a, b, c);
+  else
+    return a * b + c;
+}
+
+// a * b, to be added to other products later: where the target fuses, fma(a, b, 0)
+// (the same rounded product) so that the compiler cannot fuse it into that addition.
+template <class T>
+inline T product(T a, T b) noexcept {
+  if constexpr (fused_mul_add<T>)
+    return std::fma(a, b, T(0));
+  else
+    return a * b;
+}
 
 // Whether T's sums run on native vectors in this build.
 template <class T>
@@ -60,6 +106,40 @@ inline V<T> load(const T* p) noexcept {
 template <class T>
 inline void store(T* p, V<T> v) noexcept {
   std::memcpy(p, &v, sizeof v);
+}
+// Lane-wise c + a * b and a * b (T is the lane type), as mul_add and product above.
+template <class T, class Vx>
+inline Vx mul_add(Vx a, Vx b, Vx c) noexcept {
+  if constexpr (!fused_mul_add<T>) {
+    return a * b + c;
+#if defined(__FMA__)
+  } else if constexpr (std::is_same_v<T, double> && sizeof(Vx) == 32) {
+    return (Vx)_mm256_fmadd_pd((__m256d)a, (__m256d)b, (__m256d)c);
+  } else if constexpr (std::is_same_v<T, double> && sizeof(Vx) == 16) {
+    return (Vx)_mm_fmadd_pd((__m128d)a, (__m128d)b, (__m128d)c);
+  } else if constexpr (std::is_same_v<T, float> && sizeof(Vx) == 32) {
+    return (Vx)_mm256_fmadd_ps((__m256)a, (__m256)b, (__m256)c);
+  } else if constexpr (std::is_same_v<T, float> && sizeof(Vx) == 16) {
+    return (Vx)_mm_fmadd_ps((__m128)a, (__m128)b, (__m128)c);
+#elif defined(__aarch64__) && defined(__ARM_NEON)
+  } else if constexpr (std::is_same_v<T, double> && sizeof(Vx) == 16) {
+    return (Vx)vfmaq_f64((float64x2_t)c, (float64x2_t)a, (float64x2_t)b);
+  } else if constexpr (std::is_same_v<T, float> && sizeof(Vx) == 16) {
+    return (Vx)vfmaq_f32((float32x4_t)c, (float32x4_t)a, (float32x4_t)b);
+  } else if constexpr (std::is_same_v<T, float> && sizeof(Vx) == 8) {
+    return (Vx)vfma_f32((float32x2_t)c, (float32x2_t)a, (float32x2_t)b);
+#endif
+  } else {
+    for (std::size_t l = 0; l < sizeof(Vx) / sizeof(T); ++l) c[l] = std::fma(a[l], b[l], c[l]);
+    return c;
+  }
+}
+template <class T, class Vx>
+inline Vx product(Vx a, Vx b) noexcept {
+  if constexpr (!fused_mul_add<T>)
+    return a * b;
+  else
+    return mul_add<T>(a, b, Vx{});
 }
 // Lane-wise min/max with std::min/std::max's semantics (the first operand on ties/NaN).
 template <class T, class Vx>

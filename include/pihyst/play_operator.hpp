@@ -48,22 +48,22 @@ inline T dot(const T* w, const T* p, std::size_t n) noexcept {
   if constexpr (simd_lanes<T>) {
     simd::V<T> a0{}, a1{};
     for (; k + 2 * W <= count; k += 2 * W) {
-      a0 += simd::load(w + k) * simd::load(p + k);
-      a1 += simd::load(w + k + W) * simd::load(p + k + W);
+      a0 = simd::mul_add<T>(simd::load(w + k), simd::load(p + k), a0);
+      a1 = simd::mul_add<T>(simd::load(w + k + W), simd::load(p + k + W), a1);
     }
     if (k + W <= count) {
-      a0 += simd::load(w + k) * simd::load(p + k);
+      a0 = simd::mul_add<T>(simd::load(w + k), simd::load(p + k), a0);
       k += W;
     }
     T half[H] = {};
     if constexpr (H >= 2) {
       if (k + H <= count) {
-        const simd::Half<T> h = simd::load_half(w + k) * simd::load_half(p + k);
+        const simd::Half<T> h = simd::product<T>(simd::load_half(w + k), simd::load_half(p + k));
         std::memcpy(half, &h, sizeof h);
         k += H;
       }
     }
-    for (; k < count; ++k) t += w[k] * p[k];
+    for (; k < count; ++k) t = mul_add(w[k], p[k], t);
     const simd::V<T> v = a0 + a1;
     std::memcpy(lanes, &v, sizeof v);
     return pairwise(lanes) + (pairwise(half) + t);
@@ -72,19 +72,19 @@ inline T dot(const T* w, const T* p, std::size_t n) noexcept {
   T a0[W] = {}, a1[W] = {};
   for (; k + 2 * W <= count; k += 2 * W)
     for (std::size_t l = 0; l < W; ++l) {
-      a0[l] += w[k + l] * p[k + l];
-      a1[l] += w[k + W + l] * p[k + W + l];
+      a0[l] = mul_add(w[k + l], p[k + l], a0[l]);
+      a1[l] = mul_add(w[k + W + l], p[k + W + l], a1[l]);
     }
   if (k + W <= count) {
-    for (std::size_t l = 0; l < W; ++l) a0[l] += w[k + l] * p[k + l];
+    for (std::size_t l = 0; l < W; ++l) a0[l] = mul_add(w[k + l], p[k + l], a0[l]);
     k += W;
   }
   T half[H] = {};
   if (H >= 2 && k + H <= count) {
-    for (std::size_t l = 0; l < H; ++l) half[l] = w[k + l] * p[k + l];
+    for (std::size_t l = 0; l < H; ++l) half[l] = product(w[k + l], p[k + l]);
     k += H;
   }
-  for (; k < count; ++k) t += w[k] * p[k];
+  for (; k < count; ++k) t = mul_add(w[k], p[k], t);
   for (std::size_t l = 0; l < W; ++l) lanes[l] = a0[l] + a1[l];
   return pairwise(lanes) + (pairwise(half) + t);
 }
@@ -108,7 +108,7 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
       const V rv = simd::load(r + i);
       const V p = simd::max<T>(xv - rv, simd::min<T>(xv + rv, simd::load(s + i)));  // eq (1)
       simd::store(s + i, p);
-      a += simd::load(w + i) * p;
+      a = simd::mul_add<T>(simd::load(w + i), p, a);
     };
     for (; k + 2 * W <= count; k += 2 * W) {
       block(k, a0);
@@ -126,7 +126,7 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
         const HV rv = simd::load_half(r + k);
         const HV p = simd::max<T>(xh - rv, simd::min<T>(xh + rv, simd::load_half(s + k)));  // eq (1)
         std::memcpy(s + k, &p, sizeof p);
-        const HV h = simd::load_half(w + k) * p;
+        const HV h = simd::product<T>(simd::load_half(w + k), p);
         std::memcpy(half, &h, sizeof h);
         k += H;
       }
@@ -134,7 +134,7 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
     for (; k < count; ++k) {
       const T p = play(x, r[k], s[k]);
       s[k] = p;
-      t += w[k] * p;
+      t = mul_add(w[k], p, t);
     }
     const V v = a0 + a1;
     std::memcpy(lanes, &v, sizeof v);
@@ -146,7 +146,7 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
     for (std::size_t l = 0; l < W; ++l) {
       const T p = play(x, r[i + l], s[i + l]);
       s[i + l] = p;
-      a[l] += w[i + l] * p;
+      a[l] = mul_add(w[i + l], p, a[l]);
     }
   };
   for (; k + 2 * W <= count; k += 2 * W) {
@@ -162,14 +162,14 @@ inline T plays_and_sum(T x, const T* PIHYST_RESTRICT r, T* PIHYST_RESTRICT s, co
     for (std::size_t l = 0; l < H; ++l) {
       const T p = play(x, r[k + l], s[k + l]);
       s[k + l] = p;
-      half[l] = w[k + l] * p;
+      half[l] = product(w[k + l], p);
     }
     k += H;
   }
   for (; k < count; ++k) {
     const T p = play(x, r[k], s[k]);
     s[k] = p;
-    t += w[k] * p;
+    t = mul_add(w[k], p, t);
   }
   for (std::size_t l = 0; l < W; ++l) lanes[l] = a0[l] + a1[l];
   return pairwise(lanes) + (pairwise(half) + t);

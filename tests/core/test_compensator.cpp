@@ -59,6 +59,31 @@ class CompensatorTyped : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(CompensatorTyped, Scalars);
 
+// The Section III-D model with its numbers rounded to T.
+template <class T>
+struct Sec3d {
+  std::array<T, 12> r{}, w{};
+  std::array<T, 3> d{}, ws{};
+  Sec3d() {
+    for (std::size_t k = 0; k < 12; ++k) {
+      r[k] = static_cast<T>(pihyst::paper::sec3d_thresholds[k]);
+      w[k] = static_cast<T>(pihyst::paper::sec3d_weights[k]);
+    }
+    for (std::size_t j = 0; j < 3; ++j) {
+      d[j] = static_cast<T>(pihyst::paper::sec3d_dz_thresholds[j]);
+      ws[j] = static_cast<T>(pihyst::paper::sec3d_dz_weights[j]);
+    }
+  }
+  pihyst::ModelParams<T> params() const {
+    pihyst::ModelParams<T> p;
+    p.play_thresholds = r;
+    p.play_weights = w;
+    p.dz_thresholds = d;
+    p.dz_weights = ws;
+    return p;
+  }
+};
+
 // The preview method too, on the plant's own triangle output (virgin dip included):
 // next-extremum targets precomputed, then counted steps.
 TEST(Compensator, PreviewStepAllocatesNothing) {
@@ -88,21 +113,8 @@ TEST(Compensator, PreviewStepAllocatesNothing) {
 // Section III-D major loop in float and double; float to 2e-3 um (7 digits of 33).
 TYPED_TEST(CompensatorTyped, TracksMajorLoop) {
   using T = TypeParam;
-  std::array<T, 12> r{}, w{};
-  std::array<T, 3> d{}, ws{};
-  for (std::size_t k = 0; k < 12; ++k) {
-    r[k] = static_cast<T>(pihyst::paper::sec3d_thresholds[k]);
-    w[k] = static_cast<T>(pihyst::paper::sec3d_weights[k]);
-  }
-  for (std::size_t j = 0; j < 3; ++j) {
-    d[j] = static_cast<T>(pihyst::paper::sec3d_dz_thresholds[j]);
-    ws[j] = static_cast<T>(pihyst::paper::sec3d_dz_weights[j]);
-  }
-  pihyst::ModelParams<T> p;
-  p.play_thresholds = r;
-  p.play_weights = w;
-  p.dz_thresholds = d;
-  p.dz_weights = ws;
+  const Sec3d<T> model;
+  const pihyst::ModelParams<T> p = model.params();
   pihyst::Compensator<T, 12, 3> comp;
   pihyst::PiModel<T, 12, 3> reference, plant;
   ASSERT_FALSE(comp.configure(p));
@@ -135,41 +147,37 @@ TEST(Compensator, FixedAndDynamicAgree) {
 
 // N and M are capacities: a 12 x 3 model in a 128 x 8 compensator (the loop's), in an
 // exact 12 x 3 one and in the dynamic one gives the same inputs to the last bit (same
-// loops over n, same order of additions), for every method. Where the target has fused
-// multiply-add (__FP_FAST_FMA: aarch64, x86 with -mfma), GCC contracts a*b + c by the shape
-// of each loop, and a bank filled to its capacity runs a loop of compile-time length, so the
-// results then differ in their last bits; the plays are non-expansive, so those rounding
-// differences stay at rounding level: 1e-12 (relative, |x| and |z| about 10) bounds them.
-TEST(Compensator, CapacityAboveTheModelSizeChangesNothing) {
+// loops over n, same order of additions), for every method and both types, also where the
+// target has fused multiply-add (aarch64, x86 with -mfma): a bank filled to its capacity
+// runs loops of compile-time length, which must round as the run-time-length ones do.
+TYPED_TEST(CompensatorTyped, CapacityAboveTheModelSizeChangesNothing) {
+  using T = TypeParam;
+  const Sec3d<T> model;
   for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
-    pihyst::CompensatorOptions<double> opt;
+    pihyst::CompensatorOptions<T> opt;
     opt.method = method;
     opt.allow_ill_conditioned = true;
-    pihyst::Compensator<double, 12, 3> exact;
-    pihyst::Compensator<double, 128, 8> large;
-    pihyst::Compensator<double> dyn;
-    ASSERT_FALSE(exact.configure(pihyst::paper::sec3d_model(), opt));
-    ASSERT_FALSE(large.configure(pihyst::paper::sec3d_model(), opt));
-    ASSERT_FALSE(dyn.configure(pihyst::paper::sec3d_model(), opt));
+    pihyst::Compensator<T, 12, 3> exact;
+    pihyst::Compensator<T, 128, 8> large;
+    pihyst::Compensator<T> dyn;
+    ASSERT_FALSE(exact.configure(model.params(), opt));
+    ASSERT_FALSE(large.configure(model.params(), opt));
+    ASSERT_FALSE(dyn.configure(model.params(), opt));
     EXPECT_EQ(large.plays(), 12u);
     EXPECT_EQ(large.dead_zones(), 3u);
-    pihyst::PiModel<double> reference;
-    ASSERT_FALSE(reference.configure(pihyst::paper::sec3d_model()));
+    pihyst::PiModel<T> reference;
+    ASSERT_FALSE(reference.configure(model.params()));
     const TrianglePath path{10.0, 1e-2, 6};
     std::vector<double> z;
-    for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
+    for (std::size_t i = 0; i < path.size(); ++i) z.push_back(static_cast<double>(reference.step(static_cast<T>(path[i]))));
     const auto targets = pihyst::io::next_extremum_targets(z);
     for (std::size_t i = 0; i < z.size(); ++i) {
-      const pihyst::StepInput<double> in{z[i], targets.value[i], targets.known[i] != 0};
+      const pihyst::StepInput<T> in{static_cast<T>(z[i]), static_cast<T>(targets.value[i]), targets.known[i] != 0};
       const auto a = exact.step(in), b = large.step(in), c = dyn.step(in);
-#ifdef __FP_FAST_FMA
-      const auto same = [](double u, double v) { return std::fabs(u - v) <= 1e-12 * std::fmax(1.0, std::fabs(u)); };
-#else
-      const auto same = [](double u, double v) { return u == v; };
-#endif
-      ASSERT_TRUE(same(a.x, b.x)) << pihyst::method_name(method) << " " << i << ": " << a.x - b.x;
-      ASSERT_TRUE(same(a.x, c.x)) << pihyst::method_name(method) << " " << i << ": " << a.x - c.x;
-      ASSERT_TRUE(same(a.z_model, b.z_model)) << i << ": " << a.z_model - b.z_model;
+      ASSERT_EQ(a.x, b.x) << pihyst::method_name(method) << " " << i << ": " << a.x - b.x;
+      ASSERT_EQ(a.x, c.x) << pihyst::method_name(method) << " " << i << ": " << a.x - c.x;
+      ASSERT_EQ(a.z_model, b.z_model) << pihyst::method_name(method) << " " << i << ": " << a.z_model - b.z_model;
+      ASSERT_EQ(a.z_model, c.z_model) << pihyst::method_name(method) << " " << i << ": " << a.z_model - c.z_model;
     }
   }
 }

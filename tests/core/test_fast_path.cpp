@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <pihyst/compensator.hpp>
@@ -258,6 +260,56 @@ TEST(FastPath, RateLawMatchesTheSerialReference) {
     Reference<double> ref(m, beta, 2e-3, 1e-4);
     EXPECT_LE(worst_dx<double>(comp, ref, z), 1e-12) << "n = " << n;
   }
+}
+
+// A bank filled to its capacity runs loops of compile-time length (vector blocks, a half
+// block, a scalar tail, each present or not by n); they must round exactly as the
+// run-time-length loops do, for every n and both types, also where the target fuses
+// multiply-adds (lanes.hpp's mul_add): equality, no tolerance. Sums, fused play updates
+// and dead zones, on states and weights of mixed sign from a fixed generator.
+template <class T, std::size_t Cap>
+void check_capacity_rounds_alike() {
+  std::uint32_t seed = 12345u + static_cast<std::uint32_t>(Cap);
+  auto uniform = [&seed](double lo, double hi) {
+    seed = seed * 1664525u + 1013904223u;
+    return static_cast<T>(lo + (hi - lo) * static_cast<double>(seed >> 8) / 16777216.0);
+  };
+  // storage of 64 for every n (the run-time loops' unused blocks then stay in bounds)
+  std::vector<T> r(64), w(64), w2(64), s_fixed(64), s_run(64), d(64);
+  for (std::size_t k = 0; k < Cap; ++k) {
+    r[k] = static_cast<T>(0.4 * static_cast<double>(k));
+    w[k] = uniform(-2, 2);
+    w2[k] = uniform(-2, 2);
+    s_fixed[k] = s_run[k] = uniform(-1, 1);
+    d[k] = k == 0 ? T(0) : static_cast<T>(0.7 * static_cast<double>(k));
+  }
+  // the run-time length hidden from the optimiser, as a user's model size is
+  volatile std::size_t hidden = Cap;
+  const std::size_t n = hidden;
+  pihyst::DeadZoneSet<T, Cap> dz_fixed;
+  pihyst::DeadZoneSet<T> dz_run;
+  ASSERT_FALSE(dz_fixed.configure(Span<const T>(d.data(), Cap), Span<const T>(w2.data(), Cap)));
+  ASSERT_FALSE(dz_run.configure(Span<const T>(d.data(), n), Span<const T>(w2.data(), n)));
+  for (int i = 0; i < 400; ++i) {
+    const T x = uniform(-12, 12);
+    const T a = pihyst::update_plays_and_sum<T, Cap>(x, r.data(), s_fixed.data(), w.data(), Cap);
+    const T b = pihyst::update_plays_and_sum<T>(x, r.data(), s_run.data(), w.data(), n);
+    ASSERT_EQ(a, b) << "n = " << Cap << ", sample " << i;
+    const T sum_fixed = pihyst::weighted_sum<T, Cap>(Span<const T>(w2.data(), Cap), Span<const T>(s_fixed.data(), Cap));
+    const T sum_run = pihyst::weighted_sum<T>(Span<const T>(w2.data(), n), Span<const T>(s_run.data(), n));
+    ASSERT_EQ(sum_fixed, sum_run) << "n = " << Cap << ", sample " << i;
+    ASSERT_EQ(dz_fixed.apply(a), dz_run.apply(a)) << "n = " << Cap << ", sample " << i;
+  }
+}
+
+template <class T, std::size_t... Ns>
+void check_capacities(std::index_sequence<Ns...>) {
+  (check_capacity_rounds_alike<T, Ns + 1>(), ...);
+}
+
+TEST(FastPath, CompileTimeLengthLoopsRoundAsRunTimeLengthLoops) {
+  check_capacities<double>(std::make_index_sequence<40>{});  // n = 1 ... 40: every block shape
+  check_capacities<float>(std::make_index_sequence<40>{});
 }
 
 }  // namespace
