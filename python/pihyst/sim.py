@@ -1,7 +1,7 @@
 """The simulated plant (``pihyst.sim.Plant``): the Section IV experiment's actuator chain.
 
 16-bit D/A (0-10 V) -> amplifier (x10) -> rate-dependent PI + dead-zone actuator ->
-optional second-order dynamics -> interferometer (resolution, Gaussian noise) -> 16-bit
+optional logarithmic creep -> optional second-order dynamics -> interferometer (resolution, Gaussian noise) -> 16-bit
 A/D, one sample per period of simulated time (docs/math.md §6, the ffctl ``sim`` backend).
 The defaults are the Section III-D plant at a full-range 8 Hz triangle (160 V/s):
 ill-conditioned, S_0 = -1.603.
@@ -45,8 +45,10 @@ class Plant:
     ``pihyst.Model``) replaces the actuator's play and dead-zone parameters (its weights as
     the rate-0 weights, its rate slopes per V/s of input velocity); the keyword options set
     the sensor and dynamics (``sensor_noise_um``, ``sensor_resolution_um``, ``dynamics``,
-    ``natural_frequency_hz``, ``damping_ratio``, ``velocity_filter_s``). A bad value raises
-    ``pihyst.Error`` naming the ``backend.sim.*`` field.
+    ``natural_frequency_hz``, ``damping_ratio``, ``velocity_filter_s``) and the creep
+    (``[backend.sim.creep]``, math.md §8.6: ``creep`` turns it on, ``creep_percent_per_decade``,
+    ``creep_min_time_s``, ``creep_max_time_s``, ``creep_per_decade``; off by default, as in
+    ffctl). A bad value raises ``pihyst.Error`` naming the ``backend.sim.*`` field.
     """
 
     def __init__(
@@ -61,6 +63,11 @@ class Plant:
         natural_frequency_hz: Optional[float] = None,
         damping_ratio: Optional[float] = None,
         velocity_filter_s: Optional[float] = None,
+        creep: Optional[bool] = None,
+        creep_percent_per_decade: Optional[float] = None,
+        creep_min_time_s: Optional[float] = None,
+        creep_max_time_s: Optional[float] = None,
+        creep_per_decade: Optional[int] = None,
     ) -> None:
         cfg = _pihyst._PlantConfig.defaults()
         cfg.seed = int(seed)
@@ -77,6 +84,11 @@ class Plant:
             ("natural_frequency_hz", natural_frequency_hz),
             ("damping_ratio", damping_ratio),
             ("velocity_filter_s", velocity_filter_s),
+            ("creep_enabled", creep),
+            ("creep_percent_per_decade", creep_percent_per_decade),
+            ("creep_min_time_s", creep_min_time_s),
+            ("creep_max_time_s", creep_max_time_s),
+            ("creep_per_decade", creep_per_decade),
         ):
             if value is not None:
                 setattr(cfg, key, value)

@@ -784,7 +784,23 @@ NB_MODULE(_pihyst, m) {
       .def_rw("dac_bits", &pihyst::runtime::SimPlantConfig::dac_bits)
       .def_rw("adc_bits", &pihyst::runtime::SimPlantConfig::adc_bits)
       .def_rw("sensor_min_um", &pihyst::runtime::SimPlantConfig::sensor_min_um)
-      .def_rw("sensor_max_um", &pihyst::runtime::SimPlantConfig::sensor_max_um);
+      .def_rw("sensor_max_um", &pihyst::runtime::SimPlantConfig::sensor_max_um)
+      // [backend.sim.creep] (math.md §8.6), flat: the nested struct is a member by value
+      .def_prop_rw(
+          "creep_enabled", [](const pihyst::runtime::SimPlantConfig& c) { return c.creep.enabled; },
+          [](pihyst::runtime::SimPlantConfig& c, bool v) { c.creep.enabled = v; })
+      .def_prop_rw(
+          "creep_percent_per_decade", [](const pihyst::runtime::SimPlantConfig& c) { return c.creep.percent_per_decade; },
+          [](pihyst::runtime::SimPlantConfig& c, double v) { c.creep.percent_per_decade = v; })
+      .def_prop_rw(
+          "creep_min_time_s", [](const pihyst::runtime::SimPlantConfig& c) { return c.creep.min_time_s; },
+          [](pihyst::runtime::SimPlantConfig& c, double v) { c.creep.min_time_s = v; })
+      .def_prop_rw(
+          "creep_max_time_s", [](const pihyst::runtime::SimPlantConfig& c) { return c.creep.max_time_s; },
+          [](pihyst::runtime::SimPlantConfig& c, double v) { c.creep.max_time_s = v; })
+      .def_prop_rw(
+          "creep_per_decade", [](const pihyst::runtime::SimPlantConfig& c) { return c.creep.per_decade; },
+          [](pihyst::runtime::SimPlantConfig& c, int v) { c.creep.per_decade = v; });
   nb::class_<Plant>(m, "_Plant", "The simulated plant (internal; use pihyst.sim.Plant).")
       .def(nb::init<pihyst::runtime::SimPlantConfig, double>(), "config"_a, "rate_hz"_a)
       .def("reset", &Plant::reset, "Back to time 0, the virgin state and the seed's noise.")

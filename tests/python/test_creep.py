@@ -101,3 +101,57 @@ def test_identify_creep_matches_the_cli(cli, tmp_path):
     got = report.to_dict()
     assert_same_numbers({k: got[k] for k in ref}, ref)
     assert model.has_creep and report.creep_weight_form == "per-tau"
+
+
+def plant_spectrum(percent, t0, t1, m):
+    # math.md §8.6, computed here: tau_i = e^gamma t0 10^(i/m), i = 0 .. m log10(t1/t0),
+    # trapezoid weights a/m (half at both ends), a = percent / 100
+    d = int(round(m * np.log10(t1 / t0)))
+    tau = np.exp(np.euler_gamma) * t0 * 10.0 ** (np.arange(d + 1) / m)
+    w = np.full(d + 1, percent / 100.0 / m)
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    return tau, w
+
+
+@pytest.mark.parametrize("percent,t0,t1,m", [(1.0, 1e-3, 1e3, 4), (3.0, 1e-4, 10.0, 2)])
+def test_sim_plant_creep_keys(percent, t0, t1, m):
+    # [backend.sim.creep]: the plant with creep is the plant without it plus the creep of its
+    # quasi-static displacement z_s, each state advanced with z_s of its own period
+    # (c_n = c_(n-1) + (1 - e^(-T/tau)) (z_s,n - c_(n-1)), math.md §8.1/§8.6), no noise, no
+    # dynamics: a 0 -> 5 V step held 2 s, then back to 2 V
+    period = 1e-4
+    x = np.r_[np.full(20000, 5.0), np.full(5000, 2.0)]
+    kw = dict(sensor_noise_um=0.0, sensor_resolution_um=1e-9)
+    zs = pihyst.sim.Plant(**kw).run(x).z_true
+    on = pihyst.sim.Plant(creep=True, creep_percent_per_decade=percent, creep_min_time_s=t0, creep_max_time_s=t1,
+                          creep_per_decade=m, **kw).run(x).z_true
+    tau, w = plant_spectrum(percent, t0, t1, m)
+    a = -np.expm1(-period / tau)
+    c = np.zeros_like(tau)
+    expected = np.empty_like(zs)
+    for n, z in enumerate(zs):
+        c = c + a * (z - c)
+        expected[n] = z + w @ c
+    np.testing.assert_allclose(on, expected, rtol=1e-12, atol=1e-12)  # the same sums, another order
+    # the log law on the held step: z = z_s (1 + a log10(t / t0)) within 0.03 a z_s over
+    # 0.1 .. 2 s (math.md §8.6 bounds the truncation by 0.0025 a over 10 ms .. 10 s for the
+    # defaults; from 0.1 s on, the rate-dependent z_s has settled after the 5 V step)
+    if (t0, t1) == (1e-3, 1e3):
+        k = np.arange(1000, 20000)
+        law = zs[k] * (1 + percent / 100 * np.log10((k + 1) * period / t0))
+        assert np.max(np.abs(on[k] - law)) < 0.03 * percent / 100 * zs[k[-1]]
+    # off by default, and bit-identical to the plant without creep
+    np.testing.assert_array_equal(pihyst.sim.Plant(creep=False, creep_percent_per_decade=5.0, **kw).run(x).z_true, zs)
+
+
+@pytest.mark.parametrize("key,value,field", [
+    ("creep_percent_per_decade", 11.0, "backend.sim.creep.percent_per_decade"),
+    ("creep_min_time_s", 0.0, "backend.sim.creep.min_time_s"),
+    ("creep_max_time_s", 1e-3, "backend.sim.creep.max_time_s"),
+    ("creep_per_decade", 0, "backend.sim.creep.per_decade"),
+])
+def test_sim_plant_creep_bad_keys(key, value, field):
+    with pytest.raises(pihyst.Error) as e:
+        pihyst.sim.Plant(creep=True, **{key: value})
+    assert e.value.field == field and field in str(e.value)
