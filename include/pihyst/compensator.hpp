@@ -250,6 +250,7 @@ class Compensator {
     rate_ = est_.rate();
     last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
     creep_.relax(last_x_);  // at rest at the initial input
+    z_reach_ = z_range_;
   }
 
   // The creep states at rest at input x (e.g. the actuator has been held at x).
@@ -281,10 +282,12 @@ class Compensator {
       inv_.bank().set_thresholds(Span<const T>(r_inv_));
       resync_inverse();
     }
-    if constexpr (!rate_law) {
-      if (in.z > z_range_.hi + reach_margin_ || in.z < z_range_.lo - reach_margin_) out.flags |= step_unreachable;
-    }
     const T creep = creep_.output();            // K_k: from the inputs before this one
+    if constexpr (!rate_law) {
+      // With creep, z = S[H[x] + K_k] reaches S[y_range + K_k] this sample (math.md §8.4).
+      if (!creep_.empty()) z_reach_ = {dz_.apply(y_range_.lo + creep), dz_.apply(y_range_.hi + creep)};
+      if (in.z > z_reach_.hi + reach_margin_ || in.z < z_reach_.lo - reach_margin_) out.flags |= step_unreachable;
+    }
     const T y = dz_inv_.apply(in.z) - creep;  // what the hysteresis H must give
     T y_inv = y;
     if (opt_.method == Method::singularity_free) {
@@ -350,6 +353,9 @@ class Compensator {
   const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
   // What the model can reach over its major loop (at the initial weights for a rate law).
   const ReachableRange<T>& reachable_z() const noexcept { return z_range_; }
+  // What the last step() could reach: reachable_z() without creep; with creep the major
+  // loop's y range shifted by that sample's creep output K_k, S[y_range + K_k] (§8.4).
+  const ReachableRange<T>& reachable_z_now() const noexcept { return z_reach_; }
   const ReachableRange<T>& reachable_y() const noexcept { return y_range_; }
   // The y-domain weights of the last sample (the law's at its rate).
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
@@ -484,6 +490,7 @@ class Compensator {
   PlayBank<T, N> fwd_scratch_{};
   PiOperator<T, N> inv_scratch_{};
   ReachableRange<T> y_range_{}, z_range_{};
+  ReachableRange<T> z_reach_{};  // the last step's reachable z (z_range_ shifted by K_k with creep)
   T reach_margin_ = T(0);  // round-off allowance of the reachable range
   T inexact_abs_ = T(0);   // inexact_tolerance x the z scale
   T rate_ = T(0);

@@ -40,11 +40,12 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
     if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite", "z", i, z_desired[i]);
     const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
     if (r.flags & step_unreachable) {
-      const ReachableRange<double> z = comp.reachable_z();
+      const ReachableRange<double> z = comp.reachable_z_now();
       throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
                        " is outside the model's reachable range [" + number_text(z.lo) + ", " + number_text(z.hi) +
                        "] (its major loop over input [" + number_text(model.input_min) + ", " +
-                       number_text(model.input_max) + "])",
+                       number_text(model.input_max) + "]" +
+                       (model.has_creep() ? ", shifted by the creep output of that sample" : "") + ")",
                        "z", i, z_desired[i]);
     }
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request))

@@ -270,3 +270,44 @@ TEST(Creep, StepAllocatesNothing) {
 }
 
 }  // namespace
+
+// step_unreachable with creep (math.md §8.4): this sample reaches z = S[y + K_k] for y on
+// H's major loop. H = x on [0, 10] (y in [0, 10]), S(y) = y + 0.5 max(y - 5, 0), one creep
+// operator r = 0 with weight 0.1 at rest at x = 5: K = 0.5, so z in [S(0.5), S(10.5)] =
+// [0.5, 13.25] (by hand), where the range without creep is [S(0), S(10)] = [0, 12.5].
+TEST(Creep, UnreachableFlagFollowsTheCreepOutput) {
+  const std::array<double, 2> r{0.0, 5.0}, w{1.0, 0.0};  // H = x (the second play spans the loop, weight 0)
+  const std::array<double, 2> d{0.0, 5.0}, ws{1.0, 0.5};
+  const std::array<double, 1> cr{0.0}, tau{0.01}, u{0.1};
+  pihyst::RateModelParams<double> p;
+  p.model = {r, w, {}, d, ws, 0.0, 10.0};
+  p.creep = {cr, tau, u, 1e-3};
+  for (pihyst::Method method : {pihyst::Method::classical, pihyst::Method::singularity_free, pihyst::Method::preview}) {
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = method;
+    pihyst::Compensator<double, 12, 3> comp;
+    const pihyst::Error e = comp.configure(p, opt);
+    ASSERT_FALSE(e) << pihyst::to_string(e) << " " << pihyst::method_name(method);
+    EXPECT_NEAR(comp.reachable_z().lo, 0.0, 1e-12);
+    EXPECT_NEAR(comp.reachable_z().hi, 12.5, 1e-12);
+    struct Case {
+      double z;
+      bool unreachable;
+    };
+    for (const Case c : {Case{13.2, false}, Case{13.3, true}, Case{0.55, false}, Case{0.45, true}, Case{12.6, false}}) {
+      comp.relax_creep(5.0);  // K_k = 0.1 * 5 before the step
+      pihyst::StepInput<double> in;
+      in.z = c.z;
+      in.target = c.z;
+      const auto out = comp.step(in);
+      EXPECT_EQ((out.flags & pihyst::step_unreachable) != 0, c.unreachable) << c.z << " " << pihyst::method_name(method);
+      EXPECT_NEAR(comp.reachable_z_now().lo, 0.5, 1e-12);
+      EXPECT_NEAR(comp.reachable_z_now().hi, 13.25, 1e-12);
+    }
+  }
+  // without creep the range is the major loop's, every sample
+  pihyst::Compensator<double, 12, 3> plain;
+  ASSERT_FALSE(plain.configure(p.model));
+  EXPECT_NE(plain.step(12.6).flags & pihyst::step_unreachable, 0u);
+  EXPECT_NEAR(plain.reachable_z_now().hi, 12.5, 1e-12);
+}
