@@ -8,6 +8,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <utility>
+#include <vector>
 
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
@@ -17,14 +18,43 @@ namespace pihyst::runtime {
 namespace {
 
 // The model's reachable displacement over its major loop (reachable_range.hpp), with the
-// rate-independent weights.
+// rate-independent weights; with creep, that of H and that of the model at rest, joined.
 pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
   PiModel<double> g;
   if (g.configure(m.params())) return {};  // the loader validated it; nothing to add
   const pihyst::ReachableRange<double> y = reachable_pi_range<double, dynamic_size>(
       Span<const double>(m.play_thresholds), Span<const double>(m.play_weights), Span<const double>(m.play_initial),
       m.input_min, m.input_max);
-  return reachable_output_range(y, g.dead_zone());
+  pihyst::ReachableRange<double> z = reachable_output_range(y, g.dead_zone());
+  if (!m.has_creep()) return z;
+  // With creep a slow motion reaches more (or less): at rest a creep state sits where the
+  // play of its threshold is (math.md §8.3), so the model at rest is H with each creep
+  // threshold's weights (their sum over tau) added as a play of that threshold.
+  std::vector<double> r = m.play_thresholds, w = m.play_weights, p0 = m.play_initial;
+  if (p0.empty()) p0.assign(r.size(), 0.0);
+  const std::size_t nt = m.creep_time_constants.size();
+  const bool averaged = m.creep_weights.size() == m.creep_thresholds.size();
+  for (std::size_t j = 0; j < m.creep_thresholds.size(); ++j) {
+    double u = 0;
+    if (averaged) u = m.creep_weights[j];
+    else
+      for (std::size_t i = 0; i < nt; ++i) u += m.creep_weights[j * nt + i];
+    const double rc = m.creep_thresholds[j];
+    std::size_t k = 0;
+    while (k < r.size() && r[k] < rc && std::fabs(r[k] - rc) > 1e-12 * std::fmax(1.0, rc)) ++k;
+    if (k < r.size() && std::fabs(r[k] - rc) <= 1e-12 * std::fmax(1.0, rc)) {
+      w[k] += u;
+    } else {
+      r.insert(r.begin() + static_cast<std::ptrdiff_t>(k), rc);
+      w.insert(w.begin() + static_cast<std::ptrdiff_t>(k), u);
+      p0.insert(p0.begin() + static_cast<std::ptrdiff_t>(k), 0.0);
+    }
+  }
+  const pihyst::ReachableRange<double> rest = reachable_output_range(
+      reachable_pi_range<double, dynamic_size>(Span<const double>(r), Span<const double>(w), Span<const double>(p0),
+                                               m.input_min, m.input_max),
+      g.dead_zone());
+  return {std::fmin(z.lo, rest.lo), std::fmax(z.hi, rest.hi)};
 }
 
 }  // namespace

@@ -410,3 +410,20 @@ TEST(FfctlConfig, MethodSpellings) {
 }
 
 }  // namespace
+
+// A creep model's trajectory check (math.md §8.3): at rest the creep states sit at the plays
+// of their thresholds, so a slow motion reaches the model with the creep weights added.
+// H = x on [0, 10] V (y in [0, 10]), no dead zone, one creep operator r = 0 with weight 1:
+// at rest z = 2x, in [0, 20] (by hand); the check allows 10 % of that span (2) beyond it.
+TEST(FfctlConfig, CreepModelReachesItsRelaxedRange) {
+  const pihyst::io::ModelFile m = pihyst::io::parse_model(
+      "[play]\nthresholds = [0.0, 5.0]\nweights = [1.0, 0.0]\n[dead_zone]\nthresholds = [0.0]\nweights = [1.0]\n"
+      "[input]\nmin = 0.0\nmax = 10.0\n[creep]\nthresholds = [0.0]\ntime_constants = [0.01]\nweights = [1.0]\n",
+      "creep.toml");
+  TrajectorySpec spec;
+  spec.kind = TrajectoryKind::triangle;
+  spec.triangle = {1.0, 0.0, 21.5};
+  EXPECT_NO_THROW(check_trajectory_reachable(spec, m, "creep.toml"));  // beyond H's [0, 10] + 1
+  spec.triangle = {1.0, 0.0, 22.5};
+  EXPECT_THROW(check_trajectory_reachable(spec, m, "creep.toml"), ConfigError);
+}
