@@ -76,6 +76,7 @@ runtime::SimPlantConfig feedback_plant(std::uint64_t seed) {
   p.natural_frequency_hz = 1000.0;
   p.damping_ratio = 0.05;
   p.sensor_delay_samples = 1;
+  p.creep.enabled = true;  // the logarithmic creep of [backend.sim.creep] at its defaults (math.md §8.6)
   return p;
 }
 
@@ -85,6 +86,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   Table2Options t2;
   t2.seed = o.seed;
   t2.rate_hz = o.rate_hz;
+  t2.creep_time_constants = {1e-3, 1e-2, 1e-1, 1.0, 10.0};  // as `pihyst identify --creep 12`
   const Table2Result id = identify_on_plant(st.plant, t2);
   st.model = id.model;
   const Table2Motions m2 = table2_motions(id, t2);

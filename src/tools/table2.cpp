@@ -174,11 +174,25 @@ Table2Row run_motion(const SimPlantConfig& plant_cfg, const io::ModelFile& model
   return row;
 }
 
-// z at 10 V and back at 0 V on the model's major loop (x: 0 -> 10 -> 0 -> 10).
-std::pair<double, double> major_loop_range(const io::ModelFile& m, double rate) {
+// z at 10 V and back at 0 V on the model's major loop (x: 0 -> 10 -> 0 -> 10). With a
+// creep stage, what the loop reaches once the creep has settled: x runs 0 -> 10 -> 0 V
+// triangles at triangle_hz (sampled at rate_hz) for 10 periods, the range of the 11th.
+std::pair<double, double> major_loop_range(const io::ModelFile& m, double rate, const Table2Options& o) {
   RateDependentPiModel<double> g;  // Gamma_v (math.md §5) at the fixed rate
-  if (Error e = g.configure(m.rate_params())) throw std::runtime_error("table2: identified model: " + to_string(e));
+  if (Error e = g.configure(m.rate_params(1.0 / o.rate_hz))) throw std::runtime_error("table2: identified model: " + to_string(e));
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  if (m.has_creep()) {
+    const auto n = static_cast<std::int64_t>(std::llround(o.rate_hz / o.triangle_hz));
+    for (std::int64_t k = 0; k <= 11 * n; ++k) {
+      const double phase = static_cast<double>(k % n) / static_cast<double>(n);
+      const double z = g.step(10.0 * (phase < 0.5 ? 2.0 * phase : 2.0 - 2.0 * phase), rate);
+      if (k >= 10 * n) {
+        lo = std::min(lo, z);
+        hi = std::max(hi, z);
+      }
+    }
+    return {lo, hi};
+  }
   for (int leg = 0; leg < 3; ++leg)
     for (int k = 0; k <= 1000; ++k) {
       const double x = leg % 2 == 0 ? 0.01 * k : 10.0 - 0.01 * k;
@@ -253,6 +267,10 @@ Table2Result identify_on_plant(const SimPlantConfig& plant, const Table2Options&
   fo.play_thresholds = o.play_thresholds;
   fo.dz_output_thresholds = id::dead_zone_output_thresholds(o.dead_zones, z_max);
   fo.rate_signal = id::RateSignal::output;
+  if (!o.creep_time_constants.empty()) {
+    fo.creep.thresholds = o.play_thresholds;
+    fo.creep.time_constants = o.creep_time_constants;
+  }
   const id::FittedModel rate_fit = fit_or_throw(id::FitMethod::rate, recs, fo, "rate fit");
   res.model = to_model_file(rate_fit, "table2-identified-rate",
                             "identified by pihyst repro table2 from the simulated plant's records");
@@ -276,7 +294,7 @@ Table2Result identify_on_plant(const SimPlantConfig& plant, const Table2Options&
   }
 
   // 3. The motions, inside the identified model's major loop at the triangle's rate.
-  const auto [lo, hi] = major_loop_range(res.model_fast, 0.0);
+  const auto [lo, hi] = major_loop_range(res.model_fast, 0.0, o);
   res.z_low_um = lo;
   res.z_high_um = hi;
   return res;

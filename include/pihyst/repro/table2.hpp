@@ -38,6 +38,10 @@ struct Table2Options {
   double ramps_s = 0.2;
   double sines_s = 1.0;
   double rate_filter_s = 0.002;  // the compensator's |dz/dt| low-pass (a tuning, not identified)
+  // Identify a creep stage too (math.md §8): one creep threshold per play threshold and
+  // these time constants (s), per-tau weights - what `pihyst identify --creep N` fits with
+  // N = the number of plays. Empty: no creep (Table II's models).
+  std::vector<double> creep_time_constants;
   bool keep_traces = false;      // keep t, desired, measured for plots
   // Throws std::invalid_argument naming the field and the value.
   void validate() const;
