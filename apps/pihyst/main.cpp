@@ -69,10 +69,11 @@ class PlotData {
 void emit(const json& j) { std::cout << j.dump(2) << std::endl; }
 
 // pihyst repro feedback: docs/feedback.md's table (JSON).
-int run_feedback(std::uint64_t seed) {
+int run_feedback(std::uint64_t seed, const std::string& model) {
   pihyst::repro::FeedbackStudyOptions o;
   o.seed = seed;
   const pihyst::repro::FeedbackStudy st = pihyst::repro::feedback_study(o);
+  if (!model.empty()) io::write_file_atomically(model, io::to_toml(st.model));
   emit(pihyst::repro::feedback_json(seed, st));
   return 0;
 }
@@ -182,7 +183,7 @@ int main(int argc, char** argv) {
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
-  repro->add_option("--write-model", table2_model, "table2: write the identified rate-dependent model (TOML)");
+  repro->add_option("--write-model", table2_model, "table2, feedback: write the identified rate-dependent model (TOML)");
   repro->add_option("--thresholds", table2_thresholds,
                     "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
                     "Section III-D layout)")
@@ -238,7 +239,7 @@ int main(int argc, char** argv) {
       if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");
     }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
-    if (*repro && figure == "feedback") return run_feedback(seed);
+    if (*repro && figure == "feedback") return run_feedback(seed, table2_model);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "pihyst/creep.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/number_text.hpp"
@@ -17,13 +18,33 @@ namespace pihyst::runtime {
 namespace {
 
 // The model's reachable displacement over its major loop (reachable_range.hpp), with the
-// rate-independent weights.
+// rate-independent weights. With a creep stage, z = S[H[x] + K[x]] (math.md §8.2) and each
+// creep state c_ji stays between its start d_rj(x0) and [x_min + r_j, x_max - r_j] (it only
+// moves towards x within the dead band r_j, math.md §8.1), so K's interval is the weighted
+// sum of those bounds and the envelope is S[y_range + K's interval] (a configuration-time
+// bound for the set-point check below; the compensator's per-sample one shifts by K_k).
 pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
   PiModel<double> g;
   if (g.configure(m.params())) return {};  // the loader validated it; nothing to add
-  const pihyst::ReachableRange<double> y = reachable_pi_range<double, dynamic_size>(
+  pihyst::ReachableRange<double> y = reachable_pi_range<double, dynamic_size>(
       Span<const double>(m.play_thresholds), Span<const double>(m.play_weights), Span<const double>(m.play_initial),
       m.input_min, m.input_max);
+  const std::size_t nr = m.creep_thresholds.size(), nt = m.creep_time_constants.size();
+  if (nr > 0 && nt > 0) {
+    const double x0 = m.input_min > 0 ? m.input_min : (m.input_max < 0 ? m.input_max : 0.0);  // as the compensator's reset
+    const bool per_tau = m.creep_weights.size() == nr * nt;
+    double k_lo = 0, k_hi = 0;
+    for (std::size_t j = 0; j < nr; ++j) {
+      const double r = m.creep_thresholds[j], c0 = creep_dead_band(x0, r);
+      const double lo = std::min(c0, m.input_min + r), hi = std::max(c0, m.input_max - r);
+      for (std::size_t i = 0; i < (per_tau ? nt : 1); ++i) {
+        const double u = per_tau ? m.creep_weights[j * nt + i] : m.creep_weights[j];
+        k_lo += std::min(u * lo, u * hi);
+        k_hi += std::max(u * lo, u * hi);
+      }
+    }
+    y = {y.lo + std::min(k_lo, 0.0), y.hi + std::max(k_hi, 0.0)};
+  }
   return reachable_output_range(y, g.dead_zone());
 }
 

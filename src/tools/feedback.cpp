@@ -89,6 +89,10 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   t2.creep_time_constants = {1e-3, 1e-2, 1e-1, 1.0, 10.0};  // as `pihyst identify --creep 12`
   const Table2Result id = identify_on_plant(st.plant, t2);
   st.model = id.model;
+  st.model.name = "feedback-identified-creep";
+  st.model.description =
+      "identified by pihyst repro feedback --seed " + std::to_string(o.seed) +
+      " from the records of the simulated plant with the 1 kHz resonance, one sample of sensor delay and creep";
   const Table2Motions m2 = table2_motions(id, t2);
   const double lo = id.z_low_um, hi = id.z_high_um, mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
 

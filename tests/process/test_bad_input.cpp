@@ -488,9 +488,9 @@ std::vector<Row> rows() {
             "--config c.toml --duration 0.2 --summary json --lcm-log nodir/run.lcmlog"),
 
       // ---- feedback and learning ([control], [control.pid], [control.notch], [ilc]) ----
-      ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.1", "kp = -0.1"}}),
+      ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.0667", "kp = -0.1"}}),
             "control.pid.kp = -0.1: a gain must be a finite number >= 0"),
-      ffctl("FfctlPidNonFiniteGain", feedback_with({{"ki = 1500.0", "ki = inf"}}), "control.pid.ki = inf: must be a finite number"),
+      ffctl("FfctlPidNonFiniteGain", feedback_with({{"ki = 1000.0", "ki = inf"}}), "control.pid.ki = inf: must be a finite number"),
       ffctl("FfctlPidNegativeBackCalculation", feedback_with({{"back_calculation = 1000.0", "back_calculation = -5"}}),
             "control.pid.back_calculation = -5: a gain must be a finite number >= 0"),
       ffctl("FfctlNotchAtNyquist", feedback_with({{"frequencies_hz = [1000.0]", "frequencies_hz = [5000.0]"}}),
@@ -510,8 +510,8 @@ std::vector<Row> rows() {
             "ilc.period_samples = 250: must equal the trajectory's period: the trajectory's period is 0.02 s = 200 samples"),
       ffctl("FfctlIlcOnNonPeriodicTrajectory",
             feedback_with({{"kind = \"sines\"                   # period 20 ms = 200 samples (ilc.period_samples)\n"
-                            "offset_um = 7.9465               # the middle of the identified model's range 0.525..15.368 um\n"
-                            "amplitudes_um = [2.2265, 0.7422]\nfrequencies_hz = [50.0, 150.0]\n"
+                            "offset_um = 8.1601               # the middle of the identified model's range 0.668..15.652 um\n"
+                            "amplitudes_um = [2.2476, 0.7492]\nfrequencies_hz = [50.0, 150.0]\n"
                             "phases_rad = [-1.5707963267948966, 0.0]",
                             "kind = \"ramps\"\nz_min_um = 1.0\nz_max_um = 14.0"}},
                           "scan-ilc.toml"),

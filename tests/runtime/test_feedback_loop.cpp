@@ -46,8 +46,8 @@ FfctlConfig config(const std::string& name, const std::vector<std::pair<std::str
 
 // A nearly constant set-point at 8 um (a 1 nm, 1 Hz sine: the sines kind needs a component).
 const std::pair<std::string, std::string> kHold{
-    "[trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 0.525                 # the identified model's major "
-    "loop: z at 0 V after unloading ...\nz_max_um = 15.368                # ... and at 10 V (Table I assumes the motion spans it)",
+    "[trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 0.668                 # the identified model's major "
+    "loop at 8 Hz (its creep settled): z at 0 V ...\nz_max_um = 15.652                # ... and at 10 V (Table I assumes the motion spans it)",
     "[trajectory]\nkind = \"sines\"\noffset_um = 8.0\namplitudes_um = [0.001]\nfrequencies_hz = [1.0]"};
 
 struct LoopRun {
@@ -115,11 +115,14 @@ TEST(FeedbackLoop, PidRejectsALoadDisturbanceThatFeedForwardKeeps) {
                      6000);
   const LoopRun fb = run(config("feedback.toml", edits), 6000);
   const Window wf = window(ff.traces, 5000, 6000), wb = window(fb.traces, 5000, 6000);
+  const Window before = window(ff.traces, 2000, 3000);  // FF alone before the load (its own hold error)
   EXPECT_GT(wf.n, 900u);
-  EXPECT_NEAR(wf.mean, 1.0, 0.1);
+  EXPECT_NEAR(wf.mean - before.mean, 1.0, 0.1);
   EXPECT_LT(std::fabs(wb.mean), 0.02);
   EXPECT_LT(wb.rms, 0.1 * wf.rms);  // FF alone: the 1 um offset dominates its rms
-  EXPECT_NEAR(fb.loop->control_stats().integrator, -1.0, 0.2);  // the integrator holds the load
+  // the integrator holds what FF alone leaves: the load and the feed-forward's own hold error
+  // (the creep plant's; 0.2 um: the PID's proportional share and the noise of both runs)
+  EXPECT_NEAR(fb.loop->control_stats().integrator, -wf.mean, 0.2);
   EXPECT_EQ(fb.loop->faults(), 0u);
 }
 
@@ -177,13 +180,12 @@ TEST(FeedbackLoop, IlcLearnsAndDoesNotDivergeOver1000Periods) {
 // independently) on the commands of samples 0..i-1.
 TEST(FeedbackLoop, TheModelFollowsTheAppliedInputWhateverTheInjection) {
   for (const char* mode : {"both", "feedback"}) {
-    FfctlConfig cfg = config("feedback.toml", {{"models/sim-identified-rate.toml", "models/tan2009-sec3d.toml"},
-                                               {"z_min_um = 0.525", "z_min_um = 0.594"},
-                                               {"z_max_um = 15.368", "z_max_um = 15.29"},
+    FfctlConfig cfg = config("feedback.toml", {{"models/feedback-identified-creep.toml", "models/tan2009-sec3d.toml"},
+                                               {"z_min_um = 0.668", "z_min_um = 0.594"},
+                                               {"z_max_um = 15.652", "z_max_um = 15.29"},
                                                {"mode = \"both\"", std::string("mode = \"") + mode + "\""},
                                                {"inject = \"displacement\"", "inject = \"voltage\""},
-                                               {"kp = 0.1", "kp = 0.07"},
-                                               {"ki = 1500.0", "ki = 1000.0"},
+                                               {"kp = 0.0667", "kp = 0.07"},
                                                {"output_min = -3.0", "output_min = -10.0"},
                                                {"output_max = 3.0", "output_max = 10.0"}});
     const LoopRun r = run(cfg, 3000);
