@@ -411,11 +411,10 @@ TEST(FfctlConfig, MethodSpellings) {
 
 }  // namespace
 
-// A creep model's trajectory check (math.md §8.3): at rest the creep states sit at the plays
-// of their thresholds, so a slow motion reaches the model with the creep weights added.
-// H = x on [0, 10] V (y in [0, 10]), no dead zone, one creep operator r = 0 with weight 1:
-// at rest z = 2x, in [0, 20] (by hand); the check allows 10 % of that span (2) beyond it.
-TEST(FfctlConfig, CreepModelReachesItsRelaxedRange) {
+// A creep model's trajectory check (math.md §8.2): H = x on [0, 10] V (y in [0, 10]), no
+// dead zone, one creep operator r = 0 with weight 1, whose state stays in [0, 10] V: z in
+// [0, 20] (by hand; at rest z = 2x reaches it); the check allows 10 % of that span (2) beyond.
+TEST(FfctlConfig, CreepModelReachesItsCreepShare) {
   const pihyst::io::ModelFile m = pihyst::io::parse_model(
       "[play]\nthresholds = [0.0, 5.0]\nweights = [1.0, 0.0]\n[dead_zone]\nthresholds = [0.0]\nweights = [1.0]\n"
       "[input]\nmin = 0.0\nmax = 10.0\n[creep]\nthresholds = [0.0]\ntime_constants = [0.01]\nweights = [1.0]\n",
