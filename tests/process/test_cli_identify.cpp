@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -220,6 +221,33 @@ TEST_F(CliIdentify, BadDataIsRefusedAndWritesNothing) {
 }
 
 }  // namespace
+
+// pihyst repro feedback --write-model: the model identified from the records of the study's
+// plant (resonance, sensor delay, creep) is the one configs/feedback.toml and scan-ilc.toml
+// ship (the shipped file is that command's output, so it stays reproducible). 1e-9 relative:
+// the same computation, but builds with other flags (sanitizers) may order Eigen's sums
+// differently in the last bits.
+TEST_F(CliIdentify, ReproFeedbackWritesTheShippedModel) {
+  const Result r = run("repro feedback --seed 1 --write-model " + path("fb.toml"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto model = pihyst::io::load_model_file(path("fb.toml"));
+  const auto shipped = pihyst::io::load_model_file(PIHYST_SOURCE_DIR "/configs/models/feedback-identified-creep.toml");
+  EXPECT_TRUE(model.rate_dependent());
+  EXPECT_TRUE(model.has_creep());
+  const auto same = [](const std::vector<double>& a, const std::vector<double>& b, const char* what) {
+    ASSERT_EQ(a.size(), b.size()) << what;
+    double scale = 0;
+    for (double v : b) scale = std::max(scale, std::fabs(v));
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-9 * scale) << what << "[" << i << "]";
+  };
+  same(model.play_thresholds, shipped.play_thresholds, "play thresholds");
+  same(model.play_weights, shipped.play_weights, "play weights");
+  same(model.rate_slopes, shipped.rate_slopes, "rate slopes");
+  same(model.dz_thresholds, shipped.dz_thresholds, "dead-zone thresholds");
+  same(model.dz_weights, shipped.dz_weights, "dead-zone weights");
+  same(model.creep_weights, shipped.creep_weights, "creep weights");
+  same(model.creep_time_constants, shipped.creep_time_constants, "creep time constants");
+}
 
 // pihyst repro table2: the report, the identified model (loadable, rate-dependent) and
 // the plot; the numbers themselves are tested in test_table2.
