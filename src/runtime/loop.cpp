@@ -476,6 +476,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   desired_next_ = next.z_um;
   have_next_ = true;
   desired_hist_[static_cast<std::size_t>(index_) % desired_history] = desired;
+  sat_hist_[static_cast<std::size_t>(index_) % desired_history] = last_saturation_;  // of the command that aimed at it
   // The set-point this reading answers (control.sensor_delay_samples older), and whether
   // the reading answers a running command at all.
   const int delay = cfg_.control.sensor_delay_samples;
@@ -500,7 +501,12 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       const std::int64_t k_answered = index_ - delay - traj_start_index_;
       double e = reading_valid ? desired_answered - measured : 0.0;
       for (std::size_t i = 0; i < ilc_notches_; ++i) e = ilc_notch_[i].step(e);
-      ilc_->learn(k_answered, e, reading_valid);
+      // not into a clamp: where the command that answered was clamped (the input range or
+      // the slew limit), an error asking for more in that direction is not learnt - the
+      // correction cannot act there, and learning it would wind up (and Q spread it around)
+      const control::Saturation sat = sat_hist_[static_cast<std::size_t>(index_ - delay) % desired_history];
+      const bool into_clamp = (sat == control::Saturation::low && e < 0.0) || (sat == control::Saturation::high && e > 0.0);
+      ilc_->learn(k_answered, e, reading_valid && !into_clamp);
       correction = ilc_->correction(index_ + 1 - traj_start_index_);
       correction_answered = ilc_->correction(k_answered);
     }

@@ -149,6 +149,26 @@ TEST(FeedbackLoop, SensorFaultWritesTheSafeOutputInTheDetectingSample) {
   EXPECT_GT(r.loop->control_stats().integrator, 1.5);  // what it held: the fault ignored it
 }
 
+// ILC on feedback.toml's 8 Hz triangle, whose bottom the creep plant slowly stops reaching
+// (its creep runs to 1000 s, the model's to 10 s; the command clamps at 0 V there): the
+// learning does not wind up into the clamp, so over 300 periods (unpaced) the error does not
+// grow - the last ten periods within 25 % of the 30th-39th (12 500-sample rms estimates of
+// noise 0.031 um vary by ~1 %; the rest is the plant's creep, which FF + PID alone shows too).
+// Learning into the clamp (before) grew it 1.7x (0.035 -> 0.059 um measured) by period 300.
+TEST(FeedbackLoop, IlcDoesNotLearnIntoAClampedCommand) {
+  const std::int64_t P = 1250;
+  const LoopRun r = run(config("feedback.toml", {{"[ilc]\nenabled = false", "[ilc]\nenabled = true\nperiod_samples = 1250"}}), 300 * P);
+  const Window at30 = window(r.traces, 30 * P, 40 * P), last = window(r.traces, 290 * P, 300 * P);
+  std::size_t clamped = 0;
+  for (const TraceSample& t : r.traces)
+    if (t.index >= 290 * P && t.index < 300 * P && t.command_v == 0.0) ++clamped;
+  std::printf("[ info ] feedback.toml + ILC: periods 30-39 rms %.4f, 290-299 %.4f, commands at 0 V %zu\n", at30.rms,
+              last.rms, clamped);
+  EXPECT_GT(clamped, 0u);  // the situation under test: the command does clamp at the bottom
+  EXPECT_LT(last.rms, 1.25 * at30.rms);
+  EXPECT_EQ(r.loop->control_stats().ilc_holds, 0u);
+}
+
 // Feedback, notch and ILC on the loop thread allocate nothing.
 TEST(FeedbackLoop, FeedbackAndLearningAllocateNothing) {
   const LoopRun r = run(config("scan-ilc.toml"), 20000);

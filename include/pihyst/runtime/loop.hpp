@@ -340,6 +340,9 @@ class FeedforwardLoop {
   static constexpr std::size_t desired_history = 16;  // > the largest sensor delay + 1
   std::array<double, desired_history> desired_hist_{};  // desired_hist_[i % 16]: set-point of sample i
   control::Saturation last_saturation_ = control::Saturation::none;
+  // sat_hist_[i % 16]: whether the command that aimed at sample i's set-point was clamped
+  // (the ILC does not learn further into a clamp, as the PID does not integrate into one)
+  std::array<control::Saturation, desired_history> sat_hist_{};
   double u_fb_ = 0.0;
   bool fb_armed_ = false;
   int running_samples_ = 0;  // consecutive running samples (saturates)
