@@ -10,8 +10,10 @@ on three plants: the Section III-D actuator without rate dependence and without 
 ("creep", configs/creep.toml). `pihyst.identify(plays=12, dead_zones=3, input 0..10)` with
 each option set, then a 0 -> 10 um step held 10 s through the singularity-free compensator:
 the hold's drift (mean error of the last 10 ms minus that of 10..20 ms after the step), mean
-and rms error (desired - measured, from 10 ms after the step). Needs the pihyst package
-(.venv, or PYTHONPATH to a build of it).
+and rms error (desired - measured, from 10 ms after the step). Second table: open-loop input
+records as table2 takes them (0-10-0 V triangles at 1, 2, 4, 6, 8 Hz, 3 periods each), alone
+and with two steps from rest (3 V and 8 V held 10 s). Needs the pihyst package (.venv, or
+PYTHONPATH to a build of it).
 """
 import numpy as np
 
@@ -78,3 +80,30 @@ _, tr = hold(PLANTS["static"], m)
 k = int(0.5 / T)
 print("x at the step (V): %.3f, %.3f, %.3f ... after 1 ms %.3f, 10 ms %.3f, 1 s %.3f" % (
     tr.x[k], tr.x[k + 1], tr.x[k + 2], tr.x[k + 10], tr.x[k + 100], tr.x[k + 10000]))
+
+
+# open-loop records as table2 takes them, with and without steps from rest
+def triangle_input(hz, periods=3):
+    phase = (np.arange(int(round(periods / hz / T))) * T * hz) % 1.0
+    return 10 * np.where(phase < 0.5, 2 * phase, 2 - 2 * phase)
+
+
+def open_loop_record(plant_kw, x, seed):
+    r = pihyst.sim.Plant(seed=seed, **plant_kw).run(x)
+    return {"t": np.arange(len(x)) * T, "x": r.x_applied, "z": r.z}
+
+
+triangles = [triangle_input(hz) for hz in (1, 2, 4, 6, 8)]
+steps = [np.r_[np.zeros(5000), np.full(100000, v)] for v in (3.0, 8.0)]
+print()
+print("| records | fit | " + " | ".join("%s: drift / mean / rms (um)" % k for k in PLANTS) + " |")
+print("|---|---|" + "---|" * len(PLANTS))
+for rname, xs in (("triangles", triangles), ("triangles + 2 steps", triangles + steps)):
+    recs = {k: [open_loop_record(kw, x, 11 + i) for i, x in enumerate(xs)] for k, kw in PLANTS.items()}
+    for name, o in OPTIONS[:2] + [OPTIONS[3]]:
+        cells = []
+        for k, kw in PLANTS.items():
+            m, _ = pihyst.identify(recs[k], plays=12, dead_zones=3, input_min=0, input_max=10, **o)
+            r, _ = hold(kw, m)
+            cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
+        print("| %s | %s | %s |" % (rname, name, " | ".join(cells)))
