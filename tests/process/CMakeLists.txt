@@ -25,7 +25,7 @@ pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
   DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
 # ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
 pihyst_add_test(NAME test_ffcan_sim SOURCES test_ffcan_sim.cpp
-  LIBS nlohmann_json::nlohmann_json PROGRAMS ffctl ffcan-sim
+  LIBS pihyst::ffctl nlohmann_json::nlohmann_json PROGRAMS ffctl ffcan-sim
   DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")
 
 # A consumer project builds against the installed package (find_package(pihyst CONFIG)).

@@ -38,7 +38,7 @@ inline std::string sim_config_with_trajectory(const std::string& section,
 struct TraceLog {
   bool opened = false;
   std::vector<std::int64_t> sample;  // run-wide sample index
-  std::vector<double> desired_um, command_v;
+  std::vector<double> desired_um, command_v, measured_um;
   std::vector<int> flags;
   std::vector<pihyst_lcm::loop_status_t> status;
 };
@@ -59,6 +59,7 @@ inline TraceLog read_trace_log(const std::string& path, const std::string& trace
       for (std::int32_t k = 0; k < m.n; ++k) out.sample.push_back(m.first_sample + k);
       out.desired_um.insert(out.desired_um.end(), m.desired_um.begin(), m.desired_um.end());
       out.command_v.insert(out.command_v.end(), m.command_v.begin(), m.command_v.end());
+      out.measured_um.insert(out.measured_um.end(), m.measured_um.begin(), m.measured_um.end());
       out.flags.insert(out.flags.end(), m.flags.begin(), m.flags.end());
     } else if (ev->channel == status_channel) {
       pihyst_lcm::loop_status_t st;

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -26,6 +27,8 @@
 #include <nlohmann/json.hpp>
 
 #include "config_text.hpp"
+#include "ffctl_fixture.hpp"
+#include "pihyst/runtime/loop.hpp"
 #include "process_support.hpp"
 
 namespace fs = std::filesystem;
@@ -152,14 +155,18 @@ bool is_sample_answering(const can_frame& f, int sp_seq) {
 }  // namespace
 
 // The acceptance run: 2 s at 1 kHz, ffctl and ffcan-sim as two processes, against the
-// in-process simulated backend with the same configuration (kind = "sim").
+// in-process simulated backend with the same configuration (kind = "sim"). Two processes
+// on shared cores are no real-time system: how many of the device's samples arrive in
+// time depends on the load, so the test asserts what does not: every sample that was
+// exchanged is the sim backend's, the counts of both sides agree, and nothing on the wire
+// was malformed, duplicated, stale or lost.
 TEST(FfcanSim, TwoProcessesOverUnixGiveTheSimBackendsSummary) {
   const std::string sock = tmp("accept.sock");
   const std::string can_cfg = write_config("can.toml", sock);
   const std::string sim_cfg = write_config("sim1k.toml", sock, {{"kind = \"can\"", "kind = \"sim\""}});
 
   int rc = 0;
-  const json sim = run_ffctl(sim_cfg, "--duration 2", rc, "sim");
+  const json sim = run_ffctl(sim_cfg, "--duration 2 --lcm-log " + q(tmp("sim.lcmlog")), rc, "sim");
   ASSERT_EQ(rc, 0);
 
   Child dev;
@@ -176,26 +183,90 @@ TEST(FfcanSim, TwoProcessesOverUnixGiveTheSimBackendsSummary) {
   EXPECT_EQ(s["faults"].get<long long>(), 0) << s["fault_events"].dump();
   EXPECT_EQ(s["final_state"], "stopped");
   EXPECT_EQ(s["trace_published"].get<long long>() + s["trace_dropped"].get<long long>(), samples);
-  // Tolerance: the wire carries the position in whole nanometres (<= 0.5 nm per sample)
-  // and a sample the scheduler delays past the next read is not tracked; 5 nm on an rms
-  // error of ~100 nm bounds both.
-  const double rmse = s["rmse_um"].get<double>(), rmse_sim = sim["rmse_um"].get<double>();
-  std::cout << "rmse: sim backend " << rmse_sim << " um, can backend " << rmse << " um; samples " << samples
-            << ", tracking " << s["tracking_samples"] << " (sim " << sim["tracking_samples"] << ")\n";
-  EXPECT_NEAR(rmse, rmse_sim, 0.005) << "sim " << rmse_sim << ", can " << rmse;
-  EXPECT_NEAR(s["max_error_um"].get<double>(), sim["max_error_um"].get<double>(), 0.05);
-  EXPECT_LT(rmse, 0.5);  // and absolutely: a few interferometer resolutions (0.08 um)
-  EXPECT_GE(s["tracking_samples"].get<double>(), 0.9 * sim["tracking_samples"].get<double>());
-  // every period one set-point out and (nearly always) its sample back
+  EXPECT_LT(s["rmse_um"].get<double>(), 0.5);  // a few interferometer resolutions (0.08 um)
+
+  // Sample by sample against the sim backend: the same set-points and commands (the
+  // compensator is feed-forward), and each reading that came back over the wire is the
+  // sim backend's reading of that sample to the wire's resolution (whole nanometres:
+  // <= 0.5 nm, plus round-off of the um <-> nm conversion).
+  const pihyst::test::TraceLog can_log = pihyst::test::read_trace_log(tmp("can.lcmlog"));
+  const pihyst::test::TraceLog sim_log = pihyst::test::read_trace_log(tmp("sim.lcmlog"));
+  ASSERT_TRUE(can_log.opened && sim_log.opened);
+  std::vector<std::size_t> at_sim;  // sample index -> position in sim_log (or none)
+  for (std::size_t i = 0; i < sim_log.sample.size(); ++i) {
+    const auto k = static_cast<std::size_t>(sim_log.sample[i]);
+    if (k >= at_sim.size()) at_sim.resize(k + 1, sim_log.sample.size());
+    at_sim[k] = i;
+  }
+  long long compared = 0, readings = 0, lagging = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i < can_log.sample.size(); ++i) {
+    const auto k = static_cast<std::size_t>(can_log.sample[i]);
+    if (k >= at_sim.size() || at_sim[k] == sim_log.sample.size()) continue;  // a trace the sim run dropped
+    const std::size_t j = at_sim[k];
+    ++compared;
+    ASSERT_EQ(can_log.desired_um[i], sim_log.desired_um[j]) << "sample " << k;
+    ASSERT_EQ(can_log.command_v[i], sim_log.command_v[j]) << "sample " << k;
+    if (can_log.flags[i] & pihyst::runtime::trace_reading_lags) {
+      ++lagging;  // it answers an older set-point (a late device): that sample's reading
+      continue;
+    }
+    if (std::isnan(can_log.measured_um[i])) continue;  // its answer came too late
+    ++readings;
+    ASSERT_NEAR(can_log.measured_um[i], sim_log.measured_um[j], 0.5e-3 + 1e-9)
+        << "sample " << k << "; sim before/after " << (j > 0 ? sim_log.measured_um[j - 1] : 0.0) << " "
+        << (j + 1 < sim_log.sample.size() ? sim_log.measured_um[j + 1] : 0.0) << "; can flags " << can_log.flags[i]
+        << ", sim flags " << sim_log.flags[j] << "; " << s["driver"].dump() << "; sim " << sim.dump().substr(0, 600);
+    worst = std::max(worst, std::fabs(can_log.measured_um[i] - sim_log.measured_um[j]));
+  }
+  std::cout << "samples " << samples << ", traced in both runs " << compared << ", readings over the wire "
+            << readings << " and " << lagging << " lagging (worst difference to the sim backend " << worst * 1e3
+            << " nm)\n";
+  EXPECT_EQ(static_cast<long long>(can_log.sample.size()), s["trace_published"].get<long long>());
+  EXPECT_GE(compared, static_cast<long long>(can_log.sample.size()) - sim["trace_dropped"].get<long long>());
+  EXPECT_GT(readings, 0) << "no sample came back over the wire";
+
+  // The host's counts agree with each other and with the device's.
   const json& d = s["driver"];
   EXPECT_EQ(d["fault"], "none");
   EXPECT_EQ(d["setpoints_sent"].get<long long>(), samples + 1);  // and the disable frame at the end
-  EXPECT_GE(d["samples_used"].get<double>(), 0.9 * samples);  // a late device misses some (shared cores)
+  const auto accepted = d["samples_accepted"].get<long long>(), used = d["samples_used"].get<long long>();
+  EXPECT_EQ(used + d["superseded"].get<long long>(), accepted);  // each accepted sample used or superseded
+  EXPECT_LE(accepted, samples + 1);                              // at most one answer per set-point
+  EXPECT_GE(used, readings + lagging);                           // every traced reading was a used sample
+  if (s["trace_dropped"].get<long long>() == 0 && compared == samples) {
+    EXPECT_EQ(d["lagging_samples"].get<long long>(), lagging);
+  }
+  EXPECT_EQ(d["frames_rx"].get<long long>(),
+            accepted + d["heartbeats"].get<long long>() + d["fault_frames"].get<long long>() +
+                d["malformed"].get<long long>() + d["duplicates"].get<long long>() + d["stale"].get<long long>());
   EXPECT_EQ(d["malformed"].get<long long>(), 0);
   EXPECT_EQ(d["duplicates"].get<long long>(), 0);
   EXPECT_EQ(d["stale"].get<long long>(), 0);
   EXPECT_EQ(d["samples_lost"].get<long long>(), 0);
-  EXPECT_GE(d["heartbeats"].get<long long>(), 15);  // every 100 ms for 2 s
+  EXPECT_EQ(d["seq_gaps"].get<long long>(), 0);
+  EXPECT_EQ(d["error_frames"].get<long long>(), 0);
+  EXPECT_EQ(d["tx_errors"].get<long long>(), 0);
+  // The device's closing line: every set-point it read was in order, none missing,
+  // duplicated or stale; it read no more than the host sent and sent no fewer answers
+  // than the host accepted.
+  const std::string dev_log = slurp(tmp("accept.sim.log"));
+  long long dev_setpoints = -1, dev_missing = -1, dev_dup = -1, dev_stale = -1, dev_sent = -1, dev_malformed = -1;
+  const auto line = dev_log.find(" set-points (");
+  ASSERT_NE(line, std::string::npos) << dev_log;
+  const auto start = dev_log.rfind("ffcan-sim: ", line);
+  ASSERT_EQ(std::sscanf(dev_log.c_str() + start,
+                        "ffcan-sim: %lld set-points (%lld missing, %lld duplicate, %lld stale skipped), %*d disable "
+                        "frames, %lld samples sent, %*d dropped, %*d heartbeats, %*d faults, %lld malformed",
+                        &dev_setpoints, &dev_missing, &dev_dup, &dev_stale, &dev_sent, &dev_malformed),
+            6)
+      << dev_log;
+  EXPECT_EQ(dev_missing, 0);
+  EXPECT_EQ(dev_dup, 0);
+  EXPECT_EQ(dev_stale, 0);
+  EXPECT_EQ(dev_malformed, 0);
+  EXPECT_LE(dev_setpoints, d["setpoints_sent"].get<long long>());
+  EXPECT_GE(dev_sent, accepted);
   EXPECT_FALSE(fs::exists(sock)) << "ffcan-sim left its socket behind";
 }
 
@@ -211,11 +282,17 @@ TEST(FfcanSim, FdFramesWithSeveralSamplesEach) {
   EXPECT_EQ(s["faults"].get<long long>(), 0) << s["fault_events"].dump();
   const json& d = s["driver"];
   const auto used = d["samples_used"].get<long long>();
-  // most periods: a sample the scheduler delays past the next read is superseded, not used
-  EXPECT_GE(used, 0.9 * s["samples"].get<double>());
+  // How many periods get a fresh frame depends on the load (a frame the scheduler delays
+  // past the next read is superseded, not used); what does not: some frames are used, at
+  // most one a period, and every accepted record is used or superseded.
+  EXPECT_GT(used, 0);
+  EXPECT_LE(used, s["samples"].get<long long>());
+  EXPECT_EQ(used + d["superseded"].get<long long>(), d["samples_accepted"].get<long long>());
   // 4 records a frame, the newest used: 3 of every 4 superseded
   EXPECT_GE(d["samples_accepted"].get<long long>(), 4 * used);
   EXPECT_GE(d["superseded"].get<long long>(), 3 * used);
+  EXPECT_EQ(d["malformed"].get<long long>(), 0);
+  EXPECT_EQ(d["samples_lost"].get<long long>(), 0);
   EXPECT_LT(s["rmse_um"].get<double>(), 0.5);
 }
 
