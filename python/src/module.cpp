@@ -368,6 +368,10 @@ class PyCompensator {
     const auto& z = rate_ ? rate_->reachable_z() : comp_->reachable_z();
     return {z.lo, z.hi};
   }
+  std::tuple<double, double> reachable_now() const {
+    const auto& z = rate_ ? rate_->reachable_z_now() : comp_->reachable_z_now();
+    return {z.lo, z.hi};
+  }
   nb::object preview_status() const {
     return to_python(io::preview_json(rate_ ? rate_->preview_status() : comp_->preview_status()));
   }
@@ -728,6 +732,10 @@ NB_MODULE(_pihyst, m) {
       .def_prop_ro("model", [](const PyCompensator& c) { return Model{c.model()}; }, "A copy of the model.")
       .def_prop_ro("reachable_range", &PyCompensator::reachable,
                    "(lo, hi): the displacement range of the model's major loop over the input range.")
+      .def_prop_ro("reachable_range_now", &PyCompensator::reachable_now,
+                   "(lo, hi): what the last step() could reach, the range its STEP_UNREACHABLE flag checks: "
+                   "reachable_range without creep; with creep the major loop shifted by that sample's creep "
+                   "output K_k, S[y_range + K_k] (math.md §8.4).")
       .def_prop_ro("preview_status", &PyCompensator::preview_status,
                    "The preview counters of step() so far (reversals, inexact_samples, ...).");
 

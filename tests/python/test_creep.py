@@ -155,3 +155,29 @@ def test_sim_plant_creep_bad_keys(key, value, field):
     with pytest.raises(pihyst.Error) as e:
         pihyst.sim.Plant(creep=True, **{key: value})
     assert e.value.field == field and field in str(e.value)
+
+
+def test_reachable_range_now_follows_the_creep_output():
+    # math.md §8.4: a sample reaches z = S[y + K_k] for y on H's major loop. H = x on [0, 10],
+    # S(y) = y + 0.5 max(y - 5, 0), one creep operator r = 0, tau = 10 samples, weight 0.1.
+    # Holding z = 6.6 until the creep settles: y = S^-1(6.6) = 9.1 / 1.5, x = y / 1.1 (H + K = 1.1 x),
+    # K = 0.1 x, so the range is [S(K), S(10 + K)] where it is [S(0), S(10)] = [0, 12.5] without creep
+    # (by hand; 2000 samples are 200 tau, so the creep has settled to round-off).
+    m = pihyst.Model([0.0], [1.0], dz_thresholds=[0.0, 5.0], dz_weights=[1.0, 0.5], input_min=0.0,
+                     input_max=10.0, creep_thresholds=[0.0], creep_time_constants=[TAU], creep_weights=[0.1])
+    c = pihyst.Compensator(m, method="classical", sample_period=T)  # one play: no singularity-free loop
+    assert c.reachable_range == pytest.approx((0.0, 12.5), abs=1e-12)
+    for _ in range(2000):
+        x, _, flags = c.step(6.6)
+    assert flags == pihyst.STEP_OK
+    k = 0.1 * (9.1 / 1.5) / 1.1
+    assert x == pytest.approx(9.1 / 1.5 / 1.1, abs=1e-9)
+    s = lambda y: y + 0.5 * max(y - 5.0, 0.0)
+    assert c.reachable_range_now == pytest.approx((s(k), s(10.0 + k)), abs=1e-9)
+    assert c.reachable_range == pytest.approx((0.0, 12.5), abs=1e-12)  # the major loop's, unchanged
+    _, _, flags = c.step(s(10.0 + k) + 0.01)
+    assert flags & pihyst.STEP_UNREACHABLE
+    plain = pihyst.Compensator(pihyst.Model([0.0], [1.0], dz_thresholds=[0.0, 5.0], dz_weights=[1.0, 0.5],
+                                            input_min=0.0, input_max=10.0), method="classical")
+    plain.step(6.6)
+    assert plain.reachable_range_now == plain.reachable_range
