@@ -29,17 +29,7 @@ std::string where(const Ctx& c, const toml::node& n) { return io::toml_text::whe
 
 std::string show(const toml::node& n) { return io::toml_text::show(n, "an array", "a table"); }
 
-const char* type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    default: return "a date/time";
-  }
-}
+using io::toml_text::type_name;
 
 [[noreturn]] void fail(const Ctx& c, const toml::node& n, const std::string& field, const std::string& why) {
   throw io::InputError(where(c, n) + ": " + field + " = " + show(n) + ": " + why);

@@ -19,22 +19,10 @@ namespace pihyst::io {
 namespace {
 
 using toml_text::refuse_unknown_keys;
+using toml_text::type_name;
 using toml_text::where;
-
-const char* type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::date:
-    case toml::node_type::time:
-    case toml::node_type::date_time: return "a date/time";
-    case toml::node_type::integer:
-    case toml::node_type::floating_point: return "a single number";
-    default: return "a value";
-  }
-}
+// The model file's numbers are all in arrays: a lone one is "a single number".
+constexpr const char* kLoneNumber = "a single number";
 
 // A core validation error of the model, with its field, index and value kept apart.
 [[noreturn]] void refuse(const std::string& source, const Error& e) {
@@ -47,7 +35,7 @@ std::string show(const toml::node& n) { return toml_text::show(n, "[...]", "{...
 double number(const toml::node& n, const std::string& source, const std::string& field) {
   if (auto v = n.value_exact<double>()) return *v;
   if (auto i = n.value_exact<int64_t>()) return static_cast<double>(*i);
-  throw InputError(where(source, n) + ": " + field + " = " + show(n) + ": expected a number, got " + type_name(n), field);
+  throw InputError(where(source, n) + ": " + field + " = " + show(n) + ": expected a number, got " + type_name(n, kLoneNumber), field);
 }
 
 const toml::table& section(const toml::table& root, const std::string& source, const char* name, bool required,
@@ -72,7 +60,7 @@ std::vector<double> number_array(const toml::table& t, const std::string& source
   const toml::array* a = n->as_array();
   if (!a)
     throw InputError(where(source, *n) + ": " + field + " = " + show(*n) + ": expected an array of numbers, got " +
-                     type_name(*n));
+                     type_name(*n, kLoneNumber));
   std::vector<double> out;
   for (std::size_t i = 0; i < a->size(); ++i) out.push_back(number((*a)[i], source, field + "[" + std::to_string(i) + "]"));
   return out;
@@ -90,7 +78,7 @@ std::string optional_string(const toml::table& t, const std::string& source, con
   const toml::node* n = t.get(key);
   if (!n) return {};
   if (auto s = n->value_exact<std::string>()) return *s;
-  throw InputError(where(source, *n) + ": " + key + " = " + show(*n) + ": expected a string, got " + type_name(*n));
+  throw InputError(where(source, *n) + ": " + key + " = " + show(*n) + ": expected a string, got " + type_name(*n, kLoneNumber));
 }
 
 // [rate]: source, sample_period (required), time_constant, initial. Only with

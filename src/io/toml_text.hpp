@@ -38,6 +38,23 @@ inline std::string show(const toml::node& n, const char* array_text, const char*
   return os.str();
 }
 
+// What a node holds, for "expected ..., got <kind>". A loader whose numbers all sit in
+// arrays names a lone number `number_text` instead (the model file: "a single number").
+inline const char* type_name(const toml::node& n, const char* number_text = nullptr) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::date:
+    case toml::node_type::time:
+    case toml::node_type::date_time: return "a date/time";
+    case toml::node_type::integer: return number_text ? number_text : "an integer";
+    case toml::node_type::floating_point: return number_text ? number_text : "a number";
+    default: return "a value";
+  }
+}
+
 // Refuses the first key of `t` not in `allowed`, naming it (prefix + key) and the keys allowed.
 inline void refuse_unknown_keys(const toml::table& t, const std::string& source, const std::string& prefix,
                                 std::initializer_list<std::string_view> allowed) {

@@ -18,9 +18,12 @@
 #include <pihyst/paper.hpp>
 #include <pihyst/reachable_range.hpp>
 
+#include "test_support.hpp"
+
 namespace {
 
 using pihyst::paper::TrianglePath;
+using pihyst::test::plant_output;
 
 // The Section III-D model with z in another unit: z = ws^T S_d[y] with ws x s gives
 // z' = s z exactly (d is on the y axis and stays).
@@ -35,14 +38,6 @@ struct ScaledModel {
     p.dz_weights = ws;
   }
 };
-
-std::vector<double> plant_output(const pihyst::ModelParams<double>& p, const std::vector<double>& x) {
-  pihyst::PiModel<double> m;
-  EXPECT_FALSE(m.configure(p));
-  std::vector<double> z;
-  for (double v : x) z.push_back(m.step(v));
-  return z;
-}
 
 std::vector<double> path_samples(const TrianglePath& path) {
   std::vector<double> x;

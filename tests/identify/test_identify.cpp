@@ -24,6 +24,7 @@ using pihyst::paper::sec3d_thresholds;
 using pihyst::paper::sec3d_weights;
 
 using pihyst::test::legs;
+using pihyst::test::plant_output;
 
 // Triangles 0 -> 10 -> 0 twice, then 14 random extrema in [0, 10] (non-periodic).
 std::vector<double> excitation(unsigned seed, double step) {
@@ -41,14 +42,6 @@ std::vector<double> excitation(unsigned seed, double step) {
     }
   }
   return legs(ext, step);
-}
-
-std::vector<double> simulate(const pihyst::ModelParams<double>& p, const std::vector<double>& x) {
-  pihyst::PiModel<double> g;
-  EXPECT_FALSE(g.configure(p));
-  std::vector<double> z;
-  for (double v : x) z.push_back(g.step(v));
-  return z;
 }
 
 // d' of the plant's inverse dead zone, eq (9) written out: d'_j = sum_{i<=j} ws_i (d_j - d_i).
@@ -90,7 +83,7 @@ TEST(EquationError, RecoversSec3dPlantWeightsNoiseFree) {
   std::vector<id::Record> recs(2);
   recs[0].x = legs({10, 0, 10, 0}, 2e-3);                 // triangles
   recs[1].x = excitation(7, 2e-3);                        // non-periodic
-  for (auto& r : recs) r.z = simulate(pihyst::paper::sec3d_model(), r.x);
+  for (auto& r : recs) r.z = plant_output(pihyst::paper::sec3d_model(), r.x);
   const id::FittedModel m = id::fit_equation_error(recs, sec3d_options());
   expect_relative(m.play_weights, sec3d_weights.data(), 12, 1e-6, "w");
   expect_relative(m.dz_weights, sec3d_dz_weights.data(), 3, 1e-6, "ws");
@@ -116,7 +109,7 @@ Noisy noisy_record(unsigned seed) {
   Noisy n;
   const double dac = 10.0 / 65535.0, adc = 20.0 / 65535.0, res = 0.08;
   for (double v : excitation(seed, 2e-3)) n.x.push_back(std::round(v / dac) * dac);
-  n.z_true = simulate(pihyst::paper::sec3d_model(), n.x);
+  n.z_true = plant_output(pihyst::paper::sec3d_model(), n.x);
   std::mt19937 rng(seed + 1000);
   std::normal_distribution<double> noise(0.0, 0.04);
   for (double z : n.z_true) {
@@ -180,7 +173,7 @@ TEST(Constrained, NeverYieldsNonInvertibleModel) {
 TEST(OutputError, FreeThresholdsStayIncreasingAndImprove) {
   std::vector<id::Record> recs(1);
   recs[0].x = excitation(5, 1e-2);
-  recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+  recs[0].z = plant_output(pihyst::paper::sec3d_model(), recs[0].x);
   id::FitOptions o;
   o.play_thresholds = id::play_thresholds(id::Layout::one_sided, 6, 0.0, 10.0);
   o.dz_output_thresholds = id::dead_zone_output_thresholds(2, 15.0);
@@ -211,7 +204,7 @@ TEST(RateFit, RecoversAffineLawFromThreeVelocities) {
     for (std::size_t k = 0; k < 12; ++k) w[k] = alpha[k] + beta[k] * v;
     pihyst::ModelParams<double> p = pihyst::paper::sec3d_model();
     p.play_weights = w;
-    r.z = simulate(p, r.x);
+    r.z = plant_output(p, r.x);
     for (std::size_t i = 0; i < r.x.size(); ++i) r.t.push_back(static_cast<double>(i) * T);  // the record's own time column
     recs.push_back(r);
   }
@@ -270,7 +263,7 @@ TEST(FitErrors, SayWhy) {
      // dead zone above 3.88 um is never reached either
     std::vector<id::Record> recs(1);
     recs[0].x = legs({2, 0, 1.5, 0.5, 2, 0}, 1e-3);
-    recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+    recs[0].z = plant_output(pihyst::paper::sec3d_model(), recs[0].x);
     const std::string e = fit_error([&] { return id::fit_equation_error(recs, o); });
     EXPECT_NE(e.find("rank-deficient"), std::string::npos) << e;
   }
@@ -278,7 +271,7 @@ TEST(FitErrors, SayWhy) {
     std::vector<id::Record> recs(1);
     recs[0].source = "rec.csv";
     recs[0].x = legs({10, 0}, 1e-2);
-    recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+    recs[0].z = plant_output(pihyst::paper::sec3d_model(), recs[0].x);
     recs[0].lines.resize(recs[0].x.size());
     for (std::size_t i = 0; i < recs[0].lines.size(); ++i) recs[0].lines[i] = i + 2;
     recs[0].z[100] = std::nan("");
@@ -296,7 +289,7 @@ TEST(FitErrors, SayWhy) {
     std::vector<id::Record> recs(2);
     for (auto& r : recs) {
       r.x = legs({10, 0, 10}, 1e-2);
-      r.z = simulate(pihyst::paper::sec3d_model(), r.x);
+      r.z = plant_output(pihyst::paper::sec3d_model(), r.x);
       r.velocity = 5.0;
     }
     const std::string e = fit_error([&] { return id::fit_rate(recs, o); });
@@ -312,7 +305,7 @@ TEST(FitErrors, CarryFieldIndexAndValue) {
   std::vector<id::Record> recs(1);
   recs[0].source = "rec.csv";
   recs[0].x = legs({10, 0}, 1e-2);
-  recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+  recs[0].z = plant_output(pihyst::paper::sec3d_model(), recs[0].x);
   recs[0].x[7] = 11.0;  // above input_max = 10
   const auto range = thrown([&] { return id::fit_equation_error(recs, o); });
   ASSERT_TRUE(range) << "x = 11 V outside [0, 10] was accepted";
@@ -343,7 +336,7 @@ TEST(Records, TimeColumnIsCheckedAndGivesTheVelocity) {
   std::vector<id::Record> recs(1);
   recs[0].source = "rec.csv";
   recs[0].x = legs({10, 0, 10, 0}, 1e-2);
-  recs[0].z = simulate(pihyst::paper::sec3d_model(), recs[0].x);
+  recs[0].z = plant_output(pihyst::paper::sec3d_model(), recs[0].x);
   for (std::size_t i = 0; i < recs[0].x.size(); ++i) recs[0].t.push_back(1e-3 * static_cast<double>(i));
   recs[0].lines.resize(recs[0].x.size());
   for (std::size_t i = 0; i < recs[0].lines.size(); ++i) recs[0].lines[i] = i + 2;

@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include <pihyst/model.hpp>
 #include <pihyst/owned_model.hpp>
 
@@ -91,6 +93,16 @@ inline std::vector<double> legs(const std::vector<double>& extrema, double step)
     at = e;
   }
   return x;
+}
+
+// The output z of the model p driven by the inputs x from its initial states (eq 3, 5):
+// a plant's record for the identification and compensator tests.
+inline std::vector<double> plant_output(const pihyst::ModelParams<double>& p, const std::vector<double>& x) {
+  pihyst::PiModel<double> m;
+  EXPECT_FALSE(m.configure(p));
+  std::vector<double> z;
+  for (double v : x) z.push_back(m.step(v));
+  return z;
 }
 
 inline double rms(const std::vector<double>& e) {
