@@ -4,6 +4,8 @@
 // dead-zone set is a dead-zone set (d', ws'). Valid only when every S_k > 0.
 #include <cmath>
 #include <cstddef>
+#include <functional>
+#include <limits>
 
 #include "pihyst/conditioning.hpp"
 #include "pihyst/dead_zone.hpp"
@@ -14,15 +16,51 @@
 
 namespace pihyst {
 
+namespace detail {
+// Whether [a, a + n) and [b, b + n) share an element (std::less: a total order on pointers).
+template <class T>
+bool ranges_overlap(const T* a, const T* b, std::size_t n) noexcept {
+  const std::less<const T*> lt;
+  return n != 0 && lt(a, b + n) && lt(b, a + n);
+}
+}  // namespace detail
+
 // eq (9): w'_0 = 1/w_0, w'_k = -w_k / (S_k S_{k-1}), r'_k = sum_{j<=k} w_j (r_k - r_j).
 // Computed as written, whatever the signs (the paper's failure example needs that);
 // a zero S_k gives a non-finite weight, which callers must check. O(n), no allocation.
-// All spans have the size of w.
+// All spans have the size of w. An output may be an input (in place: the same first
+// element); outputs that overlap an input otherwise, or each other, get NaN, which the
+// callers' finiteness checks refuse.
 template <class T>
 void inverse_weights(Span<const T> w, Span<const T> r, Span<T> w_inv, Span<T> r_inv) noexcept {
-  // Two passes: the running sums S_k and sum_{j<=k} w_j r_j (serial), parked in the
-  // outputs, then the divisions, which do not depend on each other (they vectorise).
   const std::size_t n = w.size();
+  const T* in[2] = {w.data(), r.data()};
+  const T* out[2] = {w_inv.data(), r_inv.data()};
+  bool in_place = false, tangled = detail::ranges_overlap(out[0], out[1], n);
+  for (const T* o : out)
+    for (const T* i : in) {
+      if (o == i && n != 0) in_place = true;
+      else if (detail::ranges_overlap(o, i, n)) tangled = true;
+    }
+  if (tangled) {
+    for (std::size_t k = 0; k < n; ++k) w_inv[k] = r_inv[k] = std::numeric_limits<T>::quiet_NaN();
+    return;
+  }
+  if (in_place) {
+    // One pass, each w_k and r_k read before its place is written.
+    T s = 0, wr = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const T wk = w[k], rk = r[k], s_prev = s;
+      s += wk;
+      wr += wk * rk;
+      w_inv[k] = k == 0 ? T(1) / wk : -wk / (s * s_prev);
+      r_inv[k] = k == 0 ? T(0) : s * rk - wr;
+    }
+    return;
+  }
+  // Two passes: the running sums S_k and sum_{j<=k} w_j r_j (serial), parked in the
+  // outputs (which is why they must not be the inputs here), then the divisions, which
+  // do not depend on each other (they vectorise).
   T s = 0;
   T wr = 0;
   for (std::size_t k = 0; k < n; ++k) {

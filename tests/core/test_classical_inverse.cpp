@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -23,6 +25,53 @@ TEST(ClassicalInverse, Eq9Sec2Example) {
   for (std::size_t k = 0; k < 6; ++k) {
     EXPECT_NEAR(w_inv[k], w_ref[k], 1e-12) << k;
     EXPECT_NEAR(r_inv[k], r_ref[k], 1e-12) << k;
+  }
+}
+
+// eq (9) in place (outputs that are the inputs, in either pairing) gives the Section II
+// example's values above, bit for bit what separate outputs give; outputs that overlap
+// an input otherwise, or each other, are all NaN (a refusal the callers' finiteness
+// checks see), never the garbage the two-pass running sums would leave.
+TEST(ClassicalInverse, Eq9InPlaceAndOverlappingOutputs) {
+  const std::vector<double> w0(pihyst::paper::sec2_weights.begin(), pihyst::paper::sec2_weights.end());
+  const std::vector<double> r0(pihyst::paper::sec2_thresholds.begin(), pihyst::paper::sec2_thresholds.end());
+  const std::size_t n = w0.size();
+  std::vector<double> w_sep(n), r_sep(n);
+  pihyst::inverse_weights<double>(w0, r0, w_sep, r_sep);
+  const std::array<double, 6> w_ref{-5, -5, 20, -20.0 / 3, -4.0 / 3, -4.0 / 7};
+  const std::array<double, 6> r_ref{0, -0.2, -0.3, -0.2, 0.1, 0.6};
+  {
+    std::vector<double> w = w0, r = r0;  // w' over w, r' over r
+    pihyst::inverse_weights<double>(w, r, w, r);
+    for (std::size_t k = 0; k < n; ++k) {
+      EXPECT_EQ(w[k], w_sep[k]) << k;
+      EXPECT_EQ(r[k], r_sep[k]) << k;
+      EXPECT_NEAR(w[k], w_ref[k], 1e-12) << k;
+      EXPECT_NEAR(r[k], r_ref[k], 1e-12) << k;
+    }
+  }
+  {
+    std::vector<double> w = w0, r = r0;  // crossed: w' over r, r' over w
+    pihyst::inverse_weights<double>(w, r, r, w);
+    for (std::size_t k = 0; k < n; ++k) {
+      EXPECT_EQ(r[k], w_sep[k]) << k;
+      EXPECT_EQ(w[k], r_sep[k]) << k;
+    }
+  }
+  {
+    std::vector<double> w(2 * n), r = r0, r_out(n);  // w' one element into w
+    std::copy(w0.begin(), w0.end(), w.begin());
+    pihyst::inverse_weights<double>(pihyst::Span<const double>(w.data(), n), r,
+                                    pihyst::Span<double>(w.data() + 1, n), r_out);
+    for (std::size_t k = 0; k < n; ++k) {
+      EXPECT_TRUE(std::isnan(w[1 + k])) << k;
+      EXPECT_TRUE(std::isnan(r_out[k])) << k;
+    }
+  }
+  {
+    std::vector<double> out(n + 1);  // w' and r' sharing all but one element
+    pihyst::inverse_weights<double>(w0, r0, pihyst::Span<double>(out.data(), n), pihyst::Span<double>(out.data() + 1, n));
+    for (double v : out) EXPECT_TRUE(std::isnan(v));
   }
 }
 
