@@ -36,13 +36,15 @@ inline constexpr std::size_t simd_bytes = 0;  // no native vectors: scalar lanes
 #endif
 
 // Whether this build has a fused multiply-add instruction for T (aarch64, x86 with FMA,
-// Cortex-M4F for float); the compiler may then contract a * b + c into one.
+// Cortex-M4F for float); the compiler may then contract a * b + c into one. GCC says so
+// in __FP_FAST_FMA(F); Clang 14 does not, hence the target macros.
 template <class T>
 inline constexpr bool fused_mul_add =
-#if defined(__FP_FAST_FMA)
+#if defined(__FP_FAST_FMA) || defined(__FMA__) || defined(__aarch64__) || \
+    (defined(__ARM_FEATURE_FMA) && defined(__ARM_FP) && (__ARM_FP & 8))
     std::is_same_v<T, double> ||
 #endif
-#if defined(__FP_FAST_FMAF)
+#if defined(__FP_FAST_FMAF) || defined(__FMA__) || defined(__aarch64__) || defined(__ARM_FEATURE_FMA)
     std::is_same_v<T, float> ||
 #endif
     false;
