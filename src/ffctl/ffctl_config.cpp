@@ -289,6 +289,7 @@ const Key kKeys[] = {
     field<&C::trajectory, &Traj::triangle, &TriangleSpec::frequency_hz>("trajectory", "frequency_hz", "triangle"),
     field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_min_um>("trajectory", "z_min_um", "triangle"),
     field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_max_um>("trajectory", "z_max_um", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &TriangleSpec::turnaround>("trajectory", "turnaround", "triangle"),
     integer<0, kSeedMax, &C::trajectory, &Traj::ramps, &RampsSpec::seed>("trajectory", "seed", "ramps"),
     field<&C::trajectory, &Traj::ramps, &RampsSpec::z_min_um>("trajectory", "z_min_um", "ramps"),
     field<&C::trajectory, &Traj::ramps, &RampsSpec::z_max_um>("trajectory", "z_max_um", "ramps"),

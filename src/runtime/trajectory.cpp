@@ -64,6 +64,9 @@ void TrajectorySpec::validate() const {
       position("z_min_um", triangle.z_min_um);
       position("z_max_um", triangle.z_max_um);
       if (!(triangle.z_max_um > triangle.z_min_um)) bad("z_max_um", triangle.z_max_um, "must be > z_min_um");
+      if (!(std::isfinite(triangle.turnaround) && triangle.turnaround >= 0.0 && triangle.turnaround <= 1.0))
+        bad("turnaround", triangle.turnaround,
+            "must be a finite number in [0, 1] (the fraction of each half-period spent turning around)");
       break;
     case TrajectoryKind::ramps:
       position("z_min_um", ramps.z_min_um);
@@ -207,7 +210,8 @@ void TrajectorySpec::z_range(double& lo, double& hi) const {
 std::string TrajectorySpec::describe() const {
   switch (kind) {
     case TrajectoryKind::triangle:
-      return "triangle " + number_text(triangle.frequency_hz) + " Hz, " + number_text(triangle.z_min_um) + ".." + number_text(triangle.z_max_um) + " um";
+      return "triangle " + number_text(triangle.frequency_hz) + " Hz, " + number_text(triangle.z_min_um) + ".." + number_text(triangle.z_max_um) + " um" +
+             (triangle.turnaround > 0 ? ", turnaround " + number_text(triangle.turnaround) : std::string());
     case TrajectoryKind::ramps:
       return "ramps seed " + std::to_string(ramps.seed) + ", " + number_text(ramps.z_min_um) + ".." + number_text(ramps.z_max_um) + " um, " +
              number_text(ramps.velocity_min_um_s) + ".." + number_text(ramps.velocity_max_um_s) + " um/s";
@@ -352,15 +356,30 @@ Setpoint Trajectory::triangle_at(double t) const noexcept {
     sp.next_extremum_um = s.z_max_um;
     sp.next_extremum_t = (cycles + 0.5) * period;
   } else if (u < 0.5) {
-    sp.z_um = s.z_min_um + 2.0 * u * h;
+    sp.z_um = s.turnaround > 0 ? s.z_min_um + rounded_rise(u, s.turnaround, h) : s.z_min_um + 2.0 * u * h;
     sp.next_extremum_um = s.z_max_um;
     sp.next_extremum_t = (cycles + 0.5) * period;
   } else {
-    sp.z_um = s.z_max_um - 2.0 * (u - 0.5) * h;
+    sp.z_um = s.turnaround > 0 ? s.z_max_um - rounded_rise(u - 0.5, s.turnaround, h) : s.z_max_um - 2.0 * (u - 0.5) * h;
     sp.next_extremum_um = s.z_min_um;
     sp.next_extremum_t = (cycles + 1.0) * period;
   }
   return sp;
+}
+
+// The rise of a half-period with rounded turnarounds (TriangleSpec::turnaround = r > 0), d the
+// phase into the half (period units, [0, 1/2)). The speed is V sin(pi d / (2b)) over the
+// first b = r/4, V over the middle, and the mirror over the last b; one half travels h:
+// V (1/2 - 2b + 4b/pi) = h. Position and velocity are continuous; r = 1 gives
+// (h/2)(1 - cos(2 pi d)).
+double Trajectory::rounded_rise(double d, double r, double h) noexcept {
+  constexpr double kPi = 0.5 * kTwoPi;
+  const double b = 0.25 * r;
+  const double v = h / (0.5 - 2.0 * b + 4.0 * b / kPi);
+  const double arc = v * 2.0 * b / kPi;  // the rise over one blend
+  if (d < b) return arc * (1.0 - std::cos(kPi * d / (2.0 * b)));
+  if (d > 0.5 - b) return h - arc * (1.0 - std::cos(kPi * (0.5 - d) / (2.0 * b)));
+  return arc + v * (d - b);
 }
 
 double Trajectory::ramps_uniform() noexcept {  // splitmix64 -> [0, 1)

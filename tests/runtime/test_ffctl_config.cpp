@@ -147,7 +147,7 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
        "t.toml:9: backend.sim.fault.kind = \"gremlins\": must be \"none\", \"sensor_dropout\", \"nan_reading\", "
        "\"stuck_dac\", \"late_samples\" or \"driver_error\""},
       {"amplitudes_um = [1.0]\n",
-       "t.toml:8: unknown key 'trajectory.amplitudes_um' (allowed: kind, frequency_hz, z_min_um, z_max_um)"},
+       "t.toml:8: unknown key 'trajectory.amplitudes_um' (allowed: kind, frequency_hz, z_min_um, z_max_um, turnaround)"},
       {"[lcm]\nurl = \"http://x\"\n",
        "t.toml:9: lcm.url = \"http://x\": must start with udpm://, memq://, tcpq:// or file://"},
       {"[lcm]\nbatch_size = 0\n", "t.toml:9: lcm.batch_size = 0: must be an integer in [1, 10000]"},

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <stdexcept>
@@ -28,6 +29,69 @@ TEST(Trajectory, TriangleValuesAndPreview) {
   const Setpoint down = t.at(0.2);  // second cycle, falling
   EXPECT_DOUBLE_EQ(down.next_extremum_um, 1.0);
   EXPECT_NEAR(down.next_extremum_t, 0.25, 1e-12);
+}
+
+// Rounded turnarounds. The expected values are numpy's (2,000,001-point trapezoid integral of
+// the velocity's shape alone - quarter-sine up over r/4 of a period, flat, quarter-sine down -
+// scaled so that a half-period travels z_max - z_min; no closed form used), interpolated at t:
+// the integration and interpolation errors are below 1e-11 um, so 1e-8 um is the tolerance.
+TEST(Trajectory, RoundedTriangleMatchesTheIntegratedVelocityProfile) {
+  struct Row {
+    double t, z;
+  };
+  struct Case {
+    double r, peak_um_s;
+    Row rows[9];
+  };
+  const Case cases[] = {
+      {0.8,
+       676.727520296,
+       {{0.0013, 2.089511897}, {0.0042, 2.904050230}, {0.0110, 6.984908720}, {0.0125, 8.000000000}, {0.0249, 13.999468510},
+        {0.0301, 12.689937227}, {0.0377, 7.864654496}, {0.0488, 2.076309733}, {0.0611, 7.052581472}}},
+      {0.3,
+       538.729044889,
+       {{0.0013, 2.186019042}, {0.0042, 3.528548927}, {0.0110, 7.191906433}, {0.0125, 8.000000000}, {0.0249, 13.998871853},
+        {0.0301, 11.986594932}, {0.0377, 7.892254191}, {0.0488, 2.159084559}, {0.0611, 7.245779337}}},
+  };
+  for (const Case& c : cases) {
+    TrajectorySpec s;
+    s.kind = TrajectoryKind::triangle;
+    s.triangle = {20.0, 2.0, 14.0, c.r};
+    Trajectory tr(s);
+    for (const Row& row : c.rows) EXPECT_NEAR(tr.at(row.t).z_um, row.z, 1e-8) << "r " << c.r << " t " << row.t;
+    // Position and velocity continuous: over two periods at 1 us steps the finite-difference
+    // speed never exceeds numpy's peak and never jumps (the largest change of speed in one
+    // step is the blend's acceleration V pi / (2 b T) x 1 us, below 2 um/s here; a sharp
+    // reversal would jump by 2 V, > 1000 um/s).
+    const double dt = 1e-6;
+    double prev_z = tr.at(0.0).z_um, prev_v = 0.0, peak = 0.0, jump = 0.0;
+    for (int i = 1; i <= 100000; ++i) {
+      const double z = tr.at(i * dt).z_um;
+      const double v = (z - prev_z) / dt;
+      if (i > 1) jump = std::max(jump, std::fabs(v - prev_v));
+      peak = std::max(peak, std::fabs(v));
+      prev_z = z;
+      prev_v = v;
+    }
+    EXPECT_LE(peak, c.peak_um_s * (1 + 1e-6)) << "r " << c.r;
+    EXPECT_GE(peak, c.peak_um_s * (1 - 1e-6)) << "r " << c.r;  // the flat part is at the peak speed
+    EXPECT_LT(jump, 2.0) << "r " << c.r;
+    // the turning points and the preview are those of the sharp triangle
+    EXPECT_DOUBLE_EQ(tr.at(0.025).z_um, 14.0);
+    EXPECT_DOUBLE_EQ(tr.at(0.01).next_extremum_um, 14.0);
+    EXPECT_NEAR(tr.at(0.01).next_extremum_t, 0.025, 1e-15);
+    EXPECT_DOUBLE_EQ(tr.at(0.03).next_extremum_um, 2.0);
+    EXPECT_NEAR(tr.at(0.03).next_extremum_t, 0.05, 1e-15);
+  }
+  // turnaround = 1: the sinusoid z_min + (h/2)(1 - cos 2 pi f t), exactly (rounding only)
+  TrajectorySpec s;
+  s.kind = TrajectoryKind::triangle;
+  s.triangle = {20.0, 2.0, 14.0, 1.0};
+  Trajectory sine(s);
+  for (int i = 0; i < 2000; ++i) {
+    const double t = i * 5.3e-5;
+    EXPECT_NEAR(sine.at(t).z_um, 2.0 + 6.0 * (1.0 - std::cos(6.283185307179586 * 20.0 * t)), 1e-12) << t;
+  }
 }
 
 TEST(Trajectory, RampsAreSeededBoundedAndPreviewTheirEnd) {
@@ -139,6 +203,12 @@ TEST(Trajectory, BadSpecsNameTheField) {
   const Case cases[] = {
       {[](TrajectorySpec& s) { s.triangle.frequency_hz = 0; }, "trajectory.frequency_hz = 0: must be a number in [1e-06, 50000] Hz"},
       {[](TrajectorySpec& s) { s.triangle.z_max_um = -1; }, "trajectory.z_max_um = -1: must be > z_min_um"},
+      {[](TrajectorySpec& s) { s.triangle.turnaround = -0.1; },
+       "trajectory.turnaround = -0.1: must be a finite number in [0, 1] (the fraction of each half-period spent turning around)"},
+      {[](TrajectorySpec& s) { s.triangle.turnaround = 1.5; },
+       "trajectory.turnaround = 1.5: must be a finite number in [0, 1] (the fraction of each half-period spent turning around)"},
+      {[](TrajectorySpec& s) { s.triangle.turnaround = std::nan(""); },
+       "trajectory.turnaround = nan: must be a finite number in [0, 1] (the fraction of each half-period spent turning around)"},
       {[](TrajectorySpec& s) {
          s.kind = TrajectoryKind::ramps;
          s.ramps.velocity_max_um_s = 10;

@@ -21,6 +21,10 @@ struct TriangleSpec {  // starts at z_min_um, rising
   double frequency_hz = 8.0;
   double z_min_um = 0.0;
   double z_max_um = 15.0;
+  // The fraction of each half-period spent in a rounded turnaround, in [0, 1]: the speed
+  // blends through zero along a quarter-sine on each side of a reversal (position and
+  // velocity continuous), constant between. 0: the sharp triangle; 1: a sinusoid.
+  double turnaround = 0.0;
 };
 
 struct RampsSpec {  // non-periodic linear ramps between seeded random extrema
@@ -116,6 +120,7 @@ class Trajectory {
  private:
   Trajectory(TrajectorySpec spec, bool validated);
   Setpoint triangle_at(double t) const noexcept;
+  static double rounded_rise(double d, double r, double h) noexcept;
   Setpoint ramps_at(double t) noexcept;
   Setpoint sines_at(double t) noexcept;
   Setpoint csv_at(double t) noexcept;
