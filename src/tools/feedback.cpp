@@ -45,6 +45,23 @@ void window_errors(const MotionRun& run, std::int64_t from, std::int64_t to, Fee
   row.max_true_um = mx;
 }
 
+// The sensor floor over samples [from, to) of a run (a row's window: the same noise as its
+// measured rms): each reading against the true displacement it reports.
+double sensor_floor(const MotionRun& run, std::int64_t from, std::int64_t to, int delay) {
+  double s2 = 0;
+  std::size_t n = 0;
+  const auto d = static_cast<std::size_t>(delay);
+  for (const runtime::TraceSample& s : run.traces) {
+    const auto i = static_cast<std::size_t>(s.index);
+    if (s.index < from || s.index >= to) continue;
+    if (!(s.flags & runtime::trace_tracking) || i < d || i - d >= run.truth.size()) continue;
+    const double e = s.measured_um - run.truth[i - d];
+    s2 += e * e;
+    ++n;
+  }
+  return n ? std::sqrt(s2 / static_cast<double>(n)) : NAN;
+}
+
 // Time from sample `from` until |true error| stays within `band` up to sample `to`
 // (exclusive); -1 when it never does.
 double settling_s(const MotionRun& run, std::int64_t from, std::int64_t to, double band, double rate_hz) {
@@ -127,7 +144,30 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   pa.pid.output_min = 0.0;
   pa.pid.output_max = 10.0;
 
-  // The motions.
+  // The learning configuration (configs/scan-ilc.toml): the PID is there for what does not
+  // repeat (the load step), the ILC removes what does; the PID's gain passes sensor noise to
+  // the true position (~0.005-0.007 um at ki = 1000/s) that the ILC cannot remove, so it is
+  // slower: ki = 100 /s, kp = ki / 15000 as above. ILC: the P-type law, gamma 0.3,
+  // delta 1, Q 63 taps at 500.0 Hz. Swept on the raster, seeds 1-5 (docs/feedback.md).
+  ControlConfig& fl = st.ff_pid_learning;
+  fl = fp;
+  fl.pid.ki = 100.0;
+  fl.pid.kp = fl.pid.ki / 15000.0;
+  st.ilc.enabled = true;
+  st.ilc.gain = 0.3;
+  st.ilc.lead_samples = 1;
+  st.ilc.q_taps = 63;
+  st.ilc.q_cutoff_hz = 500.0;
+
+  // The motions. The raster (the learning scan): a 20 Hz triangle, 12 um peak to peak about
+  // the middle, turnarounds rounded over 0.8 of each half-period, so that the plant reverses
+  // at <= 170 V/s (the paper's validated rates) although it scans at up to ~480 V/s.
+  TrajectorySpec raster;
+  raster.kind = TrajectoryKind::triangle;
+  raster.triangle.frequency_hz = 20.0;
+  raster.triangle.z_min_um = mid - 6.0;
+  raster.triangle.z_max_um = mid + 6.0;
+  raster.triangle.turnaround = 0.8;
   TrajectorySpec scan;
   scan.kind = TrajectoryKind::sines;
   scan.sines.offset_um = mid;
@@ -142,6 +182,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   const auto P = [&](double hz) { return static_cast<std::size_t>(std::llround(o.rate_hz / hz)); };
   const Motion motions[] = {
       {"triangle-8hz", m2.triangle, 11.0 / 8.0, P(8.0)},
+      {"raster-20hz", raster, 11.0 / 20.0, P(20.0)},
       {"scan-50hz", scan, 11.0 / 50.0, P(50.0)},
       {"nonperiodic", m2.nonperiodic, 1.0, 0},
       {"step-disturbance", step, 0.6, 0},
@@ -156,7 +197,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
       ControlConfig control;
     };
     ControlConfig ff;  // feed-forward alone
-    for (const Config& c : {Config{"pid", pa}, Config{"ff", ff}, Config{"ff+pid", fp}}) {
+    for (const Config& c : {Config{"pid", pa}, Config{"ff", ff}, Config{"ff+pid", fp}, Config{"ff+pid-learning", fl}}) {
       const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, m.seconds, o.rate_hz, c.control);
       FeedbackRow r;
       r.motion = m.name;
@@ -173,31 +214,19 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
         r.settle_step_s = settling_s(run, steps(0.05), steps(disturbance_s), st.settle_band_um, o.rate_hz);
         r.settle_disturbance_s = settling_s(run, steps(disturbance_s), to, st.settle_band_um, o.rate_hz);
       }
-      if (std::string(m.name) == "scan-50hz" && std::string(c.name) == "ff") {
-        // the sensor floor: each reading against the true displacement it reports
-        double s2 = 0;
-        std::size_t n = 0;
-        const auto d = static_cast<std::size_t>(st.plant.sensor_delay_samples);
-        for (const runtime::TraceSample& s : run.traces) {
-          const auto i = static_cast<std::size_t>(s.index);
-          if (!(s.flags & runtime::trace_tracking) || i < d || i - d >= run.truth.size()) continue;
-          const double e = s.measured_um - run.truth[i - d];
-          s2 += e * e;
-          ++n;
-        }
-        st.sensor_floor_um = n ? std::sqrt(s2 / static_cast<double>(n)) : NAN;
-      }
+      r.sensor_floor_um = sensor_floor(run, from, to, st.plant.sensor_delay_samples);
+      if (std::string(m.name) == "raster-20hz" && std::string(c.name) == "ff") st.sensor_floor_um = r.sensor_floor_um;
       st.rows.push_back(r);
     }
     if (m.period == 0) continue;
+    st.ilc.period_samples = m.period;
     // FF + PID + ILC (and, for comparison, FF + ILC without the PID): one run to the longest
     // count each; a window is the period after N learnt.
     for (const char* name : {"ff+pid+ilc", "ff+ilc"}) {
-      ControlConfig fi = fp;
+      ControlConfig fi = fl;
       if (std::string(name) == "ff+ilc") fi.mode = ControlMode::feedforward;
-      fi.ilc.enabled = true;
+      fi.ilc = st.ilc;
       fi.ilc.period_samples = m.period;
-      st.ilc = fi.ilc;
       const std::uint64_t longest = *std::max_element(o.ilc_periods.begin(), o.ilc_periods.end());
       const double seconds = static_cast<double>(longest + 1) * static_cast<double>(m.period) / o.rate_hz;
       const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, seconds, o.rate_hz, fi);
@@ -211,6 +240,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
         r.window_start_s = static_cast<double>(from) / o.rate_hz;
         r.window_end_s = static_cast<double>(to) / o.rate_hz;
         r.ilc_holds = run.loop.control.ilc_holds;
+        r.sensor_floor_um = sensor_floor(run, from, to, st.plant.sensor_delay_samples);
         st.rows.push_back(r);
       }
     }

@@ -82,7 +82,8 @@ json feedback_json(std::uint64_t seed, const FeedbackStudy& st) {
               {"window_s", {r.window_start_s, r.window_end_s}},
               {"rms_measured_um", r.rms_measured_um},
               {"rms_true_um", r.rms_true_um},
-              {"max_true_um", r.max_true_um}};
+              {"max_true_um", r.max_true_um},
+              {"sensor_floor_um", r.sensor_floor_um}};
     if (r.ilc_periods > 0) {
       j["ilc_periods"] = r.ilc_periods;
       j["ilc_holds"] = r.ilc_holds;
@@ -100,7 +101,16 @@ json feedback_json(std::uint64_t seed, const FeedbackStudy& st) {
                {{"natural_frequency_hz", st.plant.natural_frequency_hz},
                 {"damping_ratio", st.plant.damping_ratio},
                 {"sensor_delay_samples", st.plant.sensor_delay_samples},
-                {"creep", false}}},
+                {"creep", st.plant.creep.enabled}}},
+              {"controllers",
+               {{"ff+pid", {{"kp", st.ff_pid.pid.kp}, {"ki", st.ff_pid.pid.ki}}},
+                {"learning",
+                 {{"kp", st.ff_pid_learning.pid.kp},
+                  {"ki", st.ff_pid_learning.pid.ki},
+                  {"ilc_gain", st.ilc.gain},
+                  {"ilc_lead_samples", st.ilc.lead_samples},
+                  {"ilc_q_taps", st.ilc.q_taps},
+                  {"ilc_q_cutoff_hz", st.ilc.q_cutoff_hz}}}}},
               {"sensor_floor_um", st.sensor_floor_um},
               {"settle_band_um", st.settle_band_um},
               {"rows", rows}};

@@ -513,19 +513,18 @@ std::vector<Row> rows() {
       ffctl("FfctlControlInjectMisspelled", feedback_with({{"inject = \"displacement\"", "inject = \"volts\""}}),
             "control.inject = \"volts\": must be \"displacement\""),
       ffctl("FfctlIlcPeriodAboveCapacity",
-            feedback_with({{"period_samples = 200", "period_samples = 200000"}}, "scan-ilc.toml"),
+            feedback_with({{"period_samples = 500", "period_samples = 200000"}}, "scan-ilc.toml"),
             "ilc.period_samples = 200000: is longer than the loop's ILC capacity of 100000 samples"),
-      ffctl("FfctlIlcPeriodNotTheTrajectorys", feedback_with({{"period_samples = 200", "period_samples = 250"}}, "scan-ilc.toml"),
-            "ilc.period_samples = 250: must equal the trajectory's period: the trajectory's period is 0.02 s = 200 samples"),
+      ffctl("FfctlIlcPeriodNotTheTrajectorys", feedback_with({{"period_samples = 500", "period_samples = 250"}}, "scan-ilc.toml"),
+            "ilc.period_samples = 250: must equal the trajectory's period: the trajectory's period is 0.05 s = 500 samples"),
       ffctl("FfctlIlcOnNonPeriodicTrajectory",
-            feedback_with({{"kind = \"sines\"                   # period 20 ms = 200 samples (ilc.period_samples)\n"
-                            "offset_um = 8.1601               # the middle of the identified model's range 0.668..15.652 um\n"
-                            "amplitudes_um = [2.2476, 0.7492]\nfrequencies_hz = [50.0, 150.0]\n"
-                            "phases_rad = [-1.5707963267948966, 0.0]",
-                            "kind = \"ramps\"\nz_min_um = 1.0\nz_max_um = 14.0"}},
+            feedback_with({{"kind = \"triangle\"                # period 50 ms = 500 samples (ilc.period_samples)\n"
+                            "frequency_hz = 20.0\n",
+                            "kind = \"ramps\"\n"},
+                           {"turnaround = 0.8", "# turnaround = 0.8"}},
                           "scan-ilc.toml"),
             "ilc.enabled = true: learning needs a periodic trajectory; trajectory.kind = \"ramps\" is not"),
-      ffctl("FfctlIlcNegativeGain", feedback_with({{"gain = 0.5", "gain = -0.5"}}, "scan-ilc.toml"), "ilc.gain = -0.5"),
+      ffctl("FfctlIlcNegativeGain", feedback_with({{"gain = 0.3", "gain = -0.5"}}, "scan-ilc.toml"), "ilc.gain = -0.5"),
       ffctl("FfctlIlcResonanceAtNyquist",
             feedback_with({{"plant_resonance_hz = 0.0", "plant_resonance_hz = 5000.0"}}, "scan-ilc.toml"),
             "ilc.plant_resonance_hz = 5000"),

@@ -80,6 +80,84 @@ LoopRun run(FfctlConfig cfg, std::uint64_t samples) {
   return r;
 }
 
+// Forwards to the plant and keeps its true displacement at every read (reserved up front:
+// the loop thread does not allocate), as repro::run_on_plant does for docs/feedback.md.
+class TruthTap final : public IoDriver {
+ public:
+  TruthTap(SimPlant& plant, std::size_t capacity) : plant_(plant) { truth_.reserve(capacity); }
+  void configure(double period_s) override { plant_.configure(period_s); }
+  void activate() override { plant_.activate(); }
+  void deactivate() override { plant_.deactivate(); }
+  IoStatus read(std::int64_t now_ns, Reading& out) noexcept override {
+    const IoStatus st = plant_.read(now_ns, out);
+    if (truth_.size() < truth_.capacity()) truth_.push_back(plant_.true_position_um());
+    return st;
+  }
+  IoStatus write(const Command& c) noexcept override { return plant_.write(c); }
+  IoStatus disable_output() noexcept override { return plant_.disable_output(); }
+  OutputRange output_range() const noexcept override { return plant_.output_range(); }
+  const char* name() const noexcept override { return "sim (truth tap)"; }
+  std::vector<double> truth_;
+
+ private:
+  SimPlant& plant_;
+};
+
+struct TrueRun {
+  std::vector<TraceSample> traces;
+  std::vector<double> truth;  // truth[i]: the true displacement at sample i's read
+  ControlStats control;
+};
+
+TrueRun run_with_truth(FfctlConfig cfg, std::uint64_t samples) {
+  cfg.loop.max_samples = samples;
+  SimPlant plant(cfg.sim);
+  TruthTap tap(plant, samples + 20000);
+  auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
+  FeedforwardLoop loop(cfg.loop, tap, *comp, Trajectory(cfg.trajectory));
+  TrueRun r;
+  r.traces.reserve(samples + 20000);
+  loop.start();
+  TraceSample buf[512];
+  for (;;) {
+    const bool done = loop.finished();
+    const std::size_t n = loop.traces().pop(buf, 512);
+    for (std::size_t i = 0; i < n && r.traces.size() < r.traces.capacity(); ++i) r.traces.push_back(buf[i]);
+    if (done && n == 0) break;
+    if (n == 0) std::this_thread::yield();
+  }
+  loop.wait();
+  r.control = loop.control_stats();
+  r.truth = tap.truth_;
+  return r;
+}
+
+// Over tracking samples in [from, to): the true rms (true displacement - set-point of the same
+// sample), the measured rms, and the sensor floor of the same samples (each reading against the
+// true displacement it reports, one sample of sensor delay).
+struct TrueWindow {
+  double true_rms = 0, measured_rms = 0, floor = 0;
+};
+TrueWindow true_window(const TrueRun& r, std::int64_t from, std::int64_t to) {
+  double st = 0, sm = 0, sf = 0;
+  std::size_t n = 0;
+  for (const TraceSample& x : r.traces) {
+    const auto i = static_cast<std::size_t>(x.index);
+    if (x.index < from || x.index >= to || !(x.flags & trace_tracking) || i < 1 || i >= r.truth.size()) continue;
+    st += (r.truth[i] - x.desired_um) * (r.truth[i] - x.desired_um);
+    sm += x.error_um * x.error_um;
+    sf += (x.measured_um - r.truth[i - 1]) * (x.measured_um - r.truth[i - 1]);
+    ++n;
+  }
+  TrueWindow w;
+  if (n) {
+    w.true_rms = std::sqrt(st / static_cast<double>(n));
+    w.measured_rms = std::sqrt(sm / static_cast<double>(n));
+    w.floor = std::sqrt(sf / static_cast<double>(n));
+  }
+  return w;
+}
+
 // Mean and rms of the measured error over tracking samples in [from, to).
 struct Window {
   double mean = 0, rms = 0;
@@ -171,27 +249,57 @@ TEST(FeedbackLoop, IlcDoesNotLearnIntoAClampedCommand) {
 
 // Feedback, notch and ILC on the loop thread allocate nothing.
 TEST(FeedbackLoop, FeedbackAndLearningAllocateNothing) {
-  const LoopRun r = run(config("scan-ilc.toml"), 20000);
+  const LoopRun r = run(config("scan-ilc.toml"), 25000);  // 50 periods of 500
   EXPECT_EQ(r.allocations, 0);
-  EXPECT_GT(r.loop->control_stats().ilc_iterations, 90u);
+  EXPECT_GT(r.loop->control_stats().ilc_iterations, 45u);
 }
 
-// ILC on the 50 Hz scan: learning lowers the measured error of feed-forward + PID by at least
-// a quarter, and over 1000 periods (unpaced) it does not diverge: the last ten periods are no
-// worse than the 30th-39th (25 % for the noise of 2000-sample rms estimates and the slow
-// drift of a learnt correction).
+// ILC on configs/scan-ilc.toml's 20 Hz raster: learning brings the measured error of
+// feed-forward + (its slow) PID down to the sensor floor - within 1.15x of it over periods
+// 30-39 (the target is 1.1x per period, docs/feedback.md; 1.15x leaves room for the sensor
+// noise of 5000-sample rms estimates, ~1 %, and for the floor's 0.0306 being the formula's,
+// not these samples'), from 5x without ILC - and over 1000 periods (unpaced) it does not
+// diverge: the last ten periods are no worse than the 30th-39th (15 %: the measured error is
+// the floor plus ~0.01 um, so a learning that drifts off shows long before that).
 TEST(FeedbackLoop, IlcLearnsAndDoesNotDivergeOver1000Periods) {
-  const std::int64_t P = 200;
+  const std::int64_t P = 500;
   const LoopRun r = run(config("scan-ilc.toml"), 1000 * P);
   const LoopRun plain = run(config("scan-ilc.toml", {{"enabled = true\nperiod_samples", "enabled = false\nperiod_samples"}}), 40 * P);
   const Window without = window(plain.traces, 30 * P, 40 * P), at30 = window(r.traces, 30 * P, 40 * P),
                last = window(r.traces, 990 * P, 1000 * P);
   std::printf("[ info ] scan-ilc: periods 30-39 without ILC rms %.4f, with %.4f, periods 990-999 %.4f, holds %llu\n",
               without.rms, at30.rms, last.rms, static_cast<unsigned long long>(r.loop->control_stats().ilc_holds));
-  EXPECT_LT(at30.rms, 0.75 * without.rms);
-  EXPECT_LT(last.rms, 1.25 * at30.rms);
+  EXPECT_GT(without.rms, 3.0 * kSensorFloor);  // there is something to learn
+  EXPECT_LT(at30.rms, 1.15 * kSensorFloor);
+  EXPECT_LT(last.rms, 1.15 * at30.rms);
   EXPECT_GT(last.rms, 0.95 * kSensorFloor);  // never below what the sensor can show
   EXPECT_EQ(r.loop->control_stats().ilc_iterations, 999u);
+  EXPECT_EQ(r.loop->control_stats().ilc_holds, 0u);
+}
+
+// The target on configs/scan-ilc.toml (its plant seed 1, its model), unpaced: after 30
+// learnt periods the true rms is at most 1/20 of feed-forward alone (periods 2-11), and the
+// measured rms of that period within 1.1x of the same samples' sensor floor. Measured with
+// `pihyst repro feedback` (the same plant, model and settings) over seeds 1-5: ratio 24.6,
+// 20.2, 23.4, 27.4, 25.1 and measured/floor 1.051, 1.049, 1.086, 1.058, 1.047. This is seed 1
+// through the shipped file (its range and kp rounded to 4-5 digits: 23.8 and 1.051), whose
+// margins (19 % and 5 %) exceed the period-to-period spread of one seed (repro seed 1, periods
+// 30 and 100: 24.6 and 21.3, 1.051 and 1.037), so the test fails when the learning gets worse,
+// not by chance. 0.95 below: the reading cannot beat its own noise.
+TEST(FeedbackLoop, RasterIlcReachesOneTwentiethOfFeedForwardIn30Periods) {
+  const std::int64_t P = 500;
+  const TrueRun ff = run_with_truth(config("scan-ilc.toml", {{"mode = \"both\"", "mode = \"feedforward\""},
+                                                             {"enabled = true\nperiod_samples", "enabled = false\nperiod_samples"}}),
+                                    11 * P);
+  const TrueRun ilc = run_with_truth(config("scan-ilc.toml"), 31 * P);
+  const TrueWindow wf = true_window(ff, P, 11 * P), w30 = true_window(ilc, 30 * P, 31 * P);
+  std::printf("[ info ] scan-ilc raster: FF alone true %.4f; ILC 30 true %.4f (ratio %.1f), measured %.4f, floor %.4f (%.3fx)\n",
+              wf.true_rms, w30.true_rms, wf.true_rms / w30.true_rms, w30.measured_rms, w30.floor, w30.measured_rms / w30.floor);
+  EXPECT_GT(wf.true_rms, 0.1);  // the feed-forward alone leaves something to learn (0.23 um)
+  EXPECT_LE(w30.true_rms, wf.true_rms / 20.0);
+  EXPECT_LE(w30.measured_rms, 1.1 * w30.floor);
+  EXPECT_GT(w30.measured_rms, 0.95 * w30.floor);
+  EXPECT_EQ(ilc.control.ilc_holds, 0u);
 }
 
 // With the PID's output added after the inverse (inject = "voltage") or driving the D/A alone
@@ -230,7 +338,7 @@ TEST(FeedbackLoop, TheModelFollowsTheAppliedInputWhateverTheInjection) {
 // switch); a fault holds learning (counted) and keeps the correction.
 TEST(FeedbackLoop, IlcResetsOnATrajectoryChangeAndHoldsOnAFault) {
   FfctlConfig cfg = config("scan-ilc.toml");
-  cfg.loop.max_samples = 20000;  // 100 periods
+  cfg.loop.max_samples = 50000;  // 100 periods
   // unpaced, the loop waits for the trace consumer: with the smallest ring it is never more
   // than ~1500 samples ahead, so the hand-over below lands long before the end
   cfg.loop.ring_capacity = 1024;
@@ -246,15 +354,15 @@ TEST(FeedbackLoop, IlcResetsOnATrajectoryChangeAndHoldsOnAFault) {
     const std::size_t n = loop.traces().pop(buf, 512);
     for (std::size_t i = 0; i < n; ++i)
       if ((buf[i].flags & trace_trajectory_switch) && switch_index < 0) switch_index = buf[i].index;
-    if (!submitted && loop.samples() >= 10000) submitted = loop.submit_trajectory(Trajectory(cfg.trajectory));
+    if (!submitted && loop.samples() >= 25000) submitted = loop.submit_trajectory(Trajectory(cfg.trajectory));
     if (done && n == 0) break;
     if (n == 0) std::this_thread::yield();
   }
   loop.wait();
   ASSERT_TRUE(submitted);
-  ASSERT_GT(switch_index, 9999);
+  ASSERT_GT(switch_index, 24999);
   // whole periods completed after the switch (the ILC counts a period at its last sample)
-  const auto after = static_cast<std::uint64_t>((20000 - switch_index) / 200);
+  const auto after = static_cast<std::uint64_t>((50000 - switch_index) / 500);
   EXPECT_LE(loop.control_stats().ilc_iterations, after);
   EXPECT_GE(loop.control_stats().ilc_iterations + 1, after);
   EXPECT_EQ(loop.control_stats().ilc_holds, 0u);
@@ -270,12 +378,12 @@ TEST(FeedbackLoop, IlcResetsOnATrajectoryChangeAndHoldsOnAFault) {
 // The ILC period against the trajectory's, and ILC on a non-periodic trajectory.
 TEST(FeedbackConfig, IlcPeriodMustMatchTheTrajectory) {
   try {
-    (void)config("scan-ilc.toml", {{"period_samples = 200", "period_samples = 250"}});
+    (void)config("scan-ilc.toml", {{"period_samples = 500", "period_samples = 250"}});
     FAIL();
   } catch (const std::exception& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("ilc.period_samples = 250"), std::string::npos) << what;
-    EXPECT_NE(what.find("200 samples"), std::string::npos) << what;
+    EXPECT_NE(what.find("500 samples"), std::string::npos) << what;
   }
   FfctlConfig cfg = config("feedback.toml");
   TrajectorySpec ramps;

@@ -2,10 +2,12 @@
 // Feedback beside the feed-forward, measured on the simulated plant (pihyst repro
 // feedback, docs/feedback.md): a plant with a lightly damped 1 kHz resonance (zeta 0.05)
 // and one sample of sensor delay, models identified from that plant's own records
-// (identify_on_plant, as Table II), and the real loop (unpaced) on four motions - the 8 Hz
-// triangle, a 50 Hz periodic scan, Table II's non-periodic ramps and a 0 -> 10 um step
-// with a load disturbance - under the PID alone, the feed-forward alone, feed-forward +
-// PID, and feed-forward + PID + ILC after 10, 30 and 100 periods (periodic motions).
+// (identify_on_plant, as Table II), and the real loop (unpaced) on five motions - the 8 Hz
+// triangle, the 20 Hz raster (configs/scan-ilc.toml's learning scan), the 50 Hz scan (the
+// hard case), Table II's non-periodic ramps and a 0 -> 10 um step with a load disturbance -
+// under the PID alone, the feed-forward alone, feed-forward + PID (and + the learning
+// configuration's slower PID), and feed-forward + PID + ILC after 10, 30 and 100 periods
+// (periodic motions).
 // Not real-time: allocates and throws.
 #include <cstdint>
 #include <string>
@@ -24,8 +26,8 @@ struct FeedbackStudyOptions {
 };
 
 struct FeedbackRow {
-  std::string motion;  // triangle-8hz | scan-50hz | nonperiodic | step-disturbance
-  std::string config;  // pid | ff | ff+pid | ff+pid+ilc | ff+ilc
+  std::string motion;  // triangle-8hz | raster-20hz | scan-50hz | nonperiodic | step-disturbance
+  std::string config;  // pid | ff | ff+pid | ff+pid-learning | ff+pid+ilc | ff+ilc
   std::uint64_t ilc_periods = 0;  // ff+pid+ilc, ff+ilc: periods learnt before the window
   double window_start_s = 0, window_end_s = 0;  // the samples the rms is over
   double rms_measured_um = 0;  // desired - reading (sensor noise, quantisation and delay aligned)
@@ -35,14 +37,19 @@ struct FeedbackRow {
   // stays within settle_band_um; negative: never within the run
   double settle_step_s = -1, settle_disturbance_s = -1;
   std::uint64_t ilc_holds = 0;
+  double sensor_floor_um = 0;  // over the window: rms of reading - the true displacement it reports
 };
 
 struct FeedbackStudy {
   runtime::SimPlantConfig plant;
   io::ModelFile model;                     // identified from the plant's records (rate law)
-  runtime::ControlConfig ff_pid, pid_alone;  // the controllers of the rows (ILC: ff_pid + [ilc])
-  runtime::IlcConfig ilc;                    // the ILC of the last periodic motion
-  double sensor_floor_um = 0;  // rms of reading - true displacement it reports
+  runtime::ControlConfig ff_pid, pid_alone;  // the controllers of the rows
+  // The learning configuration (configs/scan-ilc.toml): FF + a slower PID (ff+pid-learning)
+  // + ILC (the ff+pid+ilc rows; ff+ilc: without the PID). ilc.period_samples: the last
+  // periodic motion's.
+  runtime::ControlConfig ff_pid_learning;
+  runtime::IlcConfig ilc;
+  double sensor_floor_um = 0;  // the raster's (FF alone): rms of reading - true displacement it reports
   double settle_band_um = 0;
   std::vector<FeedbackRow> rows;
   const FeedbackRow* row(const std::string& motion, const std::string& config, std::uint64_t periods = 0) const;
