@@ -148,7 +148,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   // repeat (the load step), the ILC removes what does; the PID's gain passes sensor noise to
   // the true position (~0.005-0.007 um at ki = 1000/s) that the ILC cannot remove, so it is
   // slower: ki = 100 /s, kp = ki / 15000 as above. ILC: the P-type law, gamma 0.3,
-  // delta 1, Q 63 taps at 500.0 Hz. Swept on the raster, seeds 1-5 (docs/feedback.md).
+  // delta 1, Q 63 taps at 500 Hz. Swept on the raster, seeds 1-5 (docs/feedback.md).
   ControlConfig& fl = st.ff_pid_learning;
   fl = fp;
   fl.pid.ki = 100.0;
@@ -161,7 +161,7 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
 
   // The motions. The raster (the learning scan): a 20 Hz triangle, 12 um peak to peak about
   // the middle, turnarounds rounded over 0.8 of each half-period, so that the plant reverses
-  // at <= 170 V/s (the paper's validated rates) although it scans at up to ~480 V/s.
+  // at 114-142 V/s (within the paper's validated 160 V/s) although it scans at up to ~480 V/s.
   TrajectorySpec raster;
   raster.kind = TrajectoryKind::triangle;
   raster.triangle.frequency_hz = 20.0;
