@@ -302,6 +302,26 @@ TEST(FeedbackLoop, RasterIlcReachesOneTwentiethOfFeedForwardIn30Periods) {
   EXPECT_EQ(ilc.control.ilc_holds, 0u);
 }
 
+// The learning configuration's slow PID (ki 100/s) is there for what does not repeat: a 1 um
+// load step at 0.3 s on configs/scan-ilc.toml's raster. The ILC alone (mode = "feedforward")
+// cannot answer it within the period it happens in (it corrects from the next one on), so
+// over 30-50 ms after the step it still shows the whole +1 um (0.1: its learnt error and the
+// noise of a 200-sample mean, 0.002 um); the PID has removed all but about e^(-ki t) of it
+// (e^-3 to e^-5, 5 % to 0.7 %; measured 0.043 um) - below 0.1 um.
+TEST(FeedbackLoop, LearningConfigurationsPidRejectsALoadStepWithinAPeriod) {
+  const std::pair<std::string, std::string> load{"enabled = false                  # a load step",
+                                                 "enabled = true                   # a load step"};
+  const LoopRun ilc_only = run(config("scan-ilc.toml", {load, {"mode = \"both\"", "mode = \"feedforward\""}}), 4000);
+  const LoopRun both = run(config("scan-ilc.toml", {load}), 4000);
+  const Window before = window(both.traces, 2500, 3000), wi = window(ilc_only.traces, 3300, 3500),
+               wb = window(both.traces, 3300, 3500);
+  std::printf("[ info ] scan-ilc load step: mean error before %.4f, 30-50 ms after: ILC alone %.4f, with the PID %.4f\n",
+              before.mean, wi.mean, wb.mean);
+  EXPECT_NEAR(wi.mean, 1.0, 0.1);
+  EXPECT_LT(std::fabs(wb.mean), 0.1);
+  EXPECT_EQ(both.loop->faults(), 0u);
+}
+
 // With the PID's output added after the inverse (inject = "voltage") or driving the D/A alone
 // (mode = "feedback"), the compensator's model follows the input actually applied: the trace's
 // model output of sample i is the model (the static Section III-D parameters, run here
