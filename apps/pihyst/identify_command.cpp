@@ -104,6 +104,13 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_option("--creep-weights", o.creep_weights,
                 "per-tau (one weight per threshold and tau, default) | averaged (one per threshold, Kuhnen's form)")
       ->check(pihyst::app::one_of({"per-tau", "averaged"}));
+  c->add_option("--creep-source", o.creep_source,
+                "Where the creep weights come from: joint (eq (6) with H, default) or holds (what the output does "
+                "while the input is held, in proportion to the plays; math.md §8.5)")
+      ->check(pihyst::app::one_of({"joint", "holds"}));
+  c->add_option("--creep-hold-settle", o.creep_hold_settle,
+                "Seconds at the start of each hold that are the actuator's transient, not creep (default 0.01)")
+      ->check(pihyst::app::finite_number());
   c->add_option("--creep-ridge", o.creep_ridge,
                 "Ridge on the column-scaled creep weights (default 1e-4; 0: plain least squares)")
       ->check(pihyst::app::finite_number());

@@ -87,6 +87,9 @@ class FitReport:
     creep_time_constants: Optional[List[float]] = None
     creep_weights: Optional[List[float]] = None
     creep_weight_form: Optional[str] = None
+    creep_source: Optional[str] = None
+    creep_holds: Optional[int] = None
+    creep_hold_seconds: Optional[float] = None
     warnings: List[str] = dataclasses.field(default_factory=list)
     units: str = "um"
 
@@ -141,6 +144,8 @@ def identify(
     creep_time_constants: Optional[Sequence[float]] = None,
     creep_weights: str = "per-tau",
     creep_ridge: float = 1e-4,
+    creep_source: str = "joint",
+    creep_hold_settle: float = 0.01,
     progress: Optional[Callable[[float], None]] = None,
 ) -> Tuple[Model, FitReport]:
     """Fit a model to measured records, as ``pihyst identify`` does (docs/cli.md).
@@ -154,7 +159,7 @@ def identify(
     ``dead_zone_weight`` (the normalisation ws_0); ``free_thresholds``; ``rate_signal``
     output | input; ``input_min``/``input_max``; ``max_evaluations``; ``name``; ``creep``
     (N creep thresholds, 0: none; needs uniform ``t``), ``creep_time_constants`` (s),
-    ``creep_weights`` per-tau | averaged, ``creep_ridge``.
+    ``creep_weights`` per-tau | averaged, ``creep_ridge``, ``creep_source`` joint | holds, ``creep_hold_settle`` (s).
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
 
     Returns ``(Model, FitReport)``; the model is what ``pihyst identify --out`` writes.
@@ -183,6 +188,8 @@ def identify(
     s.creep_time_constants = [] if creep_time_constants is None else [float(v) for v in creep_time_constants]
     s.creep_weights = creep_weights
     s.creep_ridge = float(creep_ridge)
+    s.creep_source = creep_source
+    s.creep_hold_settle = float(creep_hold_settle)
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})

@@ -439,7 +439,9 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
   j["equation_error_max"] = rep.equation_max;
   j["rank"] = rep.rank;
   if (!im.fit.has_creep())
-    for (const char* k : {"creep_thresholds", "creep_time_constants", "creep_weights", "creep_weight_form"}) j[k] = nullptr;
+    for (const char* k : {"creep_thresholds", "creep_time_constants", "creep_weights", "creep_weight_form", "creep_source",
+                          "creep_holds", "creep_hold_seconds"})
+      j[k] = nullptr;
   if (s.method != "rate") {
     j["rate_slopes"] = nullptr;
     j["record_velocities"] = nullptr;
@@ -768,7 +770,9 @@ NB_MODULE(_pihyst, m) {
       .def_rw("creep", &io::IdentifySettings::creep)
       .def_rw("creep_time_constants", &io::IdentifySettings::creep_time_constants)
       .def_rw("creep_weights", &io::IdentifySettings::creep_weights)
-      .def_rw("creep_ridge", &io::IdentifySettings::creep_ridge);
+      .def_rw("creep_ridge", &io::IdentifySettings::creep_ridge)
+      .def_rw("creep_source", &io::IdentifySettings::creep_source)
+      .def_rw("creep_hold_settle", &io::IdentifySettings::creep_hold_settle);
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),
         "Fit (internal; use pihyst.identify): records as (t or None, x, z) tuples of float64 arrays. Returns\n"
         "(Model, report dict with `pihyst identify`'s keys). The GIL is released during the fit.");

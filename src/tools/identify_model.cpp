@@ -68,6 +68,10 @@ void check_identify_settings(const IdentifySettings& o) {
                          number_text(o.input_max),
                      "--input-min", no_index, o.input_min);
   one_of("--creep-weights", o.creep_weights, {"per-tau", "averaged"});
+  one_of("--creep-source", o.creep_source, {"joint", "holds"});
+  if (!(std::isfinite(o.creep_hold_settle) && o.creep_hold_settle >= 0))
+    throw InputError("--creep-hold-settle " + number_text(o.creep_hold_settle) + " must be finite and >= 0 (s)",
+                     "--creep-hold-settle", no_index, o.creep_hold_settle);
   if (o.creep > 200)
     throw InputError("--creep: " + std::to_string(o.creep) + " is outside [0, 200]", "--creep", no_index,
                      static_cast<double>(o.creep));
@@ -164,6 +168,8 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
                                                              : o.creep_time_constants;
     fo.creep.averaged = o.creep_weights == "averaged";
     fo.creep.ridge = o.creep_ridge;
+    fo.creep.hold_settle_s = o.creep_hold_settle;
+    fo.creep.source = o.creep_source == "holds" ? id::CreepFitOptions::Source::holds : id::CreepFitOptions::Source::joint;
     for (const id::Record& r : recs) {  // creep's coefficients need one sample period (named by line)
       if (r.t.size() != r.x.size())
         throw InputError("identify (" + data + "): " + r.source + ": --creep needs the time column t", "t");
@@ -239,6 +245,9 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
     j["creep_time_constants"] = m.creep_time_constants;
     j["creep_weights"] = m.creep_weights;
     j["creep_weight_form"] = o.creep_weights;
+    j["creep_source"] = m.report.creep_source;
+    j["creep_holds"] = m.report.creep_holds;
+    j["creep_hold_seconds"] = m.report.creep_hold_seconds;
   }
   j["warnings"] = m.report.warnings;
   j["dead_zone_thresholds"] = m.dz_thresholds;

@@ -145,4 +145,81 @@ TEST(CreepFit, ShortRecordsAreWarnedOrRefusedNamingTauAndLength) {
   EXPECT_THROW((void)id::fit_equation_error(recs, options(cr, {0.01, -1.0}, false)), id::FitError);
 }
 
+// Creep from the holds (math.md §8.5): on a plant without creep the holds show none, so the
+// creep weights are 0 even where H's layout is not the plant's; the joint fit of the same
+// records lets its creep columns patch that layout error (the class this source removes).
+TEST(CreepFromHolds, FindsNoCreepWhereThereIsNone) {
+  const std::vector<double> none_r{0.0}, none_tau{0.01}, none_u{0.0};
+  const std::vector<id::Record> recs{creep_record(none_r, none_tau, none_u, 0), creep_record(none_r, none_tau, none_u, 1)};
+  id::FitOptions o = options({}, {}, false);
+  o.play_thresholds = id::play_thresholds(id::Layout::uniform, 12, 0.0, 10.0);  // not the plant's layout
+  o.creep.thresholds = o.play_thresholds;
+  o.creep.time_constants = {0.01, 0.1, 1.0};
+  o.creep.ridge = 1e-4;
+  o.creep.source = id::CreepFitOptions::Source::holds;
+  const id::FittedModel held = id::fit_equation_error(recs, o);
+  EXPECT_EQ(held.report.creep_source, "holds");
+  EXPECT_EQ(held.report.creep_holds, 4u);  // two per record: 0.5 s and 0.8 s, less the 10 ms settle
+  EXPECT_NEAR(held.report.creep_hold_seconds, 2 * (0.5 + 0.8 - 2 * 0.01), 2 * 4 * kPeriod);
+  ASSERT_EQ(held.creep_weights.size(), 36u);
+  // noise-free: z is exactly constant in every hold, so the right-hand side is 0 up to rounding
+  for (double u : held.creep_weights) EXPECT_LT(std::fabs(u), 1e-9);
+  o.creep.source = id::CreepFitOptions::Source::joint;
+  const id::FittedModel joint = id::fit_equation_error(recs, o);
+  EXPECT_EQ(joint.report.creep_source, "joint");
+  double largest = 0;
+  for (double u : joint.creep_weights) largest = std::fmax(largest, std::fabs(u));
+  EXPECT_GT(largest, 1e-3);  // the joint fit's creep columns took up the layout's error
+}
+
+// A creep in proportion to the hysteresis (u_ji = theta_j g_i, theta the relaxed play
+// weights) is what the holds fit assumes; on noise-free data of that class, with the plant's
+// layout, the spectrum g comes back. The profile comes from a fit without creep, whose
+// weights lie between the instantaneous and the relaxed ones (1 - sum g = 95 % apart), so
+// the recovery is not exact: within 5 % of each g_i, the creep's whole share.
+TEST(CreepFromHolds, RecoversAProportionalCreepSpectrum) {
+  const std::vector<double> r(sec3d_thresholds.begin(), sec3d_thresholds.end());
+  const std::vector<double> tau{0.05, 0.5}, g{0.02, 0.03};
+  std::vector<double> u;
+  for (std::size_t j = 0; j < r.size(); ++j)
+    for (double gi : g) u.push_back(sec3d_weights[j] / (1 - g[0] - g[1]) * gi);  // theta_j g_i, theta = w / (1 - sum g)
+  const std::vector<id::Record> recs{creep_record(r, tau, u, 0), creep_record(r, tau, u, 1)};
+  id::FitOptions o = options(r, tau, false);
+  o.creep.ridge = 1e-8;
+  o.creep.source = id::CreepFitOptions::Source::holds;
+  const id::FittedModel m = id::fit_equation_error(recs, o);
+  ASSERT_EQ(m.creep_weights.size(), 24u);
+  double theta = 0;
+  for (std::size_t j = 0; j < 12; ++j) theta += m.play_weights[j] + m.creep_weights[2 * j] + m.creep_weights[2 * j + 1];
+  for (std::size_t t = 0; t < 2; ++t) {
+    double s = 0;
+    for (std::size_t j = 0; j < 12; ++j) s += m.creep_weights[2 * j + t];
+    EXPECT_NEAR(s / theta, g[t], 0.05 * g[t]) << "tau " << tau[t];
+  }
+}
+
+TEST(CreepFromHolds, RefusesWithoutHoldsOrWithThresholdsThatAreNotThePlays) {
+  const std::vector<double> cr{0.0, 0.3}, tau{0.05};  // 0.3 V is no play's threshold
+  const std::vector<double> u{0.01, 0.01};
+  id::Record rec = creep_record(cr, tau, u, 0);
+  id::FitOptions o = options(cr, tau, false);
+  o.creep.source = id::CreepFitOptions::Source::holds;
+  try {
+    (void)id::fit_equation_error({rec}, o);
+    FAIL() << "creep thresholds that are not the plays' were accepted";
+  } catch (const id::FitError& e) {
+    EXPECT_EQ(e.field(), "creep.source");
+    EXPECT_NE(std::string(e.what()).find("must be the plays'"), std::string::npos) << e.what();
+  }
+  o.creep.thresholds = o.play_thresholds;
+  for (auto* v : {&rec.x, &rec.z, &rec.t}) v->resize(30000);  // inside the legs 10, 0, 10, 0 (1e-3 V a sample): no hold
+  try {
+    (void)id::fit_equation_error({rec}, o);
+    FAIL() << "records without a hold were accepted";
+  } catch (const id::FitError& e) {
+    EXPECT_EQ(e.field(), "creep.source");
+    EXPECT_NE(std::string(e.what()).find("hold their input nowhere"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace

@@ -26,9 +26,12 @@ namespace pihyst::identify {
 inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOptions& o) {
   FittedModel m;
   m.report.method = "constrained";
-  const detail::Regression reg = detail::regress(recs, o, {}, 0.8, m.report);
+  // creep from the holds (math.md §8.5): known here, so only H and the dead zone are bounded
+  const detail::HoldCreep held = detail::creep_from_holds_or_none(recs, o, {}, m.report);
+  const detail::Regression reg =
+      detail::regress(recs, o, {}, 0.8, m.report, held.ok ? &held.u : nullptr);
   const std::size_t n = o.play_thresholds.size(), mz = o.dz_output_thresholds.size();
-  const auto p = static_cast<Eigen::Index>(reg.g.size());
+  const auto p = static_cast<Eigen::Index>(held.ok ? reg.g.creep_offset() : reg.g.size());
   const Eigen::MatrixXd r = reg.raug.topLeftCorner(p, p);
   const Eigen::VectorXd c = reg.raug.col(p).head(p);
   // theta = T phi + t0. Plays: phi = w (kuhnen) or S (invertibility). Dead zone:
@@ -46,7 +49,13 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   }
   if (mz > 1) t0(ni) = -s0;
   // creep: phi = u; the play a creep threshold shadows carries sum of its u (theta_k = w_k + ...)
-  const std::size_t c0 = reg.g.creep_offset(), nc = reg.g.creep_columns();
+  const std::size_t c0 = reg.g.creep_offset(), nc = held.ok ? 0 : reg.g.creep_columns();
+  if (held.ok) {  // theta_k = w_k + sum of the known u of the creep thresholds it shadows
+    const std::size_t nt = o.creep.averaged ? 1 : o.creep.time_constants.size();
+    for (std::size_t j = 0; j < o.creep.thresholds.size(); ++j)
+      for (std::size_t t = 0; t < nt; ++t)
+        t0(static_cast<Eigen::Index>(reg.g.creep_play[j])) += held.u(static_cast<Eigen::Index>(j * nt + t));
+  }
   if (nc > 0) {
     const std::size_t nt = o.creep.averaged ? 1 : o.creep.time_constants.size();
     for (std::size_t j = 0; j < o.creep.thresholds.size(); ++j) {
@@ -81,7 +90,12 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   if (!so.ok)
     throw FitError(FitError::Kind::result, "constrained fit: the solver failed: " + so.message, "solver", no_index,
                    static_cast<double>(so.status));
-  const Eigen::VectorXd theta = tm * Eigen::Map<const Eigen::VectorXd>(phi.data(), p) + t0;
+  Eigen::VectorXd theta = tm * Eigen::Map<const Eigen::VectorXd>(phi.data(), p) + t0;
+  if (held.ok) {
+    Eigen::VectorXd full(static_cast<Eigen::Index>(reg.g.size()));
+    full << theta, held.u;
+    theta = full;
+  }
   detail::unpack(m, theta, o, false);
   detail::equation_residual(m, recs, reg.g, {}, theta, s0);
   detail::finish(m, recs);

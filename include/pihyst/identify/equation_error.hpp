@@ -39,6 +39,7 @@
 #include "pihyst/identify/options.hpp"
 #include "pihyst/identify/records.hpp"
 #include "pihyst/creep.hpp"
+#include "pihyst/identify/creep_holds.hpp"
 #include "pihyst/number_text.hpp"
 #include "pihyst/play_operator.hpp"
 
@@ -237,10 +238,12 @@ struct Regression {
 };
 
 // The eq (6) regression over the records (streaming QR), checked options and records
-// first; `velocities` (one per record, or empty) makes it the rate regression. Fills the
-// report's sizes and conditioning, then throws FitError (data) on rank deficiency.
+// first; `velocities` (one per record, or empty) makes it the rate regression. With
+// `fixed_creep` (the creep weights, known) the creep's share moves to the right-hand side
+// and only H and the dead zone are unknowns. Fills the report's sizes and conditioning,
+// then throws FitError (data) on rank deficiency.
 inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, const std::vector<double>& velocities,
-                          double progress_span, FitReport& rep) {
+                          double progress_span, FitReport& rep, const Eigen::VectorXd* fixed_creep = nullptr) {
   Regression out;
   out.g.r = o.play_thresholds;
   out.g.d = o.dz_output_thresholds;
@@ -273,12 +276,20 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
                      "creep.time_constants", ti, tau);
     if (tau > longest) rep.warnings.push_back(what + ": that creep weight is extrapolated beyond the records");
   }
-  QrAccumulator acc(out.g.size());
+  const std::size_t c0 = out.g.creep_offset(), nc = out.g.creep_columns();
+  QrAccumulator acc(fixed_creep ? c0 : out.g.size());
   const double rhs = 1.0 / o.dead_zone_first_weight;
   for_each_row(
-      recs, out.g, out.velocities, [&](const double* a, double z, std::size_t, std::size_t) { acc.add(a, rhs * z); },
+      recs, out.g, out.velocities,
+      [&](const double* a, double z, std::size_t, std::size_t) {
+        double known = 0;
+        if (fixed_creep)
+          for (std::size_t c = 0; c < nc; ++c) known += a[c0 + c] * (*fixed_creep)(static_cast<Eigen::Index>(c));
+        acc.add(a, rhs * z - known);
+      },
       o.progress, out.total, 0.0, progress_span);
-  out.raug = add_creep_ridge(acc.factor(), out.g.creep_offset(), out.g.creep_columns(), o.creep.ridge);
+  if (o.creep.enabled() && rep.creep_source.empty()) rep.creep_source = "joint";
+  out.raug = fixed_creep ? acc.factor() : add_creep_ridge(acc.factor(), c0, nc, o.creep.ridge);
   out.ls = solve_unconstrained(out.raug, o.rank_tolerance);
   rep.samples = out.total;
   rep.parameters = out.g.size();
@@ -289,15 +300,95 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
   return out;
 }
 
+inline CreepFitOptions with_tolerance(const FitOptions& o) {
+  CreepFitOptions c = o.creep;
+  if (std::isnan(c.hold_tolerance)) c.hold_tolerance = 1e-6 * (o.input_max - o.input_min);
+  return c;
+}
+
+// Whether the creep weights come from the records' holds (CreepFitOptions::source); notes
+// it and the holds in the report. Throws FitError when the holds cannot give them.
+inline bool creep_from_holds(const std::vector<Record>& recs, const FitOptions& o, FitReport& rep) {
+  rep.creep_source = "joint";
+  if (o.creep.source != CreepFitOptions::Source::holds) return false;
+  const auto shadow = match_creep_plays(o.creep.thresholds, o.play_thresholds);
+  if (!std::all_of(shadow.begin(), shadow.end(), [&](std::size_t k) { return k < o.play_thresholds.size(); }))
+    throw FitError(FitError::Kind::options,
+                   "creep source 'holds' takes the creep in proportion to the plays: the creep thresholds must be "
+                   "the plays' (--creep N with N = --plays)",
+                   "creep.source");
+  std::vector<double> periods;
+  for (const Record& r : recs) periods.push_back(r.t.size() >= 2 ? record_period(r) : 1.0);
+  const HoldScan s = scan_holds(recs, periods, with_tolerance(o));
+  rep.creep_holds = s.holds;
+  rep.creep_hold_seconds = s.seconds;
+  if (s.holds == 0)
+    throw FitError(FitError::Kind::data,
+                   "creep source 'holds': the records hold their input nowhere for " + number_text(o.creep.hold_settle_s) +
+                       " + " + number_text(o.creep.hold_min_s) + " s after a change (within " +
+                       number_text(with_tolerance(o).hold_tolerance) + " V)",
+                   "creep.source");
+  rep.creep_source = "holds";
+  return true;
+}
+
+struct HoldCreep {
+  Eigen::VectorXd u;  // the creep weights in the regression's column order
+  bool ok = false;    // false: no creep, or the creep is fitted jointly with H
+};
+
+// The creep weights from the records' holds when creep_from_holds says so (math.md §8.5):
+// H and the dead zone without creep, then the creep from the holds through that dead zone,
+// in proportion to that fit's play weights. Throws FitError.
+inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const FitOptions& o,
+                                          const std::vector<double>& velocities, FitReport& rep) {
+  HoldCreep out;
+  if (!o.creep.enabled() || !creep_from_holds(recs, o, rep)) return out;
+  FitOptions plain = o;
+  plain.creep = {};
+  FitReport scratch;
+  const Regression first = regress(recs, plain, velocities, 0.3, scratch);
+  InverseDeadZone y;
+  y.ws0 = 1.0 / o.dead_zone_first_weight;
+  const std::size_t off = (first.g.rate ? 2 : 1) * o.play_thresholds.size();
+  for (std::size_t j = 1; j < o.dz_output_thresholds.size(); ++j) {
+    y.thresholds.push_back(o.dz_output_thresholds[j]);
+    y.weights.push_back(first.ls.x(static_cast<Eigen::Index>(off + j - 1)));
+  }
+  std::vector<double> profile;  // each creep threshold's play weight (creep_from_holds: they are the plays')
+  for (std::size_t k : match_creep_plays(o.creep.thresholds, o.play_thresholds))
+    profile.push_back(first.ls.x(static_cast<Eigen::Index>(k)));
+  std::vector<double> periods;
+  for (const Record& r : recs) periods.push_back(record_period(r));
+  const HoldFit hf = fit_creep_from_holds(recs, periods, with_tolerance(o), y, profile);
+  if (!hf.ok)
+    throw FitError(FitError::Kind::data, "the creep fit on the records' holds failed (no creep to see in them)",
+                   "creep.source");
+  out.u = hf.u;
+  out.ok = true;
+  return out;
+}
+
 // fit_equation_error, at the records' velocities when `velocities` is not empty.
 inline FittedModel fit_equation_error(const std::vector<Record>& recs, const FitOptions& o,
                                       const std::vector<double>& velocities, const char* method) {
   FittedModel m;
   m.report.method = method;
   m.report.solver = "Eigen blocked Householder QR + SVD of the column-scaled factor";
-  const Regression reg = regress(recs, o, velocities, 0.8, m.report);
-  unpack(m, reg.ls.x, o, reg.g.rate);
-  equation_residual(m, recs, reg.g, reg.velocities, reg.ls.x, 1.0 / o.dead_zone_first_weight);
+  const double rhs = 1.0 / o.dead_zone_first_weight;
+  const HoldCreep held = creep_from_holds_or_none(recs, o, velocities, m.report);
+  if (held.ok) {
+    const Regression reg = regress(recs, o, velocities, 0.5, m.report, &held.u);
+    Eigen::VectorXd theta(static_cast<Eigen::Index>(reg.g.size()));
+    theta << reg.ls.x, held.u;
+    m.report.parameters = reg.g.size();
+    unpack(m, theta, o, reg.g.rate);
+    equation_residual(m, recs, reg.g, reg.velocities, theta, rhs);
+  } else {
+    const Regression reg = regress(recs, o, velocities, 0.8, m.report);
+    unpack(m, reg.ls.x, o, reg.g.rate);
+    equation_residual(m, recs, reg.g, reg.velocities, reg.ls.x, rhs);
+  }
   finish(m, recs);
   if (o.progress) o.progress(1.0);
   return m;

@@ -36,6 +36,11 @@ struct FitReport {
   // changes sign (the conditioning changes there; NaN if it never does)
   double sign_change_velocity = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::string> warnings;  // e.g. a creep time constant longer than every record
+  // creep fits: where the creep weights came from (math.md §8.5), "holds" or "joint", and
+  // the holds the records have (count, usable seconds)
+  std::string creep_source;
+  std::size_t creep_holds = 0;
+  double creep_hold_seconds = 0;
 };
 
 // The fitted parameters (OwnedModel: play, forward dead zone on the y axis, input range;

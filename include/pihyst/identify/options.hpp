@@ -33,6 +33,12 @@ struct CreepFitOptions {
   // Tikhonov weight on the creep weights in the column-scaled regression (each creep
   // column scaled to unit norm): many tau regressors are nearly collinear.
   double ridge = 1e-4;
+  // Where the creep weights come from (math.md §8.5): the joint eq (6) fit with H, or the
+  // records' holds alone (creep_holds.hpp), with H fitted after them.
+  enum class Source { joint, holds } source = Source::joint;
+  double hold_settle_s = 0.01;  // a hold's first 10 ms are the actuator's transient, not creep
+  double hold_min_s = 0.1;      // and at least this much must remain
+  double hold_tolerance = std::numeric_limits<double>::quiet_NaN();  // V; NaN: 1e-6 of the input range
   bool enabled() const { return !thresholds.empty(); }
 };
 
@@ -75,6 +81,19 @@ inline void check_options(const FitOptions& o) {
     if (!(std::isfinite(o.creep.ridge) && o.creep.ridge >= 0))
       throw FitError(FitError::Kind::options, "creep.ridge must be finite and >= 0 (got " + number_text(o.creep.ridge) + ")",
                      "creep.ridge", no_index, o.creep.ridge);
+    const auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+    if (!nonneg(o.creep.hold_settle_s))
+      throw FitError(FitError::Kind::options,
+                     "creep.hold_settle_s must be finite and >= 0 (got " + number_text(o.creep.hold_settle_s) + ")",
+                     "creep.hold_settle_s", no_index, o.creep.hold_settle_s);
+    if (!(nonneg(o.creep.hold_min_s) && o.creep.hold_min_s > 0))
+      throw FitError(FitError::Kind::options,
+                     "creep.hold_min_s must be finite and > 0 (got " + number_text(o.creep.hold_min_s) + ")",
+                     "creep.hold_min_s", no_index, o.creep.hold_min_s);
+    if (!(std::isnan(o.creep.hold_tolerance) || nonneg(o.creep.hold_tolerance)))
+      throw FitError(FitError::Kind::options,
+                     "creep.hold_tolerance must be finite and >= 0 (got " + number_text(o.creep.hold_tolerance) + ")",
+                     "creep.hold_tolerance", no_index, o.creep.hold_tolerance);
   }
   if (!(std::isfinite(o.dead_zone_first_weight) && o.dead_zone_first_weight > 0))
     throw FitError(FitError::Kind::options,

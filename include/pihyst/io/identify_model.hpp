@@ -39,6 +39,8 @@ struct IdentifySettings {
   std::vector<double> creep_time_constants;
   std::string creep_weights = "per-tau";  // per-tau | averaged
   double creep_ridge = 1e-4;
+  std::string creep_source = "joint";  // joint | holds (math.md §8.5)
+  double creep_hold_settle = 0.01;    // s: a hold's start that is not creep
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
