@@ -8,7 +8,8 @@ For each plant (creep on, as configs/creep.toml; creep off, as configs/sim.toml'
    (2 um steps held 2 s, up to 14.5 um and back) then triangles 0.5..15 um at 1, 4 and 2 Hz,
    34 s; its LCM log gives t, x (the D/A volts of sample k-1) and z (the reading of sample k).
 2. `pihyst identify --plays 12 --dead-zones 3 --input-min 0 --input-max 10` on them, and on the
-   creep plant also with `--creep 12`.
+   creep plant also with `--creep 12` (the creep fitted with H, the default) and with
+   `--creep 12 --creep-source holds` (the creep from the staircase's holds, math.md §8.5).
 3. ffctl on the same plant with each model (singularity-free): configs/creep.toml's step
    (0 -> 10 um held 10 s: the summary's hold_drift_um, and the error over the hold from 10 ms
    on, mean and rms, from the log), the 8 Hz triangle 0.5..15 um (0.5 s) and the non-periodic
@@ -24,6 +25,7 @@ import numpy as np
 ap = argparse.ArgumentParser()
 ap.add_argument("--build", default="build")
 ap.add_argument("--dir", default="/tmp/pihyst-creep-hold")
+ap.add_argument("--only", action="append", default=[], help="run only this fit (its table name); repeatable")
 a = ap.parse_args()
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 build = os.path.abspath(a.build)
@@ -104,9 +106,15 @@ for plant, creep in (("creep", True), ("no creep", False)):
         fh.write("t,x,z\n")
         fh.writelines("%.4f,%.6f,%.6f\n" % (k * 1e-4, X[k], Z[k]) for k in range(len(X)))
     # 2. identification, 3. the step held 10 s, the triangle, the non-periodic motion
-    for name, extra in (("no creep", []), ("--creep 12", ["--creep", "12"])) if creep else (("no creep", []),):
-        model = P("m-%s-%s.toml" % (tag, "creep" if extra else "nocreep"))
-        fit = json.loads(subprocess.run([pihyst, "identify", "--data", rec, "--plays", "12", "--dead-zones", "3",
+    fits = [("no creep", ["--plays", "12"]), ("--creep 12", ["--plays", "12", "--creep", "12"]),
+            ("--creep 12 --creep-source holds", ["--plays", "12", "--creep", "12", "--creep-source", "holds"]),
+            ("--plays 48 --creep 48 --creep-source holds",
+             ["--plays", "48", "--creep", "48", "--creep-source", "holds"])]
+    if a.only:
+        fits = [f for f in fits if f[0] in a.only]
+    for i, (name, extra) in enumerate(fits if creep else fits[:1]):
+        model = P("m-%s-%d.toml" % (tag, i))
+        fit = json.loads(subprocess.run([pihyst, "identify", "--data", rec, "--dead-zones", "3",
                                          "--input-min", "0", "--input-max", "10", "--out", model] + extra,
                                         check=True, capture_output=True, text=True).stdout)
         s = ffctl_run(config("hold.toml", model=model, creep=creep), 10.5, P("hold.lcmlog"))

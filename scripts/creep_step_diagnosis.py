@@ -58,7 +58,8 @@ OPTIONS = [("no creep", {}), ("--creep 12", {"creep": 12}), ("ridge 1", {"creep"
            ("constrained", {"creep": 12, "method": "constrained"}),
            ("tau 0.01..10 s", {"creep": 12, "creep_time_constants": [0.01, 0.1, 1.0, 10.0]}),
            ("tau 0.1..100 s", {"creep": 12, "creep_time_constants": [0.1, 1.0, 10.0, 100.0]}),
-           ("--creep 1", {"creep": 1})]
+           ("--creep 1", {"creep": 1}),
+           ("--creep-source holds", {"creep": 12, "creep_source": "holds"})]
 
 zd = record_trajectory()
 recs = {k: record(kw, zd) for k, kw in PLANTS.items()}
@@ -107,3 +108,24 @@ for rname, xs in (("triangles", triangles), ("triangles + 2 steps", triangles + 
             r, _ = hold(kw, m)
             cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
         print("| %s | %s | %s |" % (rname, name, " | ".join(cells)))
+
+
+# Third table: what H's layout does to the hold under creep compensation (creep plant only).
+# The compensator lowers x by ~0.3 V over the hold to cancel the creep, a small descent after
+# the step's ascent; the default 12-play layout (first threshold 0.45 V) moves one play there,
+# the plant's thresholds 0.05, 0.1, 0.2 V three. Its thresholds as the layout are a diagnostic,
+# not a way to identify (they are the plant's).
+PLANT_R = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]
+open_recs = [open_loop_record(PLANTS["creep"], x, 11 + i) for i, x in enumerate(triangles + steps)]
+closed_recs = [record(PLANTS["creep"], zd)]
+print()
+print("| layout | fit | closed-loop records: drift / mean / rms (um) | open-loop triangles + 2 steps (um) |")
+print("|---|---|---|---|")
+for lname, lay in (("12 plays (default)", {"plays": 12}), ("the plant's thresholds", {"thresholds": PLANT_R})):
+    for name, o in (("--creep 12", {"creep": 12}), ("--creep-source holds", {"creep": 12, "creep_source": "holds"})):
+        cells = []
+        for rs in (closed_recs, open_recs):
+            m, _ = pihyst.identify(rs, dead_zones=3, input_min=0, input_max=10, **lay, **o)
+            r, _ = hold(PLANTS["creep"], m)
+            cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
+        print("| %s | %s | %s |" % (lname, name, " | ".join(cells)))

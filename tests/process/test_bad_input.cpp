@@ -222,6 +222,21 @@ std::vector<Row> rows() {
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --creep-time-constants 0.01,0 --out fitted.toml",
        {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
        "pihyst: --creep-time-constants: tau[1] = 0 must be finite and > 0 (s)", 2, {"fitted.toml"}},
+      {"IdentifyCreepSourceMisspelled", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-source hold --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "--creep-source: hold not in {joint,holds}", 105, {"fitted.toml"}},
+      {"IdentifyCreepHoldSettleNegative", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-hold-settle -1 --out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "pihyst: --creep-hold-settle -1 must be finite and >= 0 (s)", 2, {"fitted.toml"}},
+      {"IdentifyCreepFromHoldsWithoutAHold", Program::pihyst,
+       "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-source holds --creep-time-constants 0.01 "
+       "--out fitted.toml",
+       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       "pihyst: identify (d.csv): creep source 'holds': the records hold their input nowhere for 0.01 + 0.1 s after a "
+       "change (within 1e-05 V)",
+       2, {"fitted.toml"}},
 
       // ---- CSV (trajectory t,z; input t,x; identification data t,x,z) ----
       plan("CsvNonNumeric", kModel, "t,z\n0,1\n0.001,abc\n", "pihyst: t.csv line 3, column z: 'abc' is not a number"),
