@@ -61,29 +61,7 @@ OPTIONS = [("no creep", {}), ("--creep 12", {"creep": 12}), ("ridge 1", {"creep"
            ("--creep 1", {"creep": 1}),
            ("--creep-source holds", {"creep": 12, "creep_source": "holds"})]
 
-zd = record_trajectory()
-recs = {k: record(kw, zd) for k, kw in PLANTS.items()}
-print("| fit | " + " | ".join("%s: drift / mean / rms (um)" % k for k in PLANTS) + " |")
-print("|---|" + "---|" * len(PLANTS))
-for name, o in OPTIONS:
-    cells = []
-    for k, kw in PLANTS.items():
-        m, _ = pihyst.identify([recs[k]], plays=12, dead_zones=3, input_min=0, input_max=10, **o)
-        r, _ = hold(kw, m)
-        cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
-    print("| %s | %s |" % (name, " | ".join(cells)))
-
-# the compensator at the step with the --creep 12 model of the static plant
-m, _ = pihyst.identify([recs["static"]], plays=12, dead_zones=3, input_min=0, input_max=10, creep=12)
-u = np.array(m.creep_weights).reshape(len(m.creep_thresholds), len(m.creep_time_constants))
-print("creep weights of tau = %g s (per threshold): %s" % (m.creep_time_constants[0], np.round(u[:, 0], 3)))
-_, tr = hold(PLANTS["static"], m)
-k = int(0.5 / T)
-print("x at the step (V): %.3f, %.3f, %.3f ... after 1 ms %.3f, 10 ms %.3f, 1 s %.3f" % (
-    tr.x[k], tr.x[k + 1], tr.x[k + 2], tr.x[k + 10], tr.x[k + 100], tr.x[k + 10000]))
-
-
-# open-loop records as table2 takes them, with and without steps from rest
+# open-loop records as table2 takes them
 def triangle_input(hz, periods=3):
     phase = (np.arange(int(round(periods / hz / T))) * T * hz) % 1.0
     return 10 * np.where(phase < 0.5, 2 * phase, 2 - 2 * phase)
@@ -94,38 +72,65 @@ def open_loop_record(plant_kw, x, seed):
     return {"t": np.arange(len(x)) * T, "x": r.x_applied, "z": r.z}
 
 
-triangles = [triangle_input(hz) for hz in (1, 2, 4, 6, 8)]
-steps = [np.r_[np.zeros(5000), np.full(100000, v)] for v in (3.0, 8.0)]
-print()
-print("| records | fit | " + " | ".join("%s: drift / mean / rms (um)" % k for k in PLANTS) + " |")
-print("|---|---|" + "---|" * len(PLANTS))
-for rname, xs in (("triangles", triangles), ("triangles + 2 steps", triangles + steps)):
-    recs = {k: [open_loop_record(kw, x, 11 + i) for i, x in enumerate(xs)] for k, kw in PLANTS.items()}
-    for name, o in OPTIONS[:2] + [OPTIONS[3]]:
+def main():
+    zd = record_trajectory()
+    recs = {k: record(kw, zd) for k, kw in PLANTS.items()}
+    print("| fit | " + " | ".join("%s: drift / mean / rms (um)" % k for k in PLANTS) + " |")
+    print("|---|" + "---|" * len(PLANTS))
+    for name, o in OPTIONS:
         cells = []
         for k, kw in PLANTS.items():
-            m, _ = pihyst.identify(recs[k], plays=12, dead_zones=3, input_min=0, input_max=10, **o)
+            m, _ = pihyst.identify([recs[k]], plays=12, dead_zones=3, input_min=0, input_max=10, **o)
             r, _ = hold(kw, m)
             cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
-        print("| %s | %s | %s |" % (rname, name, " | ".join(cells)))
+        print("| %s | %s |" % (name, " | ".join(cells)))
+
+    # the compensator at the step with the --creep 12 model of the static plant
+    m, _ = pihyst.identify([recs["static"]], plays=12, dead_zones=3, input_min=0, input_max=10, creep=12)
+    u = np.array(m.creep_weights).reshape(len(m.creep_thresholds), len(m.creep_time_constants))
+    print("creep weights of tau = %g s (per threshold): %s" % (m.creep_time_constants[0], np.round(u[:, 0], 3)))
+    _, tr = hold(PLANTS["static"], m)
+    k = int(0.5 / T)
+    print("x at the step (V): %.3f, %.3f, %.3f ... after 1 ms %.3f, 10 ms %.3f, 1 s %.3f" % (
+        tr.x[k], tr.x[k + 1], tr.x[k + 2], tr.x[k + 10], tr.x[k + 100], tr.x[k + 10000]))
 
 
-# Third table: what H's layout does to the hold under creep compensation (creep plant only).
-# The compensator lowers x by ~0.3 V over the hold to cancel the creep, a small descent after
-# the step's ascent; the default 12-play layout (first threshold 0.45 V) moves one play there,
-# the plant's thresholds 0.05, 0.1, 0.2 V three. Its thresholds as the layout are a diagnostic,
-# not a way to identify (they are the plant's).
-PLANT_R = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]
-open_recs = [open_loop_record(PLANTS["creep"], x, 11 + i) for i, x in enumerate(triangles + steps)]
-closed_recs = [record(PLANTS["creep"], zd)]
-print()
-print("| layout | fit | closed-loop records: drift / mean / rms (um) | open-loop triangles + 2 steps (um) |")
-print("|---|---|---|---|")
-for lname, lay in (("12 plays (default)", {"plays": 12}), ("the plant's thresholds", {"thresholds": PLANT_R})):
-    for name, o in (("--creep 12", {"creep": 12}), ("--creep-source holds", {"creep": 12, "creep_source": "holds"})):
-        cells = []
-        for rs in (closed_recs, open_recs):
-            m, _ = pihyst.identify(rs, dead_zones=3, input_min=0, input_max=10, **lay, **o)
-            r, _ = hold(PLANTS["creep"], m)
-            cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
-        print("| %s | %s | %s |" % (lname, name, " | ".join(cells)))
+    triangles = [triangle_input(hz) for hz in (1, 2, 4, 6, 8)]
+    steps = [np.r_[np.zeros(5000), np.full(100000, v)] for v in (3.0, 8.0)]
+    print()
+    print("| records | fit | " + " | ".join("%s: drift / mean / rms (um)" % k for k in PLANTS) + " |")
+    print("|---|---|" + "---|" * len(PLANTS))
+    for rname, xs in (("triangles", triangles), ("triangles + 2 steps", triangles + steps)):
+        recs = {k: [open_loop_record(kw, x, 11 + i) for i, x in enumerate(xs)] for k, kw in PLANTS.items()}
+        for name, o in OPTIONS[:2] + [OPTIONS[3]]:
+            cells = []
+            for k, kw in PLANTS.items():
+                m, _ = pihyst.identify(recs[k], plays=12, dead_zones=3, input_min=0, input_max=10, **o)
+                r, _ = hold(kw, m)
+                cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
+            print("| %s | %s | %s |" % (rname, name, " | ".join(cells)))
+
+
+    # Third table: what H's layout does to the hold under creep compensation (creep plant only).
+    # The compensator lowers x by ~0.3 V over the hold to cancel the creep, a small descent after
+    # the step's ascent; the default 12-play layout (first threshold 0.45 V) moves one play there,
+    # the plant's thresholds 0.05, 0.1, 0.2 V three. Its thresholds as the layout are a diagnostic,
+    # not a way to identify (they are the plant's).
+    PLANT_R = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]
+    open_recs = [open_loop_record(PLANTS["creep"], x, 11 + i) for i, x in enumerate(triangles + steps)]
+    closed_recs = [record(PLANTS["creep"], zd)]
+    print()
+    print("| layout | fit | closed-loop records: drift / mean / rms (um) | open-loop triangles + 2 steps (um) |")
+    print("|---|---|---|---|")
+    for lname, lay in (("12 plays (default)", {"plays": 12}), ("the plant's thresholds", {"thresholds": PLANT_R})):
+        for name, o in (("--creep 12", {"creep": 12}), ("--creep-source holds", {"creep": 12, "creep_source": "holds"})):
+            cells = []
+            for rs in (closed_recs, open_recs):
+                m, _ = pihyst.identify(rs, dead_zones=3, input_min=0, input_max=10, **lay, **o)
+                r, _ = hold(PLANTS["creep"], m)
+                cells.append("%+.3f / %+.3f / %.3f" % (r["drift"], r["mean"], r["rms"]))
+            print("| %s | %s | %s |" % (lname, name, " | ".join(cells)))
+
+
+if __name__ == "__main__":
+    main()

@@ -3,6 +3,8 @@ t or given, the tool's numbers for simulate, plan and identify --creep, the TOML
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -183,50 +185,29 @@ def test_reachable_range_now_follows_the_creep_output():
     assert plain.reachable_range_now == plain.reachable_range
 
 
-def _staircase_and_triangles(T):
-    # the records of scripts/creep_hold_drift.py: a 2 um staircase 0.5 -> 14.5 -> 0.5 um held
-    # 2 s per level (1 ms ramps), then 0.5..15 um triangles at 1, 4 and 2 Hz
-    rows, t = [(0.0, 0.5)], 0.0
-    for lv in list(np.arange(2.5, 15, 2.0)) + list(np.arange(12.5, 0, -2.0)):
-        rows += [(t + 1e-3, lv), (t + 2.001, lv)]
-        t += 2.001
-    for f, n in ((1, 3), (4, 4), (2, 3)):
-        for _ in range(n):
-            rows += [(t + 0.5 / f, 15.0), (t + 1.0 / f, 0.5)]
-            t += 1.0 / f
-    rows.append((t + 0.5, 0.5))
-    tt, zz = np.array(rows).T
-    return np.interp(np.arange(int(round(tt[-1] / T))) * T, tt, zz)
-
 
 def test_creep_from_holds_holds_a_step_on_the_creep_plant(root):
-    # math.md §8.6: records of the creep plant through the shipped feed-forward, identified with
-    # 48 plays and the creep from the holds; a 0 -> 10 um step held 10 s through the
-    # compensator. The targets of the creep issue: the drift (error at the end minus 10 ms
-    # after the step) at least 10x smaller than without creep compensation, measured here on
-    # the same plant and seed, and the hold rms from 10 ms on within 1.2x the sensor floor
-    # sqrt(0.02^2 + 0.08^2 / 12) = 0.0306 um (the plant's noise and resolution). Unpaced, the
-    # same plant and seeds every run: deterministic.
-    T = 1e-4
-    shipped = pihyst.Model.from_toml(str(root / "configs" / "models" / "sim-identified-rate.toml"))
-    zd = _staircase_and_triangles(T)
-    tr = pihyst.sim.Plant(seed=7, creep=True).track(zd, pihyst.Compensator(shipped, sample_period=T))
-    rec = {"t": np.arange(len(zd)) * T, "x": tr.x, "z": tr.z}
+    # math.md §8.6, with scripts/creep_step_diagnosis.py's records and step (its functions): the
+    # creep plant's records through the shipped feed-forward (a 2 um staircase held 2 s per
+    # level, then triangles), identified with 48 plays and the creep from the holds; a 0 -> 10 um
+    # step held 10 s through the compensator. The creep issue's targets: the drift (the error's
+    # mean over the last 10 ms minus that of 10..20 ms after the step) at least 10x smaller than
+    # without creep compensation, measured here on the same plant and seed, and the hold rms
+    # from 10 ms on within 1.2x the sensor floor sqrt(0.02^2 + 0.08^2 / 12) = 0.0306 um (the
+    # plant's noise and resolution). Unpaced, the same seeds every run: deterministic.
+    sys.path.insert(0, str(root / "scripts"))
+    import creep_step_diagnosis as diag
 
-    def hold(model):
-        z = np.r_[np.zeros(5000), np.full(100000, 10.0)]
-        h = pihyst.sim.Plant(seed=1, creep=True).track(z, pihyst.Compensator(model, sample_period=T))
-        e = (z - h.z)[5100:]
-        return e[-100:].mean() - e[:100].mean(), float(np.sqrt(np.mean(e ** 2)))
-
+    creep_plant = diag.PLANTS["creep"]
+    rec = diag.record(creep_plant, diag.record_trajectory())
     plain, _ = pihyst.identify(rec, plays=48, dead_zones=3, input_min=0, input_max=10)
     held, report = pihyst.identify(rec, plays=48, dead_zones=3, input_min=0, input_max=10, creep=48,
                                    creep_source="holds")
     assert report.creep_source == "holds"
     assert report.creep_holds == 15  # the staircase's 14 levels and the 0.5 s at the end
-    drift_plain, _ = hold(plain)
-    drift, rms = hold(held)
+    uncompensated, _ = diag.hold(creep_plant, plain)
+    compensated, _ = diag.hold(creep_plant, held)
     floor = np.sqrt(0.02 ** 2 + 0.08 ** 2 / 12)
-    assert abs(drift_plain) > 0.2  # the plant creeps ~3 % of the step from 10 ms to 10 s
-    assert abs(drift) <= abs(drift_plain) / 10
-    assert rms <= 1.2 * floor
+    assert abs(uncompensated["drift"]) > 0.2  # the plant creeps ~3 % of the step from 10 ms to 10 s
+    assert abs(compensated["drift"]) <= abs(uncompensated["drift"]) / 10
+    assert compensated["rms"] <= 1.2 * floor
