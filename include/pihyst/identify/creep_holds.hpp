@@ -44,8 +44,8 @@ struct InverseDeadZone {
   }
 };
 
-// The number of holds and usable samples in the records (no fit): what `creep_fit = auto`
-// decides on.
+// The records' usable holds (no fit): their number and length, for the report and the
+// refusal of records without one.
 struct HoldScan {
   std::size_t holds = 0, samples = 0;
   double seconds = 0;

@@ -6,6 +6,7 @@
 //   options.hpp         FitOptions (layout, normalisation, constraints) and their check
 //   fitted_model.hpp    FittedModel, FitReport, predict (the forward model of a fit)
 //   equation_error.hpp  eq (6), Kuhnen: unconstrained least squares
+//   creep_holds.hpp     the creep weights from the records' holds (--creep-source holds)
 //   constrained.hpp     eq (6) under eq (10)-(11) or invertibility bounds
 //   output_error.hpp    the displacement error itself, from the equation-error solution
 //   rate.hpp            the affine rate law (math.md §5) from records at several velocities
