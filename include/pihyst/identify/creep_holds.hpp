@@ -27,9 +27,7 @@
 namespace pihyst::identify::detail {
 
 struct HoldFit {
-  Eigen::VectorXd u;         // the creep weights, in the regression's column order
-  std::size_t samples = 0;   // rows used
-  std::size_t holds = 0;     // holds used
+  Eigen::VectorXd u;  // the creep weights, in the regression's column order
   bool ok = false;
 };
 
@@ -93,6 +91,7 @@ inline HoldFit fit_creep_from_holds(const std::vector<Record>& recs, const std::
   const std::size_t cols = c.averaged ? 1 : nt;
   const std::vector<double> unit(nr * nt, 1.0);
   HoldFit out;
+  std::size_t holds = 0;
   QrAccumulator acc(cols);
   std::vector<double> rows, rhs, row(cols);
   // the creep states of each record, advanced sample by sample; the holds are visited in order
@@ -130,10 +129,9 @@ inline HoldFit fit_creep_from_holds(const std::vector<Record>& recs, const std::
       for (std::size_t k = 0; k < cols; ++k) row[k] = rows[i * cols + k] - mean[k];
       acc.add(row.data(), rhs[i] - mean[cols]);
     }
-    out.samples += n;
-    ++out.holds;
+    ++holds;
   });
-  if (out.holds == 0) return out;
+  if (holds == 0) return out;
   Eigen::MatrixXd raug = acc.factor();
   const auto q = raug.rows(), p = q - 1;
   const double common = std::sqrt(raug.leftCols(p).squaredNorm() / static_cast<double>(p));

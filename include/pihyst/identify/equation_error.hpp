@@ -300,50 +300,39 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
   return out;
 }
 
-inline CreepFitOptions with_tolerance(const FitOptions& o) {
-  CreepFitOptions c = o.creep;
-  if (std::isnan(c.hold_tolerance)) c.hold_tolerance = 1e-6 * (o.input_max - o.input_min);
-  return c;
-}
+struct HoldCreep {
+  Eigen::VectorXd u;  // the creep weights in the regression's column order
+  bool ok = false;    // false: no creep, or the creep is fitted jointly with H
+};
 
-// Whether the creep weights come from the records' holds (CreepFitOptions::source); notes
-// it and the holds in the report. Throws FitError when the holds cannot give them.
-inline bool creep_from_holds(const std::vector<Record>& recs, const FitOptions& o, FitReport& rep) {
-  rep.creep_source = "joint";
-  if (o.creep.source != CreepFitOptions::Source::holds) return false;
+// The creep weights from the records' holds when CreepFitOptions::source says so (math.md
+// §8.5), noting the holds in the report: H and the dead zone without creep, then the creep
+// from the holds through that dead zone, in proportion to that fit's play weights. Throws
+// FitError when the holds cannot give them.
+inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const FitOptions& o,
+                                          const std::vector<double>& velocities, FitReport& rep) {
+  HoldCreep out;
+  if (!o.creep.enabled() || o.creep.source != CreepFitOptions::Source::holds) return out;
   const auto shadow = match_creep_plays(o.creep.thresholds, o.play_thresholds);
   if (!std::all_of(shadow.begin(), shadow.end(), [&](std::size_t k) { return k < o.play_thresholds.size(); }))
     throw FitError(FitError::Kind::options,
                    "creep source 'holds' takes the creep in proportion to the plays: the creep thresholds must be "
                    "the plays' (--creep N with N = --plays)",
                    "creep.source");
+  CreepFitOptions c = o.creep;
+  if (std::isnan(c.hold_tolerance)) c.hold_tolerance = 1e-6 * (o.input_max - o.input_min);
   std::vector<double> periods;
   for (const Record& r : recs) periods.push_back(r.t.size() >= 2 ? record_period(r) : 1.0);
-  const HoldScan s = scan_holds(recs, periods, with_tolerance(o));
+  const HoldScan s = scan_holds(recs, periods, c);
+  rep.creep_source = "holds";
   rep.creep_holds = s.holds;
   rep.creep_hold_seconds = s.seconds;
   if (s.holds == 0)
     throw FitError(FitError::Kind::data,
-                   "creep source 'holds': the records hold their input nowhere for " + number_text(o.creep.hold_settle_s) +
-                       " + " + number_text(o.creep.hold_min_s) + " s after a change (within " +
-                       number_text(with_tolerance(o).hold_tolerance) + " V)",
+                   "creep source 'holds': the records hold their input nowhere for " + number_text(c.hold_settle_s) +
+                       " + " + number_text(c.hold_min_s) + " s after a change (within " + number_text(c.hold_tolerance) +
+                       " V)",
                    "creep.source");
-  rep.creep_source = "holds";
-  return true;
-}
-
-struct HoldCreep {
-  Eigen::VectorXd u;  // the creep weights in the regression's column order
-  bool ok = false;    // false: no creep, or the creep is fitted jointly with H
-};
-
-// The creep weights from the records' holds when creep_from_holds says so (math.md §8.5):
-// H and the dead zone without creep, then the creep from the holds through that dead zone,
-// in proportion to that fit's play weights. Throws FitError.
-inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const FitOptions& o,
-                                          const std::vector<double>& velocities, FitReport& rep) {
-  HoldCreep out;
-  if (!o.creep.enabled() || !creep_from_holds(recs, o, rep)) return out;
   FitOptions plain = o;
   plain.creep = {};
   FitReport scratch;
@@ -355,12 +344,9 @@ inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const
     y.thresholds.push_back(o.dz_output_thresholds[j]);
     y.weights.push_back(first.ls.x(static_cast<Eigen::Index>(off + j - 1)));
   }
-  std::vector<double> profile;  // each creep threshold's play weight (creep_from_holds: they are the plays')
-  for (std::size_t k : match_creep_plays(o.creep.thresholds, o.play_thresholds))
-    profile.push_back(first.ls.x(static_cast<Eigen::Index>(k)));
-  std::vector<double> periods;
-  for (const Record& r : recs) periods.push_back(record_period(r));
-  const HoldFit hf = fit_creep_from_holds(recs, periods, with_tolerance(o), y, profile);
+  std::vector<double> profile;  // each creep threshold's play weight
+  for (std::size_t k : shadow) profile.push_back(first.ls.x(static_cast<Eigen::Index>(k)));
+  const HoldFit hf = fit_creep_from_holds(recs, periods, c, y, profile);
   if (!hf.ok)
     throw FitError(FitError::Kind::data, "the creep fit on the records' holds failed (no creep to see in them)",
                    "creep.source");
