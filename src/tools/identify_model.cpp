@@ -75,6 +75,8 @@ void check_identify_settings(const IdentifySettings& o) {
   if (o.creep > 200)
     throw InputError("--creep: " + std::to_string(o.creep) + " is outside [0, 200]", "--creep", no_index,
                      static_cast<double>(o.creep));
+  if (o.creep == 0 && o.creep_source == "holds")
+    throw InputError("--creep-source holds needs --creep N (the number of creep thresholds)", "--creep-source");
   if (o.creep == 0 && !o.creep_time_constants.empty())
     throw InputError("--creep-time-constants needs --creep N (the number of creep thresholds)", "--creep-time-constants");
   if (o.creep > 0 && o.method == "output-error")
