@@ -325,7 +325,7 @@ class FeedforwardLoop {
   std::uint32_t pending_flags_ = 0;
   double sum_sq_ = 0.0, max_err_ = 0.0;
   HoldDrift hold_drift_;
-  std::uint64_t tracking_ = 0, tracking_target_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
+  std::uint64_t tracking_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
   std::array<FaultEvent, 16> events_{};
 
   // feedback and learning (loop thread; configured in the constructor)
