@@ -71,6 +71,8 @@ std::string creep_section(const std::string& taus, const std::string& weights) {
 
 const std::string kTrajectory = "t,z\n0,1\n0.001,2\n0.002,3\n";  // reachable: plan succeeds
 const std::string kInput = "t,x\n0,0\n0.001,5\n0.002,2\n";        // inside [0, 10] V: simulate succeeds
+// identification data with a uniform 1 ms time column: up and down ramps, no hold
+const std::string kRampRecord = "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n";
 
 std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const auto p = text.find(from);
@@ -214,30 +216,30 @@ std::vector<Row> rows() {
        2, {"fitted.toml"}},
       {"IdentifyCreepRecordTooShort", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --creep-time-constants 0.01,1000 --out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "creep time constant 1000 s (creep.time_constants[1]) and the longest record, d.csv, 0.007 s long: the records "
        "are too short to see the creep (need at least tau / 100)",
        2, {"fitted.toml"}},
       {"IdentifyCreepTimeConstantNotPositive", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 1 --creep-time-constants 0.01,0 --out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "pihyst: --creep-time-constants: tau[1] = 0 must be finite and > 0 (s)", 2, {"fitted.toml"}},
       {"IdentifyCreepSourceMisspelled", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-source hold --out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "--creep-source: hold not in {joint,holds}", 105, {"fitted.toml"}},
       {"IdentifyCreepSourceWithoutCreep", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep-source holds --out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "pihyst: --creep-source holds needs --creep N (the number of creep thresholds)", 2, {"fitted.toml"}},
       {"IdentifyCreepHoldSettleNegative", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-hold-settle -1 --out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "pihyst: --creep-hold-settle -1 must be finite and >= 0 (s)", 2, {"fitted.toml"}},
       {"IdentifyCreepFromHoldsWithoutAHold", Program::pihyst,
        "identify --data d.csv --plays 2 --dead-zones 1 --creep 2 --creep-source holds --creep-time-constants 0.01 "
        "--out fitted.toml",
-       {{"d.csv", "t,x,z\n0,0,0\n0.001,1,1\n0.002,2,2\n0.003,3,3\n0.004,2,2\n0.005,1,1\n0.006,0,0\n0.007,2,2\n"}},
+       {{"d.csv", kRampRecord}},
        "pihyst: identify (d.csv): creep source 'holds': the records hold their input nowhere for 0.01 + 0.1 s after a "
        "change (within 1e-05 V)",
        2, {"fitted.toml"}},
