@@ -31,17 +31,6 @@ struct HoldFit {
   bool ok = false;
 };
 
-// Inverse dead zone of the fit: y = ws'_0 z + sum_(j>=1) ws'_j d_(d'_j)(z) (equation_error.hpp).
-struct InverseDeadZone {
-  double ws0 = 1.0;
-  std::vector<double> thresholds, weights;  // j >= 1
-  double operator()(double z) const {
-    double y = ws0 * z;
-    for (std::size_t j = 0; j < thresholds.size(); ++j) y += weights[j] * dead_zone(z, thresholds[j]);
-    return y;
-  }
-};
-
 // The records' usable holds (no fit): their number and length, for the report and the
 // refusal of records without one.
 struct HoldScan {
@@ -79,14 +68,15 @@ inline HoldScan scan_holds(const std::vector<Record>& recs, const std::vector<do
 }
 
 // The creep weights (per (threshold, tau) or per threshold averaged, as the regression's
-// columns) from the holds, the inverse dead zone `y` and each threshold's relaxed play
+// columns) from the holds, the inverse dead zone `y` (eq (5)'s form on the z axis) and each threshold's relaxed play
 // weight `profile` taken from a fit without creep. The holds of a staircase move every
 // threshold alike, so they cannot tell the thresholds' shares apart: the creep is taken
 // proportional to the hysteresis, u_ji = profile_j g_i (the displacement creeps by a
 // fraction of itself, the usual logarithmic law), and the holds give the spectrum g (one
 // weight per tau; averaged: one, spread evenly over the tau).
 inline HoldFit fit_creep_from_holds(const std::vector<Record>& recs, const std::vector<double>& periods,
-                                    const CreepFitOptions& c, const InverseDeadZone& y, const std::vector<double>& profile) {
+                                    const CreepFitOptions& c, const DeadZoneSet<double>& y,
+                                    const std::vector<double>& profile) {
   const std::size_t nr = c.thresholds.size(), nt = c.time_constants.size();
   const std::size_t cols = c.averaged ? 1 : nt;
   const std::vector<double> unit(nr * nt, 1.0);
@@ -115,7 +105,7 @@ inline HoldFit fit_creep_from_holds(const std::vector<Record>& recs, const std::
         for (std::size_t t = 0; t < nt; ++t)
           row[c.averaged ? 0 : t] += profile[j] * cs[j * nt + t] / (c.averaged ? static_cast<double>(nt) : 1.0);
       rows.insert(rows.end(), row.begin(), row.end());
-      rhs.push_back(y(rec.z[at]));
+      rhs.push_back(y.apply(rec.z[at]));
       bank.advance(rec.x[at]);
     }
     const std::size_t n = rhs.size();

@@ -337,13 +337,14 @@ inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const
   plain.creep = {};
   FitReport scratch;
   const Regression first = regress(recs, plain, velocities, 0.3, scratch);
-  InverseDeadZone y;
-  y.ws0 = 1.0 / o.dead_zone_first_weight;
+  // the inverse dead zone y = ws'^T S_d'[z] of that fit (d'_0 = 0, ws'_0 the normalisation)
+  std::vector<double> ws{1.0 / o.dead_zone_first_weight};
   const std::size_t off = (first.g.rate ? 2 : 1) * o.play_thresholds.size();
-  for (std::size_t j = 1; j < o.dz_output_thresholds.size(); ++j) {
-    y.thresholds.push_back(o.dz_output_thresholds[j]);
-    y.weights.push_back(first.ls.x(static_cast<Eigen::Index>(off + j - 1)));
-  }
+  for (std::size_t j = 1; j < o.dz_output_thresholds.size(); ++j)
+    ws.push_back(first.ls.x(static_cast<Eigen::Index>(off + j - 1)));
+  DeadZoneSet<double> y;
+  if (y.configure(o.dz_output_thresholds, ws))
+    throw FitError(FitError::Kind::result, "the fit without creep gave a dead zone that is not finite", "dead_zone");
   std::vector<double> profile;  // each creep threshold's play weight
   for (std::size_t k : shadow) profile.push_back(first.ls.x(static_cast<Eigen::Index>(k)));
   const HoldFit hf = fit_creep_from_holds(recs, periods, c, y, profile);
