@@ -39,6 +39,14 @@ target_include_directories(pihyst_core INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(pihyst_core INTERFACE cxx_std_17)
 
+# --- pihyst::text: header-only text helpers of the tools and loaders (numbers as text,
+# number parsing, echoing input, method names, error text, a record's sample period).
+# The standard library and core; std::string, so not for firmware.
+add_library(pihyst_text INTERFACE)
+add_library(pihyst::text ALIAS pihyst_text)
+set_target_properties(pihyst_text PROPERTIES EXPORT_NAME text)
+target_link_libraries(pihyst_text INTERFACE pihyst_core)
+
 # --- pihyst::identify: header-only identification from measured data (+ Eigen, NLopt) --
 # Off by default in cross builds (Eigen and NLopt live on the build machine only).
 if(CMAKE_CROSSCOMPILING)
@@ -56,19 +64,17 @@ if(PIHYST_BUILD_IDENTIFY)
   add_library(pihyst_identify INTERFACE)
   add_library(pihyst::identify ALIAS pihyst_identify)
   set_target_properties(pihyst_identify PROPERTIES EXPORT_NAME identify)
-  target_link_libraries(pihyst_identify INTERFACE pihyst_core Eigen3::Eigen NLopt::nlopt)
+  target_link_libraries(pihyst_identify INTERFACE pihyst_core pihyst_text Eigen3::Eigen NLopt::nlopt)
 endif()
 
 # Warnings for our own compiled code (not pushed onto consumers of the INTERFACE target).
 set(PIHYST_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion)
 
-# --- pihyst::trajectory_tools: off-line helpers for whole trajectories (standard library
-# only). The tools link it, and so do the core tests, also in cross builds without the runtime.
+# --- pihyst::offline: off-line helpers for whole trajectories (standard library only;
+# src/offline). The tools link it, and so do the core tests, also in cross builds without
+# the runtime.
 if(PIHYST_BUILD_APPS OR PIHYST_BUILD_TESTS OR PIHYST_BUILD_PYTHON)
-  add_library(pihyst_trajectory_tools STATIC src/tools/trajectory_tools.cpp)
-  add_library(pihyst::trajectory_tools ALIAS pihyst_trajectory_tools)
-  target_link_libraries(pihyst_trajectory_tools PUBLIC pihyst_core)
-  target_compile_options(pihyst_trajectory_tools PRIVATE ${PIHYST_WARNINGS})
+  add_subdirectory(src/offline)
 endif()
 
 if(PIHYST_BUILD_PYTHON AND NOT PIHYST_BUILD_IDENTIFY)
@@ -100,9 +106,13 @@ endif()
 
 if(PIHYST_INSTALL)
   include(CMakePackageConfigHelpers)
+  # The header-only libraries: core (include/pihyst/*.hpp and control/), text and identify.
+  # The compiled libraries' folders stay in the build tree.
   install(DIRECTORY include/pihyst DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-          PATTERN "runtime" EXCLUDE PATTERN "io" EXCLUDE PATTERN "repro" EXCLUDE)
-  install(TARGETS pihyst_core EXPORT pihystTargets)
+          PATTERN "driver" EXCLUDE PATTERN "io" EXCLUDE PATTERN "runtime" EXCLUDE PATTERN "can" EXCLUDE
+          PATTERN "lcm" EXCLUDE PATTERN "ffctl" EXCLUDE PATTERN "offline" EXCLUDE PATTERN "tools" EXCLUDE
+          PATTERN "repro" EXCLUDE PATTERN "identify_tool" EXCLUDE)
+  install(TARGETS pihyst_core pihyst_text EXPORT pihystTargets)
   if(PIHYST_BUILD_IDENTIFY)
     install(TARGETS pihyst_identify EXPORT pihystTargets)
   endif()

@@ -1,11 +1,11 @@
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 
-# The pihyst tool: identification and planning (pihyst::tools, which links pihyst::identify).
+# The pihyst tool: planning (pihyst::tools), the paper's runs (pihyst::repro) and identification (pihyst::identify_tool).
 if(TARGET pihyst_tools)
   add_executable(pihyst_cli pihyst/main.cpp pihyst/plot.cpp pihyst/identify_command.cpp pihyst/table2_command.cpp)
   set_target_properties(pihyst_cli PROPERTIES OUTPUT_NAME pihyst)
-  target_link_libraries(pihyst_cli PRIVATE pihyst::tools pihyst::identify_tool CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_link_libraries(pihyst_cli PRIVATE pihyst::tools pihyst::repro pihyst::identify_tool CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_options(pihyst_cli PRIVATE ${PIHYST_WARNINGS})
   target_compile_definitions(pihyst_cli PRIVATE
     PIHYST_SOURCE_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/python/pihyst_plot.py"

@@ -2,10 +2,10 @@
 // Command-line values of every pihyst program, checked the same way (CLI11 validators):
 //   - an option whose value is missing gets its own message instead of taking the next
 //     option as its value ("--model --trajectory t.csv" said "--trajectory is required");
-//   - numbers are read with io::parse_number / parse_integer (std::from_chars: locale-
+//   - numbers are read with pihyst::text::parse_number / parse_integer (std::from_chars: locale-
 //     independent, the whole text, range checked: "--seed -1" and "--seed 2^64" are
 //     refused, not wrapped to 2^64-1);
-//   - echoed values are truncated and their control bytes escaped (io::echo_text).
+//   - echoed values are truncated and their control bytes escaped (pihyst::text::echo_text).
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -14,9 +14,9 @@
 
 #include <CLI/CLI.hpp>
 
-#include "pihyst/io/echo_text.hpp"
-#include "pihyst/io/number_parse.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/echo_text.hpp"
+#include "pihyst/text/number_parse.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::app {
 
@@ -27,21 +27,21 @@ inline bool looks_like_option(const std::string& v) {
 }
 
 inline std::string missing_value_text(const std::string& v) {
-  return "missing its value (the next argument '" + io::echo_text(v) + "' is an option)";
+  return "missing its value (the next argument '" + pihyst::text::echo_text(v) + "' is an option)";
 }
 
 // A number in [lo, hi] (unit for the message, e.g. "s"); refuses nan/inf.
 inline CLI::Validator number_in(double lo, double hi, const std::string& unit = "") {
   const std::string u = unit.empty() ? "" : " " + unit;
-  const std::string range = "[" + number_text(lo) + ", " + number_text(hi) + "]" + u;
+  const std::string range = "[" + pihyst::text::number_text(lo) + ", " + pihyst::text::number_text(hi) + "]" + u;
   return CLI::Validator(
       [lo, hi, u, range](std::string& v) -> std::string {
         if (looks_like_option(v)) return missing_value_text(v);
         double d = 0;
-        const io::NumberParse p = io::parse_number(v, d);
-        if (p == io::NumberParse::not_a_number) return "'" + io::echo_text(v) + "' is not a number";
-        if (p == io::NumberParse::out_of_range || !(d >= lo && d <= hi))
-          return io::echo_text(v) + u + " is outside " + range;
+        const pihyst::text::NumberParse p = pihyst::text::parse_number(v, d);
+        if (p == pihyst::text::NumberParse::not_a_number) return "'" + pihyst::text::echo_text(v) + "' is not a number";
+        if (p == pihyst::text::NumberParse::out_of_range || !(d >= lo && d <= hi))
+          return pihyst::text::echo_text(v) + u + " is outside " + range;
         return "";
       },
       "NUMBER in " + range);
@@ -53,9 +53,9 @@ inline CLI::Validator finite_number() {
       [](std::string& v) -> std::string {
         if (looks_like_option(v)) return missing_value_text(v);
         double d = 0;
-        const io::NumberParse p = io::parse_number(v, d);
-        if (p == io::NumberParse::not_a_number) return "'" + io::echo_text(v) + "' is not a number";
-        if (p == io::NumberParse::out_of_range || !std::isfinite(d)) return io::echo_text(v) + " is not a finite number";
+        const pihyst::text::NumberParse p = pihyst::text::parse_number(v, d);
+        if (p == pihyst::text::NumberParse::not_a_number) return "'" + pihyst::text::echo_text(v) + "' is not a number";
+        if (p == pihyst::text::NumberParse::out_of_range || !std::isfinite(d)) return pihyst::text::echo_text(v) + " is not a finite number";
         return "";
       },
       "NUMBER");
@@ -69,9 +69,9 @@ CLI::Validator integer_in(Int lo = std::numeric_limits<Int>::min(), Int hi = std
       [lo, hi, range](std::string& v) -> std::string {
         if (looks_like_option(v)) return missing_value_text(v);
         Int n{};
-        const io::NumberParse p = io::parse_integer(v, n);
-        if (p == io::NumberParse::not_a_number) return "'" + io::echo_text(v) + "' is not an integer";
-        if (p == io::NumberParse::out_of_range || n < lo || n > hi) return io::echo_text(v) + " is outside " + range;
+        const pihyst::text::NumberParse p = pihyst::text::parse_integer(v, n);
+        if (p == pihyst::text::NumberParse::not_a_number) return "'" + pihyst::text::echo_text(v) + "' is not an integer";
+        if (p == pihyst::text::NumberParse::out_of_range || n < lo || n > hi) return pihyst::text::echo_text(v) + " is outside " + range;
         return "";
       },
       "INTEGER in " + range);
@@ -86,7 +86,7 @@ inline CLI::Validator one_of(std::vector<std::string> words) {
         if (looks_like_option(v)) return missing_value_text(v);
         for (const auto& w : words)
           if (v == w) return "";
-        return io::echo_text(v) + " not in {" + list + "}";
+        return pihyst::text::echo_text(v) + " not in {" + list + "}";
       },
       "{" + list + "}");
 }

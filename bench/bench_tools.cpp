@@ -1,5 +1,5 @@
 // The tools' batch work on 10^6 samples, as `pihyst simulate` and `pihyst plan` do it
-// without their file I/O (io::simulate_model, io::plan_trajectory): the C++ side of
+// without their file I/O (pihyst::tools::simulate_model, pihyst::tools::plan_trajectory): the C++ side of
 // bench/python_speed.py, which times the Python module on the same work. Reported, never
 // asserted.
 #include <benchmark/benchmark.h>
@@ -8,8 +8,8 @@
 #include <vector>
 
 #include <pihyst/io/model_file.hpp>
-#include <pihyst/io/plan.hpp>
-#include <pihyst/io/simulate.hpp>
+#include <pihyst/tools/plan.hpp>
+#include <pihyst/tools/simulate.hpp>
 
 namespace {
 
@@ -35,14 +35,14 @@ const std::vector<double>& input() {
 }
 
 const std::vector<double>& desired() {
-  static const std::vector<double> z = pihyst::io::simulate_model(model(), input().data(), kSamples, "x");
+  static const std::vector<double> z = pihyst::tools::simulate_model(model(), input().data(), kSamples, "x");
   return z;
 }
 
 void BM_Tools_SimulateModel(benchmark::State& state) {
   const auto& x = input();
   for (auto _ : state) {
-    std::vector<double> z = pihyst::io::simulate_model(model(), x.data(), x.size(), "x");
+    std::vector<double> z = pihyst::tools::simulate_model(model(), x.data(), x.size(), "x");
     benchmark::DoNotOptimize(z.data());
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kSamples));
@@ -52,7 +52,7 @@ BENCHMARK(BM_Tools_SimulateModel)->Unit(benchmark::kMillisecond);
 void BM_Tools_PlanTrajectory(benchmark::State& state, pihyst::Method method) {
   const auto& z = desired();
   for (auto _ : state) {
-    pihyst::io::PlanResult r = pihyst::io::plan_trajectory(model(), method, z, "z_desired");
+    pihyst::tools::PlanResult r = pihyst::tools::plan_trajectory(model(), method, z, "z_desired");
     benchmark::DoNotOptimize(r.x.data());
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kSamples));

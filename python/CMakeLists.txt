@@ -1,5 +1,5 @@
 # The Python module pihyst (docs/python.md): nanobind bindings of the library and of the
-# tools' code paths (pihyst::tools, pihyst::identify_tool), so Python and the pihyst tool
+# tools' code paths (pihyst::tools, pihyst::repro, pihyst::identify_tool), so Python and the pihyst tool
 # compute with the same functions. Built by `pip install .` (pyproject.toml, scikit-build-core)
 # or with -DPIHYST_BUILD_PYTHON=ON (then `import pihyst` from build/python after
 # copying python/pihyst/*.py next to the module: pip does that).
@@ -16,7 +16,7 @@ find_package(nanobind CONFIG REQUIRED)
 find_package(tomlplusplus REQUIRED)  # (imported targets are per directory: to bundle it below)
 
 nanobind_add_module(_pihyst NB_STATIC NOMINSIZE src/module.cpp)  # -O3 as the tools, not -Os
-target_link_libraries(_pihyst PRIVATE pihyst::tools pihyst::identify_tool)
+target_link_libraries(_pihyst PRIVATE pihyst::tools pihyst::repro pihyst::identify_tool pihyst::offline)
 target_compile_options(_pihyst PRIVATE ${PIHYST_WARNINGS} -Wno-shadow)
 
 # The wheel carries the two shared libraries Debian has no static build of (NLopt, and

@@ -1,20 +1,26 @@
-# The compiled libraries, one per concern (see each folder's CMakeLists.txt):
+# The compiled libraries, one per concern. Each target has one folder on each side
+# (include/pihyst/<name>/ and src/<name>/) and one namespace, pihyst::<name>:
 #
-#   pihyst::io       loaders: model file, CSV, atomic file, TOML text     core, nlohmann_json (toml++ private)
-#   pihyst::runtime  driver interface, loop, ring, histogram, sim plant,  io, Threads
-#                    trajectories, the loop's compensator, stats JSON
-#   pihyst::can      SocketCAN driver and transports                      runtime
-#   pihyst::lcm      trace publisher, command decoding, lcm-gen types     runtime, LCM
-#   pihyst::ffctl    ffctl's configuration and engine                     runtime, can, lcm (toml++ private)
-#   pihyst::tools    plan, simulate, info, paper reproductions, Table II  runtime, trajectory_tools (identify private)
-#   pihyst::identify_tool  `pihyst identify` without its files             io, identify
+#   pihyst::driver   the I/O driver interface and ConfigError (header-only)      core, text
+#   pihyst::io       loaders and writers: model file, CSV, input files, atomic   core, text, nlohmann_json
+#                    files, preview JSON, TOML text (toml++ private)
+#   pihyst::runtime  the loop, ring, histogram, sim plant, trajectories, the     driver, io, Threads
+#                    loop's compensator, stats JSON
+#   pihyst::can      SocketCAN driver, transports and protocol                  driver
+#   pihyst::lcm      trace publisher, command decoding, lcm-gen types            runtime, LCM
+#   pihyst::ffctl    ffctl's configuration and engine                            runtime, can, lcm (toml++ private)
+#   pihyst::tools    plan, simulate, info                                        io (offline private)
+#   pihyst::repro    the paper's simulations, Table II and feedback on the       runtime, io (offline, identify private)
+#                    simulated plant, and their JSON
+#   pihyst::identify_tool  `pihyst identify` without its files                   io, identify
 #
-# The Python module (PIHYST_BUILD_PYTHON, python/) needs io, runtime, tools and
+# pihyst::offline (src/offline, top-level CMakeLists.txt) is built also without the apps.
+# The Python module (PIHYST_BUILD_PYTHON, python/) needs io, runtime, tools, repro and
 # identify_tool only: can, lcm and ffctl are built with the apps.
 #
-# ffctl (and ffcan-sim) need neither Eigen nor NLopt: only pihyst::tools links
-# pihyst::identify (tests/process: Layering.FfctlBuildsWithoutEigenAndNLopt), and the
-# pihyst tool (apps/pihyst).
+# ffctl (and ffcan-sim) need neither Eigen nor NLopt: only pihyst::repro and
+# pihyst::identify_tool link pihyst::identify (tests/process:
+# Layering.FfctlBuildsWithoutEigenAndNLopt).
 find_package(tomlplusplus REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -25,6 +31,11 @@ function(pihyst_add_library name)
   target_compile_options(pihyst_${name} PRIVATE ${PIHYST_WARNINGS})
 endfunction()
 
+# pihyst::driver: header-only (include/pihyst/driver); no sources of its own.
+add_library(pihyst_driver INTERFACE)
+add_library(pihyst::driver ALIAS pihyst_driver)
+target_link_libraries(pihyst_driver INTERFACE pihyst::core pihyst::text)
+
 add_subdirectory(io)
 add_subdirectory(runtime)
 if(PIHYST_BUILD_APPS)
@@ -34,4 +45,6 @@ if(PIHYST_BUILD_APPS)
 endif()
 if(PIHYST_BUILD_IDENTIFY)
   add_subdirectory(tools)
+  add_subdirectory(repro)
+  add_subdirectory(identify_tool)
 endif()

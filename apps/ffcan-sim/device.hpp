@@ -15,17 +15,17 @@
 #include <iostream>
 #include <string>
 
-#include "pihyst/runtime/can_protocol.hpp"
-#include "pihyst/runtime/can_socket.hpp"
+#include "pihyst/can/can_protocol.hpp"
+#include "pihyst/can/can_socket.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
 namespace pihyst::ffcan_sim {
 
-namespace can = pihyst::runtime::can;
-using pihyst::runtime::Command;
-using pihyst::runtime::DriverError;
-using pihyst::runtime::IoStatus;
-using pihyst::runtime::Reading;
+namespace can = pihyst::can;
+using pihyst::driver::Command;
+using pihyst::driver::DriverError;
+using pihyst::driver::IoStatus;
+using pihyst::driver::Reading;
 
 inline std::int64_t mono_ns() {
   timespec ts{};
@@ -69,7 +69,7 @@ class Device {
   // false: the peer is gone
   bool on_record(const unsigned char* rec, std::size_t n) {
     can::Frame f;
-    if (!pihyst::runtime::frame_from_record(rec, n, true, f)) {
+    if (!pihyst::can::frame_from_record(rec, n, true, f)) {
       ++stats.malformed;
       return true;
     }
@@ -187,7 +187,7 @@ class Device {
       rec.dac_code = can::dac_code_for(plant_.dac_voltage(), dac_min_, dac_max_);
       rec.status = applied ? can::sample_setpoint_applied : 0;
       if (!plant_.amplifier_enabled()) rec.status |= can::sample_output_disabled;
-      if (r.flags & pihyst::runtime::reading_saturated) rec.status |= can::sample_saturated;
+      if (r.flags & pihyst::driver::reading_saturated) rec.status |= can::sample_saturated;
       if (!std::isfinite(r.position_um)) {
         rec.status |= can::sample_sensor_invalid;
         rec.position_nm = can::kPositionInvalid;
@@ -216,8 +216,8 @@ class Device {
 
   void send(const can::Frame& f) {
     if (!ok_) return;
-    unsigned char rec[pihyst::runtime::kCanFdRecordSize];
-    const std::size_t n = pihyst::runtime::record_from_frame(f, rec);
+    unsigned char rec[pihyst::can::kCanFdRecordSize];
+    const std::size_t n = pihyst::can::record_from_frame(f, rec);
     for (;;) {
       // Never block: a host that does not read must not stall the watchdog and heartbeat.
       const ssize_t w = ::send(sock_, rec, n, MSG_NOSIGNAL | MSG_DONTWAIT);

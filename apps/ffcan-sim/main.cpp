@@ -29,20 +29,20 @@
 
 #include <CLI/CLI.hpp>
 
-#include "pihyst/runtime/can_protocol.hpp"
-#include "pihyst/runtime/can_socket.hpp"
-#include "pihyst/runtime/ffctl_config.hpp"
+#include "pihyst/can/can_protocol.hpp"
+#include "pihyst/can/can_socket.hpp"
+#include "pihyst/ffctl/ffctl_config.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 #include "cli_values.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 #include "device.hpp"
 
-namespace can = pihyst::runtime::can;
+namespace can = pihyst::can;
 using pihyst::ffcan_sim::Device;
 using pihyst::ffcan_sim::mono_ns;
 using pihyst::ffcan_sim::Stats;
-using pihyst::runtime::DriverError;
+using pihyst::driver::DriverError;
 
 namespace {
 
@@ -85,8 +85,8 @@ int main(int argc, char** argv) {
   int lsock = -1, sock = -1;
   std::string unix_path;
   try {
-    pihyst::runtime::FfctlConfig cfg = config_path.empty() ? pihyst::runtime::embedded_default_config()
-                                                           : pihyst::runtime::load_ffctl_config(config_path);
+    pihyst::ffctl::FfctlConfig cfg = config_path.empty() ? pihyst::ffctl::embedded_default_config()
+                                                           : pihyst::ffctl::load_ffctl_config(config_path);
     if (config_path.empty()) cfg.loop.rate_hz = 1000.0;
     if (listen.empty()) listen = cfg.can.transport;
     if (fd_flag) cfg.can.fd = true;
@@ -119,7 +119,7 @@ int main(int argc, char** argv) {
     }
     if (fault_start >= 0) cfg.sim.fault.start_s = fault_start;
     if (fault_duration >= 0) cfg.sim.fault.duration_s = fault_duration;
-    const pihyst::runtime::TransportSpec t = pihyst::runtime::parse_transport(listen, "--listen");
+    const pihyst::can::TransportSpec t = pihyst::can::parse_transport(listen, "--listen");
     const can::IdMap ids(cfg.can.id_base);
     if (!ids.valid()) {
       std::ostringstream m;
@@ -128,16 +128,16 @@ int main(int argc, char** argv) {
       throw DriverError(m.str());
     }
     // The plant's D/A is what the protocol's code drives: 16 bits over [backend.can]'s range.
-    using pihyst::number_text;
+    using pihyst::text::number_text;
     if (cfg.sim.dac_bits != 16)
       throw DriverError("backend.sim.dac_bits = " + std::to_string(cfg.sim.dac_bits) +
                         ": must be 16, the protocol's D/A code (0 ... 65535, docs/can-protocol.md)");
     if (cfg.sim.dac_min_v != cfg.can.dac_min_v)
-      throw DriverError("backend.sim.dac_min_v = " + number_text(cfg.sim.dac_min_v) + " differs from backend.can.dac_min_v = " +
-                        number_text(cfg.can.dac_min_v) + ": the plant's D/A range must be the one the codes span");
+      throw DriverError("backend.sim.dac_min_v = " + pihyst::text::number_text(cfg.sim.dac_min_v) + " differs from backend.can.dac_min_v = " +
+                        pihyst::text::number_text(cfg.can.dac_min_v) + ": the plant's D/A range must be the one the codes span");
     if (cfg.sim.dac_max_v != cfg.can.dac_max_v)
-      throw DriverError("backend.sim.dac_max_v = " + number_text(cfg.sim.dac_max_v) + " differs from backend.can.dac_max_v = " +
-                        number_text(cfg.can.dac_max_v) + ": the plant's D/A range must be the one the codes span");
+      throw DriverError("backend.sim.dac_max_v = " + pihyst::text::number_text(cfg.sim.dac_max_v) + " differs from backend.can.dac_max_v = " +
+                        pihyst::text::number_text(cfg.can.dac_max_v) + ": the plant's D/A range must be the one the codes span");
     // Default watchdog: 3 set-point periods, but never below 20 ms (scheduling jitter of a
     // non-real-time host must not look like a dead one).
     const double period_s = 1.0 / cfg.loop.rate_hz;
@@ -153,17 +153,17 @@ int main(int argc, char** argv) {
     signal(SIGPIPE, SIG_IGN);
 
     Device dev(cfg.sim, ids, cfg.can.fd, oversample, period_s, cfg.can.dac_min_v, cfg.can.dac_max_v, watchdog_ns);
-    if (t.kind == pihyst::runtime::TransportKind::can) {
+    if (t.kind == pihyst::can::TransportKind::can) {
       const std::uint32_t sp_id[1] = {ids.id(can::FrameKind::setpoint)};
-      sock = pihyst::runtime::open_can_raw(t.name, cfg.can.fd, sp_id, 1, false);
+      sock = pihyst::can::open_can_raw(t.name, cfg.can.fd, sp_id, 1, false);
     } else {
       unix_path = t.name;
-      lsock = pihyst::runtime::listen_unix_seqpacket(unix_path);
+      lsock = pihyst::can::listen_unix_seqpacket(unix_path);
     }
     std::cerr << "ffcan-sim: serving the simulated plant on " << listen << " (id base 0x" << std::hex
               << cfg.can.id_base << std::dec << (cfg.can.fd ? ", CAN FD" : ", classic CAN") << ", " << cfg.loop.rate_hz
               << " Hz, seed " << cfg.sim.seed << ", fault " << pihyst::runtime::fault_kind_name(cfg.sim.fault.kind)
-              << ", watchdog " << (watchdog_ns > 0 ? number_text(watchdog_ms) + " ms" : std::string("off")) << ")"
+              << ", watchdog " << (watchdog_ns > 0 ? pihyst::text::number_text(watchdog_ms) + " ms" : std::string("off")) << ")"
               << std::endl;
 
     const auto hb_ns = static_cast<std::int64_t>(heartbeat_ms * 1e6);
@@ -205,7 +205,7 @@ int main(int argc, char** argv) {
         next_hb = mono_ns() + hb_ns;
         continue;
       }
-      unsigned char rec[pihyst::runtime::kCanFdRecordSize + 8];
+      unsigned char rec[pihyst::can::kCanFdRecordSize + 8];
       const ssize_t n = ::recv(sock, rec, sizeof rec, MSG_DONTWAIT);
       bool gone = false;
       std::string why;

@@ -16,8 +16,8 @@
 
 #include "cli_values.hpp"
 #include "pihyst/io/input_error.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/ffctl.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/ffctl/ffctl.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"ffctl: real-time Prandtl-Ishlinskii feed-forward controller (pihyst)"};
@@ -42,18 +42,18 @@ int main(int argc, char** argv) {
   url_given = url_opt->count() > 0;
 
   if (print_default) {
-    std::cout << pihyst::runtime::embedded_default_text();
+    std::cout << pihyst::ffctl::embedded_default_text();
     return 0;
   }
   if (list_config || list_summary || list_flags) {
     if (list_config)
-      for (const auto& k : pihyst::runtime::config_keys()) {
-        std::cout << k.name << '\t' << pihyst::runtime::config_key_type_name(k.type);
-        if (k.type == pihyst::runtime::ConfigKey::Type::integer) std::cout << " in [" << k.min << ", " << k.max << "]";
+      for (const auto& k : pihyst::ffctl::config_keys()) {
+        std::cout << k.name << '\t' << pihyst::ffctl::config_key_type_name(k.type);
+        if (k.type == pihyst::ffctl::ConfigKey::Type::integer) std::cout << " in [" << k.min << ", " << k.max << "]";
         std::cout << '\t' << k.when << '\n';
       }
     if (list_summary)
-      for (const std::string& k : pihyst::runtime::summary_keys()) std::cout << k << '\n';
+      for (const std::string& k : pihyst::ffctl::summary_keys()) std::cout << k << '\n';
     if (list_flags)
       for (std::size_t i = 0; i < std::size(pihyst::runtime::trace_flag_names); ++i)
         std::cout << i << '\t' << pihyst::runtime::trace_flag_names[i].flag << '\t' << pihyst::runtime::trace_flag_names[i].name
@@ -70,10 +70,10 @@ int main(int argc, char** argv) {
   sigaddset(&sigs, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
 
-  std::unique_ptr<pihyst::runtime::FfctlRunner> runner;
+  std::unique_ptr<pihyst::ffctl::FfctlRunner> runner;
   try {
-    pihyst::runtime::FfctlConfig cfg = config_path.empty() ? pihyst::runtime::embedded_default_config()
-                                                           : pihyst::runtime::load_ffctl_config(config_path);
+    pihyst::ffctl::FfctlConfig cfg = config_path.empty() ? pihyst::ffctl::embedded_default_config()
+                                                           : pihyst::ffctl::load_ffctl_config(config_path);
     if (url_given) cfg.lcm.url = lcm_url;
     if (!lcm_log.empty()) cfg.lcm.log_file = lcm_log;
     if (url_given || !lcm_log.empty()) cfg.lcm.enabled = true;
@@ -82,12 +82,12 @@ int main(int argc, char** argv) {
       // loop.max_samples = 0 means "no limit": a duration that rounds to no sample is refused
       const double samples = std::round(duration * cfg.loop.rate_hz);
       if (samples < 1)
-        throw pihyst::io::InputError("--duration " + pihyst::number_text(duration) + " s is less than half a loop period (" +
-                                     pihyst::number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
-                                     pihyst::number_text(cfg.loop.rate_hz) + "): it runs no sample");
+        throw pihyst::io::InputError("--duration " + pihyst::text::number_text(duration) + " s is less than half a loop period (" +
+                                     pihyst::text::number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
+                                     pihyst::text::number_text(cfg.loop.rate_hz) + "): it runs no sample");
       cfg.loop.max_samples = static_cast<std::uint64_t>(samples);
     }
-    runner = std::make_unique<pihyst::runtime::FfctlRunner>(std::move(cfg));
+    runner = std::make_unique<pihyst::ffctl::FfctlRunner>(std::move(cfg));
     runner->start();
   } catch (const std::exception& e) {
     std::cerr << "ffctl: " << e.what() << "\n";
@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
         continue;
       }
       try {
-        const auto spec = pihyst::runtime::load_trajectory_section(config_path);
+        const auto spec = pihyst::ffctl::load_trajectory_section(config_path);
         if (runner->change_trajectory(spec))
           std::cerr << "ffctl: SIGHUP: trajectory -> " << spec.describe() << "\n";
         else
@@ -126,9 +126,9 @@ int main(int argc, char** argv) {
       }
     }
   }
-  const pihyst::runtime::FfctlSummary s = runner->finish();
+  const pihyst::ffctl::FfctlSummary s = runner->finish();
   const pihyst::runtime::LoopStats& st = s.loop;
-  if (summary == "json") std::cout << pihyst::runtime::summary_json(s).dump(2) << std::endl;
+  if (summary == "json") std::cout << pihyst::ffctl::summary_json(s).dump(2) << std::endl;
   std::cerr << "ffctl: " << st.samples << " samples, rms error " << st.rmse_um << " um, max " << st.max_error_um
             << " um, " << st.overruns << " overruns, " << st.faults << " faults, traces " << s.trace_published
             << " published / " << st.trace_dropped << " dropped"

@@ -13,11 +13,11 @@
 #include <nlohmann/json.hpp>
 
 #include "pihyst/identify/fit.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
-#include "pihyst/input_range_text.hpp"
+#include "pihyst/text/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "cli_values.hpp"
 #include "plot.hpp"
@@ -126,18 +126,18 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   for (const std::string& path : o.data) {
     io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
     io::require_increasing_time(t, path);
-    recs.push_back(io::identify_record(path, t.column("t"), t.column("x"), t.column("z"), t.lines, o));
+    recs.push_back(pihyst::identify_tool::identify_record(path, t.column("t"), t.column("x"), t.column("z"), t.lines, o));
     total += recs.back().x.size();
   }
 
   Progress progress(total);
-  io::IdentifySettings settings = o;
+  pihyst::identify_tool::IdentifySettings settings = o;
   if (progress.enabled()) settings.progress = [&progress](double f) { progress(f); };
-  const io::IdentifiedModel im = io::identify_model(recs, settings, joined(o.data), o.out);
+  const pihyst::identify_tool::IdentifiedModel im = pihyst::identify_tool::identify_model(recs, settings, joined(o.data), o.out);
   const id::FittedModel& m = im.fit;
   io::write_file_atomically(o.out, io::to_toml(im.model));
 
-  json j = io::identify_json(im, o, recs.size());
+  json j = pihyst::identify_tool::identify_json(im, o, recs.size());
   for (const std::string& w : m.report.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
   j["out"] = o.out;
 

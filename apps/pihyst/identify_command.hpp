@@ -5,12 +5,12 @@
 
 #include <CLI/CLI.hpp>
 
-#include "pihyst/io/identify_model.hpp"
+#include "pihyst/identify_tool/identify_model.hpp"
 
 namespace pihyst::app {
 
-// The fit's options (io::IdentifySettings) and the files.
-struct IdentifyOptions : io::IdentifySettings {
+// The fit's options (pihyst::identify_tool::IdentifySettings) and the files.
+struct IdentifyOptions : pihyst::identify_tool::IdentifySettings {
   std::vector<std::string> data;  // REC.csv files, header t,x,z (s, V, µm)
   std::string out;
   std::string report;  // PNG

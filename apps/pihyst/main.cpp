@@ -14,17 +14,17 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/paper.hpp"
-#include "pihyst/error_text.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/number_text.hpp"
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/csv.hpp"
-#include "pihyst/input_range_text.hpp"
+#include "pihyst/text/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
-#include "pihyst/io/method_text.hpp"
-#include "pihyst/io/plan.hpp"
-#include "pihyst/io/model_info.hpp"
+#include "pihyst/text/method_text.hpp"
+#include "pihyst/tools/plan.hpp"
+#include "pihyst/tools/model_info.hpp"
 #include "pihyst/io/preview_json.hpp"
-#include "pihyst/io/simulate.hpp"
+#include "pihyst/tools/simulate.hpp"
 #include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
@@ -37,7 +37,7 @@ namespace {
 
 using nlohmann::json;
 namespace io = pihyst::io;
-using pihyst::number_text;
+using pihyst::text::number_text;
 
 constexpr int exit_bad_input = 2;
 
@@ -122,10 +122,10 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
-  const pihyst::Method method = *io::parse_method(method_name);  // the option accepts io::method_texts() only
+  const pihyst::Method method = *pihyst::text::parse_method(method_name);  // the option accepts pihyst::text::method_texts() only
   const double period = model.has_creep() ? io::require_uniform_period(traj, traj_path, "the model's creep ([creep] in " + model_path + ")")
                                           : std::numeric_limits<double>::quiet_NaN();
-  const io::PlanResult plan = io::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines, period);
+  const pihyst::tools::PlanResult plan = pihyst::tools::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines, period);
   io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
                 {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error});
   json j;
@@ -149,7 +149,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const double period = model.has_creep() ? io::require_uniform_period(in, input_path, "the model's creep ([creep] in " + model_path + ")")
                                           : std::numeric_limits<double>::quiet_NaN();
   const auto& x = in.column("x");
-  const std::vector<double> z = io::simulate_model(model, x.data(), x.size(), input_path, in.lines, period);
+  const std::vector<double> z = pihyst::tools::simulate_model(model, x.data(), x.size(), input_path, in.lines, period);
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
   json j;
   j["samples"] = x.size();
@@ -159,7 +159,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
 }
 
 int run_info(const std::string& model_path) {
-  json j = io::model_info_json(io::load_model_file(model_path));
+  json j = pihyst::tools::model_info_json(io::load_model_file(model_path));
   j["model"] = model_path;
   emit(j);
   return 0;
@@ -197,7 +197,7 @@ int main(int argc, char** argv) {
   plan->add_option("--model", model, "Model file (TOML)")->required();
   plan->add_option("--trajectory", trajectory, "Desired trajectory CSV with columns t,z (s, um)")->required();
   plan->add_option("--method", method, "classical | singularity-free (or singularity_free) | preview")
-      ->check(pihyst::app::one_of(io::method_texts()));
+      ->check(pihyst::app::one_of(pihyst::text::method_texts()));
   plan->add_option("--out", out, "Output CSV: t,z_desired,x,z_model,error")->required();
 
   std::string input;

@@ -1,6 +1,6 @@
 // pihyst._pihyst: the Python bindings (docs/python.md). Every computation calls the
-// function the pihyst tool calls (io::plan_trajectory, io::simulate_model,
-// io::identify_model, io::model_info_json, repro::*), so Python and the tool agree to
+// function the pihyst tool calls (pihyst::tools::plan_trajectory, pihyst::tools::simulate_model,
+// pihyst::identify_tool::identify_model, pihyst::tools::model_info_json, repro::*), so Python and the tool agree to
 // the last bit. Batch work releases the GIL; arrays in are float64 (checked here, with
 // a message that says what was given); arrays out own the C++ result (no copy).
 #include <cmath>
@@ -23,23 +23,23 @@
 #include <nlohmann/json.hpp>
 
 #include "pihyst/compensator.hpp"
-#include "pihyst/error_text.hpp"
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/identify/fit_error.hpp"
 #include "pihyst/io/atomic_file.hpp"
-#include "pihyst/io/identify_model.hpp"
-#include "pihyst/io/method_text.hpp"
+#include "pihyst/identify_tool/identify_model.hpp"
+#include "pihyst/text/method_text.hpp"
 #include "pihyst/io/model_file.hpp"
-#include "pihyst/io/model_info.hpp"
-#include "pihyst/io/plan.hpp"
+#include "pihyst/tools/model_info.hpp"
+#include "pihyst/tools/plan.hpp"
 #include "pihyst/io/preview_json.hpp"
-#include "pihyst/io/simulate.hpp"
-#include "pihyst/io/trajectory_tools.hpp"
+#include "pihyst/tools/simulate.hpp"
+#include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
 #include "pihyst/repro/table2.hpp"
-#include "pihyst/sample_period.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/text/sample_period.hpp"
+#include "pihyst/driver/config_error.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
 namespace nb = nanobind;
@@ -87,7 +87,7 @@ void translate(const std::exception_ptr& p, void*) {
     }
   } catch (const BindingError& e) {
     raise_error(e.what(), e.field, e.index, e.value);
-  } catch (const pihyst::runtime::ConfigError& e) {  // the simulated plant's configuration
+  } catch (const pihyst::driver::ConfigError& e) {  // the simulated plant's configuration
     raise_error(e.what(), e.field(), e.index(), std::strtod(e.value().c_str(), nullptr));
   }
 }
@@ -182,8 +182,8 @@ struct Model {
 };
 
 pihyst::Method method_of(const std::string& text) {
-  if (const auto m = io::parse_method(text)) return *m;
-  throw BindingError("method: '" + text + "' is not one of " + io::method_choices_text(), "method");
+  if (const auto m = pihyst::text::parse_method(text)) return *m;
+  throw BindingError("method: '" + text + "' is not one of " + pihyst::text::method_choices_text(), "method");
 }
 
 pihyst::RateSource rate_source_of(const std::string& s) {
@@ -245,12 +245,12 @@ double creep_period(const io::ModelFile& m, nb::handle t_obj, std::optional<doub
     throw BindingError("the model's creep ([creep]) needs the sample period: give t (uniform) or sample_period",
                        "sample_period");
   const std::vector<double> t = to_vector(as_array(t_obj, "t"));
-  const pihyst::UniformPeriod u = pihyst::uniform_period(t);
+  const pihyst::text::UniformPeriod u = pihyst::text::uniform_period(t);
   if (!std::isfinite(u.period))
     throw BindingError("t: the model's creep ([creep]) needs at least two samples", "t");
   if (!u.uniform())
-    throw BindingError("t sample " + std::to_string(u.bad) + ": the step " + pihyst::number_text(u.bad_step) +
-                           " s differs from the mean sample period " + pihyst::number_text(u.period) +
+    throw BindingError("t sample " + std::to_string(u.bad) + ": the step " + pihyst::text::number_text(u.bad_step) +
+                           " s differs from the mean sample period " + pihyst::text::number_text(u.period) +
                            " s by more than 1 % (the model's creep ([creep]) needs a uniform time column)",
                        "t", u.bad, u.bad_step);
   return u.period;
@@ -267,8 +267,8 @@ OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, st
     auto tv = t.view();
     for (std::size_t i = 1; i < t.shape(0); ++i)
       if (!(tv(i) > tv(i - 1)))
-        throw BindingError("t sample " + std::to_string(i) + ": " + pihyst::number_text_apart(tv(i), tv(i - 1)) +
-                               " is not after the previous t = " + pihyst::number_text_apart(tv(i - 1), tv(i)) +
+        throw BindingError("t sample " + std::to_string(i) + ": " + pihyst::text::number_text_apart(tv(i), tv(i - 1)) +
+                               " is not after the previous t = " + pihyst::text::number_text_apart(tv(i - 1), tv(i)) +
                                " (time must increase)",
                            "t", i, tv(i));
   }
@@ -277,10 +277,10 @@ OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, st
   {
     nb::gil_scoped_release release;
     if (x.stride(0) == 1) {
-      z = io::simulate_model(m.file, x.data(), x.shape(0), "x", {}, period);
+      z = pihyst::tools::simulate_model(m.file, x.data(), x.shape(0), "x", {}, period);
     } else {
       const std::vector<double> xv = to_vector(x);
-      z = io::simulate_model(m.file, xv.data(), xv.size(), "x", {}, period);
+      z = pihyst::tools::simulate_model(m.file, xv.data(), xv.size(), "x", {}, period);
     }
   }
   return to_numpy(std::move(z));
@@ -311,13 +311,13 @@ class PyCompensator {
     if (model_.rate_dependent()) {
       rate_ = std::make_unique<pihyst::RateCompensator<double>>();
       if (pihyst::Error e = rate_->configure(model_.rate_params(period_), opt))
-        throw BindingError(what + ": " + pihyst::to_string(e) + " (method " + pihyst::method_name(method_) +
+        throw BindingError(what + ": " + pihyst::text::to_string(e) + " (method " + pihyst::method_name(method_) +
                                ", rate-dependent)",
                            e.field, e.index, e.value);
     } else {
       comp_ = std::make_unique<pihyst::Compensator<double>>();
       if (pihyst::Error e = comp_->configure(model_.rate_params(period_), opt))
-        throw BindingError(what + ": " + pihyst::to_string(e) + " (method " + pihyst::method_name(method_) + ")", e.field,
+        throw BindingError(what + ": " + pihyst::text::to_string(e) + " (method " + pihyst::method_name(method_) + ")", e.field,
                            e.index, e.value);
     }
   }
@@ -345,10 +345,10 @@ class PyCompensator {
     const std::vector<double> z = to_vector(as_array(z_obj, "z_desired"));
     const double period =
         model_.has_creep() && !t_obj.is_none() ? creep_period(model_, t_obj, std::nullopt) : period_;
-    io::PlanResult r;
+    pihyst::tools::PlanResult r;
     {
       nb::gil_scoped_release release;
-      r = io::plan_trajectory(model_, method_, z, "z_desired", {}, period);
+      r = pihyst::tools::plan_trajectory(model_, method_, z, "z_desired", {}, period);
     }
     Plan p;
     p.samples = z.size();
@@ -389,10 +389,10 @@ class PyCompensator {
 
 // ---- identify -----------------------------------------------------------------------
 
-nb::tuple identify(nb::list records, std::vector<std::string> sources, io::IdentifySettings s, nb::object progress) {
+nb::tuple identify(nb::list records, std::vector<std::string> sources, pihyst::identify_tool::IdentifySettings s, nb::object progress) {
   if (records.size() == 0) throw BindingError("identify: no records given", "records");
   if (sources.size() != records.size()) throw nb::value_error("identify: one source name per record");
-  io::check_identify_settings(s);  // the options first, as the tool does
+  pihyst::identify_tool::check_identify_settings(s);  // the options first, as the tool does
   std::vector<pihyst::identify::Record> recs;
   for (std::size_t r = 0; r < records.size(); ++r) {
     nb::handle rec = records[r];
@@ -403,7 +403,7 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
     if (!rec[0].is_none()) t = to_vector(as_array(rec[0], (src + " t").c_str()));
     std::vector<double> x = to_vector(as_array(rec[1], (src + " x").c_str()));
     std::vector<double> z = to_vector(as_array(rec[2], (src + " z").c_str()));
-    recs.push_back(io::identify_record(src, std::move(t), std::move(x), std::move(z), {}, s));
+    recs.push_back(pihyst::identify_tool::identify_record(src, std::move(t), std::move(x), std::move(z), {}, s));
   }
   std::string data;
   for (const auto& src : sources) data += (data.empty() ? "" : ", ") + src;
@@ -424,17 +424,17 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, io::Ident
       }
     };
   }
-  io::IdentifiedModel im;
+  pihyst::identify_tool::IdentifiedModel im;
   {
     nb::gil_scoped_release release;
-    im = io::identify_model(recs, s, data);
+    im = pihyst::identify_tool::identify_model(recs, s, data);
   }
   s.progress = nullptr;
   if (callback_error) {
     callback_error->restore();
     throw nb::python_error();
   }
-  json j = io::identify_json(im, s, recs.size());
+  json j = pihyst::identify_tool::identify_json(im, s, recs.size());
   const auto& rep = im.fit.report;
   j["equation_error_max"] = rep.equation_max;
   j["rank"] = rep.rank;
@@ -458,7 +458,7 @@ class Plant {
  public:
   Plant(pihyst::runtime::SimPlantConfig cfg, double rate_hz) : cfg_(std::move(cfg)), period_(1.0 / rate_hz) {
     if (!(std::isfinite(rate_hz) && rate_hz > 0))
-      throw BindingError("sim.Plant: rate_hz = " + pihyst::number_text(rate_hz) + ": must be a finite number > 0",
+      throw BindingError("sim.Plant: rate_hz = " + pihyst::text::number_text(rate_hz) + ": must be a finite number > 0",
                          "rate_hz", pihyst::no_index, rate_hz);
     reset();
   }
@@ -473,10 +473,10 @@ class Plant {
   // One period: x held on the D/A, then the reading (as Table II's records are taken).
   double sample(double x, double& z_true) {
     const auto t_ns = static_cast<std::int64_t>(std::llround(static_cast<double>(k_) * period_ * 1e9));
-    if (plant_->write(pihyst::runtime::Command{t_ns, x}) != pihyst::runtime::IoStatus::ok)
+    if (plant_->write(pihyst::driver::Command{t_ns, x}) != pihyst::driver::IoStatus::ok)
       throw std::runtime_error("sim.Plant: the simulated plant refused a write");
-    pihyst::runtime::Reading rd;
-    if (plant_->read(t_ns + static_cast<std::int64_t>(std::llround(period_ * 1e9)), rd) != pihyst::runtime::IoStatus::ok)
+    pihyst::driver::Reading rd;
+    if (plant_->read(t_ns + static_cast<std::int64_t>(std::llround(period_ * 1e9)), rd) != pihyst::driver::IoStatus::ok)
       throw std::runtime_error("sim.Plant: the simulated plant gave no reading");
     ++k_;
     z_true = plant_->true_position_um();
@@ -503,9 +503,9 @@ class Plant {
     std::vector<double> x(zd.size()), z(zd.size()), zt(zd.size());
     {
       nb::gil_scoped_release release;
-      io::ExtremumTargets targets;
+      pihyst::offline::ExtremumTargets targets;
       const bool preview = comp.method_enum() == pihyst::Method::preview;
-      if (preview) targets = io::next_extremum_targets(zd);
+      if (preview) targets = pihyst::offline::next_extremum_targets(zd);
       for (std::size_t i = 0; i < zd.size(); ++i) {
         pihyst::StepInput<double> in;
         in.z = zd[i];
@@ -614,7 +614,7 @@ NB_MODULE(_pihyst, m) {
            "rate law's sample period is the model's; creep needs the run's: `sample_period`, or t's uniform\n"
            "step (as the tool takes it from its time column). The GIL is released.")
       .def(
-          "conditioning", [](const Model& self) { return to_python(io::model_info_json(self.file)); },
+          "conditioning", [](const Model& self) { return to_python(pihyst::tools::model_info_json(self.file)); },
           "What `pihyst info` prints: cumulative_sums (S), sign_pattern, well_conditioned, and singularity_free\n"
           "{w2, x, a, b} (the transformed weights and Table I points), or the reason they do not exist.")
       .def_prop_ro("thresholds", [](nb::handle h) { return view_of(nb::cast<Model&>(h).file.play_thresholds, h); },
@@ -670,8 +670,8 @@ NB_MODULE(_pihyst, m) {
       .def("__repr__", [](const Model& s) {
         return "pihyst.Model(" + (s.file.name.empty() ? std::string() : "'" + s.file.name + "', ") +
                std::to_string(s.file.play_weights.size()) + " plays, " + std::to_string(s.file.dz_weights.size()) +
-               " dead zones, input [" + pihyst::number_text(s.file.input_min) + ", " +
-               pihyst::number_text(s.file.input_max) + "] V" + (s.file.rate_dependent() ? ", rate law)" : ")");
+               " dead zones, input [" + pihyst::text::number_text(s.file.input_min) + ", " +
+               pihyst::text::number_text(s.file.input_max) + "] V" + (s.file.rate_dependent() ? ", rate law)" : ")");
       });
 
   // Plan
@@ -706,7 +706,7 @@ NB_MODULE(_pihyst, m) {
           "i"_a, "(x, z_model, flags)[i].")
       .def("__repr__", [](const Plan& p) {
         return "pihyst.Plan(" + std::to_string(p.samples) + " samples, " + p.method +
-               ", rms_error=" + pihyst::number_text(p.rms_error) + ", max_error=" + pihyst::number_text(p.max_error) + ")";
+               ", rms_error=" + pihyst::text::number_text(p.rms_error) + ", max_error=" + pihyst::text::number_text(p.max_error) + ")";
       });
 
   // Compensator
@@ -749,30 +749,30 @@ NB_MODULE(_pihyst, m) {
   m.attr("STEP_WEIGHTS_HELD") = static_cast<std::uint32_t>(pihyst::step_weights_held);
 
   // identify (pihyst/__init__.py wraps it: records as arrays or mappings, the report as a dataclass)
-  nb::class_<io::IdentifySettings>(m, "_IdentifySettings", "The options of `pihyst identify` (internal).")
+  nb::class_<pihyst::identify_tool::IdentifySettings>(m, "_IdentifySettings", "The options of `pihyst identify` (internal).")
       .def(nb::init<>())
-      .def_rw("plays", &io::IdentifySettings::plays)
-      .def_rw("dead_zones", &io::IdentifySettings::dead_zones)
-      .def_rw("plays_given", &io::IdentifySettings::plays_given)
-      .def_rw("dead_zones_given", &io::IdentifySettings::dead_zones_given)
-      .def_rw("method", &io::IdentifySettings::method)
-      .def_rw("layout", &io::IdentifySettings::layout)
-      .def_rw("thresholds", &io::IdentifySettings::thresholds)
-      .def_rw("dz_thresholds", &io::IdentifySettings::dz_thresholds)
-      .def_rw("constraints", &io::IdentifySettings::constraints)
-      .def_rw("dead_zone_weight", &io::IdentifySettings::dead_zone_weight)
-      .def_rw("free_thresholds", &io::IdentifySettings::free_thresholds)
-      .def_rw("rate_signal", &io::IdentifySettings::rate_signal)
-      .def_rw("input_min", &io::IdentifySettings::input_min)
-      .def_rw("input_max", &io::IdentifySettings::input_max)
-      .def_rw("max_evaluations", &io::IdentifySettings::max_evaluations)
-      .def_rw("name", &io::IdentifySettings::name)
-      .def_rw("creep", &io::IdentifySettings::creep)
-      .def_rw("creep_time_constants", &io::IdentifySettings::creep_time_constants)
-      .def_rw("creep_weights", &io::IdentifySettings::creep_weights)
-      .def_rw("creep_ridge", &io::IdentifySettings::creep_ridge)
-      .def_rw("creep_source", &io::IdentifySettings::creep_source)
-      .def_rw("creep_hold_settle", &io::IdentifySettings::creep_hold_settle);
+      .def_rw("plays", &pihyst::identify_tool::IdentifySettings::plays)
+      .def_rw("dead_zones", &pihyst::identify_tool::IdentifySettings::dead_zones)
+      .def_rw("plays_given", &pihyst::identify_tool::IdentifySettings::plays_given)
+      .def_rw("dead_zones_given", &pihyst::identify_tool::IdentifySettings::dead_zones_given)
+      .def_rw("method", &pihyst::identify_tool::IdentifySettings::method)
+      .def_rw("layout", &pihyst::identify_tool::IdentifySettings::layout)
+      .def_rw("thresholds", &pihyst::identify_tool::IdentifySettings::thresholds)
+      .def_rw("dz_thresholds", &pihyst::identify_tool::IdentifySettings::dz_thresholds)
+      .def_rw("constraints", &pihyst::identify_tool::IdentifySettings::constraints)
+      .def_rw("dead_zone_weight", &pihyst::identify_tool::IdentifySettings::dead_zone_weight)
+      .def_rw("free_thresholds", &pihyst::identify_tool::IdentifySettings::free_thresholds)
+      .def_rw("rate_signal", &pihyst::identify_tool::IdentifySettings::rate_signal)
+      .def_rw("input_min", &pihyst::identify_tool::IdentifySettings::input_min)
+      .def_rw("input_max", &pihyst::identify_tool::IdentifySettings::input_max)
+      .def_rw("max_evaluations", &pihyst::identify_tool::IdentifySettings::max_evaluations)
+      .def_rw("name", &pihyst::identify_tool::IdentifySettings::name)
+      .def_rw("creep", &pihyst::identify_tool::IdentifySettings::creep)
+      .def_rw("creep_time_constants", &pihyst::identify_tool::IdentifySettings::creep_time_constants)
+      .def_rw("creep_weights", &pihyst::identify_tool::IdentifySettings::creep_weights)
+      .def_rw("creep_ridge", &pihyst::identify_tool::IdentifySettings::creep_ridge)
+      .def_rw("creep_source", &pihyst::identify_tool::IdentifySettings::creep_source)
+      .def_rw("creep_hold_settle", &pihyst::identify_tool::IdentifySettings::creep_hold_settle);
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),
         "Fit (internal; use pihyst.identify): records as (t or None, x, z) tuples of float64 arrays. Returns\n"
         "(Model, report dict with `pihyst identify`'s keys). The GIL is released during the fit.");

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/can_driver.hpp"
+#include "pihyst/can/can_driver.hpp"
 
 #include <poll.h>
 #include <sys/socket.h>
@@ -11,15 +11,15 @@
 #include <cstring>
 #include <limits>
 
-#include "pihyst/runtime/can_socket.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/can/can_socket.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/driver/config_error.hpp"
 
-namespace pihyst::runtime {
+namespace pihyst::can {
 namespace {
 
 [[noreturn]] void bad(const std::string& field, const std::string& value, const std::string& why) {
-  throw ConfigError("backend.can." + field, value, why);
+  throw driver::ConfigError("backend.can." + field, value, why);
 }
 
 std::int64_t clock_ns(clockid_t c) noexcept {
@@ -77,20 +77,20 @@ void CanDriverConfig::validate() const {
     bad("id_base", b, "must be at most 0x7FC (2044): base + 3 must stay an 11-bit standard identifier (<= 0x7FF)");
   }
   if (!(std::isfinite(timeout_s) && timeout_s >= 0 && timeout_s <= 1.0))
-    bad("timeout_s", number_text(timeout_s), "must be a number in [0, 1] s (and less than half the loop period)");
+    bad("timeout_s", text::number_text(timeout_s), "must be a number in [0, 1] s (and less than half the loop period)");
   if (!(std::isfinite(heartbeat_timeout_s) && heartbeat_timeout_s >= 0 && heartbeat_timeout_s <= 60.0))
-    bad("heartbeat_timeout_s", number_text(heartbeat_timeout_s), "must be a number in [0, 60] s (0: not checked)");
+    bad("heartbeat_timeout_s", text::number_text(heartbeat_timeout_s), "must be a number in [0, 60] s (0: not checked)");
   if (!(std::isfinite(connect_timeout_s) && connect_timeout_s >= 0 && connect_timeout_s <= 600.0))
-    bad("connect_timeout_s", number_text(connect_timeout_s), "must be a number in [0, 600] s");
-  if (!std::isfinite(dac_min_v)) bad("dac_min_v", number_text(dac_min_v), "must be finite");
+    bad("connect_timeout_s", text::number_text(connect_timeout_s), "must be a number in [0, 600] s");
+  if (!std::isfinite(dac_min_v)) bad("dac_min_v", text::number_text(dac_min_v), "must be finite");
   if (!(std::isfinite(dac_max_v) && dac_max_v > dac_min_v))
-    bad("dac_max_v", number_text(dac_max_v), "must be finite and > backend.can.dac_min_v = " + number_text(dac_min_v));
+    bad("dac_max_v", text::number_text(dac_max_v), "must be finite and > backend.can.dac_min_v = " + text::number_text(dac_min_v));
 }
 
 CanDriver::CanDriver(CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base) { cfg_.validate(); }
 
 CanDriver::CanDriver(int fd, CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base), fd_(fd), own_transport_(false) {
-  if (fd < 0) throw DriverError("can driver: invalid file descriptor");
+  if (fd < 0) throw driver::DriverError("can driver: invalid file descriptor");
   cfg_.transport = "unix:<fd " + std::to_string(fd) + ">";
   try {
     cfg_.validate();
@@ -105,10 +105,10 @@ CanDriver::~CanDriver() {
 }
 
 void CanDriver::configure(double period_s) {
-  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("can driver: period must be > 0, got " + number_text(period_s));
+  if (!(std::isfinite(period_s) && period_s > 0)) throw driver::DriverError("can driver: period must be > 0, got " + text::number_text(period_s));
   if (!(cfg_.timeout_s < period_s / 2))
-    throw DriverError("backend.can.timeout_s = " + number_text(cfg_.timeout_s) + ": must be less than half the loop period (" +
-                      number_text(period_s / 2) + " s)");
+    throw driver::DriverError("backend.can.timeout_s = " + text::number_text(cfg_.timeout_s) + ": must be less than half the loop period (" +
+                      text::number_text(period_s / 2) + " s)");
   timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.timeout_s * 1e9));
   hb_timeout_ns_ = static_cast<std::int64_t>(std::llround(cfg_.heartbeat_timeout_s * 1e9));
   if (fd_ < 0 && own_transport_) {
@@ -118,14 +118,14 @@ void CanDriver::configure(double period_s) {
                                     ids_.id(can::FrameKind::heartbeat)};
       try {
         fd_ = open_can_raw(t.name, cfg_.fd, ids, 3, true);
-      } catch (const DriverError& e) {
-        throw DriverError("backend.can.transport = \"" + cfg_.transport + "\": " + e.what());
+      } catch (const driver::DriverError& e) {
+        throw driver::DriverError("backend.can.transport = \"" + cfg_.transport + "\": " + e.what());
       }
     } else {
       try {
         fd_ = connect_unix_seqpacket(t.name, cfg_.connect_timeout_s);
-      } catch (const DriverError& e) {
-        throw DriverError("backend.can.transport = \"" + cfg_.transport + "\": " + e.what());
+      } catch (const driver::DriverError& e) {
+        throw driver::DriverError("backend.can.transport = \"" + cfg_.transport + "\": " + e.what());
       }
     }
   }
@@ -133,8 +133,8 @@ void CanDriver::configure(double period_s) {
 }
 
 void CanDriver::activate() {
-  if (!configured_) throw DriverError("can driver: activate() before configure()");
-  if (fd_ < 0) throw DriverError("can driver: no transport");
+  if (!configured_) throw driver::DriverError("can driver: activate() before configure()");
+  if (fd_ < 0) throw driver::DriverError("can driver: no transport");
   fault_ = CanFault::none;
   device_fault_ = can::DeviceFault::none;
   rx_seq_.reset();
@@ -280,13 +280,13 @@ void CanDriver::drain(std::int64_t rt_to_mono_ns) noexcept {
   ++c_.drain_limited;
 }
 
-IoStatus CanDriver::read(std::int64_t /*now_ns*/, Reading& out) noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus CanDriver::read(std::int64_t /*now_ns*/, driver::Reading& out) noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   if (disable_pending_) {  // the loop stops writing once it disabled: read() keeps trying
     ++c_.disable_retries;
     (void)flush_disable();
   }
-  if (fault_ != CanFault::none) return IoStatus::error;
+  if (fault_ != CanFault::none) return driver::IoStatus::error;
   // The realtime -> monotonic offset for the kernel's receive stamps: a realtime reading
   // bracketed by two monotonic ones, the tightest of up to 3 tries (a preemption between
   // the calls would otherwise shift every t_ns of this read by its length).
@@ -329,21 +329,21 @@ IoStatus CanDriver::read(std::int64_t /*now_ns*/, Reading& out) noexcept {
   if (fresh_this_read_ > 1) ++c_.bursts;
   if (fault_ == CanFault::none && hb_timeout_ns_ > 0 && clock_ns(CLOCK_MONOTONIC) - last_heartbeat_ns_ > hb_timeout_ns_)
     latch(CanFault::heartbeat_timeout);
-  if (fault_ != CanFault::none) return IoStatus::error;
+  if (fault_ != CanFault::none) return driver::IoStatus::error;
   if (!have_pending_) {
     ++c_.no_data_reads;
-    return IoStatus::no_data;
+    return driver::IoStatus::no_data;
   }
   have_pending_ = false;
   ++c_.samples_used;
   const can::SampleRecord& r = pending_;
   out.t_ns = pending_t_ns_;
-  out.flags = (r.status & can::sample_saturated) ? reading_saturated : reading_ok;
+  out.flags = (r.status & can::sample_saturated) ? driver::reading_saturated : driver::reading_ok;
   // The answer to the last set-point echoes its seq; an older echo is a late device (the
   // loop keeps the position out of its tracking statistics).
   if (last_sent_enable_ && c_.setpoints_sent > 0 &&
       (!(r.status & can::sample_setpoint_applied) || r.setpoint_seq != static_cast<std::uint8_t>(tx_seq_ - 1))) {
-    out.flags |= reading_before_last_command;
+    out.flags |= driver::reading_before_last_command;
     ++c_.lagging_samples;
   }
   out.position_um = (r.status & can::sample_sensor_invalid) ? std::numeric_limits<double>::quiet_NaN()
@@ -353,56 +353,56 @@ IoStatus CanDriver::read(std::int64_t /*now_ns*/, Reading& out) noexcept {
     ++c_.readback_mismatches;
     mismatch_pending_ = true;
   }
-  return IoStatus::ok;
+  return driver::IoStatus::ok;
 }
 
-IoStatus CanDriver::send(const can::Frame& f) noexcept {
+driver::IoStatus CanDriver::send(const can::Frame& f) noexcept {
   alignas(8) unsigned char rec[kCanFdRecordSize];
   const std::size_t n = record_from_frame(f, rec);
   for (int attempt = 0; attempt < 2; ++attempt) {
     const ssize_t w = ::send(fd_, rec, n, MSG_DONTWAIT | MSG_NOSIGNAL);
-    if (w == static_cast<ssize_t>(n)) return IoStatus::ok;
+    if (w == static_cast<ssize_t>(n)) return driver::IoStatus::ok;
     if (w < 0 && errno == EINTR) continue;
     if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == ENOBUFS)) {
       ++c_.tx_eagain;  // the queue is full: never wait for it
-      return IoStatus::error;
+      return driver::IoStatus::error;
     }
     ++c_.tx_errors;
     latch(w < 0 && (errno == EPIPE || errno == ECONNRESET || errno == ENOTCONN) ? CanFault::peer_closed
                                                                                 : CanFault::socket_error);
-    return IoStatus::error;
+    return driver::IoStatus::error;
   }
   ++c_.tx_errors;
-  return IoStatus::error;
+  return driver::IoStatus::error;
 }
 
-IoStatus CanDriver::write(const Command& cmd) noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus CanDriver::write(const driver::Command& cmd) noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   if (disable_pending_) {
     ++c_.disable_retries;
     (void)flush_disable();
   }
-  if (output_off_) return IoStatus::error;  // disabled: an enable set-point now would contradict it
-  if (fault_ != CanFault::none) return IoStatus::error;
+  if (output_off_) return driver::IoStatus::error;  // disabled: an enable set-point now would contradict it
+  if (fault_ != CanFault::none) return driver::IoStatus::error;
   if (mismatch_pending_) {  // the D/A did not take an earlier code: report before sending more
     mismatch_pending_ = false;
-    return IoStatus::readback_mismatch;
+    return driver::IoStatus::readback_mismatch;
   }
   if (!std::isfinite(cmd.volts)) {  // no code stands for NaN (dac_code_for would say 0)
     ++c_.nonfinite_commands;
-    return IoStatus::error;
+    return driver::IoStatus::error;
   }
   const can::Setpoint sp{tx_seq_, true, can::dac_code_for(cmd.volts, cfg_.dac_min_v, cfg_.dac_max_v)};
   can::Frame f;
   (void)can::encode(ids_, sp, f);  // ids_ validated at construction
-  const IoStatus s = send(f);
-  if (s != IoStatus::ok) return s;
+  const driver::IoStatus s = send(f);
+  if (s != driver::IoStatus::ok) return s;
   sent_code_[tx_seq_] = sp.dac_code;
   sent_valid_[tx_seq_] = true;
   ++tx_seq_;
   ++c_.setpoints_sent;
   last_sent_enable_ = true;
-  return IoStatus::ok;
+  return driver::IoStatus::ok;
 }
 
 bool CanDriver::flush_disable() noexcept {
@@ -411,7 +411,7 @@ bool CanDriver::flush_disable() noexcept {
   const can::Setpoint sp{tx_seq_, false, can::dac_code_for(0.0, cfg_.dac_min_v, cfg_.dac_max_v)};
   can::Frame f;
   (void)can::encode(ids_, sp, f);
-  if (send(f) != IoStatus::ok) return false;  // EAGAIN/ENOBUFS: the next call tries again
+  if (send(f) != driver::IoStatus::ok) return false;  // EAGAIN/ENOBUFS: the next call tries again
   disable_pending_ = false;
   sent_valid_[tx_seq_] = false;
   ++tx_seq_;
@@ -420,14 +420,14 @@ bool CanDriver::flush_disable() noexcept {
   return true;
 }
 
-IoStatus CanDriver::disable_output() noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus CanDriver::disable_output() noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   // Latched first: a frame the full queue refuses now must not be lost (the loop writes
   // nothing after this call), read()/write() retry it.
   if (disable_pending_) ++c_.disable_retries;
   disable_pending_ = true;
   output_off_ = true;
-  return flush_disable() ? IoStatus::ok : IoStatus::error;
+  return flush_disable() ? driver::IoStatus::ok : driver::IoStatus::error;
 }
 
-}  // namespace pihyst::runtime
+}  // namespace pihyst::can

@@ -1,4 +1,4 @@
-#include "pihyst/runtime/can_socket.hpp"
+#include "pihyst/can/can_socket.hpp"
 
 #include <fcntl.h>
 #include <linux/can.h>
@@ -16,9 +16,9 @@
 #include <vector>
 #include <thread>
 
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/driver/config_error.hpp"
 
-namespace pihyst::runtime {
+namespace pihyst::can {
 namespace {
 
 static_assert(sizeof(can_frame) == kCanRecordSize, "struct can_frame is 16 bytes");
@@ -35,7 +35,7 @@ sockaddr_un unix_address(const std::string& path) {
   sockaddr_un a{};
   a.sun_family = AF_UNIX;
   if (path.empty() || path.size() >= sizeof a.sun_path)
-    throw DriverError("unix:" + path + ": a socket path must have 1 to " + std::to_string(sizeof a.sun_path - 1) +
+    throw driver::DriverError("unix:" + path + ": a socket path must have 1 to " + std::to_string(sizeof a.sun_path - 1) +
                       " characters");
   std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
   return a;
@@ -45,7 +45,7 @@ sockaddr_un unix_address(const std::string& path) {
 
 TransportSpec parse_transport(const std::string& text, const std::string& field) {
   TransportSpec s;
-  auto bad = [&](const std::string& why) { throw ConfigError(field, "\"" + text + "\"", why); };
+  auto bad = [&](const std::string& why) { throw driver::ConfigError(field, "\"" + text + "\"", why); };
   if (text.rfind("can:", 0) == 0) {
     s.kind = TransportKind::can;
     s.name = text.substr(4);
@@ -78,14 +78,14 @@ int open_can_raw(const std::string& ifname, bool fd, const std::uint32_t* ids, s
   const std::string what = "can:" + ifname;
   const int s = ::socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
   if (s < 0)
-    throw DriverError(what + ": socket(AF_CAN, SOCK_RAW, CAN_RAW) failed: " + errno_text(errno) +
+    throw driver::DriverError(what + ": socket(AF_CAN, SOCK_RAW, CAN_RAW) failed: " + errno_text(errno) +
                       (errno == EAFNOSUPPORT || errno == EPROTONOSUPPORT
                            ? " (this kernel has no SocketCAN: load can/can-raw, or use unix:PATH with ffcan-sim)"
                            : ""));
   auto fail = [&](const std::string& step) {
     const int e = errno;
     ::close(s);
-    throw DriverError(what + ": " + step + " failed: " + errno_text(e));
+    throw driver::DriverError(what + ": " + step + " failed: " + errno_text(e));
   };
   const unsigned idx = if_nametoindex(ifname.c_str());
   if (idx == 0) fail("if_nametoindex (no such interface?)");
@@ -116,7 +116,7 @@ int connect_unix_seqpacket(const std::string& path, double timeout_s) {
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
     const int s = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0);
-    if (s < 0) throw DriverError("unix:" + path + ": socket(AF_UNIX, SOCK_SEQPACKET) failed: " + errno_text(errno));
+    if (s < 0) throw driver::DriverError("unix:" + path + ": socket(AF_UNIX, SOCK_SEQPACKET) failed: " + errno_text(errno));
     if (::connect(s, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) {
       enable_timestamps(s);
       return s;
@@ -127,7 +127,7 @@ int connect_unix_seqpacket(const std::string& path, double timeout_s) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
       continue;
     }
-    throw DriverError("unix:" + path + ": connect failed: " + errno_text(e) +
+    throw driver::DriverError("unix:" + path + ": connect failed: " + errno_text(e) +
                       (e == ENOENT || e == ECONNREFUSED ? " (is ffcan-sim listening there?)" : ""));
   }
 }
@@ -136,15 +136,15 @@ int listen_unix_seqpacket(const std::string& path) {
   const sockaddr_un a = unix_address(path);
   struct stat st {};
   if (::lstat(path.c_str(), &st) == 0) {
-    if (!S_ISSOCK(st.st_mode)) throw DriverError("unix:" + path + ": exists and is not a socket; not replacing it");
+    if (!S_ISSOCK(st.st_mode)) throw driver::DriverError("unix:" + path + ": exists and is not a socket; not replacing it");
     ::unlink(path.c_str());
   }
   const int s = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0);
-  if (s < 0) throw DriverError("unix:" + path + ": socket failed: " + errno_text(errno));
+  if (s < 0) throw driver::DriverError("unix:" + path + ": socket failed: " + errno_text(errno));
   if (::bind(s, reinterpret_cast<const sockaddr*>(&a), sizeof a) || ::listen(s, 1)) {
     const int e = errno;
     ::close(s);
-    throw DriverError("unix:" + path + ": bind/listen failed: " + errno_text(e));
+    throw driver::DriverError("unix:" + path + ": bind/listen failed: " + errno_text(e));
   }
   return s;
 }
@@ -208,4 +208,4 @@ CanErrorClass classify_error_frame(const can::Frame& f) noexcept {
   return CanErrorClass::counted;
 }
 
-}  // namespace pihyst::runtime
+}  // namespace pihyst::can

@@ -17,5 +17,5 @@ add_custom_command(
   VERBATIM)
 
 pihyst_add_library(ffctl ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
-target_include_directories(pihyst_ffctl PRIVATE ${PROJECT_BINARY_DIR}/embedded ${PROJECT_SOURCE_DIR}/src/io)
+target_include_directories(pihyst_ffctl PRIVATE ${PROJECT_BINARY_DIR}/embedded)
 target_link_libraries(pihyst_ffctl PUBLIC pihyst::runtime pihyst::can pihyst::lcm PRIVATE tomlplusplus::tomlplusplus)

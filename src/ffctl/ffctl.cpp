@@ -1,4 +1,4 @@
-#include "pihyst/runtime/ffctl.hpp"
+#include "pihyst/ffctl/ffctl.hpp"
 
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/runtime/stats_json.hpp"
@@ -12,9 +12,9 @@
 #include "pihyst/creep.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
-namespace pihyst::runtime {
+namespace pihyst::ffctl {
 namespace {
 
 // The model's reachable displacement over its major loop (reachable_range.hpp), with the
@@ -50,7 +50,7 @@ pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
 
 }  // namespace
 
-void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path) {
+void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path) {
   double zlo = 0, zhi = 0;
   spec.z_range(zlo, zhi);
   const pihyst::ReachableRange<double> reach = reachable_z(model);
@@ -59,27 +59,27 @@ void check_trajectory_reachable(const TrajectorySpec& spec, const io::ModelFile&
   if (!(rhi > rlo)) return;
   if (zlo < rlo - margin || zhi > rhi + margin) {
     const bool low = zlo < rlo - margin;
-    const char* field = spec.kind == TrajectoryKind::csv     ? "trajectory.file"
-                        : spec.kind == TrajectoryKind::sines ? "trajectory.amplitudes_um"
-                        : spec.kind == TrajectoryKind::steps ? "trajectory.levels_um"
+    const char* field = spec.kind == runtime::TrajectoryKind::csv     ? "trajectory.file"
+                        : spec.kind == runtime::TrajectoryKind::sines ? "trajectory.amplitudes_um"
+                        : spec.kind == runtime::TrajectoryKind::steps ? "trajectory.levels_um"
                         : low                                ? "trajectory.z_min_um"
                                                              : "trajectory.z_max_um";
-    throw ConfigError(field, spec.kind == TrajectoryKind::csv ? "\"" + spec.csv.file + "\"" : number_text(low ? zlo : zhi),
-                      "set-points " + number_text(zlo) + ".." + number_text(zhi) + " um leave the model's reachable range [" +
-                          number_text(rlo) + ", " + number_text(rhi) + "] um (" + model_path +
+    throw driver::ConfigError(field, spec.kind == runtime::TrajectoryKind::csv ? "\"" + spec.csv.file + "\"" : text::number_text(low ? zlo : zhi),
+                      "set-points " + text::number_text(zlo) + ".." + text::number_text(zhi) + " um leave the model's reachable range [" +
+                          text::number_text(rlo) + ", " + text::number_text(rhi) + "] um (" + model_path +
                           ") by more than 10 % of its span (set-points within that margin are clamped and counted)");
   }
 }
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
   check_trajectory_reachable(cfg_.trajectory, cfg_.model, cfg_.model_path);
-  if (cfg_.backend == "can") driver_ = std::make_unique<CanDriver>(cfg_.can);
-  else driver_ = std::make_unique<SimPlant>(cfg_.sim);
-  comp_ = make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
+  if (cfg_.backend == "can") driver_ = std::make_unique<can::CanDriver>(cfg_.can);
+  else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
+  comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
                            1.0 / cfg_.loop.rate_hz);
-  loop_ = std::make_unique<FeedforwardLoop>(cfg_.loop, *driver_, *comp_, Trajectory(cfg_.trajectory));
+  loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
-    pub_ = std::make_unique<TracePublisher>(cfg_.lcm, *loop_);
+    pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_);
 }
 
 FfctlRunner::~FfctlRunner() {
@@ -100,7 +100,7 @@ void FfctlRunner::start() {
 }
 
 void FfctlRunner::discard_traces() {
-  TraceSample buf[256];
+  runtime::TraceSample buf[256];
   std::uint64_t n = 0;
   while (!drain_stop_.load(std::memory_order_acquire)) {
     const std::size_t got = loop_->traces().pop(buf, 256);
@@ -117,9 +117,9 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
-bool FfctlRunner::change_trajectory(const TrajectorySpec& spec) {
+bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec) {
   check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
-  return loop_->submit_trajectory(Trajectory(spec));
+  return loop_->submit_trajectory(runtime::Trajectory(spec));
 }
 
 FfctlSummary FfctlRunner::finish() {
@@ -150,15 +150,15 @@ FfctlSummary FfctlRunner::finish() {
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
   s.method = cfg_.method;
   s.preview = comp_->preview_status();
-  if (const auto* can = dynamic_cast<const CanDriver*>(driver_.get())) {
-    s.driver_fault = can_fault_name(can->fault());
-    s.driver_counters = can_counter_list(can->counters());
+  if (const auto* can = dynamic_cast<const can::CanDriver*>(driver_.get())) {
+    s.driver_fault = can::can_fault_name(can->fault());
+    s.driver_counters = can::can_counter_list(can->counters());
   }
   return s;
 }
 
 nlohmann::json summary_json(const FfctlSummary& s) {
-  nlohmann::json j = loop_stats_json(s.loop);
+  nlohmann::json j = runtime::loop_stats_json(s.loop);
   j["latency_us"] = {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}};
   j["compute_us"] = {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}};
   j["trace_published"] = s.trace_published;
@@ -198,11 +198,11 @@ std::vector<std::string> summary_keys() {
   s.loop.cpu_dma_latency_warning = "refused";
   s.loop.holds = 1;  // a step trajectory
   s.method = Method::preview;
-  s.driver_counters = can_counter_list(CanCounters{});
+  s.driver_counters = can::can_counter_list(can::CanCounters{});
   std::vector<std::string> keys;
   key_paths(summary_json(s), "", keys);
   std::sort(keys.begin(), keys.end());
   return keys;
 }
 
-}  // namespace pihyst::runtime
+}  // namespace pihyst::ffctl

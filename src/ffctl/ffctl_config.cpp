@@ -1,4 +1,4 @@
-#include "pihyst/runtime/ffctl_config.hpp"
+#include "pihyst/ffctl/ffctl_config.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -11,12 +11,12 @@
 
 #include "pihyst_embedded_configs.hpp"
 #include "pihyst/io/input_file.hpp"
-#include "pihyst/io/method_text.hpp"
-#include "pihyst/runtime/ffctl.hpp"
-#include "pihyst/number_text.hpp"
-#include "toml_text.hpp"
+#include "pihyst/text/method_text.hpp"
+#include "pihyst/ffctl/ffctl.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/io/toml_text.hpp"
 
-namespace pihyst::runtime {
+namespace pihyst::ffctl {
 namespace {
 
 struct Ctx {
@@ -83,8 +83,8 @@ void read_numbers(const Ctx& c, const toml::node& n, const std::string& field, s
 void read_method(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string m;
   read_string(c, n, field, m);
-  const auto method = io::parse_method(m);
-  if (!method) fail(c, n, field, "must be " + io::method_choices_text());
+  const auto method = text::parse_method(m);
+  if (!method) fail(c, n, field, "must be " + text::method_choices_text());
   cfg.method = *method;
 }
 
@@ -97,16 +97,16 @@ void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& fie
 void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string policy;
   read_string(c, n, field, policy);
-  if (policy == "catch-up" || policy == "catch_up") cfg.loop.overrun_policy = OverrunPolicy::catch_up;
-  else if (policy == "skip") cfg.loop.overrun_policy = OverrunPolicy::skip;
+  if (policy == "catch-up" || policy == "catch_up") cfg.loop.overrun_policy = runtime::OverrunPolicy::catch_up;
+  else if (policy == "skip") cfg.loop.overrun_policy = runtime::OverrunPolicy::skip;
   else fail(c, n, field, "must be \"catch-up\" or \"skip\"");
 }
 
 void read_control_mode(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string m;
   read_string(c, n, field, m);
-  for (ControlMode k : {ControlMode::feedforward, ControlMode::feedback, ControlMode::both})
-    if (m == control_mode_name(k)) {
+  for (runtime::ControlMode k : {runtime::ControlMode::feedforward, runtime::ControlMode::feedback, runtime::ControlMode::both})
+    if (m == runtime::control_mode_name(k)) {
       cfg.loop.control.mode = k;
       return;
     }
@@ -116,17 +116,17 @@ void read_control_mode(const Ctx& c, const toml::node& n, const std::string& fie
 void read_control_inject(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string m;
   read_string(c, n, field, m);
-  if (m == "displacement") cfg.loop.control.inject = ControlInject::displacement;
-  else if (m == "voltage") cfg.loop.control.inject = ControlInject::voltage;
+  if (m == "displacement") cfg.loop.control.inject = runtime::ControlInject::displacement;
+  else if (m == "voltage") cfg.loop.control.inject = runtime::ControlInject::voltage;
   else fail(c, n, field, "must be \"displacement\" (before the inverse, um) or \"voltage\" (after it, V)");
 }
 
 void read_fault_kind(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
   std::string k;
   read_string(c, n, field, k);
-  for (FaultKind fk : {FaultKind::none, FaultKind::sensor_dropout, FaultKind::nan_reading, FaultKind::stuck_dac,
-                       FaultKind::late_samples, FaultKind::driver_error})
-    if (k == fault_kind_name(fk)) {
+  for (runtime::FaultKind fk : {runtime::FaultKind::none, runtime::FaultKind::sensor_dropout, runtime::FaultKind::nan_reading, runtime::FaultKind::stuck_dac,
+                       runtime::FaultKind::late_samples, runtime::FaultKind::driver_error})
+    if (k == runtime::fault_kind_name(fk)) {
       cfg.sim.fault.kind = fk;
       return;
     }
@@ -201,15 +201,15 @@ constexpr Key choice(std::string_view sec, std::string_view name, Reader read) {
 }
 
 using C = FfctlConfig;
-using Sim = SimPlantConfig;
-using Can = CanDriverConfig;
-using Traj = TrajectorySpec;
-using Loop = LoopConfig;
-using Safety = SafetyConfig;
-using Lcm = LcmConfig;
-using Ctl = ControlConfig;
+using Sim = runtime::SimPlantConfig;
+using Can = can::CanDriverConfig;
+using Traj = runtime::TrajectorySpec;
+using Loop = runtime::LoopConfig;
+using Safety = runtime::SafetyConfig;
+using Lcm = lcm::LcmConfig;
+using Ctl = runtime::ControlConfig;
 using PidO = control::PidOptions<double>;
-using Ilcc = IlcConfig;
+using Ilcc = runtime::IlcConfig;
 constexpr long long kSeedMax = 1ll << 62;
 
 const Key kKeys[] = {
@@ -262,48 +262,48 @@ const Key kKeys[] = {
     integer<2, 24, &C::sim, &Sim::adc_bits>("backend.sim", "adc_bits"),
     field<&C::sim, &Sim::sensor_min_um>("backend.sim", "sensor_min_um"),
     field<&C::sim, &Sim::sensor_max_um>("backend.sim", "sensor_max_um"),
-    integer<0, SimPlantConfig::max_sensor_delay_samples, &C::sim, &Sim::sensor_delay_samples>("backend.sim",
+    integer<0, runtime::SimPlantConfig::max_sensor_delay_samples, &C::sim, &Sim::sensor_delay_samples>("backend.sim",
                                                                                                "sensor_delay_samples"),
     section("backend.sim", "creep"),
     section("backend.sim", "disturbance"),
     section("backend.sim", "fault"),
 
-    field<&C::sim, &Sim::creep, &PlantCreepConfig::enabled>("backend.sim.creep", "enabled"),
-    field<&C::sim, &Sim::creep, &PlantCreepConfig::percent_per_decade>("backend.sim.creep", "percent_per_decade"),
-    field<&C::sim, &Sim::creep, &PlantCreepConfig::min_time_s>("backend.sim.creep", "min_time_s"),
-    field<&C::sim, &Sim::creep, &PlantCreepConfig::max_time_s>("backend.sim.creep", "max_time_s"),
-    integer<1, 10, &C::sim, &Sim::creep, &PlantCreepConfig::per_decade>("backend.sim.creep", "per_decade"),
+    field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::enabled>("backend.sim.creep", "enabled"),
+    field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::percent_per_decade>("backend.sim.creep", "percent_per_decade"),
+    field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::min_time_s>("backend.sim.creep", "min_time_s"),
+    field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::max_time_s>("backend.sim.creep", "max_time_s"),
+    integer<1, 10, &C::sim, &Sim::creep, &runtime::PlantCreepConfig::per_decade>("backend.sim.creep", "per_decade"),
 
-    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::enabled>("backend.sim.disturbance", "enabled"),
-    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::start_s>("backend.sim.disturbance", "start_s"),
-    field<&C::sim, &Sim::disturbance, &DisturbanceConfig::step_um>("backend.sim.disturbance", "step_um"),
+    field<&C::sim, &Sim::disturbance, &runtime::DisturbanceConfig::enabled>("backend.sim.disturbance", "enabled"),
+    field<&C::sim, &Sim::disturbance, &runtime::DisturbanceConfig::start_s>("backend.sim.disturbance", "start_s"),
+    field<&C::sim, &Sim::disturbance, &runtime::DisturbanceConfig::step_um>("backend.sim.disturbance", "step_um"),
 
     choice("backend.sim.fault", "kind", read_fault_kind),
-    field<&C::sim, &Sim::fault, &FaultInjection::start_s>("backend.sim.fault", "start_s"),
-    field<&C::sim, &Sim::fault, &FaultInjection::duration_s>("backend.sim.fault", "duration_s"),
-    field<&C::sim, &Sim::fault, &FaultInjection::period_s>("backend.sim.fault", "period_s"),
-    field<&C::sim, &Sim::fault, &FaultInjection::late_by_s>("backend.sim.fault", "late_by_s"),
+    field<&C::sim, &Sim::fault, &runtime::FaultInjection::start_s>("backend.sim.fault", "start_s"),
+    field<&C::sim, &Sim::fault, &runtime::FaultInjection::duration_s>("backend.sim.fault", "duration_s"),
+    field<&C::sim, &Sim::fault, &runtime::FaultInjection::period_s>("backend.sim.fault", "period_s"),
+    field<&C::sim, &Sim::fault, &runtime::FaultInjection::late_by_s>("backend.sim.fault", "late_by_s"),
 
     // trajectory.kind is read first: it decides which of the others the section may have.
     {"trajectory", "kind", ConfigKey::Type::string, {}},
-    field<&C::trajectory, &Traj::triangle, &TriangleSpec::frequency_hz>("trajectory", "frequency_hz", "triangle"),
-    field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_min_um>("trajectory", "z_min_um", "triangle"),
-    field<&C::trajectory, &Traj::triangle, &TriangleSpec::z_max_um>("trajectory", "z_max_um", "triangle"),
-    field<&C::trajectory, &Traj::triangle, &TriangleSpec::turnaround>("trajectory", "turnaround", "triangle"),
-    integer<0, kSeedMax, &C::trajectory, &Traj::ramps, &RampsSpec::seed>("trajectory", "seed", "ramps"),
-    field<&C::trajectory, &Traj::ramps, &RampsSpec::z_min_um>("trajectory", "z_min_um", "ramps"),
-    field<&C::trajectory, &Traj::ramps, &RampsSpec::z_max_um>("trajectory", "z_max_um", "ramps"),
-    field<&C::trajectory, &Traj::ramps, &RampsSpec::velocity_min_um_s>("trajectory", "velocity_min_um_s", "ramps"),
-    field<&C::trajectory, &Traj::ramps, &RampsSpec::velocity_max_um_s>("trajectory", "velocity_max_um_s", "ramps"),
-    field<&C::trajectory, &Traj::ramps, &RampsSpec::min_swing_um>("trajectory", "min_swing_um", "ramps"),
-    field<&C::trajectory, &Traj::sines, &SinesSpec::offset_um>("trajectory", "offset_um", "sines"),
-    field<&C::trajectory, &Traj::sines, &SinesSpec::amplitudes_um>("trajectory", "amplitudes_um", "sines"),
-    field<&C::trajectory, &Traj::sines, &SinesSpec::frequencies_hz>("trajectory", "frequencies_hz", "sines"),
-    field<&C::trajectory, &Traj::sines, &SinesSpec::phases_rad>("trajectory", "phases_rad", "sines"),
-    field<&C::trajectory, &Traj::steps, &StepsSpec::levels_um>("trajectory", "levels_um", "steps"),
-    field<&C::trajectory, &Traj::steps, &StepsSpec::holds_s>("trajectory", "holds_s", "steps"),
-    field<&C::trajectory, &Traj::csv, &CsvSpec::file>("trajectory", "file", "csv"),
-    field<&C::trajectory, &Traj::csv, &CsvSpec::repeat>("trajectory", "repeat", "csv"),
+    field<&C::trajectory, &Traj::triangle, &runtime::TriangleSpec::frequency_hz>("trajectory", "frequency_hz", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &runtime::TriangleSpec::z_min_um>("trajectory", "z_min_um", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &runtime::TriangleSpec::z_max_um>("trajectory", "z_max_um", "triangle"),
+    field<&C::trajectory, &Traj::triangle, &runtime::TriangleSpec::turnaround>("trajectory", "turnaround", "triangle"),
+    integer<0, kSeedMax, &C::trajectory, &Traj::ramps, &runtime::RampsSpec::seed>("trajectory", "seed", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &runtime::RampsSpec::z_min_um>("trajectory", "z_min_um", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &runtime::RampsSpec::z_max_um>("trajectory", "z_max_um", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &runtime::RampsSpec::velocity_min_um_s>("trajectory", "velocity_min_um_s", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &runtime::RampsSpec::velocity_max_um_s>("trajectory", "velocity_max_um_s", "ramps"),
+    field<&C::trajectory, &Traj::ramps, &runtime::RampsSpec::min_swing_um>("trajectory", "min_swing_um", "ramps"),
+    field<&C::trajectory, &Traj::sines, &runtime::SinesSpec::offset_um>("trajectory", "offset_um", "sines"),
+    field<&C::trajectory, &Traj::sines, &runtime::SinesSpec::amplitudes_um>("trajectory", "amplitudes_um", "sines"),
+    field<&C::trajectory, &Traj::sines, &runtime::SinesSpec::frequencies_hz>("trajectory", "frequencies_hz", "sines"),
+    field<&C::trajectory, &Traj::sines, &runtime::SinesSpec::phases_rad>("trajectory", "phases_rad", "sines"),
+    field<&C::trajectory, &Traj::steps, &runtime::StepsSpec::levels_um>("trajectory", "levels_um", "steps"),
+    field<&C::trajectory, &Traj::steps, &runtime::StepsSpec::holds_s>("trajectory", "holds_s", "steps"),
+    field<&C::trajectory, &Traj::csv, &runtime::CsvSpec::file>("trajectory", "file", "csv"),
+    field<&C::trajectory, &Traj::csv, &runtime::CsvSpec::repeat>("trajectory", "repeat", "csv"),
 
     field<&C::loop, &Loop::rate_hz>("loop", "rate_hz"),
     choice("loop", "overrun_policy", read_overrun_policy),
@@ -337,9 +337,9 @@ const Key kKeys[] = {
     field<&C::loop, &Loop::control, &Ctl::pid, &PidO::output_min>("control.pid", "output_min"),
     field<&C::loop, &Loop::control, &Ctl::pid, &PidO::output_max>("control.pid", "output_max"),
     field<&C::loop, &Loop::control, &Ctl::pid, &PidO::back_calculation>("control.pid", "back_calculation"),
-    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::frequencies_hz>("control.notch", "frequencies_hz"),
-    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::depths_db>("control.notch", "depths_db"),
-    field<&C::loop, &Loop::control, &Ctl::notch, &NotchSet::widths_hz>("control.notch", "widths_hz"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &runtime::NotchSet::frequencies_hz>("control.notch", "frequencies_hz"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &runtime::NotchSet::depths_db>("control.notch", "depths_db"),
+    field<&C::loop, &Loop::control, &Ctl::notch, &runtime::NotchSet::widths_hz>("control.notch", "widths_hz"),
 
     field<&C::loop, &Loop::control, &Ctl::ilc, &Ilcc::enabled>("ilc", "enabled"),
     integer<0, 1ll << 40, &C::loop, &Loop::control, &Ctl::ilc, &Ilcc::period_samples>("ilc", "period_samples"),
@@ -405,7 +405,7 @@ const toml::table* table(const Ctx& c, const toml::table& parent, const char* ke
 
 // Where a validator's refusal points: the field's key (or its element) where the file
 // has it, else the nearest section the file has, else just the file.
-std::string locate(const Ctx& c, const toml::table& root, const ConfigError& e) {
+std::string locate(const Ctx& c, const toml::table& root, const driver::ConfigError& e) {
   std::string path = e.field();
   if (const toml::node* n = root.at_path(path).node()) {
     if (const toml::array* a = n->as_array(); a && e.index() < a->size()) return where(c, *a->get(e.index()));
@@ -423,7 +423,7 @@ template <class F>
 void checked(const Ctx& c, const toml::table& root, F&& f) {
   try {
     f();
-  } catch (const ConfigError& e) {
+  } catch (const driver::ConfigError& e) {
     throw io::InputError(locate(c, root, e) + ": " + e.what());
   }
 }
@@ -438,26 +438,26 @@ std::string resolve(const Ctx& c, const std::string& p) {
 void parse_trajectory(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
   const toml::table* t = table(c, root, "trajectory", "trajectory");
   if (!t) throw io::InputError(c.source + ": missing section [trajectory]");
-  TrajectorySpec& s = cfg.trajectory;
+  runtime::TrajectorySpec& s = cfg.trajectory;
   const toml::node* kn = t->get("kind");
   if (!kn)
     throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
   std::string kind;
   read_string(c, *kn, "trajectory.kind", kind);
   bool known = false;
-  for (TrajectoryKind k : {TrajectoryKind::triangle, TrajectoryKind::ramps, TrajectoryKind::sines, TrajectoryKind::csv,
-                           TrajectoryKind::steps})
-    if (kind == trajectory_kind_name(k)) {
+  for (runtime::TrajectoryKind k : {runtime::TrajectoryKind::triangle, runtime::TrajectoryKind::ramps, runtime::TrajectoryKind::sines, runtime::TrajectoryKind::csv,
+                           runtime::TrajectoryKind::steps})
+    if (kind == runtime::trajectory_kind_name(k)) {
       s.kind = k;
       known = true;
     }
   if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
   read_section(c, *t, "trajectory", cfg, kind);
-  if (s.kind == TrajectoryKind::csv) {
+  if (s.kind == runtime::TrajectoryKind::csv) {
     if (!t->get("file"))
       throw io::InputError(where(c, *t) + ": missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
     s.csv.file = resolve(c, s.csv.file);
-    load_csv_trajectory(s.csv);
+    runtime::load_csv_trajectory(s.csv);
   }
   checked(c, root, [&] { s.validate(); });
 }
@@ -556,7 +556,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   if (const toml::table* l = table(c, root, "loop", "loop")) read_section(c, *l, "loop", cfg);
 
   // [safety]: the clamp defaults to the backend's D/A range.
-  SafetyConfig& sc = cfg.loop.safety;
+  runtime::SafetyConfig& sc = cfg.loop.safety;
   sc.output_min_v = backend_output_range(cfg).min_v;
   sc.output_max_v = backend_output_range(cfg).max_v;
   if (const toml::table* sf = table(c, root, "safety", "safety")) read_section(c, *sf, "safety", cfg);
@@ -583,7 +583,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   checked(c, root, [&] { cfg.loop.control.validate_trajectory(cfg.trajectory, cfg.loop.rate_hz); });
   if ((cfg.loop.control.feedback() || cfg.loop.control.ilc.enabled) && cfg.method == Method::preview)
     checked(c, root, [&] {
-      throw ConfigError("compensator.method", "\"preview\"",
+      throw driver::ConfigError("compensator.method", "\"preview\"",
                         "the preview inverse plans its reversals from the set-points it previews; feedback "
                         "(control.mode) and ILC add corrections to them: use \"singularity-free\" or \"classical\"");
     });
@@ -591,27 +591,27 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
   if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
     checked(c, root, [&] {
-      throw ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
-                        "must be less than half the loop period (" + number_text(0.5 / cfg.loop.rate_hz) +
-                            " s at loop.rate_hz = " + number_text(cfg.loop.rate_hz) + ")");
+      throw driver::ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
+                        "must be less than half the loop period (" + text::number_text(0.5 / cfg.loop.rate_hz) +
+                            " s at loop.rate_hz = " + text::number_text(cfg.loop.rate_hz) + ")");
     });
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
   if (cfg.model.input_min < sc.output_min_v || cfg.model.input_max > sc.output_max_v)
-    throw io::InputError(cfg.model_path + ": input range [" + number_text(cfg.model.input_min) + ", " + number_text(cfg.model.input_max) +
-                         "] V exceeds the usable output range [" + number_text(sc.output_min_v) + ", " + number_text(sc.output_max_v) +
+    throw io::InputError(cfg.model_path + ": input range [" + text::number_text(cfg.model.input_min) + ", " + text::number_text(cfg.model.input_max) +
+                         "] V exceeds the usable output range [" + text::number_text(sc.output_min_v) + ", " + text::number_text(sc.output_max_v) +
                          "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
                          "model file");
   // The model with the method and the loop rate: size, conditioning, a rate law's step.
-  (void)make_compensator(cfg.model, cfg.method, cfg.allow_ill_conditioned, cfg.model_path, 1.0 / cfg.loop.rate_hz);
+  (void)runtime::make_compensator(cfg.model, cfg.method, cfg.allow_ill_conditioned, cfg.model_path, 1.0 / cfg.loop.rate_hz);
   // ... and set-points that model can follow
   checked(c, root, [&] { check_trajectory_reachable(cfg.trajectory, cfg.model, cfg.model_path); });
   return cfg;
 }
 
-OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
+driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
   if (cfg.backend == "can") return {cfg.can.dac_min_v, cfg.can.dac_max_v};
-  return effective_output_range(cfg.sim);
+  return runtime::effective_output_range(cfg.sim);
 }
 
 FfctlConfig load_ffctl_config(const std::string& path) {
@@ -624,7 +624,7 @@ FfctlConfig embedded_default_config() {
   return parse_ffctl_config(embedded::sim_toml, "<embedded configs/sim.toml>", "", true);
 }
 
-TrajectorySpec load_trajectory_section(const std::string& path) {
+runtime::TrajectorySpec load_trajectory_section(const std::string& path) {
   namespace fs = std::filesystem;
   const std::string text = read_file(path);
   const Ctx c{path, fs::absolute(path).parent_path().string(), false};
@@ -634,4 +634,4 @@ TrajectorySpec load_trajectory_section(const std::string& path) {
   return std::move(cfg.trajectory);
 }
 
-}  // namespace pihyst::runtime
+}  // namespace pihyst::ffctl

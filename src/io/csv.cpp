@@ -1,16 +1,16 @@
 #include "pihyst/io/csv.hpp"
 
-#include "pihyst/sample_period.hpp"
+#include "pihyst/text/sample_period.hpp"
 
 #include "pihyst/io/atomic_file.hpp"
 
 #include <cmath>
 #include <unordered_set>
 
-#include "pihyst/io/echo_text.hpp"
+#include "pihyst/text/echo_text.hpp"
 #include "pihyst/io/input_file.hpp"
-#include "pihyst/io/number_parse.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_parse.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::io {
 namespace {
@@ -40,7 +40,7 @@ std::string line_ref(const std::string& source, std::size_t line) { return sourc
 const std::vector<double>& CsvTable::column(const std::string& name) const {
   for (std::size_t i = 0; i < names.size(); ++i)
     if (names[i] == name) return columns[i];
-  throw InputError("no column '" + echo_text(name) + "'");
+  throw InputError("no column '" + text::echo_text(name) + "'");
 }
 
 CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required) {
@@ -68,7 +68,7 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
       for (std::size_t i = 0; i < fields.size(); ++i) {
         if (fields[i].empty()) throw InputError(line_ref(src, line_no) + ": header field " + std::to_string(i + 1) + " is empty");
         if (!seen.insert(t.header[i]).second)
-          throw InputError(line_ref(src, line_no) + ": header repeats column '" + echo_text(fields[i]) + "'");
+          throw InputError(line_ref(src, line_no) + ": header repeats column '" + text::echo_text(fields[i]) + "'");
       }
       for (const auto& r : required) {
         std::size_t at = fields.size();
@@ -77,9 +77,9 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
         if (at == fields.size()) {
           std::string want, got;
           for (const auto& x : required) want += (want.empty() ? "" : ",") + x;
-          for (std::size_t i = 0; i < fields.size() && got.size() <= echo_max_bytes; ++i) got += (i ? "," : "") + fields[i];
+          for (std::size_t i = 0; i < fields.size() && got.size() <= text::echo_max_bytes; ++i) got += (i ? "," : "") + fields[i];
           throw InputError(line_ref(src, line_no) + ": header must have the columns " + want + " (found: " +
-                           echo_text(got) + (got.size() > echo_max_bytes ? ", " + std::to_string(fields.size()) + " columns" : "") +
+                           text::echo_text(got) + (got.size() > text::echo_max_bytes ? ", " + std::to_string(fields.size()) + " columns" : "") +
                            ")");
         }
         take.push_back(at);
@@ -96,13 +96,13 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
       const std::string& f = fields[take[c]];
       const std::string where = line_ref(src, line_no) + ", column " + t.names[c] + ": ";
       double v = 0.0;
-      switch (parse_number(f, v)) {
-        case NumberParse::ok: break;
-        case NumberParse::not_a_number: throw InputError(where + "'" + echo_text(f) + "' is not a number");
-        case NumberParse::out_of_range:
-          throw InputError(where + echo_text(f) + " is not a finite number (beyond the range of a double)");
+      switch (text::parse_number(f, v)) {
+        case text::NumberParse::ok: break;
+        case text::NumberParse::not_a_number: throw InputError(where + "'" + text::echo_text(f) + "' is not a number");
+        case text::NumberParse::out_of_range:
+          throw InputError(where + text::echo_text(f) + " is not a finite number (beyond the range of a double)");
       }
-      if (!std::isfinite(v)) throw InputError(where + echo_text(f) + " is not a finite number");
+      if (!std::isfinite(v)) throw InputError(where + text::echo_text(f) + " is not a finite number");
       t.columns[c].push_back(v);
     }
     t.lines.push_back(line_no);
@@ -120,8 +120,8 @@ void require_increasing_time(const CsvTable& t, const std::string& source, const
   const auto& c = t.column(name);
   for (std::size_t i = 1; i < c.size(); ++i)
     if (!(c[i] > c[i - 1])) {
-      throw InputError(line_ref(path_text(source), t.lines[i]) + ", column " + name + ": " + number_text_apart(c[i], c[i - 1]) +
-                       " is not after the previous " + name + " = " + number_text_apart(c[i - 1], c[i]) +
+      throw InputError(line_ref(path_text(source), t.lines[i]) + ", column " + name + ": " + text::number_text_apart(c[i], c[i - 1]) +
+                       " is not after the previous " + name + " = " + text::number_text_apart(c[i - 1], c[i]) +
                        " (time must increase)");
     }
 }
@@ -129,12 +129,12 @@ void require_increasing_time(const CsvTable& t, const std::string& source, const
 double require_uniform_period(const CsvTable& t, const std::string& source, const std::string& why,
                               const std::string& name) {
   const auto& c = t.column(name);
-  const UniformPeriod u = uniform_period(c);
+  const text::UniformPeriod u = text::uniform_period(c);
   if (!std::isfinite(u.period))
     throw InputError(path_text(source) + ": column " + name + ": " + why + " needs at least two samples");
   if (!u.uniform())
     throw InputError(line_ref(path_text(source), t.lines[u.bad]) + ", column " + name + ": the step " +
-                     number_text(u.bad_step) + " s differs from the mean sample period " + number_text(u.period) +
+                     text::number_text(u.bad_step) + " s differs from the mean sample period " + text::number_text(u.period) +
                      " s by more than 1 % (" + why + " needs a uniform time column)");
   return u.period;
 }
@@ -148,7 +148,7 @@ void write_csv(const std::string& path, const std::vector<std::string>& header,
   for (std::size_t r = 0; r < rows; ++r) {
     for (std::size_t c = 0; c < columns.size(); ++c) {
       if (c) text += ',';
-      text += exact_number_text((*columns[c])[r]);
+      text += text::exact_number_text((*columns[c])[r]);
     }
     text += '\n';
   }

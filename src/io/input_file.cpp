@@ -8,12 +8,12 @@
 #include <cerrno>
 #include <cstring>
 
-#include "pihyst/io/echo_text.hpp"
+#include "pihyst/text/echo_text.hpp"
 
 namespace pihyst::io {
 
 std::string path_text(const std::string& path) {
-  return path.empty() ? std::string("''") : echo_text(path, 256);
+  return path.empty() ? std::string("''") : text::echo_text(path, 256);
 }
 
 std::string read_input_file(const std::string& path, const InputKind& kind) {

@@ -9,11 +9,11 @@
 
 #include <toml++/toml.h>
 
-#include "pihyst/error_text.hpp"
-#include "pihyst/io/echo_text.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/echo_text.hpp"
 #include "pihyst/io/input_file.hpp"
-#include "pihyst/number_text.hpp"
-#include "toml_text.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/io/toml_text.hpp"
 
 namespace pihyst::io {
 namespace {
@@ -26,7 +26,7 @@ constexpr const char* kLoneNumber = "a single number";
 
 // A core validation error of the model, with its field, index and value kept apart.
 [[noreturn]] void refuse(const std::string& source, const Error& e) {
-  throw InputError(source + ": " + to_string(e), e.field, e.index, e.value);
+  throw InputError(source + ": " + text::to_string(e), e.field, e.index, e.value);
 }
 
 // The value as the file spells it, for messages.
@@ -107,7 +107,7 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
   } else if (src == "external") {
     m.rate.source = RateSource::external;
   } else {
-    throw InputError(where(source, *t.get("source")) + ": rate.source: '" + echo_text(src) +
+    throw InputError(where(source, *t.get("source")) + ": rate.source: '" + text::echo_text(src) +
                      "' is not one of desired_output, input, external");
   }
   if (!optional_number(t, source, "rate", "sample_period", m.rate.sample_period))
@@ -122,7 +122,7 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
                       : f == "rate.time_constant" ? "must be a finite number >= 0 (s, the rate filter's time constant; 0: none)"
                                                   : "must be a finite number >= 0 (um/s, the rate before the first sample)";
     throw InputError(source + ": " + (f == "rate.initial_rate" ? std::string("rate.initial") : f) + " = " +
-                     number_text(e.value) + ": " + why);
+                     text::number_text(e.value) + ": " + why);
   }
 }
 
@@ -137,10 +137,10 @@ void parse_creep_section(const toml::table& root, const std::string& source, Mod
   m.creep_time_constants = number_array(t, source, "creep", "time_constants", true);
   m.creep_weights = number_array(t, source, "creep", "weights", true);
   if (m.creep_thresholds.empty())
-    throw InputError(source + ": " + to_string(make_error(Errc::empty, "creep.thresholds")));
+    throw InputError(source + ": " + text::to_string(make_error(Errc::empty, "creep.thresholds")));
   // everything but the sample period, which is the run's
   if (Error e = validate_creep(m.creep_params(1.0))) {
-    std::string text = to_string(e);
+    std::string text = text::to_string(e);
     if (e.code == Errc::size_mismatch)
       text = std::string("creep.weights has ") + std::to_string(m.creep_weights.size()) + " elements, expected " +
              std::to_string(m.creep_thresholds.size()) + " (one per threshold, tau averaged) or " +
@@ -211,7 +211,7 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   // given, they must be numbers: nan is not "the default" (omit the key for that)
   for (auto [key, dest] : {std::pair<const char*, double*>{"loop_bottom", &m.loop.bottom}, {"loop_top", &m.loop.top}}) {
     if (optional_number(sf, source, "singularity_free", key, *dest) && !std::isfinite(*dest))
-      throw InputError(where(source, *sf.get(key)) + ": singularity_free." + key + " = " + number_text(*dest) +
+      throw InputError(where(source, *sf.get(key)) + ": singularity_free." + key + " = " + text::number_text(*dest) +
                        ": must be a finite number (V; leave the key out for the default)");
   }
 
@@ -232,7 +232,7 @@ ModelFile load_model_file(const std::string& path) {
 
 namespace {
 std::string format_number(double v) {
-  std::string s = exact_number_text(v);
+  std::string s = text::exact_number_text(v);
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
   return s;
 }

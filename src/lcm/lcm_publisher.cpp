@@ -1,4 +1,4 @@
-#include "pihyst/runtime/lcm_publisher.hpp"
+#include "pihyst/lcm/lcm_publisher.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -22,9 +22,9 @@
 
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/input_error.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
-namespace pihyst::runtime {
+namespace pihyst::lcm {
 namespace {
 
 std::int64_t utime_now() {
@@ -44,30 +44,30 @@ bool valid_channel(const std::string& c) {
 void LcmConfig::validate() const {
   if (!url.empty() && url.rfind("udpm://", 0) != 0 && url.rfind("memq://", 0) != 0 && url.rfind("file://", 0) != 0 &&
       url.rfind("tcpq://", 0) != 0)
-    throw ConfigError("lcm.url", "\"" + url + "\"", "must start with udpm://, memq://, tcpq:// or file://");
+    throw driver::ConfigError("lcm.url", "\"" + url + "\"", "must start with udpm://, memq://, tcpq:// or file://");
   for (auto [name, v] : {std::pair<const char*, const std::string*>{"lcm.trace_channel", &trace_channel},
                          {"lcm.status_channel", &status_channel},
                          {"lcm.command_channel", &command_channel}})
-    if (!valid_channel(*v)) throw ConfigError(name, "\"" + *v + "\"", "must be 1-63 characters of letters, digits, _ - / .");
+    if (!valid_channel(*v)) throw driver::ConfigError(name, "\"" + *v + "\"", "must be 1-63 characters of letters, digits, _ - / .");
   if (batch_size < 1 || batch_size > 10000)
-    throw ConfigError("lcm.batch_size", std::to_string(batch_size), "must be an integer in [1, 10000]");
+    throw driver::ConfigError("lcm.batch_size", std::to_string(batch_size), "must be an integer in [1, 10000]");
   if (!(std::isfinite(status_period_s) && status_period_s >= 0.01 && status_period_s <= 3600))
-    throw ConfigError("lcm.status_period_s", status_period_s, "must be a number in [0.01, 3600]");
-  if (commands && url.empty()) throw ConfigError("lcm.commands", "true", "needs lcm.url (commands arrive on the live bus)");
+    throw driver::ConfigError("lcm.status_period_s", status_period_s, "must be a number in [0.01, 3600]");
+  if (commands && url.empty()) throw driver::ConfigError("lcm.commands", "true", "needs lcm.url (commands arrive on the live bus)");
 }
 
-std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out) {
+std::string validate_command(const pihyst_lcm::command_t& c, runtime::TrajectorySpec* out) {
   if (c.action == "arm" || c.action == "disarm") return "";
   if (c.action != "trajectory")
     return "command.action = \"" + c.action + "\": must be \"arm\", \"disarm\" or \"trajectory\"";
-  TrajectorySpec s;
+  runtime::TrajectorySpec s;
   if (c.kind == "triangle") {
-    s.kind = TrajectoryKind::triangle;
+    s.kind = runtime::TrajectoryKind::triangle;
     s.triangle.frequency_hz = c.frequency_hz;
     s.triangle.z_min_um = c.z_min_um;
     s.triangle.z_max_um = c.z_max_um;
   } else if (c.kind == "ramps") {
-    s.kind = TrajectoryKind::ramps;
+    s.kind = runtime::TrajectoryKind::ramps;
     if (c.seed < 0) return "command.seed = " + std::to_string(c.seed) + ": must be >= 0";
     s.ramps.seed = static_cast<std::uint64_t>(c.seed);
     s.ramps.z_min_um = c.z_min_um;
@@ -76,10 +76,10 @@ std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out
     s.ramps.velocity_max_um_s = c.velocity_max_um_s;
     s.ramps.min_swing_um = std::min(1.0, 0.25 * (c.z_max_um - c.z_min_um));
   } else if (c.kind == "sines") {
-    s.kind = TrajectoryKind::sines;
-    if (c.n_components < 1 || c.n_components > static_cast<int>(SinesSpec::max_components))
+    s.kind = runtime::TrajectoryKind::sines;
+    if (c.n_components < 1 || c.n_components > static_cast<int>(runtime::SinesSpec::max_components))
       return "command.n_components = " + std::to_string(c.n_components) + ": must be in [1, " +
-             std::to_string(SinesSpec::max_components) + "]";
+             std::to_string(runtime::SinesSpec::max_components) + "]";
     s.sines.offset_um = c.offset_um;
     s.sines.amplitudes_um = c.amplitudes_um;
     s.sines.frequencies_hz = c.frequencies_hz;
@@ -89,7 +89,7 @@ std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out
   }
   try {
     s.validate();
-  } catch (const ConfigError& e) {
+  } catch (const driver::ConfigError& e) {
     // The command's fields have the configuration's names under "command."
     const std::string& f = e.field();
     return e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
@@ -98,11 +98,11 @@ std::string validate_command(const pihyst_lcm::command_t& c, TrajectorySpec* out
   return "";
 }
 
-TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std::move(cfg)), loop_(loop) {
+TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop) : cfg_(std::move(cfg)), loop_(loop) {
   cfg_.validate();
   batch_.resize(static_cast<std::size_t>(cfg_.batch_size));
   if (!cfg_.url.empty()) {
-    live_ = std::make_unique<lcm::LCM>(cfg_.url);
+    live_ = std::make_unique<::lcm::LCM>(cfg_.url);
     if (!live_->good())
       throw std::runtime_error("lcm.url = \"" + cfg_.url +
                                "\": LCM could not open it (for udpm://, a multicast route is needed; "
@@ -127,13 +127,13 @@ TracePublisher::TracePublisher(LcmConfig cfg, FeedforwardLoop& loop) : cfg_(std:
                                p.parent_path().string() + " (" + std::strerror(errno) + ")");
     ::close(fd);
     log_tmp_ = tmpl;
-    log_ = std::make_unique<lcm::LCM>("file://" + log_tmp_ + "?mode=w");
+    log_ = std::make_unique<::lcm::LCM>("file://" + log_tmp_ + "?mode=w");
     if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
   }
   if (cfg_.commands && live_) {
     live_->subscribeFunction<TracePublisher*>(  // raw frames: decode_command checks them first
         cfg_.command_channel,
-        [](const lcm::ReceiveBuffer* rbuf, const std::string&, TracePublisher* self) {
+        [](const ::lcm::ReceiveBuffer* rbuf, const std::string&, TracePublisher* self) {
           pihyst_lcm::command_t msg;
           const std::string err = decode_command(rbuf->data, rbuf->data_size, msg);
           if (err.empty()) {
@@ -180,7 +180,7 @@ std::string TracePublisher::last_command_error() const {
 }
 
 void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
-  TrajectorySpec spec;
+  runtime::TrajectorySpec spec;
   std::string err = validate_command(cmd, &spec);
   if (err.empty()) {
     if (cmd.action == "arm") {
@@ -189,7 +189,7 @@ void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
       loop_.disarm();
     } else {
       try {
-        Trajectory t(spec);
+        runtime::Trajectory t(spec);
         if (!loop_.submit_trajectory(std::move(t))) err = "command.action = \"trajectory\": a previous trajectory change is still pending";
       } catch (const std::exception& e) {
         err = e.what();
@@ -231,9 +231,9 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
   pos += 5 * 8 + 8 + 8;  // frequency, z range, velocity range, seed, offset
   std::int64_t n = 0;
   if (!read_i32(pos, n)) return "command frame truncated before command.n_components";
-  if (n < 0 || n > static_cast<std::int64_t>(SinesSpec::max_components))
+  if (n < 0 || n > static_cast<std::int64_t>(runtime::SinesSpec::max_components))
     return "command.n_components = " + std::to_string(n) + ": must be in [0, " +
-           std::to_string(SinesSpec::max_components) + "]";
+           std::to_string(runtime::SinesSpec::max_components) + "]";
   if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n))
     return "command frame of " + std::to_string(size) + " bytes: does not match command.n_components = " +
            std::to_string(n);
@@ -256,7 +256,7 @@ void TracePublisher::publish_batch() {
   m.error_um.resize(fill_);
   m.flags.resize(fill_);
   for (std::size_t i = 0; i < fill_; ++i) {
-    const TraceSample& s = batch_[i];
+    const runtime::TraceSample& s = batch_[i];
     m.t_ns[i] = s.t_ns;
     m.desired_um[i] = s.desired_um;
     m.command_v[i] = s.command_v;
@@ -278,8 +278,8 @@ void TracePublisher::publish_status(bool final_status) {
   s.period_s = loop_.period_s();
   s.samples = static_cast<std::int64_t>(loop_.samples());
   s.overruns = static_cast<std::int64_t>(loop_.overruns());
-  const LatencyHistogram& lat = loop_.latency();
-  const LatencyHistogram& cmp = loop_.compute_time();
+  const runtime::LatencyHistogram& lat = loop_.latency();
+  const runtime::LatencyHistogram& cmp = loop_.compute_time();
   s.latency_p50_us = lat.percentile_us(0.5);
   s.latency_p99_us = lat.percentile_us(0.99);
   s.latency_p999_us = lat.percentile_us(0.999);
@@ -287,18 +287,18 @@ void TracePublisher::publish_status(bool final_status) {
   s.compute_p50_us = cmp.percentile_us(0.5);
   s.compute_p99_us = cmp.percentile_us(0.99);
   s.compute_max_us = cmp.max_us();
-  const LoopState st = loop_.state();
+  const runtime::LoopState st = loop_.state();
   s.state = static_cast<std::int8_t>(st);
-  s.state_text = loop_state_name(st);
+  s.state_text = runtime::loop_state_name(st);
   s.faults = static_cast<std::int64_t>(loop_.faults());
-  s.last_fault = loop_.faults() ? fault_code_name(loop_.last_fault()) : "";
+  s.last_fault = loop_.faults() ? runtime::fault_code_name(loop_.last_fault()) : "";
   s.trace_published = static_cast<std::int64_t>(published_.load());
   s.trace_dropped = static_cast<std::int64_t>(loop_.trace_dropped() + failed_.load());
   s.commands_accepted = static_cast<std::int64_t>(cmd_ok_.load());
   s.commands_rejected = static_cast<std::int64_t>(cmd_bad_.load());
   s.last_command_error = last_command_error();
-  const ControlStats c = loop_.control_stats();
-  s.control_mode = control_mode_name(c.mode);
+  const runtime::ControlStats c = loop_.control_stats();
+  s.control_mode = runtime::control_mode_name(c.mode);
   s.feedback_output = c.feedback_output;
   s.integrator = c.integrator;
   s.ilc_iterations = static_cast<std::int64_t>(c.ilc_iterations);
@@ -311,7 +311,7 @@ void TracePublisher::publish_status(bool final_status) {
 }
 
 void TracePublisher::drain(bool final_flush) {
-  SpscRing<TraceSample>& ring = loop_.traces();
+  runtime::SpscRing<runtime::TraceSample>& ring = loop_.traces();
   for (;;) {
     const std::size_t want = batch_.size() - fill_;
     const std::size_t n = ring.pop(batch_.data() + fill_, want);
@@ -365,4 +365,4 @@ void TracePublisher::finish() {
   }
 }
 
-}  // namespace pihyst::runtime
+}  // namespace pihyst::lcm

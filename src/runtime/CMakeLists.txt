@@ -2,4 +2,4 @@
 # ring and the latency histogram (headers), the simulated plant, the trajectories, the
 # loop's compensator, and the loop statistics' JSON.
 pihyst_add_library(runtime loop.cpp sim_plant.cpp trajectory.cpp rt_compensator.cpp stats_json.cpp control_config.cpp)
-target_link_libraries(pihyst_runtime PUBLIC pihyst::core pihyst::io Threads::Threads nlohmann_json::nlohmann_json)
+target_link_libraries(pihyst_runtime PUBLIC pihyst::core pihyst::driver pihyst::io Threads::Threads nlohmann_json::nlohmann_json)

@@ -4,19 +4,19 @@
 #include <string>
 
 #include "pihyst/control/low_pass.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/driver/config_error.hpp"
 #include "pihyst/runtime/trajectory.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-[[noreturn]] void bad(const std::string& field, double v, const std::string& why) { throw ConfigError(field, v, why); }
+[[noreturn]] void bad(const std::string& field, double v, const std::string& why) { throw driver::ConfigError(field, v, why); }
 
 // A core Error under the configuration's name: "pid.kp" -> "control.pid.kp".
 void require(const Error& e, const char* prefix) {
   if (!e) return;
-  const ConfigError c = ConfigError::from(e);
+  const driver::ConfigError c = driver::ConfigError::from(e);
   throw c.renamed(std::string(prefix) + c.field());
 }
 
@@ -53,7 +53,7 @@ void ControlConfig::validate(double rate_hz) const {
   if (sensor_delay_samples < 0 || sensor_delay_samples > 8)
     bad("control.sensor_delay_samples", sensor_delay_samples, "must be an integer in [0, 8]");
   if (mode == ControlMode::feedback && inject != ControlInject::voltage)
-    throw ConfigError("control.inject", "\"displacement\"",
+    throw driver::ConfigError("control.inject", "\"displacement\"",
                       "control.mode = \"feedback\" drives the D/A from the PID alone (no inverse to inject into): "
                       "control.inject must be \"voltage\"");
   control::PidOptions<double> p = pid;
@@ -65,14 +65,14 @@ void ControlConfig::validate(double rate_hz) const {
   }
   const NotchSet& n = notch;
   if (n.frequencies_hz.size() > NotchSet::max_notches)
-    throw ConfigError("control.notch.frequencies_hz", "",
+    throw driver::ConfigError("control.notch.frequencies_hz", "",
                       "has " + std::to_string(n.frequencies_hz.size()) + " elements: at most 2 notches in series");
   if (n.depths_db.size() != n.frequencies_hz.size())
-    throw ConfigError("control.notch.depths_db", "",
+    throw driver::ConfigError("control.notch.depths_db", "",
                       "has " + std::to_string(n.depths_db.size()) + " elements, expected " +
                           std::to_string(n.frequencies_hz.size()) + " (one per notch frequency)");
   if (n.widths_hz.size() != n.frequencies_hz.size())
-    throw ConfigError("control.notch.widths_hz", "",
+    throw driver::ConfigError("control.notch.widths_hz", "",
                       "has " + std::to_string(n.widths_hz.size()) + " elements, expected " +
                           std::to_string(n.frequencies_hz.size()) + " (one per notch frequency)");
   for (std::size_t i = 0; i < n.frequencies_hz.size(); ++i) {
@@ -82,24 +82,24 @@ void ControlConfig::validate(double rate_hz) const {
       const std::string key = std::string(e.field) == "notch.frequency_hz" ? "frequencies_hz"
                               : std::string(e.field) == "notch.depth_db"   ? "depths_db"
                                                                           : "widths_hz";
-      throw ConfigError("control.notch." + key, e.value,
+      throw driver::ConfigError("control.notch." + key, e.value,
                         std::string(describe(e.code)) +
-                            (e.code == Errc::not_below_nyquist ? " (" + number_text(rate_hz / 2) + " Hz at loop.rate_hz = " +
-                                                                     number_text(rate_hz) + ")"
+                            (e.code == Errc::not_below_nyquist ? " (" + text::number_text(rate_hz / 2) + " Hz at loop.rate_hz = " +
+                                                                     text::number_text(rate_hz) + ")"
                                                                : std::string()),
                         i);
     }
   }
   if (ilc.enabled) {
     if (mode == ControlMode::feedback)
-      throw ConfigError("ilc.enabled", "true",
+      throw driver::ConfigError("ilc.enabled", "true",
                         "the ILC correction enters in displacement before the inverse: it needs control.mode = "
                         "\"feedforward\" or \"both\", not \"feedback\"");
     if (ilc.period_samples > max_ilc_period)
       bad("ilc.period_samples", static_cast<double>(ilc.period_samples),
           "is longer than the loop's ILC capacity of " + std::to_string(max_ilc_period) + " samples");
     if (ilc.error_notch && notch.frequencies_hz.empty())
-      throw ConfigError("ilc.error_notch", "true", "learns through [control.notch]'s notches, but control.notch has none");
+      throw driver::ConfigError("ilc.error_notch", "true", "learns through [control.notch]'s notches, but control.notch has none");
     control::Ilc<double, dynamic_size> probe;
     require(probe.configure(ilc_options(rate_hz)), "");
   }
@@ -109,15 +109,15 @@ void ControlConfig::validate_trajectory(const TrajectorySpec& spec, double rate_
   if (!ilc.enabled) return;
   const double t = spec.period_s();
   if (!(t > 0))
-    throw ConfigError("ilc.enabled", "true",
+    throw driver::ConfigError("ilc.enabled", "true",
                       std::string("learning needs a periodic trajectory; trajectory.kind = \"") +
                           trajectory_kind_name(spec.kind) + "\"" +
                           (spec.kind == TrajectoryKind::csv ? " without repeat = true" : "") +
                           (spec.kind == TrajectoryKind::sines ? " with frequencies that have no common period" : "") +
                           " is not");
   const double samples = t * rate_hz;
-  const std::string traj = "the trajectory's period is " + number_text(t) + " s = " + number_text(samples) +
-                           " samples at loop.rate_hz = " + number_text(rate_hz);
+  const std::string traj = "the trajectory's period is " + text::number_text(t) + " s = " + text::number_text(samples) +
+                           " samples at loop.rate_hz = " + text::number_text(rate_hz);
   if (std::fabs(samples - std::nearbyint(samples)) > 1e-6 * samples)
     bad("ilc.period_samples", static_cast<double>(ilc.period_samples), traj + ", not a whole number of samples");
   if (static_cast<double>(ilc.period_samples) != std::nearbyint(samples))

@@ -18,13 +18,13 @@
 #include <stdexcept>
 #include <utility>
 
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/driver/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
 
-[[noreturn]] void bad(const char* field, double value, const std::string& why) { throw ConfigError(field, value, why); }
+[[noreturn]] void bad(const char* field, double value, const std::string& why) { throw driver::ConfigError(field, value, why); }
 
 std::int64_t now_ns() noexcept {
   timespec ts{};
@@ -82,7 +82,7 @@ const char* stop_end_name(StopEnd e) noexcept {
   return "unknown";
 }
 
-void LoopConfig::validate(const OutputRange& range) const {
+void LoopConfig::validate(const driver::OutputRange& range) const {
   if (!(std::isfinite(rate_hz) && rate_hz >= 1.0 && rate_hz <= 100000.0))
     bad("loop.rate_hz", rate_hz, "must be a number in [1, 100000]");
   if (priority < 1 || priority > 99) bad("loop.priority", priority, "must be an integer in [1, 99] (SCHED_FIFO)");
@@ -93,10 +93,10 @@ void LoopConfig::validate(const OutputRange& range) const {
     bad("lcm.ring_capacity", static_cast<double>(ring_capacity), "must be a power of two in [1024, 16777216]");
   const SafetyConfig& s = safety;
   if (!(std::isfinite(s.output_min_v) && s.output_min_v >= range.min_v))
-    bad("safety.output_min_v", s.output_min_v, "must be finite and >= the driver's usable minimum " + number_text(range.min_v) + " V");
+    bad("safety.output_min_v", s.output_min_v, "must be finite and >= the driver's usable minimum " + text::number_text(range.min_v) + " V");
   if (!(std::isfinite(s.output_max_v) && s.output_max_v <= range.max_v && s.output_max_v > s.output_min_v))
     bad("safety.output_max_v", s.output_max_v,
-        "must be finite, > safety.output_min_v and <= the driver's usable maximum " + number_text(range.max_v) + " V");
+        "must be finite, > safety.output_min_v and <= the driver's usable maximum " + text::number_text(range.max_v) + " V");
   if (!(std::isfinite(s.safe_output_v) && s.safe_output_v >= s.output_min_v && s.safe_output_v <= s.output_max_v))
     bad("safety.safe_output_v", s.safe_output_v, "must lie in [safety.output_min_v, safety.output_max_v]");
   if (!(std::isfinite(s.slew_rate_v_per_s) && s.slew_rate_v_per_s > 0))
@@ -107,20 +107,20 @@ void LoopConfig::validate(const OutputRange& range) const {
     bad("safety.max_stop_s", s.max_stop_s, "must be a number in (0, 60] s");
   if (s.max_stop_s * rate_hz < 1.0)
     bad("safety.max_stop_s", s.max_stop_s,
-        "must be at least one loop period (" + number_text(1.0 / rate_hz) + " s at loop.rate_hz = " + number_text(rate_hz) + ")");
+        "must be at least one loop period (" + text::number_text(1.0 / rate_hz) + " s at loop.rate_hz = " + text::number_text(rate_hz) + ")");
   // The stop must reach the safe output from anywhere in the output range within the bound.
   const double far = std::max(s.output_max_v - s.safe_output_v, s.safe_output_v - s.output_min_v);
   if (s.ramp_rate_v_per_s * s.max_stop_s < far)
     bad("safety.ramp_rate_v_per_s", s.ramp_rate_v_per_s,
-        "cannot ramp to safety.safe_output_v = " + number_text(s.safe_output_v) + " V from the far end of [" +
-            number_text(s.output_min_v) + ", " + number_text(s.output_max_v) + "] V within safety.max_stop_s = " +
-            number_text(s.max_stop_s) + " s (needs >= " + number_text(far / s.max_stop_s) + " V/s)");
+        "cannot ramp to safety.safe_output_v = " + text::number_text(s.safe_output_v) + " V from the far end of [" +
+            text::number_text(s.output_min_v) + ", " + text::number_text(s.output_max_v) + "] V within safety.max_stop_s = " +
+            text::number_text(s.max_stop_s) + " s (needs >= " + text::number_text(far / s.max_stop_s) + " V/s)");
   if (!(std::isfinite(s.sensor_timeout_s) && s.sensor_timeout_s >= 0 && s.sensor_timeout_s <= 1.0))
     bad("safety.sensor_timeout_s", s.sensor_timeout_s, "must be a number in [0, 1] s");
   control.validate(rate_hz);
 }
 
-FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator& comp, Trajectory initial)
+FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
     : cfg_(std::move(cfg)),
       driver_(driver),
       comp_(comp),
@@ -134,29 +134,29 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator
   const ControlConfig& cc = cfg_.control;
   cc.validate_trajectory(initial.spec(), cfg_.rate_hz);
   if ((cc.feedback() || cc.ilc.enabled) && comp_.method() == Method::preview)
-    throw ConfigError(cc.feedback() ? "control.mode" : "ilc.enabled",
+    throw driver::ConfigError(cc.feedback() ? "control.mode" : "ilc.enabled",
                       cc.feedback() ? std::string("\"") + control_mode_name(cc.mode) + "\"" : std::string("true"),
                       "the preview inverse plans its reversals from the set-points it previews; a correction added "
                       "to them breaks that: use compensator.method = \"singularity-free\" or \"classical\"");
   control::PidOptions<double> po = cc.pid;
   po.sample_period_s = period_s_;
-  if (Error e = pid_.configure(po)) throw ConfigError::from(e).renamed(std::string("control.") + e.field);
+  if (Error e = pid_.configure(po)) throw driver::ConfigError::from(e).renamed(std::string("control.") + e.field);
   notches_ = cc.notch.frequencies_hz.size();
   for (std::size_t i = 0; i < notches_; ++i) {
     control::BiquadCoefficients<double> c;
     if (Error e = control::design_notch<double>(
             {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
-      throw ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
+      throw driver::ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
     notch_[i].set(c);
     ilc_notch_[i].set(c);
   }
   ilc_notches_ = cc.ilc.enabled && cc.ilc.error_notch ? notches_ : 0;
   low_pass_on_ = cc.low_pass_hz > 0;
   if (low_pass_on_)
-    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw ConfigError("control.low_pass_hz", e.value, describe(e.code));
+    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, describe(e.code));
   if (cc.ilc.enabled) {
     ilc_ = std::make_unique<control::Ilc<double, max_ilc_period>>();
-    if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw ConfigError::from(e);
+    if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw driver::ConfigError::from(e);
   }
   traj_[0] = std::move(initial);
 }
@@ -449,21 +449,21 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   // Sensor.
   const std::int64_t timeout_ns = static_cast<std::int64_t>(std::llround(sc.sensor_timeout_s * 1e9));
   double measured = kNaN;
-  Reading rd;
-  const IoStatus rs = driver_.read(deadline, rd);
-  if (rs == IoStatus::ok) {
+  driver::Reading rd;
+  const driver::IoStatus rs = driver_.read(deadline, rd);
+  if (rs == driver::IoStatus::ok) {
     if (!std::isfinite(rd.position_um)) {
       raise(FaultCode::reading_not_finite);
     } else {
       if (rd.t_ns < deadline) cur_flags_ |= trace_late_reading;
-      if (rd.flags & reading_saturated) cur_flags_ |= trace_saturated_reading;
-      if (rd.flags & reading_before_last_command) cur_flags_ |= trace_reading_lags;
+      if (rd.flags & driver::reading_saturated) cur_flags_ |= trace_saturated_reading;
+      if (rd.flags & driver::reading_before_last_command) cur_flags_ |= trace_reading_lags;
       if (deadline - rd.t_ns <= timeout_ns) {
         measured = rd.position_um;
         if (rd.t_ns > last_good_reading_ns_) last_good_reading_ns_ = rd.t_ns;
       }
     }
-  } else if (rs != IoStatus::no_data) {
+  } else if (rs != driver::IoStatus::no_data) {
     raise(FaultCode::read_error);
   }
   if (std::isnan(measured)) cur_flags_ |= trace_no_reading;
@@ -611,11 +611,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
 
   // D/A.
   if (!output_disabled_) {
-    const IoStatus ws = driver_.write(Command{deadline, x});
-    if (ws != IoStatus::ok) {
-      raise(ws == IoStatus::readback_mismatch ? FaultCode::dac_readback_mismatch : FaultCode::write_error);
+    const driver::IoStatus ws = driver_.write(driver::Command{deadline, x});
+    if (ws != driver::IoStatus::ok) {
+      raise(ws == driver::IoStatus::readback_mismatch ? FaultCode::dac_readback_mismatch : FaultCode::write_error);
       x = sc.safe_output_v;
-      if (driver_.write(Command{deadline, x}) != IoStatus::ok) {
+      if (driver_.write(driver::Command{deadline, x}) != driver::IoStatus::ok) {
         (void)driver_.disable_output();
         output_disabled_ = true;
       }

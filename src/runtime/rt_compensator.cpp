@@ -4,8 +4,8 @@
 #include <limits>
 #include <utility>
 
-#include "pihyst/error_text.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::runtime {
 namespace {
@@ -72,8 +72,8 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
                                     "(play.rate_slopes); use singularity-free or classical");
     const double dt = model.rate.sample_period;
     if (loop_period_s > 0.0 && std::fabs(dt - loop_period_s) > 1e-9 * loop_period_s)
-      throw io::InputError(source + ": rate.sample_period = " + number_text(dt) + " s but the loop period is " +
-                           number_text(loop_period_s) + " s (loop.rate_hz = " + number_text(1.0 / loop_period_s) +
+      throw io::InputError(source + ": rate.sample_period = " + text::number_text(dt) + " s but the loop period is " +
+                           text::number_text(loop_period_s) + " s (loop.rate_hz = " + text::number_text(1.0 / loop_period_s) +
                            "); the rate is estimated once per loop sample, so they must be equal");
   }
   // creep's coefficients (math.md §8.1) at the loop period
@@ -83,7 +83,7 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
   } else {
     c = configured<ConstantLaw>(n, model.rate_params(creep_period), o, e);
   }
-  if (e) throw io::InputError(source + ": " + method_name(method) + " compensator: " + to_string(e));
+  if (e) throw io::InputError(source + ": " + method_name(method) + " compensator: " + text::to_string(e));
   return c;
 }
 

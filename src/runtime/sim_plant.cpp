@@ -6,8 +6,8 @@
 #include <limits>
 
 #include "pihyst/model.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/driver/config_error.hpp"
 #include "pihyst/paper.hpp"
 #include "pihyst/weight_law.hpp"
 
@@ -17,17 +17,17 @@ namespace {
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why) {
-  throw ConfigError("backend.sim." + field, value, why);
+  throw driver::ConfigError("backend.sim." + field, value, why);
 }
 
 // An array field whose length does not match: no single value to show.
 [[noreturn]] void bad_length(const char* field, std::size_t have, std::size_t expected, const char* why) {
-  throw ConfigError(std::string("backend.sim.") + field, "",
+  throw driver::ConfigError(std::string("backend.sim.") + field, "",
                     "has " + std::to_string(have) + " elements, expected " + std::to_string(expected) + why);
 }
 
 void require(const Error& e) {
-  if (e) throw ConfigError::from(e);
+  if (e) throw driver::ConfigError::from(e);
 }
 
 std::uint64_t splitmix64(std::uint64_t& s) noexcept {
@@ -70,7 +70,7 @@ void plant_creep_spectrum(const PlantCreepConfig& c, std::vector<double>& time_c
   }
 }
 
-OutputRange effective_output_range(const SimPlantConfig& c) noexcept {
+driver::OutputRange effective_output_range(const SimPlantConfig& c) noexcept {
   return {std::max(c.dac_min_v, c.amplifier_min_v / c.amplifier_gain), std::min(c.dac_max_v, c.amplifier_max_v / c.amplifier_gain)};
 }
 
@@ -160,19 +160,19 @@ void SimPlantConfig::validate() const {
 }
 
 void SimPlantConfig::validate_period(double period_s) const {
-  if (!(std::isfinite(period_s) && period_s > 0)) throw DriverError("sim plant: period must be > 0, got " + number_text(period_s));
+  if (!(std::isfinite(period_s) && period_s > 0)) throw driver::DriverError("sim plant: period must be > 0, got " + text::number_text(period_s));
   const std::size_t kept = reading_history - 1 - static_cast<std::size_t>(sensor_delay_samples);
   if (fault.kind == FaultKind::late_samples && !(fault.late_by_s < static_cast<double>(kept) * period_s))
     bad("fault.late_by_s", fault.late_by_s,
         "must be less than " + std::to_string(kept) + " loop periods (" +
-            number_text(static_cast<double>(kept) * period_s) + " s; " + std::to_string(reading_history - 1) +
+            text::number_text(static_cast<double>(kept) * period_s) + " s; " + std::to_string(reading_history - 1) +
             " minus sensor_delay_samples)");
   // the sampled resonance must be below Nyquist (above it the discrete plant is meaningless
   // and its transition matrix overflows to NaN within the first sample)
   if (dynamics && !(natural_frequency_hz < 0.5 / period_s))
     bad("natural_frequency_hz", natural_frequency_hz,
-        "must be below half the loop rate (" + number_text(0.5 / period_s) + " Hz at loop.rate_hz = " +
-            number_text(1.0 / period_s) + ")");
+        "must be below half the loop rate (" + text::number_text(0.5 / period_s) + " Hz at loop.rate_hz = " +
+            text::number_text(1.0 / period_s) + ")");
 }
 
 SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
@@ -235,7 +235,7 @@ void SimPlant::configure(double period_s) {
 }
 
 void SimPlant::activate() {
-  if (!configured_) throw DriverError("sim plant: activate() before configure()");
+  if (!configured_) throw driver::DriverError("sim plant: activate() before configure()");
   std::uint64_t s = cfg_.seed;
   for (auto& r : rng_) r = splitmix64(s);
   have_spare_ = false;
@@ -335,13 +335,13 @@ void SimPlant::advance() noexcept {
   z_history_[steps_ % history] = z_ + disturb_um_;
 }
 
-IoStatus SimPlant::read(std::int64_t now_ns, Reading& out) noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus SimPlant::read(std::int64_t now_ns, driver::Reading& out) noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   advance();
   const bool faulted = fault_active();
   const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
-  if (kind == FaultKind::driver_error) return IoStatus::error;
-  if (kind == FaultKind::sensor_dropout) return IoStatus::no_data;
+  if (kind == FaultKind::driver_error) return driver::IoStatus::error;
+  if (kind == FaultKind::sensor_dropout) return driver::IoStatus::no_data;
   const auto delay = static_cast<std::uint64_t>(cfg_.sensor_delay_samples);
   double z = z_history_[(steps_ - std::min<std::uint64_t>(delay, steps_)) % history];
   out.t_ns = now_ns;
@@ -358,24 +358,24 @@ IoStatus SimPlant::read(std::int64_t now_ns, Reading& out) noexcept {
   const double adc_max = static_cast<double>((1u << cfg_.adc_bits) - 1u);
   const double span = cfg_.sensor_max_um - cfg_.sensor_min_um;
   double code = std::nearbyint((m - cfg_.sensor_min_um) / span * adc_max);
-  out.flags = reading_ok;
+  out.flags = driver::reading_ok;
   if (code <= 0.0) {
     code = 0.0;
-    out.flags |= reading_saturated;
+    out.flags |= driver::reading_saturated;
   } else if (code >= adc_max) {
     code = adc_max;
-    out.flags |= reading_saturated;
+    out.flags |= driver::reading_saturated;
   }
   out.position_um = cfg_.sensor_min_um + code * span / adc_max;
   if (kind == FaultKind::nan_reading) out.position_um = std::numeric_limits<double>::quiet_NaN();
-  return IoStatus::ok;
+  return driver::IoStatus::ok;
 }
 
-IoStatus SimPlant::write(const Command& cmd) noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus SimPlant::write(const driver::Command& cmd) noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   const bool faulted = fault_active();
   const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
-  if (kind == FaultKind::driver_error) return IoStatus::error;
+  if (kind == FaultKind::driver_error) return driver::IoStatus::error;
   const std::uint32_t want = code_for(cmd.volts);
   if (kind == FaultKind::stuck_dac) {
     if (!stuck_latched_) {
@@ -383,18 +383,18 @@ IoStatus SimPlant::write(const Command& cmd) noexcept {
       stuck_latched_ = true;
     }
     dac_code_ = stuck_code_;
-    return want == stuck_code_ ? IoStatus::ok : IoStatus::readback_mismatch;
+    return want == stuck_code_ ? driver::IoStatus::ok : driver::IoStatus::readback_mismatch;
   }
   stuck_latched_ = false;
   dac_code_ = want;
-  return IoStatus::ok;
+  return driver::IoStatus::ok;
 }
 
-IoStatus SimPlant::disable_output() noexcept {
-  if (!active_) return IoStatus::not_active;
+driver::IoStatus SimPlant::disable_output() noexcept {
+  if (!active_) return driver::IoStatus::not_active;
   amp_enabled_ = false;
   amp_v_ = 0.0;
-  return IoStatus::ok;
+  return driver::IoStatus::ok;
 }
 
 std::vector<double> SimPlant::cumulative_weights_at(double v) const {

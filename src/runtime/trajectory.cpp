@@ -6,8 +6,8 @@
 #include <stdexcept>
 
 #include "pihyst/io/csv.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/driver/config_error.hpp"
 
 namespace pihyst::runtime {
 namespace {
@@ -15,33 +15,33 @@ namespace {
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 [[noreturn]] void bad(const std::string& field, double value, const std::string& why,
-                      std::size_t index = ConfigError::no_index) {
-  throw ConfigError("trajectory." + field, value, why, index);
+                      std::size_t index = driver::ConfigError::no_index) {
+  throw driver::ConfigError("trajectory." + field, value, why, index);
 }
 
-void finite(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+void finite(const std::string& f, double v, std::size_t index = driver::ConfigError::no_index) {
   if (!std::isfinite(v)) bad(f, v, "must be a finite number", index);
 }
-void positive(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+void positive(const std::string& f, double v, std::size_t index = driver::ConfigError::no_index) {
   if (!(std::isfinite(v) && v > 0)) bad(f, v, "must be a finite number > 0", index);
 }
 
 // An array field whose length does not match: no single value to show.
 [[noreturn]] void bad_length(const std::string& field, std::size_t have, const std::string& expected) {
-  throw ConfigError("trajectory." + field, "", "has " + std::to_string(have) + " elements, " + expected);
+  throw driver::ConfigError("trajectory." + field, "", "has " + std::to_string(have) + " elements, " + expected);
 }
 using L = TrajectoryLimits;
-void position(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+void position(const std::string& f, double v, std::size_t index = driver::ConfigError::no_index) {
   if (!(std::isfinite(v) && std::fabs(v) <= L::max_abs_um))
-    bad(f, v, "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um", index);
+    bad(f, v, "must be a finite number in [-" + text::number_text(L::max_abs_um) + ", " + text::number_text(L::max_abs_um) + "] um", index);
 }
-void frequency(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+void frequency(const std::string& f, double v, std::size_t index = driver::ConfigError::no_index) {
   if (!(std::isfinite(v) && v >= L::min_frequency_hz && v <= L::max_frequency_hz))
-    bad(f, v, "must be a number in [" + number_text(L::min_frequency_hz) + ", " + number_text(L::max_frequency_hz) + "] Hz", index);
+    bad(f, v, "must be a number in [" + text::number_text(L::min_frequency_hz) + ", " + text::number_text(L::max_frequency_hz) + "] Hz", index);
 }
-void velocity(const std::string& f, double v, std::size_t index = ConfigError::no_index) {
+void velocity(const std::string& f, double v, std::size_t index = driver::ConfigError::no_index) {
   if (!(std::isfinite(v) && v >= L::min_velocity_um_s))
-    bad(f, v, "must be a finite number >= " + number_text(L::min_velocity_um_s) + " um/s", index);
+    bad(f, v, "must be a finite number >= " + text::number_text(L::min_velocity_um_s) + " um/s", index);
 }
 
 }  // namespace
@@ -83,7 +83,7 @@ void TrajectorySpec::validate() const {
     case TrajectoryKind::sines: {
       finite("offset_um", sines.offset_um);
       const std::size_t n = sines.amplitudes_um.size();
-      if (n == 0) throw ConfigError("trajectory.amplitudes_um", "", "must not be empty");
+      if (n == 0) throw driver::ConfigError("trajectory.amplitudes_um", "", "must not be empty");
       if (n > SinesSpec::max_components)
         bad_length("amplitudes_um", n, "at most " + std::to_string(SinesSpec::max_components) + " allowed");
       if (sines.frequencies_hz.size() != n)
@@ -100,20 +100,20 @@ void TrajectorySpec::validate() const {
         const auto [fmin, fmax] = std::minmax_element(sines.frequencies_hz.begin(), sines.frequencies_hz.end());
         if (*fmax > L::max_sines_frequency_ratio * *fmin)
           bad("frequencies_hz", *fmax,
-              "the fastest component may be at most " + number_text(L::max_sines_frequency_ratio) +
-                  " times the slowest (" + number_text(*fmin) + " Hz): that bounds the search for the next extremum");
+              "the fastest component may be at most " + text::number_text(L::max_sines_frequency_ratio) +
+                  " times the slowest (" + text::number_text(*fmin) + " Hz): that bounds the search for the next extremum");
         double lo = 0, hi = 0;
         z_range(lo, hi);
         if (!(lo >= -L::max_abs_um && hi <= L::max_abs_um))
           bad("amplitudes_um", hi - sines.offset_um,
-              "offset_um -/+ the sum of |amplitudes_um| must stay within [-" + number_text(L::max_abs_um) + ", " +
-                  number_text(L::max_abs_um) + "] um");
+              "offset_um -/+ the sum of |amplitudes_um| must stay within [-" + text::number_text(L::max_abs_um) + ", " +
+                  text::number_text(L::max_abs_um) + "] um");
       }
       break;
     }
     case TrajectoryKind::steps: {
       const std::size_t n = steps.levels_um.size();
-      if (n == 0) throw ConfigError("trajectory.levels_um", "", "must not be empty");
+      if (n == 0) throw driver::ConfigError("trajectory.levels_um", "", "must not be empty");
       if (n > StepsSpec::max_holds)
         bad_length("levels_um", n, "at most " + std::to_string(StepsSpec::max_holds) + " allowed");
       if (steps.holds_s.size() != n)
@@ -122,29 +122,29 @@ void TrajectorySpec::validate() const {
       for (std::size_t i = 0; i < n; ++i) {
         position("levels_um", steps.levels_um[i], i);
         if (!(std::isfinite(steps.holds_s[i]) && steps.holds_s[i] > 0 && steps.holds_s[i] <= L::max_time_s))
-          bad("holds_s", steps.holds_s[i], "must be a finite number in (0, " + number_text(L::max_time_s) + "] s", i);
+          bad("holds_s", steps.holds_s[i], "must be a finite number in (0, " + text::number_text(L::max_time_s) + "] s", i);
         total += steps.holds_s[i];
       }
       if (!(total <= L::max_time_s))
-        bad("holds_s", total, "the holds must sum to at most " + number_text(L::max_time_s) + " s");
+        bad("holds_s", total, "the holds must sum to at most " + text::number_text(L::max_time_s) + " s");
       break;
     }
     case TrajectoryKind::csv: {
       // The file's rows (load_csv_trajectory refuses a bad file with its line first).
       const std::string file = "\"" + csv.file + "\"";
       auto bad_row = [&](const char* column, std::size_t i, double v, const std::string& why) {
-        throw ConfigError("trajectory.file", file,
-                          std::string(column) + "[" + std::to_string(i) + "] = " + number_text(v) + ": " + why);
+        throw driver::ConfigError("trajectory.file", file,
+                          std::string(column) + "[" + std::to_string(i) + "] = " + text::number_text(v) + ": " + why);
       };
       if (csv.t.size() < 2)
-        throw ConfigError("trajectory.file", file, "needs at least 2 rows of t,z, has " + std::to_string(csv.t.size()));
-      if (csv.z.size() != csv.t.size()) throw ConfigError("trajectory.file", file, "t and z differ in length");
+        throw driver::ConfigError("trajectory.file", file, "needs at least 2 rows of t,z, has " + std::to_string(csv.t.size()));
+      if (csv.z.size() != csv.t.size()) throw driver::ConfigError("trajectory.file", file, "t and z differ in length");
       if (!(csv.t[0] >= 0)) bad_row("t", 0, csv.t[0], "the first time must be >= 0");
       for (std::size_t i = 0; i < csv.t.size(); ++i) {
         if (!(std::isfinite(csv.t[i]) && csv.t[i] <= L::max_time_s))
-          bad_row("t", i, csv.t[i], "must be a finite number <= " + number_text(L::max_time_s) + " s");
+          bad_row("t", i, csv.t[i], "must be a finite number <= " + text::number_text(L::max_time_s) + " s");
         if (!(std::isfinite(csv.z[i]) && std::fabs(csv.z[i]) <= L::max_abs_um))
-          bad_row("z", i, csv.z[i], "must be a finite number in [-" + number_text(L::max_abs_um) + ", " + number_text(L::max_abs_um) + "] um");
+          bad_row("z", i, csv.z[i], "must be a finite number in [-" + text::number_text(L::max_abs_um) + ", " + text::number_text(L::max_abs_um) + "] um");
         if (i > 0 && !(csv.t[i] > csv.t[i - 1])) bad_row("t", i, csv.t[i], "time must strictly increase");
       }
       break;
@@ -155,16 +155,16 @@ void TrajectorySpec::validate() const {
 void TrajectorySpec::validate_sampling(double rate_hz) const {
   // (allocates only to say what is wrong: the loop's hand-over calls it)
   const double nyquist = 0.5 * rate_hz;
-  auto at = [rate_hz] { return " at loop.rate_hz = " + number_text(rate_hz) + ")"; };
+  auto at = [rate_hz] { return " at loop.rate_hz = " + text::number_text(rate_hz) + ")"; };
   switch (kind) {
     case TrajectoryKind::triangle:
       if (triangle.frequency_hz > nyquist)
-        bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at());
+        bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + text::number_text(nyquist) + " Hz" + at());
       break;
     case TrajectoryKind::sines:
       for (std::size_t i = 0; i < sines.frequencies_hz.size(); ++i)
         if (sines.frequencies_hz[i] > nyquist)
-          bad("frequencies_hz", sines.frequencies_hz[i], "must be at most half the loop rate (" + number_text(nyquist) + " Hz" + at(),
+          bad("frequencies_hz", sines.frequencies_hz[i], "must be at most half the loop rate (" + text::number_text(nyquist) + " Hz" + at(),
               i);
       break;
     case TrajectoryKind::ramps:
@@ -172,14 +172,14 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
       // sample never walks through more than one ramp
       if (ramps.velocity_max_um_s > ramps.min_swing_um * rate_hz)
         bad("velocity_max_um_s", ramps.velocity_max_um_s,
-            "must be at most min_swing_um x loop.rate_hz = " + number_text(ramps.min_swing_um * rate_hz) +
+            "must be at most min_swing_um x loop.rate_hz = " + text::number_text(ramps.min_swing_um * rate_hz) +
                 " um/s (the shortest ramp must last one loop period" + at());
       break;
     case TrajectoryKind::steps:
       // one hold per sample at most: the loop's hold bookkeeping sees every hold
       for (std::size_t i = 0; i < steps.holds_s.size(); ++i)
         if (steps.holds_s[i] * rate_hz < 1.0)
-          bad("holds_s", steps.holds_s[i], "must last at least one loop period (" + number_text(1.0 / rate_hz) + " s" + at(), i);
+          bad("holds_s", steps.holds_s[i], "must last at least one loop period (" + text::number_text(1.0 / rate_hz) + " s" + at(), i);
       break;
     case TrajectoryKind::csv: break;
   }
@@ -210,11 +210,11 @@ void TrajectorySpec::z_range(double& lo, double& hi) const {
 std::string TrajectorySpec::describe() const {
   switch (kind) {
     case TrajectoryKind::triangle:
-      return "triangle " + number_text(triangle.frequency_hz) + " Hz, " + number_text(triangle.z_min_um) + ".." + number_text(triangle.z_max_um) + " um" +
-             (triangle.turnaround > 0 ? ", turnaround " + number_text(triangle.turnaround) : std::string());
+      return "triangle " + text::number_text(triangle.frequency_hz) + " Hz, " + text::number_text(triangle.z_min_um) + ".." + text::number_text(triangle.z_max_um) + " um" +
+             (triangle.turnaround > 0 ? ", turnaround " + text::number_text(triangle.turnaround) : std::string());
     case TrajectoryKind::ramps:
-      return "ramps seed " + std::to_string(ramps.seed) + ", " + number_text(ramps.z_min_um) + ".." + number_text(ramps.z_max_um) + " um, " +
-             number_text(ramps.velocity_min_um_s) + ".." + number_text(ramps.velocity_max_um_s) + " um/s";
+      return "ramps seed " + std::to_string(ramps.seed) + ", " + text::number_text(ramps.z_min_um) + ".." + text::number_text(ramps.z_max_um) + " um, " +
+             text::number_text(ramps.velocity_min_um_s) + ".." + text::number_text(ramps.velocity_max_um_s) + " um/s";
     case TrajectoryKind::sines: return "sum of " + std::to_string(sines.amplitudes_um.size()) + " sinusoids";
     case TrajectoryKind::steps: return "steps, " + std::to_string(steps.levels_um.size()) + " holds";
     case TrajectoryKind::csv: return "csv " + csv.file + " (" + std::to_string(csv.t.size()) + " rows)";

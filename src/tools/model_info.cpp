@@ -1,14 +1,14 @@
-#include "pihyst/io/model_info.hpp"
+#include "pihyst/tools/model_info.hpp"
 
 #include <vector>
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/conditioning.hpp"
-#include "pihyst/error_text.hpp"
+#include "pihyst/text/error_text.hpp"
 
-namespace pihyst::io {
+namespace pihyst::tools {
 
-nlohmann::json model_info_json(const ModelFile& model) {
+nlohmann::json model_info_json(const io::ModelFile& model) {
   using nlohmann::json;
   Conditioning<double> cond;
   cond.prepare(model.play_weights.size());
@@ -25,7 +25,7 @@ nlohmann::json model_info_json(const ModelFile& model) {
   Compensator<double> comp;
   const Error e = comp.configure(model.params(), model.compensator_options(Method::singularity_free));
   if (e) {
-    j["singularity_free"] = to_string(e);
+    j["singularity_free"] = text::to_string(e);
   } else {
     const auto& pts = comp.table_one();
     const auto w2 = comp.inverted_weights();
@@ -34,4 +34,4 @@ nlohmann::json model_info_json(const ModelFile& model) {
   return j;
 }
 
-}  // namespace pihyst::io
+}  // namespace pihyst::tools

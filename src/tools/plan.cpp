@@ -1,23 +1,23 @@
-#include "pihyst/io/plan.hpp"
+#include "pihyst/tools/plan.hpp"
 
 #include <cmath>
 
-#include "pihyst/error_text.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/io/trajectory_tools.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/offline/trajectory_tools.hpp"
 
-namespace pihyst::io {
+namespace pihyst::tools {
 
 namespace {
-std::string model_name(const ModelFile& m) { return m.source.empty() ? "model" : m.source; }
+std::string model_name(const io::ModelFile& m) { return m.source.empty() ? "model" : m.source; }
 
 // Any Compensator (constant or rate law) over the whole trajectory.
 template <class Comp, class Params>
-PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, Method method,
+PlanResult plan_with(Comp& comp, const Params& params, const io::ModelFile& model, Method method,
                      const std::vector<double>& z_desired, const std::string& source,
                      const std::vector<std::size_t>& lines) {
   if (Error e = comp.configure(params, model.compensator_options(method)))
-    throw InputError(model_name(model) + ": " + to_string(e) + " (method " + method_name(method) +
+    throw io::InputError(model_name(model) + ": " + text::to_string(e) + " (method " + method_name(method) +
                          (Comp::rate_dependent() ? ", rate-dependent)" : ")"),
                      e.field, e.index, e.value);
   const double slack = 1e-9 * (model.input_max - model.input_min);
@@ -26,8 +26,8 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
   out.z_model.reserve(z_desired.size());
   out.error.reserve(z_desired.size());
   out.flags.reserve(z_desired.size());
-  ExtremumTargets targets;
-  if (method == Method::preview) targets = next_extremum_targets(z_desired);
+  offline::ExtremumTargets targets;
+  if (method == Method::preview) targets = offline::next_extremum_targets(z_desired);
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
     StepInput<double> in;
@@ -37,21 +37,21 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
       in.target_known = targets.known[i] != 0;
     }
     const StepResult<double> r = comp.step(in);
-    if (r.flags & step_rejected) throw InputError(source + ": sample " + std::to_string(i) + " is not finite", "z", i, z_desired[i]);
+    if (r.flags & step_rejected) throw io::InputError(source + ": sample " + std::to_string(i) + " is not finite", "z", i, z_desired[i]);
     const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
     if (r.flags & step_unreachable) {
       const ReachableRange<double> z = comp.reachable_z_now();
-      throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
-                       " is outside the model's reachable range [" + number_text(z.lo) + ", " + number_text(z.hi) +
-                       "] (its major loop over input [" + number_text(model.input_min) + ", " +
-                       number_text(model.input_max) + "]" +
+      throw io::InputError(source + where + ": z = " + text::number_text(z_desired[i]) +
+                       " is outside the model's reachable range [" + text::number_text(z.lo) + ", " + text::number_text(z.hi) +
+                       "] (its major loop over input [" + text::number_text(model.input_min) + ", " +
+                       text::number_text(model.input_max) + "]" +
                        (model.has_creep() ? ", shifted by the creep output of that sample" : "") + ")",
                        "z", i, z_desired[i]);
     }
     if (r.x_request < model.input_min - slack || r.x_request > model.input_max + slack || std::isnan(r.x_request))
-      throw InputError(source + where + ": z = " + number_text(z_desired[i]) +
-                       " is outside the model's reachable range from here: it needs x = " + number_text(r.x_request) +
-                       " V, outside input [" + number_text(model.input_min) + ", " + number_text(model.input_max) + "]",
+      throw io::InputError(source + where + ": z = " + text::number_text(z_desired[i]) +
+                       " is outside the model's reachable range from here: it needs x = " + text::number_text(r.x_request) +
+                       " V, outside input [" + text::number_text(model.input_min) + ", " + text::number_text(model.input_max) + "]",
                        "z", i, z_desired[i]);
     if (r.flags != step_ok) ++out.clamped;
     out.x.push_back(r.x);
@@ -71,11 +71,11 @@ PlanResult plan_with(Comp& comp, const Params& params, const ModelFile& model, M
 }
 }  // namespace
 
-PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vector<double>& z_desired,
+PlanResult plan_trajectory(const io::ModelFile& model, Method method, const std::vector<double>& z_desired,
                            const std::string& source, const std::vector<std::size_t>& lines, double sample_period) {
   if (model.rate_dependent()) {
     if (model.rate.source == RateSource::external)
-      throw InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
+      throw io::InputError(model_name(model) + ": rate.source = \"external\" needs the rate from a controller; plan uses "
                        "desired_output or input");
     RateCompensator<double> comp;
     return plan_with(comp, model.rate_params(sample_period), model, method, z_desired, source, lines);
@@ -84,4 +84,4 @@ PlanResult plan_trajectory(const ModelFile& model, Method method, const std::vec
   return plan_with(comp, model.rate_params(sample_period), model, method, z_desired, source, lines);
 }
 
-}  // namespace pihyst::io
+}  // namespace pihyst::tools

@@ -1,22 +1,22 @@
-#include "pihyst/io/simulate.hpp"
+#include "pihyst/tools/simulate.hpp"
 
-#include "pihyst/error_text.hpp"
-#include "pihyst/input_range_text.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/input_range_text.hpp"
 #include "pihyst/rate_model.hpp"
 
-namespace pihyst::io {
+namespace pihyst::tools {
 
-std::vector<double> simulate_model(const ModelFile& model, const double* x, std::size_t n, const std::string& source,
+std::vector<double> simulate_model(const io::ModelFile& model, const double* x, std::size_t n, const std::string& source,
                                    const std::vector<std::size_t>& lines, double sample_period) {
   const std::string model_name = model.source.empty() ? "model" : model.source;
   RateDependentPiModel<double> g;  // rate-independent when the model has no rate_slopes
   if (Error e = g.configure(model.rate_params(sample_period)))
-    throw InputError(model_name + ": " + to_string(e), e.field, e.index, e.value);
+    throw io::InputError(model_name + ": " + text::to_string(e), e.field, e.index, e.value);
   std::vector<double> z(n);
   for (std::size_t i = 0; i < n; ++i) {
     if (!(x[i] >= model.input_min && x[i] <= model.input_max)) {
       const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
-      throw InputError(outside_input_range_text(source + where, x[i], model.input_min, model.input_max,
+      throw io::InputError(text::outside_input_range_text(source + where, x[i], model.input_min, model.input_max,
                                                 "the model's input range") +
                            " (" + model_name + ")",
                        "x", i, x[i]);
@@ -26,4 +26,4 @@ std::vector<double> simulate_model(const ModelFile& model, const double* x, std:
   return z;
 }
 
-}  // namespace pihyst::io
+}  // namespace pihyst::tools

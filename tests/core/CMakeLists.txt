@@ -6,14 +6,14 @@ pihyst_add_test(NAME test_classical_inverse SOURCES test_classical_inverse.cpp)
 pihyst_add_test(NAME test_singularity_free SOURCES test_singularity_free.cpp)
 pihyst_add_test(NAME test_paper_reproduction SOURCES test_paper_reproduction.cpp)
 # The preview tests take their targets from the off-line trajectory helpers.
-pihyst_add_test(NAME test_compensator SOURCES test_compensator.cpp LIBS pihyst::trajectory_tools)
-pihyst_add_test(NAME test_preview SOURCES test_preview.cpp LIBS pihyst::trajectory_tools)
+pihyst_add_test(NAME test_compensator SOURCES test_compensator.cpp LIBS pihyst::offline)
+pihyst_add_test(NAME test_preview SOURCES test_preview.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_rate_dependent SOURCES test_rate_dependent.cpp)
 pihyst_add_test(NAME test_creep SOURCES test_creep.cpp)
 pihyst_add_test(NAME test_fast_path SOURCES test_fast_path.cpp)
 pihyst_add_test(NAME test_control SOURCES test_control.cpp)
-pihyst_add_test(NAME test_numeric_edges SOURCES test_numeric_edges.cpp LIBS pihyst::trajectory_tools)
-pihyst_add_test(NAME test_documented_numbers SOURCES test_documented_numbers.cpp LIBS pihyst::trajectory_tools)
+pihyst_add_test(NAME test_numeric_edges SOURCES test_numeric_edges.cpp LIBS pihyst::offline)
+pihyst_add_test(NAME test_documented_numbers SOURCES test_documented_numbers.cpp LIBS pihyst::offline)
 
 # README.md's library example, compiled and run as it stands there: the block after the
 # "<!-- readme-example" comment is written to the build tree when README.md changes.

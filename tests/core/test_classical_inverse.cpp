@@ -7,7 +7,7 @@
 #include <vector>
 
 #include <pihyst/classical_inverse.hpp>
-#include <pihyst/error_text.hpp>
+#include <pihyst/text/error_text.hpp>
 #include <pihyst/model.hpp>
 #include <pihyst/paper.hpp>
 
@@ -92,7 +92,7 @@ TEST(ClassicalInverse, Fig5FailureOnNegativeSlopes) {
 TEST(ClassicalInverse, RefusalSaysWhy) {
   pihyst::ClassicalInverse<double, 12, 3> inv;
   const pihyst::Error e = inv.configure(pihyst::paper::sec3d_model());
-  EXPECT_EQ(pihyst::to_string(e), std::string("play.weights (S_k)[0] = -1.603: ") + pihyst::describe(pihyst::Errc::not_well_conditioned));
+  EXPECT_EQ(pihyst::text::to_string(e), std::string("play.weights (S_k)[0] = -1.603: ") + pihyst::describe(pihyst::Errc::not_well_conditioned));
 }
 
 // y'0 (eq 9) maps forward states to inverse states; with p = 0 it gives 0, and it is

@@ -9,9 +9,9 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
-#include <pihyst/error_text.hpp>
+#include <pihyst/text/error_text.hpp>
 #include <pihyst/paper.hpp>
-#include <pihyst/io/trajectory_tools.hpp>
+#include <pihyst/offline/trajectory_tools.hpp>
 
 #include "test_support.hpp"
 
@@ -97,7 +97,7 @@ TEST(Compensator, PreviewStepAllocatesNothing) {
   const TrianglePath path{10.0, 1e-3, 4};
   std::vector<double> z, err;
   for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
-  const auto targets = pihyst::io::next_extremum_targets(z);
+  const auto targets = pihyst::offline::next_extremum_targets(z);
   std::vector<pihyst::StepResult<double>> out(z.size());
   const long before = g_allocations.load();
   for (std::size_t i = 0; i < z.size(); ++i) out[i] = comp.step({z[i], targets.value[i], targets.known[i] != 0});
@@ -170,7 +170,7 @@ TYPED_TEST(CompensatorTyped, CapacityAboveTheModelSizeChangesNothing) {
     const TrianglePath path{10.0, 1e-2, 6};
     std::vector<double> z;
     for (std::size_t i = 0; i < path.size(); ++i) z.push_back(static_cast<double>(reference.step(static_cast<T>(path[i]))));
-    const auto targets = pihyst::io::next_extremum_targets(z);
+    const auto targets = pihyst::offline::next_extremum_targets(z);
     for (std::size_t i = 0; i < z.size(); ++i) {
       const pihyst::StepInput<T> in{static_cast<T>(z[i]), static_cast<T>(targets.value[i]), targets.known[i] != 0};
       const auto a = exact.step(in), b = large.step(in), c = dyn.step(in);
@@ -187,7 +187,7 @@ TEST(Compensator, RefusesAModelAboveItsCapacity) {
   pihyst::Compensator<double, 8, 3> plays_short;
   pihyst::Error e = plays_short.configure(pihyst::paper::sec3d_model());
   EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
-  EXPECT_EQ(pihyst::to_string(e), "play.weights has 12 elements, more than the capacity 8 this type was compiled for");
+  EXPECT_EQ(pihyst::text::to_string(e), "play.weights has 12 elements, more than the capacity 8 this type was compiled for");
   pihyst::Compensator<double, 12, 2> zones_short;
   e = zones_short.configure(pihyst::paper::sec3d_model());
   EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
@@ -267,7 +267,7 @@ TEST(Compensator, LoopCapacitiesAllocateNothing) {
     const TrianglePath path{10.0, 1e-2, 4};
     std::vector<double> z;
     for (std::size_t i = 0; i < path.size(); ++i) z.push_back(reference.step(path[i]));
-    const auto targets = pihyst::io::next_extremum_targets(z);
+    const auto targets = pihyst::offline::next_extremum_targets(z);
     double sink = 0;
     const long before = g_allocations.load();
     for (std::size_t i = 0; i < z.size(); ++i) sink += comp.step({z[i], targets.value[i], targets.known[i] != 0}).x;
@@ -373,14 +373,14 @@ TEST(Compensator, RefusesWhatItCannotInvert) {
   opt = {};
   opt.c = 0.0;
   e = comp.configure(pihyst::paper::sec3d_model(), opt);
-  EXPECT_EQ(pihyst::to_string(e), std::string("singularity_free.c = 0: ") + pihyst::describe(pihyst::Errc::bad_constant));
+  EXPECT_EQ(pihyst::text::to_string(e), std::string("singularity_free.c = 0: ") + pihyst::describe(pihyst::Errc::bad_constant));
 
   // Two turning points: S = [0.5, 0.7, -0.3, 0.7].
   pihyst::ModelParams<double> p = pihyst::test::two_turning_points_model().params();
   e = comp.configure(p);
   EXPECT_EQ(e.code, pihyst::Errc::unsupported_sign_pattern);
   EXPECT_EQ(e.index, 2u);
-  EXPECT_NE(pihyst::to_string(e).find("play.weights (S_k)[2] = -0.3"), std::string::npos) << pihyst::to_string(e);
+  EXPECT_NE(pihyst::text::to_string(e).find("play.weights (S_k)[2] = -0.3"), std::string::npos) << pihyst::text::to_string(e);
 
   // Table I starts from the virgin state.
   static const std::vector<double> y0{0, 0.1, 0, 0};

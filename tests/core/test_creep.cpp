@@ -9,7 +9,7 @@
 
 #include <pihyst/compensator.hpp>
 #include <pihyst/creep.hpp>
-#include <pihyst/error_text.hpp>
+#include <pihyst/text/error_text.hpp>
 #include <pihyst/paper.hpp>
 #include <pihyst/rate_model.hpp>
 
@@ -103,7 +103,7 @@ TEST(Creep, ValidationNamesTheFieldAndTheValue) {
     const std::array<double, 2> bad{1e-3, 0};
     const auto e = pihyst::validate_creep<double>({r, bad, u, 1e-4});
     EXPECT_EQ(e.code, pihyst::Errc::bad_time_constant);
-    EXPECT_EQ(pihyst::to_string(e).rfind("creep.time_constants[1] = 0", 0), 0u) << pihyst::to_string(e);
+    EXPECT_EQ(pihyst::text::to_string(e).rfind("creep.time_constants[1] = 0", 0), 0u) << pihyst::text::to_string(e);
   }
   {
     const std::array<double, 2> bad{1e-3, std::numeric_limits<double>::infinity()};
@@ -287,7 +287,7 @@ TEST(Creep, UnreachableFlagFollowsTheCreepOutput) {
     opt.method = method;
     pihyst::Compensator<double, 12, 3> comp;
     const pihyst::Error e = comp.configure(p, opt);
-    ASSERT_FALSE(e) << pihyst::to_string(e) << " " << pihyst::method_name(method);
+    ASSERT_FALSE(e) << pihyst::text::to_string(e) << " " << pihyst::method_name(method);
     EXPECT_NEAR(comp.reachable_z().lo, 0.0, 1e-12);
     EXPECT_NEAR(comp.reachable_z().hi, 12.5, 1e-12);
     struct Case {

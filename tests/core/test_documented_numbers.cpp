@@ -10,7 +10,7 @@
 
 #include <pihyst/compensator.hpp>
 #include <pihyst/conditioning.hpp>
-#include <pihyst/io/trajectory_tools.hpp>
+#include <pihyst/offline/trajectory_tools.hpp>
 #include <pihyst/model.hpp>
 #include <pihyst/paper.hpp>
 
@@ -114,7 +114,7 @@ TEST(DocumentedNumbers, Eq9WithoutMappingAsksPastTheRange) {
 // (the trajectory never needs an input outside 0-10 V, so no clamp is involved);
 // +-5e-5 and +-5e-4 um for the 4 and 3 decimals stated.
 TEST(DocumentedNumbers, NonperiodicSeed1ClassicalError) {
-  std::vector<double> z = pihyst::io::random_ramps(1, 12, 1.5, 14.0, 0.0, 400, 1.0);
+  std::vector<double> z = pihyst::offline::random_ramps(1, 12, 1.5, 14.0, 0.0, 400, 1.0);
   const double last = z.back();
   for (int k = 1; k <= 400; ++k) z.push_back(last + (7.5 - last) * k / 400.0);
   ASSERT_EQ(z.size(), 5201u);  // the run's samples

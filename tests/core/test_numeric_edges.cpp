@@ -13,8 +13,8 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
-#include <pihyst/error_text.hpp>
-#include <pihyst/io/trajectory_tools.hpp>
+#include <pihyst/text/error_text.hpp>
+#include <pihyst/offline/trajectory_tools.hpp>
 #include <pihyst/paper.hpp>
 #include <pihyst/reachable_range.hpp>
 
@@ -62,7 +62,7 @@ TEST(NumericEdges, PreviewCountersDoNotDependOnTheUnitOfZ) {
   for (double s : {1e-12, 1e-6, 1.0, 1e6}) {
     const ScaledModel m(s);
     const std::vector<double> z = plant_output(m.p, x);
-    const auto targets = pihyst::io::next_extremum_targets(z);
+    const auto targets = pihyst::offline::next_extremum_targets(z);
     pihyst::CompensatorOptions<double> opt;
     opt.method = pihyst::Method::preview;
     pihyst::Compensator<double> comp;
@@ -90,7 +90,7 @@ TEST(NumericEdges, WigglesOnAFlatAreNoTurns) {
   for (int i = 0; i < 200; ++i) z.push_back(10.0 + (i % 2 ? 5e-17 : -5e-17) * 10);  // a flat with wiggles
   for (int i = 1; i <= 100; ++i) z.push_back(10.0 - 0.1 * i);           // fall to 0
   for (int i = 1; i <= 50; ++i) z.push_back(0.1 * i);                   // rise to 5
-  const auto t = pihyst::io::next_extremum_targets(z);
+  const auto t = pihyst::offline::next_extremum_targets(z);
   // exactly two real turning points: the top (somewhere on the flat) and the bottom
   std::vector<double> turn_values;
   for (std::size_t i = 0; i + 1 < z.size(); ++i)
@@ -128,7 +128,7 @@ TEST(NumericEdges, PreviewReversesAtTheRangeEndIntoAnOvershoot) {
   for (int i = 1; i <= 5; ++i) x.push_back(10.0 - 0.01 * i);
   const std::vector<double> z = plant_output(p, x);
   ASSERT_GT(z.back(), z[1000]);  // the overshoot: falling input, rising output
-  const auto targets = pihyst::io::next_extremum_targets(z);
+  const auto targets = pihyst::offline::next_extremum_targets(z);
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
   pihyst::Compensator<double> comp;
@@ -222,7 +222,7 @@ TEST(NumericEdges, ClassicalRefusalExplainsTheZeroTolerance) {
   pihyst::Compensator<double> comp;
   const pihyst::Error e = comp.configure(p, opt);
   ASSERT_EQ(e.code, pihyst::Errc::not_well_conditioned);
-  EXPECT_NE(pihyst::to_string(e).find("S_k > zero_tolerance x max |S_k|"), std::string::npos) << pihyst::to_string(e);
+  EXPECT_NE(pihyst::text::to_string(e).find("S_k > zero_tolerance x max |S_k|"), std::string::npos) << pihyst::text::to_string(e);
 }
 
 }  // namespace

@@ -4,7 +4,7 @@
 #include <random>
 #include <vector>
 
-#include <pihyst/error_text.hpp>
+#include <pihyst/text/error_text.hpp>
 #include <pihyst/play_operator.hpp>
 
 namespace {
@@ -92,7 +92,7 @@ TEST(PlayBank, RefusesBadInput) {
   const std::array<double, 4> four{0, 1, 2, 3};
   pihyst::Error e = bank.configure(four);
   EXPECT_EQ(e.code, pihyst::Errc::over_capacity);
-  EXPECT_EQ(pihyst::to_string(e), "play.thresholds has 4 elements, more than the capacity 3 this type was compiled for");
+  EXPECT_EQ(pihyst::text::to_string(e), "play.thresholds has 4 elements, more than the capacity 3 this type was compiled for");
   const std::array<double, 3> nan_r{0, std::nan(""), 1};
   e = bank.configure(nan_r);
   EXPECT_EQ(e.code, pihyst::Errc::not_finite);

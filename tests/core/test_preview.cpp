@@ -5,10 +5,10 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
-#include <pihyst/error_text.hpp>
+#include <pihyst/text/error_text.hpp>
 #include <pihyst/paper.hpp>
 #include <pihyst/preview_delay_line.hpp>
-#include <pihyst/io/trajectory_tools.hpp>
+#include <pihyst/offline/trajectory_tools.hpp>
 
 #include "test_support.hpp"
 
@@ -28,7 +28,7 @@ struct Outcome {
 // to the preview compensator and drives a copy of the model with the result.
 template <std::size_t K = 0>
 Outcome run_preview(const pihyst::ModelParams<double>& p, const std::vector<double>& z) {
-  const auto targets = pihyst::io::next_extremum_targets(z);
+  const auto targets = pihyst::offline::next_extremum_targets(z);
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::preview;
   pihyst::Compensator<double> comp;
@@ -86,7 +86,7 @@ void expect_exact_but_reversals(const Outcome& o, const char* what) {
 
 TEST(NextExtremumTargets, TurningPointsAndPlateaus) {
   const std::vector<double> z{0, 1, 2, 2, 1, 0, 0, 3, 3, 4};
-  const auto t = pihyst::io::next_extremum_targets(z);
+  const auto t = pihyst::offline::next_extremum_targets(z);
   const std::vector<double> ref{2, 2, 2, 2, 0, 0, 0, 4, 4, 4};
   const std::vector<unsigned char> known{1, 1, 1, 1, 1, 1, 1, 0, 0, 0};  // 3,3 is a pause, not a turn
   EXPECT_EQ(t.value, ref);
@@ -96,7 +96,7 @@ TEST(NextExtremumTargets, TurningPointsAndPlateaus) {
 // Section III-D plant (S_0 < 0): ramps between 12 random extrema, 400 samples each.
 TEST(Preview, Sec3dRandomRampsExactExceptOneSamplePerReversal) {
   for (std::uint64_t seed = 1; seed <= 6; ++seed) {
-    const auto z = pihyst::io::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
+    const auto z = pihyst::offline::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
     const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
     expect_exact_but_reversals(o, "sec3d");
     EXPECT_EQ(o.status.reversals, 11u) << seed;  // the 12th extremum ends the run: no reversal
@@ -124,7 +124,7 @@ TEST(Preview, Sec3dNestedMinorLoops) {
 TEST(Preview, Sec2WeightsRandomRamps) {
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     // reachable after the first large swing: about 2.9 to 4.7 (Fig. 4); U = 0.6
-    const auto z = ending_at(pihyst::io::random_ramps(seed, 10, 3.05, 4.4, 0.0, 400, 0.65), 3.7);
+    const auto z = ending_at(pihyst::offline::random_ramps(seed, 10, 3.05, 4.4, 0.0, 400, 0.65), 3.7);
     const Outcome o = run_preview(pihyst::paper::sec2_model(), z);
     expect_exact_but_reversals(o, "sec2");
   }
@@ -134,7 +134,7 @@ TEST(Preview, Sec2WeightsRandomRamps) {
 TEST(Preview, ExactZeroSlopeRandomRamps) {
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
     // reachable about 3.2 to 6.2; U = 0.4 and 2 V of flat input travel per reversal
-    const auto z = ending_at(pihyst::io::random_ramps(seed, 10, 3.4, 5.6, 0.0, 400, 0.8), 4.5);
+    const auto z = ending_at(pihyst::offline::random_ramps(seed, 10, 3.4, 5.6, 0.0, 400, 0.8), 4.5);
     const Outcome o = run_preview(pihyst::test::zero_slope_model().params(), z);
     expect_exact_but_reversals(o, "zero slope");
   }
@@ -145,7 +145,7 @@ TEST(Preview, ExactZeroSlopeRandomRamps) {
 // slowest ramp here (1 um over 400 samples).
 TEST(Preview, DelayLineStreamed) {
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
-    const auto z = pihyst::io::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
+    const auto z = pihyst::offline::random_ramps(seed, 12, 1.5, 14.0, 0.0, 400, 1.0);
     const Outcome o = run_preview<64>(pihyst::paper::sec3d_model(), z);
     expect_exact_but_reversals(o, "delay line");
   }
@@ -155,7 +155,7 @@ TEST(Preview, DelayLineStreamed) {
 // A delay line too short to see the reversal threshold in time: late reversals are
 // counted, the input stays in range, and tracking is exact again on the next ramp.
 TEST(Preview, TooShortDelayLineCountsLateReversals) {
-  const auto z = pihyst::io::random_ramps(3, 8, 1.5, 14.0, 0.0, 400, 1.0);
+  const auto z = pihyst::offline::random_ramps(3, 8, 1.5, 14.0, 0.0, 400, 1.0);
   const Outcome o = run_preview<2>(pihyst::paper::sec3d_model(), z);
   EXPECT_GT(o.status.late_reversals, 0u);
   EXPECT_GE(o.x_min, 0.0);
@@ -218,7 +218,7 @@ TEST(Preview, UnreachableTargetIsClampedThenRecovers) {
 // Against the classical inverse on the same trajectory: preview is orders of magnitude
 // better (math.md: classical rms 0.50 on the PI part).
 TEST(Preview, BeatsClassicalByOrdersOfMagnitude) {
-  const auto z = pihyst::io::random_ramps(7, 12, 1.5, 14.0, 0.0, 400, 1.0);
+  const auto z = pihyst::offline::random_ramps(7, 12, 1.5, 14.0, 0.0, 400, 1.0);
   const Outcome o = run_preview(pihyst::paper::sec3d_model(), z);
   pihyst::CompensatorOptions<double> opt;
   opt.method = pihyst::Method::classical;

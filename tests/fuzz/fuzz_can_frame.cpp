@@ -8,10 +8,10 @@
 #include <cstdint>
 #include <cstring>
 
-#include <pihyst/runtime/can_protocol.hpp>
-#include <pihyst/runtime/can_socket.hpp>
+#include <pihyst/can/can_protocol.hpp>
+#include <pihyst/can/can_socket.hpp>
 
-namespace can = pihyst::runtime::can;
+namespace can = pihyst::can;
 
 namespace {
 
@@ -59,10 +59,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   can::Frame r;
   for (bool fd : {false, true})
-    if (pihyst::runtime::frame_from_record(data, size, fd, r)) {
+    if (pihyst::can::frame_from_record(data, size, fd, r)) {
       check(r, fd);
-      unsigned char back[pihyst::runtime::kCanFdRecordSize];
-      (void)pihyst::runtime::record_from_frame(r, back);
+      unsigned char back[pihyst::can::kCanFdRecordSize];
+      (void)pihyst::can::record_from_frame(r, back);
     }
   return 0;
 }

@@ -1,4 +1,4 @@
-// libFuzzer target: the CSV reader (BOM, linear header check, io::parse_number, ignored
+// libFuzzer target: the CSV reader (BOM, linear header check, pihyst::text::parse_number, ignored
 // text columns) and the time-column check. Any input either parses into finite numbers
 // of consistent shape or is refused with io::InputError whose message is bounded.
 #include <cmath>

@@ -5,12 +5,12 @@
 #include <exception>
 #include <string_view>
 
-#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/ffctl/ffctl_config.hpp>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   try {
-    (void)pihyst::runtime::parse_ffctl_config(text, "fuzz.toml", PIHYST_SOURCE_DIR "/configs");
+    (void)pihyst::ffctl::parse_ffctl_config(text, "fuzz.toml", PIHYST_SOURCE_DIR "/configs");
   } catch (const std::exception& e) {
     if (e.what()[0] == '\0') __builtin_trap();  // a refusal must say why
   }

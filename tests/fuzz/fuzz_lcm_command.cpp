@@ -5,15 +5,15 @@
 #include <exception>
 #include <string>
 
-#include <pihyst/runtime/lcm_publisher.hpp>
+#include <pihyst/lcm/lcm_publisher.hpp>
 #include <pihyst/runtime/trajectory.hpp>
 #include <pihyst_lcm/command_t.hpp>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   pihyst_lcm::command_t cmd;
-  if (!pihyst::runtime::decode_command(data, size, cmd).empty()) return 0;
+  if (!pihyst::lcm::decode_command(data, size, cmd).empty()) return 0;
   pihyst::runtime::TrajectorySpec spec;
-  if (!pihyst::runtime::validate_command(cmd, &spec).empty()) return 0;
+  if (!pihyst::lcm::validate_command(cmd, &spec).empty()) return 0;
   if (cmd.action != "trajectory") return 0;
   try {
     pihyst::runtime::Trajectory t(spec);  // as the publisher does; it may refuse with a reason

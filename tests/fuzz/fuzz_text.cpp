@@ -1,8 +1,8 @@
 // libFuzzer target: the text paths every loader and option shares (issue 13):
-//   - io::parse_number / parse_integer (std::from_chars): any text either parses or is
+//   - pihyst::text::parse_number / parse_integer (std::from_chars): any text either parses or is
 //     refused; a finite number printed with exact_number_text reads back to the same bits,
 //     subnormals included; an integer prints back to its text's value;
-//   - io::echo_text: bounded (max + marker) and free of control bytes, whatever the input;
+//   - pihyst::text::echo_text: bounded (max + marker) and free of control bytes, whatever the input;
 //   - io::read_input_file: the bytes written to a regular file come back whole within the
 //     limit, and a larger file is refused with InputError.
 #include <unistd.h>
@@ -16,33 +16,33 @@
 #include <string>
 #include <string_view>
 
-#include <pihyst/io/echo_text.hpp>
+#include <pihyst/text/echo_text.hpp>
 #include <pihyst/io/input_file.hpp>
-#include <pihyst/io/number_parse.hpp>
-#include <pihyst/number_text.hpp>
+#include <pihyst/text/number_parse.hpp>
+#include <pihyst/text/number_text.hpp>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
   namespace io = pihyst::io;
 
   double v = 0;
-  if (io::parse_number(text, v) == io::NumberParse::ok && std::isfinite(v)) {
+  if (pihyst::text::parse_number(text, v) == pihyst::text::NumberParse::ok && std::isfinite(v)) {
     double back = 0;
-    if (io::parse_number(pihyst::exact_number_text(v), back) != io::NumberParse::ok) __builtin_trap();
+    if (pihyst::text::parse_number(pihyst::text::exact_number_text(v), back) != pihyst::text::NumberParse::ok) __builtin_trap();
     if (std::memcmp(&back, &v, sizeof v) != 0 && !(v == 0 && back == 0)) __builtin_trap();
   }
   std::uint64_t u = 0;
-  if (io::parse_integer(text, u) == io::NumberParse::ok) {
+  if (pihyst::text::parse_integer(text, u) == pihyst::text::NumberParse::ok) {
     std::uint64_t again = 0;
-    if (io::parse_integer(std::to_string(u), again) != io::NumberParse::ok || again != u) __builtin_trap();
+    if (pihyst::text::parse_integer(std::to_string(u), again) != pihyst::text::NumberParse::ok || again != u) __builtin_trap();
   }
   long long s = 0;
-  if (io::parse_integer(text, s) == io::NumberParse::ok) {
+  if (pihyst::text::parse_integer(text, s) == pihyst::text::NumberParse::ok) {
     long long again = 0;
-    if (io::parse_integer(std::to_string(s), again) != io::NumberParse::ok || again != s) __builtin_trap();
+    if (pihyst::text::parse_integer(std::to_string(s), again) != pihyst::text::NumberParse::ok || again != s) __builtin_trap();
   }
 
-  const std::string e = io::echo_text(text, 64);
+  const std::string e = pihyst::text::echo_text(text, 64);
   if (e.size() > 4 * 64 + 40) __builtin_trap();
   for (char c : e)
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) __builtin_trap();

@@ -58,3 +58,6 @@ if(TARGET ffctl)
       -P ${CMAKE_CURRENT_SOURCE_DIR}/layering/ffctl_without_identify.cmake)
   set_tests_properties(Layering.FfctlBuildsWithoutEigenAndNLopt PROPERTIES TIMEOUT 1800)
 endif()
+
+# The folders of include/pihyst/ and src/ against docs/library.md's table of libraries.
+pihyst_add_test(NAME test_layout SOURCES test_layout.cpp)

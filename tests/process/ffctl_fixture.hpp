@@ -46,10 +46,10 @@ struct TraceLog {
 inline TraceLog read_trace_log(const std::string& path, const std::string& trace_channel = "PIHYST_TRACE",
                                const std::string& status_channel = "PIHYST_STATUS") {
   TraceLog out;
-  lcm::LogFile lf(path, "r");
+  ::lcm::LogFile lf(path, "r");
   if (!lf.good()) return out;
   out.opened = true;
-  while (const lcm::LogEvent* ev = lf.readNextEvent()) {
+  while (const ::lcm::LogEvent* ev = lf.readNextEvent()) {
     if (ev->channel == trace_channel) {
       pihyst_lcm::trace_batch_t m;
       if (m.decode(ev->data, 0, ev->datalen) < 0) {

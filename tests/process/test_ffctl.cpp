@@ -26,11 +26,13 @@
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
-#include <pihyst/runtime/ffctl.hpp>
+#include <pihyst/ffctl/ffctl.hpp>
 
 #include "ffctl_fixture.hpp"
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
+using namespace pihyst::ffctl;
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -253,9 +255,9 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   const std::string out = tmp("lists.txt");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-config-keys > " + q(out)), 0);
   std::string want;
-  for (const auto& k : pihyst::runtime::config_keys()) {
-    want += k.name + "\t" + pihyst::runtime::config_key_type_name(k.type);
-    if (k.type == pihyst::runtime::ConfigKey::Type::integer)
+  for (const auto& k : pihyst::ffctl::config_keys()) {
+    want += k.name + "\t" + pihyst::ffctl::config_key_type_name(k.type);
+    if (k.type == pihyst::ffctl::ConfigKey::Type::integer)
       want += " in [" + std::to_string(k.min) + ", " + std::to_string(k.max) + "]";
     want += "\t" + k.when + "\n";
   }
@@ -266,7 +268,7 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
 
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --list-summary-keys > " + q(out)), 0);
   want.clear();
-  for (const std::string& k : pihyst::runtime::summary_keys()) want += k + "\n";
+  for (const std::string& k : pihyst::ffctl::summary_keys()) want += k + "\n";
   EXPECT_EQ(slurp(out), want);
   for (const char* k : {"samples\n", "rmse_um\n", "latency_us.p999\n", "fault_events[].t_s\n", "preview.reversals\n",
                         "driver.fault\n", "driver.frames_rx\n", "weights_held_samples\n", "method\n"})
@@ -279,7 +281,7 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
   std::set<std::string> listed, got;
-  for (const std::string& k : pihyst::runtime::summary_keys())
+  for (const std::string& k : pihyst::ffctl::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
         k.rfind("hold_drift", 0) != 0 && k != "cpu_dma_latency_warning")
       listed.insert(k);
@@ -291,7 +293,7 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
       got.insert(k);
   }
   EXPECT_EQ(got, listed);
-  const std::vector<std::string> all_keys = pihyst::runtime::summary_keys();
+  const std::vector<std::string> all_keys = pihyst::ffctl::summary_keys();
   for (const std::string k : {"hold_drift_um", "hold_drift_max_um"})
     EXPECT_NE(std::find(all_keys.begin(), all_keys.end(), k), all_keys.end()) << k;
 
@@ -343,31 +345,31 @@ TEST(FfctlCommands, ValidatedFieldByField) {
   tri.z_min_um = 1.0;
   tri.z_max_um = 10.0;
   TrajectorySpec spec;
-  EXPECT_EQ(validate_command(tri, &spec), "");
+  EXPECT_EQ(pihyst::lcm::validate_command(tri, &spec), "");
   EXPECT_EQ(spec.kind, TrajectoryKind::triangle);
-  EXPECT_EQ(validate_command(command("arm"), nullptr), "");
-  EXPECT_EQ(validate_command(command("fire"), nullptr),
+  EXPECT_EQ(pihyst::lcm::validate_command(command("arm"), nullptr), "");
+  EXPECT_EQ(pihyst::lcm::validate_command(command("fire"), nullptr),
             "command.action = \"fire\": must be \"arm\", \"disarm\" or \"trajectory\"");
-  EXPECT_EQ(validate_command(command("trajectory", "csv"), nullptr),
+  EXPECT_EQ(pihyst::lcm::validate_command(command("trajectory", "csv"), nullptr),
             "command.kind = \"csv\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
   auto bad_f = tri;
   bad_f.frequency_hz = std::nan("");
-  EXPECT_EQ(validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a number in [1e-06, 50000] Hz");
+  EXPECT_EQ(pihyst::lcm::validate_command(bad_f, nullptr), "command.frequency_hz = nan: must be a number in [1e-06, 50000] Hz");
   auto bad_range = tri;
   bad_range.z_max_um = 0.5;
-  EXPECT_EQ(validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
+  EXPECT_EQ(pihyst::lcm::validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
   auto sines = command("trajectory", "sines");
   sines.n_components = 0;
-  EXPECT_EQ(validate_command(sines, nullptr), "command.n_components = 0: must be in [1, 16]");
+  EXPECT_EQ(pihyst::lcm::validate_command(sines, nullptr), "command.n_components = 0: must be in [1, 16]");
   sines.n_components = 1;
   sines.offset_um = 5;
   sines.amplitudes_um = {2.0};
   sines.frequencies_hz = {-1.0};
   sines.phases_rad = {0.0};
-  EXPECT_EQ(validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a number in [1e-06, 50000] Hz");
+  EXPECT_EQ(pihyst::lcm::validate_command(sines, nullptr), "command.frequencies_hz[0] = -1: must be a number in [1e-06, 50000] Hz");
   auto ramps = command("trajectory", "ramps");
   ramps.seed = -4;
-  EXPECT_EQ(validate_command(ramps, nullptr), "command.seed = -4: must be >= 0");
+  EXPECT_EQ(pihyst::lcm::validate_command(ramps, nullptr), "command.seed = -4: must be >= 0");
 }
 
 // Commands over the live bus (memq, in process): disarm ramps to the safe output, a

@@ -19,14 +19,17 @@
 #include <thread>
 #include <vector>
 
-#include <pihyst/runtime/can_driver.hpp>
-#include <pihyst/runtime/can_socket.hpp>
-#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/can/can_driver.hpp>
+#include <pihyst/can/can_socket.hpp>
+#include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
 
 #include "allocation_counter.hpp"
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
+using namespace pihyst::can;
+using namespace pihyst::ffctl;
 using pihyst::test::g_allocations;
 
 namespace {
@@ -277,7 +280,7 @@ TEST(CanDriver, MalformedFramesAreCountedNeverData) {
   EXPECT_EQ(c.frames_rx, 7u);
   EXPECT_EQ(c.malformed, 7u);
   EXPECT_EQ(c.bad_record_size, 2u);
-  using S = pihyst::runtime::can::DecodeStatus;
+  using S = pihyst::can::DecodeStatus;
   EXPECT_EQ(c.by_status[static_cast<std::size_t>(S::wrong_length)], 1u);
   EXPECT_EQ(c.by_status[static_cast<std::size_t>(S::unknown_id)], 1u);
   EXPECT_EQ(c.by_status[static_cast<std::size_t>(S::reserved_bits)], 1u);
@@ -305,7 +308,7 @@ TEST(CanDriver, FdFramesCarrySeveralSamples) {
   p.send_sample(14, 5000);  // classic frames stay valid on an FD link
   ASSERT_EQ(p.drv->read(mono_ns(), r), IoStatus::ok);
   EXPECT_DOUBLE_EQ(r.position_um, 5.0);
-  EXPECT_EQ(p.drv->counters().by_status[static_cast<std::size_t>(pihyst::runtime::can::DecodeStatus::bad_fd_length)], 1u);
+  EXPECT_EQ(p.drv->counters().by_status[static_cast<std::size_t>(pihyst::can::DecodeStatus::bad_fd_length)], 1u);
 }
 
 TEST(CanDriver, PeerCloseIsAnErrorLatchedUntilActivate) {
@@ -359,14 +362,14 @@ TEST(CanDriver, DeviceFaultFrameAndFaultedStateAreErrors) {
     Reading r;
     EXPECT_EQ(p.drv->read(mono_ns(), r), IoStatus::error);
     EXPECT_EQ(p.drv->fault(), CanFault::device_fault);
-    EXPECT_EQ(p.drv->device_fault(), pihyst::runtime::can::DeviceFault::sensor);
+    EXPECT_EQ(p.drv->device_fault(), pihyst::can::DeviceFault::sensor);
   }
   {
     Pair p(quiet_cfg());
     p.send_classic(0x103, {4, 5, 0, 0, 0, 0, 0, 0});  // heartbeat: faulted, watchdog
     Reading r;
     EXPECT_EQ(p.drv->read(mono_ns(), r), IoStatus::error);
-    EXPECT_EQ(p.drv->device_fault(), pihyst::runtime::can::DeviceFault::watchdog);
+    EXPECT_EQ(p.drv->device_fault(), pihyst::can::DeviceFault::watchdog);
   }
   {
     Pair p(quiet_cfg());

@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <initializer_list>
 
-#include <pihyst/runtime/can_protocol.hpp>
+#include <pihyst/can/can_protocol.hpp>
 
-using namespace pihyst::runtime::can;
+using namespace pihyst::can;
 
 namespace {
 

@@ -12,8 +12,8 @@
 
 #include <pihyst/io/csv.hpp>
 #include <pihyst/io/model_file.hpp>
-#include <pihyst/io/number_parse.hpp>
-#include <pihyst/number_text.hpp>
+#include <pihyst/text/number_parse.hpp>
+#include <pihyst/text/number_text.hpp>
 
 namespace {
 
@@ -81,7 +81,7 @@ TEST(Csv, ByteOrderMarkSubnormalsAndIgnoredTextColumns) {
   EXPECT_EQ(pihyst::io::parse_csv("t,z\n+1,2\n", "p.csv", {"t", "z"}).column("t")[0], 1.0);
   for (const char* bad : {"0x10", "1,5", "1.5abc", " 1e", "--1"}) {
     double v = 0;
-    EXPECT_NE(pihyst::io::parse_number(bad, v), pihyst::io::NumberParse::ok) << bad;
+    EXPECT_NE(pihyst::text::parse_number(bad, v), pihyst::text::NumberParse::ok) << bad;
   }
 }
 
@@ -116,10 +116,10 @@ TEST(Csv, NumbersDoNotDependOnTheLocale) {
   std::ostringstream probe;
   probe << 12345 << ' ' << 0.5;
   const std::string grouped = probe.str();
-  EXPECT_EQ(pihyst::number_text(0.5), "0.5");
-  EXPECT_EQ(pihyst::exact_number_text(0.1), "0.10000000000000001");
+  EXPECT_EQ(pihyst::text::number_text(0.5), "0.5");
+  EXPECT_EQ(pihyst::text::exact_number_text(0.1), "0.10000000000000001");
   double v = 0;
-  EXPECT_EQ(pihyst::io::parse_number("2.5", v), pihyst::io::NumberParse::ok);
+  EXPECT_EQ(pihyst::text::parse_number("2.5", v), pihyst::text::NumberParse::ok);
   EXPECT_EQ(v, 2.5);
   std::string msg;
   try {

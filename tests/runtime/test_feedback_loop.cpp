@@ -14,7 +14,7 @@
 #include <utility>
 #include <vector>
 
-#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
 #include <pihyst/model.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
@@ -24,6 +24,8 @@
 namespace {
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
+using namespace pihyst::ffctl;
 using pihyst::test::g_allocations;
 
 const std::string kConfigs = std::string(PIHYST_SOURCE_DIR) + "/configs";

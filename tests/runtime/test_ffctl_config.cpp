@@ -7,11 +7,13 @@
 #include <utility>
 #include <vector>
 
-#include <pihyst/runtime/ffctl.hpp>
-#include <pihyst/runtime/ffctl_config.hpp>
-#include <pihyst/number_text.hpp>
+#include <pihyst/ffctl/ffctl.hpp>
+#include <pihyst/ffctl/ffctl_config.hpp>
+#include <pihyst/text/number_text.hpp>
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
+using namespace pihyst::ffctl;
 
 namespace {
 
@@ -392,12 +394,12 @@ TEST(FfctlConfig, ValidatorErrorPointsAtTheElement) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.field(), "backend.sim.play_thresholds");
     EXPECT_EQ(e.index(), 3u);
-    EXPECT_EQ(e.value(), pihyst::number_text(c.play_thresholds[2]));
+    EXPECT_EQ(e.value(), pihyst::text::number_text(c.play_thresholds[2]));
     EXPECT_EQ(e.reason(), "thresholds must be strictly increasing");
   }
 }
 
-// compensator.method and `pihyst plan --method` read with one parser (io::parse_method).
+// compensator.method and `pihyst plan --method` read with one parser (pihyst::text::parse_method).
 TEST(FfctlConfig, MethodSpellings) {
   for (const auto& [text, method] : std::vector<std::pair<std::string, pihyst::Method>>{
            {"singularity-free", pihyst::Method::singularity_free},

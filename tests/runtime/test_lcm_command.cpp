@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include <pihyst/runtime/lcm_publisher.hpp>
+#include <pihyst/lcm/lcm_publisher.hpp>
 #include <pihyst_lcm/command_t.hpp>
 
 namespace {
@@ -39,14 +39,14 @@ void put_i32(std::vector<std::uint8_t>& b, std::size_t at, std::uint32_t v) {
 
 std::string decode(const std::vector<std::uint8_t>& b) {
   pihyst_lcm::command_t out;
-  return pihyst::runtime::decode_command(b.data(), b.size(), out);
+  return pihyst::lcm::decode_command(b.data(), b.size(), out);
 }
 
 TEST(LcmCommandDecode, ValidFramesDecode) {
   const auto c = sines(3);
   const auto b = encode(c);
   pihyst_lcm::command_t out;
-  EXPECT_EQ(pihyst::runtime::decode_command(b.data(), b.size(), out), "");
+  EXPECT_EQ(pihyst::lcm::decode_command(b.data(), b.size(), out), "");
   EXPECT_EQ(out.kind, "sines");
   EXPECT_EQ(out.frequencies_hz.size(), 3u);
   pihyst_lcm::command_t arm{};

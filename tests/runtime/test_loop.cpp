@@ -10,9 +10,9 @@
 #include <thread>
 #include <vector>
 
-#include <pihyst/runtime/ffctl_config.hpp>
+#include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
-#include <pihyst/io/plan.hpp>
+#include <pihyst/tools/plan.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
 #include "allocation_counter.hpp"
@@ -20,6 +20,8 @@
 using pihyst::test::g_allocations;
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
+using namespace pihyst::ffctl;
 
 namespace {
 
@@ -262,7 +264,7 @@ TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
 
 // On a plant that is the compensator's model (rate-independent, noiseless, fine
 // sensor), the loop's measured tracking error is the error the offline planner
-// (pihyst plan, io::plan_trajectory) predicts for the same set-points, to the D/A's
+// (pihyst plan, pihyst::tools::plan_trajectory) predicts for the same set-points, to the D/A's
 // quantisation: 16 bits over 10 V, times a slope below 2 um/V, is 1.5e-4 um.
 TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
   Rig rig;
@@ -279,7 +281,7 @@ TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
   std::vector<double> z;
   // the plan sees past the run's end, as the loop's trajectory preview does
   for (std::size_t i = 0; i < n + 1000; ++i) z.push_back(traj.at(static_cast<double>(i) * kPeriod).z_um);
-  const pihyst::io::PlanResult plan = pihyst::io::plan_trajectory(rig.cfg.model, rig.cfg.method, z, "test");
+  const pihyst::tools::PlanResult plan = pihyst::tools::plan_trajectory(rig.cfg.model, rig.cfg.method, z, "test");
   double worst = 0;
   for (std::size_t i = 1; i < n; ++i) {
     ASSERT_EQ(trace[i].index, static_cast<std::int64_t>(i));

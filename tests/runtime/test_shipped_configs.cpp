@@ -15,15 +15,15 @@
 #include <utility>
 #include <vector>
 
-#include <pihyst/runtime/ffctl.hpp>
+#include <pihyst/ffctl/ffctl.hpp>
 
 #include "model_file_fixture.hpp"
 
 namespace {
 
-using pihyst::runtime::FfctlConfig;
-using pihyst::runtime::FfctlRunner;
-using pihyst::runtime::FfctlSummary;
+using pihyst::ffctl::FfctlConfig;
+using pihyst::ffctl::FfctlRunner;
+using pihyst::ffctl::FfctlSummary;
 
 const std::string kConfigs = std::string(PIHYST_SOURCE_DIR) + "/configs";
 const double kSensorFloor = std::sqrt(0.02 * 0.02 + 0.08 * 0.08 / 12.0);  // 0.0306 um
@@ -45,7 +45,7 @@ struct Outcome {
 Outcome run(const std::string& name, const std::vector<std::pair<std::string, std::string>>& edits, double seconds) {
   std::string text = file_text(kConfigs + "/" + name + ".toml");
   for (const auto& [from, to] : edits) text = pihyst::test::replaced_in(text, from, to);
-  FfctlConfig cfg = pihyst::runtime::parse_ffctl_config(text, name + ".toml", kConfigs);
+  FfctlConfig cfg = pihyst::ffctl::parse_ffctl_config(text, name + ".toml", kConfigs);
   cfg.lcm.enabled = false;
   cfg.loop.paced = false;
   cfg.loop.max_samples = static_cast<std::uint64_t>(std::llround(seconds * cfg.loop.rate_hz));

@@ -11,6 +11,7 @@
 #include "allocation_counter.hpp"
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
 
 namespace {
 

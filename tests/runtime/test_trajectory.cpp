@@ -10,6 +10,7 @@
 #include <pihyst/runtime/trajectory.hpp>
 
 using namespace pihyst::runtime;
+using namespace pihyst::driver;
 
 namespace {
 

@@ -18,7 +18,7 @@
 #include "pihyst/identify/least_squares.hpp"
 #include "pihyst/identify/options.hpp"
 #include "pihyst/identify/records.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -86,7 +86,7 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
                                       : Eigen::VectorXd(tm.triangularView<Eigen::Lower>().solve(reg.ls.x - t0));
   std::vector<double> phi(phi0.data(), phi0.data() + p);
   const SolverOutcome so = solve_bounded_ls(r * tm, c - r * t0, lb, ub, phi, o.max_evaluations);
-  m.report.solver = so.message + " (epsilon " + number_text(eps) + ")";
+  m.report.solver = so.message + " (epsilon " + text::number_text(eps) + ")";
   if (!so.ok)
     throw FitError(FitError::Kind::result, "constrained fit: the solver failed: " + so.message, "solver", no_index,
                    static_cast<double>(so.status));

@@ -40,7 +40,7 @@
 #include "pihyst/identify/records.hpp"
 #include "pihyst/creep.hpp"
 #include "pihyst/identify/creep_holds.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 #include "pihyst/play_operator.hpp"
 
 namespace pihyst::identify {
@@ -62,7 +62,7 @@ inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate, std
     std::string why = s.zero_column < plays ? "the play never leaves 0 (or every record has velocity 0)"
                       : s.zero_column < plays + mz - 1
                           ? "the displacement never exceeds that dead-zone threshold d' = " +
-                                number_text(o.dz_output_thresholds[s.zero_column - plays + 1])
+                                text::number_text(o.dz_output_thresholds[s.zero_column - plays + 1])
                           : std::string("that creep operator never moves");
     throw FitError(FitError::Kind::data,
                    "rank-deficient excitation: the regressor of " + parameter_name(s.zero_column, n, rate, mz) + " is zero (" +
@@ -71,8 +71,8 @@ inline std::string parameter_name(std::size_t idx, std::size_t n, bool rate, std
   }
   throw FitError(FitError::Kind::data,
                  "rank-deficient excitation: rank " + std::to_string(s.rank) + " of " +
-                     std::to_string(s.column_norms.size()) + " (condition number " + number_text(s.condition_number) +
-                     " of the column-scaled regression, tolerance " + number_text(o.rank_tolerance) +
+                     std::to_string(s.column_norms.size()) + " (condition number " + text::number_text(s.condition_number) +
+                     " of the column-scaled regression, tolerance " + text::number_text(o.rank_tolerance) +
                      "); the least-determined parameter is " + parameter_name(s.weakest, n, rate, o.dz_output_thresholds.size()) +
                      ": the input must reach every threshold and reverse with varied amplitudes",
                  "excitation", s.weakest, s.condition_number);
@@ -267,9 +267,9 @@ inline Regression regress(const std::vector<Record>& recs, const FitOptions& o, 
     const double tau = *std::max_element(o.creep.time_constants.begin(), o.creep.time_constants.end());
     const std::size_t ti = static_cast<std::size_t>(
         std::max_element(o.creep.time_constants.begin(), o.creep.time_constants.end()) - o.creep.time_constants.begin());
-    const std::string what = "creep time constant " + number_text(tau) + " s (creep.time_constants[" +
+    const std::string what = "creep time constant " + text::number_text(tau) + " s (creep.time_constants[" +
                              std::to_string(ti) + "]) and the longest record, " + recs[which].source + ", " +
-                             number_text(longest) + " s long";
+                             text::number_text(longest) + " s long";
     // a record shorter than tau / 100 sees that operator move by less than 1 %: refused
     if (tau > 100 * longest)
       throw FitError(FitError::Kind::data, what + ": the records are too short to see the creep (need at least tau / 100)",
@@ -329,8 +329,8 @@ inline HoldCreep creep_from_holds_or_none(const std::vector<Record>& recs, const
   rep.creep_hold_seconds = s.seconds;
   if (s.holds == 0)
     throw FitError(FitError::Kind::data,
-                   "creep source 'holds': the records hold their input nowhere for " + number_text(c.hold_settle_s) +
-                       " + " + number_text(c.hold_min_s) + " s after a change (within " + number_text(c.hold_tolerance) +
+                   "creep source 'holds': the records hold their input nowhere for " + text::number_text(c.hold_settle_s) +
+                       " + " + text::number_text(c.hold_min_s) + " s after a change (within " + text::number_text(c.hold_tolerance) +
                        " V)",
                    "creep.source");
   FitOptions plain = o;

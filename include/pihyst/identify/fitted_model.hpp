@@ -10,10 +10,10 @@
 
 #include "pihyst/classical_inverse.hpp"
 #include "pihyst/conditioning.hpp"
-#include "pihyst/error_text.hpp"
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/identify/fit_error.hpp"
 #include "pihyst/identify/records.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 #include "pihyst/owned_model.hpp"
 #include "pihyst/rate_model.hpp"
 
@@ -63,7 +63,7 @@ inline std::vector<double> predict(const FittedModel& m, const Record& rec) {
   if (m.has_creep()) p.creep = m.creep_params(detail::record_period(rec));  // at rest at the first input
   RateDependentPiModel<double> gamma;
   if (Error e = gamma.configure(p))
-    throw FitError(FitError::Kind::result, "the fitted model is not a valid model: " + to_string(e), e.field, e.index,
+    throw FitError(FitError::Kind::result, "the fitted model is not a valid model: " + text::to_string(e), e.field, e.index,
                    e.value);
   const double v = std::isfinite(rec.velocity) ? rec.velocity : 0.0;
   std::vector<double> z(rec.x.size());
@@ -92,7 +92,7 @@ inline void finish(FittedModel& m, const std::vector<Record>& recs) {
     if (!(s > 0))
       throw FitError(FitError::Kind::result,
                      "the fitted inverse dead zone is not invertible: cumulative weight " + std::to_string(j) + " = " +
-                         number_text(s) + " <= 0 (use fewer dead zones, or a constrained fit)",
+                         text::number_text(s) + " <= 0 (use fewer dead zones, or a constrained fit)",
                      "dz_inverse_weights", j, s);
   }
   if (m.dz_thresholds.empty()) {
@@ -138,7 +138,7 @@ inline void require_invertible(const FittedModel& m, const char* fit_name) {
   ClassicalInverse<double> inv;
   if (Error e = inv.configure(m.params()))
     throw FitError(FitError::Kind::result,
-                   std::string(fit_name) + " produced a model the classical inverse refuses: " + to_string(e) + " [" +
+                   std::string(fit_name) + " produced a model the classical inverse refuses: " + text::to_string(e) + " [" +
                        m.report.solver + "]",
                    e.field, e.index, e.value);
 }

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "pihyst/identify/fit_error.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -44,7 +44,7 @@ inline std::vector<double> dead_zone_output_thresholds(std::size_t m, double z_m
     throw FitError(FitError::Kind::options, "the number of dead zones must be at least 1", "dead_zones", no_index, 0.0);
   if (m > 1 && !(std::isfinite(z_max) && z_max > 0))
     throw FitError(FitError::Kind::options,
-                   "dead-zone layout needs a positive displacement range (z max = " + number_text(z_max) + ")", "z_max",
+                   "dead-zone layout needs a positive displacement range (z max = " + text::number_text(z_max) + ")", "z_max",
                    no_index, z_max);
   std::vector<double> d(m, 0.0);
   for (std::size_t j = 1; j < m; ++j) d[j] = z_max * static_cast<double>(j) / static_cast<double>(m);

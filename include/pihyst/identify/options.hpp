@@ -7,12 +7,12 @@
 #include <limits>
 #include <vector>
 
-#include "pihyst/error_text.hpp"
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/identify/fit_error.hpp"
 #include "pihyst/identify/records.hpp"
 #include "pihyst/creep.hpp"
 #include "pihyst/model.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -70,35 +70,35 @@ inline void check_options(const FitOptions& o) {
   p.dz_weights = o.dz_output_thresholds;
   p.input_min = o.input_min;
   p.input_max = o.input_max;
-  if (Error e = validate_model(p)) throw FitError(FitError::Kind::options, "layout: " + to_string(e), e.field, e.index, e.value);
+  if (Error e = validate_model(p)) throw FitError(FitError::Kind::options, "layout: " + text::to_string(e), e.field, e.index, e.value);
   if (o.creep.enabled()) {
     CreepParams<double> c;
     c.thresholds = o.creep.thresholds;
     c.time_constants = o.creep.time_constants;
     c.weights = o.creep.thresholds;  // only the layout is checked here
     c.sample_period = 1.0;
-    if (Error e = validate_creep(c)) throw FitError(FitError::Kind::options, "creep layout: " + to_string(e), e.field, e.index, e.value);
+    if (Error e = validate_creep(c)) throw FitError(FitError::Kind::options, "creep layout: " + text::to_string(e), e.field, e.index, e.value);
     if (!(std::isfinite(o.creep.ridge) && o.creep.ridge >= 0))
-      throw FitError(FitError::Kind::options, "creep.ridge must be finite and >= 0 (got " + number_text(o.creep.ridge) + ")",
+      throw FitError(FitError::Kind::options, "creep.ridge must be finite and >= 0 (got " + text::number_text(o.creep.ridge) + ")",
                      "creep.ridge", no_index, o.creep.ridge);
     const auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
     if (!nonneg(o.creep.hold_settle_s))
       throw FitError(FitError::Kind::options,
-                     "creep.hold_settle_s must be finite and >= 0 (got " + number_text(o.creep.hold_settle_s) + ")",
+                     "creep.hold_settle_s must be finite and >= 0 (got " + text::number_text(o.creep.hold_settle_s) + ")",
                      "creep.hold_settle_s", no_index, o.creep.hold_settle_s);
     if (!(nonneg(o.creep.hold_min_s) && o.creep.hold_min_s > 0))
       throw FitError(FitError::Kind::options,
-                     "creep.hold_min_s must be finite and > 0 (got " + number_text(o.creep.hold_min_s) + ")",
+                     "creep.hold_min_s must be finite and > 0 (got " + text::number_text(o.creep.hold_min_s) + ")",
                      "creep.hold_min_s", no_index, o.creep.hold_min_s);
     if (!(std::isnan(o.creep.hold_tolerance) || nonneg(o.creep.hold_tolerance)))
       throw FitError(FitError::Kind::options,
-                     "creep.hold_tolerance must be finite and >= 0 (got " + number_text(o.creep.hold_tolerance) + ")",
+                     "creep.hold_tolerance must be finite and >= 0 (got " + text::number_text(o.creep.hold_tolerance) + ")",
                      "creep.hold_tolerance", no_index, o.creep.hold_tolerance);
   }
   if (!(std::isfinite(o.dead_zone_first_weight) && o.dead_zone_first_weight > 0))
     throw FitError(FitError::Kind::options,
                    "normalisation: dead_zone_first_weight must be finite and > 0 (got " +
-                       number_text(o.dead_zone_first_weight) + ")",
+                       text::number_text(o.dead_zone_first_weight) + ")",
                    "dead_zone_first_weight", no_index, o.dead_zone_first_weight);
 }
 

@@ -15,7 +15,7 @@
 #include "pihyst/identify/fitted_model.hpp"
 #include "pihyst/identify/options.hpp"
 #include "pihyst/identify/records.hpp"
-#include "pihyst/number_text.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::identify {
 
@@ -30,7 +30,7 @@ inline FittedModel fit_rate(std::vector<Record> recs, const FitOptions& o) {
     if (!std::isfinite(r.velocity)) r.velocity = record_velocity(r, o.rate_signal);
     if (!std::isfinite(r.velocity) || r.velocity < 0)
       throw FitError(FitError::Kind::data,
-                     r.source + ": the record's velocity is unknown (" + number_text(r.velocity) +
+                     r.source + ": the record's velocity is unknown (" + text::number_text(r.velocity) +
                          "; give Record::velocity or the time column t)",
                      "velocity", i, r.velocity);
     velocities.push_back(r.velocity);

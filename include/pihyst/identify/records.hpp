@@ -9,9 +9,9 @@
 #include <vector>
 
 #include "pihyst/identify/fit_error.hpp"
-#include "pihyst/input_range_text.hpp"
-#include "pihyst/number_text.hpp"
-#include "pihyst/sample_period.hpp"
+#include "pihyst/text/input_range_text.hpp"
+#include "pihyst/text/number_text.hpp"
+#include "pihyst/text/sample_period.hpp"
 
 namespace pihyst::identify {
 
@@ -86,7 +86,7 @@ inline std::string sample_ref(const Record& r, std::size_t i) {
 }
 
 [[noreturn]] inline void bad_sample(const Record& r, std::size_t i, const char* column, double v, const std::string& why) {
-  throw FitError(FitError::Kind::data, sample_ref(r, i) + ", column " + column + ": " + number_text(v) + " " + why, column,
+  throw FitError(FitError::Kind::data, sample_ref(r, i) + ", column " + column + ": " + text::number_text(v) + " " + why, column,
                  i, v);
 }
 
@@ -114,7 +114,7 @@ inline std::size_t check_records(const std::vector<Record>& recs, double input_m
       if (!std::isfinite(r.x[i])) bad_sample(r, i, "x", r.x[i], "is not a finite number");
       if (!std::isfinite(r.z[i])) bad_sample(r, i, "z", r.z[i], "is not a finite number");
       if (r.x[i] < input_min || r.x[i] > input_max)
-        throw FitError(FitError::Kind::data, outside_input_range_text(sample_ref(r, i), r.x[i], input_min, input_max),
+        throw FitError(FitError::Kind::data, text::outside_input_range_text(sample_ref(r, i), r.x[i], input_min, input_max),
                        "x", i, r.x[i]);
     }
     total += r.x.size();
@@ -134,11 +134,11 @@ inline double record_period(const Record& r) {
     throw FitError(FitError::Kind::data,
                    r.source + ": creep needs the record's time column t (one time per sample, at least two)", "t",
                    no_index, static_cast<double>(r.t.size()));
-  const UniformPeriod u = uniform_period(r.t);
+  const text::UniformPeriod u = text::uniform_period(r.t);
   if (!u.uniform())
     throw FitError(FitError::Kind::data,
-                   sample_ref(r, u.bad) + ", column t: the step " + number_text(u.bad_step) +
-                       " s differs from the mean sample period " + number_text(u.period) +
+                   sample_ref(r, u.bad) + ", column t: the step " + text::number_text(u.bad_step) +
+                       " s differs from the mean sample period " + text::number_text(u.period) +
                        " s by more than 1 % (creep needs a uniform time column)",
                    "t", u.bad, u.bad_step);
   return u.period;

@@ -2,7 +2,7 @@
 // Plain numeric CSV with a header line: reading with named columns, and writing
 // through io::write_file_atomically so a failed run never leaves a partial output.
 // Reading: a UTF-8 byte-order mark is skipped; the required columns must hold finite
-// numbers (locale-independent, io::parse_number); other columns may hold anything and
+// numbers (locale-independent, text::parse_number); other columns may hold anything and
 // are ignored, but every row must have as many fields as the header.
 #include <cstddef>
 #include <string>

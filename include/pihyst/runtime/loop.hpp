@@ -24,9 +24,9 @@
 #include "pihyst/control/ilc.hpp"
 #include "pihyst/control/low_pass.hpp"
 #include "pihyst/control/pid.hpp"
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/driver/config_error.hpp"
 #include "pihyst/runtime/control_config.hpp"
-#include "pihyst/runtime/driver.hpp"
+#include "pihyst/driver/driver.hpp"
 #include "pihyst/runtime/histogram.hpp"
 #include "pihyst/runtime/hold_drift.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
@@ -88,7 +88,7 @@ struct LoopConfig {
   ControlConfig control{};  // feedback and learning beside the inverse (docs/feedback.md)
   // Throws ConfigError (config_error.hpp) naming the field ("loop.*", "safety.*",
   // "control.*", "ilc.*") and value.
-  void validate(const OutputRange& driver_range) const;
+  void validate(const driver::OutputRange& driver_range) const;
 };
 
 enum class LoopState : std::uint8_t { running, disarmed, faulted, stopping, stopped };
@@ -238,7 +238,7 @@ struct LoopStats {  // valid after wait(); the counters also while running
 class FeedforwardLoop {
  public:
   // The driver and compensator must outlive the loop.
-  FeedforwardLoop(LoopConfig cfg, IoDriver& driver, RtCompensator& comp, Trajectory initial);
+  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial);
   ~FeedforwardLoop();
   FeedforwardLoop(const FeedforwardLoop&) = delete;
   FeedforwardLoop& operator=(const FeedforwardLoop&) = delete;
@@ -287,7 +287,7 @@ class FeedforwardLoop {
   void publish_control() noexcept;
 
   LoopConfig cfg_;
-  IoDriver& driver_;
+  driver::IoDriver& driver_;
   RtCompensator& comp_;
   double period_s_;
   std::int64_t period_ns_;

@@ -21,8 +21,8 @@
 #include "pihyst/creep.hpp"
 #include "pihyst/rate_estimator.hpp"
 #include "pihyst/rate_model.hpp"
-#include "pihyst/runtime/config_error.hpp"
-#include "pihyst/runtime/driver.hpp"
+#include "pihyst/driver/config_error.hpp"
+#include "pihyst/driver/driver.hpp"
 
 namespace pihyst::runtime {
 
@@ -38,7 +38,7 @@ enum class FaultKind : std::uint8_t {
 const char* fault_kind_name(FaultKind k) noexcept;
 
 struct SimPlantConfig;
-OutputRange effective_output_range(const SimPlantConfig& c) noexcept;
+driver::OutputRange effective_output_range(const SimPlantConfig& c) noexcept;
 
 struct FaultInjection {
   FaultKind kind = FaultKind::none;
@@ -119,7 +119,7 @@ struct SimPlantConfig {
   static constexpr int max_sensor_delay_samples = 8;
 };
 
-class SimPlant final : public IoDriver {
+class SimPlant final : public driver::IoDriver {
  public:
   explicit SimPlant(SimPlantConfig cfg);
 
@@ -127,12 +127,12 @@ class SimPlant final : public IoDriver {
   void activate() override;
   void deactivate() override;
 
-  [[nodiscard]] IoStatus read(std::int64_t now_ns, Reading& out) noexcept override;
-  [[nodiscard]] IoStatus write(const Command& cmd) noexcept override;
-  [[nodiscard]] IoStatus disable_output() noexcept override;
+  [[nodiscard]] driver::IoStatus read(std::int64_t now_ns, driver::Reading& out) noexcept override;
+  [[nodiscard]] driver::IoStatus write(const driver::Command& cmd) noexcept override;
+  [[nodiscard]] driver::IoStatus disable_output() noexcept override;
   // The D/A range that the amplifier passes unclipped: [dac_min, dac_max] within
   // [amplifier_min_v, amplifier_max_v] / amplifier_gain.
-  OutputRange output_range() const noexcept override { return effective_output_range(cfg_); }
+  driver::OutputRange output_range() const noexcept override { return effective_output_range(cfg_); }
   const char* name() const noexcept override { return "sim"; }
 
   // Inspection (tests, tools).

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "pihyst/runtime/config_error.hpp"
+#include "pihyst/driver/config_error.hpp"
 
 namespace pihyst::runtime {
 

@@ -1,0 +1,86 @@
+#pragma once
+// ffctl's engine, usable in-process (tests, tools): builds the driver, the compensator,
+// the trajectory, the loop and the trace publisher from an FfctlConfig, runs them and
+// returns the summary. The program (apps/ffctl) adds the command line and signals.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "pihyst/ffctl/ffctl_config.hpp"
+
+namespace pihyst::ffctl {
+
+// What an ffctl run did: the loop's statistics and what the rest of the engine adds.
+// summary_json() is its one JSON form (ffctl --summary json).
+struct FfctlSummary {
+  runtime::LoopStats loop;  // its trace_dropped also counts records the publisher failed to send
+  double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
+  double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
+  std::uint64_t trace_published = 0;
+  // Without a sink (no lcm.url, no lcm.log_file) every trace is discarded:
+  // published + dropped + discarded = samples always.
+  std::uint64_t trace_discarded = 0;
+  std::string trace_sink;  // "lcm.url", "lcm.log_file", both, or "none (...)"
+  std::uint64_t commands_accepted = 0, commands_rejected = 0;
+  Method method = Method::singularity_free;
+  PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
+  // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
+  std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
+  std::string driver_fault;
+};
+
+// Refuses (ConfigError) a trajectory whose set-points leave the model's reachable
+// displacement (its major loop) by more than 10 % of that range's span: the compensator
+// clamps and counts set-points within the margin; beyond it the run would track nothing.
+void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path);
+
+// loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
+// trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
+// and driver {fault, counters...} (the CAN backend).
+nlohmann::json summary_json(const FfctlSummary& s);
+// Every key summary_json() can write, as paths ("latency_us.p50", "fault_events[].code"),
+// sorted (`ffctl --list-summary-keys`; docs/ffctl.md is checked against it).
+std::vector<std::string> summary_keys();
+
+class FfctlRunner {
+ public:
+  // Throws io::InputError / std::runtime_error on a configuration the parts refuse.
+  explicit FfctlRunner(FfctlConfig cfg);
+  ~FfctlRunner();
+
+  void start();
+  void request_stop() noexcept;
+  void request_stop_now() noexcept;  // a second SIGINT/SIGTERM: safe output at once
+  bool finished() const noexcept;
+  // SIGHUP / command path: false while a previous hand-over is pending.
+  [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec);
+  // Waits for the loop to stop (after request_stop or the sample limit), flushes the
+  // traces, closes the log and returns the summary.
+  FfctlSummary finish();
+
+  const FfctlConfig& config() const noexcept { return cfg_; }
+  runtime::FeedforwardLoop& loop() noexcept { return *loop_; }
+  lcm::TracePublisher* publisher() noexcept { return pub_.get(); }
+  driver::IoDriver& driver() noexcept { return *driver_; }
+
+ private:
+  void discard_traces();
+
+  FfctlConfig cfg_;
+  std::unique_ptr<driver::IoDriver> driver_;
+  std::unique_ptr<runtime::RtCompensator> comp_;
+  std::unique_ptr<runtime::FeedforwardLoop> loop_;
+  std::unique_ptr<lcm::TracePublisher> pub_;
+  std::thread drain_;  // without LCM: empties the ring
+  std::atomic<bool> drain_stop_{false};
+  std::uint64_t discarded_ = 0;  // written by the drain thread, read after join
+  bool finished_ = false;
+};
+
+}  // namespace pihyst::ffctl

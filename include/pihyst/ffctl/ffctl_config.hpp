@@ -1,0 +1,62 @@
+#pragma once
+// The ffctl configuration file (README "ffctl configuration"): model, compensator,
+// backend, trajectory, loop, lcm and safety sections. Every field is validated once,
+// unknown keys are refused, and every error (io::InputError) names the file, the line,
+// the field and the value.
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/can/can_driver.hpp"
+#include "pihyst/io/input_error.hpp"
+#include "pihyst/lcm/lcm_publisher.hpp"
+#include "pihyst/runtime/loop.hpp"
+#include "pihyst/io/model_file.hpp"
+#include "pihyst/runtime/sim_plant.hpp"
+#include "pihyst/runtime/trajectory.hpp"
+
+namespace pihyst::ffctl {
+
+struct FfctlConfig {
+  std::string source;      // the file, or "<embedded configs/sim.toml>"
+  std::string model_path;  // as resolved
+  io::ModelFile model;
+  Method method = Method::singularity_free;
+  bool allow_ill_conditioned = false;
+  std::string backend = "sim";                  // "sim" or "can"
+  runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();  // the plant (kind = "sim"; ffcan-sim serves it for "can")
+  can::CanDriverConfig can;                           // [backend.can]
+  runtime::TrajectorySpec trajectory;
+  runtime::LoopConfig loop;
+  lcm::LcmConfig lcm;
+};
+
+// Relative paths (model.file, trajectory.file, lcm.log_file stays relative to the
+// working directory) resolve against base_dir; an embedded config resolves
+// model.file "models/tan2009-sec3d.toml" to the embedded copy.
+FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
+                               bool embedded = false);
+FfctlConfig load_ffctl_config(const std::string& path);
+// The D/A range of the configured backend (what the safety clamp defaults to).
+driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept;
+FfctlConfig embedded_default_config();
+const char* embedded_default_text() noexcept;
+
+// Every key of the configuration file, from the one table the parser reads with
+// (`ffctl --list-config-keys` prints it; the docs test checks docs/ffctl.md against it).
+struct ConfigKey {
+  enum class Type : std::uint8_t { number, integer, boolean, string, numbers, table };
+  std::string name;  // "backend.sim.dac_bits"; a section ("backend.sim") has Type::table
+  Type type;
+  std::string when;  // "" or the condition it belongs to, e.g. trajectory.kind = "ramps"
+  long long min = 0, max = 0;  // Type::integer: the accepted range
+};
+std::vector<ConfigKey> config_keys();
+const char* config_key_type_name(ConfigKey::Type t) noexcept;  // "number", "array of numbers", ...
+
+// SIGHUP: the [trajectory] section of the file alone, validated (and CSV loaded).
+runtime::TrajectorySpec load_trajectory_section(const std::string& path);
+
+}  // namespace pihyst::ffctl

@@ -1,0 +1,30 @@
+#pragma once
+// Off-line helpers for whole trajectories (tools and tests, not real-time).
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace pihyst::offline {
+
+// For every sample, the next turning point of z at or after it: a sample where the
+// direction of motion reverses by more than a round-off tolerance (on a plateau between
+// opposite runs, its last sample; the plateau's samples target its value). Where no
+// turning point follows (the last run), `known` is 0 and `value` is the last value of
+// z: stopping is not a reversal.
+struct ExtremumTargets {
+  std::vector<double> value;
+  std::vector<unsigned char> known;
+};
+// Round-off allowance of a turn, relative to the trajectory's scale (max of its span and
+// its magnitude): a reversal smaller than this is a wiggle on a flat, not a turn.
+inline constexpr double default_turn_tolerance = 1e-12;
+// tolerance < 0 (default): default_turn_tolerance x the trajectory's scale.
+ExtremumTargets next_extremum_targets(const std::vector<double>& z, double tolerance = -1.0);
+
+// Linear ramps between `extrema` random turning values in [lo, hi], starting at
+// `start`, `samples_per_ramp` samples each; consecutive extrema differ by at least
+// min_swing and alternate in direction. Seeded (std::mt19937_64).
+std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double lo, double hi, double start,
+                                 std::size_t samples_per_ramp, double min_swing);
+
+}  // namespace pihyst::offline
