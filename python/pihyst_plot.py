@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Draws the paper's figures from the CSV data that `pihyst repro` writes, and the
-identification report of `pihyst identify --report`.
+identification report of `pihyst identify --report` and the validation report of
+`pihyst validate --report`.
 
-usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify|table2} DATA.csv OUT.png
-(identify: the data `pihyst identify --report` writes: record,t,x,z,z_fit,error;
+usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify|validate|table2} DATA.csv OUT.png
+(identify, validate: the data `pihyst identify --report` and `pihyst validate --report` write:
+ record,t,x,z,z_fit,error,used (used 0: a record's start-up, not counted);
  table2: `pihyst repro table2 --csv`: motion,method,t,desired,measured)
 Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
 """
@@ -81,24 +83,32 @@ def plot_fig11(d, out):
     fig.savefig(out, dpi=110)
 
 
-def plot_identify(d, out):
+def plot_identify(d, out, validate=False):
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5))
     records = np.unique(d["record"]).astype(int)
     e = d["error"]
-    rms = float(np.sqrt(np.mean(e**2)))
+    # "used": 0 on a record's start-up, whose error neither the fit nor the validation counts
+    used = d["used"] > 0.5 if "used" in (d.dtype.names or ()) else np.ones(len(e), dtype=bool)
+    rms = float(np.sqrt(np.mean(e[used] ** 2)))
+    emax = float(np.max(np.abs(e[used])))
     for r in records:
         m = d["record"] == r
         ax1.plot(d["x"][m], d["z"][m], color="0.55", linewidth=1.6, label="measured" if r == records[0] else None)
-        ax1.plot(d["x"][m], d["z_fit"][m], linestyle="--", linewidth=0.9, label=f"fitted, record {r}")
+        ax1.plot(d["x"][m], d["z_fit"][m], linestyle="--", linewidth=0.9,
+                 label=f"{'model' if validate else 'fitted'}, record {r}")
         ax2.plot(d["t"][m], e[m], linewidth=0.7, label=f"record {r}")
+        skipped = m & ~used
+        if np.any(skipped):
+            ax2.axvspan(float(np.min(d["t"][skipped])), float(np.max(d["t"][skipped])), color="0.85",
+                        label="start-up, not counted" if r == records[0] else None)
     ax1.set_xlabel("input x (V)")
     ax1.set_ylabel("displacement z (µm)")
-    ax1.set_title("Measured and fitted hysteresis loops")
+    ax1.set_title("Measured and model-predicted loops (validation)" if validate else "Measured and fitted hysteresis loops")
     ax1.legend(loc="upper left", fontsize=8)
     ax1.grid(True, alpha=0.3)
     ax2.set_xlabel("time t (s)")
-    ax2.set_ylabel("z_fit − z (µm)")
-    ax2.set_title(f"Model error: rms {rms:.4f} µm, max {float(np.max(np.abs(e))):.4f} µm")
+    ax2.set_ylabel("z_model − z (µm)" if validate else "z_fit − z (µm)")
+    ax2.set_title(f"{'Validation' if validate else 'Model'} error (counted samples): rms {rms:.4f} µm, max {emax:.4f} µm")
     ax2.legend(loc="upper right", fontsize=8)
     ax2.grid(True, alpha=0.3)
     fig.tight_layout()
@@ -163,15 +173,15 @@ def plot_table2(d, out):
 
 
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify", "table2"):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify", "validate", "table2"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, data_path, out = argv[1], argv[2], argv[3]
     d = load(data_path)
     if kind == "fig11":
         plot_fig11(d, out)
-    elif kind == "identify":
-        plot_identify(d, out)
+    elif kind in ("identify", "validate"):
+        plot_identify(d, out, validate=kind == "validate")
     elif kind == "nonperiodic":
         plot_nonperiodic(d, out)
     elif kind == "table2":

@@ -88,9 +88,17 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_flag("--free-thresholds", o.free_thresholds, "output-error: also fit the thresholds (kept increasing)");
   c->add_option("--rate-signal", o.rate_signal, "rate: velocity of the output z (default) or of the input x")
       ->check(pihyst::app::one_of({"output", "input"}));
-  c->add_option("--input-min", o.input_min, "Lowest input (V), default 0")
+  c->add_option("--input-min", o.input_min, "Lowest input (V); default: the records' lowest x")
       ->check(pihyst::app::finite_number());
-  c->add_option("--input-max", o.input_max, "Highest input (V), default 10")
+  c->add_option("--input-max", o.input_max, "Highest input (V); default: the records' highest x")
+      ->check(pihyst::app::finite_number());
+  c->add_option("--z-offset", o.z_offset,
+                "The sensor's reading (um) where the model's output is 0 (the model's output.offset); default: found "
+                "from the records (docs/cli.md \"Records as recorded\")")
+      ->check(pihyst::app::finite_number());
+  c->add_option("--skip-start", o.skip_start,
+                "Seconds at the start of each record left out of the fit (the operators still run through them); "
+                "default: none for a record starting at x = 0, else until the input has wiped the plays' memory")
       ->check(pihyst::app::finite_number());
   c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, 1000000));
   c->add_option("--name", o.name, "Model name written to the file");
@@ -138,22 +146,24 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   io::write_file_atomically(o.out, io::to_toml(im.model));
 
   json j = pihyst::identify_tool::identify_json(im, o, recs.size());
-  for (const std::string& w : m.report.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
+  for (const std::string& w : im.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
   j["out"] = o.out;
 
   if (!o.report.empty()) {
     for (std::size_t r = 0; r < recs.size() && r < m.report.record_velocities.size(); ++r)
       recs[r].velocity = m.report.record_velocities[r];  // rate fits: predict at each record's velocity
-    std::vector<double> rec_idx, tt, xx, zz, zf, err;
+    std::vector<double> rec_idx, tt, xx, zz, zf, err, used;
     for (std::size_t r = 0; r < recs.size(); ++r) {
-      const auto zp = id::predict(m, recs[r]);
+      const auto zp = id::predict(m, recs[r]);  // the model's coordinates: the records' less the offset
+      const std::size_t from = r < im.starts.size() ? im.starts[r].fit_from : 0;
       for (std::size_t i = 0; i < zp.size(); ++i) {
         rec_idx.push_back(static_cast<double>(r));
         tt.push_back(recs[r].t[i]);
         xx.push_back(recs[r].x[i]);
         zz.push_back(recs[r].z[i]);
-        zf.push_back(zp[i]);
-        err.push_back(zp[i] - recs[r].z[i]);
+        zf.push_back(im.model.sensor_z(zp[i]));
+        err.push_back(zf.back() - recs[r].z[i]);
+        used.push_back(i >= from ? 1.0 : 0.0);
       }
     }
     char tmpl[] = "/tmp/pihyst-identify-XXXXXX";
@@ -162,7 +172,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     ::close(fd);
     const std::string csv = tmpl;
     try {
-      io::write_csv(csv, {"record", "t", "x", "z", "z_fit", "error"}, {&rec_idx, &tt, &xx, &zz, &zf, &err});
+      io::write_csv(csv, {"record", "t", "x", "z", "z_fit", "error", "used"}, {&rec_idx, &tt, &xx, &zz, &zf, &err, &used});
       draw_plot("identify", csv, o.report, argv0);
     } catch (...) {
       std::remove(csv.c_str());

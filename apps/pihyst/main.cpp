@@ -25,6 +25,7 @@
 #include "pihyst/tools/model_info.hpp"
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/tools/simulate.hpp"
+#include "pihyst/tools/validate.hpp"
 #include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
@@ -158,6 +159,41 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   return 0;
 }
 
+int run_validate(const std::string& model_path, const std::vector<std::string>& data, double skip_start,
+                 const std::string& report, const std::string& argv0) {
+  if (!report.empty()) io::check_output_path(report, "--report");
+  const io::ModelFile model = io::load_model_file(model_path);
+  std::vector<pihyst::tools::ValidationRecord> recs;
+  for (const std::string& path : data) {
+    io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
+    io::require_increasing_time(t, path);
+    recs.push_back({path, t.column("t"), t.column("x"), t.column("z"), t.lines});
+  }
+  const pihyst::tools::Validation v = pihyst::tools::validate_model(model, recs, skip_start);
+  json j = pihyst::tools::validation_json(v);
+  j["model"] = model_path;
+  if (!report.empty()) {
+    std::vector<double> rec_idx, tt, xx, zz, zf, err, used;
+    for (std::size_t r = 0; r < recs.size(); ++r)
+      for (std::size_t i = 0; i < recs[r].x.size(); ++i) {
+        rec_idx.push_back(static_cast<double>(r));
+        tt.push_back(recs[r].t[i]);
+        xx.push_back(recs[r].x[i]);
+        zz.push_back(recs[r].z[i]);
+        zf.push_back(v.records[r].z_model[i]);
+        err.push_back(v.records[r].z_model[i] - recs[r].z[i]);
+        used.push_back(i >= v.records[r].fit_from ? 1.0 : 0.0);
+      }
+    PlotData plot_data("");
+    io::write_csv(plot_data.path(), {"record", "t", "x", "z", "z_fit", "error", "used"},
+                  {&rec_idx, &tt, &xx, &zz, &zf, &err, &used});
+    pihyst::app::draw_plot("validate", plot_data.path(), report, argv0);
+    j["report"] = report;
+  }
+  emit(j);
+  return 0;
+}
+
 int run_info(const std::string& model_path) {
   json j = pihyst::tools::model_info_json(io::load_model_file(model_path));
   j["model"] = model_path;
@@ -206,7 +242,19 @@ int main(int argc, char** argv) {
   sim->add_option("--input", input, "Input CSV with columns t,x (s, V)")->required();
   sim->add_option("--out", out, "Output CSV: t,x,z")->required();
 
-  auto* info = app.add_subcommand("info", "Conditioning, transformed weights and Table I points of a model");
+  std::vector<std::string> validate_data;
+  std::string validate_report;
+  double validate_skip = std::numeric_limits<double>::quiet_NaN();
+  auto* validate = app.add_subcommand("validate", "A model against measured records t,x,z: rms and max error, and a straight line's");
+  validate->add_option("--model", model, "Model file (TOML)")->required();
+  validate->add_option("--data", validate_data, "Record CSV with columns t,x,z (s, V, um; repeat for several records)")->required();
+  validate->add_option("--skip-start", validate_skip,
+                       "Seconds at the start of each record left out of the errors; default: none for a record starting "
+                       "at x = 0, else until the input has wiped the plays' memory")
+      ->check(pihyst::app::finite_number());
+  validate->add_option("--report", validate_report, "Draw measured vs model loops and the error to this PNG");
+
+  auto* info = app.add_subcommand("info", "Conditioning, transformed weights, Table I points and the usable output range of a model");
   info->add_option("--model", model, "Model file (TOML)")->required();
 
   pihyst::app::IdentifyOptions identify_options;
@@ -245,6 +293,7 @@ int main(int argc, char** argv) {
     if (*plan) return run_plan(model, trajectory, method, out);
     if (*sim) return run_simulate(model, input, out);
     if (*info) return run_info(model);
+    if (*validate) return run_validate(model, validate_data, validate_skip, validate_report, argv[0]);
     if (*identify) return pihyst::app::run_identify(identify_options, argv[0]);
   } catch (const io::InputError& e) {
     std::cerr << "pihyst: " << e.what() << "\n";

@@ -92,6 +92,15 @@ class FitReport:
     creep_hold_seconds: Optional[float] = None
     warnings: List[str] = dataclasses.field(default_factory=list)
     units: str = "um"
+    # records as recorded (docs/cli.md): the input range used and where it came from, the
+    # sensor offset kept as the model's output.offset, how each record's start was treated,
+    # and the dead zones the model has
+    input_range: Optional[dict] = None
+    output_offset: float = 0.0
+    output_offset_from: str = "none"
+    output_offsets_tried: List[str] = dataclasses.field(default_factory=list)
+    record_starts: List[dict] = dataclasses.field(default_factory=list)
+    dead_zones: Optional[int] = None
 
     def to_dict(self) -> dict:
         """The report as a plain dict (``pihyst identify``'s JSON keys)."""
@@ -136,8 +145,10 @@ def identify(
     dead_zone_weight: float = 1.0,
     free_thresholds: bool = False,
     rate_signal: str = "output",
-    input_min: float = 0.0,
-    input_max: float = 10.0,
+    input_min: Optional[float] = None,
+    input_max: Optional[float] = None,
+    z_offset: Optional[float] = None,
+    skip_start: Optional[float] = None,
     max_evaluations: int = 3000,
     name: str = "",
     creep: int = 0,
@@ -157,7 +168,10 @@ def identify(
     plays/dead_zones, the counts must agree); ``method`` ls | constrained | output-error |
     rate; ``layout`` one-sided | uniform; ``constraints`` invertibility | kuhnen | none;
     ``dead_zone_weight`` (the normalisation ws_0); ``free_thresholds``; ``rate_signal``
-    output | input; ``input_min``/``input_max``; ``max_evaluations``; ``name``; ``creep``
+    output | input; ``input_min``/``input_max`` (V; None: the records' own range); ``z_offset``
+    (µm, the sensor's reading at the model's zero; None: found from the records);
+    ``skip_start`` (s left out of the fit at each record's start; None: none from x = 0,
+    else until the plays' memory is wiped); ``max_evaluations``; ``name``; ``creep``
     (N creep thresholds, 0: none; needs uniform ``t``), ``creep_time_constants`` (s),
     ``creep_weights`` per-tau | averaged, ``creep_ridge``, ``creep_source`` joint | holds, ``creep_hold_settle`` (s).
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
@@ -180,8 +194,10 @@ def identify(
     s.dead_zone_weight = float(dead_zone_weight)
     s.free_thresholds = bool(free_thresholds)
     s.rate_signal = rate_signal
-    s.input_min = float(input_min)
-    s.input_max = float(input_max)
+    s.input_min = float("nan") if input_min is None else float(input_min)
+    s.input_max = float("nan") if input_max is None else float(input_max)
+    s.z_offset = float("nan") if z_offset is None else float(z_offset)
+    s.skip_start = float("nan") if skip_start is None else float(skip_start)
     s.max_evaluations = int(max_evaluations)
     s.name = name
     s.creep = int(creep)

@@ -33,6 +33,7 @@
 #include "pihyst/tools/plan.hpp"
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/tools/simulate.hpp"
+#include "pihyst/tools/validate.hpp"
 #include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/repro/repro.hpp"
@@ -284,6 +285,22 @@ OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, st
     }
   }
   return to_numpy(std::move(z));
+}
+
+// What `pihyst validate` prints for one record (t may be None), and the model's z.
+nb::object validate(const Model& m, nb::handle t_obj, nb::handle x_obj, nb::handle z_obj, std::optional<double> skip_start) {
+  pihyst::tools::ValidationRecord r;
+  r.x = to_vector(as_array(x_obj, "x"));
+  r.z = to_vector(as_array(z_obj, "z"));
+  if (!t_obj.is_none()) r.t = to_vector(as_array(t_obj, "t"));
+  pihyst::tools::Validation v;
+  {
+    nb::gil_scoped_release release;
+    v = pihyst::tools::validate_model(m.file, {r}, skip_start ? *skip_start : std::numeric_limits<double>::quiet_NaN());
+  }
+  nb::dict d = nb::borrow<nb::dict>(to_python(pihyst::tools::validation_json(v)));
+  d["z_model"] = to_numpy(std::move(v.records[0].z_model));
+  return std::move(d);
 }
 
 // ---- Compensator --------------------------------------------------------------------
@@ -613,6 +630,16 @@ NB_MODULE(_pihyst, m) {
            "and creep if it has them, as `pihyst simulate` computes it. `t` (optional, s) must increase; the\n"
            "rate law's sample period is the model's; creep needs the run's: `sample_period`, or t's uniform\n"
            "step (as the tool takes it from its time column). The GIL is released.")
+      .def("validate", &validate, "t"_a.none(), "x"_a, "z"_a, "skip_start"_a = nb::none(),
+           nb::sig("def validate(self, t: numpy.typing.NDArray[numpy.float64] | None, x: numpy.typing.NDArray[numpy.float64], "
+                   "z: numpy.typing.NDArray[numpy.float64], skip_start: float | None = None) -> dict"),
+           "What `pihyst validate` prints for one measured record (t, x, z as recorded: s, V, um): samples,\n"
+           "rms_error, max_error, mean_error, straight_line_rms_error and records[0] (fit_from, skipped_s, rule,\n"
+           "initial_turning_point), plus z_model (the model's displacement, sensor coordinates). `skip_start`\n"
+           "(s): left out of the errors at the start; None: none from x = 0, else until the plays' memory is\n"
+           "wiped. The GIL is released.")
+      .def_prop_ro("output_offset", [](const Model& s) { return s.file.output_offset; },
+                   "The sensor's reading (um) where the model's output is 0 (the model file's output.offset).")
       .def(
           "conditioning", [](const Model& self) { return to_python(pihyst::tools::model_info_json(self.file)); },
           "What `pihyst info` prints: cumulative_sums (S), sign_pattern, well_conditioned, and singularity_free\n"
@@ -765,6 +792,8 @@ NB_MODULE(_pihyst, m) {
       .def_rw("rate_signal", &pihyst::identify_tool::IdentifySettings::rate_signal)
       .def_rw("input_min", &pihyst::identify_tool::IdentifySettings::input_min)
       .def_rw("input_max", &pihyst::identify_tool::IdentifySettings::input_max)
+      .def_rw("z_offset", &pihyst::identify_tool::IdentifySettings::z_offset)
+      .def_rw("skip_start", &pihyst::identify_tool::IdentifySettings::skip_start)
       .def_rw("max_evaluations", &pihyst::identify_tool::IdentifySettings::max_evaluations)
       .def_rw("name", &pihyst::identify_tool::IdentifySettings::name)
       .def_rw("creep", &pihyst::identify_tool::IdentifySettings::creep)

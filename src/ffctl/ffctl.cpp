@@ -54,7 +54,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
   double zlo = 0, zhi = 0;
   spec.z_range(zlo, zhi);
   const pihyst::ReachableRange<double> reach = reachable_z(model);
-  const double rlo = reach.lo, rhi = reach.hi;
+  const double rlo = model.sensor_z(reach.lo), rhi = model.sensor_z(reach.hi);  // set-points: sensor coordinates
   const double margin = 0.1 * (rhi - rlo);
   if (!(rhi > rlo)) return;
   if (zlo < rlo - margin || zhi > rhi + margin) {

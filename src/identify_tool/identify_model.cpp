@@ -2,10 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <stdexcept>
 
 #include "pihyst/identify/fit.hpp"
 #include "pihyst/identify/layout.hpp"
+#include "pihyst/compensator.hpp"
+#include "pihyst/offline/trajectory_tools.hpp"
+#include "pihyst/text/error_text.hpp"
+#include "pihyst/text/sample_period.hpp"
 #include "pihyst/text/input_range_text.hpp"
 #include "pihyst/text/echo_text.hpp"
 #include "pihyst/text/number_text.hpp"
@@ -63,10 +68,17 @@ void check_identify_settings(const IdentifySettings& o) {
     throw io::InputError("--dead-zones " + std::to_string(o.dead_zones) + " disagrees with the " +
                          std::to_string(o.dz_thresholds.size()) + " --dz-thresholds given (give one or the other)",
                      "--dead-zones", no_index, static_cast<double>(o.dead_zones));
-  if (!(o.input_min < o.input_max))
+  if (!std::isnan(o.input_min) && !std::isnan(o.input_max) && !(o.input_min < o.input_max))
     throw io::InputError("--input-min " + text::number_text(o.input_min) + " must be below --input-max " +
                          text::number_text(o.input_max),
                      "--input-min", no_index, o.input_min);
+  if (!std::isnan(o.skip_start) && !(std::isfinite(o.skip_start) && o.skip_start >= 0))
+    throw io::InputError("--skip-start " + text::number_text(o.skip_start) + " must be finite and >= 0 (s)", "--skip-start",
+                         no_index, o.skip_start);
+  if (!std::isnan(o.z_offset) && !(std::isfinite(o.z_offset) && std::fabs(o.z_offset) <= io::max_output_offset))
+    throw io::InputError("--z-offset " + text::number_text(o.z_offset) + " must be a finite number within +-" +
+                             text::number_text(io::max_output_offset) + " (um)",
+                         "--z-offset", no_index, o.z_offset);
   one_of("--creep-weights", o.creep_weights, {"per-tau", "averaged"});
   one_of("--creep-source", o.creep_source, {"joint", "holds"});
   if (!(std::isfinite(o.creep_hold_settle) && o.creep_hold_settle >= 0))
@@ -91,7 +103,7 @@ void check_identify_settings(const IdentifySettings& o) {
   if (!(std::isfinite(o.creep_ridge) && o.creep_ridge >= 0))
     throw io::InputError("--creep-ridge " + text::number_text(o.creep_ridge) + " must be finite and >= 0", "--creep-ridge", no_index,
                      o.creep_ridge);
-  for (double v : {o.dead_zone_weight, o.input_min, o.input_max})
+  for (double v : {o.dead_zone_weight, std::isnan(o.input_min) ? 0.0 : o.input_min, std::isnan(o.input_max) ? 0.0 : o.input_max})
     if (!std::isfinite(v)) throw io::InputError("identify: options must be finite numbers, got " + text::number_text(v), "", no_index, v);
   for (const auto* list : {&o.thresholds, &o.dz_thresholds})
     for (std::size_t i = 0; i < list->size(); ++i)
@@ -110,10 +122,21 @@ identify::Record identify_record(const std::string& source, std::vector<double> 
     throw io::InputError(source + ": columns of different lengths (t " + std::to_string(t.size()) + ", x " +
                          std::to_string(x.size()) + ", z " + std::to_string(z.size()) + ")",
                      "z", no_index, static_cast<double>(z.size()));
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (!(x[i] >= o.input_min && x[i] <= o.input_max))
+  // (a range left to the records is checked once all are read, in identify_model)
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!std::isfinite(x[i]))
+      throw io::InputError(where(i) + ", column x: " + text::number_text(x[i]) + " is not a finite number", "x", i, x[i]);
+    const bool low = x[i] < o.input_min, high = x[i] > o.input_max;  // false against NaN: not given
+    if (!low && !high) continue;
+    if (!std::isnan(o.input_min) && !std::isnan(o.input_max))
       throw io::InputError(text::outside_input_range_text(where(i), x[i], o.input_min, o.input_max) + " (--input-min/--input-max)",
-                       "x", i, x[i]);
+                           "x", i, x[i]);
+    throw io::InputError(where(i) + ", column x: " + text::number_text(x[i]) + " V is " +
+                             (low ? "below --input-min " + text::number_text(o.input_min)
+                                  : "above --input-max " + text::number_text(o.input_max)) +
+                             " V",
+                         "x", i, x[i]);
+  }
   for (std::size_t i = 0; i < z.size(); ++i)
     if (!std::isfinite(z[i])) throw io::InputError(where(i) + ", column z: " + text::number_text(z[i]) + " is not a finite number", "z", i, z[i]);
   for (std::size_t i = 0; i < t.size(); ++i) {
@@ -132,9 +155,102 @@ identify::Record identify_record(const std::string& source, std::vector<double> 
   return r;
 }
 
-IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const IdentifySettings& o,
-                               const std::string& data, const std::string& model_source) {
-  check_identify_settings(o);
+namespace {
+
+double largest_threshold(const std::vector<double>& r) { return r.empty() ? 0.0 : r.back(); }
+
+}  // namespace
+
+std::vector<OffsetCandidate> offset_candidates(const std::vector<identify::Record>& recs, const IdentifySettings& o) {
+  if (!std::isnan(o.z_offset)) return {{o.z_offset, "given"}};
+  // The sensor's reading at the plays' zero state: none (a record referenced to 0), the
+  // first reading of a record that starts at x = 0 (it starts there), or the lowest
+  // reading (the major loop's bottom stands in for a record that starts elsewhere); the
+  // fit decides between them. A candidate within 1 % of the span of 0 is noise on 0.
+  std::vector<OffsetCandidate> out = {{0.0, "none"}};
+  if (recs.empty() || recs.front().x.empty()) return out;
+  double zlo = HUGE_VAL, zhi = -HUGE_VAL;
+  for (const id::Record& r : recs)
+    for (double z : r.z) zlo = std::min(zlo, z), zhi = std::max(zhi, z);
+  const double noise = 0.01 * (zhi - zlo);
+  const id::Record& first = recs.front();
+  if (first.x[0] == 0.0 && std::fabs(first.z[0]) > noise) out.push_back({first.z[0], "first sample"});
+  if (std::fabs(zlo) > noise && (out.size() == 1 || zlo != out.back().offset)) out.push_back({zlo, "lowest reading"});
+  return out;
+}
+
+std::vector<identify::Record> prepared_records(const std::vector<identify::Record>& recs, const IdentifySettings& o,
+                                               IdentifiedModel& c) {
+  if (recs.empty()) throw io::InputError("identify: no records", "records");
+  // The input range: as given, else the records' own.
+  double xlo = HUGE_VAL, xhi = -HUGE_VAL, zlo = HUGE_VAL, zhi = -HUGE_VAL;
+  for (const id::Record& r : recs) {
+    if (r.x.empty()) throw io::InputError(r.source + ": the record is empty (no samples)", "x");
+    for (double x : r.x) xlo = std::min(xlo, x), xhi = std::max(xhi, x);
+    for (double z : r.z) zlo = std::min(zlo, z), zhi = std::max(zhi, z);
+  }
+  c.input_range_from_records = std::isnan(o.input_min) || std::isnan(o.input_max);
+  c.input_min = std::isnan(o.input_min) ? xlo : o.input_min;
+  c.input_max = std::isnan(o.input_max) ? xhi : o.input_max;
+  if (!(c.input_min < c.input_max))
+    throw io::InputError("identify: the input range [" + text::number_text(c.input_min) + ", " + text::number_text(c.input_max) +
+                             "] V is empty" + (c.input_range_from_records ? " (the records' x never moves; give --input-min and --input-max)" : ""),
+                         "x", no_index, c.input_min);
+  // (the sensor offset c.z_offset is the caller's: offset_candidates)
+  // The start of each record: none skipped, the given seconds, or until the largest play
+  // forgets its initial state (the plays start at the model's zero state: right for a
+  // record that starts there at rest, unknown for one that starts mid-range).
+  const double r_max = o.thresholds.empty()
+                           ? (o.layout == "uniform" ? (c.input_max - c.input_min) / 2.0 * (1.0 - 1.0 / static_cast<double>(std::max<std::size_t>(o.plays, 1)))
+                                                    : c.input_max / 2.0)
+                           : largest_threshold(o.thresholds);
+  std::vector<id::Record> out = recs;
+  c.starts.clear();
+  for (id::Record& r : out) {
+    for (double& z : r.z) z -= c.z_offset;
+    RecordStart st;
+    st.source = r.source;
+    if (!std::isnan(o.skip_start)) {
+      if (r.t.size() != r.x.size() && o.skip_start > 0)
+        throw io::InputError(r.source + ": --skip-start needs the time column t", "t");
+      std::size_t i = 0;
+      while (o.skip_start > 0 && i < r.t.size() && r.t[i] - r.t[0] < o.skip_start) ++i;
+      st.fit_from = i;
+      st.rule = "given";
+    } else if (r.x[0] == 0.0) {
+      st.fit_from = 0;
+      st.rule = "virgin";
+    } else {
+      const std::size_t i = offline::memory_wiped_at(r.x, std::max(r_max, 0.0));
+      if (i >= r.x.size()) {
+        st.fit_from = 0;
+        st.rule = "never wiped";
+        c.warnings.push_back(r.source + ": starts at x = " + text::number_text(r.x[0]) +
+                             " V, not at the plays' zero state, and its input never spans 2 r_n = " +
+                             text::number_text(2 * r_max) + " V, so the plays' initial states stay assumed (virgin); "
+                             "give --skip-start or start the record at x = 0");
+      } else {
+        st.fit_from = i;
+        st.rule = "memory wiped";
+      }
+    }
+    if (st.fit_from >= r.x.size())
+      throw io::InputError(r.source + ": --skip-start " + text::number_text(o.skip_start) + " s leaves none of its " +
+                               std::to_string(r.x.size()) + " samples to fit",
+                           "--skip-start", no_index, o.skip_start);
+    st.skipped_s = r.t.size() == r.x.size() ? r.t[st.fit_from] - r.t[0] : 0.0;
+    r.fit_from = st.fit_from;
+    c.starts.push_back(st);
+  }
+  return out;
+}
+
+namespace {
+
+// One fit with `dead_zones` dead zones (or the explicit --dz-thresholds) on records
+// already prepared; the model file, loaded back.
+void fit_once(const std::vector<identify::Record>& recs, const IdentifySettings& o, std::size_t dead_zones,
+              const std::string& data, const std::string& model_source, IdentifiedModel& out) {
   const id::FitMethod method = parse_fit_method(o.method);
   double z_max = -HUGE_VAL;
   for (const id::Record& r : recs)
@@ -145,15 +261,15 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
         throw io::InputError("identify (" + data + "): " + r.source + ": --method rate needs the time column t", "t");
 
   id::FitOptions fo;
-  fo.input_min = o.input_min;
-  fo.input_max = o.input_max;
+  fo.input_min = out.input_min;
+  fo.input_max = out.input_max;
   try {
     fo.play_thresholds = o.thresholds.empty()
                              ? id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
-                                                   o.plays, o.input_min, o.input_max)
+                                                   o.plays, fo.input_min, fo.input_max)
                              : o.thresholds;
     fo.dz_output_thresholds =
-        o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(o.dead_zones, z_max) : o.dz_thresholds;
+        o.dz_thresholds.empty() ? id::dead_zone_output_thresholds(dead_zones, z_max) : o.dz_thresholds;
   } catch (const id::FitError& e) {
     throw io::InputError(std::string("identify: ") + e.what() + " (data: " + data + ")", e.field(), e.index(), e.value());
   }
@@ -162,16 +278,11 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
       fo.creep.thresholds = o.creep == fo.play_thresholds.size()
                                 ? fo.play_thresholds
                                 : id::play_thresholds(o.layout == "uniform" ? id::Layout::uniform : id::Layout::one_sided,
-                                                      o.creep, o.input_min, o.input_max);
+                                                      o.creep, fo.input_min, fo.input_max);
     } catch (const id::FitError& e) {
       throw io::InputError(std::string("identify: --creep: ") + e.what(), e.field(), e.index(), e.value());
     }
-    fo.creep.time_constants = o.creep_time_constants.empty() ? std::vector<double>{1e-3, 1e-2, 1e-1, 1.0, 10.0}
-                                                             : o.creep_time_constants;
-    fo.creep.averaged = o.creep_weights == "averaged";
-    fo.creep.ridge = o.creep_ridge;
-    fo.creep.hold_settle_s = o.creep_hold_settle;
-    fo.creep.source = o.creep_source == "holds" ? id::CreepFitOptions::Source::holds : id::CreepFitOptions::Source::joint;
+    double period = 0;
     for (const id::Record& r : recs) {  // creep's coefficients need one sample period (named by line)
       if (r.t.size() != r.x.size())
         throw io::InputError("identify (" + data + "): " + r.source + ": --creep needs the time column t", "t");
@@ -181,7 +292,25 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
                              ", column t: the step " + text::number_text(u.bad_step) + " s differs from the mean sample period " +
                              text::number_text(u.period) + " s by more than 1 % (--creep needs a uniform time column)",
                          "t", u.bad, u.bad_step);
+      period = std::max(period, u.period);
     }
+    if (o.creep_time_constants.empty()) {
+      // One per decade from 1 ms to 10 s, less those a record cannot resolve: a time
+      // constant under 5 sample periods decays within a few samples (it is the
+      // actuator's dynamics or noise, not creep).
+      for (double tau : {1e-3, 1e-2, 1e-1, 1.0, 10.0})
+        if (tau >= 5.0 * period) fo.creep.time_constants.push_back(tau);
+      if (fo.creep.time_constants.size() < 5)
+        out.warnings.push_back("--creep: the default time constants below 5 sample periods (" + text::number_text(5.0 * period) +
+                               " s) were left out");
+      if (fo.creep.time_constants.empty()) fo.creep.time_constants.push_back(10.0);
+    } else {
+      fo.creep.time_constants = o.creep_time_constants;
+    }
+    fo.creep.averaged = o.creep_weights == "averaged";
+    fo.creep.ridge = o.creep_ridge;
+    fo.creep.hold_settle_s = o.creep_hold_settle;
+    fo.creep.source = o.creep_source == "holds" ? id::CreepFitOptions::Source::holds : id::CreepFitOptions::Source::joint;
   }
   fo.dead_zone_first_weight = o.dead_zone_weight;
   fo.constraints = parse_constraints(o.constraints);
@@ -190,7 +319,6 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
   fo.rate_signal = o.rate_signal == "input" ? id::RateSignal::input : id::RateSignal::output;
   fo.progress = o.progress;
 
-  IdentifiedModel out;
   id::FittedModel& m = out.fit;
   try {
     m = id::fit(method, recs, fo);
@@ -202,9 +330,11 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
   }
 
   io::ModelFile& mf = out.model;
+  mf = io::ModelFile{};
   mf.name = o.name;
   mf.description = "identified by pihyst identify --method " + o.method + " from " + data;
   static_cast<OwnedModel<double>&>(mf) = m;  // play, dead zone, input range
+  mf.output_offset = out.z_offset;
   if (method == id::FitMethod::rate) {
     mf.rate_slopes = m.rate_slopes;
     const auto& t0 = recs.front().t;
@@ -214,8 +344,96 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& recs, const 
     mf.rate.sample_period = dt[dt.size() / 2];
     mf.rate.source = o.rate_signal == "input" ? RateSource::input : RateSource::desired_output;
   }
+  out.dead_zones = mf.dz_thresholds.size();
   (void)io::parse_model(io::to_toml(mf), model_source);  // the file must load back (validation of the result)
-  return out;
+}
+
+// Why every compensator would refuse the model ("" if one of the classical and the
+// singularity-free takes it; a dead zone that is not invertible, eq (5), both refuse).
+std::string compensator_refusal(const io::ModelFile& mf) {
+  std::string why;
+  for (Method method : {Method::singularity_free, Method::classical}) {
+    Compensator<double> comp;
+    const Error e = comp.configure(mf.rate_params(1.0), mf.compensator_options(method));
+    if (!e) return "";
+    if (why.empty()) why = text::to_string(e);
+  }
+  return why;
+}
+
+// The fit with the dead zones asked for, or fewer where those are not invertible.
+void fit_invertible(const std::vector<identify::Record>& recs, const IdentifySettings& o, const std::string& data,
+                    const std::string& model_source, IdentifiedModel& out) {
+  // An identification never returns a model the compensator refuses: a fitted dead zone
+  // that is not invertible (its cumulative weights must stay > 0, eq (5)) is fitted again
+  // with one dead zone fewer, down to none, and the report says so.
+  std::size_t dz = o.dead_zones;
+  std::vector<std::string> dropped;
+  for (;;) {
+    std::string why;
+    try {
+      fit_once(recs, o, dz, data, model_source, out);
+      why = out.model.rate_dependent() ? "" : compensator_refusal(out.model);
+    } catch (const std::runtime_error& e) {  // a fit that ends in a dead zone it cannot invert
+      if (!o.dz_thresholds.empty() || dz <= 1 || std::string(e.what()).find("dead zone") == std::string::npos) throw;
+      why = e.what();
+    }
+    if (why.empty()) break;
+    if (!o.dz_thresholds.empty() || dz <= 1)
+      throw std::runtime_error("identify (" + data + "): the fitted model is one no compensator accepts: " + why +
+                               (dropped.empty() ? "" : " (after " + dropped.back() + ")") +
+                               "; try other --plays/--dead-zones or --method constrained");
+    dropped.push_back("with " + std::to_string(dz) + " dead zones the fitted model is not invertible (" + why + ")");
+    --dz;
+  }
+  for (const std::string& d : dropped)
+    out.warnings.push_back(d + "; refitted with " + std::to_string(out.dead_zones) + " dead zones");
+}
+
+}  // namespace
+
+IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const IdentifySettings& o,
+                               const std::string& data, const std::string& model_source) {
+  check_identify_settings(o);
+  // One fit per candidate sensor offset; the one that fits the records best is kept (a
+  // candidate the layout cannot take, e.g. no positive displacement for the dead zones,
+  // drops out with its reason).
+  const std::vector<OffsetCandidate> candidates = offset_candidates(raw, o);
+  IdentifiedModel best;
+  bool have = false;
+  std::vector<std::string> tried;
+  std::exception_ptr first_error;
+  for (const OffsetCandidate& c : candidates) {
+    IdentifiedModel out;
+    out.z_offset = c.offset;
+    out.z_offset_rule = c.rule;
+    try {
+      const std::vector<id::Record> recs = prepared_records(raw, o, out);
+      fit_invertible(recs, o, data, model_source, out);
+    } catch (const io::InputError& e) {
+      if (candidates.size() == 1 || c.rule == "given") throw;
+      if (!first_error) first_error = std::current_exception();
+      tried.push_back(c.rule + " (" + text::number_text(c.offset) + " um): " + e.what());
+      continue;
+    } catch (const std::runtime_error& e) {
+      if (candidates.size() == 1) throw;
+      if (!first_error) first_error = std::current_exception();
+      tried.push_back(c.rule + " (" + text::number_text(c.offset) + " um): " + e.what());
+      continue;
+    }
+    tried.push_back(c.rule + " (" + text::number_text(c.offset) + " um): rms " + text::number_text(out.fit.report.rms_error) + " um");
+    if (!have || out.fit.report.rms_error < best.fit.report.rms_error) {
+      best = std::move(out);
+      have = true;
+    }
+  }
+  if (!have) std::rethrow_exception(first_error);
+  best.offsets_tried = tried;
+  for (const std::string& w : best.fit.report.warnings) best.warnings.push_back(w);
+  if (!best.fit.report.well_conditioned)
+    best.warnings.push_back("the fitted play weights are ill-conditioned (sign pattern " + best.fit.report.sign_pattern +
+                            "): the classical inverse refuses this model; the singularity-free one takes it");
+  return best;
 }
 
 nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& o, std::size_t records) {
@@ -251,7 +469,16 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
     j["creep_holds"] = m.report.creep_holds;
     j["creep_hold_seconds"] = m.report.creep_hold_seconds;
   }
-  j["warnings"] = m.report.warnings;
+  j["warnings"] = im.warnings;
+  j["input_range"] = {{"min", im.input_min}, {"max", im.input_max}, {"from", im.input_range_from_records ? "records" : "options"}};
+  j["output_offset"] = im.z_offset;
+  j["output_offset_from"] = im.z_offset_rule;
+  j["output_offsets_tried"] = im.offsets_tried;
+  json starts = json::array();
+  for (const RecordStart& st : im.starts)
+    starts.push_back({{"record", st.source}, {"fit_from", st.fit_from}, {"skipped_s", st.skipped_s}, {"rule", st.rule}});
+  j["record_starts"] = starts;
+  j["dead_zones"] = im.dead_zones;
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;
   j["units"] = "um";

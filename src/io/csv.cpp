@@ -108,7 +108,7 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
     t.lines.push_back(line_no);
   }
   if (!have_header) throw InputError(src + ": empty file (expected a header line and data rows)");
-  if (t.rows() == 0) throw InputError(src + ": no data rows after the header");
+  if (t.rows() == 0) throw InputError(src + ": empty: no data rows after the header");
   return t;
 }
 

@@ -178,7 +178,8 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
     throw InputError(source + ":" + std::to_string(e.source().begin.line) + ": TOML syntax error: " +
                      std::string(e.description()));
   }
-  refuse_unknown_keys(root, source, "", {"name", "description", "play", "dead_zone", "input", "singularity_free", "rate", "creep"});
+  refuse_unknown_keys(root, source, "",
+                     {"name", "description", "play", "dead_zone", "input", "output", "singularity_free", "rate", "creep"});
   const toml::table empty;
   ModelFile m;
   m.source = source;
@@ -203,6 +204,16 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
     throw InputError(source + ": missing input.min (volts, lowest input the actuator may receive)");
   if (!optional_number(input, source, "input", "max", m.input_max))
     throw InputError(source + ": missing input.max (volts, highest input the actuator may receive)");
+
+  // [output] offset: what the sensor reads where the model's output is 0 (model-file.md)
+  const toml::table& output = section(root, source, "output", false, empty);
+  refuse_unknown_keys(output, source, "output.", {"offset"});
+  if (optional_number(output, source, "output", "offset", m.output_offset) &&
+      !(std::isfinite(m.output_offset) && std::fabs(m.output_offset) <= max_output_offset))
+    throw InputError(where(source, *output.get("offset")) + ": output.offset = " + text::number_text(m.output_offset) +
+                         ": must be a finite number within +-" + text::number_text(max_output_offset) +
+                         " (the sensor's reading where the model's output is 0)",
+                     "output.offset", no_index, m.output_offset);
 
   const toml::table& sf = section(root, source, "singularity_free", false, empty);
   refuse_unknown_keys(sf, source, "singularity_free.", {"c", "zero_tolerance", "loop_bottom", "loop_top"});
@@ -277,6 +288,7 @@ std::string to_toml(const ModelFile& m) {
   o << "\n[dead_zone]\nthresholds = " << format_array(m.dz_thresholds)
     << "\nweights = " << format_array(m.dz_weights) << "\n";
   o << "\n[input]\nmin = " << format_number(m.input_min) << "\nmax = " << format_number(m.input_max) << "\n";
+  if (m.output_offset != 0.0) o << "\n[output]\noffset = " << format_number(m.output_offset) << "\n";
   o << "\n[singularity_free]\nc = " << format_number(m.c) << "\nzero_tolerance = " << format_number(m.zero_tolerance)
     << "\nloop_bottom = " << format_number(m.loop.bottom) << "\n";
   if (!std::isnan(m.loop.top)) o << "loop_top = " << format_number(m.loop.top) << "\n";

@@ -1,9 +1,12 @@
 #include "pihyst/offline/trajectory_tools.hpp"
 
+
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
+
+#include "pihyst/play_operator.hpp"
 
 namespace pihyst::offline {
 
@@ -67,6 +70,18 @@ std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double
     dir = -dir;
   }
   return z;
+}
+
+std::size_t memory_wiped_at(const std::vector<double>& x, double r_max) {
+  if (x.empty() || !(r_max > 0)) return 0;
+  double lo = x[0] - r_max, hi = x[0] + r_max;
+  const double tol = 2e-3 * r_max;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    lo = play(x[i], r_max, lo);
+    hi = play(x[i], r_max, hi);
+    if (std::fabs(hi - lo) <= tol) return i;
+  }
+  return x.size();
 }
 
 }  // namespace pihyst::offline

@@ -18,7 +18,18 @@ class LoopCompensator final : public RtCompensator {
   Error configure(const Params& p, const CompensatorOptions<double>& o) {
     return comp_.configure(p, o);
   }
-  StepResult<double> step(const StepInput<double>& in) noexcept override { return comp_.step(in); }
+  // Set-points and z_model in the sensor's coordinates: z_sensor = offset + Gamma[x]
+  // (io::ModelFile::output_offset, model-file.md); the compensator works on Gamma's.
+  StepResult<double> step(const StepInput<double>& in) noexcept override {
+    if (offset_ == 0.0) return comp_.step(in);
+    StepInput<double> shifted = in;
+    shifted.z -= offset_;
+    shifted.target -= offset_;  // NaN (no target) stays NaN
+    StepResult<double> r = comp_.step(shifted);
+    r.z_model += offset_;
+    return r;
+  }
+  void set_output_offset(double offset) noexcept { offset_ = offset; }
   void reset() noexcept override { comp_.reset(); }
   std::size_t plays() const noexcept override { return comp_.plays(); }
   std::size_t dead_zones() const noexcept override { return comp_.dead_zones(); }
@@ -31,6 +42,7 @@ class LoopCompensator final : public RtCompensator {
 
  private:
   C comp_;
+  double offset_ = 0.0;
 };
 
 // Two capacities: the common models (n <= 32) keep their storage small, the rest fit
@@ -42,14 +54,16 @@ using Loop = LoopCompensator<Compensator<double, N, max_loop_dead_zones, Law<dou
 
 template <template <class, std::size_t> class Law, class Params>
 std::unique_ptr<RtCompensator> configured(std::size_t n, const Params& p, const CompensatorOptions<double>& o,
-                                          Error& e) {
+                                          double output_offset, Error& e) {
   if (n <= small_plays) {
     auto c = std::make_unique<Loop<small_plays, Law>>();
     e = c->configure(p, o);
+    c->set_output_offset(output_offset);
     return c;
   }
   auto c = std::make_unique<Loop<max_loop_plays, Law>>();
   e = c->configure(p, o);
+  c->set_output_offset(output_offset);
   return c;
 }
 
@@ -79,9 +93,9 @@ std::unique_ptr<RtCompensator> make_compensator(const io::ModelFile& model, Meth
   // creep's coefficients (math.md §8.1) at the loop period
   const double creep_period = loop_period_s > 0.0 ? loop_period_s : std::numeric_limits<double>::quiet_NaN();
   if (model.rate_dependent()) {
-    c = configured<AffineLaw>(n, model.rate_params(creep_period), o, e);
+    c = configured<AffineLaw>(n, model.rate_params(creep_period), o, model.output_offset, e);
   } else {
-    c = configured<ConstantLaw>(n, model.rate_params(creep_period), o, e);
+    c = configured<ConstantLaw>(n, model.rate_params(creep_period), o, model.output_offset, e);
   }
   if (e) throw io::InputError(source + ": " + method_name(method) + " compensator: " + text::to_string(e));
   return c;

@@ -31,9 +31,9 @@ PlanResult plan_with(Comp& comp, const Params& params, const io::ModelFile& mode
   double sum_sq = 0;
   for (std::size_t i = 0; i < z_desired.size(); ++i) {
     StepInput<double> in;
-    in.z = z_desired[i];
+    in.z = model.model_z(z_desired[i]);  // set-points are in the sensor's coordinates (output.offset)
     if (method == Method::preview) {
-      in.target = targets.value[i];
+      in.target = model.model_z(targets.value[i]);
       in.target_known = targets.known[i] != 0;
     }
     const StepResult<double> r = comp.step(in);
@@ -42,7 +42,8 @@ PlanResult plan_with(Comp& comp, const Params& params, const io::ModelFile& mode
     if (r.flags & step_unreachable) {
       const ReachableRange<double> z = comp.reachable_z_now();
       throw io::InputError(source + where + ": z = " + text::number_text(z_desired[i]) +
-                       " is outside the model's reachable range [" + text::number_text(z.lo) + ", " + text::number_text(z.hi) +
+                       " is outside the model's reachable range [" + text::number_text(model.sensor_z(z.lo)) + ", " +
+                       text::number_text(model.sensor_z(z.hi)) +
                        "] (its major loop over input [" + text::number_text(model.input_min) + ", " +
                        text::number_text(model.input_max) + "]" +
                        (model.has_creep() ? ", shifted by the creep output of that sample" : "") + ")",
@@ -55,9 +56,10 @@ PlanResult plan_with(Comp& comp, const Params& params, const io::ModelFile& mode
                        "z", i, z_desired[i]);
     if (r.flags != step_ok) ++out.clamped;
     out.x.push_back(r.x);
-    out.z_model.push_back(r.z_model);
+    const double z_model = model.sensor_z(r.z_model);
+    out.z_model.push_back(z_model);
     out.flags.push_back(r.flags);
-    const double e = r.z_model - z_desired[i];
+    const double e = z_model - z_desired[i];
     out.error.push_back(e);
     out.max_error = std::fmax(out.max_error, std::fabs(e));
   }

@@ -21,7 +21,7 @@ std::vector<double> simulate_model(const io::ModelFile& model, const double* x, 
                            " (" + model_name + ")",
                        "x", i, x[i]);
     }
-    z[i] = g.step(x[i]);
+    z[i] = model.sensor_z(g.step(x[i]));  // in the sensor's coordinates (output.offset)
   }
   return z;
 }

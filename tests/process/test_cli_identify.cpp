@@ -60,7 +60,9 @@ TEST_F(CliIdentify, IdentifiedModelIsUsedByPlan) {
                        " --dead-zone-weight 0.48538 --method ls --out " + path("fit.toml") + " --report " +
                        path("fit.png"));
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_TRUE(r.err.empty()) << "no progress bar when stderr is not a terminal: " << r.err;
+  // (the plant's first weight is negative: the one line on stderr is the warning that says so)
+  EXPECT_EQ(r.err.find("identify ["), std::string::npos) << "no progress bar when stderr is not a terminal: " << r.err;
+  EXPECT_NE(r.err.find("warning: the fitted play weights are ill-conditioned (sign pattern -+"), std::string::npos) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_GT(j.at("samples").get<int>(), 100000);
   EXPECT_LE(j.at("rms_error").get<double>(), 1e-9);
@@ -211,7 +213,9 @@ TEST_F(CliIdentify, BadDataIsRefusedAndWritesNothing) {
       {write("low.csv", low), "rank-deficient excitation: the regressor of play weight"},
   };
   for (const auto& c : cases) {
-    const Result r = run("identify --data " + c.file + " --plays 12 --dead-zones 3 --out " + path("m.toml"));
+    // (the range given: a record's x outside it, or plays above its x that never move)
+    const Result r = run("identify --data " + c.file + " --plays 12 --dead-zones 3 --input-min 0 --input-max 10 --out " +
+                         path("m.toml"));
     EXPECT_EQ(r.code, 2) << c.expect << "\n" << r.err;
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << "expected: " << c.expect << "\n got: " << r.err;
     EXPECT_FALSE(exists(path("m.toml"))) << c.expect;
@@ -274,4 +278,154 @@ TEST_F(CliIdentify, ReproTable2WritesReportModelAndPlot) {
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("table2.play_thresholds[2] = 1: must start at 0 and increase"), std::string::npos) << bad.err;
   EXPECT_FALSE(exists(path("bad.toml")));
+}
+
+namespace {
+
+// A well-conditioned plant with the identity dead zone: positive weights on the Section
+// III-D layout (r_n = 5 V for a 0-10 V input), so its records are exactly representable
+// by a fit on the same thresholds with one dead zone.
+const double kPlantR[] = {0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4, 5};
+const double kPlantW[] = {1.2, 0.3, 0.25, 0.2, 0.15, 0.12, 0.1, 0.08, 0.06, 0.05, 0.04, 0.03};
+constexpr double kSensorOffset = -100.0;  // um: what the sensor reads at the plant's zero
+
+std::string plant_toml() {
+  std::string r, w;
+  for (std::size_t k = 0; k < 12; ++k) {
+    r += (k ? ", " : "") + std::to_string(kPlantR[k]);
+    w += (k ? ", " : "") + std::to_string(kPlantW[k]);
+  }
+  return "[play]\nthresholds = [" + r + "]\nweights = [" + w +
+         "]\n[dead_zone]\nthresholds = [0.0]\nweights = [1.0]\n[input]\nmin = 0.0\nmax = 10.0\n";
+}
+
+// A simulated record (t,x,z) with the sensor offset added to z, from `sim_csv`.
+std::string with_offset(const std::string& sim_csv, double offset) {
+  std::istringstream in(slurp(sim_csv));
+  std::string line, out;
+  std::getline(in, line);
+  out = line + "\n";
+  char buf[128];
+  while (std::getline(in, line)) {
+    double t = 0, x = 0, z = 0;
+    if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &x, &z) != 3) ADD_FAILURE() << line;
+    std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g\n", t, x, z + offset);
+    out += buf;
+  }
+  return out;
+}
+
+double column_min(const std::string& csv, int col) {
+  std::istringstream in(slurp(csv));
+  std::string line;
+  std::getline(in, line);
+  double lo = HUGE_VAL;
+  while (std::getline(in, line)) {
+    double v[3] = {0, 0, 0};
+    std::sscanf(line.c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]);
+    lo = std::min(lo, v[col]);
+  }
+  return lo;
+}
+
+}  // namespace
+
+// Records as recorded (docs/cli.md): a sensor offset of -100 um, a start mid-range (5 V),
+// no input range given. The fit leaves out the start-up until the largest play (r = 5 V)
+// has forgotten its initial state, keeps the offset in the model file, and the model then
+// validates and plans in the sensor's coordinates.
+TEST_F(CliIdentify, RecordsAsRecordedOffsetAndMidRangeStart) {
+  const std::string plant = write("plant.toml", plant_toml());
+  // The actuator went 0 -> 10 -> 5 V before the record starts (at 5 V, then rising): its
+  // plays are on the unloading branch there, not on the loading curve a fit assumes from
+  // the zero state, so only the samples after the start-up fit exactly.
+  auto mid_start = [](std::vector<double> extrema) {
+    extrema.insert(extrema.begin(), {10.0, 5.0});
+    std::vector<double> x = legs(extrema, 1e-3);
+    x.erase(x.begin(), x.begin() + 15000);  // 0 -> 10 -> 5 V: 10000 + 5000 samples
+    return x;
+  };
+  const std::string in1 = input_csv("in1.csv", mid_start({10, 0, 10, 2, 8, 0, 10, 4, 6, 1, 9, 0}));
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in1 + " --out " + path("sim1.csv")).code, 0);
+  const std::string rec1 = write("rec1.csv", with_offset(path("sim1.csv"), kSensorOffset));
+
+  const Result r = run("identify --data " + rec1 + " --thresholds 0 0.05 0.1 0.2 0.4 0.8 1.2 1.6 2.4 3.2 4 5 --dead-zones 1 --out " +
+                       path("fit.toml"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("input_range").at("from"), "records");
+  EXPECT_DOUBLE_EQ(j.at("input_range").at("min").get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(j.at("input_range").at("max").get<double>(), 10.0);
+  EXPECT_EQ(j.at("output_offset_from"), "lowest reading");
+  EXPECT_DOUBLE_EQ(j.at("output_offset").get<double>(), column_min(rec1, 2));
+  const auto& st = j.at("record_starts").at(0);
+  EXPECT_EQ(st.at("rule"), "memory wiped");
+  // Rising 5 -> 10 V (5000 samples), then down: the largest play's two bounds meet where
+  // x + 5 - 5 <= 0.1 % of the band 2 x 5 V, at x = 0.01 V: sample 5000 + 9990.
+  EXPECT_NEAR(st.at("fit_from").get<double>(), 14990.0, 2.0);
+  // The structure is the plant's: exact up to the least squares' round-off.
+  EXPECT_LE(j.at("rms_error").get<double>(), 1e-9);
+  // Counted from the first sample, the start-up's wrong initial states cost the fit.
+  const Result all = run("identify --data " + rec1 + " --thresholds 0 0.05 0.1 0.2 0.4 0.8 1.2 1.6 2.4 3.2 4 5 "
+                         "--dead-zones 1 --skip-start 0 --out " + path("fit0.toml"));
+  ASSERT_EQ(all.code, 0) << all.err;
+  EXPECT_GT(nlohmann::json::parse(all.out).at("rms_error").get<double>(), 1e-3);
+  EXPECT_TRUE(j.at("warnings").empty()) << j.at("warnings");
+
+  // Another record (another motion, the same sensor): validates in the sensor's coordinates.
+  const std::string in2 = input_csv("in2.csv", mid_start({10, 0, 7, 3, 10, 1, 6, 0, 8}));
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in2 + " --out " + path("sim2.csv")).code, 0);
+  const std::string rec2 = write("rec2.csv", with_offset(path("sim2.csv"), kSensorOffset));
+  const Result v = run("validate --model " + path("fit.toml") + " --data " + rec2 + " --report " + path("val.png"));
+  ASSERT_EQ(v.code, 0) << v.err;
+  const auto vj = nlohmann::json::parse(v.out);
+  EXPECT_EQ(vj.at("records").at(0).at("rule"), "memory wiped");
+  EXPECT_LE(vj.at("rms_error").get<double>(), 1e-9);
+  EXPECT_LE(std::fabs(vj.at("mean_error").get<double>()), 1e-9);
+  EXPECT_GT(vj.at("straight_line_rms_error").get<double>(), 0.1);  // the hysteresis a line misses
+  EXPECT_EQ(slurp(path("val.png")).substr(1, 3), "PNG");
+
+  // The usable range: loaded to 10 V and back to 0, play k ends at r_k (r_k <= 5), so the
+  // loop's bottom is offset + sum w_k r_k and its top offset + sum w_k (10 - r_k).
+  double bottom = kSensorOffset, top = kSensorOffset;
+  for (std::size_t k = 0; k < 12; ++k) {
+    bottom += kPlantW[k] * kPlantR[k];
+    top += kPlantW[k] * (10.0 - kPlantR[k]);
+  }
+  const Result info = run("info --model " + path("fit.toml"));
+  ASSERT_EQ(info.code, 0) << info.err;
+  const auto ij = nlohmann::json::parse(info.out).at("usable_output_range");
+  EXPECT_NEAR(ij.at("loop_bottom").get<double>(), bottom, 1e-6);
+  EXPECT_NEAR(ij.at("loop_top").get<double>(), top, 1e-6);
+
+  // A triangle inside it, in the sensor's coordinates, planned through the fitted model.
+  std::string traj = "t,z\n";
+  for (int i = 0; i <= 4000; ++i) {
+    const double u = i <= 2000 ? i / 2000.0 : (4000 - i) / 2000.0;
+    traj += std::to_string(i * 1e-4) + "," + std::to_string(bottom + 1.0 + u * (top - bottom - 2.0)) + "\n";
+  }
+  const Result p = run("plan --model " + path("fit.toml") + " --trajectory " + write("traj.csv", traj) +
+                       " --method singularity-free --out " + path("plan.csv"));
+  ASSERT_EQ(p.code, 0) << p.err;
+  EXPECT_LE(nlohmann::json::parse(p.out).at("max_error").get<double>(), 1e-9);
+}
+
+// Without an offset and from x = 0, records keep today's treatment: no offset, no start-up
+// left out, and the range they span.
+TEST_F(CliIdentify, VirginRecordsNeedNoOffsetAndNoStartup) {
+  const std::string plant = write("plant.toml", plant_toml());
+  const std::string in = input_csv("in.csv", legs({8, 0, 8, 2, 6, 0}, 1e-3));
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in + " --out " + path("rec.csv")).code, 0);
+  const Result r = run("identify --data " + path("rec.csv") + " --plays 6 --dead-zones 1 --out " + path("fit.toml"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("output_offset_from"), "none");
+  EXPECT_EQ(j.at("output_offset").get<double>(), 0.0);
+  EXPECT_EQ(j.at("record_starts").at(0).at("rule"), "virgin");
+  EXPECT_EQ(j.at("record_starts").at(0).at("fit_from").get<int>(), 0);
+  EXPECT_DOUBLE_EQ(j.at("input_range").at("max").get<double>(), 8.0);
+  const pihyst::io::ModelFile m = pihyst::io::load_model_file(path("fit.toml"));
+  EXPECT_EQ(m.output_offset, 0.0);
+  EXPECT_DOUBLE_EQ(m.input_max, 8.0);
+  EXPECT_DOUBLE_EQ(m.play_thresholds.back(), 4.0);  // one-sided: r_n = input max / 2
 }

@@ -232,7 +232,7 @@ std::string usage_of(const std::string& markdown, const std::string& command) {
 // the programs' --help.
 TEST(Docs, CommandLineOptionsMatchTheHelp) {
   const std::string cli = pihyst::test::slurp(kSource + "/docs/cli.md");
-  for (const char* sub : {"repro", "plan", "simulate", "info", "identify"})
+  for (const char* sub : {"repro", "plan", "simulate", "validate", "info", "identify"})
     expect_same(options_in(usage_of(cli, std::string("pihyst ") + sub)),
                 help_options(pihyst::test::q(PIHYST_CLI) + " " + sub), std::string("pihyst ") + sub + " (docs/cli.md)");
   expect_same(options_in(usage_of(ffctl_md(), "ffctl")), help_options(pihyst::test::q(PIHYST_FFCTL)),

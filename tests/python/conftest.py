@@ -62,3 +62,14 @@ def assert_same_numbers(py, ref, path: str = "") -> None:
         assert py == ref, f"{path}: {py!r} != {ref!r}"
     else:
         assert math.isclose(float(py), float(ref), rel_tol=TOL, abs_tol=TOL), f"{path}: {py!r} != {ref!r}"
+
+
+def without_record_names(report: dict) -> dict:
+    """A fit report with the records' names left out of record_starts (the tool names a
+    record by its path, Python by records[i]): for comparing the two."""
+    out = dict(report)
+    if "record_starts" in out:
+        out["record_starts"] = [{k: v for k, v in s.items() if k != "record"} for s in out["record_starts"]]
+    if "warnings" in out:  # "<record>: ..." names the record too
+        out["warnings"] = [w.split(": ", 1)[1] if w.startswith(("records[", "/")) else w for w in out["warnings"]]
+    return out

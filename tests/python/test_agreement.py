@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pihyst
-from conftest import SEC3D, assert_same_numbers, cli_json
+from conftest import SEC3D, assert_same_numbers, cli_json, without_record_names
 
 TRIANGLE = SEC3D.parents[1] / "trajectories" / "triangle-0-10V.csv"
 
@@ -116,7 +116,7 @@ def test_identify_matches_the_cli(cli, tmp_path):
     for key in ("out",):
         ref.pop(key)
     got = report.to_dict()
-    assert_same_numbers({k: got[k] for k in ref}, ref)
+    assert_same_numbers(without_record_names({k: got[k] for k in ref}), without_record_names(ref))
     # the model file: the same numbers (the description names the data differently)
     ref_model = pihyst.Model.from_toml(str(tmp_path / "fit.toml"))
     for field in ("thresholds", "weights", "dz_thresholds", "dz_weights"):
@@ -135,4 +135,4 @@ def test_identify_methods_match_the_cli(cli, tmp_path, method, extra):
     _, report = pihyst.identify(read_csv(rec), plays=6, dead_zones=2, method=method, max_evaluations=200, **kw)
     ref.pop("out")
     got = report.to_dict()
-    assert_same_numbers({k: got[k] for k in ref}, ref)
+    assert_same_numbers(without_record_names({k: got[k] for k in ref}), without_record_names(ref))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pihyst
-from conftest import assert_same_numbers, cli_json
+from conftest import assert_same_numbers, cli_json, without_record_names
 
 T = 1e-3   # sample period (s)
 TAU = 0.01
@@ -101,7 +101,7 @@ def test_identify_creep_matches_the_cli(cli, tmp_path):
                                     creep_time_constants=[0.01])
     ref.pop("out")
     got = report.to_dict()
-    assert_same_numbers({k: got[k] for k in ref}, ref)
+    assert_same_numbers(without_record_names({k: got[k] for k in ref}), without_record_names(ref))
     assert model.has_creep and report.creep_weight_form == "per-tau"
 
 

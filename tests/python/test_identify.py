@@ -76,7 +76,7 @@ def test_bad_data_names_the_record_and_sample(record):
     bad = dict(record, x=record["x"].copy())
     bad["x"][7] = 11.0
     with pytest.raises(pihyst.Error) as e:
-        pihyst.identify([record, bad])
+        pihyst.identify([record, bad], input_min=0, input_max=10)
     assert str(e.value) == ("records[1] sample 7, column x: 11 V is outside the input range [0, 10] "
                             "(--input-min/--input-max)")
     assert (e.value.field, e.value.index, e.value.value) == ("x", 7, 11.0)
@@ -92,8 +92,10 @@ def test_bad_data_names_the_record_and_sample(record):
         pihyst.identify({"t": record["t"], "x": record["x"]})
     with pytest.raises(pihyst.Error, match="needs the time column"):
         pihyst.identify({"x": record["x"], "z": record["z"]}, method="rate")
-    with pytest.raises(pihyst.Error, match="rank"):
+    with pytest.raises(pihyst.Error, match="the records' x never moves"):
         pihyst.identify({"x": np.full(100, 5.0), "z": np.full(100, 1.0)}, plays=3, dead_zones=1)
+    with pytest.raises(pihyst.Error, match="rank"):
+        pihyst.identify({"x": np.full(100, 5.0), "z": np.full(100, 1.0)}, plays=3, dead_zones=1, input_min=0, input_max=10)
 
 
 def test_rate_fit_on_the_simulated_plant():
@@ -108,3 +110,48 @@ def test_rate_fit_on_the_simulated_plant():
     model, report = pihyst.identify(recs, thresholds=THRESHOLDS, method="rate")
     assert model.rate_dependent and len(report.record_velocities) == 3 and report.rate_slopes is not None
     assert report.rms_error < 0.2  # the plant's sensor noise (0.02 um) and quantisation (0.08 um) dominate
+
+
+def _mid_range_record(offset, extrema, seed_plant):
+    """A record of a well-conditioned plant that starts at 5 V on its unloading branch (the
+    actuator went 0 -> 10 -> 5 V before), with a sensor offset added to z."""
+    pts = [0.0, 10.0, 5.0] + extrema
+    x = np.concatenate([np.linspace(a, b, int(abs(b - a) / 1e-3) + 1)[1:] for a, b in zip(pts, pts[1:])])
+    x = x[15000 - 1:]  # from the 5 V turn on
+    plant = pihyst.Model(THRESHOLDS, seed_plant)
+    # the plant's states at the record's start: after 0 -> 10 -> 5 V
+    x_full = np.concatenate([np.linspace(0, 10, 10001), np.linspace(10, 5, 5001)[1:-1], x])
+    z = plant.simulate(x_full)[len(x_full) - len(x):] + offset
+    return {"t": np.arange(len(x)) * 1e-4, "x": x, "z": z}
+
+
+def test_records_as_recorded_offset_and_mid_range_start():
+    w = [1.2, 0.3, 0.25, 0.2, 0.15, 0.12, 0.1, 0.08, 0.06, 0.05, 0.04, 0.03]
+    rec = _mid_range_record(-100.0, [10.0, 0.0, 10.0, 2.0, 8.0, 0.0, 10.0], w)
+    model, report = pihyst.identify(rec, thresholds=THRESHOLDS, dead_zones=1)
+    assert report.input_range == {"min": 0.0, "max": 10.0, "from": "records"}
+    assert report.output_offset_from == "lowest reading" and report.output_offset == float(np.min(rec["z"]))
+    assert model.output_offset == report.output_offset
+    assert report.record_starts[0]["rule"] == "memory wiped" and report.record_starts[0]["fit_from"] > 0
+    assert report.rms_error < 1e-9  # the plant's own structure, after the start-up
+    # the same record counted from its first sample: the start-up's unknown states cost
+    _, all_samples = pihyst.identify(rec, thresholds=THRESHOLDS, dead_zones=1, skip_start=0.0)
+    assert all_samples.rms_error > 1e-3
+    # another motion of the same plant and sensor validates, in the sensor's coordinates
+    other = _mid_range_record(-100.0, [10.0, 0.0, 7.0, 3.0, 10.0, 1.0, 6.0], w)
+    v = model.validate(other["t"], other["x"], other["z"])
+    assert v["records"][0]["rule"] == "memory wiped"
+    assert v["rms_error"] < 1e-9 and v["straight_line_rms_error"] > 0.1
+    assert len(v["z_model"]) == len(other["x"])
+    # and agrees with the tool's simulate (the model's z in the sensor's coordinates)
+    np.testing.assert_allclose(v["z_model"], model.simulate(other["x"]), rtol=0, atol=1e-12)
+
+
+def test_validate_refuses_bad_records():
+    model = pihyst.Model(THRESHOLDS, [1.0] + [0.1] * 11)
+    with pytest.raises(pihyst.Error, match="the record is empty"):
+        model.validate(None, np.array([]), np.array([]))
+    with pytest.raises(pihyst.Error, match="outside the model's input range"):
+        model.validate(None, np.array([0.0, 11.0]), np.array([0.0, 1.0]))
+    with pytest.raises(pihyst.Error, match="columns of different lengths"):
+        model.validate(None, np.array([0.0, 1.0]), np.array([0.0]))

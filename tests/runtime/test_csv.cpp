@@ -40,7 +40,7 @@ TEST(Csv, ParsesColumnsByName) {
 
 TEST(Csv, BadInputNamesLineColumnAndValue) {
   EXPECT_EQ(error_of(""), "traj.csv: empty file (expected a header line and data rows)");
-  EXPECT_EQ(error_of("t,z\n"), "traj.csv: no data rows after the header");
+  EXPECT_EQ(error_of("t,z\n"), "traj.csv: empty: no data rows after the header");
   EXPECT_EQ(error_of("time,z\n0,1\n"), "traj.csv line 1: header must have the columns t,z (found: time,z)");
   EXPECT_EQ(error_of("t,z\n0,1\n1,2,3\n"), "traj.csv line 3: 3 fields, expected 2 (as in the header)");
   EXPECT_EQ(error_of("t,z\n0,abc\n"), "traj.csv line 2, column z: 'abc' is not a number");

@@ -38,7 +38,8 @@ struct HoldScan {
   double seconds = 0;
 };
 
-// Calls f(record index, first usable sample, end) for each usable hold.
+// Calls f(record index, first usable sample, end) for each usable hold (none in a
+// record's start-up, before its fit_from).
 template <class F>
 void for_each_hold(const std::vector<Record>& recs, const std::vector<double>& periods, const CreepFitOptions& c, F&& f) {
   for (std::size_t ri = 0; ri < recs.size(); ++ri) {
@@ -50,7 +51,8 @@ void for_each_hold(const std::vector<Record>& recs, const std::vector<double>& p
     for (std::size_t i = 1; i <= x.size(); ++i) {
       if (i < x.size() && std::fabs(x[i] - x[start]) <= c.hold_tolerance) continue;
       const std::size_t first = start + settle;
-      if (moved && first < i && i - first >= std::max<std::size_t>(min_hold, 2)) f(ri, first, i);
+      if (moved && first < i && first >= recs[ri].fit_from && i - first >= std::max<std::size_t>(min_hold, 2))
+        f(ri, first, i);
       moved = moved || i < x.size();
       start = i;
     }

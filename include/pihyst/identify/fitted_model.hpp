@@ -119,7 +119,7 @@ inline void finish(FittedModel& m, const std::vector<Record>& recs) {
   std::size_t n = 0;
   for (const Record& r : recs) {
     const auto z = predict(m, r);
-    for (std::size_t i = 0; i < z.size(); ++i) {
+    for (std::size_t i = r.fit_from; i < z.size(); ++i) {
       const double e = z[i] - r.z[i];
       se += e * e;
       me = std::max(me, std::fabs(e));

@@ -19,12 +19,15 @@ namespace pihyst::identify {
 // is the time column, needed only to estimate the velocity of a rate fit; `lines`
 // (optional, same length) names the source line of each sample in messages; `velocity`
 // is the rate the record was taken at (rate fits; NaN = estimate it from t, see
-// record_velocity).
+// record_velocity). `fit_from` is the first sample whose error counts: the operators run
+// through the samples before it (a start-up whose initial states are unknown), but their
+// errors are left out of every fit and its report.
 struct Record {
   std::string source = "record";
   std::vector<double> t, x, z;
   std::vector<std::size_t> lines;
   double velocity = std::numeric_limits<double>::quiet_NaN();
+  std::size_t fit_from = 0;
 };
 
 // Which record column the velocity of a rate fit is taken from.
@@ -117,7 +120,12 @@ inline std::size_t check_records(const std::vector<Record>& recs, double input_m
         throw FitError(FitError::Kind::data, text::outside_input_range_text(sample_ref(r, i), r.x[i], input_min, input_max),
                        "x", i, r.x[i]);
     }
-    total += r.x.size();
+    if (r.fit_from >= r.x.size() && !r.x.empty())
+      throw FitError(FitError::Kind::data,
+                     r.source + ": the start-up skipped (" + std::to_string(r.fit_from) + " samples) leaves none of its " +
+                         std::to_string(r.x.size()) + " samples to fit",
+                     "fit_from", no_index, static_cast<double>(r.fit_from));
+    total += r.x.size() - r.fit_from;
   }
   if (total < 2 * parameters)
     throw FitError(FitError::Kind::data,

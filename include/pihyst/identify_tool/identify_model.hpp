@@ -5,6 +5,7 @@
 // pihyst::identify_tool (links pihyst::identify: Eigen, NLopt).
 #include <cstddef>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -29,7 +30,15 @@ struct IdentifySettings {
   double dead_zone_weight = 1.0;         // normalisation: forward ws_0
   bool free_thresholds = false;
   std::string rate_signal = "output";    // output | input
-  double input_min = 0.0, input_max = 10.0;
+  // The model's input range (V); NaN: the records' own lowest and highest x.
+  double input_min = std::numeric_limits<double>::quiet_NaN(), input_max = std::numeric_limits<double>::quiet_NaN();
+  // The sensor's reading where the model's output is 0 (output.offset, µm); NaN: found
+  // from the records (docs/cli.md "Records as recorded").
+  double z_offset = std::numeric_limits<double>::quiet_NaN();
+  // Seconds at the start of each record whose error is left out of the fit (the operators
+  // still run through them); NaN: none for a record that starts at x = 0 (the plays' zero
+  // state), else until the input has wiped the plays' memory.
+  double skip_start = std::numeric_limits<double>::quiet_NaN();
   int max_evaluations = 3000;
   std::string name;
   std::function<void(double)> progress;  // fraction done (0..1), may be empty
@@ -52,10 +61,38 @@ void check_identify_settings(const IdentifySettings& s);
 identify::Record identify_record(const std::string& source, std::vector<double> t, std::vector<double> x,
                                  std::vector<double> z, std::vector<std::size_t> lines, const IdentifySettings& s);
 
+// How a record's start was treated: the first sample whose error counts and why.
+struct RecordStart {
+  std::string source;
+  std::size_t fit_from = 0;
+  double skipped_s = 0;
+  std::string rule;  // "virgin" | "memory wiped" | "given" | "never wiped"
+};
+
 struct IdentifiedModel {
   io::ModelFile model;          // what `pihyst identify --out` writes (validated by loading it back)
-  identify::FittedModel fit;  // the fitted parameters and identify::FitReport
+  identify::FittedModel fit;  // the fitted parameters and identify::FitReport (z re-referenced by the offset)
+  double input_min = 0, input_max = 0;
+  bool input_range_from_records = false;
+  double z_offset = 0;          // subtracted from the records' z before the fit (model.output_offset)
+  std::string z_offset_rule;    // "given" | "first sample" | "lowest reading" | "none"
+  std::vector<std::string> offsets_tried;  // each candidate offset and its fit's rms (or why it could not fit)
+  std::vector<RecordStart> starts;
+  std::size_t dead_zones = 0;   // the dead zones the returned model has (fewer than asked if those were not invertible)
+  std::vector<std::string> warnings;  // the fit's and these choices'
 };
+
+// A sensor offset identify_model() tries (IdentifiedModel::z_offset and its rule).
+struct OffsetCandidate {
+  double offset = 0;
+  std::string rule;
+};
+std::vector<OffsetCandidate> offset_candidates(const std::vector<identify::Record>& records, const IdentifySettings& s);
+
+// What identify_model() fits: the records with z in the model's coordinates (choices.z_offset
+// subtracted) and their fit_from set; the input range and the starts, in `choices`.
+std::vector<identify::Record> prepared_records(const std::vector<identify::Record>& records, const IdentifySettings& s,
+                                               IdentifiedModel& choices);
 
 // Fits the records. Bad data or options: InputError (field/index/value from the fit's
 // FitError); a failed solve: std::runtime_error. `data` names the records in messages,

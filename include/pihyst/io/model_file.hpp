@@ -27,6 +27,13 @@ struct ModelFile : OwnedModel<double> {
   // rate_slopes_k * v. Empty rate_slopes: a rate-independent model ([rate] not allowed).
   std::vector<double> rate_slopes;
   RateOptions<double> rate{};
+  // [output] offset: the sensor's reading where the model's output is 0, so that records
+  // and set-points stay in the sensor's own coordinates (an arbitrary sensor offset):
+  // z_sensor = output_offset + Gamma[x]. These two are its one home; every tool and the
+  // loop convert through them.
+  double output_offset = 0.0;
+  double sensor_z(double model_z) const { return output_offset + model_z; }
+  double model_z(double sensor_z_value) const { return sensor_z_value - output_offset; }
 
   bool rate_dependent() const { return !rate_slopes.empty(); }
   // With creep, its coefficients need the run's sample period (s): the loop period or
@@ -34,6 +41,9 @@ struct ModelFile : OwnedModel<double> {
   RateModelParams<double> rate_params(double creep_sample_period = std::numeric_limits<double>::quiet_NaN()) const;
   CompensatorOptions<double> compensator_options(Method method) const;
 };
+
+// |output.offset| above this is refused (a sensor reading in µm; its square stays finite).
+inline constexpr double max_output_offset = 1e12;
 
 // `source` names the text in error messages (usually the path).
 ModelFile parse_model(std::string_view toml_text, const std::string& source);

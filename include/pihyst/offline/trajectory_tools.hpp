@@ -27,4 +27,12 @@ ExtremumTargets next_extremum_targets(const std::vector<double>& z, double toler
 std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double lo, double hi, double start,
                                  std::size_t samples_per_ramp, double min_swing);
 
+// The first sample of a record x after which the plays' initial states no longer matter:
+// a play of threshold r started from the two ends of its admissible band [x0 - r, x0 + r]
+// (eq (2)) agrees with itself once the input has reached an extreme and moved 2 r back,
+// and every smaller play with it, so the largest play r_max decides: the first sample
+// where the two are within 0.1 % of the band 2 r_max (a real record's turns stop a hair
+// short of the range's ends). x.size() if never (and 0 for r_max <= 0).
+std::size_t memory_wiped_at(const std::vector<double>& x, double r_max);
+
 }  // namespace pihyst::offline
