@@ -5,16 +5,20 @@
 #include <signal.h>
 #include <time.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iterator>
 #include <iostream>
 #include <string>
+#include <thread>
 
 #include <CLI/CLI.hpp>
 
 #include "cli_values.hpp"
+#include "pihyst/driver/stop_token.hpp"
 #include "pihyst/io/input_error.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/ffctl/ffctl.hpp"
@@ -61,14 +65,43 @@ int main(int argc, char** argv) {
     return 0;
   }
 
-  // Signals are taken synchronously by this thread; every thread started below
-  // inherits the blocked mask, so none is interrupted by them.
+  // Signals are taken synchronously by one signal thread; every other thread (this one,
+  // the loop, the publisher) inherits the blocked mask, so none is interrupted by them.
+  // SIGINT/SIGTERM set the stop token at once: every phase that waits or retries before
+  // the loop runs (the CAN connect retries, start-up) checks it and ends within one
+  // StopToken slice, and this thread forwards it to a running loop.
   sigset_t sigs;
   sigemptyset(&sigs);
   sigaddset(&sigs, SIGINT);
   sigaddset(&sigs, SIGTERM);
   sigaddset(&sigs, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
+  pihyst::driver::StopToken stop;
+  std::atomic<int> stop_signal{0}, stop_count{0}, hup_count{0};
+  std::atomic<bool> signals_done{false};
+  std::thread signal_thread([&] {
+    while (!signals_done.load(std::memory_order_acquire)) {
+      timespec timeout{0, 20 * 1000 * 1000};
+      const int sig = sigtimedwait(&sigs, nullptr, &timeout);
+      if (sig == SIGINT || sig == SIGTERM) {
+        int none = 0;
+        stop_signal.compare_exchange_strong(none, sig);
+        stop_count.fetch_add(1);
+        stop.request();
+      } else if (sig == SIGHUP) {
+        hup_count.fetch_add(1);
+      }
+    }
+  });
+  struct JoinSignals {
+    std::atomic<bool>& done;
+    std::thread& t;
+    ~JoinSignals() {
+      done.store(true, std::memory_order_release);
+      t.join();
+    }
+  } join_signals{signals_done, signal_thread};
+  auto signal_name = [&] { return stop_signal.load() == SIGINT ? "SIGINT" : "SIGTERM"; };
 
   std::unique_ptr<pihyst::ffctl::FfctlRunner> runner;
   try {
@@ -87,8 +120,13 @@ int main(int argc, char** argv) {
                                      pihyst::text::number_text(cfg.loop.rate_hz) + "): it runs no sample");
       cfg.loop.max_samples = static_cast<std::uint64_t>(samples);
     }
-    runner = std::make_unique<pihyst::ffctl::FfctlRunner>(std::move(cfg));
+    runner = std::make_unique<pihyst::ffctl::FfctlRunner>(std::move(cfg), &stop);
     runner->start();
+  } catch (const pihyst::driver::StopRequested& e) {
+    // a stop before the loop ran: nothing was driven, nothing is left behind; exit 0
+    runner.reset();
+    std::cerr << "ffctl: stopped by " << signal_name() << " before the loop started (" << e.what() << ")\n";
+    return 0;
   } catch (const std::exception& e) {
     std::cerr << "ffctl: " << e.what() << "\n";
     return 2;
@@ -98,33 +136,34 @@ int main(int argc, char** argv) {
             << cfg.model_path << "), backend " << cfg.backend << ", " << cfg.trajectory.describe() << ", "
             << cfg.loop.rate_hz << " Hz" << (duration >= 0 ? "" : "; until SIGINT/SIGTERM") << "\n";
 
-  int stop_signal = 0;
+  int stops_forwarded = 0, hups_seen = 0;
   while (!runner->finished()) {
-    timespec timeout{0, 50 * 1000 * 1000};
-    const int sig = sigtimedwait(&sigs, nullptr, &timeout);
-    if (sig == SIGINT || sig == SIGTERM) {
-      if (!stop_signal) {
-        stop_signal = sig;
-        runner->request_stop();
-      } else {
-        // a second signal: no more ramp, the safe output now
-        runner->request_stop_now();
-      }
-    } else if (sig == SIGHUP) {
+    const int stops = stop_count.load();
+    if (stops > stops_forwarded) {
+      if (stops_forwarded == 0) runner->request_stop();
+      if (stops >= 2) runner->request_stop_now();  // a second signal: no more ramp, the safe output now
+      stops_forwarded = stops;
+    }
+    const int hups = hup_count.load();
+    if (hups > hups_seen) {
+      hups_seen = hups;
       if (config_path.empty()) {
         std::cerr << "ffctl: SIGHUP: running the embedded configuration, no file to re-read\n";
-        continue;
-      }
-      try {
-        const auto spec = pihyst::ffctl::load_trajectory_section(config_path);
-        if (runner->change_trajectory(spec))
-          std::cerr << "ffctl: SIGHUP: trajectory -> " << spec.describe() << "\n";
-        else
-          std::cerr << "ffctl: SIGHUP: previous trajectory change still pending, ignored\n";
-      } catch (const std::exception& e) {
-        std::cerr << "ffctl: SIGHUP: kept the current trajectory: " << e.what() << "\n";
+      } else if (runner->loop().stop_requested()) {
+        std::cerr << "ffctl: SIGHUP: ignored, ffctl is stopping\n";
+      } else {
+        try {
+          const auto spec = pihyst::ffctl::load_trajectory_section(config_path);
+          if (runner->change_trajectory(spec))
+            std::cerr << "ffctl: SIGHUP: trajectory -> " << spec.describe() << "\n";
+          else
+            std::cerr << "ffctl: SIGHUP: previous trajectory change still pending, ignored\n";
+        } catch (const std::exception& e) {
+          std::cerr << "ffctl: SIGHUP: kept the current trajectory: " << e.what() << "\n";
+        }
       }
     }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   const pihyst::ffctl::FfctlSummary s = runner->finish();
   const pihyst::runtime::LoopStats& st = s.loop;
@@ -133,13 +172,16 @@ int main(int argc, char** argv) {
             << " um, " << st.overruns << " overruns, " << st.faults << " faults, traces " << s.trace_published
             << " published / " << st.trace_dropped << " dropped"
             << (s.trace_discarded ? " / " + std::to_string(s.trace_discarded) + " discarded (no LCM sink)" : std::string())
-            << (stop_signal ? std::string(", stopped by ") + (stop_signal == SIGINT ? "SIGINT" : "SIGTERM") : "")
-            << "\n";
+            << (stop_signal.load() ? std::string(", stopped by ") + signal_name() : "") << "\n";
   for (std::size_t i = 0; i < st.recorded_fault_events(); ++i) {
     const pihyst::runtime::FaultEvent& e = st.fault_events[i];
     std::cerr << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "
               << static_cast<double>(e.sample) * st.period_s << " s); output held at the safe "
               << cfg.loop.safety.safe_output_v << " V from that sample on\n";
   }
-  return st.faults > 0 && !stop_signal ? 3 : 0;
+  if (!s.log_error.empty()) {
+    std::cerr << "ffctl: " << s.log_error << "\n";
+    return 4;
+  }
+  return st.faults > 0 && !stop_signal.load() ? 3 : 0;
 }

@@ -135,7 +135,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   if (progress.enabled()) settings.progress = [&progress](double f) { progress(f); };
   const pihyst::identify_tool::IdentifiedModel im = pihyst::identify_tool::identify_model(recs, settings, joined(o.data), o.out);
   const id::FittedModel& m = im.fit;
-  io::write_file_atomically(o.out, io::to_toml(im.model));
+  io::write_file_atomically(o.out, io::to_toml(im.model), "--out");
 
   json j = pihyst::identify_tool::identify_json(im, o, recs.size());
   for (const std::string& w : m.report.warnings) std::cerr << "pihyst identify: warning: " << w << "\n";
@@ -163,7 +163,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     const std::string csv = tmpl;
     try {
       io::write_csv(csv, {"record", "t", "x", "z", "z_fit", "error"}, {&rec_idx, &tt, &xx, &zz, &zf, &err});
-      draw_plot("identify", csv, o.report, argv0);
+      draw_plot("identify", csv, o.report, argv0, "--report");
     } catch (...) {
       std::remove(csv.c_str());
       throw;

@@ -41,29 +41,33 @@ using pihyst::text::number_text;
 
 constexpr int exit_bad_input = 2;
 
-// A CSV for the plotter: the user's --csv file, or a temporary one removed afterwards.
+// The figure's data: written to the user's --csv (by the output rule: a file atomically,
+// a device or FIFO in place) and, for the plotter, to a private temporary file that is
+// removed afterwards (the plotter never reads back a --csv that may be /dev/stdout or a FIFO).
 class PlotData {
  public:
-  explicit PlotData(const std::string& csv_path) : path_(csv_path) {
-    if (path_.empty()) {
+  PlotData(std::string csv_path, bool plot) : csv_(std::move(csv_path)) {
+    if (plot) {
       char tmpl[] = "/tmp/pihyst-plot-XXXXXX";
       const int fd = ::mkstemp(tmpl);
       if (fd < 0) throw std::runtime_error("cannot create a temporary file for the plot data");
       ::close(fd);
-      path_ = tmpl;
-      temporary_ = true;
+      tmp_ = tmpl;
     }
   }
   ~PlotData() {
-    if (temporary_) std::remove(path_.c_str());
+    if (!tmp_.empty()) std::remove(tmp_.c_str());
   }
   PlotData(const PlotData&) = delete;
   PlotData& operator=(const PlotData&) = delete;
-  const std::string& path() const { return path_; }
+  void write(const std::vector<std::string>& header, const std::vector<const std::vector<double>*>& columns) const {
+    if (!csv_.empty()) io::write_csv(csv_, header, columns, "--csv");
+    if (!tmp_.empty()) io::write_csv(tmp_, header, columns, "plot data");
+  }
+  const std::string& plot_path() const { return tmp_; }
 
  private:
-  std::string path_;
-  bool temporary_ = false;
+  std::string csv_, tmp_;
 };
 
 void emit(const json& j) { std::cout << j.dump(2) << std::endl; }
@@ -73,7 +77,7 @@ int run_feedback(std::uint64_t seed, const std::string& model) {
   pihyst::repro::FeedbackStudyOptions o;
   o.seed = seed;
   const pihyst::repro::FeedbackStudy st = pihyst::repro::feedback_study(o);
-  if (!model.empty()) io::write_file_atomically(model, io::to_toml(st.model));
+  if (!model.empty()) io::write_file_atomically(model, io::to_toml(st.model), "--write-model");
   emit(pihyst::repro::feedback_json(seed, st));
   return 0;
 }
@@ -84,9 +88,9 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
     const auto r = pihyst::repro::eq9();
     const json j = pihyst::repro::eq9_json(figure, r);
     if (want_data) {
-      PlotData data(csv);
-      io::write_csv(data.path(), {"x", "y", "x_recovered"}, {&r.x, &r.y, &r.x_recovered});
-      if (!plot.empty()) pihyst::app::draw_plot(figure, data.path(), plot, argv0);
+      const PlotData data(csv, !plot.empty());
+      data.write({"x", "y", "x_recovered"}, {&r.x, &r.y, &r.x_recovered});
+      if (!plot.empty()) pihyst::app::draw_plot(figure, data.plot_path(), plot, argv0);
     }
     emit(j);
     return 0;
@@ -94,10 +98,10 @@ int run_repro(const std::string& figure, const std::string& csv, const std::stri
   const auto r = pihyst::repro::fig11();
   const json j = pihyst::repro::fig11_json(r);
   if (want_data) {
-    PlotData data(csv);
-    io::write_csv(data.path(), {"sample", "x_path", "z_desired", "x_with", "z_with", "x_without", "z_without"},
-                  {&r.t, &r.x_path, &r.z_desired, &r.x_with, &r.z_with, &r.x_without, &r.z_without});
-    if (!plot.empty()) pihyst::app::draw_plot("fig11", data.path(), plot, argv0);
+    const PlotData data(csv, !plot.empty());
+    data.write({"sample", "x_path", "z_desired", "x_with", "z_with", "x_without", "z_without"},
+               {&r.t, &r.x_path, &r.z_desired, &r.x_with, &r.z_with, &r.x_without, &r.z_without});
+    if (!plot.empty()) pihyst::app::draw_plot("fig11", data.plot_path(), plot, argv0);
   }
   emit(j);
   return 0;
@@ -107,10 +111,10 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
   const auto r = pihyst::repro::nonperiodic(seed);
   const json j = pihyst::repro::nonperiodic_json(seed, r);
   if (!csv.empty() || !plot.empty()) {
-    PlotData data(csv);
-    io::write_csv(data.path(), {"sample", "z_desired", "z_classical", "z_singularity_free", "z_preview", "x_preview"},
-                  {&r.sample, &r.z_desired, &r.z_classical, &r.z_singularity_free, &r.z_preview, &r.x_preview});
-    if (!plot.empty()) pihyst::app::draw_plot("nonperiodic", data.path(), plot, argv0);
+    const PlotData data(csv, !plot.empty());
+    data.write({"sample", "z_desired", "z_classical", "z_singularity_free", "z_preview", "x_preview"},
+               {&r.sample, &r.z_desired, &r.z_classical, &r.z_singularity_free, &r.z_preview, &r.x_preview});
+    if (!plot.empty()) pihyst::app::draw_plot("nonperiodic", data.plot_path(), plot, argv0);
   }
   emit(j);
   return 0;
@@ -127,7 +131,7 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
                                           : std::numeric_limits<double>::quiet_NaN();
   const pihyst::tools::PlanResult plan = pihyst::tools::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines, period);
   io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
-                {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error});
+                {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error}, "--out");
   json j;
   j["samples"] = traj.rows();
   j["rms_error"] = plan.rms_error;
@@ -150,7 +154,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
                                           : std::numeric_limits<double>::quiet_NaN();
   const auto& x = in.column("x");
   const std::vector<double> z = pihyst::tools::simulate_model(model, x.data(), x.size(), input_path, in.lines, period);
-  io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z});
+  io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z}, "--out");
   json j;
   j["samples"] = x.size();
   j["out"] = out_path;

@@ -38,7 +38,7 @@ std::string find_script(const std::string& argv0) {
 }  // namespace
 
 void draw_plot(const std::string& kind, const std::string& csv_path, const std::string& png_path,
-               const std::string& argv0) {
+               const std::string& argv0, const std::string& option) {
   const std::string script = find_script(argv0);
   if (!exists(script)) throw std::runtime_error("plot script not found: " + script + " (set PIHYST_PLOT_SCRIPT)");
   const char* py_env = std::getenv("PIHYST_PYTHON");
@@ -70,7 +70,7 @@ void draw_plot(const std::string& kind, const std::string& csv_path, const std::
     throw std::runtime_error("plotting with " + python + " " + script +
                              " failed (status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
                              "); it needs matplotlib (Debian: python3-matplotlib)");
-  io::write_file_atomically(png_path, io::read_input_file(tmp_png, io::InputKind{"plot", std::size_t{256} << 20}));
+  io::write_file_atomically(png_path, io::read_input_file(tmp_png, io::InputKind{"plot", std::size_t{256} << 20}), option);
 }
 
 }  // namespace pihyst::app

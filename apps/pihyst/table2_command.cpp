@@ -33,7 +33,7 @@ int run_table2(const Table2CommandOptions& o, const std::string& argv0) {
 
   const json j = repro::table2_json(opt, r);
 
-  if (!o.model.empty()) io::write_file_atomically(o.model, io::to_toml(r.model));
+  if (!o.model.empty()) io::write_file_atomically(o.model, io::to_toml(r.model), "--write-model");
   if (opt.keep_traces) {
     std::vector<double> motion, method, t, desired, measured;
     for (std::size_t i = 0; i < r.rows.size(); ++i) {
@@ -46,23 +46,26 @@ int run_table2(const Table2CommandOptions& o, const std::string& argv0) {
         measured.push_back(row.measured[k]);
       }
     }
-    // A temporary CSV (a unique name, mkstemp) when only the plot is asked for.
-    std::string csv = o.csv;
-    if (csv.empty()) {
+    // The user's --csv (by the output rule) and, for the plotter, a private temporary
+    // (a unique name, mkstemp): the plotter never reads back a --csv that is a FIFO or a device.
+    const std::vector<std::string> header{"motion", "method", "t", "desired", "measured"};
+    const std::vector<const std::vector<double>*> columns{&motion, &method, &t, &desired, &measured};
+    if (!o.csv.empty()) io::write_csv(o.csv, header, columns, "--csv");
+    if (!o.plot.empty()) {
       char tmpl[] = "/tmp/pihyst-table2-XXXXXX";
       const int fd = ::mkstemp(tmpl);
       if (fd < 0) throw std::runtime_error("cannot create a temporary file for the plot data");
       ::close(fd);
-      csv = tmpl;
+      const std::string csv = tmpl;
+      try {
+        io::write_csv(csv, header, columns, "plot data");
+        draw_plot("table2", csv, o.plot, argv0);
+      } catch (...) {
+        std::remove(csv.c_str());
+        throw;
+      }
+      std::remove(csv.c_str());
     }
-    try {
-      io::write_csv(csv, {"motion", "method", "t", "desired", "measured"}, {&motion, &method, &t, &desired, &measured});
-      if (!o.plot.empty()) draw_plot("table2", csv, o.plot, argv0);
-    } catch (...) {
-      if (o.csv.empty()) std::remove(csv.c_str());
-      throw;
-    }
-    if (o.csv.empty()) std::remove(csv.c_str());
   }
   std::cout << j.dump(2) << std::endl;
   return 0;

@@ -599,7 +599,7 @@ NB_MODULE(_pihyst, m) {
             std::string text = io::to_toml(self.file);
             if (path) {
               io::check_output_path(*path, "path");
-              io::write_file_atomically(*path, text);
+              io::write_file_atomically(*path, text, "path");
             }
             return text;
           },

@@ -87,7 +87,10 @@ void CanDriverConfig::validate() const {
     bad("dac_max_v", text::number_text(dac_max_v), "must be finite and > backend.can.dac_min_v = " + text::number_text(dac_min_v));
 }
 
-CanDriver::CanDriver(CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base) { cfg_.validate(); }
+CanDriver::CanDriver(CanDriverConfig cfg, const driver::StopToken* stop)
+    : cfg_(std::move(cfg)), ids_(cfg_.id_base), stop_(stop) {
+  cfg_.validate();
+}
 
 CanDriver::CanDriver(int fd, CanDriverConfig cfg) : cfg_(std::move(cfg)), ids_(cfg_.id_base), fd_(fd), own_transport_(false) {
   if (fd < 0) throw driver::DriverError("can driver: invalid file descriptor");
@@ -123,7 +126,7 @@ void CanDriver::configure(double period_s) {
       }
     } else {
       try {
-        fd_ = connect_unix_seqpacket(t.name, cfg_.connect_timeout_s);
+        fd_ = connect_unix_seqpacket(t.name, cfg_.connect_timeout_s, stop_);
       } catch (const driver::DriverError& e) {
         throw driver::DriverError("backend.can.transport = \"" + cfg_.transport + "\": " + e.what());
       }

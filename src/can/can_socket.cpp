@@ -111,20 +111,31 @@ int open_can_raw(const std::string& ifname, bool fd, const std::uint32_t* ids, s
   return s;
 }
 
-int connect_unix_seqpacket(const std::string& path, double timeout_s) {
+int connect_unix_seqpacket(const std::string& path, double timeout_s, const driver::StopToken* stop) {
   const sockaddr_un a = unix_address(path);
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
-    const int s = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0);
+    if (stop) stop->check("unix:" + path + ": connecting");
+    // non-blocking: a listener whose backlog is full answers EAGAIN instead of holding
+    // connect() (and with it a stop request) until it accepts
+    const int s = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
     if (s < 0) throw driver::DriverError("unix:" + path + ": socket(AF_UNIX, SOCK_SEQPACKET) failed: " + errno_text(errno));
     if (::connect(s, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) {
+      const int fl = ::fcntl(s, F_GETFL);
+      if (fl < 0 || ::fcntl(s, F_SETFL, fl & ~O_NONBLOCK) != 0) {
+        const int e = errno;
+        ::close(s);
+        throw driver::DriverError("unix:" + path + ": fcntl(O_NONBLOCK) failed: " + errno_text(e));
+      }
       enable_timestamps(s);
       return s;
     }
     const int e = errno;
     ::close(s);
-    if ((e == ENOENT || e == ECONNREFUSED || e == EAGAIN) && std::chrono::steady_clock::now() < until) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if ((e == ENOENT || e == ECONNREFUSED || e == EAGAIN || e == EINTR) && std::chrono::steady_clock::now() < until) {
+      const double wait_s = 0.01;
+      if (stop) (void)stop->sleep_for(wait_s);  // the check at the top ends the wait
+      else std::this_thread::sleep_for(std::chrono::duration<double>(wait_s));
       continue;
     }
     throw driver::DriverError("unix:" + path + ": connect failed: " + errno_text(e) +

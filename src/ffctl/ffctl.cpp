@@ -71,15 +71,23 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
   }
 }
 
-FfctlRunner::FfctlRunner(FfctlConfig cfg) : cfg_(std::move(cfg)) {
-  check_trajectory_reachable(cfg_.trajectory, cfg_.model, cfg_.model_path);
-  if (cfg_.backend == "can") driver_ = std::make_unique<can::CanDriver>(cfg_.can);
+FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
+  check_trajectory(cfg_.trajectory);
+  if (cfg_.backend == "can") driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
   else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
   comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
                            1.0 / cfg_.loop.rate_hz);
   loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
-    pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_);
+    pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_,
+                                                 [this](const runtime::TrajectorySpec& s) { return change_trajectory(s); });
+}
+
+void FfctlRunner::check_trajectory(const runtime::TrajectorySpec& spec) const {
+  spec.validate();
+  spec.validate_sampling(cfg_.loop.rate_hz);
+  cfg_.loop.control.validate_trajectory(spec, cfg_.loop.rate_hz);
+  check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
 }
 
 FfctlRunner::~FfctlRunner() {
@@ -93,6 +101,7 @@ FfctlRunner::~FfctlRunner() {
 }
 
 void FfctlRunner::start() {
+  if (stop_) stop_->check("ffctl start-up");
   if (pub_) pub_->start();
   else drain_ = std::thread([this] { discard_traces(); });
   loop_->start();             // throws when it cannot (e.g. SCHED_FIFO refused): no log is left
@@ -118,7 +127,7 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
 bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec) {
-  check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
+  check_trajectory(spec);
   return loop_->submit_trajectory(runtime::Trajectory(spec));
 }
 
@@ -148,6 +157,7 @@ FfctlSummary FfctlRunner::finish() {
                       : std::string("none (no lcm.url and no lcm.log_file: the traces were discarded, not published)");
   s.commands_accepted = pub_ ? pub_->commands_accepted() : 0;
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
+  s.log_error = pub_ ? pub_->log_error() : std::string();
   s.method = cfg_.method;
   s.preview = comp_->preview_status();
   if (const auto* can = dynamic_cast<const can::CanDriver*>(driver_.get())) {
@@ -166,6 +176,7 @@ nlohmann::json summary_json(const FfctlSummary& s) {
   j["trace_sink"] = s.trace_sink;
   j["commands_accepted"] = s.commands_accepted;
   j["commands_rejected"] = s.commands_rejected;
+  if (!s.log_error.empty()) j["log_error"] = s.log_error;
   j["method"] = method_name(s.method);
   if (s.method == Method::preview) j["preview"] = io::preview_json(s.preview);
   if (!s.driver_counters.empty()) {
@@ -199,6 +210,7 @@ std::vector<std::string> summary_keys() {
   s.loop.holds = 1;  // a step trajectory
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
+  s.log_error = "lcm.log_file";
   std::vector<std::string> keys;
   key_paths(summary_json(s), "", keys);
   std::sort(keys.begin(), keys.end());

@@ -140,7 +140,7 @@ double require_uniform_period(const CsvTable& t, const std::string& source, cons
 }
 
 void write_csv(const std::string& path, const std::vector<std::string>& header,
-               const std::vector<const std::vector<double>*>& columns) {
+               const std::vector<const std::vector<double>*>& columns, const std::string& option) {
   std::string text;
   for (std::size_t i = 0; i < header.size(); ++i) text += (i ? "," : "") + header[i];
   text += '\n';
@@ -152,7 +152,7 @@ void write_csv(const std::string& path, const std::vector<std::string>& header,
     }
     text += '\n';
   }
-  write_file_atomically(path, text);
+  write_file_atomically(path, text, option);
 }
 
 }  // namespace pihyst::io

@@ -22,6 +22,7 @@
 
 #include "pihyst/io/atomic_file.hpp"
 #include "pihyst/io/input_error.hpp"
+#include "pihyst/text/echo_text.hpp"
 #include "pihyst/text/number_text.hpp"
 
 namespace pihyst::lcm {
@@ -56,10 +57,26 @@ void LcmConfig::validate() const {
   if (commands && url.empty()) throw driver::ConfigError("lcm.commands", "true", "needs lcm.url (commands arrive on the live bus)");
 }
 
+std::string n_components_refusal(long long n) {
+  return "command.n_components = " + std::to_string(n) + ": must be in [1, " +
+         std::to_string(runtime::SinesSpec::max_components) + "] (the number of sines of kind \"sines\"; 0 for other commands)";
+}
+
+namespace {
+
+// A configuration error of the spec a command became, under the command's field names:
+// "trajectory.z_min_um" is the command's "command.z_min_um".
+std::string command_error(const driver::ConfigError& e) {
+  const std::string& f = e.field();
+  return e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
+}
+
+}  // namespace
+
 std::string validate_command(const pihyst_lcm::command_t& c, runtime::TrajectorySpec* out) {
   if (c.action == "arm" || c.action == "disarm") return "";
   if (c.action != "trajectory")
-    return "command.action = \"" + c.action + "\": must be \"arm\", \"disarm\" or \"trajectory\"";
+    return "command.action = \"" + text::echo_text(c.action) + "\": must be \"arm\", \"disarm\" or \"trajectory\"";
   runtime::TrajectorySpec s;
   if (c.kind == "triangle") {
     s.kind = runtime::TrajectoryKind::triangle;
@@ -78,28 +95,28 @@ std::string validate_command(const pihyst_lcm::command_t& c, runtime::Trajectory
   } else if (c.kind == "sines") {
     s.kind = runtime::TrajectoryKind::sines;
     if (c.n_components < 1 || c.n_components > static_cast<int>(runtime::SinesSpec::max_components))
-      return "command.n_components = " + std::to_string(c.n_components) + ": must be in [1, " +
-             std::to_string(runtime::SinesSpec::max_components) + "]";
+      return n_components_refusal(c.n_components);
     s.sines.offset_um = c.offset_um;
     s.sines.amplitudes_um = c.amplitudes_um;
     s.sines.frequencies_hz = c.frequencies_hz;
     s.sines.phases_rad = c.phases_rad;
   } else {
-    return "command.kind = \"" + c.kind + "\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)";
+    return "command.kind = \"" + text::echo_text(c.kind) + "\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)";
   }
   try {
     s.validate();
   } catch (const driver::ConfigError& e) {
-    // The command's fields have the configuration's names under "command."
-    const std::string& f = e.field();
-    return e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
+    return command_error(e);  // the command's fields have the configuration's names under "command."
   }
   if (out) *out = std::move(s);
   return "";
 }
 
-TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop) : cfg_(std::move(cfg)), loop_(loop) {
+TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop, TrajectoryHandler on_trajectory)
+    : cfg_(std::move(cfg)), loop_(loop), on_trajectory_(std::move(on_trajectory)) {
   cfg_.validate();
+  if (cfg_.commands && !on_trajectory_)
+    throw std::invalid_argument("TracePublisher: lcm.commands needs a trajectory handler (the run's one trajectory check)");
   batch_.resize(static_cast<std::size_t>(cfg_.batch_size));
   if (!cfg_.url.empty()) {
     live_ = std::make_unique<::lcm::LCM>(cfg_.url);
@@ -109,26 +126,15 @@ TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop) : 
                                "see README, 'LCM')");
   }
   if (!cfg_.log_file.empty()) {
-    namespace fs = std::filesystem;
-    // Everything about the log path is checked here, before the loop writes a first
-    // set-point: a directory, a missing directory (io::check_output_path).
+    // Opened here, before the loop writes a first set-point, by the one output rule
+    // (io::OutputFile): a file or a link's target gets a unique temporary in its directory,
+    // renamed into place at finish(); a device or FIFO is written in place; a directory,
+    // a missing directory, a socket or a FIFO without a reader is refused.
     try {
-      io::check_output_path(cfg_.log_file, "lcm.log_file");
+      log_ = std::make_unique<io::OutputFile>(cfg_.log_file, "lcm.log_file");
     } catch (const io::InputError& e) {
       throw std::runtime_error(e.what());
     }
-    const fs::path p = fs::absolute(cfg_.log_file);
-    log_path_ = p.string();
-    // a unique temporary in the log's directory (never a user's "<log>.tmp")
-    std::string tmpl = (p.parent_path() / ("." + p.filename().string() + ".XXXXXX")).string();
-    const int fd = ::mkstemp(tmpl.data());
-    if (fd < 0)
-      throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot create a file in " +
-                               p.parent_path().string() + " (" + std::strerror(errno) + ")");
-    ::close(fd);
-    log_tmp_ = tmpl;
-    log_ = std::make_unique<::lcm::LCM>("file://" + log_tmp_ + "?mode=w");
-    if (!log_->good()) throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot open it for writing");
   }
   if (cfg_.commands && live_) {
     live_->subscribeFunction<TracePublisher*>(  // raw frames: decode_command checks them first
@@ -151,22 +157,40 @@ TracePublisher::~TracePublisher() {
     stop_.store(true);
     thread_.join();
   }
-  if (!log_tmp_.empty() && !log_kept_) {
-    log_.reset();
-    std::remove(log_tmp_.c_str());
-  }
+  // without finish() (a run refused at start) the OutputFile removes its temporary
 }
 
-void TracePublisher::keep_log() {
-  if (log_tmp_.empty() || log_kept_) return;
-  if (std::rename(log_tmp_.c_str(), log_path_.c_str()) != 0)
-    throw std::runtime_error("lcm.log_file = \"" + cfg_.log_file + "\": cannot rename " + log_tmp_ + " into place");
-  log_kept_ = true;
-  // the name is durable once its directory is
-  const int dfd = ::open(std::filesystem::path(log_path_).parent_path().c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    (void)::fsync(dfd);
-    ::close(dfd);
+void TracePublisher::keep_log() { log_kept_ = true; }
+
+// One event of the LCM log format (lcm/eventlog.c: big-endian magic 0xEDA1DA01, event
+// number, timestamp in µs, channel length, data length, channel, data), written through
+// the checked OutputFile instead of LCM's file provider (which ignores write errors).
+template <class Msg>
+void TracePublisher::log_message(const std::string& channel, const Msg& msg) {
+  if (!log_ || !log_error_.empty()) return;
+  const int size = msg.getEncodedSize();
+  const std::size_t head = 4 + 8 + 8 + 4 + 4;
+  log_buf_.resize(head + channel.size() + static_cast<std::size_t>(size));
+  unsigned char* b = log_buf_.data();
+  auto put = [&b](std::uint64_t v, int bytes) {
+    for (int i = bytes - 1; i >= 0; --i) *b++ = static_cast<unsigned char>(v >> (8 * i));
+  };
+  put(0xEDA1DA01u, 4);
+  put(static_cast<std::uint64_t>(log_events_), 8);
+  put(static_cast<std::uint64_t>(utime_now()), 8);
+  put(channel.size(), 4);
+  put(static_cast<std::uint64_t>(size), 4);
+  std::memcpy(b, channel.data(), channel.size());
+  b += channel.size();
+  if (msg.encode(b, 0, size) != size) {
+    log_error_ = "lcm.log_file " + cfg_.log_file + ": a message could not be encoded";
+    return;
+  }
+  try {
+    log_->write(log_buf_.data(), log_buf_.size());
+    ++log_events_;
+  } catch (const io::InputError& e) {
+    log_error_ = e.what();  // the log stops here; an existing file is left as it was
   }
 }
 
@@ -182,15 +206,20 @@ std::string TracePublisher::last_command_error() const {
 void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
   runtime::TrajectorySpec spec;
   std::string err = validate_command(cmd, &spec);
-  if (err.empty()) {
+  if (err.empty() && loop_.stop_requested()) {
+    // the stop ramp (SIGINT/SIGTERM, the end of --duration): nothing more is taken
+    err = "command.action = \"" + text::echo_text(cmd.action) +
+          "\": refused, ffctl is stopping (ramping to the safe output)";
+  } else if (err.empty()) {
     if (cmd.action == "arm") {
       loop_.arm();
     } else if (cmd.action == "disarm") {
       loop_.disarm();
     } else {
       try {
-        runtime::Trajectory t(spec);
-        if (!loop_.submit_trajectory(std::move(t))) err = "command.action = \"trajectory\": a previous trajectory change is still pending";
+        if (!on_trajectory_(spec)) err = "command.action = \"trajectory\": a previous trajectory change is still pending";
+      } catch (const driver::ConfigError& e) {
+        err = command_error(e);
       } catch (const std::exception& e) {
         err = e.what();
       }
@@ -231,9 +260,7 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
   pos += 5 * 8 + 8 + 8;  // frequency, z range, velocity range, seed, offset
   std::int64_t n = 0;
   if (!read_i32(pos, n)) return "command frame truncated before command.n_components";
-  if (n < 0 || n > static_cast<std::int64_t>(runtime::SinesSpec::max_components))
-    return "command.n_components = " + std::to_string(n) + ": must be in [0, " +
-           std::to_string(runtime::SinesSpec::max_components) + "]";
+  if (n < 0 || n > static_cast<std::int64_t>(runtime::SinesSpec::max_components)) return n_components_refusal(n);
   if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n))
     return "command frame of " + std::to_string(size) + " bytes: does not match command.n_components = " +
            std::to_string(n);
@@ -267,7 +294,10 @@ void TracePublisher::publish_batch() {
   }
   bool ok = true;
   if (live_ && live_->publish(cfg_.trace_channel, &m) != 0) ok = false;
-  if (log_ && log_->publish(cfg_.trace_channel, &m) != 0) ok = false;
+  if (log_) {
+    log_message(cfg_.trace_channel, m);
+    if (!log_error_.empty()) ok = false;
+  }
   (ok ? published_ : failed_).fetch_add(fill_);
   fill_ = 0;
 }
@@ -307,7 +337,7 @@ void TracePublisher::publish_status(bool final_status) {
   s.ilc_holds = static_cast<std::int64_t>(c.ilc_holds);
   s.final = final_status ? 1 : 0;
   if (live_) live_->publish(cfg_.status_channel, &s);
-  if (log_) log_->publish(cfg_.status_channel, &s);
+  log_message(cfg_.status_channel, s);
 }
 
 void TracePublisher::drain(bool final_flush) {
@@ -354,15 +384,15 @@ void TracePublisher::finish() {
   if (live_)
     while (live_->handleTimeout(0) > 0) {
     }
-  log_.reset();  // closes the log file
-  // durable: a power cut after exit never leaves a named but empty log
-  if (log_kept_) {
-    const int fd = ::open(log_path_.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd >= 0) {
-      (void)::fsync(fd);
-      ::close(fd);
+  if (log_ && log_error_.empty() && log_kept_) {
+    // fsync'ed and renamed into place (a file), or closed and checked (a device, a FIFO)
+    try {
+      log_->commit();
+    } catch (const io::InputError& e) {
+      log_error_ = e.what();
     }
   }
+  if (log_ && !log_->committed()) log_->abandon();  // a failed log: an existing file stays as it was
 }
 
 }  // namespace pihyst::lcm

@@ -35,6 +35,7 @@
 #include "pihyst/can/can_protocol.hpp"
 #include "pihyst/driver/config_error.hpp"
 #include "pihyst/driver/driver.hpp"
+#include "pihyst/driver/stop_token.hpp"
 
 namespace pihyst::can {
 
@@ -101,7 +102,9 @@ class CanDriver final : public driver::IoDriver {
   static constexpr int kMaxDrain = 256;
 
   // Opens cfg.transport in configure(). Throws DriverError on an invalid cfg.
-  explicit CanDriver(CanDriverConfig cfg);
+  // `stop` (optional, outliving the driver) ends configure()'s connect retries with
+  // driver::StopRequested once requested.
+  explicit CanDriver(CanDriverConfig cfg, const driver::StopToken* stop = nullptr);
   // Uses an open descriptor that carries can_frame / canfd_frame records (takes
   // ownership; cfg.transport is not used).
   CanDriver(int fd, CanDriverConfig cfg);
@@ -139,6 +142,7 @@ class CanDriver final : public driver::IoDriver {
   can::IdMap ids_;
   int fd_ = -1;
   bool own_transport_ = true;  // open it in configure()
+  const driver::StopToken* stop_ = nullptr;
   bool configured_ = false;
   bool active_ = false;
   std::int64_t timeout_ns_ = 0;

@@ -12,6 +12,7 @@
 
 #include "pihyst/can/can_protocol.hpp"
 #include "pihyst/driver/driver.hpp"
+#include "pihyst/driver/stop_token.hpp"
 
 namespace pihyst::can {
 
@@ -34,8 +35,10 @@ bool socketcan_available(std::string& why);
 int open_can_raw(const std::string& ifname, bool fd, const std::uint32_t* ids, std::size_t n_ids, bool err_frames);
 
 // Connects to a unix:PATH listener, retrying for up to timeout_s while it is not there
-// yet (ENOENT, ECONNREFUSED). Enables SO_TIMESTAMPNS. Throws DriverError.
-int connect_unix_seqpacket(const std::string& path, double timeout_s);
+// yet (ENOENT, ECONNREFUSED) or its backlog is full (EAGAIN: the connect never blocks).
+// Enables SO_TIMESTAMPNS; the descriptor returned is blocking. Throws DriverError, or
+// driver::StopRequested within one StopToken slice of `stop` being requested.
+int connect_unix_seqpacket(const std::string& path, double timeout_s, const driver::StopToken* stop = nullptr);
 
 // Listens on a unix:PATH (a stale socket file at PATH is replaced). Throws DriverError.
 int listen_unix_seqpacket(const std::string& path);

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pihyst/driver/stop_token.hpp"
 #include "pihyst/ffctl/ffctl_config.hpp"
 
 namespace pihyst::ffctl {
@@ -33,6 +34,9 @@ struct FfctlSummary {
   // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
+  // Why lcm.log_file is not complete ("" when it is, or when there is none): the run went
+  // on, the log stopped there, an existing file at the path is left as it was.
+  std::string log_error;
 };
 
 // Refuses (ConfigError) a trajectory whose set-points leave the model's reachable
@@ -51,14 +55,22 @@ std::vector<std::string> summary_keys();
 class FfctlRunner {
  public:
   // Throws io::InputError / std::runtime_error on a configuration the parts refuse.
-  explicit FfctlRunner(FfctlConfig cfg);
+  // `stop` (optional; it must outlive the runner) ends every waiting or retrying phase
+  // before the loop runs (the CAN connect retries, start()) with driver::StopRequested.
+  explicit FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop = nullptr);
   ~FfctlRunner();
 
+  // Throws driver::StopRequested when `stop` was requested before the loop ran.
   void start();
   void request_stop() noexcept;
   void request_stop_now() noexcept;  // a second SIGINT/SIGTERM: safe output at once
   bool finished() const noexcept;
-  // SIGHUP / command path: false while a previous hand-over is pending.
+  // The one check of a trajectory for this run, whatever its source (the configuration
+  // file, SIGHUP, an LCM command): its own bounds, its sampling at loop.rate_hz, the ILC's
+  // period, and the model's reachable range (check_trajectory_reachable). Throws ConfigError.
+  void check_trajectory(const runtime::TrajectorySpec& spec) const;
+  // SIGHUP / LCM command path: check_trajectory, then the hand-over; false while a
+  // previous hand-over is pending.
   [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec);
   // Waits for the loop to stop (after request_stop or the sample limit), flushes the
   // traces, closes the log and returns the summary.
@@ -73,6 +85,7 @@ class FfctlRunner {
   void discard_traces();
 
   FfctlConfig cfg_;
+  const driver::StopToken* stop_ = nullptr;
   std::unique_ptr<driver::IoDriver> driver_;
   std::unique_ptr<runtime::RtCompensator> comp_;
   std::unique_ptr<runtime::FeedforwardLoop> loop_;

@@ -38,8 +38,9 @@ void require_increasing_time(const CsvTable& table, const std::string& source, c
 double require_uniform_period(const CsvTable& table, const std::string& source, const std::string& why,
                               const std::string& name = "t");
 
-// Writes header + columns (equal lengths) to `path` atomically (temp file + rename).
+// Writes header + columns (equal lengths) to `path` by the output rule of atomic_file.hpp
+// (a file atomically, a device or FIFO in place); errors name `option` and the path.
 void write_csv(const std::string& path, const std::vector<std::string>& header,
-               const std::vector<const std::vector<double>*>& columns);
+               const std::vector<const std::vector<double>*>& columns, const std::string& option = "output");
 
 }  // namespace pihyst::io

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "pihyst/io/atomic_file.hpp"
 #include "pihyst/runtime/loop.hpp"
 
 namespace lcm {
@@ -48,23 +49,38 @@ std::string validate_command(const pihyst_lcm::command_t& cmd, runtime::Trajecto
 // 100-byte frame could otherwise ask for 16 GiB (or a negative size) and kill ffctl.
 std::string decode_command(const void* data, std::size_t size, pihyst_lcm::command_t& out);
 
+// Takes a trajectory a command asks for: checks it as every other source of a trajectory
+// is checked (ffctl::FfctlRunner::change_trajectory) and hands it to the loop; false while
+// a previous hand-over is pending; throws driver::ConfigError (its "trajectory.*" field is
+// reported as the command's "command.*") or another exception on a refusal.
+using TrajectoryHandler = std::function<bool(const runtime::TrajectorySpec&)>;
+
+// The refusal of a frame's n_components (the decoder and validate_command give one range).
+std::string n_components_refusal(long long n);
+
 class TracePublisher {
  public:
   // Opens the live URL and the log file (throws std::runtime_error naming them). The log
-  // is written to "<log_file>.tmp" until keep_log(): a run that never starts (the loop
-  // refused to start) leaves no log behind and an existing log_file untouched.
-  TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop);
+  // follows io::OutputFile's rule (atomic_file.hpp): a file is written under a unique
+  // temporary name and renamed into place by finish() if keep_log() was called, so a run
+  // that never starts (the loop refused to start) or whose log failed leaves an existing
+  // log_file untouched; a device or FIFO is written in place.
+  // `on_trajectory` is required when cfg.commands is set (std::invalid_argument otherwise).
+  // Commands that arrive once a stop was requested (the stop ramp) are refused and counted.
+  TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop, TrajectoryHandler on_trajectory = {});
   ~TracePublisher();
   TracePublisher(const TracePublisher&) = delete;
   TracePublisher& operator=(const TracePublisher&) = delete;
 
   void start();
-  // The loop is running: the log gets its name (renames "<log_file>.tmp"; throws on failure).
-  // Without it the destructor removes the temporary log.
+  // The loop is running: finish() gives the log its name. Without it the temporary is removed.
   void keep_log();
   // Once the loop has stopped: drains the ring, publishes the rest and a final status,
-  // closes the log file, joins the thread.
+  // joins the thread, commits the log (log_error() says why it could not be).
   void finish();
+  // After finish(): "" when the log (if any) is complete, otherwise why it is not (the
+  // option, the path and the errno text: a full disk, /dev/full, a FIFO's reader gone).
+  const std::string& log_error() const noexcept { return log_error_; }
 
   std::uint64_t published() const noexcept { return published_.load(); }
   std::uint64_t publish_failures() const noexcept { return failed_.load(); }
@@ -82,11 +98,17 @@ class TracePublisher {
   void publish_status(bool final_status);
   void on_command(const pihyst_lcm::command_t& cmd);
   void reject_command(const std::string& why);
+  template <class Msg>
+  void log_message(const std::string& channel, const Msg& msg);
 
   LcmConfig cfg_;
   runtime::FeedforwardLoop& loop_;
-  std::unique_ptr<::lcm::LCM> live_, log_;
-  std::string log_path_, log_tmp_;  // log_file made absolute, and where it is written until keep_log()
+  TrajectoryHandler on_trajectory_;
+  std::unique_ptr<::lcm::LCM> live_;
+  std::unique_ptr<io::OutputFile> log_;
+  std::vector<unsigned char> log_buf_;  // one encoded log event (publisher thread)
+  std::int64_t log_events_ = 0;
+  std::string log_error_;  // the first log failure (publisher thread; read after finish())
   bool log_kept_ = false;
   std::vector<runtime::TraceSample> batch_;
   std::size_t fill_ = 0;

@@ -253,6 +253,9 @@ class FeedforwardLoop {
   void request_stop_now() noexcept;
   void wait();                   // joins; deactivates the driver
   bool finished() const noexcept { return state_.load(std::memory_order_acquire) == LoopState::stopped; }
+  // A stop was asked for (request_stop, or loop.max_samples reached): the loop ramps to the
+  // safe output or has stopped; it takes no more commands.
+  bool stop_requested() const noexcept { return stop_request_.load(std::memory_order_acquire); }
 
   // Non-real-time side, one thread at a time.
   void arm() noexcept { arm_request_.store(true, std::memory_order_release); }
