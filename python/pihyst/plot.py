@@ -2,11 +2,25 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any, Optional, Sequence
 
 import numpy as np
 
 __all__ = ["loops", "tracking"]
+
+
+def _save(fig: Any, path: str) -> None:
+    """The PNG through the project's one output rule (docs/cli.md, "Outputs"): a file or a
+    link's target replaced atomically, a device or FIFO written in place, the rest refused;
+    pihyst.Error names the path."""
+    import io
+
+    from . import _pihyst
+
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=120, format="png")
+    _pihyst._write_output(os.fspath(path), buf.getvalue(), "path")
 
 
 def _pyplot() -> Any:
@@ -50,5 +64,5 @@ def tracking(z_desired: np.ndarray, results: dict, path: Optional[str] = None,
         a1.set_title(title)
     fig.tight_layout()
     if path:
-        fig.savefig(path, dpi=120)
+        _save(fig, path)
     return fig

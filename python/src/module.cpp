@@ -557,6 +557,16 @@ NB_MODULE(_pihyst, m) {
   m.attr("Error") = nb::handle(error_type);
   nb::register_exception_translator(translate);
 
+  m.def(
+      "_write_output",
+      [](const std::string& path, nb::bytes data, const std::string& option) {
+        std::string bytes(data.c_str(), data.size());
+        nb::gil_scoped_release unlocked;  // a FIFO's reader may be this process's other thread
+        io::write_file_atomically(path, bytes, option);
+      },
+      "path"_a, "data"_a, "option"_a = "path",
+      "Write `data` to `path` by the project's one output rule (docs/cli.md, \"Outputs\"); pihyst.Error on failure.");
+
   // Model
   nb::class_<Model>(m, "Model", "A Prandtl-Ishlinskii model with dead zone (a model file's contents, docs/model-file.md).")
       .def("__init__", [](Model* self, std::vector<double> thresholds, std::vector<double> weights, std::vector<double> dz_thresholds,

@@ -54,9 +54,8 @@ std::string dangling_target(const std::string& path, const std::string& head) {
     if (link.front() == '/') {
       cur = link;
     } else {
-      std::string dir, name;
-      split_path(cur, dir, name);
-      cur = (dir == "/" ? std::string("/") : dir + "/") + link;
+      const auto slash = cur.find_last_of('/');
+      cur = slash == std::string::npos ? link : cur.substr(0, slash + 1) + link;  // against the link's own directory
     }
   }
   throw InputError(head + ": too many levels of symbolic links");

@@ -45,6 +45,7 @@ struct Row {
   std::vector<std::string> outputs;  // files the command would write: must stay absent / unchanged
   std::string wrapper = "";      // e.g. "unshare -r " (rows that need it skip where it is refused)
   std::string setup = "";        // shell command run in the scratch directory first (mkdir, truncate)
+  bool needs_mknod = false;      // the setup makes device nodes (root): skipped where mknod is refused
 };
 
 // The Section III-D model (ill-conditioned: S_0 = -1.603 < 0), one statement per line
@@ -119,6 +120,21 @@ Row ffctl(std::string name, Files files, std::string expect, std::string args = 
 }
 Row with_setup(Row r, std::string setup) {
   r.setup = std::move(setup);
+  return r;
+}
+// Issue 27: outputs that are not plain files. Device nodes are copies of /dev/full's
+// (its major and minor) made in the row's scratch directory; /dev itself is never written.
+const std::string kMknodFull = "mknod full c $((0x$(stat -c %t /dev/full))) $((0x$(stat -c %T /dev/full)))";
+const std::string kMakeSocket = "python3 -c \"import socket; socket.socket(socket.AF_UNIX).bind('sock')\"";
+Row on_device(Row r, std::string setup) {
+  r.setup = std::move(setup);
+  r.needs_mknod = true;
+  r.outputs.clear();  // the device is the output: it must stay what it is (checked by the setup's node)
+  return r;
+}
+Row on_special(Row r, std::string setup) {
+  r.setup = std::move(setup);
+  r.outputs.clear();
   return r;
 }
 Files ramps_config(const std::string& body) {
@@ -317,6 +333,31 @@ std::vector<Row> rows() {
        {"out.csv.tmp"}},
       {"CliReproCsvIsADirectory", Program::pihyst, "repro eq9 --csv out.csv/", {},
        "pihyst: --csv out.csv/: names a directory (ends in '/'); it must name a file", 2, {"out.csv"}},
+      // not plain files (issue 27): a full device is an error naming the path, not a success;
+      // what cannot be written to is refused before any work
+      on_device({"CliOutIsAFullDevice", Program::pihyst, "simulate --model m.toml --input x.csv --out full",
+                 {{"m.toml", kModel}, {"x.csv", kInput}}, "pihyst: --out full: write failed (No space left on device)", 2, {}},
+                kMknodFull),
+      on_device({"CliOutIsALinkToAFullDevice", Program::pihyst, "plan --model m.toml --trajectory t.csv --out out.csv",
+                 plan_files, "pihyst: --out out.csv: write failed (No space left on device)", 2, {}},
+                kMknodFull + " && ln -s full out.csv"),
+      on_device({"CliReproCsvIsAFullDevice", Program::pihyst, "repro eq9 --csv full", {},
+                 "pihyst: --csv full: write failed (No space left on device)", 2, {}},
+                kMknodFull),
+      on_special({"CliOutIsASocket", Program::pihyst, "plan --model m.toml --trajectory t.csv --out sock", plan_files,
+                  "pihyst: --out sock: is a socket; an output must be a file, a FIFO or a character device", 2, {}},
+                 kMakeSocket),
+      on_special({"CliOutIsAFifoWithoutReader", Program::pihyst, "simulate --model m.toml --input x.csv --out p",
+                  {{"m.toml", kModel}, {"x.csv", kInput}}, "pihyst: --out p: is a FIFO with no reader (start the reader first)", 2,
+                  {}},
+                 "mkfifo p"),
+      on_special({"CliOutIsADanglingLinkIntoAMissingDirectory", Program::pihyst,
+                  "simulate --model m.toml --input x.csv --out out.csv", {{"m.toml", kModel}, {"x.csv", kInput}},
+                  "pihyst: --out out.csv: is a symbolic link to nodir/out.csv, whose directory nodir does not exist", 2, {}},
+                 "ln -s nodir/out.csv out.csv"),
+      on_special({"CliOutIsALinkToADirectory", Program::pihyst, "plan --model m.toml --trajectory t.csv --out out.csv",
+                  plan_files, "pihyst: --out out.csv: is a directory; it must name a file", 2, {}},
+                 "mkdir -p d && ln -s d out.csv"),
 
       // ---- pihyst command line ----
       {"CliMissingValueBeforeOption", Program::pihyst, "plan --model --trajectory t.csv --out out.csv", plan_files,
@@ -516,6 +557,23 @@ std::vector<Row> rows() {
       ffctl("FfctlLcmLogInMissingDirectory", config_with({}),
             "ffctl: lcm.log_file nodir/run.lcmlog: the directory nodir does not exist",
             "--config c.toml --duration 0.2 --summary json --lcm-log nodir/run.lcmlog"),
+      on_special(ffctl("FfctlLcmLogIsASocket", config_with({}),
+                       "ffctl: lcm.log_file sock: is a socket; an output must be a file, a FIFO or a character device",
+                       "--config c.toml --duration 0.2 --summary json --lcm-log sock"),
+                 kMakeSocket),
+      on_special(ffctl("FfctlLcmLogIsAFifoWithoutReader", config_with({}),
+                       "ffctl: lcm.log_file p: is a FIFO with no reader (start the reader first)",
+                       "--config c.toml --duration 0.2 --summary json --lcm-log p"),
+                 "mkfifo p"),
+      on_special(ffctl("FfctlLcmLogIsADanglingLinkIntoAMissingDirectory", config_with({}),
+                       "ffctl: lcm.log_file run.lcmlog: is a symbolic link to logs/run.lcmlog, whose directory logs does not exist",
+                       "--config c.toml --duration 0.2 --summary json --lcm-log run.lcmlog"),
+                 "ln -s logs/run.lcmlog run.lcmlog"),
+      // The run goes on when its log cannot be written; the log error is the exit status 4
+      // (no --summary here: the table's rows print nothing on stdout).
+      on_device(ffctl("FfctlLcmLogIsAFullDevice", config_with({}), "ffctl: lcm.log_file full: write failed (No space left on device)",
+                      "--config c.toml --duration 0.2 --lcm-log full", 4),
+                kMknodFull),
 
       // ---- feedback and learning ([control], [control.pid], [control.notch], [ilc]) ----
       ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.0667", "kp = -0.1"}}),
@@ -612,16 +670,23 @@ TEST_P(BadInput, RefusedWithTheErrorAndNothingWritten) {
   const Row& row = GetParam();
   if (!row.wrapper.empty() && sh(row.wrapper + "true 2>/dev/null") != 0)
     GTEST_SKIP() << "'" << row.wrapper << "' is not permitted here";
+  if (row.needs_mknod && sh("cd " + q(dir_) + " && " + kMknodFull + " 2>/dev/null && rm -f full") != 0)
+    GTEST_SKIP() << "mknod of a character device is not permitted here (root only)";
   for (bool preexisting : {false, true}) {
     SCOPED_TRACE(preexisting ? "with pre-existing output files" : "without output files");
     for (const auto& o : row.outputs) {
       std::remove(path(o).c_str());
       if (preexisting) write(o, kSentinel);
     }
+    // the special files of an output row are made again by its setup
+    if (row.outputs.empty() && !row.setup.empty()) (void)sh("cd " + q(dir_) + " && rm -rf full sock p out.csv d run.lcmlog");
     const pihyst::test::CliResult r = run_row(row);
     EXPECT_EQ(r.code, row.code) << r.err;
     EXPECT_NE(r.err.find(row.expect), std::string::npos) << "expected: " << row.expect << "\n     got: " << r.err;
     EXPECT_EQ(r.out, "") << "a refused run printed a result / summary";
+    if (row.needs_mknod) {
+      EXPECT_EQ(sh("cd " + q(dir_) + " && test -c full"), 0) << "the device node was replaced";
+    }
     for (const auto& o : row.outputs) {
       if (preexisting) {
         EXPECT_EQ(slurp(path(o)), kSentinel) << o << " was changed by a refused run";

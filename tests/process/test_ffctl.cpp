@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +14,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -26,6 +29,7 @@
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
+#include <pihyst/can/can_socket.hpp>
 #include <pihyst/ffctl/ffctl.hpp>
 
 #include "ffctl_fixture.hpp"
@@ -277,13 +281,14 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   // a real run's summary (simulated plant, singularity-free) has exactly the listed keys
   // but the preview's, the CAN driver's, the hold drift's (step trajectories only) and the
   // cpu_dma_latency warning (only on a refusal; this run asks for none: loop.realtime = false)
+  // and the log error (only when lcm.log_file could not be written)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
   std::set<std::string> listed, got;
   for (const std::string& k : pihyst::ffctl::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
-        k.rfind("hold_drift", 0) != 0 && k != "cpu_dma_latency_warning")
+        k.rfind("hold_drift", 0) != 0 && k != "cpu_dma_latency_warning" && k != "log_error")
       listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults
   for (const auto& [k, v] : run.items()) {
@@ -360,7 +365,8 @@ TEST(FfctlCommands, ValidatedFieldByField) {
   EXPECT_EQ(pihyst::lcm::validate_command(bad_range, nullptr), "command.z_max_um = 0.5: must be > z_min_um");
   auto sines = command("trajectory", "sines");
   sines.n_components = 0;
-  EXPECT_EQ(pihyst::lcm::validate_command(sines, nullptr), "command.n_components = 0: must be in [1, 16]");
+  EXPECT_EQ(pihyst::lcm::validate_command(sines, nullptr),
+            "command.n_components = 0: must be in [1, 16] (the number of sines of kind \"sines\"; 0 for other commands)");
   sines.n_components = 1;
   sines.offset_um = 5;
   sines.amplitudes_um = {2.0};
@@ -475,5 +481,207 @@ void stop_with_signals(const std::string& name, int signals) {
 
 TEST(FfctlStop, SigtermRampsToTheSafeOutputWithinMaxStopS) { stop_with_signals("stop1", 1); }
 TEST(FfctlStop, SecondSigtermEndsTheRampAtOnceAtTheSafeOutput) { stop_with_signals("stop2", 2); }
+
+}  // namespace
+
+namespace {
+
+// ---- issue 27: one validation for a trajectory, whatever its source; the stop ramp; messages ----
+
+// A runner on the embedded configuration with commands over memq, and a synchronous send.
+struct CommandRun {
+  FfctlRunner runner;
+  lcm::LCM* bus;
+  explicit CommandRun(FfctlConfig cfg) : runner(std::move(cfg)), bus(runner.publisher()->live()) {}
+  static FfctlConfig config() {
+    FfctlConfig cfg = embedded_default_config();
+    cfg.lcm.url = "memq://";
+    cfg.lcm.commands = true;
+    return cfg;
+  }
+  // Sends and waits until the publisher has counted it; returns its refusal ("" if taken).
+  std::string send(const pihyst_lcm::command_t& c) {
+    auto* p = runner.publisher();
+    const auto rejected = p->commands_rejected(), before = p->commands_accepted() + rejected;
+    EXPECT_EQ(bus->publish("PIHYST_COMMAND", &c), 0);
+    for (int i = 0; i < 1000; ++i) {
+      if (p->commands_accepted() + p->commands_rejected() > before)
+        return p->commands_rejected() > rejected ? p->last_command_error() : std::string();
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    ADD_FAILURE() << "command not handled";
+    return "(not handled)";
+  }
+};
+
+TEST(FfctlCommands, TrajectoryCommandsGetTheFilesReachableRangeCheck) {
+  CommandRun run(CommandRun::config());
+  ASSERT_NE(run.bus, nullptr);
+  run.runner.start();
+  // the issue's example: a triangle from -50 to 5 um on the embedded 0.5..15.4 um model
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 2.0;
+  tri.z_min_um = -50.0;
+  tri.z_max_um = 5.0;
+  const std::string e1 = run.send(tri);
+  EXPECT_EQ(e1.rfind("command.z_min_um = -50: set-points -50..5 um leave the model's reachable range [", 0), 0u) << e1;
+  EXPECT_EQ(e1.find("trajectory."), std::string::npos) << "a config-file key in a command's refusal: " << e1;
+  // another instance: sines above the range (the field is the command's amplitudes_um)
+  auto sines = command("trajectory", "sines");
+  sines.n_components = 1;
+  sines.offset_um = 30.0;
+  sines.amplitudes_um = {5.0};
+  sines.frequencies_hz = {3.0};
+  sines.phases_rad = {0.0};
+  const std::string e2 = run.send(sines);
+  EXPECT_EQ(e2.rfind("command.amplitudes_um = 35: set-points 25..35 um leave the model's reachable range [", 0), 0u) << e2;
+  // and ramps above it
+  auto ramps = command("trajectory", "ramps");
+  ramps.z_min_um = 1.0;
+  ramps.z_max_um = 40.0;
+  ramps.velocity_min_um_s = 10.0;
+  ramps.velocity_max_um_s = 100.0;
+  const std::string e3 = run.send(ramps);
+  EXPECT_EQ(e3.rfind("command.z_max_um = 40: set-points 1..40 um leave the model's reachable range [", 0), 0u) << e3;
+  // the sampling check's refusal names the command's field too, not trajectory.frequency_hz
+  auto fast = tri;
+  fast.z_min_um = 1.0;
+  fast.frequency_hz = 6000.0;
+  EXPECT_EQ(run.send(fast), "command.frequency_hz = 6000: must be at most half the loop rate (5000 Hz at loop.rate_hz = 10000)");
+  // a reachable one is taken: the check refuses what it must, not everything
+  auto ok = tri;
+  ok.z_min_um = 1.0;
+  ok.z_max_um = 12.0;
+  EXPECT_EQ(run.send(ok), "");
+  // the file/SIGHUP path refuses the same trajectory through the same function
+  TrajectorySpec spec;
+  ASSERT_EQ(pihyst::lcm::validate_command(tri, &spec), "");
+  try {
+    run.runner.check_trajectory(spec);
+    ADD_FAILURE() << "check_trajectory took the unreachable triangle";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("trajectory.z_min_um = -50: set-points -50..5 um leave", 0), 0u) << e.what();
+  }
+  run.runner.request_stop();
+  const FfctlSummary s = run.runner.finish();
+  EXPECT_EQ(s.commands_rejected, 4u);
+  EXPECT_EQ(s.commands_accepted, 1u);
+}
+
+TEST(FfctlCommands, CommandsDuringTheStopRampAreRefusedAndCounted) {
+  FfctlConfig cfg = CommandRun::config();
+  cfg.loop.safety.ramp_rate_v_per_s = 10.0;  // a ramp that lasts (up to 1 s from 10 V)
+  CommandRun run(std::move(cfg));
+  run.runner.start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  run.runner.request_stop();  // from here on the loop ramps: nothing more is taken
+  EXPECT_EQ(run.send(command("arm")), "command.action = \"arm\": refused, ffctl is stopping (ramping to the safe output)");
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 1.0;
+  tri.z_min_um = 1.0;
+  tri.z_max_um = 12.0;
+  EXPECT_EQ(run.send(tri), "command.action = \"trajectory\": refused, ffctl is stopping (ramping to the safe output)");
+  const FfctlSummary s = run.runner.finish();
+  EXPECT_EQ(s.commands_rejected, 2u);
+  EXPECT_EQ(s.commands_accepted, 0u);
+  EXPECT_EQ(s.loop.final_state, LoopState::stopped);
+}
+
+TEST(FfctlCommands, RefusalsEscapeNulAndControlBytesAsTheCliDoes) {
+  auto c = command(std::string("fi\0re", 5));
+  EXPECT_EQ(pihyst::lcm::validate_command(c, nullptr), "command.action = \"fi\\0re\": must be \"arm\", \"disarm\" or \"trajectory\"");
+  auto k = command("trajectory", std::string("tri\x1b[2J\0", 8));
+  EXPECT_EQ(pihyst::lcm::validate_command(k, nullptr),
+            "command.kind = \"tri\\x1b[2J\\0\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
+}
+
+// ---- issue 27: a stop request always stops, also before the loop runs ----
+
+// True once `pid`'s main thread blocks SIGINT, SIGTERM and SIGHUP (ffctl's first act):
+// from then on a signal is a stop request, not the default action. Not a timing guess.
+bool signals_taken(pid_t pid) {
+  for (int i = 0; i < 1000; ++i) {
+    std::ifstream st("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    while (std::getline(st, line))
+      if (line.rfind("SigBlk:", 0) == 0) {
+        const unsigned long long mask = std::stoull(line.substr(7), nullptr, 16);
+        const unsigned long long want = (1ull << (SIGINT - 1)) | (1ull << (SIGTERM - 1)) | (1ull << (SIGHUP - 1));
+        if ((mask & want) == want) return true;
+      }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return false;
+}
+
+// ffctl with a unix: CAN transport it keeps retrying for connect_timeout_s = 600 s: a
+// stop must end it at once, exit 0, leave no log; bound generous for a loaded machine.
+void stop_while_connecting(const std::string& name, int sig, bool full_listener) {
+  const std::string sock = tmp(name + ".sock");
+  fs::remove(sock);
+  int listener = -1, queued = -1;
+  if (full_listener) {
+    // a device that listens but never accepts, its queue full: connect() would block
+    listener = ::socket(AF_UNIX, SOCK_SEQPACKET, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::strncpy(a.sun_path, sock.c_str(), sizeof a.sun_path - 1);
+    ASSERT_EQ(::bind(listener, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    ASSERT_EQ(::listen(listener, 0), 0);
+    queued = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0);
+    ASSERT_EQ(::connect(queued, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    const int probe = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0);
+    ASSERT_NE(::connect(probe, reinterpret_cast<sockaddr*>(&a), sizeof a), 0) << "the listen queue is not full";
+    EXPECT_EQ(errno, EAGAIN);
+    ::close(probe);
+  }
+  const std::string cfg = tmp(name + ".toml");
+  std::ofstream(cfg) << pihyst::test::config_text(
+      "can.toml", {{"unix:/tmp/pihyst-can.sock", "unix:" + sock}, {"connect_timeout_s = 5.0", "connect_timeout_s = 600.0"}});
+  const std::string log = tmp(name + ".lcmlog"), out = tmp(name + ".out"), err = tmp(name + ".err");
+  fs::remove(log);
+  Child c({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  ASSERT_TRUE(signals_taken(c.pid())) << "ffctl never blocked its signals";
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // well into the retries (not required)
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(::kill(c.pid(), sig), 0);
+  const int rc = c.wait(20.0);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(rc, 0) << slurp(err);
+  EXPECT_LT(wall_s, 2.0) << "the stop took " << wall_s << " s (connect_timeout_s = 600)";
+  const std::string sig_name = sig == SIGINT ? "SIGINT" : "SIGTERM";
+  EXPECT_NE(slurp(err).find("ffctl: stopped by " + sig_name + " before the loop started"), std::string::npos) << slurp(err);
+  EXPECT_EQ(slurp(out), "");  // no run, no summary
+  EXPECT_FALSE(fs::exists(log)) << "a run that never started left a log";
+  for (const auto& e : fs::directory_iterator(fs::path(log).parent_path()))
+    EXPECT_EQ(e.path().filename().string().rfind("." + name + ".lcmlog.", 0), std::string::npos) << "temporary left: " << e.path();
+  if (queued >= 0) ::close(queued);
+  if (listener >= 0) ::close(listener);
+  fs::remove(sock);
+}
+
+TEST(FfctlStop, SigtermWhileRetryingAUnixConnectExitsZeroAtOnce) { stop_while_connecting("conn-term", SIGTERM, false); }
+TEST(FfctlStop, SigintWhileRetryingAUnixConnectExitsZeroAtOnce) { stop_while_connecting("conn-int", SIGINT, false); }
+TEST(FfctlStop, SigtermWhileTheDevicesListenQueueIsFullExitsZeroAtOnce) { stop_while_connecting("conn-full", SIGTERM, true); }
+
+// In process: the connect retry loop and the runner's start end on the token.
+TEST(FfctlStop, TheStopTokenEndsConnectRetriesAndStart) {
+  pihyst::driver::StopToken stop;
+  const std::string sock = tmp("token.sock");
+  fs::remove(sock);
+  std::thread t([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    stop.request();
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW((void)pihyst::can::connect_unix_seqpacket(sock, 600.0, &stop), pihyst::driver::StopRequested);
+  t.join();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0);
+  // a runner whose stop was requested before start() starts nothing
+  FfctlConfig cfg = embedded_default_config();
+  FfctlRunner r(cfg, &stop);
+  EXPECT_THROW(r.start(), pihyst::driver::StopRequested);
+  EXPECT_EQ(r.loop().samples(), 0u);
+}
 
 }  // namespace

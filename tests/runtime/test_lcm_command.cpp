@@ -58,9 +58,10 @@ TEST(LcmCommandDecode, HugeOrNegativeArrayLengthIsRefusedBeforeDecoding) {
   const auto c = sines(2);
   auto b = encode(c);
   put_i32(b, n_offset(c), 0x7fffffffu);  // would be 3 x 16 GiB in the generated decoder
-  EXPECT_EQ(decode(b), "command.n_components = 2147483647: must be in [0, 16]");
+  // one range, the same as validate_command's
+  EXPECT_EQ(decode(b), "command.n_components = 2147483647: must be in [1, 16] (the number of sines of kind \"sines\"; 0 for other commands)");
   put_i32(b, n_offset(c), 0xffffffffu);
-  EXPECT_EQ(decode(b), "command.n_components = -1: must be in [0, 16]");
+  EXPECT_EQ(decode(b), "command.n_components = -1: must be in [1, 16] (the number of sines of kind \"sines\"; 0 for other commands)");
   put_i32(b, n_offset(c), 3u);  // claims more than the frame holds
   EXPECT_EQ(decode(b), "command frame of " + std::to_string(b.size()) +
                            " bytes: does not match command.n_components = 3");
