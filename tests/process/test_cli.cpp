@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_fixture.hpp"
+#include "special_files.hpp"
 
 namespace {
 
@@ -199,6 +200,81 @@ TEST_F(Cli, InfoReportsConditioningAndTableOne) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_FALSE(j.at("well_conditioned").get<bool>());
   EXPECT_NEAR(j.at("singularity_free").at("a")[3].get<double>(), 33.4574, 5e-5);
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 27: every output follows the one rule (docs/cli.md, "Outputs"), as a process.
+// Device nodes are mknod'ed copies of /dev/null's and /dev/full's in the scratch directory.
+class CliOutputs : public pihyst::test::CliFixture {
+ protected:
+  static std::string model() { return PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml"; }
+  static std::string input() { return PIHYST_SOURCE_DIR "/configs/trajectories/triangle-0-10V.csv"; }
+  std::string simulate_to(const std::string& out) const {
+    return "simulate --model " + pihyst::test::q(model()) + " --input " + pihyst::test::q(input()) + " --out " +
+           pihyst::test::q(out);
+  }
+};
+
+TEST_F(CliOutputs, ADeviceIsWrittenInPlaceAndAFullOneIsAnError) {
+  if (!pihyst::test::make_char_device_like(path("null"), "/dev/null")) GTEST_SKIP() << "mknod needs root";
+  ASSERT_TRUE(pihyst::test::make_char_device_like(path("full"), "/dev/full"));
+  const Result ok = run(simulate_to(path("null")));
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_TRUE(pihyst::test::is_char_device(path("null"), "/dev/null")) << "--out replaced the device node";
+  const Result full = run(simulate_to(path("full")));
+  EXPECT_EQ(full.code, 2);
+  EXPECT_EQ(full.err, "pihyst: --out " + path("full") + ": write failed (No space left on device)\n");
+  EXPECT_EQ(full.out, "");
+  EXPECT_TRUE(pihyst::test::is_char_device(path("full"), "/dev/full"));
+  // plan through a link to the full device
+  ASSERT_EQ(run(simulate_to(path("sim.csv"))).code, 0);
+  const std::string traj = trajectory_from(path("sim.csv"), "traj.csv");
+  ASSERT_EQ(::symlink("full", path("plan-link.csv").c_str()), 0);
+  const Result plan = run("plan --model " + model() + " --trajectory " + traj + " --method singularity-free --out " + path("plan-link.csv"));
+  EXPECT_EQ(plan.code, 2);
+  EXPECT_NE(plan.err.find("--out " + path("plan-link.csv") + ": write failed (No space left on device)"), std::string::npos)
+      << plan.err;
+  EXPECT_TRUE(pihyst::test::is_symlink(path("plan-link.csv")));
+}
+
+TEST_F(CliOutputs, ALinkKeepsItsTargetUpToDateAndAFifoGetsTheSameBytesAsAFile) {
+  ASSERT_EQ(run(simulate_to(path("reference.csv"))).code, 0);
+  const std::string reference = slurp(path("reference.csv"));
+  ASSERT_GT(reference.size(), 65536u);  // more than one pipe buffer
+  ASSERT_EQ(::mkdir(path("results").c_str(), 0755), 0);
+  write("results/run1.csv", "stale\n");
+  ASSERT_EQ(::symlink("results/run1.csv", path("latest.csv").c_str()), 0);
+  const Result via_link = run(simulate_to(path("latest.csv")));
+  EXPECT_EQ(via_link.code, 0) << via_link.err;
+  EXPECT_TRUE(pihyst::test::is_symlink(path("latest.csv"))) << "the link was replaced by a file";
+  EXPECT_EQ(slurp(path("results/run1.csv")), reference) << "the link's target was left stale";
+
+  ASSERT_EQ(::mkfifo(path("pipe").c_str(), 0600), 0);
+  pihyst::test::FifoReader reader(path("pipe"));
+  ASSERT_TRUE(reader.ok());
+  const Result via_fifo = run(simulate_to(path("pipe")));
+  EXPECT_EQ(via_fifo.code, 0) << via_fifo.err;
+  EXPECT_EQ(reader.text(), reference);
+  EXPECT_TRUE(pihyst::test::is_fifo(path("pipe")));
+}
+
+TEST_F(CliOutputs, ReportAndPlotFollowTheSameRule) {
+  // pihyst repro eq9 --plot (the PNG) and --csv through links, and onto a full device
+  ASSERT_EQ(::mkdir(path("figs").c_str(), 0755), 0);
+  ASSERT_EQ(::symlink("figs/eq9.png", path("eq9.png").c_str()), 0);  // dangling into an existing directory
+  const Result r = run("repro eq9 --plot " + path("eq9.png") + " --csv " + path("eq9.csv"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(pihyst::test::is_symlink(path("eq9.png")));
+  EXPECT_EQ(slurp(path("figs/eq9.png")).substr(1, 3), "PNG");
+  if (!pihyst::test::make_char_device_like(path("full"), "/dev/full")) GTEST_SKIP() << "mknod needs root";
+  const Result full = run("repro eq9 --plot " + path("full"));
+  EXPECT_EQ(full.code, 2);
+  EXPECT_NE(full.err.find("pihyst: --plot " + path("full") + ": write failed (No space left on device)"), std::string::npos)
+      << full.err;
+  EXPECT_TRUE(pihyst::test::is_char_device(path("full"), "/dev/full"));
 }
 
 }  // namespace

@@ -21,6 +21,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include <lcm/lcm-cpp.hpp>
@@ -33,6 +34,7 @@
 #include <pihyst/ffctl/ffctl.hpp>
 
 #include "ffctl_fixture.hpp"
+#include "special_files.hpp"
 
 using namespace pihyst::runtime;
 using namespace pihyst::driver;
@@ -682,6 +684,74 @@ TEST(FfctlStop, TheStopTokenEndsConnectRetriesAndStart) {
   FfctlRunner r(cfg, &stop);
   EXPECT_THROW(r.start(), pihyst::driver::StopRequested);
   EXPECT_EQ(r.loop().samples(), 0u);
+}
+
+}  // namespace
+
+namespace {
+
+// Issue 27: ffctl's --lcm-log follows the one output rule, as a process: a character
+// device is written in place (never replaced), a FIFO's reader gets a complete, decodable
+// log, a link's target gets the log and the link stays, a full device is exit 4 with the
+// run's summary saying why.
+TEST(FfctlLog, DevicesFifosAndLinksAsTheLog) {
+  pihyst::test::PrivateDir d;
+  ASSERT_TRUE(d.ok());
+  const auto run = [&](const std::string& log, const std::string& name) {
+    const std::string out = tmp(name + ".out"), err = tmp(name + ".err");
+    const int rc = sh(q(PIHYST_FFCTL) + " --duration 0.2 --summary json --lcm-log " + q(log) + " > " + q(out) + " 2> " + q(err));
+    return std::make_tuple(rc, json::parse(slurp(out), nullptr, false), slurp(err));
+  };
+  // a link into a directory: the log lands at the target, the link is kept
+  ASSERT_EQ(::mkdir((d / "logs").c_str(), 0755), 0);
+  ASSERT_EQ(::symlink("logs/today.lcmlog", (d / "current.lcmlog").c_str()), 0);
+  {
+    const auto [rc, s, err] = run(d / "current.lcmlog", "log-link");
+    ASSERT_EQ(rc, 0) << err;
+    EXPECT_TRUE(pihyst::test::is_symlink(d / "current.lcmlog"));
+    const pihyst::test::TraceLog tl = pihyst::test::read_trace_log(d / "logs/today.lcmlog");
+    ASSERT_TRUE(tl.opened);
+    EXPECT_EQ(tl.sample.size(), s["trace_published"].get<std::size_t>());
+    ASSERT_FALSE(tl.status.empty());
+    EXPECT_EQ(tl.status.back().final, 1);
+  }
+  // a FIFO with its reader: the same complete log through the pipe
+  ASSERT_EQ(::mkfifo((d / "pipe").c_str(), 0600), 0);
+  {
+    pihyst::test::FifoReader reader(d / "pipe");
+    ASSERT_TRUE(reader.ok());
+    const auto [rc, s, err] = run(d / "pipe", "log-fifo");
+    ASSERT_EQ(rc, 0) << err;
+    std::ofstream(d / "copy.lcmlog", std::ios::binary) << reader.text();
+    const pihyst::test::TraceLog tl = pihyst::test::read_trace_log(d / "copy.lcmlog");
+    ASSERT_TRUE(tl.opened);
+    EXPECT_EQ(tl.sample.size(), s["trace_published"].get<std::size_t>());
+    EXPECT_EQ(tl.sample.size(), s["samples"].get<std::size_t>());
+    ASSERT_FALSE(tl.status.empty());
+    EXPECT_EQ(tl.status.back().final, 1);
+    EXPECT_TRUE(pihyst::test::is_fifo(d / "pipe"));
+  }
+  if (!pihyst::test::make_char_device_like(d / "null", "/dev/null")) GTEST_SKIP() << "mknod needs root";
+  ASSERT_TRUE(pihyst::test::make_char_device_like(d / "full", "/dev/full"));
+  {
+    const auto [rc, s, err] = run(d / "null", "log-null");
+    EXPECT_EQ(rc, 0) << err;
+    EXPECT_FALSE(s.contains("log_error")) << s.dump();
+    EXPECT_TRUE(pihyst::test::is_char_device(d / "null", "/dev/null")) << "--lcm-log replaced the device node";
+  }
+  {
+    const auto [rc, s, err] = run(d / "full", "log-full");
+    EXPECT_EQ(rc, 4) << err;
+    const std::string why = "lcm.log_file " + (d / "full") + ": write failed (No space left on device)";
+    ASSERT_TRUE(s.contains("log_error")) << s.dump();
+    EXPECT_EQ(s["log_error"], why);
+    EXPECT_NE(err.find("ffctl: " + why), std::string::npos) << err;
+    EXPECT_EQ(s["final_state"], "stopped");  // the run itself went on to its end
+    EXPECT_TRUE(pihyst::test::is_char_device(d / "full", "/dev/full"));
+  }
+  auto names = d.names();
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"copy.lcmlog", "current.lcmlog", "full", "logs", "null", "pipe"}));
 }
 
 }  // namespace
