@@ -68,7 +68,12 @@ namespace {
 // "trajectory.z_min_um" is the command's "command.z_min_um".
 std::string command_error(const driver::ConfigError& e) {
   const std::string& f = e.field();
-  return e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
+  std::string msg = e.renamed("command." + (f.rfind("trajectory.", 0) == 0 ? f.substr(11) : f)).what();
+  // a ramps command has no min_swing_um: it is derived from the command's z range
+  const std::string file_term = "min_swing_um x loop.rate_hz";
+  if (const auto at = msg.find(file_term); at != std::string::npos)
+    msg.replace(at, file_term.size(), "the shortest swing min(1, (z_max_um - z_min_um) / 4) um x loop.rate_hz");
+  return msg;
 }
 
 }  // namespace

@@ -550,6 +550,13 @@ TEST(FfctlCommands, TrajectoryCommandsGetTheFilesReachableRangeCheck) {
   fast.z_min_um = 1.0;
   fast.frequency_hz = 6000.0;
   EXPECT_EQ(run.send(fast), "command.frequency_hz = 6000: must be at most half the loop rate (5000 Hz at loop.rate_hz = 10000)");
+  // a ramps command has no min_swing_um: its refusal names what the command sets
+  auto steep = ramps;
+  steep.z_max_um = 12.0;
+  steep.velocity_max_um_s = 1e6;
+  EXPECT_EQ(run.send(steep),
+            "command.velocity_max_um_s = 1000000: must be at most the shortest swing min(1, (z_max_um - z_min_um) / 4) um x "
+            "loop.rate_hz = 10000 um/s (the shortest ramp must last one loop period at loop.rate_hz = 10000)");
   // a reachable one is taken: the check refuses what it must, not everything
   auto ok = tri;
   ok.z_min_um = 1.0;
@@ -566,7 +573,7 @@ TEST(FfctlCommands, TrajectoryCommandsGetTheFilesReachableRangeCheck) {
   }
   run.runner.request_stop();
   const FfctlSummary s = run.runner.finish();
-  EXPECT_EQ(s.commands_rejected, 4u);
+  EXPECT_EQ(s.commands_rejected, 5u);
   EXPECT_EQ(s.commands_accepted, 1u);
 }
 
