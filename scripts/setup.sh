@@ -4,9 +4,27 @@
 # environment .venv (Debian's python3 with its numpy/matplotlib/pytest visible, plus LCM's
 # Python package from PyPI, which decodes ffctl's LCM logs, and the Python package pihyst
 # built from this checkout: docs/python.md).
+#
+# `scripts/setup.sh main` installs only what the main job needs (scripts/main.sh: ffctl, its
+# LCM types and the plot): a compiler, CMake, ffctl's libraries, LCM, and .venv with LCM's
+# Python package; no test, cross or identification tool chain, no pihyst Python package.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+MODE=${1:-all}
+case "$MODE" in
+  all | main) ;;
+  *) echo "setup: usage: scripts/setup.sh [main]" >&2; exit 2 ;;
+esac
 
+# What the main job needs (ffctl, lcm-gen's Python types, the plot).
+MAIN_PACKAGES=(
+  g++ cmake ninja-build pkg-config
+  libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
+  liblcm-dev liblcm-bin libglib2.0-dev
+  python3 python3-numpy python3-matplotlib python3-venv
+)
+# Everything: the tests, the benchmarks, the identification (Eigen, NLopt), the Python
+# package, the sanitizers, the cross builds and qemu.
 PACKAGES=(
   g++ cmake ninja-build pkg-config
   libgtest-dev libgmock-dev libbenchmark-dev valgrind
@@ -23,6 +41,7 @@ LCM_PY_VERSION=1.5.3
 NANOBIND_VERSION=3.1.0
 SCIKIT_BUILD_CORE_VERSION=1.2.0
 
+if [ "$MODE" = main ]; then PACKAGES=("${MAIN_PACKAGES[@]}"); fi
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -50,6 +69,8 @@ if ! "$VENV/bin/python" -c "import lcm, matplotlib, numpy" >/dev/null 2>&1; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check "lcm==$LCM_PY_VERSION"
   "$VENV/bin/python" -c "import lcm, matplotlib, numpy"
 fi
+
+[ "$MODE" = main ] && exit 0
 
 # pihyst's Python package into the venv (pip install .: pyproject.toml, python/).
 if ! "$VENV/bin/python" -c "import nanobind, scikit_build_core" >/dev/null 2>&1 ||

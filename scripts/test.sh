@@ -1,7 +1,15 @@
 #!/usr/bin/env bash
 # Builds everything and runs every test (GoogleTest through ctest).
+# `scripts/test.sh --quick`: the plain ctest suite and pytest only (no sanitizers, cross
+# builds or fuzzing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+QUICK=0
+case "${1:-}" in
+  "") ;;
+  --quick) QUICK=1 ;;
+  *) echo "test: usage: scripts/test.sh [--quick]" >&2; exit 2 ;;
+esac
 SUMMARY=$(mktemp)
 trap 'rm -f "$SUMMARY"' EXIT
 # Every ctest stage's closing line is kept, so the last line of this script can total them.
@@ -17,6 +25,12 @@ PIHYST_CLI="${PIHYST_BUILD_DIR:-build}/apps/pihyst" "${PIHYST_VENV:-.venv}/bin/p
 [ "${PIPESTATUS[0]}" -eq 0 ]
 py_passed=$(grep -Eo '[0-9]+ passed' "$SUMMARY.py" | tail -1 | awk '{print $1}')
 rm -f "$SUMMARY.py"
+if [ "$QUICK" = 1 ]; then
+  total=$(grep -Eo 'tests failed out of [0-9]+' "$SUMMARY" | awk -v py="${py_passed:-0}" '{s += $5} END {print s + py}')
+  echo "test: the quick stages passed (ctest plain, pytest); scripts/test.sh runs the sanitizers, the cross builds and fuzzing too"
+  echo "tests: $total passed, 0 failed"
+  exit 0
+fi
 
 # The same suite under AddressSanitizer + UndefinedBehaviorSanitizer (benchmarks, the
 # install/consumer check and the build without Eigen/NLopt add nothing there).
