@@ -101,4 +101,23 @@ inline void refuse_options_as_values(CLI::App& app) {
   for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) refuse_options_as_values(*sub);
 }
 
+// A comma-separated list option (CLI11 ->delimiter(',')) with an empty item ("0,,1", "0,",
+// ",1"): CLI11 drops the empty item silently; the message that refuses it, or "". Looks
+// at every value of the `options` in argv (as "--opt v" and "--opt=v").
+inline std::string empty_list_item(int argc, char** argv, std::initializer_list<const char*> options) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    for (const char* o : options) {
+      const std::string opt = o;
+      std::string v;
+      if (a == opt && i + 1 < argc) v = argv[i + 1];
+      else if (a.rfind(opt + "=", 0) == 0) v = a.substr(opt.size() + 1);
+      else continue;
+      if (v.find(",,") != std::string::npos || (!v.empty() && (v.front() == ',' || v.back() == ',')))
+        return opt + " " + pihyst::text::echo_text(v) + ": an empty item in the comma-separated list";
+    }
+  }
+  return "";
+}
+
 }  // namespace pihyst::app

@@ -76,10 +76,12 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")
       ->check(pihyst::app::one_of({"one-sided", "uniform"}));
-  c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V), instead of --layout/--plays")
+  c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V, comma-separated), instead of --layout/--plays")
+      ->delimiter(',')
       ->check(pihyst::app::finite_number());
   c->add_option("--dz-thresholds", o.dz_thresholds,
-                "Explicit inverse dead-zone thresholds d' on the displacement axis (um), overrides --dead-zones")
+                "Explicit inverse dead-zone thresholds d' on the displacement axis (um, comma-separated), overrides --dead-zones")
+      ->delimiter(',')
       ->check(pihyst::app::finite_number());
   c->add_option("--constraints", o.constraints, "constrained/output-error: invertibility (S_k >= eps) | kuhnen | none")
       ->check(pihyst::app::one_of({"invertibility", "kuhnen", "none"}));

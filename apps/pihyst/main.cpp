@@ -279,6 +279,11 @@ int main(int argc, char** argv) {
       return static_cast<int>(CLI::ExitCodes::ExtrasError);
     }
   }
+  if (const std::string e = pihyst::app::empty_list_item(argc, argv, {"--thresholds", "--dz-thresholds", "--creep-time-constants"});
+      !e.empty()) {
+    std::cerr << "pihyst: " << e << "\n";
+    return exit_bad_input;
+  }
   CLI11_PARSE(app, argc, argv);
   identify_options.plays_given = identify->get_option("--plays")->count() > 0;
   identify_options.dead_zones_given = identify->get_option("--dead-zones")->count() > 0;
