@@ -27,6 +27,7 @@
 #include "pihyst/creep.hpp"
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/error.hpp"
+#include "pihyst/method.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/play_operator.hpp"
 #include "pihyst/preview.hpp"
@@ -38,12 +39,6 @@
 #include "pihyst/weight_law.hpp"
 
 namespace pihyst {
-
-enum class Method : std::uint8_t { classical, singularity_free, preview };
-
-constexpr const char* method_name(Method m) noexcept {
-  return m == Method::classical ? "classical" : m == Method::singularity_free ? "singularity-free" : "preview";
-}
 
 template <class T>
 struct CompensatorOptions {
@@ -160,7 +155,7 @@ class Compensator {
 
   [[nodiscard]] Error configure(const RateModelParams<T>& p, const CompensatorOptions<T>& opt = {}) {
     const ModelParams<T>& m = p.model;
-    if (Error e = validate_model(m)) return e;
+    if (Error e = validate_rate_model(p)) return e;  // every bound, the creep's and the rate law's too
     if (Error e = check_reachable_initial(m)) return e;
     if (Error e = validate_options(opt)) return e;
     if constexpr (rate_law) {
@@ -288,14 +283,17 @@ class Compensator {
       if (!creep_.empty()) z_reach_ = {dz_.apply(y_range_.lo + creep), dz_.apply(y_range_.hi + creep)};
       if (in.z > z_reach_.hi + reach_margin_ || in.z < z_reach_.lo - reach_margin_) out.flags |= step_unreachable;
     }
-    const T y = dz_inv_.apply(in.z) - creep;  // what the hysteresis H must give
+    const T y_desired = dz_inv_.apply(in.z);  // S^-1[z]
+    const T y = y_desired - creep;            // what the hysteresis H must give
     T y_inv = y;
     if (opt_.method == Method::singularity_free) {
       y_inv = table_.map(y);
     } else if (opt_.method == Method::preview) {
       if constexpr (!rate_law) {
         ModelView view{*this};
-        y_inv = preview_.map(y, dz_inv_.apply(target) - creep, in.target_known, view, preview_status_);
+        // The desired and its extremum in their own frame, the creep as H's offset: an
+        // extremum keeps its identity while K_k moves (math.md §8.4).
+        y_inv = preview_.map(y_desired, dz_inv_.apply(target), in.target_known, view, preview_status_, creep);
       }
     }
     T x = inv_.step(y_inv);

@@ -33,6 +33,7 @@ enum class Errc : std::uint8_t {
   negative_threshold,
   bad_time_constant,
   bad_sample_period,
+  unstable_rate_feedback,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -42,12 +43,15 @@ struct Error {
   const char* field = "";      // e.g. "play.thresholds"
   std::size_t index = no_index;  // element of the field, or no_index
   double value = 0.0;          // the offending value
+  // What the field accepts, where describe(code) cannot say it (e.g. "in (0, 2]"); a
+  // string literal (no allocation), or nullptr.
+  const char* expected = nullptr;
   constexpr explicit operator bool() const noexcept { return code != Errc::ok; }
 };
 
 constexpr Error make_error(Errc code, const char* field, std::size_t index = no_index,
-                           double value = 0.0) noexcept {
-  return Error{code, field, index, value};
+                           double value = 0.0, const char* expected = nullptr) noexcept {
+  return Error{code, field, index, value, expected};
 }
 
 constexpr const char* describe(Errc code) noexcept {
@@ -77,9 +81,13 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::initial_state_not_reachable:
       return "initial play states must be reachable: |y0_k - y0_(k-1)| <= r_k - r_(k-1), "
              "otherwise eq (9) does not invert the model";
+    case Errc::unstable_rate_feedback:
+      return "the rate estimate feeds back through the model's own output (rate.source = desired_output) with a "
+             "loop gain G >= 1 and too fast a filter: a forward simulation can diverge (math.md §5.5; raise "
+             "rate.time_constant)";
     case Errc::unsupported_method:
       return "method not available here: the rate-dependent compensator supports classical and "
-             "singularity-free";
+             "singularity-free (the preview needs a rate-independent model, math.md §4)";
     case Errc::overflows:
       return "too large: the model's sums, eq (9) or its outputs (and their squares) would overflow the number type";
     case Errc::over_capacity: return "more elements than the capacity this type was compiled for";

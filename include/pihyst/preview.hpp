@@ -94,64 +94,99 @@ class PreviewMapping {
     started_ = false;
     target_ = T(0);
     target_known_ = false;
+    departed_ = false;
+    offset_ = T(0);
   }
 
   // y_d: desired y (after the inverse dead zone). target: the next extremum of y_d at or
   // after this sample (y domain); target_known false means no extremum is in view yet
-  // (target is then the farthest value seen, in the current direction).
+  // (target is then the farthest value seen, in the current direction). offset: what H
+  // must leave to another term this sample (the creep output K_k, math.md §8.4): H tracks
+  // y_d - offset. y_d and target stay in the desired's own frame, so an extremum keeps
+  // its identity while the offset moves (comparing shifted values would see a new
+  // extremum every sample); the geometry (overshoot, reversal threshold) uses the
+  // shifted values, the offset of this sample.
   // Returns the y1 set-point for the inverse of the y1-domain model.
   template <class Model>
-  T map(T y_d, T target, bool target_known, Model& model, PreviewStatus& status) noexcept {
+  T map(T y_d, T target, bool target_known, Model& model, PreviewStatus& status, T offset = T(0)) noexcept {
     const T y_a = model.y();
     const T y1_a = model.y1();
+    offset_ = offset;
+    const T yh = y_d - offset;  // what H must give this sample
     if (!started_) {
       // First branch: move with the desired output, unless the input sits at an end
       // of its range; then the desired may be the start of that branch's overshoot
       // (the virgin dip: rising input first lowers y), which is followed exactly.
       started_ = true;
-      y_prev_ = y_d;
-      const T want = target >= y_a ? T(1) : T(-1);
+      yh_prev_ = yh;
+      const T want = target - offset >= y_a ? T(1) : T(-1);
       dir_ = model.x() <= model.input_min() ? T(1) : (model.x() >= model.input_max() ? T(-1) : want);
       overshooting_ = want != dir_ && model.ahead(dir_).against > T(0);
       target_ = target;
       target_known_ = target_known;
+      departed_ = false;
     }
     const BranchAhead<T> ahead = model.ahead(dir_);
     const T s_turn = ahead.against + c_ * ahead.flat;  // y1 travel until y follows the input
     const T y_turn = y_a - dir_ * ahead.against;       // y where it starts to follow
     const T d = dir_;
     if (overshooting_) {
-      y_prev_ = y_d;
       if (target == target_) {  // y_d still heads for the extremum we overshoot towards
-        const T want = -d * (y_d - y_a);
+        const T want = -d * (yh - y_a);
+        if (want < -tol_) {
+          // The desired H output turned back before the overshoot ended, the extremum
+          // itself unchanged: the offset moved (creep keeps going after an extremum or
+          // on its plateau). H follows it on the input's branch from here: what is left
+          // of the overshoot is crossed within this step, and the extremum, already
+          // reached, is not aimed for again (departed_).
+          yh_prev_ = yh;
+          overshooting_ = false;
+          departed_ = true;
+          const T s = s_turn + positive(d * (yh - y_turn));
+          return y1_a + d * s;
+        }
+        yh_prev_ = yh;
         return y1_a + d * (want < T(0) ? T(0) : (want > ahead.against ? ahead.against : want));
       }
+      yh_prev_ = yh;
       // y_d passed it: from here y follows the input. What is left of the overshoot is
       // crossed within one step; it is only unfollowed if it ends away from that
       // extremum (the desired reached it between two samples otherwise).
-      if (std::fabs(y_turn - target_) > tol_) note_unfollowed(ahead, status);
+      if (std::fabs(y_turn - (target_ - offset)) > tol_) note_unfollowed(ahead, status);
       overshooting_ = false;
+      departed_ = false;
       target_ = target;
       target_known_ = target_known;
-      const T s = s_turn + positive(d * (y_d - y_turn));
+      const T s = s_turn + positive(d * (yh - y_turn));
       return y1_a + d * place_reversal(s, s_turn, y_turn, false, false, model, status);
     }
-    bool passed = target_known_ && target != target_;  // y_d turned at target_
+    if (departed_) {
+      // The extremum target_ is behind us (see above): a new one replaces it, not a turn.
+      if (target != target_ || target_known != target_known_) {
+        departed_ = false;
+        target_ = target;
+        target_known_ = target_known;
+      }
+    }
+    bool passed = !departed_ && target_known_ && target != target_;  // y_d turned at target_
     bool came_into_view = target_known && !target_known_;
-    if (!passed) {
+    if (!passed && !departed_) {
       target_ = target;
       target_known_ = target_known;
     }
-    if (!target_known_ && d * (y_d - y_prev_) < -tol_) {
-      // No preview and y_d turned: its extremum was the previous sample (too late).
-      target_ = y_prev_;
+    if ((!target_known_ || departed_) && d * (yh - yh_prev_) < -tol_) {
+      // No extremum in view (no preview, or the one in view already behind us) and the
+      // desired H output turned: its extremum was the previous sample (too late).
+      target_ = yh_prev_ + offset;
       target_known_ = true;
+      departed_ = false;
       passed = true;
       came_into_view = true;
     }
-    y_prev_ = y_d;
-    const T s = s_turn + positive(d * (y_d - y_turn));
+    yh_prev_ = yh;
+    const T s = s_turn + positive(d * (yh - y_turn));
     note_unfollowed(ahead, status);
+    if (departed_) return y1_a + d * s;
     return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
   }
 
@@ -198,7 +233,7 @@ class PreviewMapping {
   T place_reversal(T s, T s_turn, T y_turn, bool passed, bool came_into_view, Model& model,
                    PreviewStatus& status) noexcept {
     if (!target_known_) return s;
-    const T base = s_turn + dir_ * (target_ - y_turn);
+    const T base = s_turn + dir_ * (target_ - offset_ - y_turn);  // target_ in H's frame
     if (!passed && s - base + u_bound_ < T(0)) return s;  // far from any threshold
     auto h = [&](T v) { return v - base + model.reversal_overshoot(v, dir_); };
     T hi = s, h_hi = h(s);
@@ -255,9 +290,11 @@ class PreviewMapping {
   T dir_ = T(1);
   bool overshooting_ = false;
   bool started_ = false;
-  T target_ = T(0);
+  T target_ = T(0);  // in the desired's frame (see map())
   bool target_known_ = false;
-  T y_prev_ = T(0);
+  bool departed_ = false;  // target_ was reached and left while still in view (creep)
+  T offset_ = T(0);        // this sample's offset of H's frame
+  T yh_prev_ = T(0);       // the previous sample's desired H output
 };
 
 }  // namespace pihyst

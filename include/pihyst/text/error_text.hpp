@@ -4,8 +4,15 @@
 #include <string>
 
 #include "pihyst/error.hpp"
+#include "pihyst/method.hpp"
 
 namespace pihyst::text {
+
+// Why the value is refused: what the field accepts where the check says it, else the
+// code's description.
+inline std::string reason(const Error& e) {
+  return e.expected ? std::string("must be ") + e.expected : std::string(describe(e.code));
+}
 
 inline std::string to_string(const Error& e) {
   std::string s = e.field;
@@ -22,13 +29,24 @@ inline std::string to_string(const Error& e) {
     return s;
   }
   if (e.index != no_index) s += "[" + std::to_string(e.index) + "]";
+  if (e.code == Errc::unsupported_method) {
+    // a method by its name, never its enum number
+    if (is_method(e.value)) {
+      s += std::string(" = \"") + method_name(static_cast<Method>(static_cast<int>(e.value))) + "\": " + describe(e.code);
+    } else {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, " = %.10g", e.value);
+      s += std::string(buf) + ": no such method (classical, singularity-free or preview)";
+    }
+    return s;
+  }
   if (e.code != Errc::empty) {
     char buf[64];
     std::snprintf(buf, sizeof buf, " = %.10g", e.value);
     s += buf;
   }
   s += ": ";
-  s += describe(e.code);
+  s += reason(e);
   return s;
 }
 
