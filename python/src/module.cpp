@@ -33,6 +33,7 @@
 #include "pihyst/tools/plan.hpp"
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/tools/simulate.hpp"
+#include "pihyst/tools/run_period.hpp"
 #include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/repro/repro.hpp"
@@ -236,24 +237,28 @@ Model model_from_arrays(std::vector<double> thresholds, std::vector<double> weig
   return out;
 }
 
-// The sample period of a run for a model with creep (NaN without creep): `sample_period`,
-// else the uniform step of t (as the tool requires of its time column).
-double creep_period(const io::ModelFile& m, nb::handle t_obj, std::optional<double> sample_period) {
-  if (!m.has_creep()) return std::numeric_limits<double>::quiet_NaN();
-  if (sample_period) return *sample_period;  // validated by the creep configuration
-  if (t_obj.is_none())
-    throw BindingError("the model's creep ([creep]) needs the sample period: give t (uniform) or sample_period",
-                       "sample_period");
-  const std::vector<double> t = to_vector(as_array(t_obj, "t"));
-  const pihyst::text::UniformPeriod u = pihyst::text::uniform_period(t);
-  if (!std::isfinite(u.period))
-    throw BindingError("t: the model's creep ([creep]) needs at least two samples", "t");
-  if (!u.uniform())
-    throw BindingError("t sample " + std::to_string(u.bad) + ": the step " + pihyst::text::number_text(u.bad_step) +
-                           " s differs from the mean sample period " + pihyst::text::number_text(u.period) +
-                           " s by more than 1 % (the model's creep ([creep]) needs a uniform time column)",
-                       "t", u.bad, u.bad_step);
-  return u.period;
+// The sample period of a run (NaN where the model needs none): the explicit
+// `sample_period`, t's uniform step and the rate law's rate.sample_period reconciled by
+// pihyst::tools::run_sample_period (every contradiction refused, naming both values), as
+// the tool does for its time column.
+double run_period(const io::ModelFile& m, nb::handle t_obj, std::optional<double> sample_period) {
+  std::optional<double> t_period;
+  if (!t_obj.is_none() && (pihyst::tools::needs_run_period(m) || sample_period)) {
+    const std::vector<double> t = to_vector(as_array(t_obj, "t"));
+    const pihyst::text::UniformPeriod u = pihyst::text::uniform_period(t);
+    const std::string why = pihyst::tools::needs_run_period(m)
+                                ? std::string(m.rate_dependent() ? "the model's rate law" : "the model's creep ([creep])")
+                                : "sample_period";
+    if (!std::isfinite(u.period))
+      throw BindingError("t: " + why + " needs at least two samples", "t");
+    if (!u.uniform())
+      throw BindingError("t sample " + std::to_string(u.bad) + ": the step " + pihyst::text::number_text(u.bad_step) +
+                             " s differs from the mean sample period " + pihyst::text::number_text(u.period) +
+                             " s by more than 1 % (" + why + " needs a uniform time column)",
+                         "t", u.bad, u.bad_step);
+    t_period = u.period;
+  }
+  return pihyst::tools::run_sample_period(m, t_period, sample_period, "t");
 }
 
 OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, std::optional<double> sample_period) {
@@ -272,7 +277,7 @@ OutArray<double> simulate(const Model& m, nb::handle x_obj, nb::handle t_obj, st
                                " (time must increase)",
                            "t", i, tv(i));
   }
-  const double period = creep_period(m.file, t_obj, sample_period);
+  const double period = run_period(m.file, t_obj, sample_period);
   std::vector<double> z;
   {
     nb::gil_scoped_release release;
@@ -300,8 +305,8 @@ struct Plan {
 class PyCompensator {
  public:
   PyCompensator(const Model& model, const std::string& method, std::optional<double> sample_period)
-      : model_(model.file), method_(method_of(method)) {
-    if (model_.has_creep()) period_ = creep_period(model_, nb::none(), sample_period);
+      : model_(model.file), method_(method_of(method)), explicit_period_(sample_period) {
+    period_ = run_period(model_, nb::none(), sample_period);
     reset();
   }
 
@@ -343,8 +348,7 @@ class PyCompensator {
 
   Plan plan(nb::handle z_obj, nb::handle t_obj) const {
     const std::vector<double> z = to_vector(as_array(z_obj, "z_desired"));
-    const double period =
-        model_.has_creep() && !t_obj.is_none() ? creep_period(model_, t_obj, std::nullopt) : period_;
+    const double period = t_obj.is_none() ? period_ : run_period(model_, t_obj, explicit_period_);
     pihyst::tools::PlanResult r;
     {
       nb::gil_scoped_release release;
@@ -382,6 +386,7 @@ class PyCompensator {
  private:
   io::ModelFile model_;
   pihyst::Method method_;
+  std::optional<double> explicit_period_;  // the sample_period given, checked against a plan's t
   double period_ = std::numeric_limits<double>::quiet_NaN();  // creep's sample period (s)
   std::unique_ptr<pihyst::Compensator<double>> comp_;
   std::unique_ptr<pihyst::RateCompensator<double>> rate_;

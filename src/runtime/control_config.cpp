@@ -1,5 +1,7 @@
 #include "pihyst/runtime/control_config.hpp"
 
+#include "pihyst/text/whole_number.hpp"
+
 #include <cmath>
 #include <string>
 
@@ -83,7 +85,7 @@ void ControlConfig::validate(double rate_hz) const {
                               : std::string(e.field) == "notch.depth_db"   ? "depths_db"
                                                                           : "widths_hz";
       throw driver::ConfigError("control.notch." + key, e.value,
-                        std::string(describe(e.code)) +
+                        text::reason(e) +
                             (e.code == Errc::not_below_nyquist ? " (" + text::number_text(rate_hz / 2) + " Hz at loop.rate_hz = " +
                                                                      text::number_text(rate_hz) + ")"
                                                                : std::string()),
@@ -118,7 +120,7 @@ void ControlConfig::validate_trajectory(const TrajectorySpec& spec, double rate_
   const double samples = t * rate_hz;
   const std::string traj = "the trajectory's period is " + text::number_text(t) + " s = " + text::number_text(samples) +
                            " samples at loop.rate_hz = " + text::number_text(rate_hz);
-  if (std::fabs(samples - std::nearbyint(samples)) > 1e-6 * samples)
+  if (!text::is_whole_number(samples))  // a few ulps: what rounding of the configured values causes
     bad("ilc.period_samples", static_cast<double>(ilc.period_samples), traj + ", not a whole number of samples");
   if (static_cast<double>(ilc.period_samples) != std::nearbyint(samples))
     bad("ilc.period_samples", static_cast<double>(ilc.period_samples), "must equal the trajectory's period: " + traj);

@@ -18,6 +18,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/driver/config_error.hpp"
 
@@ -146,14 +147,14 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCom
     control::BiquadCoefficients<double> c;
     if (Error e = control::design_notch<double>(
             {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
-      throw driver::ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
+      throw driver::ConfigError("control.notch.frequencies_hz", e.value, text::reason(e), i);
     notch_[i].set(c);
     ilc_notch_[i].set(c);
   }
   ilc_notches_ = cc.ilc.enabled && cc.ilc.error_notch ? notches_ : 0;
   low_pass_on_ = cc.low_pass_hz > 0;
   if (low_pass_on_)
-    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, describe(e.code));
+    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, text::reason(e));
   if (cc.ilc.enabled) {
     ilc_ = std::make_unique<control::Ilc<double, max_ilc_period>>();
     if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw driver::ConfigError::from(e);

@@ -1,5 +1,7 @@
 #include "pihyst/runtime/trajectory.hpp"
 
+#include "pihyst/text/whole_number.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -516,7 +518,7 @@ double TrajectorySpec::period_s() const noexcept {
       for (int k = 1; k <= 1000; ++k) {
         const double t = k / f_min;
         bool whole = true;
-        for (double f : sines.frequencies_hz) whole = whole && std::fabs(f * t - std::nearbyint(f * t)) < 1e-9 * f * t;
+        for (double f : sines.frequencies_hz) whole = whole && text::is_whole_number(f * t);
         if (whole) return t;
       }
       return 0.0;

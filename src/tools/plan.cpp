@@ -5,6 +5,7 @@
 #include "pihyst/text/error_text.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/offline/trajectory_tools.hpp"
+#include "pihyst/tools/simulate.hpp"
 
 namespace pihyst::tools {
 
@@ -53,6 +54,11 @@ PlanResult plan_with(Comp& comp, const Params& params, const io::ModelFile& mode
                        " is outside the model's reachable range from here: it needs x = " + text::number_text(r.x_request) +
                        " V, outside input [" + text::number_text(model.input_min) + ", " + text::number_text(model.input_max) + "]",
                        "z", i, z_desired[i]);
+    if (!output_fits(r.z_model) || !output_fits(r.x))
+      throw io::InputError(source + where + ": the model's output for the planned input, z = " +
+                               text::number_text(r.z_model) + " (x = " + text::number_text(r.x) +
+                               " V), is not finite or overflows: " + model_name(model) + " diverges there; nothing was written",
+                           "z_model", i, r.z_model);
     if (r.flags != step_ok) ++out.clamped;
     out.x.push_back(r.x);
     out.z_model.push_back(r.z_model);

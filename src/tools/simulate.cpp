@@ -3,6 +3,7 @@
 #include "pihyst/text/error_text.hpp"
 #include "pihyst/text/input_range_text.hpp"
 #include "pihyst/rate_model.hpp"
+#include "pihyst/text/number_text.hpp"
 
 namespace pihyst::tools {
 
@@ -22,6 +23,13 @@ std::vector<double> simulate_model(const io::ModelFile& model, const double* x, 
                        "x", i, x[i]);
     }
     z[i] = g.step(x[i]);
+    if (!output_fits(z[i])) {
+      const std::string where = i < lines.size() ? " line " + std::to_string(lines[i]) : " sample " + std::to_string(i);
+      throw io::InputError(source + where + ": the model's output z = " + text::number_text(z[i]) +
+                               " is not finite or overflows (its square is not a finite number): " + model_name +
+                               " diverges there; nothing was written",
+                           "z", i, z[i]);
+    }
   }
   return z;
 }

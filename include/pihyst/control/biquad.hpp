@@ -33,9 +33,10 @@ template <class T>
   if (!(std::isfinite(o.frequency_hz) && o.frequency_hz > T(0) && o.frequency_hz < nyquist))
     return make_error(Errc::not_below_nyquist, "notch.frequency_hz", no_index, static_cast<double>(o.frequency_hz));
   if (!(std::isfinite(o.depth_db) && o.depth_db > T(0) && o.depth_db <= T(200)))
-    return make_error(Errc::out_of_range, "notch.depth_db", no_index, static_cast<double>(o.depth_db));
+    return make_error(Errc::out_of_range, "notch.depth_db", no_index, static_cast<double>(o.depth_db), "in (0, 200] dB");
   if (!(std::isfinite(o.width_hz) && o.width_hz > T(0) && o.width_hz < T(2) * o.frequency_hz))
-    return make_error(Errc::out_of_range, "notch.width_hz", no_index, static_cast<double>(o.width_hz));
+    return make_error(Errc::out_of_range, "notch.width_hz", no_index, static_cast<double>(o.width_hz),
+                      "in (0, 2 x notch.frequency_hz) Hz");
   const T pi = T(3.14159265358979323846);
   const T k = T(2) * sample_rate_hz;
   const T w0 = k * std::tan(pi * o.frequency_hz / sample_rate_hz);  // pre-warped

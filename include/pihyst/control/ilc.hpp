@@ -70,29 +70,35 @@ class Ilc {
  public:
   [[nodiscard]] Error configure(const IlcOptions<T>& o) {
     const std::size_t P = o.period_samples;
-    if (P < 2) return make_error(Errc::out_of_range, "ilc.period_samples", no_index, static_cast<double>(P));
+    if (P < 2) return make_error(Errc::out_of_range, "ilc.period_samples", no_index, static_cast<double>(P), "an integer >= 2");
     if (Capacity != dynamic_size && P > Capacity)
       return make_error(Errc::over_capacity, "ilc.period_samples", Capacity, static_cast<double>(P));
     if (!(std::isfinite(o.gain) && o.gain > T(0) && o.gain <= T(2)))
-      return make_error(Errc::out_of_range, "ilc.gain", no_index, static_cast<double>(o.gain));
-    if (o.lead_samples >= P) return make_error(Errc::out_of_range, "ilc.lead_samples", no_index, static_cast<double>(o.lead_samples));
+      return make_error(Errc::out_of_range, "ilc.gain", no_index, static_cast<double>(o.gain), "in (0, 2]");
+    if (o.lead_samples >= P)
+      return make_error(Errc::out_of_range, "ilc.lead_samples", no_index, static_cast<double>(o.lead_samples),
+                        "below ilc.period_samples");
     if (o.q_taps % 2 == 0 || o.q_taps > max_taps || o.q_taps > P)
-      return make_error(Errc::out_of_range, "ilc.q_taps", no_index, static_cast<double>(o.q_taps));
+      return make_error(Errc::out_of_range, "ilc.q_taps", no_index, static_cast<double>(o.q_taps),
+                        "odd, at most 255 and at most ilc.period_samples");
     // an entry of u is rewritten lead + h samples after its error arrived; it must be
     // before its next use one period later (with a margin for the loop's own delays)
     const std::size_t l_half = o.plant_resonance_hz > T(0) ? 1 : 0;
     if (o.lead_samples + l_half + o.q_taps / 2 + 4 > P)
-      return make_error(Errc::out_of_range, "ilc.lead_samples", no_index, static_cast<double>(o.lead_samples));
+      return make_error(Errc::out_of_range, "ilc.lead_samples", no_index, static_cast<double>(o.lead_samples),
+                        "at most ilc.period_samples - ilc.q_taps / 2 - 4 (- 1 with a plant resonance)");
     if (!(std::isfinite(o.sample_rate_hz) && o.sample_rate_hz > T(0)))
-      return make_error(Errc::out_of_range, "ilc.sample_rate_hz", no_index, static_cast<double>(o.sample_rate_hz));
+      return make_error(Errc::out_of_range, "ilc.sample_rate_hz", no_index, static_cast<double>(o.sample_rate_hz),
+                        "a finite number > 0 (Hz)");
     if (o.q_taps > 1 && !(std::isfinite(o.q_cutoff_hz) && o.q_cutoff_hz > T(0) && o.q_cutoff_hz < o.sample_rate_hz / T(2)))
       return make_error(Errc::not_below_nyquist, "ilc.q_cutoff_hz", no_index, static_cast<double>(o.q_cutoff_hz));
     if (!(std::isfinite(o.plant_resonance_hz) && o.plant_resonance_hz >= T(0) && o.plant_resonance_hz < o.sample_rate_hz / T(2)))
       return make_error(Errc::not_below_nyquist, "ilc.plant_resonance_hz", no_index, static_cast<double>(o.plant_resonance_hz));
     if (o.plant_resonance_hz > T(0) && !(std::isfinite(o.plant_damping) && o.plant_damping > T(0) && o.plant_damping <= T(1)))
-      return make_error(Errc::out_of_range, "ilc.plant_damping", no_index, static_cast<double>(o.plant_damping));
+      return make_error(Errc::out_of_range, "ilc.plant_damping", no_index, static_cast<double>(o.plant_damping), "in (0, 1]");
     if (!(std::isfinite(o.growth_tolerance) && o.growth_tolerance >= T(0)))
-      return make_error(Errc::out_of_range, "ilc.growth_tolerance", no_index, static_cast<double>(o.growth_tolerance));
+      return make_error(Errc::out_of_range, "ilc.growth_tolerance", no_index, static_cast<double>(o.growth_tolerance),
+                        "a finite number >= 0");
     if (!resize_storage<T, Capacity>(u_, P)) return make_error(Errc::over_capacity, "ilc.period_samples", Capacity, static_cast<double>(P));
     o_ = o;
     design_q();

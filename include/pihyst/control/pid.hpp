@@ -43,17 +43,21 @@ template <class T>
   if (!gain(o.back_calculation))
     return make_error(Errc::bad_gain, "pid.back_calculation", no_index, static_cast<double>(o.back_calculation));
   if (!(o.setpoint_weight >= T(0) && o.setpoint_weight <= T(1)))
-    return make_error(Errc::out_of_range, "pid.setpoint_weight", no_index, static_cast<double>(o.setpoint_weight));
+    return make_error(Errc::out_of_range, "pid.setpoint_weight", no_index, static_cast<double>(o.setpoint_weight), "in [0, 1]");
   if (!(std::isfinite(o.derivative_filter_s) && o.derivative_filter_s >= T(0)))
-    return make_error(Errc::out_of_range, "pid.derivative_filter_s", no_index, static_cast<double>(o.derivative_filter_s));
+    return make_error(Errc::out_of_range, "pid.derivative_filter_s", no_index, static_cast<double>(o.derivative_filter_s),
+                      "a finite number >= 0 (s)");
   if (!(std::isfinite(o.sample_period_s) && o.sample_period_s > T(0)))
-    return make_error(Errc::out_of_range, "pid.sample_period_s", no_index, static_cast<double>(o.sample_period_s));
+    return make_error(Errc::out_of_range, "pid.sample_period_s", no_index, static_cast<double>(o.sample_period_s),
+                      "a finite number > 0 (s)");
   if (std::isnan(o.output_min)) return make_error(Errc::not_finite, "pid.output_min", no_index, static_cast<double>(o.output_min));
   if (!(o.output_max > o.output_min))
-    return make_error(Errc::out_of_range, "pid.output_max", no_index, static_cast<double>(o.output_max));
+    return make_error(Errc::out_of_range, "pid.output_max", no_index, static_cast<double>(o.output_max),
+                      "greater than output_min (the PID's output range)");
   // kt T >= 2 makes the back-calculation itself oscillate (its discrete pole leaves the unit circle)
   if (!(o.back_calculation * o.sample_period_s < T(2)))
-    return make_error(Errc::out_of_range, "pid.back_calculation", no_index, static_cast<double>(o.back_calculation));
+    return make_error(Errc::out_of_range, "pid.back_calculation", no_index, static_cast<double>(o.back_calculation),
+                      "below 2 / pid.sample_period_s (the back-calculation's discrete pole)");
   return {};
 }
 

@@ -37,7 +37,8 @@ class ConfigError : public std::invalid_argument {
     if (e.code == Errc::size_mismatch)  // index: the count expected, value: the count found
       return ConfigError(e.field, "",
                          "has " + std::to_string(static_cast<long long>(e.value)) + " elements, expected " + std::to_string(e.index));
-    return ConfigError(e.field, e.code == Errc::empty ? std::string() : text::number_text(e.value), describe(e.code),
+    return ConfigError(e.field, e.code == Errc::empty ? std::string() : text::number_text(e.value),
+                       e.expected ? std::string("must be ") + e.expected : std::string(describe(e.code)),
                        e.index == pihyst::no_index ? no_index : e.index);
   }
   // The same error for a field named differently by the caller (e.g. an LCM command's

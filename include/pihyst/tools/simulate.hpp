@@ -2,6 +2,7 @@
 // Running a model forward on a whole input record (pihyst simulate, the Python
 // module's Model.simulate): z = Gamma[x] from the model's initial state, with its rate
 // law when it has one (rate_model.hpp, math.md §5).
+#include <cmath>
 #include <cstddef>
 #include <limits>
 #include <string>
@@ -10,6 +11,10 @@
 #include "pihyst/io/model_file.hpp"
 
 namespace pihyst::tools {
+
+// Every output value a tool writes must be finite with a finite square (the error
+// statistics square it): else the run stops, naming the sample, rather than write it.
+inline bool output_fits(double v) noexcept { return std::isfinite(v) && std::isfinite(v * v); }
 
 // z for x[0..n). An input outside [input.min, input.max] is refused with an InputError
 // naming `source`, the line (from `lines`, if given; else the sample) and the value
