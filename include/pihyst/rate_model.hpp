@@ -85,8 +85,11 @@ T rate_feedback_min_time_constant(const RateModelParams<T>& p) noexcept {
 // slopes and the rate options, the creep (validate_creep), and the same overflow bounds on
 // every term that enters the sums: |sum beta_k p_k| at the largest rate the source can
 // give, the creep output |K| <= sum|u| max|x| (a creep state lies between its rest state and
-// the inputs), and z <= sum|ws| (|y| + |K| + d_m), each with its square finite. Then a
-// rate fed back through the model's own output must be stable (rate_feedback_stable).
+// the inputs), and z <= sum|ws| (|y| + |K| + d_m), each with its square finite. Whether a
+// rate fed back through the model's own output is stable (rate_feedback_stable) is not
+// checked here: only a forward run that takes the rate from its own output (step(x) with
+// rate.source = desired_output) has that loop; a compensator takes the rate of the desired
+// output, and step(x, rate) is given its rate. That run checks it (tools/simulate.cpp).
 template <class T>
 [[nodiscard]] Error validate_rate_model(const RateModelParams<T>& p) noexcept {
   const ModelParams<T>& m = p.model;
@@ -140,6 +143,14 @@ template <class T>
       return make_error(Errc::overflows, "creep.weights", k, static_cast<double>(p.creep.weights[k]));
     }
   }
+  return {};
+}
+
+// validate_rate_model and, for a forward run whose rate comes from its own output, a
+// stable feedback (math.md §5.5).
+template <class T>
+[[nodiscard]] Error validate_forward_run(const RateModelParams<T>& p) noexcept {
+  if (Error e = validate_rate_model(p)) return e;
   if (!rate_feedback_stable(p))
     return make_error(Errc::unstable_rate_feedback, "rate.time_constant", no_index, static_cast<double>(p.rate.time_constant));
   return {};

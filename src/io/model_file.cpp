@@ -220,21 +220,10 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
 
   if (Error e = validate_model(m.params())) refuse(source, e);
   // the bounds of every other term of the sums (rate law, creep; the creep's sample period
-  // is the run's, 1 s stands for it here) and a stable rate feedback (math.md §5.5)
-  {
-    const RateModelParams<double> rp = m.rate_params(1.0);
-    if (Error e = validate_rate_model(rp)) {
-      if (e.code != Errc::unstable_rate_feedback) refuse(source, e);
-      const double g = rate_feedback_gain(rp);
-      throw InputError(source + ": rate.time_constant = " + text::number_text(m.rate.time_constant) +
-                           " s: with rate.source = \"desired_output\" the rate feeds back through the model's own "
-                           "output with loop gain G = " + text::number_text(g) +
-                           " (largest dead-zone slope x largest |sum rate_slopes_k p_k| / rate.sample_period), so a "
-                           "forward simulation can diverge; it needs G < 1, or rate.time_constant >= " +
-                           text::number_text(rate_feedback_min_time_constant(rp)) + " s (math.md §5.5)",
-                       "rate.time_constant", no_index, m.rate.time_constant);
-    }
-  }
+  // is the run's, 1 s stands for it here). A stable rate feedback through the model's own
+  // output (math.md §5.5) is the forward run's check (tools/simulate.cpp): a compensator
+  // takes the rate of the desired output, which nothing feeds back into.
+  if (Error e = validate_rate_model(m.rate_params(1.0))) refuse(source, e);
   if (Error e = check_reachable_initial(m.params())) refuse(source, e);
   if (!(std::isfinite(m.c) && m.c > 0)) refuse(source, make_error(Errc::bad_constant, "singularity_free.c", no_index, m.c));
   if (!(m.zero_tolerance >= 0 && m.zero_tolerance < 1))

@@ -1,5 +1,6 @@
 #include "pihyst/runtime/control_config.hpp"
 
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/text/whole_number.hpp"
 
 #include <cmath>

@@ -187,6 +187,55 @@ std::vector<Row> rows() {
            "pihyst: m.toml: rate.sample_period = 0: must be a finite number > 0 (s, the finite-difference step of the rate "
            "estimate)"),
 
+      // ---- issue 27: every number that enters a sum is bounded at load, as the play weights are ----
+      simulate("ModelCreepWeightOverflows", kModel + creep_section("[0.01, 1.0]", "[0.1, 1e308]"), kInput,
+               "pihyst: m.toml: creep.weights[1] = 1e+308: too large: the model's sums, eq (9) or its outputs (and their "
+               "squares) would overflow the number type"),
+      // finite itself, but its creep output (|K| <= sum|u| max|x| = 1e161) squared is not
+      simulate("ModelCreepWeightSquareOverflows", kModel + creep_section("[0.01, 1.0]", "[0.1, 1e160]"), kInput,
+               "pihyst: m.toml: creep.weights[1] = 1e+160: too large"),
+      plan("ModelCreepThresholdOverflows",
+           kModel + replaced(creep_section("[0.01, 1.0]", "[0.1, 0.05]"), "[0.0, 1.0]", "[0.0, 1e308]"), kTrajectory,
+           "pihyst: m.toml: creep.thresholds[1] = 1e+308: too large"),
+      simulate("ModelRateSlopeOverflows",
+               model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1e300]\n[dead_zone]") +
+                   "[rate]\nsample_period = 0.001\nsource = \"input\"\n",
+               kInput, "pihyst: m.toml: play.rate_slopes[11] = 1e+300: too large"),
+      // issue 27: methods appear by name, never as an enum number (compensator.method = 2)
+      plan("PlanPreviewOnRateModelNamesTheMethod",
+           model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
+               "[rate]\nsample_period = 0.001\nsource = \"input\"\n",
+           kTrajectory,
+           "pihyst: m.toml: compensator.method = \"preview\": method not available here: the rate-dependent compensator "
+           "supports classical and singularity-free",
+           "preview"),
+      // ---- issue 27: a rate fed back through the model's own output must be stable (math.md §5.5) ----
+      // G = L B / T = 0.48538 x (0.01 x 10 + 0.01 x 5) / 0.001 = 72.807; tau_min = T / ln(1 + 1/G)
+      simulate("SimulateUnstableRateFeedbackUnfiltered",
+               model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
+                   "[rate]\nsample_period = 0.001\nsource = \"desired_output\"\ntime_constant = 0.0\n",
+               kInput,
+               "pihyst: m.toml: rate.time_constant = 0 s: with rate.source = \"desired_output\" a forward run takes the "
+               "rate from the model's own output, a loop of gain up to G = 72.807"),
+      simulate("SimulateUnstableRateFeedbackFilterTooShort",
+               model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
+                   "[rate]\nsample_period = 0.001\nsource = \"desired_output\"\ntime_constant = 0.01\n",
+               kInput, "G = 72.807 (largest dead-zone slope x largest |sum rate_slopes_k p_k| / rate.sample_period), so it "
+               "can diverge; it needs G < 1, or rate.time_constant >= 0.07330586321 s (math.md §5.5); nothing was written"),
+      // ---- issue 27: the run's sample period agrees with the rate law's, both named ----
+      simulate("SimulateTimeColumnContradictsRatePeriod",
+               model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
+                   "[rate]\nsample_period = 0.0001\nsource = \"input\"\n",
+               kInput,
+               "pihyst: m.toml: rate.sample_period = 0.0001 s contradicts the sample period of x.csv's time column, "
+               "0.001 s: the rate law's rates (math.md §5.2) would be off by their ratio 0.1"),
+      plan("PlanTimeColumnContradictsRatePeriod",
+           model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
+               "[rate]\nsample_period = 0.0001\nsource = \"input\"\n",
+           "t,z\n0,1\n0.0005,2\n0.001,3\n",
+           "pihyst: m.toml: rate.sample_period = 0.0001 s contradicts the sample period of t.csv's time column, "
+           "0.0005 s: the rate law's rates (math.md §5.2) would be off by their ratio 0.2"),
+
       // ---- creep (math.md §8): the [creep] section, the time column, the records' length ----
       simulate("ModelCreepTimeConstantZero", kModel + creep_section("[0.01, 0]", "[0.1, 0.05]"), kInput,
                "pihyst: m.toml: creep.time_constants[1] = 0: time constants must be finite and > 0 (s)"),
@@ -545,6 +594,39 @@ std::vector<Row> rows() {
                            {"turnaround = 0.8", "# turnaround = 0.8"}},
                           "scan-ilc.toml"),
             "ilc.enabled = true: learning needs a periodic trajectory; trajectory.kind = \"ramps\" is not"),
+      // issue 27: a whole number of samples is whole to rounding, not to 1e-6 of the period:
+      // 10.000008 s and 5.000001 s at 10 kHz are 100000.08 and 50000.01 samples
+      ffctl("FfctlIlcPeriodNotWholeSamples",
+            feedback_with({{"frequency_hz = 20.0\n", "frequency_hz = 0.09999992000006401\n"},
+                           {"period_samples = 500", "period_samples = 100000"}},
+                          "scan-ilc.toml"),
+            "ilc.period_samples = 100000: the trajectory's period is 10.000008 s = 100000.08 samples at loop.rate_hz = "
+            "10000, not a whole number of samples"),
+      ffctl("FfctlIlcPeriodNotWholeSamplesHundredth",
+            feedback_with({{"frequency_hz = 20.0\n", "frequency_hz = 0.199999960000008\n"},
+                           {"period_samples = 500", "period_samples = 50000"}},
+                          "scan-ilc.toml"),
+            "ilc.period_samples = 50000: the trajectory's period is 5.000001 s = 50000.01 samples at loop.rate_hz = "
+            "10000, not a whole number of samples"),
+      // issue 27: a range refusal gives the range, and output_min/output_max which must exceed which
+      ffctl("FfctlIlcGainAboveTwo", feedback_with({{"gain = 0.3", "gain = 5.0"}}, "scan-ilc.toml"),
+            "ilc.gain = 5: must be in (0, 2]"),
+      ffctl("FfctlNotchDepthTooDeep", feedback_with({{"depths_db = [20.0]", "depths_db = [300.0]"}}, "scan-ilc.toml"),
+            "control.notch.depths_db[0] = 300: must be in (0, 200] dB"),
+      ffctl("FfctlPidSetpointWeightAboveOne", feedback_with({{"setpoint_weight = 1.0", "setpoint_weight = 1.5"}}, "scan-ilc.toml"),
+            "control.pid.setpoint_weight = 1.5: must be in [0, 1]"),
+      ffctl("FfctlPidOutputMinAboveMax", feedback_with({{"output_min = -3.0", "output_min = 4.0"}}, "scan-ilc.toml"),
+            "control.pid.output_max = 3: must be greater than output_min (the PID's output range)"),
+      ffctl("FfctlPidOutputMaxEqualsMin", feedback_with({{"output_max = 3.0", "output_max = -3.0"}}, "scan-ilc.toml"),
+            "control.pid.output_max = -3: must be greater than output_min (the PID's output range)"),
+      // issue 27: methods appear by name, never as an enum number
+      ffctl("FfctlPreviewOnRateModelNamesTheMethod",
+            config_with({{"method = \"singularity-free\"", "method = \"preview\""}}),
+            "compensator.method = preview: not available for a rate-dependent model (play.rate_slopes); use "
+            "singularity-free or classical"),
+      ffctl("FfctlPreviewWithIlcNamesTheMethod",
+            feedback_with({{"method = \"singularity-free\"", "method = \"preview\""}}, "scan-ilc.toml"),
+            "compensator.method = \"preview\": the preview inverse plans its reversals from the set-points it previews"),
       ffctl("FfctlIlcNegativeGain", feedback_with({{"gain = 0.3", "gain = -0.5"}}, "scan-ilc.toml"), "ilc.gain = -0.5"),
       ffctl("FfctlIlcResonanceAtNyquist",
             feedback_with({{"plant_resonance_hz = 0.0", "plant_resonance_hz = 5000.0"}}, "scan-ilc.toml"),

@@ -60,7 +60,10 @@ def test_plan_inverts_a_creep_model():
     plan = pihyst.Compensator(m, sample_period=T).plan(z)
     # compensator o model = identity for a well-conditioned model with creep (math.md §8.4)
     np.testing.assert_allclose(m.simulate(plan.x, t), z, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(pihyst.Compensator(m, sample_period=0.5).plan(z, t).x, plan.x)
+    np.testing.assert_array_equal(pihyst.Compensator(m, sample_period=T).plan(z, t).x, plan.x)
+    # a t that contradicts the compensator's sample_period is refused, naming both (issue 27)
+    with pytest.raises(pihyst.Error, match=r"sample_period = 0\.5 s contradicts the time column of t \(sample period 0\.001 s\)"):
+        pihyst.Compensator(m, sample_period=0.5).plan(z, t)
 
 
 def test_creep_matches_the_cli_and_round_trips(cli, tmp_path):
@@ -82,7 +85,7 @@ def test_creep_matches_the_cli_and_round_trips(cli, tmp_path):
     np.savetxt(traj, np.column_stack([t, z]), delimiter=",", header="t,z", comments="", fmt="%.17g")
     ref = cli_json(cli, "plan", "--model", path, "--trajectory", traj, "--out", tmp_path / "plan.csv")
     out = np.genfromtxt(tmp_path / "plan.csv", delimiter=",", names=True)
-    plan = pihyst.Compensator(back, sample_period=0.123).plan(np.ascontiguousarray(out["z_desired"]), t)
+    plan = pihyst.Compensator(back, sample_period=T).plan(np.ascontiguousarray(out["z_desired"]), t)
     np.testing.assert_allclose(plan.x, out["x"], rtol=0, atol=1e-12)
     assert_same_numbers({"rms_error": plan.rms_error, "max_error": plan.max_error},
                         {"rms_error": ref["rms_error"], "max_error": ref["max_error"]})

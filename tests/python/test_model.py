@@ -180,3 +180,41 @@ def test_simulate_refuses_bad_arrays():
     x = np.linspace(0, 10, 101)
     np.testing.assert_array_equal(m.simulate(x[::2]), m.simulate(np.ascontiguousarray(x[::2])))
     assert m.simulate(np.zeros(0)).shape == (0,)
+
+
+def test_sample_periods_must_agree():
+    """Issue 27: every contradiction between a run's periods is refused, naming both values."""
+    f = pihyst.Model.from_toml(str(SEC3D))  # no rate law, no creep: no period needed, but a given one must be valid
+    x = np.linspace(0, 5, 50)
+    for bad in (float("nan"), -1.0, 0.0, float("inf")):
+        with pytest.raises(pihyst.Error, match="sample_period = .*: must be a finite number > 0") as e:
+            f.simulate(x, sample_period=bad)
+        assert e.value.field == "sample_period"
+    with pytest.raises(pihyst.Error, match=r"sample_period = 0\.0001 s contradicts the time column of t \(sample period 0\.001 s\)"):
+        f.simulate(x, t=np.arange(50) * 1e-3, sample_period=1e-4)
+    np.testing.assert_array_equal(f.simulate(x, t=np.arange(50) * 1e-3, sample_period=1e-3), f.simulate(x))
+    # a rate law on |dx/dt| at 0.1 ms: a t sampled at 1 ms would give rates 10x too high
+    m = pihyst.Model([0, 1, 2], [1, 0.5, 0.25], rate_slopes=[0.001, 0, 0], sample_period=1e-4, rate_source="input")
+    with pytest.raises(pihyst.Error, match=r"rate.sample_period = 0\.0001 s contradicts the sample period of t's time "
+                                           r"column, 0\.001 s") as e:
+        m.simulate(x, t=np.arange(50) * 1e-3)
+    assert e.value.field == "rate.sample_period"
+    with pytest.raises(pihyst.Error, match=r"rate.sample_period = 0\.0001 s contradicts sample_period = 0\.002 s"):
+        m.simulate(x, sample_period=2e-3)
+    np.testing.assert_array_equal(m.simulate(x, t=np.arange(50) * 1e-4), m.simulate(x))
+
+
+def test_unstable_rate_feedback_is_refused_by_the_forward_run():
+    """Issue 27 / math.md §5.5: G = L B / T = 1 x (0.01 x 10) / 1e-3 = 100, tau_min = T / ln(1 + 1/G)."""
+    m = pihyst.Model([0, 1, 2], [1, 0.5, 0.25], rate_slopes=[0.01, 0, 0], sample_period=1e-3, time_constant=0.0)
+    x = np.linspace(0, 5, 50)
+    tau_min = 1e-3 / np.log1p(1 / 100)
+    with pytest.raises(pihyst.Error, match=r"G = 100 .* rate.time_constant >= 0\.1004991708 s") as e:
+        m.simulate(x)
+    assert e.value.field == "rate.time_constant"
+    assert abs(tau_min - 0.1004991708) < 1e-9
+    # at tau_min the sufficient condition a (1 + G) <= 1 holds: the run is accepted and finite
+    ok = pihyst.Model([0, 1, 2], [1, 0.5, 0.25], rate_slopes=[0.01, 0, 0], sample_period=1e-3, time_constant=1.001 * tau_min)
+    assert np.all(np.isfinite(ok.simulate(x)))
+    # the compensator takes the rate of the desired output, outside any loop: it plans with the model
+    assert np.all(np.isfinite(pihyst.Compensator(m).plan(ok.simulate(x)).x))
