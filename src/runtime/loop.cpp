@@ -560,7 +560,9 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);
-      } else if (!std::isfinite(r.x)) {
+      } else if (!std::isfinite(r.x) || !std::isfinite(r.z_model)) {
+        // a command that is not a number, or one whose model output is not (the
+        // compensator's model diverged: its next commands mean nothing either)
         raise(FaultCode::command_not_finite);
       } else {
         x = r.x;
@@ -601,6 +603,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       }
     }
   }
+  // Defence in depth: whatever produced it (the compensator, the feedback, the stop ramp),
+  // a command that is not a finite number is never written: the loop faults to the safe
+  // output in this sample.
+  if (!std::isfinite(x)) raise(FaultCode::command_not_finite);
   if (cur_state_ == LoopState::faulted) x = sc.safe_output_v;
   if (x < sc.output_min_v) {
     x = sc.output_min_v;

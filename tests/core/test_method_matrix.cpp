@@ -251,16 +251,22 @@ TEST(MethodMatrix, PreviewWithTinyCreep) {
   }
 }
 
-// OPEN (issue 27, left undone): the preview on the ill-conditioned Section III-D plant with
-// creep of a realistic size (1 % per decade per threshold, and 5 %) still misses a few
-// samples near reversals by more than one step (measured 2026: periodic 0.31 um / 1.5 um,
-// 11 inexact samples for 6 reversals; non-periodic 0.035 / 1.1 um). The singularity-free
-// cell with creep on the major loop is exact (7e-14). Enabled once the reversal placement
-// accounts for the creep's drift between the reversal and the extremum.
-TEST(MethodMatrix, DISABLED_IllConditionedPreviewWithRealisticCreep) {
+// The Section III-D plant with creep of a realistic size (about 4 %): the singularity-free
+// inverse is exact on its major loop, as without creep.
+TEST(MethodMatrix, IllConditionedSingularityFreeWithRealisticCreep) {
   const Model m = make_model(false, Feature::creep);
   expect_exact(run_cell(m, Method::singularity_free, Motion::periodic, 0, 0), Method::singularity_free,
                label(Method::singularity_free, Feature::creep, Motion::periodic, false));
+}
+
+// OPEN (issue 27, left undone): the preview on the ill-conditioned Section III-D plant with
+// creep of a realistic size (1 % per decade per threshold, and 5 %) still misses a few
+// samples near reversals by more than one step (measured 2026: periodic 0.31 um / 1.5 um,
+// 11 inexact samples for 6 reversals; non-periodic 0.035 / 1.1 um). (The singularity-free
+// cell with creep on the major loop is exact: the test above.) Enabled once the reversal placement
+// accounts for the creep's drift between the reversal and the extremum.
+TEST(MethodMatrix, DISABLED_IllConditionedPreviewWithRealisticCreep) {
+  const Model m = make_model(false, Feature::creep);
   for (Motion motion : kMotions)
     expect_exact(run_cell(m, Method::preview, motion, 1.5, 30.0), Method::preview,
                  label(Method::preview, Feature::creep, motion, false));

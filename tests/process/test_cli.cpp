@@ -4,7 +4,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
+#include <iterator>
+#include <vector>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -120,6 +123,75 @@ TEST_F(Cli, PlanPreviewReportsReversals) {
   EXPECT_LE(j.at("inexact_samples").get<int>(), 3);
   EXPECT_EQ(j.at("infeasible_segments").get<int>(), 0);
   EXPECT_LT(j.at("rms_error").get<double>(), 1e-3);
+}
+
+// Issue 27, part 1, end to end: `plan --method preview` on a model file with [creep]. Before
+// the fix the creep's shift of the target made every sample a new extremum: 5.9 um rms on a
+// 12 um trajectory. Now the preview tracks as it does without creep: the same reversals (11,
+// the trajectory's turns, no false ones), at most one inexact sample per reversal, each below
+// the local step (12.5 um / 500 samples = 0.025 um), and the same error as the model without
+// creep to round-off; on a well-conditioned model with 4 % creep it is exact.
+TEST_F(Cli, PlanPreviewWithCreepTracks) {
+  // 500 samples per leg at 1 ms, linear in z between the extrema
+  auto legs = [](std::vector<double> ext) {
+    std::string traj = "t,z\n";
+    std::size_t i = 0;
+    char buf[64];
+    for (std::size_t seg = 0; seg + 1 < ext.size(); ++seg)
+      for (int k = 0; k < 500; ++k, ++i) {
+        std::snprintf(buf, sizeof buf, "%.6f,%.17g\n", static_cast<double>(i) * 1e-3, ext[seg] + (ext[seg + 1] - ext[seg]) * k / 500.0);
+        traj += buf;
+      }
+    std::snprintf(buf, sizeof buf, "%.6f,%.17g\n", static_cast<double>(i) * 1e-3, ext.back());
+    return traj + buf;
+  };
+  const std::string traj = legs({1.5, 14, 1.5, 14, 1.5, 14, 1.5, 9, 4, 12.5, 6, 8, 3});  // periodic, then ramps
+  const std::string t = write("traj.csv", traj);
+  const std::string sec3d = slurp(model());
+  // creep on every play threshold and tau 10 ms ... 10 s, u_ji = share x w_j (math.md §8.5)
+  auto creep = [](const std::vector<double>& r, const std::vector<double>& w, double share) {
+    std::string s = "\n[creep]\nthresholds = [", u;
+    for (std::size_t j = 0; j < r.size(); ++j) s += (j ? ", " : "") + std::to_string(r[j]);
+    for (std::size_t j = 0; j < w.size(); ++j)
+      for (int tau = 0; tau < 4; ++tau) {
+        char b[40];
+        std::snprintf(b, sizeof b, "%s%.17g", u.empty() ? "" : ", ", share * w[j]);
+        u += b;
+      }
+    return s + "]\ntime_constants = [0.01, 0.1, 1.0, 10.0]\nweights = [" + u + "]\n";
+  };
+  const std::vector<double> r3{0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0};
+  const std::vector<double> w3{-1.6030, 2.1478, 4.3923, -3.2764, 0.7664, 0.1845, 0.2283, 0.3222, 0.3515, 0.2176, 0.1358, -0.3989};
+  auto plan = [&](const std::string& m) {
+    const Result res = run("plan --model " + m + " --trajectory " + t + " --method preview --out " + path("p.csv"));
+    EXPECT_EQ(res.code, 0) << res.err;
+    return nlohmann::json::parse(res.out.empty() ? "{}" : res.out);
+  };
+  const auto plain = plan(model());
+  ASSERT_EQ(plain.at("reversals").get<int>(), 11);
+  for (double share : {1e-9, 0.01}) {  // the issue's tiny creep weight, and 1 % per decade (4 % in all)
+    SCOPED_TRACE("creep share " + std::to_string(share));
+    const auto j = plan(write("creep.toml", sec3d + creep(r3, w3, share)));
+    EXPECT_EQ(j.at("reversals").get<int>(), 11);
+    EXPECT_EQ(j.at("late_reversals").get<int>(), 0);
+    EXPECT_EQ(j.at("infeasible_segments").get<int>(), 0);
+    EXPECT_EQ(j.at("clamped_samples").get<int>(), 0);
+    EXPECT_LE(j.at("inexact_samples").get<int>(), 11);
+    EXPECT_LT(j.at("max_error").get<double>(), 0.025);
+    EXPECT_LT(j.at("rms_error").get<double>(), 1e-3);  // 5.9 um before
+    EXPECT_NEAR(j.at("rms_error").get<double>(), plain.at("rms_error").get<double>(), 1e-9);
+  }
+  const std::string wc =
+      "[play]\nthresholds = [0, 0.5, 1, 2, 3, 4]\nweights = [0.8, 0.3, 0.2, 0.15, 0.1, 0.05]\n"
+      "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0\nmax = 10\n" +
+      creep({0, 0.5, 1, 2, 3, 4}, {0.8, 0.3, 0.2, 0.15, 0.1, 0.05}, 0.01);
+  const std::string wc_traj = write("wc.csv", legs({2, 11, 2, 11, 2, 11, 2, 8, 4, 10, 6, 7.5, 3}));
+  const Result res = run("plan --model " + write("wc.toml", wc) + " --trajectory " + wc_traj + " --method preview --out " + path("p.csv"));
+  ASSERT_EQ(res.code, 0) << res.err;
+  const auto j = nlohmann::json::parse(res.out);
+  EXPECT_EQ(j.at("reversals").get<int>(), 11);
+  EXPECT_EQ(j.at("inexact_samples").get<int>(), 0);
+  EXPECT_LE(j.at("max_error").get<double>(), 1e-12);  // 11 um span: a few ulps of the sums
 }
 
 TEST_F(Cli, PlanClassicalOnWellConditionedModel) {

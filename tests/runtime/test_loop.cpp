@@ -3,7 +3,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <new>
 #include <stdexcept>
 #include <string>
@@ -12,6 +14,8 @@
 
 #include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
+#include <pihyst/io/model_file.hpp>
+#include <pihyst/text/number_text.hpp>
 #include <pihyst/tools/plan.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
@@ -72,7 +76,7 @@ struct Rig {
   bool unvalidated_trajectory = false;  // fault injection: set-points no configuration can give
   void build() {
     driver = std::make_unique<RecordingDriver>(cfg.sim);
-    comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
+    comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);  // as ffctl
     loop = std::make_unique<FeedforwardLoop>(cfg.loop, *driver, *comp,
                                              unvalidated_trajectory ? Trajectory::without_validation(cfg.trajectory)
                                                                     : Trajectory(cfg.trajectory));
@@ -223,6 +227,83 @@ TEST(FeedforwardLoop, NonFiniteSetpointFaults) {
   EXPECT_EQ(rig.loop->stats().fault_events[0].code, FaultCode::setpoint_not_finite);
   EXPECT_EQ(trace[static_cast<std::size_t>(d)].command_v, 1.0);
   EXPECT_EQ(rig.driver->last_write[static_cast<std::size_t>(d)], 1.0);
+}
+
+// A compensator that answers with a non-finite command, or a finite command whose model
+// output is not finite (a model that diverged), from sample `bad` on: the loop that drives it.
+class DivergingCompensator final : public RtCompensator {
+ public:
+  DivergingCompensator(std::unique_ptr<RtCompensator> inner, std::int64_t bad, double x, double z)
+      : inner_(std::move(inner)), bad_(bad), x_(x), z_(z) {}
+  pihyst::StepResult<double> step(const pihyst::StepInput<double>& in) noexcept override {
+    pihyst::StepResult<double> r = inner_->step(in);
+    if (n_++ >= bad_) {
+      r.x = x_;
+      r.z_model = z_;
+    }
+    return r;
+  }
+  void reset() noexcept override { inner_->reset(); }
+  std::size_t plays() const noexcept override { return inner_->plays(); }
+  std::size_t dead_zones() const noexcept override { return inner_->dead_zones(); }
+  pihyst::Method method() const noexcept override { return inner_->method(); }
+  double input_min() const noexcept override { return inner_->input_min(); }
+  double input_max() const noexcept override { return inner_->input_max(); }
+  pihyst::PreviewStatus preview_status() const noexcept override { return inner_->preview_status(); }
+  bool rate_dependent() const noexcept override { return inner_->rate_dependent(); }
+  double rate() const noexcept override { return inner_->rate(); }
+
+ private:
+  std::unique_ptr<RtCompensator> inner_;
+  std::int64_t bad_, n_ = 0;
+  double x_, z_;
+};
+
+// Issue 27, part 2, the loop side: the loop never writes a command that is not a finite
+// number. A non-finite command (NaN, inf), or a finite one whose model output is NaN or
+// inf, faults the loop to the safe output in the sample that produced it; every command
+// written is finite.
+TEST(FeedforwardLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
+  struct Case {
+    const char* name;
+    double x, z;
+  };
+  for (const Case c : {Case{"x NaN", nan, 5.0}, Case{"x +inf", inf, 5.0}, Case{"x -inf", -inf, 5.0},
+                       Case{"z_model NaN", 2.0, nan}, Case{"z_model inf", 2.0, inf}}) {
+    SCOPED_TRACE(c.name);
+    Rig rig;
+    rig.cfg.loop.safety.safe_output_v = 1.0;
+    rig.cfg.loop.max_samples = 400;
+    rig.driver = std::make_unique<RecordingDriver>(rig.cfg.sim);
+    const std::int64_t bad = 200;
+    rig.comp = std::make_unique<DivergingCompensator>(
+        make_compensator(rig.cfg.model, rig.cfg.method, false, rig.cfg.model_path, 1.0 / rig.cfg.loop.rate_hz), bad, c.x, c.z);
+    rig.loop = std::make_unique<FeedforwardLoop>(rig.cfg.loop, *rig.driver, *rig.comp, Trajectory(rig.cfg.trajectory));
+    rig.loop->start();
+    std::vector<TraceSample> trace;
+    TraceSample buf[512];
+    while (!rig.loop->finished()) {
+      const std::size_t k = rig.loop->traces().pop(buf, 512);
+      trace.insert(trace.end(), buf, buf + k);
+      if (k == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    rig.loop->wait();
+    while (const std::size_t k = rig.loop->traces().pop(buf, 512)) trace.insert(trace.end(), buf, buf + k);
+    ASSERT_GT(trace.size(), static_cast<std::size_t>(bad));
+    const LoopStats st = rig.loop->stats();
+    ASSERT_GE(st.faults, 1u);
+    EXPECT_EQ(st.fault_events[0].code, FaultCode::command_not_finite);
+    EXPECT_EQ(st.fault_events[0].sample, bad);
+    const auto b = static_cast<std::size_t>(bad);
+    EXPECT_TRUE(trace[b].flags & trace_fault_event);
+    EXPECT_GT(std::fabs(trace[b - 1].command_v - 1.0), 0.1);  // it was driving elsewhere
+    EXPECT_EQ(trace[b].command_v, 1.0);                       // the safe output in that sample
+    for (std::size_t i = 0; i < rig.driver->last_write.size() && i < trace.size(); ++i) {
+      EXPECT_TRUE(std::isfinite(rig.driver->last_write[i])) << "sample " << i << " wrote " << rig.driver->last_write[i];
+      if (i >= b) EXPECT_EQ(rig.driver->last_write[i], 1.0) << i;
+    }
+  }
 }
 
 // A stop request ramps at safety.ramp_rate_v_per_s to the safe output, then ends.
@@ -402,6 +483,95 @@ TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
   const LoopStats sa = a.loop->stats(), sb = b.loop->stats();
   EXPECT_LT(sb.rmse_um, 0.5 * sa.rmse_um) << sa.rmse_um << " vs " << sb.rmse_um;
   EXPECT_EQ(sb.faults, 0u);
+}
+
+// Issue 27, part 1, in the loop: preview on a static model with creep (the Section III-D
+// plant, creep on every play threshold, u_ji = 0.01 w_j for tau = 10 ms ... 10 s, about 4 %)
+// tracks in the loop: the compensator's model (which follows the commands written, D/A
+// rounding included) gives every set-point exactly but at most one sample per reversal, no
+// sample reaches the slew limit and no command jumps more than the off-line plan's (before
+// the fix the D/A command chattered at the slew limit), no fault; on a triangle and on ramps.
+TEST(FeedforwardLoop, PreviewWithCreepFollowsTheOfflinePlan) {
+  std::string creep = "\n[creep]\nthresholds = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]\n"
+                      "time_constants = [0.01, 0.1, 1.0, 10.0]\nweights = [";
+  const double w[] = {-1.6030, 2.1478, 4.3923, -3.2764, 0.7664, 0.1845, 0.2283, 0.3222, 0.3515, 0.2176, 0.1358, -0.3989};
+  for (std::size_t j = 0; j < 12; ++j)
+    for (int i = 0; i < 4; ++i) creep += (j + i ? ", " : "") + pihyst::text::number_text(0.01 * w[j]);
+  creep += "]\n";
+  const std::string sec3d_path = PIHYST_SOURCE_DIR "/configs/models/tan2009-sec3d.toml";
+  std::string sec3d;
+  {
+    std::FILE* f = std::fopen(sec3d_path.c_str(), "rb");
+    ASSERT_NE(f, nullptr);
+    char buf[4096];
+    for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, f)) > 0;) sec3d.append(buf, n);
+    std::fclose(f);
+  }
+  for (TrajectoryKind kind : {TrajectoryKind::triangle, TrajectoryKind::ramps}) {
+    SCOPED_TRACE(kind == TrajectoryKind::triangle ? "triangle" : "ramps");
+    Rig rig;
+    rig.static_model();
+    rig.cfg.model = pihyst::io::parse_model(sec3d + creep, "sec3d-creep");
+    ASSERT_TRUE(rig.cfg.model.has_creep());
+    rig.cfg.method = pihyst::Method::preview;
+    rig.cfg.trajectory.kind = kind;
+    rig.cfg.trajectory.triangle.z_min_um = 1.5;
+    rig.cfg.trajectory.triangle.z_max_um = 14.0;
+    rig.cfg.trajectory.ramps.z_min_um = 1.5;
+    rig.cfg.trajectory.ramps.z_max_um = 14.0;
+    const std::size_t n = 5000;  // 0.5 s: four periods of the 8 Hz triangle
+    const auto trace = rig.run(n);
+    ASSERT_GE(trace.size(), n);
+    EXPECT_EQ(rig.loop->stats().faults, 0u);
+    Trajectory traj(rig.cfg.trajectory);
+    std::vector<double> z;
+    for (std::size_t i = 0; i < n + 2000; ++i) z.push_back(traj.at(static_cast<double>(i) * kPeriod).z_um);
+    const pihyst::tools::PlanResult plan =
+        pihyst::tools::plan_trajectory(rig.cfg.model, rig.cfg.method, z, "test", {}, kPeriod);
+    // the desired's own turns in the run (the inexact sample comes a few samples before its
+    // turn: one just past the run's end counts), and its largest step between samples
+    std::size_t turns = 0;
+    double z_step = 0;
+    for (std::size_t i = 1; i < n + 10; ++i) {
+      if ((z[i] - z[i - 1]) * (z[i + 1] - z[i]) < 0) ++turns;
+      z_step = std::max(z_step, std::fabs(z[i + 1] - z[i]));
+    }
+    ASSERT_GT(turns, 3u);
+    // Sample i writes the command for i + 1; from sample 2 on (sample 1 still rises from the
+    // safe output: the virgin start, math.md §4.4) the compensator's model, which follows
+    // the commands written, gives the desired exactly but at most one sample per turn, and
+    // that one within a set-point step.
+    const double lsb = 10.0 / 65535;  // the simulated D/A: 16 bits over 0..10 V
+    std::size_t slew = 0, inexact = 0;
+    double worst_model = 0, loop_jump = 0, plan_jump = 0;
+    for (std::size_t i = 1; i < n; ++i) {
+      ASSERT_TRUE(trace[i].flags & trace_tracking) << i;
+      EXPECT_NEAR(trace[i].desired_um, z[i], 1e-12) << i;
+      if (trace[i].flags & trace_slew_limited) ++slew;
+      if (i >= 2) {
+        const double e = std::fabs(trace[i].model_um - trace[i].desired_um);
+        if (e > 1e-9 * 12.5) ++inexact;
+        worst_model = std::max(worst_model, e);
+        loop_jump = std::max(loop_jump, std::fabs(trace[i].command_v - trace[i - 1].command_v));
+        plan_jump = std::max(plan_jump, std::fabs(plan.x[i + 1] - plan.x[i]));
+      }
+    }
+    EXPECT_EQ(slew, 0u);
+    EXPECT_LE(inexact, turns) << "turns " << turns;
+    EXPECT_LT(worst_model, z_step);
+    // no chatter: the loop's largest command step is the plan's, to the D/A's rounding
+    EXPECT_LE(loop_jump, plan_jump + 2 * lsb);
+    // the off-line plan of the same model: exact but a sample per reversal, below a step
+    std::size_t plan_inexact = 0;
+    double plan_worst = 0;
+    for (std::size_t i = 1; i < n; ++i) {
+      if (std::fabs(plan.error[i]) > 1e-9 * 12.5) ++plan_inexact;
+      plan_worst = std::max(plan_worst, std::fabs(plan.error[i]));
+    }
+    EXPECT_LE(plan_inexact, turns + 1);  // + the start
+    EXPECT_LT(plan_worst, z_step);
+    EXPECT_LT(plan.rms_error, 5e-3);  // 5.9 um rms before the fix
+  }
 }
 
 TEST(FeedforwardLoop, RefusesBadLoopConfig) {
