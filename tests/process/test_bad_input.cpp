@@ -209,6 +209,18 @@ std::vector<Row> rows() {
            "pihyst: m.toml: compensator.method = \"preview\": method not available here: the rate-dependent compensator "
            "supports classical and singularity-free",
            "preview"),
+      // ffctl loads the same model file through the same checks: it never runs it
+      ffctl("FfctlCreepWeightOverflows",
+            config_with({{"file = \"" PIHYST_SOURCE_DIR "/configs/models/sim-identified-rate.toml\"", "file = \"m.toml\""},
+                         {"method = \"singularity-free\"", "method = \"preview\""}},
+                        {{"m.toml", kModel + creep_section("[0.01, 1.0]", "[0.1, 1e308]")}}),
+            "m.toml: creep.weights[1] = 1e+308: too large: the model's sums, eq (9) or its outputs (and their squares) "
+            "would overflow the number type"),
+      ffctl("FfctlCreepThresholdOverflows",
+            config_with({{"file = \"" PIHYST_SOURCE_DIR "/configs/models/sim-identified-rate.toml\"", "file = \"m.toml\""},
+                         {"method = \"singularity-free\"", "method = \"preview\""}},
+                        {{"m.toml", kModel + replaced(creep_section("[0.01, 1.0]", "[0.1, 0.05]"), "[0.0, 1.0]", "[0.0, 1e300]")}}),
+            "m.toml: creep.thresholds[1] = 1e+300: too large"),
       // ---- issue 27: a rate fed back through the model's own output must be stable (math.md §5.5) ----
       // G = L B / T = 0.48538 x (0.01 x 10 + 0.01 x 5) / 0.001 = 72.807; tau_min = T / ln(1 + 1/G)
       simulate("SimulateUnstableRateFeedbackUnfiltered",
