@@ -491,7 +491,7 @@ TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
 // rounding included) gives every set-point exactly but at most one sample per reversal, no
 // sample reaches the slew limit and no command jumps more than the off-line plan's (before
 // the fix the D/A command chattered at the slew limit), no fault; on a triangle and on ramps.
-TEST(FeedforwardLoop, PreviewWithCreepFollowsTheOfflinePlan) {
+TEST(FeedforwardLoop, PreviewWithCreepTracks) {
   std::string creep = "\n[creep]\nthresholds = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]\n"
                       "time_constants = [0.01, 0.1, 1.0, 10.0]\nweights = [";
   const double w[] = {-1.6030, 2.1478, 4.3923, -3.2764, 0.7664, 0.1845, 0.2283, 0.3222, 0.3515, 0.2176, 0.1358, -0.3989};
