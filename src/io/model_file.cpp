@@ -230,6 +230,11 @@ ModelFile parse_model(std::string_view text, const std::string& source) {
   parse_creep_section(root, source, m);
 
   if (Error e = validate_model(m.params())) refuse(source, e);
+  // the bounds of every other term of the sums (rate law, creep; the creep's sample period
+  // is the run's, 1 s stands for it here). A stable rate feedback through the model's own
+  // output (math.md §5.5) is the forward run's check (tools/simulate.cpp): a compensator
+  // takes the rate of the desired output, which nothing feeds back into.
+  if (Error e = validate_rate_model(m.rate_params(1.0))) refuse(source, e);
   if (Error e = check_reachable_initial(m.params())) refuse(source, e);
   if (!(std::isfinite(m.c) && m.c > 0)) refuse(source, make_error(Errc::bad_constant, "singularity_free.c", no_index, m.c));
   if (!(m.zero_tolerance >= 0 && m.zero_tolerance < 1))

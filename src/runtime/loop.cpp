@@ -18,6 +18,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "pihyst/text/error_text.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/driver/config_error.hpp"
 
@@ -146,14 +147,14 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCom
     control::BiquadCoefficients<double> c;
     if (Error e = control::design_notch<double>(
             {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
-      throw driver::ConfigError("control.notch.frequencies_hz", e.value, describe(e.code), i);
+      throw driver::ConfigError("control.notch.frequencies_hz", e.value, text::reason(e), i);
     notch_[i].set(c);
     ilc_notch_[i].set(c);
   }
   ilc_notches_ = cc.ilc.enabled && cc.ilc.error_notch ? notches_ : 0;
   low_pass_on_ = cc.low_pass_hz > 0;
   if (low_pass_on_)
-    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, describe(e.code));
+    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, text::reason(e));
   if (cc.ilc.enabled) {
     ilc_ = std::make_unique<control::Ilc<double, max_ilc_period>>();
     if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw driver::ConfigError::from(e);
@@ -559,7 +560,9 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       if (r.flags & step_rejected) {
         cur_flags_ |= trace_setpoint_rejected;
         raise(FaultCode::setpoint_not_finite);
-      } else if (!std::isfinite(r.x)) {
+      } else if (!std::isfinite(r.x) || !std::isfinite(r.z_model)) {
+        // a command that is not a number, or one whose model output is not (the
+        // compensator's model diverged: its next commands mean nothing either)
         raise(FaultCode::command_not_finite);
       } else {
         x = r.x;
@@ -600,6 +603,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       }
     }
   }
+  // Defence in depth: whatever produced it (the compensator, the feedback, the stop ramp),
+  // a command that is not a finite number is never written: the loop faults to the safe
+  // output in this sample.
+  if (!std::isfinite(x)) raise(FaultCode::command_not_finite);
   if (cur_state_ == LoopState::faulted) x = sc.safe_output_v;
   if (x < sc.output_min_v) {
     x = sc.output_min_v;

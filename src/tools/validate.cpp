@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/play_operator.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/text/sample_period.hpp"
+#include "pihyst/tools/run_period.hpp"
 #include "pihyst/tools/simulate.hpp"
 
 namespace pihyst::tools {
@@ -52,7 +54,6 @@ Validation validate_model(const io::ModelFile& model, const std::vector<Validati
   if (!std::isnan(skip_start) && !(std::isfinite(skip_start) && skip_start >= 0))
     throw io::InputError("--skip-start " + text::number_text(skip_start) + " must be finite and >= 0 (s)", "--skip-start",
                          no_index, skip_start);
-  const bool needs_period = model.has_creep();
   const double r_max = model.play_thresholds.empty() ? 0.0 : model.play_thresholds.back();
   Validation out;
   double se_all = 0, se_line_all = 0, sum_all = 0;
@@ -62,19 +63,23 @@ Validation validate_model(const io::ModelFile& model, const std::vector<Validati
       throw io::InputError(r.source + ": columns of different lengths (t " + std::to_string(r.t.size()) + ", x " +
                                std::to_string(r.x.size()) + ", z " + std::to_string(r.z.size()) + ")",
                            "z", no_index, static_cast<double>(r.z.size()));
-    double period = std::numeric_limits<double>::quiet_NaN();
-    if (needs_period) {
-      if (r.t.size() < 2) throw io::InputError(r.source + ": the model's creep needs the record's time column t", "t");
+    // the run's period (the rate law's and creep's), reconciled with the time column's
+    std::optional<double> t_period;
+    if (needs_run_period(model)) {
+      if (r.t.size() < 2)
+        throw io::InputError(r.source + ": the model's " + (model.rate_dependent() ? "rate law" : "creep") +
+                                 " needs the record's time column t", "t");
       const text::UniformPeriod u = text::uniform_period(r.t);
       if (!u.uniform())
         throw io::InputError(r.source + (u.bad < r.lines.size() ? " line " + std::to_string(r.lines[u.bad])
                                                                  : " sample " + std::to_string(u.bad)) +
                                  ", column t: the step " + text::number_text(u.bad_step) +
                                  " s differs from the mean sample period " + text::number_text(u.period) +
-                                 " s by more than 1 % (the model's creep needs a uniform time column)",
+                                 " s by more than 1 % (the model needs a uniform time column)",
                              "t", u.bad, u.bad_step);
-      period = u.period;
+      t_period = u.period;
     }
+    const double period = run_sample_period(model, t_period, std::nullopt, r.source);
     RecordValidation v;
     v.source = r.source;
     v.samples = r.x.size();
