@@ -764,6 +764,10 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
         continue;
       }
       last_frame = std::chrono::steady_clock::now();
+      // (on a loaded machine the loop may fault already here, its device thread starved
+      // past the reading timeout: the disable frame then arrives in this phase)
+      last_flags.store(f.data[1]);
+      if (f.data[1] == 0) disable_frames.fetch_add(1);
       can_frame s{};
       s.can_id = 0x102;
       s.len = 8;
