@@ -19,6 +19,8 @@ if(PIHYST_INSTALL)
   install(FILES ${PROJECT_SOURCE_DIR}/python/pihyst_plot.py ${PROJECT_SOURCE_DIR}/python/ffctl_plot.py
           DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst/configs)
+  # the reference the configurations, messages and configs/ffctl.service point at
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pihyst/docs)
 endif()
 
 add_executable(ffctl ffctl/main.cpp)

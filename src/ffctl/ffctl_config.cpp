@@ -511,7 +511,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
   if (!model) throw io::InputError(source + ": missing section [model] (file = \"MODEL.toml\")");
   read_section(c, *model, "model", cfg);
   if (!model->get("file"))
-    throw io::InputError(where(c, *model) + ": missing model.file (a model file, see README \"Model file\")");
+    throw io::InputError(where(c, *model) + ": missing model.file (a model file, see docs/model-file.md)");
   if (embedded_cfg && cfg.model_path == embedded::sim_model_path) {
     cfg.model_path = std::string("<embedded configs/") + embedded::sim_model_path + ">";
     cfg.model = io::parse_model(embedded::sim_model_toml, cfg.model_path);

@@ -128,7 +128,7 @@ TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop, Tr
     if (!live_->good())
       throw std::runtime_error("lcm.url = \"" + cfg_.url +
                                "\": LCM could not open it (for udpm://, a multicast route is needed; "
-                               "see README, 'LCM')");
+                               "see docs/ffctl.md, 'LCM')");
   }
   if (!cfg_.log_file.empty()) {
     // Opened here, before the loop writes a first set-point, by the one output rule

@@ -19,7 +19,7 @@ pihyst_add_test(NAME test_ffctl SOURCES test_ffctl.cpp
   LIBS pihyst::ffctl nlohmann_json::nlohmann_json PROGRAMS ffctl lcm_trace_listener
   DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_LISTENER="$<TARGET_FILE:lcm_trace_listener>"
               PIHYST_VENV_PYTHON="${PIHYST_VENV_PYTHON}" PIHYST_LCM_PY_DIR="${PROJECT_BINARY_DIR}/lcm_gen/python")
-# Issue 7's bad-input table: both programs as processes on malformed input.
+# The bad-input table (docs/cli.md "Bad input"): both programs as processes on malformed input.
 pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
   LIBS pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
   DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>")

@@ -1,4 +1,4 @@
-// Issue 7: the bad-input table. Every row runs a real program (`pihyst` or `ffctl`) as
+// The bad-input table (docs/cli.md "Bad input"). Every row runs a real program (`pihyst` or `ffctl`) as
 // a process, in its own scratch directory, on one malformed input (a model file, a CSV,
 // an ffctl configuration, a command line) and checks
 //   - the exit status and the exact error text on stderr (file, field or line, value),
@@ -122,7 +122,7 @@ Row with_setup(Row r, std::string setup) {
   r.setup = std::move(setup);
   return r;
 }
-// Issue 27: outputs that are not plain files. Device nodes are copies of /dev/full's
+// Outputs that are not plain files (the output rule, docs/cli.md "Outputs"). Device nodes are copies of /dev/full's
 // (its major and minor) made in the row's scratch directory; /dev itself is never written.
 const std::string kMknodFull = "mknod full c $((0x$(stat -c %t /dev/full))) $((0x$(stat -c %T /dev/full)))";
 const std::string kMakeSocket = "python3 -c \"import socket; socket.socket(socket.AF_UNIX).bind('sock')\"";

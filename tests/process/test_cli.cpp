@@ -91,7 +91,7 @@ TEST_F(Cli, PlanMajorLoopSingularityFree) {
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 6002);
 }
 
-// Issue 3 done-criterion: preview >= 100x lower rms than classical on non-periodic ramps.
+// The preview inverse earns its place: >= 100x lower rms than classical on non-periodic ramps.
 TEST_F(Cli, ReproNonperiodicPreviewBeatsClassical) {
   const Result r = run("repro nonperiodic --seed 3 --plot " + path("np.png"));
   ASSERT_EQ(r.code, 0) << r.err;
@@ -206,7 +206,7 @@ TEST_F(Cli, InfoReportsConditioningAndTableOne) {
 
 namespace {
 
-// Issue 27: every output follows the one rule (docs/cli.md, "Outputs"), as a process.
+// Every output follows the one rule (docs/cli.md, "Outputs"), as a process.
 // Device nodes are mknod'ed copies of /dev/null's and /dev/full's in the scratch directory.
 class CliOutputs : public pihyst::test::CliFixture {
  protected:

@@ -1,4 +1,4 @@
-"""Issue 27: the Python package's writers (Model.to_toml(path), pihyst.plot.*(path=...))
+"""The Python package's writers (Model.to_toml(path), pihyst.plot.*(path=...))
 follow the project's one output rule (docs/cli.md, "Outputs"): a file or a symlink's target
 is replaced atomically, a character device or FIFO is written in place with every write
 checked, the rest refused with pihyst.Error naming the path. Device nodes are copies made

@@ -69,7 +69,7 @@ TEST(Csv, WriteIsAtomicAndReadsBack) {
 
 namespace {
 
-// Issue 13: what the CSV reader accepts and how its messages stay bounded.
+// Bounded CSV input: what the CSV reader accepts and how its messages stay bounded.
 TEST(Csv, ByteOrderMarkSubnormalsAndIgnoredTextColumns) {
   const auto t = pihyst::io::parse_csv("\xEF\xBB\xBFt,z,note\n0,5e-324,first row\n1e-310,2,\"x\"\n", "b.csv", {"t", "z"});
   ASSERT_EQ(t.rows(), 2u);

@@ -78,6 +78,9 @@ TEST(FfctlConfig, EmbeddedDefaultIsTheShippedSimConfig) {
   EXPECT_EQ(e.trajectory.describe(), f.trajectory.describe());
   EXPECT_EQ(e.sim.weight_beta, f.sim.weight_beta);
   EXPECT_EQ(e.loop.safety.slew_rate_v_per_s, f.loop.safety.slew_rate_v_per_s);
+  // docs/ffctl.md: the embedded default has no live bus (a file without lcm.url gets udpm)
+  EXPECT_EQ(e.lcm.url, "");
+  EXPECT_EQ(f.lcm.url, "");
 }
 
 TEST(FfctlConfig, MinimalConfigTakesDefaults) {

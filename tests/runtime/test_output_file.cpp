@@ -1,4 +1,4 @@
-// Issue 27: the one output rule (io::OutputFile, io::write_file_atomically). A regular
+// The one output rule (docs/cli.md "Outputs") (io::OutputFile, io::write_file_atomically). A regular
 // file is replaced atomically (and never lost on a failure), a symlink's target is what is
 // replaced, a character device or FIFO is written in place (every write and the close
 // checked), and the rest is refused. Device nodes are copies made in a private mkdtemp

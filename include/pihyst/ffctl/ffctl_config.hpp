@@ -1,5 +1,5 @@
 #pragma once
-// The ffctl configuration file (README "ffctl configuration"): model, compensator,
+// The ffctl configuration file (docs/ffctl.md "The configuration (TOML)"): model, compensator,
 // backend, trajectory, loop, lcm and safety sections. Every field is validated once,
 // unknown keys are refused, and every error (io::InputError) names the file, the line,
 // the field and the value.

@@ -12,7 +12,7 @@ namespace pihyst::io {
 
 struct InputKind {
   const char* name;       // in messages: "model file", "CSV file", ...
-  std::size_t max_bytes;  // README / docs "Input limits"
+  std::size_t max_bytes;  // docs/cli.md "Input files"
 };
 
 inline constexpr InputKind model_file_kind{"model file", std::size_t{16} << 20};              // 16 MiB

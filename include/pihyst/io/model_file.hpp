@@ -1,5 +1,5 @@
 #pragma once
-// The TOML model file (README "Model file"): play operators, dead zones, input range,
+// The TOML model file (docs/model-file.md): play operators, dead zones, input range,
 // singularity-free options. Parsing validates everything and refuses unknown keys.
 #include <limits>
 #include <string>
@@ -23,7 +23,7 @@ struct ModelFile : OwnedModel<double> {
   double c = 1.0;
   double zero_tolerance = default_zero_tolerance<double>();
   MajorLoop<double> loop{};
-  // Rate-dependent models (README "Rate-dependent models"): w_k(v) = weights_k +
+  // Rate-dependent models (docs/library.md "Rate-dependent models", docs/model-file.md): w_k(v) = weights_k +
   // rate_slopes_k * v. Empty rate_slopes: a rate-independent model ([rate] not allowed).
   std::vector<double> rate_slopes;
   RateOptions<double> rate{};

@@ -56,7 +56,7 @@ struct CsvSpec {  // columns t (s, strictly increasing), z (um); linear interpol
   std::vector<double> t, z;  // filled by load_csv_trajectory or given directly
 };
 
-// Bounds of every trajectory parameter (README/docs "Trajectory limits"): they keep one
+// Bounds of every trajectory parameter (docs/ffctl.md "Running", "Bounded work per sample"): they keep one
 // sample's work bounded and the set-points finite, whatever the configuration.
 struct TrajectoryLimits {
   static constexpr double max_abs_um = 1e6;          // |z| of any set-point (1 m)
