@@ -1,5 +1,5 @@
-// ffctl: the real-time feed-forward daemon (README "ffctl").
-//   ffctl [--config FILE.toml] [--duration S] [--summary json] [--lcm-url URL] [--lcm-log PATH]
+// ffctl: the real-time feed-forward daemon (docs/ffctl.md).
+//   ffctl [--config FILE.toml] [--duration S] [--summary json] [--lcm-url URL] [--lcm-log PATH] [--realtime]
 // Without --duration it runs until SIGINT/SIGTERM (ramp to the safe output, flush the
 // traces, exit 0); SIGHUP re-reads the [trajectory] section and hands it to the loop.
 #include <signal.h>
@@ -27,13 +27,15 @@ int main(int argc, char** argv) {
   CLI::App app{"ffctl: real-time Prandtl-Ishlinskii feed-forward controller (pihyst)"};
   std::string config_path, summary, lcm_url, lcm_log;
   double duration = -1.0;
-  bool print_default = false, url_given = false;
+  bool print_default = false, url_given = false, realtime = false;
   app.add_option("--config", config_path, "configuration file (default: the embedded configs/sim.toml)");
   app.add_option("--duration", duration, "run this many seconds (loop time), then stop; default: until SIGINT/SIGTERM")
       ->check(pihyst::app::number_in(0.0, 1e7, "s"));
   app.add_option("--summary", summary, "print a summary at exit: json")->check(pihyst::app::one_of({"json"}));
   auto* url_opt = app.add_option("--lcm-url", lcm_url, "override lcm.url (\"\" : no live bus)");
   app.add_option("--lcm-log", lcm_log, "override lcm.log_file (an LCM log written alongside)");
+  app.add_flag("--realtime", realtime,
+               "set loop.realtime and loop.lock_memory (SCHED_FIFO, mlockall; root or CAP_SYS_NICE and CAP_IPC_LOCK)");
   app.add_flag("--print-default-config", print_default, "print the embedded configs/sim.toml and exit");
   // What the documentation lists, from the code itself (docs/ffctl.md is checked against these).
   bool list_config = false, list_summary = false, list_flags = false;
@@ -110,6 +112,7 @@ int main(int argc, char** argv) {
     if (url_given) cfg.lcm.url = lcm_url;
     if (!lcm_log.empty()) cfg.lcm.log_file = lcm_log;
     if (url_given || !lcm_log.empty()) cfg.lcm.enabled = true;
+    if (realtime) cfg.loop.realtime = cfg.loop.lock_memory = true;
     cfg.lcm.validate();
     if (duration >= 0) {
       // loop.max_samples = 0 means "no limit": a duration that rounds to no sample is refused
@@ -169,10 +172,16 @@ int main(int argc, char** argv) {
   const pihyst::runtime::LoopStats& st = s.loop;
   if (summary == "json") std::cout << pihyst::ffctl::summary_json(s).dump(2) << std::endl;
   std::cerr << "ffctl: " << st.samples << " samples, rms error " << st.rmse_um << " um, max " << st.max_error_um
-            << " um, " << st.overruns << " overruns, " << st.faults << " faults, traces " << s.trace_published
+            << " um, " << st.overruns << " overruns, " << st.clamped << " clamped, " << st.faults << " faults, traces " << s.trace_published
             << " published / " << st.trace_dropped << " dropped"
             << (s.trace_discarded ? " / " + std::to_string(s.trace_discarded) + " discarded (no LCM sink)" : std::string())
             << (stop_signal.load() ? std::string(", stopped by ") + signal_name() : "") << "\n";
+  std::cerr << "ffctl: overruns: " << pihyst::ffctl::overrun_note(s) << "\n";
+  if (st.overruns > 0) std::cerr << "ffctl: " << pihyst::ffctl::realtime_hint(s) << "\n";
+  if (st.clamped > 0)
+    std::cerr << "ffctl: clamped: " << st.clamped << " commands were clamped to the model's input range ["
+              << cfg.model.input_min << ", " << cfg.model.input_max
+              << "] V or the safety clamp (clamped_samples; trace flags clamped_low/clamped_high)\n";
   for (std::size_t i = 0; i < st.recorded_fault_events(); ++i) {
     const pihyst::runtime::FaultEvent& e = st.fault_events[i];
     std::cerr << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "

@@ -159,12 +159,53 @@ FfctlSummary FfctlRunner::finish() {
   s.commands_rejected = pub_ ? pub_->commands_rejected() : 0;
   s.log_error = pub_ ? pub_->log_error() : std::string();
   s.method = cfg_.method;
+  s.backend = cfg_.backend;
+  s.realtime = cfg_.loop.realtime;
+  s.lock_memory = cfg_.loop.lock_memory;
+  s.cpu = cfg_.loop.cpu;
+  s.overrun_policy = cfg_.loop.overrun_policy;
   s.preview = comp_->preview_status();
   if (const auto* can = dynamic_cast<const can::CanDriver*>(driver_.get())) {
     s.driver_fault = can::can_fault_name(can->fault());
     s.driver_counters = can::can_counter_list(can->counters());
   }
   return s;
+}
+
+std::string overrun_note(const FfctlSummary& s) {
+  const runtime::LoopStats& st = s.loop;
+  if (st.overruns == 0)
+    return "no deadline missed: every sample ran within its period";
+  const double pct = st.samples ? 100.0 * static_cast<double>(st.overruns) / static_cast<double>(st.samples) : 0.0;
+  std::string n = "the loop missed " + std::to_string(st.overruns) + " of " + std::to_string(st.samples) +
+                  " deadlines (" + text::number_text(std::round(pct * 100.0) / 100.0) + " %): a sample ended after the next one was due. ";
+  if (s.overrun_policy == runtime::OverrunPolicy::skip) {
+    n += std::to_string(st.skipped_periods) + " periods were skipped (overrun_policy skip): their set-points were never "
+         "commanded, the D/A held the previous command meanwhile, and the error statistics include the samples after "
+         "each skip. ";
+  } else {
+    n += "No set-point was skipped (overrun_policy catch-up): " + std::to_string(st.catch_up_samples) +
+         " samples ran back to back, late by up to " + text::number_text(std::round(st.catch_up_max_us * 10.0) / 10.0) + " us. ";
+    n += s.backend == "sim"
+             ? "The simulated plant advances one step per sample, not with the clock, so the tracking numbers "
+               "(rmse_um, max_error_um) are those of an on-time run; on a real actuator those commands would reach it late. "
+             : "The actuator received those commands late, so the tracking numbers include that lateness. ";
+  }
+  n += s.realtime ? "The loop ran with SCHED_FIFO: the misses are the machine's latency (other load, VM exits, no isolated CPU)."
+                  : "The loop ran as an ordinary thread (no --realtime): other work on the machine delays it.";
+  return n;
+}
+
+std::string realtime_hint(const FfctlSummary& s) {
+  if (s.loop.overruns == 0) return {};
+  std::string h;
+  if (!s.realtime || !s.lock_memory)
+    h = "Run in real time with --realtime (loop.realtime and loop.lock_memory: SCHED_FIFO and mlockall), as root or "
+        "with the capabilities CAP_SYS_NICE and CAP_IPC_LOCK (sudo setcap cap_sys_nice,cap_ipc_lock+ep build/apps/ffctl). ";
+  if (s.cpu < 0)
+    h += "Pin the loop to an isolated CPU (boot with isolcpus=3 nohz_full=3, then loop.cpu = 3). ";
+  h += "See docs/ffctl.md, \"Running in real time\".";
+  return h;
 }
 
 nlohmann::json summary_json(const FfctlSummary& s) {
@@ -178,6 +219,8 @@ nlohmann::json summary_json(const FfctlSummary& s) {
   j["commands_rejected"] = s.commands_rejected;
   if (!s.log_error.empty()) j["log_error"] = s.log_error;
   j["method"] = method_name(s.method);
+  j["overrun_note"] = overrun_note(s);
+  if (s.loop.overruns > 0) j["realtime_hint"] = realtime_hint(s);
   if (s.method == Method::preview) j["preview"] = io::preview_json(s.preview);
   if (!s.driver_counters.empty()) {
     nlohmann::json d = {{"fault", s.driver_fault}};
@@ -208,6 +251,7 @@ std::vector<std::string> summary_keys() {
   s.loop.faults = 1;
   s.loop.cpu_dma_latency_warning = "refused";
   s.loop.holds = 1;  // a step trajectory
+  s.loop.overruns = 1;  // realtime_hint
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
   s.log_error = "lcm.log_file";

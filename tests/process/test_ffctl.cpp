@@ -443,6 +443,165 @@ TEST(Ffctl, RefusedRealtimeSchedulingIsAConfigurationError) {
       << slurp(err);
 }
 
+// --realtime asks for SCHED_FIFO and mlockall: refused without the capabilities, exit 2
+// naming the one refused first (mlockall runs first; a user namespace may allow it).
+TEST(Ffctl, RealtimeFlagSetsSchedFifoAndMemoryLocking) {
+  if (sh("unshare -r true 2>/dev/null") != 0) GTEST_SKIP() << "unshare -r is not permitted here (user namespaces off)";
+  const std::string err = tmp("rtflag.err");
+  EXPECT_EQ(sh("unshare -r " + q(PIHYST_FFCTL) + " --realtime --duration 0.1 2> " + q(err)), 2);
+  const std::string e = slurp(err);
+  EXPECT_TRUE(e.find("loop.realtime = true: SCHED_FIFO priority 50 refused") != std::string::npos ||
+              e.find("loop.lock_memory = true: mlockall failed") != std::string::npos)
+      << e;
+}
+
+// The summary's overrun_note and realtime_hint, for the cases they tell apart (built by
+// hand: a real run's overruns depend on the machine's load).
+TEST(FfctlSummaryNotes, OverrunsAreExplainedInWords) {
+  FfctlSummary s;
+  s.loop.samples = 30010;
+  EXPECT_EQ(overrun_note(s), "no deadline missed: every sample ran within its period");
+  EXPECT_EQ(realtime_hint(s), "");
+  json j = summary_json(s);
+  EXPECT_EQ(j["overrun_note"], overrun_note(s));
+  EXPECT_FALSE(j.contains("realtime_hint"));
+  EXPECT_TRUE(j.contains("overruns") && j.contains("catch_up") && j.contains("rmse_um"));  // the existing keys stay
+
+  // The main job's loaded two-core run: catch-up, simulated plant, an ordinary thread.
+  s.loop.overruns = 368;
+  s.loop.catch_up_samples = 412;
+  s.loop.catch_up_max_us = 1512.34;
+  const std::string n = overrun_note(s), h = realtime_hint(s);
+  EXPECT_NE(n.find("missed 368 of 30010 deadlines (1.23 %)"), std::string::npos) << n;
+  EXPECT_NE(n.find("No set-point was skipped"), std::string::npos) << n;
+  EXPECT_NE(n.find("412 samples ran back to back, late by up to 1512.3 us"), std::string::npos) << n;
+  EXPECT_NE(n.find("are those of an on-time run"), std::string::npos) << n;
+  EXPECT_NE(n.find("no --realtime"), std::string::npos) << n;
+  for (const char* w : {"--realtime", "CAP_SYS_NICE", "CAP_IPC_LOCK", "setcap cap_sys_nice,cap_ipc_lock+ep", "isolcpus",
+                        "loop.cpu", "docs/ffctl.md", "Running in real time"})
+    EXPECT_NE(h.find(w), std::string::npos) << w << " missing from: " << h;
+  j = summary_json(s);
+  EXPECT_EQ(j["overrun_note"], n);
+  EXPECT_EQ(j["realtime_hint"], h);
+  EXPECT_EQ(j["overruns"].get<int>(), 368);
+
+  // A device: the late commands are in the tracking numbers.
+  s.backend = "can";
+  EXPECT_NE(overrun_note(s).find("include that lateness"), std::string::npos) << overrun_note(s);
+  EXPECT_EQ(overrun_note(s).find("on-time run"), std::string::npos) << overrun_note(s);
+
+  // skip: set-points never commanded, said so; no catch-up wording.
+  s.backend = "sim";
+  s.overrun_policy = OverrunPolicy::skip;
+  s.loop.skipped_periods = 700;
+  EXPECT_NE(overrun_note(s).find("700 periods were skipped"), std::string::npos) << overrun_note(s);
+  EXPECT_EQ(overrun_note(s).find("No set-point was skipped"), std::string::npos) << overrun_note(s);
+
+  // Already real time and pinned: the hint says only where to read on.
+  s.realtime = s.lock_memory = true;
+  s.cpu = 1;
+  EXPECT_EQ(realtime_hint(s).find("--realtime"), std::string::npos) << realtime_hint(s);
+  EXPECT_EQ(realtime_hint(s).find("isolcpus"), std::string::npos) << realtime_hint(s);
+  EXPECT_NE(realtime_hint(s).find("Running in real time"), std::string::npos) << realtime_hint(s);
+  EXPECT_NE(overrun_note(s).find("ran with SCHED_FIFO"), std::string::npos) << overrun_note(s);
+}
+
+// The stderr lines say what the JSON says: the clamped count in the one-line summary (and
+// a line of its own when there were some), the overrun note always. Set-points above the
+// model's reachable 15.368 um (within the 10 % margin) are clamped.
+TEST(Ffctl, StderrNamesClampedSamplesAndExplainsOverruns) {
+  const std::string cfg = write_config("clamp.toml", "", "z_max_um = 15.368", "z_max_um = 16.5");
+  const std::string out = tmp("clamp.out"), err = tmp("clamp.err");
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.3 --summary json > " + q(out) + " 2> " + q(err)), 0)
+      << slurp(err);
+  const json s = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(s.is_discarded()) << slurp(out);
+  const auto clamped = s["clamped_samples"].get<std::uint64_t>();
+  EXPECT_GT(clamped, 50u);
+  const std::string e = slurp(err);
+  EXPECT_NE(e.find(" overruns, " + std::to_string(clamped) + " clamped, 0 faults"), std::string::npos) << e;
+  EXPECT_NE(e.find("ffctl: clamped: " + std::to_string(clamped) + " commands were clamped to the model's input range [0, 10] V"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("ffctl: overruns: " + s["overrun_note"].get<std::string>() + "\n"), std::string::npos) << e;
+  EXPECT_EQ(s.contains("realtime_hint"), s["overruns"].get<int>() > 0);
+}
+
+// The main job's plot: the compensated run and the uncompensated baseline (both shipped
+// configurations, as main.sh runs them) drawn together; the JSON's window statistics are
+// over the window plotted, the zoom lies inside it where the two measured curves differ.
+TEST(Ffctl, PlotDrawsTheBaselineBesideTheCompensatedRun) {
+  const std::string comp = tmp("plot-comp.lcmlog"), lin = tmp("plot-lin.lcmlog"), png = tmp("plot.png");
+  for (const auto& [cfg, log] : {std::pair{"sim.toml", comp}, std::pair{"sim-linear.toml", lin}})
+    ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(kSource + "/configs/" + cfg) + " --duration 0.4 --lcm-log " + q(log) +
+                 " > /dev/null 2>&1"),
+              0)
+        << cfg;
+  if (!fs::exists(PIHYST_VENV_PYTHON)) FAIL() << PIHYST_VENV_PYTHON << " is missing: scripts/setup.sh creates the venv";
+  const std::string out = tmp("plot.json");
+  ASSERT_EQ(sh(q(PIHYST_VENV_PYTHON) + " " + q(kSource + "/python/ffctl_plot.py") + " " + q(comp) + " --baseline " + q(lin) +
+               " --types " + q(PIHYST_LCM_PY_DIR) + " --png " + q(png) + " --from 0.05 --to 0.3 > " + q(out)),
+            0);
+  const json j = json::parse(slurp(out), nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << slurp(out);
+  EXPECT_GT(fs::file_size(png), 20000u);
+  const json& w = j["window"];
+  const json& bw = j["baseline"]["window"];
+  EXPECT_EQ(w["from_s"].get<double>(), 0.05);
+  EXPECT_EQ(w["to_s"].get<double>(), 0.3);
+  // 0.05..0.3 s at 10 kHz: 2501 samples (one fewer where an end rounds out), all tracking, in both runs
+  EXPECT_NEAR(w["tracking_samples"].get<int>(), 2500.5, 1.0);
+  EXPECT_NEAR(bw["tracking_samples"].get<int>(), 2500.5, 1.0);
+  EXPECT_LT(w["tracking_samples"].get<int>(), j["tracking_samples"].get<int>());
+  EXPECT_LT(w["rmse_um"].get<double>(), 0.06);
+  EXPECT_GT(bw["rmse_um"].get<double>(), 10 * w["rmse_um"].get<double>());
+  EXPECT_GE(bw["max_error_um"].get<double>(), bw["rmse_um"].get<double>());
+  const json& z = j["zoom"];
+  EXPECT_GE(z["from_s"].get<double>(), 0.05);
+  EXPECT_LE(z["to_s"].get<double>(), 0.3 + 1e-12);
+  EXPECT_NEAR(z["to_s"].get<double>() - z["from_s"].get<double>(), 0.25 / 12, 1e-9);
+  EXPECT_GE(z["at_s"].get<double>(), z["from_s"].get<double>());
+  EXPECT_LE(z["at_s"].get<double>(), z["to_s"].get<double>());
+  // the largest difference of the measured curves is about the baseline's largest error
+  EXPECT_GT(z["largest_difference_um"].get<double>(), 0.8 * bw["max_error_um"].get<double>());
+  EXPECT_LT(z["largest_difference_um"].get<double>(), bw["max_error_um"].get<double>() + 0.3);
+}
+
+// configs/sim-linear.toml, the main job's uncompensated baseline, is configs/sim.toml with
+// another [model] (comments aside), and the compensator gains what the plot claims: on the
+// same plant and triangle (off-line, no clock) the straight-line inverse tracks far worse.
+TEST(Ffctl, LinearBaselineDiffersFromSimTomlOnlyInTheModel) {
+  auto significant = [](const std::string& path) {
+    std::istringstream in(slurp(path));
+    std::vector<std::string> lines;
+    bool in_model = false;
+    for (std::string l; std::getline(in, l);) {
+      if (const auto h = l.find('#'); h != std::string::npos) l.erase(h);
+      while (!l.empty() && (l.back() == ' ' || l.back() == '\r')) l.pop_back();
+      if (l.empty()) continue;
+      if (l.front() == '[') in_model = l == "[model]";
+      if (!in_model) lines.push_back(l);
+    }
+    return lines;
+  };
+  EXPECT_EQ(significant(kSource + "/configs/sim-linear.toml"), significant(kSource + "/configs/sim.toml"));
+
+  auto rms = [](const std::string& path) {
+    FfctlConfig cfg = load_ffctl_config(path);
+    cfg.lcm.enabled = false;
+    cfg.loop.paced = false;
+    cfg.loop.max_samples = 5000;  // 0.5 s: four triangle periods
+    FfctlRunner r(std::move(cfg));
+    r.start();
+    return r.finish().loop;
+  };
+  const LoopStats comp = rms(kSource + "/configs/sim.toml"), lin = rms(kSource + "/configs/sim-linear.toml");
+  EXPECT_EQ(comp.samples, lin.samples);
+  EXPECT_LT(comp.rmse_um, 0.06);
+  EXPECT_GT(lin.rmse_um, 10 * comp.rmse_um) << "linear " << lin.rmse_um << " um, compensated " << comp.rmse_um << " um";
+  EXPECT_EQ(lin.faults, 0u);
+}
+
 }  // namespace
 
 namespace {
@@ -697,7 +856,7 @@ TEST(FfctlStop, TheStopTokenEndsConnectRetriesAndStart) {
 
 namespace {
 
-// Issue 27: ffctl's --lcm-log follows the one output rule, as a process: a character
+// ffctl's --lcm-log follows the one output rule, as a process: a character
 // device is written in place (never replaced), a FIFO's reader gets a complete, decodable
 // log, a link's target gets the log and the link stays, a full device is exit 4 with the
 // run's summary saying why.

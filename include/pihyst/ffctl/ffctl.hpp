@@ -37,7 +37,22 @@ struct FfctlSummary {
   // Why lcm.log_file is not complete ("" when it is, or when there is none): the run went
   // on, the log stopped there, an existing file at the path is left as it was.
   std::string log_error;
+  // What the notes below need to know about the run (set by FfctlRunner::finish).
+  std::string backend = "sim";
+  bool realtime = false;     // loop.realtime (SCHED_FIFO)
+  bool lock_memory = false;  // loop.lock_memory (mlockall)
+  int cpu = -1;              // loop.cpu
+  runtime::OverrunPolicy overrun_policy = runtime::OverrunPolicy::catch_up;
 };
+
+// What the run's overruns mean for it, in one sentence or two (summary key overrun_note,
+// also on ffctl's stderr): none missed; or how many deadlines were missed, the worst
+// catch-up, whether set-points were delayed (catch-up) or skipped (skip), and whether the
+// tracking numbers still hold (the simulated plant advances per sample; a device does not).
+std::string overrun_note(const FfctlSummary& s);
+// How to run the loop in real time (summary key realtime_hint; "" when the run had no
+// overrun): --realtime, the capabilities it needs, an isolated CPU, the docs section.
+std::string realtime_hint(const FfctlSummary& s);
 
 // Refuses (ConfigError) a trajectory whose set-points leave the model's reachable
 // displacement (its major loop) by more than 10 % of that range's span: the compensator
