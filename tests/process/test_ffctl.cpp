@@ -596,7 +596,7 @@ TEST(Ffctl, LinearBaselineDiffersFromSimTomlOnlyInTheModel) {
     return r.finish().loop;
   };
   const LoopStats comp = rms(kSource + "/configs/sim.toml"), lin = rms(kSource + "/configs/sim-linear.toml");
-  EXPECT_EQ(comp.samples, lin.samples);
+  EXPECT_EQ(comp.tracking_samples, lin.tracking_samples);  // samples differ by the stop ramp from different voltages
   EXPECT_LT(comp.rmse_um, 0.06);
   EXPECT_GT(lin.rmse_um, 10 * comp.rmse_um) << "linear " << lin.rmse_um << " um, compensated " << comp.rmse_um << " um";
   EXPECT_EQ(lin.faults, 0u);
