@@ -199,7 +199,7 @@ TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
 TEST(FfctlConfig, MissingPiecesAreNamed) {
   EXPECT_EQ(error_of("[trajectory]\nkind = \"triangle\"\n"), "t.toml: missing section [model] (file = \"MODEL.toml\")");
   EXPECT_EQ(error_of("[model]\n[trajectory]\nkind = \"triangle\"\n"),
-            "t.toml:1: missing model.file (a model file, see README \"Model file\")");
+            "t.toml:1: missing model.file (a model file, see docs/model-file.md)");
   EXPECT_EQ(error_of("[model]\nfile = \"" + kModel + "\"\n"), "t.toml: missing section [trajectory]");
   const std::string nofile = error_of("[model]\nfile = \"nope.toml\"\n[trajectory]\nkind = \"triangle\"\n");
   EXPECT_NE(nofile.find("nope.toml"), std::string::npos) << nofile;
