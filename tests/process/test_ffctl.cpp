@@ -599,6 +599,9 @@ TEST(Ffctl, LinearBaselineDiffersFromSimTomlOnlyInTheModel) {
   EXPECT_EQ(comp.tracking_samples, lin.tracking_samples);  // samples differ by the stop ramp from different voltages
   EXPECT_LT(comp.rmse_um, 0.06);
   EXPECT_GT(lin.rmse_um, 10 * comp.rmse_um) << "linear " << lin.rmse_um << " um, compensated " << comp.rmse_um << " um";
+  // docs/ffctl.md and numbers.md: about 0.82 um rms, max 1.36 um (the hysteresis the inverse removes)
+  EXPECT_NEAR(lin.rmse_um, 0.82, 0.04);
+  EXPECT_NEAR(lin.max_error_um, 1.36, 0.08);
   EXPECT_EQ(lin.faults, 0u);
 }
 
