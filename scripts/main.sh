@@ -18,6 +18,10 @@ DURATION=${PIHYST_MAIN_DURATION:-3}
 mkdir -p out
 "$B/apps/ffctl" --config configs/sim.toml --duration "$DURATION" --summary json \
   --lcm-log out/ffctl.lcmlog | tee out/ffctl-summary.json
-"${PIHYST_VENV:-.venv}/bin/python" python/ffctl_plot.py out/ffctl.lcmlog --types "$B/lcm_gen/python" \
-  --png out/ffctl.png --from 0 --to 0.5 > out/ffctl-log.json
-echo "main: summary out/ffctl-summary.json, LCM log out/ffctl.lcmlog (decoded: out/ffctl-log.json), plot out/ffctl.png" >&2
+# the same plant and trajectory without hysteresis compensation (a straight-line model), for the plot
+"$B/apps/ffctl" --config configs/sim-linear.toml --duration 0.6 --summary json \
+  --lcm-log out/ffctl-linear.lcmlog > out/ffctl-linear-summary.json
+"${PIHYST_VENV:-.venv}/bin/python" python/ffctl_plot.py out/ffctl.lcmlog --baseline out/ffctl-linear.lcmlog \
+  --types "$B/lcm_gen/python" --png out/ffctl.png --from 0 --to 0.5 > out/ffctl-log.json
+echo "main: summary out/ffctl-summary.json (uncompensated: out/ffctl-linear-summary.json), LCM logs out/ffctl.lcmlog" \
+  "and out/ffctl-linear.lcmlog (decoded: out/ffctl-log.json), plot out/ffctl.png" >&2
