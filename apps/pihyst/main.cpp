@@ -123,6 +123,20 @@ int run_nonperiodic(std::uint64_t seed, const std::string& csv, const std::strin
   return 0;
 }
 
+// The run's sample period (tools::run_sample_period): the CSV's time column, uniform where
+// the model needs a period, must agree with the rate law's.
+double run_period(const io::ModelFile& model, const std::string& model_path, const io::CsvTable& csv,
+                  const std::string& csv_path) {
+  const std::optional<double> t_period =
+      pihyst::tools::needs_run_period(model)
+          ? std::optional<double>(io::require_uniform_period(
+                csv, csv_path,
+                std::string(model.rate_dependent() ? "the model's rate law" : "the model's creep") + " ([" +
+                    (model.rate_dependent() ? "rate" : "creep") + "] in " + model_path + ")"))
+          : std::nullopt;
+  return pihyst::tools::run_sample_period(model, t_period, std::nullopt, csv_path);
+}
+
 int run_plan(const std::string& model_path, const std::string& traj_path, const std::string& method_name,
              const std::string& out_path) {
   io::check_output_path(out_path, "--out");
@@ -130,13 +144,7 @@ int run_plan(const std::string& model_path, const std::string& traj_path, const 
   const io::CsvTable traj = io::read_csv(traj_path, {"t", "z"});
   io::require_increasing_time(traj, traj_path);
   const pihyst::Method method = *pihyst::text::parse_method(method_name);  // the option accepts pihyst::text::method_texts() only
-  // the time column's period, where the model needs one; it must agree with the rate law's
-  const std::optional<double> t_period =
-      pihyst::tools::needs_run_period(model)
-          ? std::optional<double>(io::require_uniform_period(traj, traj_path, std::string(model.rate_dependent() ? "the model's rate law" : "the model's creep") +
-                                                             " ([" + (model.rate_dependent() ? "rate" : "creep") + "] in " + model_path + ")"))
-          : std::nullopt;
-  const double period = pihyst::tools::run_sample_period(model, t_period, std::nullopt, traj_path);
+  const double period = run_period(model, model_path, traj, traj_path);
   const pihyst::tools::PlanResult plan = pihyst::tools::plan_trajectory(model, method, traj.column("z"), traj_path, traj.lines, period);
   io::write_csv(out_path, {"t", "z_desired", "x", "z_model", "error"},
                 {&traj.column("t"), &traj.column("z"), &plan.x, &plan.z_model, &plan.error}, "--out");
@@ -158,13 +166,7 @@ int run_simulate(const std::string& model_path, const std::string& input_path, c
   const io::ModelFile model = io::load_model_file(model_path);
   const io::CsvTable in = io::read_csv(input_path, {"t", "x"});
   io::require_increasing_time(in, input_path);
-  // the time column's period, where the model needs one; it must agree with the rate law's
-  const std::optional<double> t_period =
-      pihyst::tools::needs_run_period(model)
-          ? std::optional<double>(io::require_uniform_period(in, input_path, std::string(model.rate_dependent() ? "the model's rate law" : "the model's creep") +
-                                                             " ([" + (model.rate_dependent() ? "rate" : "creep") + "] in " + model_path + ")"))
-          : std::nullopt;
-  const double period = pihyst::tools::run_sample_period(model, t_period, std::nullopt, input_path);
+  const double period = run_period(model, model_path, in, input_path);
   const auto& x = in.column("x");
   const std::vector<double> z = pihyst::tools::simulate_model(model, x.data(), x.size(), input_path, in.lines, period);
   io::write_csv(out_path, {"t", "x", "z"}, {&in.column("t"), &x, &z}, "--out");
