@@ -11,6 +11,7 @@ Arrays in and out are float64 numpy arrays; batch work releases the GIL. Bad inp
 from __future__ import annotations
 
 import dataclasses
+import operator
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any, Callable, List, Optional, Tuple, Union
@@ -182,8 +183,8 @@ def identify(
     """
     recs, names = _records(records)
     s = _pihyst._IdentifySettings()
-    s.plays = 12 if plays is None else int(plays)
-    s.dead_zones = 3 if dead_zones is None else int(dead_zones)
+    s.plays = 12 if plays is None else _integer("--plays", plays, 1, 200)
+    s.dead_zones = 3 if dead_zones is None else _integer("--dead-zones", dead_zones, 1, 50)
     s.plays_given = plays is not None
     s.dead_zones_given = dead_zones is not None
     s.method = method
@@ -198,9 +199,9 @@ def identify(
     s.input_max = float("nan") if input_max is None else float(input_max)
     s.z_offset = float("nan") if z_offset is None else float(z_offset)
     s.skip_start = float("nan") if skip_start is None else float(skip_start)
-    s.max_evaluations = int(max_evaluations)
+    s.max_evaluations = _integer("--max-evaluations", max_evaluations, 1, 1000000)
     s.name = name
-    s.creep = int(creep)
+    s.creep = _integer("--creep", creep, 0, 200)
     s.creep_time_constants = [] if creep_time_constants is None else [float(v) for v in creep_time_constants]
     s.creep_weights = creep_weights
     s.creep_ridge = float(creep_ridge)
@@ -209,6 +210,25 @@ def identify(
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})
+
+
+def _integer(name: str, value: Any, lo: int, hi: int) -> int:
+    """``value`` as an int in [lo, hi] (an int or a numpy integer; not a bool or a float),
+    else ``pihyst.Error`` naming the argument (``name``: the tool's option for identify's, as
+    every identify message names them), never nanobind's TypeError about the binding."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        v = operator.index(value)
+    except TypeError:
+        err = Error(f"{name}: {value!r} is not an integer")
+        err.field = name
+        raise err from None
+    if not lo <= v <= hi:
+        err = Error(f"{name}: {v} is outside [{lo}, {hi}]")
+        err.field, err.value = name, float(v)
+        raise err
+    return v
 
 
 def _lazy(name: str) -> Any:

@@ -70,7 +70,9 @@ class Plant:
         creep_per_decade: Optional[int] = None,
     ) -> None:
         cfg = _pihyst._PlantConfig.defaults()
-        cfg.seed = int(seed)
+        from . import _integer  # pihyst.Error naming the argument, not the binding's TypeError
+
+        cfg.seed = _integer("seed", seed, 0, 2**64 - 1)
         if model is not None:
             cfg.play_thresholds = list(model.thresholds)
             cfg.weight_alpha = list(model.weights)
@@ -90,6 +92,8 @@ class Plant:
             ("creep_max_time_s", creep_max_time_s),
             ("creep_per_decade", creep_per_decade),
         ):
+            if key == "creep_per_decade" and value is not None:
+                value = _integer("creep_per_decade", value, 0, 2**31 - 1)
             if value is not None:
                 setattr(cfg, key, value)
         self._plant = _pihyst._Plant(cfg, float(rate_hz))

@@ -395,6 +395,15 @@ std::vector<Row> rows() {
       // ---- CSV fields: echoed truncated and escaped; numbers out of a double's range ----
       plan("CsvHugeFieldIsTruncated", kModel, "t,z\n0,1\n0.001," + kLongField + "\n",
            "pihyst: t.csv line 3, column z: '\\x1b" + std::string(79, 'a') + "...[99921 more bytes]' is not a number"),
+      {"CsvUtf16WithByteOrderMark", Program::pihyst, "plan --model m.toml --trajectory t.csv --out out.csv",
+       {{"m.toml", kModel}, {"t.csv", std::string("\xFF\xFEt\0,\0z\0\n\0" "0\0,\0" "1\0\n\0", 18)}},
+       "pihyst: t.csv: is UTF-16 (little-endian) text; pihyst reads UTF-8 (or ASCII): save the CSV file as UTF-8", 2,
+       {"out.csv"}},
+      {"ModelUtf16WithoutByteOrderMark", Program::pihyst, "info --model m.toml",
+       {{"m.toml", std::string("n\0a\0m\0e\0 \0=\0 \0\"\0x\0\"\0\n\0", 22)}},
+       "pihyst: m.toml: is UTF-16 (little-endian, no byte-order mark) text; pihyst reads UTF-8 (or ASCII): save the model "
+       "file as UTF-8",
+       2, {}},
       plan("CsvNulInFieldIsEscaped", kModel, std::string("t,z\n0,1\n0.001,2\0003\n", 18),
            "pihyst: t.csv line 3, column z: '2\\03' is not a number"),
       plan("CsvNumberBeyondDouble", kModel, "t,z\n0,1\n0.001,1e-400\n",

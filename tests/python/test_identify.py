@@ -155,3 +155,19 @@ def test_validate_refuses_bad_records():
         model.validate(None, np.array([0.0, 11.0]), np.array([0.0, 1.0]))
     with pytest.raises(pihyst.Error, match="columns of different lengths"):
         model.validate(None, np.array([0.0, 1.0]), np.array([0.0]))
+
+
+@pytest.mark.parametrize("kwargs,name", [({"plays": -1}, "--plays"), ({"dead_zones": 0}, "--dead-zones"),
+                                         ({"creep": -1}, "--creep"), ({"max_evaluations": 0}, "--max-evaluations"),
+                                         ({"plays": 2.5}, "--plays"), ({"creep": True}, "--creep")])
+def test_bad_integers_name_the_argument(record, kwargs, name):
+    with pytest.raises(pihyst.Error) as e:
+        pihyst.identify(record, **kwargs)
+    assert str(e.value).startswith(name + ": ") and e.value.field == name
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5])
+def test_plant_seed_out_of_range_names_the_argument(seed):
+    with pytest.raises(pihyst.Error, match="^seed: ") as e:
+        pihyst.sim.Plant(seed=seed)
+    assert e.value.field == "seed"
