@@ -48,7 +48,7 @@ ReachableRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<cons
       const T b = p[k] + dir * r[k];
       if (dir * (b - x) > T(0) && dir * (b - end) < T(0)) bp[count++] = b;
     }
-    std::sort(bp.begin(), bp.begin() + count, [dir](T a, T b) { return dir * a < dir * b; });
+    std::sort(bp.begin(), bp.begin() + static_cast<std::ptrdiff_t>(count), [dir](T a, T b) { return dir * a < dir * b; });
     for (std::size_t i = 0; i <= count; ++i) {
       x = i < count ? bp[i] : end;
       for (std::size_t k = 0; k < n; ++k) p[k] = play(x, r[k], p[k]);

@@ -69,6 +69,8 @@ class Plant:
         creep_max_time_s: Optional[float] = None,
         creep_per_decade: Optional[int] = None,
     ) -> None:
+        """The simulated plant, configured as ffctl's ``[backend.sim]`` (see the class's
+        docstring for every argument); a bad value raises ``pihyst.Error``."""
         cfg = _pihyst._PlantConfig.defaults()
         from . import _integer  # pihyst.Error naming the argument, not the binding's TypeError
 

@@ -190,7 +190,7 @@ def test_reachable_range_now_follows_the_creep_output():
 
 
 def test_creep_from_holds_holds_a_step_on_the_creep_plant(root):
-    # math.md §8.6, with scripts/creep_step_diagnosis.py's records and step (its functions): the
+    # math.md §8.6, with studies/creep_step_diagnosis.py's records and step (its functions): the
     # creep plant's records through the shipped feed-forward (a 2 um staircase held 2 s per
     # level, then triangles), identified with 48 plays and the creep from the holds; a 0 -> 10 um
     # step held 10 s through the compensator. The creep issue's targets: the drift (the error's
@@ -198,7 +198,7 @@ def test_creep_from_holds_holds_a_step_on_the_creep_plant(root):
     # without creep compensation, measured here on the same plant and seed, and the hold rms
     # from 10 ms on within 1.2x the sensor floor sqrt(0.02^2 + 0.08^2 / 12) = 0.0306 um (the
     # plant's noise and resolution). Unpaced, the same seeds every run: deterministic.
-    sys.path.insert(0, str(root / "scripts"))
+    sys.path.insert(0, str(root / "studies"))
     import creep_step_diagnosis as diag
 
     creep_plant = diag.PLANTS["creep"]

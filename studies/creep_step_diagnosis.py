@@ -3,7 +3,7 @@
 (docs/math.md §8.6, issue 14): the same fit on plants without creep, and what the
 compensator does at the step. Unpaced (pihyst.sim.Plant), a few seconds.
 
-Records as scripts/creep_hold_drift.py takes them (feed-forward with the shipped model:
+Records as studies/creep_hold_drift.py takes them (feed-forward with the shipped model:
 a 2 um staircase held 2 s per level, then 0.5..15 um triangles at 1, 4 and 2 Hz, 34 s),
 on three plants: the Section III-D actuator without rate dependence and without creep
 ("static"), the default plant (rate-dependent, no creep: "rate"), and the plant with creep
