@@ -106,13 +106,21 @@ endif()
 
 if(PIHYST_INSTALL)
   include(CMakePackageConfigHelpers)
-  # The header-only libraries: core (include/pihyst/*.hpp and control/), text and identify.
-  # The compiled libraries' folders stay in the build tree.
+  # The header-only libraries: core (include/pihyst/*.hpp and control/), text and identify;
+  # and pihyst::io (compiled: the model-file loader, CSV, outputs), so an installed program
+  # reads the model files `pihyst identify` writes. The other compiled libraries' folders
+  # stay in the build tree.
   install(DIRECTORY include/pihyst DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
-          PATTERN "driver" EXCLUDE PATTERN "io" EXCLUDE PATTERN "runtime" EXCLUDE PATTERN "can" EXCLUDE
+          PATTERN "driver" EXCLUDE PATTERN "runtime" EXCLUDE PATTERN "can" EXCLUDE
           PATTERN "lcm" EXCLUDE PATTERN "ffctl" EXCLUDE PATTERN "offline" EXCLUDE PATTERN "tools" EXCLUDE
           PATTERN "repro" EXCLUDE PATTERN "identify_tool" EXCLUDE)
   install(TARGETS pihyst_core pihyst_text EXPORT pihystTargets)
+  set(PIHYST_CONFIG_IO OFF)
+  if(TARGET pihyst_io)
+    set_target_properties(pihyst_io PROPERTIES EXPORT_NAME io)
+    install(TARGETS pihyst_io EXPORT pihystTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    set(PIHYST_CONFIG_IO ON)
+  endif()
   if(PIHYST_BUILD_IDENTIFY)
     install(TARGETS pihyst_identify EXPORT pihystTargets)
   endif()

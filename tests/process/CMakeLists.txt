@@ -37,6 +37,7 @@ if(PIHYST_INSTALL)
       -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-test
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
+      -DPIHYST_EXPECT_IO=$<TARGET_EXISTS:pihyst_io>
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
 # docs/ffctl.md's tables against ffctl --list-*, docs/model-file.md against the loader, the
