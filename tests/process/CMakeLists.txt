@@ -62,3 +62,19 @@ endif()
 
 # The folders of include/pihyst/ and src/ against docs/library.md's table of libraries.
 pihyst_add_test(NAME test_layout SOURCES test_layout.cpp)
+
+# examples/cpp: each builds as its own program and runs (exit 0: it checked its own result).
+foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop)
+  set(libs pihyst::core)
+  if(ex STREQUAL "02_identify_from_csv")
+    if(NOT TARGET pihyst_identify OR NOT TARGET pihyst_io)
+      continue()
+    endif()
+    set(libs pihyst::identify pihyst::io)
+  endif()
+  add_executable(example_${ex} ${PROJECT_SOURCE_DIR}/examples/cpp/${ex}.cpp)
+  target_link_libraries(example_${ex} PRIVATE ${libs})
+  target_compile_options(example_${ex} PRIVATE ${PIHYST_WARNINGS})
+  add_test(NAME Examples.${ex} COMMAND example_${ex} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(Examples.${ex} PROPERTIES LABELS process)
+endforeach()

@@ -1,5 +1,5 @@
 """The README's Python example runs as it stands (like Readme.ExampleTracksTheIllConditionedPlant
-for the C++ one), and so does examples/python/identify_and_compensate.py."""
+for the C++ one), and so does examples/python/01_identify_and_compensate.py."""
 
 from __future__ import annotations
 
@@ -21,8 +21,15 @@ def test_readme_python_example(root):
 
 def test_example_script_runs(root, tmp_path):
     out = tmp_path / "fig.png"
-    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "identify_and_compensate.py"), str(out)],
+    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "01_identify_and_compensate.py"), str(out)],
                        cwd=tmp_path, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert out.stat().st_size > 10_000
     assert "preview" in p.stdout and "refused" in p.stdout
+
+
+def test_records_as_recorded_example_runs(root, tmp_path):
+    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "02_records_as_recorded.py")],
+                       cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr  # it checks the model beats a straight line 5x
+    assert "(memory wiped)" in p.stdout and "(lowest reading)" in p.stdout

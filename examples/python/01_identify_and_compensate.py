@@ -9,7 +9,7 @@
    which needs the constrained model), the singularity-free inverse and the preview inverse
    (both on the unconstrained model); print the rms errors and save a figure.
 
-    python3 examples/python/identify_and_compensate.py [out.png]
+    python3 examples/python/01_identify_and_compensate.py [out.png]
 """
 
 import sys
