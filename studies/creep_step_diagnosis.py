@@ -15,12 +15,14 @@ records as table2 takes them (0-10-0 V triangles at 1, 2, 4, 6, 8 Hz, 3 periods 
 and with two steps from rest (3 V and 8 V held 10 s). Needs the pihyst package (.venv, or
 PYTHONPATH to a build of it).
 """
+import os
+
 import numpy as np
 
 import pihyst
 
 T = 1e-4
-ROOT = __file__.rsplit("/scripts/", 1)[0]
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the checkout (studies/..)
 SHIPPED = pihyst.Model.from_toml(ROOT + "/configs/models/sim-identified-rate.toml")
 STATIC = pihyst.Model.from_toml(ROOT + "/configs/models/tan2009-sec3d.toml")
 
