@@ -433,6 +433,10 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const I
   if (!best.fit.report.well_conditioned)
     best.warnings.push_back("the fitted play weights are ill-conditioned (sign pattern " + best.fit.report.sign_pattern +
                             "): the classical inverse refuses this model; the singularity-free one takes it");
+  std::vector<std::string> once;  // (a refit with fewer dead zones says the same things again)
+  for (std::string& w : best.warnings)
+    if (std::find(once.begin(), once.end(), w) == once.end()) once.push_back(std::move(w));
+  best.warnings = std::move(once);
   return best;
 }
 
