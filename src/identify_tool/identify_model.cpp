@@ -210,30 +210,16 @@ std::vector<identify::Record> prepared_records(const std::vector<identify::Recor
     for (double& z : r.z) z -= c.z_offset;
     RecordStart st;
     st.source = r.source;
-    if (!std::isnan(o.skip_start)) {
-      if (r.t.size() != r.x.size() && o.skip_start > 0)
-        throw io::InputError(r.source + ": --skip-start needs the time column t", "t");
-      std::size_t i = 0;
-      while (o.skip_start > 0 && i < r.t.size() && r.t[i] - r.t[0] < o.skip_start) ++i;
-      st.fit_from = i;
-      st.rule = "given";
-    } else if (r.x[0] == 0.0) {
-      st.fit_from = 0;
-      st.rule = "virgin";
-    } else {
-      const std::size_t i = offline::memory_wiped_at(r.x, std::max(r_max, 0.0));
-      if (i >= r.x.size()) {
-        st.fit_from = 0;
-        st.rule = "never wiped";
-        c.warnings.push_back(r.source + ": starts at x = " + text::number_text(r.x[0]) +
-                             " V, not at the plays' zero state, and its input never spans 2 r_n = " +
-                             text::number_text(2 * r_max) + " V, so the plays' initial states stay assumed (virgin); "
-                             "give --skip-start or start the record at x = 0");
-      } else {
-        st.fit_from = i;
-        st.rule = "memory wiped";
-      }
-    }
+    if (o.skip_start > 0 && r.t.size() != r.x.size())
+      throw io::InputError(r.source + ": --skip-start needs the time column t", "t");
+    const offline::RecordStart rs = offline::record_start(r.t, r.x, r_max, o.skip_start);
+    st.fit_from = rs.fit_from;
+    st.rule = rs.rule;
+    if (st.rule == "never wiped")
+      c.warnings.push_back(r.source + ": starts at x = " + text::number_text(r.x[0]) +
+                           " V, not at the plays' zero state, and its input never spans 2 r_n = " +
+                           text::number_text(2 * r_max) + " V, so the plays' initial states stay assumed (virgin); "
+                           "give --skip-start or start the record at x = 0");
     if (st.fit_from >= r.x.size())
       throw io::InputError(r.source + ": --skip-start " + text::number_text(o.skip_start) + " s leaves none of its " +
                                std::to_string(r.x.size()) + " samples to fit",

@@ -84,4 +84,17 @@ std::size_t memory_wiped_at(const std::vector<double>& x, double r_max) {
   return x.size();
 }
 
+RecordStart record_start(const std::vector<double>& t, const std::vector<double>& x, double r_max, double skip_start) {
+  RecordStart s;
+  if (!std::isnan(skip_start)) {
+    while (skip_start > 0 && s.fit_from < t.size() && t[s.fit_from] - t[0] < skip_start) ++s.fit_from;
+    s.rule = "given";
+  } else if (!x.empty() && x[0] != 0.0) {
+    const std::size_t i = memory_wiped_at(x, std::max(r_max, 0.0));
+    s.fit_from = i < x.size() ? i : 0;
+    s.rule = i < x.size() ? "memory wiped" : "never wiped";
+  }
+  return s;
+}
+
 }  // namespace pihyst::offline

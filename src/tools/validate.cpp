@@ -84,40 +84,31 @@ Validation validate_model(const io::ModelFile& model, const std::vector<Validati
     v.source = r.source;
     v.samples = r.x.size();
     v.z_model = simulate_model(model, r.x.data(), r.x.size(), r.source, r.lines, period);
-    if (!std::isnan(skip_start)) {
-      if (skip_start > 0 && r.t.size() != r.x.size())
-        throw io::InputError(r.source + ": --skip-start needs the time column t", "t");
-      std::size_t i = 0;
-      while (skip_start > 0 && i < r.t.size() && r.t[i] - r.t[0] < skip_start) ++i;
-      v.fit_from = i;
-      v.rule = "given";
-    } else if (r.x[0] == 0.0) {
-      v.rule = "virgin";
-    } else {
-      const std::size_t i = offline::memory_wiped_at(r.x, r_max);
-      v.fit_from = i < r.x.size() ? i : 0;
-      v.rule = i < r.x.size() ? "memory wiped" : "never wiped";
-      if (i >= r.x.size() && model.play_initial.empty()) {
-        // The input never forgets the start, so the start's unknown play states weigh on
-        // every sample: estimated, as the one turning point u of the history "zero state
-        // -> u -> x0" that fits the record best (33 u over the input range; u <= x0 is
-        // the first loading curve, the default).
-        double best = rms_from(v.z_model, r.z, 0);
-        for (int k = 0; k <= 32; ++k) {
-          const double u = model.input_min + (model.input_max - model.input_min) * k / 32.0;
-          if (u <= r.x[0]) continue;
-          io::ModelFile m = model;
-          m.play_initial = states_after_turn(model.play_thresholds, u, r.x[0]);
-          std::vector<double> z = simulate_model(m, r.x.data(), r.x.size(), r.source, r.lines, period);
-          const double e = rms_from(z, r.z, 0);
-          if (e < best) {
-            best = e;
-            v.z_model = std::move(z);
-            v.initial_turning_point = u;
-          }
+    if (skip_start > 0 && r.t.size() != r.x.size())
+      throw io::InputError(r.source + ": --skip-start needs the time column t", "t");
+    const offline::RecordStart rs = offline::record_start(r.t, r.x, r_max, skip_start);
+    v.fit_from = rs.fit_from;
+    v.rule = rs.rule;
+    if (v.rule == "never wiped" && model.play_initial.empty()) {
+      // The input never forgets the start, so the start's unknown play states weigh on
+      // every sample: estimated, as the one turning point u of the history "zero state
+      // -> u -> x0" that fits the record best (33 u over the input range; u <= x0 is
+      // the first loading curve, the default).
+      double best = rms_from(v.z_model, r.z, 0);
+      for (int k = 0; k <= 32; ++k) {
+        const double u = model.input_min + (model.input_max - model.input_min) * k / 32.0;
+        if (u <= r.x[0]) continue;
+        io::ModelFile m = model;
+        m.play_initial = states_after_turn(model.play_thresholds, u, r.x[0]);
+        std::vector<double> z = simulate_model(m, r.x.data(), r.x.size(), r.source, r.lines, period);
+        const double e = rms_from(z, r.z, 0);
+        if (e < best) {
+          best = e;
+          v.z_model = std::move(z);
+          v.initial_turning_point = u;
         }
-        v.rule = "initial state estimated";
       }
+      v.rule = "initial state estimated";
     }
     if (v.fit_from >= r.x.size())
       throw io::InputError(r.source + ": --skip-start " + text::number_text(skip_start) + " s leaves none of its " +

@@ -35,4 +35,16 @@ std::vector<double> random_ramps(std::uint64_t seed, std::size_t extrema, double
 // short of the range's ends). x.size() if never (and 0 for r_max <= 0).
 std::size_t memory_wiped_at(const std::vector<double>& x, double r_max);
 
+// How a record's start is treated (identification and validation alike): its errors count
+// from `fit_from`. skip_start >= 0 (s, "given"): the first sample at least that long after
+// t[0] (t must then be the record's time column; 0 keeps every sample); NaN: "virgin" (from
+// the first sample) for a record that starts at x = 0, the plays' zero state, else
+// "memory wiped" (memory_wiped_at with the largest threshold r_max), or "never wiped"
+// (from the first sample) when the input never forgets the start.
+struct RecordStart {
+  std::size_t fit_from = 0;
+  const char* rule = "virgin";
+};
+RecordStart record_start(const std::vector<double>& t, const std::vector<double>& x, double r_max, double skip_start);
+
 }  // namespace pihyst::offline
