@@ -11,12 +11,11 @@
 #include "pihyst/text/echo_text.hpp"
 
 namespace pihyst::io {
-namespace {
 
 // UTF-32 or UTF-16 text (a spreadsheet's "Unicode text"), by its byte-order mark or, without
 // one, by a NUL in every other byte of its first characters; nullptr for anything else (a
 // stray NUL inside UTF-8 text is the parser's to name, with its line and column).
-const char* wide_encoding(const std::string& t) {
+const char* wide_text_encoding(const std::string& t) {
   auto at = [&](std::size_t i) { return static_cast<unsigned char>(t[i]); };
   if (t.size() >= 4 && at(0) == 0xFF && at(1) == 0xFE && at(2) == 0 && at(3) == 0) return "UTF-32 (little-endian)";
   if (t.size() >= 4 && at(0) == 0 && at(1) == 0 && at(2) == 0xFE && at(3) == 0xFF) return "UTF-32 (big-endian)";
@@ -31,9 +30,6 @@ const char* wide_encoding(const std::string& t) {
   }
   return odd_nul ? "UTF-16 (little-endian, no byte-order mark)" : even_nul ? "UTF-16 (big-endian, no byte-order mark)" : nullptr;
 }
-
-}  // namespace
-
 
 std::string path_text(const std::string& path) {
   return path.empty() ? std::string("''") : text::echo_text(path, 256);
@@ -82,7 +78,7 @@ std::string read_input_file(const std::string& path, const InputKind& kind) {
   if (got > kind.max_bytes)
     throw InputError(p + ": more than the " + limit + " a " + kind.name + " may have (it grew while read)");
   text.resize(got);
-  if (const char* enc = wide_encoding(text))
+  if (const char* enc = wide_text_encoding(text))
     throw InputError(p + ": is " + enc + " text; pihyst reads UTF-8 (or ASCII): save the " + kind.name + " as UTF-8");
   return text;
 }

@@ -4,7 +4,8 @@
 //     subnormals included; an integer prints back to its text's value;
 //   - pihyst::text::echo_text: bounded (max + marker) and free of control bytes, whatever the input;
 //   - io::read_input_file: the bytes written to a regular file come back whole within the
-//     limit, and a larger file is refused with InputError.
+//     limit, and a larger file or UTF-16/UTF-32 text (io::wide_text_encoding) is refused with
+//     InputError.
 #include <unistd.h>
 
 #include <cmath>
@@ -57,9 +58,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const io::InputKind small{"fuzz file", 256};
     try {
       const std::string got = io::read_input_file(path, small);
-      if (size > small.max_bytes || got != text) __builtin_trap();
+      if (size > small.max_bytes || got != text || io::wide_text_encoding(got)) __builtin_trap();
     } catch (const io::InputError&) {
-      if (size <= small.max_bytes) __builtin_trap();
+      if (size <= small.max_bytes && !io::wide_text_encoding(std::string(text))) __builtin_trap();
     }
   }
   ::unlink(path);

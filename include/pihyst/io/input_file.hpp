@@ -21,8 +21,14 @@ inline constexpr InputKind csv_file_kind{"CSV file", std::size_t{512} << 20};   
 
 // The file's bytes. Throws InputError "PATH: ..." when PATH is empty, cannot be opened,
 // is a directory ("is a directory, not a <kind>"), is not a regular file, or is larger
-// than kind.max_bytes (also when it grows past the limit while being read).
+// than kind.max_bytes (also when it grows past the limit while being read), or holds
+// UTF-16/UTF-32 text (wide_text_encoding).
 std::string read_input_file(const std::string& path, const InputKind& kind);
+
+// The name of TEXT's encoding when it is UTF-32 or UTF-16 (by its byte-order mark or, without
+// one, by a NUL in every other byte of its first characters), which read_input_file refuses;
+// nullptr for anything else.
+const char* wide_text_encoding(const std::string& text);
 
 // PATH as messages show it: control bytes escaped, long paths shortened, '' when empty.
 std::string path_text(const std::string& path);
