@@ -243,7 +243,7 @@ class Compensator {
     preview_.reset();
     preview_status_ = {};
     rate_ = est_.rate();
-    last_x_ = input_min_ > T(0) ? input_min_ : (input_max_ < T(0) ? input_max_ : T(0));
+    last_x_ = rest_input(input_min_, input_max_);
     creep_.relax(last_x_);  // at rest at the initial input
     z_reach_ = z_range_;
   }

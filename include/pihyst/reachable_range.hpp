@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstddef>
 
+#include "pihyst/creep.hpp"
 #include "pihyst/dead_zone.hpp"
 #include "pihyst/play_operator.hpp"
 #include "pihyst/span.hpp"
@@ -64,6 +65,47 @@ ReachableRange<T> reachable_pi_range(Span<const T> r, Span<const T> w, Span<cons
 template <class T, std::size_t M>
 ReachableRange<T> reachable_output_range(const ReachableRange<T>& y, const DeadZoneSet<T, M>& dz) noexcept {
   return {dz.apply(y.lo), dz.apply(y.hi)};
+}
+
+// The input a model rests at before its first sample (the compensator's reset, a creep
+// stage's rest): the point of the input range nearest 0.
+template <class T>
+constexpr T rest_input(T x_min, T x_max) noexcept {
+  return x_min > T(0) ? x_min : (x_max < T(0) ? x_max : T(0));
+}
+
+// The interval of the creep operator's output K[x] (math.md §8.2) for inputs in
+// [x_min, x_max] from rest at x0: each state c_ji stays between its start d_rj(x0) and
+// [x_min + r_j, x_max - r_j] (it only moves towards x within the dead band r_j, §8.1), so
+// K's interval is the weighted sum of those bounds. Configuration time: O(n_r n_tau).
+template <class T>
+ReachableRange<T> creep_output_interval(const CreepParams<T>& k, T x_min, T x_max, T x0) noexcept {
+  ReachableRange<T> out;
+  const std::size_t nr = k.thresholds.size(), nt = k.time_constants.size();
+  if (nr == 0 || nt == 0) return out;
+  const bool per_tau = k.weights.size() == nr * nt;
+  for (std::size_t j = 0; j < nr; ++j) {
+    const T r = k.thresholds[j], c0 = creep_dead_band(x0, r);
+    const T lo = std::min(c0, x_min + r), hi = std::max(c0, x_max - r);
+    for (std::size_t i = 0; i < (per_tau ? nt : 1); ++i) {
+      const T u = per_tau ? k.weights[j * nt + i] : k.weights[j];
+      out.lo += std::min(u * lo, u * hi);
+      out.hi += std::max(u * lo, u * hi);
+    }
+  }
+  return out;
+}
+
+// z range of the compound model z = S[H[x] + K[x]] (math.md §8.3) over its major loop,
+// with creep from rest at rest_input: S of y's range widened by K's interval (an envelope;
+// without creep, reachable_output_range's).
+template <class T, std::size_t N, std::size_t M>
+ReachableRange<T> reachable_model_range(Span<const T> r, Span<const T> w, Span<const T> p0, T x_min, T x_max,
+                                        const DeadZoneSet<T, M>& dz, const CreepParams<T>& creep) {
+  ReachableRange<T> y = reachable_pi_range<T, N>(r, w, p0, x_min, x_max);
+  const ReachableRange<T> k = creep_output_interval(creep, x_min, x_max, rest_input(x_min, x_max));
+  y = {y.lo + std::min(k.lo, T(0)), y.hi + std::max(k.hi, T(0))};
+  return reachable_output_range(y, dz);
 }
 
 }  // namespace pihyst

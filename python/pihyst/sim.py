@@ -9,12 +9,14 @@ ill-conditioned, S_0 = -1.603.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional, Sequence
+import os
+import warnings
+from typing import NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _pihyst
-from ._pihyst import Compensator, Model
+from ._pihyst import Compensator, Error, Model
 
 __all__ = ["Plant", "Run", "Track"]
 
@@ -41,14 +43,22 @@ class Track(NamedTuple):
 class Plant:
     """The simulated plant, sampled at ``rate_hz`` (default 10 kHz).
 
-    ``seed`` seeds the sensor noise; ``model`` (a rate-independent or rate-dependent
-    ``pihyst.Model``) replaces the actuator's play and dead-zone parameters (its weights as
-    the rate-0 weights, its rate slopes per V/s of input velocity); the keyword options set
-    the sensor and dynamics (``sensor_noise_um``, ``sensor_resolution_um``, ``dynamics``,
-    ``natural_frequency_hz``, ``damping_ratio``, ``velocity_filter_s``) and the creep
-    (``[backend.sim.creep]``, math.md §8.6: ``creep`` turns it on, ``creep_percent_per_decade``,
-    ``creep_min_time_s``, ``creep_max_time_s``, ``creep_per_decade``; off by default, as in
-    ffctl). A bad value raises ``pihyst.Error`` naming the ``backend.sim.*`` field.
+    ``seed`` seeds the sensor noise. ``model_file`` (a model file's path) or ``model`` (a
+    ``pihyst.Model``) makes the plant that model, as ffctl's ``backend.sim.model_file``
+    does (docs/ffctl.md): its plays (its weights as the rate-0 weights, its rate slopes when
+    the law is on the input's rate), dead zone, creep and output offset; the D/A and the
+    amplifier then span its input range, and the sensor its reachable output widened by
+    half its span on each side. The keyword options override those and set the rest:
+    the D/A and amplifier (``dac_bits``, ``dac_min_v``, ``dac_max_v``, ``amplifier_gain``,
+    ``amplifier_min_v``, ``amplifier_max_v``), the sensor (``sensor_noise_um``,
+    ``sensor_resolution_um``, ``adc_bits``, ``sensor_min_um``, ``sensor_max_um``,
+    ``sensor_offset_um``, ``sensor_delay_samples``), the dynamics (``dynamics``,
+    ``natural_frequency_hz``, ``damping_ratio``, ``velocity_filter_s``) and the plant's
+    log-law creep (``[backend.sim.creep]``, math.md §8.6: ``creep`` turns it on,
+    ``creep_percent_per_decade``, ``creep_min_time_s``, ``creep_max_time_s``,
+    ``creep_per_decade``; off by default, as in ffctl). A bad value raises ``pihyst.Error``
+    naming the ``backend.sim.*`` field. ``run`` and ``track`` warn (``RuntimeWarning``)
+    when readings reach an end of the sensor's range: there the "error" is the sensor's.
     """
 
     def __init__(
@@ -57,6 +67,18 @@ class Plant:
         rate_hz: float = 10000.0,
         *,
         model: Optional[Model] = None,
+        model_file: Optional[Union[str, os.PathLike]] = None,
+        dac_bits: Optional[int] = None,
+        dac_min_v: Optional[float] = None,
+        dac_max_v: Optional[float] = None,
+        amplifier_gain: Optional[float] = None,
+        amplifier_min_v: Optional[float] = None,
+        amplifier_max_v: Optional[float] = None,
+        adc_bits: Optional[int] = None,
+        sensor_min_um: Optional[float] = None,
+        sensor_max_um: Optional[float] = None,
+        sensor_offset_um: Optional[float] = None,
+        sensor_delay_samples: Optional[int] = None,
         sensor_noise_um: Optional[float] = None,
         sensor_resolution_um: Optional[float] = None,
         dynamics: Optional[bool] = None,
@@ -75,13 +97,29 @@ class Plant:
         from . import _integer  # pihyst.Error naming the argument, not the binding's TypeError
 
         cfg.seed = _integer("seed", seed, 0, 2**64 - 1)
+        if model is not None and model_file is not None:
+            err = Error("sim.Plant: model and model_file both give the actuator: give one")
+            err.field = "model_file"
+            raise err
+        if model_file is not None:
+            model = Model.from_toml(os.fspath(model_file))
+        if amplifier_gain is not None:  # before the model: the amplifier's range follows from it
+            cfg.amplifier_gain = amplifier_gain
         if model is not None:
-            cfg.play_thresholds = list(model.thresholds)
-            cfg.weight_alpha = list(model.weights)
-            cfg.weight_beta = list(model.rate_slopes) if model.rate_dependent else [0.0] * len(model.weights)
-            cfg.dz_thresholds = list(model.dz_thresholds)
-            cfg.dz_weights = list(model.dz_weights)
+            cfg.apply_model(model)
+        integers = {"dac_bits": (2, 24), "adc_bits": (2, 24), "sensor_delay_samples": (0, 2**31 - 1),
+                    "creep_per_decade": (0, 2**31 - 1)}
         for key, value in (
+            ("dac_bits", dac_bits),
+            ("dac_min_v", dac_min_v),
+            ("dac_max_v", dac_max_v),
+            ("amplifier_min_v", amplifier_min_v),
+            ("amplifier_max_v", amplifier_max_v),
+            ("adc_bits", adc_bits),
+            ("sensor_min_um", sensor_min_um),
+            ("sensor_max_um", sensor_max_um),
+            ("sensor_offset_um", sensor_offset_um),
+            ("sensor_delay_samples", sensor_delay_samples),
             ("sensor_noise_um", sensor_noise_um),
             ("sensor_resolution_um", sensor_resolution_um),
             ("dynamics", dynamics),
@@ -94,8 +132,8 @@ class Plant:
             ("creep_max_time_s", creep_max_time_s),
             ("creep_per_decade", creep_per_decade),
         ):
-            if key == "creep_per_decade" and value is not None:
-                value = _integer("creep_per_decade", value, 0, 2**31 - 1)
+            if key in integers and value is not None:
+                value = _integer(key, value, *integers[key])
             if value is not None:
                 setattr(cfg, key, value)
         self._plant = _pihyst._Plant(cfg, float(rate_hz))
@@ -118,15 +156,42 @@ class Plant:
         """Drive the input ``x`` (V, float64, one value per period; held on the D/A) and read
         the sensor after each period. Continues from the plant's current state. The GIL is
         released."""
-        return Run(*self._plant.run(x))
+        before = self._plant.saturated_readings
+        out = Run(*self._plant.run(x))
+        self._warn_saturated(before, len(out.z))
+        return out
 
     def track(self, z_desired: np.ndarray, compensator: Compensator) -> Track:
         """Feed-forward tracking of ``z_desired`` (µm): each sample ``compensator.step`` gives
         the input (the preview method gets the next turning point from the whole trajectory),
         the plant runs one period. Continues from the compensator's and the plant's current
         state (call ``reset()`` on both for a fresh run). The GIL is released."""
+        before = self._plant.saturated_readings
         x, z, zt = self._plant.track(z_desired, compensator)
+        self._warn_saturated(before, len(z))
         return Track(x, z, zt, np.asarray(z_desired) - z)
+
+    @property
+    def sensor_range(self) -> tuple:
+        """The sensor's A/D range ``(sensor_min_um, sensor_max_um)`` (µm)."""
+        return tuple(self._plant.sensor_range)
+
+    @property
+    def saturated_readings(self) -> int:
+        """Readings at an end of the sensor's A/D range since construction or ``reset()``."""
+        return self._plant.saturated_readings
+
+    def _warn_saturated(self, before: int, samples: int) -> None:
+        n = self._plant.saturated_readings - before
+        if n:
+            lo, hi = self._plant.sensor_range
+            warnings.warn(
+                f"sim.Plant: {n} of {samples} readings were at an end of the sensor's range "
+                f"[{lo:g}, {hi:g}] um; there z (and the error) is the sensor's "
+                "limit, not the position (z_true is): widen sensor_min_um / sensor_max_um",
+                RuntimeWarning,
+                stacklevel=3,
+            )
 
     def cumulative_weights_at(self, velocity: float) -> Sequence[float]:
         """The plant's cumulative weight sums S_k at input velocity ``velocity`` (V/s)."""

@@ -42,6 +42,7 @@
 #include "pihyst/repro/table2.hpp"
 #include "pihyst/text/sample_period.hpp"
 #include "pihyst/driver/config_error.hpp"
+#include "pihyst/runtime/plant_from_model.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
 namespace nb = nanobind;
@@ -490,6 +491,7 @@ class Plant {
     plant_->configure(period_);  // validates the configuration (ConfigError: ValueError)
     plant_->activate();
     k_ = 0;
+    saturated_ = 0;
   }
 
   // One period: x held on the D/A, then the reading (as Table II's records are taken).
@@ -501,6 +503,7 @@ class Plant {
     if (plant_->read(t_ns + static_cast<std::int64_t>(std::llround(period_ * 1e9)), rd) != pihyst::driver::IoStatus::ok)
       throw std::runtime_error("sim.Plant: the simulated plant gave no reading");
     ++k_;
+    if (rd.flags & pihyst::driver::reading_saturated) ++saturated_;
     z_true = plant_->true_position_um();
     return rd.position_um;
   }
@@ -544,6 +547,7 @@ class Plant {
 
   double period() const { return period_; }
   std::uint64_t samples() const { return k_; }
+  std::uint64_t saturated_readings() const { return saturated_; }  // at an end of the A/D range
   const pihyst::runtime::SimPlantConfig& config() const { return cfg_; }
   std::vector<double> cumulative_weights_at(double v) const { return plant_->cumulative_weights_at(v); }
 
@@ -552,6 +556,7 @@ class Plant {
   double period_;
   std::unique_ptr<pihyst::runtime::SimPlant> plant_;
   std::uint64_t k_ = 0;
+  std::uint64_t saturated_ = 0;
 };
 
 // ---- repro --------------------------------------------------------------------------
@@ -837,7 +842,16 @@ NB_MODULE(_pihyst, m) {
       .def_rw("damping_ratio", &pihyst::runtime::SimPlantConfig::damping_ratio)
       .def_rw("sensor_resolution_um", &pihyst::runtime::SimPlantConfig::sensor_resolution_um)
       .def_rw("sensor_noise_um", &pihyst::runtime::SimPlantConfig::sensor_noise_um)
+      .def("apply_model", [](pihyst::runtime::SimPlantConfig& c, const Model& m) { pihyst::runtime::apply_model(c, m.file, "model"); },
+           "model"_a, "The plant becomes the model (runtime/plant_from_model.hpp).")
       .def_rw("dac_bits", &pihyst::runtime::SimPlantConfig::dac_bits)
+      .def_rw("dac_min_v", &pihyst::runtime::SimPlantConfig::dac_min_v)
+      .def_rw("dac_max_v", &pihyst::runtime::SimPlantConfig::dac_max_v)
+      .def_rw("amplifier_gain", &pihyst::runtime::SimPlantConfig::amplifier_gain)
+      .def_rw("amplifier_min_v", &pihyst::runtime::SimPlantConfig::amplifier_min_v)
+      .def_rw("amplifier_max_v", &pihyst::runtime::SimPlantConfig::amplifier_max_v)
+      .def_rw("sensor_delay_samples", &pihyst::runtime::SimPlantConfig::sensor_delay_samples)
+      .def_rw("sensor_offset_um", &pihyst::runtime::SimPlantConfig::sensor_offset_um)
       .def_rw("adc_bits", &pihyst::runtime::SimPlantConfig::adc_bits)
       .def_rw("sensor_min_um", &pihyst::runtime::SimPlantConfig::sensor_min_um)
       .def_rw("sensor_max_um", &pihyst::runtime::SimPlantConfig::sensor_max_um)
@@ -870,6 +884,10 @@ NB_MODULE(_pihyst, m) {
            "Feed-forward: returns (x, z_measured, z_true).")
       .def_prop_ro("period", &Plant::period, "The sample period (s).")
       .def_prop_ro("samples", &Plant::samples, "Samples run since the last reset.")
+      .def_prop_ro("sensor_range", [](const Plant& p) { return std::make_tuple(p.config().sensor_min_um, p.config().sensor_max_um); },
+                   "The A/D range (sensor_min_um, sensor_max_um), in um.")
+      .def_prop_ro("saturated_readings", &Plant::saturated_readings,
+                   "Readings at an end of the A/D range since the last reset.")
       .def("cumulative_weights_at", &Plant::cumulative_weights_at, "v"_a, "S_k of the plant at input velocity v (V/s).");
 
   // repro

@@ -17,35 +17,15 @@
 namespace pihyst::ffctl {
 namespace {
 
-// The model's reachable displacement over its major loop (reachable_range.hpp), with the
-// rate-independent weights. With a creep stage, z = S[H[x] + K[x]] (math.md §8.2) and each
-// creep state c_ji stays between its start d_rj(x0) and [x_min + r_j, x_max - r_j] (it only
-// moves towards x within the dead band r_j, math.md §8.1), so K's interval is the weighted
-// sum of those bounds and the envelope is S[y_range + K's interval] (a configuration-time
-// bound for the set-point check below; the compensator's per-sample one shifts by K_k).
+// The model's reachable displacement over its major loop with creep (reachable_range.hpp,
+// rate-independent weights): a configuration-time bound for the set-point check below (the
+// compensator's per-sample one shifts by K_k).
 pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
   PiModel<double> g;
   if (g.configure(m.params())) return {};  // the loader validated it; nothing to add
-  pihyst::ReachableRange<double> y = reachable_pi_range<double, dynamic_size>(
-      Span<const double>(m.play_thresholds), Span<const double>(m.play_weights), Span<const double>(m.play_initial),
-      m.input_min, m.input_max);
-  const std::size_t nr = m.creep_thresholds.size(), nt = m.creep_time_constants.size();
-  if (nr > 0 && nt > 0) {
-    const double x0 = m.input_min > 0 ? m.input_min : (m.input_max < 0 ? m.input_max : 0.0);  // as the compensator's reset
-    const bool per_tau = m.creep_weights.size() == nr * nt;
-    double k_lo = 0, k_hi = 0;
-    for (std::size_t j = 0; j < nr; ++j) {
-      const double r = m.creep_thresholds[j], c0 = creep_dead_band(x0, r);
-      const double lo = std::min(c0, m.input_min + r), hi = std::max(c0, m.input_max - r);
-      for (std::size_t i = 0; i < (per_tau ? nt : 1); ++i) {
-        const double u = per_tau ? m.creep_weights[j * nt + i] : m.creep_weights[j];
-        k_lo += std::min(u * lo, u * hi);
-        k_hi += std::max(u * lo, u * hi);
-      }
-    }
-    y = {y.lo + std::min(k_lo, 0.0), y.hi + std::max(k_hi, 0.0)};
-  }
-  return reachable_output_range(y, g.dead_zone());
+  return reachable_model_range<double, dynamic_size>(Span<const double>(m.play_thresholds), Span<const double>(m.play_weights),
+                                                     Span<const double>(m.play_initial), m.input_min, m.input_max,
+                                                     g.dead_zone(), m.creep_params());
 }
 
 }  // namespace
@@ -73,7 +53,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
   check_trajectory(cfg_.trajectory);
-  if (cfg_.backend == "can") driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+  if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
   else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
   comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
                            1.0 / cfg_.loop.rate_hz);
@@ -186,7 +166,7 @@ std::string overrun_note(const FfctlSummary& s) {
   } else {
     n += "No set-point was skipped (overrun_policy catch-up): " + std::to_string(st.catch_up_samples) +
          " samples ran back to back, late by up to " + text::number_text(std::round(st.catch_up_max_us * 10.0) / 10.0) + " us. ";
-    n += s.backend == "sim"
+    n += s.backend == BackendKind::sim
              ? "The simulated plant advances one step per sample, not with the clock, so the tracking numbers "
                "(rmse_um, max_error_um) are those of an on-time run; on a real actuator those commands would reach it late. "
              : "The actuator received those commands late, so the tracking numbers include that lateness. ";

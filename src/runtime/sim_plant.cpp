@@ -145,6 +145,17 @@ void SimPlantConfig::validate() const {
     bad("creep.max_time_s", creep.max_time_s, "must be a finite number from 10 to 1e9 times creep.min_time_s");
   if (creep.per_decade < 1 || creep.per_decade > 10)
     bad("creep.per_decade", creep.per_decade, "must be an integer in [1, 10]");
+  if (has_model_creep()) {
+    const CreepParams<double> k{model_creep_thresholds, model_creep_time_constants, model_creep_weights, 1.0};
+    if (Error e = validate_creep(k)) {
+      const driver::ConfigError c = driver::ConfigError::from(e);  // "creep.*": the model's field, under the plant's name
+      throw c.renamed("backend.sim.model_" + c.field());
+    }
+    if (creep.enabled)
+      bad("creep.enabled", 1.0, "the plant has its model's creep (model_creep_*): give one creep, not both");
+  }
+  if (!(std::isfinite(sensor_offset_um) && std::fabs(sensor_offset_um) <= 1e9))
+    bad("sensor_offset_um", sensor_offset_um, "must be a finite number in [-1e9, 1e9] um");
   if (!(std::isfinite(disturbance.start_s) && disturbance.start_s >= 0))
     bad("disturbance.start_s", disturbance.start_s, "must be finite and >= 0");
   if (!(std::isfinite(disturbance.step_um) && std::fabs(disturbance.step_um) <= 1e3))
@@ -175,8 +186,7 @@ void SimPlantConfig::validate_period(double period_s) const {
             text::number_text(1.0 / period_s) + ")");
 }
 
-SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
-  cfg_.validate();
+RateModelParams<double> SimPlant::actuator_params(double creep_sample_period) const {
   RateModelParams<double> p;
   p.model.play_thresholds = cfg_.play_thresholds;
   p.model.play_weights = cfg_.weight_alpha;
@@ -186,12 +196,23 @@ SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
   p.model.input_max = cfg_.amplifier_max_v / cfg_.amplifier_gain;
   p.rate_slopes = cfg_.weight_beta;
   p.rate.source = RateSource::external;  // the plant gives the rate of its input (below)
+  if (cfg_.has_model_creep())
+    p.creep = {cfg_.model_creep_thresholds, cfg_.model_creep_time_constants, cfg_.model_creep_weights, creep_sample_period};
+  return p;
+}
+
+SimPlant::SimPlant(SimPlantConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  // the creep's coefficients need the period: configure() sets them; this checks the rest
+  RateModelParams<double> p = actuator_params(std::numeric_limits<double>::quiet_NaN());
+  p.creep = {};
   require(actuator_.configure(p));
 }
 
 void SimPlant::configure(double period_s) {
   cfg_.validate_period(period_s);
   period_s_ = period_s;
+  if (cfg_.has_model_creep()) require(actuator_.configure(actuator_params(period_s)));
   RateOptions<double> ro;
   ro.source = RateSource::input;
   ro.sample_period = period_s;
@@ -242,7 +263,7 @@ void SimPlant::activate() {
   actuator_.reset();  // virgin plays
   creep_.relax(0.0);
   z_ = z_dot_ = disturb_um_ = 0.0;
-  z_history_.fill(0.0);
+  z_history_.fill(cfg_.sensor_offset_um);
   steps_ = 0;
   stuck_latched_ = false;
   amp_enabled_ = true;
@@ -332,7 +353,7 @@ void SimPlant::advance() noexcept {
   const DisturbanceConfig& d = cfg_.disturbance;
   // the step acts from the first period that ends after start_s (compared in samples)
   disturb_um_ = d.enabled && static_cast<double>(steps_) > std::ceil(d.start_s / period_s_ - 1e-9) ? d.step_um : 0.0;
-  z_history_[steps_ % history] = z_ + disturb_um_;
+  z_history_[steps_ % history] = cfg_.sensor_offset_um + z_ + disturb_um_;
 }
 
 driver::IoStatus SimPlant::read(std::int64_t now_ns, driver::Reading& out) noexcept {

@@ -167,3 +167,66 @@ def test_sim_plant_tracks_with_the_compensator(model):
     with pytest.raises(pihyst.Error) as e:
         pihyst.sim.Plant(sensor_noise_um=-1.0)
     assert "sensor_noise_um" in e.value.field
+
+
+OFFSET_CREEP_MODEL = """[play]
+thresholds = [0, 1]
+weights = [2, 1]
+[dead_zone]
+thresholds = [0]
+weights = [1]
+[input]
+min = 0
+max = 5
+[output]
+offset = -100
+[creep]
+thresholds = [0]
+time_constants = [0.01]
+weights = [0.5]
+"""
+
+
+def test_sim_plant_from_a_model_file_is_that_model(tmp_path):
+    path = tmp_path / "m.toml"
+    path.write_text(OFFSET_CREEP_MODEL)
+    plant = pihyst.sim.Plant(model_file=path, sensor_noise_um=0.0, sensor_resolution_um=1e-6, adc_bits=24,
+                             dac_bits=24)
+    # the sensor spans the model's reachable output (H 0..14 um, creep 0.5 * [0, 5]) widened by
+    # half its 16.5 um span each side, at the -100 um offset (by hand)
+    assert plant.sensor_range == pytest.approx((-108.25, -75.25), abs=1e-12)
+    # rest at 0, then a step to 2 V: H = 2*2 + 1*(2 - 1) = 5 and the creep state
+    # 2 (1 - exp(-(k - 1) T / tau)) (math.md §8.1), T = 0.1 ms, tau = 10 ms
+    x = np.r_[0.0, np.full(300, 2.0)]
+    r = plant.run(x)
+    k = np.arange(1, 301)
+    expected = -100.0 + 5.0 + 0.5 * 2.0 * (1.0 - np.exp(-(k - 1) * 1e-4 / 0.01))
+    assert r.z[0] == pytest.approx(-100.0, abs=1e-5)
+    np.testing.assert_allclose(r.z[1:], expected, atol=1e-5)  # A/D step 33 um / 2^24
+    np.testing.assert_allclose(r.z_true[1:], expected, atol=1e-6)
+    assert plant.saturated_readings == 0
+    # the same plant from the Model object; and not both
+    same = pihyst.sim.Plant(model=pihyst.Model.from_toml(str(path)), sensor_noise_um=0.0, sensor_resolution_um=1e-6,
+                            adc_bits=24, dac_bits=24)
+    np.testing.assert_array_equal(same.run(x).z, r.z)
+    with pytest.raises(pihyst.Error) as e:
+        pihyst.sim.Plant(model_file=path, model=pihyst.Model.from_toml(str(path)))
+    assert e.value.field == "model_file"
+
+
+def test_sim_plant_warns_when_readings_saturate(model):
+    # the sensor stops at 8 um: readings of a 0..15 um motion saturate, and the warning says so
+    plant = pihyst.sim.Plant(model=model, sensor_max_um=8.0)
+    z = model.simulate(triangle(2000, 3))
+    with pytest.warns(RuntimeWarning, match=r"readings were at an end of the sensor's range \[-?[0-9.]+, 8\] um"):
+        tr = plant.track(z, pihyst.Compensator(model))
+    assert plant.saturated_readings > 0
+    assert np.max(tr.z) <= 8.0 + 1e-9
+    # within the range: no warning
+    import warnings
+
+    quiet = pihyst.sim.Plant(model=model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet.track(z, pihyst.Compensator(model))
+    assert quiet.saturated_readings == 0

@@ -6,6 +6,8 @@
 
 #include <pihyst/model.hpp>
 #include <pihyst/paper.hpp>
+#include <pihyst/io/model_file.hpp>
+#include <pihyst/runtime/plant_from_model.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
 #include "allocation_counter.hpp"
@@ -491,6 +493,93 @@ TEST(SimPlant, RefusesBadCreepNamingTheField) {
       EXPECT_EQ(e.field(), row.field);
       EXPECT_EQ(e.value(), row.value);
     }
+  }
+}
+
+// A model file's actuator, offset and creep in the plant (plant_from_model.hpp). Plays
+// r = {0, 1}, w = {2, 1}; one creep operator r = 0, tau = 10 ms, u = 0.5; identity dead zone;
+// input 0..5 V; the sensor reads -100 um where the model's output is 0.
+constexpr const char* kOffsetCreepModel =
+    "[play]\nthresholds = [0, 1]\nweights = [2, 1]\n"
+    "[dead_zone]\nthresholds = [0]\nweights = [1]\n"
+    "[input]\nmin = 0\nmax = 5\n"
+    "[output]\noffset = -100\n"
+    "[creep]\nthresholds = [0]\ntime_constants = [0.01]\nweights = [0.5]\n";
+
+TEST(PlantFromModel, IsTheModelWithItsOffsetAndCreep) {
+  SimPlantConfig c = quiet();
+  apply_model(c, pihyst::io::parse_model(kOffsetCreepModel, "m.toml"), "model");
+  // the D/A and the amplifier (gain 10 kept) span the input range
+  EXPECT_EQ(c.dac_min_v, 0.0);
+  EXPECT_EQ(c.dac_max_v, 5.0);
+  EXPECT_EQ(c.amplifier_min_v, 0.0);
+  EXPECT_EQ(c.amplifier_max_v, 50.0);
+  // the sensor: H's major loop 0..14 (2*5 + 1*4) plus K's interval 0.5*[0, 5], widened by
+  // half the 16.5 um span on each side, offset by -100 (by hand)
+  EXPECT_NEAR(c.sensor_min_um, -108.25, 1e-12);
+  EXPECT_NEAR(c.sensor_max_um, -75.25, 1e-12);
+  c.dac_bits = 24;  // a fine D/A, so that x = 2 is applied within 3e-7 V
+  SimPlant p = make(c);
+  Reading r;
+  ASSERT_EQ(p.write(Command{0, 0.0}), IoStatus::ok);  // sample 0 at rest at 0
+  ASSERT_EQ(p.read(kPeriodNs, r), IoStatus::ok);
+  EXPECT_NEAR(r.position_um, -100.0, 1e-5);
+  // A step to X = 2 V from sample 1: H = 2*2 + 1*(2 - 1) = 5, and the creep state
+  // c_k = X (1 - e^(-(k-1) T / tau)) (math.md §8.1: c_k sees x up to k - 1).
+  const double X = 2.0, T = kPeriod, tau = 0.01, u = 0.5;
+  for (int k = 1; k <= 300; ++k) {
+    ASSERT_EQ(p.write(Command{k * kPeriodNs, X}), IoStatus::ok);
+    ASSERT_EQ(p.read((k + 1) * kPeriodNs, r), IoStatus::ok);
+    const double expected = -100.0 + 5.0 + u * X * (1.0 - std::exp(-(k - 1) * T / tau));
+    ASSERT_NEAR(r.position_um, expected, 1e-5) << "sample " << k;  // A/D step 33 um / 2^24 = 2e-6 um
+    ASSERT_NEAR(p.true_position_um(), expected, 1e-6) << "sample " << k;
+  }
+  EXPECT_EQ(r.flags, reading_ok);
+}
+
+TEST(PlantFromModel, RefusesWhatThePlantCannotBe) {
+  const std::string rate_model =
+      "[play]\nthresholds = [0, 1]\nweights = [2, 1]\nrate_slopes = [0.01, 0]\n"
+      "[dead_zone]\nthresholds = [0]\nweights = [1]\n[input]\nmin = 0\nmax = 5\n"
+      "[rate]\nsource = \"desired_output\"\nsample_period = 1e-4\n";
+  SimPlantConfig c = SimPlantConfig::defaults();
+  try {
+    apply_model(c, pihyst::io::parse_model(rate_model, "m.toml"), "backend.sim.model_file");
+    ADD_FAILURE() << "accepted a rate law on the desired output's rate";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.model_file");
+    EXPECT_NE(std::string(e.what()).find("rate.source = \"input\""), std::string::npos) << e.what();
+  }
+  // on the input's rate, the slopes are the plant's beta and the filter its velocity filter
+  std::string on_input = rate_model;
+  on_input.replace(on_input.find("desired_output"), 14, "input");
+  on_input += "time_constant = 0.003\n";
+  apply_model(c, pihyst::io::parse_model(on_input, "m.toml"), "backend.sim.model_file");
+  EXPECT_EQ(c.weight_beta, (std::vector<double>{0.01, 0.0}));
+  EXPECT_EQ(c.velocity_filter_s, 0.003);
+  // the model's creep and the plant's log law at once
+  SimPlantConfig both = SimPlantConfig::defaults();
+  both.creep.enabled = true;
+  EXPECT_THROW(apply_model(both, pihyst::io::parse_model(kOffsetCreepModel, "m.toml"), "model"), ConfigError);
+  SimPlantConfig later = SimPlantConfig::defaults();
+  apply_model(later, pihyst::io::parse_model(kOffsetCreepModel, "m.toml"), "model");
+  later.creep.enabled = true;  // switched on after the model: validate() refuses it
+  try {
+    later.validate();
+    ADD_FAILURE() << "accepted two creeps";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.creep.enabled");
+  }
+  SimPlantConfig bad = SimPlantConfig::defaults();
+  bad.model_creep_thresholds = {0.0};
+  bad.model_creep_time_constants = {-1.0};
+  bad.model_creep_weights = {0.5};
+  try {
+    bad.validate();
+    ADD_FAILURE() << "accepted a negative time constant";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.model_creep.time_constants");
+    EXPECT_EQ(e.index(), 0u);
   }
 }
 

@@ -91,6 +91,11 @@ struct SimPlantConfig {
   std::vector<double> dz_thresholds;
   std::vector<double> dz_weights;
   double velocity_filter_s = 0.002;     // first-order low-pass of |dx/dt|
+  // The actuator's own creep operator K[x] on its input (math.md §8.3: z = S[H[x] + K[x]],
+  // as a model file's [creep]; weights n_r or n_r n_tau); all empty: none. Unlike `creep`
+  // below (a log law on the displacement) it is the identified model's creep, so a plant
+  // made from a model file (plant_from_model.hpp) is that model.
+  std::vector<double> model_creep_thresholds, model_creep_time_constants, model_creep_weights;
   // optional second-order dynamics
   bool dynamics = false;
   double natural_frequency_hz = 3000.0;
@@ -101,6 +106,9 @@ struct SimPlantConfig {
   int adc_bits = 16;
   double sensor_min_um = -5.0;          // A/D range mapped to displacement
   double sensor_max_um = 25.0;
+  // The sensor's reading where the actuator's displacement is 0 (a model file's [output]
+  // offset): readings and true_position_um() are offset + displacement.
+  double sensor_offset_um = 0.0;
   // Readings report the displacement this many periods old (a sensor's pipeline delay);
   // 0: the displacement after the period just ended.
   int sensor_delay_samples = 0;
@@ -110,6 +118,9 @@ struct SimPlantConfig {
 
   // The shipped defaults (see the header comment).
   static SimPlantConfig defaults();
+  bool has_model_creep() const noexcept {
+    return !model_creep_thresholds.empty() || !model_creep_time_constants.empty() || !model_creep_weights.empty();
+  }
   // Throws ConfigError (config_error.hpp) naming the field ("backend.sim.*") and the value.
   void validate() const;
   // What depends on the loop period: the resonance below Nyquist, late_by_s within the
@@ -141,7 +152,8 @@ class SimPlant final : public driver::IoDriver {
   double dac_voltage() const noexcept;       // what the D/A outputs now
   double amplifier_output_v() const noexcept { return amp_v_; }
   bool amplifier_enabled() const noexcept { return amp_enabled_; }
-  double true_position_um() const noexcept { return z_ + disturb_um_; }  // before the sensor (and its delay)
+  // before the sensor (and its delay), in the sensor's coordinates (sensor_offset_um)
+  double true_position_um() const noexcept { return cfg_.sensor_offset_um + z_ + disturb_um_; }
   double filtered_velocity() const noexcept { return rate_.rate(); }
   std::uint64_t steps() const noexcept { return steps_; }
   // Cumulative weight sums S_k of the plant at input velocity v (V/s).
@@ -152,6 +164,7 @@ class SimPlant final : public driver::IoDriver {
  private:
   bool fault_active() const noexcept;
   void advance() noexcept;  // one period with the held D/A value
+  RateModelParams<double> actuator_params(double creep_sample_period) const;
   double gaussian() noexcept;
   std::uint64_t next_u64() noexcept;
 
