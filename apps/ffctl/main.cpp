@@ -136,7 +136,7 @@ int main(int argc, char** argv) {
   }
   const auto& cfg = runner->config();
   std::cerr << "ffctl: " << cfg.source << ": " << pihyst::method_name(cfg.method) << " compensator ("
-            << cfg.model_path << "), backend " << cfg.backend << ", " << cfg.trajectory.describe() << ", "
+            << cfg.model_path << "), backend " << backend_kind_name(cfg.backend) << ", " << cfg.trajectory.describe() << ", "
             << cfg.loop.rate_hz << " Hz" << (duration >= 0 ? "" : "; until SIGINT/SIGTERM") << "\n";
 
   int stops_forwarded = 0, hups_seen = 0;

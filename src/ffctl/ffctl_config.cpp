@@ -15,6 +15,7 @@
 #include "pihyst/ffctl/ffctl.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/io/toml_text.hpp"
+#include "pihyst/runtime/plant_from_model.hpp"
 
 namespace pihyst::ffctl {
 namespace {
@@ -89,9 +90,11 @@ void read_method(const Ctx& c, const toml::node& n, const std::string& field, Ff
 }
 
 void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
-  read_string(c, n, field, cfg.backend);
-  if (cfg.backend != "sim" && cfg.backend != "can")
-    fail(c, n, field, "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+  std::string kind;
+  read_string(c, n, field, kind);
+  if (kind == "sim") cfg.backend = BackendKind::sim;
+  else if (kind == "can") cfg.backend = BackendKind::can;
+  else fail(c, n, field, "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
 }
 
 void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
@@ -241,6 +244,7 @@ const Key kKeys[] = {
     field<&C::can, &Can::dac_min_v>("backend.can", "dac_min_v"),
     field<&C::can, &Can::dac_max_v>("backend.can", "dac_max_v"),
 
+    field<&C::sim_model_path>("backend.sim", "model_file"),  // resolved and applied by the parser first
     integer<0, kSeedMax, &C::sim, &Sim::seed>("backend.sim", "seed"),
     integer<2, 24, &C::sim, &Sim::dac_bits>("backend.sim", "dac_bits"),
     field<&C::sim, &Sim::dac_min_v>("backend.sim", "dac_min_v"),
@@ -529,12 +533,27 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     if (const toml::table* cn = table(c, *b, "can", "backend.can")) {
       read_section(c, *cn, "backend.can", cfg);
       checked(c, root, [&] { cfg.can.validate(); });
-    } else if (cfg.backend == "can") {
+    } else if (cfg.backend == BackendKind::can) {
       throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
                            "\"unix:PATH\" or \"can:IFNAME\")");
     }
     if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
+      // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
+      // and the table's other keys then override what it sized (D/A, amplifier, sensor).
+      if (const toml::node* mf = s->get("model_file")) {
+        for (const char* k : {"play_thresholds", "weight_alpha", "weight_beta", "dz_thresholds", "dz_weights"})
+          if (s->get(k))
+            throw io::InputError(where(c, *s) + ": backend.sim.model_file and backend.sim." + k +
+                                 " both give the actuator: give one");
+        read_field<&C::sim_model_path>(c, *mf, "backend.sim.model_file", cfg, 0, 0);
+        cfg.sim_model_path = resolve(c, cfg.sim_model_path);
+        const io::ModelFile plant_model = io::load_model_file(cfg.sim_model_path);
+        if (const toml::node* g = s->get("amplifier_gain"))  // the amplifier's range follows from it
+          read_field<&C::sim, &Sim::amplifier_gain>(c, *g, "backend.sim.amplifier_gain", cfg, 0, 0);
+        checked(c, root, [&] { runtime::apply_model(cfg.sim, plant_model, "backend.sim.model_file"); });
+      }
       read_section(c, *s, "backend.sim", cfg);
+      if (!cfg.sim_model_path.empty()) cfg.sim_model_path = resolve(c, cfg.sim_model_path);
       const bool r = s->get("play_thresholds"), a = s->get("weight_alpha"), be = s->get("weight_beta");
       if ((r || a || be) && !(r && a && be))
         throw io::InputError(where(c, *s) +
@@ -587,9 +606,9 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
                         "the preview inverse plans its reversals from the set-points it previews; feedback "
                         "(control.mode) and ILC add corrections to them: use \"singularity-free\" or \"classical\"");
     });
-  if (cfg.backend == "sim") checked(c, root, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
+  if (cfg.backend == BackendKind::sim) checked(c, root, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
 
-  if (cfg.backend == "can" && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
+  if (cfg.backend == BackendKind::can && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
     checked(c, root, [&] {
       throw driver::ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
                         "must be less than half the loop period (" + text::number_text(0.5 / cfg.loop.rate_hz) +
@@ -610,7 +629,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 }
 
 driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
-  if (cfg.backend == "can") return {cfg.can.dac_min_v, cfg.can.dac_max_v};
+  if (cfg.backend == BackendKind::can) return {cfg.can.dac_min_v, cfg.can.dac_max_v};
   return runtime::effective_output_range(cfg.sim);
 }
 

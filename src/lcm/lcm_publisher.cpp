@@ -88,6 +88,7 @@ std::string validate_command(const pihyst_lcm::command_t& c, runtime::Trajectory
     s.triangle.frequency_hz = c.frequency_hz;
     s.triangle.z_min_um = c.z_min_um;
     s.triangle.z_max_um = c.z_max_um;
+    s.triangle.turnaround = c.turnaround;
   } else if (c.kind == "ramps") {
     s.kind = runtime::TrajectoryKind::ramps;
     if (c.seed < 0) return "command.seed = " + std::to_string(c.seed) + ": must be >= 0";
@@ -254,7 +255,13 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
                                   (std::uint32_t{b[at + 2]} << 8) | std::uint32_t{b[at + 3]});
     return true;
   };
-  // fingerprint, utime, sequence; then two strings (int32 length with the NUL, bytes)
+  // the fingerprint first: a frame of another type (or of an older command_t) is named so
+  std::uint64_t hash = 0;
+  for (std::size_t i = 0; i < 8 && i < size; ++i) hash = (hash << 8) | b[i];
+  if (size < 8 || hash != static_cast<std::uint64_t>(pihyst_lcm::command_t::getHash()))
+    return "command frame: not a pihyst_lcm.command_t (wrong fingerprint; a sender built from an older "
+           "lcm/command_t.lcm, without turnaround, has another)";
+  // utime, sequence; then two strings (int32 length with the NUL, bytes)
   std::size_t pos = 8 + 8 + 8;
   for (const char* field : {"action", "kind"}) {
     std::int64_t len = 0;
@@ -266,11 +273,10 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
   std::int64_t n = 0;
   if (!read_i32(pos, n)) return "command frame truncated before command.n_components";
   if (n < 0 || n > static_cast<std::int64_t>(runtime::SinesSpec::max_components)) return n_components_refusal(n);
-  if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n))
+  if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n) + 8)  // the sines' arrays, then turnaround
     return "command frame of " + std::to_string(size) + " bytes: does not match command.n_components = " +
            std::to_string(n);
-  if (out.decode(data, 0, static_cast<int>(size)) < 0)
-    return "command frame: not a pihyst_lcm.command_t (wrong fingerprint)";
+  if (out.decode(data, 0, static_cast<int>(size)) < 0) return "command frame: corrupt (the decoder refused it)";
   return "";
 }
 

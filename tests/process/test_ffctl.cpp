@@ -343,6 +343,7 @@ pihyst_lcm::command_t command(const std::string& action, const std::string& kind
   c.seed = 0;
   c.offset_um = 0;
   c.n_components = 0;
+  c.turnaround = 0;
   return c;
 }
 
@@ -354,6 +355,14 @@ TEST(FfctlCommands, ValidatedFieldByField) {
   TrajectorySpec spec;
   EXPECT_EQ(pihyst::lcm::validate_command(tri, &spec), "");
   EXPECT_EQ(spec.kind, TrajectoryKind::triangle);
+  EXPECT_EQ(spec.triangle.turnaround, 0.0);
+  auto rounded = tri;  // a rounded triangle, as trajectory.turnaround in the file
+  rounded.turnaround = 0.8;
+  EXPECT_EQ(pihyst::lcm::validate_command(rounded, &spec), "");
+  EXPECT_EQ(spec.triangle.turnaround, 0.8);
+  rounded.turnaround = 1.5;
+  EXPECT_EQ(pihyst::lcm::validate_command(rounded, nullptr).rfind("command.turnaround = 1.5: ", 0), 0u)
+      << pihyst::lcm::validate_command(rounded, nullptr);
   EXPECT_EQ(pihyst::lcm::validate_command(command("arm"), nullptr), "");
   EXPECT_EQ(pihyst::lcm::validate_command(command("fire"), nullptr),
             "command.action = \"fire\": must be \"arm\", \"disarm\" or \"trajectory\"");
@@ -486,12 +495,12 @@ TEST(FfctlSummaryNotes, OverrunsAreExplainedInWords) {
   EXPECT_EQ(j["overruns"].get<int>(), 368);
 
   // A device: the late commands are in the tracking numbers.
-  s.backend = "can";
+  s.backend = pihyst::ffctl::BackendKind::can;
   EXPECT_NE(overrun_note(s).find("include that lateness"), std::string::npos) << overrun_note(s);
   EXPECT_EQ(overrun_note(s).find("on-time run"), std::string::npos) << overrun_note(s);
 
   // skip: set-points never commanded, said so; no catch-up wording.
-  s.backend = "sim";
+  s.backend = pihyst::ffctl::BackendKind::sim;
   s.overrun_policy = OverrunPolicy::skip;
   s.loop.skipped_periods = 700;
   EXPECT_NE(overrun_note(s).find("700 periods were skipped"), std::string::npos) << overrun_note(s);

@@ -54,7 +54,7 @@ TEST(FfctlConfig, ShippedSimConfigParses) {
 
 TEST(FfctlConfig, ShippedCanConfigParses) {
   const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/can.toml");
-  EXPECT_EQ(c.backend, "can");
+  EXPECT_EQ(c.backend, BackendKind::can);
   EXPECT_EQ(c.can.transport, "unix:/tmp/pihyst-can.sock");
   EXPECT_FALSE(c.can.fd);
   EXPECT_EQ(c.can.id_base, 0x100u);
@@ -222,6 +222,35 @@ std::string write_temp(const std::string& name, const std::string& text) {
   const std::string path = ::testing::TempDir() + "/pihyst_" + std::to_string(::getpid()) + "_" + name;
   std::ofstream(path) << text;
   return path;
+}
+
+TEST(FfctlConfig, SimPlantFromAModelFile) {
+  const std::string model = write_temp("plant_model.toml",
+                                       "[play]\nthresholds = [0, 1]\nweights = [2, 1]\n"
+                                       "[dead_zone]\nthresholds = [0]\nweights = [1]\n"
+                                       "[input]\nmin = 0\nmax = 5\n[output]\noffset = -100\n");
+  // 7 lines, as base()'s: the model compensates its own plant, in the sensor's coordinates
+  auto with = [&](const std::string& sim) {
+    return "[model]\nfile = \"" + model + "\"\n[trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\n"
+           "z_min_um = -99\nz_max_um = -92\n[backend.sim]\nmodel_file = \"" + model + "\"\n" + sim;
+  };
+  // the plant is the model; the keys after it override what it sized
+  const FfctlConfig c = parse_ffctl_config(with("sensor_max_um = -70\namplifier_gain = 20\n"), "t.toml", PIHYST_SOURCE_DIR);
+  EXPECT_EQ(c.sim_model_path, model);
+  EXPECT_EQ(c.sim.play_thresholds, (std::vector<double>{0.0, 1.0}));
+  EXPECT_EQ(c.sim.weight_alpha, (std::vector<double>{2.0, 1.0}));
+  EXPECT_EQ(c.sim.weight_beta, (std::vector<double>{0.0, 0.0}));
+  EXPECT_EQ(c.sim.sensor_offset_um, -100.0);
+  EXPECT_EQ(c.sim.dac_max_v, 5.0);
+  EXPECT_EQ(c.sim.amplifier_gain, 20.0);
+  EXPECT_EQ(c.sim.amplifier_max_v, 100.0);  // 20 x 5 V: the gain is read before the model
+  EXPECT_NEAR(c.sim.sensor_min_um, -107.0, 1e-12);  // -100 + 0 - 14/2 (by hand)
+  EXPECT_EQ(c.sim.sensor_max_um, -70.0);            // given
+  // the actuator once: a model file and the plant's own arrays are refused
+  EXPECT_EQ(refusal(with("dz_weights = [1]\n")),
+            "t.toml:8: backend.sim.model_file and backend.sim.dz_weights both give the actuator: give one");
+  const std::string missing = refusal(base("[backend.sim]\nmodel_file = \"no-such-model.toml\"\n"));
+  EXPECT_NE(missing.find("no-such-model.toml: cannot open model file (no such file)"), std::string::npos) << missing;
 }
 
 TEST(FfctlConfig, CompensatorRefusalsNameTheModel) {

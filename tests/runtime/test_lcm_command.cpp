@@ -77,7 +77,9 @@ TEST(LcmCommandDecode, TruncatedCorruptAndForeignFramesAreRefused) {
   EXPECT_EQ(decode(bad_len), "command frame truncated or corrupt at command.action");
   auto foreign = b;
   foreign[0] ^= 0xff;  // fingerprint of another type
-  EXPECT_EQ(decode(foreign), "command frame: not a pihyst_lcm.command_t (wrong fingerprint)");
+  EXPECT_EQ(decode(foreign), "command frame: not a pihyst_lcm.command_t (wrong fingerprint; a sender built from an older "
+                             "lcm/command_t.lcm, without turnaround, has another)");
+  EXPECT_EQ(decode(std::vector<std::uint8_t>(b.begin(), b.begin() + 5)), decode(foreign));  // too short for one
   EXPECT_EQ(decode(std::vector<std::uint8_t>(5000, 0)), "command frame of 5000 bytes: larger than 4096");
 }
 

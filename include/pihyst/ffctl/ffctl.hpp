@@ -38,7 +38,7 @@ struct FfctlSummary {
   // on, the log stopped there, an existing file at the path is left as it was.
   std::string log_error;
   // What the notes below need to know about the run (set by FfctlRunner::finish).
-  std::string backend = "sim";
+  BackendKind backend = BackendKind::sim;
   bool realtime = false;     // loop.realtime (SCHED_FIFO)
   bool lock_memory = false;  // loop.lock_memory (mlockall)
   int cpu = -1;              // loop.cpu

@@ -19,14 +19,22 @@
 
 namespace pihyst::ffctl {
 
+// backend.kind: what the loop drives.
+enum class BackendKind : std::uint8_t {
+  sim,  // the simulated plant, in process
+  can,  // a SocketCAN device (docs/can-protocol.md)
+};
+constexpr const char* backend_kind_name(BackendKind k) noexcept { return k == BackendKind::can ? "can" : "sim"; }
+
 struct FfctlConfig {
   std::string source;      // the file, or "<embedded configs/sim.toml>"
   std::string model_path;  // as resolved
   io::ModelFile model;
   Method method = Method::singularity_free;
   bool allow_ill_conditioned = false;
-  std::string backend = "sim";                  // "sim" or "can"
+  BackendKind backend = BackendKind::sim;
   runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();  // the plant (kind = "sim"; ffcan-sim serves it for "can")
+  std::string sim_model_path;  // backend.sim.model_file as resolved ("": the plant's own arrays)
   can::CanDriverConfig can;                           // [backend.can]
   runtime::TrajectorySpec trajectory;
   runtime::LoopConfig loop;
