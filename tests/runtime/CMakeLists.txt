@@ -17,3 +17,4 @@ pihyst_add_test(NAME test_histogram SOURCES test_histogram.cpp LIBS pihyst::runt
 pihyst_add_test(NAME test_can_driver SOURCES test_can_driver.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_shipped_configs SOURCES test_shipped_configs.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_feedback_loop SOURCES test_feedback_loop.cpp LIBS pihyst::ffctl)
+pihyst_add_test(NAME test_loop_golden SOURCES test_loop_golden.cpp LIBS pihyst::ffctl)
