@@ -124,7 +124,6 @@ void LoopConfig::validate(const driver::OutputRange& range) const {
 FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
     : cfg_(std::move(cfg)),
       driver_(driver),
-      comp_(comp),
       period_s_(1.0 / cfg_.rate_hz),
       period_ns_(static_cast<std::int64_t>(std::llround(1e9 / cfg_.rate_hz))),
       ring_(cfg_.ring_capacity) {
@@ -132,33 +131,9 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCom
   period_s_ = static_cast<double>(period_ns_) * 1e-9;
   max_stop_samples_ = static_cast<std::int64_t>(std::ceil(cfg_.safety.max_stop_s / period_s_));
   initial.check_sampling(cfg_.rate_hz);
-  const ControlConfig& cc = cfg_.control;
-  cc.validate_trajectory(initial.spec(), cfg_.rate_hz);
-  if ((cc.feedback() || cc.ilc.enabled) && comp_.method() == Method::preview)
-    throw driver::ConfigError(cc.feedback() ? "control.mode" : "ilc.enabled",
-                      cc.feedback() ? std::string("\"") + control_mode_name(cc.mode) + "\"" : std::string("true"),
-                      "the preview inverse plans its reversals from the set-points it previews; a correction added "
-                      "to them breaks that: use compensator.method = \"singularity-free\" or \"classical\"");
-  control::PidOptions<double> po = cc.pid;
-  po.sample_period_s = period_s_;
-  if (Error e = pid_.configure(po)) throw driver::ConfigError::from(e).renamed(std::string("control.") + e.field);
-  notches_ = cc.notch.frequencies_hz.size();
-  for (std::size_t i = 0; i < notches_; ++i) {
-    control::BiquadCoefficients<double> c;
-    if (Error e = control::design_notch<double>(
-            {cc.notch.frequencies_hz[i], cc.notch.depths_db[i], cc.notch.widths_hz[i]}, cfg_.rate_hz, c))
-      throw driver::ConfigError("control.notch.frequencies_hz", e.value, text::reason(e), i);
-    notch_[i].set(c);
-    ilc_notch_[i].set(c);
-  }
-  ilc_notches_ = cc.ilc.enabled && cc.ilc.error_notch ? notches_ : 0;
-  low_pass_on_ = cc.low_pass_hz > 0;
-  if (low_pass_on_)
-    if (Error e = low_pass_.configure(cc.low_pass_hz, cfg_.rate_hz)) throw driver::ConfigError("control.low_pass_hz", e.value, text::reason(e));
-  if (cc.ilc.enabled) {
-    ilc_ = std::make_unique<control::Ilc<double, max_ilc_period>>();
-    if (Error e = ilc_->configure(cc.ilc_options(cfg_.rate_hz))) throw driver::ConfigError::from(e);
-  }
+  cfg_.control.validate_trajectory(initial.spec(), cfg_.rate_hz);
+  axes_[0] = std::make_unique<AxisPipeline>(cfg_.control, cfg_.safety, cfg_.rate_hz, period_s_, comp);
+  axis_count_ = 1;
   traj_[0] = std::move(initial);
 }
 
@@ -204,7 +179,7 @@ void FeedforwardLoop::start() {
   hold_dma_latency();
   driver_.configure(period_s_);
   driver_.activate();
-  command_v_ = cfg_.safety.safe_output_v;
+  for (std::size_t a = 0; a < axis_count_; ++a) axes_[a]->begin();
   state_.store(cfg_.start_armed ? LoopState::running : LoopState::disarmed, std::memory_order_release);
   setup_.store(0);
   thread_ = std::thread([this] { run(); });
@@ -264,65 +239,21 @@ LoopStats FeedforwardLoop::stats() const {
   if (!thread_.joinable()) {
     s.stop_end = stop_end_;
     s.stop_samples = stop_start_index_ >= 0 ? static_cast<std::uint64_t>(index_ - stop_start_index_) : 0;
-    s.tracking_samples = tracking_;
-    s.rmse_um = tracking_ ? std::sqrt(sum_sq_ / static_cast<double>(tracking_)) : 0.0;
-    s.max_error_um = max_err_;
-    s.holds = hold_drift_.holds();
-    for (std::size_t i = 0; i < s.hold_drift_um.size(); ++i) s.hold_drift_um[i] = hold_drift_.drift(i);
-    s.slew_limited = slew_limited_;
-    s.clamped = clamped_;
-    s.weights_held = weights_held_;
+    const AxisStats a = axes_[0]->stats();  // one axis today
+    s.tracking_samples = a.tracking_samples;
+    s.rmse_um = a.rmse_um;
+    s.max_error_um = a.max_error_um;
+    s.holds = a.holds;
+    s.hold_drift_um = a.hold_drift_um;
+    s.slew_limited = a.slew_limited;
+    s.clamped = a.clamped;
+    s.weights_held = a.weights_held;
     s.fault_events = events_;
   }
   return s;
 }
 
-ControlStats FeedforwardLoop::control_stats() const noexcept {
-  ControlStats c;
-  c.mode = cfg_.control.mode;
-  c.inject = cfg_.control.inject;
-  c.feedback_output = fb_output_.load(std::memory_order_relaxed);
-  c.integrator = fb_integrator_.load(std::memory_order_relaxed);
-  c.ilc_enabled = cfg_.control.ilc.enabled;
-  c.ilc_iterations = ilc_iterations_.load(std::memory_order_relaxed);
-  c.ilc_period_rms_um = ilc_rms_.load(std::memory_order_relaxed);
-  c.ilc_state = ilc_state_.load(std::memory_order_relaxed);
-  c.ilc_holds = ilc_holds_.load(std::memory_order_relaxed);
-  return c;
-}
-
-void FeedforwardLoop::control_arm(double r, double y) noexcept {
-  // bumpless: the feedback output continues from what is applied now (the command itself
-  // when the PID alone drives the D/A, else no correction)
-  const double u0 = cfg_.control.mode == ControlMode::feedback ? command_v_ : 0.0;
-  pid_.reset();
-  pid_.preset(u0, r, y);
-  const double u = pid_.output();
-  for (std::size_t i = 0; i < notches_; ++i) notch_[i].settle(u);
-  low_pass_.reset(u);
-  u_fb_ = u;
-  last_saturation_ = control::Saturation::none;
-  fb_armed_ = true;
-}
-
-double FeedforwardLoop::feedback_step(double r, double y, bool valid) noexcept {
-  double u = pid_.step(r, y, valid, last_saturation_);
-  for (std::size_t i = 0; i < notches_; ++i) u = notch_[i].step(u);
-  if (low_pass_on_) u = low_pass_.step(u);
-  u_fb_ = u;
-  return u;
-}
-
-void FeedforwardLoop::publish_control() noexcept {
-  fb_output_.store(u_fb_, std::memory_order_relaxed);
-  fb_integrator_.store(pid_.integrator(), std::memory_order_relaxed);
-  if (ilc_) {
-    ilc_iterations_.store(ilc_->iterations(), std::memory_order_relaxed);
-    ilc_rms_.store(ilc_->last_period_rms(), std::memory_order_relaxed);
-    ilc_state_.store(ilc_->state(), std::memory_order_relaxed);
-    ilc_holds_.store(ilc_->holds(), std::memory_order_relaxed);
-  }
-}
+ControlStats FeedforwardLoop::control_stats() const noexcept { return axes_[0]->control_stats(); }
 
 void FeedforwardLoop::run() noexcept {
   // Real-time set-up in the thread itself, before the first deadline.
@@ -423,14 +354,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     cur_state_ = LoopState::disarmed;
   if (arm_request_.exchange(false, std::memory_order_acq_rel) && !stop && !output_disabled_ &&
       (cur_state_ == LoopState::disarmed || cur_state_ == LoopState::faulted)) {
-    comp_.reset();
+    for (std::size_t a = 0; a < axis_count_; ++a) axes_[a]->on_arm();
     traj_[static_cast<std::size_t>(traj_active_.load(std::memory_order_relaxed))].restart();
     traj_start_index_ = index_;
-    hold_drift_.reset();
-    have_next_ = false;
     cur_state_ = LoopState::running;
-    fb_armed_ = false;               // presets at the first valid reading (bumpless)
-    if (ilc_) ilc_->resume();        // same trajectory, restarted: the correction still fits
   }
   if (stop && (cur_state_ == LoopState::running || cur_state_ == LoopState::disarmed)) cur_state_ = LoopState::stopping;
   if (stop && stop_start_index_ < 0) stop_start_index_ = index_;
@@ -441,9 +368,8 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     traj_[static_cast<std::size_t>(active)].restart();
     traj_active_.store(active, std::memory_order_release);
     traj_start_index_ = index_;
-    hold_drift_.reset();
+    for (std::size_t a = 0; a < axis_count_; ++a) axes_[a]->on_trajectory_switch();
     cur_flags_ |= trace_trajectory_switch;
-    if (ilc_) ilc_->reset();  // a correction learnt on another trajectory does not fit
   }
   Trajectory& traj = traj_[static_cast<std::size_t>(active)];
 
@@ -470,158 +396,43 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   if (std::isnan(measured)) cur_flags_ |= trace_no_reading;
   if (deadline - last_good_reading_ns_ > timeout_ns) raise(FaultCode::sensor_timeout);
 
-  // Set-points: the one the previous command aimed at (now) and the next one.
-  const double t_now = static_cast<double>(index_ - traj_start_index_) * period_s_;
-  const double desired = have_next_ ? desired_next_ : traj.at(t_now).z_um;
-  const Setpoint next = traj.at(t_now + period_s_);
-  desired_next_ = next.z_um;
-  have_next_ = true;
-  desired_hist_[static_cast<std::size_t>(index_) % desired_history] = desired;
-  sat_hist_[static_cast<std::size_t>(index_) % desired_history] = last_saturation_;  // of the command that aimed at it
-  // The set-point this reading answers (control.sensor_delay_samples older), and whether
-  // the reading answers a running command at all.
-  const int delay = cfg_.control.sensor_delay_samples;
-  const double desired_answered =
-      delay == 0 ? desired : desired_hist_[static_cast<std::size_t>(index_ - delay) % desired_history];
-  const bool answers_running = cur_state_ == LoopState::running && running_samples_ > delay;
-  const bool reading_valid = answers_running && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags);
-
-  // Command.
-  const ControlConfig& cc = cfg_.control;
-  double x = command_v_;
-  double model_next = model_um_;
-  if (cur_state_ != LoopState::running) fb_armed_ = false;
-  if (cur_state_ == LoopState::faulted && ilc_ && !ilc_->held()) ilc_->hold();
-  if (cur_state_ == LoopState::running) {
-    // Feedback (PID, notches, low-pass) on the reading, and the learnt correction.
-    // The ILC learns from the tracking error of the sample this reading answers; its
-    // correction shifts the PID's set-point too (serial learning: the PID then does not
-    // fight the correction, and the loop from correction to position is close to 1).
-    double correction = 0.0, correction_answered = 0.0;
-    if (ilc_) {
-      const std::int64_t k_answered = index_ - delay - traj_start_index_;
-      double e = reading_valid ? desired_answered - measured : 0.0;
-      for (std::size_t i = 0; i < ilc_notches_; ++i) e = ilc_notch_[i].step(e);
-      // not into a clamp: where the command that answered was clamped (the input range or
-      // the slew limit), an error asking for more in that direction is not learnt - the
-      // correction cannot act there, and learning it would wind up (and Q spread it around)
-      const control::Saturation sat = sat_hist_[static_cast<std::size_t>(index_ - delay) % desired_history];
-      const bool into_clamp = (sat == control::Saturation::low && e < 0.0) || (sat == control::Saturation::high && e > 0.0);
-      ilc_->learn(k_answered, e, reading_valid && !into_clamp);
-      correction = ilc_->correction(index_ + 1 - traj_start_index_);
-      correction_answered = ilc_->correction(k_answered);
-    }
-    double u = 0.0;
-    if (cc.feedback()) {
-      const double r = desired_answered + correction_answered;
-      if (!fb_armed_ && reading_valid) control_arm(r, measured);
-      if (fb_armed_) u = feedback_step(r, measured, reading_valid);
-      else if (cc.mode == ControlMode::feedback) u = command_v_;  // hold until the first reading
-    }
-    const bool inject_z = cc.mode == ControlMode::both && cc.inject == ControlInject::displacement;
-    const bool inject_v = cc.mode == ControlMode::both && cc.inject == ControlInject::voltage;
-    const double z_in = next.z_um + correction + (inject_z ? u : 0.0);
-    // only the preview method uses the next extremum (the others get the set-point)
-    const double target = comp_.method() == Method::preview ? next.next_extremum_um : z_in;
-    if (!std::isfinite(z_in) || !std::isfinite(target)) {
-      cur_flags_ |= trace_setpoint_rejected;
-      raise(FaultCode::setpoint_not_finite);
-    } else {
-      // The slew window goes into the compensator, which clamps to it and stays in step
-      // with the command actually written.
-      const double max_step = sc.slew_rate_v_per_s * period_s_;
-      StepInput<double> in;
-      in.z = z_in;
-      in.rate_z = next.z_um;  // the weights follow the motion, not the corrections
-      in.target = target;
-      in.target_known = true;
-      in.lo = command_v_ - max_step;
-      in.hi = command_v_ + max_step;
-      if (inject_v) in.x_offset = u;
-      if (cc.mode == ControlMode::feedback) {
-        // The PID alone: its output is the command (within the window and the model's
-        // range); the compensator steps with its window pinned there, so its model follows.
-        const double lo = std::max(in.lo, comp_.input_min()), hi = std::min(in.hi, comp_.input_max());
-        const double xf = std::isfinite(u) ? std::min(std::max(u, lo), hi) : command_v_;
-        in.z = next.z_um;
-        in.lo = in.hi = xf;
-      }
-      StepResult<double> r = comp_.step(in);
-      if (cc.mode == ControlMode::feedback && !(r.flags & step_rejected)) {
-        // the clamp that counts is the PID output's, not the inverse's answer's
-        const double want = u;
-        r.flags &= ~static_cast<std::uint32_t>(step_clamped_low | step_clamped_high);
-        if (r.x > want) r.flags |= step_clamped_low;
-        if (r.x < want) r.flags |= step_clamped_high;
-      }
-      last_saturation_ = (r.flags & step_clamped_high)  ? control::Saturation::high
-                         : (r.flags & step_clamped_low) ? control::Saturation::low
-                                                        : control::Saturation::none;
-      if (r.flags & step_rejected) {
-        cur_flags_ |= trace_setpoint_rejected;
-        raise(FaultCode::setpoint_not_finite);
-      } else if (!std::isfinite(r.x) || !std::isfinite(r.z_model)) {
-        // a command that is not a number, or one whose model output is not (the
-        // compensator's model diverged: its next commands mean nothing either)
-        raise(FaultCode::command_not_finite);
-      } else {
-        x = r.x;
-        model_next = r.z_model;
-        // A clamp at the model's input range is a clamp; one inside it is the slew window.
-        if (r.flags & step_clamped_low) cur_flags_ |= x <= comp_.input_min() ? trace_clamped_low : trace_slew_limited;
-        if (r.flags & step_clamped_high) cur_flags_ |= x >= comp_.input_max() ? trace_clamped_high : trace_slew_limited;
-        if (r.flags & step_weights_held) cur_flags_ |= trace_weights_held;
-        // Defence in depth: never step past the slew limit, whatever the compensator did.
-        if (x > command_v_ + max_step) {
-          x = command_v_ + max_step;
-          cur_flags_ |= trace_slew_limited;
-        } else if (x < command_v_ - max_step) {
-          x = command_v_ - max_step;
-          cur_flags_ |= trace_slew_limited;
-        }
-      }
-    }
-  }
-  bool reached_safe = false;
-  bool cut_stop = false;  // the stop ends in this sample whatever the ramp
-  if (cur_state_ == LoopState::stopping || cur_state_ == LoopState::disarmed) {
-    const double max_step = sc.ramp_rate_v_per_s * period_s_;
-    const double d = sc.safe_output_v - command_v_;
-    x = std::fabs(d) <= max_step ? sc.safe_output_v : command_v_ + (d > 0 ? max_step : -max_step);
-    reached_safe = x == sc.safe_output_v;
-    if (cur_state_ == LoopState::stopping && !reached_safe) {
-      if (stop_now_request_.load(std::memory_order_acquire)) {
-        stop_end_ = StopEnd::second_request;
-        cut_stop = true;
-      } else if (index_ - stop_start_index_ + 1 >= max_stop_samples_) {
-        stop_end_ = StopEnd::max_stop_s;
-        cut_stop = true;
-      }
-      if (cut_stop) {
-        x = sc.safe_output_v;
-        cur_flags_ |= trace_stop_cut;
-      }
-    }
-  }
-  // Defence in depth: whatever produced it (the compensator, the feedback, the stop ramp),
-  // a command that is not a finite number is never written: the loop faults to the safe
-  // output in this sample.
-  if (!std::isfinite(x)) raise(FaultCode::command_not_finite);
-  if (cur_state_ == LoopState::faulted) x = sc.safe_output_v;
-  if (x < sc.output_min_v) {
-    x = sc.output_min_v;
-    cur_flags_ |= trace_clamped_low;
-  } else if (x > sc.output_max_v) {
-    x = sc.output_max_v;
-    cur_flags_ |= trace_clamped_high;
+  // Whether a stop ends in this sample whatever the ramps (a second request comes first).
+  StopEnd cut_end = StopEnd::none;
+  if (cur_state_ == LoopState::stopping) {
+    if (stop_now_request_.load(std::memory_order_acquire)) cut_end = StopEnd::second_request;
+    else if (index_ - stop_start_index_ + 1 >= max_stop_samples_) cut_end = StopEnd::max_stop_s;
   }
 
-  // D/A.
+  // The axes: each its command for the next period. A fault on one faults the loop, and
+  // then every axis writes its own safe output.
+  AxisSample in;
+  in.index = index_;
+  in.traj_start = traj_start_index_;
+  in.state = cur_state_;
+  in.measured_um = measured;
+  in.reading_lags = (cur_flags_ & trace_reading_lags) != 0;
+  in.stop_cut_due = cut_end != StopEnd::none;
+  std::array<AxisCommand, max_axes> out{};
+  bool reached_safe = true;  // every axis (stopping: the stop is over)
+  bool cut_stop = false;     // the stop ends in this sample whatever the ramp
+  for (std::size_t a = 0; a < axis_count_; ++a) {
+    out[a] = axes_[a]->command(in, traj);
+    cur_flags_ |= out[a].flags;
+    if (out[a].fault != FaultCode::none) raise(out[a].fault);
+    reached_safe = reached_safe && out[a].reached_safe;
+    cut_stop = cut_stop || out[a].stop_cut;
+  }
+  if (cut_stop) stop_end_ = cut_end;
+  if (cur_state_ == LoopState::faulted)
+    for (std::size_t a = 0; a < axis_count_; ++a) out[a].command_v = axes_[a]->safe_output_v();
+
+  // D/A (one axis: the driver carries one).
+  double x = out[0].command_v;
   if (!output_disabled_) {
     const driver::IoStatus ws = driver_.write(driver::Command{deadline, x});
     if (ws != driver::IoStatus::ok) {
       raise(ws == driver::IoStatus::readback_mismatch ? FaultCode::dac_readback_mismatch : FaultCode::write_error);
-      x = sc.safe_output_v;
+      x = axes_[0]->safe_output_v();
       if (driver_.write(driver::Command{deadline, x}) != driver::IoStatus::ok) {
         (void)driver_.disable_output();
         output_disabled_ = true;
@@ -634,26 +445,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     output_disabled_ = true;
   }
   if (output_disabled_) cur_flags_ |= trace_output_disabled;
-  command_v_ = x;
 
-  // Statistics over samples whose reading answers a tracking command.
-  const bool running = cur_state_ == LoopState::running;
-  const bool answered = running_samples_ > delay;  // the reading answers a running command
-  running_samples_ = running ? std::min(running_samples_ + 1, 1 << 20) : 0;
-  const double error = measured - desired_answered;
-  // (a reading that lags the command compares an older position with this set-point)
-  if (running && answered && !std::isnan(measured) && !(cur_flags_ & trace_reading_lags)) {
-    cur_flags_ |= trace_tracking;
-    sum_sq_ += error * error;
-    if (std::fabs(error) > max_err_) max_err_ = std::fabs(error);
-    ++tracking_;
-    hold_drift_.add(traj, static_cast<double>(index_ - delay - traj_start_index_) * period_s_, error);
-  }
-  if (cur_flags_ & trace_slew_limited) ++slew_limited_;
-  if (cur_flags_ & (trace_clamped_low | trace_clamped_high)) ++clamped_;
-  if (cur_flags_ & trace_weights_held) ++weights_held_;
-  prev_running_ = running;
-  publish_control();
+  // Statistics (per axis, over samples whose reading answers a tracking command).
+  axes_[0]->record(in, cur_state_, x, traj, out[0]);
+  cur_flags_ |= out[0].flags;
 
   switch (cur_state_) {
     case LoopState::disarmed: cur_flags_ |= trace_disarmed; break;
@@ -664,11 +459,11 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   TraceSample ts;
   ts.index = index_;
   ts.t_ns = deadline;
-  ts.desired_um = desired;
+  ts.desired_um = out[0].desired_um;
   ts.command_v = x;
   ts.measured_um = measured;
-  ts.model_um = model_um_;
-  ts.error_um = error;
+  ts.model_um = out[0].model_um;
+  ts.error_um = out[0].error_um;
   ts.flags = cur_flags_;
   if (!ring_.push(ts)) {
     if (cfg_.paced) {
@@ -677,7 +472,6 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
       while (!ring_.push(ts)) std::this_thread::yield();
     }
   }
-  model_um_ = model_next;
 
   if (cur_state_ == LoopState::stopping && reached_safe) {
     stop_end_ = StopEnd::ramp;

@@ -18,3 +18,7 @@ pihyst_add_test(NAME test_can_driver SOURCES test_can_driver.cpp LIBS pihyst::ff
 pihyst_add_test(NAME test_shipped_configs SOURCES test_shipped_configs.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_feedback_loop SOURCES test_feedback_loop.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_loop_golden SOURCES test_loop_golden.cpp LIBS pihyst::ffctl)
+# The loop's per-axis stages on their own (issue 23's split): limits, feedback, the pipeline.
+pihyst_add_test(NAME test_safety_limits SOURCES test_safety_limits.cpp LIBS pihyst::runtime)
+pihyst_add_test(NAME test_feedback_path SOURCES test_feedback_path.cpp LIBS pihyst::runtime)
+pihyst_add_test(NAME test_axis_pipeline SOURCES test_axis_pipeline.cpp LIBS pihyst::runtime)

@@ -4,6 +4,13 @@
 // the set-point one period ahead, runs the inverse compensator, applies the safety
 // limits and writes the D/A, then hands a trace record to an SPSC ring.
 //
+// FeedforwardLoop is the shell (issue 23, as ros2_control separates hardware from
+// controllers): the thread, the deadlines and overrun policy, the state machine (arm,
+// disarm, stop, fault latching), the driver's read and write, the trace ring and the
+// latency histograms. What one axis computes - set-point history, ILC, PID and notches,
+// compensator, safety limits, error statistics - is its AxisPipeline (axis_pipeline.hpp);
+// the shell holds up to max_axes of them (one today) and steps each once per sample.
+//
 // After start() the loop thread allocates nothing, takes no lock, does no I/O or
 // logging and never blocks except in clock_nanosleep. Other threads talk to it through
 // atomics only: stop/arm/disarm requests, a double-buffered trajectory hand-over, and
@@ -15,38 +22,24 @@
 #include <cstddef>
 #include <cstdint>
 #include <iterator>
+#include <memory>
 #include <string>
 #include <thread>
 
-#include <memory>
-
-#include "pihyst/control/biquad.hpp"
-#include "pihyst/control/ilc.hpp"
-#include "pihyst/control/low_pass.hpp"
-#include "pihyst/control/pid.hpp"
 #include "pihyst/driver/config_error.hpp"
-#include "pihyst/runtime/control_config.hpp"
 #include "pihyst/driver/driver.hpp"
+#include "pihyst/runtime/axis_pipeline.hpp"
+#include "pihyst/runtime/control_config.hpp"
 #include "pihyst/runtime/histogram.hpp"
 #include "pihyst/runtime/hold_drift.hpp"
+#include "pihyst/runtime/loop_state.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
+#include "pihyst/runtime/safety_limits.hpp"
 #include "pihyst/runtime/spsc_ring.hpp"
+#include "pihyst/runtime/trace_flags.hpp"
 #include "pihyst/runtime/trajectory.hpp"
 
 namespace pihyst::runtime {
-
-struct SafetyConfig {
-  double safe_output_v = 0.0;         // where faults, disarm and stop leave the D/A
-  double output_min_v = 0.0;          // clamp (within the driver's range)
-  double output_max_v = 10.0;
-  double slew_rate_v_per_s = 10000.0; // |dx/dt| limit on the command (D/A volts/s)
-  double ramp_rate_v_per_s = 100.0;   // stop/disarm ramp to the safe output
-  // Bound of the stop ramp (loop time): a stop that has not reached the safe output after
-  // this long sets it and disables the driver's output. validate() refuses a ramp rate
-  // that cannot cover the whole output range within it, so the bound is a backstop.
-  double max_stop_s = 1.0;
-  double sensor_timeout_s = 0.0005;   // oldest acceptable reading
-};
 
 // What the loop does after a sample finished past the next deadline.
 enum class OverrunPolicy : std::uint8_t {
@@ -91,78 +84,6 @@ struct LoopConfig {
   void validate(const driver::OutputRange& driver_range) const;
 };
 
-enum class LoopState : std::uint8_t { running, disarmed, faulted, stopping, stopped };
-const char* loop_state_name(LoopState s) noexcept;
-
-enum class FaultCode : std::uint8_t {
-  none,
-  setpoint_not_finite,
-  command_not_finite,
-  reading_not_finite,
-  sensor_timeout,
-  read_error,
-  write_error,
-  dac_readback_mismatch,
-};
-const char* fault_code_name(FaultCode c) noexcept;
-
-// Bits of TraceSample::flags.
-enum TraceFlag : std::uint32_t {
-  trace_tracking = 1u << 0,         // running, and the previous sample was too
-  trace_disarmed = 1u << 1,
-  trace_faulted = 1u << 2,
-  trace_stopping = 1u << 3,
-  trace_fault_event = 1u << 4,      // a fault was raised at this sample
-  trace_clamped_low = 1u << 5,      // compensator or safety clamp
-  trace_clamped_high = 1u << 6,
-  trace_slew_limited = 1u << 7,
-  trace_no_reading = 1u << 8,       // no valid fresh reading this sample
-  trace_late_reading = 1u << 9,
-  trace_saturated_reading = 1u << 10,
-  trace_setpoint_rejected = 1u << 11,
-  trace_overrun = 1u << 12,         // the previous sample finished after this one's deadline
-  trace_output_disabled = 1u << 13, // amplifier disabled (D/A untrustworthy)
-  trace_trajectory_switch = 1u << 14,
-  trace_weights_held = 1u << 15,    // rate law gave non-invertible weights; last ones kept
-  trace_periods_skipped = 1u << 16, // OverrunPolicy::skip skipped periods before this sample
-  trace_reading_lags = 1u << 17,    // the reading answers an older command: not tracking
-  trace_stop_cut = 1u << 18,        // the stop ramp was cut short (max_stop_s or a second request)
-};
-
-// The flags by name, bit i at index i (`ffctl --list-trace-flags`; docs/ffctl.md is checked against it).
-struct TraceFlagName {
-  TraceFlag flag;
-  const char* name;
-};
-inline constexpr TraceFlagName trace_flag_names[] = {
-    {trace_tracking, "tracking"},
-    {trace_disarmed, "disarmed"},
-    {trace_faulted, "faulted"},
-    {trace_stopping, "stopping"},
-    {trace_fault_event, "fault_event"},
-    {trace_clamped_low, "clamped_low"},
-    {trace_clamped_high, "clamped_high"},
-    {trace_slew_limited, "slew_limited"},
-    {trace_no_reading, "no_reading"},
-    {trace_late_reading, "late_reading"},
-    {trace_saturated_reading, "saturated_reading"},
-    {trace_setpoint_rejected, "setpoint_rejected"},
-    {trace_overrun, "overrun"},
-    {trace_output_disabled, "output_disabled"},
-    {trace_trajectory_switch, "trajectory_switch"},
-    {trace_weights_held, "weights_held"},
-    {trace_periods_skipped, "periods_skipped"},
-    {trace_reading_lags, "reading_lags"},
-    {trace_stop_cut, "stop_cut"},
-};
-constexpr bool trace_flag_names_in_bit_order() {
-  for (std::size_t i = 0; i < std::size(trace_flag_names); ++i)
-    if (trace_flag_names[i].flag != (1u << i)) return false;
-  return true;
-}
-static_assert(trace_flag_names_in_bit_order(), "trace_flag_names: one entry per bit, in bit order");
-static_assert(std::size(trace_flag_names) == 19, "a new TraceFlag needs its name in trace_flag_names");
-
 // How the last stop ended (LoopStats::stop_end).
 enum class StopEnd : std::uint8_t {
   none,             // not stopped (yet), or stopped from a fault
@@ -186,19 +107,6 @@ struct TraceSample {
 struct FaultEvent {
   FaultCode code = FaultCode::none;
   std::int64_t sample = 0;
-};
-
-// The feedback path and the learning as they stand (LoopStats::control, the LCM status).
-struct ControlStats {
-  ControlMode mode = ControlMode::feedforward;
-  ControlInject inject = ControlInject::displacement;
-  double feedback_output = 0.0;  // the filtered PID output of the last sample (um or V, as injected)
-  double integrator = 0.0;       // the PID's integral term
-  bool ilc_enabled = false;
-  std::uint64_t ilc_iterations = 0;  // periods learnt over
-  double ilc_period_rms_um = 0.0;    // rms error of the last period
-  control::IlcState ilc_state = control::IlcState::idle;
-  std::uint64_t ilc_holds = 0;       // times learning was paused (fault, growing rms)
 };
 
 // What a run of the loop did; loop_stats_json() (stats_json.hpp) is its one JSON form.
@@ -278,6 +186,9 @@ class FeedforwardLoop {
   double period_s() const noexcept { return period_s_; }
   LoopStats stats() const;  // after wait(): everything; before: counters (and control) only
   ControlStats control_stats() const noexcept;  // live (atomics), any thread
+  // The per-axis pipelines (axis_count() of them; their stats() after wait()).
+  std::size_t axis_count() const noexcept { return axis_count_; }
+  const AxisPipeline& axis(std::size_t i) const noexcept { return *axes_[i]; }
 
  private:
   void run() noexcept;
@@ -285,13 +196,9 @@ class FeedforwardLoop {
   void raise(FaultCode c) noexcept;
   void hold_dma_latency();
   void release_dma_latency() noexcept;
-  void control_arm(double r, double y) noexcept;  // bumpless start of the feedback path
-  double feedback_step(double r, double y, bool valid) noexcept;  // PID, notches, low-pass
-  void publish_control() noexcept;
 
   LoopConfig cfg_;
   driver::IoDriver& driver_;
-  RtCompensator& comp_;
   double period_s_;
   std::int64_t period_ns_;
   SpscRing<TraceSample> ring_;
@@ -310,48 +217,23 @@ class FeedforwardLoop {
   int dma_held_us_ = -1;
   std::string dma_warning_;
 
+  // The axes (max_axes capacity; one today: the driver and the configuration carry one).
+  static constexpr std::size_t max_axes = 4;
+  std::array<std::unique_ptr<AxisPipeline>, max_axes> axes_{};
+  std::size_t axis_count_ = 0;
+
   // loop-thread state
   std::int64_t index_ = 0;
   std::int64_t traj_start_index_ = 0;
   std::int64_t last_good_reading_ns_ = 0;
-  double command_v_ = 0.0;
-  double desired_next_ = 0.0;
-  bool have_next_ = false;
   LoopState cur_state_ = LoopState::stopped;
   std::uint32_t cur_flags_ = 0;
-  double model_um_ = 0.0;
-  bool prev_running_ = false;
   bool output_disabled_ = false;
   std::int64_t stop_start_index_ = -1;  // sample of the stop request, -1: none
   std::int64_t max_stop_samples_ = 0;   // safety.max_stop_s in samples
   StopEnd stop_end_ = StopEnd::none;
   std::uint32_t pending_flags_ = 0;
-  double sum_sq_ = 0.0, max_err_ = 0.0;
-  HoldDrift hold_drift_;
-  std::uint64_t tracking_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
   std::array<FaultEvent, 16> events_{};
-
-  // feedback and learning (loop thread; configured in the constructor)
-  control::Pid<double> pid_{};
-  std::array<control::Biquad<double>, NotchSet::max_notches> notch_{};
-  std::size_t notches_ = 0;
-  control::FirstOrderLowPass<double> low_pass_{};
-  bool low_pass_on_ = false;
-  std::unique_ptr<control::Ilc<double, max_ilc_period>> ilc_;  // null: ILC off
-  std::array<control::Biquad<double>, NotchSet::max_notches> ilc_notch_{};  // ilc.error_notch
-  std::size_t ilc_notches_ = 0;
-  static constexpr std::size_t desired_history = 16;  // > the largest sensor delay + 1
-  std::array<double, desired_history> desired_hist_{};  // desired_hist_[i % 16]: set-point of sample i
-  control::Saturation last_saturation_ = control::Saturation::none;
-  // sat_hist_[i % 16]: whether the command that aimed at sample i's set-point was clamped
-  // (the ILC does not learn further into a clamp, as the PID does not integrate into one)
-  std::array<control::Saturation, desired_history> sat_hist_{};
-  double u_fb_ = 0.0;
-  bool fb_armed_ = false;
-  int running_samples_ = 0;  // consecutive running samples (saturates)
-  std::atomic<double> fb_output_{0.0}, fb_integrator_{0.0}, ilc_rms_{0.0};
-  std::atomic<std::uint64_t> ilc_iterations_{0}, ilc_holds_{0};
-  std::atomic<control::IlcState> ilc_state_{control::IlcState::idle};
 };
 
 }  // namespace pihyst::runtime
