@@ -313,7 +313,10 @@ void FeedforwardLoop::run() noexcept {
     if (end > next) {
       overruns_.store(overruns_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
       pending_flags_ |= trace_overrun;
-      if (cfg_.overrun_policy == OverrunPolicy::skip) {
+      if (state_.load(std::memory_order_relaxed) == LoopState::stopped) {
+        // the last sample: no period follows it, none is skipped (the count would name
+        // periods after the run that no trace record can show)
+      } else if (cfg_.overrun_policy == OverrunPolicy::skip) {
         // Deadlines next, next + T, ... up to end have passed: skip them; the sample
         // index (and so the set-point) follows the clock.
         const std::int64_t missed = (end - next) / period_ns_ + 1;
