@@ -103,8 +103,12 @@ template <class T, std::size_t N>
   x[6] = bottom;
   x[7] = bottom + 2 * x[1];
   x[8] = bottom + 2 * x[2];
-  if (!std::isfinite(top) || top > input_max || !(top > x[2]))
-    return make_error(Errc::bad_major_loop, "singularity_free.loop_top", no_index, static_cast<double>(top));
+  if (!std::isfinite(top) || top > input_max || !(top > x[2]))  // a default top is named as one
+    return make_error(Errc::bad_major_loop,
+                      std::isnan(loop.top) ? "singularity_free.loop_top (not given: its default min(2 x the last play "
+                                             "threshold, input.max); give it)"
+                                           : "singularity_free.loop_top",
+                      no_index, static_cast<double>(top));
   if (!std::isfinite(bottom) || bottom < input_min || !(top - bottom >= 2 * x[2]))
     return make_error(Errc::bad_major_loop, "singularity_free.loop_bottom", no_index, static_cast<double>(bottom));
   // Between consecutive points the input is monotone, and plays are rate-independent,

@@ -194,6 +194,14 @@ std::vector<Row> rows() {
        "singularity_free, rate, creep)",
        2, {}},
 
+      // a major loop the file does not give: the default is named as one, not as the file's value
+      plan("ModelDefaultLoopTopNamedAsTheDefault",
+           "[play]\nthresholds = [0.0]\nweights = [1.0]\n[dead_zone]\nthresholds = [0.0]\nweights = [1.0]\n"
+           "[input]\nmin = 0.0\nmax = 10.0\n",
+           kTrajectory,
+           "pihyst: m.toml: singularity_free.loop_top (not given: its default min(2 x the last play threshold, "
+           "input.max); give it) = 0: major loop [bottom, top] must lie in the input range with top - bottom >= 2 x2 "
+           "(the loop must contain the overshoot regions) (method singularity-free)"),
       plan("ModelLoopTopNaN", model_with("c = 1.0\n", "c = 1.0\nloop_top = nan\n"), kTrajectory,
            "pihyst: m.toml:13: singularity_free.loop_top = nan: must be a finite number (V; leave the key out for the default)"),
       plan("ModelRateSamplePeriodZero",
@@ -203,7 +211,7 @@ std::vector<Row> rows() {
            "pihyst: m.toml: rate.sample_period = 0: must be a finite number > 0 (s, the finite-difference step of the rate "
            "estimate)"),
 
-      // ---- issue 27: every number that enters a sum is bounded at load, as the play weights are ----
+      // ---- every number that enters a sum is bounded at load, as the play weights are ----
       simulate("ModelCreepWeightOverflows", kModel + creep_section("[0.01, 1.0]", "[0.1, 1e308]"), kInput,
                "pihyst: m.toml: creep.weights[1] = 1e+308: too large: the model's sums, eq (9) or its outputs (and their "
                "squares) would overflow the number type"),
@@ -217,7 +225,7 @@ std::vector<Row> rows() {
                model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1e300]\n[dead_zone]") +
                    "[rate]\nsample_period = 0.001\nsource = \"input\"\n",
                kInput, "pihyst: m.toml: play.rate_slopes[11] = 1e+300: too large"),
-      // issue 27: methods appear by name, never as an enum number (compensator.method = 2)
+      // methods appear by name, never as an enum number (compensator.method = 2)
       plan("PlanPreviewOnRateModelNamesTheMethod",
            model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
                "[rate]\nsample_period = 0.001\nsource = \"input\"\n",
@@ -237,7 +245,7 @@ std::vector<Row> rows() {
                          {"method = \"singularity-free\"", "method = \"preview\""}},
                         {{"m.toml", kModel + replaced(creep_section("[0.01, 1.0]", "[0.1, 0.05]"), "[0.0, 1.0]", "[0.0, 1e300]")}}),
             "m.toml: creep.thresholds[1] = 1e+300: too large"),
-      // ---- issue 27: a rate fed back through the model's own output must be stable (math.md §5.5) ----
+      // ---- a rate fed back through the model's own output must be stable (math.md §5.5) ----
       // G = L B / T = 0.48538 x (0.01 x 10 + 0.01 x 5) / 0.001 = 72.807; tau_min = T / ln(1 + 1/G)
       simulate("SimulateUnstableRateFeedbackUnfiltered",
                model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
@@ -729,7 +737,7 @@ std::vector<Row> rows() {
             "control.pid.output_max = 3: must be greater than output_min (the PID's output range)"),
       ffctl("FfctlPidOutputMaxEqualsMin", feedback_with({{"output_max = 3.0", "output_max = -3.0"}}, "scan-ilc.toml"),
             "control.pid.output_max = -3: must be greater than output_min (the PID's output range)"),
-      // issue 27: methods appear by name, never as an enum number
+      // methods appear by name, never as an enum number
       ffctl("FfctlPreviewOnRateModelNamesTheMethod",
             config_with({{"method = \"singularity-free\"", "method = \"preview\""}}),
             "compensator.method = preview: not available for a rate-dependent model (play.rate_slopes); use "

@@ -126,7 +126,7 @@ TEST_F(Cli, PlanPreviewReportsReversals) {
   EXPECT_LT(j.at("rms_error").get<double>(), 1e-3);
 }
 
-// Issue 27, part 1, end to end: `plan --method preview` on a model file with [creep]. Before
+// End to end: `plan --method preview` on a model file with [creep]. Before
 // the fix the creep's shift of the target made every sample a new extremum: 5.9 um rms on a
 // 12 um trajectory. Now the preview tracks as it does without creep: the same reversals (11,
 // the trajectory's turns, no false ones), at most one inexact sample per reversal, each below

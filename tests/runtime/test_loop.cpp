@@ -259,8 +259,7 @@ class DivergingCompensator final : public RtCompensator {
   double x_, z_;
 };
 
-// Issue 27, part 2, the loop side: the loop never writes a command that is not a finite
-// number. A non-finite command (NaN, inf), or a finite one whose model output is NaN or
+// The loop never writes a command that is not a finite number. A non-finite command (NaN, inf), or a finite one whose model output is NaN or
 // inf, faults the loop to the safe output in the sample that produced it; every command
 // written is finite.
 TEST(FeedforwardLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
@@ -485,7 +484,7 @@ TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
   EXPECT_EQ(sb.faults, 0u);
 }
 
-// Issue 27, part 1, in the loop: preview on a static model with creep (the Section III-D
+// In the loop: preview on a static model with creep (the Section III-D
 // plant, creep on every play threshold, u_ji = 0.01 w_j for tau = 10 ms ... 10 s, about 4 %)
 // tracks in the loop: the compensator's model (which follows the commands written, D/A
 // rounding included) gives every set-point exactly but at most one sample per reversal, no

@@ -1,4 +1,4 @@
-// Regression check of the loop split (issue 23): the shell + per-axis pipeline must compute
+// Regression check of the loop split: the shell + per-axis pipeline must compute
 // exactly what the one-body FeedforwardLoop::iterate() computed. Each case runs the unpaced loop
 // on the simulated plant and hashes every trace field (and the run's statistics) bit by bit.
 //

@@ -1,5 +1,5 @@
 #pragma once
-// One axis of the loop (issue 23: the loop is a shell around per-axis pipelines, as
+// One axis of the loop (the loop is a shell around per-axis pipelines, as
 // ros2_control separates hardware, controllers and limits). The pipeline owns what one
 // axis computes from its set-points and its reading: the set-point history, the learnt
 // correction (ILC), the feedback path (PID, notches, low-pass), the inverse compensator,

@@ -4,7 +4,7 @@
 // the set-point one period ahead, runs the inverse compensator, applies the safety
 // limits and writes the D/A, then hands a trace record to an SPSC ring.
 //
-// FeedforwardLoop is the shell (issue 23, as ros2_control separates hardware from
+// FeedforwardLoop is the shell (as ros2_control separates hardware from
 // controllers): the thread, the deadlines and overrun policy, the state machine (arm,
 // disarm, stop, fault latching), the driver's read and write, the trace ring and the
 // latency histograms. What one axis computes - set-point history, ILC, PID and notches,

@@ -3,7 +3,7 @@
 // or quotient of a few configured values (a period times a rate, k / f_min times f), each
 // correctly rounded; what rounding can cause is a few ulps of v relative to those operands,
 // |v - round(v)| <= ops x eps x |v|, never a share of v itself large enough to hide a
-// fraction of a sample (1e-6 of 100000 samples accepted 100000.08, issue 27).
+// fraction of a sample (1e-6 of 100000 samples accepted 100000.08).
 #include <cmath>
 #include <limits>
 
