@@ -13,6 +13,10 @@ target_link_libraries(bench_floor PRIVATE pihyst::core benchmark::benchmark)
 if(PIHYST_BUILD_IDENTIFY)
   add_executable(bench_identify bench_identify.cpp)
   target_link_libraries(bench_identify PRIVATE pihyst::identify benchmark::benchmark)
+  if(TARGET pihyst_identify_tool)  # identify --auto against one plain fit
+    target_link_libraries(bench_identify PRIVATE pihyst::identify_tool)
+    target_compile_definitions(bench_identify PRIVATE PIHYST_BENCH_AUTO=1)
+  endif()
   target_compile_options(bench_identify PRIVATE ${PIHYST_WARNINGS})
 endif()
 

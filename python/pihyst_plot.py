@@ -3,9 +3,11 @@
 identification report of `pihyst identify --report` and the validation report of
 `pihyst validate --report`.
 
-usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify|validate|table2} DATA.csv OUT.png
+usage: pihyst_plot.py {eq9|fig5|fig11|nonperiodic|identify|validate|holdout|table2} DATA.csv OUT.png
 (identify, validate: the data `pihyst identify --report` and `pihyst validate --report` write:
- record,t,x,z,z_fit,error,used (used 0: a record's start-up, not counted);
+ record,t,x,z,z_fit,error,used (used 0: a record's start-up, not counted); holdout: the same
+ from `pihyst identify --auto --report`, the model fitted on the training parts, used 1 on
+ the held-out parts only;
  table2: `pihyst repro table2 --csv`: motion,method,t,desired,measured)
 Needs numpy and matplotlib (Debian: python3-numpy python3-matplotlib).
 """
@@ -83,7 +85,7 @@ def plot_fig11(d, out):
     fig.savefig(out, dpi=110)
 
 
-def plot_identify(d, out, validate=False):
+def plot_identify(d, out, validate=False, holdout=False):
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5))
     records = np.unique(d["record"]).astype(int)
     e = d["error"]
@@ -100,10 +102,12 @@ def plot_identify(d, out, validate=False):
         skipped = m & ~used
         if np.any(skipped):
             ax2.axvspan(float(np.min(d["t"][skipped])), float(np.max(d["t"][skipped])), color="0.85",
-                        label="start-up, not counted" if r == records[0] else None)
+                        label=("training part, not counted" if holdout else "start-up, not counted")
+                        if r == records[0] else None)
     ax1.set_xlabel("input x (V)")
     ax1.set_ylabel("displacement z (µm)")
-    ax1.set_title("Measured and model-predicted loops (validation)" if validate else "Measured and fitted hysteresis loops")
+    ax1.set_title("--auto's chosen structure, fitted on the training parts, against the held-out parts" if holdout
+                  else "Measured and model-predicted loops (validation)" if validate else "Measured and fitted hysteresis loops")
     ax1.legend(loc="upper left", fontsize=8)
     ax1.grid(True, alpha=0.3)
     ax2.set_xlabel("time t (s)")
@@ -173,15 +177,15 @@ def plot_table2(d, out):
 
 
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify", "validate", "table2"):
+    if len(argv) != 4 or argv[1] not in ("eq9", "fig5", "fig11", "nonperiodic", "identify", "validate", "holdout", "table2"):
         print(__doc__, file=sys.stderr)
         return 2
     kind, data_path, out = argv[1], argv[2], argv[3]
     d = load(data_path)
     if kind == "fig11":
         plot_fig11(d, out)
-    elif kind in ("identify", "validate"):
-        plot_identify(d, out, validate=kind == "validate")
+    elif kind in ("identify", "validate", "holdout"):
+        plot_identify(d, out, validate=kind in ("validate", "holdout"), holdout=kind == "holdout")
     elif kind == "nonperiodic":
         plot_nonperiodic(d, out)
     elif kind == "table2":

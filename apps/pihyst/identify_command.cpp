@@ -72,6 +72,9 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(pihyst::app::integer_in<std::size_t>(1, 50));
   c->add_option("--method", o.method, "ls | constrained | output-error | rate")
       ->check(pihyst::app::one_of({"ls", "constrained", "output-error", "rate"}));
+  c->add_flag("--auto", o.auto_structure,
+              "Choose the plays, dead zones, layout and creep by validation on the last 25 % of each record, then "
+              "fit that structure on all of it (the JSON lists the candidates)");
   c->add_option("--out", o.out, "Model file to write (TOML)")->required();
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")
@@ -152,18 +155,22 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   j["out"] = o.out;
 
   if (!o.report.empty()) {
+    // --auto: the chosen structure as fitted on the training parts, counted on the held-out parts
+    const pihyst::identify_tool::StructureSearch* search = im.search ? &*im.search : nullptr;
+    const id::FittedModel& drawn = search ? search->validation_fit : m;
+    const double drawn_offset = search ? search->validation_z_offset : im.z_offset;
     for (std::size_t r = 0; r < recs.size() && r < m.report.record_velocities.size(); ++r)
       recs[r].velocity = m.report.record_velocities[r];  // rate fits: predict at each record's velocity
     std::vector<double> rec_idx, tt, xx, zz, zf, err, used;
     for (std::size_t r = 0; r < recs.size(); ++r) {
-      const auto zp = id::predict(m, recs[r]);  // the model's coordinates: the records' less the offset
-      const std::size_t from = r < im.starts.size() ? im.starts[r].fit_from : 0;
+      const auto zp = id::predict(drawn, recs[r]);  // the model's coordinates: the records' less the offset
+      const std::size_t from = search ? search->validation_from[r] : r < im.starts.size() ? im.starts[r].fit_from : 0;
       for (std::size_t i = 0; i < zp.size(); ++i) {
         rec_idx.push_back(static_cast<double>(r));
         tt.push_back(recs[r].t[i]);
         xx.push_back(recs[r].x[i]);
         zz.push_back(recs[r].z[i]);
-        zf.push_back(im.model.sensor_z(zp[i]));
+        zf.push_back(drawn_offset + zp[i]);
         err.push_back(zf.back() - recs[r].z[i]);
         used.push_back(i >= from ? 1.0 : 0.0);
       }
@@ -175,7 +182,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     const std::string csv = tmpl;
     try {
       io::write_csv(csv, {"record", "t", "x", "z", "z_fit", "error", "used"}, {&rec_idx, &tt, &xx, &zz, &zf, &err, &used});
-      draw_plot("identify", csv, o.report, argv0, "--report");
+      draw_plot(search ? "holdout" : "identify", csv, o.report, argv0, "--report");
     } catch (...) {
       std::remove(csv.c_str());
       throw;

@@ -102,6 +102,13 @@ class FitReport:
     output_offsets_tried: List[str] = dataclasses.field(default_factory=list)
     record_starts: List[dict] = dataclasses.field(default_factory=list)
     dead_zones: Optional[int] = None
+    # structure="auto" (None otherwise): each candidate structure with its training and
+    # validation rms, whether it is usable (and why not), the index of the one chosen and why,
+    # and how the records were split (docs/cli.md "identify --auto")
+    candidates: Optional[List[dict]] = None
+    chosen: Optional[int] = None
+    chosen_because: Optional[str] = None
+    validation: Optional[dict] = None
 
     def to_dict(self) -> dict:
         """The report as a plain dict (``pihyst identify``'s JSON keys)."""
@@ -159,6 +166,7 @@ def identify(
     creep_source: str = "joint",
     creep_hold_settle: float = 0.01,
     progress: Optional[Callable[[float], None]] = None,
+    structure: str = "given",
 ) -> Tuple[Model, FitReport]:
     """Fit a model to measured records, as ``pihyst identify`` does (docs/cli.md).
 
@@ -176,6 +184,10 @@ def identify(
     (N creep thresholds, 0: none; needs uniform ``t``), ``creep_time_constants`` (s),
     ``creep_weights`` per-tau | averaged, ``creep_ridge``, ``creep_source`` joint | holds, ``creep_hold_settle`` (s).
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
+    ``structure="auto"`` is ``pihyst identify --auto``: the plays, dead zones, layout and
+    creep are chosen by validation on the last 25 % of each record (leave plays, dead_zones,
+    thresholds, dz_thresholds, layout, creep and creep_source unset); the report's
+    ``candidates``, ``chosen``, ``chosen_because`` and ``validation`` say what was tried.
 
     Returns ``(Model, FitReport)``; the model is what ``pihyst identify --out`` writes.
     Bad data or options raise ``pihyst.Error`` with the tool's message; a failed solve
@@ -207,6 +219,11 @@ def identify(
     s.creep_ridge = float(creep_ridge)
     s.creep_source = creep_source
     s.creep_hold_settle = float(creep_hold_settle)
+    if structure not in ("given", "auto"):
+        err = Error(f"structure: {structure!r} is not one of given, auto")
+        err.field = "structure"
+        raise err
+    s.auto_structure = structure == "auto"
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})

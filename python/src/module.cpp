@@ -815,6 +815,7 @@ NB_MODULE(_pihyst, m) {
       .def_rw("creep_time_constants", &pihyst::identify_tool::IdentifySettings::creep_time_constants)
       .def_rw("creep_weights", &pihyst::identify_tool::IdentifySettings::creep_weights)
       .def_rw("creep_ridge", &pihyst::identify_tool::IdentifySettings::creep_ridge)
+      .def_rw("auto_structure", &pihyst::identify_tool::IdentifySettings::auto_structure)
       .def_rw("creep_source", &pihyst::identify_tool::IdentifySettings::creep_source)
       .def_rw("creep_hold_settle", &pihyst::identify_tool::IdentifySettings::creep_hold_settle);
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),

@@ -5,6 +5,7 @@
 #include <exception>
 #include <stdexcept>
 
+#include "pihyst/identify/creep_holds.hpp"
 #include "pihyst/identify/fit.hpp"
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/compensator.hpp"
@@ -105,6 +106,22 @@ void check_identify_settings(const IdentifySettings& o) {
                      o.creep_ridge);
   for (double v : {o.dead_zone_weight, std::isnan(o.input_min) ? 0.0 : o.input_min, std::isnan(o.input_max) ? 0.0 : o.input_max})
     if (!std::isfinite(v)) throw io::InputError("identify: options must be finite numbers, got " + text::number_text(v), "", no_index, v);
+  if (o.auto_structure) {
+    // --auto chooses these itself: giving one too would say two things at once
+    const auto given = [](const char* option) {
+      throw io::InputError(std::string("--auto chooses ") + option + " itself; leave " + option + " out (or leave out --auto)",
+                           option);
+    };
+    if (o.plays_given) given("--plays");
+    if (o.dead_zones_given) given("--dead-zones");
+    if (!o.thresholds.empty()) given("--thresholds");
+    if (!o.dz_thresholds.empty()) given("--dz-thresholds");
+    if (o.creep > 0) given("--creep");
+    if (o.creep_source != "joint") given("--creep-source");
+    if (o.layout != "one-sided") given("--layout");
+    if (o.method != "ls" && o.method != "constrained")
+      throw io::InputError("--auto: --method " + o.method + " is not searched (--auto fits with ls or constrained)", "--method");
+  }
   for (const auto* list : {&o.thresholds, &o.dz_thresholds})
     for (std::size_t i = 0; i < list->size(); ++i)
       if (!std::isfinite((*list)[i]))
@@ -378,9 +395,44 @@ void fit_invertible(const std::vector<identify::Record>& recs, const IdentifySet
 
 }  // namespace
 
+std::string hold_offset_warning(const identify::FittedModel& m, const std::vector<identify::Record>& recs, double settle) {
+  if (!m.has_creep() || m.report.creep_source != "joint") return "";
+  std::vector<double> periods;
+  for (const id::Record& r : recs) {
+    if (r.t.size() != r.x.size() || r.t.size() < 2) return "";
+    periods.push_back(text::uniform_period(r.t).period);
+  }
+  id::CreepFitOptions c;
+  c.hold_settle_s = settle;
+  c.hold_tolerance = 1e-6 * (m.input_max - m.input_min);
+  double se = 0, noise = 0;
+  std::size_t n = 0, nd = 0;
+  std::vector<std::vector<double>> predicted(recs.size());
+  id::detail::for_each_hold(recs, periods, c, [&](std::size_t ri, std::size_t first, std::size_t end) {
+    if (predicted[ri].empty()) predicted[ri] = id::predict(m, recs[ri]);
+    for (std::size_t i = first; i < end; ++i) {
+      const double e = predicted[ri][i] - recs[ri].z[i];
+      se += e * e;
+      ++n;
+      if (i > first) {
+        const double d = recs[ri].z[i] - recs[ri].z[i - 1];
+        noise += d * d;
+        ++nd;
+      }
+    }
+  });
+  if (n == 0 || nd == 0) return "";
+  const double rms = std::sqrt(se / static_cast<double>(n)), floor = std::sqrt(noise / static_cast<double>(nd) / 2.0);
+  if (!(rms > 1.5 * floor)) return "";
+  return "the creep fitted jointly (--creep-source joint) leaves the holds " + text::number_text(rms) +
+         " um rms off, above 1.5x the noise floor seen there (" + text::number_text(floor) +
+         " um): a compensated step may hold off; try --creep-source holds (with more plays) or --auto";
+}
+
 IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const IdentifySettings& o,
                                const std::string& data, const std::string& model_source) {
   check_identify_settings(o);
+  if (o.auto_structure) return identify_auto(raw, o, data, model_source);
   // One fit per candidate sensor offset; the one that fits the records best is kept (a
   // candidate the layout cannot take, e.g. no positive displacement for the dead zones,
   // drops out with its reason).
@@ -415,6 +467,12 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const I
   }
   if (!have) std::rethrow_exception(first_error);
   best.offsets_tried = tried;
+  if (o.creep > 0 && o.creep_source == "joint") {
+    IdentifiedModel again;  // (the records as the kept fit saw them)
+    again.z_offset = best.z_offset;
+    const std::string w = hold_offset_warning(best.fit, prepared_records(raw, o, again), o.creep_hold_settle);
+    if (!w.empty()) best.warnings.push_back(w);
+  }
   for (const std::string& w : best.fit.report.warnings) best.warnings.push_back(w);
   if (!best.fit.report.well_conditioned)
     best.warnings.push_back("the fitted play weights are ill-conditioned (sign pattern " + best.fit.report.sign_pattern +
@@ -471,6 +529,33 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
   j["dead_zones"] = im.dead_zones;
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;
+  if (im.search) {
+    const StructureSearch& ss = *im.search;
+    json cands = json::array();
+    for (const StructureCandidate& c : ss.candidates) {
+      json cj = {{"stage", c.stage},
+                 {"plays", c.plays},
+                 {"dead_zones", c.dead_zones},
+                 {"dead_zones_fitted", c.dead_zones_fitted},
+                 {"layout", c.layout},
+                 {"creep", c.creep},
+                 {"creep_source", c.creep > 0 ? json(c.creep_source) : json(nullptr)},
+                 {"parameters", c.parameters},
+                 {"train_rms_um", std::isfinite(c.train_rms_um) ? json(c.train_rms_um) : json(nullptr)},
+                 {"validation_rms_um", std::isfinite(c.validation_rms_um) ? json(c.validation_rms_um) : json(nullptr)},
+                 {"usable", c.usable}};
+      if (!c.reason.empty()) cj["reason"] = c.reason;
+      cands.push_back(cj);
+    }
+    j["candidates"] = cands;
+    j["chosen"] = ss.chosen;
+    j["chosen_because"] = ss.chosen_because;
+    j["validation"] = {{"holdout_fraction", holdout_fraction},
+                       {"validation_from", ss.validation_from},
+                       {"train_samples", ss.train_samples},
+                       {"validation_samples", ss.validation_samples},
+                       {"records_have_holds", ss.records_have_holds}};
+  }
   j["units"] = "um";
   return j;
 }

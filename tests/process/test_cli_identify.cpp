@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -428,4 +429,161 @@ TEST_F(CliIdentify, VirginRecordsNeedNoOffsetAndNoStartup) {
   EXPECT_EQ(m.output_offset, 0.0);
   EXPECT_DOUBLE_EQ(m.input_max, 8.0);
   EXPECT_DOUBLE_EQ(m.play_thresholds.back(), 4.0);  // one-sided: r_n = input max / 2
+}
+
+namespace {
+
+// A noisy record (t,x,z) of `plant` on random ramps over 0..10 V with a 0.3 s hold after
+// every fourth (so --auto tries the creep from the holds too), 10 kHz: `pihyst simulate`,
+// then 0.02 um of Gaussian sensor noise added here (seeded). Also returns the input CSV.
+struct NoisyRecord {
+  std::string input, record;
+  std::size_t samples = 0;
+};
+
+}  // namespace
+
+class CliIdentifyAuto : public CliIdentify {
+ protected:
+  NoisyRecord noisy_record(const std::string& plant, std::size_t legs_n, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 10.0);
+    std::vector<double> x{0.0};
+    for (std::size_t leg = 0; leg < legs_n; ++leg) {
+      const double at = x.back(), e = u(rng);
+      const auto n = static_cast<std::size_t>(std::fabs(e - at) / 2e-3) + 1;
+      for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
+      if (leg % 4 == 3) x.insert(x.end(), 3000, x.back());
+    }
+    NoisyRecord r;
+    r.input = input_csv("auto_in.csv", x);
+    r.samples = x.size();
+    EXPECT_EQ(run("simulate --model " + plant + " --input " + r.input + " --out " + path("auto_sim.csv")).code, 0);
+    std::istringstream in(slurp(path("auto_sim.csv")));
+    std::string line, out = "t,x,z\n";
+    std::getline(in, line);
+    std::normal_distribution<double> noise(0.0, 0.02);
+    char buf[128];
+    while (std::getline(in, line)) {
+      double t = 0, xv = 0, z = 0;
+      if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &xv, &z) != 3) ADD_FAILURE() << line;
+      std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g\n", t, xv, z + noise(rng));
+      out += buf;
+    }
+    r.record = write("auto_rec.csv", out);
+    return r;
+  }
+
+  // The first `n` lines of samples of a CSV (header kept).
+  std::string head(const std::string& csv, std::size_t n, const std::string& name) {
+    std::istringstream in(slurp(csv));
+    std::string line, out;
+    for (std::size_t i = 0; i <= n && std::getline(in, line); ++i) out += line + "\n";
+    return write(name, out);
+  }
+
+  // rms of (simulated z - recorded z) over samples [from, end): the model written by a plain
+  // fit on the training part, run by `pihyst simulate` over the whole input (its state
+  // carried through the training part), against the record: the held-out rms computed here.
+  double held_out_rms(const std::string& model, const NoisyRecord& r, std::size_t from) {
+    EXPECT_EQ(run("simulate --model " + model + " --input " + r.input + " --out " + path("held.csv")).code, 0);
+    std::istringstream sim(slurp(path("held.csv"))), rec(slurp(r.record));
+    std::string a, b;
+    std::getline(sim, a);
+    std::getline(rec, b);
+    double se = 0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; std::getline(sim, a) && std::getline(rec, b); ++i) {
+      double ta = 0, xa = 0, za = 0, tb = 0, xb = 0, zb = 0;
+      std::sscanf(a.c_str(), "%lf,%lf,%lf", &ta, &xa, &za);
+      std::sscanf(b.c_str(), "%lf,%lf,%lf", &tb, &xb, &zb);
+      if (i < from) continue;
+      se += (za - zb) * (za - zb);
+      ++n;
+    }
+    EXPECT_EQ(n, r.samples - from);
+    return std::sqrt(se / static_cast<double>(n));
+  }
+};
+
+// Issue 29: --auto on a plant without creep (the 12-play plant, noise 0.02 um) adds no
+// creep, validates no worse than the default structure, and lists what it tried; the
+// numbers of the default and the chosen candidate are checked against plain fits of the
+// training part run over the whole record here.
+TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
+  const std::string plant = write("plant.toml", plant_toml());
+  const NoisyRecord r = noisy_record(plant, 24, 11);
+  const Result res = run("identify --auto --data " + r.record + " --out " + path("auto.toml") + " --report " + path("auto.png"));
+  ASSERT_EQ(res.code, 0) << res.err;
+  const auto j = nlohmann::json::parse(res.out);
+  for (const char* k : {"candidates", "chosen", "chosen_because", "validation"}) EXPECT_TRUE(j.contains(k)) << k;
+  const auto& cands = j.at("candidates");
+  ASSERT_GE(cands.size(), 8u);
+  for (const auto& c : cands) {
+    for (const char* k : {"stage", "plays", "dead_zones", "layout", "creep", "creep_source", "train_rms_um", "validation_rms_um", "usable"})
+      EXPECT_TRUE(c.contains(k)) << k << " in " << c;
+    if (!c.at("usable").get<bool>()) EXPECT_TRUE(c.contains("reason")) << c;
+  }
+  bool tried_creep = false, tried_holds = false;
+  for (const auto& c : cands) {
+    tried_creep = tried_creep || c.at("creep").get<int>() > 0;
+    tried_holds = tried_holds || (c.at("creep").get<int>() > 0 && c.at("creep_source") == "holds");
+  }
+  EXPECT_TRUE(tried_creep && tried_holds) << cands;  // the record has holds and a uniform t
+  const auto& def = cands.at(0);
+  EXPECT_EQ(def.at("plays"), 12);
+  EXPECT_EQ(def.at("dead_zones"), 3);
+  EXPECT_EQ(def.at("creep"), 0);
+  const auto& ch = cands.at(j.at("chosen").get<std::size_t>());
+  EXPECT_EQ(ch.at("creep"), 0) << j.at("chosen_because");
+  EXPECT_TRUE(ch.at("usable").get<bool>());
+  EXPECT_LE(ch.at("validation_rms_um").get<double>(), def.at("validation_rms_um").get<double>());
+  // the written model has the chosen structure and no creep
+  const auto model = pihyst::io::load_model_file(path("auto.toml"));
+  EXPECT_FALSE(model.has_creep());
+  EXPECT_EQ(model.play_thresholds.size(), ch.at("plays").get<std::size_t>());
+  EXPECT_EQ(slurp(path("auto.png")).substr(1, 3), "PNG");
+
+  // The split: the last 25 % held out (floor), the rest fitted.
+  const std::size_t from = r.samples - r.samples / 4;
+  EXPECT_EQ(j.at("validation").at("validation_from").at(0).get<std::size_t>(), from);
+  const std::string train = head(r.record, from, "train.csv");
+  // The default's numbers: a plain fit of the training part (it finds the same sensor offset)
+  const Result d = run("identify --data " + train + " --out " + path("def.toml"));
+  ASSERT_EQ(d.code, 0) << d.err;
+  const auto dj = nlohmann::json::parse(d.out);
+  EXPECT_NEAR(def.at("train_rms_um").get<double>(), dj.at("rms_error").get<double>(), 1e-12);
+  EXPECT_NEAR(def.at("validation_rms_um").get<double>(), held_out_rms(path("def.toml"), r, from), 1e-9);  // CSV round trip
+  // ... and the chosen one's, with the default's offset (the candidates reuse it)
+  char off[64];
+  std::snprintf(off, sizeof off, "%.17g", dj.at("output_offset").get<double>());
+  const Result c = run("identify --data " + train + " --plays " + std::to_string(ch.at("plays").get<int>()) + " --dead-zones " +
+                       std::to_string(ch.at("dead_zones").get<int>()) + " --layout " + ch.at("layout").get<std::string>() +
+                       " --z-offset " + off + " --out " + path("ch.toml"));
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_NEAR(ch.at("validation_rms_um").get<double>(), held_out_rms(path("ch.toml"), r, from), 1e-9);
+}
+
+// Records too short to hold out a validation part are refused, naming the sample counts;
+// and --auto chooses the structure, so structure options with it are refused.
+TEST_F(CliIdentifyAuto, RefusesShortRecordsAndStructureOptions) {
+  const std::string plant = write("plant.toml", plant_toml());
+  const std::string in = input_csv("short_in.csv", legs({10, 0}, 0.05));  // 401 samples
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in + " --out " + path("short.csv")).code, 0);
+  // 201 samples: floor(0.25 x 201) = 50 held out, 151 to fit
+  const std::string in2 = input_csv("short2_in.csv", legs({10, 0}, 0.1));  // 201 samples
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in2 + " --out " + path("short2.csv")).code, 0);
+  const Result r2 = run("identify --auto --data " + path("short2.csv") + " --out " + path("s2.toml"));
+  EXPECT_EQ(r2.code, 2);
+  EXPECT_NE(r2.err.find("the records have 201 samples; holding out the last 25 % of each for validation leaves 151 to fit "
+                        "and 50 to validate (--auto needs at least 300 and 100)"),
+            std::string::npos)
+      << r2.err;
+  EXPECT_FALSE(exists(path("s2.toml")));
+  const Result p = run("identify --auto --plays 24 --data " + path("short.csv") + " --out " + path("s3.toml"));
+  EXPECT_EQ(p.code, 2);
+  EXPECT_NE(p.err.find("--auto chooses --plays itself"), std::string::npos) << p.err;
+  const Result cr = run("identify --auto --creep 12 --data " + path("short.csv") + " --out " + path("s3.toml"));
+  EXPECT_EQ(cr.code, 2);
+  EXPECT_NE(cr.err.find("--auto chooses --creep itself"), std::string::npos) << cr.err;
 }

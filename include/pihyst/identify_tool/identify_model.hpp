@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 
 #include "pihyst/identify/fitted_model.hpp"
 #include "pihyst/identify/records.hpp"
+#include "pihyst/identify_tool/structure_search.hpp"
 #include "pihyst/io/model_file.hpp"
 
 namespace pihyst::identify_tool {
@@ -50,6 +52,9 @@ struct IdentifySettings {
   double creep_ridge = 1e-4;
   std::string creep_source = "joint";  // joint | holds (math.md §8.5)
   double creep_hold_settle = 0.01;    // s: a hold's start that is not creep
+  // --auto: the structure (plays, dead zones, layout, creep) chosen by validation on
+  // held-out parts of the records (structure_search.hpp); the structure options stay unset.
+  bool auto_structure = false;
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
@@ -80,6 +85,7 @@ struct IdentifiedModel {
   std::vector<RecordStart> starts;
   std::size_t dead_zones = 0;   // the dead zones the returned model has (fewer than asked if those were not invertible)
   std::vector<std::string> warnings;  // the fit's and these choices'
+  std::optional<StructureSearch> search;  // --auto: what it tried and why it chose
 };
 
 // A sensor offset identify_model() tries (IdentifiedModel::z_offset and its rule).
@@ -99,6 +105,18 @@ std::vector<identify::Record> prepared_records(const std::vector<identify::Recor
 // `model_source` the model file in the message if the result does not load back.
 IdentifiedModel identify_model(const std::vector<identify::Record>& records, const IdentifySettings& s,
                                const std::string& data, const std::string& model_source = "identified model");
+
+// --auto (identify_model calls it when s.auto_structure): the search of structure_search.hpp,
+// then the chosen structure fitted on all the records. InputError for records too short to
+// hold out a validation part (naming the sample counts).
+IdentifiedModel identify_auto(const std::vector<identify::Record>& records, const IdentifySettings& s,
+                              const std::string& data, const std::string& model_source);
+
+// A creep fit with the joint source on records with holds whose error over the holds
+// (model coordinates, from `settle` s after each hold's start) stays above 1.5x the noise
+// floor seen there (the rms of the reading's sample-to-sample change / sqrt 2): the
+// warning, naming both numbers and what to try; "" if none.
+std::string hold_offset_warning(const identify::FittedModel& m, const std::vector<identify::Record>& prepared, double settle);
 
 // What `pihyst identify` prints (without "out" and "report").
 nlohmann::json identify_json(const IdentifiedModel& m, const IdentifySettings& s, std::size_t records);

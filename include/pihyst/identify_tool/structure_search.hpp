@@ -1,0 +1,56 @@
+#pragma once
+// `pihyst identify --auto` (Python: structure="auto"): the structure (plays, dead zones,
+// layout, creep operators and their source) chosen by validation on held-out parts of the
+// user's own records. Each record's last `holdout_fraction` is held out; a candidate is
+// fitted on the rest and run over the whole record (so the held-out part starts from the
+// state the training part left), its rms counted on the held-out samples only. The search
+// is greedy (plays, then dead zones, then layout, then creep), not the full product; the
+// chosen structure is refitted on all the data. docs/cli.md "identify --auto".
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "pihyst/identify/fitted_model.hpp"
+
+namespace pihyst::identify_tool {
+
+// The share of each record held out for validation, and the least the search needs.
+inline constexpr double holdout_fraction = 0.25;
+inline constexpr std::size_t min_train_samples = 300, min_validation_samples = 100;
+// A more complex candidate replaces a simpler one only when it validates this much better
+// (relative rms); a simpler one replaces it when it validates no worse.
+inline constexpr double simpler_margin = 0.05;
+// A creep whose long-time gain (the sum of its weights) exceeds this share of H's (the sum
+// of the play weights) has swallowed the hysteresis: plan refuses set-points with it.
+inline constexpr double max_creep_share = 0.5;
+
+struct StructureCandidate {
+  std::string stage;  // "plays" | "dead zones" | "layout" | "creep"
+  std::size_t plays = 12, dead_zones = 3;  // dead zones asked (dead_zones_fitted: what the model has)
+  std::size_t dead_zones_fitted = 0;
+  std::string layout = "one-sided";
+  std::size_t creep = 0;
+  std::string creep_source = "joint";  // (creep > 0 only)
+  std::size_t parameters = 0;
+  double train_rms_um = 0, validation_rms_um = 0;  // NaN when the fit failed
+  bool usable = false;
+  std::string reason;  // why not usable (or empty)
+  bool is_default() const {
+    return plays == 12 && dead_zones == 3 && layout == "one-sided" && creep == 0;
+  }
+};
+
+struct StructureSearch {
+  std::vector<StructureCandidate> candidates;
+  std::size_t chosen = 0;  // index into candidates
+  std::string chosen_because;
+  std::vector<std::size_t> validation_from;  // per record: the first held-out sample
+  std::size_t train_samples = 0, validation_samples = 0;
+  bool records_have_holds = false;
+  // The chosen structure as fitted on the training parts (what --report draws against the
+  // held-out part) and its sensor offset (µm).
+  identify::FittedModel validation_fit;
+  double validation_z_offset = 0;
+};
+
+}  // namespace pihyst::identify_tool
