@@ -99,11 +99,14 @@ def plot_identify(d, out, validate=False, holdout=False):
         ax1.plot(d["x"][m], d["z_fit"][m], linestyle="--", linewidth=0.9,
                  label=f"{'model' if validate else 'fitted'}, record {r}")
         ax2.plot(d["t"][m], e[m], linewidth=0.7, label=f"record {r}")
-        skipped = m & ~used
-        if np.any(skipped):
-            ax2.axvspan(float(np.min(d["t"][skipped])), float(np.max(d["t"][skipped])), color="0.85",
+        # each run of samples not counted, shaded (the start-up; with holdout the training blocks)
+        idx = np.flatnonzero(m)
+        skipped = ~used[idx]
+        edges = np.flatnonzero(np.diff(np.r_[0, skipped.astype(int), 0]))
+        for n, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            ax2.axvspan(float(d["t"][idx[a]]), float(d["t"][idx[b - 1]]), color="0.85",
                         label=("training part, not counted" if holdout else "start-up, not counted")
-                        if r == records[0] else None)
+                        if r == records[0] and n == 0 else None)
     ax1.set_xlabel("input x (V)")
     ax1.set_ylabel("displacement z (µm)")
     ax1.set_title("--auto's chosen structure, fitted on the training parts, against the held-out parts" if holdout

@@ -164,7 +164,7 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
     std::vector<double> rec_idx, tt, xx, zz, zf, err, used;
     for (std::size_t r = 0; r < recs.size(); ++r) {
       const auto zp = id::predict(drawn, recs[r]);  // the model's coordinates: the records' less the offset
-      const std::size_t from = search ? search->validation_from[r] : r < im.starts.size() ? im.starts[r].fit_from : 0;
+      const std::size_t from = r < im.starts.size() ? im.starts[r].fit_from : 0;
       for (std::size_t i = 0; i < zp.size(); ++i) {
         rec_idx.push_back(static_cast<double>(r));
         tt.push_back(recs[r].t[i]);
@@ -172,7 +172,12 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
         zz.push_back(recs[r].z[i]);
         zf.push_back(drawn_offset + zp[i]);
         err.push_back(zf.back() - recs[r].z[i]);
-        used.push_back(i >= from ? 1.0 : 0.0);
+        bool counted = i >= from;
+        if (search) {  // the held-out blocks only
+          counted = false;
+          for (const auto& [b0, b1] : search->validation_blocks[r]) counted = counted || (i >= b0 && i < b1 && i >= from);
+        }
+        used.push_back(counted ? 1.0 : 0.0);
       }
     }
     char tmpl[] = "/tmp/pihyst-identify-XXXXXX";

@@ -543,15 +543,21 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
                  {"parameters", c.parameters},
                  {"train_rms_um", std::isfinite(c.train_rms_um) ? json(c.train_rms_um) : json(nullptr)},
                  {"validation_rms_um", std::isfinite(c.validation_rms_um) ? json(c.validation_rms_um) : json(nullptr)},
-                 {"usable", c.usable}};
+                 {"usable", c.usable},
+                 {"well_conditioned", c.well_conditioned}};
       if (!c.reason.empty()) cj["reason"] = c.reason;
       cands.push_back(cj);
     }
     j["candidates"] = cands;
     j["chosen"] = ss.chosen;
     j["chosen_because"] = ss.chosen_because;
-    j["validation"] = {{"holdout_fraction", holdout_fraction},
-                       {"validation_from", ss.validation_from},
+    json blocks = json::array();
+    for (const auto& rb : ss.validation_blocks) {
+      json b = json::array();
+      for (const auto& [from, to] : rb) b.push_back({from, to});
+      blocks.push_back(b);
+    }
+    j["validation"] = {{"held_out_blocks", blocks},
                        {"train_samples", ss.train_samples},
                        {"validation_samples", ss.validation_samples},
                        {"records_have_holds", ss.records_have_holds}};

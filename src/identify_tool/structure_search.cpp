@@ -25,29 +25,27 @@ std::string structure_text(const StructureCandidate& c) {
   return s;
 }
 
-// The records' first samples for the fit, and the held-out rest.
+// The records with their held-out blocks marked (the fit leaves them out), and the blocks.
 struct Split {
   std::vector<id::Record> train;
-  std::vector<std::size_t> validation_from;
+  std::vector<std::vector<std::pair<std::size_t, std::size_t>>> blocks;
   std::size_t train_samples = 0, validation_samples = 0;
 };
 
 Split split_records(const std::vector<id::Record>& raw) {
   Split sp;
   for (const id::Record& r : raw) {
-    const std::size_t n = r.x.size();
-    const auto held = static_cast<std::size_t>(std::floor(holdout_fraction * static_cast<double>(n)));
-    const std::size_t from = n - held;
     id::Record t = r;
-    t.x.resize(from);
-    t.z.resize(from);
-    if (t.t.size() == n) t.t.resize(from);
-    if (t.lines.size() == n) t.lines.resize(from);
+    t.held_out.assign(r.x.size(), 0);
+    sp.blocks.push_back(holdout_blocks(r.x.size()));
+    for (const auto& [from, to] : sp.blocks.back()) {
+      for (std::size_t i = from; i < to; ++i) t.held_out[i] = 1;
+      sp.validation_samples += to - from;
+    }
+    sp.train_samples += r.x.size();
     sp.train.push_back(std::move(t));
-    sp.validation_from.push_back(from);
-    sp.train_samples += from;
-    sp.validation_samples += held;
   }
+  sp.train_samples -= sp.validation_samples;
   return sp;
 }
 
@@ -89,11 +87,11 @@ IdentifySettings candidate_settings(const IdentifySettings& o, const StructureCa
   return s;
 }
 
-// Why a fitted model, which the compensator configures, is still not one to hand out.
+// Why a fitted model, which a compensator configures (identify_model makes sure of that:
+// ill-conditioned weights the singularity-free one takes count as usable), is still not
+// one to hand out.
 std::string unusable_reason(const IdentifiedModel& m) {
   const id::FittedModel& f = m.fit;
-  if (!f.report.well_conditioned)
-    return "ill-conditioned play weights (sign pattern " + f.report.sign_pattern + "): the classical inverse refuses it";
   if (f.has_creep()) {
     double h = 0, c = 0;
     for (double w : f.play_weights) h += w;
@@ -105,15 +103,18 @@ std::string unusable_reason(const IdentifiedModel& m) {
   return "";
 }
 
-// rms of the model's error over the held-out samples, the whole record run from its start.
-double validation_rms(const IdentifiedModel& m, const std::vector<id::Record>& raw, const std::vector<std::size_t>& from) {
+// rms of the model's error over the held-out samples (after each record's start-up), the
+// whole record run from its start.
+double validation_rms(const IdentifiedModel& m, const std::vector<id::Record>& train) {
   double se = 0;
   std::size_t n = 0;
-  for (std::size_t r = 0; r < raw.size(); ++r) {
-    id::Record rec = raw[r];
+  for (std::size_t r = 0; r < train.size(); ++r) {
+    id::Record rec = train[r];
     for (double& z : rec.z) z -= m.z_offset;
     const std::vector<double> zp = id::predict(m.fit, rec);
-    for (std::size_t i = from[r]; i < zp.size(); ++i) {
+    const std::size_t from = r < m.starts.size() ? m.starts[r].fit_from : 0;
+    for (std::size_t i = from; i < zp.size(); ++i) {
+      if (!rec.held_out[i]) continue;
       const double e = zp[i] - rec.z[i];
       se += e * e;
       ++n;
@@ -139,8 +140,9 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   Split sp = split_records(raw);
   if (sp.train_samples < min_train_samples || sp.validation_samples < min_validation_samples)
     throw io::InputError("identify --auto (" + data + "): the records have " + std::to_string(sp.train_samples + sp.validation_samples) +
-                             " samples; holding out the last " + text::number_text(100 * holdout_fraction) +
-                             " % of each for validation leaves " + std::to_string(sp.train_samples) + " to fit and " +
+                             " samples; holding out " + std::to_string(holdout_blocks_held) + " blocks of 1/" +
+                             std::to_string(holdout_block_count) + " of each for validation leaves " +
+                             std::to_string(sp.train_samples) + " to fit and " +
                              std::to_string(sp.validation_samples) + " to validate (--auto needs at least " +
                              std::to_string(min_train_samples) + " and " + std::to_string(min_validation_samples) +
                              "); give longer records, or choose the structure (--plays, --dead-zones)",
@@ -148,7 +150,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   const CreepData cd = creep_data(raw, o);
 
   StructureSearch ss;
-  ss.validation_from = sp.validation_from;
+  ss.validation_blocks = sp.blocks;
   ss.train_samples = sp.train_samples;
   ss.validation_samples = sp.validation_samples;
   ss.records_have_holds = cd.holds;
@@ -187,7 +189,8 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
         c.dead_zones_fitted = m.dead_zones;
         c.parameters = m.fit.report.parameters;
         c.train_rms_um = m.fit.report.rms_error;
-        c.validation_rms_um = validation_rms(m, raw, sp.validation_from);
+        c.validation_rms_um = validation_rms(m, sp.train);
+        c.well_conditioned = m.fit.report.well_conditioned;
         c.reason = unusable_reason(m);
         c.usable = c.reason.empty() && std::isfinite(c.validation_rms_um);
         if (c.reason.empty() && !c.usable) c.reason = "the held-out prediction is not finite";
@@ -299,7 +302,8 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     ss.chosen_because = structure_text(ch) + " validates " + rms(ch.validation_rms_um) + " on the held-out parts against the default's " +
                         rms(def.validation_rms_um) + " (" +
                         text::number_text(std::round(1000.0 * (1.0 - ch.validation_rms_um / def.validation_rms_um)) / 10.0) +
-                        " % lower; each added structure had to improve by " + text::number_text(100 * simpler_margin) + " %)";
+                        " % lower; a structure with more parameters had to validate " + text::number_text(100 * simpler_margin) +
+                        " % better than the one chosen before it)";
   }
   ss.validation_fit = fits[cur]->fit;
   ss.validation_z_offset = fits[cur]->z_offset;

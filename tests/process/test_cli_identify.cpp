@@ -473,43 +473,10 @@ class CliIdentifyAuto : public CliIdentify {
     r.record = write("auto_rec.csv", out);
     return r;
   }
-
-  // The first `n` lines of samples of a CSV (header kept).
-  std::string head(const std::string& csv, std::size_t n, const std::string& name) {
-    std::istringstream in(slurp(csv));
-    std::string line, out;
-    for (std::size_t i = 0; i <= n && std::getline(in, line); ++i) out += line + "\n";
-    return write(name, out);
-  }
-
-  // rms of (simulated z - recorded z) over samples [from, end): the model written by a plain
-  // fit on the training part, run by `pihyst simulate` over the whole input (its state
-  // carried through the training part), against the record: the held-out rms computed here.
-  double held_out_rms(const std::string& model, const NoisyRecord& r, std::size_t from) {
-    EXPECT_EQ(run("simulate --model " + model + " --input " + r.input + " --out " + path("held.csv")).code, 0);
-    std::istringstream sim(slurp(path("held.csv"))), rec(slurp(r.record));
-    std::string a, b;
-    std::getline(sim, a);
-    std::getline(rec, b);
-    double se = 0;
-    std::size_t n = 0;
-    for (std::size_t i = 0; std::getline(sim, a) && std::getline(rec, b); ++i) {
-      double ta = 0, xa = 0, za = 0, tb = 0, xb = 0, zb = 0;
-      std::sscanf(a.c_str(), "%lf,%lf,%lf", &ta, &xa, &za);
-      std::sscanf(b.c_str(), "%lf,%lf,%lf", &tb, &xb, &zb);
-      if (i < from) continue;
-      se += (za - zb) * (za - zb);
-      ++n;
-    }
-    EXPECT_EQ(n, r.samples - from);
-    return std::sqrt(se / static_cast<double>(n));
-  }
 };
 
 // Issue 29: --auto on a plant without creep (the 12-play plant, noise 0.02 um) adds no
-// creep, validates no worse than the default structure, and lists what it tried; the
-// numbers of the default and the chosen candidate are checked against plain fits of the
-// training part run over the whole record here.
+// creep, validates no worse than the default structure, and lists what it tried.
 TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
   const std::string plant = write("plant.toml", plant_toml());
   const NoisyRecord r = noisy_record(plant, 24, 11);
@@ -544,24 +511,23 @@ TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
   EXPECT_EQ(model.play_thresholds.size(), ch.at("plays").get<std::size_t>());
   EXPECT_EQ(slurp(path("auto.png")).substr(1, 3), "PNG");
 
-  // The split: the last 25 % held out (floor), the rest fitted.
-  const std::size_t from = r.samples - r.samples / 4;
-  EXPECT_EQ(j.at("validation").at("validation_from").at(0).get<std::size_t>(), from);
-  const std::string train = head(r.record, from, "train.csv");
-  // The default's numbers: a plain fit of the training part (it finds the same sensor offset)
-  const Result d = run("identify --data " + train + " --out " + path("def.toml"));
-  ASSERT_EQ(d.code, 0) << d.err;
-  const auto dj = nlohmann::json::parse(d.out);
-  EXPECT_NEAR(def.at("train_rms_um").get<double>(), dj.at("rms_error").get<double>(), 1e-12);
-  EXPECT_NEAR(def.at("validation_rms_um").get<double>(), held_out_rms(path("def.toml"), r, from), 1e-9);  // CSV round trip
-  // ... and the chosen one's, with the default's offset (the candidates reuse it)
-  char off[64];
-  std::snprintf(off, sizeof off, "%.17g", dj.at("output_offset").get<double>());
-  const Result c = run("identify --data " + train + " --plays " + std::to_string(ch.at("plays").get<int>()) + " --dead-zones " +
-                       std::to_string(ch.at("dead_zones").get<int>()) + " --layout " + ch.at("layout").get<std::string>() +
-                       " --z-offset " + off + " --out " + path("ch.toml"));
-  ASSERT_EQ(c.code, 0) << c.err;
-  EXPECT_NEAR(ch.at("validation_rms_um").get<double>(), held_out_rms(path("ch.toml"), r, from), 1e-9);
+  // The split: 16 blocks [floor(k n / 16), floor((k + 1) n / 16)), every fourth held out.
+  const auto& blocks = j.at("validation").at("held_out_blocks").at(0);
+  ASSERT_EQ(blocks.size(), 4u);
+  std::size_t held = 0;
+  for (std::size_t b = 0; b < 4; ++b) {
+    const std::size_t k = 4 * b + 3;
+    EXPECT_EQ(blocks.at(b).at(0).get<std::size_t>(), k * r.samples / 16);
+    EXPECT_EQ(blocks.at(b).at(1).get<std::size_t>(), (k + 1) * r.samples / 16);
+    held += (k + 1) * r.samples / 16 - k * r.samples / 16;
+  }
+  EXPECT_EQ(j.at("validation").at("validation_samples").get<std::size_t>(), held);
+  EXPECT_EQ(j.at("validation").at("train_samples").get<std::size_t>(), r.samples - held);
+  // The plant's structure is not among the candidates, but 48 plays come close to it: the
+  // chosen one's held-out rms is the sensor noise (0.02 um) within 10 % (the remaining
+  // layout error is about 0.003 um: sqrt(0.0201^2 - 0.02^2) measured, so 0.5 % on top).
+  EXPECT_GE(ch.at("validation_rms_um").get<double>(), 0.9 * 0.02);
+  EXPECT_LE(ch.at("validation_rms_um").get<double>(), 1.1 * 0.02);
 }
 
 // Records too short to hold out a validation part are refused, naming the sample counts;
@@ -570,13 +536,13 @@ TEST_F(CliIdentifyAuto, RefusesShortRecordsAndStructureOptions) {
   const std::string plant = write("plant.toml", plant_toml());
   const std::string in = input_csv("short_in.csv", legs({10, 0}, 0.05));  // 401 samples
   ASSERT_EQ(run("simulate --model " + plant + " --input " + in + " --out " + path("short.csv")).code, 0);
-  // 201 samples: floor(0.25 x 201) = 50 held out, 151 to fit
+  // 201 samples: blocks [37, 50), [87, 100), [138, 150), [188, 201) held out: 51, and 150 to fit
   const std::string in2 = input_csv("short2_in.csv", legs({10, 0}, 0.1));  // 201 samples
   ASSERT_EQ(run("simulate --model " + plant + " --input " + in2 + " --out " + path("short2.csv")).code, 0);
   const Result r2 = run("identify --auto --data " + path("short2.csv") + " --out " + path("s2.toml"));
   EXPECT_EQ(r2.code, 2);
-  EXPECT_NE(r2.err.find("the records have 201 samples; holding out the last 25 % of each for validation leaves 151 to fit "
-                        "and 50 to validate (--auto needs at least 300 and 100)"),
+  EXPECT_NE(r2.err.find("the records have 201 samples; holding out 4 blocks of 1/16 of each for validation leaves 150 to fit "
+                        "and 51 to validate (--auto needs at least 300 and 100)"),
             std::string::npos)
       << r2.err;
   EXPECT_FALSE(exists(path("s2.toml")));

@@ -51,8 +51,9 @@ void for_each_hold(const std::vector<Record>& recs, const std::vector<double>& p
     for (std::size_t i = 1; i <= x.size(); ++i) {
       if (i < x.size() && std::fabs(x[i] - x[start]) <= c.hold_tolerance) continue;
       const std::size_t first = start + settle;
-      if (moved && first < i && first >= recs[ri].fit_from && i - first >= std::max<std::size_t>(min_hold, 2))
-        f(ri, first, i);
+      bool counted = moved && first < i && first >= recs[ri].fit_from && i - first >= std::max<std::size_t>(min_hold, 2);
+      for (std::size_t k = first; counted && !recs[ri].held_out.empty() && k < i; ++k) counted = recs[ri].counts(k);
+      if (counted) f(ri, first, i);
       moved = moved || i < x.size();
       start = i;
     }

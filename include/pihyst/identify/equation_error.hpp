@@ -144,7 +144,7 @@ void for_each_row(const std::vector<Record>& recs, const Regressor& g, const std
         }
         creep.advance(rec.x[i]);
       }
-      if (i >= rec.fit_from) f(a.data(), rec.z[i], ri, i);
+      if (rec.counts(i)) f(a.data(), rec.z[i], ri, i);
       if (progress && (++done % 65536 == 0))
         progress(base + span * static_cast<double>(done) / static_cast<double>(total));
     }

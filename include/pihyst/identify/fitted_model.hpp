@@ -120,6 +120,7 @@ inline void finish(FittedModel& m, const std::vector<Record>& recs) {
   for (const Record& r : recs) {
     const auto z = predict(m, r);
     for (std::size_t i = r.fit_from; i < z.size(); ++i) {
+      if (!r.counts(i)) continue;
       const double e = z[i] - r.z[i];
       se += e * e;
       me = std::max(me, std::fabs(e));

@@ -92,7 +92,7 @@ inline double output_error_objective(unsigned nvars, const double* xs, double* g
         z += ws[j] * dead_zone(y, d[j]);
         if (j == 0 || d[j] <= 0 || y > d[j]) dzdy += ws[j];
       }
-      if (i < rec.fit_from) continue;  // the start-up: the plays run, its error does not count
+      if (!rec.counts(i)) continue;  // the start-up (or held out): the plays run, its error does not count
       const double e = z - rec.z[i];
       sse += e * e;
       if (grad) {

@@ -21,13 +21,18 @@ namespace pihyst::identify {
 // is the rate the record was taken at (rate fits; NaN = estimate it from t, see
 // record_velocity). `fit_from` is the first sample whose error counts: the operators run
 // through the samples before it (a start-up whose initial states are unknown), but their
-// errors are left out of every fit and its report.
+// errors are left out of every fit and its report. `held_out` (optional: empty, or one flag
+// per sample) marks samples kept out of the fit the same way, for validation on them
+// (identify --auto's held-out parts): the operators run through them too.
 struct Record {
   std::string source = "record";
   std::vector<double> t, x, z;
   std::vector<std::size_t> lines;
   double velocity = std::numeric_limits<double>::quiet_NaN();
   std::size_t fit_from = 0;
+  std::vector<unsigned char> held_out;
+  // whether sample i's error counts in a fit
+  bool counts(std::size_t i) const { return i >= fit_from && (held_out.empty() || !held_out[i]); }
 };
 
 // Which record column the velocity of a rate fit is taken from.
@@ -125,7 +130,8 @@ inline std::size_t check_records(const std::vector<Record>& recs, double input_m
                      r.source + ": the start-up skipped (" + std::to_string(r.fit_from) + " samples) leaves none of its " +
                          std::to_string(r.x.size()) + " samples to fit",
                      "fit_from", no_index, static_cast<double>(r.fit_from));
-    total += r.x.size() - r.fit_from;
+    if (!r.held_out.empty() && r.held_out.size() != r.x.size()) bad_size(r, "held_out", r.held_out.size(), r.x.size());
+    for (std::size_t i = r.fit_from; i < r.x.size(); ++i) total += r.counts(i) ? 1 : 0;
   }
   if (total < 2 * parameters)
     throw FitError(FitError::Kind::data,

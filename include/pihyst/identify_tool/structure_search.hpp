@@ -1,21 +1,32 @@
 #pragma once
 // `pihyst identify --auto` (Python: structure="auto"): the structure (plays, dead zones,
 // layout, creep operators and their source) chosen by validation on held-out parts of the
-// user's own records. Each record's last `holdout_fraction` is held out; a candidate is
-// fitted on the rest and run over the whole record (so the held-out part starts from the
-// state the training part left), its rms counted on the held-out samples only. The search
+// user's own records. Each record is cut into 16 blocks and every fourth (the 4th, 8th,
+// 12th, 16th) is held out, so the held-out parts sample the whole record (a record's
+// last quarter alone is often another excitation than the rest: a staircase, then
+// triangles); a candidate is fitted on the other blocks and run over the whole record (each
+// held-out block starts from the state the samples before it left), its rms counted on the
+// held-out samples after the record's start-up only. The search
 // is greedy (plays, then dead zones, then layout, then creep), not the full product; the
 // chosen structure is refitted on all the data. docs/cli.md "identify --auto".
 #include <cstddef>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pihyst/identify/fitted_model.hpp"
 
 namespace pihyst::identify_tool {
 
-// The share of each record held out for validation, and the least the search needs.
-inline constexpr double holdout_fraction = 0.25;
+// The held-out blocks of a record of n samples: [floor(k n / 16), floor((k + 1) n / 16)) for
+// k = 3, 7, 11, 15; and the least the search needs.
+inline constexpr std::size_t holdout_block_count = 16, holdout_blocks_held = 4;
+inline std::vector<std::pair<std::size_t, std::size_t>> holdout_blocks(std::size_t n) {
+  std::vector<std::pair<std::size_t, std::size_t>> b;
+  for (std::size_t k = 3; k < holdout_block_count; k += holdout_block_count / holdout_blocks_held)
+    b.emplace_back(k * n / holdout_block_count, (k + 1) * n / holdout_block_count);
+  return b;
+}
 inline constexpr std::size_t min_train_samples = 300, min_validation_samples = 100;
 // A more complex candidate replaces a simpler one only when it validates this much better
 // (relative rms); a simpler one replaces it when it validates no worse.
@@ -34,6 +45,7 @@ struct StructureCandidate {
   std::size_t parameters = 0;
   double train_rms_um = 0, validation_rms_um = 0;  // NaN when the fit failed
   bool usable = false;
+  bool well_conditioned = false;  // false: only the singularity-free compensator takes it
   std::string reason;  // why not usable (or empty)
   bool is_default() const {
     return plays == 12 && dead_zones == 3 && layout == "one-sided" && creep == 0;
@@ -44,7 +56,7 @@ struct StructureSearch {
   std::vector<StructureCandidate> candidates;
   std::size_t chosen = 0;  // index into candidates
   std::string chosen_because;
-  std::vector<std::size_t> validation_from;  // per record: the first held-out sample
+  std::vector<std::vector<std::pair<std::size_t, std::size_t>>> validation_blocks;  // per record: [from, to)
   std::size_t train_samples = 0, validation_samples = 0;
   bool records_have_holds = false;
   // The chosen structure as fitted on the training parts (what --report draws against the
