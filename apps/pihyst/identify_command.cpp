@@ -73,8 +73,8 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_option("--method", o.method, "ls | constrained | output-error | rate")
       ->check(pihyst::app::one_of({"ls", "constrained", "output-error", "rate"}));
   c->add_flag("--auto", o.auto_structure,
-              "Choose the plays, dead zones, layout and creep by validation on the last 25 % of each record, then "
-              "fit that structure on all of it (the JSON lists the candidates)");
+              "Choose the plays, dead zones, layout and creep by validation on held-out blocks (25 %) of each record, "
+              "then fit that structure on all of it (the JSON lists the candidates)");
   c->add_option("--out", o.out, "Model file to write (TOML)")->required();
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")

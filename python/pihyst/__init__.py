@@ -185,7 +185,7 @@ def identify(
     ``creep_weights`` per-tau | averaged, ``creep_ridge``, ``creep_source`` joint | holds, ``creep_hold_settle`` (s).
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
     ``structure="auto"`` is ``pihyst identify --auto``: the plays, dead zones, layout and
-    creep are chosen by validation on the last 25 % of each record (leave plays, dead_zones,
+    creep are chosen by validation on held-out blocks (25 %) of each record (leave plays, dead_zones,
     thresholds, dz_thresholds, layout, creep and creep_source unset); the report's
     ``candidates``, ``chosen``, ``chosen_because`` and ``validation`` say what was tried.
 

@@ -395,38 +395,126 @@ void fit_invertible(const std::vector<identify::Record>& recs, const IdentifySet
 
 }  // namespace
 
-std::string hold_offset_warning(const identify::FittedModel& m, const std::vector<identify::Record>& recs, double settle) {
-  if (!m.has_creep() || m.report.creep_source != "joint") return "";
+namespace {
+
+// The records' holds (creep_holds.hpp's rule, from `settle` s after each hold's start) and
+// the noise floor seen there: the rms of the reading's sample-to-sample change / sqrt 2.
+struct HoldNoise {
+  double floor = 0, longest_s = 0, period = 0;
+  std::size_t holds = 0;
+};
+
+HoldNoise hold_noise(const std::vector<id::Record>& recs, double settle, double input_span) {
+  HoldNoise h;
   std::vector<double> periods;
   for (const id::Record& r : recs) {
-    if (r.t.size() != r.x.size() || r.t.size() < 2) return "";
+    if (r.t.size() != r.x.size() || r.t.size() < 2) return h;
     periods.push_back(text::uniform_period(r.t).period);
   }
   id::CreepFitOptions c;
   c.hold_settle_s = settle;
-  c.hold_tolerance = 1e-6 * (m.input_max - m.input_min);
-  double se = 0, noise = 0;
-  std::size_t n = 0, nd = 0;
-  std::vector<std::vector<double>> predicted(recs.size());
+  c.hold_tolerance = 1e-6 * input_span;
+  double noise = 0;
+  std::size_t nd = 0;
   id::detail::for_each_hold(recs, periods, c, [&](std::size_t ri, std::size_t first, std::size_t end) {
-    if (predicted[ri].empty()) predicted[ri] = id::predict(m, recs[ri]);
-    for (std::size_t i = first; i < end; ++i) {
-      const double e = predicted[ri][i] - recs[ri].z[i];
-      se += e * e;
-      ++n;
-      if (i > first) {
-        const double d = recs[ri].z[i] - recs[ri].z[i - 1];
-        noise += d * d;
-        ++nd;
-      }
+    ++h.holds;
+    h.longest_s = std::max(h.longest_s, static_cast<double>(end - first) * periods[ri]);
+    h.period = periods[ri];
+    for (std::size_t i = first + 1; i < end; ++i) {
+      const double d = recs[ri].z[i] - recs[ri].z[i - 1];
+      noise += d * d;
+      ++nd;
     }
   });
-  if (n == 0 || nd == 0) return "";
-  const double rms = std::sqrt(se / static_cast<double>(n)), floor = std::sqrt(noise / static_cast<double>(nd) / 2.0);
-  if (!(rms > 1.5 * floor)) return "";
-  return "the creep fitted jointly (--creep-source joint) leaves the holds " + text::number_text(rms) +
-         " um rms off, above 1.5x the noise floor seen there (" + text::number_text(floor) +
-         " um): a compensated step may hold off; try --creep-source holds (with more plays) or --auto";
+  if (nd > 0) h.floor = std::sqrt(noise / static_cast<double>(nd) / 2.0);
+  return h;
+}
+
+}  // namespace
+
+double compensated_step_offset(const io::ModelFile& compensate, const identify::FittedModel& reference, double level,
+                               double hold_s, double period, double settle) {
+  Compensator<double> comp;
+  if (comp.configure(compensate.rate_params(period), compensate.compensator_options(Method::singularity_free))) return NAN;
+  const auto rest = static_cast<std::size_t>(std::ceil(0.05 / period)), hold = static_cast<std::size_t>(std::ceil(hold_s / period));
+  id::Record r;
+  for (std::size_t i = 0; i < rest + hold; ++i) {
+    StepInput<double> in;
+    in.z = i < rest ? 0.0 : level;
+    const StepResult<double> out = comp.step(in);
+    r.t.push_back(static_cast<double>(i) * period);
+    r.x.push_back(out.x);
+    r.z.push_back(in.z);
+  }
+  const std::vector<double> z = id::predict(reference, r);
+  double sum = 0;
+  std::size_t n = 0;
+  for (std::size_t i = rest + static_cast<std::size_t>(std::ceil(settle / period)); i < z.size(); ++i, ++n) sum += z[i] - level;
+  return n ? sum / static_cast<double>(n) : NAN;
+}
+
+std::string hold_offset_warning(const IdentifiedModel& fitted, const std::vector<identify::Record>& raw, const IdentifySettings& o,
+                                const std::string& data) {
+  const id::FittedModel& m = fitted.fit;
+  if (!m.has_creep() || m.report.creep_source != "joint") return "";
+  IdentifiedModel scratch;
+  scratch.z_offset = fitted.z_offset;
+  const std::vector<id::Record> recs = prepared_records(raw, o, scratch);
+  const HoldNoise h = hold_noise(recs, o.creep_hold_settle, m.input_max - m.input_min);
+  if (h.holds == 0 || !(h.floor > 0)) return "";
+  const std::string advice = ": a compensated step may hold off; try --creep-source holds with more plays (e.g. --plays 48 "
+                             "--creep 48 --creep-source holds) or --auto";
+  // The model's own error over the records' holds.
+  double se = 0;
+  std::size_t n = 0;
+  {
+    std::vector<std::vector<double>> predicted(recs.size());
+    id::CreepFitOptions c;
+    c.hold_settle_s = o.creep_hold_settle;
+    c.hold_tolerance = 1e-6 * (m.input_max - m.input_min);
+    std::vector<double> periods;
+    for (const id::Record& r : recs) periods.push_back(text::uniform_period(r.t).period);
+    id::detail::for_each_hold(recs, periods, c, [&](std::size_t ri, std::size_t first, std::size_t end) {
+      if (predicted[ri].empty()) predicted[ri] = id::predict(m, recs[ri]);
+      for (std::size_t i = first; i < end; ++i, ++n) se += (predicted[ri][i] - recs[ri].z[i]) * (predicted[ri][i] - recs[ri].z[i]);
+    });
+  }
+  const double rms = n ? std::sqrt(se / static_cast<double>(n)) : 0.0;
+  if (rms > hold_offset_factor * h.floor)
+    return "the creep fitted jointly (--creep-source joint) leaves the records' holds " + text::number_text(rms) +
+           " um rms off, above " + text::number_text(hold_offset_factor) + "x the noise floor seen there (" +
+           text::number_text(h.floor) + " um)" + advice;
+  // The joint creep fits the records' holds yet can hold a compensated step off (math.md
+  // §8.6: fast creep on ramps patches H's layout): its compensator's input for a step to 60 %
+  // of the records' top, held as long as their longest hold, run through a model with 48
+  // plays and the creep from the holds (which cannot do that) fitted to the same records.
+  IdentifySettings ref = o;
+  ref.plays = 48;
+  ref.plays_given = true;
+  ref.thresholds.clear();
+  ref.creep = 48;
+  ref.creep_source = "holds";
+  ref.creep_time_constants.clear();
+  ref.z_offset = fitted.z_offset;
+  ref.progress = nullptr;
+  ref.auto_structure = false;
+  double z_top = 0;
+  for (const id::Record& r : recs)
+    for (double z : r.z) z_top = std::max(z_top, z);
+  try {
+    const IdentifiedModel reference = identify_model(raw, ref, data);
+    const double offset = compensated_step_offset(fitted.model, reference.fit, 0.6 * z_top, std::max(h.longest_s, 0.5), h.period,
+                                                  o.creep_hold_settle);
+    if (std::fabs(offset) > hold_offset_factor * h.floor)
+      return "the creep fitted jointly (--creep-source joint): a step to " + text::number_text(0.6 * z_top) + " um held " +
+             text::number_text(std::max(h.longest_s, 0.5)) + " s through its compensator holds " + text::number_text(offset) +
+             " um off (mean from " + text::number_text(o.creep_hold_settle) +
+             " s on) as a 48-play model with the creep from the records' holds predicts it, above " +
+             text::number_text(hold_offset_factor) + "x the noise floor seen in the holds (" + text::number_text(h.floor) + " um)" +
+             advice;
+  } catch (const std::exception&) {  // no reference to compare with: nothing to say
+  }
+  return "";
 }
 
 IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const IdentifySettings& o,
@@ -467,10 +555,8 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const I
   }
   if (!have) std::rethrow_exception(first_error);
   best.offsets_tried = tried;
-  if (o.creep > 0 && o.creep_source == "joint") {
-    IdentifiedModel again;  // (the records as the kept fit saw them)
-    again.z_offset = best.z_offset;
-    const std::string w = hold_offset_warning(best.fit, prepared_records(raw, o, again), o.creep_hold_settle);
+  if (o.creep > 0 && o.creep_source == "joint" && !o.no_hold_check) {
+    const std::string w = hold_offset_warning(best, raw, o, data);
     if (!w.empty()) best.warnings.push_back(w);
   }
   for (const std::string& w : best.fit.report.warnings) best.warnings.push_back(w);

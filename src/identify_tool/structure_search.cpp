@@ -77,6 +77,7 @@ CreepData creep_data(const std::vector<id::Record>& recs, const IdentifySettings
 IdentifySettings candidate_settings(const IdentifySettings& o, const StructureCandidate& c) {
   IdentifySettings s = o;
   s.auto_structure = false;
+  s.no_hold_check = true;
   s.plays = c.plays;
   s.plays_given = true;
   s.dead_zones = c.dead_zones;
@@ -123,14 +124,25 @@ double validation_rms(const IdentifiedModel& m, const std::vector<id::Record>& t
   return std::sqrt(se / static_cast<double>(std::max<std::size_t>(n, 1)));
 }
 
-// Replaces `cur`: a usable one beats an unusable one; among usable ones a candidate with
-// more parameters must validate simpler_margin better, one with no more no worse.
+// The parameters the data chooses freely: the play weights, the dead-zone weights less the
+// normalisation, and the creep weights, of which the holds' source (math.md §8.5) fits one
+// spectrum over the time constants only (the creep in proportion to the plays).
+std::size_t free_parameters(const id::FittedModel& f) {
+  std::size_t p = f.play_weights.size() + (f.dz_weights.empty() ? 0 : f.dz_weights.size() - 1);
+  if (f.has_creep()) p += f.report.creep_source == "holds" ? f.creep_time_constants.size() : f.creep_weights.size();
+  return p;
+}
+
+// Replaces `cur`: a usable one beats an unusable one; of two usable ones the one with fewer
+// parameters is kept unless the other validates simpler_margin better (equal counts: the
+// better validation).
 bool better(const StructureCandidate& c, const StructureCandidate& cur) {
   if (c.usable != cur.usable) return c.usable;
   if (!std::isfinite(c.validation_rms_um)) return false;
   if (!std::isfinite(cur.validation_rms_um)) return true;
   if (c.parameters > cur.parameters) return c.validation_rms_um < (1.0 - simpler_margin) * cur.validation_rms_um;
-  return c.validation_rms_um <= cur.validation_rms_um;
+  if (c.parameters < cur.parameters) return !(cur.validation_rms_um < (1.0 - simpler_margin) * c.validation_rms_um);
+  return c.validation_rms_um < cur.validation_rms_um;
 }
 
 }  // namespace
@@ -187,7 +199,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
       try {
         IdentifiedModel m = identify_model(sp.train, s, data + ", training part", model_source);
         c.dead_zones_fitted = m.dead_zones;
-        c.parameters = m.fit.report.parameters;
+        c.parameters = free_parameters(m.fit);
         c.train_rms_um = m.fit.report.rms_error;
         c.validation_rms_um = validation_rms(m, sp.train);
         c.well_conditioned = m.fit.report.well_conditioned;
@@ -296,14 +308,15 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     ss.chosen_because = "the default structure is not usable (" + def.reason + "); " + structure_text(ch) +
                         " validated best of the usable ones (" + rms(ch.validation_rms_um) + " on the held-out parts)";
   } else if (ch.parameters <= def.parameters) {
-    ss.chosen_because = structure_text(ch) + " validates no worse than the default (" + rms(ch.validation_rms_um) + " against " +
-                        rms(def.validation_rms_um) + " on the held-out parts) with fewer parameters";
+    ss.chosen_because = structure_text(ch) + " has fewer parameters than the default and validates within " +
+                        text::number_text(100 * simpler_margin) + " % of it or better (" + rms(ch.validation_rms_um) +
+                        " against " + rms(def.validation_rms_um) + " on the held-out parts)";
   } else {
     ss.chosen_because = structure_text(ch) + " validates " + rms(ch.validation_rms_um) + " on the held-out parts against the default's " +
                         rms(def.validation_rms_um) + " (" +
                         text::number_text(std::round(1000.0 * (1.0 - ch.validation_rms_um / def.validation_rms_um)) / 10.0) +
-                        " % lower; a structure with more parameters had to validate " + text::number_text(100 * simpler_margin) +
-                        " % better than the one chosen before it)";
+                        " % lower; of two structures the one with more parameters was kept only where it validated " +
+                        text::number_text(100 * simpler_margin) + " % better)";
   }
   ss.validation_fit = fits[cur]->fit;
   ss.validation_z_offset = fits[cur]->z_offset;

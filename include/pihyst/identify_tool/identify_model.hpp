@@ -55,6 +55,9 @@ struct IdentifySettings {
   // --auto: the structure (plays, dead zones, layout, creep) chosen by validation on
   // held-out parts of the records (structure_search.hpp); the structure options stay unset.
   bool auto_structure = false;
+  // leave out the hold-offset check of hold_offset_warning (--auto's candidates: it compares
+  // them on held-out data instead)
+  bool no_hold_check = false;
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
@@ -112,11 +115,22 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& records, con
 IdentifiedModel identify_auto(const std::vector<identify::Record>& records, const IdentifySettings& s,
                               const std::string& data, const std::string& model_source);
 
-// A creep fit with the joint source on records with holds whose error over the holds
-// (model coordinates, from `settle` s after each hold's start) stays above 1.5x the noise
-// floor seen there (the rms of the reading's sample-to-sample change / sqrt 2): the
-// warning, naming both numbers and what to try; "" if none.
-std::string hold_offset_warning(const identify::FittedModel& m, const std::vector<identify::Record>& prepared, double settle);
+// A creep fit with the joint source (`fitted`, from `records` with settings `s`) on records
+// with holds: a warning when its error over the records' holds (from the hold settle on)
+// exceeds hold_offset_factor x the noise floor seen there (the rms of the reading's
+// sample-to-sample change / sqrt 2), or when its compensator, asked for a step to 60 % of
+// the records' top held as long as their longest hold, holds it further off than that as a
+// 48-play model with the creep from the holds (fitted here to the same records) predicts;
+// "" if neither (or the records have no holds).
+inline constexpr double hold_offset_factor = 1.5;
+std::string hold_offset_warning(const IdentifiedModel& fitted, const std::vector<identify::Record>& records,
+                                const IdentifySettings& s, const std::string& data);
+
+// The mean offset (µm, model coordinates) of a step 0 -> level, after 0.05 s at rest, held
+// hold_s s: the singularity-free compensator of `compensate` gives the input, `reference`
+// the displacement, counted from `settle` s after the step. NaN if it cannot compensate.
+double compensated_step_offset(const io::ModelFile& compensate, const identify::FittedModel& reference, double level,
+                               double hold_s, double period, double settle);
 
 // What `pihyst identify` prints (without "out" and "report").
 nlohmann::json identify_json(const IdentifiedModel& m, const IdentifySettings& s, std::size_t records);

@@ -28,8 +28,9 @@ inline std::vector<std::pair<std::size_t, std::size_t>> holdout_blocks(std::size
   return b;
 }
 inline constexpr std::size_t min_train_samples = 300, min_validation_samples = 100;
-// A more complex candidate replaces a simpler one only when it validates this much better
-// (relative rms); a simpler one replaces it when it validates no worse.
+// Of two candidates the one with fewer free parameters (the holds' creep counts one weight
+// per time constant: it is one spectrum, in proportion to the plays) is kept unless the
+// other validates this much better (relative rms).
 inline constexpr double simpler_margin = 0.05;
 // A creep whose long-time gain (the sum of its weights) exceeds this share of H's (the sum
 // of the play weights) has swallowed the hysteresis: plan refuses set-points with it.
@@ -42,7 +43,7 @@ struct StructureCandidate {
   std::string layout = "one-sided";
   std::size_t creep = 0;
   std::string creep_source = "joint";  // (creep > 0 only)
-  std::size_t parameters = 0;
+  std::size_t parameters = 0;  // free parameters (structure_search.cpp free_parameters)
   double train_rms_um = 0, validation_rms_um = 0;  // NaN when the fit failed
   bool usable = false;
   bool well_conditioned = false;  // false: only the singularity-free compensator takes it
