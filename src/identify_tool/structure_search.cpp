@@ -169,7 +169,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
 
   // Progress: every fit one share (the stages' sizes are known up front; the final refit last).
   const std::size_t creep_fits = cd.uniform ? 1 + 1 + (cd.holds ? 2 : 0) : 0;
-  const double total_fits = 4 + 2 + 1 + static_cast<double>(creep_fits) + 1;
+  const double total_fits = 8 + 2 + static_cast<double>(creep_fits) + 1;
   std::mutex progress_mutex;
   double fits_done = 0, shown = 0;
   auto progress_of = [&](double done_before) -> std::function<void(double)> {
@@ -256,9 +256,13 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   };
   {
     const std::size_t first = ss.candidates.size();
-    run_stage({make("plays", 8, 3, "one-sided", 0, "joint"), make("plays", 24, 3, "one-sided", 0, "joint"),
-               make("plays", 48, 3, "one-sided", 0, "joint")});
-    // in order of complexity: 8 against the default, then 24, then 48 against the best so far
+    // the layout with the plays (a record over -150..150 V needs the uniform one from the
+    // start: the one-sided r_n = input max / 2 leaves half its range to a few plays)
+    run_stage({make("plays", 12, 3, "uniform", 0, "joint"), make("plays", 8, 3, "one-sided", 0, "joint"),
+               make("plays", 8, 3, "uniform", 0, "joint"), make("plays", 24, 3, "one-sided", 0, "joint"),
+               make("plays", 24, 3, "uniform", 0, "joint"), make("plays", 48, 3, "one-sided", 0, "joint"),
+               make("plays", 48, 3, "uniform", 0, "joint")});
+    // in this order, each against the best so far
     choose_from(first);
   }
   {
@@ -268,12 +272,6 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     for (std::size_t dz : {std::size_t{1}, std::size_t{6}})
       if (dz != b.dead_zones) stage.push_back(make("dead zones", b.plays, dz, b.layout, 0, "joint"));
     run_stage(stage);
-    choose_from(first);
-  }
-  {
-    const StructureCandidate b = ss.candidates[cur];
-    const std::size_t first = ss.candidates.size();
-    run_stage({make("layout", b.plays, b.dead_zones, "uniform", 0, "joint")});
     choose_from(first);
   }
   if (cd.uniform) {

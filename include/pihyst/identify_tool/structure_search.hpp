@@ -7,7 +7,7 @@
 // triangles); a candidate is fitted on the other blocks and run over the whole record (each
 // held-out block starts from the state the samples before it left), its rms counted on the
 // held-out samples after the record's start-up only. The search
-// is greedy (plays, then dead zones, then layout, then creep), not the full product; the
+// is greedy (plays and layout, then dead zones, then creep), not the full product; the
 // chosen structure is refitted on all the data. docs/cli.md "identify --auto".
 #include <cstddef>
 #include <string>
@@ -37,7 +37,7 @@ inline constexpr double simpler_margin = 0.05;
 inline constexpr double max_creep_share = 0.5;
 
 struct StructureCandidate {
-  std::string stage;  // "plays" | "dead zones" | "layout" | "creep"
+  std::string stage;  // "plays" (and layout) | "dead zones" | "creep"
   std::size_t plays = 12, dead_zones = 3;  // dead zones asked (dead_zones_fitted: what the model has)
   std::size_t dead_zones_fitted = 0;
   std::string layout = "one-sided";
