@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -428,4 +429,127 @@ TEST_F(CliIdentify, VirginRecordsNeedNoOffsetAndNoStartup) {
   EXPECT_EQ(m.output_offset, 0.0);
   EXPECT_DOUBLE_EQ(m.input_max, 8.0);
   EXPECT_DOUBLE_EQ(m.play_thresholds.back(), 4.0);  // one-sided: r_n = input max / 2
+}
+
+namespace {
+
+// A noisy record (t,x,z) of `plant` on random ramps over 0..10 V with a 0.3 s hold after
+// every fourth (so --auto tries the creep from the holds too), 10 kHz: `pihyst simulate`,
+// then 0.02 um of Gaussian sensor noise added here (seeded). Also returns the input CSV.
+struct NoisyRecord {
+  std::string input, record;
+  std::size_t samples = 0;
+};
+
+}  // namespace
+
+class CliIdentifyAuto : public CliIdentify {
+ protected:
+  NoisyRecord noisy_record(const std::string& plant, std::size_t legs_n, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 10.0);
+    std::vector<double> x{0.0};
+    for (std::size_t leg = 0; leg < legs_n; ++leg) {
+      const double at = x.back(), e = u(rng);
+      const auto n = static_cast<std::size_t>(std::fabs(e - at) / 2e-3) + 1;
+      for (std::size_t i = 1; i <= n; ++i) x.push_back(at + (e - at) * static_cast<double>(i) / static_cast<double>(n));
+      if (leg % 4 == 3) x.insert(x.end(), 3000, x.back());
+    }
+    NoisyRecord r;
+    r.input = input_csv("auto_in.csv", x);
+    r.samples = x.size();
+    EXPECT_EQ(run("simulate --model " + plant + " --input " + r.input + " --out " + path("auto_sim.csv")).code, 0);
+    std::istringstream in(slurp(path("auto_sim.csv")));
+    std::string line, out = "t,x,z\n";
+    std::getline(in, line);
+    std::normal_distribution<double> noise(0.0, 0.02);
+    char buf[128];
+    while (std::getline(in, line)) {
+      double t = 0, xv = 0, z = 0;
+      if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &xv, &z) != 3) ADD_FAILURE() << line;
+      std::snprintf(buf, sizeof buf, "%.17g,%.17g,%.17g\n", t, xv, z + noise(rng));
+      out += buf;
+    }
+    r.record = write("auto_rec.csv", out);
+    return r;
+  }
+};
+
+// Issue 29: --auto on a plant without creep (the 12-play plant, noise 0.02 um) adds no
+// creep, validates no worse than the default structure, and lists what it tried.
+TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
+  const std::string plant = write("plant.toml", plant_toml());
+  const NoisyRecord r = noisy_record(plant, 24, 11);
+  const Result res = run("identify --auto --data " + r.record + " --out " + path("auto.toml") + " --report " + path("auto.png"));
+  ASSERT_EQ(res.code, 0) << res.err;
+  const auto j = nlohmann::json::parse(res.out);
+  for (const char* k : {"candidates", "chosen", "chosen_because", "validation"}) EXPECT_TRUE(j.contains(k)) << k;
+  const auto& cands = j.at("candidates");
+  ASSERT_GE(cands.size(), 8u);
+  for (const auto& c : cands) {
+    for (const char* k : {"stage", "plays", "dead_zones", "layout", "creep", "creep_source", "train_rms_um", "validation_rms_um", "usable"})
+      EXPECT_TRUE(c.contains(k)) << k << " in " << c;
+    if (!c.at("usable").get<bool>()) EXPECT_TRUE(c.contains("reason")) << c;
+  }
+  bool tried_creep = false, tried_holds = false;
+  for (const auto& c : cands) {
+    tried_creep = tried_creep || c.at("creep").get<int>() > 0;
+    tried_holds = tried_holds || (c.at("creep").get<int>() > 0 && c.at("creep_source") == "holds");
+  }
+  EXPECT_TRUE(tried_creep && tried_holds) << cands;  // the record has holds and a uniform t
+  const auto& def = cands.at(0);
+  EXPECT_EQ(def.at("plays"), 12);
+  EXPECT_EQ(def.at("dead_zones"), 3);
+  EXPECT_EQ(def.at("creep"), 0);
+  const auto& ch = cands.at(j.at("chosen").get<std::size_t>());
+  EXPECT_EQ(ch.at("creep"), 0) << j.at("chosen_because");
+  EXPECT_TRUE(ch.at("usable").get<bool>());
+  EXPECT_LE(ch.at("validation_rms_um").get<double>(), def.at("validation_rms_um").get<double>());
+  // the written model has the chosen structure and no creep
+  const auto model = pihyst::io::load_model_file(path("auto.toml"));
+  EXPECT_FALSE(model.has_creep());
+  EXPECT_EQ(model.play_thresholds.size(), ch.at("plays").get<std::size_t>());
+  EXPECT_EQ(slurp(path("auto.png")).substr(1, 3), "PNG");
+
+  // The split: 16 blocks [floor(k n / 16), floor((k + 1) n / 16)), every fourth held out.
+  const auto& blocks = j.at("validation").at("held_out_blocks").at(0);
+  ASSERT_EQ(blocks.size(), 4u);
+  std::size_t held = 0;
+  for (std::size_t b = 0; b < 4; ++b) {
+    const std::size_t k = 4 * b + 3;
+    EXPECT_EQ(blocks.at(b).at(0).get<std::size_t>(), k * r.samples / 16);
+    EXPECT_EQ(blocks.at(b).at(1).get<std::size_t>(), (k + 1) * r.samples / 16);
+    held += (k + 1) * r.samples / 16 - k * r.samples / 16;
+  }
+  EXPECT_EQ(j.at("validation").at("validation_samples").get<std::size_t>(), held);
+  EXPECT_EQ(j.at("validation").at("train_samples").get<std::size_t>(), r.samples - held);
+  // The plant's structure is not among the candidates, but 48 plays come close to it: the
+  // chosen one's held-out rms is the sensor noise (0.02 um) within 10 % (the remaining
+  // layout error is about 0.003 um: sqrt(0.0201^2 - 0.02^2) measured, so 0.5 % on top).
+  EXPECT_GE(ch.at("validation_rms_um").get<double>(), 0.9 * 0.02);
+  EXPECT_LE(ch.at("validation_rms_um").get<double>(), 1.1 * 0.02);
+}
+
+// Records too short to hold out a validation part are refused, naming the sample counts;
+// and --auto chooses the structure, so structure options with it are refused.
+TEST_F(CliIdentifyAuto, RefusesShortRecordsAndStructureOptions) {
+  const std::string plant = write("plant.toml", plant_toml());
+  const std::string in = input_csv("short_in.csv", legs({10, 0}, 0.05));  // 401 samples
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in + " --out " + path("short.csv")).code, 0);
+  // 201 samples: blocks [37, 50), [87, 100), [138, 150), [188, 201) held out: 51, and 150 to fit
+  const std::string in2 = input_csv("short2_in.csv", legs({10, 0}, 0.1));  // 201 samples
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in2 + " --out " + path("short2.csv")).code, 0);
+  const Result r2 = run("identify --auto --data " + path("short2.csv") + " --out " + path("s2.toml"));
+  EXPECT_EQ(r2.code, 2);
+  EXPECT_NE(r2.err.find("the records have 201 samples; holding out 4 blocks of 1/16 of each for validation leaves 150 to fit "
+                        "and 51 to validate (--auto needs at least 300 and 100)"),
+            std::string::npos)
+      << r2.err;
+  EXPECT_FALSE(exists(path("s2.toml")));
+  const Result p = run("identify --auto --plays 24 --data " + path("short.csv") + " --out " + path("s3.toml"));
+  EXPECT_EQ(p.code, 2);
+  EXPECT_NE(p.err.find("--auto chooses --plays itself"), std::string::npos) << p.err;
+  const Result cr = run("identify --auto --creep 12 --data " + path("short.csv") + " --out " + path("s3.toml"));
+  EXPECT_EQ(cr.code, 2);
+  EXPECT_NE(cr.err.find("--auto chooses --creep itself"), std::string::npos) << cr.err;
 }

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,7 @@
 
 #include "pihyst/identify/fitted_model.hpp"
 #include "pihyst/identify/records.hpp"
+#include "pihyst/identify_tool/structure_search.hpp"
 #include "pihyst/io/model_file.hpp"
 
 namespace pihyst::identify_tool {
@@ -50,6 +52,12 @@ struct IdentifySettings {
   double creep_ridge = 1e-4;
   std::string creep_source = "joint";  // joint | holds (math.md §8.5)
   double creep_hold_settle = 0.01;    // s: a hold's start that is not creep
+  // --auto: the structure (plays, dead zones, layout, creep) chosen by validation on
+  // held-out parts of the records (structure_search.hpp); the structure options stay unset.
+  bool auto_structure = false;
+  // leave out the hold-offset check of hold_offset_warning (--auto's candidates: it compares
+  // them on held-out data instead)
+  bool no_hold_check = false;
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
@@ -80,6 +88,7 @@ struct IdentifiedModel {
   std::vector<RecordStart> starts;
   std::size_t dead_zones = 0;   // the dead zones the returned model has (fewer than asked if those were not invertible)
   std::vector<std::string> warnings;  // the fit's and these choices'
+  std::optional<StructureSearch> search;  // --auto: what it tried and why it chose
 };
 
 // A sensor offset identify_model() tries (IdentifiedModel::z_offset and its rule).
@@ -99,6 +108,29 @@ std::vector<identify::Record> prepared_records(const std::vector<identify::Recor
 // `model_source` the model file in the message if the result does not load back.
 IdentifiedModel identify_model(const std::vector<identify::Record>& records, const IdentifySettings& s,
                                const std::string& data, const std::string& model_source = "identified model");
+
+// --auto (identify_model calls it when s.auto_structure): the search of structure_search.hpp,
+// then the chosen structure fitted on all the records. InputError for records too short to
+// hold out a validation part (naming the sample counts).
+IdentifiedModel identify_auto(const std::vector<identify::Record>& records, const IdentifySettings& s,
+                              const std::string& data, const std::string& model_source);
+
+// A creep fit with the joint source (`fitted`, from `records` with settings `s`) on records
+// with holds: a warning when its error over the records' holds (from the hold settle on)
+// exceeds hold_offset_factor x the noise floor seen there (the rms of the reading's
+// sample-to-sample change / sqrt 2), or when its compensator, asked for a step to 60 % of
+// the records' top held as long as their longest hold, holds it further off than that as a
+// 48-play model with the creep from the holds (fitted here to the same records) predicts;
+// "" if neither (or the records have no holds).
+inline constexpr double hold_offset_factor = 1.5;
+std::string hold_offset_warning(const IdentifiedModel& fitted, const std::vector<identify::Record>& records,
+                                const IdentifySettings& s, const std::string& data);
+
+// The mean offset (µm, model coordinates) of a step 0 -> level, after 0.05 s at rest, held
+// hold_s s: the singularity-free compensator of `compensate` gives the input, `reference`
+// the displacement, counted from `settle` s after the step. NaN if it cannot compensate.
+double compensated_step_offset(const io::ModelFile& compensate, const identify::FittedModel& reference, double level,
+                               double hold_s, double period, double settle);
 
 // What `pihyst identify` prints (without "out" and "report").
 nlohmann::json identify_json(const IdentifiedModel& m, const IdentifySettings& s, std::size_t records);
