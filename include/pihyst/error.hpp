@@ -34,6 +34,8 @@ enum class Errc : std::uint8_t {
   bad_time_constant,
   bad_sample_period,
   unstable_rate_feedback,
+  singular_matrix,
+  ill_conditioned_matrix,
 };
 
 inline constexpr std::size_t no_index = std::numeric_limits<std::size_t>::max();
@@ -46,12 +48,15 @@ struct Error {
   // What the field accepts, where describe(code) cannot say it (e.g. "in (0, 2]"); a
   // string literal (no allocation), or nullptr.
   const char* expected = nullptr;
+  // The axis of a multi-axis configuration the field belongs to (coupled_compensator.hpp),
+  // or no_index.
+  std::size_t axis = no_index;
   constexpr explicit operator bool() const noexcept { return code != Errc::ok; }
 };
 
 constexpr Error make_error(Errc code, const char* field, std::size_t index = no_index,
                            double value = 0.0, const char* expected = nullptr) noexcept {
-  return Error{code, field, index, value, expected};
+  return Error{code, field, index, value, expected, no_index};
 }
 
 constexpr const char* describe(Errc code) noexcept {
@@ -102,6 +107,12 @@ constexpr const char* describe(Errc code) noexcept {
     case Errc::not_below_nyquist:
       return "a filter frequency must be > 0 and below the Nyquist frequency (half the sample rate)";
     case Errc::out_of_range: return "outside the range this parameter accepts (see its documentation)";
+    case Errc::singular_matrix:
+      return "the coupling matrix is singular (condition number, 2-norm, at least 1/(64 eps) of the number type): "
+             "the axes cannot be decoupled (math.md §9.3)";
+    case Errc::ill_conditioned_matrix:
+      return "the coupling matrix's condition number (2-norm, sigma_max/sigma_min) is above the bound 1e6: "
+             "decoupling would amplify set-point noise and round-off by as much (math.md §9.3)";
   }
   return "unknown error";
 }

@@ -129,6 +129,7 @@ Error check_reachable_initial(const ModelParams<T>& p) noexcept {
 template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size>
 class PiModel {
  public:
+  using value_type = T;
   [[nodiscard]] Error configure(const ModelParams<T>& p) {
     if (Error e = validate_model(p)) return e;
     if (Error e = pi_.configure(p.play_thresholds, p.play_weights, p.play_initial)) return e;

@@ -164,6 +164,7 @@ template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, c
           std::size_t K = default_creep_capacity(N)>
 class RateDependentPiModel {
  public:
+  using value_type = T;
   [[nodiscard]] Error configure(const RateModelParams<T>& p) {
     if (Error e = validate_rate_model(p)) return e;
     if (Error e = pi_model_.configure(p.model)) return e;

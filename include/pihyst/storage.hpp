@@ -48,6 +48,11 @@ class BoundedArray {
 template <class T, std::size_t N>
 using Storage = std::conditional_t<N == dynamic_size, std::vector<T>, BoundedArray<T, N>>;
 
+// A run-time count of objects (e.g. one compensator per axis) within a capacity A: in place
+// (every element constructed; the owner keeps the count), or a std::vector for dynamic_size.
+template <class X, std::size_t A>
+using AxisStorage = std::conditional_t<A == dynamic_size, std::vector<X>, std::array<X, A>>;
+
 // Sizes a storage to n zero elements. A fixed capacity cannot grow: returns false when
 // n > N. Configuration time only (a vector may allocate).
 template <class T, std::size_t N>

@@ -14,6 +14,9 @@ pihyst_add_test(NAME test_method_matrix SOURCES test_method_matrix.cpp LIBS pihy
 pihyst_add_test(NAME test_fast_path SOURCES test_fast_path.cpp)
 pihyst_add_test(NAME test_control SOURCES test_control.cpp)
 pihyst_add_test(NAME test_numeric_edges SOURCES test_numeric_edges.cpp LIBS pihyst::offline)
+# Many axes with a static coupling (math.md §9); the bit-identity test takes preview targets
+# from the off-line helpers.
+pihyst_add_test(NAME test_coupled_compensator SOURCES test_coupled_compensator.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_documented_numbers SOURCES test_documented_numbers.cpp LIBS pihyst::offline)
 
 # README.md's library example, compiled and run as it stands there: the block after the

@@ -15,7 +15,8 @@ inline std::string reason(const Error& e) {
 }
 
 inline std::string to_string(const Error& e) {
-  std::string s = e.field;
+  // a multi-axis configuration's field names its axis: "axis[1].play.weights[2] = ..."
+  std::string s = e.axis != no_index ? "axis[" + std::to_string(e.axis) + "]." + e.field : std::string(e.field);
   if (e.code == Errc::size_mismatch) {
     // index holds the expected count, value the count found
     s += " has " + std::to_string(static_cast<long long>(e.value)) + " elements, expected " +
