@@ -15,6 +15,7 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
+#include <pihyst/coupled_compensator.hpp>
 
 #include "bench_models.hpp"
 
@@ -235,9 +236,60 @@ PIHYST_BENCH_COMP(double, Method::singularity_free);
 PIHYST_BENCH_COMP(double, Method::preview);
 PIHYST_BENCH_COMP(float, Method::singularity_free);
 
+// A axes with a static coupling (math.md §9), each the 12-play singularity-free
+// compensator of BM_Compensator_Step<double, 12, singularity_free> on its own phase of the
+// same set-point stream; A = 1 without K (the single-axis case: compare it with that
+// benchmark in the same run), A = 2, 3 with K = I + 3 % off the diagonal. One sample is
+// every axis's step plus K^-1 z and K Γ(x).
+template <std::size_t A>
+struct CoupledCase {
+  CoupledCase() : m(12) {
+    PiModel<double, 12, 3> model;
+    ok = !model.configure(m.params());
+    const auto sp = bench::make_set_points<double>(model, kStream);
+    std::vector<double> k(A * A);
+    for (std::size_t r = 0; r < A; ++r)
+      for (std::size_t c = 0; c < A; ++c) k[r * A + c] = r == c ? 1.0 : ((r + c) % 2 ? 0.03 : -0.03);
+    z.resize(kStream * A);
+    for (std::size_t s = 0; s < kStream; ++s)
+      for (std::size_t r = 0; r < A; ++r) {
+        double v = 0;
+        for (std::size_t c = 0; c < A; ++c) v += k[r * A + c] * sp.z[(s + c * kStream / 3) % kStream];
+        z[s * A + r] = v;
+      }
+    std::vector<AxisConfig<double>> axes(A);
+    for (auto& a : axes) a.model.model = m.params();
+    ok = ok && !comp.configure(axes, A == 1 ? Span<const double>() : Span<const double>(k));
+  }
+  [[gnu::noinline]] void batch() {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream) {
+      benchmark::DoNotOptimize(comp.step(Span<const double>(&z[i * A], A), out));
+      benchmark::DoNotOptimize(out);
+    }
+  }
+  bench::BenchModel<double> m;
+  CoupledCompensator<Compensator<double, 12, 3>, A> comp;
+  std::vector<double> z;  // sample-major: z[s * A + axis]
+  StepResult<double> out[A];
+  std::size_t i = 0;
+  bool ok = false;
+};
+
+template <std::size_t A>
+void BM_CoupledCompensator_Step(benchmark::State& st) {
+  CoupledCase<A> c;
+  if (!c.ok) st.SkipWithError("configure");
+  BatchTimer(st).run([&] { c.batch(); });
+  st.SetLabel(A == 1 ? "1 axis, no K" : "coupled, singularity-free");
+}
+BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 1);
+BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 2);
+BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 3);
+
 // `--count=CASE SAMPLES`: runs SAMPLES / 256 batches of one case's batch() and nothing
 // else (bench/instructions.sh counts them under callgrind). CASE: classical|
-// singularity-free|preview|rate, then :N (12 or 128), then optionally :float or :dynamic.
+// singularity-free|preview|rate, then :N (12 or 128), then optionally :float or :dynamic;
+// or coupled:A (A = 1, 2, 3 axes of the 12-play singularity-free compensator).
 template <class Case>
 int run_count(Case&& c, long samples) {
   if (!c.ok) return 2;
@@ -263,6 +315,9 @@ int count_case(const std::string& method, bool dynamic) {
 
 int count_mode(const std::string& spec, long samples) {
   count_samples = samples;
+  if (spec == "coupled:1") return run_count(CoupledCase<1>(), samples);
+  if (spec == "coupled:2") return run_count(CoupledCase<2>(), samples);
+  if (spec == "coupled:3") return run_count(CoupledCase<3>(), samples);
   const auto c1 = spec.find(':');
   if (c1 == std::string::npos) return 2;
   const std::string method = spec.substr(0, c1);

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <utility>
 
 #include "pihyst/error.hpp"
 #include "pihyst/small_matrix.hpp"
@@ -90,20 +91,44 @@ class CouplingMatrix {
     if (identity_) {
       for (std::size_t i = 0; i < a_; ++i) z[i] = g[i];
     } else {
-      matrix_vector(k_.data(), a_, g, z);
+      product(k_.data(), [g](std::size_t j) { return g[j]; }, z);
     }
   }
   // w = K^-1 z (math.md eq 9.2): the displacement each axis must make so that the
   // coupled output is z. w and z must not overlap.
   void solve(const T* z, T* w) const noexcept {
+    solve([z](std::size_t j) { return z[j]; }, w);
+  }
+  // The same with z_j = z(j) (e.g. a member of each axis's input), read in place.
+  template <class Z, class = decltype(std::declval<Z&>()(std::size_t{}))>
+  void solve(Z&& z, T* w) const noexcept {
     if (identity_) {
-      for (std::size_t i = 0; i < a_; ++i) w[i] = z[i];
+      for (std::size_t i = 0; i < a_; ++i) w[i] = z(i);
     } else {
-      matrix_vector(k_inv_.data(), a_, z, w);
+      product(k_inv_.data(), z, w);
     }
   }
 
  private:
+  // y = M x, x_j = x(j); at the full capacity of a small fixed A with the size known to
+  // the compiler, so the loops unroll (a third of the instructions for 3 axes).
+  template <std::size_t S, class X>
+  static void product_n(const T* m, std::size_t a, X& x, T* y) noexcept {
+    const std::size_t n = S ? S : a;
+    for (std::size_t i = 0; i < n; ++i) {
+      T s = 0;
+      for (std::size_t j = 0; j < n; ++j) s += m[i * n + j] * x(j);
+      y[i] = s;
+    }
+  }
+  template <class X>
+  void product(const T* m, X&& x, T* y) const noexcept {
+    if constexpr (A != dynamic_size && A <= 4) {
+      if (a_ == A) return product_n<A>(m, a_, x, y);
+    }
+    product_n<0>(m, a_, x, y);
+  }
+
   Storage<T, AA> k_{}, k_inv_{};
   std::size_t a_ = 0;
   bool identity_ = true;

@@ -92,14 +92,4 @@ bool invert(Span<T> work, std::size_t a, Span<T> inv) noexcept {
   return true;
 }
 
-// y = M x for an a x a matrix M (row-major, packed). The real-time path's product.
-template <class T>
-void matrix_vector(const T* m, std::size_t a, const T* x, T* y) noexcept {
-  for (std::size_t i = 0; i < a; ++i) {
-    T s = 0;
-    for (std::size_t j = 0; j < a; ++j) s += m[i * a + j] * x[j];
-    y[i] = s;
-  }
-}
-
 }  // namespace pihyst

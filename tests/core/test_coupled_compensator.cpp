@@ -359,16 +359,21 @@ TEST(CoupledCompensator, DecouplingReproducesSetPoints) {
         for (std::size_t i = 0; i < a; ++i) xd[i] = out[i].x;
         const std::vector<double> zr = check.step(xd);
         ASSERT_TRUE(forward.step(xs, zf));
+        std::vector<double> zp(a);
+        comp.predict(pihyst::Span<const pihyst::StepResult<double>>(out, a), zp);
         for (std::size_t i = 0; i < a; ++i) {
           scale = std::fmax(scale, std::fabs(z[i]));
           worst = std::fmax(worst, std::fabs(zr[i] - z[i]));
-          worst_prediction = std::fmax(worst_prediction, std::fabs(out[i].z_model - z[i]));
+          worst_prediction = std::fmax(worst_prediction, std::fabs(zp[i] - z[i]));
+          // each axis in its own frame: w_i = Γ_i(x_i), the model's output of the input applied
+          worst_prediction = std::fmax(worst_prediction, std::fabs(comp.decoupled()[i] - truth.g[i]));
+          worst_prediction = std::fmax(worst_prediction, std::fabs(out[i].z_model - truth.g[i]));
           worst_forward = std::fmax(worst_forward, std::fabs(zf[i] - z[i]));
         }
       }
       EXPECT_EQ(flag_mismatches, 0u) << "a " << a << " trial " << trial;
       EXPECT_LE(worst, 1e-9 * scale) << "a " << a << " trial " << trial;
-      EXPECT_LE(worst_prediction, 1e-9 * scale);  // out.z_model is K Γ(x) of the inputs applied
+      EXPECT_LE(worst_prediction, 1e-9 * scale);  // predict(): K Γ(x) of the inputs applied
       EXPECT_LE(worst_forward, 1e-12 * scale);    // CoupledModel: the same sums as the reference
     }
   std::printf("decoupling: worst |K Γ(x') - z| %.3g um, prediction %.3g, forward %.3g\n", worst, worst_prediction,
