@@ -44,5 +44,31 @@ int main() {
     in.rate = 4.0f;
     worst = std::fmax(worst, std::fabs(rplant.step(rcomp.step(in).x, 4.0f) - z));
   }
-  return worst < 1e-3f ? 0 : 4;
+  if (!(worst < 1e-3f)) return 4;
+  // Two coupled axes (math.md §9), 3 % and 2 % off the diagonal: set-points z = K Γ(x) of
+  // two triangles in opposite phase, decoupled, then K Γ(x') again.
+  static const float k[4] = {1.0f, 0.03f, -0.02f, 1.0f};
+  pihyst::AxisConfig<float> axes[2];
+  axes[0].model.model = p;
+  axes[1].model.model = p;
+  const pihyst::ModelParams<float> models[2] = {p, p};
+  pihyst::CoupledCompensator<pihyst::Compensator<float, 12, 3>, 2> xy;
+  pihyst::CoupledModel<pihyst::PiModel<float, 12, 3>, 2> stage, xy_reference;
+  if (xy.configure(axes, k) || stage.configure(pihyst::Span<const pihyst::ModelParams<float>>(models), k) ||
+      xy_reference.configure(pihyst::Span<const pihyst::ModelParams<float>>(models), k))
+    return 5;
+  worst = 0;
+  for (int i = 0; i <= 4000; ++i) {
+    const int j = i % 2000;
+    const float up = j <= 1000 ? 0.01f * static_cast<float>(j) : 0.01f * static_cast<float>(2000 - j);
+    const float x[2] = {up, i < 1000 ? 0.0f : 10.0f - up};  // axis 1 starts after axis 0 reached 10 V
+    float z[2], zr[2];
+    (void)xy_reference.step(x, z);
+    pihyst::StepResult<float> out[2];
+    (void)xy.step(z, out);
+    const float xd[2] = {out[0].x, out[1].x};
+    (void)stage.step(xd, zr);
+    worst = std::fmax(worst, std::fmax(std::fabs(zr[0] - z[0]), std::fabs(zr[1] - z[1])));
+  }
+  return worst < 2e-3f ? 0 : 6;
 }

@@ -18,7 +18,7 @@ FLAGS=(-std=c++17 -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -Os
 $CXX "${FLAGS[@]}" -c "$SRC/tests/embedded/cortex_m4.cpp" -o "$WORK/compensator.o"
 $CXX "${FLAGS[@]}" -DPIHYST_FW_MAIN "$SRC/tests/embedded/cortex_m4.cpp" -o "$WORK/firmware.elf" \
   --specs=nano.specs --specs=nosys.specs -Wl,--gc-sections
-echo "object (Compensator<float, 12, 3> with creep 3 x 4, configure + step):"
+echo "object (Compensator<float, 12, 3> with creep 3 x 4, configure + step; CoupledCompensator of two, configure + step):"
 arm-none-eabi-size "$WORK/compensator.o"
 echo "linked test firmware (with newlib-nano start-up):"
 arm-none-eabi-size "$WORK/firmware.elf"
