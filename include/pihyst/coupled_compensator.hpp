@@ -1,7 +1,7 @@
 #pragma once
 // Many axes with a static coupling (math.md §9): a stage whose sensors see z = K Γ(x),
 // Γ_i each axis's own hysteresis model (PI, dead zone, creep, weight law) and K an a x a
-// matrix. The compensator decouples, x = Γ⁻¹(K⁻¹ z) (math.md eq 9.2): every sample
+// matrix. The compensator decouples, x = Γ⁻¹(K⁻¹ z) (math.md §9.2): every sample
 // w = K⁻¹ z (K⁻¹ computed at configuration), then axis i's own inverse on w_i.
 //
 // `Axis` is the per-axis compensator type, e.g. Compensator<double, 16, 4> or
@@ -124,7 +124,7 @@ class CoupledCompensator {
     return flags;
   }
 
-  // What the sensors will see for the inputs of the last step: z = K [Γ_i(x_i)] (eq 9.1),
+  // What the sensors will see for the inputs of the last step: z = K [Γ_i(x_i)] (math.md §9.1),
   // from each axis's z_model in out (the results of that step). Not part of step(): a
   // loop that does not trace it pays nothing.
   void predict(Span<const StepResult<T>> out, Span<T> z) noexcept {
@@ -148,7 +148,7 @@ class CoupledCompensator {
   // step). StepResult is trivially destructible, so no destructor is skipped.
   static void* slot(Span<StepResult<T>> out, std::size_t i) noexcept { return static_cast<void*>(&out[i]); }
 
-  // w = K⁻¹ z (eq 9.2), or NaN on every axis when some z_j is not finite. z_j read in place
+  // w = K⁻¹ z (math.md §9.2), or NaN on every axis when some z_j is not finite. z_j read in place
   // (z(j)), never copied first: a copy's scalar stores re-read as the product's vector
   // loads stall store forwarding (measured: a quarter of an axis's step for 3 axes).
   template <class Z>

@@ -1,5 +1,5 @@
 #pragma once
-// The forward model of a coupled multi-axis stage (math.md eq 9.1): z = K [Γ_i(x_i)], each
+// The forward model of a coupled multi-axis stage (math.md §9.1): z = K [Γ_i(x_i)], each
 // axis's own hysteresis model Γ_i (PiModel, or RateDependentPiModel with creep) and the
 // coupling K (coupling_matrix.hpp). For a simulated stage and for identification; its
 // inverse is coupled_compensator.hpp. A is the capacity in axes, or dynamic_size.

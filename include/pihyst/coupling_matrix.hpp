@@ -85,7 +85,7 @@ class CouplingMatrix {
   T at(std::size_t i, std::size_t j) const noexcept { return identity_ ? T(i == j) : k_[i * a_ + j]; }
   T inverse_at(std::size_t i, std::size_t j) const noexcept { return identity_ ? T(i == j) : k_inv_[i * a_ + j]; }
 
-  // z = K g (math.md eq 9.1): the coupled output of the axes' displacements g. z and g
+  // z = K g (math.md §9.1): the coupled output of the axes' displacements g. z and g
   // must not overlap; both hold axes() values.
   void apply(const T* g, T* z) const noexcept {
     if (identity_) {
@@ -94,7 +94,7 @@ class CouplingMatrix {
       product(k_.data(), [g](std::size_t j) { return g[j]; }, z);
     }
   }
-  // w = K^-1 z (math.md eq 9.2): the displacement each axis must make so that the
+  // w = K^-1 z (math.md §9.2): the displacement each axis must make so that the
   // coupled output is z. w and z must not overlap.
   void solve(const T* z, T* w) const noexcept {
     solve([z](std::size_t j) { return z[j]; }, w);
