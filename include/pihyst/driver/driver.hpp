@@ -4,6 +4,13 @@
 // and disable_output are real-time: noexcept, no allocation, no blocking, and return
 // an IoStatus. The simulated plant (sim_plant.hpp) is the default backend; the SocketCAN
 // backend (can_driver.hpp) implements the same interface.
+//
+// Axes (issue 23): a driver serves axes() axes (1 unless it says otherwise), and the loop
+// reads and writes all of them once per sample, through read_all() and write_all(). A
+// one-axis driver implements read(), write() and output_range() only; the defaults of the
+// all-axes calls forward to them. A multi-axis driver overrides axes(), read_all(),
+// write_all() and axis_output_range() (read()/write() then serve axis 0 alone).
+#include <cstddef>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -80,6 +87,22 @@ class IoDriver {
 
   virtual OutputRange output_range() const noexcept = 0;
   virtual const char* name() const noexcept = 0;
+
+  // All axes of one sample at once (real-time, as read/write). The loop calls these, never
+  // read()/write() directly.
+  virtual std::size_t axes() const noexcept { return 1; }
+  // Fills out[0..axes()) and status[0..axes()): each axis's reading and its status (an
+  // axis's no_data is its own sensor dropout; the loop checks each axis apart).
+  virtual void read_all(std::int64_t now_ns, Reading* out, IoStatus* status) noexcept { status[0] = read(now_ns, out[0]); }
+  // Writes cmds[0..axes()) together; not ok: the write as a whole failed (the loop then
+  // makes every axis safe and writes again).
+  [[nodiscard]] virtual IoStatus write_all(const Command* cmds) noexcept { return write(cmds[0]); }
+  // What axis `axis`'s D/A can do (a name of its own: an overload of output_range() would
+  // be hidden in every driver that overrides the one-axis form).
+  virtual OutputRange axis_output_range(std::size_t axis) const noexcept {
+    (void)axis;
+    return output_range();
+  }
 };
 
 }  // namespace pihyst::driver
