@@ -225,13 +225,14 @@ void key_paths(const nlohmann::json& j, const std::string& prefix, std::vector<s
 }  // namespace
 
 std::vector<std::string> summary_keys() {
-  // A summary with every optional part present: a fault event, a hold, the preview counters
-  // and the CAN driver's counters.
+  // A summary with every optional part present: a fault event, a hold, two axes, the preview
+  // counters and the CAN driver's counters.
   FfctlSummary s;
   s.loop.faults = 1;
   s.loop.cpu_dma_latency_warning = "refused";
   s.loop.holds = 1;  // a step trajectory
   s.loop.overruns = 1;  // realtime_hint
+  s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics)
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
   s.log_error = "lcm.log_file";

@@ -223,6 +223,7 @@ AxisStats AxisPipeline::stats() const noexcept {
   s.weights_held = weights_held_;
   s.holds = hold_drift_.holds();
   for (std::size_t i = 0; i < s.hold_drift_um.size(); ++i) s.hold_drift_um[i] = hold_drift_.drift(i);
+  s.control = control_stats();
   return s;
 }
 

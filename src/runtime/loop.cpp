@@ -83,7 +83,14 @@ const char* stop_end_name(StopEnd e) noexcept {
   return "unknown";
 }
 
-void LoopConfig::validate(const driver::OutputRange& range) const {
+namespace {
+
+// The loop's own fields (not an axis's).
+void validate_loop_fields(const LoopConfig& c) {
+  const double rate_hz = c.rate_hz;
+  const int priority = c.priority, cpu = c.cpu, cpu_dma_latency_us = c.cpu_dma_latency_us;
+  const std::size_t ring_capacity = c.ring_capacity;
+  constexpr int cpu_dma_latency_auto = LoopConfig::cpu_dma_latency_auto;
   if (!(std::isfinite(rate_hz) && rate_hz >= 1.0 && rate_hz <= 100000.0))
     bad("loop.rate_hz", rate_hz, "must be a number in [1, 100000]");
   if (priority < 1 || priority > 99) bad("loop.priority", priority, "must be an integer in [1, 99] (SCHED_FIFO)");
@@ -92,7 +99,10 @@ void LoopConfig::validate(const driver::OutputRange& range) const {
     bad("loop.cpu_dma_latency_us", cpu_dma_latency_us, "must be -1 (off) or an integer in [0, 1000000] µs");
   if (ring_capacity < 1024 || (ring_capacity & (ring_capacity - 1)) != 0 || ring_capacity > (1u << 24))
     bad("lcm.ring_capacity", static_cast<double>(ring_capacity), "must be a power of two in [1024, 16777216]");
-  const SafetyConfig& s = safety;
+}
+
+// One axis's safety limits against its D/A's range.
+void validate_safety(const SafetyConfig& s, const driver::OutputRange& range, double rate_hz) {
   if (!(std::isfinite(s.output_min_v) && s.output_min_v >= range.min_v))
     bad("safety.output_min_v", s.output_min_v, "must be finite and >= the driver's usable minimum " + text::number_text(range.min_v) + " V");
   if (!(std::isfinite(s.output_max_v) && s.output_max_v <= range.max_v && s.output_max_v > s.output_min_v))
@@ -118,23 +128,66 @@ void LoopConfig::validate(const driver::OutputRange& range) const {
             text::number_text(s.max_stop_s) + " s (needs >= " + text::number_text(far / s.max_stop_s) + " V/s)");
   if (!(std::isfinite(s.sensor_timeout_s) && s.sensor_timeout_s >= 0 && s.sensor_timeout_s <= 1.0))
     bad("safety.sensor_timeout_s", s.sensor_timeout_s, "must be a number in [0, 1] s");
+}
+
+}  // namespace
+
+void LoopConfig::validate(const driver::OutputRange& range) const {
+  validate_loop_fields(*this);
+  validate_safety(safety, range, rate_hz);
   control.validate(rate_hz);
 }
 
+namespace {
+
+std::vector<AxisSetup> one_axis(const LoopConfig& cfg, RtCompensator& comp, Trajectory&& initial) {
+  std::vector<AxisSetup> v;
+  v.push_back(AxisSetup{comp, cfg.control, cfg.safety, std::move(initial)});
+  return v;
+}
+
+}  // namespace
+
 FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
+    : FeedforwardLoop(cfg, driver, one_axis(cfg, comp, std::move(initial))) {}
+
+FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes)
     : cfg_(std::move(cfg)),
       driver_(driver),
       period_s_(1.0 / cfg_.rate_hz),
       period_ns_(static_cast<std::int64_t>(std::llround(1e9 / cfg_.rate_hz))),
       ring_(cfg_.ring_capacity) {
-  cfg_.validate(driver_.output_range());
+  const std::size_t n = axes.size();
+  if (n < 1 || n > max_axes)
+    bad("axes", static_cast<double>(n),
+        "the loop takes 1 to " + std::to_string(max_axes) + " axes (its capacity, FeedforwardLoop::max_axes)");
+  if (driver_.axes() != n)
+    bad("axes", static_cast<double>(n),
+        std::string("the driver ") + driver_.name() + " serves " + std::to_string(driver_.axes()) + " axes");
+  cfg_.safety = axes[0].safety;  // the one-axis fields are axis 0's
+  cfg_.control = axes[0].control;
+  validate_loop_fields(cfg_);
   period_s_ = static_cast<double>(period_ns_) * 1e-9;
-  max_stop_samples_ = static_cast<std::int64_t>(std::ceil(cfg_.safety.max_stop_s / period_s_));
-  initial.check_sampling(cfg_.rate_hz);
-  cfg_.control.validate_trajectory(initial.spec(), cfg_.rate_hz);
-  axes_[0] = std::make_unique<AxisPipeline>(cfg_.control, cfg_.safety, cfg_.rate_hz, period_s_, comp);
-  axis_count_ = 1;
-  traj_[0] = std::move(initial);
+  max_stop_samples_ = std::numeric_limits<std::int64_t>::max();
+  for (std::size_t a = 0; a < n; ++a) {
+    AxisSetup& ax = axes[a];
+    try {
+      validate_safety(ax.safety, driver_.axis_output_range(a), cfg_.rate_hz);
+      ax.control.validate(cfg_.rate_hz);
+      ax.trajectory.check_sampling(cfg_.rate_hz);
+      ax.control.validate_trajectory(ax.trajectory.spec(), cfg_.rate_hz);
+      axes_[a] = std::make_unique<AxisPipeline>(ax.control, ax.safety, cfg_.rate_hz, period_s_, ax.comp);
+    } catch (const driver::ConfigError& e) {
+      if (n == 1) throw;
+      throw e.renamed("axis[" + std::to_string(a) + "]." + e.field());
+    }
+    // the strictest bound: every axis is at its safe output within its own max_stop_s
+    max_stop_samples_ =
+        std::min(max_stop_samples_, static_cast<std::int64_t>(std::ceil(ax.safety.max_stop_s / period_s_)));
+    sensor_timeout_ns_[a] = static_cast<std::int64_t>(std::llround(ax.safety.sensor_timeout_s * 1e9));
+    traj_[a][0] = std::move(ax.trajectory);
+  }
+  axis_count_ = n;
 }
 
 FeedforwardLoop::~FeedforwardLoop() {
@@ -207,18 +260,22 @@ void FeedforwardLoop::wait() {
   release_dma_latency();
 }
 
-bool FeedforwardLoop::trajectory_pending() const noexcept {
-  return traj_requested_.load(std::memory_order_acquire) != traj_active_.load(std::memory_order_acquire);
+bool FeedforwardLoop::trajectory_pending(std::size_t axis) const noexcept {
+  if (axis >= axis_count_) return false;
+  return traj_requested_[axis].load(std::memory_order_acquire) != traj_active_[axis].load(std::memory_order_acquire);
 }
 
-bool FeedforwardLoop::submit_trajectory(Trajectory&& next) {
+bool FeedforwardLoop::submit_trajectory(std::size_t axis, Trajectory&& next) {
+  if (axis >= axis_count_)
+    throw std::out_of_range("submit_trajectory: axis " + std::to_string(axis) + " of a loop with " +
+                            std::to_string(axis_count_) + " axes");
   next.check_sampling(cfg_.rate_hz);  // throws: the running trajectory stays
-  cfg_.control.validate_trajectory(next.spec(), cfg_.rate_hz);  // ILC: the same period
-  const int active = traj_active_.load(std::memory_order_acquire);
-  if (traj_requested_.load(std::memory_order_acquire) != active) return false;
+  axes_[axis]->control().validate_trajectory(next.spec(), cfg_.rate_hz);  // ILC: the same period
+  const int active = traj_active_[axis].load(std::memory_order_acquire);
+  if (traj_requested_[axis].load(std::memory_order_acquire) != active) return false;
   const int slot = 1 - active;
-  traj_[static_cast<std::size_t>(slot)] = std::move(next);
-  traj_requested_.store(slot, std::memory_order_release);
+  traj_[axis][static_cast<std::size_t>(slot)] = std::move(next);
+  traj_requested_[axis].store(slot, std::memory_order_release);
   return true;
 }
 
@@ -249,6 +306,7 @@ LoopStats FeedforwardLoop::stats() const {
     s.clamped = a.clamped;
     s.weights_held = a.weights_held;
     s.fault_events = events_;
+    for (std::size_t i = 0; i < axis_count_; ++i) s.axes.push_back(axes_[i]->stats());
   }
   return s;
 }
@@ -289,7 +347,7 @@ void FeedforwardLoop::run() noexcept {
   setup_.store(1, std::memory_order_release);
 
   std::int64_t deadline = now_ns() + period_ns_;
-  last_good_reading_ns_ = deadline;
+  last_good_reading_ns_.fill(deadline);
   bool catching_up = false;
   for (;;) {
     if (!cfg_.paced) {  // simulated time: no clock, no timing statistics
@@ -345,10 +403,11 @@ void FeedforwardLoop::raise(FaultCode c) noexcept {
 }
 
 void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noexcept {
-  const SafetyConfig& sc = cfg_.safety;
-  cur_flags_ = pending_flags_;
+  const std::size_t n = axis_count_;
+  cur_flags_ = pending_flags_;  // the loop's flags; each axis adds its own (axis_flags)
   pending_flags_ = 0;
   cur_state_ = state_.load(std::memory_order_relaxed);
+  std::array<std::uint32_t, max_axes> axis_flags{};
 
   // Requests from other threads.
   if (cfg_.max_samples != 0 && static_cast<std::uint64_t>(index_) >= cfg_.max_samples) stop_request_.store(true);
@@ -357,47 +416,58 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     cur_state_ = LoopState::disarmed;
   if (arm_request_.exchange(false, std::memory_order_acq_rel) && !stop && !output_disabled_ &&
       (cur_state_ == LoopState::disarmed || cur_state_ == LoopState::faulted)) {
-    for (std::size_t a = 0; a < axis_count_; ++a) axes_[a]->on_arm();
-    traj_[static_cast<std::size_t>(traj_active_.load(std::memory_order_relaxed))].restart();
-    traj_start_index_ = index_;
+    for (std::size_t a = 0; a < n; ++a) {
+      axes_[a]->on_arm();
+      traj_[a][static_cast<std::size_t>(traj_active_[a].load(std::memory_order_relaxed))].restart();
+      traj_start_index_[a] = index_;
+    }
     cur_state_ = LoopState::running;
   }
   if (stop && (cur_state_ == LoopState::running || cur_state_ == LoopState::disarmed)) cur_state_ = LoopState::stopping;
   if (stop && stop_start_index_ < 0) stop_start_index_ = index_;
-  const int requested = traj_requested_.load(std::memory_order_acquire);
-  int active = traj_active_.load(std::memory_order_relaxed);
-  if (requested != active) {
-    active = requested;
-    traj_[static_cast<std::size_t>(active)].restart();
-    traj_active_.store(active, std::memory_order_release);
-    traj_start_index_ = index_;
-    for (std::size_t a = 0; a < axis_count_; ++a) axes_[a]->on_trajectory_switch();
-    cur_flags_ |= trace_trajectory_switch;
-  }
-  Trajectory& traj = traj_[static_cast<std::size_t>(active)];
-
-  // Sensor.
-  const std::int64_t timeout_ns = static_cast<std::int64_t>(std::llround(sc.sensor_timeout_s * 1e9));
-  double measured = kNaN;
-  driver::Reading rd;
-  const driver::IoStatus rs = driver_.read(deadline, rd);
-  if (rs == driver::IoStatus::ok) {
-    if (!std::isfinite(rd.position_um)) {
-      raise(FaultCode::reading_not_finite);
-    } else {
-      if (rd.t_ns < deadline) cur_flags_ |= trace_late_reading;
-      if (rd.flags & driver::reading_saturated) cur_flags_ |= trace_saturated_reading;
-      if (rd.flags & driver::reading_before_last_command) cur_flags_ |= trace_reading_lags;
-      if (deadline - rd.t_ns <= timeout_ns) {
-        measured = rd.position_um;
-        if (rd.t_ns > last_good_reading_ns_) last_good_reading_ns_ = rd.t_ns;
-      }
+  std::array<Trajectory*, max_axes> traj{};
+  for (std::size_t a = 0; a < n; ++a) {
+    const int requested = traj_requested_[a].load(std::memory_order_acquire);
+    int active = traj_active_[a].load(std::memory_order_relaxed);
+    if (requested != active) {
+      active = requested;
+      traj_[a][static_cast<std::size_t>(active)].restart();
+      traj_active_[a].store(active, std::memory_order_release);
+      traj_start_index_[a] = index_;
+      axes_[a]->on_trajectory_switch();
+      axis_flags[a] |= trace_trajectory_switch;
     }
-  } else if (rs != driver::IoStatus::no_data) {
-    raise(FaultCode::read_error);
+    traj[a] = &traj_[a][static_cast<std::size_t>(active)];
   }
-  if (std::isnan(measured)) cur_flags_ |= trace_no_reading;
-  if (deadline - last_good_reading_ns_ > timeout_ns) raise(FaultCode::sensor_timeout);
+
+  // Sensor: every axis at once, each checked on its own.
+  std::array<driver::Reading, max_axes> rd{};
+  std::array<driver::IoStatus, max_axes> rs{};
+  rs.fill(driver::IoStatus::no_data);
+  driver_.read_all(deadline, rd.data(), rs.data());
+  std::array<double, max_axes> measured{};
+  for (std::size_t a = 0; a < n; ++a) {
+    const std::int64_t timeout_ns = sensor_timeout_ns_[a];
+    std::uint32_t& f = axis_flags[a];
+    measured[a] = kNaN;
+    if (rs[a] == driver::IoStatus::ok) {
+      if (!std::isfinite(rd[a].position_um)) {
+        raise(FaultCode::reading_not_finite);
+      } else {
+        if (rd[a].t_ns < deadline) f |= trace_late_reading;
+        if (rd[a].flags & driver::reading_saturated) f |= trace_saturated_reading;
+        if (rd[a].flags & driver::reading_before_last_command) f |= trace_reading_lags;
+        if (deadline - rd[a].t_ns <= timeout_ns) {
+          measured[a] = rd[a].position_um;
+          if (rd[a].t_ns > last_good_reading_ns_[a]) last_good_reading_ns_[a] = rd[a].t_ns;
+        }
+      }
+    } else if (rs[a] != driver::IoStatus::no_data) {
+      raise(FaultCode::read_error);
+    }
+    if (std::isnan(measured[a])) f |= trace_no_reading;
+    if (deadline - last_good_reading_ns_[a] > timeout_ns) raise(FaultCode::sensor_timeout);
+  }
 
   // Whether a stop ends in this sample whatever the ramps (a second request comes first).
   StopEnd cut_end = StopEnd::none;
@@ -407,36 +477,39 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   }
 
   // The axes: each its command for the next period. A fault on one faults the loop, and
-  // then every axis writes its own safe output.
-  AxisSample in;
-  in.index = index_;
-  in.traj_start = traj_start_index_;
-  in.state = cur_state_;
-  in.measured_um = measured;
-  in.reading_lags = (cur_flags_ & trace_reading_lags) != 0;
-  in.stop_cut_due = cut_end != StopEnd::none;
+  // then every axis writes its own safe output in this sample.
+  std::array<AxisSample, max_axes> in{};
   std::array<AxisCommand, max_axes> out{};
   bool reached_safe = true;  // every axis (stopping: the stop is over)
   bool cut_stop = false;     // the stop ends in this sample whatever the ramp
-  for (std::size_t a = 0; a < axis_count_; ++a) {
-    out[a] = axes_[a]->command(in, traj);
-    cur_flags_ |= out[a].flags;
+  const LoopState state_in = cur_state_;  // every axis sees the same state
+  for (std::size_t a = 0; a < n; ++a) {
+    in[a].index = index_;
+    in[a].traj_start = traj_start_index_[a];
+    in[a].state = state_in;
+    in[a].measured_um = measured[a];
+    in[a].reading_lags = (axis_flags[a] & trace_reading_lags) != 0;
+    in[a].stop_cut_due = cut_end != StopEnd::none;
+    out[a] = axes_[a]->command(in[a], *traj[a]);
+    axis_flags[a] |= out[a].flags;
     if (out[a].fault != FaultCode::none) raise(out[a].fault);
     reached_safe = reached_safe && out[a].reached_safe;
     cut_stop = cut_stop || out[a].stop_cut;
   }
   if (cut_stop) stop_end_ = cut_end;
   if (cur_state_ == LoopState::faulted)
-    for (std::size_t a = 0; a < axis_count_; ++a) out[a].command_v = axes_[a]->safe_output_v();
+    for (std::size_t a = 0; a < n; ++a) out[a].command_v = axes_[a]->safe_output_v();
 
-  // D/A (one axis: the driver carries one).
-  double x = out[0].command_v;
+  // D/A: every axis in one write; a failed write makes every axis safe and writes again,
+  // and if that fails too, the amplifier output is disabled.
+  std::array<driver::Command, max_axes> cmd{};
+  for (std::size_t a = 0; a < n; ++a) cmd[a] = driver::Command{deadline, out[a].command_v};
   if (!output_disabled_) {
-    const driver::IoStatus ws = driver_.write(driver::Command{deadline, x});
+    const driver::IoStatus ws = driver_.write_all(cmd.data());
     if (ws != driver::IoStatus::ok) {
       raise(ws == driver::IoStatus::readback_mismatch ? FaultCode::dac_readback_mismatch : FaultCode::write_error);
-      x = axes_[0]->safe_output_v();
-      if (driver_.write(driver::Command{deadline, x}) != driver::IoStatus::ok) {
+      for (std::size_t a = 0; a < n; ++a) cmd[a].volts = axes_[a]->safe_output_v();
+      if (driver_.write_all(cmd.data()) != driver::IoStatus::ok) {
         (void)driver_.disable_output();
         output_disabled_ = true;
       }
@@ -450,8 +523,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   if (output_disabled_) cur_flags_ |= trace_output_disabled;
 
   // Statistics (per axis, over samples whose reading answers a tracking command).
-  axes_[0]->record(in, cur_state_, x, traj, out[0]);
-  cur_flags_ |= out[0].flags;
+  for (std::size_t a = 0; a < n; ++a) {
+    axes_[a]->record(in[a], cur_state_, cmd[a].volts, *traj[a], out[a]);
+    axis_flags[a] |= out[a].flags;
+  }
 
   switch (cur_state_) {
     case LoopState::disarmed: cur_flags_ |= trace_disarmed; break;
@@ -459,15 +534,16 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     case LoopState::stopping: cur_flags_ |= trace_stopping; break;
     default: break;
   }
+  // The trace ring: axis 0, with the loop's flags.
   TraceSample ts;
   ts.index = index_;
   ts.t_ns = deadline;
   ts.desired_um = out[0].desired_um;
-  ts.command_v = x;
-  ts.measured_um = measured;
+  ts.command_v = cmd[0].volts;
+  ts.measured_um = measured[0];
   ts.model_um = out[0].model_um;
   ts.error_um = out[0].error_um;
-  ts.flags = cur_flags_;
+  ts.flags = cur_flags_ | axis_flags[0];
   if (!ring_.push(ts)) {
     if (cfg_.paced) {
       dropped_.store(dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);

@@ -50,6 +50,24 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
     j["hold_drift_max_um"] = worst;
   }
   if (!s.cpu_dma_latency_warning.empty()) j["cpu_dma_latency_warning"] = s.cpu_dma_latency_warning;
+  // More than one axis: each axis's statistics (the top-level ones are axis 0's).
+  if (s.axes.size() > 1) {
+    nlohmann::json axes = nlohmann::json::array();
+    for (std::size_t i = 0; i < s.axes.size(); ++i) {
+      const AxisStats& a = s.axes[i];
+      axes.push_back({{"axis", i},
+                      {"tracking_samples", a.tracking_samples},
+                      {"rmse_um", a.rmse_um},
+                      {"max_error_um", a.max_error_um},
+                      {"slew_limited_samples", a.slew_limited},
+                      {"clamped_samples", a.clamped},
+                      {"weights_held_samples", a.weights_held},
+                      {"ilc_iterations", a.control.ilc_iterations},
+                      {"ilc_period_rms_um", a.control.ilc_period_rms_um},
+                      {"ilc_state", control::ilc_state_name(a.control.ilc_state)}});
+    }
+    j["axes"] = axes;
+  }
   return j;
 }
 

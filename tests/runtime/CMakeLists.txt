@@ -22,3 +22,5 @@ pihyst_add_test(NAME test_loop_golden SOURCES test_loop_golden.cpp LIBS pihyst::
 pihyst_add_test(NAME test_safety_limits SOURCES test_safety_limits.cpp LIBS pihyst::runtime)
 pihyst_add_test(NAME test_feedback_path SOURCES test_feedback_path.cpp LIBS pihyst::runtime)
 pihyst_add_test(NAME test_axis_pipeline SOURCES test_axis_pipeline.cpp LIBS pihyst::runtime)
+# More than one axis in the loop (issue 23): A simulated plants behind one driver.
+pihyst_add_test(NAME test_multi_axis_loop SOURCES test_multi_axis_loop.cpp LIBS pihyst::ffctl)

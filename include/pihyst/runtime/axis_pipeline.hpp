@@ -51,6 +51,7 @@ struct AxisStats {
   std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
   std::size_t holds = 0;           // step trajectories (hold_drift.hpp)
   std::array<double, HoldDrift::capacity> hold_drift_um{};
+  ControlStats control{};          // the feedback path and the learning (ILC state)
 };
 
 // What the shell tells an axis about this sample.
@@ -103,6 +104,7 @@ class AxisPipeline {
   double last_command_v() const noexcept { return command_v_; }
   double safe_output_v() const noexcept { return limits_.safe_output_v(); }
   const SafetyLimits& limits() const noexcept { return limits_; }
+  const ControlConfig& control() const noexcept { return cc_; }
   AxisStats stats() const noexcept;             // the loop thread, or after it ended
   ControlStats control_stats() const noexcept;  // live (atomics), any thread
 

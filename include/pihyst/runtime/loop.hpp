@@ -9,7 +9,12 @@
 // disarm, stop, fault latching), the driver's read and write, the trace ring and the
 // latency histograms. What one axis computes - set-point history, ILC, PID and notches,
 // compensator, safety limits, error statistics - is its AxisPipeline (axis_pipeline.hpp);
-// the shell holds up to max_axes of them (one today) and steps each once per sample.
+// the shell holds up to max_axes of them and steps each once per sample: it reads every
+// axis at once (IoDriver::read_all), checks each axis's reading, asks each pipeline for
+// its command, and writes every axis at once (IoDriver::write_all). A fault on any axis
+// latches the loop, and in that same sample every axis writes its own safe output; a stop
+// ramps every axis to its own safe output. Each axis has its own compensator, control,
+// safety limits and trajectory (AxisSetup).
 //
 // After start() the loop thread allocates nothing, takes no lock, does no I/O or
 // logging and never blocks except in clock_nanosleep. Other threads talk to it through
@@ -25,6 +30,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "pihyst/driver/config_error.hpp"
 #include "pihyst/driver/driver.hpp"
@@ -113,6 +119,8 @@ struct FaultEvent {
 struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t samples = 0;
   std::uint64_t overruns = 0;
+  // (the error statistics, limit counters, control and holds below are axis 0's; `axes`
+  // holds every axis's, axis 0 included)
   std::uint64_t skipped_periods = 0;  // OverrunPolicy::skip
   std::uint64_t faults = 0;
   std::uint64_t trace_dropped = 0;
@@ -138,15 +146,35 @@ struct LoopStats {  // valid after wait(); the counters also while running
   // of the hold (hold_drift.hpp; NaN: the hold was too short or not reached).
   std::size_t holds = 0;
   std::array<double, HoldDrift::capacity> hold_drift_um{};
+  std::vector<AxisStats> axes;  // one per axis, after wait()
   std::size_t recorded_fault_events() const noexcept {
     return faults < fault_events.size() ? static_cast<std::size_t>(faults) : fault_events.size();
   }
 };
 
+// One axis of a multi-axis loop: its compensator (outliving the loop), control, safety limits
+// and first trajectory.
+struct AxisSetup {
+  RtCompensator& comp;
+  ControlConfig control{};
+  SafetyConfig safety{};
+  Trajectory trajectory;
+};
+
 class FeedforwardLoop {
  public:
-  // The driver and compensator must outlive the loop.
+  // The loop's capacity in axes (issue 23: an XY(Z) stage, PI's E-727 drives up to 4).
+  static constexpr std::size_t max_axes = 4;
+
+  // One axis: cfg.safety and cfg.control are its limits and control. The driver and
+  // compensator must outlive the loop.
   FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial);
+  // A axes (1 <= A <= max_axes, and A = driver.axes()), each with its own compensator,
+  // control, safety limits (against driver.axis_output_range(a)) and trajectory; cfg.safety
+  // and cfg.control are not used (axis 0's take their place). The stop bound of the loop is
+  // the shortest safety.max_stop_s. Throws ConfigError naming "axes" (the count, with the
+  // capacity or the driver's count), or, when A > 1, the axis's field as "axis[a].safety.*".
+  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes);
   ~FeedforwardLoop();
   FeedforwardLoop(const FeedforwardLoop&) = delete;
   FeedforwardLoop& operator=(const FeedforwardLoop&) = delete;
@@ -169,8 +197,12 @@ class FeedforwardLoop {
   void arm() noexcept { arm_request_.store(true, std::memory_order_release); }
   void disarm() noexcept { disarm_request_.store(true, std::memory_order_release); }
   // Double-buffered hand-over: false while the previous hand-over is still pending.
-  [[nodiscard]] bool submit_trajectory(Trajectory&& next);
-  bool trajectory_pending() const noexcept;
+  // Per axis (each switches on its own; the one-axis forms are axis 0's); throws
+  // std::out_of_range for an axis the loop does not have.
+  [[nodiscard]] bool submit_trajectory(Trajectory&& next) { return submit_trajectory(0, std::move(next)); }
+  [[nodiscard]] bool submit_trajectory(std::size_t axis, Trajectory&& next);
+  bool trajectory_pending() const noexcept { return trajectory_pending(0); }
+  bool trajectory_pending(std::size_t axis) const noexcept;
 
   SpscRing<TraceSample>& traces() noexcept { return ring_; }
   LoopState state() const noexcept { return state_.load(std::memory_order_acquire); }
@@ -202,9 +234,9 @@ class FeedforwardLoop {
   double period_s_;
   std::int64_t period_ns_;
   SpscRing<TraceSample> ring_;
-  std::array<Trajectory, 2> traj_;
-  std::atomic<int> traj_active_{0};     // written by the loop
-  std::atomic<int> traj_requested_{0};  // written by submit_trajectory
+  std::array<std::array<Trajectory, 2>, max_axes> traj_;  // per axis, double-buffered
+  std::array<std::atomic<int>, max_axes> traj_active_{};     // written by the loop
+  std::array<std::atomic<int>, max_axes> traj_requested_{};  // written by submit_trajectory
   std::thread thread_;
   std::atomic<int> setup_{0};  // 0 pending, 1 ok, -1 failed
   std::string setup_error_;
@@ -217,15 +249,14 @@ class FeedforwardLoop {
   int dma_held_us_ = -1;
   std::string dma_warning_;
 
-  // The axes (max_axes capacity; one today: the driver and the configuration carry one).
-  static constexpr std::size_t max_axes = 4;
   std::array<std::unique_ptr<AxisPipeline>, max_axes> axes_{};
   std::size_t axis_count_ = 0;
+  std::array<std::int64_t, max_axes> sensor_timeout_ns_{};  // per axis's safety.sensor_timeout_s
 
   // loop-thread state
   std::int64_t index_ = 0;
-  std::int64_t traj_start_index_ = 0;
-  std::int64_t last_good_reading_ns_ = 0;
+  std::array<std::int64_t, max_axes> traj_start_index_{};
+  std::array<std::int64_t, max_axes> last_good_reading_ns_{};
   LoopState cur_state_ = LoopState::stopped;
   std::uint32_t cur_flags_ = 0;
   bool output_disabled_ = false;
