@@ -188,6 +188,7 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::
     traj_[a][0] = std::move(ax.trajectory);
   }
   axis_count_ = n;
+  if (n > 1) axis_ring_ = std::make_unique<SpscRing<AxisTraceRecord>>(cfg_.ring_capacity);
 }
 
 FeedforwardLoop::~FeedforwardLoop() {
@@ -550,6 +551,17 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     } else {  // off-line: wait for the consumer rather than lose a sample
       while (!ring_.push(ts)) std::this_thread::yield();
     }
+  }
+
+  if (axis_ring_) {  // every axis, one record
+    AxisTraceRecord r;
+    r.index = index_;
+    r.t_ns = deadline;
+    r.loop_flags = cur_flags_;
+    r.axes = static_cast<std::uint32_t>(n);
+    for (std::size_t a = 0; a < n; ++a)
+      r.axis[a] = AxisTraceValues{out[a].desired_um, cmd[a].volts, measured[a], out[a].model_um, out[a].error_um, axis_flags[a]};
+    if (!axis_ring_->push(r)) axis_dropped_.store(axis_dropped_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
   }
 
   if (cur_state_ == LoopState::stopping && reached_safe) {

@@ -180,8 +180,17 @@ struct MultiRun {
   std::vector<std::unique_ptr<RtCompensator>> comps;
   std::unique_ptr<FeedforwardLoop> loop;
   std::vector<TraceSample> trace;
+  std::vector<AxisTraceRecord> axis_trace;  // the per-axis ring, after the run
   LoopStats stats;
 };
+
+std::vector<AxisTraceRecord> drain_axes(FeedforwardLoop& loop) {
+  std::vector<AxisTraceRecord> out;
+  if (!loop.axis_traces()) return out;
+  std::vector<AxisTraceRecord> buf(256);
+  while (const std::size_t n = loop.axis_traces()->pop(buf.data(), buf.size())) out.insert(out.end(), buf.begin(), buf.begin() + n);
+  return out;
+}
 
 std::unique_ptr<MultiRun> build_multi(const std::vector<FfctlConfig>& cs, LoopConfig lc) {
   auto r = std::make_unique<MultiRun>();
@@ -202,6 +211,7 @@ std::unique_ptr<MultiRun> run_multi(const std::vector<FfctlConfig>& cs, std::uin
   auto r = build_multi(cs, lc);
   r->loop->start();
   r->trace = drain(*r->loop);
+  r->axis_trace = drain_axes(*r->loop);  // (unpaced runs shorter than the ring: nothing dropped)
   r->stats = r->loop->stats();
   return r;
 }
@@ -277,6 +287,37 @@ TEST(MultiAxisLoop, UncoupledAxesComputeWhatEachAxisComputesAlone) {
   EXPECT_EQ(j["axes"][1]["rmse_um"].get<double>(), alone1.stats.rmse_um);
   EXPECT_EQ(j["axes"][1]["axis"].get<int>(), 1);
   EXPECT_FALSE(loop_stats_json(alone0.stats).contains("axes"));
+
+  // The per-axis trace: one record per sample, each axis's values as its one-axis run traced
+  // them (the loop's flags | the axis's = the one-axis run's flags).
+  EXPECT_EQ(multi->loop->axis_trace_dropped(), 0u);
+  ASSERT_EQ(multi->axis_trace.size(), multi->trace.size());
+  for (std::size_t a = 0; a < 2; ++a) {
+    SCOPED_TRACE("axis trace " + std::to_string(a));
+    const std::vector<TraceSample>& ref = alone[a]->trace;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      const AxisTraceRecord& r = multi->axis_trace[i];
+      ASSERT_EQ(r.axes, 2u);
+      ASSERT_EQ(r.index, ref[i].index) << i;
+      const AxisTraceValues& v = r.axis[a];
+      ASSERT_TRUE(same_bits(v.desired_um, ref[i].desired_um)) << i;
+      ASSERT_TRUE(same_bits(v.command_v, ref[i].command_v)) << i;
+      ASSERT_TRUE(same_bits(v.measured_um, ref[i].measured_um)) << i;
+      ASSERT_TRUE(same_bits(v.model_um, ref[i].model_um)) << i;
+      ASSERT_TRUE(same_bits(v.error_um, ref[i].error_um)) << i;
+      ASSERT_EQ(r.loop_flags | v.flags, ref[i].flags) << i;
+    }
+  }
+}
+
+TEST(MultiAxisLoop, OneAxisHasNoPerAxisTrace) {
+  const OneRun r = run_alone(axis0(), 10);
+  FfctlConfig c = axis0();
+  Plants one({c});
+  auto comp = compensator(c);
+  FeedforwardLoop loop(c.loop, one, *comp, Trajectory(c.trajectory));
+  EXPECT_EQ(loop.axis_traces(), nullptr);
+  EXPECT_EQ(r.stats.axes.size(), 1u);
 }
 
 // A trajectory handed to axis 1 switches axis 1 alone: axis 1 then computes what it computes

@@ -28,6 +28,9 @@
 
 namespace pihyst::runtime {
 
+// How many pipelines one loop holds at most (FeedforwardLoop::max_axes).
+inline constexpr std::size_t max_loop_axes = 4;
+
 // The feedback path and the learning as they stand (LoopStats::control, the LCM status).
 struct ControlStats {
   ControlMode mode = ControlMode::feedforward;

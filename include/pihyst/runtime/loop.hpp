@@ -35,6 +35,7 @@
 #include "pihyst/driver/config_error.hpp"
 #include "pihyst/driver/driver.hpp"
 #include "pihyst/runtime/axis_pipeline.hpp"
+#include "pihyst/runtime/axis_trace.hpp"
 #include "pihyst/runtime/control_config.hpp"
 #include "pihyst/runtime/histogram.hpp"
 #include "pihyst/runtime/hold_drift.hpp"
@@ -164,7 +165,7 @@ struct AxisSetup {
 class FeedforwardLoop {
  public:
   // The loop's capacity in axes (issue 23: an XY(Z) stage, PI's E-727 drives up to 4).
-  static constexpr std::size_t max_axes = 4;
+  static constexpr std::size_t max_axes = max_loop_axes;
 
   // One axis: cfg.safety and cfg.control are its limits and control. The driver and
   // compensator must outlive the loop.
@@ -204,7 +205,12 @@ class FeedforwardLoop {
   bool trajectory_pending() const noexcept { return trajectory_pending(0); }
   bool trajectory_pending(std::size_t axis) const noexcept;
 
-  SpscRing<TraceSample>& traces() noexcept { return ring_; }
+  SpscRing<TraceSample>& traces() noexcept { return ring_; }  // axis 0 (and the loop's flags)
+  // More than one axis: every axis's values, one record per sample (lcm.ring_capacity of
+  // them); null with one axis. It never holds the loop up (unpaced runs too): a full ring
+  // drops the record, counted in axis_trace_dropped().
+  SpscRing<AxisTraceRecord>* axis_traces() noexcept { return axis_ring_.get(); }
+  std::uint64_t axis_trace_dropped() const noexcept { return axis_dropped_.load(std::memory_order_relaxed); }
   LoopState state() const noexcept { return state_.load(std::memory_order_acquire); }
   std::uint64_t samples() const noexcept { return samples_.load(std::memory_order_relaxed); }
   std::uint64_t overruns() const noexcept { return overruns_.load(std::memory_order_relaxed); }
@@ -234,6 +240,8 @@ class FeedforwardLoop {
   double period_s_;
   std::int64_t period_ns_;
   SpscRing<TraceSample> ring_;
+  std::unique_ptr<SpscRing<AxisTraceRecord>> axis_ring_;  // A > 1
+  std::atomic<std::uint64_t> axis_dropped_{0};
   std::array<std::array<Trajectory, 2>, max_axes> traj_;  // per axis, double-buffered
   std::array<std::atomic<int>, max_axes> traj_active_{};     // written by the loop
   std::array<std::atomic<int>, max_axes> traj_requested_{};  // written by submit_trajectory
