@@ -188,7 +188,8 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::
     traj_[a][0] = std::move(ax.trajectory);
   }
   axis_count_ = n;
-  if (n > 1) axis_ring_ = std::make_unique<SpscRing<AxisTraceRecord>>(cfg_.ring_capacity);
+  if (n > 1)
+    axis_ring_ = std::make_unique<SpscRing<AxisTraceRecord>>(std::min(cfg_.ring_capacity, max_axis_trace_records));
 }
 
 FeedforwardLoop::~FeedforwardLoop() {

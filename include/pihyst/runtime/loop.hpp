@@ -166,6 +166,9 @@ class FeedforwardLoop {
  public:
   // The loop's capacity in axes (issue 23: an XY(Z) stage, PI's E-727 drives up to 4).
   static constexpr std::size_t max_axes = max_loop_axes;
+  // The per-axis trace ring's size: ring_capacity, at most this many records (216 bytes
+  // each with 4 axes: 14 MB), so that a large ring_capacity does not take gigabytes.
+  static constexpr std::size_t max_axis_trace_records = 65536;
 
   // One axis: cfg.safety and cfg.control are its limits and control. The driver and
   // compensator must outlive the loop.
