@@ -394,10 +394,10 @@ void FeedforwardLoop::run() noexcept {
   }
 }
 
-void FeedforwardLoop::raise(FaultCode c) noexcept {
+void FeedforwardLoop::raise(FaultCode c, int axis) noexcept {
   if (cur_state_ == LoopState::faulted) return;
   const std::uint64_t n = faults_.load(std::memory_order_relaxed);
-  if (n < events_.size()) events_[n] = FaultEvent{c, index_};
+  if (n < events_.size()) events_[n] = FaultEvent{c, index_, axis};
   faults_.store(n + 1, std::memory_order_relaxed);
   last_fault_.store(c, std::memory_order_relaxed);
   cur_flags_ |= trace_fault_event;
@@ -454,7 +454,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     measured[a] = kNaN;
     if (rs[a] == driver::IoStatus::ok) {
       if (!std::isfinite(rd[a].position_um)) {
-        raise(FaultCode::reading_not_finite);
+        raise(FaultCode::reading_not_finite, static_cast<int>(a));
       } else {
         if (rd[a].t_ns < deadline) f |= trace_late_reading;
         if (rd[a].flags & driver::reading_saturated) f |= trace_saturated_reading;
@@ -465,10 +465,10 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
         }
       }
     } else if (rs[a] != driver::IoStatus::no_data) {
-      raise(FaultCode::read_error);
+      raise(FaultCode::read_error, static_cast<int>(a));
     }
     if (std::isnan(measured[a])) f |= trace_no_reading;
-    if (deadline - last_good_reading_ns_[a] > timeout_ns) raise(FaultCode::sensor_timeout);
+    if (deadline - last_good_reading_ns_[a] > timeout_ns) raise(FaultCode::sensor_timeout, static_cast<int>(a));
   }
 
   // Whether a stop ends in this sample whatever the ramps (a second request comes first).
@@ -494,7 +494,7 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     in[a].stop_cut_due = cut_end != StopEnd::none;
     out[a] = axes_[a]->command(in[a], *traj[a]);
     axis_flags[a] |= out[a].flags;
-    if (out[a].fault != FaultCode::none) raise(out[a].fault);
+    if (out[a].fault != FaultCode::none) raise(out[a].fault, static_cast<int>(a));
     reached_safe = reached_safe && out[a].reached_safe;
     cut_stop = cut_stop || out[a].stop_cut;
   }

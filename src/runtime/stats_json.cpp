@@ -9,6 +9,7 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
   for (std::size_t i = 0; i < s.recorded_fault_events(); ++i) {
     const FaultEvent& e = s.fault_events[i];
     events.push_back({{"code", fault_code_name(e.code)}, {"sample", e.sample}, {"t_s", static_cast<double>(e.sample) * s.period_s}});
+    if (s.axes.size() > 1) events.back()["axis"] = e.axis < 0 ? nlohmann::json(nullptr) : nlohmann::json(e.axis);
   }
   nlohmann::json j = {{"samples", s.samples},
           {"tracking_samples", s.tracking_samples},

@@ -284,7 +284,8 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   // but the preview's, the CAN driver's, the hold drift's (step trajectories only) and the
   // cpu_dma_latency warning (only on a refusal; this run asks for none: loop.realtime = false)
   // and the log error (only when lcm.log_file could not be written) and the per-axis
-  // statistics (axes[]: a loop of more than one axis only)
+  // statistics (axes[]: a loop of more than one axis only) and the real-time hint (only
+  // after an overrun)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
@@ -292,7 +293,7 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   for (const std::string& k : pihyst::ffctl::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
         k.rfind("hold_drift", 0) != 0 && k.rfind("axes[]", 0) != 0 && k != "cpu_dma_latency_warning" &&
-        k != "log_error")
+        k != "log_error" && k != "realtime_hint")
       listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults
   for (const auto& [k, v] : run.items()) {
@@ -301,6 +302,8 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
     else
       got.insert(k);
   }
+  // realtime_hint: present exactly when this run missed a deadline (the machine's load decides)
+  EXPECT_EQ(got.erase("realtime_hint") == 1, run.at("overruns").get<std::uint64_t>() > 0);
   EXPECT_EQ(got, listed);
   const std::vector<std::string> all_keys = pihyst::ffctl::summary_keys();
   for (const std::string k : {"hold_drift_um", "hold_drift_max_um"})

@@ -357,6 +357,8 @@ TEST(MultiAxisLoop, FaultOnOneAxisStopsEveryAxisAtItsOwnSafeOutputInTheSameSampl
   const auto multi = run_multi({axis0(), c1}, 5000);
   ASSERT_GE(multi->stats.faults, 1u);
   EXPECT_EQ(multi->stats.fault_events[0].code, FaultCode::reading_not_finite);
+  EXPECT_EQ(multi->stats.fault_events[0].axis, 1);  // the axis whose reading was NaN
+  EXPECT_EQ(loop_stats_json(multi->stats).at("fault_events").at(0).at("axis"), 1);
   const auto k = static_cast<std::size_t>(multi->stats.fault_events[0].sample);
   ASSERT_GT(k, 2000u);  // 0.3 s at 10 kHz
   const double safe0 = axis0().loop.safety.safe_output_v, safe1 = c1.loop.safety.safe_output_v;
@@ -426,6 +428,7 @@ TEST(MultiAxisLoop, WriteErrorWritesEveryAxisSafeThenDisablesTheOutput) {
     multi->stats = multi->loop->stats();
     ASSERT_EQ(multi->stats.faults, 1u);
     EXPECT_EQ(multi->stats.fault_events[0].code, FaultCode::write_error);
+    EXPECT_EQ(multi->stats.fault_events[0].axis, -1);  // the write is every axis's
     EXPECT_EQ(multi->stats.fault_events[0].sample, 1999);  // the 2000th sample
     if (times == 1) {
       EXPECT_EQ(multi->driver->disables, 0u);

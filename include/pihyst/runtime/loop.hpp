@@ -114,6 +114,7 @@ struct TraceSample {
 struct FaultEvent {
   FaultCode code = FaultCode::none;
   std::int64_t sample = 0;
+  std::int32_t axis = -1;  // the axis whose reading or command raised it; -1: every axis (the D/A write)
 };
 
 // What a run of the loop did; loop_stats_json() (stats_json.hpp) is its one JSON form.
@@ -234,7 +235,7 @@ class FeedforwardLoop {
  private:
   void run() noexcept;
   void iterate(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
-  void raise(FaultCode c) noexcept;
+  void raise(FaultCode c, int axis = -1) noexcept;
   void hold_dma_latency();
   void release_dma_latency() noexcept;
 
