@@ -40,16 +40,16 @@ PIHYST_BUILD_DIR=build-asan scripts/build.sh -DCMAKE_BUILD_TYPE=RelWithDebInfo -
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
   ctest_stage --test-dir build-asan --output-on-failure --parallel "$(nproc)" -E '^(Package|Layering)\.'
 
-# The loop, the SPSC ring, the LCM publisher thread, ffctl end to end and the CAN driver
-# (with the loop; ffctl's CAN backend against ffcan-sim) under ThreadSanitizer (only the
-# targets those tests need).
-echo "test: ThreadSanitizer (loop, ring, publisher, ffctl, CAN driver)" >&2
+# The loop (one axis and several), the SPSC ring, the LCM publisher thread, ffctl end to end
+# and the CAN driver (with the loop; ffctl's CAN backend against ffcan-sim) under
+# ThreadSanitizer (only the targets those tests need).
+echo "test: ThreadSanitizer (loop, multi-axis loop, ring, publisher, ffctl, CAN driver)" >&2
 cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SANITIZE=thread \
   -DPIHYST_BUILD_BENCH=OFF -DPIHYST_INSTALL=OFF >/dev/null
-cmake --build build-tsan --parallel "$(nproc)" --target test_loop test_spsc_ring test_ffctl ffctl lcm_trace_listener \
+cmake --build build-tsan --parallel "$(nproc)" --target test_loop test_multi_axis_loop test_spsc_ring test_ffctl ffctl lcm_trace_listener \
   test_can_driver test_ffcan_sim ffcan-sim
 TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-  ctest_stage --test-dir build-tsan --output-on-failure -R '^(FeedforwardLoop|SpscRing|Ffctl|FfctlCommands|CanDriver|FfcanSim)\.'
+  ctest_stage --test-dir build-tsan --output-on-failure -R '^(FeedforwardLoop|MultiAxisLoop|SpscRing|Ffctl|FfctlCommands|CanDriver|FfcanSim)\.'
 
 # The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
 echo "test: aarch64 cross build under qemu" >&2
