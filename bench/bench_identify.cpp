@@ -1,7 +1,7 @@
-// Identification timing (issue 8): 12 plays + 3 dead zones fitted to 10^6 samples of the
+// Identification timing: 12 plays + 3 dead zones fitted to 10^6 samples of the
 // Section III-D plant, equation error and constrained. Target <= 1 s per fit on the
 // project's 2-core machines. Reported, never asserted.
-// identify --auto (issue 29) on 10^5 samples against one plain fit of the same record, in
+// identify --auto on 10^5 samples against one plain fit of the same record, in
 // the same run: the counters plain_s, auto_s and their ratio (target: auto <= 60 s).
 #include <benchmark/benchmark.h>
 

@@ -33,7 +33,7 @@ namespace {
 using Mat = std::vector<double>;  // a x a, row-major
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// K with diagonal in [0.9, 1.1] and off-diagonals of 1-5 % of it, random signs (issue 23).
+// K with diagonal in [0.9, 1.1] and off-diagonals of 1-5 % of it, random signs.
 Mat random_coupling(std::mt19937& rng, std::size_t a) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   Mat k(a * a);
@@ -156,7 +156,7 @@ TEST(CouplingMatrix, ConditionNumberIsTheSingularValueRatio) {
   }
 }
 
-// The bad-input rows of the library (issue 23): each refusal's whole text.
+// The bad-input rows of the library: each refusal's whole text.
 TEST(CouplingMatrix, RefusesBadMatrices) {
   auto refuse = [](const Mat& k, std::size_t a) {
     pihyst::CouplingMatrix<double, 3> c;

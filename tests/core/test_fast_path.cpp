@@ -1,4 +1,4 @@
-// The vectorised per-sample path (lanes.hpp, issue 16) against a straightforward
+// The vectorised per-sample path (lanes.hpp) against a straightforward
 // reference written here: serial sums in index order, std::max/std::min plays, branchy
 // dead zones, Table I as a switch, and for the rate law every sample's weights, eq (13),
 // eq (9), the Table I points (played along the path) and the y'0 map recomputed from

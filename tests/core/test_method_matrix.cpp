@@ -1,4 +1,4 @@
-// Every inverse method on every model feature (issue 27): model o compensator = identity.
+// Every inverse method on every model feature: model o compensator = identity.
 //
 // Methods: classical, singularity-free, preview. Features: plain PI, dead zones, creep
 // (math.md §8.4), a rate law (math.md §5). Motions: periodic (the model's own output on
@@ -259,7 +259,7 @@ TEST(MethodMatrix, IllConditionedSingularityFreeWithRealisticCreep) {
                label(Method::singularity_free, Feature::creep, Motion::periodic, false));
 }
 
-// OPEN (issue 27, left undone): the preview on the ill-conditioned Section III-D plant with
+// OPEN (left undone): the preview on the ill-conditioned Section III-D plant with
 // creep of a realistic size (1 % per decade per threshold, and 5 %) still misses a few
 // samples near reversals by more than one step (measured 2026: periodic 0.31 um / 1.5 um,
 // 11 inexact samples for 6 reversals; non-periodic 0.035 / 1.1 um). (The singularity-free

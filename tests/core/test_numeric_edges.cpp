@@ -1,4 +1,4 @@
-// The numerics at the edges (issue 13): tolerances relative to the model's scale,
+// The numerics at the edges: tolerances relative to the model's scale,
 // turns robust to round-off on flats, overshoots at the range end, unreachable
 // set-points flagged, magnitudes that would overflow refused. The expectations are
 // properties (scale invariance, the plant's own output tracked to round-off) or the

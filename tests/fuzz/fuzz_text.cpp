@@ -1,4 +1,4 @@
-// libFuzzer target: the text paths every loader and option shares (issue 13):
+// libFuzzer target: the text paths every loader and option shares:
 //   - pihyst::text::parse_number / parse_integer (std::from_chars): any text either parses or is
 //     refused; a finite number printed with exact_number_text reads back to the same bits,
 //     subnormals included; an integer prints back to its text's value;

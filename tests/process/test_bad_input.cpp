@@ -258,7 +258,7 @@ std::vector<Row> rows() {
                    "[rate]\nsample_period = 0.001\nsource = \"desired_output\"\ntime_constant = 0.01\n",
                kInput, "G = 72.807 (largest dead-zone slope x largest |sum rate_slopes_k p_k| / rate.sample_period), so it "
                "can diverge; it needs G < 1, or rate.time_constant >= 0.07330586321 s (math.md §5.5); nothing was written"),
-      // ---- issue 27: the run's sample period agrees with the rate law's, both named ----
+      // ---- the run's sample period agrees with the rate law's, both named ----
       simulate("SimulateTimeColumnContradictsRatePeriod",
                model_with("[dead_zone]", "rate_slopes = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.01]\n[dead_zone]") +
                    "[rate]\nsample_period = 0.0001\nsource = \"input\"\n",
@@ -438,7 +438,7 @@ std::vector<Row> rows() {
        {"out.csv.tmp"}},
       {"CliReproCsvIsADirectory", Program::pihyst, "repro eq9 --csv out.csv/", {},
        "pihyst: --csv out.csv/: names a directory (ends in '/'); it must name a file", 2, {"out.csv"}},
-      // not plain files (issue 27): a full device is an error naming the path, not a success;
+      // not plain files: a full device is an error naming the path, not a success;
       // what cannot be written to is refused before any work
       on_device({"CliOutIsAFullDevice", Program::pihyst, "simulate --model m.toml --input x.csv --out full",
                  {{"m.toml", kModel}, {"x.csv", kInput}}, "pihyst: --out full: write failed (No space left on device)", 2, {}},
@@ -712,7 +712,7 @@ std::vector<Row> rows() {
                            {"turnaround = 0.8", "# turnaround = 0.8"}},
                           "scan-ilc.toml"),
             "ilc.enabled = true: learning needs a periodic trajectory; trajectory.kind = \"ramps\" is not"),
-      // issue 27: a whole number of samples is whole to rounding, not to 1e-6 of the period:
+      // a whole number of samples is whole to rounding, not to 1e-6 of the period:
       // 10.000008 s and 5.000001 s at 10 kHz are 100000.08 and 50000.01 samples
       ffctl("FfctlIlcPeriodNotWholeSamples",
             feedback_with({{"frequency_hz = 20.0\n", "frequency_hz = 0.09999992000006401\n"},
@@ -726,7 +726,7 @@ std::vector<Row> rows() {
                           "scan-ilc.toml"),
             "ilc.period_samples = 50000: the trajectory's period is 5.000001 s = 50000.01 samples at loop.rate_hz = "
             "10000, not a whole number of samples"),
-      // issue 27: a range refusal gives the range, and output_min/output_max which must exceed which
+      // a range refusal gives the range, and output_min/output_max which must exceed which
       ffctl("FfctlIlcGainAboveTwo", feedback_with({{"gain = 0.3", "gain = 5.0"}}, "scan-ilc.toml"),
             "ilc.gain = 5: must be in (0, 2]"),
       ffctl("FfctlNotchDepthTooDeep", feedback_with({{"depths_db = [20.0]", "depths_db = [300.0]"}}, "scan-ilc.toml"),

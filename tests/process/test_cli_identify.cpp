@@ -475,7 +475,7 @@ class CliIdentifyAuto : public CliIdentify {
   }
 };
 
-// Issue 29: --auto on a plant without creep (the 12-play plant, noise 0.02 um) adds no
+// --auto on a plant without creep (the 12-play plant, noise 0.02 um) adds no
 // creep, validates no worse than the default structure, and lists what it tried.
 TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
   const std::string plant = write("plant.toml", plant_toml());

@@ -664,7 +664,7 @@ TEST(FfctlStop, SecondSigtermEndsTheRampAtOnceAtTheSafeOutput) { stop_with_signa
 
 namespace {
 
-// ---- issue 27: one validation for a trajectory, whatever its source; the stop ramp; messages ----
+// ---- one validation for a trajectory, whatever its source; the stop ramp; messages ----
 
 // A runner on the embedded configuration with commands over memq, and a synchronous send.
 struct CommandRun {
@@ -780,7 +780,7 @@ TEST(FfctlCommands, RefusalsEscapeNulAndControlBytesAsTheCliDoes) {
             "command.kind = \"tri\\x1b[2J\\0\": must be \"triangle\", \"ramps\" or \"sines\" (csv only from the config file)");
 }
 
-// ---- issue 27: a stop request always stops, also before the loop runs ----
+// ---- a stop request always stops, also before the loop runs ----
 
 // True once `pid`'s main thread blocks SIGINT, SIGTERM and SIGHUP (ffctl's first act):
 // from then on a signal is a stop request, not the default action. Not a timing guess.

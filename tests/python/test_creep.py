@@ -61,7 +61,7 @@ def test_plan_inverts_a_creep_model():
     # compensator o model = identity for a well-conditioned model with creep (math.md §8.4)
     np.testing.assert_allclose(m.simulate(plan.x, t), z, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(pihyst.Compensator(m, sample_period=T).plan(z, t).x, plan.x)
-    # a t that contradicts the compensator's sample_period is refused, naming both (issue 27)
+    # a t that contradicts the compensator's sample_period is refused, naming both
     with pytest.raises(pihyst.Error, match=r"sample_period = 0\.5 s contradicts the time column of t \(sample period 0\.001 s\)"):
         pihyst.Compensator(m, sample_period=0.5).plan(z, t)
 

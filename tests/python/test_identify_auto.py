@@ -1,4 +1,4 @@
-"""identify --auto / pihyst.identify(structure="auto") (issue 29): the same choice and numbers
+"""identify --auto / pihyst.identify(structure="auto"): the same choice and numbers
 from Python as from the tool, and on the creep plant's staircase-and-hold records a chosen
 model that holds a compensated step within 1.2x the sensor floor."""
 

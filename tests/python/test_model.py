@@ -183,7 +183,7 @@ def test_simulate_refuses_bad_arrays():
 
 
 def test_sample_periods_must_agree():
-    """Issue 27: every contradiction between a run's periods is refused, naming both values."""
+    """every contradiction between a run's periods is refused, naming both values."""
     f = pihyst.Model.from_toml(str(SEC3D))  # no rate law, no creep: no period needed, but a given one must be valid
     x = np.linspace(0, 5, 50)
     for bad in (float("nan"), -1.0, 0.0, float("inf")):
@@ -205,7 +205,7 @@ def test_sample_periods_must_agree():
 
 
 def test_unstable_rate_feedback_is_refused_by_the_forward_run():
-    """Issue 27 / math.md §5.5: G = L B / T = 1 x (0.01 x 10) / 1e-3 = 100, tau_min = T / ln(1 + 1/G)."""
+    """math.md §5.5: G = L B / T = 1 x (0.01 x 10) / 1e-3 = 100, tau_min = T / ln(1 + 1/G)."""
     m = pihyst.Model([0, 1, 2], [1, 0.5, 0.25], rate_slopes=[0.01, 0, 0], sample_period=1e-3, time_constant=0.0)
     x = np.linspace(0, 5, 50)
     tau_min = 1e-3 / np.log1p(1 / 100)

@@ -1,4 +1,4 @@
-// The loop with more than one axis (issue 23): one IoDriver serving A axes (here A
+// The loop with more than one axis: one IoDriver serving A axes (here A
 // independent simulated plants), each axis with its own model, control, safety limits and
 // trajectory. The independent check: with uncoupled axes, each axis of the A-axis loop must
 // compute exactly (bit for bit) what the one-axis loop computes for that axis alone on the

@@ -5,7 +5,7 @@
 // an IoStatus. The simulated plant (sim_plant.hpp) is the default backend; the SocketCAN
 // backend (can_driver.hpp) implements the same interface.
 //
-// Axes (issue 23): a driver serves axes() axes (1 unless it says otherwise), and the loop
+// Axes: a driver serves axes() axes (1 unless it says otherwise), and the loop
 // reads and writes all of them once per sample, through read_all() and write_all(). A
 // one-axis driver implements read(), write() and output_range() only; the defaults of the
 // all-axes calls forward to them. A multi-axis driver overrides axes(), read_all(),

@@ -1,5 +1,5 @@
 #pragma once
-// The per-axis trace of a loop of more than one axis (issue 23): one record per sample holding
+// The per-axis trace of a loop of more than one axis: one record per sample holding
 // every axis's values, so a consumer never sees part of a sample. The loop's TraceSample ring
 // (loop.hpp, the LCM trace_batch_t) stays axis 0's; this ring is beside it, A > 1 only.
 // Not published over LCM yet: the plan is a new message type (an axis_trace_batch_t beside

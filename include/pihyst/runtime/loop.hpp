@@ -165,7 +165,7 @@ struct AxisSetup {
 
 class FeedforwardLoop {
  public:
-  // The loop's capacity in axes (issue 23: an XY(Z) stage, PI's E-727 drives up to 4).
+  // The loop's capacity in axes (an XY(Z) stage, PI's E-727 drives up to 4).
   static constexpr std::size_t max_axes = max_loop_axes;
   // The per-axis trace ring's size: ring_capacity, at most this many records (216 bytes
   // each with 4 axes: 14 MB), so that a large ring_capacity does not take gigabytes.
