@@ -244,7 +244,8 @@ const Key kKeys[] = {
     field<&C::can, &Can::dac_min_v>("backend.can", "dac_min_v"),
     field<&C::can, &Can::dac_max_v>("backend.can", "dac_max_v"),
 
-    field<&C::sim_model_path>("backend.sim", "model_file"),  // resolved and applied by the parser first
+    // read, resolved and applied by the parser before the table's other keys (which override it)
+    {"backend.sim", "model_file", ConfigKey::Type::string, {}, 0, 0, nullptr},
     integer<0, kSeedMax, &C::sim, &Sim::seed>("backend.sim", "seed"),
     integer<2, 24, &C::sim, &Sim::dac_bits>("backend.sim", "dac_bits"),
     field<&C::sim, &Sim::dac_min_v>("backend.sim", "dac_min_v"),
@@ -553,7 +554,6 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
         checked(c, root, [&] { runtime::apply_model(cfg.sim, plant_model, "backend.sim.model_file"); });
       }
       read_section(c, *s, "backend.sim", cfg);
-      if (!cfg.sim_model_path.empty()) cfg.sim_model_path = resolve(c, cfg.sim_model_path);
       const bool r = s->get("play_thresholds"), a = s->get("weight_alpha"), be = s->get("weight_beta");
       if ((r || a || be) && !(r && a && be))
         throw io::InputError(where(c, *s) +
