@@ -43,6 +43,7 @@
 #include "pihyst/text/sample_period.hpp"
 #include "pihyst/driver/config_error.hpp"
 #include "pihyst/runtime/plant_from_model.hpp"
+#include "pihyst/runtime/plant_run.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
 namespace nb = nanobind;
@@ -487,25 +488,20 @@ class Plant {
   }
 
   void reset() {
-    plant_ = std::make_unique<pihyst::runtime::SimPlant>(cfg_);
-    plant_->configure(period_);  // validates the configuration (ConfigError: ValueError)
-    plant_->activate();
-    k_ = 0;
+    plant_ = std::make_unique<pihyst::runtime::OpenLoopSampler>(cfg_, period_);  // validates (ConfigError: ValueError)
     saturated_ = 0;
   }
 
   // One period: x held on the D/A, then the reading (as Table II's records are taken).
-  double sample(double x, double& z_true) {
-    const auto t_ns = static_cast<std::int64_t>(std::llround(static_cast<double>(k_) * period_ * 1e9));
-    if (plant_->write(pihyst::driver::Command{t_ns, x}) != pihyst::driver::IoStatus::ok)
-      throw std::runtime_error("sim.Plant: the simulated plant refused a write");
-    pihyst::driver::Reading rd;
-    if (plant_->read(t_ns + static_cast<std::int64_t>(std::llround(period_ * 1e9)), rd) != pihyst::driver::IoStatus::ok)
-      throw std::runtime_error("sim.Plant: the simulated plant gave no reading");
-    ++k_;
-    if (rd.flags & pihyst::driver::reading_saturated) ++saturated_;
-    z_true = plant_->true_position_um();
-    return rd.position_um;
+  pihyst::runtime::OpenLoopSample sample(double x) {
+    pihyst::runtime::OpenLoopSample s;
+    try {
+      s = plant_->sample(x);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(std::string("sim.Plant: ") + e.what());
+    }
+    if (s.saturated) ++saturated_;
+    return s;
   }
 
   std::tuple<OutArray<double>, OutArray<double>, OutArray<double>> run(nb::handle x_obj) {
@@ -516,8 +512,10 @@ class Plant {
       for (std::size_t i = 0; i < x.size(); ++i) {
         if (!std::isfinite(x[i]))
           throw BindingError("x sample " + std::to_string(i) + " is not finite", "x", i, x[i]);
-        z[i] = sample(x[i], zt[i]);
-        applied[i] = plant_->dac_voltage();
+        const pihyst::runtime::OpenLoopSample smp = sample(x[i]);
+        z[i] = smp.reading_um;
+        zt[i] = smp.true_um;
+        applied[i] = smp.dac_v;
       }
     }
     return {to_numpy(std::move(z)), to_numpy(std::move(zt)), to_numpy(std::move(applied))};
@@ -539,23 +537,24 @@ class Plant {
           in.target_known = targets.known[i] != 0;
         }
         x[i] = comp.step_raw(in).x;
-        z[i] = sample(x[i], zt[i]);
+        const pihyst::runtime::OpenLoopSample smp = sample(x[i]);
+        z[i] = smp.reading_um;
+        zt[i] = smp.true_um;
       }
     }
     return {to_numpy(std::move(x)), to_numpy(std::move(z)), to_numpy(std::move(zt))};
   }
 
   double period() const { return period_; }
-  std::uint64_t samples() const { return k_; }
+  std::uint64_t samples() const { return plant_->samples(); }
   std::uint64_t saturated_readings() const { return saturated_; }  // at an end of the A/D range
   const pihyst::runtime::SimPlantConfig& config() const { return cfg_; }
-  std::vector<double> cumulative_weights_at(double v) const { return plant_->cumulative_weights_at(v); }
+  std::vector<double> cumulative_weights_at(double v) const { return plant_->plant().cumulative_weights_at(v); }
 
  private:
   pihyst::runtime::SimPlantConfig cfg_;
   double period_;
-  std::unique_ptr<pihyst::runtime::SimPlant> plant_;
-  std::uint64_t k_ = 0;
+  std::unique_ptr<pihyst::runtime::OpenLoopSampler> plant_;
   std::uint64_t saturated_ = 0;
 };
 

@@ -6,6 +6,7 @@
 
 #include "pihyst/repro/table2.hpp"
 #include "pihyst/runtime/loop.hpp"
+#include "pihyst/runtime/plant_run.hpp"
 
 namespace pihyst::repro {
 namespace {
@@ -25,7 +26,7 @@ struct Motion {
 
 // The rms errors over samples [from, to) of a run: measured (tracking samples, the loop's
 // aligned error) and true (the true displacement against the set-point of the same sample).
-void window_errors(const MotionRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row) {
+void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row) {
   double sm = 0, st = 0, mx = 0;
   std::size_t nm = 0, nt = 0;
   for (const runtime::TraceSample& s : run.traces) {
@@ -47,7 +48,7 @@ void window_errors(const MotionRun& run, std::int64_t from, std::int64_t to, Fee
 
 // The sensor floor over samples [from, to) of a run (a row's window: the same noise as its
 // measured rms): each reading against the true displacement it reports.
-double sensor_floor(const MotionRun& run, std::int64_t from, std::int64_t to, int delay) {
+double sensor_floor(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, int delay) {
   double s2 = 0;
   std::size_t n = 0;
   const auto d = static_cast<std::size_t>(delay);
@@ -64,7 +65,7 @@ double sensor_floor(const MotionRun& run, std::int64_t from, std::int64_t to, in
 
 // Time from sample `from` until |true error| stays within `band` up to sample `to`
 // (exclusive); -1 when it never does.
-double settling_s(const MotionRun& run, std::int64_t from, std::int64_t to, double band, double rate_hz) {
+double settling_s(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, double band, double rate_hz) {
   std::int64_t last_out = from - 1;
   bool seen = false;
   for (const runtime::TraceSample& s : run.traces) {
@@ -198,7 +199,8 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
     };
     runtime::ControlConfig ff;  // feed-forward alone
     for (const Config& c : {Config{"pid", pa}, Config{"ff", ff}, Config{"ff+pid", fp}, Config{"ff+pid-learning", fl}}) {
-      const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, m.seconds, o.rate_hz, c.control);
+      const runtime::PlantRun run =
+          runtime::run_on_plant(plant, st.model, Method::singularity_free, runtime::offline_loop(o.rate_hz, m.seconds, c.control), m.spec);
       FeedbackRow r;
       r.motion = m.name;
       r.config = c.name;
@@ -229,7 +231,8 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
       fi.ilc.period_samples = m.period;
       const std::uint64_t longest = *std::max_element(o.ilc_periods.begin(), o.ilc_periods.end());
       const double seconds = static_cast<double>(longest + 1) * static_cast<double>(m.period) / o.rate_hz;
-      const MotionRun run = run_on_plant(plant, st.model, Method::singularity_free, m.spec, seconds, o.rate_hz, fi);
+      const runtime::PlantRun run =
+          runtime::run_on_plant(plant, st.model, Method::singularity_free, runtime::offline_loop(o.rate_hz, seconds, fi), m.spec);
       for (std::uint64_t n : o.ilc_periods) {
         FeedbackRow r;
         r.motion = m.name;

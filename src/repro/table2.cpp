@@ -14,6 +14,7 @@
 #include "pihyst/identify/layout.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/runtime/loop.hpp"
+#include "pihyst/runtime/plant_run.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
 #include "pihyst/text/number_text.hpp"
 
@@ -31,10 +32,8 @@ using runtime::SimPlantConfig;
 // An identification record: a 0 -> 10 -> 0 V input triangle at `hz` from the virgin
 // state, as a DAQ would take it (commanded D/A volts, measured displacement).
 id::Record record_triangle(const runtime::SimPlantConfig& plant_cfg, double hz, double periods, double rate_hz) {
-  runtime::SimPlant plant(plant_cfg);
   const double dt = 1.0 / rate_hz;
-  plant.configure(dt);
-  plant.activate();
+  runtime::OpenLoopSampler plant(plant_cfg, dt);
   const auto n = static_cast<std::size_t>(std::llround(periods * rate_hz / hz));
   id::Record r;
   r.source = "sim plant, " + std::to_string(hz) + " Hz input triangle";
@@ -43,18 +42,11 @@ id::Record record_triangle(const runtime::SimPlantConfig& plant_cfg, double hz, 
   r.z.reserve(n);
   for (std::size_t k = 0; k < n; ++k) {
     const double phase = std::fmod(static_cast<double>(k) * dt * hz, 1.0);
-    const double x = 10.0 * (phase < 0.5 ? 2.0 * phase : 2.0 - 2.0 * phase);
-    const auto t_ns = static_cast<std::int64_t>(std::llround(static_cast<double>(k) * dt * 1e9));
-    if (plant.write(driver::Command{t_ns, x}) != driver::IoStatus::ok)
-      throw std::runtime_error("table2: the simulated plant refused a write");
-    driver::Reading rd;
-    if (plant.read(t_ns + static_cast<std::int64_t>(std::llround(dt * 1e9)), rd) != driver::IoStatus::ok)
-      throw std::runtime_error("table2: the simulated plant gave no reading");
+    const runtime::OpenLoopSample s = plant.sample(10.0 * (phase < 0.5 ? 2.0 * phase : 2.0 - 2.0 * phase));
     r.t.push_back(static_cast<double>(k) / rate_hz);
-    r.x.push_back(plant.dac_voltage());  // what the D/A put out (its code)
-    r.z.push_back(rd.position_um);       // after one period at that voltage
+    r.x.push_back(s.dac_v);       // what the D/A put out (its code)
+    r.z.push_back(s.reading_um);  // after one period at that voltage
   }
-  plant.deactivate();
   return r;
 }
 
@@ -87,67 +79,9 @@ std::string signs_at(const io::ModelFile& m, double v) {
   return s;
 }
 
-// Forwards to the plant and keeps its true displacement at every read (off-line only:
-// the vector is reserved up front, so the loop thread does not allocate).
-class TruthTap final : public driver::IoDriver {
- public:
-  TruthTap(runtime::SimPlant& plant, std::size_t capacity) : plant_(plant) { truth_.reserve(capacity); }
-  void configure(double period_s) override { plant_.configure(period_s); }
-  void activate() override { plant_.activate(); }
-  void deactivate() override { plant_.deactivate(); }
-  driver::IoStatus read(std::int64_t now_ns, driver::Reading& out) noexcept override {
-    const driver::IoStatus s = plant_.read(now_ns, out);
-    if (truth_.size() < truth_.capacity()) truth_.push_back(plant_.true_position_um());
-    return s;
-  }
-  driver::IoStatus write(const driver::Command& c) noexcept override { return plant_.write(c); }
-  driver::IoStatus disable_output() noexcept override { return plant_.disable_output(); }
-  driver::OutputRange output_range() const noexcept override { return plant_.output_range(); }
-  const char* name() const noexcept override { return "sim (truth tap)"; }
-  const std::vector<double>& truth() const noexcept { return truth_; }
-
- private:
-  runtime::SimPlant& plant_;
-  std::vector<double> truth_;
-};
-
-}  // namespace
-
-MotionRun run_on_plant(const runtime::SimPlantConfig& plant_cfg, const io::ModelFile& model, Method method,
-                       const runtime::TrajectorySpec& motion, double seconds, double rate_hz,
-                       const runtime::ControlConfig& control) {
-  runtime::SimPlant plant(plant_cfg);
-  const auto n = static_cast<std::uint64_t>(std::llround(seconds * rate_hz));
-  TruthTap tap(plant, static_cast<std::size_t>(n) + static_cast<std::size_t>(rate_hz));  // + the stop ramp
-  auto comp = runtime::make_compensator(model, method, method == Method::classical, model.name, 1.0 / rate_hz);
-  runtime::LoopConfig lc;
-  lc.rate_hz = rate_hz;
-  lc.paced = false;
-  lc.max_samples = n;
-  lc.control = control;
-  runtime::FeedforwardLoop loop(lc, tap, *comp, runtime::Trajectory(motion));
-  MotionRun run;
-  run.traces.reserve(static_cast<std::size_t>(n) + 4096);
-  runtime::TraceSample buf[512];
-  loop.start();
-  for (;;) {
-    const bool done = loop.finished();
-    const std::size_t got = loop.traces().pop(buf, 512);
-    run.traces.insert(run.traces.end(), buf, buf + got);
-    if (done && got == 0) break;
-    if (got == 0) std::this_thread::yield();
-  }
-  loop.wait();
-  run.loop = loop.stats();
-  run.truth = tap.truth();
-  return run;
-}
-
-namespace {
-
 Table2Row run_motion(const runtime::SimPlantConfig& plant_cfg, const io::ModelFile& model, Method method,
                      const runtime::TrajectorySpec& motion, double seconds, const Table2Options& o) {
-  const MotionRun run = run_on_plant(plant_cfg, model, method, motion, seconds, o.rate_hz, {});
+  const runtime::PlantRun run = runtime::run_on_plant(plant_cfg, model, method, runtime::offline_loop(o.rate_hz, seconds), motion);
   Table2Row row;
   row.loop = run.loop;
   row.method = method == Method::classical ? "without-mapping"

@@ -16,6 +16,7 @@
 
 #include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/runtime/loop.hpp>
+#include <pihyst/runtime/plant_run.hpp>
 #include <pihyst/model.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 
@@ -82,29 +83,6 @@ LoopRun run(FfctlConfig cfg, std::uint64_t samples) {
   return r;
 }
 
-// Forwards to the plant and keeps its true displacement at every read (reserved up front:
-// the loop thread does not allocate), as repro::run_on_plant does for docs/feedback.md.
-class TruthTap final : public IoDriver {
- public:
-  TruthTap(SimPlant& plant, std::size_t capacity) : plant_(plant) { truth_.reserve(capacity); }
-  void configure(double period_s) override { plant_.configure(period_s); }
-  void activate() override { plant_.activate(); }
-  void deactivate() override { plant_.deactivate(); }
-  IoStatus read(std::int64_t now_ns, Reading& out) noexcept override {
-    const IoStatus st = plant_.read(now_ns, out);
-    if (truth_.size() < truth_.capacity()) truth_.push_back(plant_.true_position_um());
-    return st;
-  }
-  IoStatus write(const Command& c) noexcept override { return plant_.write(c); }
-  IoStatus disable_output() noexcept override { return plant_.disable_output(); }
-  OutputRange output_range() const noexcept override { return plant_.output_range(); }
-  const char* name() const noexcept override { return "sim (truth tap)"; }
-  std::vector<double> truth_;
-
- private:
-  SimPlant& plant_;
-};
-
 struct TrueRun {
   std::vector<TraceSample> traces;
   std::vector<double> truth;  // truth[i]: the true displacement at sample i's read
@@ -113,25 +91,8 @@ struct TrueRun {
 
 TrueRun run_with_truth(FfctlConfig cfg, std::uint64_t samples) {
   cfg.loop.max_samples = samples;
-  SimPlant plant(cfg.sim);
-  TruthTap tap(plant, samples + 20000);
-  auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
-  FeedforwardLoop loop(cfg.loop, tap, *comp, Trajectory(cfg.trajectory));
-  TrueRun r;
-  r.traces.reserve(samples + 20000);
-  loop.start();
-  TraceSample buf[512];
-  for (;;) {
-    const bool done = loop.finished();
-    const std::size_t n = loop.traces().pop(buf, 512);
-    for (std::size_t i = 0; i < n && r.traces.size() < r.traces.capacity(); ++i) r.traces.push_back(buf[i]);
-    if (done && n == 0) break;
-    if (n == 0) std::this_thread::yield();
-  }
-  loop.wait();
-  r.control = loop.control_stats();
-  r.truth = tap.truth_;
-  return r;
+  PlantRun run = run_on_plant(cfg.sim, cfg.model, cfg.method, cfg.loop, cfg.trajectory);
+  return TrueRun{std::move(run.traces), std::move(run.truth), run.control};
 }
 
 // Over tracking samples in [from, to): the true rms (true displacement - set-point of the same

@@ -82,16 +82,6 @@ struct Table2Motions {
 };
 Table2Motions table2_motions(const Table2Result& identified, const Table2Options& options);
 
-// One motion through the real loop (unpaced) on the plant, with the loop's statistics, its
-// traces and the plant's true displacement at every read (truth[i] answers the command of
-// sample i - 1, like the reading of sample i without sensor delay).
-struct MotionRun {
-  runtime::LoopStats loop;
-  std::vector<runtime::TraceSample> traces;
-  std::vector<double> truth;
-};
-MotionRun run_on_plant(const runtime::SimPlantConfig& plant, const io::ModelFile& model, Method method,
-                       const runtime::TrajectorySpec& motion, double seconds, double rate_hz,
-                       const runtime::ControlConfig& control);
+// One motion through the real loop on the plant: runtime::run_on_plant (runtime/plant_run.hpp).
 
 }  // namespace pihyst::repro

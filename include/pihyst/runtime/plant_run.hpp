@@ -1,0 +1,87 @@
+#pragma once
+// Off-line runs on the simulated plant, for the tools, the studies, the tests and the
+// Python package (not real-time: they allocate and throw):
+//   OpenLoopSampler: a record as a DAQ takes it (the input held one period, then the reading);
+//   TruthTap:        a driver over the plant that keeps its true displacement at every read;
+//   run_on_plant:    the real loop (FeedforwardLoop, unpaced: simulated time) on the plant,
+//                    with its statistics, every trace sample and the truth.
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "pihyst/method.hpp"
+#include "pihyst/io/model_file.hpp"
+#include "pihyst/runtime/loop.hpp"
+#include "pihyst/runtime/sim_plant.hpp"
+#include "pihyst/runtime/trajectory.hpp"
+
+namespace pihyst::runtime {
+
+struct OpenLoopSample {
+  double reading_um = 0;  // what the A/D reported after the period
+  double true_um = 0;     // the plant's true displacement then
+  double dac_v = 0;       // what the D/A put out (its code, in volts)
+  bool saturated = false; // the reading is at an end of the A/D range
+};
+
+// Sample k: x is written at k T and the reading taken at (k + 1) T, as Table II's records
+// and pihyst.sim.Plant's runs are taken.
+class OpenLoopSampler {
+ public:
+  // Validates the configuration (ConfigError naming the field) and activates the plant.
+  OpenLoopSampler(const SimPlantConfig& config, double period_s);
+  // Throws std::runtime_error when the plant refuses the write or gives no reading.
+  OpenLoopSample sample(double x);
+  std::uint64_t samples() const noexcept { return k_; }
+  double period_s() const noexcept { return period_s_; }
+  const SimPlant& plant() const noexcept { return *plant_; }
+
+ private:
+  std::unique_ptr<SimPlant> plant_;
+  double period_s_;
+  std::uint64_t k_ = 0;
+};
+
+// Forwards to the plant and keeps its true displacement at every read: truth()[i] answers
+// the command of sample i - 1, like the reading of sample i without sensor delay. Reserved
+// up front, so the loop thread does not allocate; reads past the capacity are not kept.
+class TruthTap final : public driver::IoDriver {
+ public:
+  TruthTap(SimPlant& plant, std::size_t capacity) : plant_(plant) { truth_.reserve(capacity); }
+  void configure(double period_s) override { plant_.configure(period_s); }
+  void activate() override { plant_.activate(); }
+  void deactivate() override { plant_.deactivate(); }
+  driver::IoStatus read(std::int64_t now_ns, driver::Reading& out) noexcept override {
+    const driver::IoStatus s = plant_.read(now_ns, out);
+    if (truth_.size() < truth_.capacity()) truth_.push_back(plant_.true_position_um());
+    return s;
+  }
+  driver::IoStatus write(const driver::Command& c) noexcept override { return plant_.write(c); }
+  driver::IoStatus disable_output() noexcept override { return plant_.disable_output(); }
+  driver::OutputRange output_range() const noexcept override { return plant_.output_range(); }
+  const char* name() const noexcept override { return "sim (truth tap)"; }
+  const std::vector<double>& truth() const noexcept { return truth_; }
+
+ private:
+  SimPlant& plant_;
+  std::vector<double> truth_;
+};
+
+struct PlantRun {
+  LoopStats loop;                   // the loop's own statistics
+  ControlStats control;             // PID and ILC
+  std::vector<TraceSample> traces;  // every sample, the stop ramp included
+  std::vector<double> truth;        // TruthTap::truth()
+};
+
+// The loop of an off-line run: unpaced, `seconds` at `rate_hz` (rounded to whole samples).
+LoopConfig offline_loop(double rate_hz, double seconds, const ControlConfig& control = {});
+
+// `loop.max_samples` samples (> 0) of `motion` through the real loop, unpaced, with the
+// model's inverse by `method` (the classical inverse also on an ill-conditioned model, as
+// Table II's "without mapping" needs). Throws ConfigError or std::invalid_argument.
+PlantRun run_on_plant(const SimPlantConfig& plant, const io::ModelFile& model, Method method, LoopConfig loop,
+                      const TrajectorySpec& motion);
+
+}  // namespace pihyst::runtime
