@@ -66,19 +66,20 @@ std::string joined(const std::vector<std::string>& v) {
 }  // namespace
 
 CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
+  using C = pihyst::identify_tool::IdentifyChoices;  // the choices' one list (check_identify_settings reads it too)
   auto* c = app.add_subcommand("identify", "Fit a model file (TOML) to measured records t,x,z (s, V, um)");
   c->add_option("--data", o.data, "Record CSV with columns t,x,z (repeat for several records)")->required();
-  c->add_option("--plays", o.plays, "Number of play operators N")->check(pihyst::app::integer_in<std::size_t>(1, 200));
-  c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(pihyst::app::integer_in<std::size_t>(1, 50));
+  c->add_option("--plays", o.plays, "Number of play operators N")->check(pihyst::app::integer_in<std::size_t>(1, C::max_plays));
+  c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(pihyst::app::integer_in<std::size_t>(1, C::max_dead_zones));
   c->add_option("--method", o.method, "ls | constrained | output-error | rate")
-      ->check(pihyst::app::one_of({"ls", "constrained", "output-error", "rate"}));
+      ->check(pihyst::app::one_of(C::method));
   c->add_flag("--auto", o.auto_structure,
               "Choose the plays, dead zones, layout and creep by validation on held-out blocks (25 %) of each record, "
               "then fit that structure on all of it (the JSON lists the candidates)");
   c->add_option("--out", o.out, "Model file to write (TOML)")->required();
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")
-      ->check(pihyst::app::one_of({"one-sided", "uniform"}));
+      ->check(pihyst::app::one_of(C::layout));
   c->add_option("--thresholds", o.thresholds, "Explicit play thresholds r (V, comma-separated), instead of --layout/--plays")
       ->delimiter(',')
       ->check(pihyst::app::finite_number());
@@ -87,12 +88,12 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
       ->delimiter(',')
       ->check(pihyst::app::finite_number());
   c->add_option("--constraints", o.constraints, "constrained/output-error: invertibility (S_k >= eps) | kuhnen | none")
-      ->check(pihyst::app::one_of({"invertibility", "kuhnen", "none"}));
+      ->check(pihyst::app::one_of(C::constraints));
   c->add_option("--dead-zone-weight", o.dead_zone_weight, "Normalisation: the first dead-zone weight ws_0 (default 1)")
       ->check(pihyst::app::finite_number());
   c->add_flag("--free-thresholds", o.free_thresholds, "output-error: also fit the thresholds (kept increasing)");
   c->add_option("--rate-signal", o.rate_signal, "rate: velocity of the output z (default) or of the input x")
-      ->check(pihyst::app::one_of({"output", "input"}));
+      ->check(pihyst::app::one_of(C::rate_signal));
   c->add_option("--input-min", o.input_min, "Lowest input (V); default: the records' lowest x")
       ->check(pihyst::app::finite_number());
   c->add_option("--input-max", o.input_max, "Highest input (V); default: the records' highest x")
@@ -105,22 +106,22 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
                 "Seconds at the start of each record left out of the fit (the operators still run through them); "
                 "default: none for a record starting at x = 0, else until the input has wiped the plays' memory")
       ->check(pihyst::app::finite_number());
-  c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, 1000000));
+  c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, C::max_evaluations));
   c->add_option("--name", o.name, "Model name written to the file");
   c->add_option("--creep", o.creep,
                 "Creep operators (math.md §8): N thresholds in the plays' layout (0: none); needs a uniform time column")
-      ->check(pihyst::app::integer_in<std::size_t>(0, 200));
+      ->check(pihyst::app::integer_in<std::size_t>(0, C::max_creep));
   c->add_option("--creep-time-constants", o.creep_time_constants,
                 "Creep time constants tau (s, comma-separated; default one per decade, 1e-3 ... 10)")
       ->delimiter(',')
       ->check(pihyst::app::finite_number());
   c->add_option("--creep-weights", o.creep_weights,
                 "per-tau (one weight per threshold and tau, default) | averaged (one per threshold, Kuhnen's form)")
-      ->check(pihyst::app::one_of({"per-tau", "averaged"}));
+      ->check(pihyst::app::one_of(C::creep_weights));
   c->add_option("--creep-source", o.creep_source,
                 "Where the creep weights come from: joint (eq (6) with H, default) or holds (what the output does "
                 "while the input is held, in proportion to the plays; math.md §8.5)")
-      ->check(pihyst::app::one_of({"joint", "holds"}));
+      ->check(pihyst::app::one_of(C::creep_source));
   c->add_option("--creep-hold-settle", o.creep_hold_settle,
                 "Seconds at the start of each hold that are the actuator's transient, not creep (default 0.01)")
       ->check(pihyst::app::finite_number());

@@ -2,7 +2,8 @@
 
 The same C++ code as the ``pihyst`` command-line tool (docs/python.md): ``Model``,
 ``identify``, ``Compensator`` (classical, singularity-free, preview), ``sim.Plant`` (the
-simulated plant of the paper's Section IV experiment) and ``repro`` (the paper's numbers).
+simulated plant of the paper's Section IV experiment, and the real loop on it), ``control`` (the
+loop's PID, notch and ILC) and ``repro`` (the paper's numbers).
 Arrays in and out are float64 numpy arrays; batch work releases the GIL. Bad input raises
 ``pihyst.Error`` (a ``ValueError``) with the tool's message and ``.field``, ``.index``,
 ``.value``.
@@ -40,6 +41,7 @@ __all__ = [
     "sim",
     "repro",
     "plot",
+    "control",
     "STEP_OK",
     "STEP_CLAMPED_LOW",
     "STEP_CLAMPED_HIGH",
@@ -254,7 +256,7 @@ def _lazy(name: str) -> Any:
     return importlib.import_module(f".{name}", __name__)
 
 
-def __getattr__(name: str) -> Any:  # sim, repro and plot load on first use
-    if name in ("sim", "repro", "plot"):
+def __getattr__(name: str) -> Any:  # sim, repro, plot and control load on first use
+    if name in ("sim", "repro", "plot", "control"):
         return _lazy(name)
     raise AttributeError(f"module 'pihyst' has no attribute {name!r}")

@@ -10,7 +10,7 @@ from typing import Any, Dict, Optional, Sequence
 
 from . import _pihyst
 
-__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"]
+__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "feedback_plant"]
 
 
 def eq9() -> Dict[str, Any]:
@@ -47,3 +47,13 @@ def feedback(seed: int = 1) -> Dict[str, Any]:
     (unpaced). The dict also holds ``"model"``, the model identified from that plant. The GIL is
     released."""
     return _pihyst._repro_feedback(int(seed))
+
+
+def feedback_plant(seed: int = 1):
+    """The feedback study's plant (``pihyst.sim.Plant``, 10 kHz): the Section IV plant with a
+    1 kHz resonance (damping 0.05), one sample of sensor delay and creep. With the study's
+    model (``feedback(seed)["model"]``) and controllers (docs/feedback.md),
+    ``Plant.run_loop`` reproduces its rows."""
+    from .sim import Plant
+
+    return Plant._from_config(_pihyst._feedback_plant_config(int(seed)))

@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import os
 import warnings
-from typing import NamedTuple, Optional, Sequence, Union
+from typing import Any, Mapping, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _pihyst
 from ._pihyst import Compensator, Error, Model
 
-__all__ = ["Plant", "Run", "Track"]
+__all__ = ["Plant", "Run", "Track", "LoopRun", "TRACE_FLAGS"]
+
+#: The bits of ``LoopRun.flags`` by name (``"tracking"``, ``"clamped_low"``, ...; docs/ffctl.md).
+TRACE_FLAGS = dict(_pihyst.TRACE_FLAGS)
 
 
 class Run(NamedTuple):
@@ -38,6 +41,26 @@ class Track(NamedTuple):
     z: np.ndarray
     z_true: np.ndarray
     error: np.ndarray
+
+
+class LoopRun(NamedTuple):
+    """``Plant.run_loop``: one entry per sample of the loop's trace (the stop ramp included),
+    as ffctl's LCM trace has them: ``index``, ``t`` (s), ``desired_um``, ``command_v`` (the D/A
+    command), ``measured_um`` (the reading, NaN when none), ``model_um``, ``error_um`` (desired -
+    reading, aligned by the sensor delay), ``flags`` (the trace flags, docs/ffctl.md) and
+    ``true_um`` (the plant's true displacement at that sample's read); ``stats``: the loop's
+    statistics under the ffctl summary's keys (``rmse_um``, ``control``, ...)."""
+
+    index: np.ndarray
+    t: np.ndarray
+    desired_um: np.ndarray
+    command_v: np.ndarray
+    measured_um: np.ndarray
+    model_um: np.ndarray
+    error_um: np.ndarray
+    true_um: np.ndarray
+    flags: np.ndarray
+    stats: dict
 
 
 class Plant:
@@ -137,6 +160,35 @@ class Plant:
             if value is not None:
                 setattr(cfg, key, value)
         self._plant = _pihyst._Plant(cfg, float(rate_hz))
+
+    @classmethod
+    def _from_config(cls, config, rate_hz: float = 10000.0) -> "Plant":
+        plant = cls.__new__(cls)
+        plant._plant = _pihyst._Plant(config, float(rate_hz))
+        return plant
+
+    def run_loop(
+        self,
+        model: Model,
+        trajectory: Mapping[str, Any],
+        seconds: float,
+        *,
+        method: str = "singularity-free",
+        control: Optional[Mapping[str, Any]] = None,
+    ) -> LoopRun:
+        """The real loop (ffctl's, unpaced: simulated time) for ``seconds`` on a fresh plant of
+        this configuration (the virgin state and the seed's noise; this object's own state is
+        left alone), with ``model``'s inverse by ``method`` and, beside it, ``control``: the
+        settings of ffctl's ``[control]`` with ``"pid"`` (``[control.pid]``), ``"notch"``
+        (``[control.notch]``) and ``"ilc"`` (``[ilc]``) as nested mappings, under the same keys
+        (docs/ffctl.md, docs/feedback.md). ``trajectory``: ``[trajectory]``'s keys (``"kind"``:
+        triangle, ramps, sines, steps, or csv with the samples ``"t"`` and ``"z"``). Every value
+        is checked as ffctl checks it; ``pihyst.Error`` names the key. The GIL is released.
+
+        ``pihyst repro feedback``'s rows are such runs: the same plant
+        (``pihyst.repro.feedback_plant``), model, controller and motion give its numbers."""
+        d = self._plant.run_loop(model, method, dict(trajectory), float(seconds), None if control is None else dict(control))
+        return LoopRun(**d)
 
     @property
     def period(self) -> float:

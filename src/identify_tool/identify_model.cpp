@@ -34,11 +34,11 @@ id::Constraints parse_constraints(const std::string& c) {
   return id::Constraints::invertibility;
 }
 
-void one_of(const std::string& option, const std::string& v, std::initializer_list<const char*> choices) {
+void one_of(const std::string& option, const std::string& v, const std::vector<std::string>& choices) {
   std::string list;
-  for (const char* c : choices) {
+  for (const std::string& c : choices) {
     if (v == c) return;
-    list += (list.empty() ? "" : ", ") + std::string(c);
+    list += (list.empty() ? "" : ", ") + c;
   }
   throw io::InputError(option + ": '" + text::echo_text(v) + "' is not one of " + list, option);
 }
@@ -47,19 +47,22 @@ void one_of(const std::string& option, const std::string& v, std::initializer_li
 
 void check_identify_settings(const IdentifySettings& o) {
   // (the tool's command line checks these too; other callers get the same refusals)
-  one_of("--method", o.method, {"ls", "constrained", "output-error", "rate"});
-  one_of("--layout", o.layout, {"one-sided", "uniform"});
-  one_of("--constraints", o.constraints, {"invertibility", "kuhnen", "none"});
-  one_of("--rate-signal", o.rate_signal, {"output", "input"});
-  if (o.thresholds.empty() && (o.plays < 1 || o.plays > 200))
-    throw io::InputError("--plays: " + std::to_string(o.plays) + " is outside [1, 200]", "--plays", no_index,
-                     static_cast<double>(o.plays));
-  if (o.dz_thresholds.empty() && (o.dead_zones < 1 || o.dead_zones > 50))
-    throw io::InputError("--dead-zones: " + std::to_string(o.dead_zones) + " is outside [1, 50]", "--dead-zones", no_index,
-                     static_cast<double>(o.dead_zones));
-  if (o.max_evaluations < 1 || o.max_evaluations > 1000000)
-    throw io::InputError("--max-evaluations: " + std::to_string(o.max_evaluations) + " is outside [1, 1000000]",
-                     "--max-evaluations", no_index, o.max_evaluations);
+  using C = IdentifyChoices;
+  one_of("--method", o.method, C::method);
+  one_of("--layout", o.layout, C::layout);
+  one_of("--constraints", o.constraints, C::constraints);
+  one_of("--rate-signal", o.rate_signal, C::rate_signal);
+  if (o.thresholds.empty() && (o.plays < 1 || o.plays > C::max_plays))
+    throw io::InputError("--plays: " + std::to_string(o.plays) + " is outside [1, " + std::to_string(C::max_plays) + "]",
+                         "--plays", no_index, static_cast<double>(o.plays));
+  if (o.dz_thresholds.empty() && (o.dead_zones < 1 || o.dead_zones > C::max_dead_zones))
+    throw io::InputError("--dead-zones: " + std::to_string(o.dead_zones) + " is outside [1, " +
+                             std::to_string(C::max_dead_zones) + "]",
+                         "--dead-zones", no_index, static_cast<double>(o.dead_zones));
+  if (o.max_evaluations < 1 || o.max_evaluations > C::max_evaluations)
+    throw io::InputError("--max-evaluations: " + std::to_string(o.max_evaluations) + " is outside [1, " +
+                             std::to_string(C::max_evaluations) + "]",
+                         "--max-evaluations", no_index, o.max_evaluations);
   // Options that say the same thing twice must agree (no silent override).
   if (o.plays_given && !o.thresholds.empty() && o.thresholds.size() != o.plays)
     throw io::InputError("--plays " + std::to_string(o.plays) + " disagrees with the " +
@@ -80,14 +83,14 @@ void check_identify_settings(const IdentifySettings& o) {
     throw io::InputError("--z-offset " + text::number_text(o.z_offset) + " must be a finite number within +-" +
                              text::number_text(io::max_output_offset) + " (um)",
                          "--z-offset", no_index, o.z_offset);
-  one_of("--creep-weights", o.creep_weights, {"per-tau", "averaged"});
-  one_of("--creep-source", o.creep_source, {"joint", "holds"});
+  one_of("--creep-weights", o.creep_weights, C::creep_weights);
+  one_of("--creep-source", o.creep_source, C::creep_source);
   if (!(std::isfinite(o.creep_hold_settle) && o.creep_hold_settle >= 0))
     throw io::InputError("--creep-hold-settle " + text::number_text(o.creep_hold_settle) + " must be finite and >= 0 (s)",
                      "--creep-hold-settle", no_index, o.creep_hold_settle);
-  if (o.creep > 200)
-    throw io::InputError("--creep: " + std::to_string(o.creep) + " is outside [0, 200]", "--creep", no_index,
-                     static_cast<double>(o.creep));
+  if (o.creep > C::max_creep)
+    throw io::InputError("--creep: " + std::to_string(o.creep) + " is outside [0, " + std::to_string(C::max_creep) + "]",
+                         "--creep", no_index, static_cast<double>(o.creep));
   if (o.creep == 0 && o.creep_source == "holds")
     throw io::InputError("--creep-source holds needs --creep N (the number of creep thresholds)", "--creep-source");
   if (o.creep == 0 && !o.creep_time_constants.empty())
@@ -159,9 +162,7 @@ identify::Record identify_record(const std::string& source, std::vector<double> 
   for (std::size_t i = 0; i < t.size(); ++i) {
     if (!std::isfinite(t[i])) throw io::InputError(where(i) + ", column t: " + text::number_text(t[i]) + " is not a finite number", "t", i, t[i]);
     if (i > 0 && !(t[i] > t[i - 1]))
-      throw io::InputError(where(i) + ", column t: " + text::number_text_apart(t[i], t[i - 1]) + " is not after the previous t = " +
-                           text::number_text_apart(t[i - 1], t[i]) + " (time must increase)",
-                       "t", i, t[i]);
+      throw io::InputError(where(i) + ", " + text::time_not_after_text(t[i], t[i - 1]), "t", i, t[i]);
   }
   id::Record r;
   r.source = source;
@@ -292,9 +293,8 @@ void fit_once(const std::vector<identify::Record>& recs, const IdentifySettings&
       const text::UniformPeriod u = text::uniform_period(r.t);
       if (!u.uniform())
         throw io::InputError(r.source + (u.bad < r.lines.size() ? " line " + std::to_string(r.lines[u.bad]) : " sample " + std::to_string(u.bad)) +
-                             ", column t: the step " + text::number_text(u.bad_step) + " s differs from the mean sample period " +
-                             text::number_text(u.period) + " s by more than 1 % (--creep needs a uniform time column)",
-                         "t", u.bad, u.bad_step);
+                                 ", " + text::nonuniform_step_text(u, "--creep"),
+                             "t", u.bad, u.bad_step);
       period = std::max(period, u.period);
     }
     if (o.creep_time_constants.empty()) {

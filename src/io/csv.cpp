@@ -120,9 +120,7 @@ void require_increasing_time(const CsvTable& t, const std::string& source, const
   const auto& c = t.column(name);
   for (std::size_t i = 1; i < c.size(); ++i)
     if (!(c[i] > c[i - 1])) {
-      throw InputError(line_ref(path_text(source), t.lines[i]) + ", column " + name + ": " + text::number_text_apart(c[i], c[i - 1]) +
-                       " is not after the previous " + name + " = " + text::number_text_apart(c[i - 1], c[i]) +
-                       " (time must increase)");
+      throw InputError(line_ref(path_text(source), t.lines[i]) + ", " + text::time_not_after_text(c[i], c[i - 1], name));
     }
 }
 
@@ -133,9 +131,7 @@ double require_uniform_period(const CsvTable& t, const std::string& source, cons
   if (!std::isfinite(u.period))
     throw InputError(path_text(source) + ": column " + name + ": " + why + " needs at least two samples");
   if (!u.uniform())
-    throw InputError(line_ref(path_text(source), t.lines[u.bad]) + ", column " + name + ": the step " +
-                     text::number_text(u.bad_step) + " s differs from the mean sample period " + text::number_text(u.period) +
-                     " s by more than 1 % (" + why + " needs a uniform time column)");
+    throw InputError(line_ref(path_text(source), t.lines[u.bad]) + ", " + text::nonuniform_step_text(u, why, name));
   return u.period;
 }
 

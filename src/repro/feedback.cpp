@@ -112,6 +112,8 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
       "identified by pihyst repro feedback --seed " + std::to_string(o.seed) +
       " from the records of the simulated plant with the 1 kHz resonance, one sample of sensor delay and creep";
   const Table2Motions m2 = table2_motions(id, t2);
+  st.z_low_um = id.z_low_um;
+  st.z_high_um = id.z_high_um;
   const double lo = id.z_low_um, hi = id.z_high_um, mid = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
 
   // The controllers. FF + PID: the PID's output (um) before the inverse, which makes the

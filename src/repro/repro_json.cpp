@@ -113,6 +113,7 @@ json feedback_json(std::uint64_t seed, const FeedbackStudy& st) {
                   {"ilc_q_cutoff_hz", st.ilc.q_cutoff_hz}}}}},
               {"sensor_floor_um", st.sensor_floor_um},
               {"settle_band_um", st.settle_band_um},
+              {"z_range_um", {st.z_low_um, st.z_high_um}},
               {"rows", rows}};
   return out;
 }

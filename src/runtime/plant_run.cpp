@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
+#include "pihyst/io/input_error.hpp"
+#include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/runtime/rt_compensator.hpp"
 
 namespace pihyst::runtime {
@@ -29,6 +32,54 @@ OpenLoopSample OpenLoopSampler::sample(double x) {
   s.dac_v = plant_->dac_voltage();
   s.saturated = (rd.flags & driver::reading_saturated) != 0;
   return s;
+}
+
+namespace {
+
+OpenLoopRun sized(std::size_t n) {
+  OpenLoopRun r;
+  r.x.resize(n);
+  r.reading_um.resize(n);
+  r.true_um.resize(n);
+  r.dac_v.resize(n);
+  return r;
+}
+
+void keep(OpenLoopRun& r, std::size_t i, const OpenLoopSample& s) {
+  r.reading_um[i] = s.reading_um;
+  r.true_um[i] = s.true_um;
+  r.dac_v[i] = s.dac_v;
+  if (s.saturated) ++r.saturated;
+}
+
+}  // namespace
+
+OpenLoopRun run_open_loop(OpenLoopSampler& plant, const std::vector<double>& x) {
+  OpenLoopRun r = sized(x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!std::isfinite(x[i])) throw io::InputError("x sample " + std::to_string(i) + " is not finite", "x", i, x[i]);
+    r.x[i] = x[i];
+    keep(r, i, plant.sample(x[i]));
+  }
+  return r;
+}
+
+OpenLoopRun track_open_loop(OpenLoopSampler& plant, const CompensatorStep& step, const std::vector<double>& z_desired,
+                            bool preview) {
+  OpenLoopRun r = sized(z_desired.size());
+  offline::ExtremumTargets targets;
+  if (preview) targets = offline::next_extremum_targets(z_desired);
+  for (std::size_t i = 0; i < z_desired.size(); ++i) {
+    StepInput<double> in;
+    in.z = z_desired[i];
+    if (preview) {
+      in.target = targets.value[i];
+      in.target_known = targets.known[i] != 0;
+    }
+    r.x[i] = step(in);
+    keep(r, i, plant.sample(r.x[i]));
+  }
+  return r;
 }
 
 LoopConfig offline_loop(double rate_hz, double seconds, const ControlConfig& control) {

@@ -73,9 +73,7 @@ Validation validate_model(const io::ModelFile& model, const std::vector<Validati
       if (!u.uniform())
         throw io::InputError(r.source + (u.bad < r.lines.size() ? " line " + std::to_string(r.lines[u.bad])
                                                                  : " sample " + std::to_string(u.bad)) +
-                                 ", column t: the step " + text::number_text(u.bad_step) +
-                                 " s differs from the mean sample period " + text::number_text(u.period) +
-                                 " s by more than 1 % (the model needs a uniform time column)",
+                                 ", " + text::nonuniform_step_text(u, "the model"),
                              "t", u.bad, u.bad_step);
       t_period = u.period;
     }

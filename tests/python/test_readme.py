@@ -33,3 +33,18 @@ def test_records_as_recorded_example_runs(root, tmp_path):
                        cwd=tmp_path, capture_output=True, text=True)
     assert p.returncode == 0, p.stdout + p.stderr  # it checks the model beats a straight line 5x
     assert "(memory wiped)" in p.stdout and "(lowest reading)" in p.stdout
+
+
+def test_feedback_with_ilc_example_runs(root, tmp_path):
+    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "03_feedback_with_ilc.py")],
+                       cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr  # it checks the learnt error is below a third of feed-forward's
+    assert "period 30" in p.stdout
+
+
+def test_model_files_load_from_path_objects(root, tmp_path):
+    import pihyst
+
+    m = pihyst.Model.from_toml(root / "configs" / "models" / "tan2009-sec3d.toml")
+    m.to_toml(tmp_path / "copy.toml")
+    assert pihyst.Model.from_toml(tmp_path / "copy.toml").to_toml() == m.to_toml()

@@ -151,9 +151,7 @@ inline double record_period(const Record& r) {
   const text::UniformPeriod u = text::uniform_period(r.t);
   if (!u.uniform())
     throw FitError(FitError::Kind::data,
-                   sample_ref(r, u.bad) + ", column t: the step " + text::number_text(u.bad_step) +
-                       " s differs from the mean sample period " + text::number_text(u.period) +
-                       " s by more than 1 % (creep needs a uniform time column)",
+                   sample_ref(r, u.bad) + ", " + text::nonuniform_step_text(u, "creep"),
                    "t", u.bad, u.bad_step);
   return u.period;
 }

@@ -19,6 +19,20 @@
 
 namespace pihyst::identify_tool {
 
+// The choices and ranges of `pihyst identify`'s options: the one list that the command line
+// (its validators and --help) and check_identify_settings (every caller: the tool, Python)
+// read.
+struct IdentifyChoices {
+  static inline const std::vector<std::string> method{"ls", "constrained", "output-error", "rate"};
+  static inline const std::vector<std::string> layout{"one-sided", "uniform"};
+  static inline const std::vector<std::string> constraints{"invertibility", "kuhnen", "none"};
+  static inline const std::vector<std::string> rate_signal{"output", "input"};
+  static inline const std::vector<std::string> creep_weights{"per-tau", "averaged"};
+  static inline const std::vector<std::string> creep_source{"joint", "holds"};
+  static constexpr std::size_t max_plays = 200, max_dead_zones = 50, max_creep = 200;
+  static constexpr int max_evaluations = 1000000;
+};
+
 // The options of `pihyst identify` (docs/cli.md), with its defaults.
 struct IdentifySettings {
   std::size_t plays = 12;

@@ -51,6 +51,7 @@ struct FeedbackStudy {
   runtime::IlcConfig ilc;
   double sensor_floor_um = 0;  // the raster's (FF alone): rms of reading - true displacement it reports
   double settle_band_um = 0;
+  double z_low_um = 0, z_high_um = 0;  // the identified model's major loop: the motions are placed in it
   std::vector<FeedbackRow> rows;
   const FeedbackRow* row(const std::string& motion, const std::string& config, std::uint64_t periods = 0) const;
 };

@@ -7,9 +7,11 @@
 //                    with its statistics, every trace sample and the truth.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
+#include "pihyst/compensator.hpp"
 #include "pihyst/method.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/runtime/loop.hpp"
@@ -42,6 +44,21 @@ class OpenLoopSampler {
   double period_s_;
   std::uint64_t k_ = 0;
 };
+
+// Open-loop runs through a sampler, from where it is: each sample's input (V), reading and
+// true displacement (um) and D/A output (V).
+struct OpenLoopRun {
+  std::vector<double> x, reading_um, true_um, dac_v;
+  std::size_t saturated = 0;  // readings at an end of the A/D range
+};
+// x as given; a non-finite x is refused naming its sample (io::InputError, field "x").
+OpenLoopRun run_open_loop(OpenLoopSampler& plant, const std::vector<double>& x);
+// Feed-forward: x[i] = step(z_desired[i]), then the sample. `step` is a compensator's
+// step; the preview method gets each sample's next extremum of z_desired
+// (offline::next_extremum_targets) when `preview` is true.
+using CompensatorStep = std::function<double(const StepInput<double>&)>;
+OpenLoopRun track_open_loop(OpenLoopSampler& plant, const CompensatorStep& step, const std::vector<double>& z_desired,
+                            bool preview);
 
 // Forwards to the plant and keeps its true displacement at every read: truth()[i] answers
 // the command of sample i - 1, like the reading of sample i without sensor delay. Reserved
