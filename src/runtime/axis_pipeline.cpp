@@ -51,7 +51,19 @@ double AxisPipeline::feedback(const AxisSample& in, bool reading_valid, double r
   return cc_.mode == ControlMode::feedback ? command_v_ : 0.0;  // the PID alone: hold until the first reading
 }
 
-AxisCommand AxisPipeline::command(const AxisSample& in, Trajectory& traj) noexcept {
+double AxisPipeline::setpoints(const AxisSample& in, Trajectory& traj) noexcept {
+  // Set-points: the one the previous command aimed at (now) and the next one.
+  const double t_now = static_cast<double>(in.index - in.traj_start) * period_s_;
+  desired_ = have_next_ ? desired_next_ : traj.at(t_now).z_um;
+  next_ = traj.at(t_now + period_s_);
+  desired_next_ = next_.z_um;
+  have_next_ = true;
+  desired_hist_[static_cast<std::size_t>(in.index) % desired_history] = desired_;
+  sat_hist_[static_cast<std::size_t>(in.index) % desired_history] = last_saturation_;  // of the command that aimed at it
+  return next_.z_um;
+}
+
+AxisCommand AxisPipeline::command(const AxisSample& in, double w_next) noexcept {
   AxisCommand out;
   LoopState state = in.state;
   auto raise = [&](FaultCode c) {
@@ -59,15 +71,8 @@ AxisCommand AxisPipeline::command(const AxisSample& in, Trajectory& traj) noexce
     out.fault = c;
     state = LoopState::faulted;
   };
-
-  // Set-points: the one the previous command aimed at (now) and the next one.
-  const double t_now = static_cast<double>(in.index - in.traj_start) * period_s_;
-  const double desired = have_next_ ? desired_next_ : traj.at(t_now).z_um;
-  const Setpoint next = traj.at(t_now + period_s_);
-  desired_next_ = next.z_um;
-  have_next_ = true;
-  desired_hist_[static_cast<std::size_t>(in.index) % desired_history] = desired;
-  sat_hist_[static_cast<std::size_t>(in.index) % desired_history] = last_saturation_;  // of the command that aimed at it
+  const double desired = desired_;
+  const Setpoint& next = next_;
   // The set-point this reading answers (control.sensor_delay_samples older), and whether
   // the reading answers a running command at all.
   const int delay = cc_.sensor_delay_samples;
@@ -103,7 +108,9 @@ AxisCommand AxisPipeline::command(const AxisSample& in, Trajectory& traj) noexce
     const double u = cc_.feedback() ? feedback(in, reading_valid, desired_answered_ + correction_answered) : 0.0;
     const bool inject_z = cc_.mode == ControlMode::both && cc_.inject == ControlInject::displacement;
     const bool inject_v = cc_.mode == ControlMode::both && cc_.inject == ControlInject::voltage;
-    const double z_in = next.z_um + correction + (inject_z ? u : 0.0);
+    // w_next: the displacement this axis's inverse aims at (next.z_um, or its decoupled
+    // set-point); the corrections act on this axis's own error, in the sensor's coordinates
+    const double z_in = w_next + correction + (inject_z ? u : 0.0);
     // only the preview method uses the next extremum (the others get the set-point)
     const double target = comp_.method() == Method::preview ? next.next_extremum_um : z_in;
     if (!std::isfinite(z_in) || !std::isfinite(target)) {
@@ -115,7 +122,7 @@ AxisCommand AxisPipeline::command(const AxisSample& in, Trajectory& traj) noexce
       const double max_step = limits_.slew_step_v();
       StepInput<double> si;
       si.z = z_in;
-      si.rate_z = next.z_um;  // the weights follow the motion, not the corrections
+      si.rate_z = w_next;  // the weights follow the motion, not the corrections
       si.target = target;
       si.target_known = true;
       si.lo = command_v_ - max_step;
@@ -126,7 +133,7 @@ AxisCommand AxisPipeline::command(const AxisSample& in, Trajectory& traj) noexce
         // range); the compensator steps with its window pinned there, so its model follows.
         const double lo = std::max(si.lo, comp_.input_min()), hi = std::min(si.hi, comp_.input_max());
         const double xf = std::isfinite(u) ? std::min(std::max(u, lo), hi) : command_v_;
-        si.z = next.z_um;
+        si.z = w_next;
         si.lo = si.hi = xf;
       }
       StepResult<double> r = comp_.step(si);

@@ -151,7 +151,8 @@ std::vector<AxisSetup> one_axis(const LoopConfig& cfg, RtCompensator& comp, Traj
 FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
     : FeedforwardLoop(cfg, driver, one_axis(cfg, comp, std::move(initial))) {}
 
-FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes)
+FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
+                                 std::vector<double> coupling)
     : cfg_(std::move(cfg)),
       driver_(driver),
       period_s_(1.0 / cfg_.rate_hz),
@@ -187,6 +188,14 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::
     sensor_timeout_ns_[a] = static_cast<std::int64_t>(std::llround(ax.safety.sensor_timeout_s * 1e9));
     traj_[a][0] = std::move(ax.trajectory);
   }
+  if (Error e = decoupling_.configure(Span<const double>(coupling.data(), coupling.size()), n))
+    throw driver::ConfigError::from(e);
+  if (!decoupling_.identity())
+    for (std::size_t a = 0; a < n; ++a)
+      if (axes[a].comp.method() == Method::preview)
+        throw driver::ConfigError("axis[" + std::to_string(a) + "].compensator.method", "\"preview\"",
+                                  "the preview inverse plans from its own axis's next extremum, which a coupled stage "
+                                  "(coupling.matrix) mixes: use \"singularity-free\" or \"classical\"");
   axis_count_ = n;
   if (n > 1)
     axis_ring_ = std::make_unique<SpscRing<AxisTraceRecord>>(std::min(cfg_.ring_capacity, max_axis_trace_records));
@@ -485,6 +494,9 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
   bool reached_safe = true;  // every axis (stopping: the stop is over)
   bool cut_stop = false;     // the stop ends in this sample whatever the ramp
   const LoopState state_in = cur_state_;  // every axis sees the same state
+  // The decoupling stage (math.md §9.2): every axis's next set-point z, then w = K⁻¹ z
+  // (a non-finite z_j goes on as it is, so that axis's own check faults).
+  std::array<double, max_axes> z_next{}, w_next{};
   for (std::size_t a = 0; a < n; ++a) {
     in[a].index = index_;
     in[a].traj_start = traj_start_index_[a];
@@ -492,7 +504,16 @@ void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noex
     in[a].measured_um = measured[a];
     in[a].reading_lags = (axis_flags[a] & trace_reading_lags) != 0;
     in[a].stop_cut_due = cut_end != StopEnd::none;
-    out[a] = axes_[a]->command(in[a], *traj[a]);
+    z_next[a] = axes_[a]->setpoints(in[a], *traj[a]);
+    w_next[a] = z_next[a];
+  }
+  if (!decoupling_.identity()) {
+    bool finite = true;
+    for (std::size_t a = 0; a < n; ++a) finite = finite && std::isfinite(z_next[a]);
+    if (finite) decoupling_.solve(z_next.data(), w_next.data());
+  }
+  for (std::size_t a = 0; a < n; ++a) {
+    out[a] = axes_[a]->command(in[a], w_next[a]);
     axis_flags[a] |= out[a].flags;
     if (out[a].fault != FaultCode::none) raise(out[a].fault, static_cast<int>(a));
     reached_safe = reached_safe && out[a].reached_safe;

@@ -330,7 +330,7 @@ double SimPlant::gaussian() noexcept {  // Box-Muller, deterministic across plat
   return rad * std::cos(kTwoPi * u2);
 }
 
-void SimPlant::advance() noexcept {
+double SimPlant::advance_actuator() noexcept {
   // Amplifier output held over this period.
   amp_v_ = amp_enabled_ ? std::clamp(cfg_.amplifier_gain * dac_voltage(), cfg_.amplifier_min_v, cfg_.amplifier_max_v)
                         : 0.0;
@@ -340,6 +340,10 @@ void SimPlant::advance() noexcept {
     creep_.advance(zs);  // the states after zs held over this period (math.md §8.1)
     zs += creep_.output();
   }
+  return zs;
+}
+
+void SimPlant::advance_output(double zs) noexcept {
   if (cfg_.dynamics) {
     const double e = z_ - zs;
     const double e1 = phi_[0][0] * e + phi_[0][1] * z_dot_;
@@ -358,7 +362,11 @@ void SimPlant::advance() noexcept {
 
 driver::IoStatus SimPlant::read(std::int64_t now_ns, driver::Reading& out) noexcept {
   if (!active_) return driver::IoStatus::not_active;
-  advance();
+  advance_output(advance_actuator());
+  return sense(now_ns, out);
+}
+
+driver::IoStatus SimPlant::sense(std::int64_t now_ns, driver::Reading& out) noexcept {
   const bool faulted = fault_active();
   const FaultKind kind = faulted ? cfg_.fault.kind : FaultKind::none;
   if (kind == FaultKind::driver_error) return driver::IoStatus::error;

@@ -55,12 +55,25 @@ const char* trajectory_kind_name(TrajectoryKind k) noexcept {
     case TrajectoryKind::sines: return "sines";
     case TrajectoryKind::csv: return "csv";
     case TrajectoryKind::steps: return "steps";
+    case TrajectoryKind::raster: return "raster";
   }
   return "unknown";
 }
 
 void TrajectorySpec::validate() const {
   switch (kind) {
+    case TrajectoryKind::raster:
+      frequency("line_rate_hz", raster.line_rate_hz);
+      if (raster.lines < 2 || raster.lines > RasterSpec::max_lines)
+        bad("lines", static_cast<double>(raster.lines),
+            "must be an integer in [2, " + std::to_string(RasterSpec::max_lines) + "]");
+      position("z_min_um", raster.z_min_um);
+      position("z_max_um", raster.z_max_um);
+      if (!(raster.z_max_um > raster.z_min_um)) bad("z_max_um", raster.z_max_um, "must be > z_min_um");
+      if (!(std::isfinite(raster.turnaround) && raster.turnaround >= 0.0 && raster.turnaround <= 1.0))
+        bad("turnaround", raster.turnaround,
+            "must be a finite number in [0, 1] (the fraction of each half-line spent turning around)");
+      break;
     case TrajectoryKind::triangle:
       frequency("frequency_hz", triangle.frequency_hz);
       position("z_min_um", triangle.z_min_um);
@@ -159,6 +172,10 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
   const double nyquist = 0.5 * rate_hz;
   auto at = [rate_hz] { return " at loop.rate_hz = " + text::number_text(rate_hz) + ")"; };
   switch (kind) {
+    case TrajectoryKind::raster:
+      if (raster.line_rate_hz > nyquist)
+        bad("line_rate_hz", raster.line_rate_hz, "must be at most half the loop rate (" + text::number_text(nyquist) + " Hz" + at());
+      break;
     case TrajectoryKind::triangle:
       if (triangle.frequency_hz > nyquist)
         bad("frequency_hz", triangle.frequency_hz, "must be at most half the loop rate (" + text::number_text(nyquist) + " Hz" + at());
@@ -190,6 +207,7 @@ void TrajectorySpec::validate_sampling(double rate_hz) const {
 void TrajectorySpec::z_range(double& lo, double& hi) const {
   switch (kind) {
     case TrajectoryKind::triangle: lo = triangle.z_min_um; hi = triangle.z_max_um; return;
+    case TrajectoryKind::raster: lo = raster.z_min_um; hi = raster.z_max_um; return;
     case TrajectoryKind::ramps: lo = ramps.z_min_um; hi = ramps.z_max_um; return;
     case TrajectoryKind::sines: {
       double sum = 0;
@@ -211,6 +229,11 @@ void TrajectorySpec::z_range(double& lo, double& hi) const {
 
 std::string TrajectorySpec::describe() const {
   switch (kind) {
+    case TrajectoryKind::raster:
+      return std::string("raster ") + (raster.axis == RasterAxis::fast ? "fast" : "slow") + " axis, " +
+             std::to_string(raster.lines) + " lines at " + text::number_text(raster.line_rate_hz) + " Hz, " +
+             text::number_text(raster.z_min_um) + ".." + text::number_text(raster.z_max_um) + " um" +
+             (raster.axis == RasterAxis::slow ? (raster.slow == RasterSlow::ramp ? ", ramp" : ", staircase") : "");
     case TrajectoryKind::triangle:
       return "triangle " + text::number_text(triangle.frequency_hz) + " Hz, " + text::number_text(triangle.z_min_um) + ".." + text::number_text(triangle.z_max_um) + " um" +
              (triangle.turnaround > 0 ? ", turnaround " + text::number_text(triangle.turnaround) : std::string());
@@ -312,6 +335,7 @@ Setpoint Trajectory::at(double t) noexcept {
     case TrajectoryKind::sines: return sines_at(t);
     case TrajectoryKind::csv: return csv_at(t);
     case TrajectoryKind::steps: return steps_at(t);
+    case TrajectoryKind::raster: return raster_at(t);
   }
   return {};
 }
@@ -339,8 +363,36 @@ Setpoint Trajectory::steps_at(double t) const noexcept {
   return sp;
 }
 
-Setpoint Trajectory::triangle_at(double t) const noexcept {
-  const TriangleSpec& s = spec_.triangle;
+Setpoint Trajectory::raster_at(double t) const noexcept {
+  const RasterSpec& r = spec_.raster;
+  if (r.axis == RasterAxis::fast) {
+    return triangle_point({r.line_rate_hz, r.z_min_um, r.z_max_um, r.turnaround}, t);  // the line-rate triangle
+  }
+  const double n = static_cast<double>(r.lines);
+  const double line_period = 1.0 / r.line_rate_hz, frame = 2.0 * n * line_period;
+  const double u = t / frame - std::floor(t / frame);  // phase in the frame, [0, 1)
+  const double h = r.z_max_um - r.z_min_um;
+  Setpoint sp;
+  if (r.slow == RasterSlow::ramp) {
+    // a triangle over the frame: up over the first n lines, down over the next n
+    const double d = u < 0.5 ? 2.0 * u : 2.0 - 2.0 * u;
+    sp.z_um = r.z_min_um + d * h;
+    sp.next_extremum_um = u < 0.5 ? r.z_max_um : r.z_min_um;
+    sp.next_extremum_t = (std::floor(t / frame) + (u < 0.5 ? 0.5 : 1.0)) * frame;
+    return sp;
+  }
+  // staircase: line k of the frame (0 .. 2n - 1) holds level k up, then 2n - 1 - k down
+  const double k = std::min(std::floor(u * 2.0 * n), 2.0 * n - 1.0);
+  const double level = k < n ? k : 2.0 * n - 1.0 - k;
+  sp.z_um = r.z_min_um + level / (n - 1.0) * h;
+  sp.next_extremum_um = sp.z_um;  // a staircase holds: each level is its own extremum
+  sp.next_extremum_t = t;
+  return sp;
+}
+
+Setpoint Trajectory::triangle_at(double t) const noexcept { return triangle_point(spec_.triangle, t); }
+
+Setpoint Trajectory::triangle_point(const TriangleSpec& s, double t) noexcept {
   const double period = 1.0 / s.frequency_hz;
   const double cycles = std::floor(t / period);
   const double u = t / period - cycles;  // phase in [0, 1)
@@ -525,6 +577,7 @@ double TrajectorySpec::period_s() const noexcept {
     }
     case TrajectoryKind::csv:
       return csv.repeat && csv.t.size() >= 2 ? csv.t.back() - csv.t.front() : 0.0;
+    case TrajectoryKind::raster: return raster.frame_period_s();
     default: return 0.0;
   }
 }

@@ -98,7 +98,13 @@ class AxisPipeline {
   // Another trajectory: the learnt correction no longer fits.
   void on_trajectory_switch() noexcept;
 
-  AxisCommand command(const AxisSample& in, Trajectory& traj) noexcept;
+  // The command in two steps, so that a shell can decouple the axes between them
+  // (math.md §9.2): setpoints() evaluates this sample's set-points and returns the next
+  // one, z_next; command(in, w_next) computes the command with the inverse aiming at
+  // w_next (z_next itself, or the decoupled w = K⁻¹ z of every axis's z_next).
+  double setpoints(const AxisSample& in, Trajectory& traj) noexcept;
+  AxisCommand command(const AxisSample& in, double w_next) noexcept;
+  AxisCommand command(const AxisSample& in, Trajectory& traj) noexcept { return command(in, setpoints(in, traj)); }
   // After the D/A: `written` is what the D/A holds now (the safe output after a write error),
   // `state` the loop's state at the end of the sample. Fills out.error_um and trace_tracking.
   void record(const AxisSample& in, LoopState state, double written, const Trajectory& traj,
@@ -126,6 +132,8 @@ class AxisPipeline {
   std::array<double, desired_history> desired_hist_{};
   std::array<control::Saturation, desired_history> sat_hist_{};
   double desired_next_ = 0.0;
+  double desired_ = 0.0;  // setpoints(): now, and the next set-point
+  Setpoint next_{};
   double desired_answered_ = 0.0;  // the set-point this sample's reading answers
   bool have_next_ = false;
   control::Saturation last_saturation_ = control::Saturation::none;

@@ -32,6 +32,7 @@
 #include <thread>
 #include <vector>
 
+#include "pihyst/coupling_matrix.hpp"
 #include "pihyst/driver/config_error.hpp"
 #include "pihyst/driver/driver.hpp"
 #include "pihyst/runtime/axis_pipeline.hpp"
@@ -179,7 +180,14 @@ class FeedforwardLoop {
   // and cfg.control are not used (axis 0's take their place). The stop bound of the loop is
   // the shortest safety.max_stop_s. Throws ConfigError naming "axes" (the count, with the
   // capacity or the driver's count), or, when A > 1, the axis's field as "axis[a].safety.*".
-  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes);
+  // coupling: the stage's K (A x A, row-major; empty: none). With it the shell decouples
+  // the set-points before the pipelines (math.md §9.2): each sample every axis's next
+  // set-point z_i, then w = K⁻¹ z, and axis i's inverse aims at w_i (its feedback and ILC
+  // act on its own error, in the sensor's coordinates). Throws ConfigError naming
+  // "coupling.matrix" (coupling_matrix.hpp), or "compensator.method" for the preview
+  // inverse (which plans from one axis's own next extremum, not a decoupled one).
+  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
+                  std::vector<double> coupling = {});
   ~FeedforwardLoop();
   FeedforwardLoop(const FeedforwardLoop&) = delete;
   FeedforwardLoop& operator=(const FeedforwardLoop&) = delete;
@@ -262,6 +270,7 @@ class FeedforwardLoop {
   std::string dma_warning_;
 
   std::array<std::unique_ptr<AxisPipeline>, max_axes> axes_{};
+  CouplingMatrix<double, max_axes> decoupling_{};  // K (identity: no decoupling stage)
   std::size_t axis_count_ = 0;
   std::array<std::int64_t, max_axes> sensor_timeout_ns_{};  // per axis's safety.sensor_timeout_s
 

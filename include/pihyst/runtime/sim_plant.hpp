@@ -146,6 +146,16 @@ class SimPlant final : public driver::IoDriver {
   driver::OutputRange output_range() const noexcept override { return effective_output_range(cfg_); }
   const char* name() const noexcept override { return "sim"; }
 
+  // One period in its parts, for a coupled stage (coupled_sim_plant.hpp), which puts K
+  // between them: advance_actuator() steps the amplifier and the actuator with its creep
+  // (the axis's Γ(x)); advance_output(z) takes z as that period's quasi-static
+  // displacement through the dynamics, the disturbance and the sensor's history; sense()
+  // is the reading. read() is the three in a row. Active plants only.
+  double advance_actuator() noexcept;
+  void advance_output(double zs) noexcept;
+  [[nodiscard]] driver::IoStatus sense(std::int64_t now_ns, driver::Reading& out) noexcept;
+  bool active() const noexcept { return active_; }
+
   // Inspection (tests, tools).
   const SimPlantConfig& config() const noexcept { return cfg_; }
   std::uint32_t dac_code() const noexcept { return dac_code_; }
@@ -163,7 +173,6 @@ class SimPlant final : public driver::IoDriver {
 
  private:
   bool fault_active() const noexcept;
-  void advance() noexcept;  // one period with the held D/A value
   RateModelParams<double> actuator_params(double creep_sample_period) const;
   double gaussian() noexcept;
   std::uint64_t next_u64() noexcept;

@@ -14,7 +14,7 @@
 
 namespace pihyst::runtime {
 
-enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv, steps };
+enum class TrajectoryKind : std::uint8_t { triangle, ramps, sines, csv, steps, raster };
 const char* trajectory_kind_name(TrajectoryKind k) noexcept;
 
 struct TriangleSpec {  // starts at z_min_um, rising
@@ -50,6 +50,29 @@ struct StepsSpec {  // step-and-hold: levels_um[i] for holds_s[i], then the last
   std::vector<double> holds_s;  // > 0, one per level
 };
 
+// One axis of an XY raster (a pair of axes, each with its own RasterSpec: the same
+// line_rate_hz and lines, one fast and one slow). A frame is 2 lines_ lines: the slow axis
+// goes from z_min_um to z_max_um over `lines` lines and back over as many, so no full-range
+// jump ends a frame; its period (both axes') is 2 lines / line_rate_hz.
+//   fast: a triangle at the line rate (one trace and one retrace per line), its turnarounds
+//         rounded (TriangleSpec::turnaround);
+//   slow, staircase: level k of lines evenly spaced levels held for line k of each half
+//         frame (one step per line, at the fast axis's z_min_um turnaround);
+//   slow, ramp: a triangle over the frame (one line moves it one level).
+enum class RasterAxis : std::uint8_t { fast, slow };
+enum class RasterSlow : std::uint8_t { staircase, ramp };
+struct RasterSpec {
+  static constexpr long long max_lines = 4096;
+  RasterAxis axis = RasterAxis::fast;
+  double line_rate_hz = 50.0;
+  long long lines = 16;  // in [2, max_lines]
+  double z_min_um = 0.0;
+  double z_max_um = 15.0;
+  double turnaround = 0.2;  // fast axis: as TriangleSpec::turnaround
+  RasterSlow slow = RasterSlow::staircase;
+  double frame_period_s() const noexcept { return 2.0 * static_cast<double>(lines) / line_rate_hz; }
+};
+
 struct CsvSpec {  // columns t (s, strictly increasing), z (um); linear interpolation
   std::string file;
   bool repeat = false;  // false: hold the last value; true: repeat with period t_last - t_first
@@ -76,6 +99,7 @@ struct TrajectorySpec {
   SinesSpec sines;
   CsvSpec csv;
   StepsSpec steps;
+  RasterSpec raster;
   // Throws ConfigError (config_error.hpp) naming the field ("trajectory.*") and the value.
   void validate() const;
   // validate() and the limits that depend on the loop rate (Nyquist, one ramp per sample).
@@ -120,11 +144,13 @@ class Trajectory {
  private:
   Trajectory(TrajectorySpec spec, bool validated);
   Setpoint triangle_at(double t) const noexcept;
+  static Setpoint triangle_point(const TriangleSpec& s, double t) noexcept;
   static double rounded_rise(double d, double r, double h) noexcept;
   Setpoint ramps_at(double t) noexcept;
   Setpoint sines_at(double t) noexcept;
   Setpoint csv_at(double t) noexcept;
   Setpoint steps_at(double t) const noexcept;
+  Setpoint raster_at(double t) const noexcept;
   double sines_value(double t) const noexcept;
   double sines_slope(double t) const noexcept;
   void ramps_next_segment() noexcept;
