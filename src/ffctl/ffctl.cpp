@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "pihyst/creep.hpp"
+#include "pihyst/runtime/coupled_sim_plant.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/text/number_text.hpp"
@@ -53,11 +54,36 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
   check_trajectory(cfg_.trajectory);
-  if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
-  else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
-  comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
-                           1.0 / cfg_.loop.rate_hz);
-  loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
+  if (!cfg_.axes.empty()) {
+    // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
+    // pipeline per axis, and the decoupling stage of the compensator's coupling.
+    if (cfg_.backend != BackendKind::sim && cfg_.axes.size() > 1)
+      throw driver::ConfigError("backend.kind", "\"can\"", "the CAN backend serves one axis");
+    std::vector<runtime::SimPlantConfig> sims;
+    std::vector<runtime::AxisSetup> setups;
+    for (std::size_t i = 0; i < cfg_.axes.size(); ++i) {
+      const FfctlAxis& a = cfg_.axes[i];
+      a.trajectory.validate();
+      a.trajectory.validate_sampling(cfg_.loop.rate_hz);
+      a.control.validate_trajectory(a.trajectory, cfg_.loop.rate_hz);
+      check_trajectory_reachable(a.trajectory, a.model, a.model_path);
+      sims.push_back(a.sim);
+      auto comp = runtime::make_compensator(a.model, a.method, a.allow_ill_conditioned, a.model_path, 1.0 / cfg_.loop.rate_hz);
+      runtime::RtCompensator& ref = *comp;
+      if (i == 0) comp_ = std::move(comp);
+      else other_comps_.push_back(std::move(comp));
+      setups.push_back(runtime::AxisSetup{ref, a.control, a.safety, runtime::Trajectory(a.trajectory)});
+    }
+    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+    else driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
+    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
+  } else {
+    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+    else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
+    comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
+                             1.0 / cfg_.loop.rate_hz);
+    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
+  }
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
     pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_,
                                                  [this](const runtime::TrajectorySpec& s) { return change_trajectory(s); });

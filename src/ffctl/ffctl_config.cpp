@@ -16,6 +16,7 @@
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/io/toml_text.hpp"
 #include "pihyst/runtime/plant_from_model.hpp"
+#include "pihyst/coupling_matrix.hpp"
 
 namespace pihyst::ffctl {
 namespace {
@@ -24,6 +25,7 @@ struct Ctx {
   std::string source;
   std::string base_dir;
   bool embedded = false;
+  std::string prefix;  // "" or, in an [[axis]] table, "axis[i]." before every field's name
 };
 
 std::string where(const Ctx& c, const toml::node& n) { return io::toml_text::where(c.source, n); }
@@ -137,6 +139,22 @@ void read_fault_kind(const Ctx& c, const toml::node& n, const std::string& field
        "must be \"none\", \"sensor_dropout\", \"nan_reading\", \"stuck_dac\", \"late_samples\" or \"driver_error\"");
 }
 
+void read_raster_axis(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string m;
+  read_string(c, n, field, m);
+  if (m == "fast") cfg.trajectory.raster.axis = runtime::RasterAxis::fast;
+  else if (m == "slow") cfg.trajectory.raster.axis = runtime::RasterAxis::slow;
+  else fail(c, n, field, "must be \"fast\" (the line-rate triangle) or \"slow\" (one step per line)");
+}
+
+void read_raster_slow(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
+  std::string m;
+  read_string(c, n, field, m);
+  if (m == "staircase") cfg.trajectory.raster.slow = runtime::RasterSlow::staircase;
+  else if (m == "ramp") cfg.trajectory.raster.slow = runtime::RasterSlow::ramp;
+  else fail(c, n, field, "must be \"staircase\" (one level held per line) or \"ramp\" (a constant speed)");
+}
+
 // ---- The key table: every key of the file, once --------------------------------------
 // The parser refuses what the table does not list and reads what it lists, in its
 // order; config_keys() prints it. A plain key names its field by a path of member
@@ -225,6 +243,12 @@ const Key kKeys[] = {
     section("", "safety"),
     section("", "control"),
     section("", "ilc"),
+    // many axes: each [[axis]] table holds the per-axis sections above (model, compensator,
+    // backend.sim, trajectory, safety, control, ilc), read by the parser with the same keys
+    {"", "axis", ConfigKey::Type::tables, {}},
+    {"axis", "name", ConfigKey::Type::string, {}},
+    section("", "coupling"),
+    {"coupling", "matrix", ConfigKey::Type::matrix, {}},
 
     field<&C::model_path>("model", "file"),  // resolved and loaded by the parser
 
@@ -272,6 +296,8 @@ const Key kKeys[] = {
     section("backend.sim", "creep"),
     section("backend.sim", "disturbance"),
     section("backend.sim", "fault"),
+    section("backend.sim", "coupling"),
+    {"backend.sim.coupling", "matrix", ConfigKey::Type::matrix, {}},
 
     field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::enabled>("backend.sim.creep", "enabled"),
     field<&C::sim, &Sim::creep, &runtime::PlantCreepConfig::percent_per_decade>("backend.sim.creep", "percent_per_decade"),
@@ -309,6 +335,14 @@ const Key kKeys[] = {
     field<&C::trajectory, &Traj::steps, &runtime::StepsSpec::holds_s>("trajectory", "holds_s", "steps"),
     field<&C::trajectory, &Traj::csv, &runtime::CsvSpec::file>("trajectory", "file", "csv"),
     field<&C::trajectory, &Traj::csv, &runtime::CsvSpec::repeat>("trajectory", "repeat", "csv"),
+    {"trajectory", "axis", ConfigKey::Type::string, "raster", 0, 0, read_raster_axis},
+    field<&C::trajectory, &Traj::raster, &runtime::RasterSpec::line_rate_hz>("trajectory", "line_rate_hz", "raster"),
+    integer<2, runtime::RasterSpec::max_lines, &C::trajectory, &Traj::raster, &runtime::RasterSpec::lines>("trajectory", "lines",
+                                                                                                      "raster"),
+    field<&C::trajectory, &Traj::raster, &runtime::RasterSpec::z_min_um>("trajectory", "z_min_um", "raster"),
+    field<&C::trajectory, &Traj::raster, &runtime::RasterSpec::z_max_um>("trajectory", "z_max_um", "raster"),
+    field<&C::trajectory, &Traj::raster, &runtime::RasterSpec::turnaround>("trajectory", "turnaround", "raster"),
+    {"trajectory", "slow_motion", ConfigKey::Type::string, "raster", 0, 0, read_raster_slow},
 
     field<&C::loop, &Loop::rate_hz>("loop", "rate_hz"),
     choice("loop", "overrun_policy", read_overrun_policy),
@@ -372,6 +406,8 @@ const Key kKeys[] = {
 std::string full_name(std::string_view section, std::string_view key) {
   return section.empty() ? std::string(key) : std::string(section) + "." + std::string(key);
 }
+// The name a field has in the file: with the axis's prefix inside an [[axis]] table.
+std::string named(const Ctx& c, const std::string& field) { return c.prefix + field; }
 
 bool belongs(const Key& k, std::string_view sec, std::string_view when) {
   return k.section == sec && (k.when.empty() || k.when == when);
@@ -386,7 +422,7 @@ void refuse_unknown(const Ctx& c, const toml::table& t, std::string_view sec, st
       std::string list;
       for (const Key& k : kKeys)
         if (belongs(k, sec, when)) list += (list.empty() ? "" : ", ") + std::string(k.name);
-      throw io::InputError(where(c, node) + ": unknown key '" + (sec.empty() ? "" : std::string(sec) + ".") +
+      throw io::InputError(where(c, node) + ": unknown key '" + c.prefix + (sec.empty() ? "" : std::string(sec) + ".") +
                            std::string(key.str()) + "' (allowed: " + list + ")");
     }
   }
@@ -398,13 +434,13 @@ void read_section(const Ctx& c, const toml::table& t, std::string_view sec, Ffct
   refuse_unknown(c, t, sec, when);
   for (const Key& k : kKeys)
     if (k.read && belongs(k, sec, when))
-      if (const toml::node* n = t.get(k.name)) k.read(c, *n, full_name(sec, k.name), cfg);
+      if (const toml::node* n = t.get(k.name)) k.read(c, *n, named(c, full_name(sec, k.name)), cfg);
 }
 
 const toml::table* table(const Ctx& c, const toml::table& parent, const char* key, const std::string& field) {
   const toml::node* n = parent.get(key);
   if (!n) return nullptr;
-  if (!n->is_table()) fail(c, *n, field, "expected a table [" + field + "]");
+  if (!n->is_table()) fail(c, *n, named(c, field), "expected a table [" + named(c, field) + "]");
   return n->as_table();
 }
 
@@ -424,12 +460,19 @@ std::string locate(const Ctx& c, const toml::table& root, const driver::ConfigEr
 }
 
 // Runs a validator; its ConfigError comes back as an InputError at the field's line.
+// In an [[axis]] table (c.prefix) the field is the axis's, unless it is one of the
+// file's shared sections (loop, lcm, backend.can).
 template <class F>
 void checked(const Ctx& c, const toml::table& root, F&& f) {
   try {
     f();
   } catch (const driver::ConfigError& e) {
-    throw io::InputError(locate(c, root, e) + ": " + e.what());
+    const std::string& fld = e.field();
+    const bool shared = fld.rfind("loop.", 0) == 0 || fld.rfind("lcm.", 0) == 0 || fld.rfind("backend.can", 0) == 0 ||
+                        fld.rfind("axis[", 0) == 0 || fld.rfind("coupling", 0) == 0;
+    if (c.prefix.empty() || shared) throw io::InputError(locate(c, root, e) + ": " + e.what());
+    const driver::ConfigError r = e.renamed(c.prefix + fld);
+    throw io::InputError(locate(c, root, e) + ": " + r.what());
   }
 }
 
@@ -442,25 +485,28 @@ std::string resolve(const Ctx& c, const std::string& p) {
 // [trajectory] of `root` into cfg.trajectory, validated (and a CSV loaded).
 void parse_trajectory(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
   const toml::table* t = table(c, root, "trajectory", "trajectory");
-  if (!t) throw io::InputError(c.source + ": missing section [trajectory]");
+  if (!t) throw io::InputError(c.source + ": missing section [" + named(c, "trajectory") + "]");
   runtime::TrajectorySpec& s = cfg.trajectory;
   const toml::node* kn = t->get("kind");
   if (!kn)
-    throw io::InputError(where(c, *t) + ": missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
+    throw io::InputError(where(c, *t) + ": missing " + named(c, "trajectory.kind") +
+                         " (\"triangle\", \"ramps\", \"sines\", \"csv\", \"steps\" or, for a pair of axes, \"raster\")");
   std::string kind;
-  read_string(c, *kn, "trajectory.kind", kind);
+  read_string(c, *kn, named(c, "trajectory.kind"), kind);
   bool known = false;
   for (runtime::TrajectoryKind k : {runtime::TrajectoryKind::triangle, runtime::TrajectoryKind::ramps, runtime::TrajectoryKind::sines, runtime::TrajectoryKind::csv,
-                           runtime::TrajectoryKind::steps})
+                           runtime::TrajectoryKind::steps, runtime::TrajectoryKind::raster})
     if (kind == runtime::trajectory_kind_name(k)) {
       s.kind = k;
       known = true;
     }
-  if (!known) fail(c, *kn, "trajectory.kind", "must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
+  if (!known)
+    fail(c, *kn, named(c, "trajectory.kind"),
+         "must be \"triangle\", \"ramps\", \"sines\", \"csv\", \"steps\" or, for a pair of axes, \"raster\"");
   read_section(c, *t, "trajectory", cfg, kind);
   if (s.kind == runtime::TrajectoryKind::csv) {
     if (!t->get("file"))
-      throw io::InputError(where(c, *t) + ": missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
+      throw io::InputError(where(c, *t) + ": missing " + named(c, "trajectory.file") + " (a CSV with columns t,z) for kind = \"csv\"");
     s.csv.file = resolve(c, s.csv.file);
     runtime::load_csv_trajectory(s.csv);
   }
@@ -489,6 +535,8 @@ const char* config_key_type_name(ConfigKey::Type t) noexcept {
     case ConfigKey::Type::string: return "string";
     case ConfigKey::Type::numbers: return "array of numbers";
     case ConfigKey::Type::table: return "table";
+    case ConfigKey::Type::matrix: return "array of arrays of numbers";
+    case ConfigKey::Type::tables: return "array of tables";
   }
   return "unknown";
 }
@@ -503,32 +551,10 @@ std::vector<ConfigKey> config_keys() {
 
 const char* embedded_default_text() noexcept { return embedded::sim_toml; }
 
-FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
-                               bool embedded_cfg) {
-  const Ctx c{source, base_dir, embedded_cfg};
-  const toml::table root = parse_toml(text, source);
-  refuse_unknown(c, root, "");
-  FfctlConfig cfg;
-  cfg.source = source;
+namespace {
 
-  // [model]
-  const toml::table* model = table(c, root, "model", "model");
-  if (!model) throw io::InputError(source + ": missing section [model] (file = \"MODEL.toml\")");
-  read_section(c, *model, "model", cfg);
-  if (!model->get("file"))
-    throw io::InputError(where(c, *model) + ": missing model.file (a model file, see docs/model-file.md)");
-  if (embedded_cfg && cfg.model_path == embedded::sim_model_path) {
-    cfg.model_path = std::string("<embedded configs/") + embedded::sim_model_path + ">";
-    cfg.model = io::parse_model(embedded::sim_model_toml, cfg.model_path);
-  } else {
-    cfg.model_path = resolve(c, cfg.model_path);
-    cfg.model = io::load_model_file(cfg.model_path);
-  }
-
-  // [compensator]
-  if (const toml::table* t = table(c, root, "compensator", "compensator")) read_section(c, *t, "compensator", cfg);
-
-  // [backend], [backend.can], [backend.sim], [backend.sim.fault]
+// The file's shared sections: [backend] (kind, [backend.can]), [loop], [lcm].
+void parse_shared(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
   if (const toml::table* b = table(c, root, "backend", "backend")) {
     read_section(c, *b, "backend", cfg);
     if (const toml::table* cn = table(c, *b, "can", "backend.can")) {
@@ -538,93 +564,301 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
       throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
                            "\"unix:PATH\" or \"can:IFNAME\")");
     }
-    if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
-      // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
-      // and the table's other keys then override what it sized (D/A, amplifier, sensor).
-      if (const toml::node* mf = s->get("model_file")) {
-        for (const char* k : {"play_thresholds", "weight_alpha", "weight_beta", "dz_thresholds", "dz_weights"})
-          if (s->get(k))
-            throw io::InputError(where(c, *s) + ": backend.sim.model_file and backend.sim." + k +
-                                 " both give the actuator: give one");
-        read_field<&C::sim_model_path>(c, *mf, "backend.sim.model_file", cfg, 0, 0);
-        cfg.sim_model_path = resolve(c, cfg.sim_model_path);
-        const io::ModelFile plant_model = io::load_model_file(cfg.sim_model_path);
-        if (const toml::node* g = s->get("amplifier_gain"))  // the amplifier's range follows from it
-          read_field<&C::sim, &Sim::amplifier_gain>(c, *g, "backend.sim.amplifier_gain", cfg, 0, 0);
-        checked(c, root, [&] { runtime::apply_model(cfg.sim, plant_model, "backend.sim.model_file"); });
-      }
-      read_section(c, *s, "backend.sim", cfg);
-      const bool r = s->get("play_thresholds"), a = s->get("weight_alpha"), be = s->get("weight_beta");
-      if ((r || a || be) && !(r && a && be))
-        throw io::InputError(where(c, *s) +
-                             ": backend.sim.play_thresholds, weight_alpha and weight_beta go together (give all three)");
-      if (static_cast<bool>(s->get("dz_thresholds")) != static_cast<bool>(s->get("dz_weights")))
-        throw io::InputError(where(c, *s) + ": backend.sim.dz_thresholds and dz_weights go together");
-      if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
-      if (const toml::table* d = table(c, *s, "disturbance", "backend.sim.disturbance"))
-        read_section(c, *d, "backend.sim.disturbance", cfg);
-      if (const toml::table* k = table(c, *s, "creep", "backend.sim.creep")) read_section(c, *k, "backend.sim.creep", cfg);
-      checked(c, root, [&] { cfg.sim.validate(); });
-    }
   }
-
-  // [trajectory]
-  parse_trajectory(c, root, cfg);
-
-  // [loop]
   if (const toml::table* l = table(c, root, "loop", "loop")) read_section(c, *l, "loop", cfg);
-
-  // [safety]: the clamp defaults to the backend's D/A range.
-  runtime::SafetyConfig& sc = cfg.loop.safety;
-  sc.output_min_v = backend_output_range(cfg).min_v;
-  sc.output_max_v = backend_output_range(cfg).max_v;
-  if (const toml::table* sf = table(c, root, "safety", "safety")) read_section(c, *sf, "safety", cfg);
-
-  // [control], [control.pid], [control.notch], [ilc]
-  if (const toml::table* t = table(c, root, "control", "control")) {
-    read_section(c, *t, "control", cfg);
-    if (const toml::table* p = table(c, *t, "pid", "control.pid")) read_section(c, *p, "control.pid", cfg);
-    if (const toml::table* n = table(c, *t, "notch", "control.notch")) read_section(c, *n, "control.notch", cfg);
-  }
-  if (const toml::table* t = table(c, root, "ilc", "ilc")) read_section(c, *t, "ilc", cfg);
-
-  // [lcm]
   if (const toml::table* l = table(c, root, "lcm", "lcm")) {
     read_section(c, *l, "lcm", cfg);
     checked(c, root, [&] { cfg.lcm.validate(); });
   }
-
-  // Cross-field checks, each at the line of the field it refuses.
-  checked(c, root, [&] { cfg.loop.validate(backend_output_range(cfg)); });
-  // What depends on the loop rate: bounded work per sample (trajectory), a plant
-  // resonance below Nyquist; and set-points the model can follow.
-  checked(c, root, [&] { cfg.trajectory.validate_sampling(cfg.loop.rate_hz); });
-  checked(c, root, [&] { cfg.loop.control.validate_trajectory(cfg.trajectory, cfg.loop.rate_hz); });
-  if ((cfg.loop.control.feedback() || cfg.loop.control.ilc.enabled) && cfg.method == Method::preview)
-    checked(c, root, [&] {
-      throw driver::ConfigError("compensator.method", "\"preview\"",
-                        "the preview inverse plans its reversals from the set-points it previews; feedback "
-                        "(control.mode) and ILC add corrections to them: use \"singularity-free\" or \"classical\"");
-    });
-  if (cfg.backend == BackendKind::sim) checked(c, root, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
-
   if (cfg.backend == BackendKind::can && !(cfg.can.timeout_s < 0.5 / cfg.loop.rate_hz))
     checked(c, root, [&] {
       throw driver::ConfigError("backend.can.timeout_s", cfg.can.timeout_s,
                         "must be less than half the loop period (" + text::number_text(0.5 / cfg.loop.rate_hz) +
                             " s at loop.rate_hz = " + text::number_text(cfg.loop.rate_hz) + ")");
     });
+}
+
+// One axis's sections from `ax` (the file itself, or one [[axis]] table; c.prefix names
+// it): [model], [compensator], [backend.sim], [trajectory], [safety], [control], [ilc],
+// and the checks that need them with the shared sections (already in cfg).
+void parse_axis(const Ctx& c, const toml::table& ax, FfctlConfig& cfg) {
+  const std::string& source = c.source;
+  // [model]
+  const toml::table* model = table(c, ax, "model", "model");
+  if (!model) throw io::InputError(source + ": missing section [" + named(c, "model") + "] (file = \"MODEL.toml\")");
+  read_section(c, *model, "model", cfg);
+  if (!model->get("file"))
+    throw io::InputError(where(c, *model) + ": missing " + named(c, "model.file") + " (a model file, see docs/model-file.md)");
+  if (c.embedded && cfg.model_path == embedded::sim_model_path) {
+    cfg.model_path = std::string("<embedded configs/") + embedded::sim_model_path + ">";
+    cfg.model = io::parse_model(embedded::sim_model_toml, cfg.model_path);
+  } else {
+    cfg.model_path = resolve(c, cfg.model_path);
+    cfg.model = io::load_model_file(cfg.model_path);
+  }
+
+  // [compensator]
+  if (const toml::table* t = table(c, ax, "compensator", "compensator")) read_section(c, *t, "compensator", cfg);
+
+  // [backend.sim] (with [[axis]] tables: the axis's [axis.backend.sim])
+  const toml::table* b = table(c, ax, "backend", "backend");
+  if (b && !c.prefix.empty())
+    for (auto&& [key, node] : *b)
+      if (key.str() != "sim")
+        throw io::InputError(where(c, node) + ": " + named(c, "backend." + std::string(key.str())) +
+                             ": an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant); the backend "
+                             "itself is the file's top-level [backend]");
+  if (const toml::table* s = b ? table(c, *b, "sim", "backend.sim") : nullptr) {
+    // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
+    // and the table's other keys then override what it sized (D/A, amplifier, sensor).
+    if (const toml::node* mf = s->get("model_file")) {
+      for (const char* k : {"play_thresholds", "weight_alpha", "weight_beta", "dz_thresholds", "dz_weights"})
+        if (s->get(k))
+          throw io::InputError(where(c, *s) + ": " + named(c, "backend.sim.model_file") + " and " +
+                               named(c, std::string("backend.sim.") + k) + " both give the actuator: give one");
+      read_field<&C::sim_model_path>(c, *mf, named(c, "backend.sim.model_file"), cfg, 0, 0);
+      cfg.sim_model_path = resolve(c, cfg.sim_model_path);
+      const io::ModelFile plant_model = io::load_model_file(cfg.sim_model_path);
+      if (const toml::node* g = s->get("amplifier_gain"))  // the amplifier's range follows from it
+        read_field<&C::sim, &Sim::amplifier_gain>(c, *g, named(c, "backend.sim.amplifier_gain"), cfg, 0, 0);
+      checked(c, ax, [&] { runtime::apply_model(cfg.sim, plant_model, "backend.sim.model_file"); });
+    }
+    read_section(c, *s, "backend.sim", cfg);
+    const bool r = s->get("play_thresholds"), a = s->get("weight_alpha"), be = s->get("weight_beta");
+    if ((r || a || be) && !(r && a && be))
+      throw io::InputError(where(c, *s) + ": " + named(c, "backend.sim.play_thresholds") +
+                           ", weight_alpha and weight_beta go together (give all three)");
+    if (static_cast<bool>(s->get("dz_thresholds")) != static_cast<bool>(s->get("dz_weights")))
+      throw io::InputError(where(c, *s) + ": " + named(c, "backend.sim.dz_thresholds") + " and dz_weights go together");
+    if (const toml::table* f = table(c, *s, "fault", "backend.sim.fault")) read_section(c, *f, "backend.sim.fault", cfg);
+    if (const toml::table* d = table(c, *s, "disturbance", "backend.sim.disturbance"))
+      read_section(c, *d, "backend.sim.disturbance", cfg);
+    if (const toml::table* k = table(c, *s, "creep", "backend.sim.creep")) read_section(c, *k, "backend.sim.creep", cfg);
+    if (const toml::node* k = s->get("coupling"))
+      throw io::InputError(where(c, *k) + ": " + named(c, "backend.sim.coupling") +
+                           (c.prefix.empty() ? ": the simulated stage's coupling needs [[axis]] tables (docs/ffctl.md \"Many axes\")"
+                                             : ": the stage's coupling is the file's: [backend.sim.coupling] at the top level"));
+    checked(c, ax, [&] { cfg.sim.validate(); });
+  }
+
+  // [trajectory]
+  parse_trajectory(c, ax, cfg);
+
+  // [safety]: the clamp defaults to the backend's D/A range.
+  runtime::SafetyConfig& sc = cfg.loop.safety;
+  sc.output_min_v = backend_output_range(cfg).min_v;
+  sc.output_max_v = backend_output_range(cfg).max_v;
+  if (const toml::table* sf = table(c, ax, "safety", "safety")) read_section(c, *sf, "safety", cfg);
+
+  // [control], [control.pid], [control.notch], [ilc]
+  if (const toml::table* t = table(c, ax, "control", "control")) {
+    read_section(c, *t, "control", cfg);
+    if (const toml::table* p = table(c, *t, "pid", "control.pid")) read_section(c, *p, "control.pid", cfg);
+    if (const toml::table* n = table(c, *t, "notch", "control.notch")) read_section(c, *n, "control.notch", cfg);
+  }
+  if (const toml::table* t = table(c, ax, "ilc", "ilc")) read_section(c, *t, "ilc", cfg);
+
+  // Cross-field checks, each at the line of the field it refuses.
+  checked(c, ax, [&] { cfg.loop.validate(backend_output_range(cfg)); });
+  // What depends on the loop rate: bounded work per sample (trajectory), a plant
+  // resonance below Nyquist; and set-points the model can follow.
+  checked(c, ax, [&] { cfg.trajectory.validate_sampling(cfg.loop.rate_hz); });
+  checked(c, ax, [&] { cfg.loop.control.validate_trajectory(cfg.trajectory, cfg.loop.rate_hz); });
+  if ((cfg.loop.control.feedback() || cfg.loop.control.ilc.enabled) && cfg.method == Method::preview)
+    checked(c, ax, [&] {
+      throw driver::ConfigError("compensator.method", "\"preview\"",
+                        "the preview inverse plans its reversals from the set-points it previews; feedback "
+                        "(control.mode) and ILC add corrections to them: use \"singularity-free\" or \"classical\"");
+    });
+  if (cfg.backend == BackendKind::sim) checked(c, ax, [&] { cfg.sim.validate_period(1.0 / cfg.loop.rate_hz); });
+
   // The compensator clamps to the model's input range and stays in step with what it
   // clamped to; a narrower safety clamp would silently put it out of step.
   if (cfg.model.input_min < sc.output_min_v || cfg.model.input_max > sc.output_max_v)
     throw io::InputError(cfg.model_path + ": input range [" + text::number_text(cfg.model.input_min) + ", " + text::number_text(cfg.model.input_max) +
                          "] V exceeds the usable output range [" + text::number_text(sc.output_min_v) + ", " + text::number_text(sc.output_max_v) +
-                         "] V (safety.output_min_v/max_v within the D/A and amplifier ranges); narrow [input] in the "
+                         "] V (" + named(c, "safety.output_min_v/max_v") + " within the D/A and amplifier ranges); narrow [input] in the "
                          "model file");
   // The model with the method and the loop rate: size, conditioning, a rate law's step.
   (void)runtime::make_compensator(cfg.model, cfg.method, cfg.allow_ill_conditioned, cfg.model_path, 1.0 / cfg.loop.rate_hz);
   // ... and set-points that model can follow
-  checked(c, root, [&] { check_trajectory_reachable(cfg.trajectory, cfg.model, cfg.model_path); });
+  checked(c, ax, [&] { check_trajectory_reachable(cfg.trajectory, cfg.model, cfg.model_path); });
+}
+
+// A coupling matrix: `a` rows of `a` numbers (the [[axis]] order), row-major into out,
+// then K's own checks (coupling_matrix.hpp: singular, condition number).
+void read_matrix(const Ctx& c, const toml::node& n, const std::string& field, std::size_t a, std::vector<double>& out) {
+  const toml::array* rows = n.as_array();
+  const std::string shape = std::to_string(a) + " x " + std::to_string(a);
+  if (!rows) fail(c, n, field, "expected an array of " + std::to_string(a) + " rows (" + shape + ", one row and column per [[axis]]), got " + type_name(n));
+  if (rows->size() != a)
+    fail(c, n, field, "has " + std::to_string(rows->size()) + " rows, expected " + std::to_string(a) + " (" + shape +
+                          ", one row and column per [[axis]])");
+  out.clear();
+  for (std::size_t i = 0; i < a; ++i) {
+    const toml::node& rn = (*rows)[i];
+    const std::string rf = field + "[" + std::to_string(i) + "]";
+    const toml::array* row = rn.as_array();
+    if (!row) fail(c, rn, rf, std::string("expected an array of ") + std::to_string(a) + " numbers, got " + type_name(rn));
+    if (row->size() != a)
+      fail(c, rn, rf, "has " + std::to_string(row->size()) + " numbers, expected " + std::to_string(a) + " (" + shape + ")");
+    for (std::size_t j = 0; j < a; ++j) {
+      const toml::node& e = (*row)[j];
+      const std::string ef = rf + "[" + std::to_string(j) + "]";
+      double v = 0;
+      if (auto d = e.value_exact<double>()) v = *d;
+      else if (auto k = e.value_exact<int64_t>()) v = static_cast<double>(*k);
+      else fail(c, e, ef, std::string("expected a number, got ") + type_name(e));
+      if (!std::isfinite(v)) fail(c, e, ef, "must be a finite number");
+      out.push_back(v);
+    }
+  }
+  CouplingMatrix<double, runtime::max_loop_axes> k;
+  if (Error e = k.configure(Span<const double>(out.data(), out.size()), a)) {
+    const driver::ConfigError ce = driver::ConfigError::from(e);
+    throw io::InputError(where(c, n) + ": " + ce.renamed(field).what());
+  }
+}
+
+FfctlAxis axis_of(const FfctlConfig& a, std::string name) {
+  FfctlAxis x;
+  x.name = std::move(name);
+  x.model_path = a.model_path;
+  x.model = a.model;
+  x.method = a.method;
+  x.allow_ill_conditioned = a.allow_ill_conditioned;
+  x.sim = a.sim;
+  x.sim_model_path = a.sim_model_path;
+  x.trajectory = a.trajectory;
+  x.safety = a.loop.safety;
+  x.control = a.loop.control;
+  return x;
+}
+
+// A file with [[axis]] tables (docs/ffctl.md "Many axes").
+FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
+  for (const char* k : {"model", "compensator", "trajectory", "safety", "control", "ilc"})
+    if (const toml::node* n = root.get(k))
+      throw io::InputError(where(c, *n) + ": [" + k + "] is an axis's: in a file with [[axis]] tables it goes into "
+                           "each [[axis]] table ([axis." + k + "])");
+  const toml::node* an = root.get("axis");
+  const toml::array* arr = an->as_array();
+  if (!arr || !arr->is_array_of_tables())
+    fail(c, *an, "axis", "expected [[axis]] tables (an array of tables), one per axis");
+  const std::size_t n = arr->size();
+  if (n < 1 || n > runtime::max_loop_axes)
+    throw io::InputError(where(c, *an) + ": axis: " + std::to_string(n) + " [[axis]] tables: the loop takes 1 to " +
+                         std::to_string(runtime::max_loop_axes) + " axes (its capacity, FeedforwardLoop::max_axes)");
+  FfctlConfig base;
+  base.source = c.source;
+  parse_shared(c, root, base);
+  if (base.backend == BackendKind::can && n > 1)
+    throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"can\": the CAN backend serves one axis (" +
+                         std::to_string(n) + " [[axis]] tables); use backend.kind = \"sim\"");
+  // [backend.sim] at the top level holds only the stage's coupling
+  const toml::table* top_sim = nullptr;
+  if (const toml::table* b = root["backend"].as_table()) {
+    if (const toml::node* s = b->get("sim")) {
+      top_sim = s->as_table();
+      if (!top_sim) fail(c, *s, "backend.sim", "expected a table [backend.sim]");
+      for (auto&& [key, node] : *top_sim)
+        if (key.str() != "coupling")
+          throw io::InputError(where(c, node) + ": backend.sim." + std::string(key.str()) +
+                               ": with [[axis]] tables each axis has its own plant ([axis.backend.sim]); the top-level "
+                               "[backend.sim] holds only [backend.sim.coupling]");
+    }
+  }
+  FfctlConfig cfg = base;
+  for (std::size_t i = 0; i < n; ++i) {
+    const toml::table& t = *arr->get(i)->as_table();
+    Ctx ci = c;
+    ci.prefix = "axis[" + std::to_string(i) + "].";
+    for (auto&& [key, node] : t) {
+      bool ok = key.str() == "name";
+      for (const char* k : {"model", "compensator", "backend", "trajectory", "safety", "control", "ilc"}) ok = ok || key.str() == k;
+      if (!ok)
+        throw io::InputError(where(c, node) + ": unknown key '" + ci.prefix + std::string(key.str()) +
+                             "' (allowed: name, model, compensator, backend, trajectory, safety, control, ilc; loop, lcm and "
+                             "coupling are the file's)");
+    }
+    std::string name;
+    const toml::node* nn = t.get("name");
+    if (!nn) throw io::InputError(where(c, t) + ": missing " + ci.prefix + "name (the axis's name, e.g. \"x\")");
+    read_string(c, *nn, ci.prefix + "name", name);
+    if (name.empty()) fail(c, *nn, ci.prefix + "name", "must not be empty");
+    for (std::size_t j = 0; j < cfg.axes.size(); ++j)
+      if (cfg.axes[j].name == name)
+        fail(c, *nn, ci.prefix + "name", "duplicate: axis[" + std::to_string(j) + "] has that name (each axis needs its own)");
+    FfctlConfig a = base;
+    a.sim.seed = 1 + i;  // each axis its own noise (backend.sim.seed overrides it)
+    parse_axis(ci, t, a);
+    if (i == 0) cfg = a;  // the one-axis fields are axis 0's
+    cfg.axes.push_back(axis_of(a, name));
+  }
+  if (const toml::table* k = table(c, root, "coupling", "coupling")) {
+    refuse_unknown(c, *k, "coupling");
+    const toml::node* m = k->get("matrix");
+    if (!m) throw io::InputError(where(c, *k) + ": missing coupling.matrix (" + std::to_string(n) + " rows of " + std::to_string(n) + " numbers)");
+    read_matrix(c, *m, "coupling.matrix", n, cfg.coupling);
+  }
+  if (top_sim)
+    if (const toml::table* k = table(c, *top_sim, "coupling", "backend.sim.coupling")) {
+      refuse_unknown(c, *k, "backend.sim.coupling");
+      const toml::node* m = k->get("matrix");
+      if (!m)
+        throw io::InputError(where(c, *k) + ": missing backend.sim.coupling.matrix (" + std::to_string(n) + " rows of " +
+                             std::to_string(n) + " numbers)");
+      read_matrix(c, *m, "backend.sim.coupling.matrix", n, cfg.sim_coupling);
+    }
+  // The decoupling stage plans from each axis's next set-point; the preview inverse from its own next extremum.
+  if (!cfg.coupling.empty())
+    for (std::size_t i = 0; i < n; ++i)
+      if (cfg.axes[i].method == Method::preview)
+        throw io::InputError(c.source + ": axis[" + std::to_string(i) + "].compensator.method = \"preview\": the preview "
+                             "inverse plans from its axis's own next extremum, which the coupling (coupling.matrix) mixes: "
+                             "use \"singularity-free\" or \"classical\"");
+  // A raster is a pair: one fast and one slow axis with the same lines and line rate.
+  std::vector<std::size_t> fast, slow;
+  for (std::size_t i = 0; i < n; ++i)
+    if (cfg.axes[i].trajectory.kind == runtime::TrajectoryKind::raster)
+      (cfg.axes[i].trajectory.raster.axis == runtime::RasterAxis::fast ? fast : slow).push_back(i);
+  if (!fast.empty() || !slow.empty()) {
+    const std::string where_traj = c.source + ": ";
+    if (fast.size() != 1 || slow.size() != 1)
+      throw io::InputError(where_traj + "trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = "
+                           "\"fast\" and one with \"slow\" (found " + std::to_string(fast.size()) + " fast, " +
+                           std::to_string(slow.size()) + " slow)");
+    const runtime::RasterSpec& f = cfg.axes[fast[0]].trajectory.raster;
+    const runtime::RasterSpec& s = cfg.axes[slow[0]].trajectory.raster;
+    const std::string sn = "axis[" + std::to_string(slow[0]) + "].trajectory.";
+    if (s.lines != f.lines)
+      throw io::InputError(where_traj + sn + "lines = " + std::to_string(s.lines) + ": must equal the fast axis's (axis[" +
+                           std::to_string(fast[0]) + "].trajectory.lines = " + std::to_string(f.lines) + ")");
+    if (s.line_rate_hz != f.line_rate_hz)
+      throw io::InputError(where_traj + sn + "line_rate_hz = " + text::number_text(s.line_rate_hz) +
+                           ": must equal the fast axis's (axis[" + std::to_string(fast[0]) +
+                           "].trajectory.line_rate_hz = " + text::number_text(f.line_rate_hz) + ")");
+  }
+  return cfg;
+}
+
+}  // namespace
+
+FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
+                               bool embedded_cfg) {
+  const Ctx c{source, base_dir, embedded_cfg, ""};
+  const toml::table root = parse_toml(text, source);
+  refuse_unknown(c, root, "");
+  if (root.get("axis")) return parse_many(c, root);
+  if (const toml::node* k = root.get("coupling"))
+    throw io::InputError(where(c, *k) + ": coupling: a coupling matrix needs [[axis]] tables, one per axis (docs/ffctl.md \"Many axes\")");
+  FfctlConfig cfg;
+  cfg.source = source;
+  parse_shared(c, root, cfg);
+  parse_axis(c, root, cfg);
+  if (cfg.trajectory.kind == runtime::TrajectoryKind::raster)
+    throw io::InputError(where(c, *root.get("trajectory")) + ": trajectory.kind = \"raster\" is for a pair of axes: give "
+                         "[[axis]] tables (docs/ffctl.md \"Many axes\")");
   return cfg;
 }
 
@@ -646,7 +880,7 @@ FfctlConfig embedded_default_config() {
 runtime::TrajectorySpec load_trajectory_section(const std::string& path) {
   namespace fs = std::filesystem;
   const std::string text = read_file(path);
-  const Ctx c{path, fs::absolute(path).parent_path().string(), false};
+  const Ctx c{path, fs::absolute(path).parent_path().string(), false, ""};
   const toml::table root = parse_toml(text, path);
   FfctlConfig cfg;
   parse_trajectory(c, root, cfg);

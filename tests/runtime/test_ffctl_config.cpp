@@ -39,6 +39,15 @@ std::string error_of(const std::string& text) {
   return "(accepted)";
 }
 
+// Two [[axis]] tables (triangles, the paper's static model), then `extra` at the top level.
+std::string two_axes(const std::string& extra = "", const std::string& axis1_extra = "") {
+  auto axis = [](const std::string& name, const std::string& more) {
+    return "[[axis]]\nname = \"" + name + "\"\n[axis.model]\nfile = \"" + kModel +
+           "\"\n[axis.trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 2.0\nz_max_um = 13.0\n" + more;
+  };
+  return extra + axis("x", "") + axis("y", axis1_extra);
+}
+
 TEST(FfctlConfig, ShippedSimConfigParses) {
   const FfctlConfig c = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/sim.toml");
   EXPECT_EQ(c.method, pihyst::Method::singularity_free);
@@ -101,7 +110,7 @@ struct BadCase {
 
 TEST(FfctlConfig, BadInputNamesFieldAndValue) {
   const std::vector<BadCase> cases = {
-      {"[loops]\n", "t.toml:8: unknown key 'loops' (allowed: model, compensator, backend, trajectory, loop, lcm, safety, control, ilc)"},
+      {"[loops]\n", "t.toml:8: unknown key 'loops' (allowed: model, compensator, backend, trajectory, loop, lcm, safety, control, ilc, axis, coupling)"},
       {"[loop]\nrate_hz = \"fast\"\n", "t.toml:9: loop.rate_hz = \"fast\": expected a number, got a string"},
       {"[loop]\nrate_hz = 0\n", "t.toml:9: loop.rate_hz = 0: must be a number in [1, 100000]"},
       {"[loop]\npriority = 120\n", "t.toml:9: loop.priority = 120: must be an integer in [1, 99]"},
@@ -181,11 +190,13 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
 TEST(FfctlConfig, BadTrajectoryNamesFieldAndValue) {
   auto traj = [](const std::string& body) { return "[model]\nfile = \"" + kModel + "\"\n[trajectory]\n" + body; };
   EXPECT_EQ(error_of(traj("kind = \"square\"\n")),
-            "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\"");
+            "t.toml:4: trajectory.kind = \"square\": must be \"triangle\", \"ramps\", \"sines\", \"csv\", \"steps\" or, "
+            "for a pair of axes, \"raster\"");
   EXPECT_EQ(error_of(traj("kind = \"triangle\"\nfrequency_hz = -8\n")),
             "t.toml:5: trajectory.frequency_hz = -8: must be a number in [1e-06, 50000] Hz");
   EXPECT_EQ(error_of(traj("frequency_hz = 8\n")),
-            "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\")");
+            "t.toml:3: missing trajectory.kind (\"triangle\", \"ramps\", \"sines\", \"csv\", \"steps\" or, for a pair of "
+            "axes, \"raster\")");
   EXPECT_EQ(error_of(traj("kind = \"csv\"\n")),
             "t.toml:3: missing trajectory.file (a CSV with columns t,z) for kind = \"csv\"");
   EXPECT_EQ(error_of(traj("kind = \"sines\"\namplitudes_um = [1.0, 2.0]\nfrequencies_hz = [3.0]\n")),
@@ -385,6 +396,9 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
       {"trajectory", model + traj + "sines\"\nnot_a_key = 1\n", "sines"},
       {"trajectory", model + traj + "csv\"\nnot_a_key = 1\n", "csv"},
       {"trajectory", model + traj + "steps\"\nnot_a_key = 1\n", "steps"},
+      {"trajectory", model + traj + "raster\"\nnot_a_key = 1\n", "raster"},
+      {"coupling", two_axes("[coupling]\nnot_a_key = 1\n"), ""},
+      {"backend.sim.coupling", two_axes("[backend.sim.coupling]\nnot_a_key = 1\n"), ""},
   };
   std::size_t listed = 0;
   for (const Section& s : sections) {
@@ -394,8 +408,9 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
     EXPECT_EQ(allowed_in(m), want) << s.name << " " << s.kind;
     listed += want.size();
   }
-  // every entry is in some section's list (trajectory.kind in all five of its kinds)
-  EXPECT_EQ(listed, table.size() + 4);
+  // every entry is in some section's list (trajectory.kind in all six of its kinds), but
+  // axis.name (an [[axis]] table lists its sections too: MultiAxisConfig below)
+  EXPECT_EQ(listed, table.size() + 5 - 1);
   for (const ConfigKey& k : table) {
     if (k.type == ConfigKey::Type::integer) {
       EXPECT_LT(k.min, k.max) << k.name;
@@ -460,3 +475,63 @@ TEST(FfctlConfig, CreepModelReachesItsCreepShare) {
   spec.triangle = {1.0, 0.0, 22.5};
   EXPECT_THROW(check_trajectory_reachable(spec, m, "creep.toml"), ConfigError);
 }
+
+namespace {
+
+// Many axes: [[axis]] tables, [coupling] and [backend.sim.coupling] (docs/ffctl.md "Many axes").
+TEST(FfctlConfig, MultiAxisConfig) {
+  const std::string k = "[coupling]\nmatrix = [[1.0, 0.02], [0.03, 1.0]]\n"
+                        "[backend.sim.coupling]\nmatrix = [[1.0, 0.04], [0.05, 1.0]]\n";
+  const FfctlConfig c = parse_ffctl_config(two_axes(k, "[axis.backend.sim]\nsensor_noise_um = 0.05\n"), "t.toml",
+                                           PIHYST_SOURCE_DIR);
+  ASSERT_EQ(c.axes.size(), 2u);
+  EXPECT_EQ(c.axes[0].name, "x");
+  EXPECT_EQ(c.axes[1].name, "y");
+  EXPECT_EQ(c.coupling, (std::vector<double>{1.0, 0.02, 0.03, 1.0}));  // row-major, as written
+  EXPECT_EQ(c.sim_coupling, (std::vector<double>{1.0, 0.04, 0.05, 1.0}));
+  EXPECT_DOUBLE_EQ(c.axes[1].sim.sensor_noise_um, 0.05);
+  EXPECT_DOUBLE_EQ(c.axes[0].sim.sensor_noise_um, SimPlantConfig::defaults().sensor_noise_um);
+  EXPECT_NE(c.axes[0].sim.seed, c.axes[1].sim.seed);  // each axis its own noise
+  EXPECT_DOUBLE_EQ(c.trajectory.triangle.z_max_um, 13.0);  // the one-axis fields are axis 0's
+
+  // the shipped raster
+  const FfctlConfig r = load_ffctl_config(std::string(PIHYST_SOURCE_DIR) + "/configs/xy-raster.toml");
+  ASSERT_EQ(r.axes.size(), 2u);
+  EXPECT_EQ(r.axes[0].trajectory.kind, TrajectoryKind::raster);
+  EXPECT_EQ(r.axes[0].trajectory.raster.axis, RasterAxis::fast);
+  EXPECT_EQ(r.axes[1].trajectory.raster.axis, RasterAxis::slow);
+  EXPECT_EQ(r.coupling.size(), 4u);
+}
+
+TEST(FfctlConfig, MultiAxisBadInputNamesTheAxisField) {
+  EXPECT_NE(error_of(two_axes("", "[axis.trajectory.x]\n")).find("unknown key 'axis[1].trajectory.x'"), std::string::npos)
+      << error_of(two_axes("", "[axis.trajectory.x]\n"));
+  // a per-axis key's error names the axis
+  EXPECT_NE(error_of(two_axes("", "[axis.safety]\nslew_rate_v_per_s = -1.0\n")).find("axis[1].safety.slew_rate_v_per_s = -1"),
+            std::string::npos)
+      << error_of(two_axes("", "[axis.safety]\nslew_rate_v_per_s = -1.0\n"));
+  std::string same = two_axes();
+  same.replace(same.find("name = \"y\""), 10, "name = \"x\"");
+  const std::string dup = error_of(same);
+  EXPECT_NE(dup.find("axis[1].name = \"x\": duplicate: axis[0] has that name"), std::string::npos) << dup;
+  EXPECT_NE(error_of(two_axes("[coupling]\nmatrix = [[1.0, 0.0]]\n")).find("coupling.matrix = an array: has 1 rows, expected 2 (2 x 2"),
+            std::string::npos)
+      << error_of(two_axes("[coupling]\nmatrix = [[1.0, 0.0]]\n"));
+  EXPECT_NE(error_of(two_axes("[coupling]\nmatrix = [[1.0, nan], [0.0, 1.0]]\n")).find("coupling.matrix[0][1] = nan: must be a finite number"),
+            std::string::npos)
+      << error_of(two_axes("[coupling]\nmatrix = [[1.0, nan], [0.0, 1.0]]\n"));
+  EXPECT_NE(error_of(two_axes("[coupling]\nmatrix = [[1.0, 2.0], [0.5, 1.0]]\n")).find("coupling.matrix"), std::string::npos);
+  EXPECT_NE(error_of(two_axes("[coupling]\nmatrix = [[1.0, 1.0], [1.0, 1.000000001]]\n")).find("above the bound 1e6"),
+            std::string::npos)
+      << error_of(two_axes("[coupling]\nmatrix = [[1.0, 1.0], [1.0, 1.000000001]]\n"));
+  EXPECT_NE(error_of("[coupling]\nmatrix = [[1.0]]\n" + base()).find("coupling: a coupling matrix needs [[axis]] tables"),
+            std::string::npos);
+  // a top-level per-axis section in a file with [[axis]] tables
+  EXPECT_NE(error_of("[safety]\nmax_stop_s = 1.0\n" + two_axes()).find("[safety] is an axis's"), std::string::npos);
+  // more axes than the loop's capacity
+  std::string five;
+  for (int i = 0; i < 5; ++i) five += two_axes().substr(0, two_axes().find("[[axis]]", 1)).replace(17, 1, std::to_string(i));
+  EXPECT_NE(error_of(five).find("5 [[axis]] tables: the loop takes 1 to 4 axes"), std::string::npos) << error_of(five);
+}
+
+}  // namespace

@@ -83,7 +83,7 @@ class FfctlRunner {
   // The one check of a trajectory for this run, whatever its source (the configuration
   // file, SIGHUP, an LCM command): its own bounds, its sampling at loop.rate_hz, the ILC's
   // period, and the model's reachable range (check_trajectory_reachable). Throws ConfigError.
-  void check_trajectory(const runtime::TrajectorySpec& spec) const;
+  void check_trajectory(const runtime::TrajectorySpec& spec) const;  // axis 0's (SIGHUP and LCM commands drive it)
   // SIGHUP / LCM command path: check_trajectory, then the hand-over; false while a
   // previous hand-over is pending.
   [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec);
@@ -102,7 +102,8 @@ class FfctlRunner {
   FfctlConfig cfg_;
   const driver::StopToken* stop_ = nullptr;
   std::unique_ptr<driver::IoDriver> driver_;
-  std::unique_ptr<runtime::RtCompensator> comp_;
+  std::unique_ptr<runtime::RtCompensator> comp_;  // axis 0's
+  std::vector<std::unique_ptr<runtime::RtCompensator>> other_comps_;  // [[axis]] tables: axes 1..
   std::unique_ptr<runtime::FeedforwardLoop> loop_;
   std::unique_ptr<lcm::TracePublisher> pub_;
   std::thread drain_;  // without LCM: empties the ring

@@ -1,6 +1,7 @@
 #pragma once
 // The ffctl configuration file (docs/ffctl.md "The configuration (TOML)"): model, compensator,
-// backend, trajectory, loop, lcm and safety sections. Every field is validated once,
+// backend, trajectory, loop, lcm and safety sections; or, for many axes, [[axis]] tables
+// holding each axis's sections and a [coupling] matrix (docs/ffctl.md "Many axes"). Every field is validated once,
 // unknown keys are refused, and every error (io::InputError) names the file, the line,
 // the field and the value.
 #include <cstdint>
@@ -26,6 +27,22 @@ enum class BackendKind : std::uint8_t {
 };
 constexpr const char* backend_kind_name(BackendKind k) noexcept { return k == BackendKind::can ? "can" : "sim"; }
 
+// One [[axis]] table of a file with many axes (docs/ffctl.md "Many axes"): the per-axis
+// sections of a one-axis file (model, compensator, backend.sim, trajectory, safety,
+// control, ilc), each validated as there, errors named "axis[i].<field>".
+struct FfctlAxis {
+  std::string name;
+  std::string model_path;
+  io::ModelFile model;
+  Method method = Method::singularity_free;
+  bool allow_ill_conditioned = false;
+  runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();
+  std::string sim_model_path;
+  runtime::TrajectorySpec trajectory;
+  runtime::SafetyConfig safety;
+  runtime::ControlConfig control;
+};
+
 struct FfctlConfig {
   std::string source;      // the file, or "<embedded configs/sim.toml>"
   std::string model_path;  // as resolved
@@ -39,6 +56,11 @@ struct FfctlConfig {
   runtime::TrajectorySpec trajectory;
   runtime::LoopConfig loop;
   lcm::LcmConfig lcm;
+  // A file with [[axis]] tables: every axis, in the file's order (the fields above are
+  // axis 0's); empty for a one-axis file.
+  std::vector<FfctlAxis> axes;
+  std::vector<double> coupling;      // [coupling] matrix: the K the compensator decouples (row-major); empty: none
+  std::vector<double> sim_coupling;  // [backend.sim.coupling] matrix: the simulated stage's K; empty: none
 };
 
 // Relative paths (model.file, trajectory.file, lcm.log_file stays relative to the
@@ -55,7 +77,7 @@ const char* embedded_default_text() noexcept;
 // Every key of the configuration file, from the one table the parser reads with
 // (`ffctl --list-config-keys` prints it; the docs test checks docs/ffctl.md against it).
 struct ConfigKey {
-  enum class Type : std::uint8_t { number, integer, boolean, string, numbers, table };
+  enum class Type : std::uint8_t { number, integer, boolean, string, numbers, table, matrix, tables };
   std::string name;  // "backend.sim.dac_bits"; a section ("backend.sim") has Type::table
   Type type;
   std::string when;  // "" or the condition it belongs to, e.g. trajectory.kind = "ramps"
