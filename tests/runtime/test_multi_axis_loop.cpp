@@ -18,6 +18,7 @@
 #include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/io/model_file.hpp>
 #include <pihyst/runtime/loop.hpp>
+#include <pihyst/runtime/coupled_sim_plant.hpp>
 #include <pihyst/runtime/sim_plant.hpp>
 #include <pihyst/runtime/stats_json.hpp>
 
@@ -513,3 +514,76 @@ TEST(MultiAxisLoop, RefusesMoreAxesThanTheCapacityAndAMismatchedDriver) {
     EXPECT_EQ(e.value(), "20");
   }
 }
+
+namespace {
+
+// The coupled stage (coupled_sim_plant.hpp): each axis's displacement is sum_j K_ij g_j, g_j
+// what axis j's plant alone would do with the same commands (the reference: two SimPlants
+// run beside it, combined with K here). No noise, no dynamics: the displacements agree
+// to round-off (1e-12 um).
+TEST(MultiAxisLoop, CoupledPlantAppliesKToTheAxesActuators) {
+  SimPlantConfig c0 = axis0().sim, c1 = axis1().sim;
+  c0.sensor_noise_um = c1.sensor_noise_um = 0.0;
+  const double k[4] = {1.0, 0.03, 0.05, 0.98};
+  CoupledSimPlant stage({c0, c1}, {k[0], k[1], k[2], k[3]});
+  SimPlant r0(c0), r1(c1);
+  for (IoDriver* d : std::initializer_list<IoDriver*>{&stage, &r0, &r1}) {
+    d->configure(1e-4);
+    d->activate();
+  }
+  ASSERT_EQ(stage.axes(), 2u);
+  for (int i = 0; i < 3000; ++i) {
+    const double t = i * 1e-4;
+    const Command cmd[2] = {{0, 5.0 + 4.5 * std::sin(2 * M_PI * 8 * t)}, {0, 3.0 + 2.0 * std::sin(2 * M_PI * 21 * t)}};
+    ASSERT_EQ(stage.write_all(cmd), IoStatus::ok);
+    ASSERT_EQ(r0.write(cmd[0]), IoStatus::ok);
+    ASSERT_EQ(r1.write(cmd[1]), IoStatus::ok);
+    Reading rd[2], q;
+    IoStatus st[2];
+    stage.read_all(0, rd, st);
+    ASSERT_EQ(st[0], IoStatus::ok);
+    ASSERT_EQ(st[1], IoStatus::ok);
+    ASSERT_EQ(r0.read(0, q), IoStatus::ok);
+    ASSERT_EQ(r1.read(0, q), IoStatus::ok);
+    const double g0 = r0.true_position_um(), g1 = r1.true_position_um();
+    ASSERT_NEAR(stage.axis(0).true_position_um(), k[0] * g0 + k[1] * g1, 1e-12) << i;
+    ASSERT_NEAR(stage.axis(1).true_position_um(), k[2] * g0 + k[3] * g1, 1e-12) << i;
+  }
+  // K is validated once, its errors named
+  try {
+    CoupledSimPlant bad({c0, c1}, {1.0, 2.0, 0.5, 1.0});
+    FAIL() << "a singular K accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "backend.sim.coupling.matrix");
+  }
+}
+
+// The loop's decoupling stage takes the coupling it is given: K validated (named
+// "coupling.matrix"), the preview inverse refused with it.
+TEST(MultiAxisLoop, DecouplingStageValidatesK) {
+  FfctlConfig c = axis0();
+  Plants two({c, c});
+  auto comp0 = compensator(c), comp1 = compensator(c);
+  auto setups = [&] {
+    std::vector<AxisSetup> v;
+    v.push_back(AxisSetup{*comp0, c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
+    v.push_back(AxisSetup{*comp1, c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
+    return v;
+  };
+  try {
+    FeedforwardLoop loop(c.loop, two, setups(), {1.0, 0.0, 0.0});
+    FAIL() << "a 3-entry K for 2 axes accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.field(), "coupling.matrix");
+  }
+  try {
+    FeedforwardLoop loop(c.loop, two, setups(), {1.0, 1.0, 1.0, 1.0 + 1e-9});
+    FAIL() << "an ill-conditioned K accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("1e6"), std::string::npos) << e.what();
+  }
+  FeedforwardLoop ok(c.loop, two, setups(), {1.0, 0.03, 0.03, 1.0});
+  EXPECT_EQ(ok.axis_count(), 2u);
+}
+
+}  // namespace

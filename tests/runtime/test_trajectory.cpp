@@ -312,3 +312,49 @@ TEST(Trajectory, StepsRefuseBadLevelsAndHoldsNamingTheField) {
 }
 
 }  // namespace
+
+// The raster (RasterSpec): references written out here. Fast axis, sharp turnarounds: the
+// triangle at the line rate, z_min + 2 u h rising over the first half-line. Slow axis: the
+// staircase holds level k = 0..L-1 on line k and L-1..0 on lines L..2L-1 of each frame
+// (levels evenly spaced over [z_min, z_max]); the ramp is the frame's triangle.
+TEST(Trajectory, RasterFastTriangleSlowStaircaseAndRamp) {
+  TrajectorySpec f;
+  f.kind = TrajectoryKind::raster;
+  f.raster.axis = RasterAxis::fast;
+  f.raster.line_rate_hz = 10.0;
+  f.raster.lines = 4;
+  f.raster.z_min_um = 1.0;
+  f.raster.z_max_um = 13.0;
+  f.raster.turnaround = 0.0;
+  TrajectorySpec s = f;
+  s.raster.axis = RasterAxis::slow;
+  TrajectorySpec r = s;
+  r.raster.slow = RasterSlow::ramp;
+  Trajectory tf(f), ts(s), tr(r);
+  const double h = 12.0, line = 0.1, frame = 8 * line;
+  EXPECT_DOUBLE_EQ(f.period_s(), frame);  // both axes repeat per frame
+  EXPECT_DOUBLE_EQ(s.period_s(), frame);
+  for (int i = 0; i < 160; ++i) {
+    const double t = 0.0123 + i * 0.01;  // off the line boundaries
+    const double u = std::fmod(t, line) / line;
+    const double fast = u < 0.5 ? 1.0 + 2 * u * h : 13.0 - 2 * (u - 0.5) * h;
+    EXPECT_NEAR(tf.at(t).z_um, fast, 1e-9) << t;
+    const int k = static_cast<int>(std::floor(std::fmod(t, frame) / line));  // line of the frame
+    const int level = k < 4 ? k : 7 - k;
+    EXPECT_NEAR(ts.at(t).z_um, 1.0 + level * h / 3.0, 1e-12) << t;
+    const double v = std::fmod(t, frame) / frame;
+    EXPECT_NEAR(tr.at(t).z_um, v < 0.5 ? 1.0 + 2 * v * h : 13.0 - 2 * (v - 0.5) * h, 1e-9) << t;
+  }
+  // bad values name the field
+  TrajectorySpec bad = s;
+  bad.raster.lines = 1;
+  try {
+    bad.validate();
+    ADD_FAILURE() << "lines = 1 accepted";
+  } catch (const pihyst::driver::ConfigError& e) {
+    EXPECT_EQ(e.field(), "trajectory.lines");
+  }
+  bad = s;
+  bad.raster.line_rate_hz = 6000.0;
+  EXPECT_THROW(bad.validate_sampling(10000.0), pihyst::driver::ConfigError);
+}
