@@ -94,6 +94,19 @@ Files config_with(std::vector<std::pair<std::string, std::string>> repl, Files m
 Files feedback_with(std::vector<std::pair<std::string, std::string>> repl, const std::string& name = "feedback.toml") {
   return {{"c.toml", pihyst::test::config_text(name, repl)}};
 }
+// configs/xy-raster.toml (two coupled axes, a raster) with every model path made absolute,
+// then the replacements, as c.toml.
+Files xy_with(const std::vector<std::pair<std::string, std::string>>& repl, const std::string& append = "") {
+  std::string text = slurp(std::string(PIHYST_SOURCE_DIR) + "/configs/xy-raster.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" PIHYST_SOURCE_DIR "/configs/models/");
+  for (const auto& [from, to] : repl) text = replaced(text, from, to);
+  return {{"c.toml", text + append}};
+}
+// The compensator's [coupling] matrix of xy-raster.toml replaced by `matrix`.
+Files xy_coupling(const std::string& matrix) {
+  return xy_with({{"[coupling]\nmatrix = [[1.0, 0.03],\n          [0.03, 1.0]]", "[coupling]\nmatrix = " + matrix}});
+}
 Files csv_trajectory_config(const std::string& csv) {
   return {{"c.toml", pihyst::test::sim_config_with_trajectory("[trajectory]\nkind = \"csv\"\nfile = \"t.csv\"\n\n")},
           {"t.csv", csv}};
@@ -547,7 +560,8 @@ std::vector<Row> rows() {
       ffctl("ConfigTrajectoryEmptyRange", config_with({{"z_max_um = 15.368", "z_max_um = 0.1"}}),
             "ffctl: c.toml:45: trajectory.z_max_um = 0.1: must be > z_min_um"),
       ffctl("ConfigTrajectoryBadKind", config_with({{"kind = \"triangle\"", "kind = \"zigzag\""}}),
-            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\", \"csv\" or \"steps\""),
+            "ffctl: c.toml:42: trajectory.kind = \"zigzag\": must be \"triangle\", \"ramps\", \"sines\", \"csv\", \"steps\" "
+            "or, for a pair of axes, \"raster\""),
       ffctl("ConfigTrajectoryCsvNaN", csv_trajectory_config("t,z\n0,1\n0.001,nan\n"),
             "/t.csv line 3, column z: nan is not a finite number"),
       ffctl("ConfigTrajectoryCsvNonMonotonic", csv_trajectory_config("t,z\n0,1\n0,2\n"),
@@ -568,6 +582,41 @@ std::vector<Row> rows() {
             "ffctl: c.toml:59: lcm.url = \"http://x\": must start with udpm://, memq://, tcpq:// or file://"),
       ffctl("ConfigTomlSyntax", config_with({{"[loop]", "[loop"}}),
             "ffctl: c.toml:47: TOML syntax: Error while parsing table header"),
+
+      // ---- ffctl: many axes (docs/ffctl.md "Many axes") ----
+      ffctl("ConfigAxisNamesDuplicate", xy_with({{"name = \"y\"", "name = \"x\""}}),
+            "ffctl: c.toml:51: axis[1].name = \"x\": duplicate: axis[0] has that name (each axis needs its own)"),
+      ffctl("ConfigCouplingNotSquare", xy_coupling("[[1.0, 0.03, 0.0], [0.03, 1.0, 0.0]]"),
+            "ffctl: c.toml:18: coupling.matrix[0] = an array: has 3 numbers, expected 2 (2 x 2)"),
+      ffctl("ConfigCouplingTooFewRows", xy_coupling("[[1.0, 0.03]]"),
+            "ffctl: c.toml:18: coupling.matrix = an array: has 1 rows, expected 2 (2 x 2, one row and column per [[axis]])"),
+      ffctl("ConfigCouplingSingular", xy_coupling("[[1.0, 0.5], [2.0, 1.0]]"),
+            "ffctl: c.toml:18: coupling.matrix = inf: the coupling matrix is singular"),
+      ffctl("ConfigCouplingIllConditioned", xy_coupling("[[1.0, 1.0], [1.0, 1.000000001]]"),
+            "ffctl: c.toml:18: coupling.matrix = 3999999791: the coupling matrix's condition number (2-norm, sigma_max/sigma_min) is above the "
+            "bound 1e6"),
+      ffctl("ConfigCouplingNaN", xy_coupling("[[1.0, nan], [0.03, 1.0]]"),
+            "ffctl: c.toml:18: coupling.matrix[0][1] = nan: must be a finite number"),
+      ffctl("ConfigPlantCouplingNaN",
+            xy_with({{"[backend.sim.coupling]\nmatrix = [[1.0, 0.03],\n          [0.03, 1.0]]",
+                      "[backend.sim.coupling]\nmatrix = [[1.0, 0.03], [nan, 1.0]]"}}),
+            "ffctl: c.toml:13: backend.sim.coupling.matrix[1][0] = nan: must be a finite number"),
+      ffctl("ConfigMoreAxesThanTheCapacity",
+            xy_with({}, "[[axis]]\nname = \"z\"\n[[axis]]\nname = \"u\"\n[[axis]]\nname = \"v\"\n"),
+            "axis: 5 [[axis]] tables: the loop takes 1 to 4 axes (its capacity, FeedforwardLoop::max_axes)"),
+      ffctl("ConfigAxisIlcPeriodNotTheTrajectorys", xy_with({}, "[axis.ilc]\nenabled = true\nperiod_samples = 1000\n"),
+            "axis[1].ilc.period_samples = 1000: must equal the trajectory's period: the trajectory's period is 2 s = "
+            "20000 samples at loop.rate_hz = 10000"),
+      ffctl("ConfigAxisIlcRasterPeriodNotWholeSamples",
+            xy_with({{"line_rate_hz = 8.0\nlines = 8\nz_min_um = 1.5\nz_max_um = 14.0\n",
+                      "line_rate_hz = 3.0\nlines = 8\nz_min_um = 1.5\nz_max_um = 14.0\n"},
+                     {"line_rate_hz = 8.0               # lines per second", "line_rate_hz = 3.0 # lines per second"}},
+                    "[axis.ilc]\nenabled = true\nperiod_samples = 53333\n"),
+            "axis[1].ilc.period_samples = 53333: the trajectory's period is 5.333333333 s = 53333.33333 samples at loop.rate_hz = "
+            "10000, not a whole number of samples"),
+      ffctl("ConfigRasterWithoutItsPair", xy_with({{"axis = \"slow\"", "axis = \"fast\""}}),
+            "trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = \"fast\" and one with \"slow\" "
+            "(found 2 fast, 0 slow)"),
 
       // ---- ffctl: the stop is bounded, the work per sample too ----
       ffctl("ConfigRampTooSlowToStop", config_with({{"ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 1e-300"}}),

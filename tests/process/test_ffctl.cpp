@@ -256,6 +256,45 @@ TEST(Ffctl, BadConfigExitsTwoNamingTheField) {
   EXPECT_NE(slurp(err).find("loop.rate_hz = -5: must be a number in [1, 100000]"), std::string::npos) << slurp(err);
 }
 
+// configs/xy-raster.toml: two axes, 3 % coupling each way in the plant, a raster. Both axes
+// track (rms from the summary's axes[] below 2 % of the 12.5 um travel), and decoupling
+// ([coupling], w = K^-1 z) takes the fast axis's crosstalk out of the slow axis's error:
+// the same run with [coupling] left out (the plant still coupled) leaves 3 % of the fast
+// axis's travel in it. Measured 2026-12-25: slow-axis rms 0.050 um with K, 0.268 um
+// without (5.4x); asserted: more than 2.5x, computed from the two runs.
+TEST(Ffctl, XyRasterTracksBothAxesAndDecouplingShrinksTheSlowAxisError) {
+  std::string text = slurp(kSource + "/configs/xy-raster.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  const auto k = text.find("\n[coupling]\n");
+  ASSERT_NE(k, std::string::npos) << "configs/xy-raster.toml has no [coupling]";
+  std::string ignored = text;
+  ignored.erase(k + 1, text.find("\n\n", k + 1) - k);  // the section, to its blank line
+  ASSERT_EQ(ignored.find("\n[coupling]"), std::string::npos);
+  ASSERT_NE(ignored.find("[backend.sim.coupling]"), std::string::npos);  // the plant stays coupled
+  auto run = [&](const std::string& name, const std::string& body) {
+    const std::string cfg = tmp(name + ".toml"), out = tmp(name + ".json"), err = tmp(name + ".err");
+    std::ofstream(cfg) << body;
+    EXPECT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 1.2 --summary json > " + q(out) + " 2> " + q(err)), 0)
+        << slurp(err);
+    return json::parse(slurp(out), nullptr, false);
+  };
+  const json with_k = run("xy-k", text), without_k = run("xy-nok", ignored);
+  ASSERT_TRUE(with_k.contains("axes")) << with_k.dump();
+  ASSERT_TRUE(without_k.contains("axes")) << without_k.dump();
+  ASSERT_EQ(with_k["axes"].size(), 2u);
+  ASSERT_EQ(without_k["axes"].size(), 2u);
+  for (std::size_t a = 0; a < 2; ++a) {
+    const json& ax = with_k["axes"][a];
+    EXPECT_GT(ax["tracking_samples"].get<double>(), 10000.0) << a;
+    EXPECT_GT(ax["rmse_um"].get<double>(), 0.0) << a;
+    EXPECT_LT(ax["rmse_um"].get<double>(), 0.02 * 12.5) << "axis " << a << " does not track: " << ax.dump();
+  }
+  const double slow_k = with_k["axes"][1]["rmse_um"].get<double>();
+  const double slow_ignored = without_k["axes"][1]["rmse_um"].get<double>();
+  EXPECT_GT(slow_ignored / slow_k, 2.5) << "slow axis rms " << slow_k << " um with K, " << slow_ignored << " um without";
+}
+
 // What docs/ffctl.md lists comes from the code: the program prints the library's tables.
 TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   const std::string out = tmp("lists.txt");
