@@ -133,6 +133,10 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
 bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec) {
+  if (spec.kind == runtime::TrajectoryKind::raster)  // a pair of axes: the file's [[axis]] tables set it
+    throw driver::ConfigError("trajectory.kind", "\"raster\"",
+                              "a raster is a pair of axes' trajectories, set by the file's [[axis]] tables; it is not "
+                              "changed at run time (axis 0 alone would leave its pair)");
   check_trajectory(spec);
   return loop_->submit_trajectory(runtime::Trajectory(spec));
 }
@@ -147,6 +151,7 @@ FfctlSummary FfctlRunner::finish() {
   finished_ = true;
   FfctlSummary s;
   s.loop = loop_->stats();
+  for (const FfctlAxis& a : cfg_.axes) s.axis_names.push_back(a.name);
   if (pub_) s.loop.trace_dropped += pub_->publish_failures();
   s.latency_p50_us = loop_->latency().percentile_us(0.5);
   s.latency_p99_us = loop_->latency().percentile_us(0.99);
@@ -216,6 +221,8 @@ std::string realtime_hint(const FfctlSummary& s) {
 
 nlohmann::json summary_json(const FfctlSummary& s) {
   nlohmann::json j = runtime::loop_stats_json(s.loop);
+  if (j.contains("axes"))  // the [[axis]] tables' names beside the per-axis statistics
+    for (std::size_t i = 0; i < j["axes"].size() && i < s.axis_names.size(); ++i) j["axes"][i]["name"] = s.axis_names[i];
   j["latency_us"] = {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}};
   j["compute_us"] = {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}};
   j["trace_published"] = s.trace_published;
@@ -258,7 +265,8 @@ std::vector<std::string> summary_keys() {
   s.loop.cpu_dma_latency_warning = "refused";
   s.loop.holds = 1;  // a step trajectory
   s.loop.overruns = 1;  // realtime_hint
-  s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics)
+  s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics) from [[axis]] tables
+  s.axis_names = {"x", "y"};
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
   s.log_error = "lcm.log_file";

@@ -822,20 +822,26 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   for (std::size_t i = 0; i < n; ++i)
     if (cfg.axes[i].trajectory.kind == runtime::TrajectoryKind::raster)
       (cfg.axes[i].trajectory.raster.axis == runtime::RasterAxis::fast ? fast : slow).push_back(i);
+  // (each refusal at the line of the axis's trajectory key, or its [axis.trajectory])
+  auto at = [&](std::size_t i, const char* key) {
+    const toml::node* t = arr->get(i)->as_table()->get("trajectory");
+    const toml::node* k = t && t->is_table() ? t->as_table()->get(key) : nullptr;
+    return (k ? where(c, *k) : t ? where(c, *t) : c.source) + ": ";
+  };
   if (!fast.empty() || !slow.empty()) {
-    const std::string where_traj = c.source + ": ";
     if (fast.size() != 1 || slow.size() != 1)
-      throw io::InputError(where_traj + "trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = "
+      throw io::InputError(at(fast.size() > 1 ? fast[1] : slow.size() > 1 ? slow[1] : fast.empty() ? slow[0] : fast[0], "axis") +
+                           "trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = "
                            "\"fast\" and one with \"slow\" (found " + std::to_string(fast.size()) + " fast, " +
                            std::to_string(slow.size()) + " slow)");
     const runtime::RasterSpec& f = cfg.axes[fast[0]].trajectory.raster;
     const runtime::RasterSpec& s = cfg.axes[slow[0]].trajectory.raster;
     const std::string sn = "axis[" + std::to_string(slow[0]) + "].trajectory.";
     if (s.lines != f.lines)
-      throw io::InputError(where_traj + sn + "lines = " + std::to_string(s.lines) + ": must equal the fast axis's (axis[" +
+      throw io::InputError(at(slow[0], "lines") + sn + "lines = " + std::to_string(s.lines) + ": must equal the fast axis's (axis[" +
                            std::to_string(fast[0]) + "].trajectory.lines = " + std::to_string(f.lines) + ")");
     if (s.line_rate_hz != f.line_rate_hz)
-      throw io::InputError(where_traj + sn + "line_rate_hz = " + text::number_text(s.line_rate_hz) +
+      throw io::InputError(at(slow[0], "line_rate_hz") + sn + "line_rate_hz = " + text::number_text(s.line_rate_hz) +
                            ": must equal the fast axis's (axis[" + std::to_string(fast[0]) +
                            "].trajectory.line_rate_hz = " + text::number_text(f.line_rate_hz) + ")");
   }

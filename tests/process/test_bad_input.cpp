@@ -614,8 +614,10 @@ std::vector<Row> rows() {
                     "[axis.ilc]\nenabled = true\nperiod_samples = 53333\n"),
             "axis[1].ilc.period_samples = 53333: the trajectory's period is 5.333333333 s = 53333.33333 samples at loop.rate_hz = "
             "10000, not a whole number of samples"),
+      ffctl("ConfigRasterLinesDiffer", xy_with({{"lines = 8\nz_min_um", "lines = 6\nz_min_um"}}),
+            "ffctl: c.toml:68: axis[1].trajectory.lines = 6: must equal the fast axis's (axis[0].trajectory.lines = 8)"),
       ffctl("ConfigRasterWithoutItsPair", xy_with({{"axis = \"slow\"", "axis = \"fast\""}}),
-            "trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = \"fast\" and one with \"slow\" "
+            "ffctl: c.toml:65: trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = \"fast\" and one with \"slow\" "
             "(found 2 fast, 0 slow)"),
 
       // ---- ffctl: the stop is bounded, the work per sample too ----

@@ -284,6 +284,8 @@ TEST(Ffctl, XyRasterTracksBothAxesAndDecouplingShrinksTheSlowAxisError) {
   ASSERT_TRUE(without_k.contains("axes")) << without_k.dump();
   ASSERT_EQ(with_k["axes"].size(), 2u);
   ASSERT_EQ(without_k["axes"].size(), 2u);
+  EXPECT_EQ(with_k["axes"][0]["name"], "x");
+  EXPECT_EQ(with_k["axes"][1]["name"], "y");
   for (std::size_t a = 0; a < 2; ++a) {
     const json& ax = with_k["axes"][a];
     EXPECT_GT(ax["tracking_samples"].get<double>(), 10000.0) << a;

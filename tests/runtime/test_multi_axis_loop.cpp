@@ -193,7 +193,7 @@ std::vector<AxisTraceRecord> drain_axes(FeedforwardLoop& loop) {
   return out;
 }
 
-std::unique_ptr<MultiRun> build_multi(const std::vector<FfctlConfig>& cs, LoopConfig lc) {
+std::unique_ptr<MultiRun> build_multi(const std::vector<FfctlConfig>& cs, LoopConfig lc, std::vector<double> coupling = {}) {
   auto r = std::make_unique<MultiRun>();
   r->driver = std::make_unique<Plants>(cs);
   std::vector<AxisSetup> setups;
@@ -201,7 +201,7 @@ std::unique_ptr<MultiRun> build_multi(const std::vector<FfctlConfig>& cs, LoopCo
     r->comps.push_back(compensator(c));
     setups.push_back(AxisSetup{*r->comps.back(), c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
   }
-  r->loop = std::make_unique<FeedforwardLoop>(lc, *r->driver, std::move(setups));
+  r->loop = std::make_unique<FeedforwardLoop>(lc, *r->driver, std::move(setups), std::move(coupling));
   return r;
 }
 
@@ -453,7 +453,8 @@ TEST(MultiAxisLoop, RunningTwoAxisLoopAllocatesNothing) {
   c1.sim.fault.duration_s = 0.01;
   LoopConfig lc = axis0().loop;
   lc.max_samples = 14000;
-  auto multi = build_multi({axis0(), c1}, lc);
+  // with the decoupling stage (w = K^-1 z every sample) in the path too
+  auto multi = build_multi({axis0(), c1}, lc, {1.0, 0.03, 0.02, 1.0});
   FfctlConfig other = axis1();
   other.trajectory.sines.frequencies_hz = {20.0, 35.0};
   Trajectory prebuilt(other.trajectory);

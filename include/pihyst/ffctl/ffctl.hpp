@@ -21,6 +21,7 @@ namespace pihyst::ffctl {
 // summary_json() is its one JSON form (ffctl --summary json).
 struct FfctlSummary {
   runtime::LoopStats loop;  // its trace_dropped also counts records the publisher failed to send
+  std::vector<std::string> axis_names;  // [[axis]] names, in loop.axes's order (empty: one-axis file)
   double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   std::uint64_t trace_published = 0;
@@ -61,7 +62,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 // loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
 // trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
-// and driver {fault, counters...} (the CAN backend).
+// and driver {fault, counters...} (the CAN backend); axes[].name from an [[axis]] file.
 nlohmann::json summary_json(const FfctlSummary& s);
 // Every key summary_json() can write, as paths ("latency_us.p50", "fault_events[].code"),
 // sorted (`ffctl --list-summary-keys`; docs/ffctl.md is checked against it).
