@@ -7,7 +7,8 @@
 //   axis i's dynamics, disturbance and sensor then act on z_i.
 // So a crosstalk is the stage's geometry (one actuator moves the other axis's sensor
 // target), and the resonances filter what each axis's sensor target sees. Plant time
-// advances by one period per read_all(), as SimPlant's. read()/write() serve axis 0 alone.
+// advances by one period per read_all(), as SimPlant's. write() drives axis 0 alone; read()
+// advances every axis (one period of the stage) and returns axis 0's reading.
 #include <array>
 #include <cstddef>
 #include <memory>
