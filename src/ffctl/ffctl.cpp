@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "pihyst/creep.hpp"
+#include "pihyst/runtime/coupled_sim_plant.hpp"
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/text/number_text.hpp"
@@ -53,11 +54,36 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
   check_trajectory(cfg_.trajectory);
-  if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
-  else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
-  comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
-                           1.0 / cfg_.loop.rate_hz);
-  loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
+  if (!cfg_.axes.empty()) {
+    // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
+    // pipeline per axis, and the decoupling stage of the compensator's coupling.
+    if (cfg_.backend != BackendKind::sim && cfg_.axes.size() > 1)
+      throw driver::ConfigError("backend.kind", "\"can\"", "the CAN backend serves one axis");
+    std::vector<runtime::SimPlantConfig> sims;
+    std::vector<runtime::AxisSetup> setups;
+    for (std::size_t i = 0; i < cfg_.axes.size(); ++i) {
+      const FfctlAxis& a = cfg_.axes[i];
+      a.trajectory.validate();
+      a.trajectory.validate_sampling(cfg_.loop.rate_hz);
+      a.control.validate_trajectory(a.trajectory, cfg_.loop.rate_hz);
+      check_trajectory_reachable(a.trajectory, a.model, a.model_path);
+      sims.push_back(a.sim);
+      auto comp = runtime::make_compensator(a.model, a.method, a.allow_ill_conditioned, a.model_path, 1.0 / cfg_.loop.rate_hz);
+      runtime::RtCompensator& ref = *comp;
+      if (i == 0) comp_ = std::move(comp);
+      else other_comps_.push_back(std::move(comp));
+      setups.push_back(runtime::AxisSetup{ref, a.control, a.safety, runtime::Trajectory(a.trajectory)});
+    }
+    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+    else driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
+    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
+  } else {
+    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+    else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
+    comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
+                             1.0 / cfg_.loop.rate_hz);
+    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
+  }
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
     pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_,
                                                  [this](const runtime::TrajectorySpec& s) { return change_trajectory(s); });
@@ -107,6 +133,10 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
 bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec) {
+  if (spec.kind == runtime::TrajectoryKind::raster)  // a pair of axes: the file's [[axis]] tables set it
+    throw driver::ConfigError("trajectory.kind", "\"raster\"",
+                              "a raster is a pair of axes' trajectories, set by the file's [[axis]] tables; it is not "
+                              "changed at run time (axis 0 alone would leave its pair)");
   check_trajectory(spec);
   return loop_->submit_trajectory(runtime::Trajectory(spec));
 }
@@ -121,6 +151,7 @@ FfctlSummary FfctlRunner::finish() {
   finished_ = true;
   FfctlSummary s;
   s.loop = loop_->stats();
+  for (const FfctlAxis& a : cfg_.axes) s.axis_names.push_back(a.name);
   if (pub_) s.loop.trace_dropped += pub_->publish_failures();
   s.latency_p50_us = loop_->latency().percentile_us(0.5);
   s.latency_p99_us = loop_->latency().percentile_us(0.99);
@@ -190,6 +221,8 @@ std::string realtime_hint(const FfctlSummary& s) {
 
 nlohmann::json summary_json(const FfctlSummary& s) {
   nlohmann::json j = runtime::loop_stats_json(s.loop);
+  if (j.contains("axes"))  // the [[axis]] tables' names beside the per-axis statistics
+    for (std::size_t i = 0; i < j["axes"].size() && i < s.axis_names.size(); ++i) j["axes"][i]["name"] = s.axis_names[i];
   j["latency_us"] = {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}};
   j["compute_us"] = {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}};
   j["trace_published"] = s.trace_published;
@@ -232,7 +265,8 @@ std::vector<std::string> summary_keys() {
   s.loop.cpu_dma_latency_warning = "refused";
   s.loop.holds = 1;  // a step trajectory
   s.loop.overruns = 1;  // realtime_hint
-  s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics)
+  s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics) from [[axis]] tables
+  s.axis_names = {"x", "y"};
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
   s.log_error = "lcm.log_file";

@@ -21,6 +21,7 @@ namespace pihyst::ffctl {
 // summary_json() is its one JSON form (ffctl --summary json).
 struct FfctlSummary {
   runtime::LoopStats loop;  // its trace_dropped also counts records the publisher failed to send
+  std::vector<std::string> axis_names;  // [[axis]] names, in loop.axes's order (empty: one-axis file)
   double latency_p50_us = 0, latency_p99_us = 0, latency_p999_us = 0, latency_max_us = 0;
   double compute_p50_us = 0, compute_p99_us = 0, compute_max_us = 0;
   std::uint64_t trace_published = 0;
@@ -61,7 +62,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 // loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
 // trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
-// and driver {fault, counters...} (the CAN backend).
+// and driver {fault, counters...} (the CAN backend); axes[].name from an [[axis]] file.
 nlohmann::json summary_json(const FfctlSummary& s);
 // Every key summary_json() can write, as paths ("latency_us.p50", "fault_events[].code"),
 // sorted (`ffctl --list-summary-keys`; docs/ffctl.md is checked against it).
@@ -83,7 +84,7 @@ class FfctlRunner {
   // The one check of a trajectory for this run, whatever its source (the configuration
   // file, SIGHUP, an LCM command): its own bounds, its sampling at loop.rate_hz, the ILC's
   // period, and the model's reachable range (check_trajectory_reachable). Throws ConfigError.
-  void check_trajectory(const runtime::TrajectorySpec& spec) const;
+  void check_trajectory(const runtime::TrajectorySpec& spec) const;  // axis 0's (SIGHUP and LCM commands drive it)
   // SIGHUP / LCM command path: check_trajectory, then the hand-over; false while a
   // previous hand-over is pending.
   [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec);
@@ -102,7 +103,8 @@ class FfctlRunner {
   FfctlConfig cfg_;
   const driver::StopToken* stop_ = nullptr;
   std::unique_ptr<driver::IoDriver> driver_;
-  std::unique_ptr<runtime::RtCompensator> comp_;
+  std::unique_ptr<runtime::RtCompensator> comp_;  // axis 0's
+  std::vector<std::unique_ptr<runtime::RtCompensator>> other_comps_;  // [[axis]] tables: axes 1..
   std::unique_ptr<runtime::FeedforwardLoop> loop_;
   std::unique_ptr<lcm::TracePublisher> pub_;
   std::thread drain_;  // without LCM: empties the ring
