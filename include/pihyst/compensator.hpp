@@ -355,6 +355,10 @@ class Compensator {
   // loop's y range shifted by that sample's creep output K_k, S[y_range + K_k] (§8.4).
   const ReachableRange<T>& reachable_z_now() const noexcept { return z_reach_; }
   const ReachableRange<T>& reachable_y() const noexcept { return y_range_; }
+  // The round-off allowance of the reachable test (z beyond reachable_z_now() by more is
+  // step_unreachable), and the input of the last sample (held on a rejected one).
+  T reach_margin() const noexcept { return reach_margin_; }
+  T last_input() const noexcept { return last_x_; }
   // The y-domain weights of the last sample (the law's at its rate).
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   // Weights of the model that is inverted: w (classical) or w2 (singularity-free, eq 13).

@@ -57,6 +57,10 @@ class DeadZoneSet {
   std::size_t size() const noexcept { return d_.size(); }
   Span<const T> thresholds() const noexcept { return {d_.data(), d_.size()}; }
   Span<const T> weights() const noexcept { return {ws_.data(), ws_.size()}; }
+  // apply()'s branch-free form of eq (4): max(y - shift_j, floor_j) (a lane-parallel
+  // caller, e.g. compensator_bank.hpp, evaluates the same terms in the same order).
+  Span<const T> shifts() const noexcept { return {shift_.data(), shift_.size()}; }
+  Span<const T> floors() const noexcept { return {floor_.data(), floor_.size()}; }
 
  private:
   T apply_n(T y, std::size_t m) const noexcept {

@@ -190,6 +190,22 @@ class TableOneMapping {
   Row row() const noexcept { return row_; }
   const TableOnePoints<T>& points() const noexcept { return pts_; }
 
+  // What map() reads while the trajectory stays on the current row: y1 = b_start +
+  // sigma (y - a_start), and the row holds while dir (y - a_end) < 0 and, on an overshoot
+  // row, dir (y - y_prev) >= -turn_tolerance (infinite on a monotone row). A caller that
+  // evaluates that test itself (many channels side by side, compensator_bank.hpp) calls
+  // map() only where it fails, after set_previous() with the y it holds.
+  struct RowConstants {
+    T a_start, b_start, sigma, a_end, dir, turn_tolerance;
+  };
+  RowConstants current_row() const noexcept {
+    const Spec& s = kRows[static_cast<std::size_t>(row_)];
+    return {pts_.a[s.start], pts_.b[s.start], s.sigma, pts_.a[s.end], s.dir,
+            s.overshoot ? turn_tolerance_ : std::numeric_limits<T>::infinity()};
+  }
+  T previous() const noexcept { return y_prev_; }
+  void set_previous(T y) noexcept { y_prev_ = y; }
+
  private:
   struct Spec {
     std::uint8_t start;  // index of a_i/b_i the row starts at

@@ -12,6 +12,8 @@ pihyst_add_test(NAME test_rate_dependent SOURCES test_rate_dependent.cpp)
 pihyst_add_test(NAME test_creep SOURCES test_creep.cpp)
 pihyst_add_test(NAME test_method_matrix SOURCES test_method_matrix.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_fast_path SOURCES test_fast_path.cpp)
+# Many channels side by side (deformable mirrors): the bank against one Compensator each.
+pihyst_add_test(NAME test_compensator_bank SOURCES test_compensator_bank.cpp)
 pihyst_add_test(NAME test_control SOURCES test_control.cpp)
 pihyst_add_test(NAME test_numeric_edges SOURCES test_numeric_edges.cpp LIBS pihyst::offline)
 # Many axes with a static coupling (math.md §9); the bit-identity test takes preview targets

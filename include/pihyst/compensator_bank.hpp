@@ -1,0 +1,444 @@
+#pragma once
+// A bank of C independent compensators stepped one frame at a time: the actuators of a
+// deformable mirror. Two kinds behind one interface: per-channel models (every channel its
+// own model, all of the same n plays and m dead zones) or one shared model (one set of
+// parameters, only the states per channel). Channel c computes what a Compensator with
+// channel c's model and the bank's options computes (bit for bit, see below).
+//
+// Every channel is configured through a Compensator (all validation and derivation, Table I,
+// eq (9), eq (13), the reachable range, happen there, once). For the constant law without
+// creep (the usual mirror model) the bank then keeps only what a sample reads, in
+// structure-of-arrays form, and steps vectors of channels side by side (one channel per
+// lane): dead-zone inverse (eq 5 inverse), Table I's current row y1 = b + sigma (y - a),
+// and the inverse plays (eq 1) with their weighted sum (eq 3) in the summation order of
+// play_operator.hpp's detail::dot, so the lanes compute the single-channel step's
+// operations. A lane that leaves its Table I row, is clamped or has a non-finite set-point
+// takes the rare path: the single-channel objects' own code (DeadZoneSet::apply,
+// TableOneMapping::map, update_plays_and_sum, clamp_input, inverse_states) for that channel.
+// The forward plays are not kept: after a clamp their states before the sample are
+// recovered from the inverse's (eq 9 is an involution: the inverse of (r', w', q) is
+// (r, w, p), so p = y'0-map of q with w'), which is the one place where the bank differs
+// from the single channel, by round-off (~1e-15 relative), until the plays forget it.
+// A rate law or creep runs one Compensator per channel (the general path).
+//
+// Configuration allocates (std::vector, C is a run-time number); step() is noexcept, does
+// not allocate and does bounded work per channel (n plays, m dead zones, at most one
+// Table I walk of six rows).
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "pihyst/compensator.hpp"
+#include "pihyst/lanes.hpp"
+
+namespace pihyst {
+
+// The largest C a bank accepts (an ELT M4 has ~5,000 actuators).
+inline constexpr std::size_t max_bank_channels = std::size_t(1) << 16;
+
+template <class T, std::size_t N, std::size_t M, class Law = ConstantLaw<T, N>,
+          std::size_t K = default_creep_capacity(N)>
+class CompensatorBank {
+  static_assert(N != dynamic_size && M != dynamic_size, "a bank has fixed capacities");
+
+ public:
+  using value_type = T;
+  using channel_type = Compensator<T, N, M, Law, K>;
+
+  // Per-channel models: models.size() channels.
+  [[nodiscard]] Error configure(Span<const ModelParams<T>> models, const CompensatorOptions<T>& opt = {}) {
+    std::vector<RateModelParams<T>> rp(models.size());
+    for (std::size_t c = 0; c < models.size(); ++c) rp[c].model = models[c];
+    return configure(Span<const RateModelParams<T>>(rp), opt);
+  }
+  [[nodiscard]] Error configure(Span<const RateModelParams<T>> models, const CompensatorOptions<T>& opt = {}) {
+    return build(models, models.size(), false, opt);
+  }
+  // One shared model, `channels` states.
+  [[nodiscard]] Error configure_shared(const ModelParams<T>& model, std::size_t channels,
+                                       const CompensatorOptions<T>& opt = {}) {
+    RateModelParams<T> rp;
+    rp.model = model;
+    return configure_shared(rp, channels, opt);
+  }
+  [[nodiscard]] Error configure_shared(const RateModelParams<T>& model, std::size_t channels,
+                                       const CompensatorOptions<T>& opt = {}) {
+    return build(Span<const RateModelParams<T>>(&model, 1), channels, true, opt);
+  }
+
+  // One frame: z[c] -> x[c], flags[c] (StepFlag bits). Spans of another length than
+  // channels() are refused (size_mismatch, nothing stepped). A non-finite z[c] flags that
+  // channel step_rejected (its input held); the others run.
+  [[nodiscard]] Error step(Span<const T> z, Span<T> x, Span<std::uint32_t> flags) noexcept {
+    if (z.size() != c_ || x.size() != c_ || flags.size() != c_) {
+      const std::size_t bad = z.size() != c_ ? z.size() : (x.size() != c_ ? x.size() : flags.size());
+      return make_error(Errc::size_mismatch, z.size() != c_ ? "bank.frame.z" : (x.size() != c_ ? "bank.frame.x" : "bank.frame.flags"),
+                        c_, static_cast<double>(bad));
+    }
+    if (c_ == 0) return make_error(Errc::empty, "bank.channels");
+    if (general_) {
+      for (std::size_t c = 0; c < c_; ++c) {
+        const StepResult<T> r = s_.comps[c].step(z[c]);
+        x[c] = r.x;
+        flags[c] = r.flags;
+      }
+      return {};
+    }
+    (this->*kernel_)(z.data(), x.data(), flags.data());
+    return {};
+  }
+
+  // Every channel back to its initial state (Compensator::reset()).
+  void reset() noexcept {
+    if (general_) {
+      for (auto& cm : s_.comps) cm.reset();
+      return;
+    }
+    s_.q = s_.q_init;
+    for (std::size_t c = 0; c < c_; ++c) {
+      s_.last_x[c] = s_.last_x_init[pc(c)];
+      if (sf_) {
+        s_.tables[c].reset();
+        store_row(c);
+      }
+    }
+  }
+
+  std::size_t channels() const noexcept { return c_; }
+  bool shared() const noexcept { return shared_; }
+  std::size_t plays() const noexcept { return n_; }
+  std::size_t dead_zones() const noexcept { return m_; }
+  // Whether the lane-parallel path runs (constant law, no creep), not one Compensator per channel.
+  bool lanes() const noexcept { return c_ != 0 && !general_; }
+  // Bytes a frame reads or writes per channel on the lane-parallel path (parameters
+  // amortised over the channels for a shared model; set-point, input and flags included).
+  std::size_t bytes_per_channel() const noexcept {
+    const std::size_t per_param = (2 * n_ + 3 * m_ + 4) * sizeof(T);  // r', w', dead zones, reach, range
+    const std::size_t state = (n_ + 1 + (sf_ ? 7 : 0)) * sizeof(T);   // q, last x, Table I row
+    const std::size_t frame = 2 * sizeof(T) + sizeof(std::uint32_t);
+    return state + frame + (shared_ ? (per_param + c_ - 1) / (c_ ? c_ : 1) : per_param);
+  }
+  const CompensatorOptions<T>& options() const noexcept { return opt_; }
+
+ private:
+  // Cold per-model data of the rare path: the dead-zone inverse, the forward thresholds
+  // and the inverted model's weights (the clamp's resynchronisation).
+  struct Cold {
+    DeadZoneSet<T, M> dz_inv{};
+    Storage<T, N> r{}, w_dom{};
+  };
+  struct State {
+    // Lane-parallel path, [k * stride + c] for per-channel arrays, [k] when shared.
+    std::vector<T> r_inv, w_inv, dz_shift, dz_floor, dz_ws, reach_hi, reach_lo, x_min, x_max, last_x_init;
+    std::vector<T> q, q_init, last_x;                           // per channel
+    std::vector<T> row_a, row_b, row_sigma, row_end, row_dir, row_tol, y_prev;  // Table I row, per channel
+    std::vector<TableOneMapping<T>> tables;                     // per channel (singularity-free)
+    std::vector<Cold> cold;                                     // per model
+    std::vector<channel_type> comps;                            // general path
+  };
+
+  std::size_t pc(std::size_t c) const noexcept { return shared_ ? 0 : c; }
+  std::size_t pi(std::size_t k, std::size_t c) const noexcept { return shared_ ? k : k * stride_ + c; }
+
+  Error build(Span<const RateModelParams<T>> models, std::size_t channels, bool shared,
+              const CompensatorOptions<T>& opt) {
+    if (channels == 0) return make_error(Errc::empty, "bank.channels", no_index, 0.0);
+    if (channels > max_bank_channels)
+      return make_error(Errc::over_capacity, "bank.channels", max_bank_channels, static_cast<double>(channels));
+    if (models.empty()) return make_error(Errc::empty, "bank.models");
+    if (opt.method != Method::singularity_free && opt.method != Method::classical)
+      return make_error(Errc::unsupported_method, "compensator.method", no_index, static_cast<double>(opt.method));
+    const std::size_t n = models[0].model.play_weights.size(), m = models[0].model.dz_weights.size();
+    bool general = Law::rate_dependent;
+    for (std::size_t i = 0; i < models.size(); ++i) {
+      const ModelParams<T>& mp = models[i].model;
+      Error e{};
+      if (mp.play_weights.size() != n || mp.play_thresholds.size() != n)
+        e = make_error(Errc::size_mismatch, "play.weights", n, static_cast<double>(mp.play_weights.size()));
+      else if (mp.dz_weights.size() != m || mp.dz_thresholds.size() != m)
+        e = make_error(Errc::size_mismatch, "dead_zone.weights", m, static_cast<double>(mp.dz_weights.size()));
+      if (e) {
+        e.axis = i;
+        return e;
+      }
+      if (!models[i].creep.empty()) general = true;
+    }
+    State s;
+    const std::size_t stride = (channels + 15) / 16 * 16;
+    const bool sf = opt.method == Method::singularity_free;
+    if (general) {
+      s.comps.resize(channels);
+      for (std::size_t c = 0; c < channels; ++c)
+        if (Error e = s.comps[c].configure(models[shared ? 0 : c], opt)) {
+          e.axis = c;
+          return e;
+        }
+    } else {
+      const std::size_t np = shared ? 1 : channels;     // parameter sets
+      const std::size_t ps = shared ? 1 : stride;       // their stride
+      for (auto* v : {&s.r_inv, &s.w_inv}) v->assign(n * ps, T(0));
+      for (auto* v : {&s.dz_shift, &s.dz_floor, &s.dz_ws}) v->assign(m * ps, T(0));
+      for (auto* v : {&s.reach_hi, &s.reach_lo, &s.x_min, &s.x_max, &s.last_x_init}) v->assign(ps, T(0));
+      s.q_init.assign(n * stride, T(0));
+      s.last_x.assign(stride, T(0));
+      if (sf) {
+        for (auto* v : {&s.row_a, &s.row_b, &s.row_sigma, &s.row_end, &s.row_dir, &s.row_tol, &s.y_prev})
+          v->assign(stride, T(0));
+        s.tables.resize(channels);
+      }
+      s.cold.resize(np);
+      auto probe = std::make_unique<channel_type>();
+      for (std::size_t i = 0; i < np; ++i) {
+        if (Error e = probe->configure(models[i], opt)) {
+          e.axis = i;
+          return e;
+        }
+        const channel_type& cm = *probe;
+        const auto idx = [&](std::size_t k) { return shared ? k : k * stride + i; };
+        const PlayBank<T, N>& inv = cm.inverse_pi().bank();
+        for (std::size_t k = 0; k < n; ++k) {
+          s.r_inv[idx(k)] = inv.thresholds()[k];
+          s.w_inv[idx(k)] = cm.inverse_pi().weights()[k];
+        }
+        const DeadZoneSet<T, M>& dz = cm.dead_zone_inverse();
+        for (std::size_t j = 0; j < m; ++j) {
+          s.dz_shift[idx(j)] = dz.shifts()[j];
+          s.dz_floor[idx(j)] = dz.floors()[j];
+          s.dz_ws[idx(j)] = dz.weights()[j];
+        }
+        // As Compensator::step's test z > z_reach.hi + margin (no creep: z_reach is the range).
+        s.reach_hi[idx(0)] = cm.reachable_z_now().hi + cm.reach_margin();
+        s.reach_lo[idx(0)] = cm.reachable_z_now().lo - cm.reach_margin();
+        s.x_min[idx(0)] = cm.input_min();
+        s.x_max[idx(0)] = cm.input_max();
+        s.last_x_init[idx(0)] = cm.last_input();
+        Cold& cold = s.cold[i];
+        cold.dz_inv = dz;
+        (void)resize_storage<T, N>(cold.r, n);
+        (void)resize_storage<T, N>(cold.w_dom, n);
+        for (std::size_t k = 0; k < n; ++k) {
+          cold.r[k] = models[i].model.play_thresholds[k];
+          cold.w_dom[k] = cm.inverted_weights()[k];
+        }
+        for (std::size_t c = shared ? 0 : i; c < (shared ? channels : i + 1); ++c) {
+          for (std::size_t k = 0; k < n; ++k) s.q_init[k * stride + c] = inv.state()[k];
+          if (sf) s.tables[c].configure(cm.table_one());  // as Compensator::configure does
+        }
+      }
+      s.q = s.q_init;
+    }
+    // Commit: nothing of a refused configuration is kept.
+    s_ = std::move(s);
+    c_ = channels;
+    n_ = n;
+    m_ = m;
+    stride_ = stride;
+    shared_ = shared;
+    general_ = general;
+    sf_ = sf;
+    opt_ = opt;
+    kernel_ = pick_kernel();
+    reset();
+    return {};
+  }
+
+  // Table I's current row of channel c into the lanes' arrays.
+  void store_row(std::size_t c) noexcept {
+    const auto r = s_.tables[c].current_row();
+    s_.row_a[c] = r.a_start;
+    s_.row_b[c] = r.b_start;
+    s_.row_sigma[c] = r.sigma;
+    s_.row_end[c] = r.a_end;
+    s_.row_dir[c] = r.dir;
+    s_.row_tol[c] = r.turn_tolerance;
+    s_.y_prev[c] = s_.tables[c].previous();
+  }
+
+  // One channel through the single-channel objects' code: the rare path and the tail.
+  std::uint32_t step_channel(std::size_t c, T z, T& x_out) noexcept {
+    const std::size_t p = pc(c);
+    if (!std::isfinite(z)) {
+      x_out = s_.last_x[c];
+      return step_rejected;
+    }
+    std::uint32_t flags = step_ok;
+    if (z > s_.reach_hi[p] || z < s_.reach_lo[p]) flags |= step_unreachable;
+    const Cold& cold = s_.cold[p];
+    const T y = cold.dz_inv.apply(z);
+    T y1 = y;
+    if (sf_) {
+      s_.tables[c].set_previous(s_.y_prev[c]);
+      y1 = s_.tables[c].map(y);
+      store_row(c);
+    }
+    BoundedArray<T, N> q, q_old, r, w;
+    (void)q.assign_zero(n_);
+    (void)q_old.assign_zero(n_);
+    (void)r.assign_zero(n_);
+    (void)w.assign_zero(n_);
+    for (std::size_t k = 0; k < n_; ++k) {
+      q_old[k] = q[k] = s_.q[k * stride_ + c];
+      r[k] = s_.r_inv[pi(k, c)];
+      w[k] = s_.w_inv[pi(k, c)];
+    }
+    T x = update_plays_and_sum<T, N>(y1, r.data(), q.data(), w.data(), n_);
+    x = clamp_input(x, s_.x_min[p], s_.x_max[p], -std::numeric_limits<T>::infinity(),
+                    std::numeric_limits<T>::infinity(), flags);
+    if (flags & (step_clamped_low | step_clamped_high)) {
+      // Compensator::resync_inverse with the forward plays recovered from the inverse's
+      // states before this sample (eq 9's y'0 map with w' inverts the map with w).
+      BoundedArray<T, N> fwd;
+      (void)fwd.assign_zero(n_);
+      inverse_states<T>(Span<const T>(w.data(), n_), Span<const T>(q_old.data(), n_), Span<T>(fwd.data(), n_));
+      for (std::size_t k = 0; k < n_; ++k) fwd[k] = play(x, cold.r[k], fwd[k]);
+      inverse_states<T>(Span<const T>(cold.w_dom.data(), n_), Span<const T>(fwd.data(), n_), Span<T>(q.data(), n_));
+    }
+    for (std::size_t k = 0; k < n_; ++k) s_.q[k * stride_ + c] = q[k];
+    s_.last_x[c] = x;
+    x_out = x;
+    return flags;
+  }
+
+#if defined(__GNUC__)
+  template <class VC>
+  static VC load(const T* p) noexcept {
+    VC v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+  template <class VC>
+  static void store(T* p, VC v) noexcept {
+    std::memcpy(p, &v, sizeof v);
+  }
+  // A parameter of lanes c.. (a broadcast when the model is shared).
+  template <class VC, bool Shared>
+  VC param(const std::vector<T>& a, std::size_t k, std::size_t c) const noexcept {
+    if constexpr (Shared)
+      return VC{} + a[k];
+    else
+      return load<VC>(a.data() + k * stride_ + c);
+  }
+
+  // Channels c .. c + L - 1 side by side: the single-channel step's operations per lane
+  // (DeadZoneSet::apply_n, TableOneMapping::map on its row, detail::plays_and_sum's play
+  // update and summation order, clamp_input's tests); lanes that need more go to
+  // step_channel() with their states untouched.
+  template <class VC, bool Shared, bool SF, std::size_t Fixed>
+  void block(std::size_t c, const T* zin, T* xout, std::uint32_t* fout) noexcept {
+    constexpr std::size_t L = sizeof(VC) / sizeof(T);
+    constexpr std::size_t W = vector_lanes<T>, H = W / 2;
+    const std::size_t count = Fixed != 0 ? Fixed : n_;
+    using Mask = decltype(VC{} < VC{});
+    const VC zv = load<VC>(zin + c);
+    const VC inf = VC{} + std::numeric_limits<T>::infinity();
+    const Mask finite = (zv < VC{} ? -zv : zv) <= inf;
+    const Mask unreachable = (zv > param<VC, Shared>(s_.reach_hi, 0, c)) | (zv < param<VC, Shared>(s_.reach_lo, 0, c));
+    VC y{};
+    for (std::size_t j = 0; j < m_; ++j)
+      y = simd::mul_add<T>(param<VC, Shared>(s_.dz_ws, j, c),
+                           simd::max<T>(zv - param<VC, Shared>(s_.dz_shift, j, c), param<VC, Shared>(s_.dz_floor, j, c)), y);
+    VC y1 = y, yp{};
+    Mask rare = ~finite;
+    if constexpr (SF) {
+      const VC dir = load<VC>(s_.row_dir.data() + c);
+      yp = load<VC>(s_.y_prev.data() + c);
+      rare |= (dir * (y - load<VC>(s_.row_end.data() + c)) >= VC{}) |
+              (dir * (y - yp) < -load<VC>(s_.row_tol.data() + c));
+      y1 = load<VC>(s_.row_b.data() + c) + load<VC>(s_.row_sigma.data() + c) * (y - load<VC>(s_.row_a.data() + c));
+    }
+    VC qn[N];
+    for (std::size_t k = 0; k < count; ++k) {
+      const VC rv = param<VC, Shared>(s_.r_inv, k, c);
+      qn[k] = simd::max<T>(y1 - rv, simd::min<T>(y1 + rv, load<VC>(s_.q.data() + k * stride_ + c)));  // eq (1)
+    }
+    // eq (3) in detail::dot's order.
+    auto w = [&](std::size_t k) { return param<VC, Shared>(s_.w_inv, k, c); };
+    VC a0[W] = {}, a1[W] = {};
+    std::size_t k = 0;
+    for (; k + 2 * W <= count; k += 2 * W)
+      for (std::size_t l = 0; l < W; ++l) {
+        a0[l] = simd::mul_add<T>(w(k + l), qn[k + l], a0[l]);
+        a1[l] = simd::mul_add<T>(w(k + W + l), qn[k + W + l], a1[l]);
+      }
+    if (k + W <= count) {
+      for (std::size_t l = 0; l < W; ++l) a0[l] = simd::mul_add<T>(w(k + l), qn[k + l], a0[l]);
+      k += W;
+    }
+    VC half[H > 0 ? H : 1] = {};
+    if (H >= 2 && k + H <= count) {
+      for (std::size_t l = 0; l < H; ++l) half[l] = simd::product<T>(w(k + l), qn[k + l]);
+      k += H;
+    }
+    VC t{};
+    for (; k < count; ++k) t = simd::mul_add<T>(w(k), qn[k], t);
+    VC lanes_sum[W];
+    for (std::size_t l = 0; l < W; ++l) lanes_sum[l] = a0[l] + a1[l];
+    const VC x = detail::pairwise(lanes_sum) + (detail::pairwise(half) + t);
+    rare |= ~(x >= param<VC, Shared>(s_.x_min, 0, c)) | (x > param<VC, Shared>(s_.x_max, 0, c));
+
+    Mask none{};
+    bool any = false;
+    for (std::size_t l = 0; l < L; ++l) any |= rare[l] != none[l];
+    if (!any) {
+      for (std::size_t j = 0; j < count; ++j) store<VC>(s_.q.data() + j * stride_ + c, qn[j]);
+      if constexpr (SF) store<VC>(s_.y_prev.data() + c, y);
+      store<VC>(s_.last_x.data() + c, x);
+    } else {
+      for (std::size_t j = 0; j < count; ++j) {
+        T* qp = s_.q.data() + j * stride_ + c;
+        store<VC>(qp, rare ? load<VC>(qp) : qn[j]);
+      }
+      if constexpr (SF) store<VC>(s_.y_prev.data() + c, rare ? yp : y);
+      store<VC>(s_.last_x.data() + c, rare ? load<VC>(s_.last_x.data() + c) : x);
+    }
+    store<VC>(xout + c, x);
+    for (std::size_t l = 0; l < L; ++l) fout[c + l] = unreachable[l] ? std::uint32_t(step_unreachable) : 0u;
+    if (any)
+      for (std::size_t l = 0; l < L; ++l)
+        if (rare[l]) fout[c + l] = step_channel(c + l, zin[c + l], xout[c + l]);
+  }
+
+  template <class VC, bool Shared, bool SF, std::size_t Fixed>
+  void run(const T* z, T* x, std::uint32_t* f) noexcept {
+    constexpr std::size_t L = sizeof(VC) / sizeof(T);
+    std::size_t c = 0;
+    for (; c + L <= c_; c += L) block<VC, Shared, SF, Fixed>(c, z, x, f);
+    for (; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
+  }
+  using Lanes = simd::V<T>;
+#endif
+
+  void run_scalar(const T* z, T* x, std::uint32_t* f) noexcept {
+    for (std::size_t c = 0; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
+  }
+
+  using Kernel = void (CompensatorBank::*)(const T*, T*, std::uint32_t*);
+  Kernel pick_kernel() const noexcept {
+#if defined(__GNUC__)
+    if constexpr (simd_lanes<T>) {
+      const bool full = n_ == N;
+      if (shared_) {
+        if (sf_) return full ? &CompensatorBank::run<Lanes, true, true, N> : &CompensatorBank::run<Lanes, true, true, 0>;
+        return full ? &CompensatorBank::run<Lanes, true, false, N> : &CompensatorBank::run<Lanes, true, false, 0>;
+      }
+      if (sf_) return full ? &CompensatorBank::run<Lanes, false, true, N> : &CompensatorBank::run<Lanes, false, true, 0>;
+      return full ? &CompensatorBank::run<Lanes, false, false, N> : &CompensatorBank::run<Lanes, false, false, 0>;
+    }
+#endif
+    return &CompensatorBank::run_scalar;
+  }
+
+  State s_{};
+  std::size_t c_ = 0, n_ = 0, m_ = 0, stride_ = 0;
+  bool shared_ = false, general_ = false, sf_ = false;
+  CompensatorOptions<T> opt_{};
+  Kernel kernel_ = &CompensatorBank::run_scalar;
+};
+
+}  // namespace pihyst
