@@ -15,6 +15,7 @@
 #include <vector>
 
 #include <pihyst/compensator.hpp>
+#include <pihyst/compensator_bank.hpp>
 #include <pihyst/coupled_compensator.hpp>
 
 #include "bench_models.hpp"
@@ -285,6 +286,160 @@ void BM_CoupledCompensator_Step(benchmark::State& st) {
 BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 1);
 BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 2);
 BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 3);
+
+
+// A bank of C channels (deformable mirrors, compensator_bank.hpp), one frame per iteration:
+// per-channel models (BenchModel's 12 plays, the Section III-D shape, with +-10 % spread
+// per channel) or one shared model. Each channel follows a random, smooth, bounded stroke
+// within 30-90 % of its reachable z (below ~25 % the ill-conditioned model's dip is
+// reachable only from the virgin state: the input would clamp at input.min) that turns about once every 20 frames (cosine moves of
+// 10-30 frames), so the Table I rows change and the rare path runs as on a mirror; a
+// period of kBankFrames frames, returning to its start. Counters: ns_per_channel (wall
+// time / frames / C) and bytes_per_channel (what a frame reads and writes,
+// CompensatorBank::bytes_per_channel()). Compare with BM_Compensator_Step<double, 12,
+// Method::singularity_free> (one channel, one sample) in the same run.
+constexpr std::size_t kBankFrames = 64;
+
+template <class T>
+std::vector<T> bank_strokes(std::size_t C, const std::vector<ReachableRange<T>>& range) {
+  std::vector<T> z(kBankFrames * C);
+  std::uint64_t s = 0x9e3779b97f4a7c15ull;
+  auto u = [&] {
+    s ^= s << 13;
+    s ^= s >> 7;
+    s ^= s << 17;
+    return static_cast<double>(s >> 11) * 0x1p-53;
+  };
+  for (std::size_t c = 0; c < C; ++c) {
+    const ReachableRange<T>& r = range[range.size() == 1 ? 0 : c];
+    const double lo = static_cast<double>(r.lo) + 0.3 * static_cast<double>(r.span()), span = 0.6 * static_cast<double>(r.span());
+    const double start = lo + span * u();
+    double from = start;
+    std::size_t f = 0;
+    while (f < kBankFrames) {
+      std::size_t len = 10 + static_cast<std::size_t>(20 * u());
+      const bool last = f + len + 10 >= kBankFrames;
+      if (last) len = kBankFrames - f;
+      const double to = last ? start : lo + span * u();
+      for (std::size_t i = 1; i <= len; ++i, ++f)
+        z[f * C + c] = static_cast<T>(from + (to - from) * 0.5 * (1 - std::cos(3.141592653589793 * static_cast<double>(i) / static_cast<double>(len))));
+      from = to;
+    }
+  }
+  return z;
+}
+
+template <class T, bool kShared>
+struct BankCase {
+  explicit BankCase(std::size_t channels) : C(channels) {
+    const std::size_t models = kShared ? 1 : C;
+    std::uint64_t s = 12345;
+    auto u = [&] {
+      s = s * 6364136223846793005ull + 1442695040888963407ull;
+      return static_cast<double>(s >> 11) * 0x1p-53;
+    };
+    for (std::size_t c = 0; c < models; ++c) {
+      bench::BenchModel<T> m(12);
+      for (auto& w : m.play_weights) w = static_cast<T>(static_cast<double>(w) * (0.9 + 0.2 * u()));
+      owned.push_back(std::move(m));
+    }
+    for (auto& m : owned) params.push_back(m.params());
+    ok = !(kShared ? bank.configure_shared(params[0], C) : bank.configure(Span<const ModelParams<T>>(params)));
+    std::vector<ReachableRange<T>> range;
+    for (auto& p : params) {
+      Compensator<T, 12, 3> one;
+      ok = ok && !one.configure(p);
+      range.push_back(one.reachable_z());
+    }
+    z = bank_strokes<T>(C, range);
+    x.assign(C, T(0));
+    flags.assign(C, 0);
+  }
+  void frame() {
+    (void)bank.step(Span<const T>(&z[f * C], C), Span<T>(x), Span<std::uint32_t>(flags));
+    f = (f + 1) % kBankFrames;
+  }
+  std::size_t C;
+  std::vector<bench::BenchModel<T>> owned;
+  std::vector<ModelParams<T>> params;
+  CompensatorBank<T, 12, 3> bank;
+  std::vector<T> z, x;
+  std::vector<std::uint32_t> flags;
+  std::size_t f = 0;
+  bool ok = false;
+};
+
+template <class F>
+void time_frames(benchmark::State& st, std::size_t C, std::size_t bytes, F&& frame) {
+  const auto t0 = std::chrono::steady_clock::now();
+  for (auto _ : st) {
+    frame();
+    benchmark::ClobberMemory();
+  }
+  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  st.SetItemsProcessed(static_cast<std::int64_t>(st.iterations() * C));
+  st.counters["ns_per_channel"] = ns / static_cast<double>(st.iterations()) / static_cast<double>(C);
+  st.counters["bytes_per_channel"] = static_cast<double>(bytes);
+}
+
+template <class T, std::size_t N>
+void BM_CompensatorBank(benchmark::State& st) {
+  static_assert(N == 12, "the bank cases are of BenchModel's 12 plays");
+  BankCase<T, false> c(static_cast<std::size_t>(st.range(0)));
+  if (!c.ok || !c.bank.lanes()) st.SkipWithError("configure");
+  time_frames(st, c.C, c.bank.bytes_per_channel(), [&] { c.frame(); });
+  st.SetLabel("per-channel models, singularity-free");
+}
+
+template <class T, std::size_t N>
+void BM_CompensatorBankShared(benchmark::State& st) {
+  BankCase<T, true> c(static_cast<std::size_t>(st.range(0)));
+  if (!c.ok || !c.bank.lanes()) st.SkipWithError("configure");
+  time_frames(st, c.C, c.bank.bytes_per_channel(), [&] { c.frame(); });
+  st.SetLabel("one shared model, singularity-free");
+}
+
+// The memory floor of a frame: one streaming pass over as many bytes as the bank's frame
+// reads (parameters, set-points) and writes (states, inputs, flags), per channel, in arrays
+// of C; read-only and read-write in the bank's proportions.
+template <class T, std::size_t N, bool kShared>
+void stream_pass(benchmark::State& st) {
+  const std::size_t C = static_cast<std::size_t>(st.range(0));
+  // CompensatorBank::bytes_per_channel()'s split: parameters and set-points read, states (q, last x, Table I row) read
+  // and written, inputs and flags written.
+  const std::size_t n = N, m = 3;
+  const std::size_t ro = (kShared ? 0 : 2 * n + 3 * m + 4) + 1 + 5;  // + z, Table I row constants
+  const std::size_t rw = n + 1 + 1;                                      // q, last x, y_prev
+  const std::size_t wo = 1;                                              // x (+ flags below)
+  std::vector<T> a(ro * C, T(1)), b(rw * C, T(0)), o(wo * C, T(0));
+  std::vector<std::uint32_t> fl(C, 0);
+  time_frames(st, C, (ro + rw + wo) * sizeof(T) + sizeof(std::uint32_t), [&] {
+    for (std::size_t c0 = 0; c0 < C; ++c0) o[c0] = a[c0];
+    for (std::size_t k = 1; k < ro; ++k)
+      for (std::size_t c0 = 0; c0 < C; ++c0) o[c0] += a[k * C + c0];
+    for (std::size_t k = 0; k < rw; ++k)
+      for (std::size_t c0 = 0; c0 < C; ++c0) b[k * C + c0] += o[c0];
+    for (std::size_t c0 = 0; c0 < C; ++c0) fl[c0] = 0;
+    benchmark::DoNotOptimize(o.data());
+    benchmark::DoNotOptimize(fl.data());
+  });
+}
+template <class T, std::size_t N>
+void BM_CompensatorBank_Stream(benchmark::State& st) {
+  stream_pass<T, N, false>(st);
+}
+template <class T, std::size_t N>
+void BM_CompensatorBankShared_Stream(benchmark::State& st) {
+  stream_pass<T, N, true>(st);
+}
+BENCHMARK_TEMPLATE(BM_CompensatorBank, double, 12)->Arg(64)->Arg(512)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBank, float, 12)->Arg(64)->Arg(512)->Arg(3368)->Arg(4096);  // 3368: PALM-3000
+BENCHMARK_TEMPLATE(BM_CompensatorBankShared, double, 12)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBankShared, float, 12)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBank_Stream, double, 12)->Arg(64)->Arg(512)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBank_Stream, float, 12)->Arg(64)->Arg(512)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBankShared_Stream, double, 12)->Arg(4096);
+BENCHMARK_TEMPLATE(BM_CompensatorBankShared_Stream, float, 12)->Arg(4096);
 
 // `--count=CASE SAMPLES`: runs SAMPLES / 256 batches of one case's batch() and nothing
 // else (bench/instructions.sh counts them under callgrind). CASE: classical|

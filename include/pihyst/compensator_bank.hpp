@@ -37,6 +37,14 @@
 #include "pihyst/compensator.hpp"
 #include "pihyst/lanes.hpp"
 
+#if defined(__GNUC__) && !defined(__clang__)
+// The AVX2 kernels' 32-byte vectors are passed only between functions inlined into them
+// (always_inline), so the note on their calling convention in a baseline build is moot.
+// (lanes.hpp's simd helpers say the same for themselves.)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+
 namespace pihyst {
 
 // The largest C a bank accepts (an ELT M4 has ~5,000 actuators).
@@ -50,6 +58,12 @@ class CompensatorBank {
  public:
   using value_type = T;
   using channel_type = Compensator<T, N, M, Law, K>;
+
+  CompensatorBank() = default;
+  CompensatorBank(const CompensatorBank&) = delete;  // the lanes point into its own storage
+  CompensatorBank& operator=(const CompensatorBank&) = delete;
+  CompensatorBank(CompensatorBank&&) noexcept = default;  // std::vector moves keep their storage
+  CompensatorBank& operator=(CompensatorBank&&) noexcept = default;
 
   // Per-channel models: models.size() channels.
   [[nodiscard]] Error configure(Span<const ModelParams<T>> models, const CompensatorOptions<T>& opt = {}) {
@@ -100,9 +114,9 @@ class CompensatorBank {
       for (auto& cm : s_.comps) cm.reset();
       return;
     }
-    s_.q = s_.q_init;
+    std::copy(s_.q_init.begin(), s_.q_init.end(), h_.q);
     for (std::size_t c = 0; c < c_; ++c) {
-      s_.last_x[c] = s_.last_x_init[pc(c)];
+      h_.last_x[c] = s_.last_x_init[pc(c)];
       if (sf_) {
         s_.tables[c].reset();
         store_row(c);
@@ -141,6 +155,20 @@ class CompensatorBank {
     std::vector<TableOneMapping<T>> tables;                     // per channel (singularity-free)
     std::vector<Cold> cold;                                     // per model
     std::vector<channel_type> comps;                            // general path
+    // The lane-parallel path's per-channel arrays, one row of `stride` after another in
+    // one block, the rows skewed by 5 cache lines so that the same channel's elements of
+    // consecutive rows fall in different cache sets (a power-of-two row would put all of
+    // them in one set, and loads behind stores of the same 4 KiB offset stall).
+    std::vector<T> arena;
+  };
+  // Where the hot arrays are: rows of the arena ([k * stride + c]) or, for a shared
+  // model's parameters, State's own vectors ([k]).
+  struct Hot {
+    T *r_inv = nullptr, *w_inv = nullptr, *dz_shift = nullptr, *dz_floor = nullptr, *dz_ws = nullptr;
+    T *reach_hi = nullptr, *reach_lo = nullptr, *x_min = nullptr, *x_max = nullptr;
+    T *q = nullptr, *last_x = nullptr;
+    T *row_a = nullptr, *row_b = nullptr, *row_sigma = nullptr, *row_end = nullptr, *row_dir = nullptr,
+      *row_tol = nullptr, *y_prev = nullptr;
   };
 
   std::size_t pc(std::size_t c) const noexcept { return shared_ ? 0 : c; }
@@ -170,7 +198,8 @@ class CompensatorBank {
       if (!models[i].creep.empty()) general = true;
     }
     State s;
-    const std::size_t stride = (channels + 15) / 16 * 16;
+    constexpr std::size_t line = 64 / sizeof(T);
+    const std::size_t stride = (channels + line - 1) / line * line + 5 * line;
     const bool sf = opt.method == Method::singularity_free;
     if (general) {
       s.comps.resize(channels);
@@ -232,9 +261,36 @@ class CompensatorBank {
         }
       }
       s.q = s.q_init;
+      s.last_x.assign(stride, T(0));
     }
     // Commit: nothing of a refused configuration is kept.
     s_ = std::move(s);
+    h_ = {};
+    if (!general) {
+      // The arena: the per-channel rows in the order a block reads them.
+      T** ptr[] = {&h_.r_inv, &h_.w_inv, &h_.dz_shift, &h_.dz_floor, &h_.dz_ws, &h_.reach_hi, &h_.reach_lo,
+                   &h_.x_min, &h_.x_max, &h_.q, &h_.last_x, &h_.row_a, &h_.row_b, &h_.row_sigma,
+                   &h_.row_end, &h_.row_dir, &h_.row_tol, &h_.y_prev};
+      std::vector<T>* vec[] = {&s_.r_inv, &s_.w_inv, &s_.dz_shift, &s_.dz_floor, &s_.dz_ws, &s_.reach_hi, &s_.reach_lo,
+                               &s_.x_min, &s_.x_max, &s_.q, &s_.last_x, &s_.row_a, &s_.row_b, &s_.row_sigma,
+                               &s_.row_end, &s_.row_dir, &s_.row_tol, &s_.y_prev};
+      constexpr std::size_t params = 9;  // r_inv .. x_max
+      std::size_t rows = 0;
+      for (std::size_t i = 0; i < 18; ++i)
+        if (!(shared && i < params)) rows += vec[i]->size() / stride;
+      s_.arena.assign(rows * stride, T(0));
+      std::size_t at = 0;
+      for (std::size_t i = 0; i < 18; ++i) {
+        if (shared && i < params) {
+          *ptr[i] = vec[i]->data();  // [k], small
+          continue;
+        }
+        *ptr[i] = s_.arena.data() + at;
+        std::copy(vec[i]->begin(), vec[i]->end(), s_.arena.data() + at);
+        at += vec[i]->size();
+        std::vector<T>().swap(*vec[i]);
+      }
+    }
     c_ = channels;
     n_ = n;
     m_ = m;
@@ -251,29 +307,29 @@ class CompensatorBank {
   // Table I's current row of channel c into the lanes' arrays.
   void store_row(std::size_t c) noexcept {
     const auto r = s_.tables[c].current_row();
-    s_.row_a[c] = r.a_start;
-    s_.row_b[c] = r.b_start;
-    s_.row_sigma[c] = r.sigma;
-    s_.row_end[c] = r.a_end;
-    s_.row_dir[c] = r.dir;
-    s_.row_tol[c] = r.turn_tolerance;
-    s_.y_prev[c] = s_.tables[c].previous();
+    h_.row_a[c] = r.a_start;
+    h_.row_b[c] = r.b_start;
+    h_.row_sigma[c] = r.sigma;
+    h_.row_end[c] = r.a_end;
+    h_.row_dir[c] = r.dir;
+    h_.row_tol[c] = r.turn_tolerance;
+    h_.y_prev[c] = s_.tables[c].previous();
   }
 
   // One channel through the single-channel objects' code: the rare path and the tail.
   std::uint32_t step_channel(std::size_t c, T z, T& x_out) noexcept {
     const std::size_t p = pc(c);
     if (!std::isfinite(z)) {
-      x_out = s_.last_x[c];
+      x_out = h_.last_x[c];
       return step_rejected;
     }
     std::uint32_t flags = step_ok;
-    if (z > s_.reach_hi[p] || z < s_.reach_lo[p]) flags |= step_unreachable;
+    if (z > h_.reach_hi[p] || z < h_.reach_lo[p]) flags |= step_unreachable;
     const Cold& cold = s_.cold[p];
     const T y = cold.dz_inv.apply(z);
     T y1 = y;
     if (sf_) {
-      s_.tables[c].set_previous(s_.y_prev[c]);
+      s_.tables[c].set_previous(h_.y_prev[c]);
       y1 = s_.tables[c].map(y);
       store_row(c);
     }
@@ -283,12 +339,12 @@ class CompensatorBank {
     (void)r.assign_zero(n_);
     (void)w.assign_zero(n_);
     for (std::size_t k = 0; k < n_; ++k) {
-      q_old[k] = q[k] = s_.q[k * stride_ + c];
-      r[k] = s_.r_inv[pi(k, c)];
-      w[k] = s_.w_inv[pi(k, c)];
+      q_old[k] = q[k] = h_.q[k * stride_ + c];
+      r[k] = h_.r_inv[pi(k, c)];
+      w[k] = h_.w_inv[pi(k, c)];
     }
     T x = update_plays_and_sum<T, N>(y1, r.data(), q.data(), w.data(), n_);
-    x = clamp_input(x, s_.x_min[p], s_.x_max[p], -std::numeric_limits<T>::infinity(),
+    x = clamp_input(x, h_.x_min[p], h_.x_max[p], -std::numeric_limits<T>::infinity(),
                     std::numeric_limits<T>::infinity(), flags);
     if (flags & (step_clamped_low | step_clamped_high)) {
       // Compensator::resync_inverse with the forward plays recovered from the inverse's
@@ -299,38 +355,39 @@ class CompensatorBank {
       for (std::size_t k = 0; k < n_; ++k) fwd[k] = play(x, cold.r[k], fwd[k]);
       inverse_states<T>(Span<const T>(cold.w_dom.data(), n_), Span<const T>(fwd.data(), n_), Span<T>(q.data(), n_));
     }
-    for (std::size_t k = 0; k < n_; ++k) s_.q[k * stride_ + c] = q[k];
-    s_.last_x[c] = x;
+    for (std::size_t k = 0; k < n_; ++k) h_.q[k * stride_ + c] = q[k];
+    h_.last_x[c] = x;
     x_out = x;
     return flags;
   }
 
 #if defined(__GNUC__)
   template <class VC>
-  static VC load(const T* p) noexcept {
+  [[gnu::always_inline]] static VC load(const T* p) noexcept {
     VC v;
     std::memcpy(&v, p, sizeof v);
     return v;
   }
   template <class VC>
-  static void store(T* p, VC v) noexcept {
+  [[gnu::always_inline]] static void store(T* p, VC v) noexcept {
     std::memcpy(p, &v, sizeof v);
   }
   // A parameter of lanes c.. (a broadcast when the model is shared).
   template <class VC, bool Shared>
-  VC param(const std::vector<T>& a, std::size_t k, std::size_t c) const noexcept {
+  [[gnu::always_inline]] VC param(const T* a, std::size_t k, std::size_t c) const noexcept {
     if constexpr (Shared)
       return VC{} + a[k];
     else
-      return load<VC>(a.data() + k * stride_ + c);
+      return load<VC>(a + k * stride_ + c);
   }
 
   // Channels c .. c + L - 1 side by side: the single-channel step's operations per lane
   // (DeadZoneSet::apply_n, TableOneMapping::map on its row, detail::plays_and_sum's play
   // update and summation order, clamp_input's tests); lanes that need more go to
   // step_channel() with their states untouched.
+  // Inlined into run() and run_avx2(), so it is compiled for each one's instruction set.
   template <class VC, bool Shared, bool SF, std::size_t Fixed>
-  void block(std::size_t c, const T* zin, T* xout, std::uint32_t* fout) noexcept {
+  [[gnu::always_inline]] void block(std::size_t c, const T* zin, T* xout, std::uint32_t* fout) noexcept {
     constexpr std::size_t L = sizeof(VC) / sizeof(T);
     constexpr std::size_t W = vector_lanes<T>, H = W / 2;
     const std::size_t count = Fixed != 0 ? Fixed : n_;
@@ -338,64 +395,63 @@ class CompensatorBank {
     const VC zv = load<VC>(zin + c);
     const VC inf = VC{} + std::numeric_limits<T>::infinity();
     const Mask finite = (zv < VC{} ? -zv : zv) <= inf;
-    const Mask unreachable = (zv > param<VC, Shared>(s_.reach_hi, 0, c)) | (zv < param<VC, Shared>(s_.reach_lo, 0, c));
+    const Mask unreachable = (zv > param<VC, Shared>(h_.reach_hi, 0, c)) | (zv < param<VC, Shared>(h_.reach_lo, 0, c));
     VC y{};
     for (std::size_t j = 0; j < m_; ++j)
-      y = simd::mul_add<T>(param<VC, Shared>(s_.dz_ws, j, c),
-                           simd::max<T>(zv - param<VC, Shared>(s_.dz_shift, j, c), param<VC, Shared>(s_.dz_floor, j, c)), y);
+      y = simd::mul_add<T>(param<VC, Shared>(h_.dz_ws, j, c),
+                           simd::max<T>(zv - param<VC, Shared>(h_.dz_shift, j, c), param<VC, Shared>(h_.dz_floor, j, c)), y);
     VC y1 = y, yp{};
     Mask rare = ~finite;
     if constexpr (SF) {
-      const VC dir = load<VC>(s_.row_dir.data() + c);
-      yp = load<VC>(s_.y_prev.data() + c);
-      rare |= (dir * (y - load<VC>(s_.row_end.data() + c)) >= VC{}) |
-              (dir * (y - yp) < -load<VC>(s_.row_tol.data() + c));
-      y1 = load<VC>(s_.row_b.data() + c) + load<VC>(s_.row_sigma.data() + c) * (y - load<VC>(s_.row_a.data() + c));
+      const VC dir = load<VC>(h_.row_dir + c);
+      yp = load<VC>(h_.y_prev + c);
+      rare |= (dir * (y - load<VC>(h_.row_end + c)) >= VC{}) |
+              (dir * (y - yp) < -load<VC>(h_.row_tol + c));
+      y1 = load<VC>(h_.row_b + c) + load<VC>(h_.row_sigma + c) * (y - load<VC>(h_.row_a + c));
     }
     VC qn[N];
     for (std::size_t k = 0; k < count; ++k) {
-      const VC rv = param<VC, Shared>(s_.r_inv, k, c);
-      qn[k] = simd::max<T>(y1 - rv, simd::min<T>(y1 + rv, load<VC>(s_.q.data() + k * stride_ + c)));  // eq (1)
+      const VC rv = param<VC, Shared>(h_.r_inv, k, c);
+      qn[k] = simd::max<T>(y1 - rv, simd::min<T>(y1 + rv, load<VC>(h_.q + k * stride_ + c)));  // eq (1)
     }
     // eq (3) in detail::dot's order.
-    auto w = [&](std::size_t k) { return param<VC, Shared>(s_.w_inv, k, c); };
     VC a0[W] = {}, a1[W] = {};
     std::size_t k = 0;
     for (; k + 2 * W <= count; k += 2 * W)
       for (std::size_t l = 0; l < W; ++l) {
-        a0[l] = simd::mul_add<T>(w(k + l), qn[k + l], a0[l]);
-        a1[l] = simd::mul_add<T>(w(k + W + l), qn[k + W + l], a1[l]);
+        a0[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l], a0[l]);
+        a1[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + W + l, c), qn[k + W + l], a1[l]);
       }
     if (k + W <= count) {
-      for (std::size_t l = 0; l < W; ++l) a0[l] = simd::mul_add<T>(w(k + l), qn[k + l], a0[l]);
+      for (std::size_t l = 0; l < W; ++l) a0[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l], a0[l]);
       k += W;
     }
     VC half[H > 0 ? H : 1] = {};
     if (H >= 2 && k + H <= count) {
-      for (std::size_t l = 0; l < H; ++l) half[l] = simd::product<T>(w(k + l), qn[k + l]);
+      for (std::size_t l = 0; l < H; ++l) half[l] = simd::product<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l]);
       k += H;
     }
     VC t{};
-    for (; k < count; ++k) t = simd::mul_add<T>(w(k), qn[k], t);
+    for (; k < count; ++k) t = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k, c), qn[k], t);
     VC lanes_sum[W];
     for (std::size_t l = 0; l < W; ++l) lanes_sum[l] = a0[l] + a1[l];
     const VC x = detail::pairwise(lanes_sum) + (detail::pairwise(half) + t);
-    rare |= ~(x >= param<VC, Shared>(s_.x_min, 0, c)) | (x > param<VC, Shared>(s_.x_max, 0, c));
+    rare |= ~(x >= param<VC, Shared>(h_.x_min, 0, c)) | (x > param<VC, Shared>(h_.x_max, 0, c));
 
     Mask none{};
     bool any = false;
     for (std::size_t l = 0; l < L; ++l) any |= rare[l] != none[l];
     if (!any) {
-      for (std::size_t j = 0; j < count; ++j) store<VC>(s_.q.data() + j * stride_ + c, qn[j]);
-      if constexpr (SF) store<VC>(s_.y_prev.data() + c, y);
-      store<VC>(s_.last_x.data() + c, x);
+      for (std::size_t j = 0; j < count; ++j) store<VC>(h_.q + j * stride_ + c, qn[j]);
+      if constexpr (SF) store<VC>(h_.y_prev + c, y);
+      store<VC>(h_.last_x + c, x);
     } else {
       for (std::size_t j = 0; j < count; ++j) {
-        T* qp = s_.q.data() + j * stride_ + c;
+        T* qp = h_.q + j * stride_ + c;
         store<VC>(qp, rare ? load<VC>(qp) : qn[j]);
       }
-      if constexpr (SF) store<VC>(s_.y_prev.data() + c, rare ? yp : y);
-      store<VC>(s_.last_x.data() + c, rare ? load<VC>(s_.last_x.data() + c) : x);
+      if constexpr (SF) store<VC>(h_.y_prev + c, rare ? yp : y);
+      store<VC>(h_.last_x + c, rare ? load<VC>(h_.last_x + c) : x);
     }
     store<VC>(xout + c, x);
     for (std::size_t l = 0; l < L; ++l) fout[c + l] = unreachable[l] ? std::uint32_t(step_unreachable) : 0u;
@@ -411,6 +467,22 @@ class CompensatorBank {
     for (; c + L <= c_; c += L) block<VC, Shared, SF, Fixed>(c, z, x, f);
     for (; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
   }
+#if defined(__x86_64__) || defined(__i386__)
+  // Runtime dispatch: a build for the x86-64 baseline (SSE2, 2 doubles a vector) runs
+  // 4-double / 8-float vectors where the machine has AVX2. AVX2 without FMA: the products
+  // round as the baseline's (no contraction), so the channels compute the same numbers.
+  typedef T Wide __attribute__((vector_size(32)));
+  template <bool Shared, bool SF, std::size_t Fixed>
+  __attribute__((target("avx2"))) void run_avx2(const T* z, T* x, std::uint32_t* f) noexcept {
+    std::size_t c = 0;
+    for (; c + 32 / sizeof(T) <= c_; c += 32 / sizeof(T)) block<Wide, Shared, SF, Fixed>(c, z, x, f);
+    for (; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
+  }
+  static bool has_avx2() noexcept {
+    __builtin_cpu_init();
+    return simd_bytes < 32 && __builtin_cpu_supports("avx2");
+  }
+#endif
   using Lanes = simd::V<T>;
 #endif
 
@@ -423,6 +495,16 @@ class CompensatorBank {
 #if defined(__GNUC__)
     if constexpr (simd_lanes<T>) {
       const bool full = n_ == N;
+#if defined(__x86_64__) || defined(__i386__)
+      if (has_avx2()) {
+        if (shared_) {
+          if (sf_) return full ? &CompensatorBank::run_avx2<true, true, N> : &CompensatorBank::run_avx2<true, true, 0>;
+          return full ? &CompensatorBank::run_avx2<true, false, N> : &CompensatorBank::run_avx2<true, false, 0>;
+        }
+        if (sf_) return full ? &CompensatorBank::run_avx2<false, true, N> : &CompensatorBank::run_avx2<false, true, 0>;
+        return full ? &CompensatorBank::run_avx2<false, false, N> : &CompensatorBank::run_avx2<false, false, 0>;
+      }
+#endif
       if (shared_) {
         if (sf_) return full ? &CompensatorBank::run<Lanes, true, true, N> : &CompensatorBank::run<Lanes, true, true, 0>;
         return full ? &CompensatorBank::run<Lanes, true, false, N> : &CompensatorBank::run<Lanes, true, false, 0>;
@@ -435,6 +517,7 @@ class CompensatorBank {
   }
 
   State s_{};
+  Hot h_{};
   std::size_t c_ = 0, n_ = 0, m_ = 0, stride_ = 0;
   bool shared_ = false, general_ = false, sf_ = false;
   CompensatorOptions<T> opt_{};
@@ -442,3 +525,7 @@ class CompensatorBank {
 };
 
 }  // namespace pihyst
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
