@@ -38,6 +38,11 @@ target_include_directories(pihyst_core INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(pihyst_core INTERFACE cxx_std_17)
+# compensator_bank.hpp's AVX2 kernels (runtime dispatch) pass 32-byte vectors only between
+# functions inlined into them; GCC's note that such a vector's calling convention differs
+# without -mavx is moot there, and it cannot be silenced from the header (it is issued at
+# the end of the translation unit).
+target_compile_options(pihyst_core INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
 
 # --- pihyst::text: header-only text helpers of the tools and loaders (numbers as text,
 # number parsing, echoing input, method names, error text, a record's sample period).

@@ -37,14 +37,6 @@
 #include "pihyst/compensator.hpp"
 #include "pihyst/lanes.hpp"
 
-#if defined(__GNUC__) && !defined(__clang__)
-// The AVX2 kernels' 32-byte vectors are passed only between functions inlined into them
-// (always_inline), so the note on their calling convention in a baseline build is moot.
-// (lanes.hpp's simd helpers say the same for themselves.)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
-
 namespace pihyst {
 
 // The largest C a bank accepts (an ELT M4 has ~5,000 actuators).
@@ -525,7 +517,3 @@ class CompensatorBank {
 };
 
 }  // namespace pihyst
-
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif

@@ -78,13 +78,6 @@ template <class T>
 inline constexpr std::size_t vector_lanes = simd_lanes<T> ? simd_bytes / sizeof(T) : 2;
 
 #if defined(__GNUC__)
-// A caller may instantiate these for wider vectors than the build's inside a function of
-// a wider target (compensator_bank.hpp's AVX2 kernels), where they are inlined: the note
-// on a 32-byte vector's calling convention without AVX does not apply.
-#if !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
 namespace simd {
 template <class T>
 struct Vec {
@@ -160,9 +153,6 @@ inline Vx max(Vx a, Vx b) noexcept {
   return a < b ? b : a;
 }
 }  // namespace simd
-#if !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
 #endif
 
 }  // namespace pihyst

@@ -30,21 +30,12 @@ namespace detail {
 // total = pairwise(a0 + a1) + (pairwise(h) + t). The reduction
 // stays in registers (scalar writes into a vector's lanes, read back as a vector, would
 // stall store forwarding).
-// T may be a vector of channels (compensator_bank.hpp: one channel's sum per lane, the
-// same order), inlined into a wider target's kernel, hence no -Wpsabi note.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
 template <class T, std::size_t W>
 inline T pairwise(T (&v)[W]) noexcept {
   for (std::size_t h = W / 2; h > 0; h /= 2)
     for (std::size_t l = 0; l < h; ++l) v[l] += v[l + h];
   return v[0];
 }
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
 
 template <class T, std::size_t Fixed>
 inline T dot(const T* w, const T* p, std::size_t n) noexcept {
