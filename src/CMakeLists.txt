@@ -13,6 +13,7 @@
 #   pihyst::repro    the paper's simulations, Table II and feedback on the       runtime, io (offline, identify private)
 #                    simulated plant, and their JSON
 #   pihyst::identify_tool  `pihyst identify` without its files                   io, identify
+#   pihyst::capi     the C API (pihyst/pihyst.h): shared libpihyst               io (private)
 #
 # pihyst::offline (src/offline, top-level CMakeLists.txt) is built also without the apps.
 # The Python module (PIHYST_BUILD_PYTHON, python/) needs io, runtime, tools, repro and
@@ -39,6 +40,7 @@ target_link_libraries(pihyst_driver INTERFACE pihyst::core pihyst::text)
 add_subdirectory(io)
 add_subdirectory(runtime)
 if(PIHYST_BUILD_APPS)
+  add_subdirectory(capi)
   add_subdirectory(can)
   add_subdirectory(lcm)
   add_subdirectory(ffctl)

@@ -62,6 +62,10 @@ foreach(layer core identify runtime process embedded)
   set_property(DIRECTORY ${layer} PROPERTY LABELS ${layer})
 endforeach()
 
+if(TARGET pihyst_capi)
+  add_subdirectory(capi)  # a C program (C is enabled with the C API, top-level CMakeLists.txt)
+endif()
+
 get_property(left_out GLOBAL PROPERTY PIHYST_TESTS_LEFT_OUT)
 if(left_out)
   list(JOIN left_out ", " left_out)

@@ -38,6 +38,7 @@ if(PIHYST_INSTALL)
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -DPIHYST_EXPECT_IO=$<TARGET_EXISTS:pihyst_io>
+      -DPIHYST_EXPECT_CAPI=$<TARGET_EXISTS:pihyst_capi>
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
 # docs/ffctl.md's tables against ffctl --list-*, docs/model-file.md against the loader, the
