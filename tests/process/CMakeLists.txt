@@ -65,7 +65,7 @@ endif()
 pihyst_add_test(NAME test_layout SOURCES test_layout.cpp)
 
 # examples/cpp: each builds as its own program and runs (exit 0: it checked its own result).
-foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop)
+foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop 04_deformable_mirror)
   set(libs pihyst::core)
   if(ex STREQUAL "02_identify_from_csv")
     if(NOT TARGET pihyst_identify OR NOT TARGET pihyst_io)
