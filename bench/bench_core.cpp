@@ -294,8 +294,8 @@ BENCHMARK_TEMPLATE(BM_CoupledCompensator_Step, 3);
 // within 30-90 % of its reachable z (below ~25 % the ill-conditioned model's dip is
 // reachable only from the virgin state: the input would clamp at input.min) that turns about once every 20 frames (cosine moves of
 // 10-30 frames), so the Table I rows change and the rare path runs as on a mirror; a
-// period of kBankFrames frames, returning to its start. Counters: ns_per_channel (wall
-// time / frames / C) and bytes_per_channel (what a frame reads and writes,
+// period of kBankFrames frames, returning to its start. Counters: ns_per_channel (the
+// median frame's time / C, see time_frames) and bytes_per_channel (what a frame reads and writes,
 // CompensatorBank::bytes_per_channel()). Compare with BM_Compensator_Step<double, 12,
 // Method::singularity_free> (one channel, one sample) in the same run.
 constexpr std::size_t kBankFrames = 64;
@@ -369,16 +369,26 @@ struct BankCase {
   bool ok = false;
 };
 
+// ns_per_channel: the median frame's time / C (like BatchTimer's p50_ns, robust to the
+// preemptions of a shared machine); mean_ns_per_channel: the mean over all frames.
 template <class F>
 void time_frames(benchmark::State& st, std::size_t C, std::size_t bytes, F&& frame) {
-  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<double> ns;
+  ns.reserve(1 << 16);
+  double total = 0;
   for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
     frame();
     benchmark::ClobberMemory();
+    const double d = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+    total += d;
+    if (ns.size() < ns.capacity()) ns.push_back(d);
   }
-  const double ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
   st.SetItemsProcessed(static_cast<std::int64_t>(st.iterations() * C));
-  st.counters["ns_per_channel"] = ns / static_cast<double>(st.iterations()) / static_cast<double>(C);
+  if (ns.empty()) return;
+  std::nth_element(ns.begin(), ns.begin() + static_cast<std::ptrdiff_t>(ns.size() / 2), ns.end());
+  st.counters["ns_per_channel"] = ns[ns.size() / 2] / static_cast<double>(C);
+  st.counters["mean_ns_per_channel"] = total / static_cast<double>(st.iterations()) / static_cast<double>(C);
   st.counters["bytes_per_channel"] = static_cast<double>(bytes);
 }
 
