@@ -13,3 +13,7 @@ target_include_directories(pihyst_capi PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pihyst_capi PRIVATE pihyst::io)
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  # Only the C functions are the library's interface: pihyst::io's C++ symbols stay inside.
+  target_link_options(pihyst_capi PRIVATE -Wl,--exclude-libs,ALL)
+endif()
