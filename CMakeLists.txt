@@ -38,6 +38,11 @@ target_include_directories(pihyst_core INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(pihyst_core INTERFACE cxx_std_17)
+# compensator_bank.hpp's AVX2 kernels (runtime dispatch) pass 32-byte vectors only between
+# functions inlined into them; GCC's note that such a vector's calling convention differs
+# without -mavx is moot there, and it cannot be silenced from the header (it is issued at
+# the end of the translation unit).
+target_compile_options(pihyst_core INTERFACE $<$<CXX_COMPILER_ID:GNU>:-Wno-psabi>)
 
 # --- pihyst::text: header-only text helpers of the tools and loaders (numbers as text,
 # number parsing, echoing input, method names, error text, a record's sample period).
@@ -79,6 +84,9 @@ endif()
 
 if(PIHYST_BUILD_PYTHON AND NOT PIHYST_BUILD_IDENTIFY)
   message(FATAL_ERROR "PIHYST_BUILD_PYTHON needs PIHYST_BUILD_IDENTIFY (Eigen3, NLopt)")
+endif()
+if(PIHYST_BUILD_APPS AND PIHYST_BUILD_TESTS)
+  enable_language(C)  # the C API's test program (tests/capi)
 endif()
 if(PIHYST_BUILD_APPS OR PIHYST_BUILD_PYTHON)
   add_subdirectory(src)  # without the apps: only what the Python module needs
@@ -123,6 +131,17 @@ if(PIHYST_INSTALL)
   endif()
   if(PIHYST_BUILD_IDENTIFY)
     install(TARGETS pihyst_identify EXPORT pihystTargets)
+  endif()
+  # The C API: libpihyst (shared), its header pihyst/pihyst.h (with the headers above),
+  # CMake target pihyst::capi and pkg-config module pihyst.
+  set(PIHYST_CONFIG_CAPI OFF)
+  if(TARGET pihyst_capi)
+    install(TARGETS pihyst_capi EXPORT pihystTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+            ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+    file(RELATIVE_PATH PIHYST_PC_PREFIX_REL /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+    configure_file(cmake/pihyst.pc.in ${PROJECT_BINARY_DIR}/pihyst.pc @ONLY)
+    install(FILES ${PROJECT_BINARY_DIR}/pihyst.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+    set(PIHYST_CONFIG_CAPI ON)
   endif()
   install(EXPORT pihystTargets NAMESPACE pihyst:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/pihyst)
   set(PIHYST_CONFIG_IDENTIFY ${PIHYST_BUILD_IDENTIFY})

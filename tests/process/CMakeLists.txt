@@ -38,6 +38,7 @@ if(PIHYST_INSTALL)
       -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
       -DPIHYST_EXPECT_IDENTIFY=${PIHYST_BUILD_IDENTIFY}
       -DPIHYST_EXPECT_IO=$<TARGET_EXISTS:pihyst_io>
+      -DPIHYST_EXPECT_CAPI=$<TARGET_EXISTS:pihyst_capi>
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 endif()
 # docs/ffctl.md's tables against ffctl --list-*, docs/model-file.md against the loader, the
@@ -64,7 +65,7 @@ endif()
 pihyst_add_test(NAME test_layout SOURCES test_layout.cpp)
 
 # examples/cpp: each builds as its own program and runs (exit 0: it checked its own result).
-foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop 04_feedback_with_ilc)
+foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop 04_feedback_with_ilc 05_deformable_mirror)
   set(libs pihyst::core)
   set(args "")
   if(ex STREQUAL "02_identify_from_csv")
