@@ -215,6 +215,7 @@ class Compensator {
     if (opt.method == Method::preview) {
       inv_scratch_ = inv_;  // same parameters; only their states are overwritten (no allocation)
       fwd_scratch_ = fwd_;
+      creep_scratch_ = creep_;
     }
     table_.configure(table_.points());  // its round-off tolerance from the initial points
     init_ = {w_, w_dom_, w_inv_, r_inv_, table_.points()};
@@ -450,6 +451,16 @@ class Compensator {
       c.fwd_scratch_.update(x_s);
       return branch_ahead<T, N>(c.fwd_scratch_.thresholds(), c.fwd_scratch_.state(), x_s, -dir, c.cond_).against;
     }
+    // The creep forecast of the reversal placement (preview.hpp, math.md §8.4).
+    bool has_creep() const noexcept { return !c.creep_.empty(); }
+    T begin_overshoot(T s, T dir) noexcept {
+      const T u = reversal_overshoot(s, dir);  // leaves the scratch inverse and plays at the reversal
+      c.creep_scratch_.set_state(c.creep_.state());
+      c.creep_scratch_.advance(c.fwd_scratch_.state()[0]);  // with the reversal's input
+      return u;
+    }
+    T scratch_creep() const noexcept { return c.creep_scratch_.output(); }
+    void scratch_overshoot(T y1_to) noexcept { c.creep_scratch_.advance(c.inv_scratch_.step(y1_to)); }
   };
 
   // What reset() restores for a rate law (the set derived at the initial rate).
@@ -487,6 +498,7 @@ class Compensator {
   // Scratch copies for the preview's look-ahead (configured once, states overwritten).
   PlayBank<T, N> fwd_scratch_{};
   PiOperator<T, N> inv_scratch_{};
+  CreepBank<T, K> creep_scratch_{};  // the creep forecast of a reversal (states overwritten)
   ReachableRange<T> y_range_{}, z_range_{};
   ReachableRange<T> z_reach_{};  // the last step's reachable z (z_range_ shifted by K_k with creep)
   T reach_margin_ = T(0);  // round-off allowance of the reachable range

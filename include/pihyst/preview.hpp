@@ -75,6 +75,13 @@ struct PreviewStatus {
 //   T reversal_overshoot(T s, T dir)   overshoot U if the y1-branch advances by s (in
 //                                      dir) from the current state and then reverses
 //   T y1_at(T x)                       y1 if the input moved from the current state to x
+//   bool has_creep()                   whether H shares the output with a creep term
+//   T begin_overshoot(T s, T dir)      scratch copies reverse at y1 advance s (in dir): the
+//                                      inverse, the plays and the creep states after that
+//                                      input; returns the overshoot U of that reversal
+//   T scratch_creep()                  the creep output of the scratch states
+//   void scratch_overshoot(T y1)       the scratch inverse steps to y1, the scratch creep
+//                                      states advance with its input
 template <class T>
 class PreviewMapping {
  public:
@@ -96,6 +103,9 @@ class PreviewMapping {
     target_known_ = false;
     departed_ = false;
     offset_ = T(0);
+    y_d_ = y_d_prev_ = step_d_ = T(0);
+    threshold_ahead_ = false;
+    k_at_target_ = T(0);
   }
 
   // y_d: desired y (after the inverse dead zone). target: the next extremum of y_d at or
@@ -113,6 +123,8 @@ class PreviewMapping {
     const T y1_a = model.y1();
     offset_ = offset;
     const T yh = y_d - offset;  // what H must give this sample
+    step_d_ = started_ ? y_d - y_d_prev_ : T(0);  // the desired's step into this sample
+    y_d_prev_ = y_d_ = y_d;
     if (!started_) {
       // First branch: move with the desired output, unless the input sits at an end
       // of its range; then the desired may be the start of that branch's overshoot
@@ -132,6 +144,7 @@ class PreviewMapping {
     const T d = dir_;
     if (overshooting_) {
       if (target == target_) {  // y_d still heads for the extremum we overshoot towards
+        if (y_d == target_) k_at_target_ = offset;  // the extremum sampled: its creep output
         const T want = -d * (yh - y_a);
         if (want < -tol_) {
           // The desired H output turned back before the overshoot ended, the extremum
@@ -142,6 +155,7 @@ class PreviewMapping {
           yh_prev_ = yh;
           overshooting_ = false;
           departed_ = true;
+          threshold_ahead_ = false;
           const T s = s_turn + positive(d * (yh - y_turn));
           return y1_a + d * s;
         }
@@ -152,9 +166,12 @@ class PreviewMapping {
       // y_d passed it: from here y follows the input. What is left of the overshoot is
       // crossed within one step; it is only unfollowed if it ends away from that
       // extremum (the desired reached it between two samples otherwise).
-      if (std::fabs(y_turn - (target_ - offset)) > tol_) note_unfollowed(ahead, status);
+      // (In H's frame the extremum is E - K at E: the creep output of the sample that was
+      // the extremum, or, between samples, the forecast the reversal was placed for.)
+      if (std::fabs(y_turn - (target_ - k_at_target_)) > tol_) note_unfollowed(ahead, status);
       overshooting_ = false;
       departed_ = false;
+      threshold_ahead_ = false;
       target_ = target;
       target_known_ = target_known;
       const T s = s_turn + positive(d * (yh - y_turn));
@@ -164,6 +181,7 @@ class PreviewMapping {
       // The extremum target_ is behind us (see above): a new one replaces it, not a turn.
       if (target != target_ || target_known != target_known_) {
         departed_ = false;
+        threshold_ahead_ = false;
         target_ = target;
         target_known_ = target_known;
       }
@@ -171,6 +189,7 @@ class PreviewMapping {
     bool passed = !departed_ && target_known_ && target != target_;  // y_d turned at target_
     bool came_into_view = target_known && !target_known_;
     if (!passed && !departed_) {
+      if (target != target_ || target_known != target_known_) threshold_ahead_ = false;
       target_ = target;
       target_known_ = target_known;
     }
@@ -207,6 +226,8 @@ class PreviewMapping {
     ++status.reversals;
     dir_ = -dir_;
     overshooting_ = true;
+    threshold_ahead_ = false;
+    k_at_target_ = offset_;
     return y1_end;
   }
 
@@ -224,62 +245,129 @@ class PreviewMapping {
 
 
 
+  // The creep output at the extremum if the input reverses at y1 advance s_rev this
+  // sample (math.md §8.4): the overshoot must end on E - K at E, not on E - K now. The
+  // scratch copies reverse at s_rev and then follow the overshoot sample by sample, with
+  // the desired continuing at its last step until it reaches E; each sample the creep
+  // output K_i of the inputs so far, H = y_d,i - K_i, and the input that gives it.
+  // Exact when the desired moves in equal steps to its extremum (ramps); at most
+  // forecast_samples samples ahead (bounded work), farther the creep is taken as now.
+  template <class Model>
+  T creep_at_extremum(T s_rev, T s_turn, T y_turn, Model& model) const noexcept {
+    const T v = dir_ * step_d_, left = dir_ * (target_ - y_d_);
+    if (!(v > tol_) || !(left > T(0))) return offset_;
+    const T n = left / v;  // samples from this one to the extremum (E between samples: fractional)
+    if (!(n <= T(forecast_samples))) return offset_;
+    const T u = model.begin_overshoot(s_rev, dir_);
+    const T h_rev = y_turn + dir_ * (s_rev - s_turn);  // H at the reversal (it follows the input there)
+    const T y1_rev = model.y1() + dir_ * s_rev;
+    T k_prev = offset_;
+    for (int i = 1;; ++i) {
+      const T k_i = model.scratch_creep();  // K of sample k + i
+      if (T(i) >= n) return k_prev + (n - T(i - 1)) * (k_i - k_prev);
+      const T w = dir_ * (y_d_ + T(i) * step_d_ - k_i - h_rev);  // how far into the overshoot
+      model.scratch_overshoot(y1_rev - dir_ * (w < T(0) ? T(0) : (w > u ? u : w)));
+      k_prev = k_i;
+    }
+  }
+
   // Approaching target_ in direction dir_ with planned y1 advance s. The reversal is
-  // due where the output reaches E - dir U(s_rev), U being the overshoot of reversing
-  // at s_rev. h(s) = s - s_turn - dir (E - y_turn) + U(s) increases with s (U does not
-  // decrease along a branch), so its root is bracketed and found by regula falsi
-  // (Illinois); U is piecewise linear, so this is exact in a few steps.
+  // due where the output reaches E - K_E - dir U(s_rev), U being the overshoot of
+  // reversing at s_rev and K_E the creep output at the extremum (creep_at_extremum; K
+  // now without creep or forecast). h(s) = s - s_turn - dir (E - K_E - y_turn) + U(s)
+  // increases with s (U does not decrease along a branch), so its root is bracketed and
+  // found by regula falsi (Illinois); U is piecewise linear, so this is exact in a few
+  // steps. K_E depends a little on where the reversal is: a fixed point of at most
+  // forecast_passes forecasts, each from the last root.
   template <class Model>
   T place_reversal(T s, T s_turn, T y_turn, bool passed, bool came_into_view, Model& model,
                    PreviewStatus& status) noexcept {
     if (!target_known_) return s;
-    const T base = s_turn + dir_ * (target_ - offset_ - y_turn);  // target_ in H's frame
-    if (!passed && s - base + u_bound_ < T(0)) return s;  // far from any threshold
-    auto h = [&](T v) { return v - base + model.reversal_overshoot(v, dir_); };
-    T hi = s, h_hi = h(s);
-    if (h_hi < T(0)) {
-      if (!passed) return s;  // threshold not reached this sample
-      // y_d turned at E between two samples: reverse at E's threshold (one inexact sample)
-      hi = base > s ? base : s;  // h(base) = U(base) >= 0 brackets the root
-      h_hi = h(hi);
+    const bool forecast = !passed && model.has_creep();
+    T k_e = forecast ? creep_at_extremum(s, s_turn, y_turn, model) : offset_;
+    T base = s_turn + dir_ * (target_ - k_e - y_turn);  // target_ in H's frame at the extremum
+    if (!passed && s - base + u_bound_ < T(0)) {  // far from any threshold
+      threshold_ahead_ = true;
+      return s;
     }
-    T s_rev;
-    const T h_lo0 = h(s_turn);
-    if (h_lo0 >= T(0)) {
-      // Threshold already behind the turning point: reverse as early as possible.
-      if (came_into_view) {
-        ++status.late_reversals;
-      } else {
-        ++status.infeasible_segments;
-      }
-      s_rev = s_turn;
-    } else {
-      T lo = s_turn, h_lo = h_lo0;
-      s_rev = hi;
-      int side = 0;
-      for (int it = 0; it < 60; ++it) {
-        s_rev = (lo * h_hi - hi * h_lo) / (h_hi - h_lo);
-        if (!(s_rev > lo && s_rev < hi)) s_rev = T(0.5) * (lo + hi);
-        const T hv = h(s_rev);
-        if (hv == T(0) || hi - lo <= std::numeric_limits<T>::epsilon() * (scale_ + std::fabs(hi))) break;
-        if (hv > T(0)) {
-          hi = s_rev;
-          h_hi = hv;
-          if (side == 1) h_lo *= T(0.5);
-          side = 1;
-        } else {
-          lo = s_rev;
-          h_lo = hv;
-          if (side == -1) h_hi *= T(0.5);
-          side = -1;
+    auto h = [&](T v) { return v - base + model.reversal_overshoot(v, dir_); };
+    T s_rev = s, k_last = k_e, f_last = T(0);
+    for (int pass = 0;; ++pass) {
+      T hi = s, h_hi = h(s);
+      if (h_hi < T(0)) {
+        if (!passed) {  // threshold not reached this sample
+          threshold_ahead_ = true;
+          return s;
         }
+        // y_d turned at E between two samples: reverse at E's threshold (one inexact sample)
+        hi = base > s ? base : s;  // h(base) = U(base) >= 0 brackets the root
+        h_hi = h(hi);
       }
+      const T h_lo0 = h(s_turn);
+      if (h_lo0 >= T(0)) {
+        // Threshold already behind the turning point: reverse as early as possible. Where
+        // it was ahead at the last sample of this branch, only the creep's output moved it
+        // (between two samples, by more than the forecast saw): no segment was infeasible.
+        if (pass == 0) {
+          if (came_into_view) {
+            ++status.late_reversals;
+          } else if (!threshold_ahead_) {
+            ++status.infeasible_segments;
+          }
+        }
+        s_rev = s_turn;
+      } else {
+        s_rev = root(h, s_turn, h_lo0, hi, h_hi);
+      }
+      if (!forecast || pass + 1 >= forecast_passes) break;
+      // K_E = g(k): the forecast from the root placed for k. g contracts (its slope is the
+      // creep's share of one sample's input step), so secant steps on g(k) - k converge
+      // in a few passes.
+      const T g = creep_at_extremum(s_rev, s_turn, y_turn, model), f = g - k_e;
+      if (std::fabs(f) <= tol_) break;
+      T k_new = g;
+      if (pass > 0 && f != f_last) k_new = k_e - f * (k_e - k_last) / (f - f_last);
+      k_last = k_e;
+      f_last = f;
+      k_e = k_new;
+      base = s_turn + dir_ * (target_ - k_e - y_turn);
     }
     ++status.reversals;
     dir_ = -dir_;
     overshooting_ = true;
+    threshold_ahead_ = false;
+    k_at_target_ = k_e;
     return s_rev;
   }
+
+  // The root of an increasing h in (lo, hi), h(lo) < 0 <= h(hi): regula falsi (Illinois).
+  template <class H>
+  T root(H& h, T lo, T h_lo, T hi, T h_hi) const noexcept {
+    T s_rev = hi;
+    int side = 0;
+    for (int it = 0; it < 60; ++it) {
+      s_rev = (lo * h_hi - hi * h_lo) / (h_hi - h_lo);
+      if (!(s_rev > lo && s_rev < hi)) s_rev = T(0.5) * (lo + hi);
+      const T hv = h(s_rev);
+      if (hv == T(0) || hi - lo <= std::numeric_limits<T>::epsilon() * (scale_ + std::fabs(hi))) break;
+      if (hv > T(0)) {
+        hi = s_rev;
+        h_hi = hv;
+        if (side == 1) h_lo *= T(0.5);
+        side = 1;
+      } else {
+        lo = s_rev;
+        h_lo = hv;
+        if (side == -1) h_hi *= T(0.5);
+        side = -1;
+      }
+    }
+    return s_rev;
+  }
+
+  // Bounds of the creep forecast (real-time: fixed work per sample).
+  static constexpr int forecast_samples = 64;  // samples ahead, each one inverse step and one creep step
+  static constexpr int forecast_passes = 6;    // forecasts per placed reversal, at most
 
   T c_ = T(1);
   T u_bound_ = T(0);
@@ -295,6 +383,10 @@ class PreviewMapping {
   bool departed_ = false;  // target_ was reached and left while still in view (creep)
   T offset_ = T(0);        // this sample's offset of H's frame
   T yh_prev_ = T(0);       // the previous sample's desired H output
+  T y_d_ = T(0), y_d_prev_ = T(0);  // the desired (its own frame), this sample and the last
+  T step_d_ = T(0);                 // y_d_ - y_d_prev_
+  bool threshold_ahead_ = false;    // the last placement on this branch found the reversal ahead
+  T k_at_target_ = T(0);            // the creep output at the extremum the overshoot heads for
 };
 
 }  // namespace pihyst
