@@ -65,6 +65,10 @@ struct PreviewStatus {
   // samples the output moved against the desired direction (the virgin-start dip when
   // the desired does not dip, or the aftermath of an infeasible or late reversal).
   std::uint64_t unfollowed_overshoots = 0;
+  // Samples whose set-point lay past the end of the overshoot that follows a reversal at
+  // the input range's end: beyond the farthest the model reaches after the trajectory so
+  // far (e.g. a bottom below what the preceding top leaves reachable).
+  std::uint64_t unreachable_samples = 0;
 };
 
 // The y -> y1 mapping with preview, as a state machine over input branches.
@@ -106,6 +110,7 @@ class PreviewMapping {
     y_d_ = y_d_prev_ = step_d_ = T(0);
     threshold_ahead_ = false;
     k_at_target_ = T(0);
+    at_range_end_ = false;
   }
 
   // y_d: desired y (after the inverse dead zone). target: the next extremum of y_d at or
@@ -160,6 +165,7 @@ class PreviewMapping {
           return y1_a + d * s;
         }
         yh_prev_ = yh;
+        if (at_range_end_ && want > ahead.against + tol_) ++status.unreachable_samples;
         return y1_a + d * (want < T(0) ? T(0) : (want > ahead.against ? ahead.against : want));
       }
       yh_prev_ = yh;
@@ -169,6 +175,7 @@ class PreviewMapping {
       // (In H's frame the extremum is E - K at E: the creep output of the sample that was
       // the extremum, or, between samples, the forecast the reversal was placed for.)
       if (std::fabs(y_turn - (target_ - k_at_target_)) > tol_) note_unfollowed(ahead, status);
+      if (at_range_end_ && d * (yh - y_turn) < -tol_) ++status.unreachable_samples;  // still short of its end
       overshooting_ = false;
       departed_ = false;
       threshold_ahead_ = false;
@@ -205,6 +212,8 @@ class PreviewMapping {
     yh_prev_ = yh;
     const T s = s_turn + positive(d * (yh - y_turn));
     note_unfollowed(ahead, status);
+    // Behind the start of the branch that left a range-end overshoot: no input reaches it.
+    if (at_range_end_ && !passed && !(ahead.against > tol_) && d * (yh - y_a) < -tol_) ++status.unreachable_samples;
     if (departed_) return y1_a + d * s;
     return y1_a + d * place_reversal(s, s_turn, y_turn, passed, came_into_view, model, status);
   }
@@ -217,7 +226,10 @@ class PreviewMapping {
   // Otherwise returns y1 unchanged: the set-point is out of reach and the caller clamps.
   template <class Model>
   T reverse_at_range_end(T y1, Model& model, PreviewStatus& status) noexcept {
-    if (overshooting_) return y1;  // a reversal is already placed
+    if (overshooting_) {  // a reversal is placed past the end: the input reverses at the end
+      at_range_end_ = true;
+      return y1;
+    }
     const T x_end = dir_ > T(0) ? model.input_max() : model.input_min();
     const T y1_end = model.y1_at(x_end);
     const T s = dir_ * (y1 - model.y1()), s_end = dir_ * (y1_end - model.y1());
@@ -226,6 +238,7 @@ class PreviewMapping {
     ++status.reversals;
     dir_ = -dir_;
     overshooting_ = true;
+    at_range_end_ = true;
     threshold_ahead_ = false;
     k_at_target_ = offset_;
     return y1_end;
@@ -335,6 +348,7 @@ class PreviewMapping {
     ++status.reversals;
     dir_ = -dir_;
     overshooting_ = true;
+    at_range_end_ = false;
     threshold_ahead_ = false;
     k_at_target_ = k_e;
     return s_rev;
@@ -387,6 +401,7 @@ class PreviewMapping {
   T step_d_ = T(0);                 // y_d_ - y_d_prev_
   bool threshold_ahead_ = false;    // the last placement on this branch found the reversal ahead
   T k_at_target_ = T(0);            // the creep output at the extremum the overshoot heads for
+  bool at_range_end_ = false;       // the overshoot followed a reversal at the input range's end
 };
 
 }  // namespace pihyst

@@ -11,7 +11,11 @@
 // Tolerances, from the math: the classical and singularity-free inverses are exact
 // (eq (8), Table I on the major loop), so |z - z_d| <= 1e-9 x the z span (round-off of a
 // few thousand samples of sums of ~12 terms is ~1e-13 of it). The preview is exact except
-// one sample per reversal, whose error stays below one sample's step of z_d (§4.3).
+// one sample per reversal, whose error stays below one sample's step of z_d (§4.3). With
+// creep that sample's H output lies between H's last output and its desired one,
+// y_d - K_k, so its error is below the step of H's desired, |Δz_d - ΔK| (no dead zone),
+// which exceeds |Δz_d| where the creep moves against the motion; ΔK is the forward
+// model's own creep output (RateDependentPiModel::creep()), not the compensator's.
 // Combinations that cannot work are refused at configuration, naming the method:
 // classical on an ill-conditioned model (eq (9) needs every S_k > 0) and preview with a
 // rate law. The singularity-free method is the paper's approximation off its major loop
@@ -101,6 +105,7 @@ struct Cell {
   double max_error_exact = 0;   // over the samples not excused (preview: one per reversal)
   std::size_t excused = 0;      // preview: samples over 1e-9 x span whose error is below the local step
   std::size_t over_step = 0;    // preview: samples over 1e-9 x span and over the local step
+  std::size_t out_of_reach = 0;  // preview: inexact samples no input in range reaches (see reach_bound)
   std::size_t clamped = 0;
   pihyst::PreviewStatus status;
   double span = 0;
@@ -134,8 +139,25 @@ std::vector<double> rates(const std::vector<double>& z, double T) {
   return v;
 }
 
+// What one sample can reach, given the forward model's state before it (no dead zone):
+// z_k = H(x_k) + K_k, K_k from the inputs before x_k, so the extreme of z_k over x_k in
+// [0, 10] V on a grid of 2e-4 V, widened by the grid's error max|S_k| x 1e-4 (H is
+// Lipschitz in x with the largest |S_k|). Returns the lowest z (low) or the highest.
+double reach_bound(const pihyst::RateDependentPiModel<double>& plant, const Model& m, bool low) {
+  double lip = 0, s = 0;
+  for (double wk : m.w) s += wk, lip = std::fmax(lip, std::fabs(s));
+  const double k = plant.creep().output();
+  double best = low ? 1e300 : -1e300;
+  for (int i = 0; i <= 50000; ++i) {
+    pihyst::PiModel<double> h = plant.model();
+    const double z = h.step(10.0 * i / 50000.0) + k;
+    best = low ? std::fmin(best, z) : std::fmax(best, z);
+  }
+  return low ? best - lip * 1e-4 : best + lip * 1e-4;
+}
+
 template <class Comp>
-Cell run(const Model& m, Method method, const std::vector<double>& z) {
+Cell run(const Model& m, Method method, const std::vector<double>& z, bool check_reach = false) {
   Comp comp;
   pihyst::CompensatorOptions<double> opt;
   opt.method = method;
@@ -148,6 +170,8 @@ Cell run(const Model& m, Method method, const std::vector<double>& z) {
   const auto targets = pihyst::offline::next_extremum_targets(z);
   const std::vector<double> v = rates(z, m.sample_period);
   Cell c;
+  std::vector<double> k_creep, errors;
+  std::vector<std::size_t> inexact;
   double lo = z[0], hi = z[0];
   for (double zi : z) lo = std::fmin(lo, zi), hi = std::fmax(hi, zi);
   c.span = hi - lo;
@@ -160,23 +184,43 @@ Cell run(const Model& m, Method method, const std::vector<double>& z) {
     if (m.rate) in.rate = v[i];
     const pihyst::StepResult<double> r = comp.step(in);
     if (r.flags & (pihyst::step_clamped_low | pihyst::step_clamped_high)) ++c.clamped;
-    const double err = std::fabs(plant.step(r.x, m.rate ? v[i] : 0.0) - z[i]);
+    pihyst::RateDependentPiModel<double> before;
+    if (check_reach) before = plant;
+    k_creep.push_back(plant.creep().output());  // K_i of the forward model
+    const double signed_err = plant.step(r.x, m.rate ? v[i] : 0.0) - z[i];
+    const double err = std::fabs(signed_err);
     c.max_error = std::fmax(c.max_error, err);
-    const double step = std::fmax(i > 0 ? std::fabs(z[i] - z[i - 1]) : 0.0, i + 1 < z.size() ? std::fabs(z[i + 1] - z[i]) : 0.0);
     if (method == Method::preview && err > tol) {
-      if (err <= step) ++c.excused;
-      else ++c.over_step;
+      inexact.push_back(i);
+      errors.push_back(err);
+      if (check_reach) {
+        const double bound = reach_bound(before, m, signed_err > 0);
+        c.out_of_reach += signed_err > 0 ? bound > z[i] : bound < z[i];
+      }
     } else {
       c.max_error_exact = std::fmax(c.max_error_exact, err);
     }
+  }
+  // The local step of a sample: of z_d, and (no dead zone) of H's desired z_d - K.
+  const bool plain_output = m.d.size() == 1 && m.ws.size() == 1 && m.ws[0] == 1.0;
+  auto step_at = [&](std::size_t i, std::size_t j) {
+    const double dz = z[j] - z[i];
+    return plain_output ? std::fmax(std::fabs(dz), std::fabs(dz - (k_creep[j] - k_creep[i]))) : std::fabs(dz);
+  };
+  for (std::size_t n = 0; n < inexact.size(); ++n) {
+    const std::size_t i = inexact[n];
+    const double step = std::fmax(i > 0 ? step_at(i - 1, i) : 0.0, i + 1 < z.size() ? step_at(i, i + 1) : 0.0);
+    if (errors[n] <= step) ++c.excused;
+    else ++c.over_step;
   }
   c.status = comp.preview_status();
   return c;
 }
 
-Cell run_cell(const Model& m, Method method, Motion motion, double lo, double hi) {
+Cell run_cell(const Model& m, Method method, Motion motion, double lo, double hi, bool check_reach = false) {
   const std::vector<double> z = desired(m, motion, lo, hi);
-  return m.rate ? run<pihyst::RateCompensator<double>>(m, method, z) : run<pihyst::Compensator<double>>(m, method, z);
+  return m.rate ? run<pihyst::RateCompensator<double>>(m, method, z, check_reach)
+                : run<pihyst::Compensator<double>>(m, method, z, check_reach);
 }
 
 std::string label(Method method, Feature f, Motion motion, bool wc) {
@@ -259,17 +303,87 @@ TEST(MethodMatrix, IllConditionedSingularityFreeWithRealisticCreep) {
                label(Method::singularity_free, Feature::creep, Motion::periodic, false));
 }
 
-// OPEN (left undone): the preview on the ill-conditioned Section III-D plant with
-// creep of a realistic size (1 % per decade per threshold, and 5 %) still misses a few
-// samples near reversals by more than one step (measured 2026: periodic 0.31 um / 1.5 um,
-// 11 inexact samples for 6 reversals; non-periodic 0.035 / 1.1 um). (The singularity-free
-// cell with creep on the major loop is exact: the test above.) Enabled once the reversal placement
-// accounts for the creep's drift between the reversal and the extremum.
-TEST(MethodMatrix, DISABLED_IllConditionedPreviewWithRealisticCreep) {
+// The Section III-D plant with creep of a realistic size (1 % per decade per threshold,
+// 4 % in all): the preview is exact, as without creep, every sample but one per
+// reversal. The reversal is placed for the creep output at the extremum, forecast over
+// the overshoot (math.md §8.4), not for the creep output of the reversal sample.
+// The bottom is 2 um, not the 1.5 um of the cells without creep: with creep the top
+// input is lower (H gives 30 - K = 29.4 um there), which leaves the lowest output after
+// it at 1.74 um, above 1.5 (the test below: those samples are out of reach of any input
+// and are counted).
+TEST(MethodMatrix, IllConditionedPreviewWithRealisticCreep) {
   const Model m = make_model(false, Feature::creep);
-  for (Motion motion : kMotions)
-    expect_exact(run_cell(m, Method::preview, motion, 1.5, 30.0), Method::preview,
-                 label(Method::preview, Feature::creep, motion, false));
+  for (Motion motion : kMotions) {
+    const Cell c = run_cell(m, Method::preview, motion, 2.0, 30.0);
+    expect_exact(c, Method::preview, label(Method::preview, Feature::creep, motion, false));
+    EXPECT_EQ(c.status.unreachable_samples, 0u);
+    EXPECT_LE(c.status.unfollowed_overshoots, 1u);  // the virgin start only: each overshoot ends on E - K_E
+  }
+}
+
+// Set-points below what the model reaches after the trajectory's top (the 1.5 um bottom
+// of the cells without creep, with the creep above): every inexact sample other than
+// the reversals' is out of reach of any input in [0, 10] V from the forward model's
+// state (checked on that model by reach_bound, not by the compensator), and the preview
+// counts them (unreachable_samples); none is counted that an input could reach.
+TEST(MethodMatrix, IllConditionedPreviewWithCreepCountsSamplesOutOfReach) {
+  const Model m = make_model(false, Feature::creep);
+  for (Motion motion : kMotions) {
+    const Cell c = run_cell(m, Method::preview, motion, 1.5, 30.0, true);
+    const std::string what = label(Method::preview, Feature::creep, motion, false) + " to 1.5 um";
+    EXPECT_GT(c.status.unreachable_samples, 0u) << what;
+    EXPECT_LE(c.status.unreachable_samples, c.out_of_reach) << what;
+    EXPECT_LE(c.excused + c.over_step, c.status.reversals + c.status.unreachable_samples) << what;
+    EXPECT_LE(c.over_step, c.out_of_reach) << what;
+    EXPECT_LE(c.max_error_exact, 1e-9 * c.span) << what;
+    EXPECT_EQ(c.status.infeasible_segments, 0u) << what;
+    EXPECT_EQ(c.status.late_reversals, 0u) << what;
+    std::printf("%-60s max |e| %.3g, inexact %zu, out of reach %zu (counted %llu), reversals %llu\n", what.c_str(),
+                c.max_error, c.excused + c.over_step, c.out_of_reach,
+                static_cast<unsigned long long>(c.status.unreachable_samples),
+                static_cast<unsigned long long>(c.status.reversals));
+  }
+}
+
+// More of the class: creep that moves against the hysteresis (on threshold 0 only, with
+// a negative weight, -1 % and -2 % of the final slope S_n per decade: before the
+// forecast the extremum sample missed by the creep's drift over the overshoot), creep
+// with the Section III-D dead zones (3 % per decade), and strong creep (5 % per decade,
+// 20 % in all, its bottom at 3.5 um for the same reason as above).
+TEST(MethodMatrix, IllConditionedPreviewWithOtherCreep) {
+  const double s_n = [] {
+    double s = 0;
+    for (double w : pihyst::paper::sec3d_weights) s += w;
+    return s;
+  }();
+  for (double share : {0.01, 0.02}) {
+    Model m = make_model(false, Feature::creep);
+    m.cr = {0.0};
+    m.cu.assign(m.ctau.size(), -share * s_n);
+    for (Motion motion : kMotions)
+      expect_exact(run_cell(m, Method::preview, motion, 2.0, 30.0), Method::preview,
+                   "preview x creep against H " + std::to_string(share) + (motion == Motion::periodic ? " periodic" : " non-periodic"));
+  }
+  {
+    Model m = make_model(false, Feature::dead_zones);
+    const Model c = make_model(false, Feature::creep);
+    m.cr = c.cr;
+    m.ctau = c.ctau;
+    for (double wj : m.w)
+      for (std::size_t i = 0; i < m.ctau.size(); ++i) m.cu.push_back(0.03 * wj);
+    for (Motion motion : kMotions)
+      expect_exact(run_cell(m, Method::preview, motion, 1.5, 14.0), Method::preview,
+                   "preview x creep 3 % x dead zones" + std::string(motion == Motion::periodic ? " periodic" : " non-periodic"));
+  }
+  {
+    Model m = make_model(false, Feature::creep);
+    for (double& u : m.cu) u *= 5;
+    for (Motion motion : kMotions) {
+      const Cell c = run_cell(m, Method::preview, motion, 3.5, 30.0);
+      expect_exact(c, Method::preview, "preview x creep 5 %" + std::string(motion == Motion::periodic ? " periodic" : " non-periodic"));
+      EXPECT_EQ(c.status.unreachable_samples, 0u);
+    }
+  }
 }
 
 // What cannot work is refused at configuration, naming the method.

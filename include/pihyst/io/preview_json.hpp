@@ -12,7 +12,8 @@ inline nlohmann::json preview_json(const PreviewStatus& s) {
           {"inexact_samples", s.inexact_samples},
           {"infeasible_segments", s.infeasible_segments},
           {"late_reversals", s.late_reversals},
-          {"unfollowed_overshoots", s.unfollowed_overshoots}};
+          {"unfollowed_overshoots", s.unfollowed_overshoots},
+          {"unreachable_samples", s.unreachable_samples}};
 }
 
 }  // namespace pihyst::io
