@@ -8,6 +8,7 @@
 #include <pihyst/text/error_text.hpp>
 #include <pihyst/paper.hpp>
 #include <pihyst/preview_delay_line.hpp>
+#include <pihyst/rate_model.hpp>
 #include <pihyst/offline/trajectory_tools.hpp>
 
 #include "test_support.hpp"
@@ -292,3 +293,69 @@ TEST(Preview, StartsFromAReachableInitialState) {
 }
 
 }  // namespace
+
+namespace {
+
+// The Section III-D model (dead zone included) with creep on every play threshold, per
+// tau, 10 ms ... 10 s, u_ji = share x w_j (1 % per decade for share 0.01), at 1 kHz.
+struct CreepModel {
+  std::vector<double> tau{1e-2, 1e-1, 1, 10}, u;
+  pihyst::RateModelParams<double> params;
+  explicit CreepModel(double share) {
+    params.model = pihyst::paper::sec3d_model();
+    for (double w : pihyst::paper::sec3d_weights)
+      for (std::size_t i = 0; i < tau.size(); ++i) u.push_back(share * w);
+    params.rate.source = pihyst::RateSource::external;
+    params.rate.sample_period = 1e-3;
+    params.creep = {params.model.play_thresholds, {tau.data(), tau.size()}, {u.data(), u.size()}, 1e-3};
+  }
+};
+
+}  // namespace
+
+// The sinusoid above with creep (math.md §8.4): its extrema fall between samples, so the
+// creep output at the extremum is forecast between two samples (interpolated). From the
+// first reversal on, one inexact sample per reversal, each below the step of the
+// set-point. (Before it, the start: a step from rest at 0 V to 2.3 V, after which the
+// creep raises the output faster than the sinusoid leaves its minimum; lowering H would
+// need the falling branch's overshoot first, so the input holds and those few samples
+// miss.) Most overshoots end on the extremum minus the creep there; where the reversal
+// falls between two samples (reversing a sample later changes the creep at the
+// extremum), it ends past it by about one sample's creep drift, reported as unfollowed.
+// The plant is the forward model with its own creep states.
+TEST(Preview, ExtremaBetweenSamplesWithCreep) {
+  for (double share : {0.01, 0.03}) {
+    const CreepModel m(share);
+    pihyst::CompensatorOptions<double> opt;
+    opt.method = pihyst::Method::preview;
+    pihyst::Compensator<double> comp;
+    pihyst::RateDependentPiModel<double> plant;
+    ASSERT_FALSE(comp.configure(m.params, opt));
+    ASSERT_FALSE(plant.configure(m.params));
+    plant.relax_creep(comp.input_min());  // both at rest at 0 V
+    const double w = 2 * M_PI / 401.7, phase = -M_PI / 2;  // starts at the minimum 3 um
+    std::size_t inexact = 0, over_step = 0;
+    double prev = 3.0;
+    for (int i = 0; i < 4000; ++i) {
+      const double z = 8 + 5 * std::sin(w * i + phase);
+      const double ph = std::fmod(w * i + phase + 2.5 * M_PI, 2 * M_PI);  // 0 at a minimum
+      const double target = ph < M_PI ? 13.0 : 3.0;
+      const double e = plant.step(comp.step({z, target, true}).x, 0.0) - z;
+      if (comp.preview_status().reversals > 0 && std::fabs(e) > 1e-9) {
+        ++inexact;
+        if (std::fabs(e) > std::fabs(z - prev) + 1e-12) ++over_step;
+      }
+      prev = z;
+    }
+    const auto st = comp.preview_status();
+    EXPECT_GE(st.reversals, 18u) << share;
+    EXPECT_LE(inexact, st.reversals) << share;
+    EXPECT_EQ(over_step, 0u) << share;
+    EXPECT_LE(4 * st.unfollowed_overshoots, st.reversals) << share;
+    EXPECT_EQ(st.unreachable_samples, 0u) << share;
+    EXPECT_EQ(st.infeasible_segments + st.late_reversals, 0u) << share;
+    std::printf("creep share %.2f: reversals %llu, inexact after the first %zu, unfollowed %llu\n", share,
+                static_cast<unsigned long long>(st.reversals), inexact,
+                static_cast<unsigned long long>(st.unfollowed_overshoots));
+  }
+}
