@@ -236,6 +236,49 @@ PIHYST_BENCH_COMP(double, Method::singularity_free);
 PIHYST_BENCH_COMP(double, Method::preview);
 PIHYST_BENCH_COMP(float, Method::singularity_free);
 
+// The preview with creep on every play threshold, 4 time constants (10 ms ... 10 s, 1 %
+// per decade of each play's weight, 4 N creep states) on the stream of
+// BM_Compensator_Step<double, N, preview>: near each extremum (64 samples or fewer) the
+// reversal is placed for the creep at the extremum, forecast sample by sample over the
+// overshoot (math.md §8.4). Compare with that benchmark in the same run.
+template <std::size_t N>
+struct PreviewCreepCase {
+  PreviewCreepCase() : m(N) {
+    for (std::size_t j = 0; j < N; ++j)
+      for (std::size_t t = 0; t < 4; ++t) u.push_back(0.01 * static_cast<double>(m.play_weights[j]));
+    RateModelParams<double> rp;
+    rp.model = m.params();
+    rp.rate.sample_period = 1e-3;
+    rp.creep = {rp.model.play_thresholds, {tau, 4}, {u.data(), u.size()}, 1e-3};
+    CompensatorOptions<double> opt;
+    opt.method = Method::preview;
+    PiModel<double, N, 3> model;
+    ok = !comp.configure(rp, opt) && !model.configure(m.params());
+    sp = bench::make_set_points<double>(model, kStream);
+  }
+  [[gnu::noinline]] void batch() {
+    for (std::size_t k = 0; k < kBatch; ++k, i = (i + 1) % kStream)
+      benchmark::DoNotOptimize(comp.step({sp.z[i], sp.target[i], true}));
+  }
+  static constexpr double tau[4] = {1e-2, 1e-1, 1, 10};
+  bench::BenchModel<double> m;
+  std::vector<double> u;
+  Compensator<double, N, 3> comp;
+  bench::SetPoints<double> sp;
+  std::size_t i = 0;
+  bool ok = false;
+};
+
+template <std::size_t N>
+void BM_Compensator_PreviewCreep(benchmark::State& st) {
+  PreviewCreepCase<N> c;
+  if (!c.ok) st.SkipWithError("configure");
+  BatchTimer(st).run([&] { c.batch(); });
+  st.SetLabel("preview + creep");
+}
+BENCHMARK_TEMPLATE(BM_Compensator_PreviewCreep, 12);
+BENCHMARK_TEMPLATE(BM_Compensator_PreviewCreep, 128);
+
 // A axes with a static coupling (math.md §9), each the 12-play singularity-free
 // compensator of BM_Compensator_Step<double, 12, singularity_free> on its own phase of the
 // same set-point stream; A = 1 without K (the single-axis case: compare it with that

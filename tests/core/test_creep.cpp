@@ -257,7 +257,8 @@ TEST(Creep, StepAllocatesNothing) {
     for (int k = 0; k < 4000; ++k) {
       pihyst::StepInput<double> in;
       in.z = 5 + 4 * std::sin(k * 0.002);
-      in.target = 9.0;
+      in.target = std::cos(k * 0.002) > 0 ? 9.0 : 1.0;  // the next extremum: the preview's creep forecast runs
+      in.target_known = true;
       sink += comp.step(in).x;
     }
     sink += comp.step(std::nan("")).x;
@@ -265,6 +266,7 @@ TEST(Creep, StepAllocatesNothing) {
     const long after = g_allocations.load();
     EXPECT_EQ(after - before, 0) << pihyst::method_name(method);
     EXPECT_TRUE(std::isfinite(sink));
+    if (method == pihyst::Method::preview) EXPECT_GE(comp.preview_status().reversals, 2u);
   }
   static_assert(noexcept(std::declval<pihyst::CreepBank<float, 8>&>().step(1.0f)), "creep step must be noexcept");
 }
