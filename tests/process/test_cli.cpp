@@ -180,7 +180,13 @@ TEST_F(Cli, PlanPreviewWithCreepTracks) {
     EXPECT_LE(j.at("inexact_samples").get<int>(), 11);
     EXPECT_LT(j.at("max_error").get<double>(), 0.025);
     EXPECT_LT(j.at("rms_error").get<double>(), 1e-3);  // 5.9 um before
-    EXPECT_NEAR(j.at("rms_error").get<double>(), plain.at("rms_error").get<double>(), 1e-9);
+    EXPECT_EQ(j.at("unreachable_samples").get<int>(), 0);
+    // The tiny creep moves nothing: the same one inexact sample per reversal as without.
+    // With 1 % the reversals are placed for the creep at each extremum (math.md §8.4), so
+    // those samples' errors differ (rms 5.5e-4 against 5.2e-4 without creep).
+    if (share < 1e-6) {
+      EXPECT_NEAR(j.at("rms_error").get<double>(), plain.at("rms_error").get<double>(), 1e-9);
+    }
   }
   const std::string wc =
       "[play]\nthresholds = [0, 0.5, 1, 2, 3, 4]\nweights = [0.8, 0.3, 0.2, 0.15, 0.1, 0.05]\n"
