@@ -25,6 +25,18 @@ bool ranges_overlap(const T* a, const T* b, std::size_t n) noexcept {
 }
 }  // namespace detail
 
+// eq (9) for play k >= 1 from the running sums S_k, S_{k-1} and sum_{j<=k} w_j r_j (play 0:
+// w'_0 = 1/w_0, r'_0 = 0): the one home of its arithmetic, for inverse_weights below and a
+// rate law's fused per-sample derivation (compensator.hpp).
+template <class T>
+constexpr T inverse_weight(T w_k, T s_k, T s_prev) noexcept {
+  return -w_k / (s_k * s_prev);
+}
+template <class T>
+constexpr T inverse_threshold(T s_k, T r_k, T wr_k) noexcept {
+  return s_k * r_k - wr_k;
+}
+
 // eq (9): w'_0 = 1/w_0, w'_k = -w_k / (S_k S_{k-1}), r'_k = sum_{j<=k} w_j (r_k - r_j).
 // Computed as written, whatever the signs (the paper's failure example needs that);
 // a zero S_k gives a non-finite weight, which callers must check. O(n), no allocation.
@@ -53,8 +65,8 @@ void inverse_weights(Span<const T> w, Span<const T> r, Span<T> w_inv, Span<T> r_
       const T wk = w[k], rk = r[k], s_prev = s;
       s += wk;
       wr += wk * rk;
-      w_inv[k] = k == 0 ? T(1) / wk : -wk / (s * s_prev);
-      r_inv[k] = k == 0 ? T(0) : s * rk - wr;
+      w_inv[k] = k == 0 ? T(1) / wk : inverse_weight(wk, s, s_prev);
+      r_inv[k] = k == 0 ? T(0) : inverse_threshold(s, rk, wr);
     }
     return;
   }
@@ -71,8 +83,8 @@ void inverse_weights(Span<const T> w, Span<const T> r, Span<T> w_inv, Span<T> r_
   }
   for (std::size_t k = n; k-- > 1;) {
     const T s_k = w_inv[k];
-    r_inv[k] = s_k * r[k] - r_inv[k];
-    w_inv[k] = -w[k] / (s_k * w_inv[k - 1]);
+    r_inv[k] = inverse_threshold(s_k, r[k], r_inv[k]);
+    w_inv[k] = inverse_weight(w[k], s_k, w_inv[k - 1]);
   }
   if (n != 0) {
     w_inv[0] = T(1) / w[0];

@@ -32,6 +32,7 @@
 #include "pihyst/play_operator.hpp"
 #include "pihyst/preview.hpp"
 #include "pihyst/rate_estimator.hpp"
+#include "pihyst/rate_intervals.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/singularity_free.hpp"
@@ -139,6 +140,8 @@ template <class T, std::size_t N = dynamic_size, std::size_t M = dynamic_size, c
           std::size_t K = default_creep_capacity(N)>
 class Compensator {
   static constexpr bool rate_law = Law::rate_dependent;
+  // The affine law: its coefficients per sign-pattern interval of the rate (math.md §5.6).
+  static constexpr bool interval_law = rate_law && is_affine_law<Law>::value;
 
  public:
   using value_type = T;
@@ -187,6 +190,15 @@ class Compensator {
     // The weights at the initial rate must be invertible: the fallback of every sample.
     law_.weights(rate_law ? p.rate.initial_rate : T(0), Span<T>(w_new_));
     if (Error e = derive(Span<const T>(w_new_))) return e;
+    for (std::size_t k = 0; k < n; ++k) {  // the inverse is configured with them below
+      w_inv_[k] = tmp_inv_[k];
+      r_inv_[k] = tmp_rinv_[k];
+    }
+    if constexpr (interval_law) {
+      if (Error e = intervals_.configure(law_.base(), law_.slopes(), fwd_.thresholds(), opt.method,
+                                         opt.allow_ill_conditioned, opt.c, opt.loop, input_min_, input_max_))
+        return e;
+    }
     if (opt.method == Method::singularity_free)
       for (std::size_t k = 0; k < m.play_initial.size(); ++k)
         if (m.play_initial[k] != T(0))
@@ -243,6 +255,7 @@ class Compensator {
     preview_.reset();
     preview_status_ = {};
     rate_ = est_.rate();
+    rate_fallbacks_ = 0;
     last_x_ = rest_input(input_min_, input_max_);
     creep_.relax(last_x_);  // at rest at the initial input
     z_reach_ = z_range_;
@@ -270,11 +283,9 @@ class Compensator {
       rate_ = v;
       out.rate = v;
       law_.weights(v, Span<T>(w_new_));
-      if (derive(Span<const T>(w_new_))) out.flags |= step_weights_held;  // keeps the last valid set
-      // The inverse plays with this sample's r', w' and the states that match the forward
-      // plays for these weights (eq 9, y'0 map).
-      inv_.set_weights(Span<const T>(w_inv_));
-      inv_.bank().set_thresholds(Span<const T>(r_inv_));
+      if (!derive_at(v)) out.flags |= step_weights_held;  // keeps the last valid set
+      // The inverse plays (with this sample's r', w', committed into them) in the states
+      // that match the forward plays for these weights (eq 9, y'0 map).
       resync_inverse();
     }
     const T creep = creep_.output();            // K_k: from the inputs before this one
@@ -365,6 +376,11 @@ class Compensator {
   const PreviewStatus& preview_status() const noexcept { return preview_status_; }
   const Law& law() const noexcept { return law_; }
   const CreepBank<T, K>& creep() const noexcept { return creep_; }
+  // The affine law: samples since reset() whose weights were derived by derive() (the
+  // reference) because their S did not have the signs of their rate's interval (at or within
+  // round-off of a breakpoint, a zero S_k, a non-finite S); every other sample took the
+  // interval's coefficients. 0 for other laws.
+  std::size_t rate_fallbacks() const noexcept { return rate_fallbacks_; }
 
  private:
   // The inverse plays' states from the forward plays' (eq 9, y'0 map): after a clamp, a
@@ -412,19 +428,124 @@ class Compensator {
         }
       }
     }
+    if (Error e = invert_and_commit(w)) return e;
+    if (opt_.method == Method::singularity_free) table_.update_points(pts);
+    return {};
+  }
+
+  // eq (9) of the inverted weights in tmp_dom_ (for y-domain weights w); commits w, them and
+  // their inverse when every inverse weight and threshold is finite.
+  Error invert_and_commit(Span<const T> w) noexcept {
+    const std::size_t n = w.size();
     inverse_weights<T>(Span<const T>(tmp_dom_), fwd_.thresholds(), Span<T>(tmp_inv_), Span<T>(tmp_rinv_));
     for (std::size_t k = 0; k < n; ++k)
       if (!std::isfinite(tmp_inv_[k]) || !std::isfinite(tmp_rinv_[k]))
         return make_error(Errc::not_well_conditioned, "play.weights (S_k)", k,
                           static_cast<double>(cond_.cumulative[k]));
-    for (std::size_t k = 0; k < n; ++k) {
+    commit(w);
+    return {};
+  }
+
+  // The set in the scratch (tmp_dom_, tmp_inv_, tmp_rinv_) for weights w becomes the current
+  // one: the inverse plays take r' and w' (before configure(), inv_ ignores them).
+  void commit(Span<const T> w) noexcept {
+    for (std::size_t k = 0; k < w.size(); ++k) {
       w_[k] = w[k];
       w_dom_[k] = tmp_dom_[k];
-      w_inv_[k] = tmp_inv_[k];
-      r_inv_[k] = tmp_rinv_[k];
     }
-    if (opt_.method == Method::singularity_free) table_.update_points(pts);
-    return {};
+    inv_.set_weights(Span<const T>(tmp_inv_));
+    inv_.bank().set_thresholds(Span<const T>(tmp_rinv_));
+  }
+
+  // A rate law's set for this sample's weights w_new_ at rate v; false when the method
+  // cannot invert them (the last set kept). The affine law takes its rate's interval
+  // (derive_on_interval) unless that sample's S leaves the interval's signs.
+  bool derive_at(T v) noexcept {
+    if constexpr (interval_law) {
+      const Derived d = derive_on_interval(v);
+      if (d != Derived::fallback) return d == Derived::committed;
+      ++rate_fallbacks_;
+    }
+    return !derive(Span<const T>(w_new_));
+  }
+
+  // derive(w_new_) for the affine law at rate v (math.md §5.6): v's interval gives the signs
+  // of S, the pattern and Table I's points as affine functions of v; one pass over the plays
+  // computes S (the same sums as analyse_conditioning), eq (13) and eq (9) (the sums and
+  // divisions of inverse_weights), then checks that S's classification (§3.1) gives the
+  // interval's signs. Bit for bit derive()'s set
+  // but for the a_i, b_i (round-off of the affine form). `fallback` where the signs differ:
+  // only derive() classifies that S.
+  enum class Derived : std::uint8_t { committed, held, fallback };
+  Derived derive_on_interval(T v) noexcept {
+    const std::size_t j = intervals_.find(v);
+    const auto& iv = intervals_.interval(j);
+    const std::size_t n = w_new_.size();
+    FusedSums f;
+    // The interval's signs: a negative prefix k < m (a supported pattern) or any.
+    const bool prefix = iv.pattern != SignPattern::unsupported;
+    const std::size_t m = prefix ? iv.first_positive : 0;
+    if (opt_.method == Method::classical) {
+      if (prefix) {
+        derive_plays<-1, true>(0, m, j, f);
+        derive_plays<1, true>(m, n, j, f);
+      } else {
+        derive_plays<0, true>(0, n, j, f);
+      }
+    } else {
+      if (prefix) {
+        derive_plays<-1, false>(0, m, j, f);
+        derive_plays<1, false>(m, n, j, f);
+      } else {
+        derive_plays<0, false>(0, n, j, f);
+      }
+    }
+    // The interval's signs are S's classification iff every sign * S_k exceeds the zero
+    // threshold (a non-finite S compares false or is caught by its last sum).
+    cond_.zero_threshold = opt_.zero_tolerance * f.max_abs;
+    if (!std::isfinite(f.s) || !(f.min_s2 > cond_.zero_threshold)) return Derived::fallback;
+    cond_.pattern = iv.pattern;
+    cond_.first_zero = iv.first_zero;
+    cond_.first_positive = iv.first_positive;
+    cond_.offending = iv.offending;
+    if (!iv.invertible || f.finite != T(0)) return Derived::held;
+    commit(Span<const T>(w_new_));
+    if (opt_.method == Method::singularity_free) table_.update_points(iv.at_zero, iv.per_rate, v);
+    return Derived::committed;
+  }
+
+  // The running sums of derive_on_interval's pass.
+  struct FusedSums {
+    T s = 0, max_abs = 0, min_s2 = std::numeric_limits<T>::infinity(), s2_prev = 0;  // S (§3.1)
+    T sd = 0, sd_prev = 0, wr = 0;  // eq (9): the inverted weights' running sums
+    T finite = 0;                   // 0, or NaN once a w' or r' is not finite
+  };
+  // Plays [from, to) of derive_on_interval's pass: S_k, its sign on interval j (kSign, or
+  // the table's when 0), eq (13) (the identity when kClassical) and eq (9) into the scratch.
+  template <int kSign, bool kClassical>
+  void derive_plays(std::size_t from, std::size_t to, std::size_t j, FusedSums& f) noexcept {
+    const T* w = w_new_.data();
+    const T* r = fwd_.thresholds().data();
+    for (std::size_t k = from; k < to; ++k) {
+      f.s += w[k];
+      cond_.cumulative[k] = f.s;
+      f.max_abs = std::fabs(f.s) > f.max_abs ? std::fabs(f.s) : f.max_abs;
+      const T sign = kSign == 0 ? intervals_.sign(k, j) : T(kSign);
+      const T s2 = kSign == 1 ? f.s : (kSign == -1 ? -f.s : sign * f.s);  // |S_k| with that sign
+      f.min_s2 = s2 < f.min_s2 ? s2 : f.min_s2;
+      cond_.sign[k] = sign > T(0) ? SlopeSign::positive : SlopeSign::negative;
+      const T wd = kClassical ? w[k] : s2 - f.s2_prev;  // eq (13)
+      f.s2_prev = s2;
+      tmp_dom_[k] = wd;
+      f.sd_prev = f.sd;
+      f.sd += wd;
+      f.wr += wd * r[k];
+      const T wi = k == 0 ? T(1) / wd : inverse_weight(wd, f.sd, f.sd_prev);
+      const T ri = k == 0 ? T(0) : inverse_threshold(f.sd, r[k], f.wr);
+      tmp_inv_[k] = wi;
+      tmp_rinv_[k] = ri;
+      f.finite += (wi - wi) + (ri - ri);
+    }
   }
 
   // The forward model as the preview mapping sees it (preview.hpp).
@@ -469,14 +590,17 @@ class Compensator {
   Storage<T, N> w_{};        // y-domain weights
   Storage<T, N> w_new_{};    // the law's weights for this sample
   Storage<T, N> w_dom_{};    // weights of the inverted model (w or w2)
-  Storage<T, N> w_inv_{};    // eq (9) weights w' of w_dom_
-  Storage<T, N> r_inv_{};    // eq (9) thresholds r'
+  Storage<T, N> w_inv_{};    // eq (9) weights w' of w_dom_ at configure() (then inv_ holds the current ones)
+  Storage<T, N> r_inv_{};    // eq (9) thresholds r' at configure()
   Storage<T, N> q_{};        // inverse play states (y'0 map)
   Storage<T, N> tmp_dom_{}, tmp_inv_{}, tmp_rinv_{};  // scratch of derive()
   Initial init_{};
   struct NoPath {};
   // Rate law: Table I's path states for the current sign pattern (derive()).
   std::conditional_t<rate_law, TableOnePath<T, N>, NoPath> path_{};
+  // The affine law: its sign-pattern intervals and their coefficients (derive_on_interval).
+  std::conditional_t<interval_law, RateIntervals<T, N>, NoPath> intervals_{};
+  std::size_t rate_fallbacks_ = 0;
   PiOperator<T, N> inv_{};   // inverse plays (r', w'), eq (9)
   DeadZoneSet<T, M> dz_{};
   DeadZoneSet<T, M> dz_inv_{};

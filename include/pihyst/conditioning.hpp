@@ -46,6 +46,31 @@ struct Conditioning {
   }
 };
 
+// The pattern, z, m and the offending index from the first n signs already in `out`: the
+// walk of analyse_conditioning, and how a rate law's intervals (rate_intervals.hpp) classify
+// the signs S has on each of them.
+template <class T, std::size_t N>
+void classify_sign_pattern(Conditioning<T, N>& out, std::size_t n) noexcept {
+  // Walk the expected order: negatives, then zeros, then positives to the end.
+  std::size_t k = 0;
+  while (k < n && out.sign[k] == SlopeSign::negative) ++k;
+  out.first_zero = k;
+  while (k < n && out.sign[k] == SlopeSign::zero) ++k;
+  out.first_positive = k;
+  while (k < n && out.sign[k] == SlopeSign::positive) ++k;
+  if (n == 0 || out.first_positive == n) {
+    out.pattern = SignPattern::unsupported;
+    out.offending = n == 0 ? no_index : n - 1;
+    out.first_positive = n;
+  } else if (k != n) {
+    out.pattern = SignPattern::unsupported;
+    out.offending = k;
+  } else {
+    out.pattern = out.first_positive == 0 ? SignPattern::well_conditioned : SignPattern::nonpositive_prefix;
+    out.offending = no_index;
+  }
+}
+
 // Fills `out` (already prepared to w.size()). rel_tol is the relative zero tolerance.
 template <class T, std::size_t N>
 void analyse_conditioning(Span<const T> w, T rel_tol, Conditioning<T, N>& out) noexcept {
@@ -67,24 +92,7 @@ void analyse_conditioning(Span<const T> w, T rel_tol, Conditioning<T, N>& out) n
     const bool positive = !zero && v > T(0);
     out.sign[k] = static_cast<SlopeSign>(static_cast<int>(zero) + 2 * static_cast<int>(positive));
   }
-  // Walk the expected order: negatives, then zeros, then positives to the end.
-  std::size_t k = 0;
-  while (k < n && out.sign[k] == SlopeSign::negative) ++k;
-  out.first_zero = k;
-  while (k < n && out.sign[k] == SlopeSign::zero) ++k;
-  out.first_positive = k;
-  while (k < n && out.sign[k] == SlopeSign::positive) ++k;
-  if (n == 0 || out.first_positive == n) {
-    out.pattern = SignPattern::unsupported;
-    out.offending = n == 0 ? no_index : n - 1;
-    out.first_positive = n;
-  } else if (k != n) {
-    out.pattern = SignPattern::unsupported;
-    out.offending = k;
-  } else {
-    out.pattern = out.first_positive == 0 ? SignPattern::well_conditioned : SignPattern::nonpositive_prefix;
-    out.offending = no_index;
-  }
+  classify_sign_pattern(out, n);
 }
 
 // The first k whose S_k is not positive (size() when every S_k > 0): where eq (9) fails.

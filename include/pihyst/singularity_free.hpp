@@ -165,6 +165,15 @@ class TableOneMapping {
   // New points for the same path (the weights changed, e.g. with the rate), keeping the
   // row, the previous y and the tolerance: the state machine stays where the trajectory is.
   void update_points(const TableOnePoints<T>& pts) noexcept { pts_ = pts; }
+  // The same for an affine law's points at rate v (rate_intervals.hpp): the x_i of `at_zero`,
+  // a_i = at_zero.a_i + v per_rate.a_i, b_i likewise.
+  void update_points(const TableOnePoints<T>& at_zero, const TableOnePoints<T>& per_rate, T v) noexcept {
+    pts_.x = at_zero.x;
+    for (std::size_t i = 0; i < 9; ++i) {
+      pts_.a[i] = at_zero.a[i] + v * per_rate.a[i];
+      pts_.b[i] = at_zero.b[i] + v * per_rate.b[i];
+    }
+  }
   void reset() noexcept {
     row_ = Row::virgin_fall;
     y_prev_ = pts_.a[0];

@@ -5,6 +5,7 @@
 // so a compensator on a ConstantLaw skips the per-sample weight derivation entirely.
 #include <cmath>
 #include <cstddef>
+#include <type_traits>
 
 #include "pihyst/error.hpp"
 #include "pihyst/span.hpp"
@@ -50,10 +51,15 @@ class ConstantLaw {
 
 // The affine law (math.md §5), w_k(v) = alpha_k + beta_k v. A custom law provides the same
 // three members (configure at configuration time; size; weights noexcept, no allocation).
+// `affine` says weights() is exactly affine_weight(base()[k], slopes()[k], v), so every S_k
+// is affine in v too and a compensator derives its coefficients per sign-pattern interval
+// (rate_intervals.hpp); a law that derives from this one and changes weights() must say
+// `static constexpr bool affine = false`.
 template <class T, std::size_t N = dynamic_size>
 class AffineLaw {
  public:
   static constexpr bool rate_dependent = true;
+  static constexpr bool affine = true;
   [[nodiscard]] Error configure(Span<const T> base, Span<const T> slopes) {
     if (!slopes.empty() && slopes.size() != base.size())
       return make_error(Errc::size_mismatch, "play.rate_slopes", base.size(), static_cast<double>(slopes.size()));
@@ -81,5 +87,11 @@ class AffineLaw {
   Storage<T, N> beta_{};
 };
 
+// Whether a law declares `static constexpr bool affine = true` (AffineLaw): a custom law
+// without it is derived from its weights every sample.
+template <class Law, class = void>
+struct is_affine_law : std::false_type {};
+template <class Law>
+struct is_affine_law<Law, std::enable_if_t<Law::affine>> : std::true_type {};
 
 }  // namespace pihyst
