@@ -6,10 +6,10 @@
 // are affine in v: a_i(v) = a_i(alpha) + v a_i(beta) (eq 3 is linear in w), b_i likewise
 // (eq 14 is linear in a, its c term constant). This table holds them per interval, derived
 // once at configuration by the functions the compensator's per-sample derivation uses.
-#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
+#include <utility>
 
 #include "pihyst/conditioning.hpp"
 #include "pihyst/error.hpp"
@@ -65,8 +65,8 @@ class RateIntervals {
         above_[k] = a < T(0) ? T(1) : T(-1);
       }
     }
-    std::sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(count),
-              [&](std::size_t i, std::size_t j) { return bp_[i] < bp_[j]; });
+    for (std::size_t i = 1; i < count; ++i)  // by breakpoint (an insertion sort: n is small)
+      for (std::size_t p = i; p > 0 && bp_[order[p]] < bp_[order[p - 1]]; --p) std::swap(order[p], order[p - 1]);
     Storage<T, N> sorted{};
     (void)resize_storage<T, N>(sorted, n);
     for (std::size_t i = 0; i < count; ++i) {

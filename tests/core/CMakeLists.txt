@@ -9,6 +9,7 @@ pihyst_add_test(NAME test_paper_reproduction SOURCES test_paper_reproduction.cpp
 pihyst_add_test(NAME test_compensator SOURCES test_compensator.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_preview SOURCES test_preview.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_rate_dependent SOURCES test_rate_dependent.cpp)
+pihyst_add_test(NAME test_rate_intervals SOURCES test_rate_intervals.cpp)
 pihyst_add_test(NAME test_creep SOURCES test_creep.cpp)
 pihyst_add_test(NAME test_method_matrix SOURCES test_method_matrix.cpp LIBS pihyst::offline)
 pihyst_add_test(NAME test_fast_path SOURCES test_fast_path.cpp)

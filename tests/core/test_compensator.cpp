@@ -251,7 +251,7 @@ TEST(Compensator, StepInputWindowClampsAndTheModelFollows) {
 }
 
 // The zero-allocation claim for the loop's instantiations: capacity 32 x 8 and 128 x 8,
-// constant and affine laws, every method each law takes.
+// constant and affine laws (through its sign-pattern intervals), every method each law takes.
 TEST(Compensator, LoopCapacitiesAllocateNothing) {
   auto run = [](auto& comp, pihyst::Method method) {
     pihyst::CompensatorOptions<double> opt;
@@ -272,6 +272,8 @@ TEST(Compensator, LoopCapacitiesAllocateNothing) {
     const long before = g_allocations.load();
     for (std::size_t i = 0; i < z.size(); ++i) sink += comp.step({z[i], targets.value[i], targets.known[i] != 0}).x;
     sink += comp.step(std::nan("")).x + comp.step(1e9).x;
+    // the affine law took its intervals' coefficients (the fast path), not derive()
+    if (comp.rate_dependent()) EXPECT_LT(comp.rate_fallbacks(), z.size() / 100) << pihyst::method_name(method);
     comp.reset();
     EXPECT_EQ(g_allocations.load() - before, 0) << pihyst::method_name(method);
     EXPECT_TRUE(std::isfinite(sink));
