@@ -523,29 +523,38 @@ class Compensator {
   // Plays [from, to) of derive_on_interval's pass: S_k, its sign on interval j (kSign, or
   // the table's when 0), eq (13) (the identity when kClassical) and eq (9) into the scratch.
   template <int kSign, bool kClassical>
-  void derive_plays(std::size_t from, std::size_t to, std::size_t j, FusedSums& f) noexcept {
+  void derive_plays(std::size_t from, std::size_t to, std::size_t j, FusedSums& sums) noexcept {
+    // Locals and raw pointers: the stores into the scratch could alias members, so the
+    // sums would otherwise travel through memory every play.
     const T* w = w_new_.data();
     const T* r = fwd_.thresholds().data();
+    T* cumulative = cond_.cumulative.data();
+    SlopeSign* signs = cond_.sign.data();
+    T* dom = tmp_dom_.data();
+    T* w_inv = tmp_inv_.data();
+    T* r_inv = tmp_rinv_.data();
+    FusedSums f = sums;
     for (std::size_t k = from; k < to; ++k) {
       f.s += w[k];
-      cond_.cumulative[k] = f.s;
+      cumulative[k] = f.s;
       f.max_abs = std::fabs(f.s) > f.max_abs ? std::fabs(f.s) : f.max_abs;
       const T sign = kSign == 0 ? intervals_.sign(k, j) : T(kSign);
       const T s2 = kSign == 1 ? f.s : (kSign == -1 ? -f.s : sign * f.s);  // |S_k| with that sign
       f.min_s2 = s2 < f.min_s2 ? s2 : f.min_s2;
-      cond_.sign[k] = sign > T(0) ? SlopeSign::positive : SlopeSign::negative;
+      signs[k] = sign > T(0) ? SlopeSign::positive : SlopeSign::negative;
       const T wd = kClassical ? w[k] : s2 - f.s2_prev;  // eq (13)
       f.s2_prev = s2;
-      tmp_dom_[k] = wd;
+      dom[k] = wd;
       f.sd_prev = f.sd;
       f.sd += wd;
       f.wr += wd * r[k];
       const T wi = k == 0 ? T(1) / wd : inverse_weight(wd, f.sd, f.sd_prev);
       const T ri = k == 0 ? T(0) : inverse_threshold(f.sd, r[k], f.wr);
-      tmp_inv_[k] = wi;
-      tmp_rinv_[k] = ri;
+      w_inv[k] = wi;
+      r_inv[k] = ri;
       f.finite += (wi - wi) + (ri - ri);
     }
+    sums = f;
   }
 
   // The forward model as the preview mapping sees it (preview.hpp).
