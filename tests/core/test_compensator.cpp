@@ -273,7 +273,9 @@ TEST(Compensator, LoopCapacitiesAllocateNothing) {
     for (std::size_t i = 0; i < z.size(); ++i) sink += comp.step({z[i], targets.value[i], targets.known[i] != 0}).x;
     sink += comp.step(std::nan("")).x + comp.step(1e9).x;
     // the affine law took its intervals' coefficients (the fast path), not derive()
-    if (comp.rate_dependent()) EXPECT_LT(comp.rate_fallbacks(), z.size() / 100) << pihyst::method_name(method);
+    if (comp.rate_dependent()) {
+      EXPECT_LT(comp.rate_fallbacks(), z.size() / 100) << pihyst::method_name(method);
+    }
     comp.reset();
     EXPECT_EQ(g_allocations.load() - before, 0) << pihyst::method_name(method);
     EXPECT_TRUE(std::isfinite(sink));
