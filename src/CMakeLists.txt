@@ -7,6 +7,8 @@
 #   pihyst::runtime  the loop, ring, histogram, sim plant, trajectories, the     driver, io, Threads
 #                    loop's compensator, stats JSON
 #   pihyst::can      SocketCAN driver, transports and protocol                  driver
+#   pihyst::daq      analog-channel driver over the ChannelLayer seam           driver
+#   pihyst::iio      the IIO channel layer (libiio; optional, pkg-config)       daq, libiio
 #   pihyst::lcm      trace publisher, command decoding, lcm-gen types            runtime, LCM
 #   pihyst::ffctl    ffctl's configuration and engine                            runtime, can, lcm (toml++ private)
 #   pihyst::tools    plan, simulate, info                                        io (offline private)
@@ -40,6 +42,7 @@ add_subdirectory(io)
 add_subdirectory(runtime)
 if(PIHYST_BUILD_APPS)
   add_subdirectory(can)
+  add_subdirectory(daq)
   add_subdirectory(lcm)
   add_subdirectory(ffctl)
 endif()

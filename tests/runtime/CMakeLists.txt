@@ -15,6 +15,7 @@ pihyst_add_test(NAME test_ffctl_config SOURCES test_ffctl_config.cpp LIBS pihyst
 pihyst_add_test(NAME test_lcm_command SOURCES test_lcm_command.cpp LIBS pihyst::lcm)
 pihyst_add_test(NAME test_histogram SOURCES test_histogram.cpp LIBS pihyst::runtime)
 pihyst_add_test(NAME test_can_driver SOURCES test_can_driver.cpp LIBS pihyst::ffctl)
+pihyst_add_test(NAME test_analog_driver SOURCES test_analog_driver.cpp LIBS pihyst::daq)
 pihyst_add_test(NAME test_shipped_configs SOURCES test_shipped_configs.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_feedback_loop SOURCES test_feedback_loop.cpp LIBS pihyst::ffctl)
 pihyst_add_test(NAME test_loop_golden SOURCES test_loop_golden.cpp LIBS pihyst::ffctl)
