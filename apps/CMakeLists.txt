@@ -45,3 +45,13 @@ foreach(app pihyst_cli ffctl ffcan-sim)
     target_include_directories(${app} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   endif()
 endforeach()
+
+# The IIO device simulator: SimPlant between a D/A and an A/D, over iiod's protocol
+# (needs no libiio itself; libiio's clients talk to it).
+add_executable(iio-sim iio-sim/main.cpp)
+target_link_libraries(iio-sim PRIVATE pihyst::ffctl CLI11::CLI11)
+target_compile_options(iio-sim PRIVATE ${PIHYST_WARNINGS})
+target_include_directories(iio-sim PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+if(PIHYST_INSTALL)
+  install(TARGETS iio-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
