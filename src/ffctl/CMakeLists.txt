@@ -18,4 +18,9 @@ add_custom_command(
 
 pihyst_add_library(ffctl ffctl_config.cpp ffctl.cpp ${PIHYST_EMBED_HPP})
 target_include_directories(pihyst_ffctl PRIVATE ${PROJECT_BINARY_DIR}/embedded)
-target_link_libraries(pihyst_ffctl PUBLIC pihyst::runtime pihyst::can pihyst::lcm PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(pihyst_ffctl PUBLIC pihyst::runtime pihyst::can pihyst::daq pihyst::lcm PRIVATE tomlplusplus::tomlplusplus)
+# backend.kind = "iio" where libiio was found (src/CMakeLists.txt); refused, saying so, without it.
+if(TARGET pihyst_iio)
+  target_link_libraries(pihyst_ffctl PRIVATE pihyst::iio)
+  target_compile_definitions(pihyst_ffctl PRIVATE PIHYST_HAVE_IIO=1)
+endif()

@@ -13,6 +13,10 @@
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/text/number_text.hpp"
+#include "pihyst/daq/analog_driver.hpp"
+#ifdef PIHYST_HAVE_IIO
+#include "pihyst/iio/iio_channel_layer.hpp"
+#endif
 
 namespace pihyst::ffctl {
 namespace {
@@ -54,7 +58,17 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
   check_trajectory(cfg_.trajectory);
   if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
-  else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
+  else if (cfg_.backend == BackendKind::iio) {
+#ifdef PIHYST_HAVE_IIO
+    daq::AnalogDriverConfig a;
+    a.prefix = "backend.iio";
+    a.axes = {cfg_.iio_axis};
+    driver_ = std::make_unique<daq::AnalogDriver>(std::make_unique<iio::IioChannelLayer>(cfg_.iio), std::move(a));
+#else
+    throw driver::DriverError("backend.kind = \"iio\": this ffctl was built without libiio (install libiio-dev, "
+                              "scripts/setup.sh, and configure again: pkg-config must find libiio)");
+#endif
+  } else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
   comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
                            1.0 / cfg_.loop.rate_hz);
   loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
@@ -149,6 +163,16 @@ FfctlSummary FfctlRunner::finish() {
     s.driver_fault = can::can_fault_name(can->fault());
     s.driver_counters = can::can_counter_list(can->counters());
   }
+  if (const auto* a = dynamic_cast<const daq::AnalogDriver*>(driver_.get())) {
+    s.driver_fault = daq::analog_fault_name(a->fault());
+    s.driver_counters = daq::analog_counter_list(a->counters());
+    for (std::size_t k = 0; k < a->axes(); ++k) {
+      const daq::ChannelInfo& o = a->layer().output(k);
+      const daq::ChannelInfo& i = a->layer().input(k);
+      s.channels.push_back({k, "output", o.device, o.channel, o.scale.step_v(), "V"});
+      s.channels.push_back({k, "input", i.device, i.channel, a->input_step_um(k), "um"});
+    }
+  }
   return s;
 }
 
@@ -202,10 +226,18 @@ nlohmann::json summary_json(const FfctlSummary& s) {
   j["overrun_note"] = overrun_note(s);
   if (s.loop.overruns > 0) j["realtime_hint"] = realtime_hint(s);
   if (s.method == Method::preview) j["preview"] = io::preview_json(s.preview);
+  j["backend"] = backend_kind_name(s.backend);
   if (!s.driver_counters.empty()) {
     nlohmann::json d = {{"fault", s.driver_fault}};
     for (const auto& [k, v] : s.driver_counters) d[k] = v;
     j["driver"] = d;
+  }
+  if (!s.channels.empty()) {
+    nlohmann::json ch = nlohmann::json::array();
+    for (const FfctlSummary::Channel& c : s.channels)
+      ch.push_back({{"axis", c.axis}, {"direction", c.direction}, {"device", c.device}, {"channel", c.channel},
+                    {"step", c.step}, {"unit", c.unit}});
+    j["channels"] = ch;
   }
   return j;
 }
@@ -235,6 +267,8 @@ std::vector<std::string> summary_keys() {
   s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics)
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
+  for (const auto& kv : daq::analog_counter_list(daq::AnalogCounters{})) s.driver_counters.push_back(kv);  // the IIO backend's
+  s.channels.push_back({0, "output", "pihyst-dac", "voltage0", 10.0 / 65535, "V"});
   s.log_error = "lcm.log_file";
   std::vector<std::string> keys;
   key_paths(summary_json(s), "", keys);

@@ -94,7 +94,11 @@ void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& fie
   read_string(c, n, field, kind);
   if (kind == "sim") cfg.backend = BackendKind::sim;
   else if (kind == "can") cfg.backend = BackendKind::can;
-  else fail(c, n, field, "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+  else if (kind == "iio") cfg.backend = BackendKind::iio;
+  else
+    fail(c, n, field,
+         "must be \"sim\" (the simulated plant, in process), \"can\" (SocketCAN, docs/can-protocol.md) or \"iio\" "
+         "(analog channels through libiio, docs/ffctl.md \"DAQ backend\")");
 }
 
 void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
@@ -206,6 +210,8 @@ constexpr Key choice(std::string_view sec, std::string_view name, Reader read) {
 using C = FfctlConfig;
 using Sim = runtime::SimPlantConfig;
 using Can = can::CanDriverConfig;
+using Iio = iio::IioLayerConfig;
+using Axis = daq::AnalogAxisConfig;
 using Traj = runtime::TrajectorySpec;
 using Loop = runtime::LoopConfig;
 using Safety = runtime::SafetyConfig;
@@ -234,6 +240,7 @@ const Key kKeys[] = {
     choice("backend", "kind", read_backend_kind),
     section("backend", "sim"),
     section("backend", "can"),
+    section("backend", "iio"),
 
     field<&C::can, &Can::transport>("backend.can", "transport"),
     field<&C::can, &Can::fd>("backend.can", "fd"),
@@ -243,6 +250,17 @@ const Key kKeys[] = {
     field<&C::can, &Can::connect_timeout_s>("backend.can", "connect_timeout_s"),
     field<&C::can, &Can::dac_min_v>("backend.can", "dac_min_v"),
     field<&C::can, &Can::dac_max_v>("backend.can", "dac_max_v"),
+
+    field<&C::iio, &Iio::uri>("backend.iio", "uri"),
+    field<&C::iio, &Iio::output_device>("backend.iio", "output_device"),
+    integer<0, 1023, &C::iio, &Iio::output_channel>("backend.iio", "output_channel"),
+    field<&C::iio, &Iio::input_device>("backend.iio", "input_device"),
+    integer<0, 1023, &C::iio, &Iio::input_channel>("backend.iio", "input_channel"),
+    field<&C::iio, &Iio::timeout_s>("backend.iio", "timeout_s"),
+    field<&C::iio_axis, &Axis::output_min_v>("backend.iio", "output_min_v"),
+    field<&C::iio_axis, &Axis::output_max_v>("backend.iio", "output_max_v"),
+    field<&C::iio_axis, &Axis::input_um_per_v>("backend.iio", "input_um_per_v"),
+    field<&C::iio_axis, &Axis::input_um_offset>("backend.iio", "input_um_offset"),
 
     // read, resolved and applied by the parser before the table's other keys (which override it)
     {"backend.sim", "model_file", ConfigKey::Type::string, {}, 0, 0, nullptr},
@@ -501,6 +519,14 @@ std::vector<ConfigKey> config_keys() {
   return v;
 }
 
+bool iio_backend_built() noexcept {
+#ifdef PIHYST_HAVE_IIO
+  return true;
+#else
+  return false;
+#endif
+}
+
 const char* embedded_default_text() noexcept { return embedded::sim_toml; }
 
 FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
@@ -537,6 +563,18 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     } else if (cfg.backend == BackendKind::can) {
       throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
                            "\"unix:PATH\" or \"can:IFNAME\")");
+    }
+    if (const toml::table* io = table(c, *b, "iio", "backend.iio")) {
+      read_section(c, *io, "backend.iio", cfg);
+      checked(c, root, [&] { cfg.iio.validate(); });
+      checked(c, root, [&] {
+        daq::AnalogDriverConfig a;
+        a.axes = {cfg.iio_axis};
+        a.validate();
+      });
+    } else if (cfg.backend == BackendKind::iio) {
+      throw io::InputError(where(c, *b) + ": backend.kind = \"iio\" needs a [backend.iio] section (uri = \"ip:HOST\" "
+                           "or \"local:\", the devices and channels, the sensor's input_um_per_v)");
     }
     if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
       // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
@@ -630,6 +668,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
 driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
   if (cfg.backend == BackendKind::can) return {cfg.can.dac_min_v, cfg.can.dac_max_v};
+  if (cfg.backend == BackendKind::iio) return {cfg.iio_axis.output_min_v, cfg.iio_axis.output_max_v};
   return runtime::effective_output_range(cfg.sim);
 }
 

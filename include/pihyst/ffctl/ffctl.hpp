@@ -34,6 +34,15 @@ struct FfctlSummary {
   // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
+  // The analog channels of a DAQ backend (backend.kind = "iio"): summary "channels".
+  struct Channel {
+    std::size_t axis = 0;
+    std::string direction;  // "output" (D/A) or "input" (A/D)
+    std::string device, channel;
+    double step = 0;        // one code: V for an output, um for an input
+    std::string unit;       // "V" or "um"
+  };
+  std::vector<Channel> channels;
   // Why lcm.log_file is not complete ("" when it is, or when there is none): the run went
   // on, the log stopped there, an existing file at the path is left as it was.
   std::string log_error;
@@ -61,7 +70,8 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 
 // loop_stats_json() plus latency_us {p50, p99, p999, max}, compute_us {p50, p99, max},
 // trace_published, commands_accepted/_rejected, method, preview {...} (Method::preview)
-// and driver {fault, counters...} (the CAN backend).
+// backend (its kind), driver {fault, counters...} (the CAN and IIO backends) and channels[]
+// {axis, direction, device, channel, step, unit} (the IIO backend: each channel's quantisation step).
 nlohmann::json summary_json(const FfctlSummary& s);
 // Every key summary_json() can write, as paths ("latency_us.p50", "fault_events[].code"),
 // sorted (`ffctl --list-summary-keys`; docs/ffctl.md is checked against it).

@@ -10,6 +10,8 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/can/can_driver.hpp"
+#include "pihyst/daq/analog_driver.hpp"
+#include "pihyst/iio/iio_layer_config.hpp"
 #include "pihyst/io/input_error.hpp"
 #include "pihyst/lcm/lcm_publisher.hpp"
 #include "pihyst/runtime/loop.hpp"
@@ -23,8 +25,13 @@ namespace pihyst::ffctl {
 enum class BackendKind : std::uint8_t {
   sim,  // the simulated plant, in process
   can,  // a SocketCAN device (docs/can-protocol.md)
+  iio,  // analog channels through libiio (docs/ffctl.md "DAQ backend")
 };
-constexpr const char* backend_kind_name(BackendKind k) noexcept { return k == BackendKind::can ? "can" : "sim"; }
+constexpr const char* backend_kind_name(BackendKind k) noexcept {
+  return k == BackendKind::can ? "can" : k == BackendKind::iio ? "iio" : "sim";
+}
+// Whether this build has the IIO backend (libiio found by pkg-config when it was built).
+bool iio_backend_built() noexcept;
 
 struct FfctlConfig {
   std::string source;      // the file, or "<embedded configs/sim.toml>"
@@ -36,6 +43,8 @@ struct FfctlConfig {
   runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();  // the plant (kind = "sim"; ffcan-sim serves it for "can")
   std::string sim_model_path;  // backend.sim.model_file as resolved ("": the plant's own arrays)
   can::CanDriverConfig can;                           // [backend.can]
+  iio::IioLayerConfig iio;                            // [backend.iio]: where the channels are
+  daq::AnalogAxisConfig iio_axis;                     // [backend.iio]: their ranges and the sensor's scaling
   runtime::TrajectorySpec trajectory;
   runtime::LoopConfig loop;
   lcm::LcmConfig lcm;

@@ -1,0 +1,59 @@
+#pragma once
+// The IIO backend's channel layer (docs/ffctl.md "DAQ backend"): a ChannelLayer over
+// libiio. open() creates the context at the URI, finds the D/A and A/D devices and their
+// buffered channels, and reads each channel's data format and its `scale` and `offset`
+// attributes (volts = (raw + offset) * scale / 1000). start() sets the context's
+// time-out and creates one buffer of one sample per device: every period the loop
+// pushes one D/A sample and refills one A/D sample. Errors name the key and the device.
+//
+// Real time: write_codes() and read_codes() allocate nothing themselves and never throw;
+// libiio's network client makes system calls per sample (send/recv, and for its
+// zero-copy path pipe/splice/mmap), each bounded by the context's time-out. A refill that
+// fails after waiting the whole time-out is a time-out; one that fails earlier (the
+// connection closed) is a lost device.
+#include <cstdint>
+#include <string>
+
+#include "pihyst/daq/channel_layer.hpp"
+#include "pihyst/iio/iio_layer_config.hpp"
+
+struct iio_context;
+struct iio_device;
+struct iio_channel;
+struct iio_buffer;
+
+namespace pihyst::iio {
+
+class IioChannelLayer final : public daq::ChannelLayer {
+ public:
+  explicit IioChannelLayer(IioLayerConfig cfg);  // validates cfg (ConfigError)
+  ~IioChannelLayer() override;
+  IioChannelLayer(const IioChannelLayer&) = delete;
+  IioChannelLayer& operator=(const IioChannelLayer&) = delete;
+
+  void open() override;
+  void start() override;
+  void stop() noexcept override;
+  std::size_t axes() const noexcept override { return 1; }
+  const daq::ChannelInfo& output(std::size_t) const noexcept override { return out_; }
+  const daq::ChannelInfo& input(std::size_t) const noexcept override { return in_; }
+  [[nodiscard]] daq::LayerStatus write_codes(const std::int64_t* codes) noexcept override;
+  [[nodiscard]] daq::LayerStatus read_codes(std::int64_t* codes) noexcept override;
+  const char* kind() const noexcept override { return "iio"; }
+
+ private:
+  IioLayerConfig cfg_;
+  iio_context* ctx_ = nullptr;
+  iio_device* out_dev_ = nullptr;
+  iio_device* in_dev_ = nullptr;
+  iio_channel* out_ch_ = nullptr;
+  iio_channel* in_ch_ = nullptr;
+  iio_buffer* out_buf_ = nullptr;
+  iio_buffer* in_buf_ = nullptr;
+  unsigned out_bytes_ = 2, in_bytes_ = 2;  // sample sizes in the buffer
+  bool in_signed_ = false;
+  std::int64_t timeout_ns_ = 0;
+  daq::ChannelInfo out_, in_;
+};
+
+}  // namespace pihyst::iio
