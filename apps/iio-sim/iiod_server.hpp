@@ -145,9 +145,11 @@ class IiodServer {
     ::close(c.fd);
   }
 
+  // Attribute values in full precision (the kernel prints 9 decimals; more here so that
+  // a host's volts -> code conversion meets the simulated plant's at every code, ties too).
   static std::string number(double v) {
     char b[64];
-    std::snprintf(b, sizeof b, "%.9f", v);
+    std::snprintf(b, sizeof b, "%.17g", v);
     return b;
   }
 

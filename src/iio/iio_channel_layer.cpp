@@ -95,7 +95,9 @@ void IioChannelLayer::open() {
   struct sigaction old {};
   if (sigaction(SIGPIPE, nullptr, &old) == 0 && old.sa_handler == SIG_DFL) signal(SIGPIPE, SIG_IGN);
   if (ctx_) iio_context_destroy(ctx_);
-  ctx_ = iio_create_context_from_uri(cfg_.uri.c_str());
+  // A copy: libiio 0.24's network backend cuts "HOST:PORT" apart in the string it is given.
+  std::string uri = cfg_.uri;
+  ctx_ = iio_create_context_from_uri(uri.c_str());
   if (!ctx_) {
     const int e = errno;
     throw driver::DriverError("backend.iio.uri = " + q(cfg_.uri) + ": no IIO context at the URI (" + err_text(e) +

@@ -78,3 +78,7 @@ foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop)
   add_test(NAME Examples.${ex} COMMAND example_${ex} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(Examples.${ex} PROPERTIES LABELS process)
 endforeach()
+# ffctl (IIO backend, the real libiio client) and iio-sim as two processes over loopback TCP.
+pihyst_add_test(NAME test_iio_sim SOURCES test_iio_sim.cpp
+  LIBS pihyst::ffctl pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS ffctl iio-sim
+  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_IIO_SIM="$<TARGET_FILE:iio-sim>")
