@@ -46,7 +46,8 @@ pihyst_add_test(NAME test_docs SOURCES test_docs.cpp PROGRAMS ffctl pihyst_cli f
   DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
               PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")
 
-# ffctl and ffcan-sim build (and run) without Eigen3 and NLopt, and do not load NLopt.
+# ffctl and ffcan-sim build (and run) without Eigen3 and NLopt, and do not load NLopt;
+# ffctl and iio-sim build without libiio (PIHYST_WITH_IIO=OFF) and ffctl then refuses kind = "iio".
 if(TARGET ffctl)
   add_test(NAME Layering.FfctlBuildsWithoutEigenAndNLopt
     COMMAND ${CMAKE_COMMAND}

@@ -3,6 +3,9 @@
 # made unfindable (CMAKE_DISABLE_FIND_PACKAGE_*), builds both programs there, and checks
 # with ldd that neither they nor the main build's ffctl load libnlopt (Eigen is
 # header-only: without its package its headers are not on the include path at all).
+# The same build has no IIO backend (PIHYST_WITH_IIO=OFF, as where libiio-dev is missing):
+# ffctl and iio-sim build there, do not load libiio, and that ffctl refuses
+# backend.kind = "iio" saying it was built without libiio.
 file(REMOVE_RECURSE ${WORK_DIR})
 set(launcher)
 if(COMPILER_LAUNCHER)
@@ -12,15 +15,26 @@ execute_process(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR} -G ${CM
                         -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=${CXX_COMPILER} ${launcher}
                         -DPIHYST_BUILD_IDENTIFY=OFF -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON
                         -DCMAKE_DISABLE_FIND_PACKAGE_NLopt=ON -DPIHYST_BUILD_TESTS=OFF -DPIHYST_BUILD_BENCH=OFF
-                        -DPIHYST_INSTALL=OFF
+                        -DPIHYST_INSTALL=OFF -DPIHYST_WITH_IIO=OFF
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(rc)
   message(FATAL_ERROR "configure without Eigen3 and NLopt failed: ${rc}\n${out}\n${err}")
 endif()
-execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR} --target ffctl ffcan-sim
+execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR} --target ffctl ffcan-sim iio-sim
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(rc)
   message(FATAL_ERROR "ffctl / ffcan-sim do not build without Eigen3 and NLopt: ${rc}\n${out}\n${err}")
+endif()
+foreach(program ${WORK_DIR}/apps/ffctl ${WORK_DIR}/apps/iio-sim)
+  execute_process(COMMAND ldd ${program} OUTPUT_VARIABLE libs)
+  if(libs MATCHES "libiio")
+    message(FATAL_ERROR "${program} (PIHYST_WITH_IIO=OFF) loads libiio:\n${libs}")
+  endif()
+endforeach()
+execute_process(COMMAND ${WORK_DIR}/apps/ffctl --config ${SOURCE_DIR}/configs/iio-sim.toml --duration 0.01
+                RESULT_VARIABLE rc ERROR_VARIABLE err)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "built without libiio")
+  message(FATAL_ERROR "ffctl without libiio on backend.kind = \"iio\": exit ${rc}, expected 2 and 'built without libiio':\n${err}")
 endif()
 foreach(program ${WORK_DIR}/apps/ffctl ${WORK_DIR}/apps/ffcan-sim ${MAIN_FFCTL})
   if(NOT EXISTS ${program})
@@ -39,4 +53,4 @@ execute_process(COMMAND ${WORK_DIR}/apps/ffctl --duration 0.01 RESULT_VARIABLE r
 if(rc)
   message(FATAL_ERROR "ffctl (built without Eigen3 and NLopt) failed: ${rc}\n${err}")
 endif()
-message(STATUS "ffctl and ffcan-sim build and run without Eigen3 and NLopt")
+message(STATUS "ffctl and ffcan-sim build and run without Eigen3 and NLopt; ffctl and iio-sim without libiio")
