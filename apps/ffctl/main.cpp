@@ -176,6 +176,13 @@ int main(int argc, char** argv) {
             << " published / " << st.trace_dropped << " dropped"
             << (s.trace_discarded ? " / " + std::to_string(s.trace_discarded) + " discarded (no LCM sink)" : std::string())
             << (stop_signal.load() ? std::string(", stopped by ") + signal_name() : "") << "\n";
+  if (!s.channels.empty()) {  // a DAQ backend: what one code of each channel is
+    std::cerr << "ffctl: backend " << pihyst::ffctl::backend_kind_name(s.backend) << " channels:";
+    for (const pihyst::ffctl::FfctlSummary::Channel& c : s.channels)
+      std::cerr << " axis " << c.axis << " " << c.direction << " " << c.device << " " << c.channel << " (step " << c.step << " "
+                << c.unit << ")" << (&c == &s.channels.back() ? "" : ",");
+    std::cerr << "; driver fault " << s.driver_fault << "\n";
+  }
   std::cerr << "ffctl: overruns: " << pihyst::ffctl::overrun_note(s) << "\n";
   if (st.overruns > 0) std::cerr << "ffctl: " << pihyst::ffctl::realtime_hint(s) << "\n";
   if (st.clamped > 0)

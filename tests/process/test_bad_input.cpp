@@ -685,6 +685,24 @@ std::vector<Row> rows() {
                 kMknodFull),
 
       // ---- feedback and learning ([control], [control.pid], [control.notch], [ilc]) ----
+      // The IIO backend (docs/ffctl.md "DAQ backend"), configs/iio-sim.toml. Port 1 on
+      // loopback: nothing listens there (the rows that need a device: test_iio_sim).
+      ffctl("FfctlIioNoContextAtTheUri", feedback_with({{"uri = \"ip:127.0.0.1\"", "uri = \"ip:127.0.0.1:1\""}}, "iio-sim.toml"),
+            PIHYST_HAVE_IIO ? "ffctl: backend.iio.uri = \"ip:127.0.0.1:1\": no IIO context at the URI ("
+                            : "ffctl: backend.kind = \"iio\": this ffctl was built without libiio"),
+      ffctl("FfctlIioUriScheme", feedback_with({{"uri = \"ip:127.0.0.1\"", "uri = \"usb:1.2.3\""}}, "iio-sim.toml"),
+            "backend.iio.uri = \"usb:1.2.3\": must be \"ip:HOST\" or \"ip:HOST:PORT\""),
+      ffctl("FfctlIioZeroSensorGain", feedback_with({{"input_um_per_v = 3.0", "input_um_per_v = 0.0"}}, "iio-sim.toml"),
+            "backend.iio.input_um_per_v = 0: must be a finite, non-zero sensor gain"),
+      ffctl("FfctlIioTimeoutBelowAMillisecond", feedback_with({{"timeout_s = 0.05", "timeout_s = 0.0001"}}, "iio-sim.toml"),
+            "backend.iio.timeout_s = 0.0001: must be in [0.001, 10] s"),
+      ffctl("FfctlIioOneDeviceBothWays",
+            feedback_with({{"input_device = \"pihyst-adc\"", "input_device = \"pihyst-dac\""}}, "iio-sim.toml"),
+            "backend.iio.input_device = \"pihyst-dac\": must differ from backend.iio.output_device"),
+      ffctl("FfctlIioChannelIndexNegative", feedback_with({{"output_channel = 0", "output_channel = -1"}}, "iio-sim.toml"),
+            "backend.iio.output_channel = -1: must be an integer in [0, 1023]"),
+      ffctl("FfctlIioOutputRangeEmpty", feedback_with({{"output_max_v = 10.0", "output_max_v = 0.0"}}, "iio-sim.toml"),
+            "backend.iio.output_max_v = 0: must be finite and greater than output_min_v"),
       ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.0667", "kp = -0.1"}}),
             "control.pid.kp = -0.1: a gain must be a finite number >= 0"),
       ffctl("FfctlPidNonFiniteGain", feedback_with({{"ki = 1000.0", "ki = inf"}}), "control.pid.ki = inf: must be a finite number"),
