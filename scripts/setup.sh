@@ -25,7 +25,7 @@ MAIN_PACKAGES=(
 )
 # Everything: the tests, the benchmarks, the identification (Eigen, NLopt), the Python
 # package, the sanitizers, the cross builds and qemu; libiio (the IIO backend, optional:
-# ffctl builds without it) with its tools (iio_info) and iiod.
+# ffctl builds without it) with its tools (iio_info) and iiod; comedilib (the Comedi backend).
 PACKAGES=(
   g++ cmake ninja-build pkg-config
   libgtest-dev libgmock-dev libbenchmark-dev valgrind
@@ -33,7 +33,7 @@ PACKAGES=(
   liblcm-dev liblcm-bin libglib2.0-dev
   python3 python3-numpy python3-matplotlib python3-venv python3-pytest python3-dev
   iproute2 util-linux rt-tests
-  libiio-dev libiio-utils iiod
+  libiio-dev libiio-utils iiod libcomedi-dev
   libeigen3-dev libnlopt-cxx-dev
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib g++-aarch64-linux-gnu qemu-user clang libclang-rt-14-dev
 )

@@ -9,6 +9,7 @@
 #   pihyst::can      SocketCAN driver, transports and protocol                  driver
 #   pihyst::daq      analog-channel driver over the ChannelLayer seam           driver
 #   pihyst::iio      the IIO channel layer (libiio; optional, pkg-config)       daq, libiio
+#   pihyst::comedi   the Comedi channel layer (comedilib; optional, pkg-config) daq, comedilib
 #   pihyst::lcm      trace publisher, command decoding, lcm-gen types            runtime, LCM
 #   pihyst::ffctl    ffctl's configuration and engine                            runtime, can, lcm (toml++ private)
 #   pihyst::tools    plan, simulate, info                                        io (offline private)
@@ -63,6 +64,26 @@ if(PIHYST_BUILD_APPS)
   endif()
   if(NOT TARGET pihyst_iio)
     message(STATUS "pihyst: no libiio (PIHYST_WITH_IIO=${PIHYST_WITH_IIO}): ffctl is built without the IIO backend")
+  endif()
+  # The Comedi backend: the same, with comedilib (PIHYST_WITH_COMEDI).
+  set(PIHYST_WITH_COMEDI AUTO CACHE STRING "Build the Comedi backend (comedilib): AUTO, ON or OFF")
+  if(NOT PIHYST_WITH_COMEDI STREQUAL "OFF")
+    find_package(PkgConfig)
+    if(PKG_CONFIG_FOUND)
+      if(PIHYST_WITH_COMEDI STREQUAL "ON")
+        pkg_check_modules(COMEDILIB REQUIRED IMPORTED_TARGET comedilib)
+      else()
+        pkg_check_modules(COMEDILIB IMPORTED_TARGET comedilib)
+      endif()
+    elseif(PIHYST_WITH_COMEDI STREQUAL "ON")
+      message(FATAL_ERROR "PIHYST_WITH_COMEDI=ON needs pkg-config and comedilib (libcomedi-dev)")
+    endif()
+    if(COMEDILIB_FOUND)
+      add_subdirectory(comedi)
+    endif()
+  endif()
+  if(NOT TARGET pihyst_comedi)
+    message(STATUS "pihyst: no comedilib (PIHYST_WITH_COMEDI=${PIHYST_WITH_COMEDI}): ffctl is built without the Comedi backend")
   endif()
   add_subdirectory(lcm)
   add_subdirectory(ffctl)

@@ -17,6 +17,9 @@
 #ifdef PIHYST_HAVE_IIO
 #include "pihyst/iio/iio_channel_layer.hpp"
 #endif
+#ifdef PIHYST_HAVE_COMEDI
+#include "pihyst/comedi/comedi_channel_layer.hpp"
+#endif
 
 namespace pihyst::ffctl {
 namespace {
@@ -67,6 +70,16 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
 #else
     throw driver::DriverError("backend.kind = \"iio\": this ffctl was built without libiio (install libiio-dev, "
                               "scripts/setup.sh, and configure again: pkg-config must find libiio)");
+#endif
+  } else if (cfg_.backend == BackendKind::comedi) {
+#ifdef PIHYST_HAVE_COMEDI
+    daq::AnalogDriverConfig a;
+    a.prefix = "backend.comedi";
+    a.axes = {cfg_.comedi_axis};
+    driver_ = std::make_unique<daq::AnalogDriver>(std::make_unique<comedi::ComediChannelLayer>(cfg_.comedi), std::move(a));
+#else
+    throw driver::DriverError("backend.kind = \"comedi\": this ffctl was built without comedilib (install libcomedi-dev, "
+                              "scripts/setup.sh, and configure again: pkg-config must find comedilib)");
 #endif
   } else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
   comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,

@@ -95,10 +95,11 @@ void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& fie
   if (kind == "sim") cfg.backend = BackendKind::sim;
   else if (kind == "can") cfg.backend = BackendKind::can;
   else if (kind == "iio") cfg.backend = BackendKind::iio;
+  else if (kind == "comedi") cfg.backend = BackendKind::comedi;
   else
     fail(c, n, field,
-         "must be \"sim\" (the simulated plant, in process), \"can\" (SocketCAN, docs/can-protocol.md) or \"iio\" "
-         "(analog channels through libiio, docs/ffctl.md \"DAQ backend\")");
+         "must be \"sim\" (the simulated plant, in process), \"can\" (SocketCAN, docs/can-protocol.md), \"iio\" "
+         "(analog channels through libiio) or \"comedi\" (through comedilib; docs/ffctl.md \"DAQ backend\")");
 }
 
 void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
@@ -212,6 +213,7 @@ using Sim = runtime::SimPlantConfig;
 using Can = can::CanDriverConfig;
 using Iio = iio::IioLayerConfig;
 using Axis = daq::AnalogAxisConfig;
+using Comedi = comedi::ComediLayerConfig;
 using Traj = runtime::TrajectorySpec;
 using Loop = runtime::LoopConfig;
 using Safety = runtime::SafetyConfig;
@@ -241,6 +243,7 @@ const Key kKeys[] = {
     section("backend", "sim"),
     section("backend", "can"),
     section("backend", "iio"),
+    section("backend", "comedi"),
 
     field<&C::can, &Can::transport>("backend.can", "transport"),
     field<&C::can, &Can::fd>("backend.can", "fd"),
@@ -261,6 +264,20 @@ const Key kKeys[] = {
     field<&C::iio_axis, &Axis::output_max_v>("backend.iio", "output_max_v"),
     field<&C::iio_axis, &Axis::input_um_per_v>("backend.iio", "input_um_per_v"),
     field<&C::iio_axis, &Axis::input_um_offset>("backend.iio", "input_um_offset"),
+
+    field<&C::comedi, &Comedi::device>("backend.comedi", "device"),
+    integer<-1, 255, &C::comedi, &Comedi::output_subdevice>("backend.comedi", "output_subdevice"),
+    integer<0, 65535, &C::comedi, &Comedi::output_channel>("backend.comedi", "output_channel"),
+    integer<0, 255, &C::comedi, &Comedi::output_range>("backend.comedi", "output_range"),
+    field<&C::comedi, &Comedi::output_aref>("backend.comedi", "output_aref"),
+    integer<-1, 255, &C::comedi, &Comedi::input_subdevice>("backend.comedi", "input_subdevice"),
+    integer<0, 65535, &C::comedi, &Comedi::input_channel>("backend.comedi", "input_channel"),
+    integer<0, 255, &C::comedi, &Comedi::input_range>("backend.comedi", "input_range"),
+    field<&C::comedi, &Comedi::input_aref>("backend.comedi", "input_aref"),
+    field<&C::comedi_axis, &Axis::output_min_v>("backend.comedi", "output_min_v"),
+    field<&C::comedi_axis, &Axis::output_max_v>("backend.comedi", "output_max_v"),
+    field<&C::comedi_axis, &Axis::input_um_per_v>("backend.comedi", "input_um_per_v"),
+    field<&C::comedi_axis, &Axis::input_um_offset>("backend.comedi", "input_um_offset"),
 
     // read, resolved and applied by the parser before the table's other keys (which override it)
     {"backend.sim", "model_file", ConfigKey::Type::string, {}, 0, 0, nullptr},
@@ -527,6 +544,14 @@ bool iio_backend_built() noexcept {
 #endif
 }
 
+bool comedi_backend_built() noexcept {
+#ifdef PIHYST_HAVE_COMEDI
+  return true;
+#else
+  return false;
+#endif
+}
+
 const char* embedded_default_text() noexcept { return embedded::sim_toml; }
 
 FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source, const std::string& base_dir,
@@ -575,6 +600,19 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
     } else if (cfg.backend == BackendKind::iio) {
       throw io::InputError(where(c, *b) + ": backend.kind = \"iio\" needs a [backend.iio] section (uri = \"ip:HOST\" "
                            "or \"local:\", the devices and channels, the sensor's input_um_per_v)");
+    }
+    if (const toml::table* cm = table(c, *b, "comedi", "backend.comedi")) {
+      read_section(c, *cm, "backend.comedi", cfg);
+      checked(c, root, [&] { cfg.comedi.validate(); });
+      checked(c, root, [&] {
+        daq::AnalogDriverConfig a;
+        a.prefix = "backend.comedi";
+        a.axes = {cfg.comedi_axis};
+        a.validate();
+      });
+    } else if (cfg.backend == BackendKind::comedi) {
+      throw io::InputError(where(c, *b) + ": backend.kind = \"comedi\" needs a [backend.comedi] section (device = "
+                           "\"/dev/comedi0\", the subdevices, channels and ranges, the sensor's input_um_per_v)");
     }
     if (const toml::table* s = table(c, *b, "sim", "backend.sim")) {
       // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
@@ -669,6 +707,7 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
   if (cfg.backend == BackendKind::can) return {cfg.can.dac_min_v, cfg.can.dac_max_v};
   if (cfg.backend == BackendKind::iio) return {cfg.iio_axis.output_min_v, cfg.iio_axis.output_max_v};
+  if (cfg.backend == BackendKind::comedi) return {cfg.comedi_axis.output_min_v, cfg.comedi_axis.output_max_v};
   return runtime::effective_output_range(cfg.sim);
 }
 

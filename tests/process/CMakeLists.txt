@@ -23,7 +23,7 @@ pihyst_add_test(NAME test_ffctl SOURCES test_ffctl.cpp
 pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
   LIBS pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
   DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>"
-              PIHYST_HAVE_IIO=$<TARGET_EXISTS:pihyst_iio>)
+              PIHYST_HAVE_IIO=$<TARGET_EXISTS:pihyst_iio> PIHYST_HAVE_COMEDI=$<TARGET_EXISTS:pihyst_comedi>)
 # ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
 pihyst_add_test(NAME test_ffcan_sim SOURCES test_ffcan_sim.cpp
   LIBS pihyst::ffctl nlohmann_json::nlohmann_json PROGRAMS ffctl ffcan-sim

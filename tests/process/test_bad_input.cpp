@@ -703,6 +703,16 @@ std::vector<Row> rows() {
             "backend.iio.output_channel = -1: must be an integer in [0, 1023]"),
       ffctl("FfctlIioOutputRangeEmpty", feedback_with({{"output_max_v = 10.0", "output_max_v = 0.0"}}, "iio-sim.toml"),
             "backend.iio.output_max_v = 0: must be finite and greater than output_min_v"),
+      // The Comedi backend, configs/comedi.toml: no board at the device file.
+      ffctl("FfctlComediDeviceAbsent",
+            feedback_with({{"device = \"/dev/comedi0\"", "device = \"/nonexistent/comedi0\""}}, "comedi.toml"),
+            PIHYST_HAVE_COMEDI ? "ffctl: backend.comedi.device = \"/nonexistent/comedi0\": cannot open it (No such file or "
+                                 "directory); is the board's Comedi driver loaded"
+                               : "ffctl: backend.kind = \"comedi\": this ffctl was built without comedilib"),
+      ffctl("FfctlComediUnknownReference", feedback_with({{"input_aref = \"ground\"", "input_aref = \"differential\""}}, "comedi.toml"),
+            "backend.comedi.input_aref = \"differential\": must be \"ground\", \"common\", \"diff\" or \"other\""),
+      ffctl("FfctlComediRangeIndexNegative", feedback_with({{"output_range = 0", "output_range = -1"}}, "comedi.toml"),
+            "backend.comedi.output_range = -1: must be an integer in [0, 255]"),
       ffctl("FfctlPidNegativeGain", feedback_with({{"kp = 0.0667", "kp = -0.1"}}),
             "control.pid.kp = -0.1: a gain must be a finite number >= 0"),
       ffctl("FfctlPidNonFiniteGain", feedback_with({{"ki = 1000.0", "ki = inf"}}), "control.pid.ki = inf: must be a finite number"),

@@ -275,3 +275,32 @@ TEST(IioKernel, IioDummyContextLists) {
 }
 
 }  // namespace
+
+namespace {
+
+// The Comedi backend against the kernel's comedi_test board (a simulated AI/AO), where
+// it is configured (modprobe comedi_test; comedi_config /dev/comediN comedi_test).
+TEST(ComediKernel, ComediTestBoardRuns) {
+  if (!pihyst::ffctl::comedi_backend_built())
+    GTEST_SKIP() << "this build has no Comedi backend (comedilib was not found by pkg-config)";
+  std::string device;
+  const std::string procfs = slurp("/proc/comedi");
+  if (procfs.find("comedi_test") != std::string::npos)
+    for (int i = 0; i < 16 && device.empty(); ++i)
+      if (fs::exists("/dev/comedi" + std::to_string(i))) device = "/dev/comedi" + std::to_string(i);
+  if (device.empty())
+    GTEST_SKIP() << "no comedi_test board (/proc/comedi does not list it: this kernel has not loaded and configured "
+                    "comedi_test, e.g. modprobe comedi_test; comedi_config /dev/comedi0 comedi_test): the Comedi backend "
+                    "is not run here";
+  const std::string cfg = tmp("comedi.toml");
+  std::ofstream(cfg) << pihyst::test::config_text(
+      "comedi.toml", {{"device = \"/dev/comedi0\"", "device = \"" + device + "\""}, {"output_min_v = 0.0", "output_min_v = 0.0"}});
+  int rc = 0;
+  const json s = run_ffctl(cfg, "--duration 0.2", rc, "comedi");
+  ASSERT_TRUE(s.is_object()) << slurp(tmp("comedi.err"));
+  EXPECT_EQ(s["backend"], "comedi");
+  EXPECT_EQ(s["driver"]["fault"], "none") << s["driver"].dump();
+  EXPECT_GT(s["driver"]["writes"].get<long long>(), 0);
+}
+
+}  // namespace

@@ -10,6 +10,7 @@
 
 #include "pihyst/compensator.hpp"
 #include "pihyst/can/can_driver.hpp"
+#include "pihyst/comedi/comedi_layer_config.hpp"
 #include "pihyst/daq/analog_driver.hpp"
 #include "pihyst/iio/iio_layer_config.hpp"
 #include "pihyst/io/input_error.hpp"
@@ -25,13 +26,15 @@ namespace pihyst::ffctl {
 enum class BackendKind : std::uint8_t {
   sim,  // the simulated plant, in process
   can,  // a SocketCAN device (docs/can-protocol.md)
-  iio,  // analog channels through libiio (docs/ffctl.md "DAQ backend")
+  iio,     // analog channels through libiio (docs/ffctl.md "DAQ backend")
+  comedi,  // analog channels through comedilib (the same section)
 };
 constexpr const char* backend_kind_name(BackendKind k) noexcept {
-  return k == BackendKind::can ? "can" : k == BackendKind::iio ? "iio" : "sim";
+  return k == BackendKind::can ? "can" : k == BackendKind::iio ? "iio" : k == BackendKind::comedi ? "comedi" : "sim";
 }
 // Whether this build has the IIO backend (libiio found by pkg-config when it was built).
 bool iio_backend_built() noexcept;
+bool comedi_backend_built() noexcept;  // the same for comedilib
 
 struct FfctlConfig {
   std::string source;      // the file, or "<embedded configs/sim.toml>"
@@ -45,6 +48,8 @@ struct FfctlConfig {
   can::CanDriverConfig can;                           // [backend.can]
   iio::IioLayerConfig iio;                            // [backend.iio]: where the channels are
   daq::AnalogAxisConfig iio_axis;                     // [backend.iio]: their ranges and the sensor's scaling
+  comedi::ComediLayerConfig comedi;                   // [backend.comedi]: where the channels are
+  daq::AnalogAxisConfig comedi_axis;                  // [backend.comedi]: their ranges and the sensor's scaling
   runtime::TrajectorySpec trajectory;
   runtime::LoopConfig loop;
   lcm::LcmConfig lcm;

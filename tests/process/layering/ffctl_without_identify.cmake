@@ -3,7 +3,8 @@
 # made unfindable (CMAKE_DISABLE_FIND_PACKAGE_*), builds both programs there, and checks
 # with ldd that neither they nor the main build's ffctl load libnlopt (Eigen is
 # header-only: without its package its headers are not on the include path at all).
-# The same build has no IIO backend (PIHYST_WITH_IIO=OFF, as where libiio-dev is missing):
+# The same build has no IIO and no Comedi backend (PIHYST_WITH_IIO=OFF, PIHYST_WITH_COMEDI=OFF,
+# as where libiio-dev and libcomedi-dev are missing):
 # ffctl and iio-sim build there, do not load libiio, and that ffctl refuses
 # backend.kind = "iio" saying it was built without libiio.
 file(REMOVE_RECURSE ${WORK_DIR})
@@ -15,7 +16,7 @@ execute_process(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR} -G ${CM
                         -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=${CXX_COMPILER} ${launcher}
                         -DPIHYST_BUILD_IDENTIFY=OFF -DCMAKE_DISABLE_FIND_PACKAGE_Eigen3=ON
                         -DCMAKE_DISABLE_FIND_PACKAGE_NLopt=ON -DPIHYST_BUILD_TESTS=OFF -DPIHYST_BUILD_BENCH=OFF
-                        -DPIHYST_INSTALL=OFF -DPIHYST_WITH_IIO=OFF
+                        -DPIHYST_INSTALL=OFF -DPIHYST_WITH_IIO=OFF -DPIHYST_WITH_COMEDI=OFF
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(rc)
   message(FATAL_ERROR "configure without Eigen3 and NLopt failed: ${rc}\n${out}\n${err}")
@@ -27,8 +28,8 @@ if(rc)
 endif()
 foreach(program ${WORK_DIR}/apps/ffctl ${WORK_DIR}/apps/iio-sim)
   execute_process(COMMAND ldd ${program} OUTPUT_VARIABLE libs)
-  if(libs MATCHES "libiio")
-    message(FATAL_ERROR "${program} (PIHYST_WITH_IIO=OFF) loads libiio:\n${libs}")
+  if(libs MATCHES "libiio|libcomedi")
+    message(FATAL_ERROR "${program} (PIHYST_WITH_IIO=OFF, PIHYST_WITH_COMEDI=OFF) loads libiio or comedilib:\n${libs}")
   endif()
 endforeach()
 execute_process(COMMAND ${WORK_DIR}/apps/ffctl --config ${SOURCE_DIR}/configs/iio-sim.toml --duration 0.01

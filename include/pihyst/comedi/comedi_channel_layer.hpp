@@ -1,0 +1,44 @@
+#pragma once
+// The Comedi backend's channel layer (docs/ffctl.md "DAQ backend"): a ChannelLayer over
+// comedilib for NI boards (ni_pcimio, ...) and the others Comedi drives. open() opens the
+// device file, checks the subdevices' types, the channel, range and reference against
+// what the board offers (each refusal names the key), and takes each channel's
+// code <-> volt conversion from the board's calibration: the software calibration file
+// (comedi_calibrate, comedi_soft_calibrate) where the subdevice is soft-calibrated, the
+// board's own range table otherwise (comedi_get_softcal_converter /
+// comedi_get_hardcal_converter: their linear part). write_codes() and read_codes() are one
+// comedi_data_write / comedi_data_read instruction per sample (synchronous: the kernel
+// driver bounds it); a command-driven stream is not implemented.
+#include <cstdint>
+#include <string>
+
+#include "pihyst/comedi/comedi_layer_config.hpp"
+#include "pihyst/daq/channel_layer.hpp"
+
+namespace pihyst::comedi {
+
+class ComediChannelLayer final : public daq::ChannelLayer {
+ public:
+  explicit ComediChannelLayer(ComediLayerConfig cfg);  // validates cfg (ConfigError)
+  ~ComediChannelLayer() override;
+  ComediChannelLayer(const ComediChannelLayer&) = delete;
+  ComediChannelLayer& operator=(const ComediChannelLayer&) = delete;
+
+  void open() override;
+  void start() override {}
+  void stop() noexcept override {}
+  std::size_t axes() const noexcept override { return 1; }
+  const daq::ChannelInfo& output(std::size_t) const noexcept override { return out_; }
+  const daq::ChannelInfo& input(std::size_t) const noexcept override { return in_; }
+  [[nodiscard]] daq::LayerStatus write_codes(const std::int64_t* codes) noexcept override;
+  [[nodiscard]] daq::LayerStatus read_codes(std::int64_t* codes) noexcept override;
+  const char* kind() const noexcept override { return "comedi"; }
+
+ private:
+  ComediLayerConfig cfg_;
+  void* dev_ = nullptr;  // comedi_t*
+  unsigned out_subd_ = 0, in_subd_ = 0, out_aref_ = 0, in_aref_ = 0;
+  daq::ChannelInfo out_, in_;
+};
+
+}  // namespace pihyst::comedi
