@@ -285,14 +285,15 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   // cpu_dma_latency warning (only on a refusal; this run asks for none: loop.realtime = false)
   // and the log error (only when lcm.log_file could not be written) and the per-axis
   // statistics (axes[]: a loop of more than one axis only) and the real-time hint (only
-  // after an overrun)
+  // after an overrun) and the analog channels (channels[]: a DAQ backend only)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
   std::set<std::string> listed, got;
   for (const std::string& k : pihyst::ffctl::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
-        k.rfind("hold_drift", 0) != 0 && k.rfind("axes[]", 0) != 0 && k != "cpu_dma_latency_warning" &&
+        k.rfind("hold_drift", 0) != 0 && k.rfind("axes[]", 0) != 0 && k.rfind("channels[]", 0) != 0 &&
+        k != "cpu_dma_latency_warning" &&
         k != "log_error" && k != "realtime_hint")
       listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults

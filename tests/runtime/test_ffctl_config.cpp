@@ -111,8 +111,9 @@ TEST(FfctlConfig, BadInputNamesFieldAndValue) {
       {"[compensator]\nmethod = \"kuhnen\"\n",
        "t.toml:9: compensator.method = \"kuhnen\": must be \"singularity-free\", \"preview\" or \"classical\""},
       {"[backend]\nkind = \"canopen\"\n",
-       "t.toml:9: backend.kind = \"canopen\": must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, "
-       "docs/can-protocol.md)"},
+       "t.toml:9: backend.kind = \"canopen\": must be \"sim\" (the simulated plant, in process), \"can\" (SocketCAN, "
+       "docs/can-protocol.md), \"iio\" (analog channels through libiio) or \"comedi\" (through comedilib; "
+       "docs/ffctl.md \"DAQ backend\")"},
       {"[backend]\nkind = \"can\"\n",
        "t.toml:8: backend.kind = \"can\" needs a [backend.can] section (transport = \"unix:PATH\" or \"can:IFNAME\")"},
       {"[backend.can]\ntransport = \"tcp:x\"\n",
@@ -369,6 +370,8 @@ TEST(FfctlConfig, KeyTableIsWhatTheParserAllows) {
       {"compensator", base("[compensator]\nnot_a_key = 1\n"), ""},
       {"backend", base("[backend]\nnot_a_key = 1\n"), ""},
       {"backend.can", base("[backend.can]\nnot_a_key = 1\n"), ""},
+      {"backend.iio", base("[backend.iio]\nnot_a_key = 1\n"), ""},
+      {"backend.comedi", base("[backend.comedi]\nnot_a_key = 1\n"), ""},
       {"backend.sim", base("[backend.sim]\nnot_a_key = 1\n"), ""},
       {"backend.sim.fault", base("[backend.sim.fault]\nnot_a_key = 1\n"), ""},
       {"backend.sim.disturbance", base("[backend.sim.disturbance]\nnot_a_key = 1\n"), ""},
