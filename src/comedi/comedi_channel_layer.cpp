@@ -101,18 +101,9 @@ void ComediChannelLayer::open() {
     info.device = board + " subdevice " + std::to_string(subd);
     info.channel = "channel " + std::to_string(chan);
     const lsampl_t maxdata = comedi_get_maxdata(d, s, c);
-    double v_per_code = 0, offset = 0;
-    if (output) {  // from physical: code = c0 + c1 (v - origin) -> v = (code - c0) / c1 + origin
-      v_per_code = 1.0 / poly.coefficients[1];
-      offset = -poly.coefficients[0] + poly.expansion_origin * poly.coefficients[1];
-    } else {  // to physical: v = c0 + c1 (code - origin)
-      v_per_code = poly.coefficients[1];
-      offset = poly.coefficients[0] / poly.coefficients[1] - poly.expansion_origin;
-    }
-    info.scale.volts_per_code = v_per_code;
-    info.scale.offset_codes = offset;
-    info.scale.code_min = 0;
-    info.scale.code_max = static_cast<std::int64_t>(maxdata);
+    // from physical for the D/A (code = c0 + c1 (v - origin)), to physical for the A/D
+    info.scale = daq::scale_from_polynomial(poly.coefficients[0], poly.coefficients[1], poly.expansion_origin, !output,
+                                            static_cast<std::int64_t>(maxdata));
     subd_out = s;
     aref_out = aref_of(aref);
     return info;

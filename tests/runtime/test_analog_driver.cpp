@@ -233,4 +233,22 @@ TEST(AnalogDriver, PerSampleCallsAllocateNothing) {
   EXPECT_EQ(pihyst::test::g_allocations.load(), before);
 }
 
+// Comedi's calibration polynomials as the driver's linear scale: an NI-like 16-bit range of
+// -10 ... 10 V. Input (to physical): v = c0 + c1 (code - origin); output (from physical):
+// code = c0 + c1 (v - origin). Expected volts and codes are those polynomials evaluated here.
+TEST(ChannelScale, FromComediPolynomials) {
+  const double c0 = -10.002, c1 = 20.0 / 65535.0 * 1.0003, origin = 0.0;
+  const pihyst::daq::ChannelScale in = pihyst::daq::scale_from_polynomial(c0, c1, origin, true, 65535);
+  for (int code : {0, 1, 32768, 65535}) EXPECT_NEAR(in.volts(code), c0 + c1 * (code - origin), 1e-12) << code;
+  const double d0 = 32767.3, d1 = 65535.0 / 20.0 * 0.9998, dorigin = 0.0;
+  const pihyst::daq::ChannelScale out = pihyst::daq::scale_from_polynomial(d0, d1, dorigin, false, 65535);
+  for (double v : {-9.5, -1.0, 0.0, 2.5, 9.9}) {
+    bool clamped = true;
+    EXPECT_EQ(out.code(v, clamped), std::llround(d0 + d1 * (v - dorigin))) << v;
+    EXPECT_FALSE(clamped);
+  }
+  const pihyst::daq::ChannelScale shifted = pihyst::daq::scale_from_polynomial(c0, c1, 100.0, true, 65535);
+  EXPECT_NEAR(shifted.volts(300), c0 + c1 * (300 - 100.0), 1e-12);
+}
+
 }  // namespace

@@ -42,4 +42,21 @@ inline ChannelScale scale_for_bits(unsigned bits, bool is_signed, double volts_p
   return s;
 }
 
+// A linear calibration polynomial (Comedi's comedi_polynomial_t, first order: coefficients
+// c0, c1 around expansion_origin) as a ChannelScale. to_physical: volts = c0 + c1 (code - origin)
+// (an input's); otherwise code = c0 + c1 (volts - origin) (an output's, from physical).
+inline ChannelScale scale_from_polynomial(double c0, double c1, double origin, bool to_physical, std::int64_t code_max) {
+  ChannelScale s;
+  if (to_physical) {
+    s.volts_per_code = c1;
+    s.offset_codes = c0 / c1 - origin;
+  } else {
+    s.volts_per_code = 1.0 / c1;
+    s.offset_codes = origin * c1 - c0;
+  }
+  s.code_min = 0;
+  s.code_max = code_max;
+  return s;
+}
+
 }  // namespace pihyst::daq
