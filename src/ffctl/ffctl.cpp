@@ -14,6 +14,13 @@
 #include "pihyst/model.hpp"
 #include "pihyst/reachable_range.hpp"
 #include "pihyst/text/number_text.hpp"
+#include "pihyst/daq/analog_driver.hpp"
+#ifdef PIHYST_HAVE_IIO
+#include "pihyst/iio/iio_channel_layer.hpp"
+#endif
+#ifdef PIHYST_HAVE_COMEDI
+#include "pihyst/comedi/comedi_channel_layer.hpp"
+#endif
 
 namespace pihyst::ffctl {
 namespace {
@@ -52,13 +59,42 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
   }
 }
 
+// The driver of a one-axis backend (sim, CAN, IIO, Comedi).
+std::unique_ptr<driver::IoDriver> FfctlRunner::make_one_axis_driver() const {
+  if (cfg_.backend == BackendKind::can) return std::make_unique<can::CanDriver>(cfg_.can, stop_);
+  if (cfg_.backend == BackendKind::iio) {
+#ifdef PIHYST_HAVE_IIO
+    daq::AnalogDriverConfig a;
+    a.prefix = "backend.iio";
+    a.axes = {cfg_.iio_axis};
+    return std::make_unique<daq::AnalogDriver>(std::make_unique<iio::IioChannelLayer>(cfg_.iio), std::move(a));
+#else
+    throw driver::DriverError("backend.kind = \"iio\": this ffctl was built without libiio (install libiio-dev, "
+                              "scripts/setup.sh, and configure again: pkg-config must find libiio)");
+#endif
+  }
+  if (cfg_.backend == BackendKind::comedi) {
+#ifdef PIHYST_HAVE_COMEDI
+    daq::AnalogDriverConfig a;
+    a.prefix = "backend.comedi";
+    a.axes = {cfg_.comedi_axis};
+    return std::make_unique<daq::AnalogDriver>(std::make_unique<comedi::ComediChannelLayer>(cfg_.comedi), std::move(a));
+#else
+    throw driver::DriverError("backend.kind = \"comedi\": this ffctl was built without comedilib (install libcomedi-dev, "
+                              "scripts/setup.sh, and configure again: pkg-config must find comedilib)");
+#endif
+  }
+  return std::make_unique<runtime::SimPlant>(cfg_.sim);
+}
+
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
   check_trajectory(cfg_.trajectory);
   if (!cfg_.axes.empty()) {
     // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
     // pipeline per axis, and the decoupling stage of the compensator's coupling.
     if (cfg_.backend != BackendKind::sim && cfg_.axes.size() > 1)
-      throw driver::ConfigError("backend.kind", "\"can\"", "the CAN backend serves one axis");
+      throw driver::ConfigError("backend.kind", std::string("\"") + backend_kind_name(cfg_.backend) + "\"",
+                                std::string("the ") + backend_kind_name(cfg_.backend) + " backend serves one axis");
     std::vector<runtime::SimPlantConfig> sims;
     std::vector<runtime::AxisSetup> setups;
     for (std::size_t i = 0; i < cfg_.axes.size(); ++i) {
@@ -74,14 +110,13 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
       else other_comps_.push_back(std::move(comp));
       setups.push_back(runtime::AxisSetup{ref, a.control, a.safety, runtime::Trajectory(a.trajectory)});
     }
-    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
+    if (cfg_.backend != BackendKind::sim) driver_ = make_one_axis_driver();
     else driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
     loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
   } else {
-    if (cfg_.backend == BackendKind::can) driver_ = std::make_unique<can::CanDriver>(cfg_.can, stop_);
-    else driver_ = std::make_unique<runtime::SimPlant>(cfg_.sim);
+    driver_ = make_one_axis_driver();
     comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
-                             1.0 / cfg_.loop.rate_hz);
+                                      1.0 / cfg_.loop.rate_hz);
     loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
   }
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
@@ -180,6 +215,16 @@ FfctlSummary FfctlRunner::finish() {
     s.driver_fault = can::can_fault_name(can->fault());
     s.driver_counters = can::can_counter_list(can->counters());
   }
+  if (const auto* a = dynamic_cast<const daq::AnalogDriver*>(driver_.get())) {
+    s.driver_fault = daq::analog_fault_name(a->fault());
+    s.driver_counters = daq::analog_counter_list(a->counters());
+    for (std::size_t k = 0; k < a->axes(); ++k) {
+      const daq::ChannelInfo& o = a->layer().output(k);
+      const daq::ChannelInfo& i = a->layer().input(k);
+      s.channels.push_back({k, "output", o.device, o.channel, o.scale.step_v(), "V"});
+      s.channels.push_back({k, "input", i.device, i.channel, a->input_step_um(k), "um"});
+    }
+  }
   return s;
 }
 
@@ -235,10 +280,18 @@ nlohmann::json summary_json(const FfctlSummary& s) {
   j["overrun_note"] = overrun_note(s);
   if (s.loop.overruns > 0) j["realtime_hint"] = realtime_hint(s);
   if (s.method == Method::preview) j["preview"] = io::preview_json(s.preview);
+  j["backend"] = backend_kind_name(s.backend);
   if (!s.driver_counters.empty()) {
     nlohmann::json d = {{"fault", s.driver_fault}};
     for (const auto& [k, v] : s.driver_counters) d[k] = v;
     j["driver"] = d;
+  }
+  if (!s.channels.empty()) {
+    nlohmann::json ch = nlohmann::json::array();
+    for (const FfctlSummary::Channel& c : s.channels)
+      ch.push_back({{"axis", c.axis}, {"direction", c.direction}, {"device", c.device}, {"channel", c.channel},
+                    {"step", c.step}, {"unit", c.unit}});
+    j["channels"] = ch;
   }
   return j;
 }
@@ -269,6 +322,8 @@ std::vector<std::string> summary_keys() {
   s.axis_names = {"x", "y"};
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
+  for (const auto& kv : daq::analog_counter_list(daq::AnalogCounters{})) s.driver_counters.push_back(kv);  // the IIO backend's
+  s.channels.push_back({0, "output", "pihyst-dac", "voltage0", 10.0 / 65535, "V"});
   s.log_error = "lcm.log_file";
   std::vector<std::string> keys;
   key_paths(summary_json(s), "", keys);

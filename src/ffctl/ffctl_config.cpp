@@ -96,7 +96,12 @@ void read_backend_kind(const Ctx& c, const toml::node& n, const std::string& fie
   read_string(c, n, field, kind);
   if (kind == "sim") cfg.backend = BackendKind::sim;
   else if (kind == "can") cfg.backend = BackendKind::can;
-  else fail(c, n, field, "must be \"sim\" (the simulated plant, in process) or \"can\" (SocketCAN, docs/can-protocol.md)");
+  else if (kind == "iio") cfg.backend = BackendKind::iio;
+  else if (kind == "comedi") cfg.backend = BackendKind::comedi;
+  else
+    fail(c, n, field,
+         "must be \"sim\" (the simulated plant, in process), \"can\" (SocketCAN, docs/can-protocol.md), \"iio\" "
+         "(analog channels through libiio) or \"comedi\" (through comedilib; docs/ffctl.md \"DAQ backend\")");
 }
 
 void read_overrun_policy(const Ctx& c, const toml::node& n, const std::string& field, FfctlConfig& cfg) {
@@ -224,6 +229,9 @@ constexpr Key choice(std::string_view sec, std::string_view name, Reader read) {
 using C = FfctlConfig;
 using Sim = runtime::SimPlantConfig;
 using Can = can::CanDriverConfig;
+using Iio = iio::IioLayerConfig;
+using Axis = daq::AnalogAxisConfig;
+using Comedi = comedi::ComediLayerConfig;
 using Traj = runtime::TrajectorySpec;
 using Loop = runtime::LoopConfig;
 using Safety = runtime::SafetyConfig;
@@ -258,6 +266,8 @@ const Key kKeys[] = {
     choice("backend", "kind", read_backend_kind),
     section("backend", "sim"),
     section("backend", "can"),
+    section("backend", "iio"),
+    section("backend", "comedi"),
 
     field<&C::can, &Can::transport>("backend.can", "transport"),
     field<&C::can, &Can::fd>("backend.can", "fd"),
@@ -267,6 +277,31 @@ const Key kKeys[] = {
     field<&C::can, &Can::connect_timeout_s>("backend.can", "connect_timeout_s"),
     field<&C::can, &Can::dac_min_v>("backend.can", "dac_min_v"),
     field<&C::can, &Can::dac_max_v>("backend.can", "dac_max_v"),
+
+    field<&C::iio, &Iio::uri>("backend.iio", "uri"),
+    field<&C::iio, &Iio::output_device>("backend.iio", "output_device"),
+    integer<0, 1023, &C::iio, &Iio::output_channel>("backend.iio", "output_channel"),
+    field<&C::iio, &Iio::input_device>("backend.iio", "input_device"),
+    integer<0, 1023, &C::iio, &Iio::input_channel>("backend.iio", "input_channel"),
+    field<&C::iio, &Iio::timeout_s>("backend.iio", "timeout_s"),
+    field<&C::iio_axis, &Axis::output_min_v>("backend.iio", "output_min_v"),
+    field<&C::iio_axis, &Axis::output_max_v>("backend.iio", "output_max_v"),
+    field<&C::iio_axis, &Axis::input_um_per_v>("backend.iio", "input_um_per_v"),
+    field<&C::iio_axis, &Axis::input_um_offset>("backend.iio", "input_um_offset"),
+
+    field<&C::comedi, &Comedi::device>("backend.comedi", "device"),
+    integer<-1, 255, &C::comedi, &Comedi::output_subdevice>("backend.comedi", "output_subdevice"),
+    integer<0, 65535, &C::comedi, &Comedi::output_channel>("backend.comedi", "output_channel"),
+    integer<0, 255, &C::comedi, &Comedi::output_range>("backend.comedi", "output_range"),
+    field<&C::comedi, &Comedi::output_aref>("backend.comedi", "output_aref"),
+    integer<-1, 255, &C::comedi, &Comedi::input_subdevice>("backend.comedi", "input_subdevice"),
+    integer<0, 65535, &C::comedi, &Comedi::input_channel>("backend.comedi", "input_channel"),
+    integer<0, 255, &C::comedi, &Comedi::input_range>("backend.comedi", "input_range"),
+    field<&C::comedi, &Comedi::input_aref>("backend.comedi", "input_aref"),
+    field<&C::comedi_axis, &Axis::output_min_v>("backend.comedi", "output_min_v"),
+    field<&C::comedi_axis, &Axis::output_max_v>("backend.comedi", "output_max_v"),
+    field<&C::comedi_axis, &Axis::input_um_per_v>("backend.comedi", "input_um_per_v"),
+    field<&C::comedi_axis, &Axis::input_um_offset>("backend.comedi", "input_um_offset"),
 
     // read, resolved and applied by the parser before the table's other keys (which override it)
     {"backend.sim", "model_file", ConfigKey::Type::string, {}, 0, 0, nullptr},
@@ -549,6 +584,22 @@ std::vector<ConfigKey> config_keys() {
   return v;
 }
 
+bool iio_backend_built() noexcept {
+#ifdef PIHYST_HAVE_IIO
+  return true;
+#else
+  return false;
+#endif
+}
+
+bool comedi_backend_built() noexcept {
+#ifdef PIHYST_HAVE_COMEDI
+  return true;
+#else
+  return false;
+#endif
+}
+
 const char* embedded_default_text() noexcept { return embedded::sim_toml; }
 
 namespace {
@@ -563,6 +614,31 @@ void parse_shared(const Ctx& c, const toml::table& root, FfctlConfig& cfg) {
     } else if (cfg.backend == BackendKind::can) {
       throw io::InputError(where(c, *b) + ": backend.kind = \"can\" needs a [backend.can] section (transport = "
                            "\"unix:PATH\" or \"can:IFNAME\")");
+    }
+    if (const toml::table* io = table(c, *b, "iio", "backend.iio")) {
+      read_section(c, *io, "backend.iio", cfg);
+      checked(c, root, [&] { cfg.iio.validate(); });
+      checked(c, root, [&] {
+        daq::AnalogDriverConfig a;
+        a.axes = {cfg.iio_axis};
+        a.validate();
+      });
+    } else if (cfg.backend == BackendKind::iio) {
+      throw io::InputError(where(c, *b) + ": backend.kind = \"iio\" needs a [backend.iio] section (uri = \"ip:HOST\" "
+                           "or \"local:\", the devices and channels, the sensor's input_um_per_v)");
+    }
+    if (const toml::table* cm = table(c, *b, "comedi", "backend.comedi")) {
+      read_section(c, *cm, "backend.comedi", cfg);
+      checked(c, root, [&] { cfg.comedi.validate(); });
+      checked(c, root, [&] {
+        daq::AnalogDriverConfig a;
+        a.prefix = "backend.comedi";
+        a.axes = {cfg.comedi_axis};
+        a.validate();
+      });
+    } else if (cfg.backend == BackendKind::comedi) {
+      throw io::InputError(where(c, *b) + ": backend.kind = \"comedi\" needs a [backend.comedi] section (device = "
+                           "\"/dev/comedi0\", the subdevices, channels and ranges, the sensor's input_um_per_v)");
     }
   }
   if (const toml::table* l = table(c, root, "loop", "loop")) read_section(c, *l, "loop", cfg);
@@ -752,9 +828,9 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   FfctlConfig base;
   base.source = c.source;
   parse_shared(c, root, base);
-  if (base.backend == BackendKind::can && n > 1)
-    throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"can\": the CAN backend serves one axis (" +
-                         std::to_string(n) + " [[axis]] tables); use backend.kind = \"sim\"");
+  if (base.backend != BackendKind::sim && n > 1)
+    throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"" + backend_kind_name(base.backend) +
+                         "\": this backend serves one axis (" + std::to_string(n) + " [[axis]] tables); use backend.kind = \"sim\"");
   // [backend.sim] at the top level holds only the stage's coupling
   const toml::table* top_sim = nullptr;
   if (const toml::table* b = root["backend"].as_table()) {
@@ -870,6 +946,8 @@ FfctlConfig parse_ffctl_config(std::string_view text, const std::string& source,
 
 driver::OutputRange backend_output_range(const FfctlConfig& cfg) noexcept {
   if (cfg.backend == BackendKind::can) return {cfg.can.dac_min_v, cfg.can.dac_max_v};
+  if (cfg.backend == BackendKind::iio) return {cfg.iio_axis.output_min_v, cfg.iio_axis.output_max_v};
+  if (cfg.backend == BackendKind::comedi) return {cfg.comedi_axis.output_min_v, cfg.comedi_axis.output_max_v};
   return runtime::effective_output_range(cfg.sim);
 }
 

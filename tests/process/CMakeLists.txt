@@ -22,7 +22,8 @@ pihyst_add_test(NAME test_ffctl SOURCES test_ffctl.cpp
 # The bad-input table (docs/cli.md "Bad input"): both programs as processes on malformed input.
 pihyst_add_test(NAME test_bad_input SOURCES test_bad_input.cpp
   LIBS pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS pihyst_cli ffctl
-  DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>")
+  DEFINITIONS PIHYST_CLI="$<TARGET_FILE:pihyst_cli>" PIHYST_FFCTL="$<TARGET_FILE:ffctl>"
+              PIHYST_HAVE_IIO=$<TARGET_EXISTS:pihyst_iio> PIHYST_HAVE_COMEDI=$<TARGET_EXISTS:pihyst_comedi>)
 # ffctl (CAN backend) and ffcan-sim as two processes over unix:PATH.
 pihyst_add_test(NAME test_ffcan_sim SOURCES test_ffcan_sim.cpp
   LIBS pihyst::ffctl nlohmann_json::nlohmann_json PROGRAMS ffctl ffcan-sim
@@ -47,7 +48,8 @@ pihyst_add_test(NAME test_docs SOURCES test_docs.cpp PROGRAMS ffctl pihyst_cli f
   DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_CLI="$<TARGET_FILE:pihyst_cli>"
               PIHYST_FFCAN_SIM="$<TARGET_FILE:ffcan-sim>")
 
-# ffctl and ffcan-sim build (and run) without Eigen3 and NLopt, and do not load NLopt.
+# ffctl and ffcan-sim build (and run) without Eigen3 and NLopt, and do not load NLopt;
+# ffctl and iio-sim build without libiio (PIHYST_WITH_IIO=OFF) and ffctl then refuses kind = "iio".
 if(TARGET ffctl)
   add_test(NAME Layering.FfctlBuildsWithoutEigenAndNLopt
     COMMAND ${CMAKE_COMMAND}
@@ -86,3 +88,7 @@ foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop 04_feedback_wit
   add_test(NAME Examples.${ex} COMMAND example_${ex} ${args} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(Examples.${ex} PROPERTIES LABELS process)
 endforeach()
+# ffctl (IIO backend, the real libiio client) and iio-sim as two processes over loopback TCP.
+pihyst_add_test(NAME test_iio_sim SOURCES test_iio_sim.cpp
+  LIBS pihyst::ffctl pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS ffctl iio-sim
+  DEFINITIONS PIHYST_FFCTL="$<TARGET_FILE:ffctl>" PIHYST_IIO_SIM="$<TARGET_FILE:iio-sim>")
