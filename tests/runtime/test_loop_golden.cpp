@@ -245,26 +245,29 @@ struct Golden {
   std::uint32_t flags_seen;  // every flag some sample carried: what the case exercises
 };
 
-// Recorded with the pre-split loop, commit cb9b0c8.
+// Recorded with the pre-split loop, commit cb9b0c8; the 14 cases on the embedded (rate-law)
+// model recorded again when the rate law's fast path came (math.md §5.6: Table I's points from
+// each sign-pattern interval's two parts, equal to derive()'s to round-off, test_rate_intervals):
+// their record counts and flags stayed the same, and the four static-model cases' hashes too.
 const Golden kGolden[] = {
-    {"FeedforwardDefault", 0x8f7aca2ff0c23dcbull, 3833, 0x9},
+    {"FeedforwardDefault", 0x7f316f65f8d1f0deull, 3833, 0x9},
     {"FeedforwardPreview", 0xfea0cc19b81210a0ull, 3829, 0x9},
     {"FeedforwardClassical", 0x2db464d088c2c8f0ull, 3831, 0x8069},
-    {"SlewAndClampLimited", 0x51bb0323c89fbf08ull, 3701, 0xe9},
-    {"StopRampFromHigh", 0x62bd92448cf88006ull, 4179, 0x89},
-    {"PidNotchDisplacement", 0x6adc245d482867d4ull, 4469, 0x9},
-    {"PidNotchVoltageLowPass", 0x18ab66f68abf70c9ull, 4468, 0x9},
+    {"SlewAndClampLimited", 0x901a738a0e4134c1ull, 3701, 0xe9},
+    {"StopRampFromHigh", 0x19eeb791c23a853eull, 4179, 0x89},
+    {"PidNotchDisplacement", 0x510925166692b735ull, 4469, 0x9},
+    {"PidNotchVoltageLowPass", 0x8df480d2c0787962ull, 4468, 0x9},
     {"PidAlone", 0x367b637e0602bed9ull, 4403, 0x9},
-    {"Ilc", 0xdea3220a4e66c700ull, 10072, 0x89},
-    {"IlcErrorNotchFeedforward", 0x92d503f508553f9cull, 10072, 0x89},
-    {"IlcHeldByFault", 0x2072e7ddad187a28ull, 8001, 0x195},
-    {"FaultNanReading", 0x09942644edf92917ull, 3001, 0x115},
-    {"FaultSensorDropout", 0x02dd9dcb62001fdaull, 3001, 0x115},
-    {"FaultStuckDac", 0x4fbb0fc3492839c8ull, 3001, 0x2015},
-    {"FaultDriverError", 0x242e93d68d29c77full, 3001, 0x2115},
-    {"LateSamples", 0x49ce6d661eeebe4aull, 3833, 0x209},
+    {"Ilc", 0x421f0394784f7a10ull, 10072, 0x89},
+    {"IlcErrorNotchFeedforward", 0x4c60d0561a9f0d61ull, 10072, 0x89},
+    {"IlcHeldByFault", 0x5d756522580762d9ull, 8001, 0x195},
+    {"FaultNanReading", 0x51874af3d122f650ull, 3001, 0x115},
+    {"FaultSensorDropout", 0xf4bb5ce92cb15c67ull, 3001, 0x115},
+    {"FaultStuckDac", 0xb47816af3c2701dbull, 3001, 0x2015},
+    {"FaultDriverError", 0x7b72566a8303c3acull, 3001, 0x2115},
+    {"LateSamples", 0x8eb938e1d80254b7ull, 3833, 0x209},
     {"StartDisarmed", 0x9ab04b63bfb3911eull, 501, 0xa},
-    {"TrajectorySwitchAtStart", 0xf68fe48f415f670eull, 3493, 0x4089},
+    {"TrajectorySwitchAtStart", 0xced44edbcd141e73ull, 3493, 0x4089},
 };
 
 TEST(LoopGolden, EveryTraceFieldMatchesThePreSplitLoop) {
