@@ -49,7 +49,7 @@ cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SAN
 cmake --build build-tsan --parallel "$(nproc)" --target test_loop test_multi_axis_loop test_spsc_ring test_ffctl ffctl lcm_trace_listener \
   test_can_driver test_ffcan_sim ffcan-sim
 TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-  ctest_stage --test-dir build-tsan --output-on-failure -R '^(FeedforwardLoop|MultiAxisLoop|SpscRing|Ffctl|FfctlCommands|CanDriver|FfcanSim)\.'
+  ctest_stage --test-dir build-tsan --output-on-failure -R '^(ControlLoop|MultiAxisLoop|SpscRing|Ffctl|FfctlCommands|CanDriver|FfcanSim)\.'
 
 # The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
 echo "test: aarch64 cross build under qemu" >&2

@@ -112,12 +112,12 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
     }
     if (cfg_.backend != BackendKind::sim) driver_ = make_one_axis_driver();
     else driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
-    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
+    loop_ = std::make_unique<runtime::ControlLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
   } else {
     driver_ = make_one_axis_driver();
     comp_ = runtime::make_compensator(cfg_.model, cfg_.method, cfg_.allow_ill_conditioned, cfg_.model_path,
                                       1.0 / cfg_.loop.rate_hz);
-    loop_ = std::make_unique<runtime::FeedforwardLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
+    loop_ = std::make_unique<runtime::ControlLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
   }
   if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
     pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_,

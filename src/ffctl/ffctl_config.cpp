@@ -824,7 +824,7 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   const std::size_t n = arr->size();
   if (n < 1 || n > runtime::max_loop_axes)
     throw io::InputError(where(c, *an) + ": axis: " + std::to_string(n) + " [[axis]] tables: the loop takes 1 to " +
-                         std::to_string(runtime::max_loop_axes) + " axes (its capacity, FeedforwardLoop::max_axes)");
+                         std::to_string(runtime::max_loop_axes) + " axes (its capacity, ControlLoop::max_axes)");
   FfctlConfig base;
   base.source = c.source;
   parse_shared(c, root, base);

@@ -118,7 +118,7 @@ std::string validate_command(const pihyst_lcm::command_t& c, runtime::Trajectory
   return "";
 }
 
-TracePublisher::TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop, TrajectoryHandler on_trajectory)
+TracePublisher::TracePublisher(LcmConfig cfg, runtime::ControlLoop& loop, TrajectoryHandler on_trajectory)
     : cfg_(std::move(cfg)), loop_(loop), on_trajectory_(std::move(on_trajectory)) {
   cfg_.validate();
   if (cfg_.commands && !on_trajectory_)

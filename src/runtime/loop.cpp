@@ -148,10 +148,10 @@ std::vector<AxisSetup> one_axis(const LoopConfig& cfg, RtCompensator& comp, Traj
 
 }  // namespace
 
-FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
-    : FeedforwardLoop(cfg, driver, one_axis(cfg, comp, std::move(initial))) {}
+ControlLoop::ControlLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial)
+    : ControlLoop(cfg, driver, one_axis(cfg, comp, std::move(initial))) {}
 
-FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
+ControlLoop::ControlLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
                                  std::vector<double> coupling)
     : cfg_(std::move(cfg)),
       driver_(driver),
@@ -161,7 +161,7 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::
   const std::size_t n = axes.size();
   if (n < 1 || n > max_axes)
     bad("axes", static_cast<double>(n),
-        "the loop takes 1 to " + std::to_string(max_axes) + " axes (its capacity, FeedforwardLoop::max_axes)");
+        "the loop takes 1 to " + std::to_string(max_axes) + " axes (its capacity, ControlLoop::max_axes)");
   if (driver_.axes() != n)
     bad("axes", static_cast<double>(n),
         std::string("the driver ") + driver_.name() + " serves " + std::to_string(driver_.axes()) + " axes");
@@ -201,7 +201,7 @@ FeedforwardLoop::FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::
     axis_ring_ = std::make_unique<SpscRing<AxisTraceRecord>>(std::min(cfg_.ring_capacity, max_axis_trace_records));
 }
 
-FeedforwardLoop::~FeedforwardLoop() {
+ControlLoop::~ControlLoop() {
   if (thread_.joinable()) {
     request_stop();
     thread_.join();
@@ -215,7 +215,7 @@ FeedforwardLoop::~FeedforwardLoop() {
 
 // Writes the value (a binary 32-bit integer, as the kernel's PM QoS interface and
 // cyclictest expect) and keeps the descriptor open: the request lasts while it is open.
-void FeedforwardLoop::hold_dma_latency() {
+void ControlLoop::hold_dma_latency() {
   const int us = cfg_.effective_cpu_dma_latency_us();
   if (us < 0) return;
   const std::int32_t value = us;
@@ -233,13 +233,13 @@ void FeedforwardLoop::hold_dma_latency() {
   dma_warning_ = why;
 }
 
-void FeedforwardLoop::release_dma_latency() noexcept {
+void ControlLoop::release_dma_latency() noexcept {
   if (dma_fd_ >= 0) ::close(dma_fd_);
   dma_fd_ = -1;
 }
 
-void FeedforwardLoop::start() {
-  if (thread_.joinable()) throw std::logic_error("FeedforwardLoop::start() called twice");
+void ControlLoop::start() {
+  if (thread_.joinable()) throw std::logic_error("ControlLoop::start() called twice");
   hold_dma_latency();
   driver_.configure(period_s_);
   driver_.activate();
@@ -256,14 +256,14 @@ void FeedforwardLoop::start() {
   }
 }
 
-void FeedforwardLoop::request_stop() noexcept { stop_request_.store(true, std::memory_order_release); }
+void ControlLoop::request_stop() noexcept { stop_request_.store(true, std::memory_order_release); }
 
-void FeedforwardLoop::request_stop_now() noexcept {
+void ControlLoop::request_stop_now() noexcept {
   stop_now_request_.store(true, std::memory_order_release);
   stop_request_.store(true, std::memory_order_release);
 }
 
-void FeedforwardLoop::wait() {
+void ControlLoop::wait() {
   if (thread_.joinable()) {
     thread_.join();
     driver_.deactivate();
@@ -271,12 +271,12 @@ void FeedforwardLoop::wait() {
   release_dma_latency();
 }
 
-bool FeedforwardLoop::trajectory_pending(std::size_t axis) const noexcept {
+bool ControlLoop::trajectory_pending(std::size_t axis) const noexcept {
   if (axis >= axis_count_) return false;
   return traj_requested_[axis].load(std::memory_order_acquire) != traj_active_[axis].load(std::memory_order_acquire);
 }
 
-bool FeedforwardLoop::submit_trajectory(std::size_t axis, Trajectory&& next) {
+bool ControlLoop::submit_trajectory(std::size_t axis, Trajectory&& next) {
   if (axis >= axis_count_)
     throw std::out_of_range("submit_trajectory: axis " + std::to_string(axis) + " of a loop with " +
                             std::to_string(axis_count_) + " axes");
@@ -290,7 +290,7 @@ bool FeedforwardLoop::submit_trajectory(std::size_t axis, Trajectory&& next) {
   return true;
 }
 
-LoopStats FeedforwardLoop::stats() const {
+LoopStats ControlLoop::stats() const {
   LoopStats s;
   s.samples = samples();
   s.overruns = overruns();
@@ -322,9 +322,9 @@ LoopStats FeedforwardLoop::stats() const {
   return s;
 }
 
-ControlStats FeedforwardLoop::control_stats() const noexcept { return axes_[0]->control_stats(); }
+ControlStats ControlLoop::control_stats() const noexcept { return axes_[0]->control_stats(); }
 
-void FeedforwardLoop::run() noexcept {
+void ControlLoop::run() noexcept {
   // Real-time set-up in the thread itself, before the first deadline.
   std::string err;
   if (cfg_.cpu >= 0) {
@@ -403,7 +403,7 @@ void FeedforwardLoop::run() noexcept {
   }
 }
 
-void FeedforwardLoop::raise(FaultCode c, int axis) noexcept {
+void ControlLoop::raise(FaultCode c, int axis) noexcept {
   if (cur_state_ == LoopState::faulted) return;
   const std::uint64_t n = faults_.load(std::memory_order_relaxed);
   if (n < events_.size()) events_[n] = FaultEvent{c, index_, axis};
@@ -413,7 +413,7 @@ void FeedforwardLoop::raise(FaultCode c, int axis) noexcept {
   cur_state_ = LoopState::faulted;
 }
 
-void FeedforwardLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noexcept {
+void ControlLoop::iterate(std::int64_t deadline, std::int64_t /*wake*/) noexcept {
   const std::size_t n = axis_count_;
   cur_flags_ = pending_flags_;  // the loop's flags; each axis adds its own (axis_flags)
   pending_flags_ = 0;

@@ -101,7 +101,7 @@ PlantRun run_on_plant(const SimPlantConfig& plant_cfg, const io::ModelFile& mode
   const auto ramp = static_cast<std::size_t>(std::ceil(lc.rate_hz * std::max(1.0, lc.safety.max_stop_s))) + 1;
   TruthTap tap(plant, n + ramp);
   auto comp = make_compensator(model, method, method == Method::classical, model.name, 1.0 / lc.rate_hz);
-  FeedforwardLoop loop(lc, tap, *comp, Trajectory(motion));
+  ControlLoop loop(lc, tap, *comp, Trajectory(motion));
   PlantRun run;
   run.traces.reserve(n + 4096);
   TraceSample buf[512];

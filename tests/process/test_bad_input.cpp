@@ -603,7 +603,7 @@ std::vector<Row> rows() {
             "ffctl: c.toml:13: backend.sim.coupling.matrix[1][0] = nan: must be a finite number"),
       ffctl("ConfigMoreAxesThanTheCapacity",
             xy_with({}, "[[axis]]\nname = \"z\"\n[[axis]]\nname = \"u\"\n[[axis]]\nname = \"v\"\n"),
-            "axis: 5 [[axis]] tables: the loop takes 1 to 4 axes (its capacity, FeedforwardLoop::max_axes)"),
+            "axis: 5 [[axis]] tables: the loop takes 1 to 4 axes (its capacity, ControlLoop::max_axes)"),
       ffctl("ConfigAxisIlcPeriodNotTheTrajectorys", xy_with({}, "[axis.ilc]\nenabled = true\nperiod_samples = 1000\n"),
             "axis[1].ilc.period_samples = 1000: must equal the trajectory's period: the trajectory's period is 2 s = "
             "20000 samples at loop.rate_hz = 10000"),

@@ -501,7 +501,7 @@ TEST(CanDriver, SilentDeviceFaultsTheLoopBySensorTimeout) {
   cfg.loop.safety.sensor_timeout_s = 0.005;
   cfg.loop.max_samples = 60;
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
-  FeedforwardLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
+  ControlLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
   loop.start();
   loop.wait();
   stop.store(true);
@@ -796,7 +796,7 @@ TEST(CanDriver, LoopFaultPathDisableFrameSurvivesAFullQueue) {
   // not from a device thread the scheduler delayed by a millisecond
   cfg.loop.safety.sensor_timeout_s = 0.25;
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
-  FeedforwardLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
+  ControlLoop loop(cfg.loop, drv, *comp, Trajectory(cfg.trajectory));
   loop.start();
   // The loop runs until the device reads again (or a generous 30 s), then stops; the
   // disable frame reaches the device by the loop's retry or by deactivate(), whichever

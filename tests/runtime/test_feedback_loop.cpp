@@ -56,7 +56,7 @@ const std::pair<std::string, std::string> kHold{
 struct LoopRun {
   std::unique_ptr<SimPlant> plant;
   std::unique_ptr<RtCompensator> comp;
-  std::unique_ptr<FeedforwardLoop> loop;
+  std::unique_ptr<ControlLoop> loop;
   std::vector<TraceSample> traces;
   long allocations = -1;  // while the loop ran (after start() returned)
 };
@@ -66,7 +66,7 @@ LoopRun run(FfctlConfig cfg, std::uint64_t samples) {
   cfg.loop.max_samples = samples;
   r.plant = std::make_unique<SimPlant>(cfg.sim);
   r.comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
-  r.loop = std::make_unique<FeedforwardLoop>(cfg.loop, *r.plant, *r.comp, Trajectory(cfg.trajectory));
+  r.loop = std::make_unique<ControlLoop>(cfg.loop, *r.plant, *r.comp, Trajectory(cfg.trajectory));
   r.traces.reserve(samples + 20000);
   r.loop->start();
   const long before = g_allocations.load();
@@ -327,7 +327,7 @@ TEST(FeedbackLoop, IlcResetsOnATrajectoryChangeAndHoldsOnAFault) {
   cfg.loop.ring_capacity = 1024;
   SimPlant plant(cfg.sim);
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
-  FeedforwardLoop loop(cfg.loop, plant, *comp, Trajectory(cfg.trajectory));
+  ControlLoop loop(cfg.loop, plant, *comp, Trajectory(cfg.trajectory));
   loop.start();
   TraceSample buf[512];
   bool submitted = false;

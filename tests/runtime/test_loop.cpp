@@ -63,7 +63,7 @@ struct Rig {
   FfctlConfig cfg = embedded_default_config();
   std::unique_ptr<RecordingDriver> driver;
   std::unique_ptr<RtCompensator> comp;
-  std::unique_ptr<FeedforwardLoop> loop;
+  std::unique_ptr<ControlLoop> loop;
   // The paper's static Section III-D model instead of the default (identified,
   // rate-dependent) one: preview, the off-line plan, and set-points whose rate overflows.
   Rig& static_model() {
@@ -77,7 +77,7 @@ struct Rig {
   void build() {
     driver = std::make_unique<RecordingDriver>(cfg.sim);
     comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);  // as ffctl
-    loop = std::make_unique<FeedforwardLoop>(cfg.loop, *driver, *comp,
+    loop = std::make_unique<ControlLoop>(cfg.loop, *driver, *comp,
                                              unvalidated_trajectory ? Trajectory::without_validation(cfg.trajectory)
                                                                     : Trajectory(cfg.trajectory));
   }
@@ -152,7 +152,7 @@ struct FaultCase {
 
 // Injected at 20 ms (loop sample 199 is the first faulty read): the fault is
 // detected where the timeout says and the safe output goes out in that same sample.
-TEST(FeedforwardLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
+TEST(ControlLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
   const FaultCase cases[] = {
       {FaultKind::nan_reading, 0.0005, 0.0, FaultCode::reading_not_finite, 0, false},
       {FaultKind::driver_error, 0.0005, 0.0, FaultCode::read_error, 0, true},
@@ -199,7 +199,7 @@ TEST(FeedforwardLoop, EachFaultReachesTheSafeOutputWithinOnePeriod) {
 // A set-point that overflows (2 x 1e308 x sin) faults the loop in the sample that
 // would have used it. (TrajectorySpec::validate refuses amplitudes beyond 1e6 um, so the
 // trajectory is injected unvalidated: this is the loop's own defence.)
-TEST(FeedforwardLoop, NonFiniteSetpointFaults) {
+TEST(ControlLoop, NonFiniteSetpointFaults) {
   Rig rig;
   rig.static_model();
   rig.unvalidated_trajectory = true;
@@ -262,7 +262,7 @@ class DivergingCompensator final : public RtCompensator {
 // The loop never writes a command that is not a finite number. A non-finite command (NaN, inf), or a finite one whose model output is NaN or
 // inf, faults the loop to the safe output in the sample that produced it; every command
 // written is finite.
-TEST(FeedforwardLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
+TEST(ControlLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
   const double inf = std::numeric_limits<double>::infinity(), nan = std::numeric_limits<double>::quiet_NaN();
   struct Case {
     const char* name;
@@ -278,7 +278,7 @@ TEST(FeedforwardLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
     const std::int64_t bad = 200;
     rig.comp = std::make_unique<DivergingCompensator>(
         make_compensator(rig.cfg.model, rig.cfg.method, false, rig.cfg.model_path, 1.0 / rig.cfg.loop.rate_hz), bad, c.x, c.z);
-    rig.loop = std::make_unique<FeedforwardLoop>(rig.cfg.loop, *rig.driver, *rig.comp, Trajectory(rig.cfg.trajectory));
+    rig.loop = std::make_unique<ControlLoop>(rig.cfg.loop, *rig.driver, *rig.comp, Trajectory(rig.cfg.trajectory));
     rig.loop->start();
     std::vector<TraceSample> trace;
     TraceSample buf[512];
@@ -306,7 +306,7 @@ TEST(FeedforwardLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
 }
 
 // A stop request ramps at safety.ramp_rate_v_per_s to the safe output, then ends.
-TEST(FeedforwardLoop, StopRampsToTheSafeOutput) {
+TEST(ControlLoop, StopRampsToTheSafeOutput) {
   Rig rig;
   rig.cfg.loop.safety.ramp_rate_v_per_s = 200.0;  // 0.02 V per sample
   // stop at 31 ms, near the top of the triangle (x ~ 5 V)
@@ -326,7 +326,7 @@ TEST(FeedforwardLoop, StopRampsToTheSafeOutput) {
   EXPECT_EQ(rig.loop->trace_dropped(), 0u);
 }
 
-TEST(FeedforwardLoop, TrajectoryHandOverIsDoubleBuffered) {
+TEST(ControlLoop, TrajectoryHandOverIsDoubleBuffered) {
   Rig rig;
   rig.cfg.loop.start_armed = false;  // disarmed: holds the safe output
   rig.build();
@@ -381,7 +381,7 @@ TEST_P(LoopMethods, MatchesTheOfflinePlanOnTheModelPlant) {
 // driven by the written commands (an independent PiModel run over them), to rounding.
 // Were the loop to clamp after the compensator, the two would part at the first
 // limited sample (by up to the model's slope times the clipped step).
-TEST(FeedforwardLoop, SlewLimitedCommandsKeepTheModelInStep) {
+TEST(ControlLoop, SlewLimitedCommandsKeepTheModelInStep) {
   Rig rig;
   rig.static_model();
   rig.cfg.loop.safety.slew_rate_v_per_s = 120.0;  // below the 8 Hz triangle's ~150 V/s
@@ -406,7 +406,7 @@ TEST(FeedforwardLoop, SlewLimitedCommandsKeepTheModelInStep) {
 // The default model is ill-conditioned at the 8 Hz triangle's rate (S_0 < 0): classical
 // keeps the last invertible weights (rate 0's) and says so in every such sample, while
 // the singularity-free method inverts every sample's own weights.
-TEST(FeedforwardLoop, ClassicalOnTheRateModelCountsHeldWeights) {
+TEST(ControlLoop, ClassicalOnTheRateModelCountsHeldWeights) {
   Rig classical, sf;
   classical.cfg.method = pihyst::Method::classical;
   (void)classical.run(5000);
@@ -438,13 +438,13 @@ class LaggingDriver final : public IoDriver {
   std::uint64_t reads = 0;
 };
 
-TEST(FeedforwardLoop, ReadingsThatLagTheCommandAreNotTracking) {
+TEST(ControlLoop, ReadingsThatLagTheCommandAreNotTracking) {
   FfctlConfig cfg = embedded_default_config();
   cfg.loop.max_samples = 2000;
   cfg.loop.paced = false;
   LaggingDriver driver(cfg.sim);
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, kPeriod);
-  FeedforwardLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
+  ControlLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
   loop.start();
   std::vector<TraceSample> out;
   TraceSample buf[256];
@@ -472,7 +472,7 @@ TEST(FeedforwardLoop, ReadingsThatLagTheCommandAreNotTracking) {
 
 // On the default (rate-dependent, noisy) plant the preview inverse removes the
 // falling-branch offset Table I leaves on a triangle in z: a property, not a number.
-TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
+TEST(ControlLoop, PreviewTracksTheTriangleBetterThanTableOne) {
   Rig a, b;
   a.static_model();
   b.static_model();
@@ -490,7 +490,7 @@ TEST(FeedforwardLoop, PreviewTracksTheTriangleBetterThanTableOne) {
 // rounding included) gives every set-point exactly but at most one sample per reversal, no
 // sample reaches the slew limit and no command jumps more than the off-line plan's (before
 // the fix the D/A command chattered at the slew limit), no fault; on a triangle and on ramps.
-TEST(FeedforwardLoop, PreviewWithCreepTracks) {
+TEST(ControlLoop, PreviewWithCreepTracks) {
   std::string creep = "\n[creep]\nthresholds = [0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0]\n"
                       "time_constants = [0.01, 0.1, 1.0, 10.0]\nweights = [";
   const double w[] = {-1.6030, 2.1478, 4.3923, -3.2764, 0.7664, 0.1845, 0.2283, 0.3222, 0.3515, 0.2176, 0.1358, -0.3989};
@@ -573,7 +573,7 @@ TEST(FeedforwardLoop, PreviewWithCreepTracks) {
   }
 }
 
-TEST(FeedforwardLoop, RefusesBadLoopConfig) {
+TEST(ControlLoop, RefusesBadLoopConfig) {
   Rig rig;
   rig.cfg.loop.safety.safe_output_v = 11.0;
   try {
@@ -586,7 +586,7 @@ TEST(FeedforwardLoop, RefusesBadLoopConfig) {
 
 // Off-line runs (LoopConfig::paced = false): simulated time, and a full ring waits for
 // its consumer, so a slow consumer loses nothing and a seed gives the same run.
-TEST(FeedforwardLoop, UnpacedRunIsDeterministicAndLosesNothing) {
+TEST(ControlLoop, UnpacedRunIsDeterministicAndLosesNothing) {
   auto run = [](int consumer_sleep_ms) {
     Rig rig;
     rig.cfg.loop.paced = false;
@@ -647,7 +647,7 @@ class StallingDriver final : public IoDriver {
 // After a sample that ends k periods late: catch-up runs every index back to back;
 // skip realigns to the clock, and the skipped periods show as a gap in the indices,
 // counted in skipped_periods and flagged on the next sample.
-TEST(FeedforwardLoop, OverrunPolicies) {
+TEST(ControlLoop, OverrunPolicies) {
   for (OverrunPolicy policy : {OverrunPolicy::catch_up, OverrunPolicy::skip}) {
     FfctlConfig cfg = embedded_default_config();
     cfg.loop.overrun_policy = policy;
@@ -655,7 +655,7 @@ TEST(FeedforwardLoop, OverrunPolicies) {
     cfg.loop.safety.sensor_timeout_s = 1.0;  // the stall is not a sensor fault here
     StallingDriver driver(cfg.sim, 500, 5.5 * kPeriod);
     auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path);
-    FeedforwardLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
+    ControlLoop loop(cfg.loop, driver, *comp, Trajectory(cfg.trajectory));
     loop.start();
     std::vector<TraceSample> out;
     TraceSample buf[512];
@@ -716,7 +716,7 @@ namespace {
 // A stop ends within safety.max_stop_s of loop time, at the safe output; a second stop
 // request (ffctl: a second SIGINT/SIGTERM) ends the ramp at once. Which comes first, the
 // ramp's end or the second request, is a race: both outcomes are checked, neither assumed.
-TEST(FeedforwardLoop, SecondStopRequestEndsTheRampAtTheSafeOutput) {
+TEST(ControlLoop, SecondStopRequestEndsTheRampAtTheSafeOutput) {
   Rig rig;
   rig.cfg.loop.safety.ramp_rate_v_per_s = 10.0;  // 0.001 V per sample: ~0.5 s from 5 V
   rig.cfg.loop.safety.max_stop_s = 1.0;          // 10 V/s x 1 s covers [0, 10] V

@@ -1,5 +1,5 @@
 // Regression check of the loop split: the shell + per-axis pipeline must compute
-// exactly what the one-body FeedforwardLoop::iterate() computed. Each case runs the unpaced loop
+// exactly what the one-body ControlLoop::iterate() computed. Each case runs the unpaced loop
 // on the simulated plant and hashes every trace field (and the run's statistics) bit by bit.
 //
 // The golden hashes below were recorded with the pre-split loop, commit cb9b0c8 (run this test
@@ -55,7 +55,7 @@ struct Case {
   const char* name;
   std::function<FfctlConfig()> make;
   std::uint64_t samples;
-  std::function<void(FeedforwardLoop&)> before_start = nullptr;
+  std::function<void(ControlLoop&)> before_start = nullptr;
 };
 
 std::uint64_t run_hash(const Case& c, std::size_t& records, std::uint32_t* flags_seen = nullptr) {
@@ -64,7 +64,7 @@ std::uint64_t run_hash(const Case& c, std::size_t& records, std::uint32_t* flags
   cfg.loop.max_samples = c.samples;
   SimPlant plant(cfg.sim);
   auto comp = make_compensator(cfg.model, cfg.method, false, cfg.model_path, 1.0 / cfg.loop.rate_hz);
-  FeedforwardLoop loop(cfg.loop, plant, *comp, Trajectory(cfg.trajectory));
+  ControlLoop loop(cfg.loop, plant, *comp, Trajectory(cfg.trajectory));
   if (c.before_start) c.before_start(loop);
   std::vector<TraceSample> traces;
   traces.reserve(c.samples + 100000);
@@ -226,7 +226,7 @@ const std::vector<Case>& cases() {
        },
        500},
       {"TrajectorySwitchAtStart", [] { return embedded_default_config(); }, 3000,
-       [](FeedforwardLoop& loop) {
+       [](ControlLoop& loop) {
          TrajectorySpec sines;
          sines.kind = TrajectoryKind::sines;
          sines.sines.offset_um = 7.0;

@@ -63,7 +63,7 @@ std::unique_ptr<RtCompensator> compensator(const FfctlConfig& c) {
 }
 
 // Drains the trace ring until the loop stops (unpaced runs wait for the consumer).
-std::vector<TraceSample> drain(FeedforwardLoop& loop) {
+std::vector<TraceSample> drain(ControlLoop& loop) {
   std::vector<TraceSample> out;
   TraceSample buf[512];
   for (;;) {
@@ -110,7 +110,7 @@ OneRun run_alone(FfctlConfig c, std::uint64_t samples) {
     std::size_t k = 0;
   } d(c.sim);
   auto comp = compensator(c);
-  FeedforwardLoop loop(c.loop, d, *comp, Trajectory(c.trajectory));
+  ControlLoop loop(c.loop, d, *comp, Trajectory(c.trajectory));
   loop.start();
   OneRun r;
   r.trace = drain(loop);
@@ -179,13 +179,13 @@ class Plants final : public IoDriver {
 struct MultiRun {
   std::unique_ptr<Plants> driver;
   std::vector<std::unique_ptr<RtCompensator>> comps;
-  std::unique_ptr<FeedforwardLoop> loop;
+  std::unique_ptr<ControlLoop> loop;
   std::vector<TraceSample> trace;
   std::vector<AxisTraceRecord> axis_trace;  // the per-axis ring, after the run
   LoopStats stats;
 };
 
-std::vector<AxisTraceRecord> drain_axes(FeedforwardLoop& loop) {
+std::vector<AxisTraceRecord> drain_axes(ControlLoop& loop) {
   std::vector<AxisTraceRecord> out;
   if (!loop.axis_traces()) return out;
   std::vector<AxisTraceRecord> buf(256);
@@ -201,7 +201,7 @@ std::unique_ptr<MultiRun> build_multi(const std::vector<FfctlConfig>& cs, LoopCo
     r->comps.push_back(compensator(c));
     setups.push_back(AxisSetup{*r->comps.back(), c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
   }
-  r->loop = std::make_unique<FeedforwardLoop>(lc, *r->driver, std::move(setups), std::move(coupling));
+  r->loop = std::make_unique<ControlLoop>(lc, *r->driver, std::move(setups), std::move(coupling));
   return r;
 }
 
@@ -316,7 +316,7 @@ TEST(MultiAxisLoop, OneAxisHasNoPerAxisTrace) {
   FfctlConfig c = axis0();
   Plants one({c});
   auto comp = compensator(c);
-  FeedforwardLoop loop(c.loop, one, *comp, Trajectory(c.trajectory));
+  ControlLoop loop(c.loop, one, *comp, Trajectory(c.trajectory));
   EXPECT_EQ(loop.axis_traces(), nullptr);
   EXPECT_EQ(r.stats.axes.size(), 1u);
 }
@@ -480,7 +480,7 @@ TEST(MultiAxisLoop, RunningTwoAxisLoopAllocatesNothing) {
 
 // Bad input: more axes than the capacity, a driver serving another count, an axis's limits.
 TEST(MultiAxisLoop, RefusesMoreAxesThanTheCapacityAndAMismatchedDriver) {
-  static_assert(FeedforwardLoop::max_axes == 4, "the capacity the message below names");
+  static_assert(ControlLoop::max_axes == 4, "the capacity the message below names");
   const std::vector<FfctlConfig> five(5, axis0());
   try {
     (void)build_multi(five, axis0().loop);
@@ -498,7 +498,7 @@ TEST(MultiAxisLoop, RefusesMoreAxesThanTheCapacityAndAMismatchedDriver) {
   two.push_back(AxisSetup{*comp0, c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
   two.push_back(AxisSetup{*comp1, c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
   try {
-    FeedforwardLoop loop(c.loop, one, std::move(two));
+    ControlLoop loop(c.loop, one, std::move(two));
     FAIL() << "two axes on a one-axis driver accepted";
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.field(), "axes");
@@ -572,18 +572,18 @@ TEST(MultiAxisLoop, DecouplingStageValidatesK) {
     return v;
   };
   try {
-    FeedforwardLoop loop(c.loop, two, setups(), {1.0, 0.0, 0.0});
+    ControlLoop loop(c.loop, two, setups(), {1.0, 0.0, 0.0});
     FAIL() << "a 3-entry K for 2 axes accepted";
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.field(), "coupling.matrix");
   }
   try {
-    FeedforwardLoop loop(c.loop, two, setups(), {1.0, 1.0, 1.0, 1.0 + 1e-9});
+    ControlLoop loop(c.loop, two, setups(), {1.0, 1.0, 1.0, 1.0 + 1e-9});
     FAIL() << "an ill-conditioned K accepted";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("1e6"), std::string::npos) << e.what();
   }
-  FeedforwardLoop ok(c.loop, two, setups(), {1.0, 0.03, 0.03, 1.0});
+  ControlLoop ok(c.loop, two, setups(), {1.0, 0.03, 0.03, 1.0});
   EXPECT_EQ(ok.axis_count(), 2u);
 }
 

@@ -104,7 +104,7 @@ class FfctlRunner {
   FfctlSummary finish();
 
   const FfctlConfig& config() const noexcept { return cfg_; }
-  runtime::FeedforwardLoop& loop() noexcept { return *loop_; }
+  runtime::ControlLoop& loop() noexcept { return *loop_; }
   lcm::TracePublisher* publisher() noexcept { return pub_.get(); }
   driver::IoDriver& driver() noexcept { return *driver_; }
 
@@ -117,7 +117,7 @@ class FfctlRunner {
   std::unique_ptr<driver::IoDriver> driver_;
   std::unique_ptr<runtime::RtCompensator> comp_;  // axis 0's
   std::vector<std::unique_ptr<runtime::RtCompensator>> other_comps_;  // [[axis]] tables: axes 1..
-  std::unique_ptr<runtime::FeedforwardLoop> loop_;
+  std::unique_ptr<runtime::ControlLoop> loop_;
   std::unique_ptr<lcm::TracePublisher> pub_;
   std::thread drain_;  // without LCM: empties the ring
   std::atomic<bool> drain_stop_{false};

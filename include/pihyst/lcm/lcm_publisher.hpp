@@ -67,7 +67,7 @@ class TracePublisher {
   // log_file untouched; a device or FIFO is written in place.
   // `on_trajectory` is required when cfg.commands is set (std::invalid_argument otherwise).
   // Commands that arrive once a stop was requested (the stop ramp) are refused and counted.
-  TracePublisher(LcmConfig cfg, runtime::FeedforwardLoop& loop, TrajectoryHandler on_trajectory = {});
+  TracePublisher(LcmConfig cfg, runtime::ControlLoop& loop, TrajectoryHandler on_trajectory = {});
   ~TracePublisher();
   TracePublisher(const TracePublisher&) = delete;
   TracePublisher& operator=(const TracePublisher&) = delete;
@@ -102,7 +102,7 @@ class TracePublisher {
   void log_message(const std::string& channel, const Msg& msg);
 
   LcmConfig cfg_;
-  runtime::FeedforwardLoop& loop_;
+  runtime::ControlLoop& loop_;
   TrajectoryHandler on_trajectory_;
   std::unique_ptr<::lcm::LCM> live_;
   std::unique_ptr<io::OutputFile> log_;

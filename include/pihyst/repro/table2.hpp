@@ -2,7 +2,7 @@
 // The paper's Table II, simulated (pihyst repro table2): on the simulated plant,
 // identify a rate-dependent model from the plant's own records (input triangles at
 // several speeds; never its parameters), then run the feed-forward loop (the real
-// FeedforwardLoop, unpaced: simulated time) on the 8 Hz triangle, 200 ms of
+// ControlLoop, unpaced: simulated time) on the 8 Hz triangle, 200 ms of
 // non-periodic ramps and the sinusoid sum, without the mapping (classical inverse of the
 // identified weights, ill-conditioned at speed), with it (singularity-free), and with
 // the preview inverse (rate-independent model fitted at the fastest record's speed).

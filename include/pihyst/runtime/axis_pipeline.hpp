@@ -4,7 +4,7 @@
 // axis computes from its set-points and its reading: the set-point history, the learnt
 // correction (ILC), the feedback path (PID, notches, low-pass), the inverse compensator,
 // the safety limits (slew, stop ramp, clamp) and the axis's error statistics. The shell
-// (FeedforwardLoop) owns the thread, the deadlines, the state machine, the driver and the
+// (ControlLoop) owns the thread, the deadlines, the state machine, the driver and the
 // trace; each sample it calls, per axis,
 //   command(): the command for the next period, from the state the shell decided;
 //   record():  after the D/A, what was written, into the statistics.
@@ -28,7 +28,7 @@
 
 namespace pihyst::runtime {
 
-// How many pipelines one loop holds at most (FeedforwardLoop::max_axes).
+// How many pipelines one loop holds at most (ControlLoop::max_axes).
 inline constexpr std::size_t max_loop_axes = 4;
 
 // The feedback path and the learning as they stand (LoopStats::control, the LCM status).

@@ -1,10 +1,11 @@
 #pragma once
-// The real-time feed-forward loop: a periodic thread to absolute deadlines
+// The real-time control loop (the feed-forward inverse, and beside it feedback and learning:
+// hence ControlLoop, once FeedforwardLoop): a periodic thread to absolute deadlines
 // (clock_nanosleep, CLOCK_MONOTONIC, TIMER_ABSTIME) that reads the sensor, evaluates
 // the set-point one period ahead, runs the inverse compensator, applies the safety
 // limits and writes the D/A, then hands a trace record to an SPSC ring.
 //
-// FeedforwardLoop is the shell (as ros2_control separates hardware from
+// ControlLoop is the shell (as ros2_control separates hardware from
 // controllers): the thread, the deadlines and overrun policy, the state machine (arm,
 // disarm, stop, fault latching), the driver's read and write, the trace ring and the
 // latency histograms. What one axis computes - set-point history, ILC, PID and notches,
@@ -164,7 +165,7 @@ struct AxisSetup {
   Trajectory trajectory;
 };
 
-class FeedforwardLoop {
+class ControlLoop {
  public:
   // The loop's capacity in axes (an XY(Z) stage, PI's E-727 drives up to 4).
   static constexpr std::size_t max_axes = max_loop_axes;
@@ -174,7 +175,7 @@ class FeedforwardLoop {
 
   // One axis: cfg.safety and cfg.control are its limits and control. The driver and
   // compensator must outlive the loop.
-  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial);
+  ControlLoop(LoopConfig cfg, driver::IoDriver& driver, RtCompensator& comp, Trajectory initial);
   // A axes (1 <= A <= max_axes, and A = driver.axes()), each with its own compensator,
   // control, safety limits (against driver.axis_output_range(a)) and trajectory; cfg.safety
   // and cfg.control are not used (axis 0's take their place). The stop bound of the loop is
@@ -186,11 +187,11 @@ class FeedforwardLoop {
   // act on its own error, in the sensor's coordinates). Throws ConfigError naming
   // "coupling.matrix" (coupling_matrix.hpp), or "compensator.method" for the preview
   // inverse (which plans from one axis's own next extremum, not a decoupled one).
-  FeedforwardLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
+  ControlLoop(LoopConfig cfg, driver::IoDriver& driver, std::vector<AxisSetup> axes,
                   std::vector<double> coupling = {});
-  ~FeedforwardLoop();
-  FeedforwardLoop(const FeedforwardLoop&) = delete;
-  FeedforwardLoop& operator=(const FeedforwardLoop&) = delete;
+  ~ControlLoop();
+  ControlLoop(const ControlLoop&) = delete;
+  ControlLoop& operator=(const ControlLoop&) = delete;
 
   // Configures and activates the driver, starts the thread, applies SCHED_FIFO /
   // mlockall / affinity in it and returns once it runs. Throws std::runtime_error

@@ -1,5 +1,5 @@
 #pragma once
-// The loop's states and the faults that latch it (FeedforwardLoop, LoopStats).
+// The loop's states and the faults that latch it (ControlLoop, LoopStats).
 #include <cstdint>
 
 namespace pihyst::runtime {

@@ -3,7 +3,7 @@
 // Python package (not real-time: they allocate and throw):
 //   OpenLoopSampler: a record as a DAQ takes it (the input held one period, then the reading);
 //   TruthTap:        a driver over the plant that keeps its true displacement at every read;
-//   run_on_plant:    the real loop (FeedforwardLoop, unpaced: simulated time) on the plant,
+//   run_on_plant:    the real loop (ControlLoop, unpaced: simulated time) on the plant,
 //                    with its statistics, every trace sample and the truth.
 #include <cstddef>
 #include <cstdint>
