@@ -48,3 +48,10 @@ def test_model_files_load_from_path_objects(root, tmp_path):
     m = pihyst.Model.from_toml(root / "configs" / "models" / "tan2009-sec3d.toml")
     m.to_toml(tmp_path / "copy.toml")
     assert pihyst.Model.from_toml(tmp_path / "copy.toml").to_toml() == m.to_toml()
+
+
+def test_own_loop_example_runs(root, tmp_path):
+    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "04_own_loop.py")],
+                       cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr  # it checks the error is the D/A's quantisation alone
+    assert "slew-limited" in p.stdout
