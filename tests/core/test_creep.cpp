@@ -266,7 +266,9 @@ TEST(Creep, StepAllocatesNothing) {
     const long after = g_allocations.load();
     EXPECT_EQ(after - before, 0) << pihyst::method_name(method);
     EXPECT_TRUE(std::isfinite(sink));
-    if (method == pihyst::Method::preview) EXPECT_GE(comp.preview_status().reversals, 2u);
+    if (method == pihyst::Method::preview) {
+      EXPECT_GE(comp.preview_status().reversals, 2u);
+    }
   }
   static_assert(noexcept(std::declval<pihyst::CreepBank<float, 8>&>().step(1.0f)), "creep step must be noexcept");
 }

@@ -489,7 +489,9 @@ TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
   for (const auto& c : cands) {
     for (const char* k : {"stage", "plays", "dead_zones", "layout", "creep", "creep_source", "train_rms_um", "validation_rms_um", "usable"})
       EXPECT_TRUE(c.contains(k)) << k << " in " << c;
-    if (!c.at("usable").get<bool>()) EXPECT_TRUE(c.contains("reason")) << c;
+    if (!c.at("usable").get<bool>()) {
+      EXPECT_TRUE(c.contains("reason")) << c;
+    }
   }
   bool tried_creep = false, tried_holds = false;
   for (const auto& c : cands) {

@@ -300,7 +300,9 @@ TEST(ControlLoop, NonFiniteCompensatorOutputFaultsToTheSafeOutput) {
     EXPECT_EQ(trace[b].command_v, 1.0);                       // the safe output in that sample
     for (std::size_t i = 0; i < rig.driver->last_write.size() && i < trace.size(); ++i) {
       EXPECT_TRUE(std::isfinite(rig.driver->last_write[i])) << "sample " << i << " wrote " << rig.driver->last_write[i];
-      if (i >= b) EXPECT_EQ(rig.driver->last_write[i], 1.0) << i;
+      if (i >= b) {
+        EXPECT_EQ(rig.driver->last_write[i], 1.0) << i;
+      }
     }
   }
 }
