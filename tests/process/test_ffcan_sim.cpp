@@ -40,11 +40,7 @@ using pihyst::test::slurp;
 
 namespace {
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::path(::testing::TempDir()) / ("pihyst_ffcan_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return pihyst::test::scratch_path("ffcan", name); }
 
 // configs/can.toml (model path absolute) with the transport on `sock` and (from, to) replacements.
 std::string write_config(const std::string& name, const std::string& sock,

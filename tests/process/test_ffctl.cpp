@@ -46,11 +46,7 @@ namespace {
 
 const std::string kSource = PIHYST_SOURCE_DIR;
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::path(::testing::TempDir()) / ("pihyst_ffctl_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return pihyst::test::scratch_path("ffctl", name); }
 
 using pihyst::test::Child;
 using pihyst::test::q;

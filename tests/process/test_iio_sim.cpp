@@ -36,11 +36,7 @@ using pihyst::test::slurp;
 
 namespace {
 
-std::string tmp(const std::string& name) {
-  const fs::path d = fs::path(::testing::TempDir()) / ("pihyst_iio_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return (d / name).string();
-}
+std::string tmp(const std::string& name) { return pihyst::test::scratch_path("iio", name); }
 
 // iio-sim's exact quantisation (its D/A and A/D: 16 bits over 0 ... 10 V; the A/D's 10 V
 // span -5 ... 25 um in configs/iio-sim.toml's [backend.sim]).
