@@ -232,21 +232,21 @@ rt::ControlConfig control_from_mapping(nb::handle control) {
 
 rt::TrajectorySpec trajectory_from_mapping(nb::handle trajectory) {
   rt::TrajectorySpec t;
-  const Keys k(trajectory, "trajectory",
-               {"kind", "frequency_hz", "z_min_um", "z_max_um", "turnaround", "seed", "velocity_min_um_s",
-                "velocity_max_um_s", "min_swing_um", "offset_um", "amplitudes_um", "frequencies_hz", "phases_rad",
-                "levels_um", "holds_s", "t", "z", "repeat"});
+  // every kind's keys; each kind then takes only its own
+  const std::set<std::string> settings{"frequency_hz", "z_min_um", "z_max_um", "turnaround", "seed",
+                                       "velocity_min_um_s", "velocity_max_um_s", "min_swing_um", "offset_um",
+                                       "amplitudes_um", "frequencies_hz", "phases_rad", "levels_um", "holds_s",
+                                       "t", "z", "repeat"};
+  std::set<std::string> known = settings;
+  known.insert("kind");
+  const Keys k(trajectory, "trajectory", known);
   std::string kind = "triangle";
   k.read("kind", kind);
-  const auto only = [&](std::initializer_list<const char*> keys) {
-    for (const char* key : {"frequency_hz", "z_min_um", "z_max_um", "turnaround", "seed", "velocity_min_um_s",
-                            "velocity_max_um_s", "min_swing_um", "offset_um", "amplitudes_um", "frequencies_hz",
-                            "phases_rad", "levels_um", "holds_s", "t", "z", "repeat"}) {
-      bool ok = false;
-      for (const char* o : keys) ok = ok || std::string(o) == key;
-      if (!ok && k.has(key))
-        throw BindingError(k.field(key) + ": not a setting of trajectory.kind = \"" + kind + "\"", k.field(key));
-    }
+  const auto only = [&](const std::set<std::string>& own) {
+    for (const std::string& key : settings)
+      if (!own.count(key) && k.has(key.c_str()))
+        throw BindingError(k.field(key.c_str()) + ": not a setting of trajectory.kind = \"" + kind + "\"",
+                           k.field(key.c_str()));
   };
   if (kind == "triangle") {
     only({"frequency_hz", "z_min_um", "z_max_um", "turnaround"});
