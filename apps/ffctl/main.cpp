@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <iterator>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -171,30 +172,34 @@ int main(int argc, char** argv) {
   const pihyst::ffctl::FfctlSummary s = runner->finish();
   const pihyst::runtime::LoopStats& st = s.loop;
   if (summary == "json") std::cout << pihyst::ffctl::summary_json(s).dump(2) << std::endl;
-  std::cerr << "ffctl: " << st.samples << " samples, rms error " << st.rmse_um << " um, max " << st.max_error_um
+  // The run's report on stderr in one write: std::cerr writes each << at once, and a summary
+  // piped through tee (scripts/main.sh) would otherwise land inside its lines.
+  std::ostringstream report;
+  report << "ffctl: " << st.samples << " samples, rms error " << st.rmse_um << " um, max " << st.max_error_um
             << " um, " << st.overruns << " overruns, " << st.clamped << " clamped, " << st.faults << " faults, traces " << s.trace_published
             << " published / " << st.trace_dropped << " dropped"
             << (s.trace_discarded ? " / " + std::to_string(s.trace_discarded) + " discarded (no LCM sink)" : std::string())
             << (stop_signal.load() ? std::string(", stopped by ") + signal_name() : "") << "\n";
   if (!s.channels.empty()) {  // a DAQ backend: what one code of each channel is
-    std::cerr << "ffctl: backend " << pihyst::ffctl::backend_kind_name(s.backend) << " channels:";
+    report << "ffctl: backend " << pihyst::ffctl::backend_kind_name(s.backend) << " channels:";
     for (const pihyst::ffctl::FfctlSummary::Channel& c : s.channels)
-      std::cerr << " axis " << c.axis << " " << c.direction << " " << c.device << " " << c.channel << " (step " << c.step << " "
+      report << " axis " << c.axis << " " << c.direction << " " << c.device << " " << c.channel << " (step " << c.step << " "
                 << c.unit << ")" << (&c == &s.channels.back() ? "" : ",");
-    std::cerr << "; driver fault " << s.driver_fault << "\n";
+    report << "; driver fault " << s.driver_fault << "\n";
   }
-  std::cerr << "ffctl: overruns: " << pihyst::ffctl::overrun_note(s) << "\n";
-  if (st.overruns > 0) std::cerr << "ffctl: " << pihyst::ffctl::realtime_hint(s) << "\n";
+  report << "ffctl: overruns: " << pihyst::ffctl::overrun_note(s) << "\n";
+  if (st.overruns > 0) report << "ffctl: " << pihyst::ffctl::realtime_hint(s) << "\n";
   if (st.clamped > 0)
-    std::cerr << "ffctl: clamped: " << st.clamped << " commands were clamped to the model's input range ["
+    report << "ffctl: clamped: " << st.clamped << " commands were clamped to the model's input range ["
               << cfg.model.input_min << ", " << cfg.model.input_max
               << "] V or the safety clamp (clamped_samples; trace flags clamped_low/clamped_high)\n";
   for (std::size_t i = 0; i < st.recorded_fault_events(); ++i) {
     const pihyst::runtime::FaultEvent& e = st.fault_events[i];
-    std::cerr << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "
+    report << "ffctl: fault " << pihyst::runtime::fault_code_name(e.code) << " at sample " << e.sample << " (t = "
               << static_cast<double>(e.sample) * st.period_s << " s); output held at the safe "
               << cfg.loop.safety.safe_output_v << " V from that sample on\n";
   }
+  std::cerr << report.str() << std::flush;
   if (!s.log_error.empty()) {
     std::cerr << "ffctl: " << s.log_error << "\n";
     return 4;
