@@ -3,7 +3,7 @@
 Python package and plots desired vs measured displacement, the D/A command and the error.
 
     ffctl_plot.py LOG [--baseline LOG2] [--png OUT.png] [--types DIR] [--from S] [--to S]
-                      [--label TEXT] [--baseline-label TEXT] [--zoom-width S]
+                      [--label TEXT] [--baseline-label TEXT] [--zoom-width S] [--raster-png OUT.png]
 
 Prints one JSON object: messages, samples, first/last sample, gaps (missing sample
 indices between batches), rms/max error over tracking samples (the whole log), the same
@@ -15,6 +15,13 @@ model). The plot then draws both runs: their measured displacement against the d
 one, a zoom panel around the instant where the two measured curves differ most, both D/A
 commands and both errors; the JSON gains "baseline" (its statistics, whole log and window)
 and "zoom" (the zoom window, s). Every rms in the plot is over the window shown, and says so.
+
+A log of a loop of more than one axis ([[axis]] tables) also holds every axis's trace
+(axis_trace_batch_t on PIHYST_AXIS_TRACE): the JSON then has "axes" (each axis's name, samples
+and rms/max error over its tracking samples) and the final per-axis status. --raster-png draws
+a raster run as an AFM user looks at a scan: each axis's error as an image over the scanned
+area (fast axis across, slow axis up), trace and retrace apart, binned from the set-points;
+the JSON gains "raster" (which axis is fast and slow, the lines, each axis's rms per image).
 
 --types names the directory holding the lcm-gen Python types (package pihyst_lcm);
 default: $PIHYST_LCM_PY, else build/lcm_gen/python next to this script's repository.
@@ -72,6 +79,127 @@ def read_log(path, trace_channel, status_channel, trace_batch_t, loop_status_t, 
     return r
 
 
+def read_axis_log(path, trace_channel, status_channel, axis_trace_batch_t, axis_status_t, lcm):
+    """Every axis's samples of a log of more than one axis (None without per-axis messages)."""
+    names, rows, final = None, {"sample": [], "t_ns": []}, None
+    per = None
+    log = lcm.EventLog(path, "r")
+    for ev in log:
+        if ev.channel == trace_channel:
+            m = axis_trace_batch_t.decode(ev.data)
+            if names is None:
+                names = list(m.axis_names)
+                per = [{"desired": [], "measured": [], "error": [], "command": [], "flags": []} for _ in names]
+            rows["sample"].extend(range(m.first_sample, m.first_sample + m.n))
+            rows["t_ns"].extend(m.t_ns)
+            for a in range(min(m.n_axes, len(per))):
+                per[a]["desired"].extend(m.desired_um[a])
+                per[a]["measured"].extend(m.measured_um[a])
+                per[a]["error"].extend(m.error_um[a])
+                per[a]["command"].extend(m.command_v[a])
+                per[a]["flags"].extend(m.flags[a])
+        elif ev.channel == status_channel:
+            s = axis_status_t.decode(ev.data)
+            if s.final:
+                final = {k: (list(v) if isinstance(v, (list, tuple)) else v)
+                         for k, v in ((k, getattr(s, k)) for k in s.__slots__)}
+    log.close()
+    if names is None:
+        return None
+    for p in per:
+        p["tracking"] = [bool(f & TRACE_TRACKING) and not math.isnan(e) for e, f in zip(p["error"], p["flags"])]
+    return {"names": names, "sample": rows["sample"], "t_ns": rows["t_ns"], "axes": per, "final_status": final}
+
+
+def axis_stats(ax):
+    e = [x for x, ok in zip(ax["error"], ax["tracking"]) if ok]
+    return {
+        "tracking_samples": len(e),
+        "rmse_um": math.sqrt(sum(x * x for x in e) / len(e)) if e else None,
+        "max_error_um": max((abs(x) for x in e), default=None),
+    }
+
+
+def raster_images(axes, bins_fast=160):
+    """A raster's error images, binned from the set-points: the fast axis is the one whose
+    set-point reverses most often, the slow one the one that reverses least. Each half-line
+    between two fast-axis reversals is a trace (fast axis rising) or a retrace; an image's
+    cell is the mean tracking error of the samples whose set-points fall in it."""
+    import numpy as np
+
+    def reversals(d):
+        v = np.diff(np.asarray(d))
+        s = np.sign(v[np.abs(v) > 1e-12])
+        return int(np.count_nonzero(s[1:] != s[:-1])) if s.size > 1 else 0
+
+    rev = [reversals(a["desired"]) for a in axes["axes"]]
+    fast = int(np.argmax(rev))
+    slow = int(np.argmin([r if i != fast else math.inf for i, r in enumerate(rev)]))
+    f = np.asarray(axes["axes"][fast]["desired"])
+    sl = np.asarray(axes["axes"][slow]["desired"])
+    v = np.diff(f, prepend=f[0])
+    rising = np.zeros(f.size, dtype=bool)
+    last = 0.0
+    for i, dv in enumerate(v):  # the direction the fast set-point is moving in (held through flats)
+        if abs(dv) > 1e-12:
+            last = dv
+        rising[i] = last > 0
+    half_lines = int(np.count_nonzero(rising[1:] != rising[:-1])) + 1
+    # the slow axis's levels: one row per distinct level (staircase), else one per line
+    levels = np.unique(np.round(sl, 4))
+    fe = np.linspace(f.min(), f.max(), bins_fast + 1)
+    if 2 <= levels.size <= max(2, half_lines):  # a staircase: a row centred on each level
+        mid = (levels[1:] + levels[:-1]) / 2
+        se = np.concatenate([[levels[0] - (mid[0] - levels[0])], mid, [levels[-1] + (levels[-1] - mid[-1])]])
+    else:  # a ramp: a row per line
+        se = np.linspace(sl.min(), sl.max() + 1e-9, int(min(256, max(2, half_lines // 2))) + 1)
+    out = {"fast": fast, "slow": slow, "half_lines": half_lines, "fast_edges": fe, "slow_edges": se, "images": []}
+    for ax in axes["axes"]:
+        e = np.asarray(ax["error"], dtype=float)
+        ok = np.asarray(ax["tracking"], dtype=bool)
+        imgs = {}
+        for name, sel in (("trace", ok & rising), ("retrace", ok & ~rising)):
+            s_, _, _ = np.histogram2d(sl[sel], f[sel], bins=[se, fe], weights=e[sel])
+            n_, _, _ = np.histogram2d(sl[sel], f[sel], bins=[se, fe])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                img = np.where(n_ > 0, s_ / np.maximum(n_, 1), np.nan)
+            rms = float(np.sqrt(np.mean(e[sel] ** 2))) if sel.any() else None
+            imgs[name] = (img, rms, int(sel.sum()))
+        out["images"].append(imgs)
+    return out
+
+
+def plot_raster(png, axes, ras):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = axes["names"]
+    n = len(names)
+    fig, ax = plt.subplots(n, 2, figsize=(11, 4.2 * n), squeeze=False)
+    fe, se = ras["fast_edges"], ras["slow_edges"]
+    for a in range(n):
+        both = np.concatenate([im[0][np.isfinite(im[0])] for im in ras["images"][a].values()] or [np.zeros(1)])
+        vmax = float(np.percentile(np.abs(both), 99)) if both.size else 1.0
+        vmax = vmax if vmax > 0 else 1.0
+        for c, part in enumerate(("trace", "retrace")):
+            img, rms, cnt = ras["images"][a][part]
+            x = ax[a][c]
+            m = x.pcolormesh(fe, se, img, cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="flat")
+            x.set_title(f"axis {names[a]}: error over the scan, {part} "
+                        f"(rms {fmt_um(rms)}, {cnt} tracking samples)", fontsize=9)
+            x.set_xlabel(f"fast axis {names[ras['fast']]} set-point (µm)")
+            x.set_ylabel(f"slow axis {names[ras['slow']]} set-point (µm)")
+            fig.colorbar(m, ax=x, label=f"axis {names[a]} error = measured − desired (µm)")
+    fig.suptitle("ffctl raster: each axis's tracking error over the scanned area (binned from the set-points)",
+                 fontsize=11)
+    fig.tight_layout()
+    tmp = png + ".tmp.png"
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, png)
+
+
 def error_stats(r, lo=-math.inf, hi=math.inf):
     """rms and max |error| over the tracking samples with lo <= t <= hi."""
     e = [x for x, t, ok in zip(r["error"], r["t"], r["tracking"]) if ok and lo <= t <= hi]
@@ -118,6 +246,9 @@ def main(argv=None):
     ap.add_argument("--label", default="compensated (singularity-free inverse)", help="the log's legend entry")
     ap.add_argument("--baseline-label", default="uncompensated (straight-line inverse)",
                     help="the baseline's legend entry")
+    ap.add_argument("--axis-trace-channel", default="PIHYST_AXIS_TRACE")
+    ap.add_argument("--axis-status-channel", default="PIHYST_AXIS_STATUS")
+    ap.add_argument("--raster-png", help="a raster run of more than one axis: each axis's error as an image over the scan")
     ap.add_argument("--zoom-width", type=float, default=None,
                     help="width of the zoom panel (s); default: a 12th of the window")
     a = ap.parse_args(argv)
@@ -172,7 +303,35 @@ def main(argv=None):
         }
         zoom = zoom_window(run, base, lo, hi, a.zoom_width or (hi - lo) / 12) if ts else None
         out["zoom"] = zoom
+    axes = None
+    try:
+        from pihyst_lcm import axis_trace_batch_t, axis_status_t
+    except ImportError:  # types built before the per-axis messages: a one-axis log
+        axis_trace_batch_t = None
+    if axis_trace_batch_t is not None:
+        axes = read_axis_log(a.log, a.axis_trace_channel, a.axis_status_channel, axis_trace_batch_t, axis_status_t, lcm)
+    if axes is not None:
+        out["axes"] = [dict(axis=i, name=nm, samples=len(axes["axes"][i]["error"]), **axis_stats(axes["axes"][i]))
+                       for i, nm in enumerate(axes["names"])]
+        out["axes_final_status"] = axes["final_status"]
+    ras = None
+    if a.raster_png:
+        if axes is None or len(axes["names"]) < 2:
+            sys.exit(f"ffctl_plot: --raster-png: {a.log} holds no per-axis trace (a loop of more than one axis, "
+                     f"[[axis]] tables, writes one on {a.axis_trace_channel})")
+        ras = raster_images(axes)
+        out["raster"] = {
+            "fast_axis": axes["names"][ras["fast"]],
+            "slow_axis": axes["names"][ras["slow"]],
+            "half_lines": ras["half_lines"],
+            "image_bins": [len(ras["fast_edges"]) - 1, len(ras["slow_edges"]) - 1],
+            "axes": [{"name": nm, "trace_rmse_um": ras["images"][i]["trace"][1],
+                      "retrace_rmse_um": ras["images"][i]["retrace"][1]} for i, nm in enumerate(axes["names"])],
+            "png": a.raster_png,
+        }
     print(json.dumps(out, indent=2, default=str))
+    if ras is not None:
+        plot_raster(a.raster_png, axes, ras)
 
     if a.png and ts:
         plot(a, run, base, lo, hi, out, zoom)

@@ -88,7 +88,7 @@ std::unique_ptr<driver::IoDriver> FfctlRunner::make_one_axis_driver() const {
 }
 
 FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(std::move(cfg)), stop_(stop) {
-  check_trajectory(cfg_.trajectory);
+  if (cfg_.axes.empty()) check_trajectory(cfg_.trajectory);
   if (!cfg_.axes.empty()) {
     // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
     // pipeline per axis, and the decoupling stage of the compensator's coupling.
@@ -99,10 +99,7 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
     std::vector<runtime::AxisSetup> setups;
     for (std::size_t i = 0; i < cfg_.axes.size(); ++i) {
       const FfctlAxis& a = cfg_.axes[i];
-      a.trajectory.validate();
-      a.trajectory.validate_sampling(cfg_.loop.rate_hz);
-      a.control.validate_trajectory(a.trajectory, cfg_.loop.rate_hz);
-      check_trajectory_reachable(a.trajectory, a.model, a.model_path);
+      check_trajectory(a.trajectory, i);
       sims.push_back(a.sim);
       auto comp = runtime::make_compensator(a.model, a.method, a.allow_ill_conditioned, a.model_path, 1.0 / cfg_.loop.rate_hz);
       runtime::RtCompensator& ref = *comp;
@@ -119,16 +116,26 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
                                       1.0 / cfg_.loop.rate_hz);
     loop_ = std::make_unique<runtime::ControlLoop>(cfg_.loop, *driver_, *comp_, runtime::Trajectory(cfg_.trajectory));
   }
-  if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty()))
-    pub_ = std::make_unique<lcm::TracePublisher>(cfg_.lcm, *loop_,
-                                                 [this](const runtime::TrajectorySpec& s) { return change_trajectory(s); });
+  if (cfg_.lcm.enabled && (!cfg_.lcm.url.empty() || !cfg_.lcm.log_file.empty())) {
+    std::vector<std::string> names;
+    for (const FfctlAxis& a : cfg_.axes) names.push_back(a.name);
+    pub_ = std::make_unique<lcm::TracePublisher>(
+        cfg_.lcm, *loop_, [this](std::size_t axis, const runtime::TrajectorySpec& s) { return change_trajectory(s, axis); },
+        std::move(names));
+  }
 }
 
-void FfctlRunner::check_trajectory(const runtime::TrajectorySpec& spec) const {
+void FfctlRunner::check_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis) const {
   spec.validate();
   spec.validate_sampling(cfg_.loop.rate_hz);
-  cfg_.loop.control.validate_trajectory(spec, cfg_.loop.rate_hz);
-  check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
+  if (cfg_.axes.empty()) {
+    cfg_.loop.control.validate_trajectory(spec, cfg_.loop.rate_hz);
+    check_trajectory_reachable(spec, cfg_.model, cfg_.model_path);
+  } else {
+    const FfctlAxis& a = cfg_.axes.at(axis);
+    a.control.validate_trajectory(spec, cfg_.loop.rate_hz);
+    check_trajectory_reachable(spec, a.model, a.model_path);
+  }
 }
 
 FfctlRunner::~FfctlRunner() {
@@ -167,13 +174,13 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
-bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec) {
+bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis) {
   if (spec.kind == runtime::TrajectoryKind::raster)  // a pair of axes: the file's [[axis]] tables set it
     throw driver::ConfigError("trajectory.kind", "\"raster\"",
                               "a raster is a pair of axes' trajectories, set by the file's [[axis]] tables; it is not "
-                              "changed at run time (axis 0 alone would leave its pair)");
-  check_trajectory(spec);
-  return loop_->submit_trajectory(runtime::Trajectory(spec));
+                              "changed at run time (one axis alone would leave its pair)");
+  check_trajectory(spec, axis);
+  return loop_->submit_trajectory(axis, runtime::Trajectory(spec));
 }
 
 FfctlSummary FfctlRunner::finish() {
@@ -197,6 +204,10 @@ FfctlSummary FfctlRunner::finish() {
   s.compute_max_us = loop_->compute_time().max_us();
   s.trace_published = pub_ ? pub_->published() : 0;
   s.trace_discarded = discarded_;
+  if (pub_ && loop_->axis_traces()) {
+    s.axis_trace_published = pub_->axis_published();
+    s.axis_trace_dropped = pub_->axis_dropped();
+  }
   s.trace_sink = pub_ ? std::string(cfg_.lcm.url.empty() ? "" : "lcm.url") +
                             (cfg_.lcm.url.empty() || cfg_.lcm.log_file.empty() ? "" : " and ") +
                             (cfg_.lcm.log_file.empty() ? "" : "lcm.log_file")
@@ -273,6 +284,10 @@ nlohmann::json summary_json(const FfctlSummary& s) {
   j["trace_published"] = s.trace_published;
   j["trace_discarded"] = s.trace_discarded;
   j["trace_sink"] = s.trace_sink;
+  if (j.contains("axes") && s.trace_sink.rfind("none", 0) != 0) {
+    j["axis_trace_published"] = s.axis_trace_published;
+    j["axis_trace_dropped"] = s.axis_trace_dropped;
+  }
   j["commands_accepted"] = s.commands_accepted;
   j["commands_rejected"] = s.commands_rejected;
   if (!s.log_error.empty()) j["log_error"] = s.log_error;

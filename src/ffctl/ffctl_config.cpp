@@ -432,6 +432,8 @@ const Key kKeys[] = {
     field<&C::lcm, &Lcm::trace_channel>("lcm", "trace_channel"),
     field<&C::lcm, &Lcm::status_channel>("lcm", "status_channel"),
     field<&C::lcm, &Lcm::command_channel>("lcm", "command_channel"),
+    field<&C::lcm, &Lcm::axis_trace_channel>("lcm", "axis_trace_channel"),
+    field<&C::lcm, &Lcm::axis_status_channel>("lcm", "axis_status_channel"),
     field<&C::lcm, &Lcm::commands>("lcm", "commands"),
     integer<1, 10000, &C::lcm, &Lcm::batch_size>("lcm", "batch_size"),
     integer<1024, 1 << 24, &C::loop, &Loop::ring_capacity>("lcm", "ring_capacity"),

@@ -6,7 +6,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
 find_program(LCM_GEN lcm-gen REQUIRED)
 
-set(PIHYST_LCM_TYPES trace_batch_t loop_status_t command_t)
+set(PIHYST_LCM_TYPES trace_batch_t loop_status_t command_t axis_trace_batch_t axis_status_t)
 set(PIHYST_LCM_GEN_DIR ${PROJECT_BINARY_DIR}/lcm_gen)
 set(lcm_outputs)
 set(lcm_sources)

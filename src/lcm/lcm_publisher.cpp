@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstring>
 #include <cstdint>
+#include <algorithm>
 #include <initializer_list>
 #include <string>
 #include <chrono>
@@ -16,6 +17,8 @@
 #include <stdexcept>
 
 #include <lcm/lcm-cpp.hpp>
+#include <pihyst_lcm/axis_status_t.hpp>
+#include <pihyst_lcm/axis_trace_batch_t.hpp>
 #include <pihyst_lcm/command_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
@@ -48,7 +51,9 @@ void LcmConfig::validate() const {
     throw driver::ConfigError("lcm.url", "\"" + url + "\"", "must start with udpm://, memq://, tcpq:// or file://");
   for (auto [name, v] : {std::pair<const char*, const std::string*>{"lcm.trace_channel", &trace_channel},
                          {"lcm.status_channel", &status_channel},
-                         {"lcm.command_channel", &command_channel}})
+                         {"lcm.command_channel", &command_channel},
+                         {"lcm.axis_trace_channel", &axis_trace_channel},
+                         {"lcm.axis_status_channel", &axis_status_channel}})
     if (!valid_channel(*v)) throw driver::ConfigError(name, "\"" + *v + "\"", "must be 1-63 characters of letters, digits, _ - / .");
   if (batch_size < 1 || batch_size > 10000)
     throw driver::ConfigError("lcm.batch_size", std::to_string(batch_size), "must be an integer in [1, 10000]");
@@ -78,10 +83,28 @@ std::string command_error(const driver::ConfigError& e) {
 
 }  // namespace
 
-std::string validate_command(const pihyst_lcm::command_t& c, runtime::TrajectorySpec* out) {
-  if (c.action == "arm" || c.action == "disarm") return "";
+std::string validate_command(const pihyst_lcm::command_t& c, runtime::TrajectorySpec* out,
+                             const std::vector<std::string>& axis_names, std::size_t* axis) {
+  if (c.action == "arm" || c.action == "disarm") {
+    if (!c.axis.empty())
+      return "command.axis = \"" + text::echo_text(c.axis) + "\": " + c.action +
+             " acts on every axis (the loop arms and disarms as one); leave axis \"\"";
+    return "";
+  }
   if (c.action != "trajectory")
     return "command.action = \"" + text::echo_text(c.action) + "\": must be \"arm\", \"disarm\" or \"trajectory\"";
+  std::size_t ax = 0;
+  if (!c.axis.empty()) {
+    const auto at = std::find(axis_names.begin(), axis_names.end(), c.axis);
+    if (at == axis_names.end()) {
+      std::string known;
+      for (const std::string& n : axis_names) known += (known.empty() ? "\"" : ", \"") + text::echo_text(n) + "\"";
+      return "command.axis = \"" + text::echo_text(c.axis) + "\": " +
+             (axis_names.empty() ? std::string("the loop has one axis; leave axis \"\"")
+                                 : "no such axis (the loop's axes: " + known + "; \"\" is the first)");
+    }
+    ax = static_cast<std::size_t>(at - axis_names.begin());
+  }
   runtime::TrajectorySpec s;
   if (c.kind == "triangle") {
     s.kind = runtime::TrajectoryKind::triangle;
@@ -115,12 +138,23 @@ std::string validate_command(const pihyst_lcm::command_t& c, runtime::Trajectory
     return command_error(e);  // the command's fields have the configuration's names under "command."
   }
   if (out) *out = std::move(s);
+  if (axis) *axis = ax;
   return "";
 }
 
-TracePublisher::TracePublisher(LcmConfig cfg, runtime::ControlLoop& loop, TrajectoryHandler on_trajectory)
-    : cfg_(std::move(cfg)), loop_(loop), on_trajectory_(std::move(on_trajectory)) {
+TracePublisher::TracePublisher(LcmConfig cfg, runtime::ControlLoop& loop, TrajectoryHandler on_trajectory,
+                               std::vector<std::string> axis_names)
+    : cfg_(std::move(cfg)), loop_(loop), on_trajectory_(std::move(on_trajectory)), axis_names_(std::move(axis_names)) {
   cfg_.validate();
+  if (loop_.axis_traces()) {
+    // every axis gets a name in the per-axis messages (a caller without names: "0", "1", ...)
+    if (axis_names_.size() != loop_.axis_count()) {
+      axis_names_.clear();
+      for (std::size_t a = 0; a < loop_.axis_count(); ++a) axis_names_.push_back(std::to_string(a));
+    }
+    axis_batch_.resize(static_cast<std::size_t>(cfg_.batch_size));
+    axis_errors_.resize(loop_.axis_count());
+  }
   if (cfg_.commands && !on_trajectory_)
     throw std::invalid_argument("TracePublisher: lcm.commands needs a trajectory handler (the run's one trajectory check)");
   batch_.resize(static_cast<std::size_t>(cfg_.batch_size));
@@ -211,7 +245,8 @@ std::string TracePublisher::last_command_error() const {
 
 void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
   runtime::TrajectorySpec spec;
-  std::string err = validate_command(cmd, &spec);
+  std::size_t axis = 0;
+  std::string err = validate_command(cmd, &spec, axis_names_, &axis);
   if (err.empty() && loop_.stop_requested()) {
     // the stop ramp (SIGINT/SIGTERM, the end of --duration): nothing more is taken
     err = "command.action = \"" + text::echo_text(cmd.action) +
@@ -223,7 +258,8 @@ void TracePublisher::on_command(const pihyst_lcm::command_t& cmd) {
       loop_.disarm();
     } else {
       try {
-        if (!on_trajectory_(spec)) err = "command.action = \"trajectory\": a previous trajectory change is still pending";
+        if (!on_trajectory_(axis, spec))
+          err = "command.action = \"trajectory\": a previous trajectory change is still pending";
       } catch (const driver::ConfigError& e) {
         err = command_error(e);
       } catch (const std::exception& e) {
@@ -260,7 +296,7 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
   for (std::size_t i = 0; i < 8 && i < size; ++i) hash = (hash << 8) | b[i];
   if (size < 8 || hash != static_cast<std::uint64_t>(pihyst_lcm::command_t::getHash()))
     return "command frame: not a pihyst_lcm.command_t (wrong fingerprint; a sender built from an older "
-           "lcm/command_t.lcm, without turnaround, has another)";
+           "lcm/command_t.lcm, without turnaround or axis, has another)";
   // utime, sequence; then two strings (int32 length with the NUL, bytes)
   std::size_t pos = 8 + 8 + 8;
   for (const char* field : {"action", "kind"}) {
@@ -273,9 +309,11 @@ std::string decode_command(const void* data, std::size_t size, pihyst_lcm::comma
   std::int64_t n = 0;
   if (!read_i32(pos, n)) return "command frame truncated before command.n_components";
   if (n < 0 || n > static_cast<std::int64_t>(runtime::SinesSpec::max_components)) return n_components_refusal(n);
-  if (size != pos + 4 + 3 * 8 * static_cast<std::size_t>(n) + 8)  // the sines' arrays, then turnaround
+  pos += 4 + 3 * 8 * static_cast<std::size_t>(n) + 8;  // the sines' arrays, then turnaround
+  std::int64_t axis_len = 0;  // then the axis string, the frame's last field
+  if (!read_i32(pos, axis_len) || axis_len < 1 || size != pos + 4 + static_cast<std::size_t>(axis_len))
     return "command frame of " + std::to_string(size) + " bytes: does not match command.n_components = " +
-           std::to_string(n);
+           std::to_string(n) + " and a command.axis string at its end";
   if (out.decode(data, 0, static_cast<int>(size)) < 0) return "command frame: corrupt (the decoder refused it)";
   return "";
 }
@@ -311,6 +349,96 @@ void TracePublisher::publish_batch() {
   }
   (ok ? published_ : failed_).fetch_add(fill_);
   fill_ = 0;
+}
+
+void TracePublisher::publish_axis_batch() {
+  if (axis_fill_ == 0) return;
+  const std::size_t n = axis_fill_, na = axis_names_.size();
+  pihyst_lcm::axis_trace_batch_t m;
+  m.utime = utime_now();
+  m.first_sample = axis_batch_[0].index;
+  m.n = static_cast<std::int32_t>(n);
+  m.n_axes = static_cast<std::int32_t>(na);
+  m.axis_names = axis_names_;
+  m.t_ns.resize(n);
+  m.loop_flags.resize(n);
+  for (auto* f : {&m.desired_um, &m.command_v, &m.measured_um, &m.model_um, &m.error_um})
+    f->assign(na, std::vector<double>(n));
+  m.flags.assign(na, std::vector<std::int32_t>(n));
+  for (std::size_t i = 0; i < n; ++i) {
+    const runtime::AxisTraceRecord& r = axis_batch_[i];
+    m.t_ns[i] = r.t_ns;
+    m.loop_flags[i] = static_cast<std::int32_t>(r.loop_flags);
+    for (std::size_t a = 0; a < na && a < r.axes; ++a) {
+      const runtime::AxisTraceValues& v = r.axis[a];
+      m.desired_um[a][i] = v.desired_um;
+      m.command_v[a][i] = v.command_v;
+      m.measured_um[a][i] = v.measured_um;
+      m.model_um[a][i] = v.model_um;
+      m.error_um[a][i] = v.error_um;
+      m.flags[a][i] = static_cast<std::int32_t>(v.flags);
+      if ((v.flags & runtime::trace_tracking) && std::isfinite(v.error_um)) {
+        AxisErrors& e = axis_errors_[a];
+        ++e.n;
+        e.sum_sq += v.error_um * v.error_um;
+        e.max_abs = std::max(e.max_abs, std::fabs(v.error_um));
+        e.last = v.error_um;
+      }
+    }
+  }
+  bool ok = true;
+  if (live_ && live_->publish(cfg_.axis_trace_channel, &m) != 0) ok = false;
+  if (log_) {
+    log_message(cfg_.axis_trace_channel, m);
+    if (!log_error_.empty()) ok = false;
+  }
+  (ok ? axis_published_ : axis_failed_).fetch_add(n);
+  axis_fill_ = 0;
+}
+
+std::uint64_t TracePublisher::axis_dropped() const noexcept { return loop_.axis_trace_dropped() + axis_failed_.load(); }
+
+void TracePublisher::publish_axis_status(bool final_status) {
+  const std::size_t na = axis_names_.size();
+  pihyst_lcm::axis_status_t s;
+  s.utime = utime_now();
+  s.samples = static_cast<std::int64_t>(loop_.samples());
+  s.n_axes = static_cast<std::int32_t>(na);
+  s.axis_names = axis_names_;
+  for (std::size_t a = 0; a < na; ++a) {
+    const AxisErrors& e = axis_errors_[a];
+    s.tracking_samples.push_back(e.n);
+    s.rmse_um.push_back(e.n ? std::sqrt(e.sum_sq / static_cast<double>(e.n)) : 0.0);
+    s.max_error_um.push_back(e.max_abs);
+    s.last_error_um.push_back(e.n ? e.last : std::nan(""));
+    const runtime::ControlStats c = loop_.axis(a).control_stats();
+    s.control_mode.push_back(runtime::control_mode_name(c.mode));
+    s.feedback_output.push_back(c.feedback_output);
+    s.integrator.push_back(c.integrator);
+    s.ilc_iterations.push_back(static_cast<std::int64_t>(c.ilc_iterations));
+    s.ilc_period_rms_um.push_back(c.ilc_period_rms_um);
+    s.ilc_state.push_back(c.ilc_enabled ? control::ilc_state_name(c.ilc_state) : "");
+  }
+  s.trace_dropped = static_cast<std::int64_t>(axis_dropped());
+  s.final = final_status ? 1 : 0;
+  if (live_) live_->publish(cfg_.axis_status_channel, &s);
+  log_message(cfg_.axis_status_channel, s);
+}
+
+void TracePublisher::drain_axes(bool final_flush) {
+  runtime::SpscRing<runtime::AxisTraceRecord>* ring = loop_.axis_traces();
+  if (!ring) return;
+  for (;;) {
+    const std::size_t want = axis_batch_.size() - axis_fill_;
+    const std::size_t n = ring->pop(axis_batch_.data() + axis_fill_, want);
+    axis_fill_ += n;
+    if (axis_fill_ == axis_batch_.size()) {
+      publish_axis_batch();
+      continue;
+    }
+    if (n == 0 || n < want) break;
+  }
+  if (final_flush) publish_axis_batch();
 }
 
 void TracePublisher::publish_status(bool final_status) {
@@ -349,6 +477,7 @@ void TracePublisher::publish_status(bool final_status) {
   s.final = final_status ? 1 : 0;
   if (live_) live_->publish(cfg_.status_channel, &s);
   log_message(cfg_.status_channel, s);
+  if (loop_.axis_traces()) publish_axis_status(final_status);
 }
 
 void TracePublisher::drain(bool final_flush) {
@@ -372,6 +501,7 @@ void TracePublisher::run() {
   auto next_status = clock::now();
   while (!stop_.load(std::memory_order_acquire)) {
     drain(false);
+    drain_axes(false);
     if (clock::now() >= next_status) {
       publish_status(false);
       next_status += std::chrono::duration_cast<clock::duration>(status_period);
@@ -391,6 +521,7 @@ void TracePublisher::finish() {
     thread_.join();
   }
   drain(true);
+  drain_axes(true);
   publish_status(true);
   if (live_)
     while (live_->handleTimeout(0) > 0) {

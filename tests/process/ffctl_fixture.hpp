@@ -9,6 +9,8 @@
 #include <vector>
 
 #include <lcm/lcm-cpp.hpp>
+#include <pihyst_lcm/axis_status_t.hpp>
+#include <pihyst_lcm/axis_trace_batch_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
 
@@ -68,6 +70,31 @@ inline TraceLog read_trace_log(const std::string& path, const std::string& trace
         continue;
       }
       out.status.push_back(st);
+    }
+  }
+  return out;
+}
+
+// Every per-axis message of an ffctl LCM log (a loop of more than one axis), in log order.
+struct AxisTraceLog {
+  std::vector<pihyst_lcm::axis_trace_batch_t> batches;
+  std::vector<pihyst_lcm::axis_status_t> status;
+};
+
+inline AxisTraceLog read_axis_trace_log(const std::string& path, const std::string& trace_channel = "PIHYST_AXIS_TRACE",
+                                        const std::string& status_channel = "PIHYST_AXIS_STATUS") {
+  AxisTraceLog out;
+  ::lcm::LogFile lf(path, "r");
+  if (!lf.good()) return out;
+  while (const ::lcm::LogEvent* ev = lf.readNextEvent()) {
+    if (ev->channel == trace_channel) {
+      pihyst_lcm::axis_trace_batch_t m;
+      if (m.decode(ev->data, 0, ev->datalen) < 0) ADD_FAILURE() << path << ": undecodable axis trace batch";
+      else out.batches.push_back(std::move(m));
+    } else if (ev->channel == status_channel) {
+      pihyst_lcm::axis_status_t st;
+      if (st.decode(ev->data, 0, ev->datalen) < 0) ADD_FAILURE() << path << ": undecodable axis status";
+      else out.status.push_back(std::move(st));
     }
   }
   return out;

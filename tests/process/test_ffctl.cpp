@@ -293,6 +293,101 @@ TEST(Ffctl, XyRasterTracksBothAxesAndDecouplingShrinksTheSlowAxisError) {
   EXPECT_GT(slow_ignored / slow_k, 2.5) << "slow axis rms " << slow_k << " um with K, " << slow_ignored << " um without";
 }
 
+// The per-axis LCM trace: every axis's values of every sample, in axis_trace_batch_t beside
+// the one-axis trace_batch_t (axis 0's), and each axis's status; the error statistics computed
+// here from the log's samples are the summary's axes[] (independent of the loop's own sums).
+TEST(Ffctl, XyRasterLogsEveryAxisAndItsStatus) {
+  std::string text = slurp(kSource + "/configs/xy-raster.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  const std::string cfg = tmp("xy-log.toml"), out = tmp("xy-log.json"), err = tmp("xy-log.err"), log = tmp("xy.lcmlog");
+  std::ofstream(cfg) << text;
+  ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.6 --summary json --lcm-log " + q(log) + " > " +
+               q(out) + " 2> " + q(err)),
+            0)
+      << slurp(err);
+  const json sum = json::parse(slurp(out), nullptr, false);
+  ASSERT_TRUE(sum.contains("axes")) << sum.dump();
+  const auto samples = sum["samples"].get<std::int64_t>();
+  EXPECT_EQ(sum["axis_trace_published"].get<std::int64_t>() + sum["axis_trace_dropped"].get<std::int64_t>(), samples);
+
+  const pihyst::test::AxisTraceLog axes = pihyst::test::read_axis_trace_log(log);
+  const pihyst::test::TraceLog one = pihyst::test::read_trace_log(log);
+  ASSERT_FALSE(axes.batches.empty());
+  std::vector<std::int64_t> index;
+  std::vector<std::vector<double>> desired(2), error(2);
+  std::vector<std::vector<int>> flags(2);
+  for (const auto& b : axes.batches) {
+    ASSERT_EQ(b.n_axes, 2);
+    ASSERT_EQ(b.axis_names, (std::vector<std::string>{"x", "y"}));
+    ASSERT_EQ(b.desired_um.size(), 2u);
+    for (std::int32_t k = 0; k < b.n; ++k) index.push_back(b.first_sample + k);
+    for (std::size_t a = 0; a < 2; ++a) {
+      ASSERT_EQ(b.error_um[a].size(), static_cast<std::size_t>(b.n));
+      desired[a].insert(desired[a].end(), b.desired_um[a].begin(), b.desired_um[a].end());
+      error[a].insert(error[a].end(), b.error_um[a].begin(), b.error_um[a].end());
+      flags[a].insert(flags[a].end(), b.flags[a].begin(), b.flags[a].end());
+    }
+  }
+  const auto dropped = sum["axis_trace_dropped"].get<std::int64_t>();
+  EXPECT_EQ(static_cast<std::int64_t>(index.size()), samples - dropped);
+  for (std::size_t i = 1; i < index.size() && dropped == 0; ++i) ASSERT_EQ(index[i], index[i - 1] + 1) << i;
+  // axis 0's values are the one-axis trace's, sample for sample
+  std::size_t compared = 0;
+  for (std::size_t i = 0, j = 0; i < index.size() && j < one.sample.size();) {
+    if (index[i] < one.sample[j]) { ++i; continue; }
+    if (index[i] > one.sample[j]) { ++j; continue; }
+    ASSERT_EQ(desired[0][i], one.desired_um[j]) << index[i];
+    ++compared, ++i, ++j;
+  }
+  EXPECT_GT(compared, 3000u);
+  // the slow axis steps through levels while the fast one scans: both move
+  for (std::size_t a = 0; a < 2; ++a) {
+    const auto [lo, hi] = std::minmax_element(desired[a].begin(), desired[a].end());
+    EXPECT_GT(*hi - *lo, 1.0) << "axis " << a;
+  }
+  if (dropped == 0) {
+    ASSERT_FALSE(axes.status.empty());
+    const pihyst_lcm::axis_status_t& fin = axes.status.back();
+    EXPECT_EQ(fin.final, 1);
+    ASSERT_EQ(fin.n_axes, 2);
+    for (std::size_t a = 0; a < 2; ++a) {
+      double sq = 0, mx = 0;
+      std::int64_t n = 0;
+      for (std::size_t i = 0; i < error[a].size(); ++i)
+        if ((flags[a][i] & pihyst::runtime::trace_tracking) && std::isfinite(error[a][i])) {
+          sq += error[a][i] * error[a][i];
+          mx = std::max(mx, std::fabs(error[a][i]));
+          ++n;
+        }
+      const double rms = std::sqrt(sq / static_cast<double>(n));
+      const json& ax = sum["axes"][a];
+      EXPECT_EQ(n, ax["tracking_samples"].get<std::int64_t>()) << a;
+      EXPECT_NEAR(rms, ax["rmse_um"].get<double>(), 1e-9 * rms) << a;
+      EXPECT_NEAR(mx, ax["max_error_um"].get<double>(), 1e-12) << a;
+      EXPECT_EQ(fin.tracking_samples[a], n) << a;
+      EXPECT_NEAR(fin.rmse_um[a], rms, 1e-9 * rms) << a;
+      EXPECT_EQ(fin.control_mode[a], "feedforward");
+    }
+  }
+  // the plot reads the per-axis trace: each axis's statistics, and the raster's error image
+  const std::string png = tmp("xy-raster.png"), decoded = tmp("xy-decoded.json");
+  ASSERT_EQ(sh(q(PIHYST_VENV_PYTHON) + " " + q(kSource + "/python/ffctl_plot.py") + " " + q(log) + " --types " +
+               q(std::string(PIHYST_LCM_PY_DIR)) + " --raster-png " + q(png) + " > " + q(decoded)),
+            0);
+  const json dec = json::parse(slurp(decoded), nullptr, false);
+  ASSERT_TRUE(dec.contains("axes")) << dec.dump();
+  ASSERT_EQ(dec["axes"].size(), 2u);
+  for (std::size_t a = 0; a < 2; ++a) {
+    EXPECT_EQ(dec["axes"][a]["name"], a == 0 ? "x" : "y");
+    EXPECT_NEAR(dec["axes"][a]["rmse_um"].get<double>(), sum["axes"][a]["rmse_um"].get<double>(),
+                1e-9 * sum["axes"][a]["rmse_um"].get<double>());
+  }
+  EXPECT_EQ(dec["raster"]["fast_axis"], "x");
+  EXPECT_EQ(dec["raster"]["slow_axis"], "y");
+  EXPECT_GT(std::filesystem::file_size(png), 10000u);
+}
+
 // What docs/ffctl.md lists comes from the code: the program prints the library's tables.
 TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   const std::string out = tmp("lists.txt");
@@ -321,8 +416,9 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   // but the preview's, the CAN driver's, the hold drift's (step trajectories only) and the
   // cpu_dma_latency warning (only on a refusal; this run asks for none: loop.realtime = false)
   // and the log error (only when lcm.log_file could not be written) and the per-axis
-  // statistics (axes[]: a loop of more than one axis only) and the real-time hint (only
-  // after an overrun) and the analog channels (channels[]: a DAQ backend only)
+  // statistics (axes[] and the per-axis trace counts: a loop of more than one axis only) and
+  // the real-time hint (only after an overrun) and the analog channels (channels[]: a DAQ
+  // backend only)
   const std::string json_out = tmp("lists.json");
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --duration 0.05 --lcm-url '' --summary json > " + q(json_out) + " 2>/dev/null"), 0);
   const json run = json::parse(slurp(json_out));
@@ -330,7 +426,7 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   for (const std::string& k : pihyst::ffctl::summary_keys())
     if (k.rfind("preview.", 0) != 0 && k.rfind("driver.", 0) != 0 && k.rfind("fault_events[]", 0) != 0 &&
         k.rfind("hold_drift", 0) != 0 && k.rfind("axes[]", 0) != 0 && k.rfind("channels[]", 0) != 0 &&
-        k != "cpu_dma_latency_warning" &&
+        k.rfind("axis_trace_", 0) != 0 && k != "cpu_dma_latency_warning" &&
         k != "log_error" && k != "realtime_hint")
       listed.insert(k);
   listed.insert("fault_events");  // an empty array in a run without faults

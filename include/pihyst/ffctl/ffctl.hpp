@@ -29,6 +29,9 @@ struct FfctlSummary {
   // published + dropped + discarded = samples always.
   std::uint64_t trace_discarded = 0;
   std::string trace_sink;  // "lcm.url", "lcm.log_file", both, or "none (...)"
+  // A loop of more than one axis with a sink: the per-axis records (axis_trace_batch_t)
+  // published, and lost (the loop's full per-axis ring, or a failed send).
+  std::uint64_t axis_trace_published = 0, axis_trace_dropped = 0;
   std::uint64_t commands_accepted = 0, commands_rejected = 0;
   Method method = Method::singularity_free;
   PreviewStatus preview{};  // Method::preview: what the preview mapping could not follow
@@ -95,10 +98,12 @@ class FfctlRunner {
   // The one check of a trajectory for this run, whatever its source (the configuration
   // file, SIGHUP, an LCM command): its own bounds, its sampling at loop.rate_hz, the ILC's
   // period, and the model's reachable range (check_trajectory_reachable). Throws ConfigError.
-  void check_trajectory(const runtime::TrajectorySpec& spec) const;  // axis 0's (SIGHUP and LCM commands drive it)
-  // SIGHUP / LCM command path: check_trajectory, then the hand-over; false while a
-  // previous hand-over is pending.
-  [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec);
+  // `axis`: which axis (0 in a one-axis file; an [[axis]] file checks against that axis's
+  // model and ILC; std::out_of_range beyond the axes).
+  void check_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis = 0) const;
+  // SIGHUP / LCM command path: check_trajectory, then the hand-over to that axis; false
+  // while a previous hand-over is pending. A raster is refused (a pair of axes).
+  [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis = 0);
   // Waits for the loop to stop (after request_stop or the sample limit), flushes the
   // traces, closes the log and returns the summary.
   FfctlSummary finish();
