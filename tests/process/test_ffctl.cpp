@@ -10,6 +10,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <mutex>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -26,6 +28,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
+#include <pihyst_lcm/axis_trace_batch_t.hpp>
 #include <pihyst_lcm/command_t.hpp>
 #include <pihyst_lcm/loop_status_t.hpp>
 #include <pihyst_lcm/trace_batch_t.hpp>
@@ -825,6 +828,62 @@ struct CommandRun {
     return "(not handled)";
   }
 };
+
+// A trajectory command addressed to one axis of an [[axis]] file switches that axis alone
+// (its per-axis trace flags the switch, the other axis's does not), checked against that
+// axis's model; an unknown axis and an axis on disarm are refused, naming the axes.
+TEST(FfctlCommands, ATrajectoryCommandDrivesTheAxisItNames) {
+  std::string text = slurp(kSource + "/configs/xy-raster.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  FfctlConfig cfg = parse_ffctl_config(text, "xy-raster.toml", kSource + "/configs");
+  cfg.lcm.url = "memq://";
+  cfg.lcm.commands = true;
+  CommandRun run(std::move(cfg));
+  ASSERT_NE(run.bus, nullptr);
+  struct Seen {  // written on the publisher thread (LCM's callbacks), read here
+    std::mutex m;
+    std::array<int, 2> switches{};  // samples flagged trajectory_switch, per axis
+  } seen_by;
+  run.bus->subscribeFunction<pihyst_lcm::axis_trace_batch_t, Seen*>(
+      "PIHYST_AXIS_TRACE",
+      [](const lcm::ReceiveBuffer*, const std::string&, const pihyst_lcm::axis_trace_batch_t* b, Seen* s) {
+        std::lock_guard<std::mutex> g(s->m);
+        for (std::size_t a = 0; a < 2 && a < b->flags.size(); ++a)
+          for (int f : b->flags[a]) s->switches[a] += (f & trace_trajectory_switch) ? 1 : 0;
+      },
+      &seen_by);
+  run.runner.start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 2.0;
+  tri.z_min_um = 2.0;
+  tri.z_max_um = 10.0;
+  tri.axis = "z";
+  EXPECT_EQ(run.send(tri), "command.axis = \"z\": no such axis (the loop's axes: \"x\", \"y\"; \"\" is the first)");
+  auto dis = command("disarm");
+  dis.axis = "y";
+  EXPECT_EQ(run.send(dis), "command.axis = \"y\": disarm acts on every axis (the loop arms and disarms as one); leave axis \"\"");
+  tri.axis = "y";
+  tri.z_max_um = 40.0;  // beyond axis y's model
+  EXPECT_EQ(run.send(tri).rfind("command.z_max_um = 40: set-points 2..40 um leave the model's reachable range [", 0), 0u);
+  tri.z_max_um = 10.0;
+  EXPECT_EQ(run.send(tri), "");
+  // the switch reaches the log's axis y, not axis x
+  bool seen = false;
+  for (int i = 0; i < 400 && !seen; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::lock_guard<std::mutex> g(seen_by.m);
+    seen = seen_by.switches[1] > 0;
+  }
+  run.runner.request_stop();
+  const FfctlSummary sum = run.runner.finish();
+  std::lock_guard<std::mutex> g(seen_by.m);
+  EXPECT_EQ(seen_by.switches[1], 1) << "axis y's trajectory did not switch once";
+  EXPECT_EQ(seen_by.switches[0], 0) << "axis x switched too";
+  EXPECT_EQ(sum.commands_accepted, 1u);
+  EXPECT_EQ(sum.commands_rejected, 3u);
+}
 
 TEST(FfctlCommands, TrajectoryCommandsGetTheFilesReachableRangeCheck) {
   CommandRun run(CommandRun::config());
