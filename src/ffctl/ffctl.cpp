@@ -1,5 +1,7 @@
 #include "pihyst/ffctl/ffctl.hpp"
 
+#include "pihyst/driver/axes_driver.hpp"
+
 #include "pihyst/io/preview_json.hpp"
 #include "pihyst/runtime/stats_json.hpp"
 
@@ -92,7 +94,7 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
   if (!cfg_.axes.empty()) {
     // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
     // pipeline per axis, and the decoupling stage of the compensator's coupling.
-    if (cfg_.backend != BackendKind::sim && cfg_.axes.size() > 1)
+    if (cfg_.backend != BackendKind::sim && cfg_.backend != BackendKind::can && cfg_.axes.size() > 1)
       throw driver::ConfigError("backend.kind", std::string("\"") + backend_kind_name(cfg_.backend) + "\"",
                                 std::string("the ") + backend_kind_name(cfg_.backend) + " backend serves one axis");
     std::vector<runtime::SimPlantConfig> sims;
@@ -107,8 +109,15 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
       else other_comps_.push_back(std::move(comp));
       setups.push_back(runtime::AxisSetup{ref, a.control, a.safety, runtime::Trajectory(a.trajectory)});
     }
-    if (cfg_.backend != BackendKind::sim) driver_ = make_one_axis_driver();
-    else driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
+    if (cfg_.backend == BackendKind::can && cfg_.axes.size() > 1) {  // a CAN node per axis
+      std::vector<std::unique_ptr<driver::IoDriver>> nodes;
+      for (const FfctlAxis& a : cfg_.axes) nodes.push_back(std::make_unique<can::CanDriver>(a.can, stop_));
+      driver_ = std::make_unique<driver::AxesDriver>(std::move(nodes));
+    } else if (cfg_.backend != BackendKind::sim) {
+      driver_ = make_one_axis_driver();
+    } else {
+      driver_ = std::make_unique<runtime::CoupledSimPlant>(std::move(sims), cfg_.sim_coupling);
+    }
     loop_ = std::make_unique<runtime::ControlLoop>(cfg_.loop, *driver_, std::move(setups), cfg_.coupling);
   } else {
     driver_ = make_one_axis_driver();
@@ -226,6 +235,25 @@ FfctlSummary FfctlRunner::finish() {
     s.driver_fault = can::can_fault_name(can->fault());
     s.driver_counters = can::can_counter_list(can->counters());
   }
+  if (const auto* nodes = dynamic_cast<const driver::AxesDriver*>(driver_.get())) {
+    // a CAN node per axis: the counters summed over the nodes, the first faulted node's
+    // fault (named by its axis), and each node's own in axes[].driver
+    s.driver_fault = "none";
+    for (std::size_t a = 0; a < nodes->axes(); ++a) {
+      const auto* node = dynamic_cast<const can::CanDriver*>(&nodes->axis(a));
+      if (!node) continue;
+      const auto list = can::can_counter_list(node->counters());
+      if (s.driver_counters.empty()) {
+        s.driver_counters = list;
+      } else {
+        for (std::size_t k = 0; k < list.size(); ++k) s.driver_counters[k].second += list[k].second;
+      }
+      s.axis_driver_faults.push_back(can::can_fault_name(node->fault()));
+      s.axis_driver_counters.push_back(list);
+      if (s.driver_fault == "none" && node->fault() != can::CanFault::none)
+        s.driver_fault = std::string(can::can_fault_name(node->fault())) + " (axis " + cfg_.axes[a].name + ")";
+    }
+  }
   if (const auto* a = dynamic_cast<const daq::AnalogDriver*>(driver_.get())) {
     s.driver_fault = daq::analog_fault_name(a->fault());
     s.driver_counters = daq::analog_counter_list(a->counters());
@@ -278,7 +306,14 @@ std::string realtime_hint(const FfctlSummary& s) {
 nlohmann::json summary_json(const FfctlSummary& s) {
   nlohmann::json j = runtime::loop_stats_json(s.loop);
   if (j.contains("axes"))  // the [[axis]] tables' names beside the per-axis statistics
-    for (std::size_t i = 0; i < j["axes"].size() && i < s.axis_names.size(); ++i) j["axes"][i]["name"] = s.axis_names[i];
+    for (std::size_t i = 0; i < j["axes"].size(); ++i) {
+      if (i < s.axis_names.size()) j["axes"][i]["name"] = s.axis_names[i];
+      if (i < s.axis_driver_counters.size()) {  // a device per axis (a CAN node each)
+        nlohmann::json d = {{"fault", s.axis_driver_faults[i]}};
+        for (const auto& [k, v] : s.axis_driver_counters[i]) d[k] = v;
+        j["axes"][i]["driver"] = d;
+      }
+    }
   j["latency_us"] = {{"p50", s.latency_p50_us}, {"p99", s.latency_p99_us}, {"p999", s.latency_p999_us}, {"max", s.latency_max_us}};
   j["compute_us"] = {{"p50", s.compute_p50_us}, {"p99", s.compute_p99_us}, {"max", s.compute_max_us}};
   j["trace_published"] = s.trace_published;
@@ -335,6 +370,8 @@ std::vector<std::string> summary_keys() {
   s.loop.overruns = 1;  // realtime_hint
   s.loop.axes.resize(2);  // a multi-axis loop (the per-axis statistics) from [[axis]] tables
   s.axis_names = {"x", "y"};
+  s.axis_driver_faults = {"none", "none"};  // a CAN node per axis
+  s.axis_driver_counters = {can::can_counter_list(can::CanCounters{}), can::can_counter_list(can::CanCounters{})};
   s.method = Method::preview;
   s.driver_counters = can::can_counter_list(can::CanCounters{});
   for (const auto& kv : daq::analog_counter_list(daq::AnalogCounters{})) s.driver_counters.push_back(kv);  // the IIO backend's

@@ -682,10 +682,22 @@ void parse_axis(const Ctx& c, const toml::table& ax, FfctlConfig& cfg) {
   const toml::table* b = table(c, ax, "backend", "backend");
   if (b && !c.prefix.empty())
     for (auto&& [key, node] : *b)
-      if (key.str() != "sim")
+      if (key.str() != "sim" && !(key.str() == "can" && cfg.backend == BackendKind::can))
         throw io::InputError(where(c, node) + ": " + named(c, "backend." + std::string(key.str())) +
-                             ": an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant); the backend "
-                             "itself is the file's top-level [backend]");
+                             ": an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant) and, with "
+                             "backend.kind = \"can\", [backend.can] (the axis's CAN node); the backend itself is the "
+                             "file's top-level [backend]");
+  // [axis.backend.can]: the axis's own node (its transport and identifiers), over the file's [backend.can]
+  if (const toml::table* cn = b && !c.prefix.empty() ? table(c, *b, "can", "backend.can") : nullptr) {
+    read_section(c, *cn, "backend.can", cfg);
+    try {
+      cfg.can.validate();
+    } catch (const driver::ConfigError& e) {
+      const driver::ConfigError r = e.renamed(c.prefix + e.field());
+      const toml::node* k = cn->get(e.field().substr(std::string("backend.can.").size()));
+      throw io::InputError((k ? where(c, *k) : where(c, *cn)) + ": " + r.what());
+    }
+  }
   if (const toml::table* s = b ? table(c, *b, "sim", "backend.sim") : nullptr) {
     // backend.sim.model_file first: the plant becomes that model (plant_from_model.hpp),
     // and the table's other keys then override what it sized (D/A, amplifier, sensor).
@@ -807,10 +819,50 @@ FfctlAxis axis_of(const FfctlConfig& a, std::string name) {
   x.allow_ill_conditioned = a.allow_ill_conditioned;
   x.sim = a.sim;
   x.sim_model_path = a.sim_model_path;
+  x.can = a.can;
   x.trajectory = a.trajectory;
   x.safety = a.loop.safety;
   x.control = a.loop.control;
   return x;
+}
+
+// One CAN node per axis: each axis's identifiers (id_base ... id_base + 3) apart from every
+// other axis's on the same bus, a unix: stand-in (point to point) for one node only, and
+// each node's read time-out within half the loop period. Refusals name the later axis's key.
+void check_can_nodes(const Ctx& c, const toml::array& arr, const FfctlConfig& cfg) {
+  auto at = [&](std::size_t i, const char* key) {
+    const toml::table& t = *arr.get(i)->as_table();
+    const toml::table* b = t["backend"].as_table();
+    const toml::table* cn = b ? (*b)["can"].as_table() : nullptr;
+    const toml::node* k = cn ? cn->get(key) : nullptr;
+    return (k ? where(c, *k) : cn ? where(c, *cn) : where(c, t)) + ": ";
+  };
+  auto hex = [](std::uint32_t v) {
+    char b[16];
+    std::snprintf(b, sizeof b, "0x%X", v);
+    return std::string(b);
+  };
+  for (std::size_t j = 0; j < cfg.axes.size(); ++j) {
+    const can::CanDriverConfig& cj = cfg.axes[j].can;
+    const std::string pj = "axis[" + std::to_string(j) + "].backend.can.";
+    if (!(cj.timeout_s < 0.5 / cfg.loop.rate_hz))
+      throw io::InputError(at(j, "timeout_s") + pj + "timeout_s = " + text::number_text(cj.timeout_s) +
+                           ": must be less than half the loop period (" + text::number_text(0.5 / cfg.loop.rate_hz) +
+                           " s at loop.rate_hz = " + text::number_text(cfg.loop.rate_hz) + ")");
+    for (std::size_t i = 0; i < j; ++i) {
+      const can::CanDriverConfig& ci = cfg.axes[i].can;
+      if (ci.transport != cj.transport) continue;
+      const std::string other = "axis[" + std::to_string(i) + "] (\"" + cfg.axes[i].name + "\")";
+      if (cj.transport.rfind("unix:", 0) == 0)
+        throw io::InputError(at(j, "transport") + pj + "transport = \"" + cj.transport + "\": " + other +
+                             " uses it; a unix: stand-in carries one node, so each axis needs its own path (a can: bus "
+                             "carries every axis's node)");
+      if (cj.id_base + 3 >= ci.id_base && ci.id_base + 3 >= cj.id_base)
+        throw io::InputError(at(j, "id_base") + pj + "id_base = " + hex(cj.id_base) + ": its identifiers " + hex(cj.id_base) +
+                             "..." + hex(cj.id_base + 3) + " overlap " + other + "'s " + hex(ci.id_base) + "..." +
+                             hex(ci.id_base + 3) + " on " + cj.transport + " (each node needs 4 identifiers of its own)");
+    }
+  }
 }
 
 // A file with [[axis]] tables (docs/ffctl.md "Many axes").
@@ -830,9 +882,10 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   FfctlConfig base;
   base.source = c.source;
   parse_shared(c, root, base);
-  if (base.backend != BackendKind::sim && n > 1)
+  if (base.backend != BackendKind::sim && base.backend != BackendKind::can && n > 1)
     throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"" + backend_kind_name(base.backend) +
-                         "\": this backend serves one axis (" + std::to_string(n) + " [[axis]] tables); use backend.kind = \"sim\"");
+                         "\": this backend serves one axis (" + std::to_string(n) + " [[axis]] tables); use backend.kind = "
+                         "\"sim\" or \"can\" (a CAN node per axis)");
   // [backend.sim] at the top level holds only the stage's coupling
   const toml::table* top_sim = nullptr;
   if (const toml::table* b = root["backend"].as_table()) {
@@ -873,6 +926,7 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
     if (i == 0) cfg = a;  // the one-axis fields are axis 0's
     cfg.axes.push_back(axis_of(a, name));
   }
+  if (cfg.backend == BackendKind::can) check_can_nodes(c, *arr, cfg);
   if (const toml::table* k = table(c, root, "coupling", "coupling")) {
     refuse_unknown(c, *k, "coupling");
     const toml::node* m = k->get("matrix");

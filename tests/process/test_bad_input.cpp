@@ -103,6 +103,15 @@ Files xy_with(const std::vector<std::pair<std::string, std::string>>& repl, cons
   for (const auto& [from, to] : repl) text = replaced(text, from, to);
   return {{"c.toml", text + append}};
 }
+// configs/xy-can.toml (two CAN nodes, one per axis) with every model path made absolute,
+// then the replacements, as c.toml.
+Files xy_can_with(const std::vector<std::pair<std::string, std::string>>& repl) {
+  std::string text = slurp(std::string(PIHYST_SOURCE_DIR) + "/configs/xy-can.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" PIHYST_SOURCE_DIR "/configs/models/");
+  for (const auto& [from, to] : repl) text = replaced(text, from, to);
+  return {{"c.toml", text}};
+}
 // The compensator's [coupling] matrix of xy-raster.toml replaced by `matrix`.
 Files xy_coupling(const std::string& matrix) {
   return xy_with({{"[coupling]\nmatrix = [[1.0, 0.03],\n          [0.03, 1.0]]", "[coupling]\nmatrix = " + matrix}});
@@ -619,6 +628,21 @@ std::vector<Row> rows() {
       ffctl("ConfigRasterWithoutItsPair", xy_with({{"axis = \"slow\"", "axis = \"fast\""}}),
             "ffctl: c.toml:65: trajectory.kind = \"raster\" is for a pair of axes: one with trajectory.axis = \"fast\" and one with \"slow\" "
             "(found 2 fast, 0 slow)"),
+
+      // ---- ffctl: a CAN node per axis (configs/xy-can.toml) ----
+      ffctl("ConfigCanNodesIdsOverlapOnOneBus",
+            xy_can_with({{"unix:/tmp/pihyst-can-x.sock", "can:vcan9"}, {"unix:/tmp/pihyst-can-y.sock", "can:vcan9"},
+                         {"id_base = 0x110", "id_base = 0x102"}}),
+            "ffctl: c.toml:66: axis[1].backend.can.id_base = 0x102: its identifiers 0x102...0x105 overlap axis[0] (\"x\")'s "
+            "0x100...0x103 on can:vcan9 (each node needs 4 identifiers of its own)"),
+      ffctl("ConfigCanNodesShareAUnixPath", xy_can_with({{"unix:/tmp/pihyst-can-y.sock", "unix:/tmp/pihyst-can-x.sock"}}),
+            "ffctl: c.toml:65: axis[1].backend.can.transport = \"unix:/tmp/pihyst-can-x.sock\": axis[0] (\"x\") uses it; a "
+            "unix: stand-in carries one node, so each axis needs its own path (a can: bus carries every axis's node)"),
+      ffctl("ConfigCanNodeIdBaseTooHigh", xy_can_with({{"id_base = 0x110", "id_base = 0x7FE"}}),
+            "ffctl: c.toml:66: axis[1].backend.can.id_base = 0x7FE: must be at most 0x7FC"),
+      ffctl("ConfigAxisCanNodeOnTheSimBackend", xy_with({}, "[axis.backend.can]\nid_base = 0x110\n"),
+            "axis[1].backend.can: an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant) and, with "
+            "backend.kind = \"can\", [backend.can]"),
 
       // ---- ffctl: the stop is bounded, the work per sample too ----
       ffctl("ConfigRampTooSlowToStop", config_with({{"ramp_rate_v_per_s = 100.0", "ramp_rate_v_per_s = 1e-300"}}),

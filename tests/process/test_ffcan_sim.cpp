@@ -41,6 +41,7 @@ using pihyst::test::slurp;
 namespace {
 
 std::string tmp(const std::string& name) { return pihyst::test::scratch_path("ffcan", name); }
+const std::string kSource = PIHYST_SOURCE_DIR;
 
 // configs/can.toml (model path absolute) with the transport on `sock` and (from, to) replacements.
 std::string write_config(const std::string& name, const std::string& sock,
@@ -370,6 +371,79 @@ TEST(FfcanSim, FfctlWithoutADeviceSaysSo) {
   const std::string err = slurp(tmp("nobody.err"));
   EXPECT_NE(err.find("backend.can.transport = \"unix:" + sock + "\""), std::string::npos) << err;
   EXPECT_NE(err.find("ffcan-sim"), std::string::npos) << err;
+}
+
+// An XY stage of two CAN nodes (configs/xy-can.toml): ffcan-sim serves a node per axis,
+// each with its own plant, socket and identifiers, and ffctl drives each axis through its
+// own node. Both axes track the raster, each node's counters are its own (the summary's
+// driver counters are their sums), nothing on either wire is malformed or lost, and
+// ffcan-sim exits 0 once both hosts have gone.
+TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
+  const std::string sx = tmp("xy-x.sock"), sy = tmp("xy-y.sock");
+  std::string text = slurp(kSource + "/configs/xy-can.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"unix:/tmp/pihyst-can-x.sock", "unix:" + sx},
+                                 {"unix:/tmp/pihyst-can-y.sock", "unix:" + sy},
+                                 {"sensor_timeout_s = 0.02 ", "sensor_timeout_s = 0.05 "}}) {
+    for (std::size_t p; (p = text.find(from)) != std::string::npos;) text.replace(p, from.size(), to);
+  }
+  const std::string cfg = tmp("xy-can.toml"), log = tmp("xy-can.sim.log");
+  std::ofstream(cfg) << text;
+  Child dev;
+  start_sim(dev, {"--config", cfg}, sx, log);
+  for (int i = 0; i < 500 && !fs::exists(sy); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(fs::exists(sy)) << slurp(log);
+  int rc = -1;
+  const json j = run_ffctl(cfg, "--duration 1.5", rc, "xy-can");
+  ASSERT_EQ(rc, 0) << j.dump();
+  EXPECT_EQ(dev.wait(10.0), 0) << slurp(log);
+  ASSERT_TRUE(j.contains("axes")) << j.dump();
+  ASSERT_EQ(j["axes"].size(), 2u);
+  EXPECT_EQ(j["backend"], "can");
+  EXPECT_EQ(j["driver"]["fault"], "none");
+  std::uint64_t used = 0;
+  for (std::size_t a = 0; a < 2; ++a) {
+    const json& ax = j["axes"][a];
+    EXPECT_EQ(ax["name"], a == 0 ? "x" : "y");
+    EXPECT_EQ(ax["driver"]["fault"], "none") << ax.dump();
+    EXPECT_GT(ax["driver"]["samples_used"].get<std::uint64_t>(), 500u) << ax.dump();
+    for (const char* k : {"malformed", "duplicates", "stale", "unexpected"}) {
+      if (ax["driver"].contains(k)) EXPECT_EQ(ax["driver"][k].get<std::uint64_t>(), 0u) << a << " " << k;
+    }
+    used += ax["driver"]["samples_used"].get<std::uint64_t>();
+    // tracking: within 2 % of the 12.5 um stroke (the noise is 0.02 um; two processes on
+    // shared cores deliver some samples late, which the error then includes)
+    EXPECT_GT(ax["tracking_samples"].get<std::uint64_t>(), 500u) << a;
+    EXPECT_LT(ax["rmse_um"].get<double>(), 0.02 * 12.5) << ax.dump();
+  }
+  EXPECT_EQ(j["driver"]["samples_used"].get<std::uint64_t>(), used);
+  const std::string sim_log = slurp(log);
+  for (const char* node : {"axis x: ", "axis y: "})
+    EXPECT_NE(sim_log.find(std::string("ffcan-sim: ") + node), std::string::npos) << sim_log;
+  EXPECT_EQ(sim_log.find(" 0 set-points"), std::string::npos) << "a node served nothing: " << sim_log;
+}
+
+// With [[axis]] tables each node has its own transport, identifiers, seed and fault: the
+// one-node options are refused, naming where each axis's are; so is a coupled stage.
+TEST(FfcanSim, OneNodeOptionsAreRefusedWithManyAxes) {
+  std::string text = slurp(kSource + "/configs/xy-can.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  const std::string cfg = tmp("xy-can-opts.toml"), err = tmp("xy-can-opts.err");
+  std::ofstream(cfg) << text;
+  EXPECT_EQ(sh(q(PIHYST_FFCAN_SIM) + " --config " + q(cfg) + " --id-base 512 2> " + q(err)), 2);
+  EXPECT_NE(slurp(err).find("--id-base: " + cfg + " has 2 [[axis]] tables, a node each with its own (axis[i].backend.can"),
+            std::string::npos)
+      << slurp(err);
+  const std::string coupled = tmp("xy-can-coupled.toml");
+  std::string t2 = text;
+  t2.replace(t2.find("[loop]"), 6, "[backend.sim.coupling]\nmatrix = [[1.0, 0.03], [0.03, 1.0]]\n\n[loop]");
+  std::ofstream(coupled) << t2;
+  EXPECT_EQ(sh(q(PIHYST_FFCAN_SIM) + " --config " + q(coupled) + " 2> " + q(err)), 2);
+  EXPECT_NE(slurp(err).find("backend.sim.coupling in " + coupled + ": ffcan-sim serves each axis as a node of its own"),
+            std::string::npos)
+      << slurp(err);
 }
 
 TEST(FfcanSim, BadOptionsAreRefused) {

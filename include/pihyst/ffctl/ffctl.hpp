@@ -38,6 +38,10 @@ struct FfctlSummary {
   // Backend counters (the CAN driver's; empty for the simulated plant) and its latched fault.
   std::vector<std::pair<std::string, std::uint64_t>> driver_counters;
   std::string driver_fault;
+  // A CAN node per axis ([[axis]] tables, backend.kind = "can"): each node's fault and
+  // counters (summary axes[].driver; driver_counters above are their sums).
+  std::vector<std::string> axis_driver_faults;
+  std::vector<std::vector<std::pair<std::string, std::uint64_t>>> axis_driver_counters;
   // The analog channels of a DAQ backend (backend.kind = "iio"): summary "channels".
   struct Channel {
     std::size_t axis = 0;

@@ -48,6 +48,7 @@ struct FfctlAxis {
   bool allow_ill_conditioned = false;
   runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();
   std::string sim_model_path;
+  can::CanDriverConfig can;  // backend.kind = "can": the axis's node ([axis.backend.can] over [backend.can])
   runtime::TrajectorySpec trajectory;
   runtime::SafetyConfig safety;
   runtime::ControlConfig control;
