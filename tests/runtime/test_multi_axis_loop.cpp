@@ -15,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include <pihyst/driver/axes_driver.hpp>
 #include <pihyst/ffctl/ffctl_config.hpp>
 #include <pihyst/io/model_file.hpp>
 #include <pihyst/runtime/loop.hpp>
@@ -83,32 +84,39 @@ struct OneRun {
   AxisRecord rec;
 };
 
+// A one-axis driver: a simulated plant that records each sample's reading and last write.
+struct RecordingPlant final : IoDriver {
+  explicit RecordingPlant(SimPlantConfig sc) : p(std::move(sc)) {}
+  void configure(double x) override { p.configure(x); }
+  void activate() override { p.activate(); }
+  void deactivate() override { p.deactivate(); }
+  IoStatus read(std::int64_t now, Reading& out) noexcept override {
+    const IoStatus s = p.read(now, out);
+    ++k;
+    if (k - 1 < kMaxRecord) rec.position[k - 1] = out.position_um;
+    return s;
+  }
+  IoStatus write(const Command& cmd) noexcept override {
+    if (k - 1 < kMaxRecord) rec.written[k - 1] = cmd.volts;
+    return p.write(cmd);
+  }
+  IoStatus disable_output() noexcept override {
+    ++disables;
+    return p.disable_output();
+  }
+  OutputRange output_range() const noexcept override { return p.output_range(); }
+  const char* name() const noexcept override { return "alone"; }
+  SimPlant p;
+  AxisRecord rec;
+  std::size_t k = 0;
+  int disables = 0;
+};
+
 // Today's one-axis path: the one-axis constructor and a one-axis driver.
 OneRun run_alone(FfctlConfig c, std::uint64_t samples) {
   c.loop.paced = false;
   c.loop.max_samples = samples;
-  struct Driver final : IoDriver {
-    explicit Driver(SimPlantConfig sc) : p(std::move(sc)) {}
-    void configure(double x) override { p.configure(x); }
-    void activate() override { p.activate(); }
-    void deactivate() override { p.deactivate(); }
-    IoStatus read(std::int64_t now, Reading& out) noexcept override {
-      const IoStatus s = p.read(now, out);
-      ++k;
-      if (k - 1 < kMaxRecord) rec.position[k - 1] = out.position_um;
-      return s;
-    }
-    IoStatus write(const Command& cmd) noexcept override {
-      if (k - 1 < kMaxRecord) rec.written[k - 1] = cmd.volts;
-      return p.write(cmd);
-    }
-    IoStatus disable_output() noexcept override { return p.disable_output(); }
-    OutputRange output_range() const noexcept override { return p.output_range(); }
-    const char* name() const noexcept override { return "alone"; }
-    SimPlant p;
-    AxisRecord rec;
-    std::size_t k = 0;
-  } d(c.sim);
+  RecordingPlant d(c.sim);
   auto comp = compensator(c);
   ControlLoop loop(c.loop, d, *comp, Trajectory(c.trajectory));
   loop.start();
@@ -309,6 +317,96 @@ TEST(MultiAxisLoop, UncoupledAxesComputeWhatEachAxisComputesAlone) {
       ASSERT_EQ(r.loop_flags | v.flags, ref[i].flags) << i;
     }
   }
+}
+
+// Many axes from one-axis drivers (a device per axis, as a CAN node per axis): the loop over
+// AxesDriver{one driver per axis} computes bit for bit what it computes over one driver that
+// serves every axis itself.
+TEST(MultiAxisLoop, AxesDriverOfOneAxisDriversIsADriverOfEveryAxis) {
+  constexpr std::uint64_t n = 4000;
+  const auto multi = run_multi({axis0(), axis1()}, n);
+  std::vector<std::unique_ptr<IoDriver>> nodes;
+  nodes.push_back(std::make_unique<RecordingPlant>(axis0().sim));
+  nodes.push_back(std::make_unique<RecordingPlant>(axis1().sim));
+  AxesDriver axes(std::move(nodes));
+  EXPECT_EQ(axes.axes(), 2u);
+  EXPECT_EQ(axes.axis_output_range(1).max_v, axis1().sim.dac_max_v);
+  std::vector<std::unique_ptr<RtCompensator>> comps;
+  std::vector<AxisSetup> setups;
+  for (const FfctlConfig& c : {axis0(), axis1()}) {
+    comps.push_back(compensator(c));
+    setups.push_back(AxisSetup{*comps.back(), c.loop.control, c.loop.safety, Trajectory(c.trajectory)});
+  }
+  LoopConfig lc = axis0().loop;
+  lc.paced = false;
+  lc.max_samples = n;
+  ControlLoop loop(lc, axes, std::move(setups));
+  loop.start();
+  (void)drain(loop);
+  const LoopStats st = loop.stats();
+  ASSERT_EQ(st.samples, multi->stats.samples);
+  for (std::size_t a = 0; a < 2; ++a) {
+    SCOPED_TRACE("axis " + std::to_string(a));
+    const auto& node = static_cast<const RecordingPlant&>(axes.axis(a));
+    EXPECT_EQ(first_difference(node.rec.written, multi->driver->rec[a].written, st.samples), st.samples);
+    EXPECT_EQ(first_difference(node.rec.position, multi->driver->rec[a].position, st.samples), st.samples);
+    EXPECT_TRUE(same_bits(st.axes[a].rmse_um, multi->stats.axes[a].rmse_um));
+  }
+}
+
+// AxesDriver's own rules: every axis is written even after one refused (each device gets
+// this sample's command), the worst status comes back, the output is disabled on every axis.
+TEST(MultiAxisLoop, AxesDriverWritesEveryAxisAndReturnsTheWorstStatus) {
+  struct Fake final : IoDriver {
+    IoStatus answer = IoStatus::ok;
+    double last = NAN;
+    int disables = 0;
+    void configure(double) override {}
+    void activate() override {}
+    void deactivate() override {}
+    IoStatus read(std::int64_t, Reading& out) noexcept override {
+      out.position_um = 1.0;
+      return answer;
+    }
+    IoStatus write(const Command& c) noexcept override {
+      last = c.volts;
+      return answer;
+    }
+    IoStatus disable_output() noexcept override {
+      ++disables;
+      return IoStatus::ok;
+    }
+    OutputRange output_range() const noexcept override { return {0.0, 10.0}; }
+    const char* name() const noexcept override { return "fake"; }
+  };
+  std::vector<std::unique_ptr<IoDriver>> v;
+  for (int i = 0; i < 3; ++i) v.push_back(std::make_unique<Fake>());
+  AxesDriver d(std::move(v));
+  auto& f0 = static_cast<Fake&>(d.axis(0));
+  auto& f1 = static_cast<Fake&>(d.axis(1));
+  auto& f2 = static_cast<Fake&>(d.axis(2));
+  f0.answer = IoStatus::error;
+  f1.answer = IoStatus::readback_mismatch;
+  const Command cmds[3] = {{0, 1.0}, {0, 2.0}, {0, 3.0}};
+  EXPECT_EQ(d.write_all(cmds), IoStatus::error);
+  EXPECT_EQ(f0.last, 1.0);
+  EXPECT_EQ(f1.last, 2.0);
+  EXPECT_EQ(f2.last, 3.0);  // written after axis 0 refused
+  f0.answer = IoStatus::ok;
+  EXPECT_EQ(d.write_all(cmds), IoStatus::readback_mismatch);
+  f1.answer = IoStatus::no_data;
+  EXPECT_EQ(d.write_all(cmds), IoStatus::no_data);
+  Reading r[3];
+  IoStatus st[3];
+  d.read_all(0, r, st);
+  EXPECT_EQ(st[0], IoStatus::ok);
+  EXPECT_EQ(st[1], IoStatus::no_data);  // each axis's own status
+  EXPECT_EQ(d.disable_output(), IoStatus::ok);
+  EXPECT_EQ(f0.disables + f1.disables + f2.disables, 3);
+  EXPECT_THROW(AxesDriver(std::vector<std::unique_ptr<IoDriver>>{}), DriverError);
+  std::vector<std::unique_ptr<IoDriver>> with_null;
+  with_null.push_back(nullptr);
+  EXPECT_THROW(AxesDriver(std::move(with_null)), DriverError);
 }
 
 TEST(MultiAxisLoop, OneAxisHasNoPerAxisTrace) {
