@@ -24,6 +24,36 @@
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/ffctl/ffctl.hpp"
 
+// SIGHUP with [[axis]] tables: re-reads every axis's [axis.trajectory]; the axes whose table
+// changed switch together, the others run on. `base` is what the run has (updated).
+static void sighup_axes(pihyst::ffctl::FfctlRunner& runner, const std::string& path, std::vector<pihyst::ffctl::AxisTrajectory>& base) {
+  std::vector<pihyst::ffctl::AxisTrajectory> now = pihyst::ffctl::load_axis_trajectories(path);
+  if (now.size() != base.size())
+    throw std::runtime_error(path + " now has " + std::to_string(now.size()) + " [[axis]] tables, the run " +
+                             std::to_string(base.size()) + ": axes are not added or removed at run time");
+  std::vector<std::pair<std::size_t, pihyst::runtime::TrajectorySpec>> changes;
+  for (std::size_t i = 0; i < now.size(); ++i) {
+    if (now[i].name != base[i].name)
+      throw std::runtime_error("axis[" + std::to_string(i) + "].name = \"" + now[i].name + "\": the run's axis " +
+                               std::to_string(i) + " is \"" + base[i].name + "\" (axes are not renamed or reordered at run time)");
+    if (now[i].text != base[i].text) changes.emplace_back(i, now[i].spec);
+  }
+  if (changes.empty()) {
+    std::cerr << "ffctl: SIGHUP: no axis's trajectory changed\n";
+    return;
+  }
+  if (!runner.change_axis_trajectories(changes)) {
+    std::cerr << "ffctl: SIGHUP: a previous trajectory change is still pending, ignored\n";
+    return;
+  }
+  std::string msg;
+  for (const auto& [i, spec] : changes) {
+    msg += "ffctl: SIGHUP: axis " + now[i].name + ": trajectory -> " + spec.describe() + "\n";
+    base[i] = now[i];
+  }
+  std::cerr << msg;
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"ffctl: real-time Prandtl-Ishlinskii feed-forward controller (pihyst)"};
   std::string config_path, summary, lcm_url, lcm_log;
@@ -141,6 +171,9 @@ int main(int argc, char** argv) {
             << cfg.loop.rate_hz << " Hz" << (duration >= 0 ? "" : "; until SIGINT/SIGTERM") << "\n";
 
   int stops_forwarded = 0, hups_seen = 0;
+  // An [[axis]] file: each axis's trajectory table as the run began, to see which SIGHUP changes.
+  std::vector<pihyst::ffctl::AxisTrajectory> hup_axes;
+  if (!config_path.empty() && !cfg.axes.empty()) hup_axes = pihyst::ffctl::load_axis_trajectories(config_path);
   while (!runner->finished()) {
     const int stops = stop_count.load();
     if (stops > stops_forwarded) {
@@ -157,13 +190,18 @@ int main(int argc, char** argv) {
         std::cerr << "ffctl: SIGHUP: ignored, ffctl is stopping\n";
       } else {
         try {
-          const auto spec = pihyst::ffctl::load_trajectory_section(config_path);
-          if (runner->change_trajectory(spec))
-            std::cerr << "ffctl: SIGHUP: trajectory -> " << spec.describe() << "\n";
-          else
-            std::cerr << "ffctl: SIGHUP: previous trajectory change still pending, ignored\n";
+          if (!hup_axes.empty()) {
+            sighup_axes(*runner, config_path, hup_axes);
+          } else {
+            const auto spec = pihyst::ffctl::load_trajectory_section(config_path);
+            if (runner->change_trajectory(spec))
+              std::cerr << "ffctl: SIGHUP: trajectory -> " << spec.describe() << "\n";
+            else
+              std::cerr << "ffctl: SIGHUP: previous trajectory change still pending, ignored\n";
+          }
         } catch (const std::exception& e) {
-          std::cerr << "ffctl: SIGHUP: kept the current trajectory: " << e.what() << "\n";
+          std::cerr << "ffctl: SIGHUP: kept the current trajector" << (hup_axes.empty() ? "y" : "ies") << ": " << e.what()
+                    << "\n";
         }
       }
     }

@@ -192,6 +192,33 @@ bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec, std::si
   return loop_->submit_trajectory(axis, runtime::Trajectory(spec));
 }
 
+bool FfctlRunner::change_axis_trajectories(const std::vector<std::pair<std::size_t, runtime::TrajectorySpec>>& changes) {
+  for (const auto& [axis, spec] : changes) {
+    const std::string p = "axis[" + std::to_string(axis) + "].";
+    if (axis >= loop_->axis_count())
+      throw driver::ConfigError("axis", std::to_string(axis), "the run has " + std::to_string(loop_->axis_count()) + " axes");
+    const bool raster_now = spec.kind == runtime::TrajectoryKind::raster;
+    const bool raster_was = !cfg_.axes.empty() && cfg_.axes[axis].trajectory.kind == runtime::TrajectoryKind::raster;
+    if (raster_now || raster_was)
+      throw driver::ConfigError(p + "trajectory.kind", std::string("\"") + runtime::trajectory_kind_name(spec.kind) + "\"",
+                                "a raster is a pair of axes' trajectories: it is neither changed nor begun at run time "
+                                "(restart ffctl with the new raster)");
+    try {
+      check_trajectory(spec, axis);
+    } catch (const driver::ConfigError& e) {
+      const std::string& f = e.field();
+      throw e.renamed(f.rfind("axis[", 0) == 0 ? f : p + f);
+    }
+  }
+  for (const auto& [axis, spec] : changes)
+    if (loop_->trajectory_pending(axis)) return false;
+  for (const auto& [axis, spec] : changes) {
+    // the loop takes each at its next sample; none was pending, so none is refused
+    if (!loop_->submit_trajectory(axis, runtime::Trajectory(spec))) return false;
+  }
+  return true;
+}
+
 FfctlSummary FfctlRunner::finish() {
   loop_->wait();
   if (pub_) pub_->finish();

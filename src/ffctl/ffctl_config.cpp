@@ -1027,4 +1027,31 @@ runtime::TrajectorySpec load_trajectory_section(const std::string& path) {
   return std::move(cfg.trajectory);
 }
 
+std::vector<AxisTrajectory> load_axis_trajectories(const std::string& path) {
+  namespace fs = std::filesystem;
+  const std::string text = read_file(path);
+  const Ctx c{path, fs::absolute(path).parent_path().string(), false, ""};
+  const toml::table root = parse_toml(text, path);
+  const toml::node* an = root.get("axis");
+  const toml::array* arr = an ? an->as_array() : nullptr;
+  if (!arr || !arr->is_array_of_tables())
+    throw io::InputError(path + ": no [[axis]] tables (the run has them: axes are not added or removed at run time)");
+  std::vector<AxisTrajectory> out;
+  for (std::size_t i = 0; i < arr->size(); ++i) {
+    const toml::table& t = *arr->get(i)->as_table();
+    Ctx ci = c;
+    ci.prefix = "axis[" + std::to_string(i) + "].";
+    AxisTrajectory a;
+    if (const toml::node* nn = t.get("name")) read_string(c, *nn, ci.prefix + "name", a.name);
+    FfctlConfig cfg;
+    parse_trajectory(ci, t, cfg);
+    a.spec = std::move(cfg.trajectory);
+    std::ostringstream tt;  // the table as the file gives it: what "changed" compares
+    if (const toml::table* tr = t["trajectory"].as_table()) tt << *tr;
+    a.text = tt.str();
+    out.push_back(std::move(a));
+  }
+  return out;
+}
+
 }  // namespace pihyst::ffctl

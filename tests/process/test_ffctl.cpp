@@ -193,6 +193,48 @@ TEST(Ffctl, SigtermMidRunExitsZeroWithTheLogComplete) {
   EXPECT_EQ(py["final_status"]["samples"].get<unsigned long long>(), samples);
 }
 
+// SIGHUP with [[axis]] tables re-reads every axis's [axis.trajectory]: the axis whose table
+// changed switches (its per-axis trace flags the switch), the other runs on; a refused change
+// keeps every trajectory.
+TEST(Ffctl, SighupSwitchesTheAxesWhoseTrajectoryChanged) {
+  const std::string model = kSource + "/configs/models/sim-identified-rate.toml";
+  auto file = [&](const std::string& y_trajectory) {
+    return "[backend]\nkind = \"sim\"\n\n[loop]\nrate_hz = 10000.0\n\n[lcm]\nenabled = true\nurl = \"\"\n\n"
+           "[[axis]]\nname = \"x\"\n[axis.model]\nfile = \"" + model + "\"\n"
+           "[axis.trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 2.0\nz_max_um = 12.0\n\n"
+           "[[axis]]\nname = \"y\"\n[axis.model]\nfile = \"" + model + "\"\n[axis.trajectory]\n" + y_trajectory;
+  };
+  const std::string cfg = tmp("sighup-xy.toml"), log = tmp("sighup-xy.lcmlog"), out = tmp("sighup-xy.out"),
+                    err = tmp("sighup-xy.err");
+  std::ofstream(cfg) << file("kind = \"triangle\"\nfrequency_hz = 5.0\nz_min_um = 2.0\nz_max_um = 12.0\n");
+  Child c({PIHYST_FFCTL, "--config", cfg, "--summary", "json", "--lcm-log", log}, out, err);
+  auto wait_for = [&](const std::string& text) {
+    for (int i = 0; i < 1000 && slurp(err).find(text) == std::string::npos; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return slurp(err).find(text) != std::string::npos;
+  };
+  ASSERT_TRUE(wait_for("ffctl: ")) << slurp(err);  // running, its signals blocked
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // a change the axis's model cannot reach is refused: both axes keep theirs
+  std::ofstream(cfg) << file("kind = \"triangle\"\nfrequency_hz = 5.0\nz_min_um = 2.0\nz_max_um = 40.0\n");
+  ASSERT_EQ(::kill(c.pid(), SIGHUP), 0);
+  ASSERT_TRUE(wait_for("SIGHUP: kept the current trajectories: axis[1].trajectory.z_max_um = 40")) << slurp(err);
+  std::ofstream(cfg) << file("kind = \"sines\"\noffset_um = 7.0\namplitudes_um = [3.0]\nfrequencies_hz = [10.0]\n");
+  ASSERT_EQ(::kill(c.pid(), SIGHUP), 0);
+  ASSERT_TRUE(wait_for("ffctl: SIGHUP: axis y: trajectory -> ")) << slurp(err);
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_EQ(::kill(c.pid(), SIGTERM), 0);
+  ASSERT_EQ(c.wait(), 0) << slurp(err);
+  EXPECT_EQ(slurp(err).find("axis x: trajectory"), std::string::npos) << slurp(err);
+  const pihyst::test::AxisTraceLog axes = pihyst::test::read_axis_trace_log(log);
+  int switches[2] = {0, 0};
+  for (const auto& b : axes.batches)
+    for (std::size_t a = 0; a < 2; ++a)
+      for (int f : b.flags[a]) switches[a] += (f & trace_trajectory_switch) ? 1 : 0;
+  EXPECT_EQ(switches[0], 0);
+  EXPECT_EQ(switches[1], 1);
+}
+
 // SIGHUP re-reads [trajectory] and the loop switches without stopping: after the
 // switch sample s, desired(s + k) is the new trajectory at k periods.
 TEST(Ffctl, SighupSwitchesTheTrajectoryWithoutStopping) {

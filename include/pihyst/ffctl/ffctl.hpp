@@ -108,6 +108,11 @@ class FfctlRunner {
   // SIGHUP / LCM command path: check_trajectory, then the hand-over to that axis; false
   // while a previous hand-over is pending. A raster is refused (a pair of axes).
   [[nodiscard]] bool change_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis = 0);
+  // SIGHUP with [[axis]] tables: new trajectories for some axes (axis index, spec), handed
+  // over together: every one is checked (change_trajectory's checks, a raster refused) before
+  // any is handed over, and none is while an earlier hand-over of one of them is pending
+  // (false). Throws ConfigError naming "axis[i].trajectory.*" on a refusal.
+  [[nodiscard]] bool change_axis_trajectories(const std::vector<std::pair<std::size_t, runtime::TrajectorySpec>>& changes);
   // Waits for the loop to stop (after request_stop or the sample limit), flushes the
   // traces, closes the log and returns the summary.
   FfctlSummary finish();

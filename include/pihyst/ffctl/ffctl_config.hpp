@@ -104,4 +104,14 @@ const char* config_key_type_name(ConfigKey::Type t) noexcept;  // "number", "arr
 // SIGHUP: the [trajectory] section of the file alone, validated (and CSV loaded).
 runtime::TrajectorySpec load_trajectory_section(const std::string& path);
 
+// SIGHUP with [[axis]] tables: each axis's [axis.trajectory], in the file's order, each
+// validated on its own (and CSV loaded); `text` is the table as the file has it, so that a
+// caller sees which axes changed. Throws io::InputError.
+struct AxisTrajectory {
+  std::string name;
+  runtime::TrajectorySpec spec;
+  std::string text;
+};
+std::vector<AxisTrajectory> load_axis_trajectories(const std::string& path);
+
 }  // namespace pihyst::ffctl
