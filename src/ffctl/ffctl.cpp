@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "pihyst/coupling_matrix.hpp"
 #include "pihyst/creep.hpp"
 #include "pihyst/runtime/coupled_sim_plant.hpp"
 #include "pihyst/model.hpp"
@@ -109,6 +110,7 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
       else other_comps_.push_back(std::move(comp));
       setups.push_back(runtime::AxisSetup{ref, a.control, a.safety, runtime::Trajectory(a.trajectory)});
     }
+    check_decoupled_reachable();
     if (cfg_.backend == BackendKind::can && cfg_.axes.size() > 1) {  // a CAN node per axis
       std::vector<std::unique_ptr<driver::IoDriver>> nodes;
       for (const FfctlAxis& a : cfg_.axes) nodes.push_back(std::make_unique<can::CanDriver>(a.can, stop_));
@@ -131,6 +133,39 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
     pub_ = std::make_unique<lcm::TracePublisher>(
         cfg_.lcm, *loop_, [this](std::size_t axis, const runtime::TrajectorySpec& s) { return change_trajectory(s, axis); },
         std::move(names));
+  }
+}
+
+// With [coupling] each axis's inverse aims at w = K⁻¹ z (math.md §9.2), not at its own z:
+// w_i's range over the axes' set-point boxes (interval arithmetic, exact where the axes
+// reach their ranges' corners together, as a raster does) must stay within axis i's model's
+// reachable range by the margin check_trajectory_reachable allows its z.
+void FfctlRunner::check_decoupled_reachable() const {
+  if (cfg_.coupling.empty()) return;
+  const std::size_t n = cfg_.axes.size();
+  CouplingMatrix<double, runtime::max_loop_axes> k;
+  if (k.configure(Span<const double>(cfg_.coupling.data(), cfg_.coupling.size()), n) || k.identity()) return;
+  std::vector<double> lo(n), hi(n);
+  for (std::size_t j = 0; j < n; ++j) cfg_.axes[j].trajectory.z_range(lo[j], hi[j]);
+  for (std::size_t i = 0; i < n; ++i) {
+    double wlo = 0, whi = 0;
+    for (std::size_t j = 0; j < n; ++j) {
+      const double m = k.inverse_at(i, j);
+      wlo += m * (m >= 0 ? lo[j] : hi[j]);
+      whi += m * (m >= 0 ? hi[j] : lo[j]);
+    }
+    const FfctlAxis& a = cfg_.axes[i];
+    const pihyst::ReachableRange<double> reach = reachable_z(a.model);
+    const double rlo = a.model.sensor_z(reach.lo), rhi = a.model.sensor_z(reach.hi);
+    const double margin = 0.1 * (rhi - rlo);
+    if (!(rhi > rlo) || (wlo >= rlo - margin && whi <= rhi + margin)) continue;
+    const bool low = wlo < rlo - margin;
+    throw driver::ConfigError(
+        "axis[" + std::to_string(i) + "].trajectory." + (low ? "z_min_um" : "z_max_um"), text::number_text(low ? lo[i] : hi[i]),
+        "decoupled by coupling.matrix, axis " + a.name + "'s inverse aims at w = K⁻¹ z over " + text::number_text(wlo) + ".." +
+            text::number_text(whi) + " um, which leaves its model's reachable range [" + text::number_text(rlo) + ", " +
+            text::number_text(rhi) + "] um (" + a.model_path + ") by more than 10 % of its span: narrow the axes' ranges "
+            "by the coupling's share of the other axes' travel");
   }
 }
 

@@ -610,6 +610,9 @@ std::vector<Row> rows() {
             xy_with({{"[backend.sim.coupling]\nmatrix = [[1.0, 0.03],\n          [0.03, 1.0]]",
                       "[backend.sim.coupling]\nmatrix = [[1.0, 0.03], [nan, 1.0]]"}}),
             "ffctl: c.toml:13: backend.sim.coupling.matrix[1][0] = nan: must be a finite number"),
+      ffctl("ConfigDecoupledSetpointsUnreachable", xy_coupling("[[1.0, 0.3], [0.3, 1.0]]"),
+            "ffctl: axis[0].trajectory.z_min_um = 1.5: decoupled by coupling.matrix, axis x's inverse aims at w = K⁻¹ z over "
+            "-2.967032967..14.89010989 um, which leaves its model's reachable range [0, 15.34814986] um"),
       ffctl("ConfigMoreAxesThanTheCapacity",
             xy_with({}, "[[axis]]\nname = \"z\"\n[[axis]]\nname = \"u\"\n[[axis]]\nname = \"v\"\n"),
             "axis: 5 [[axis]] tables: the loop takes 1 to 4 axes (its capacity, ControlLoop::max_axes)"),

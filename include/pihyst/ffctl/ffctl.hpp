@@ -124,6 +124,7 @@ class FfctlRunner {
 
  private:
   std::unique_ptr<driver::IoDriver> make_one_axis_driver() const;
+  void check_decoupled_reachable() const;  // [coupling]: every axis's w = K⁻¹ z reachable
   void discard_traces();
 
   FfctlConfig cfg_;
