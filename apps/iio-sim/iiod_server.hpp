@@ -1,8 +1,9 @@
 #pragma once
 // iio-sim's server: the text protocol of iiod (libiio 0.24's network backend) on TCP,
-// for one context of two devices (plant_device.hpp):
-//   iio:device0 "pihyst-dac"  output voltage0, le:u16/16>>0, attributes raw, scale, offset
-//   iio:device1 "pihyst-adc"  input voltage0,  le:u16/16>>0, attributes raw, scale, offset
+// for one context of two devices (plant_device.hpp), a channel per axis each:
+//   iio:device0 "pihyst-dac"  output voltage0..voltage{A-1}, le:u16/16>>0, attributes raw, scale, offset
+//   iio:device1 "pihyst-adc"  input voltage0..voltage{A-1},  le:u16/16>>0, attributes raw, scale, offset
+// A buffer holds the channels its OPEN's mask enables, in index order.
 // Commands, one per line (CR LF or LF), answered as iiod answers them (an integer line,
 // negative errno on failure, then the payload): VERSION, PRINT (the context XML), ZPRINT
 // (refused, -EINVAL, so the client falls back to PRINT), TIMEOUT, OPEN dev n mask
@@ -115,6 +116,8 @@ class IiodServer {
     std::string in;
     bool dead = false;
     std::string opened;           // the device this connection's buffer is open on ("" none)
+    std::vector<std::size_t> enabled;  // its channels (the OPEN's mask), in index order
+    std::string mask;             // the mask as iiod prints it
     std::size_t payload = 0;      // bytes still to come for a WRITE or WRITEBUF
     enum class Payload : std::uint8_t { none, attr, buffer } kind = Payload::none;
     std::string attr_target;      // WRITE: "dev|OUTPUT|chan|attr"
@@ -168,13 +171,18 @@ class IiodServer {
     x += "<context name=\"network\" version-major=\"0\" version-minor=\"24\" version-git=\"iio-sim\" "
          "description=\"pihyst iio-sim: a simulated piezo plant between a D/A and an A/D\">";
     x += "<context-attribute name=\"iio-sim,plant\" value=\"pihyst SimPlant\" />";
-    auto device = [&](const char* id, const char* name, const char* dir, const char* prefix, const Channel16& ch) {
+    auto device = [&](const char* id, const char* name, const char* dir, const char* prefix,
+                      const std::vector<Channel16>& chans) {
       x += std::string("<device id=\"") + id + "\" name=\"" + name + "\">";
-      x += std::string("<channel id=\"voltage0\" type=\"") + dir + "\"><scan-element index=\"0\" format=\"le:u16/16&gt;&gt;0\" scale=\"" +
-           number(ch.scale_mv()) + "\" />";
-      for (const char* a : {"raw", "scale", "offset"})
-        x += std::string("<attribute name=\"") + a + "\" filename=\"" + prefix + "_voltage0_" + a + "\" />";
-      x += "</channel><attribute name=\"sampling_frequency\" /></device>";
+      for (std::size_t i = 0; i < chans.size(); ++i) {
+        const std::string v = "voltage" + std::to_string(i);
+        x += "<channel id=\"" + v + "\" type=\"" + dir + "\"><scan-element index=\"" + std::to_string(i) +
+             "\" format=\"le:u16/16&gt;&gt;0\" scale=\"" + number(chans[i].scale_mv()) + "\" />";
+        for (const char* a : {"raw", "scale", "offset"})
+          x += std::string("<attribute name=\"") + a + "\" filename=\"" + prefix + "_" + v + "_" + a + "\" />";
+        x += "</channel>";
+      }
+      x += "<attribute name=\"sampling_frequency\" /></device>";
     };
     device(kDacId, "pihyst-dac", "output", "out", dev_.dac);
     device(kAdcId, "pihyst-adc", "input", "in", dev_.adc);
@@ -190,6 +198,34 @@ class IiodServer {
     return id;
   }
 
+  // "voltage<i>": i; anything else: no channel (past every index).
+  static std::size_t channel_index(const std::string& chan) {
+    if (chan.rfind("voltage", 0) != 0 || chan.size() == 7 || chan.size() > 9) return static_cast<std::size_t>(-1);
+    for (std::size_t i = 7; i < chan.size(); ++i)
+      if (chan[i] < '0' || chan[i] > '9') return static_cast<std::size_t>(-1);
+    return static_cast<std::size_t>(std::stoul(chan.substr(7)));
+  }
+
+  // An OPEN's channel mask (hex, as libiio sends it: 32-bit words, the first the most
+  // significant) as the channels it enables; false when it names none or one past the device's.
+  bool parse_mask(const std::string& m, std::vector<std::size_t>& enabled) const {
+    enabled.clear();
+    if (m.empty() || m.size() % 8 != 0) return false;
+    const std::size_t words = m.size() / 8;
+    for (std::size_t w = 0; w < words; ++w) {
+      const std::string part = m.substr(m.size() - 8 * (w + 1), 8);
+      char* end = nullptr;
+      const unsigned long bits = std::strtoul(part.c_str(), &end, 16);
+      if (!end || *end != '\0') return false;
+      for (std::size_t b = 0; b < 32; ++b)
+        if (bits & (1ul << b)) enabled.push_back(32 * w + b);
+    }
+    if (enabled.empty()) return false;
+    for (std::size_t i : enabled)
+      if (i >= dev_.axes()) return false;
+    return true;
+  }
+
   // The value of an attribute, or false when there is none.
   bool attr(const std::string& dev, const std::string& dir, const std::string& chan, const std::string& name,
             std::string& out) const {
@@ -199,9 +235,10 @@ class IiodServer {
       out = number(sampling_hz_);
       return true;
     }
-    if (chan != "voltage0" || dir != (dac ? "OUTPUT" : "INPUT")) return false;
-    const Channel16& ch = dac ? dev_.dac : dev_.adc;
-    if (name == "raw") out = std::to_string(dac ? dev_.dac_code() : dev_.adc_code());
+    const std::size_t a = channel_index(chan);
+    if (a >= dev_.axes() || dir != (dac ? "OUTPUT" : "INPUT")) return false;
+    const Channel16& ch = dac ? dev_.dac[a] : dev_.adc[a];
+    if (name == "raw") out = std::to_string(dac ? dev_.dac_code(a) : dev_.adc_code(a));
     else if (name == "scale") out = number(ch.scale_mv());
     else if (name == "offset") out = number(ch.offset_codes());
     else return false;
@@ -233,9 +270,16 @@ class IiodServer {
     const Conn::Payload kind = c.kind;
     c.kind = Conn::Payload::none;
     if (kind == Conn::Payload::buffer) {
-      for (std::size_t i = 0; i + 1 < c.payload_data.size(); i += 2) {
-        const auto lo = static_cast<unsigned char>(c.payload_data[i]), hi = static_cast<unsigned char>(c.payload_data[i + 1]);
-        dev_.write_dac(static_cast<std::uint16_t>(lo | (hi << 8)));
+      // samples of the enabled channels' 2-byte codes, each sample one period of every plant
+      const std::size_t step = 2 * c.enabled.size();
+      std::vector<std::uint16_t> codes(c.enabled.size());
+      for (std::size_t i = 0; step > 0 && i + step <= c.payload_data.size(); i += step) {
+        for (std::size_t k = 0; k < c.enabled.size(); ++k) {
+          const auto lo = static_cast<unsigned char>(c.payload_data[i + 2 * k]);
+          const auto hi = static_cast<unsigned char>(c.payload_data[i + 2 * k + 1]);
+          codes[k] = static_cast<std::uint16_t>(lo | (hi << 8));
+        }
+        dev_.write_dac(c.enabled, codes.data());
       }
       value(c, static_cast<long>(c.payload_len));
     } else {
@@ -274,8 +318,10 @@ class IiodServer {
       if (!known_device(id)) value(c, -ENODEV);
       else if (w.size() == 5 && w[4] == "CYCLIC") value(c, -ENOSYS);  // one sample a period, never a cyclic buffer
       else if (!c.opened.empty()) value(c, -EBUSY);
+      else if (!parse_mask(w[3], c.enabled)) value(c, -EINVAL);
       else {
         c.opened = id;
+        c.mask = w[3];
         if (id == kAdcId) {
           dev_.start_session();
           sent_seq_ = dev_.adc_seq() - 1;  // the session's first sample is due
@@ -337,19 +383,24 @@ class IiodServer {
   // A READBUF in progress: one 2-byte sample per chunk, each a sample newer than the
   // last one sent (the first chunk carries the channel mask, as iiod sends it).
   void serve_pending_read(Conn& c) {
-    while (c.read_left >= 2 && !c.dead && dev_.in_session() && dev_.adc_seq() > sent_seq_) {
+    const std::size_t size = 2 * c.enabled.size();  // one sample of the enabled channels
+    while (size > 0 && c.read_left >= size && !c.dead && dev_.in_session() && dev_.adc_seq() > sent_seq_) {
       if (stall_after_ > 0 && session_reads_ >= stall_after_) return;  // a stalled converter
-      say(c, "2\n");
+      say(c, std::to_string(size) + "\n");
       if (!c.read_mask_sent) {
-        say(c, "00000001\n");
+        say(c, c.mask + "\n");
         c.read_mask_sent = true;
       }
-      const std::uint16_t code = dev_.adc_code();
-      const unsigned char b[2] = {static_cast<unsigned char>(code & 0xFF), static_cast<unsigned char>(code >> 8)};
-      send_all(c, b, 2);
+      unsigned char b[2 * 32];
+      for (std::size_t k = 0; k < c.enabled.size() && k < 32; ++k) {
+        const std::uint16_t code = dev_.adc_code(c.enabled[k]);
+        b[2 * k] = static_cast<unsigned char>(code & 0xFF);
+        b[2 * k + 1] = static_cast<unsigned char>(code >> 8);
+      }
+      send_all(c, b, size);
       sent_seq_ = dev_.adc_seq();
       ++session_reads_;
-      c.read_left -= 2;
+      c.read_left -= size;
     }
   }
 

@@ -6,7 +6,8 @@
 //   iio_info -u ip:127.0.0.1                         # its devices, channels, scale, offset
 //   ffctl --config configs/iio-sim.toml --duration 2 --summary json
 // It reads [backend.sim] (the plant) and loop.rate_hz (its period) from the file, and
-// serves until SIGINT or SIGTERM (exit 0). --port 0 takes a free port and prints it.
+// serves until SIGINT or SIGTERM (exit 0). --port 0 takes a free port and prints it. A file
+// with [[axis]] tables gets a channel pair per axis, each axis's plant between them.
 #include <signal.h>
 
 #include <cstdint>
@@ -48,10 +49,23 @@ int main(int argc, char** argv) {
     pihyst::ffctl::FfctlConfig cfg =
         config_path.empty() ? pihyst::ffctl::embedded_default_config() : pihyst::ffctl::load_ffctl_config(config_path);
     if (config_path.empty()) cfg.loop.rate_hz = 1000.0;
-    if (cfg.sim.dac_bits != 16)
-      throw pihyst::driver::DriverError("backend.sim.dac_bits = " + std::to_string(cfg.sim.dac_bits) +
-                                        ": must be 16, iio-sim's D/A (le:u16)");
-    pihyst::iio_sim::PlantDevices dev(cfg.sim, 1.0 / cfg.loop.rate_hz, cfg.sim.sensor_min_um, cfg.sim.sensor_max_um);
+    // One plant per axis of an [[axis]] file ([axis.backend.sim]), else the file's one.
+    std::vector<pihyst::iio_sim::PlantAxis> axes;
+    if (cfg.axes.size() > 1) {
+      if (!cfg.sim_coupling.empty())
+        throw pihyst::driver::DriverError("backend.sim.coupling in " + config_path +
+                                          ": iio-sim serves each axis's plant on its own channels (uncoupled); the coupled "
+                                          "stage runs in ffctl with backend.kind = \"sim\"");
+      for (const auto& a : cfg.axes) axes.push_back({a.sim, a.sim.sensor_min_um, a.sim.sensor_max_um});
+    } else {
+      axes.push_back({cfg.sim, cfg.sim.sensor_min_um, cfg.sim.sensor_max_um});
+    }
+    for (std::size_t i = 0; i < axes.size(); ++i)
+      if (axes[i].sim.dac_bits != 16)
+        throw pihyst::driver::DriverError((axes.size() > 1 ? "axis[" + std::to_string(i) + "]." : std::string()) +
+                                          "backend.sim.dac_bits = " + std::to_string(axes[i].sim.dac_bits) +
+                                          ": must be 16, iio-sim's D/A (le:u16)");
+    pihyst::iio_sim::PlantDevices dev(axes, 1.0 / cfg.loop.rate_hz);
     pihyst::iio_sim::IiodServer server(dev, static_cast<std::uint64_t>(stall_after));
     server.set_sampling_frequency(cfg.loop.rate_hz);
 
@@ -65,12 +79,17 @@ int main(int argc, char** argv) {
 
     const int bound = server.listen_on(port);
     using pihyst::text::number_text;
-    std::cerr << "iio-sim: listening on 127.0.0.1:" << bound << " (pihyst-dac: 16 bits over [" << number_text(dev.dac.v_min)
-              << ", " << number_text(dev.dac.v_max) << "] V; pihyst-adc: 16 bits over [0, 10] V = ["
-              << number_text(cfg.sim.sensor_min_um) << ", " << number_text(cfg.sim.sensor_max_um)
-              << "] um, input_um_per_v = " << number_text(dev.um_per_v()) << ", input_um_offset = "
-              << number_text(dev.um_offset()) << "; " << number_text(cfg.loop.rate_hz) << " Hz, seed " << cfg.sim.seed
-              << ")" << std::endl;
+    std::string map;
+    for (std::size_t a = 0; a < dev.axes(); ++a) {
+      const auto& sim = axes[a].sim;
+      map += (a ? "; " : "") + std::string(dev.axes() > 1 ? "axis " + cfg.axes[a].name + ": " : "") + "pihyst-dac voltage" +
+             std::to_string(a) + ": 16 bits over [" + number_text(dev.dac[a].v_min) + ", " + number_text(dev.dac[a].v_max) +
+             "] V; pihyst-adc voltage" + std::to_string(a) + ": 16 bits over [0, 10] V = [" + number_text(axes[a].sensor_min_um) +
+             ", " + number_text(axes[a].sensor_max_um) + "] um, input_um_per_v = " + number_text(dev.um_per_v(a)) +
+             ", input_um_offset = " + number_text(dev.um_offset(a)) + ", seed " + std::to_string(sim.seed);
+    }
+    std::cerr << "iio-sim: listening on 127.0.0.1:" << bound << " (" << map << "; " << number_text(cfg.loop.rate_hz) << " Hz)"
+              << std::endl;
     while (!g_stop) server.step(100);
     std::cerr << "iio-sim: " << server.connections << " connections, " << server.commands << " commands ("
               << server.refused << " refused), " << dev.dac_samples << " D/A samples, " << dev.adc_samples

@@ -682,11 +682,29 @@ void parse_axis(const Ctx& c, const toml::table& ax, FfctlConfig& cfg) {
   const toml::table* b = table(c, ax, "backend", "backend");
   if (b && !c.prefix.empty())
     for (auto&& [key, node] : *b)
-      if (key.str() != "sim" && !(key.str() == "can" && cfg.backend == BackendKind::can))
+      if (key.str() != "sim" && !(key.str() == "can" && cfg.backend == BackendKind::can) &&
+          !(key.str() == "iio" && cfg.backend == BackendKind::iio))
         throw io::InputError(where(c, node) + ": " + named(c, "backend." + std::string(key.str())) +
                              ": an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant) and, with "
-                             "backend.kind = \"can\", [backend.can] (the axis's CAN node); the backend itself is the "
-                             "file's top-level [backend]");
+                             "backend.kind = \"can\", [backend.can] (the axis's CAN node) or, with \"iio\", [backend.iio] "
+                             "(the axis's channels); the backend itself is the file's top-level [backend]");
+  // [axis.backend.iio]: the axis's channels of the file's D/A and A/D, their ranges and scaling
+  if (const toml::table* io = b && !c.prefix.empty() ? table(c, *b, "iio", "backend.iio") : nullptr) {
+    for (const char* k : {"uri", "output_device", "input_device", "timeout_s"})
+      if (const toml::node* n = io->get(k))
+        throw io::InputError(where(c, *n) + ": " + named(c, std::string("backend.iio.") + k) +
+                             ": the context, devices and time-out are the file's [backend.iio]; an axis's [backend.iio] "
+                             "gives its channels (output_channel, input_channel), ranges and scaling");
+    read_section(c, *io, "backend.iio", cfg);
+    try {
+      daq::AnalogDriverConfig a;
+      a.axes = {cfg.iio_axis};
+      a.validate();
+    } catch (const driver::ConfigError& e) {
+      const toml::node* k = io->get(e.field().substr(std::string("backend.iio.").size()));
+      throw io::InputError((k ? where(c, *k) : where(c, *io)) + ": " + e.renamed(c.prefix + e.field()).what());
+    }
+  }
   // [axis.backend.can]: the axis's own node (its transport and identifiers), over the file's [backend.can]
   if (const toml::table* cn = b && !c.prefix.empty() ? table(c, *b, "can", "backend.can") : nullptr) {
     read_section(c, *cn, "backend.can", cfg);
@@ -820,6 +838,8 @@ FfctlAxis axis_of(const FfctlConfig& a, std::string name) {
   x.sim = a.sim;
   x.sim_model_path = a.sim_model_path;
   x.can = a.can;
+  x.iio = a.iio;
+  x.iio_axis = a.iio_axis;
   x.trajectory = a.trajectory;
   x.safety = a.loop.safety;
   x.control = a.loop.control;
@@ -882,10 +902,10 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   FfctlConfig base;
   base.source = c.source;
   parse_shared(c, root, base);
-  if (base.backend != BackendKind::sim && base.backend != BackendKind::can && n > 1)
+  if (base.backend == BackendKind::comedi && n > 1)
     throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"" + backend_kind_name(base.backend) +
                          "\": this backend serves one axis (" + std::to_string(n) + " [[axis]] tables); use backend.kind = "
-                         "\"sim\" or \"can\" (a CAN node per axis)");
+                         "\"sim\", \"can\" (a CAN node per axis) or \"iio\" (a channel pair per axis)");
   // [backend.sim] at the top level holds only the stage's coupling
   const toml::table* top_sim = nullptr;
   if (const toml::table* b = root["backend"].as_table()) {
@@ -927,6 +947,25 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
     cfg.axes.push_back(axis_of(a, name));
   }
   if (cfg.backend == BackendKind::can) check_can_nodes(c, *arr, cfg);
+  if (cfg.backend == BackendKind::iio && n > 1) {  // one buffer per device, every axis's channel in it
+    cfg.iio.output_channels.clear();
+    cfg.iio.input_channels.clear();
+    for (const FfctlAxis& a : cfg.axes) {
+      cfg.iio.output_channels.push_back(a.iio.output_channel);
+      cfg.iio.input_channels.push_back(a.iio.input_channel);
+    }
+    try {
+      cfg.iio.validate();
+    } catch (const driver::ConfigError& e) {
+      const std::string& f = e.field();  // "axis[j].backend.iio.<key>": at that axis's key
+      const std::size_t j = f.rfind("axis[", 0) == 0 ? std::stoul(f.substr(5)) : 0;
+      const toml::table& t = *arr->get(j)->as_table();
+      const toml::table* bt = t["backend"].as_table();
+      const toml::table* it = bt ? (*bt)["iio"].as_table() : nullptr;
+      const toml::node* k = it ? it->get(f.substr(f.rfind('.') + 1)) : nullptr;
+      throw io::InputError((k ? where(c, *k) : where(c, t)) + ": " + e.what());
+    }
+  }
   if (const toml::table* k = table(c, root, "coupling", "coupling")) {
     refuse_unknown(c, *k, "coupling");
     const toml::node* m = k->get("matrix");

@@ -82,7 +82,12 @@ daq::ChannelInfo describe(iio_channel* ch, const std::string& dev_name, const st
 
 }  // namespace
 
-IioChannelLayer::IioChannelLayer(IioLayerConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
+IioChannelLayer::IioChannelLayer(IioLayerConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  n_ = cfg_.axes();
+  if (n_ > max_axes)
+    throw driver::ConfigError("axis", static_cast<double>(n_), "the IIO layer takes at most " + std::to_string(max_axes) + " axes");
+}
 
 IioChannelLayer::~IioChannelLayer() {
   stop();
@@ -111,13 +116,17 @@ void IioChannelLayer::open() {
   };
   out_dev_ = device(cfg_.output_device, "backend.iio.output_device");
   in_dev_ = device(cfg_.input_device, "backend.iio.input_device");
-  out_ch_ = find_channel(out_dev_, true, cfg_.output_channel, "backend.iio.output_channel", cfg_.output_device);
-  in_ch_ = find_channel(in_dev_, false, cfg_.input_channel, "backend.iio.input_channel", cfg_.input_device);
-  out_ = describe(out_ch_, cfg_.output_device, "backend.iio.output_channel");
-  in_ = describe(in_ch_, cfg_.input_device, "backend.iio.input_channel");
-  out_bytes_ = iio_channel_get_data_format(out_ch_)->length / 8;
-  in_bytes_ = iio_channel_get_data_format(in_ch_)->length / 8;
-  in_signed_ = iio_channel_get_data_format(in_ch_)->is_signed;
+  for (std::size_t a = 0; a < n_; ++a) {
+    // one axis: the file's keys; more: each axis's own
+    const std::string p = n_ == 1 ? "backend.iio." : "axis[" + std::to_string(a) + "].backend.iio.";
+    out_ch_[a] = find_channel(out_dev_, true, cfg_.output_channel_of(a), p + "output_channel", cfg_.output_device);
+    in_ch_[a] = find_channel(in_dev_, false, cfg_.input_channel_of(a), p + "input_channel", cfg_.input_device);
+    out_[a] = describe(out_ch_[a], cfg_.output_device, p + "output_channel");
+    in_[a] = describe(in_ch_[a], cfg_.input_device, p + "input_channel");
+    out_bytes_[a] = iio_channel_get_data_format(out_ch_[a])->length / 8;
+    in_bytes_[a] = iio_channel_get_data_format(in_ch_[a])->length / 8;
+    in_signed_[a] = iio_channel_get_data_format(in_ch_[a])->is_signed;
+  }
 }
 
 void IioChannelLayer::start() {
@@ -130,8 +139,10 @@ void IioChannelLayer::start() {
   timeout_ns_ = static_cast<std::int64_t>(ms) * 1000000;
   for (iio_device* d : {out_dev_, in_dev_})
     for (unsigned i = 0; i < iio_device_get_channels_count(d); ++i) iio_channel_disable(iio_device_get_channel(d, i));
-  iio_channel_enable(out_ch_);
-  iio_channel_enable(in_ch_);
+  for (std::size_t a = 0; a < n_; ++a) {
+    iio_channel_enable(out_ch_[a]);
+    iio_channel_enable(in_ch_[a]);
+  }
   out_buf_ = iio_device_create_buffer(out_dev_, 1, false);
   if (!out_buf_) {
     const int e = errno;
@@ -153,17 +164,19 @@ void IioChannelLayer::stop() noexcept {
 
 daq::LayerStatus IioChannelLayer::write_codes(const std::int64_t* codes) noexcept {
   if (!out_buf_) return daq::LayerStatus::error;
-  void* p = iio_buffer_first(out_buf_, out_ch_);
-  const std::int64_t c = codes[0];
-  if (out_bytes_ == 1) {
-    const auto v = static_cast<std::uint8_t>(c);
-    iio_channel_convert_inverse(out_ch_, p, &v);
-  } else if (out_bytes_ == 2) {
-    const auto v = static_cast<std::uint16_t>(c);
-    iio_channel_convert_inverse(out_ch_, p, &v);
-  } else {
-    const auto v = static_cast<std::uint32_t>(c);
-    iio_channel_convert_inverse(out_ch_, p, &v);
+  for (std::size_t a = 0; a < n_; ++a) {
+    void* p = iio_buffer_first(out_buf_, out_ch_[a]);
+    const std::int64_t c = codes[a];
+    if (out_bytes_[a] == 1) {
+      const auto v = static_cast<std::uint8_t>(c);
+      iio_channel_convert_inverse(out_ch_[a], p, &v);
+    } else if (out_bytes_[a] == 2) {
+      const auto v = static_cast<std::uint16_t>(c);
+      iio_channel_convert_inverse(out_ch_[a], p, &v);
+    } else {
+      const auto v = static_cast<std::uint32_t>(c);
+      iio_channel_convert_inverse(out_ch_[a], p, &v);
+    }
   }
   const ssize_t r = iio_buffer_push(out_buf_);
   if (r >= 0) return daq::LayerStatus::ok;
@@ -181,19 +194,21 @@ daq::LayerStatus IioChannelLayer::read_codes(std::int64_t* codes) noexcept {
     return r == -EPIPE || r == -ECONNRESET || r == -ENODEV || r == -EBADF ? daq::LayerStatus::lost : daq::LayerStatus::error;
   }
   if (r == 0) return daq::LayerStatus::timeout;
-  const void* p = iio_buffer_first(in_buf_, in_ch_);
-  if (in_bytes_ == 1) {
-    std::uint8_t v = 0;
-    iio_channel_convert(in_ch_, &v, p);
-    codes[0] = in_signed_ ? static_cast<std::int8_t>(v) : v;
-  } else if (in_bytes_ == 2) {
-    std::uint16_t v = 0;
-    iio_channel_convert(in_ch_, &v, p);
-    codes[0] = in_signed_ ? static_cast<std::int16_t>(v) : v;
-  } else {
-    std::uint32_t v = 0;
-    iio_channel_convert(in_ch_, &v, p);
-    codes[0] = in_signed_ ? static_cast<std::int32_t>(v) : static_cast<std::int64_t>(v);
+  for (std::size_t a = 0; a < n_; ++a) {
+    const void* p = iio_buffer_first(in_buf_, in_ch_[a]);
+    if (in_bytes_[a] == 1) {
+      std::uint8_t v = 0;
+      iio_channel_convert(in_ch_[a], &v, p);
+      codes[a] = in_signed_[a] ? static_cast<std::int8_t>(v) : v;
+    } else if (in_bytes_[a] == 2) {
+      std::uint16_t v = 0;
+      iio_channel_convert(in_ch_[a], &v, p);
+      codes[a] = in_signed_[a] ? static_cast<std::int16_t>(v) : v;
+    } else {
+      std::uint32_t v = 0;
+      iio_channel_convert(in_ch_[a], &v, p);
+      codes[a] = in_signed_[a] ? static_cast<std::int32_t>(v) : static_cast<std::int64_t>(v);
+    }
   }
   return daq::LayerStatus::ok;
 }

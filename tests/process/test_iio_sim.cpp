@@ -166,6 +166,98 @@ TEST(IioSim, FfctlThroughLibiioTracksAsTheSimBackend) {
   EXPECT_NEAR(s["max_error_um"].get<double>(), sim_s["max_error_um"].get<double>(), 0.5 * kAdcStepUm + 1e-9);
 }
 
+// An XY stage through one D/A and one A/D of two channels each (configs/xy-iio.toml): one
+// buffer per device carries both axes' samples. Against ffctl's own sim backend with the
+// same axes' plants (uncoupled), sample for sample from the per-axis LCM trace: each axis's
+// commands are the same and its readings within half an A/D code.
+TEST(IioSim, TwoAxesThroughOneBufferPerDeviceTrackAsTheSimBackend) {
+  REQUIRE_IIO_BACKEND();
+  const std::string src = PIHYST_SOURCE_DIR;
+  std::string text = slurp(src + "/configs/xy-iio.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + src + "/configs/models/");
+  // two processes on shared cores: a late period is no fault here
+  for (std::size_t p; (p = text.find("sensor_timeout_s = 0.02 ")) != std::string::npos;)
+    text.replace(p, 24, "sensor_timeout_s = 0.2 ");
+  const std::string cfg0 = tmp("xy0.toml");
+  std::ofstream(cfg0) << text;
+  Child dev;
+  const int port = start_sim(dev, {"--config", cfg0}, tmp("xy.sim.log"));
+  ASSERT_GT(port, 0);
+  EXPECT_NE(slurp(tmp("xy.sim.log")).find("axis y: pihyst-dac voltage1"), std::string::npos) << slurp(tmp("xy.sim.log"));
+  auto with = [&](const std::string& name, const std::string& from, const std::string& to) {
+    std::string t = text;
+    t.replace(t.find(from), from.size(), to);
+    const std::string path = tmp(name);
+    std::ofstream(path) << t;
+    return path;
+  };
+  const std::string iio_cfg = with("xy-iio.toml", "uri = \"ip:127.0.0.1\"", "uri = \"ip:127.0.0.1:" + std::to_string(port) + "\"");
+  std::string sim_text = text;
+  sim_text.replace(sim_text.find("kind = \"iio\""), 12, "kind = \"sim\"");
+  // the sim backend has no [backend.iio]: the section and each axis's go
+  for (const char* section : {"\n[backend.iio]\n", "\n[axis.backend.iio]\n"})
+    for (std::size_t a; (a = sim_text.find(section)) != std::string::npos;)
+      sim_text.erase(a + 1, sim_text.find("\n\n", a + 1) + 1 - a);
+  const std::string sim_cfg = tmp("xy-sim.toml");
+  std::ofstream(sim_cfg) << sim_text;
+
+  int rc = 0;
+  const json sim_s = run_ffctl(sim_cfg, "--duration 1.2 --lcm-log " + q(tmp("xy-sim.lcmlog")), rc, "xy-sim");
+  ASSERT_EQ(rc, 0) << slurp(tmp("xy-sim.err"));
+  const json s = run_ffctl(iio_cfg, "--duration 1.2 --lcm-log " + q(tmp("xy-iio.lcmlog")), rc, "xy-iio");
+  ASSERT_EQ(rc, 0) << slurp(tmp("xy-iio.err"));
+  dev.signal(SIGTERM);
+  EXPECT_EQ(dev.wait(), 0) << slurp(tmp("xy.sim.log"));
+  EXPECT_EQ(s["backend"], "iio");
+  EXPECT_EQ(s["driver"]["fault"], "none");
+  ASSERT_EQ(s["channels"].size(), 4u) << s["channels"].dump();
+  EXPECT_EQ(s["channels"][2]["axis"], 1);
+  EXPECT_EQ(s["channels"][2]["channel"], "voltage1");
+  ASSERT_EQ(s["axes"].size(), 2u);
+
+  const auto a = pihyst::test::read_axis_trace_log(tmp("xy-iio.lcmlog"));
+  const auto b = pihyst::test::read_axis_trace_log(tmp("xy-sim.lcmlog"));
+  struct Sample { double desired, command, measured; };
+  auto flatten = [](const pihyst::test::AxisTraceLog& l, std::size_t axis) {
+    std::vector<std::pair<std::int64_t, Sample>> v;
+    for (const auto& m : l.batches)
+      for (std::int32_t k = 0; k < m.n; ++k)
+        v.push_back({m.first_sample + k, {m.desired_um[axis][k], m.command_v[axis][k], m.measured_um[axis][k]}});
+    return v;
+  };
+  for (std::size_t axis = 0; axis < 2; ++axis) {
+    SCOPED_TRACE("axis " + std::to_string(axis));
+    const auto va = flatten(a, axis), vb = flatten(b, axis);
+    std::size_t compared = 0;
+    for (std::size_t i = 0, j = 0; i < va.size() && j < vb.size();) {
+      if (va[i].first < vb[j].first) { ++i; continue; }
+      if (va[i].first > vb[j].first) { ++j; continue; }
+      ASSERT_EQ(va[i].second.desired, vb[j].second.desired) << "sample " << va[i].first;
+      ASSERT_EQ(va[i].second.command, vb[j].second.command) << "sample " << va[i].first;
+      ASSERT_NEAR(va[i].second.measured, vb[j].second.measured, 0.5 * kAdcStepUm + 1e-9) << "sample " << va[i].first;
+      ++compared, ++i, ++j;
+    }
+    EXPECT_GE(compared, 1000u);
+    EXPECT_NEAR(s["axes"][axis]["rmse_um"].get<double>(), sim_s["axes"][axis]["rmse_um"].get<double>(), 0.5 * kAdcStepUm);
+  }
+}
+
+// Each axis's channels are its own: two axes on one channel are refused, naming the later one.
+TEST(IioSim, TwoAxesOnOneChannelAreRefused) {
+  const std::string src = PIHYST_SOURCE_DIR;
+  std::string text = slurp(src + "/configs/xy-iio.toml");
+  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
+    text.replace(p, 15, "file = \"" + src + "/configs/models/");
+  text.replace(text.find("output_channel = 1"), 18, "output_channel = 0");
+  const std::string cfg = tmp("xy-dup.toml"), err = tmp("xy-dup.err");
+  std::ofstream(cfg) << text;
+  EXPECT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.1 2> " + q(err)), 2);
+  EXPECT_NE(slurp(err).find("axis[1].backend.iio.output_channel = 0: axis[0] uses that channel: each axis needs its own"),
+            std::string::npos)
+      << slurp(err);
+}
+
 TEST(IioSim, KilledSimulatorFaultsTheLoopAndStopsIt) {
   REQUIRE_IIO_BACKEND();
   Child dev;

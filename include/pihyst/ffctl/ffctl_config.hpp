@@ -49,6 +49,8 @@ struct FfctlAxis {
   runtime::SimPlantConfig sim = runtime::SimPlantConfig::defaults();
   std::string sim_model_path;
   can::CanDriverConfig can;  // backend.kind = "can": the axis's node ([axis.backend.can] over [backend.can])
+  iio::IioLayerConfig iio;   // backend.kind = "iio": its output_channel and input_channel ([axis.backend.iio])
+  daq::AnalogAxisConfig iio_axis;  // ... and its ranges and scaling
   runtime::TrajectorySpec trajectory;
   runtime::SafetyConfig safety;
   runtime::ControlConfig control;
