@@ -43,6 +43,23 @@ bool valid_channel(const std::string& c) {
   return true;
 }
 
+// Moves what `ring` holds into `batch` (fill of it used), publishing each full batch, and
+// what is left when final_flush.
+template <class T, class Publish>
+void drain_ring(runtime::SpscRing<T>& ring, std::vector<T>& batch, std::size_t& fill, bool final_flush, Publish publish) {
+  for (;;) {
+    const std::size_t want = batch.size() - fill;
+    const std::size_t n = ring.pop(batch.data() + fill, want);
+    fill += n;
+    if (fill == batch.size()) {
+      publish();
+      continue;
+    }
+    if (n == 0 || n < want) break;
+  }
+  if (final_flush) publish();
+}
+
 }  // namespace
 
 void LcmConfig::validate() const {
@@ -426,19 +443,8 @@ void TracePublisher::publish_axis_status(bool final_status) {
 }
 
 void TracePublisher::drain_axes(bool final_flush) {
-  runtime::SpscRing<runtime::AxisTraceRecord>* ring = loop_.axis_traces();
-  if (!ring) return;
-  for (;;) {
-    const std::size_t want = axis_batch_.size() - axis_fill_;
-    const std::size_t n = ring->pop(axis_batch_.data() + axis_fill_, want);
-    axis_fill_ += n;
-    if (axis_fill_ == axis_batch_.size()) {
-      publish_axis_batch();
-      continue;
-    }
-    if (n == 0 || n < want) break;
-  }
-  if (final_flush) publish_axis_batch();
+  if (runtime::SpscRing<runtime::AxisTraceRecord>* ring = loop_.axis_traces())
+    drain_ring(*ring, axis_batch_, axis_fill_, final_flush, [this] { publish_axis_batch(); });
 }
 
 void TracePublisher::publish_status(bool final_status) {
@@ -481,18 +487,7 @@ void TracePublisher::publish_status(bool final_status) {
 }
 
 void TracePublisher::drain(bool final_flush) {
-  runtime::SpscRing<runtime::TraceSample>& ring = loop_.traces();
-  for (;;) {
-    const std::size_t want = batch_.size() - fill_;
-    const std::size_t n = ring.pop(batch_.data() + fill_, want);
-    fill_ += n;
-    if (fill_ == batch_.size()) {
-      publish_batch();
-      continue;
-    }
-    if (n == 0 || n < want) break;
-  }
-  if (final_flush) publish_batch();
+  drain_ring(loop_.traces(), batch_, fill_, final_flush, [this] { publish_batch(); });
 }
 
 void TracePublisher::run() {

@@ -97,18 +97,14 @@ Files feedback_with(std::vector<std::pair<std::string, std::string>> repl, const
 // configs/xy-raster.toml (two coupled axes, a raster) with every model path made absolute,
 // then the replacements, as c.toml.
 Files xy_with(const std::vector<std::pair<std::string, std::string>>& repl, const std::string& append = "") {
-  std::string text = slurp(std::string(PIHYST_SOURCE_DIR) + "/configs/xy-raster.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" PIHYST_SOURCE_DIR "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-raster.toml");
   for (const auto& [from, to] : repl) text = replaced(text, from, to);
   return {{"c.toml", text + append}};
 }
 // configs/xy-can.toml (two CAN nodes, one per axis) with every model path made absolute,
 // then the replacements, as c.toml.
 Files xy_can_with(const std::vector<std::pair<std::string, std::string>>& repl) {
-  std::string text = slurp(std::string(PIHYST_SOURCE_DIR) + "/configs/xy-can.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" PIHYST_SOURCE_DIR "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-can.toml");
   for (const auto& [from, to] : repl) text = replaced(text, from, to);
   return {{"c.toml", text}};
 }

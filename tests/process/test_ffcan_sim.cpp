@@ -380,9 +380,7 @@ TEST(FfcanSim, FfctlWithoutADeviceSaysSo) {
 // ffcan-sim exits 0 once both hosts have gone.
 TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
   const std::string sx = tmp("xy-x.sock"), sy = tmp("xy-y.sock");
-  std::string text = slurp(kSource + "/configs/xy-can.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-can.toml");
   for (const auto& [from, to] : {std::pair<std::string, std::string>{"unix:/tmp/pihyst-can-x.sock", "unix:" + sx},
                                  {"unix:/tmp/pihyst-can-y.sock", "unix:" + sy},
                                  {"sensor_timeout_s = 0.02 ", "sensor_timeout_s = 0.05 "}}) {
@@ -409,7 +407,9 @@ TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
     EXPECT_EQ(ax["driver"]["fault"], "none") << ax.dump();
     EXPECT_GT(ax["driver"]["samples_used"].get<std::uint64_t>(), 500u) << ax.dump();
     for (const char* k : {"malformed", "duplicates", "stale", "unexpected"}) {
-      if (ax["driver"].contains(k)) EXPECT_EQ(ax["driver"][k].get<std::uint64_t>(), 0u) << a << " " << k;
+      if (ax["driver"].contains(k)) {
+        EXPECT_EQ(ax["driver"][k].get<std::uint64_t>(), 0u) << a << " " << k;
+      }
     }
     used += ax["driver"]["samples_used"].get<std::uint64_t>();
     // tracking: within 2 % of the 12.5 um stroke (the noise is 0.02 um; two processes on
@@ -427,9 +427,7 @@ TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
 // With [[axis]] tables each node has its own transport, identifiers, seed and fault: the
 // one-node options are refused, naming where each axis's are; so is a coupled stage.
 TEST(FfcanSim, OneNodeOptionsAreRefusedWithManyAxes) {
-  std::string text = slurp(kSource + "/configs/xy-can.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-can.toml");
   const std::string cfg = tmp("xy-can-opts.toml"), err = tmp("xy-can-opts.err");
   std::ofstream(cfg) << text;
   EXPECT_EQ(sh(q(PIHYST_FFCAN_SIM) + " --config " + q(cfg) + " --id-base 512 2> " + q(err)), 2);

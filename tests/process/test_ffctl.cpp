@@ -304,9 +304,7 @@ TEST(Ffctl, BadConfigExitsTwoNamingTheField) {
 // axis's travel in it. Measured 2026-12-25: slow-axis rms 0.050 um with K, 0.268 um
 // without (5.4x); asserted: more than 2.5x, computed from the two runs.
 TEST(Ffctl, XyRasterTracksBothAxesAndDecouplingShrinksTheSlowAxisError) {
-  std::string text = slurp(kSource + "/configs/xy-raster.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-raster.toml");
   const auto k = text.find("\n[coupling]\n");
   ASSERT_NE(k, std::string::npos) << "configs/xy-raster.toml has no [coupling]";
   std::string ignored = text;
@@ -342,9 +340,7 @@ TEST(Ffctl, XyRasterTracksBothAxesAndDecouplingShrinksTheSlowAxisError) {
 // the one-axis trace_batch_t (axis 0's), and each axis's status; the error statistics computed
 // here from the log's samples are the summary's axes[] (independent of the loop's own sums).
 TEST(Ffctl, XyRasterLogsEveryAxisAndItsStatus) {
-  std::string text = slurp(kSource + "/configs/xy-raster.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-raster.toml");
   const std::string cfg = tmp("xy-log.toml"), out = tmp("xy-log.json"), err = tmp("xy-log.err"), log = tmp("xy.lcmlog");
   std::ofstream(cfg) << text;
   ASSERT_EQ(sh(q(PIHYST_FFCTL) + " --config " + q(cfg) + " --duration 0.6 --summary json --lcm-log " + q(log) + " > " +
@@ -875,9 +871,7 @@ struct CommandRun {
 // (its per-axis trace flags the switch, the other axis's does not), checked against that
 // axis's model; an unknown axis and an axis on disarm are refused, naming the axes.
 TEST(FfctlCommands, ATrajectoryCommandDrivesTheAxisItNames) {
-  std::string text = slurp(kSource + "/configs/xy-raster.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + kSource + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-raster.toml");
   FfctlConfig cfg = parse_ffctl_config(text, "xy-raster.toml", kSource + "/configs");
   cfg.lcm.url = "memq://";
   cfg.lcm.commands = true;

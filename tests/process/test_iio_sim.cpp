@@ -172,10 +172,7 @@ TEST(IioSim, FfctlThroughLibiioTracksAsTheSimBackend) {
 // commands are the same and its readings within half an A/D code.
 TEST(IioSim, TwoAxesThroughOneBufferPerDeviceTrackAsTheSimBackend) {
   REQUIRE_IIO_BACKEND();
-  const std::string src = PIHYST_SOURCE_DIR;
-  std::string text = slurp(src + "/configs/xy-iio.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + src + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-iio.toml");
   // two processes on shared cores: a late period is no fault here
   for (std::size_t p; (p = text.find("sensor_timeout_s = 0.02 ")) != std::string::npos;)
     text.replace(p, 24, "sensor_timeout_s = 0.2 ");
@@ -245,10 +242,7 @@ TEST(IioSim, TwoAxesThroughOneBufferPerDeviceTrackAsTheSimBackend) {
 
 // Each axis's channels are its own: two axes on one channel are refused, naming the later one.
 TEST(IioSim, TwoAxesOnOneChannelAreRefused) {
-  const std::string src = PIHYST_SOURCE_DIR;
-  std::string text = slurp(src + "/configs/xy-iio.toml");
-  for (std::size_t p; (p = text.find("file = \"models/")) != std::string::npos;)
-    text.replace(p, 15, "file = \"" + src + "/configs/models/");
+  std::string text = pihyst::test::config_text("xy-iio.toml");
   text.replace(text.find("output_channel = 1"), 18, "output_channel = 0");
   const std::string cfg = tmp("xy-dup.toml"), err = tmp("xy-dup.err");
   std::ofstream(cfg) << text;
