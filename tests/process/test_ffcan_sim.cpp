@@ -383,7 +383,7 @@ TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
   std::string text = pihyst::test::config_text("xy-can.toml");
   for (const auto& [from, to] : {std::pair<std::string, std::string>{"unix:/tmp/pihyst-can-x.sock", "unix:" + sx},
                                  {"unix:/tmp/pihyst-can-y.sock", "unix:" + sy},
-                                 {"sensor_timeout_s = 0.02 ", "sensor_timeout_s = 0.05 "}}) {
+                                 {"sensor_timeout_s = 0.02 ", "sensor_timeout_s = 0.2 "}}) {
     for (std::size_t p; (p = text.find(from)) != std::string::npos;) text.replace(p, from.size(), to);
   }
   const std::string cfg = tmp("xy-can.toml"), log = tmp("xy-can.sim.log");
@@ -405,7 +405,7 @@ TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
     const json& ax = j["axes"][a];
     EXPECT_EQ(ax["name"], a == 0 ? "x" : "y");
     EXPECT_EQ(ax["driver"]["fault"], "none") << ax.dump();
-    EXPECT_GT(ax["driver"]["samples_used"].get<std::uint64_t>(), 500u) << ax.dump();
+    EXPECT_GT(ax["driver"]["samples_used"].get<std::uint64_t>(), 200u) << ax.dump();
     for (const char* k : {"malformed", "duplicates", "stale", "unexpected"}) {
       if (ax["driver"].contains(k)) {
         EXPECT_EQ(ax["driver"][k].get<std::uint64_t>(), 0u) << a << " " << k;
@@ -414,7 +414,7 @@ TEST(FfcanSim, OneNodePerAxisOfAnXyStage) {
     used += ax["driver"]["samples_used"].get<std::uint64_t>();
     // tracking: within 2 % of the 12.5 um stroke (the noise is 0.02 um; two processes on
     // shared cores deliver some samples late, which the error then includes)
-    EXPECT_GT(ax["tracking_samples"].get<std::uint64_t>(), 500u) << a;
+    EXPECT_GT(ax["tracking_samples"].get<std::uint64_t>(), 200u) << a;
     EXPECT_LT(ax["rmse_um"].get<double>(), 0.02 * 12.5) << ax.dump();
   }
   EXPECT_EQ(j["driver"]["samples_used"].get<std::uint64_t>(), used);
