@@ -19,6 +19,8 @@
 #include "pihyst/io/csv.hpp"
 #include "pihyst/text/input_range_text.hpp"
 #include "pihyst/io/model_file.hpp"
+#include "pihyst/io/coupled_model_file.hpp"
+#include "pihyst/identify_tool/coupled_identify.hpp"
 #include "cli_values.hpp"
 #include "plot.hpp"
 
@@ -63,12 +65,64 @@ std::string joined(const std::vector<std::string>& v) {
   return s;
 }
 
+// Records of `axes` axes: K and each axis's model (coupled_identify.hpp); --out is the
+// coupled model file, each axis's model file beside it (<out stem>.<axis name>.toml).
+int run_identify_axes(const IdentifyOptions& o, std::size_t axes) {
+  namespace tool = pihyst::identify_tool;
+  if (!o.report.empty())
+    throw io::InputError("--report: the report is drawn for one-axis records (t,x,z) only, not for records of " +
+                             std::to_string(axes) + " axes",
+                         "--report");
+  std::vector<tool::AxesRecord> recs;
+  for (const std::string& path : o.data) {
+    std::vector<std::string> cols{"t"};
+    for (char c : {'x', 'z'})
+      for (std::size_t i = 0; i < axes; ++i) cols.push_back(std::string(1, c) + std::to_string(i));
+    io::CsvTable t = io::read_csv(path, cols);
+    io::require_increasing_time(t, path);
+    tool::AxesRecord r;
+    r.source = path;
+    r.t = t.column("t");
+    r.lines = t.lines;
+    for (std::size_t i = 0; i < axes; ++i) {
+      r.x.push_back(t.column("x" + std::to_string(i)));
+      r.z.push_back(t.column("z" + std::to_string(i)));
+    }
+    recs.push_back(std::move(r));
+  }
+  const tool::CoupledIdentified m = tool::identify_coupled(recs, o, joined(o.data));
+  io::CoupledModelFile file;
+  file.description = "identified by pihyst identify from " + joined(o.data) + "; diag(K) = 1 (math.md §9.6)";
+  file.coupling = m.coupling;
+  std::string stem = o.out;
+  if (stem.size() > 5 && stem.compare(stem.size() - 5, 5, ".toml") == 0) stem.resize(stem.size() - 5);
+  const std::size_t slash = stem.find_last_of('/');
+  for (std::size_t i = 0; i < axes; ++i) {
+    const std::string path = stem + "." + m.axes[i].model.name + ".toml";
+    io::check_output_path(path, "--out");
+    file.names.push_back(m.axes[i].model.name);
+    file.model_files.push_back(slash == std::string::npos ? path : path.substr(slash + 1));
+  }
+  for (std::size_t i = 0; i < axes; ++i)
+    io::write_file_atomically(stem + "." + m.axes[i].model.name + ".toml", io::to_toml(m.axes[i].model), "--out");
+  io::write_file_atomically(o.out, io::to_toml(file), "--out");
+  (void)io::load_coupled_model_file(o.out);  // it loads back (validation of what was written)
+  json j = tool::coupled_identify_json(m, o, recs.size());
+  for (const auto& w : j["warnings"]) std::cerr << "pihyst identify: warning: " << w.get<std::string>() << "\n";
+  j["out"] = o.out;
+  json files = json::array();
+  for (std::size_t i = 0; i < axes; ++i) files.push_back(stem + "." + m.axes[i].model.name + ".toml");
+  j["axis_model_files"] = files;
+  std::cout << j.dump(2) << std::endl;
+  return 0;
+}
+
 }  // namespace
 
 CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   using C = pihyst::identify_tool::IdentifyChoices;  // the choices' one list (check_identify_settings reads it too)
   auto* c = app.add_subcommand("identify", "Fit a model file (TOML) to measured records t,x,z (s, V, um)");
-  c->add_option("--data", o.data, "Record CSV with columns t,x,z (repeat for several records)")->required();
+  c->add_option("--data", o.data, "Record CSV with columns t,x,z, or t,x0..x{A-1},z0..z{A-1} for A coupled axes (repeat for several records)")->required();
   c->add_option("--plays", o.plays, "Number of play operators N")->check(pihyst::app::integer_in<std::size_t>(1, C::max_plays));
   c->add_option("--dead-zones", o.dead_zones, "Number of dead-zone operators M")->check(pihyst::app::integer_in<std::size_t>(1, C::max_dead_zones));
   c->add_option("--method", o.method, "ls | constrained | output-error | rate")
@@ -135,6 +189,18 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   check_identify_settings(o);
   io::check_output_path(o.out, "--out");
   if (!o.report.empty()) io::check_output_path(o.report, "--report");
+  // Records of many axes (t, x0..x{A-1}, z0..z{A-1}): the coupled identification.
+  std::size_t axes = 0;
+  for (std::size_t f = 0; f < o.data.size(); ++f) {
+    const std::size_t a = pihyst::identify_tool::record_axes(io::read_csv(o.data[f], {}).header, o.data[f]);
+    if (f > 0 && a != axes)
+      throw io::InputError(o.data[f] + ": " + (a ? std::to_string(a) + " axes" : std::string("one axis (t,x,z)")) + ", " +
+                               o.data[0] + " " + (axes ? std::to_string(axes) + " axes" : std::string("one axis (t,x,z)")) +
+                               ": every record has the same columns",
+                           "--data");
+    axes = a;
+  }
+  if (axes > 0) return run_identify_axes(o, axes);
   std::vector<id::Record> recs;
   std::size_t total = 0;
   for (const std::string& path : o.data) {
