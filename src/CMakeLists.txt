@@ -13,7 +13,7 @@
 #   pihyst::lcm      trace publisher, command decoding, lcm-gen types            runtime, LCM
 #   pihyst::ffctl    ffctl's configuration and engine                            runtime, can, lcm (toml++ private)
 #   pihyst::tools    plan, simulate, info                                        io (offline private)
-#   pihyst::repro    the paper's simulations, Table II and feedback on the       runtime, io (offline, identify private)
+#   pihyst::repro    the paper's simulations, Table II, feedback and XY on the  runtime, io (offline, identify, identify_tool private)
 #                    simulated plant, and their JSON
 #   pihyst::identify_tool  `pihyst identify` without its files                   io, identify
 #   pihyst::capi     the C API (pihyst/pihyst.h): shared libpihyst               io (private)

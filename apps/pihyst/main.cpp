@@ -85,6 +85,14 @@ int run_feedback(std::uint64_t seed, const std::string& model) {
   return 0;
 }
 
+// pihyst repro xy: the coupled XY stage (docs/feedback.md "An XY stage"; JSON).
+int run_xy(std::uint64_t seed) {
+  pihyst::repro::XyStudyOptions o;
+  o.seed = seed;
+  emit(pihyst::repro::xy_json(seed, pihyst::repro::xy_study(o)));
+  return 0;
+}
+
 int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const bool want_data = !csv.empty() || !plot.empty();
   if (figure == "eq9" || figure == "fig5") {
@@ -228,11 +236,11 @@ int main(int argc, char** argv) {
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
   repro->add_option("figure", figure,
                     "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant) | feedback (PID and ILC beside the "
-                    "feed-forward, simulated plant with a resonance)")
+                    "feed-forward, simulated plant with a resonance) | xy (a coupled XY stage: identification of K, decoupling, ILC)")
       ->required()
-      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "xy"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2, feedback: seed of the random extrema / the plant's noise")
+  repro->add_option("--seed", seed, "nonperiodic, table2, feedback, xy: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
@@ -310,6 +318,7 @@ int main(int argc, char** argv) {
     }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro && figure == "feedback") return run_feedback(seed, table2_model);
+    if (*repro && figure == "xy") return run_xy(seed);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "pihyst/repro/run_errors.hpp"
 #include "pihyst/repro/table2.hpp"
 #include "pihyst/runtime/loop.hpp"
 #include "pihyst/runtime/plant_run.hpp"
@@ -24,43 +25,12 @@ struct Motion {
   std::size_t period;   // samples; 0: not periodic
 };
 
-// The rms errors over samples [from, to) of a run: measured (tracking samples, the loop's
-// aligned error) and true (the true displacement against the set-point of the same sample).
+// The window's rms (run_errors.hpp) into a row.
 void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row) {
-  double sm = 0, st = 0, mx = 0;
-  std::size_t nm = 0, nt = 0;
-  for (const runtime::TraceSample& s : run.traces) {
-    if (s.index < from || s.index >= to || !(s.flags & runtime::trace_tracking)) continue;
-    sm += s.error_um * s.error_um;
-    ++nm;
-    const auto i = static_cast<std::size_t>(s.index);
-    if (i < run.truth.size()) {
-      const double e = run.truth[i] - s.desired_um;
-      st += e * e;
-      mx = std::max(mx, std::fabs(e));
-      ++nt;
-    }
-  }
-  row.rms_measured_um = nm ? std::sqrt(sm / static_cast<double>(nm)) : NAN;
-  row.rms_true_um = nt ? std::sqrt(st / static_cast<double>(nt)) : NAN;
-  row.max_true_um = mx;
-}
-
-// The sensor floor over samples [from, to) of a run (a row's window: the same noise as its
-// measured rms): each reading against the true displacement it reports.
-double sensor_floor(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, int delay) {
-  double s2 = 0;
-  std::size_t n = 0;
-  const auto d = static_cast<std::size_t>(delay);
-  for (const runtime::TraceSample& s : run.traces) {
-    const auto i = static_cast<std::size_t>(s.index);
-    if (s.index < from || s.index >= to) continue;
-    if (!(s.flags & runtime::trace_tracking) || i < d || i - d >= run.truth.size()) continue;
-    const double e = s.measured_um - run.truth[i - d];
-    s2 += e * e;
-    ++n;
-  }
-  return n ? std::sqrt(s2 / static_cast<double>(n)) : NAN;
+  const WindowErrors w = repro::window_errors(run, from, to);
+  row.rms_measured_um = w.rms_measured_um;
+  row.rms_true_um = w.rms_true_um;
+  row.max_true_um = w.max_true_um;
 }
 
 // Time from sample `from` until |true error| stays within `band` up to sample `to`

@@ -161,4 +161,54 @@ json table2_json(const Table2Options& opt, const Table2Result& r) {
   return j;
 }
 
+json xy_json(std::uint64_t seed, const XyStudy& st) {
+  const auto matrix = [](const std::vector<double>& k) {
+    const auto a = static_cast<std::size_t>(std::llround(std::sqrt(static_cast<double>(k.size()))));
+    json m = json::array();
+    for (std::size_t i = 0; i < a; ++i) {
+      json row = json::array();
+      for (std::size_t j = 0; j < a; ++j) row.push_back(k[i * a + j]);
+      m.push_back(row);
+    }
+    return m;
+  };
+  json rows = json::array();
+  for (const XyRow& r : st.rows) {
+    json j = {{"config", r.config},
+              {"axis", r.axis},
+              {"motion", r.motion},
+              {"window_s", {r.window_start_s, r.window_end_s}},
+              {"rms_true_um", number_or_null(r.rms_true_um)},
+              {"rms_measured_um", number_or_null(r.rms_measured_um)},
+              {"max_true_um", r.max_true_um},
+              {"sensor_floor_um", number_or_null(r.sensor_floor_um)}};
+    if (r.ilc_periods > 0) j["ilc_periods"] = r.ilc_periods;
+    rows.push_back(j);
+  }
+  json off = json::array();
+  for (std::size_t i = 0; i < 2; ++i)
+    for (std::size_t j = 0; j < 2; ++j)
+      if (i != j) off.push_back(std::fabs(st.coupling_identified[i * 2 + j] - st.coupling_true[i * 2 + j]));
+  return {{"figure", "xy"},
+          {"seed", seed},
+          {"units", "um"},
+          {"axes", {"x", "y"}},
+          {"plant",
+           {{"natural_frequency_hz", st.plant[0].natural_frequency_hz},
+            {"damping_ratio", st.plant[0].damping_ratio},
+            {"sensor_delay_samples", st.plant[0].sensor_delay_samples},
+            {"creep", st.plant[0].creep.enabled}}},
+          {"raster",
+           {{"line_rate_hz", st.line_rate_hz},
+            {"lines", st.lines},
+            {"frame_samples", st.frame_samples},
+            {"z_range_um", {st.z_min_um, st.z_max_um}}}},
+          {"coupling_true", matrix(st.coupling_true)},
+          {"coupling_identified", matrix(st.coupling_identified)},
+          {"coupling_off_diagonal_error", off},
+          {"coupling_condition_number", st.coupling_condition_number},
+          {"fit_rms_um", st.fit_rms_um},
+          {"rows", rows}};
+}
+
 }  // namespace pihyst::repro

@@ -9,6 +9,7 @@
 #include "pihyst/repro/feedback.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/table2.hpp"
+#include "pihyst/repro/xy.hpp"
 
 namespace pihyst::repro {
 
@@ -18,6 +19,8 @@ nlohmann::json fig11_json(const Fig11Result& r);
 nlohmann::json nonperiodic_json(std::uint64_t seed, const NonperiodicResult& r);
 // docs/feedback.md's table: PID, feed-forward and ILC on the resonant plant.
 nlohmann::json feedback_json(std::uint64_t seed, const FeedbackStudy& study);
+// The coupled XY stage (pihyst repro xy): rows[] per config and axis, the matrices.
+nlohmann::json xy_json(std::uint64_t seed, const XyStudy& study);
 // With the paper's measured Table II beside the simulated rows.
 nlohmann::json table2_json(const Table2Options& options, const Table2Result& r);
 

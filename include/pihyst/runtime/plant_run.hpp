@@ -4,7 +4,9 @@
 //   OpenLoopSampler: a record as a DAQ takes it (the input held one period, then the reading);
 //   TruthTap:        a driver over the plant that keeps its true displacement at every read;
 //   run_on_plant:    the real loop (ControlLoop, unpaced: simulated time) on the plant,
-//                    with its statistics, every trace sample and the truth.
+//                    with its statistics, every trace sample and the truth;
+//   the same for a coupled stage of many axes (CoupledSimPlant): sample_axes (a record of
+//   every axis at once) and run_on_coupled_plant (the loop of many axes, its decoupling).
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -14,6 +16,7 @@
 #include "pihyst/compensator.hpp"
 #include "pihyst/method.hpp"
 #include "pihyst/io/model_file.hpp"
+#include "pihyst/runtime/coupled_sim_plant.hpp"
 #include "pihyst/runtime/loop.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 #include "pihyst/runtime/trajectory.hpp"
@@ -100,5 +103,39 @@ LoopConfig offline_loop(double rate_hz, double seconds, const ControlConfig& con
 // Table II's "without mapping" needs). Throws ConfigError or std::invalid_argument.
 PlantRun run_on_plant(const SimPlantConfig& plant, const io::ModelFile& model, Method method, LoopConfig loop,
                       const TrajectorySpec& motion);
+
+// A coupled stage's open-loop record: x[i][k] written to axis i at k T, the readings taken
+// at (k + 1) T, as OpenLoopSampler's. dac_v[i] what each D/A put out, reading_um[i] and
+// true_um[i] each axis's. Throws std::runtime_error when the stage refuses a write or
+// gives no reading, ConfigError for the configuration (CoupledSimPlant's).
+struct AxesOpenLoopRun {
+  std::vector<std::vector<double>> dac_v, reading_um, true_um;  // [axis][sample]
+};
+AxesOpenLoopRun sample_axes(const std::vector<SimPlantConfig>& axes, const std::vector<double>& coupling,
+                            const std::vector<std::vector<double>>& x, double period_s);
+
+// A run of the loop of many axes on the coupled stage: every sample's record of every axis
+// (AxisTraceRecord), and each axis's true displacement (truth[a][i] answers the command of
+// sample i - 1, as TruthTap's).
+struct CoupledPlantRun {
+  LoopStats loop;
+  std::vector<AxisTraceRecord> traces;
+  std::vector<std::vector<double>> truth;  // [axis][sample]
+};
+
+// One axis of run_on_coupled_plant: its plant, model (its inverse by `method`), control
+// and motion.
+struct CoupledAxisRun {
+  SimPlantConfig plant;
+  io::ModelFile model;
+  ControlConfig control;
+  TrajectorySpec motion;
+};
+
+// `loop.max_samples` samples (> 0) through the loop of axes.size() axes (2 to
+// max_loop_axes), unpaced. plant_coupling: the stage's K (CoupledSimPlant); decoupling:
+// the K the loop takes out (empty: none). Throws ConfigError or std::invalid_argument.
+CoupledPlantRun run_on_coupled_plant(const std::vector<CoupledAxisRun>& axes, const std::vector<double>& plant_coupling,
+                                     const std::vector<double>& decoupling, Method method, LoopConfig loop);
 
 }  // namespace pihyst::runtime
