@@ -225,6 +225,127 @@ TEST_F(CliIdentify, BadDataIsRefusedAndWritesNothing) {
   }
 }
 
+// Records of two coupled axes, t,x0,x1,z0,z1: each axis the Section III-D plant (its own
+// input), z = K g with K = [[1, 0.03], [-0.02, 1]] computed here. The fit has the plant's
+// own structure, so it is exact: each axis's weights are the plant's, K is recovered
+// (diag(K) = 1, math.md §9.6) to 1e-6, and its condition number is the 2 x 2 closed form's.
+TEST_F(CliIdentify, CoupledRecordsGiveEachAxisAndTheCoupling) {
+  std::vector<double> x0 = legs({10, 0, 10, 0, 7, 2, 9, 1, 5, 3, 8, 0, 10, 4, 6, 0}, 1e-3);
+  std::vector<double> x1 = legs({6, 1, 10, 3, 8, 0, 10, 2, 9, 0, 4, 10, 1, 7, 0}, 1.3e-3);
+  const std::size_t n = std::min(x0.size(), x1.size());
+  x0.resize(n);
+  x1.resize(n);
+  const pihyst::ModelParams<double> plant = pihyst::paper::sec3d_model();
+  const std::vector<double> g0 = pihyst::test::plant_output(plant, x0), g1 = pihyst::test::plant_output(plant, x1);
+  const double k01 = 0.03, k10 = -0.02;
+  std::string csv = "t,x0,x1,z0,z1\n";
+  char buf[160];
+  for (std::size_t i = 0; i < n; ++i) {
+    std::snprintf(buf, sizeof buf, "%.6f,%.17g,%.17g,%.17g,%.17g\n", static_cast<double>(i) * 1e-4, x0[i], x1[i],
+                  g0[i] + k01 * g1[i], k10 * g0[i] + g1[i]);
+    csv += buf;
+  }
+  write("xy.csv", csv);
+  const Result r = run("identify --data " + path("xy.csv") +
+                       " --thresholds 0 0.05 0.1 0.2 0.4 0.8 1.2 1.6 2.4 3.2 4 5 --dz-thresholds 0 3.88304 5.72264"
+                       " --dead-zone-weight 0.48538 --method ls --z-offset 0 --out " + path("xy.toml"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j.at("axes_count").get<int>(), 2);
+  const auto& k = j.at("coupling_matrix");
+  EXPECT_EQ(k[0][0].get<double>(), 1.0);
+  EXPECT_EQ(k[1][1].get<double>(), 1.0);
+  EXPECT_NEAR(k[0][1].get<double>(), k01, 1e-6);
+  EXPECT_NEAR(k[1][0].get<double>(), k10, 1e-6);
+  // κ of [[1, a], [b, 1]]: the singular values from the eigenvalues of KᵀK (closed form)
+  const double t = 2 + k01 * k01 + k10 * k10, d = 1 - k01 * k10;
+  const double l1 = t / 2 + std::sqrt(t * t / 4 - d * d), l2 = t / 2 - std::sqrt(t * t / 4 - d * d);
+  EXPECT_NEAR(j.at("coupling_condition_number").get<double>(), std::sqrt(l1 / l2), 1e-6);
+  for (int a = 0; a < 2; ++a) {
+    const auto& ax = j.at("axes")[a];
+    EXPECT_EQ(ax.at("axis").get<int>(), a);
+    EXPECT_LE(ax.at("rms_error").get<double>(), 1e-6) << a;  // the coupled model on z_a
+    EXPECT_LE(ax.at("max_error").get<double>(), 1e-5) << a;
+    for (std::size_t w = 0; w < 12; ++w)
+      EXPECT_NEAR(ax.at("play_weights")[w].get<double>(), pihyst::paper::sec3d_weights[w],
+                  1e-5 * std::fabs(pihyst::paper::sec3d_weights[w]) + 1e-9)
+          << a << " " << w;
+  }
+  // the coupled model file: [coupling] and one [[axis]] per axis naming its model file
+  const std::string text = slurp(path("xy.toml"));
+  EXPECT_NE(text.find("[coupling]"), std::string::npos) << text;
+  EXPECT_NE(text.find("[[axis]]\nname = \"axis0\""), std::string::npos) << text;
+  EXPECT_NE(text.find("file = \"xy.axis1.toml\""), std::string::npos) << text;
+  const auto m1 = pihyst::io::load_model_file(path("xy.axis1.toml"));
+  EXPECT_NEAR(m1.play_weights[0], pihyst::paper::sec3d_weights[0], 1e-5 * std::fabs(pihyst::paper::sec3d_weights[0]));
+}
+
+// A record of many axes with an axis that never moves (K's column unidentifiable), or a
+// column missing for an axis: refused naming it, nothing written.
+TEST_F(CliIdentify, CoupledRecordsRefuseAStillAxisAndAMissingColumn) {
+  std::string still = "t,x0,x1,z0,z1\n", missing = "t,x0,x1,z0\n";
+  for (int i = 0; i <= 4000; ++i) {
+    const double x = i <= 2000 ? i * 5e-3 : (4000 - i) * 5e-3;
+    still += std::to_string(i * 1e-4) + "," + std::to_string(x) + ",2.5," + std::to_string(1.5 * x) + "," +
+             std::to_string(0.03 * 1.5 * x + 3) + "\n";
+    missing += std::to_string(i * 1e-4) + "," + std::to_string(x) + "," + std::to_string(x) + "," + std::to_string(x) + "\n";
+  }
+  struct Case {
+    std::string file, expect;
+  };
+  const Case cases[] = {
+      {write("still.csv", still), "axis 1 (column x1) never moves (every x1 = 2.5 V)"},
+      {write("missing.csv", missing), "missing.csv: missing column z1 (axis 1's reading, um)"},
+  };
+  for (const auto& c : cases) {
+    const Result r = run("identify --data " + c.file + " --out " + path("m.toml"));
+    EXPECT_EQ(r.code, 2) << c.expect << "\n" << r.err;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << "expected: " << c.expect << "\n got: " << r.err;
+    EXPECT_FALSE(exists(path("m.toml"))) << c.expect;
+    EXPECT_FALSE(exists(path("m.axis0.toml"))) << c.expect;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+}
+
+// pihyst repro xy on two seeds: the targets (docs/feedback.md "An XY stage"): the slow
+// axis's true rms with decoupling at most 1/5 of without, after 30 frames of ILC each axis's
+// true rms at most 0.012 um and its measured rms at most 1.1x its sensor floor, the identified
+// off-diagonals of K within 0.002 of the stage's. ~5 s a seed.
+TEST_F(CliIdentify, ReproXyMeetsTheTargets) {
+  for (int seed : {1, 4}) {
+    const Result r = run("repro xy --seed " + std::to_string(seed));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    const auto row = [&](const std::string& config, const std::string& axis) {
+      for (const auto& w : j.at("rows"))
+        if (w.at("config") == config && w.at("axis") == axis) return w;
+      ADD_FAILURE() << "no row " << config << " " << axis;
+      return nlohmann::json();
+    };
+    for (const char* c : {"ff-uncoupled", "ff", "ff+pid", "ff+pid+ilc"})
+      for (const char* a : {"x", "y"}) {
+        const auto w = row(c, a);
+        for (const char* key : {"motion", "rms_true_um", "rms_measured_um", "sensor_floor_um"})
+          EXPECT_TRUE(w.contains(key)) << c << " " << a << " " << key;
+      }
+    EXPECT_LE(row("ff", "y").at("rms_true_um").get<double>(), row("ff-uncoupled", "y").at("rms_true_um").get<double>() / 5)
+        << "seed " << seed;
+    for (const char* a : {"x", "y"}) {
+      const auto w = row("ff+pid+ilc", a);
+      EXPECT_LE(w.at("rms_true_um").get<double>(), 0.012) << "seed " << seed << " axis " << a;
+      EXPECT_LE(w.at("rms_measured_um").get<double>(), 1.1 * w.at("sensor_floor_um").get<double>())
+          << "seed " << seed << " axis " << a;
+      EXPECT_EQ(w.at("ilc_periods").get<int>(), 30);
+    }
+    const auto& kt = j.at("coupling_true");
+    const auto& ki = j.at("coupling_identified");
+    EXPECT_EQ(kt[0][1].get<double>(), 0.03);
+    EXPECT_EQ(kt[1][0].get<double>(), 0.03);
+    EXPECT_NEAR(ki[0][1].get<double>(), 0.03, 0.002) << "seed " << seed;
+    EXPECT_NEAR(ki[1][0].get<double>(), 0.03, 0.002) << "seed " << seed;
+  }
+}
+
 }  // namespace
 
 // pihyst repro feedback --write-model: the model identified from the records of the study's

@@ -49,8 +49,8 @@ struct CoupledIdentified {
 };
 
 inline constexpr std::size_t max_coupling_axes = 4;  // as ffctl's [[axis]] tables
-inline constexpr std::size_t max_coupling_iterations = 20;
-inline constexpr double coupling_tolerance = 1e-6;  // max |ΔK_ij| that ends the alternation
+inline constexpr std::size_t max_coupling_iterations = 40;
+inline constexpr double coupling_tolerance = 1e-9;  // max |ΔK_ij| that ends the alternation
 
 // Refuses: no records, records of different axis counts, fewer than 2 axes, an axis whose
 // input never moves over all records ("x{j}": K is not identifiable), columns of different
