@@ -10,7 +10,7 @@ from typing import Any, Dict, Optional, Sequence
 
 from . import _pihyst
 
-__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "feedback_plant"]
+__all__ = ["eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "feedback_plant", "xy"]
 
 
 def eq9() -> Dict[str, Any]:
@@ -47,6 +47,15 @@ def feedback(seed: int = 1) -> Dict[str, Any]:
     (unpaced). The dict also holds ``"model"``, the model identified from that plant. The GIL is
     released."""
     return _pihyst._repro_feedback(int(seed))
+
+
+def xy(seed: int = 1) -> Dict[str, Any]:
+    """The coupled XY stage (docs/feedback.md "An XY stage"): two axes of the feedback study's
+    plant coupled 3 % each way, K and the models identified from its records, then the real
+    loop of two axes (unpaced) on a raster: ``rows`` per ``config`` and ``axis``,
+    ``coupling_true`` and ``coupling_identified``. The dict also holds ``"models"``, the two
+    identified ``pihyst.Model`` (x, y). The GIL is released."""
+    return _pihyst._repro_xy(int(seed))
 
 
 def feedback_plant(seed: int = 1):

@@ -3,6 +3,7 @@
 
 #include "bindings.hpp"
 #include "pihyst/repro/feedback.hpp"
+#include "pihyst/repro/xy.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/repro_json.hpp"
 #include "pihyst/repro/table2.hpp"
@@ -83,6 +84,23 @@ void bind_repro(nb::module_& m) {
         return d;
       },
       "seed"_a, "`pihyst repro feedback` (internal; use pihyst.repro).");
+  m.def(
+      "_repro_xy",
+      [](std::uint64_t seed) {
+        pihyst::repro::XyStudyOptions opt;
+        opt.seed = seed;
+        pihyst::repro::XyStudy st;
+        {
+          nb::gil_scoped_release release;
+          st = pihyst::repro::xy_study(opt);
+        }
+        nb::dict d = nb::borrow<nb::dict>(to_python(pihyst::repro::xy_json(seed, st)));
+        nb::list models;
+        for (const pihyst::io::ModelFile& m : st.models) models.append(Model{m});
+        d["models"] = models;
+        return d;
+      },
+      "seed"_a, "`pihyst repro xy` (internal; use pihyst.repro).");
   m.def(
       "_repro_table2",
       [](std::uint64_t seed, std::optional<std::vector<double>> thresholds) {
