@@ -387,6 +387,13 @@ std::vector<Row> rows() {
       {"ModelOutputUnknownKey", Program::pihyst, "info --model m.toml", {{"m.toml", kModel + "[output]\ngain = 2\n"}},
        "pihyst: m.toml:14: unknown key 'output.gain' (allowed: offset)", 2, {}},
       identify("CsvIdentifyRepeatedColumn", "t,x,x\n0,0,0\n", "pihyst: d.csv line 1: header repeats column 'x'"),
+      // records of many axes (t, x0..x{A-1}, z0..z{A-1}): a column missing for an axis, an axis that never moves
+      identify("IdentifyAxesColumnMissing", "t,x0,x1,z0\n0,0,0,0\n1,1,1,1\n",
+               "pihyst: d.csv: missing column z1 (axis 1's reading, um): a record of 2 axes has the columns t, x0..x1, "
+               "z0..z1"),
+      identify("IdentifyAxisNeverMoves", "t,x0,x1,z0,z1\n0,0,2,0,0\n1,1,2,1,0.03\n2,2,2,2,0.06\n",
+               "pihyst: d.csv: axis 1 (column x1) never moves (every x1 = 2 V): its hysteresis and the coupling K "
+               "(column 1) are not identifiable; record it moving"),
 
       // ---- input files: the bounded reader (size limit, regular file, directory) ----
       with_setup({"ModelIsADirectory", Program::pihyst, "plan --model mdir --trajectory t.csv --out out.csv",
