@@ -18,7 +18,7 @@ def read_csv(path):
 
 
 def without_curves(d: dict) -> dict:
-    return {k: v for k, v in d.items() if k not in ("curves", "model")}
+    return {k: v for k, v in d.items() if k not in ("curves", "model", "models")}
 
 
 @pytest.mark.parametrize("figure", ["eq9", "fig5", "fig11"])
@@ -48,6 +48,13 @@ def test_repro_feedback_matches_the_cli(cli):
     py = pihyst.repro.feedback(1)
     assert_same_numbers(without_curves(py), ref)
     assert isinstance(py["model"], pihyst.Model)
+
+
+def test_repro_xy_matches_the_cli(cli):
+    ref = cli_json(cli, "repro", "xy", "--seed", "2")
+    py = pihyst.repro.xy(2)
+    assert_same_numbers(without_curves(py), ref)
+    assert [m.name for m in py["models"]] == ["xy-identified-x", "xy-identified-y"]
 
 
 def test_repro_curves_match_the_cli_csv(cli, tmp_path):
