@@ -71,7 +71,7 @@ CoupledModelFile parse_coupled_model(std::string_view text, const std::string& s
   for (std::size_t i = 0; i < arr->size(); ++i) {
     const toml::table& t = *(*arr)[i].as_table();
     const std::string p = "axis[" + std::to_string(i) + "].";
-    refuse_unknown_keys(t, source, p, {"name", "model"});
+    refuse_unknown_keys(t, source, "axis.", {"name", "model"});  // (where() gives the line)
     const std::string name = string_key(t, source, "name", p + "name", true);
     if (std::find(m.names.begin(), m.names.end(), name) != m.names.end())
       throw InputError(where(source, *t.get("name")) + ": " + p + "name = \"" + text::echo_text(name) +
@@ -79,8 +79,9 @@ CoupledModelFile parse_coupled_model(std::string_view text, const std::string& s
                        p + "name");
     const toml::node* model = t.get("model");
     if (!model || !model->is_table()) throw InputError(source + ": missing [axis.model] of " + p + "name = \"" + name + "\"", p + "model");
-    refuse_unknown_keys(*model->as_table(), source, p + "model.", {"file"});
-    const std::string file = string_key(*model->as_table(), source, "file", p + "model.file", true);
+    const toml::table& model_table = *model->as_table();
+    refuse_unknown_keys(model_table, source, "axis.model.", {"file"});
+    const std::string file = string_key(model_table, source, "file", p + "model.file", true);
     const std::string path = file.empty() || file[0] == '/' || directory.empty() ? file : directory + "/" + file;
     m.names.push_back(name);
     m.model_files.push_back(file);
@@ -90,8 +91,9 @@ CoupledModelFile parse_coupled_model(std::string_view text, const std::string& s
   const toml::node* c = root.get("coupling");
   if (c) {
     if (!c->is_table()) throw InputError(where(source, *c) + ": coupling: expected a table [coupling]", "coupling");
-    refuse_unknown_keys(*c->as_table(), source, "coupling.", {"matrix"});
-    const toml::node* mat = c->as_table()->get("matrix");
+    const toml::table& coupling = *c->as_table();
+    refuse_unknown_keys(coupling, source, "coupling.", {"matrix"});
+    const toml::node* mat = coupling.get("matrix");
     const toml::array* rows = mat ? mat->as_array() : nullptr;
     if (!rows || rows->size() != a)
       throw InputError(source + ": coupling.matrix: expected " + std::to_string(a) + " rows of " + std::to_string(a) + " numbers",

@@ -155,21 +155,26 @@ TEST(Docs, TraceFlagTableMatchesTheCode) {
 // The keys in docs/model-file.md's TOML examples ("section.key"), against the loader's
 // lists of allowed keys (src/io/model_file.cpp: refuse_unknown_keys(table, source, "prefix.",
 // {...})), which are what it accepts.
-TEST(Docs, ModelFileKeysMatchTheLoader) {
-  std::set<std::string> code, docs;
-  const std::string src = pihyst::test::slurp(kSource + "/src/io/model_file.cpp");
+// The keys a loader refuses others than (its refuse_unknown_keys lists, with their prefixes).
+std::set<std::string> loader_keys(const std::string& file) {
+  std::set<std::string> code;
+  const std::string src = pihyst::test::slurp(kSource + file);
   const std::regex call(R"re(refuse_unknown_keys\(\s*\w+\s*,\s*\w+\s*,\s*"([a-z_.]*)"\s*,\s*\{([^}]*)\})re");
   const std::regex word("\"([a-z_]+)\"");
   for (std::sregex_iterator it(src.begin(), src.end(), call), end; it != end; ++it) {
     const std::string prefix = (*it)[1], keys = (*it)[2];
     for (std::sregex_iterator k(keys.begin(), keys.end(), word); k != end; ++k) code.insert(prefix + (*k)[1].str());
   }
-  ASSERT_GT(code.size(), 15u) << "the loader's key lists were not found in src/io/model_file.cpp";
-  const std::string md = pihyst::test::slurp(kSource + "/docs/model-file.md");
+  return code;
+}
+
+// The keys of the ```toml blocks of a Markdown text (a [table] or [[array]] header is a key).
+std::set<std::string> toml_block_keys(const std::string& md) {
+  std::set<std::string> docs;
   std::istringstream in(md);
   std::string line, section;
   bool toml = false;
-  const std::regex header(R"(^\[([a-z_.]+)\])"), key(R"(^([a-z_]+)\s*=)");
+  const std::regex header(R"(^\[\[?([a-z_.]+)\]\]?)"), key(R"(^([a-z_]+)\s*=)");
   std::smatch m;
   while (std::getline(in, line)) {
     if (line.rfind("```", 0) == 0) {
@@ -185,7 +190,19 @@ TEST(Docs, ModelFileKeysMatchTheLoader) {
       docs.insert(section.empty() ? m[1].str() : section + "." + m[1].str());
     }
   }
-  expect_same(docs, code, "model-file keys (docs/model-file.md)");
+  return docs;
+}
+
+// docs/model-file.md: the model file's keys, then (its "Many axes" section) the coupled model file's.
+TEST(Docs, ModelFileKeysMatchTheLoader) {
+  const std::set<std::string> code = loader_keys("/src/io/model_file.cpp");
+  ASSERT_GT(code.size(), 15u) << "the loader's key lists were not found in src/io/model_file.cpp";
+  const std::string md = pihyst::test::slurp(kSource + "/docs/model-file.md");
+  const std::size_t coupled = md.find("## Many axes: the coupled model file");
+  ASSERT_NE(coupled, std::string::npos) << "docs/model-file.md: no section on the coupled model file";
+  expect_same(toml_block_keys(md.substr(0, coupled)), code, "model-file keys (docs/model-file.md)");
+  expect_same(toml_block_keys(md.substr(coupled)), loader_keys("/src/io/coupled_model_file.cpp"),
+              "coupled model-file keys (docs/model-file.md \"Many axes\")");
 }
 
 // The options a --help lists (its "Options:" lines), without --help.
