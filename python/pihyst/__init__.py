@@ -142,6 +142,35 @@ def _records(records: Union[Record, Sequence[Record]]) -> Tuple[list, list]:
     return out, names
 
 
+def _record_axes(records: Any) -> int:
+    """A (the axis count) when the records are mappings with columns x0/z0 (records of many
+    axes, as ``pihyst identify`` reads t, x0..x{A-1}, z0..z{A-1}), else 0."""
+    rs = [records] if isinstance(records, Mapping) else records
+    if not isinstance(rs, (list, tuple)) or not rs or not isinstance(rs[0], Mapping):
+        return 0
+    idx = [int(k[1:]) for k in rs[0] if isinstance(k, str) and len(k) > 1 and k[0] in "xz" and k[1:].isdigit()]
+    return max(idx) + 1 if idx else 0
+
+
+def _axes_records(records: Any, axes: int) -> Tuple[list, list]:
+    """Records of many axes to ([(t or None, [x0..], [z0..])], [source names]); a missing
+    column is refused naming it, as the tool does."""
+    rs = [records] if isinstance(records, Mapping) else records
+    out, names = [], []
+    for i, r in enumerate(rs):
+        for c in "xz":
+            for a in range(axes):
+                if f"{c}{a}" not in r:
+                    err = Error(f"records[{i}]: missing column {c}{a} (axis {a}'s "
+                                f"{'input, V' if c == 'x' else 'reading, um'}): a record of {axes} axes has the "
+                                f"columns t, x0..x{axes - 1}, z0..z{axes - 1}")
+                    err.field = f"{c}{a}"
+                    raise err
+        out.append((r.get("t"), [r[f"x{a}"] for a in range(axes)], [r[f"z{a}"] for a in range(axes)]))
+        names.append(f"records[{i}]")
+    return out, names
+
+
 def identify(
     records: Union[Record, Sequence[Record]],
     plays: Optional[int] = None,
@@ -191,11 +220,18 @@ def identify(
     thresholds, dz_thresholds, layout, creep and creep_source unset); the report's
     ``candidates``, ``chosen``, ``chosen_because`` and ``validation`` say what was tried.
 
+    Records of many coupled axes are mappings with keys ``t``, ``x0``..``x{A-1}``,
+    ``z0``..``z{A-1}`` (docs/cli.md "Records of many axes"): each axis's model and the coupling
+    K of z = K Γ(x) (diag(K) = 1, math.md §9.6) are fitted, and ``identify`` returns
+    ``([Model per axis], report)``, the report a dict with the tool's keys
+    (``coupling_matrix``, ``coupling_condition_number``, ``axes`` with each axis's fit errors).
+
     Returns ``(Model, FitReport)``; the model is what ``pihyst identify --out`` writes.
     Bad data or options raise ``pihyst.Error`` with the tool's message; a failed solve
     raises ``RuntimeError``.
     """
-    recs, names = _records(records)
+    axes = _record_axes(records)
+    recs, names = _records(records) if axes == 0 else _axes_records(records, axes)
     s = _pihyst._IdentifySettings()
     s.plays = 12 if plays is None else _integer("--plays", plays, 1, 200)
     s.dead_zones = 3 if dead_zones is None else _integer("--dead-zones", dead_zones, 1, 50)
@@ -226,6 +262,8 @@ def identify(
         err.field = "structure"
         raise err
     s.auto_structure = structure == "auto"
+    if axes > 0:
+        return _pihyst._identify_axes(recs, names, s)
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})

@@ -2,6 +2,7 @@
 #include <functional>
 
 #include "bindings.hpp"
+#include "pihyst/identify_tool/coupled_identify.hpp"
 #include "pihyst/identify_tool/identify_model.hpp"
 
 namespace pihyst::python {
@@ -69,6 +70,45 @@ nb::tuple identify(nb::list records, std::vector<std::string> sources, pihyst::i
   m.file = io::parse_model(io::to_toml(im.model), "identified model");
   return nb::make_tuple(std::move(m), to_python(j));
 }
+// Records of many axes: each a (t or None, [x0, x1, ...], [z0, z1, ...]) tuple; the coupled
+// identification of `pihyst identify` (coupled_identify.hpp). Returns ([Model per axis],
+// the report dict with the tool's keys).
+nb::tuple identify_axes(nb::list records, std::vector<std::string> sources, pihyst::identify_tool::IdentifySettings s) {
+  if (records.size() == 0) throw BindingError("identify: no records given", "records");
+  if (sources.size() != records.size()) throw nb::value_error("identify: one source name per record");
+  pihyst::identify_tool::check_identify_settings(s);
+  std::vector<pihyst::identify_tool::AxesRecord> recs;
+  for (std::size_t r = 0; r < records.size(); ++r) {
+    nb::handle rec = records[r];
+    if (!nb::isinstance<nb::tuple>(rec) || nb::len(rec) != 3)
+      throw nb::type_error("identify: each record of many axes must be a (t, [x0, ...], [z0, ...]) tuple");
+    const std::string& src = sources[r];
+    pihyst::identify_tool::AxesRecord a;
+    a.source = src;
+    if (!rec[0].is_none()) a.t = to_vector(as_array(rec[0], (src + " t").c_str()));
+    nb::list xs = nb::borrow<nb::list>(rec[1]), zs = nb::borrow<nb::list>(rec[2]);
+    for (std::size_t i = 0; i < xs.size(); ++i)
+      a.x.push_back(to_vector(as_array(xs[i], (src + " x" + std::to_string(i)).c_str())));
+    for (std::size_t i = 0; i < zs.size(); ++i)
+      a.z.push_back(to_vector(as_array(zs[i], (src + " z" + std::to_string(i)).c_str())));
+    recs.push_back(std::move(a));
+  }
+  std::string data;
+  for (const auto& src : sources) data += (data.empty() ? "" : ", ") + src;
+  pihyst::identify_tool::CoupledIdentified im;
+  {
+    nb::gil_scoped_release release;
+    im = pihyst::identify_tool::identify_coupled(recs, s, data);
+  }
+  nb::list models;
+  for (const auto& ax : im.axes) {
+    Model m;
+    m.file = io::parse_model(io::to_toml(ax.model), "identified model");
+    models.append(std::move(m));
+  }
+  return nb::make_tuple(models, to_python(pihyst::identify_tool::coupled_identify_json(im, s, recs.size())));
+}
+
 }  // namespace
 
 void bind_identify(nb::module_& m) {
@@ -100,6 +140,9 @@ void bind_identify(nb::module_& m) {
       .def_rw("auto_structure", &pihyst::identify_tool::IdentifySettings::auto_structure)
       .def_rw("creep_source", &pihyst::identify_tool::IdentifySettings::creep_source)
       .def_rw("creep_hold_settle", &pihyst::identify_tool::IdentifySettings::creep_hold_settle);
+  m.def("_identify_axes", &identify_axes, "records"_a, "sources"_a, "settings"_a,
+        "Coupled fit (internal; use pihyst.identify): records as (t or None, [x0, ...], [z0, ...]) tuples. Returns\n"
+        "([Model per axis], report dict with `pihyst identify`'s keys for records of many axes).");
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),
         "Fit (internal; use pihyst.identify): records as (t or None, x, z) tuples of float64 arrays. Returns\n"
         "(Model, report dict with `pihyst identify`'s keys). The GIL is released during the fit.");

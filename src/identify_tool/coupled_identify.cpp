@@ -42,6 +42,43 @@ std::vector<std::vector<double>> fitted_outputs(const IdentifiedModel& m, const 
   return out;
 }
 
+// A first K, before any model: row i from z_i = c(x_i) + Σ_{j≠i} K_ij z_j, with c a cubic in
+// x_i standing in for Γ_i and the other axes' readings for their Γ_j (z_j ≈ g_j when K ≈ I).
+// It takes most of the coupling out of the first fits' w (a fit on the raw z of an
+// ill-conditioned plant can absorb the crosstalk into weights no compensator takes); the
+// alternation then removes what it leaves. K = I where it is not well posed.
+std::vector<double> initial_coupling(const std::vector<AxesRecord>& raw, std::size_t a) {
+  std::vector<double> k(a * a, 0.0);
+  for (std::size_t i = 0; i < a; ++i) k[i * a + i] = 1.0;
+  std::size_t rows = 0;
+  for (const AxesRecord& r : raw) rows += r.x[0].size();
+  for (std::size_t i = 0; i < a; ++i) {
+    Eigen::MatrixXd G(rows, 4 + a - 1);
+    Eigen::VectorXd y(rows);
+    std::size_t row = 0;
+    for (const AxesRecord& r : raw)
+      for (std::size_t q = 0; q < r.x[0].size(); ++q, ++row) {
+        const auto e = static_cast<Eigen::Index>(row);
+        const double x = r.x[i][q];
+        G(e, 0) = 1.0, G(e, 1) = x, G(e, 2) = x * x, G(e, 3) = x * x * x;
+        for (std::size_t j = 0, c = 4; j < a; ++j)
+          if (j != i) G(e, static_cast<Eigen::Index>(c++)) = r.z[j][q];
+        y(e) = r.z[i][q];
+      }
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(G);
+    if (static_cast<std::size_t>(qr.rank()) < 4 + a - 1) continue;
+    const Eigen::VectorXd sol = qr.solve(y);
+    for (std::size_t j = 0, c = 4; j < a; ++j)
+      if (j != i) k[i * a + j] = sol(static_cast<Eigen::Index>(c++));
+  }
+  CouplingMatrix<double> check;
+  if (check.configure(Span<const double>(k.data(), k.size()), a)) {
+    std::fill(k.begin(), k.end(), 0.0);
+    for (std::size_t i = 0; i < a; ++i) k[i * a + i] = 1.0;
+  }
+  return k;
+}
+
 }  // namespace
 
 std::string axis_name(const std::string& name, std::size_t axis) {
@@ -100,8 +137,7 @@ CoupledIdentified identify_coupled(const std::vector<AxesRecord>& raw, const Ide
   }
 
   CoupledIdentified out;
-  out.coupling.assign(a * a, 0.0);
-  for (std::size_t i = 0; i < a; ++i) out.coupling[i * a + i] = 1.0;  // start: no coupling
+  out.coupling = initial_coupling(raw, a);
   std::vector<std::vector<id::Record>> recs(a);                       // per axis, (x_i, w_i)
   std::vector<std::vector<std::vector<double>>> g(a);                 // per axis, per record, ĝ_i
   std::vector<double> previous_step;  // the step before, for the extrapolation below

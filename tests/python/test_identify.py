@@ -171,3 +171,30 @@ def test_plant_seed_out_of_range_names_the_argument(seed):
     with pytest.raises(pihyst.Error, match="^seed: ") as e:
         pihyst.sim.Plant(seed=seed)
     assert e.value.field == "seed"
+
+
+def test_records_of_two_coupled_axes_give_each_axis_and_the_coupling():
+    # two axes of the Section III-D model, each its own input; z = K g computed here with
+    # K = [[1, 0.03], [-0.02, 1]]: the fit of the plant's own structure recovers K (diag 1,
+    # math.md §9.6) to 1e-6 and each axis's weights
+    m = pihyst.Model.from_toml(str(SEC3D))
+    up = np.linspace(0, 10, 1001)
+    x0 = np.concatenate([up, up[::-1][1:], up[1:], up[::-1][1:]])
+    x1 = np.concatenate([up[:601], up[:601][::-1][1:], up[1:], up[::-1][1:]])[: len(x0)]
+    x1 = np.concatenate([x1, np.zeros(len(x0) - len(x1))])
+    g0, g1 = m.simulate(x0), m.simulate(x1)
+    rec = {"t": np.arange(len(x0)) * 1e-3, "x0": x0, "x1": x1, "z0": g0 + 0.03 * g1, "z1": -0.02 * g0 + g1}
+    models, report = pihyst.identify(rec, thresholds=THRESHOLDS, dz_thresholds=[0, 3.88304, 5.72264],
+                                     dead_zone_weight=0.48538, z_offset=0.0)
+    k = np.array(report["coupling_matrix"])
+    np.testing.assert_allclose(k, [[1, 0.03], [-0.02, 1]], atol=1e-6)
+    assert len(models) == 2 and report["axes_count"] == 2
+    for model in models:
+        np.testing.assert_allclose(model.weights, m.weights, atol=1e-3)
+
+
+def test_records_of_many_axes_refuse_a_missing_column():
+    x = np.linspace(0, 10, 100)
+    with pytest.raises(pihyst.Error, match="missing column z1") as e:
+        pihyst.identify({"t": x, "x0": x, "x1": x, "z0": x})
+    assert e.value.field == "z1"
