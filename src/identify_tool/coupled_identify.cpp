@@ -47,6 +47,8 @@ std::vector<std::vector<double>> fitted_outputs(const IdentifiedModel& m, const 
 // It takes most of the coupling out of the first fits' w (a fit on the raw z of an
 // ill-conditioned plant can absorb the crosstalk into weights no compensator takes); the
 // alternation then removes what it leaves. K = I where it is not well posed.
+constexpr double max_initial_coupling = 0.25;
+
 std::vector<double> initial_coupling(const std::vector<AxesRecord>& raw, std::size_t a) {
   std::vector<double> k(a * a, 0.0);
   for (std::size_t i = 0; i < a; ++i) k[i * a + i] = 1.0;
@@ -68,8 +70,8 @@ std::vector<double> initial_coupling(const std::vector<AxesRecord>& raw, std::si
     const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(G);
     if (static_cast<std::size_t>(qr.rank()) < 4 + a - 1) continue;
     const Eigen::VectorXd sol = qr.solve(y);
-    for (std::size_t j = 0, c = 4; j < a; ++j)
-      if (j != i) k[i * a + j] = sol(static_cast<Eigen::Index>(c++));
+    for (std::size_t j = 0, c = 4; j < a; ++j)  // a crosstalk beyond 25 % is the cubic's error, not K's
+      if (j != i) k[i * a + j] = std::clamp(sol(static_cast<Eigen::Index>(c++)), -max_initial_coupling, max_initial_coupling);
   }
   CouplingMatrix<double> check;
   if (check.configure(Span<const double>(k.data(), k.size()), a)) {
@@ -141,7 +143,9 @@ CoupledIdentified identify_coupled(const std::vector<AxesRecord>& raw, const Ide
   std::vector<std::vector<id::Record>> recs(a);                       // per axis, (x_i, w_i)
   std::vector<std::vector<std::vector<double>>> g(a);                 // per axis, per record, ĝ_i
   std::vector<double> previous_step;  // the step before, for the extrapolation below
+  bool restarted = false;
   for (std::size_t it = 0; it < max_coupling_iterations; ++it) {
+    bool restart = false;
     CouplingMatrix<double> k;
     if (Error e = k.configure(Span<const double>(out.coupling.data(), out.coupling.size()), a))
       throw std::runtime_error("identify (" + data + "): the coupling fitted is refused: " + text::to_string(e) +
@@ -170,9 +174,24 @@ CoupledIdentified identify_coupled(const std::vector<AxesRecord>& raw, const Ide
                                               (it == 0 ? ", z" : ", w") + std::to_string(i) + ")",
                                           r.t, r.x[i], std::move(w), r.lines, s));
       }
-      out.axes.push_back(identify_model(recs[i], s, data + " axis " + std::to_string(i)));
+      try {
+        out.axes.push_back(identify_model(recs[i], s, data + " axis " + std::to_string(i)));
+      } catch (const io::InputError&) {
+        throw;
+      } catch (const std::runtime_error&) {
+        if (it != 0 || restarted) throw;
+        restart = true;  // the first K was too far off for this axis's fit: start again from K = I
+        break;
+      }
       out.axes.back().model.name = axis_name(s.name, i);
       g[i] = fitted_outputs(out.axes.back(), recs[i]);
+    }
+    if (restart) {
+      restarted = true;
+      std::fill(out.coupling.begin(), out.coupling.end(), 0.0);
+      for (std::size_t q = 0; q < a; ++q) out.coupling[q * a + q] = 1.0;
+      it = static_cast<std::size_t>(-1);  // (++it: 0)
+      continue;
     }
     // 2. Each row of K with K_ii = 1: z_i − ĝ_i = Σ_{j≠i} K_ij ĝ_j, least squares over the
     // samples every axis fits (math.md §9.6).

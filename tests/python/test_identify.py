@@ -177,11 +177,20 @@ def test_records_of_two_coupled_axes_give_each_axis_and_the_coupling():
     # two axes of the Section III-D model, each its own input; z = K g computed here with
     # K = [[1, 0.03], [-0.02, 1]]: the fit of the plant's own structure recovers K (diag 1,
     # math.md §9.6) to 1e-6 and each axis's weights
+    # (the axes move independently: legs through different extrema at different speeds)
+    def legs(extrema, step):
+        x, at = [np.zeros(1)], 0.0
+        for e in extrema:
+            n = int(np.ceil(abs(e - at) / step - 1e-9))
+            x.append(at + (e - at) * np.arange(1, n + 1) / n)
+            at = e
+        return np.concatenate(x)
+
     m = pihyst.Model.from_toml(str(SEC3D))
-    up = np.linspace(0, 10, 1001)
-    x0 = np.concatenate([up, up[::-1][1:], up[1:], up[::-1][1:]])
-    x1 = np.concatenate([up[:601], up[:601][::-1][1:], up[1:], up[::-1][1:]])[: len(x0)]
-    x1 = np.concatenate([x1, np.zeros(len(x0) - len(x1))])
+    x0 = legs([10, 0, 10, 0, 7, 2, 9, 1, 5, 3, 8, 0, 10, 4, 6, 0], 1e-2)
+    x1 = legs([6, 1, 10, 3, 8, 0, 10, 2, 9, 0, 4, 10, 1, 7, 0], 1.3e-2)
+    n = min(len(x0), len(x1))
+    x0, x1 = x0[:n], x1[:n]
     g0, g1 = m.simulate(x0), m.simulate(x1)
     rec = {"t": np.arange(len(x0)) * 1e-3, "x0": x0, "x1": x1, "z0": g0 + 0.03 * g1, "z1": -0.02 * g0 + g1}
     models, report = pihyst.identify(rec, thresholds=THRESHOLDS, dz_thresholds=[0, 3.88304, 5.72264],
