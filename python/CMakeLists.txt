@@ -16,7 +16,7 @@ find_package(nanobind CONFIG REQUIRED)
 find_package(tomlplusplus REQUIRED)  # (imported targets are per directory: to bundle it below)
 
 # One file per concept (src/bindings.hpp); -O3 as the tools, not -Os
-nanobind_add_module(_pihyst NB_STATIC NOMINSIZE src/module.cpp src/common.cpp src/model.cpp src/compensator.cpp
+nanobind_add_module(_pihyst NB_STATIC NOMINSIZE src/module.cpp src/common.cpp src/model.cpp src/compensator.cpp src/bank.cpp
   src/identify.cpp src/plant.cpp src/control.cpp src/repro.cpp)
 target_link_libraries(_pihyst PRIVATE pihyst::tools pihyst::repro pihyst::identify_tool pihyst::offline)
 target_compile_options(_pihyst PRIVATE ${PIHYST_WARNINGS} -Wno-shadow)

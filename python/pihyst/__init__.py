@@ -25,6 +25,8 @@ from ._pihyst import (
     STEP_REJECTED,
     STEP_UNREACHABLE,
     STEP_WEIGHTS_HELD,
+    MAX_BANK_CHANNELS,
+    Bank,
     Compensator,
     Error,
     Model,
@@ -34,6 +36,7 @@ from ._pihyst import (
 __all__ = [
     "Model",
     "Compensator",
+    "Bank",
     "Plan",
     "FitReport",
     "Error",
@@ -48,6 +51,7 @@ __all__ = [
     "STEP_REJECTED",
     "STEP_UNREACHABLE",
     "STEP_WEIGHTS_HELD",
+    "MAX_BANK_CHANNELS",
 ]
 __version__ = "0.1.0"
 

@@ -95,6 +95,7 @@ double run_period(const io::ModelFile& m, nb::handle t_obj, std::optional<double
 
 void bind_model(nb::module_& m);
 void bind_compensator(nb::module_& m);
+void bind_bank(nb::module_& m);
 void bind_identify(nb::module_& m);
 void bind_plant(nb::module_& m);
 void bind_control(nb::module_& m);

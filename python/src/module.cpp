@@ -23,6 +23,7 @@ NB_MODULE(_pihyst, m) {
 
   py::bind_model(m);
   py::bind_compensator(m);
+  py::bind_bank(m);
   py::bind_identify(m);
   py::bind_plant(m);
   py::bind_control(m);
