@@ -60,6 +60,9 @@ PIHYST_API int pihyst_compensator_create(const char *model_toml, pihyst_compensa
 PIHYST_API int pihyst_compensator_step(pihyst_compensator *c, double z, double *x);
 /* The flags of the last step (PIHYST_FLAG_*). */
 PIHYST_API int pihyst_compensator_flags(const pihyst_compensator *c, uint32_t *flags);
+/* The displacement range of the model's major loop over the input range (what the
+ * compensator can reach; a set-point outside it is flagged PIHYST_FLAG_UNREACHABLE). */
+PIHYST_API int pihyst_compensator_reachable_range(const pihyst_compensator *c, double *lo, double *hi);
 PIHYST_API int pihyst_compensator_reset(pihyst_compensator *c);
 PIHYST_API int pihyst_compensator_destroy(pihyst_compensator *c);
 

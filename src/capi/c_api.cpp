@@ -200,6 +200,15 @@ int pihyst_compensator_flags(const pihyst_compensator* c, uint32_t* flags) {
   return PIHYST_OK;
 }
 
+int pihyst_compensator_reachable_range(const pihyst_compensator* c, double* lo, double* hi) {
+  if (!c || !lo || !hi)
+    return guarded([&] { return fail(PIHYST_E_NULL, !c ? "compensator: NULL" : (!lo ? "lo: NULL" : "hi: NULL")); });
+  const pihyst::ReachableRange<double>& r = c->small ? c->small->reachable_z() : c->large->reachable_z();
+  *lo = r.lo;
+  *hi = r.hi;
+  return PIHYST_OK;
+}
+
 int pihyst_compensator_reset(pihyst_compensator* c) {
   if (!c) return guarded([&] { return fail(PIHYST_E_NULL, "compensator: NULL"); });
   if (c->small) c->small->reset();

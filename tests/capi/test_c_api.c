@@ -99,6 +99,33 @@ int main(void) {
   CHECK(pihyst_bank_create_shared(texts[0], C, &bank) == PIHYST_OK);
   compare_bank(bank, shared_single, C, FRAMES);
 
+  /* The reachable range: the extremes of the model's output from its initial state over
+   * the input range (S_0 < 0: beyond the loop's ends, the bottom on the virgin branch),
+   * channel 0's model run forward here (eq 1, 3, 4) up, down and up in 1e-4 V steps. */
+  {
+    static const double r[12] = {0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4, 3.2, 4.0, 5.0};
+    static const double w[12] = {-1.6030, 2.1478, 4.3923, -3.2764, 0.7664, 0.1845,
+                                 0.2283,  0.3222, 0.3515, 0.2176,  0.1358, -0.3989};
+    double p[12] = {0}, lo = 0, hi = 0, zmin = INFINITY, zmax = -INFINITY;
+    for (int i = 0; i <= 300000; ++i) {
+      const int j = i <= 100000 ? i : (i <= 200000 ? 200000 - i : i - 200000);
+      const double xv = 1e-4 * j;
+      double y = 0;
+      for (int k = 0; k < 12; ++k) {
+        p[k] = fmax(xv - r[k], fmin(xv + r[k], p[k]));
+        y += (k >= 2 ? w[k] * 0.9 : w[k]) * p[k]; /* channel 0: scale 0.9 */
+      }
+      const double zv = 0.48538 * y - 0.02548 * (y > 8 ? y - 8 : 0) - 0.01384 * (y > 12 ? y - 12 : 0);
+      zmin = fmin(zmin, zv);
+      zmax = fmax(zmax, zv);
+    }
+    CHECK(pihyst_compensator_reachable_range(shared_single[0], &lo, &hi) == PIHYST_OK);
+    CHECK(fabs(hi - zmax) < 1e-3 && fabs(lo - zmin) < 1e-3); /* the 1e-4 V grid x the slope */
+    printf("reachable range [%.6f, %.6f], the loop run here [%.6f, %.6f]\n", lo, hi, zmin, zmax);
+    CHECK(pihyst_compensator_reachable_range(NULL, &lo, &hi) == PIHYST_E_NULL);
+    CHECK(pihyst_compensator_reachable_range(shared_single[0], NULL, &hi) == PIHYST_E_NULL);
+  }
+
   /* Bad input: a code and a detail, nothing made. */
   double z[C] = {0}, x[C];
   pihyst_bank *none = (pihyst_bank *)&none;

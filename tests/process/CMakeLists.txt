@@ -88,6 +88,25 @@ foreach(ex 01_model_and_inverse 02_identify_from_csv 03_own_loop 04_feedback_wit
   add_test(NAME Examples.${ex} COMMAND example_${ex} ${args} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(Examples.${ex} PROPERTIES LABELS process)
 endforeach()
+# examples/c: the deformable mirror through the C API (a C program linking libpihyst), and
+# the three versions of it (C++, C, Python) agreeing on their error numbers.
+if(TARGET pihyst_capi)
+  add_executable(example_05_deformable_mirror_c ${PROJECT_SOURCE_DIR}/examples/c/05_deformable_mirror.c)
+  target_link_libraries(example_05_deformable_mirror_c PRIVATE pihyst::capi m)
+  add_test(NAME Examples.05_deformable_mirror_c COMMAND example_05_deformable_mirror_c
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(Examples.05_deformable_mirror_c PROPERTIES LABELS process)
+  if(NOT CMAKE_CROSSCOMPILING)
+    set(PIHYST_EXAMPLES_PYTHON "${PROJECT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH
+        "Python with the pihyst package (scripts/setup.sh creates .venv)")
+    add_test(NAME Examples.DeformableMirrorVersionsAgree
+             COMMAND ${PIHYST_EXAMPLES_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mirror_versions_agree.py
+                     $<TARGET_FILE:example_05_deformable_mirror> $<TARGET_FILE:example_05_deformable_mirror_c>
+                     ${PROJECT_SOURCE_DIR}/examples/python/05_deformable_mirror.py
+             WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(Examples.DeformableMirrorVersionsAgree PROPERTIES LABELS process)
+  endif()
+endif()
 # ffctl (IIO backend, the real libiio client) and iio-sim as two processes over loopback TCP.
 pihyst_add_test(NAME test_iio_sim SOURCES test_iio_sim.cpp
   LIBS pihyst::ffctl pihyst::lcm_types nlohmann_json::nlohmann_json PROGRAMS ffctl iio-sim
