@@ -55,3 +55,10 @@ def test_own_loop_example_runs(root, tmp_path):
                        cwd=tmp_path, capture_output=True, text=True)
     assert p.returncode == 0, p.stdout + p.stderr  # it checks the error is the D/A's quantisation alone
     assert "slew-limited" in p.stdout
+
+
+def test_deformable_mirror_example_runs(root, tmp_path):
+    p = subprocess.run([sys.executable, str(root / "examples" / "python" / "05_deformable_mirror.py"), "--frames", "150"],
+                       cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr  # it checks the bank's error is below a quarter of none's
+    assert "3368 actuators, 150 frames" in p.stdout and "open-loop hysteresis error" in p.stdout
