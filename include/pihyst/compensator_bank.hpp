@@ -365,12 +365,48 @@ class CompensatorBank {
     std::memcpy(p, &v, sizeof v);
   }
   // A parameter of lanes c.. (a broadcast when the model is shared).
+  // The broadcast is a plain copy into every lane (VC{} + a[k] would be an addition:
+  // a scalar add per use, and +0 for a parameter of -0).
+  template <class VC, std::size_t... I>
+  [[gnu::always_inline]] static VC splat(T v, std::index_sequence<I...>) noexcept {
+    VC one{};
+    one[0] = v;
+    return __builtin_shufflevector(one, one, (static_cast<void>(I), 0)...);  // one broadcast instruction
+  }
+  template <class VC>
+  [[gnu::always_inline]] static VC splat(T v) noexcept {
+    return splat<VC>(v, std::make_index_sequence<sizeof(VC) / sizeof(T)>{});
+  }
+  // The lanes of a comparison's mask as bits (lane l: bit l): SSE's movmsk on x86, on
+  // each 16-byte half of a wider mask (generic code: the ISA is the caller's).
+  template <class Mask>
+  [[gnu::always_inline]] static unsigned lane_bits(Mask mk) noexcept {
+#if defined(__x86_64__) || defined(__i386__)
+    typedef double D2 __attribute__((vector_size(16)));
+    typedef float F4 __attribute__((vector_size(16)));
+    if constexpr (sizeof(Mask) == 16 && sizeof(T) == 8) {
+      return static_cast<unsigned>(__builtin_ia32_movmskpd(reinterpret_cast<D2>(mk)));
+    } else if constexpr (sizeof(Mask) == 16 && sizeof(T) == 4) {
+      return static_cast<unsigned>(__builtin_ia32_movmskps(reinterpret_cast<F4>(mk)));
+    } else if constexpr (sizeof(Mask) == 32 && sizeof(T) == 8) {
+      return lane_bits(__builtin_shufflevector(mk, mk, 0, 1)) | lane_bits(__builtin_shufflevector(mk, mk, 2, 3)) << 2;
+    } else if constexpr (sizeof(Mask) == 32 && sizeof(T) == 4) {
+      return lane_bits(__builtin_shufflevector(mk, mk, 0, 1, 2, 3)) |
+             lane_bits(__builtin_shufflevector(mk, mk, 4, 5, 6, 7)) << 4;
+    } else
+#endif
+    {
+      unsigned b = 0;
+      for (std::size_t l = 0; l < sizeof(Mask) / sizeof(T); ++l) b |= (mk[l] != 0 ? 1u : 0u) << l;
+      return b;
+    }
+  }
   template <class VC, bool Shared>
-  [[gnu::always_inline]] VC param(const T* a, std::size_t k, std::size_t c) const noexcept {
+  [[gnu::always_inline]] static VC param(const T* a, std::size_t k, std::size_t c, std::size_t stride) noexcept {
     if constexpr (Shared)
-      return VC{} + a[k];
+      return splat<VC>(a[k]);
     else
-      return load<VC>(a + k * stride_ + c);
+      return load<VC>(a + k * stride + c);
   }
 
   // Channels c .. c + L - 1 side by side: the single-channel step's operations per lane
@@ -378,85 +414,91 @@ class CompensatorBank {
   // update and summation order, clamp_input's tests); lanes that need more go to
   // step_channel() with their states untouched.
   // Inlined into run() and run_avx2(), so it is compiled for each one's instruction set.
+  // `h`, `stride` and `m` are the caller's local copies: the vector stores (memcpy) may
+  // alias anything, and members would be loaded again after each of them.
   template <class VC, bool Shared, bool SF, std::size_t Fixed>
-  [[gnu::always_inline]] void block(std::size_t c, const T* zin, T* xout, std::uint32_t* fout) noexcept {
+  [[gnu::always_inline]] void block(const Hot& h, std::size_t stride, std::size_t m, std::size_t c, const T* zin, T* xout,
+                                    std::uint32_t* fout) noexcept {
     constexpr std::size_t L = sizeof(VC) / sizeof(T);
     constexpr std::size_t W = vector_lanes<T>, H = W / 2;
     const std::size_t count = Fixed != 0 ? Fixed : n_;
     using Mask = decltype(VC{} < VC{});
     const VC zv = load<VC>(zin + c);
-    const VC inf = VC{} + std::numeric_limits<T>::infinity();
-    const Mask finite = (zv < VC{} ? -zv : zv) <= inf;
-    const Mask unreachable = (zv > param<VC, Shared>(h_.reach_hi, 0, c)) | (zv < param<VC, Shared>(h_.reach_lo, 0, c));
+    const Mask finite = zv - zv == VC{};  // z - z is 0 for a finite z, NaN for inf or NaN
+    const Mask unreachable = (zv > param<VC, Shared>(h.reach_hi, 0, c, stride)) | (zv < param<VC, Shared>(h.reach_lo, 0, c, stride));
     VC y{};
-    for (std::size_t j = 0; j < m_; ++j)
-      y = simd::mul_add<T>(param<VC, Shared>(h_.dz_ws, j, c),
-                           simd::max<T>(zv - param<VC, Shared>(h_.dz_shift, j, c), param<VC, Shared>(h_.dz_floor, j, c)), y);
+    for (std::size_t j = 0; j < M; ++j) {  // unrolled to the capacity, m of them run
+      if (j == m) break;
+      y = simd::mul_add<T>(param<VC, Shared>(h.dz_ws, j, c, stride),
+                           simd::max<T>(zv - param<VC, Shared>(h.dz_shift, j, c, stride), param<VC, Shared>(h.dz_floor, j, c, stride)), y);
+    }
     VC y1 = y, yp{};
     Mask rare = ~finite;
     if constexpr (SF) {
-      const VC dir = load<VC>(h_.row_dir + c);
-      yp = load<VC>(h_.y_prev + c);
-      rare |= (dir * (y - load<VC>(h_.row_end + c)) >= VC{}) |
-              (dir * (y - yp) < -load<VC>(h_.row_tol + c));
-      y1 = load<VC>(h_.row_b + c) + load<VC>(h_.row_sigma + c) * (y - load<VC>(h_.row_a + c));
+      const VC dir = load<VC>(h.row_dir + c);
+      yp = load<VC>(h.y_prev + c);
+      rare |= (dir * (y - load<VC>(h.row_end + c)) >= VC{}) |
+              (dir * (y - yp) < -load<VC>(h.row_tol + c));
+      y1 = load<VC>(h.row_b + c) + load<VC>(h.row_sigma + c) * (y - load<VC>(h.row_a + c));
     }
     VC qn[N];
     for (std::size_t k = 0; k < count; ++k) {
-      const VC rv = param<VC, Shared>(h_.r_inv, k, c);
-      qn[k] = simd::max<T>(y1 - rv, simd::min<T>(y1 + rv, load<VC>(h_.q + k * stride_ + c)));  // eq (1)
+      const VC rv = param<VC, Shared>(h.r_inv, k, c, stride);
+      qn[k] = simd::max<T>(y1 - rv, simd::min<T>(y1 + rv, load<VC>(h.q + k * stride + c)));  // eq (1)
     }
     // eq (3) in detail::dot's order.
     VC a0[W] = {}, a1[W] = {};
     std::size_t k = 0;
     for (; k + 2 * W <= count; k += 2 * W)
       for (std::size_t l = 0; l < W; ++l) {
-        a0[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l], a0[l]);
-        a1[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + W + l, c), qn[k + W + l], a1[l]);
+        a0[l] = simd::mul_add<T>(param<VC, Shared>(h.w_inv, k + l, c, stride), qn[k + l], a0[l]);
+        a1[l] = simd::mul_add<T>(param<VC, Shared>(h.w_inv, k + W + l, c, stride), qn[k + W + l], a1[l]);
       }
     if (k + W <= count) {
-      for (std::size_t l = 0; l < W; ++l) a0[l] = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l], a0[l]);
+      for (std::size_t l = 0; l < W; ++l) a0[l] = simd::mul_add<T>(param<VC, Shared>(h.w_inv, k + l, c, stride), qn[k + l], a0[l]);
       k += W;
     }
     VC half[H > 0 ? H : 1] = {};
     if (H >= 2 && k + H <= count) {
-      for (std::size_t l = 0; l < H; ++l) half[l] = simd::product<T>(param<VC, Shared>(h_.w_inv, k + l, c), qn[k + l]);
+      for (std::size_t l = 0; l < H; ++l) half[l] = simd::product<T>(param<VC, Shared>(h.w_inv, k + l, c, stride), qn[k + l]);
       k += H;
     }
     VC t{};
-    for (; k < count; ++k) t = simd::mul_add<T>(param<VC, Shared>(h_.w_inv, k, c), qn[k], t);
+    for (; k < count; ++k) t = simd::mul_add<T>(param<VC, Shared>(h.w_inv, k, c, stride), qn[k], t);
     VC lanes_sum[W];
     for (std::size_t l = 0; l < W; ++l) lanes_sum[l] = a0[l] + a1[l];
     const VC x = detail::pairwise(lanes_sum) + (detail::pairwise(half) + t);
-    rare |= ~(x >= param<VC, Shared>(h_.x_min, 0, c)) | (x > param<VC, Shared>(h_.x_max, 0, c));
+    rare |= ~(x >= param<VC, Shared>(h.x_min, 0, c, stride)) | (x > param<VC, Shared>(h.x_max, 0, c, stride));
 
-    Mask none{};
-    bool any = false;
-    for (std::size_t l = 0; l < L; ++l) any |= rare[l] != none[l];
-    if (!any) {
-      for (std::size_t j = 0; j < count; ++j) store<VC>(h_.q + j * stride_ + c, qn[j]);
-      if constexpr (SF) store<VC>(h_.y_prev + c, y);
-      store<VC>(h_.last_x + c, x);
+    const unsigned rare_bits = lane_bits(rare);
+    if (rare_bits == 0) {
+      for (std::size_t j = 0; j < count; ++j) store<VC>(h.q + j * stride + c, qn[j]);
+      if constexpr (SF) store<VC>(h.y_prev + c, y);
+      store<VC>(h.last_x + c, x);
     } else {
       for (std::size_t j = 0; j < count; ++j) {
-        T* qp = h_.q + j * stride_ + c;
+        T* qp = h.q + j * stride + c;
         store<VC>(qp, rare ? load<VC>(qp) : qn[j]);
       }
-      if constexpr (SF) store<VC>(h_.y_prev + c, rare ? yp : y);
-      store<VC>(h_.last_x + c, rare ? load<VC>(h_.last_x + c) : x);
+      if constexpr (SF) store<VC>(h.y_prev + c, rare ? yp : y);
+      store<VC>(h.last_x + c, rare ? load<VC>(h.last_x + c) : x);
     }
     store<VC>(xout + c, x);
-    for (std::size_t l = 0; l < L; ++l) fout[c + l] = unreachable[l] ? std::uint32_t(step_unreachable) : 0u;
-    if (any)
+    typedef std::uint32_t Flags __attribute__((vector_size(L * sizeof(std::uint32_t))));
+    const Flags fl = __builtin_convertvector(unreachable, Flags) & std::uint32_t(step_unreachable);
+    std::memcpy(fout + c, &fl, sizeof fl);
+    if (rare_bits != 0)
       for (std::size_t l = 0; l < L; ++l)
-        if (rare[l]) fout[c + l] = step_channel(c + l, zin[c + l], xout[c + l]);
+        if (rare_bits & (1u << l)) fout[c + l] = step_channel(c + l, zin[c + l], xout[c + l]);
   }
 
   template <class VC, bool Shared, bool SF, std::size_t Fixed>
   void run(const T* z, T* x, std::uint32_t* f) noexcept {
     constexpr std::size_t L = sizeof(VC) / sizeof(T);
     std::size_t c = 0;
-    for (; c + L <= c_; c += L) block<VC, Shared, SF, Fixed>(c, z, x, f);
+    const Hot h = h_;
+    const std::size_t stride = stride_, m = m_, end = c_;
+    for (; c + L <= end; c += L) block<VC, Shared, SF, Fixed>(h, stride, m, c, z, x, f);
     for (; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
   }
 #if defined(__x86_64__) || defined(__i386__)
@@ -467,7 +509,9 @@ class CompensatorBank {
   template <bool Shared, bool SF, std::size_t Fixed>
   __attribute__((target("avx2"))) void run_avx2(const T* z, T* x, std::uint32_t* f) noexcept {
     std::size_t c = 0;
-    for (; c + 32 / sizeof(T) <= c_; c += 32 / sizeof(T)) block<Wide, Shared, SF, Fixed>(c, z, x, f);
+    const Hot h = h_;
+    const std::size_t stride = stride_, m = m_, end = c_;
+    for (; c + 32 / sizeof(T) <= end; c += 32 / sizeof(T)) block<Wide, Shared, SF, Fixed>(h, stride, m, c, z, x, f);
     for (; c < c_; ++c) f[c] = step_channel(c, z[c], x[c]);
   }
   static bool has_avx2() noexcept {
