@@ -164,7 +164,10 @@ class CompensatorBank {
   };
 
   std::size_t pc(std::size_t c) const noexcept { return shared_ ? 0 : c; }
-  std::size_t pi(std::size_t k, std::size_t c) const noexcept { return shared_ ? k : k * stride_ + c; }
+  // A shared model's parameters are stored replicated, `splat_lanes` copies each (the
+  // widest kernel's lanes), so that a kernel reads one as a plain vector load.
+  static constexpr std::size_t splat_lanes = 32 / sizeof(T);
+  std::size_t pi(std::size_t k, std::size_t c) const noexcept { return shared_ ? k * splat_lanes : k * stride_ + c; }
 
   Error build(Span<const RateModelParams<T>> models, std::size_t channels, bool shared,
               const CompensatorOptions<T>& opt) {
@@ -274,7 +277,10 @@ class CompensatorBank {
       std::size_t at = 0;
       for (std::size_t i = 0; i < 18; ++i) {
         if (shared && i < params) {
-          *ptr[i] = vec[i]->data();  // [k], small
+          std::vector<T> wide(vec[i]->size() * splat_lanes);
+          for (std::size_t k = 0; k < wide.size(); ++k) wide[k] = (*vec[i])[k / splat_lanes];
+          *vec[i] = std::move(wide);
+          *ptr[i] = vec[i]->data();  // [k * splat_lanes + l], small
           continue;
         }
         *ptr[i] = s_.arena.data() + at;
@@ -365,18 +371,6 @@ class CompensatorBank {
     std::memcpy(p, &v, sizeof v);
   }
   // A parameter of lanes c.. (a broadcast when the model is shared).
-  // The broadcast is a plain copy into every lane (VC{} + a[k] would be an addition:
-  // a scalar add per use, and +0 for a parameter of -0).
-  template <class VC, std::size_t... I>
-  [[gnu::always_inline]] static VC splat(T v, std::index_sequence<I...>) noexcept {
-    VC one{};
-    one[0] = v;
-    return __builtin_shufflevector(one, one, (static_cast<void>(I), 0)...);  // one broadcast instruction
-  }
-  template <class VC>
-  [[gnu::always_inline]] static VC splat(T v) noexcept {
-    return splat<VC>(v, std::make_index_sequence<sizeof(VC) / sizeof(T)>{});
-  }
   // The lanes of a comparison's mask as bits (lane l: bit l): SSE's movmsk on x86, on
   // each 16-byte half of a wider mask (generic code: the ISA is the caller's).
   template <class Mask>
@@ -404,7 +398,7 @@ class CompensatorBank {
   template <class VC, bool Shared>
   [[gnu::always_inline]] static VC param(const T* a, std::size_t k, std::size_t c, std::size_t stride) noexcept {
     if constexpr (Shared)
-      return splat<VC>(a[k]);
+      return load<VC>(a + k * splat_lanes);  // replicated: a plain load
     else
       return load<VC>(a + k * stride + c);
   }
