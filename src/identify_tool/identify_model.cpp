@@ -233,6 +233,11 @@ std::vector<identify::Record> prepared_records(const std::vector<identify::Recor
     const offline::RecordStart rs = offline::record_start(r.t, r.x, r_max, o.skip_start);
     st.fit_from = rs.fit_from;
     st.rule = rs.rule;
+    if (o.start_unknown && st.rule == "virgin")
+      if (const std::size_t i = offline::memory_wiped_at(r.x, r_max); i < r.x.size()) {
+        st.fit_from = i;
+        st.rule = "memory wiped";
+      }
     if (st.rule == "never wiped")
       c.warnings.push_back(r.source + ": starts at x = " + text::number_text(r.x[0]) +
                            " V, not at the plays' zero state, and its input never spans 2 r_n = " +
@@ -301,7 +306,7 @@ void fit_once(const std::vector<identify::Record>& recs, const IdentifySettings&
       // One per decade from 1 ms to 10 s, less those a record cannot resolve: a time
       // constant under 5 sample periods decays within a few samples (it is the
       // actuator's dynamics or noise, not creep).
-      for (double tau : {1e-3, 1e-2, 1e-1, 1.0, 10.0})
+      for (double tau : default_creep_time_constants)
         if (tau >= 5.0 * period) fo.creep.time_constants.push_back(tau);
       if (fo.creep.time_constants.size() < 5)
         out.warnings.push_back("--creep: the default time constants below 5 sample periods (" + text::number_text(5.0 * period) +
@@ -626,6 +631,7 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
                  {"layout", c.layout},
                  {"creep", c.creep},
                  {"creep_source", c.creep > 0 ? json(c.creep_source) : json(nullptr)},
+                 {"start", c.start},
                  {"parameters", c.parameters},
                  {"train_rms_um", std::isfinite(c.train_rms_um) ? json(c.train_rms_um) : json(nullptr)},
                  {"validation_rms_um", std::isfinite(c.validation_rms_um) ? json(c.validation_rms_um) : json(nullptr)},
@@ -637,6 +643,7 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
     j["candidates"] = cands;
     j["chosen"] = ss.chosen;
     j["chosen_because"] = ss.chosen_because;
+    j["start_handling"] = {{"chosen", ss.start_handling}, {"because", ss.start_because}, {"validation_from", ss.validation_from}};
     json blocks = json::array();
     for (const auto& rb : ss.validation_blocks) {
       json b = json::array();

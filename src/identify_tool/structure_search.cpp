@@ -11,6 +11,7 @@
 #include "pihyst/identify/creep_holds.hpp"
 #include "pihyst/identify_tool/identify_model.hpp"
 #include "pihyst/io/input_error.hpp"
+#include "pihyst/offline/trajectory_tools.hpp"
 #include "pihyst/text/number_text.hpp"
 #include "pihyst/text/sample_period.hpp"
 
@@ -22,6 +23,7 @@ namespace id = pihyst::identify;
 std::string structure_text(const StructureCandidate& c) {
   std::string s = std::to_string(c.plays) + " plays, " + std::to_string(c.dead_zones) + " dead zones, " + c.layout;
   s += c.creep == 0 ? ", no creep" : ", creep " + std::to_string(c.creep) + " (" + c.creep_source + ")";
+  if (c.start == "unknown") s += ", start unknown";
   return s;
 }
 
@@ -32,17 +34,21 @@ struct Split {
   std::size_t train_samples = 0, validation_samples = 0;
 };
 
-Split split_records(const std::vector<id::Record>& raw) {
+// The blocks cut each record's part from counted_from[r] on (the samples whose errors count).
+Split split_records(const std::vector<id::Record>& raw, const std::vector<std::size_t>& counted_from) {
   Split sp;
-  for (const id::Record& r : raw) {
+  for (std::size_t k = 0; k < raw.size(); ++k) {
+    const id::Record& r = raw[k];
+    const std::size_t at = k < counted_from.size() ? std::min(counted_from[k], r.x.size()) : 0;
     id::Record t = r;
     t.held_out.assign(r.x.size(), 0);
-    sp.blocks.push_back(holdout_blocks(r.x.size()));
-    for (const auto& [from, to] : sp.blocks.back()) {
+    sp.blocks.push_back(holdout_blocks(r.x.size() - at));
+    for (auto& [from, to] : sp.blocks.back()) {
+      from += at, to += at;
       for (std::size_t i = from; i < to; ++i) t.held_out[i] = 1;
       sp.validation_samples += to - from;
     }
-    sp.train_samples += r.x.size();
+    sp.train_samples += r.x.size() - at;
     sp.train.push_back(std::move(t));
   }
   sp.train_samples -= sp.validation_samples;
@@ -85,6 +91,7 @@ IdentifySettings candidate_settings(const IdentifySettings& o, const StructureCa
   s.layout = c.layout;
   s.creep = c.creep;
   s.creep_source = c.creep > 0 ? c.creep_source : "joint";
+  s.start_unknown = c.start == "unknown";
   return s;
 }
 
@@ -104,16 +111,16 @@ std::string unusable_reason(const IdentifiedModel& m) {
   return "";
 }
 
-// rms of the model's error over the held-out samples (after each record's start-up), the
-// whole record run from its start.
-double validation_rms(const IdentifiedModel& m, const std::vector<id::Record>& train) {
+// rms of the model's error over the held-out samples (after each record's start-up and
+// its validation_from), the whole record run from its start.
+double validation_rms(const IdentifiedModel& m, const std::vector<id::Record>& train, const std::vector<std::size_t>& val_from) {
   double se = 0;
   std::size_t n = 0;
   for (std::size_t r = 0; r < train.size(); ++r) {
     id::Record rec = train[r];
     for (double& z : rec.z) z -= m.z_offset;
     const std::vector<double> zp = id::predict(m.fit, rec);
-    const std::size_t from = r < m.starts.size() ? m.starts[r].fit_from : 0;
+    const std::size_t from = std::max(r < m.starts.size() ? m.starts[r].fit_from : 0, val_from[r]);
     for (std::size_t i = from; i < zp.size(); ++i) {
       if (!rec.held_out[i]) continue;
       const double e = zp[i] - rec.z[i];
@@ -149,7 +156,7 @@ bool better(const StructureCandidate& c, const StructureCandidate& cur) {
 
 IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const IdentifySettings& o, const std::string& data,
                               const std::string& model_source) {
-  Split sp = split_records(raw);
+  Split sp = split_records(raw, {});
   if (sp.train_samples < min_train_samples || sp.validation_samples < min_validation_samples)
     throw io::InputError("identify --auto (" + data + "): the records have " + std::to_string(sp.train_samples + sp.validation_samples) +
                              " samples; holding out " + std::to_string(holdout_blocks_held) + " blocks of 1/" +
@@ -166,10 +173,59 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   ss.train_samples = sp.train_samples;
   ss.validation_samples = sp.validation_samples;
   ss.records_have_holds = cd.holds;
+  // The start search (structure_search.hpp): where a play as wide as any candidate's
+  // largest (half the input span) has forgotten the start, in each record that starts at 0.
+  bool start_search = false;
+  {
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    for (const id::Record& r : raw)
+      for (double x : r.x) lo = std::min(lo, x), hi = std::max(hi, x);
+    if (!std::isnan(o.input_min)) lo = o.input_min;
+    if (!std::isnan(o.input_max)) hi = o.input_max;
+    const double r_wide = std::max((hi - lo) / 2.0, hi / 2.0);
+    for (const id::Record& r : raw) {
+      std::size_t from = 0;
+      if (std::isnan(o.skip_start) && !r.x.empty() && r.x[0] == 0.0)
+        if (const std::size_t i = offline::memory_wiped_at(r.x, r_wide); i < r.x.size()) {
+          from = i;
+          start_search = true;
+        }
+      ss.validation_from.push_back(from);
+    }
+    ss.start_handling = std::isnan(o.skip_start) ? "records' rule" : "given";
+    if (start_search) {
+      // the held-out blocks within the part that counts (a start-up a third of the
+      // record long would otherwise take whole blocks), if it is long enough for them
+      Split counted = split_records(raw, ss.validation_from);
+      if (counted.train_samples >= min_train_samples && counted.validation_samples >= min_validation_samples) {
+        sp = std::move(counted);
+        ss.validation_blocks = sp.blocks;
+        ss.train_samples = sp.train_samples;
+        ss.validation_samples = sp.validation_samples;
+      } else {
+        start_search = false;
+      }
+    }
+    if (!start_search) ss.validation_from.assign(raw.size(), 0);
+  }
+  // The creep's time constants (unless given): the default decades, less those longer
+  // than the longest record's part that counts (a slower creep is a guess beyond the
+  // records, and a fit on one cycle takes it for the loop's slope; at least the shortest).
+  std::vector<double> creep_taus;
+  if (cd.uniform && o.creep_time_constants.empty()) {
+    double longest = 0, period = HUGE_VAL;
+    for (std::size_t r = 0; r < raw.size(); ++r) {
+      longest = std::max(longest, raw[r].t.back() - raw[r].t[std::min(ss.validation_from[r], raw[r].t.size() - 1)]);
+      period = std::min(period, text::uniform_period(raw[r].t).period);
+    }
+    for (double tau : default_creep_time_constants)
+      if (tau >= 5.0 * period && (tau <= longest || creep_taus.empty())) creep_taus.push_back(tau);
+  }
 
   // Progress: every fit one share (the stages' sizes are known up front; the final refit last).
   const std::size_t creep_fits = cd.uniform ? 1 + 1 + (cd.holds ? 2 : 0) : 0;
-  const double total_fits = 8 + 2 + static_cast<double>(creep_fits) + 1;
+  // (the neighbours' rounds are not known up front: counted as two fits, the bar holds still past them)
+  const double total_fits = (start_search ? 1 : 0) + 8 + 2 + 2 + static_cast<double>(creep_fits) + 1;
   std::mutex progress_mutex;
   double fits_done = 0, shown = 0;
   auto progress_of = [&](double done_before) -> std::function<void(double)> {
@@ -193,6 +249,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     auto work = [&](std::size_t k) {
       StructureCandidate& c = ss.candidates[k];
       IdentifySettings s = candidate_settings(o, c);
+      if (c.creep > 0 && o.creep_time_constants.empty()) s.creep_time_constants = creep_taus;
       s.z_offset = z_offset;
       s.progress = progress_of(fits_done + static_cast<double>(k - first));
       c.train_rms_um = c.validation_rms_um = std::numeric_limits<double>::quiet_NaN();
@@ -201,7 +258,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
         c.dead_zones_fitted = m.dead_zones;
         c.parameters = free_parameters(m.fit);
         c.train_rms_um = m.fit.report.rms_error;
-        c.validation_rms_um = validation_rms(m, sp.train);
+        c.validation_rms_um = validation_rms(m, sp.train, ss.validation_from);
         c.well_conditioned = m.fit.report.well_conditioned;
         c.reason = unusable_reason(m);
         c.usable = c.reason.empty() && std::isfinite(c.validation_rms_um);
@@ -234,9 +291,11 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     }
     fits_done += static_cast<double>(n);
   };
-  auto make = [](const char* stage, std::size_t plays, std::size_t dz, const std::string& layout, std::size_t creep,
-                 const char* source) {
+  std::string start = "zero state";
+  auto make = [&start](const char* stage, std::size_t plays, std::size_t dz, const std::string& layout, std::size_t creep,
+                       const char* source) {
     StructureCandidate c;
+    c.start = start;
     c.stage = stage;
     c.plays = plays;
     c.dead_zones = dz;
@@ -246,10 +305,31 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     return c;
   };
 
-  // The default first, alone: its fit finds the sensor offset the others reuse.
-  run_stage({make("plays", 12, 3, "one-sided", 0, "joint")});
-  if (fits[0] && std::isnan(z_offset)) z_offset = fits[0]->z_offset;
-  std::size_t cur = 0;
+  // The default first (with the start unknown beside it, for the start search): its fit
+  // finds the sensor offset the others reuse.
+  std::size_t def_at = 0;
+  if (start_search) {
+    StructureCandidate u = make("start", 12, 3, "one-sided", 0, "joint");
+    u.start = "unknown";
+    run_stage({make("plays", 12, 3, "one-sided", 0, "joint"), u});
+    const StructureCandidate &z = ss.candidates[0], &w = ss.candidates[1];
+    const bool unknown = w.usable && (!z.usable || w.validation_rms_um < (1.0 - simpler_margin) * z.validation_rms_um);
+    if (unknown) {
+      start = "unknown";
+      def_at = 1;
+    }
+    ss.start_handling = start;
+    auto v = [](const StructureCandidate& c) { return c.usable ? text::number_text(c.validation_rms_um) + " um" : "not usable"; };
+    ss.start_because = std::string(unknown ? "the start unknown" : "the start in the zero state") + " validates " +
+                       v(unknown ? w : z) + " against " + v(unknown ? z : w) +
+                       (unknown ? " with the zero state (more than " : " with it unknown (the unknown start needs ") +
+                       text::number_text(100 * simpler_margin) + " % better" + (unknown ? ")" : " to be kept)") +
+                       ", both counted from where the records' memory is wiped";
+  } else {
+    run_stage({make("plays", 12, 3, "one-sided", 0, "joint")});
+  }
+  if (fits[def_at] && std::isnan(z_offset)) z_offset = fits[def_at]->z_offset;
+  std::size_t cur = def_at;
   auto choose_from = [&](std::size_t first) {
     for (std::size_t k = first; k < ss.candidates.size(); ++k)
       if (better(ss.candidates[k], ss.candidates[cur])) cur = k;
@@ -274,6 +354,40 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     run_stage(stage);
     choose_from(first);
   }
+  {
+    // The neighbours of the best so far (the next plays up and down, the next dead zones,
+    // the other layout) while one of them validates better: the stages above fix the plays
+    // at 3 dead zones, and more dead zones may want more plays.
+    static const std::size_t play_steps[] = {8, 12, 24, 48}, dz_steps[] = {1, 3, 6, 10};
+    auto tried = [&](std::size_t plays, std::size_t dz, const std::string& layout) {
+      for (const StructureCandidate& c : ss.candidates)
+        if (c.creep == 0 && c.start == start && c.plays == plays && c.dead_zones == dz && c.layout == layout) return true;
+      return false;
+    };
+    for (int round = 0; round < 4; ++round) {
+      const StructureCandidate b = ss.candidates[cur];
+      std::vector<StructureCandidate> stage;
+      auto add = [&](std::size_t plays, std::size_t dz, const std::string& layout) {
+        if (!tried(plays, dz, layout)) stage.push_back(make("neighbours", plays, dz, layout, 0, "joint"));
+      };
+      auto steps = [](const std::size_t* s, std::size_t n, std::size_t v, int d) -> std::size_t {
+        const std::size_t* at = std::find(s, s + n, v);
+        if (at == s + n) return 0;
+        const std::ptrdiff_t k = (at - s) + d;
+        return k < 0 || k >= static_cast<std::ptrdiff_t>(n) ? 0 : s[k];
+      };
+      for (int d : {-1, 1}) {
+        if (const std::size_t p = steps(play_steps, 4, b.plays, d)) add(p, b.dead_zones, b.layout);
+        if (const std::size_t z = steps(dz_steps, 4, b.dead_zones, d)) add(b.plays, z, b.layout);
+      }
+      add(b.plays, b.dead_zones, b.layout == "uniform" ? "one-sided" : "uniform");
+      if (stage.empty()) break;
+      const std::size_t first = ss.candidates.size(), before = cur;
+      run_stage(stage);
+      choose_from(first);
+      if (cur == before) break;
+    }
+  }
   if (cd.uniform) {
     const StructureCandidate b = ss.candidates[cur];
     const std::size_t first = ss.candidates.size();
@@ -289,16 +403,40 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     choose_from(first);
   }
 
+  // The chosen structure on all the data (its own offset search, as a plain fit). A refit
+  // that is not usable (more data can move a creep past the plays) hands the choice to the
+  // best usable candidate left, twice at most.
+  IdentifiedModel out;
+  std::string refit_note;
+  for (int attempt = 0;; ++attempt) {
+    if (!ss.candidates[cur].usable) break;
+    IdentifySettings s = candidate_settings(o, ss.candidates[cur]);
+    if (ss.candidates[cur].creep > 0 && o.creep_time_constants.empty()) s.creep_time_constants = creep_taus;
+    s.progress = progress_of(fits_done);
+    out = identify_model(raw, s, data, model_source);
+    const std::string why = unusable_reason(out);
+    if (why.empty() || attempt == 2) {
+      if (!why.empty()) out.warnings.push_back("--auto: the chosen structure refitted on all the records is " + why);
+      break;
+    }
+    StructureCandidate& c = ss.candidates[cur];
+    c.usable = false;
+    c.reason = "refitted on all the records, " + why;
+    refit_note += (refit_note.empty() ? "" : "; ") + structure_text(c) + " was chosen first, but " + c.reason;
+    cur = ss.candidates[def_at].usable ? def_at : 0;
+    for (std::size_t k = 0; k < ss.candidates.size(); ++k)
+      if (better(ss.candidates[k], ss.candidates[cur])) cur = k;
+  }
   ss.chosen = cur;
   const StructureCandidate& ch = ss.candidates[cur];
-  const StructureCandidate& def = ss.candidates[0];
+  const StructureCandidate& def = ss.candidates[def_at];
   auto rms = [](double v) { return text::number_text(v) + " um"; };
   if (!ch.usable) {
     std::string why;
     for (const StructureCandidate& c : ss.candidates) why += (why.empty() ? "" : "; ") + structure_text(c) + ": " + c.reason;
     throw std::runtime_error("identify --auto (" + data + "): no candidate structure gave a usable model (" + why + ")");
   }
-  if (cur == 0) {
+  if (cur == def_at) {
     ss.chosen_because = "no candidate validated better than the default structure (" + structure_text(def) + ", " +
                         rms(def.validation_rms_um) + " on the held-out parts) by the " +
                         text::number_text(100 * simpler_margin) + " % a structure with more parameters needs";
@@ -316,15 +454,9 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
                         " % lower; of two structures the one with more parameters was kept only where it validated " +
                         text::number_text(100 * simpler_margin) + " % better)";
   }
+  if (!refit_note.empty()) ss.chosen_because += " (" + refit_note + ")";
   ss.validation_fit = fits[cur]->fit;
   ss.validation_z_offset = fits[cur]->z_offset;
-
-  // The chosen structure on all the data (its own offset search, as a plain fit).
-  IdentifySettings s = candidate_settings(o, ch);
-  s.progress = progress_of(fits_done);
-  IdentifiedModel out = identify_model(raw, s, data, model_source);
-  if (const std::string why = unusable_reason(out); !why.empty())
-    out.warnings.push_back("--auto: the chosen structure refitted on all the records is " + why);
   out.model.description = "identified by pihyst identify --auto (" + structure_text(ch) + ", --method " + o.method + ") from " + data;
   out.search = std::move(ss);
   if (o.progress) o.progress(1.0);

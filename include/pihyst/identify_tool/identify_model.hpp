@@ -33,6 +33,10 @@ struct IdentifyChoices {
   static constexpr int max_evaluations = 1000000;
 };
 
+// --creep's default time constants (s): one per decade (fit_once leaves out those under 5
+// sample periods).
+inline constexpr double default_creep_time_constants[] = {1e-3, 1e-2, 1e-1, 1.0, 10.0};
+
 // The options of `pihyst identify` (docs/cli.md), with its defaults.
 struct IdentifySettings {
   std::size_t plays = 12;
@@ -55,6 +59,11 @@ struct IdentifySettings {
   // still run through them); NaN: none for a record that starts at x = 0 (the plays' zero
   // state), else until the input has wiped the plays' memory.
   double skip_start = std::numeric_limits<double>::quiet_NaN();
+  // (--auto's start search) the plays' initial states taken as unknown even where a record
+  // starts at x = 0: its errors count once the input has wiped their memory ("memory
+  // wiped"), as for a record starting elsewhere. A real actuator at rest at 0 V keeps the
+  // remanence of its last motion, which the zero state does not have.
+  bool start_unknown = false;
   int max_evaluations = 3000;
   std::string name;
   std::function<void(double)> progress;  // fraction done (0..1), may be empty

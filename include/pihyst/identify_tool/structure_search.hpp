@@ -7,8 +7,9 @@
 // triangles); a candidate is fitted on the other blocks and run over the whole record (each
 // held-out block starts from the state the samples before it left), its rms counted on the
 // held-out samples after the record's start-up only. The search
-// is greedy (plays and layout, then dead zones, then creep), not the full product; the
-// chosen structure is refitted on all the data. docs/cli.md "identify --auto".
+// is greedy (the start, plays and layout, dead zones, then their neighbours while one
+// validates better, then creep), not the full product; the chosen structure is refitted on
+// all the data. docs/cli.md "identify --auto".
 #include <cstddef>
 #include <string>
 #include <utility>
@@ -43,6 +44,9 @@ struct StructureCandidate {
   std::string layout = "one-sided";
   std::size_t creep = 0;
   std::string creep_source = "joint";  // (creep > 0 only)
+  // how the records' start is treated: "zero state" (a record starting at x = 0 starts in
+  // the plays' zero state) | "unknown" (IdentifySettings::start_unknown)
+  std::string start = "zero state";
   std::size_t parameters = 0;  // free parameters (structure_search.cpp free_parameters)
   double train_rms_um = 0, validation_rms_um = 0;  // NaN when the fit failed
   bool usable = false;
@@ -60,6 +64,14 @@ struct StructureSearch {
   std::vector<std::vector<std::pair<std::size_t, std::size_t>>> validation_blocks;  // per record: [from, to)
   std::size_t train_samples = 0, validation_samples = 0;
   bool records_have_holds = false;
+  // The start search: for records that start at x = 0, the default structure fitted with
+  // their start in the plays' zero state and with it unknown, both validated from
+  // validation_from on (per record: where a play of half the input span has forgotten
+  // the start, so neither is judged on its guess of the start); the better one
+  // (start_handling) is kept for every other candidate. Not searched ("given",
+  // "records' rule"): --skip-start, or no record both starts at 0 and wipes the memory.
+  std::string start_handling = "records' rule", start_because;
+  std::vector<std::size_t> validation_from;
   // The chosen structure as fitted on the training parts (what --report draws against the
   // held-out part) and its sensor offset (µm).
   identify::FittedModel validation_fit;
