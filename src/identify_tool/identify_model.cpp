@@ -642,6 +642,7 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
     }
     j["candidates"] = cands;
     j["chosen"] = ss.chosen;
+    j["default"] = ss.default_at;
     j["chosen_because"] = ss.chosen_because;
     j["start_handling"] = {{"chosen", ss.start_handling}, {"because", ss.start_because}, {"validation_from", ss.validation_from}};
     json blocks = json::array();

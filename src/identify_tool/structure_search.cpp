@@ -176,6 +176,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   // The start search (structure_search.hpp): where a play as wide as any candidate's
   // largest (half the input span) has forgotten the start, in each record that starts at 0.
   bool start_search = false;
+  Split whole;  // (the start search: the split over whole records, for a zero state it keeps)
   {
     double lo = HUGE_VAL, hi = -HUGE_VAL;
     for (const id::Record& r : raw)
@@ -198,6 +199,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
       // record long would otherwise take whole blocks), if it is long enough for them
       Split counted = split_records(raw, ss.validation_from);
       if (counted.train_samples >= min_train_samples && counted.validation_samples >= min_validation_samples) {
+        whole = std::move(sp);
         sp = std::move(counted);
         ss.validation_blocks = sp.blocks;
         ss.train_samples = sp.train_samples;
@@ -225,7 +227,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   // Progress: every fit one share (the stages' sizes are known up front; the final refit last).
   const std::size_t creep_fits = cd.uniform ? 1 + 1 + (cd.holds ? 2 : 0) : 0;
   // (the neighbours' rounds are not known up front: counted as two fits, the bar holds still past them)
-  const double total_fits = (start_search ? 1 : 0) + 8 + 2 + 2 + static_cast<double>(creep_fits) + 1;
+  const double total_fits = (start_search ? 2 : 0) + 8 + 2 + 2 + static_cast<double>(creep_fits) + 1;
   std::mutex progress_mutex;
   double fits_done = 0, shown = 0;
   auto progress_of = [&](double done_before) -> std::function<void(double)> {
@@ -311,7 +313,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
   if (start_search) {
     StructureCandidate u = make("start", 12, 3, "one-sided", 0, "joint");
     u.start = "unknown";
-    run_stage({make("plays", 12, 3, "one-sided", 0, "joint"), u});
+    run_stage({make("start", 12, 3, "one-sided", 0, "joint"), u});
     const StructureCandidate &z = ss.candidates[0], &w = ss.candidates[1];
     const bool unknown = w.usable && (!z.usable || w.validation_rms_um < (1.0 - simpler_margin) * z.validation_rms_um);
     if (unknown) {
@@ -325,6 +327,16 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
                        (unknown ? " with the zero state (more than " : " with it unknown (the unknown start needs ") +
                        text::number_text(100 * simpler_margin) + " % better" + (unknown ? ")" : " to be kept)") +
                        ", both counted from where the records' memory is wiped";
+    if (!unknown) {
+      // the zero state kept: the rest of the search (and the default again) on whole records
+      sp = std::move(whole);
+      ss.validation_blocks = sp.blocks;
+      ss.train_samples = sp.train_samples;
+      ss.validation_samples = sp.validation_samples;
+      ss.validation_from.assign(raw.size(), 0);
+      def_at = ss.candidates.size();
+      run_stage({make("plays", 12, 3, "one-sided", 0, "joint")});
+    }
   } else {
     run_stage({make("plays", 12, 3, "one-sided", 0, "joint")});
   }
@@ -428,6 +440,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
       if (better(ss.candidates[k], ss.candidates[cur])) cur = k;
   }
   ss.chosen = cur;
+  ss.default_at = def_at;
   const StructureCandidate& ch = ss.candidates[cur];
   const StructureCandidate& def = ss.candidates[def_at];
   auto rms = [](double v) { return text::number_text(v) + " um"; };

@@ -499,7 +499,11 @@ TEST_F(CliIdentifyAuto, AddsNoCreepOnAPlantWithoutAndListsTheCandidates) {
     tried_holds = tried_holds || (c.at("creep").get<int>() > 0 && c.at("creep_source") == "holds");
   }
   EXPECT_TRUE(tried_creep && tried_holds) << cands;  // the record has holds and a uniform t
-  const auto& def = cands.at(0);
+  // a virgin plant's record: the start search keeps the zero state, and the default is
+  // fitted again on whole records' blocks
+  EXPECT_EQ(j.at("start_handling").at("chosen"), "zero state") << j.at("start_handling");
+  const auto& def = cands.at(j.at("default").get<std::size_t>());
+  EXPECT_EQ(def.at("start"), "zero state");
   EXPECT_EQ(def.at("plays"), 12);
   EXPECT_EQ(def.at("dead_zones"), 3);
   EXPECT_EQ(def.at("creep"), 0);

@@ -60,6 +60,7 @@ struct StructureCandidate {
 struct StructureSearch {
   std::vector<StructureCandidate> candidates;
   std::size_t chosen = 0;  // index into candidates
+  std::size_t default_at = 0;  // the default structure's candidate the others were compared with
   std::string chosen_because;
   std::vector<std::vector<std::pair<std::size_t, std::size_t>>> validation_blocks;  // per record: [from, to)
   std::size_t train_samples = 0, validation_samples = 0;
