@@ -168,6 +168,57 @@ TEST(Constrained, NeverYieldsNonInvertibleModel) {
   }
 }
 
+// Many dead zones on noisy records: the constrained and output-error fits keep every
+// cumulative forward dead-zone slope within [1/10, 10] x ws_0 (FitOptions::
+// dead_zone_slope_ratio), so no relay (a slope near 0, then a jump), and the fit predicts
+// a fresh record better than the least-squares straight line through it (computed here).
+TEST(Constrained, DeadZoneSlopesStayBoundedAndBeatAStraightLine) {
+  for (unsigned seed : {31u, 32u}) {
+    Noisy train = noisy_record(seed);
+    std::mt19937 rng(seed + 77);
+    std::normal_distribution<double> extra(0.0, 0.3);  // a noisier sensor than the paper's
+    for (double& z : train.z_meas) z += extra(rng);
+    std::vector<id::Record> recs(1);
+    recs[0].x = train.x;
+    recs[0].z = train.z_meas;
+    id::FitOptions o;
+    o.play_thresholds = id::play_thresholds(id::Layout::one_sided, 12, 0.0, 10.0);
+    double zmax = 0;
+    for (double z : train.z_meas) zmax = std::max(zmax, z);
+    o.dz_output_thresholds = id::dead_zone_output_thresholds(10, zmax);
+    o.max_evaluations = 300;
+    const Noisy fresh = noisy_record(seed + 100);
+    // the straight line z = a x + b fitted to the fresh record's truth
+    double sx = 0, sz = 0, sxx = 0, sxz = 0;
+    const double nn = static_cast<double>(fresh.x.size());
+    for (std::size_t i = 0; i < fresh.x.size(); ++i)
+      sx += fresh.x[i], sz += fresh.z_true[i], sxx += fresh.x[i] * fresh.x[i], sxz += fresh.x[i] * fresh.z_true[i];
+    const double a = (nn * sxz - sx * sz) / (nn * sxx - sx * sx), b = (sz - a * sx) / nn;
+    std::vector<double> e_line;
+    for (std::size_t i = 0; i < fresh.x.size(); ++i) e_line.push_back(a * fresh.x[i] + b - fresh.z_true[i]);
+    const double line = pihyst::test::rms(e_line);
+    for (id::FitMethod method : {id::FitMethod::constrained, id::FitMethod::output_error}) {
+      const id::FittedModel m = id::fit(method, recs, o);
+      ASSERT_EQ(m.dz_weights.size(), 10u);
+      double cs = 0;
+      for (std::size_t j = 0; j < m.dz_weights.size(); ++j) {
+        cs += m.dz_weights[j];
+        EXPECT_GE(cs, m.dz_weights[0] / 10.0 * (1 - 1e-9)) << id::fit_method_name(method) << " seed " << seed << " j " << j;
+        EXPECT_LE(cs, m.dz_weights[0] * 10.0 * (1 + 1e-9)) << id::fit_method_name(method) << " seed " << seed << " j " << j;
+      }
+      id::Record f;
+      f.x = fresh.x;
+      const auto zp = id::predict(m, f);
+      std::vector<double> e;
+      for (std::size_t i = 0; i < zp.size(); ++i) e.push_back(zp[i] - fresh.z_true[i]);
+      const double r = pihyst::test::rms(e);
+      std::printf("[ info ] seed %u %s, 10 dead zones: fresh rms vs truth %.4f um, straight line %.4f um\n", seed,
+                  id::fit_method_name(method), r, line);
+      EXPECT_LT(r, line) << id::fit_method_name(method) << " seed " << seed;
+    }
+  }
+}
+
 // Output error with free thresholds keeps them strictly increasing and does not lose
 // accuracy against the equation-error start on noise-free data from a coarser layout.
 TEST(OutputError, FreeThresholdsStayIncreasingAndImprove) {

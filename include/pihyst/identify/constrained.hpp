@@ -66,7 +66,6 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   }
   const std::vector<double> w_ls(reg.ls.x.data(), reg.ls.x.data() + ni);
   const double eps = detail::auto_epsilon(o, w_ls);
-  const double eps_dz = 1e-3 * s0;
   std::vector<double> lb(static_cast<std::size_t>(p), -HUGE_VAL), ub(static_cast<std::size_t>(p), HUGE_VAL);
   if (o.constraints == Constraints::kuhnen) {
     lb[0] = eps;
@@ -76,8 +75,10 @@ inline FittedModel fit_constrained(const std::vector<Record>& recs, const FitOpt
   }
   if (o.constraints != Constraints::none) {
     for (std::size_t j = 1; j < mz; ++j) {
-      lb[n + j - 1] = eps_dz;        // inverse cumulative slope >= 1e-3 ws'_0
-      ub[n + j - 1] = 1e6 * eps_dz;  // so the forward one (its reciprocal) >= 1e-3 ws_0
+      // the inverse cumulative slope, so the forward one (its reciprocal) too, within
+      // [1/ratio, ratio] x its first (FitOptions::dead_zone_slope_ratio)
+      lb[n + j - 1] = s0 / o.dead_zone_slope_ratio;
+      ub[n + j - 1] = s0 * o.dead_zone_slope_ratio;
     }
     for (std::size_t q = 0; q < nc; ++q) lb[c0 + q] = 0.0;  // creep weights >= 0
   }

@@ -47,6 +47,11 @@ struct FitOptions {
   std::vector<double> dz_output_thresholds;  // d' (µm): d'_0 = 0 < d'_1 < ... ; size M
   double dead_zone_first_weight = 1.0;       // the normalisation: forward ws_0
   Constraints constraints = Constraints::invertibility;  // constrained / output-error fits
+  // Constrained / output-error fits (constraints not none): each cumulative dead-zone slope
+  // (forward ws_0 + ... + ws_j) within [1/ratio, ratio] x ws_0. The dead zone bends the
+  // loop; a slope near 0 (a flat plateau, then a jump: a relay) fits a record's noise and
+  // validates worse than a straight line, and its inverse needs a gain of 1/slope.
+  double dead_zone_slope_ratio = 10.0;
   double epsilon = std::numeric_limits<double>::quiet_NaN();  // NaN: 1e-3 max|S_k| of the LS fit
   double rank_tolerance = 1e-10;  // sigma_min / sigma_max of the column-scaled regression
   bool free_thresholds = false;   // output error: also fit r_1.. and d_1.. (kept increasing)

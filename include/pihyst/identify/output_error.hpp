@@ -184,8 +184,9 @@ inline FittedModel fit_output_error(const std::vector<Record>& recs, const FitOp
   }
   if (cum_dz)
     for (std::size_t j = 1; j < mz; ++j) {
-      lb[n + j - 1] = 1e-3 * m.dz_weights[0];  // forward cumulative slope >= 1e-3 ws_0
-      ub[n + j - 1] = 1e3 * m.dz_weights[0];   // inverse one >= 1e-3 ws'_0
+      // forward cumulative slope within [1/ratio, ratio] x ws_0 (FitOptions::dead_zone_slope_ratio)
+      lb[n + j - 1] = m.dz_weights[0] / o.dead_zone_slope_ratio;
+      ub[n + j - 1] = m.dz_weights[0] * o.dead_zone_slope_ratio;
     }
   for (std::size_t i = 0; i < nv; ++i) scale[i] = std::max(std::fabs(phi[i]), 1e-3);
 
