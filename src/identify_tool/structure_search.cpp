@@ -95,6 +95,16 @@ IdentifySettings candidate_settings(const IdentifySettings& o, const StructureCa
   return s;
 }
 
+// A failed candidate's reason without what every candidate's says alike (the data's name)
+// and without the advice of a plain fit (which --auto follows itself).
+std::string short_reason(std::string why, const std::string& data) {
+  const std::string prefix = "identify (" + data + ", training part): ";
+  if (why.compare(0, prefix.size(), prefix) == 0) why.erase(0, prefix.size());
+  for (const char* advice : {"; try other --plays", " (after with "})
+    if (const std::size_t at = why.find(advice); at != std::string::npos && at > 0) why.erase(at);
+  return why;
+}
+
 // Why a fitted model, which a compensator configures (identify_model makes sure of that:
 // ill-conditioned weights the singularity-free one takes count as usable), is still not
 // one to hand out.
@@ -268,7 +278,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
         fits[k] = std::move(m);
       } catch (const std::exception& e) {  // a structure the data cannot take: its reason
         c.usable = false;
-        c.reason = e.what();
+        c.reason = short_reason(e.what(), data);
       }
     };
     // Two at a time (the machine's cores); each fit is independent, so the result does not
@@ -424,6 +434,7 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     if (!ss.candidates[cur].usable) break;
     IdentifySettings s = candidate_settings(o, ss.candidates[cur]);
     if (ss.candidates[cur].creep > 0 && o.creep_time_constants.empty()) s.creep_time_constants = creep_taus;
+    s.no_hold_check = o.no_hold_check;  // a joint creep chosen: the hold check, as for a plain fit
     s.progress = progress_of(fits_done);
     out = identify_model(raw, s, data, model_source);
     const std::string why = unusable_reason(out);
