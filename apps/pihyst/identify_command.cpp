@@ -106,6 +106,10 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
                 "Seconds at the start of each record left out of the fit (the operators still run through them); "
                 "default: none for a record starting at x = 0, else until the input has wiped the plays' memory")
       ->check(pihyst::app::finite_number());
+  c->add_option("--sample-rate", o.sample_rate,
+                "Records without a header, two columns x,z (comma, tab or space separated): the sample rate (Hz) "
+                "that builds t = i / rate")
+      ->check(pihyst::app::finite_number());
   c->add_option("--max-evaluations", o.max_evaluations, "NLopt evaluation limit")->check(pihyst::app::integer_in<int>(1, C::max_evaluations));
   c->add_option("--name", o.name, "Model name written to the file");
   c->add_option("--creep", o.creep,
@@ -133,14 +137,23 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
 
 int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   check_identify_settings(o);
+  if (!std::isnan(o.sample_rate) && !(o.sample_rate > 0))
+    throw io::InputError("--sample-rate " + pihyst::text::number_text(o.sample_rate) + " must be > 0 (Hz)", "--sample-rate");
   io::check_output_path(o.out, "--out");
   if (!o.report.empty()) io::check_output_path(o.report, "--report");
   std::vector<id::Record> recs;
   std::size_t total = 0;
   for (const std::string& path : o.data) {
-    io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
-    io::require_increasing_time(t, path);
-    recs.push_back(pihyst::identify_tool::identify_record(path, t.column("t"), t.column("x"), t.column("z"), t.lines, o));
+    if (o.sample_rate > 0) {  // x,z as recorded, without a header: t from the rate
+      io::CsvTable t = io::read_columns(path, {"x", "z"});
+      std::vector<double> tt(t.rows());
+      for (std::size_t i = 0; i < tt.size(); ++i) tt[i] = static_cast<double>(i) / o.sample_rate;
+      recs.push_back(pihyst::identify_tool::identify_record(path, std::move(tt), t.column("x"), t.column("z"), t.lines, o));
+    } else {
+      io::CsvTable t = io::read_csv(path, {"t", "x", "z"});
+      io::require_increasing_time(t, path);
+      recs.push_back(pihyst::identify_tool::identify_record(path, t.column("t"), t.column("x"), t.column("z"), t.lines, o));
+    }
     total += recs.back().x.size();
   }
 

@@ -1,4 +1,5 @@
 #pragma once
+#include <limits>
 // pihyst identify: fit a model file to measured records (t,x,z).
 #include <string>
 #include <vector>
@@ -14,6 +15,8 @@ struct IdentifyOptions : pihyst::identify_tool::IdentifySettings {
   std::vector<std::string> data;  // REC.csv files, header t,x,z (s, V, µm)
   std::string out;
   std::string report;  // PNG
+  // given (Hz, > 0): the records have no header and two columns x,z; t is built as i / sample_rate
+  double sample_rate = std::numeric_limits<double>::quiet_NaN();
 };
 
 // Registers the subcommand; the options are filled when it is parsed.

@@ -33,9 +33,37 @@ void split(std::string_view line, std::vector<std::string>& out) {
   }
 }
 
+// A headerless row: fields separated by a comma or by runs of tabs and spaces.
+void split_any(std::string_view line, std::vector<std::string>& out) {
+  if (line.find(',') != std::string_view::npos) return split(line, out);
+  out.clear();
+  std::size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
+    const std::size_t b = i;
+    while (i < line.size() && line[i] != ' ' && line[i] != '\t' && line[i] != '\r') ++i;
+    if (i > b) out.emplace_back(line.substr(b, i - b));
+  }
+}
+
 std::string line_ref(const std::string& source, std::size_t line) { return source + " line " + std::to_string(line); }
 
+CsvTable parse_table(std::string_view text, const std::string& source, const std::vector<std::string>& required,
+                     bool headerless);
+
 }  // namespace
+
+CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required) {
+  return parse_table(text, source, required, false);
+}
+
+CsvTable parse_columns(std::string_view text, const std::string& source, const std::vector<std::string>& names) {
+  return parse_table(text, source, names, true);
+}
+
+CsvTable read_columns(const std::string& path, const std::vector<std::string>& names) {
+  return parse_columns(read_input_file(path, csv_file_kind), path, names);
+}
 
 const std::vector<double>& CsvTable::column(const std::string& name) const {
   for (std::size_t i = 0; i < names.size(); ++i)
@@ -43,7 +71,10 @@ const std::vector<double>& CsvTable::column(const std::string& name) const {
   throw InputError("no column '" + text::echo_text(name) + "'");
 }
 
-CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required) {
+namespace {
+
+CsvTable parse_table(std::string_view text, const std::string& source, const std::vector<std::string>& required,
+                     bool headerless) {
   CsvTable t;
   const std::string src = path_text(source);
   // A UTF-8 byte-order mark (spreadsheet exports) is not part of the first column's name.
@@ -59,7 +90,17 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
     pos = nl + 1;
     ++line_no;
     if (trim(line).empty()) continue;
-    split(line, fields);
+    if (headerless) {
+      split_any(line, fields);
+      if (!have_header) {
+        t.header = t.names = required;
+        for (std::size_t c = 0; c < required.size(); ++c) take.push_back(c);
+        t.columns.assign(take.size(), {});
+        have_header = true;
+      }
+    } else {
+      split(line, fields);
+    }
     if (!have_header) {
       t.header = fields;
       // linear in the number of columns (a hash set, not a pairwise comparison)
@@ -91,7 +132,7 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
     }
     if (fields.size() != t.header.size())
       throw InputError(line_ref(src, line_no) + ": " + std::to_string(fields.size()) + " fields, expected " +
-                       std::to_string(t.header.size()) + " (as in the header)");
+                       std::to_string(t.header.size()) + (headerless ? " (a record without a header: x,z)" : " (as in the header)"));
     for (std::size_t c = 0; c < take.size(); ++c) {
       const std::string& f = fields[take[c]];
       const std::string where = line_ref(src, line_no) + ", column " + t.names[c] + ": ";
@@ -107,10 +148,12 @@ CsvTable parse_csv(std::string_view text, const std::string& source, const std::
     }
     t.lines.push_back(line_no);
   }
-  if (!have_header) throw InputError(src + ": empty file (expected a header line and data rows)");
+  if (!have_header) throw InputError(src + (headerless ? ": empty file (expected data rows)" : ": empty file (expected a header line and data rows)"));
   if (t.rows() == 0) throw InputError(src + ": empty: no data rows after the header");
   return t;
 }
+
+}  // namespace
 
 CsvTable read_csv(const std::string& path, const std::vector<std::string>& required) {
   return parse_csv(read_input_file(path, csv_file_kind), path, required);

@@ -28,6 +28,11 @@ struct CsvTable {
 // many fields as the header. read_csv reads through io::read_input_file (csv_file_kind).
 CsvTable parse_csv(std::string_view text, const std::string& source, const std::vector<std::string>& required);
 CsvTable read_csv(const std::string& path, const std::vector<std::string>& required);
+// A file without a header line (identify --sample-rate: two columns x,z): every row has
+// exactly names.size() numeric fields, separated by a comma or by tabs/spaces; the table's
+// header is `names`.
+CsvTable parse_columns(std::string_view text, const std::string& source, const std::vector<std::string>& names);
+CsvTable read_columns(const std::string& path, const std::vector<std::string>& names);
 
 // Checks that a time column strictly increases; the message names the line.
 void require_increasing_time(const CsvTable& table, const std::string& source, const std::string& name = "t");
