@@ -559,3 +559,63 @@ TEST_F(CliIdentifyAuto, RefusesShortRecordsAndStructureOptions) {
   EXPECT_EQ(cr.code, 2);
   EXPECT_NE(cr.err.find("--auto chooses --creep itself"), std::string::npos) << cr.err;
 }
+
+// A record that starts at x = 0 after a major loop (0 -> 10 -> 0 V before it: each play
+// sits at +r_k, not at the zero state a virgin start assumes): --auto's start search takes
+// the start as unknown, counts the errors once the memory is wiped, and says so. The same
+// record without a header (x,z, tab-separated) reads with --sample-rate, to the same fit.
+TEST_F(CliIdentifyAuto, RemanentStartAtZeroIsTakenAsUnknown) {
+  const std::string plant = write("plant.toml", plant_toml());
+  // after the major loop, minor loops 3..6 V (the plays above 3 V keep the start: at r_k,
+  // where a zero state puts them at 6 - r_k) that a zero state gets wrong throughout,
+  // then the whole range
+  std::vector<double> ext{10, 0, 6};
+  for (int k = 0; k < 12; ++k) ext.insert(ext.end(), {3, 6});
+  ext.insert(ext.end(), {0, 10, 0, 7, 2, 9, 1, 5, 3, 8, 0, 10, 4, 6, 0, 9, 2, 7, 0});
+  std::vector<double> x = legs(ext, 2e-3);
+  x.erase(x.begin(), x.begin() + 10000);  // the major loop before the record: 0 -> 10 -> 0 V
+  ASSERT_EQ(x.front(), 0.0);
+  const std::string in = input_csv("rem_in.csv", x);
+  ASSERT_EQ(run("simulate --model " + plant + " --input " + in + " --out " + path("rem.csv")).code, 0);
+  const Result r = run("identify --auto --data " + path("rem.csv") + " --out " + path("rem.toml"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& sh = j.at("start_handling");
+  EXPECT_EQ(sh.at("chosen"), "unknown") << sh;
+  const auto& cands = j.at("candidates");
+  ASSERT_GE(cands.size(), 2u);
+  EXPECT_EQ(cands.at(0).at("start"), "zero state");
+  EXPECT_EQ(cands.at(1).at("start"), "unknown");
+  // both counted from where a play of half the span (5 V) forgets the start: after the
+  // minor loops (3000 + 24 x 1500 + 3000 samples of 2 mV), the first rise to 10 V and back
+  // to within 0.1 % of 2 x 5 V (0.01 V): 42000 + 5000 + 4995 samples in
+  EXPECT_NEAR(sh.at("validation_from").at(0).get<double>(), 51995.0, 2.0);
+  EXPECT_LT(cands.at(1).at("validation_rms_um").get<double>(), 0.95 * cands.at(0).at("validation_rms_um").get<double>());  // the 5 % margin
+  EXPECT_EQ(j.at("record_starts").at(0).at("rule"), "memory wiped");
+  EXPECT_EQ(cands.at(j.at("chosen").get<std::size_t>()).at("start"), "unknown");
+
+  // without a header: x<TAB>z, t built from --sample-rate 10000 (input_csv's 1e-4 s)
+  std::istringstream sim(slurp(path("rem.csv")));
+  std::string line, xz;
+  std::getline(sim, line);
+  while (std::getline(sim, line)) {
+    const std::size_t c = line.find(',');
+    std::string rest = line.substr(c + 1);
+    rest[rest.find(',')] = '\t';
+    xz += rest + "\n";
+  }
+  const std::string raw = write("rem_xz.txt", xz);
+  const std::string fixed = " --plays 12 --dead-zones 1 --creep 12 --out ";
+  const Result a = run("identify --data " + path("rem.csv") + fixed + path("a.toml"));
+  const Result b = run("identify --sample-rate 10000 --data " + raw + fixed + path("b.toml"));
+  ASSERT_EQ(a.code, 0) << a.err;
+  ASSERT_EQ(b.code, 0) << b.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(a.out).at("rms_error").get<double>(),
+                   nlohmann::json::parse(b.out).at("rms_error").get<double>());
+  const Result h = run("identify --data " + raw + fixed + path("c.toml"));
+  EXPECT_EQ(h.code, 2);
+  EXPECT_NE(h.err.find("header must have the columns t,x,z"), std::string::npos) << h.err;
+  const Result bad = run("identify --sample-rate -5 --data " + raw + fixed + path("c.toml"));
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--sample-rate -5 must be > 0 (Hz)"), std::string::npos) << bad.err;
+}
