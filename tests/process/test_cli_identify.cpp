@@ -586,10 +586,11 @@ TEST_F(CliIdentifyAuto, RemanentStartAtZeroIsTakenAsUnknown) {
   ASSERT_GE(cands.size(), 2u);
   EXPECT_EQ(cands.at(0).at("start"), "zero state");
   EXPECT_EQ(cands.at(1).at("start"), "unknown");
-  // both counted from where a play of half the span (5 V) forgets the start: after the
-  // minor loops (3000 + 24 x 1500 + 3000 samples of 2 mV), the first rise to 10 V and back
-  // to within 0.1 % of 2 x 5 V (0.01 V): 42000 + 5000 + 4995 samples in
-  EXPECT_NEAR(sh.at("validation_from").at(0).get<double>(), 51995.0, 2.0);
+  // both counted from where a play of half the span (r = 5 V) forgets the start: its
+  // bounds started at x0 -/+ 5 = -5, 5 V; the rise to 6 V lifts the lower one to 1 V, and
+  // the first rise to 10 V (after the minor loops: 3000 + 24 x 1500 + 3000 samples of 2 mV)
+  // lifts both to x - 5, within 0.1 % of 2 x 5 V (0.01 V: 5 samples) of the top: 42000 + 5000 - 5
+  EXPECT_NEAR(sh.at("validation_from").at(0).get<double>(), 46995.0, 2.0);
   EXPECT_LT(cands.at(1).at("validation_rms_um").get<double>(), 0.95 * cands.at(0).at("validation_rms_um").get<double>());  // the 5 % margin
   EXPECT_EQ(j.at("record_starts").at(0).at("rule"), "memory wiped");
   EXPECT_EQ(cands.at(j.at("chosen").get<std::size_t>()).at("start"), "unknown");
