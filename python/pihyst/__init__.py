@@ -111,6 +111,11 @@ class FitReport:
     chosen: Optional[int] = None
     chosen_because: Optional[str] = None
     validation: Optional[dict] = None
+    # the index of the default structure the others were compared with, and the start
+    # search (chosen: "zero state" | "unknown" | "records' rule" | "given", because,
+    # validation_from per record)
+    default: Optional[int] = None
+    start_handling: Optional[dict] = None
 
     def to_dict(self) -> dict:
         """The report as a plain dict (``pihyst identify``'s JSON keys)."""
