@@ -84,6 +84,9 @@ enum StepFlag : std::uint32_t {
   // Rate laws: this sample's weights cannot be inverted by the method (unsupported sign
   // pattern, a zero S_k, or ill-conditioned for classical): the last invertible set was kept.
   step_weights_held = 1u << 8,
+  // Rate laws: this sample's rate was beyond the law's range (rate.max_rate): the weights
+  // are held at those of max_rate (math.md §5.7).
+  step_rate_beyond_range = 1u << 9,
 };
 
 // x clamped to [input_min, input_max] and to the sample's window [lo, hi] (e.g. a slew
@@ -132,7 +135,8 @@ struct StepResult {
   T x = T(0);          // input to apply (volts), always within [input.min, input.max] and [lo, hi]
   T x_request = T(0);  // what the inverse asked for before clamping
   T z_model = T(0);    // displacement the model predicts for that input
-  T rate = T(0);       // the rate the weights were computed from (0 for a constant law)
+  T rate = T(0);       // this sample's rate (0 for a constant law); the weights follow it
+                       // within the law's range, and max_rate beyond (step_rate_beyond_range)
   std::uint32_t flags = step_ok;
 };
 
@@ -184,11 +188,12 @@ class Compensator {
       (void)resize_storage<T, N>(*s, n);
     opt_ = opt;
     source_ = p.rate.source;
+    max_rate_ = p.rate.max_rate;
     input_min_ = m.input_min;
     input_max_ = m.input_max;
 
     // The weights at the initial rate must be invertible: the fallback of every sample.
-    law_.weights(rate_law ? p.rate.initial_rate : T(0), Span<T>(w_new_));
+    law_.weights(rate_law ? rate_in_law_range(p.rate.initial_rate, p.rate.max_rate) : T(0), Span<T>(w_new_));
     if (Error e = derive(Span<const T>(w_new_))) return e;
     for (std::size_t k = 0; k < n; ++k) {  // the inverse is configured with them below
       w_inv_[k] = tmp_inv_[k];
@@ -272,7 +277,11 @@ class Compensator {
     const T target = std::isnan(in.target) ? in.z : in.target;
     T v = T(0);
     if constexpr (rate_law) v = sample_rate(in);
-    if (!std::isfinite(in.z) || (opt_.method == Method::preview && !std::isfinite(target)) || !std::isfinite(v)) {
+    // Beyond the law's range the weights are those at max_rate (math.md §5.7); an infinite
+    // rate is within that only for a bounded law.
+    T v_law = v;
+    if constexpr (rate_law) v_law = rate_in_law_range(v, max_rate_);
+    if (!std::isfinite(in.z) || (opt_.method == Method::preview && !std::isfinite(target)) || !std::isfinite(v_law)) {
       out.x = last_x_;
       out.x_request = last_x_;
       out.rate = rate_;
@@ -283,8 +292,9 @@ class Compensator {
     if constexpr (rate_law) {
       rate_ = v;
       out.rate = v;
-      law_.weights(v, Span<T>(w_new_));
-      if (!derive_at(v)) out.flags |= step_weights_held;  // keeps the last valid set
+      if (v_law != v) out.flags |= step_rate_beyond_range;
+      law_.weights(v_law, Span<T>(w_new_));
+      if (!derive_at(v_law)) out.flags |= step_weights_held;  // keeps the last valid set
       // The inverse plays (with this sample's r', w', committed into them) in the states
       // that match the forward plays for these weights (eq 9, y'0 map).
       resync_inverse();
@@ -359,6 +369,8 @@ class Compensator {
   static constexpr bool rate_dependent() noexcept { return rate_law; }
   RateSource rate_source() const noexcept { return source_; }
   T rate() const noexcept { return rate_; }  // the rate of the last sample
+  // The law's range (rate.max_rate; infinity: unbounded): beyond it, step_rate_beyond_range.
+  T max_rate() const noexcept { return max_rate_; }
   const Conditioning<T, N>& conditioning() const noexcept { return cond_; }
   const TableOnePoints<T>& table_one() const noexcept { return table_.points(); }
   // What the model can reach over its major loop (at the initial weights for a rate law).
@@ -624,6 +636,7 @@ class Compensator {
   std::conditional_t<rate_law, TableOnePath<T, N>, NoPath> path_{};
   // The affine law: its sign-pattern intervals and their coefficients (derive_on_interval).
   std::conditional_t<interval_law, RateIntervals<T, N>, NoPath> intervals_{};
+  T max_rate_ = std::numeric_limits<T>::infinity();
   std::size_t rate_fallbacks_ = 0;
   PiOperator<T, N> inv_{};   // inverse plays (r', w'), eq (9)
   DeadZoneSet<T, M> dz_{};

@@ -4,6 +4,7 @@
 // the compensator, the rate-dependent model and the simulated plant all call it.
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "pihyst/error.hpp"
 
@@ -30,6 +31,10 @@ struct RateOptions {
   T sample_period = T(1e-4);  // s, the finite-difference step
   T time_constant = T(0);     // s, first-order low-pass on |rate|; 0 = no filter
   T initial_rate = T(0);      // the estimate until two samples exist (and the filter's start)
+  // The rate law's range (math.md §5.7): beyond it the law's weights are those at max_rate
+  // (rate_in_law_range, weight_law.hpp). Infinity: the law unbounded. Not the estimator's:
+  // the estimate itself is never clamped, only what the law is evaluated at.
+  T max_rate = std::numeric_limits<T>::infinity();
 };
 
 template <class T>
@@ -40,6 +45,8 @@ template <class T>
     return make_error(Errc::bad_constant, "rate.time_constant", no_index, static_cast<double>(o.time_constant));
   if (!(std::isfinite(o.initial_rate) && o.initial_rate >= T(0)))
     return make_error(Errc::bad_constant, "rate.initial_rate", no_index, static_cast<double>(o.initial_rate));
+  if (!(o.max_rate > T(0)))  // +inf allowed (unbounded); NaN, 0 and negatives refused
+    return make_error(Errc::bad_constant, "rate.max_rate", no_index, static_cast<double>(o.max_rate));
   return {};
 }
 

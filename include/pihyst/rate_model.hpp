@@ -3,6 +3,7 @@
 // the plays rate-independent, only the weights following the law.
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "pihyst/creep.hpp"
 #include "pihyst/error.hpp"
@@ -122,12 +123,14 @@ template <class T>
     const T vb = p.rate.source == RateSource::input ? (m.input_max - m.input_min) / p.rate.sample_period
                                                      : T(2) * zb0 / p.rate.sample_period;
     const T bb = sum_abs(p.rate_slopes) * xr;
+    // the law is evaluated at rates within its range (math.md §5.7)
+    const T v_law = std::fmin(std::fmax(vb, p.rate.initial_rate), p.rate.max_rate);
     if (!detail::fits_squared(bb) ||
-        (p.rate.source != RateSource::external && !detail::fits_squared(bb * std::fmax(vb, p.rate.initial_rate)))) {
+        (p.rate.source != RateSource::external && !detail::fits_squared(bb * v_law))) {
       const std::size_t k = largest(p.rate_slopes);
       return make_error(Errc::overflows, "play.rate_slopes", k, static_cast<double>(p.rate_slopes[k]));
     }
-    if (!detail::fits_squared(bb * p.rate.initial_rate))
+    if (!detail::fits_squared(bb * std::fmin(p.rate.initial_rate, p.rate.max_rate)))
       return make_error(Errc::overflows, "rate.initial_rate", no_index, static_cast<double>(p.rate.initial_rate));
   }
   if (!p.creep.empty()) {
@@ -172,6 +175,7 @@ class RateDependentPiModel {
     if (Error e = est_.configure(p.rate)) return e;
     if (Error e = creep_.configure(p.creep)) return e;
     source_ = p.rate.source;
+    max_rate_ = p.rate.max_rate;
     (void)resize_storage<T, N>(w_, p.model.play_weights.size());
     reset();
     return {};
@@ -181,15 +185,19 @@ class RateDependentPiModel {
     est_.reset();
     rate_ = est_.rate();
     creep_pending_ = true;
+    beyond_range_ = 0;
   }
   // The creep states at rest at x now (instead of at the next input).
   void relax_creep(T x) noexcept {
     creep_.relax(x);
     creep_pending_ = false;
   }
-  // One sample with the rate given.
+  // One sample with the rate given. Beyond the law's range (rate.max_rate) the weights are
+  // those at max_rate (math.md §5.7), and the sample is counted.
   T step(T x, T rate) noexcept {
-    law_.weights(rate, Span<T>(w_));
+    const T v = rate_in_law_range(rate, max_rate_);
+    if (v != rate) ++beyond_range_;
+    law_.weights(v, Span<T>(w_));
     pi_model_.pi().set_weights(Span<const T>(w_));
     rate_ = rate;
     if (creep_.empty()) return pi_model_.step(x);
@@ -210,6 +218,9 @@ class RateDependentPiModel {
   }
 
   T rate() const noexcept { return rate_; }
+  T max_rate() const noexcept { return max_rate_; }
+  // Samples since reset() whose rate was beyond the law's range (weights at max_rate).
+  std::size_t beyond_range_samples() const noexcept { return beyond_range_; }
   Span<const T> weights() const noexcept { return {w_.data(), w_.size()}; }
   const PiModel<T, N, M>& model() const noexcept { return pi_model_; }
   const Law& law() const noexcept { return law_; }
@@ -224,6 +235,8 @@ class RateDependentPiModel {
   RateSource source_ = RateSource::desired_output;
   Storage<T, N> w_{};
   T rate_ = T(0);
+  T max_rate_ = std::numeric_limits<T>::infinity();
+  std::size_t beyond_range_ = 0;
 };
 
 }  // namespace pihyst

@@ -20,6 +20,15 @@ constexpr T affine_weight(T alpha, T beta, T v) noexcept {
   return alpha + beta * v;
 }
 
+// math.md §5.7, the law's range: the rate a law is evaluated at, v within [0, max_rate]
+// passed through, beyond max_rate saturated at it (so w_k(v) = w_k(max_rate) there: a
+// bounded, continuous law). NaN passes through (the caller rejects it). The one home of
+// this equation: the compensator, the rate-dependent model and the simulated plant call it.
+template <class T>
+constexpr T rate_in_law_range(T v, T max_rate) noexcept {
+  return v > max_rate ? max_rate : v;
+}
+
 // Rate-independent weights (the paper's model): w_k = alpha_k. Refuses non-zero slopes.
 template <class T, std::size_t N = dynamic_size>
 class ConstantLaw {

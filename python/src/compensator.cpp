@@ -78,6 +78,7 @@ void bind_compensator(nb::module_& m) {
   m.attr("STEP_REJECTED") = static_cast<std::uint32_t>(pihyst::step_rejected);
   m.attr("STEP_UNREACHABLE") = static_cast<std::uint32_t>(pihyst::step_unreachable);
   m.attr("STEP_WEIGHTS_HELD") = static_cast<std::uint32_t>(pihyst::step_weights_held);
+  m.attr("STEP_RATE_BEYOND_RANGE") = static_cast<std::uint32_t>(pihyst::step_rate_beyond_range);
 }
 
 }  // namespace pihyst::python

@@ -134,6 +134,7 @@ void bind_plant(nb::module_& m) {
       .def_rw("dz_thresholds", &pihyst::runtime::SimPlantConfig::dz_thresholds)
       .def_rw("dz_weights", &pihyst::runtime::SimPlantConfig::dz_weights)
       .def_rw("velocity_filter_s", &pihyst::runtime::SimPlantConfig::velocity_filter_s)
+      .def_rw("max_rate_v_per_s", &pihyst::runtime::SimPlantConfig::max_rate_v_per_s)
       .def_rw("dynamics", &pihyst::runtime::SimPlantConfig::dynamics)
       .def_rw("natural_frequency_hz", &pihyst::runtime::SimPlantConfig::natural_frequency_hz)
       .def_rw("damping_ratio", &pihyst::runtime::SimPlantConfig::damping_ratio)

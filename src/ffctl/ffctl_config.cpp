@@ -318,6 +318,7 @@ const Key kKeys[] = {
     field<&C::sim, &Sim::dz_thresholds>("backend.sim", "dz_thresholds"),
     field<&C::sim, &Sim::dz_weights>("backend.sim", "dz_weights"),
     field<&C::sim, &Sim::velocity_filter_s>("backend.sim", "velocity_filter_s"),
+    field<&C::sim, &Sim::max_rate_v_per_s>("backend.sim", "max_rate_v_per_s"),
     field<&C::sim, &Sim::dynamics>("backend.sim", "dynamics"),
     field<&C::sim, &Sim::natural_frequency_hz>("backend.sim", "natural_frequency_hz"),
     field<&C::sim, &Sim::damping_ratio>("backend.sim", "damping_ratio"),

@@ -346,6 +346,10 @@ void fit_once(const std::vector<identify::Record>& recs, const IdentifySettings&
     std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
     mf.rate.sample_period = dt[dt.size() / 2];
     mf.rate.source = o.rate_signal == "input" ? RateSource::input : RateSource::desired_output;
+    // The law's range is the records' (math.md §5.7): beyond the fastest record's rate the
+    // weights are held at that rate's, not extrapolated.
+    const auto& v = m.report.record_velocities;
+    if (!v.empty()) mf.rate.max_rate = *std::max_element(v.begin(), v.end());
   }
   out.dead_zones = mf.dz_thresholds.size();
   (void)io::parse_model(io::to_toml(mf), model_source);  // the file must load back (validation of the result)

@@ -81,7 +81,8 @@ std::string optional_string(const toml::table& t, const std::string& source, con
   throw InputError(where(source, *n) + ": " + key + " = " + show(*n) + ": expected a string, got " + type_name(*n, kLoneNumber));
 }
 
-// [rate]: source, sample_period (required), time_constant, initial. Only with
+// [rate]: source, sample_period (required), time_constant, initial, max_rate (the law's
+// range, math.md §5.7; absent: unbounded). Only with
 // play.rate_slopes, which must match play.weights.
 void parse_rate_section(const toml::table& root, const std::string& source, ModelFile& m) {
   const toml::node* n = root.get("rate");
@@ -98,7 +99,7 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
   if (!n) throw InputError(source + ": missing section [rate] (play.rate_slopes needs rate.sample_period)");
   if (!n->is_table()) throw InputError(where(source, *n) + ": rate: expected a table [rate]");
   const toml::table& t = *n->as_table();
-  refuse_unknown_keys(t, source, "rate.", {"source", "sample_period", "time_constant", "initial"});
+  refuse_unknown_keys(t, source, "rate.", {"source", "sample_period", "time_constant", "initial", "max_rate"});
   const std::string src = optional_string(t, source, "source");
   if (src.empty() || src == "desired_output") {
     m.rate.source = RateSource::desired_output;
@@ -114,13 +115,16 @@ void parse_rate_section(const toml::table& root, const std::string& source, Mode
     throw InputError(source + ": missing rate.sample_period (s, the finite-difference step of the rate estimate)");
   optional_number(t, source, "rate", "time_constant", m.rate.time_constant);
   optional_number(t, source, "rate", "initial", m.rate.initial_rate);
+  optional_number(t, source, "rate", "max_rate", m.rate.max_rate);
   // (validate_rate_options says "bad_constant" for all three; name what each must be)
   if (Error e = validate_rate_options(m.rate)) {
     const std::string f = e.field;
     const char* why = f == "rate.sample_period"
                           ? "must be a finite number > 0 (s, the finite-difference step of the rate estimate)"
                       : f == "rate.time_constant" ? "must be a finite number >= 0 (s, the rate filter's time constant; 0: none)"
-                                                  : "must be a finite number >= 0 (um/s, the rate before the first sample)";
+                      : f == "rate.max_rate"
+                          ? "must be a number > 0 (the rate law's range, in the rate's units: beyond it the weights are those at max_rate)"
+                          : "must be a finite number >= 0 (um/s, the rate before the first sample)";
     throw InputError(source + ": " + (f == "rate.initial_rate" ? std::string("rate.initial") : f) + " = " +
                      text::number_text(e.value) + ": " + why);
   }
@@ -302,6 +306,7 @@ std::string to_toml(const ModelFile& m) {
       << "\nsample_period = " << format_number(m.rate.sample_period)
       << "\ntime_constant = " << format_number(m.rate.time_constant)
       << "\ninitial = " << format_number(m.rate.initial_rate) << "\n";
+  if (m.rate_dependent() && std::isfinite(m.rate.max_rate)) o << "max_rate = " << format_number(m.rate.max_rate) << "\n";
   if (m.has_creep())
     o << "\n[creep]\nthresholds = " << format_array(m.creep_thresholds)
       << "\ntime_constants = " << format_array(m.creep_time_constants)

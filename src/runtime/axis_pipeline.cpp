@@ -161,6 +161,7 @@ AxisCommand AxisPipeline::command(const AxisSample& in, double w_next) noexcept 
         if (r.flags & step_clamped_low) out.flags |= x <= comp_.input_min() ? trace_clamped_low : trace_slew_limited;
         if (r.flags & step_clamped_high) out.flags |= x >= comp_.input_max() ? trace_clamped_high : trace_slew_limited;
         if (r.flags & step_weights_held) out.flags |= trace_weights_held;
+        if (r.flags & step_rate_beyond_range) out.flags |= trace_rate_beyond_range;
         // Defence in depth: never step past the slew limit, whatever the compensator did.
         x = limits_.limit_slew(x, command_v_, out.flags);
       }
@@ -208,6 +209,7 @@ void AxisPipeline::record(const AxisSample& in, LoopState state, double written,
   if (out.flags & trace_slew_limited) ++slew_limited_;
   if (out.flags & (trace_clamped_low | trace_clamped_high)) ++clamped_;
   if (out.flags & trace_weights_held) ++weights_held_;
+  if (out.flags & trace_rate_beyond_range) ++rate_beyond_range_;
   model_um_ = model_next_;
 
   fb_output_.store(fb_.output(), std::memory_order_relaxed);
@@ -228,6 +230,7 @@ AxisStats AxisPipeline::stats() const noexcept {
   s.slew_limited = slew_limited_;
   s.clamped = clamped_;
   s.weights_held = weights_held_;
+  s.rate_beyond_range = rate_beyond_range_;
   s.holds = hold_drift_.holds();
   for (std::size_t i = 0; i < s.hold_drift_um.size(); ++i) s.hold_drift_um[i] = hold_drift_.drift(i);
   s.control = control_stats();

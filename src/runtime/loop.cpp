@@ -316,6 +316,7 @@ LoopStats ControlLoop::stats() const {
     s.slew_limited = a.slew_limited;
     s.clamped = a.clamped;
     s.weights_held = a.weights_held;
+    s.rate_beyond_range = a.rate_beyond_range;
     s.fault_events = events_;
     for (std::size_t i = 0; i < axis_count_; ++i) s.axes.push_back(axes_[i]->stats());
   }

@@ -20,7 +20,10 @@ void apply_model(SimPlantConfig& cfg, const io::ModelFile& model, const std::str
   cfg.play_thresholds = model.play_thresholds;
   cfg.weight_alpha = model.play_weights;
   cfg.weight_beta = model.rate_dependent() ? model.rate_slopes : std::vector<double>(model.play_weights.size(), 0.0);
-  if (model.rate_dependent()) cfg.velocity_filter_s = model.rate.time_constant;
+  if (model.rate_dependent()) {
+    cfg.velocity_filter_s = model.rate.time_constant;
+    cfg.max_rate_v_per_s = model.rate.max_rate;  // the law's range (math.md §5.7), V/s as the plant's
+  }
   cfg.dz_thresholds = model.dz_thresholds;
   cfg.dz_weights = model.dz_weights;
   cfg.model_creep_thresholds = model.creep_thresholds;

@@ -121,6 +121,8 @@ void SimPlantConfig::validate() const {
   require(detail::check_finite<double>(dz_weights, "backend.sim.dz_weights"));
   if (!(std::isfinite(velocity_filter_s) && velocity_filter_s >= 0))
     bad("velocity_filter_s", velocity_filter_s, "must be finite and >= 0");
+  if (!(max_rate_v_per_s > 0))
+    bad("max_rate_v_per_s", max_rate_v_per_s, "must be a number > 0 (V/s, the rate law's range; inf: unbounded)");
   if (dynamics) {
     finite_pos("natural_frequency_hz", natural_frequency_hz);
     // (with the Nyquist bound of validate_period this keeps the RK4 sub-steps stable)
@@ -196,6 +198,7 @@ RateModelParams<double> SimPlant::actuator_params(double creep_sample_period) co
   p.model.input_max = cfg_.amplifier_max_v / cfg_.amplifier_gain;
   p.rate_slopes = cfg_.weight_beta;
   p.rate.source = RateSource::external;  // the plant gives the rate of its input (below)
+  p.rate.max_rate = cfg_.max_rate_v_per_s;
   if (cfg_.has_model_creep())
     p.creep = {cfg_.model_creep_thresholds, cfg_.model_creep_time_constants, cfg_.model_creep_weights, creep_sample_period};
   return p;
@@ -430,7 +433,7 @@ std::vector<double> SimPlant::cumulative_weights_at(double v) const {
   std::vector<double> s;
   double acc = 0.0;
   for (std::size_t k = 0; k < cfg_.weight_alpha.size(); ++k) {
-    acc += affine_weight(cfg_.weight_alpha[k], cfg_.weight_beta[k], v);
+    acc += affine_weight(cfg_.weight_alpha[k], cfg_.weight_beta[k], rate_in_law_range(v, cfg_.max_rate_v_per_s));
     s.push_back(acc);
   }
   return s;

@@ -23,6 +23,7 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
           {"slew_limited_samples", s.slew_limited},
           {"clamped_samples", s.clamped},
           {"weights_held_samples", s.weights_held},
+          {"rate_beyond_range_samples", s.rate_beyond_range},
           {"final_state", loop_state_name(s.final_state)},
           {"stop", {{"end", stop_end_name(s.stop_end)}, {"s", static_cast<double>(s.stop_samples) * s.period_s}}},
           {"control",
@@ -63,6 +64,7 @@ nlohmann::json loop_stats_json(const LoopStats& s) {
                       {"slew_limited_samples", a.slew_limited},
                       {"clamped_samples", a.clamped},
                       {"weights_held_samples", a.weights_held},
+                      {"rate_beyond_range_samples", a.rate_beyond_range},
                       {"ilc_iterations", a.control.ilc_iterations},
                       {"ilc_period_rms_um", a.control.ilc_period_rms_um},
                       {"ilc_state", control::ilc_state_name(a.control.ilc_state)}});

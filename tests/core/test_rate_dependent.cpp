@@ -1,7 +1,9 @@
 // The rate-dependent model and compensator (math.md §5).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <limits>
 #include <cmath>
 #include <cstdlib>
 #include <new>
@@ -226,6 +228,77 @@ TEST(RateCompensator, HoldsWeightsWhereTheLawIsNotInvertible) {
   EXPECT_NE(held.flags & pihyst::step_weights_held, 0u);
   EXPECT_NEAR(comp.weights()[0], law.at(2.0)[0], 1e-15);
   EXPECT_TRUE(std::isfinite(held.x));
+}
+
+
+// The law's range (math.md §5.7): beyond max_rate the compensator holds the weights of
+// max_rate and flags the sample; the inputs are those of an unbounded compensator given
+// min(v, max_rate) (computed here), bit for bit, on a record that goes beyond and back.
+TEST(RateCompensatorRange, BeyondMaxRateHoldsTheWeightsOfMaxRate) {
+  const Law law;
+  const double v_max = 5.0;
+  auto p = rate_params(law, pihyst::RateSource::external, 1e-4, 1.0);
+  pihyst::RateCompensator<double, 12, 3> unbounded;
+  ASSERT_FALSE(unbounded.configure(p));
+  p.rate.max_rate = v_max;
+  pihyst::RateCompensator<double, 12, 3> bounded;
+  ASSERT_FALSE(bounded.configure(p));
+  EXPECT_EQ(bounded.max_rate(), v_max);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> rate(0.0, 40.0), z(0.5, 5.0);
+  std::size_t beyond = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const double v = i % 100 == 0 ? std::numeric_limits<double>::infinity() : rate(rng);
+    const double zi = z(rng);
+    const auto b = bounded.step(at_rate(zi, v));
+    const auto u = unbounded.step(at_rate(zi, std::min(v, v_max)));
+    ASSERT_EQ(b.x, u.x) << "sample " << i << " rate " << v;
+    ASSERT_TRUE(std::isfinite(b.x) && std::isfinite(b.z_model)) << "sample " << i;
+    EXPECT_EQ(b.flags & pihyst::step_rejected, 0u) << "an infinite rate is within a bounded law";
+    const bool flagged = (b.flags & pihyst::step_rate_beyond_range) != 0;
+    EXPECT_EQ(flagged, v > v_max) << "sample " << i << " rate " << v;
+    beyond += flagged;
+    if (v > v_max) {
+      const std::vector<double> w = law.at(v_max);  // alpha + beta v_max, computed here
+      for (std::size_t k = 0; k < 12; ++k) EXPECT_NEAR(bounded.weights()[k], w[k], 1e-12 * (1 + std::fabs(w[k])));
+    }
+  }
+  EXPECT_GT(beyond, 1000u);
+  // (a NaN StepInput::rate means "the configured source's"); an unbounded law still rejects
+  // an infinite rate
+  EXPECT_NE(unbounded.step(at_rate(1.0, std::numeric_limits<double>::infinity())).flags & pihyst::step_rejected, 0u);
+}
+
+TEST(RateCompensatorRange, BadMaxRateIsRefused) {
+  const Law law;
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    auto p = rate_params(law, pihyst::RateSource::external, 1e-4, 1.0);
+    p.rate.max_rate = bad;
+    pihyst::RateCompensator<double, 12, 3> comp;
+    const pihyst::Error e = comp.configure(p);
+    EXPECT_EQ(e.code, pihyst::Errc::bad_constant) << bad;
+    EXPECT_STREQ(e.field, "rate.max_rate") << bad;
+  }
+}
+
+// The forward model: beyond max_rate its output is the unbounded model's at max_rate, and it
+// counts the samples.
+TEST(RateModelRange, SaturatesBeyondMaxRateAndCounts) {
+  const Law law;
+  auto p = rate_params(law, pihyst::RateSource::external, 1e-4, 0.0);
+  pihyst::RateDependentPiModel<double, 12, 3> unbounded, bounded;
+  ASSERT_FALSE(unbounded.configure(p));
+  p.rate.max_rate = 4.0;
+  ASSERT_FALSE(bounded.configure(p));
+  std::size_t expected = 0;
+  for (int i = 0; i < 500; ++i) {
+    const double x = 5.0 + 4.0 * std::sin(0.05 * i), v = 0.1 * i;
+    expected += v > 4.0;
+    ASSERT_EQ(bounded.step(x, v), unbounded.step(x, std::min(v, 4.0))) << i;
+  }
+  EXPECT_EQ(bounded.beyond_range_samples(), expected);
+  bounded.reset();
+  EXPECT_EQ(bounded.beyond_range_samples(), 0u);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // The rate-dependent extension of the TOML model file: [play] rate_slopes and [rate].
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 
 #include <pihyst/io/model_file.hpp>
@@ -83,3 +84,24 @@ TEST(ModelFileRate, BadRateSectionsAreRefused) {
 }
 
 }  // namespace
+
+// [rate] max_rate, the law's range (math.md §5.7): absent is unbounded and not written; a
+// finite one round-trips; 0, negatives and nan are refused naming the field.
+TEST(ModelFileRateRange, MaxRateRoundTripsAndIsOptional) {
+  const auto unbounded = parse_model(kRate, "m.toml");
+  EXPECT_TRUE(std::isinf(unbounded.rate.max_rate));
+  EXPECT_EQ(pihyst::io::to_toml(unbounded).find("max_rate"), std::string::npos);
+  const auto m = parse_model(with("initial = 5\n", "initial = 5\nmax_rate = 250.5\n"), "m.toml");
+  EXPECT_EQ(m.rate.max_rate, 250.5);
+  const auto back = parse_model(pihyst::io::to_toml(m), "again.toml");
+  EXPECT_EQ(back.rate.max_rate, 250.5);
+  EXPECT_EQ(m.rate_params().rate.max_rate, 250.5);
+}
+
+TEST(ModelFileRateRange, BadMaxRateIsRefused) {
+  for (const char* bad : {"0", "-1", "nan"}) {
+    const std::string e = error_of(with("initial = 5\n", std::string("initial = 5\nmax_rate = ") + bad + "\n"));
+    EXPECT_NE(e.find("rate.max_rate"), std::string::npos) << bad << ": " << e;
+    EXPECT_NE(e.find("must be a number > 0"), std::string::npos) << bad << ": " << e;
+  }
+}

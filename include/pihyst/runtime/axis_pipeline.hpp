@@ -52,6 +52,7 @@ struct AxisStats {
   std::uint64_t slew_limited = 0;
   std::uint64_t clamped = 0;
   std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
+  std::uint64_t rate_beyond_range = 0;  // rate-dependent: samples beyond the law's range (math.md §5.7)
   std::size_t holds = 0;           // step trajectories (hold_drift.hpp)
   std::array<double, HoldDrift::capacity> hold_drift_um{};
   ControlStats control{};          // the feedback path and the learning (ILC state)
@@ -149,7 +150,7 @@ class AxisPipeline {
   int running_samples_ = 0;  // consecutive running samples (saturates)
 
   double sum_sq_ = 0.0, max_err_ = 0.0;
-  std::uint64_t tracking_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0;
+  std::uint64_t tracking_ = 0, slew_limited_ = 0, clamped_ = 0, weights_held_ = 0, rate_beyond_range_ = 0;
   HoldDrift hold_drift_;
 
   std::atomic<double> fb_output_{0.0}, fb_integrator_{0.0}, ilc_rms_{0.0};

@@ -134,6 +134,7 @@ struct LoopStats {  // valid after wait(); the counters also while running
   std::uint64_t slew_limited = 0;
   std::uint64_t clamped = 0;
   std::uint64_t weights_held = 0;  // rate-dependent: samples that kept the last invertible weights
+  std::uint64_t rate_beyond_range = 0;  // rate-dependent: samples beyond the law's range (math.md §5.7)
   std::array<FaultEvent, 16> fault_events{};  // the first 16
   LoopState final_state = LoopState::stopped;
   StopEnd stop_end = StopEnd::none;

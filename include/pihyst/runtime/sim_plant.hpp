@@ -9,12 +9,14 @@
 //
 // Rate dependence (math.md §5): the play weights follow w_k(v) = alpha_k + beta_k v,
 // v = |dx/dt| of the actuator input in D/A volts per second (amplifier output / gain),
-// low-pass filtered. The shipped defaults are the Section III-D plant at
+// low-pass filtered, and within the law's range max_rate_v_per_s (math.md §5.7, saturating
+// beyond it). The shipped defaults are the Section III-D plant at
 // v = 160 V/s (a full-range 8 Hz triangle: S_0 = -1.603, ill-conditioned); only the
 // first two weights depend on v, so S_0(v) = 0.4 - 0.01251875 v and every other S_k is
 // the paper's: at 20 V/s (1 Hz) S_0 = 0.1496 > 0, well-conditioned.
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -91,6 +93,10 @@ struct SimPlantConfig {
   std::vector<double> dz_thresholds;
   std::vector<double> dz_weights;
   double velocity_filter_s = 0.002;     // first-order low-pass of |dx/dt|
+  // The rate law's range (math.md §5.7): beyond it the weights saturate at those of this
+  // rate, so the plant stays physical however fast it is driven. Infinity (the default, as
+  // the plant was recorded with): unbounded.
+  double max_rate_v_per_s = std::numeric_limits<double>::infinity();
   // The actuator's own creep operator K[x] on its input (math.md §8.3: z = S[H[x] + K[x]],
   // as a model file's [creep]; weights n_r or n_r n_tau); all empty: none. Unlike `creep`
   // below (a log law on the displacement) it is the identified model's creep, so a plant
@@ -166,7 +172,7 @@ class SimPlant final : public driver::IoDriver {
   double true_position_um() const noexcept { return cfg_.sensor_offset_um + z_ + disturb_um_; }
   double filtered_velocity() const noexcept { return rate_.rate(); }
   std::uint64_t steps() const noexcept { return steps_; }
-  // Cumulative weight sums S_k of the plant at input velocity v (V/s).
+  // Cumulative weight sums S_k of the plant at input velocity v (V/s; beyond max_rate_v_per_s, at it).
   std::vector<double> cumulative_weights_at(double v) const;
   // The D/A code a voltage is written as (round to nearest, clamped).
   std::uint32_t code_for(double volts) const noexcept;

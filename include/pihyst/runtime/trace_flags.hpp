@@ -27,6 +27,7 @@ enum TraceFlag : std::uint32_t {
   trace_periods_skipped = 1u << 16, // OverrunPolicy::skip skipped periods before this sample
   trace_reading_lags = 1u << 17,    // the reading answers an older command: not tracking
   trace_stop_cut = 1u << 18,        // the stop ramp was cut short (max_stop_s or a second request)
+  trace_rate_beyond_range = 1u << 19,  // the rate was beyond the rate law's range: weights at max_rate
 };
 
 // The flags by name, bit i at index i (`ffctl --list-trace-flags`; docs/ffctl.md is checked against it).
@@ -54,6 +55,7 @@ inline constexpr TraceFlagName trace_flag_names[] = {
     {trace_periods_skipped, "periods_skipped"},
     {trace_reading_lags, "reading_lags"},
     {trace_stop_cut, "stop_cut"},
+    {trace_rate_beyond_range, "rate_beyond_range"},
 };
 constexpr bool trace_flag_names_in_bit_order() {
   for (std::size_t i = 0; i < std::size(trace_flag_names); ++i)
@@ -61,6 +63,6 @@ constexpr bool trace_flag_names_in_bit_order() {
   return true;
 }
 static_assert(trace_flag_names_in_bit_order(), "trace_flag_names: one entry per bit, in bit order");
-static_assert(std::size(trace_flag_names) == 19, "a new TraceFlag needs its name in trace_flag_names");
+static_assert(std::size(trace_flag_names) == 20, "a new TraceFlag needs its name in trace_flag_names");
 
 }  // namespace pihyst::runtime
