@@ -76,6 +76,10 @@ CLI::App* add_identify_command(CLI::App& app, IdentifyOptions& o) {
   c->add_flag("--auto", o.auto_structure,
               "Choose the plays, dead zones, layout and creep by validation on held-out blocks (25 %) of each record, "
               "then fit that structure on all of it (the JSON lists the candidates)");
+  c->add_flag("--dynamics", o.dynamics,
+              "Also fit the linear dynamics (resonance, damping, delay) to the residual of the fitted model "
+              "(math.md 7.4; needs a uniform time column and records fast enough to excite the resonance); "
+              "the JSON adds `dynamics`");
   c->add_option("--out", o.out, "Model file to write (TOML)")->required();
   c->add_option("--report", o.report, "Draw measured vs fitted loops and the error to this PNG");
   c->add_option("--layout", o.layout, "Play thresholds: one-sided (r_n = input max / 2, the paper) | uniform")

@@ -104,6 +104,9 @@ class FitReport:
     output_offsets_tried: List[str] = dataclasses.field(default_factory=list)
     record_starts: List[dict] = dataclasses.field(default_factory=list)
     dead_zones: Optional[int] = None
+    # dynamics=True (None otherwise): the linear dynamics' fit, `pihyst identify --dynamics`'s
+    # `dynamics` (natural_frequency_hz, damping_ratio, delay_samples, ...; docs/cli.md)
+    dynamics: Optional[dict] = None
     # structure="auto" (None otherwise): each candidate structure with its training and
     # validation rms, whether it is usable (and why not), the index of the one chosen and why,
     # and how the records were split (docs/cli.md "identify --auto")
@@ -169,6 +172,7 @@ def identify(
     creep_hold_settle: float = 0.01,
     progress: Optional[Callable[[float], None]] = None,
     structure: str = "given",
+    dynamics: bool = False,
 ) -> Tuple[Model, FitReport]:
     """Fit a model to measured records, as ``pihyst identify`` does (docs/cli.md).
 
@@ -185,6 +189,8 @@ def identify(
     else until the plays' memory is wiped); ``max_evaluations``; ``name``; ``creep``
     (N creep thresholds, 0: none; needs uniform ``t``), ``creep_time_constants`` (s),
     ``creep_weights`` per-tau | averaged, ``creep_ridge``, ``creep_source`` joint | holds, ``creep_hold_settle`` (s).
+    ``dynamics=True`` is ``pihyst identify --dynamics``: the report's ``dynamics`` gives the
+    resonance, damping and delay fitted to the residual of the model (needs uniform ``t``).
     ``progress(fraction)`` is called from the fit (with the GIL taken for it).
     ``structure="auto"`` is ``pihyst identify --auto``: the plays, dead zones, layout and
     creep are chosen by validation on held-out blocks (25 %) of each record (leave plays, dead_zones,
@@ -226,6 +232,7 @@ def identify(
         err.field = "structure"
         raise err
     s.auto_structure = structure == "auto"
+    s.dynamics = bool(dynamics)
     model, report = _pihyst._identify(recs, names, s, progress)
     fields = {f.name for f in dataclasses.fields(FitReport)}
     return model, FitReport(**{k: v for k, v in report.items() if k in fields})

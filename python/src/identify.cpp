@@ -99,7 +99,8 @@ void bind_identify(nb::module_& m) {
       .def_rw("creep_ridge", &pihyst::identify_tool::IdentifySettings::creep_ridge)
       .def_rw("auto_structure", &pihyst::identify_tool::IdentifySettings::auto_structure)
       .def_rw("creep_source", &pihyst::identify_tool::IdentifySettings::creep_source)
-      .def_rw("creep_hold_settle", &pihyst::identify_tool::IdentifySettings::creep_hold_settle);
+      .def_rw("creep_hold_settle", &pihyst::identify_tool::IdentifySettings::creep_hold_settle)
+      .def_rw("dynamics", &pihyst::identify_tool::IdentifySettings::dynamics);
   m.def("_identify", &identify, "records"_a, "sources"_a, "settings"_a, "progress"_a = nb::none(),
         "Fit (internal; use pihyst.identify): records as (t or None, x, z) tuples of float64 arrays. Returns\n"
         "(Model, report dict with `pihyst identify`'s keys). The GIL is released during the fit.");

@@ -521,6 +521,49 @@ std::string hold_offset_warning(const IdentifiedModel& fitted, const std::vector
   return "";
 }
 
+// --dynamics (math.md §7.4): the fitted model's output for each record's input against the
+// record's z (less the offset), from the record's fit start on.
+static void fit_model_dynamics(const std::vector<identify::Record>& raw, const std::string& data, IdentifiedModel& im) {
+  std::vector<double> dt;
+  for (const id::Record& r : raw) {
+    if (r.t.size() != r.x.size())
+      throw io::InputError("identify --dynamics (" + data + "): " + r.source + " has no time column t (the dynamics need the sample period)",
+                           "t");
+    for (std::size_t i = 1; i < r.t.size(); ++i) dt.push_back(r.t[i] - r.t[i - 1]);
+  }
+  if (dt.empty()) throw io::InputError("identify --dynamics (" + data + "): no samples", "t");
+  std::vector<double> sorted = dt;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+  const double T = sorted[sorted.size() / 2];
+  for (std::size_t i = 0; i < dt.size(); ++i)
+    if (std::fabs(dt[i] - T) > 0.01 * T)
+      throw io::InputError("identify --dynamics (" + data + "): the time column is not uniform (a step of " +
+                               text::number_text(dt[i]) + " s against the median " + text::number_text(T) +
+                               " s); the dynamics need one sample period",
+                           "t", i, dt[i]);
+  std::vector<id::DynamicsRecord> recs;
+  for (std::size_t r = 0; r < raw.size(); ++r) {
+    id::Record rec = raw[r];
+    if (r < im.fit.report.record_velocities.size()) rec.velocity = im.fit.report.record_velocities[r];
+    id::DynamicsRecord d;
+    d.source = rec.source;
+    d.z_static = id::predict(im.fit, rec);
+    for (double z : rec.z) d.z.push_back(z - im.z_offset);
+    d.fit_from = r < im.starts.size() ? im.starts[r].fit_from : 0;
+    recs.push_back(std::move(d));
+  }
+  id::DynamicsOptions opt;
+  opt.sample_period = T;
+  try {
+    im.dynamics = id::fit_dynamics(recs, opt);
+  } catch (const id::FitError& e) {
+    const std::string msg = "identify --dynamics (" + data + "): " + e.what();
+    if (e.kind() == id::FitError::Kind::result) throw std::runtime_error(msg);
+    throw io::InputError(msg, e.field(), e.index(), e.value());
+  }
+  im.dynamics_sample_period = T;
+}
+
 IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const IdentifySettings& o,
                                const std::string& data, const std::string& model_source) {
   check_identify_settings(o);
@@ -571,6 +614,7 @@ IdentifiedModel identify_model(const std::vector<identify::Record>& raw, const I
   for (std::string& w : best.warnings)
     if (std::find(once.begin(), once.end(), w) == once.end()) once.push_back(std::move(w));
   best.warnings = std::move(once);
+  if (o.dynamics) fit_model_dynamics(raw, data, best);
   return best;
 }
 
@@ -616,6 +660,20 @@ nlohmann::json identify_json(const IdentifiedModel& im, const IdentifySettings& 
   for (const RecordStart& st : im.starts)
     starts.push_back({{"record", st.source}, {"fit_from", st.fit_from}, {"skipped_s", st.skipped_s}, {"rule", st.rule}});
   j["record_starts"] = starts;
+  if (im.dynamics) {
+    const id::DynamicsFit& d = *im.dynamics;
+    j["dynamics"] = {{"natural_frequency_hz", d.natural_frequency_hz},
+                     {"damping_ratio", d.damping_ratio},
+                     {"delay_samples", d.delay_samples},
+                     {"delay_s", d.delay_s},
+                     {"natural_frequency_se_hz", d.natural_frequency_se_hz},
+                     {"damping_ratio_se", d.damping_ratio_se},
+                     {"rms_residual_um", d.rms_residual_um},
+                     {"rms_static_um", d.rms_static_um},
+                     {"rms_dynamic_um", d.rms_dynamic_um},
+                     {"samples", d.samples},
+                     {"sample_period_s", im.dynamics_sample_period}};
+  }
   j["dead_zones"] = im.dead_zones;
   j["dead_zone_thresholds"] = m.dz_thresholds;
   j["dead_zone_weights"] = m.dz_weights;

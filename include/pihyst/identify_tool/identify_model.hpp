@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pihyst/identify/dynamics.hpp"
 #include "pihyst/identify/fitted_model.hpp"
 #include "pihyst/identify/records.hpp"
 #include "pihyst/identify_tool/structure_search.hpp"
@@ -72,6 +73,9 @@ struct IdentifySettings {
   // leave out the hold-offset check of hold_offset_warning (--auto's candidates: it compares
   // them on held-out data instead)
   bool no_hold_check = false;
+  // --dynamics: also fit the linear dynamics (resonance, damping, delay) to the residual of
+  // the fitted model (math.md §7.4, identify/dynamics.hpp); needs a uniform time column.
+  bool dynamics = false;
 };
 
 // The options' own checks, before any data is read (InputError, field() the option).
@@ -103,6 +107,8 @@ struct IdentifiedModel {
   std::size_t dead_zones = 0;   // the dead zones the returned model has (fewer than asked if those were not invertible)
   std::vector<std::string> warnings;  // the fit's and these choices'
   std::optional<StructureSearch> search;  // --auto: what it tried and why it chose
+  std::optional<identify::DynamicsFit> dynamics;  // --dynamics
+  double dynamics_sample_period = 0;             // s, the records' step it was fitted at
 };
 
 // A sensor offset identify_model() tries (IdentifiedModel::z_offset and its rule).
