@@ -85,6 +85,16 @@ int run_feedback(std::uint64_t seed, const std::string& model) {
   return 0;
 }
 
+// pihyst repro scan-speed: docs/feedback.md's scan-speed table (JSON).
+int run_scan_speed(std::uint64_t seed, const std::string& model) {
+  pihyst::repro::ScanSpeedOptions o;
+  o.seed = seed;
+  const pihyst::repro::ScanSpeedStudy st = pihyst::repro::scan_speed_study(o);
+  if (!model.empty()) io::write_file_atomically(model, io::to_toml(st.model), "--write-model");
+  emit(pihyst::repro::scan_speed_json(seed, st));
+  return 0;
+}
+
 int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const bool want_data = !csv.empty() || !plot.empty();
   if (figure == "eq9" || figure == "fig5") {
@@ -228,9 +238,9 @@ int main(int argc, char** argv) {
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
   repro->add_option("figure", figure,
                     "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant) | feedback (PID and ILC beside the "
-                    "feed-forward, simulated plant with a resonance)")
+                    "feed-forward, simulated plant with a resonance) | scan-speed (learning on the 400 Hz resonance's plant)")
       ->required()
-      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "scan-speed"}));
   std::uint64_t seed = 1;
   repro->add_option("--seed", seed, "nonperiodic, table2, feedback: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
@@ -310,6 +320,7 @@ int main(int argc, char** argv) {
     }
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro && figure == "feedback") return run_feedback(seed, table2_model);
+    if (*repro && figure == "scan-speed") return run_scan_speed(seed, table2_model);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

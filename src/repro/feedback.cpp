@@ -24,6 +24,8 @@ struct Motion {
   std::size_t period;   // samples; 0: not periodic
 };
 
+}  // namespace
+
 // The rms errors over samples [from, to) of a run: measured (tracking samples, the loop's
 // aligned error) and true (the true displacement against the set-point of the same sample).
 void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row) {
@@ -62,6 +64,8 @@ double sensor_floor(const runtime::PlantRun& run, std::int64_t from, std::int64_
   }
   return n ? std::sqrt(s2 / static_cast<double>(n)) : NAN;
 }
+
+namespace {
 
 // Time from sample `from` until |true error| stays within `band` up to sample `to`
 // (exclusive); -1 when it never does.

@@ -118,6 +118,54 @@ json feedback_json(std::uint64_t seed, const FeedbackStudy& st) {
   return out;
 }
 
+json scan_speed_json(std::uint64_t seed, const ScanSpeedStudy& st) {
+  json rows = json::array();
+  for (const auto& r : st.rows) {
+    json j = {{"motion", r.motion},
+              {"config", r.config},
+              {"ilc_periods", r.ilc_periods},
+              {"window_s", {r.window_start_s, r.window_end_s}},
+              {"rms_measured_um", number_or_null(r.rms_measured_um)},
+              {"rms_true_um", number_or_null(r.rms_true_um)},
+              {"max_true_um", number_or_null(r.max_true_um)},
+              {"sensor_floor_um", number_or_null(r.sensor_floor_um)}};
+    if (r.ilc_periods > 0) j["ilc_holds"] = r.ilc_holds;
+    rows.push_back(j);
+  }
+  const identify::DynamicsFit& d = st.dynamics;
+  const runtime::IlcConfig& ilc = st.learning.ilc;
+  return {{"figure", "scan-speed"},
+          {"seed", seed},
+          {"units", "um"},
+          {"plant",
+           {{"natural_frequency_hz", st.plant.natural_frequency_hz},
+            {"damping_ratio", st.plant.damping_ratio},
+            {"sensor_delay_samples", st.plant.sensor_delay_samples},
+            {"max_rate_v_per_s", st.plant.max_rate_v_per_s},
+            {"creep", st.plant.creep.enabled}}},
+          {"model_max_rate", number_or_null(st.model.rate.max_rate)},
+          {"dynamics",
+           {{"natural_frequency_hz", d.natural_frequency_hz},
+            {"damping_ratio", d.damping_ratio},
+            {"delay_samples", d.delay_samples},
+            {"natural_frequency_se_hz", d.natural_frequency_se_hz},
+            {"rms_residual_um", d.rms_residual_um},
+            {"rms_dynamic_um", d.rms_dynamic_um}}},
+          {"controllers",
+           {{"ff+pid", {{"kp", st.ff_pid.pid.kp}, {"ki", st.ff_pid.pid.ki}}},
+            {"ff+pid+ilc",
+             {{"kp", st.learning.pid.kp},
+              {"ki", st.learning.pid.ki},
+              {"ilc_gain", ilc.gain},
+              {"ilc_lead_samples", ilc.lead_samples},
+              {"ilc_q_taps", ilc.q_taps},
+              {"ilc_q_cutoff_hz", ilc.q_cutoff_hz},
+              {"ilc_plant_resonance_hz", ilc.plant_resonance_hz},
+              {"ilc_plant_damping", ilc.plant_damping}}}}},
+          {"z_range_um", {st.z_low_um, st.z_high_um}},
+          {"rows", rows}};
+}
+
 json table2_json(const Table2Options& opt, const Table2Result& r) {
   json j;
   j["figure"] = "table2";

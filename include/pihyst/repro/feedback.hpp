@@ -15,6 +15,7 @@
 
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/runtime/control_config.hpp"
+#include "pihyst/runtime/plant_run.hpp"
 #include "pihyst/runtime/sim_plant.hpp"
 
 namespace pihyst::repro {
@@ -55,6 +56,12 @@ struct FeedbackStudy {
   std::vector<FeedbackRow> rows;
   const FeedbackRow* row(const std::string& motion, const std::string& config, std::uint64_t periods = 0) const;
 };
+
+// A row's errors over samples [from, to) of a run (rms_measured_um, rms_true_um,
+// max_true_um), and the sensor floor there (rms of each reading against the true
+// displacement it reports, `delay` samples older): pihyst repro feedback's and scan-speed's.
+void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row);
+double sensor_floor(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, int delay);
 
 // The plant of the study: the default plant with the resonance and the sensor delay.
 runtime::SimPlantConfig feedback_plant(std::uint64_t seed);

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pihyst/repro/feedback.hpp"
+#include "pihyst/repro/scan_speed.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/table2.hpp"
 
@@ -18,6 +19,8 @@ nlohmann::json fig11_json(const Fig11Result& r);
 nlohmann::json nonperiodic_json(std::uint64_t seed, const NonperiodicResult& r);
 // docs/feedback.md's table: PID, feed-forward and ILC on the resonant plant.
 nlohmann::json feedback_json(std::uint64_t seed, const FeedbackStudy& study);
+// pihyst repro scan-speed: rows as feedback_json's, the plant, the identified dynamics.
+nlohmann::json scan_speed_json(std::uint64_t seed, const ScanSpeedStudy& study);
 // With the paper's measured Table II beside the simulated rows.
 nlohmann::json table2_json(const Table2Options& options, const Table2Result& r);
 
