@@ -132,7 +132,7 @@ json scan_speed_json(std::uint64_t seed, const ScanSpeedStudy& st) {
     if (r.ilc_periods > 0) j["ilc_holds"] = r.ilc_holds;
     rows.push_back(j);
   }
-  const identify::DynamicsFit& d = st.dynamics;
+  const ScanSpeedDynamics& d = st.dynamics;
   const runtime::IlcConfig& ilc = st.learning.ilc;
   return {{"figure", "scan-speed"},
           {"seed", seed},

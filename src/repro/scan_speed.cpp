@@ -5,6 +5,7 @@
 #include <random>
 #include <stdexcept>
 
+#include "pihyst/identify/dynamics.hpp"
 #include "pihyst/rate_model.hpp"
 #include "pihyst/repro/table2.hpp"
 #include "pihyst/runtime/plant_run.hpp"
@@ -74,7 +75,9 @@ ScanSpeedStudy scan_speed_setup(const ScanSpeedOptions& o) {
 
   identify::DynamicsOptions dopt;
   dopt.sample_period = 1.0 / o.rate_hz;
-  st.dynamics = identify::fit_dynamics({step_record(st.plant, st.model, o.rate_hz, o.seed)}, dopt);
+  const identify::DynamicsFit fit = identify::fit_dynamics({step_record(st.plant, st.model, o.rate_hz, o.seed)}, dopt);
+  st.dynamics = {fit.natural_frequency_hz, fit.damping_ratio, fit.delay_samples, fit.natural_frequency_se_hz,
+                 fit.rms_residual_um, fit.rms_dynamic_um};
   const double f0 = st.dynamics.natural_frequency_hz;
 
   // FF + PID: feedback.cpp's loop shape, its gain scaled to the lower resonance (ki in

@@ -102,6 +102,55 @@ TEST(SimPlant, RateIndependentPlantIsTheModel) {
   EXPECT_LT(worst, 1e-12);
 }
 
+// The plant's rate law within its range (max_rate_v_per_s, math.md §5.7): beyond it the
+// weights are those at the range's end (alpha + beta v_max, summed here); a motion slower
+// than the range gives the unbounded plant's displacement exactly, a faster one does not.
+TEST(SimPlantRateRange, WeightsSaturateBeyondTheStatedRate) {
+  SimPlantConfig c = quiet();
+  c.max_rate_v_per_s = 160.0;
+  SimPlant bounded(c);
+  const std::vector<double> at = bounded.cumulative_weights_at(1000.0);
+  double acc = 0;
+  for (std::size_t k = 0; k < c.weight_alpha.size(); ++k) {
+    acc += c.weight_alpha[k] + c.weight_beta[k] * 160.0;
+    EXPECT_NEAR(at[k], acc, 1e-12) << k;
+  }
+  auto run = [](SimPlantConfig cfg, double v_per_s) {
+    SimPlant p = make(std::move(cfg));
+    const pihyst::paper::TrianglePath path{10.0, v_per_s * kPeriod, 2};  // 0..10 V at v_per_s
+    std::vector<double> z;
+    for (std::size_t i = 0; i < path.size(); ++i) {
+      EXPECT_EQ(p.write(Command{0, path[i]}), IoStatus::ok);
+      Reading r;
+      EXPECT_EQ(p.read(static_cast<std::int64_t>(i) * kPeriodNs, r), IoStatus::ok);
+      z.push_back(p.true_position_um());
+    }
+    return z;
+  };
+  SimPlantConfig unbounded = quiet();
+  EXPECT_EQ(run(c, 80.0), run(unbounded, 80.0));  // within the range
+  const auto fast = run(c, 600.0), fast_unbounded = run(unbounded, 600.0);
+  double diff = 0;
+  for (std::size_t i = 0; i < fast.size(); ++i) {
+    ASSERT_TRUE(std::isfinite(fast[i]));
+    diff = std::max(diff, std::fabs(fast[i] - fast_unbounded[i]));
+  }
+  EXPECT_GT(diff, 0.1);
+}
+
+TEST(SimPlantRateRange, BadMaxRateIsRefused) {
+  for (double bad : {0.0, -5.0, std::nan("")}) {
+    SimPlantConfig c = SimPlantConfig::defaults();
+    c.max_rate_v_per_s = bad;
+    try {
+      c.validate();
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("backend.sim.max_rate_v_per_s"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(SimPlant, InterferometerResolutionAndAdc) {
   SimPlantConfig c = SimPlantConfig::defaults();
   c.sensor_noise_um = 0.0;

@@ -12,7 +12,6 @@
 #include <string>
 #include <vector>
 
-#include "pihyst/identify/dynamics.hpp"
 #include "pihyst/io/model_file.hpp"
 #include "pihyst/repro/feedback.hpp"
 #include "pihyst/runtime/control_config.hpp"
@@ -33,10 +32,18 @@ struct ScanSpeedMotion {
   std::size_t period_samples = 0;
 };
 
+// What the dynamics fit found (identify::DynamicsFit's numbers; this target's public
+// headers include no identify header).
+struct ScanSpeedDynamics {
+  double natural_frequency_hz = 0, damping_ratio = 0;
+  std::size_t delay_samples = 0;
+  double natural_frequency_se_hz = 0, rms_residual_um = 0, rms_dynamic_um = 0;
+};
+
 struct ScanSpeedStudy {
   runtime::SimPlantConfig plant;
   io::ModelFile model;                // identified from the plant's records (rate law, its range)
-  identify::DynamicsFit dynamics;     // identified from the plant's step record
+  ScanSpeedDynamics dynamics;         // identified from the plant's step record
   runtime::ControlConfig ff_pid;      // FF + PID (a notch on the identified resonance)
   runtime::ControlConfig learning;    // FF + a slower PID + the model-inversion ILC
   std::vector<ScanSpeedMotion> motions;
