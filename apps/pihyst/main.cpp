@@ -242,11 +242,11 @@ int main(int argc, char** argv) {
       ->required()
       ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "scan-speed"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2, feedback: seed of the random extrema / the plant's noise")
+  repro->add_option("--seed", seed, "nonperiodic, table2, feedback, scan-speed: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
-  repro->add_option("--write-model", table2_model, "table2, feedback: write the identified rate-dependent model (TOML)");
+  repro->add_option("--write-model", table2_model, "table2, feedback, scan-speed: write the identified rate-dependent model (TOML)");
   repro->add_option("--thresholds", table2_thresholds,
                     "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
                     "Section III-D layout)")

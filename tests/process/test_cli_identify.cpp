@@ -190,6 +190,70 @@ TEST_F(CliIdentify, RateFitWritesTheLaw) {
   EXPECT_LE(nlohmann::json::parse(p.out).at("max_error").get<double>(), 1e-9);
 }
 
+// identify --dynamics (math.md §7.4): records of a static PI model (computed here) through a
+// 400 Hz, zeta 0.05 resonance (its closed-form step response, the input held each period)
+// and two samples of delay, with 0.02 um noise: the JSON's dynamics finds them. A record too
+// slow to excite the resonance is refused (exit 2) with the reason, and nothing is written.
+TEST_F(CliIdentify, DynamicsFitFindsTheResonanceAndRefusesSlowRecords) {
+  const double T = 1e-4, w = 2 * 3.14159265358979323846 * 400.0, zeta = 0.05;
+  const double wd = w * std::sqrt(1 - zeta * zeta), sg = zeta * w;
+  auto record = [&](const std::vector<double>& x, unsigned seed) {
+    pihyst::ModelParams<double> m;
+    const std::vector<double> r{0, 1, 2, 4}, wts{1.0, 0.5, 0.3, 0.2}, d{0}, ws{1};
+    m.play_thresholds = r;
+    m.play_weights = wts;
+    m.dz_thresholds = d;
+    m.dz_weights = ws;
+    pihyst::PiModel<double> g;
+    EXPECT_FALSE(g.configure(m));
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> noise(0, 0.02);
+    std::vector<double> y;
+    double e = 0, de = 0, prev = 0;
+    bool first = true;
+    for (double xi : x) {
+      const double s0 = g.step(xi);
+      if (first) prev = s0, first = false;
+      e = prev - s0;  // the free response of e over one period (closed form, underdamped)
+      const double c = std::cos(wd * T), sn = std::sin(wd * T), ex = std::exp(-sg * T);
+      const double e1 = ex * (e * (c + sg / wd * sn) + de / wd * sn);
+      de = ex * (-e * w * w / wd * sn + de * (c - sg / wd * sn));
+      prev = s0 + e1;
+      y.push_back(prev);
+    }
+    std::string out = "t,x,z\n";
+    char buf[96];
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      std::snprintf(buf, sizeof buf, "%.6f,%.17g,%.17g\n", static_cast<double>(i) * T, x[i],
+                    (i >= 2 ? y[i - 2] : y[0]) + noise(rng));
+      out += buf;
+    }
+    return out;
+  };
+  std::vector<double> steps{0.0};
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> level(1.0, 9.0);
+  for (int k = 0; k < 60; ++k) steps.insert(steps.end(), 200, level(rng));
+  const Result res = run("identify --dynamics --thresholds 0 1 2 4 --dead-zones 1 --data " +
+                         write("steps.csv", record(steps, 1)) + " --out " + path("dyn.toml"));
+  ASSERT_EQ(res.code, 0) << res.err;
+  const auto j = nlohmann::json::parse(res.out);
+  ASSERT_TRUE(j.contains("dynamics")) << res.out;
+  const auto& d = j["dynamics"];
+  EXPECT_NEAR(d["natural_frequency_hz"].get<double>(), 400.0, 8.0) << d.dump();
+  EXPECT_NEAR(d["damping_ratio"].get<double>(), 0.05, 0.01) << d.dump();
+  EXPECT_EQ(d["delay_samples"].get<int>(), 2) << d.dump();
+  EXPECT_NEAR(d["sample_period_s"].get<double>(), T, 1e-12);
+  // a 2 Hz sine: too slow
+  std::vector<double> slow;
+  for (int k = 0; k < 10000; ++k) slow.push_back(5.0 - 4.0 * std::cos(2 * 3.14159265358979323846 * 2.0 * k * T));
+  const Result bad = run("identify --dynamics --thresholds 0 1 2 4 --dead-zones 1 --data " +
+                         write("slow.csv", record(slow, 2)) + " --out " + path("slow.toml"));
+  EXPECT_EQ(bad.code, 2) << bad.err;
+  EXPECT_NE(bad.err.find("too slow to excite the resonance"), std::string::npos) << bad.err;
+  EXPECT_FALSE(exists(path("slow.toml")));
+}
+
 // Bad data: exit 2, a message naming the file, line and value, and no model file.
 TEST_F(CliIdentify, BadDataIsRefusedAndWritesNothing) {
   std::string few = "t,x,z\n";
