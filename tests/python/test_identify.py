@@ -171,3 +171,37 @@ def test_plant_seed_out_of_range_names_the_argument(seed):
     with pytest.raises(pihyst.Error, match="^seed: ") as e:
         pihyst.sim.Plant(seed=seed)
     assert e.value.field == "seed"
+
+
+def _resonant_record(x, f0=400.0, zeta=0.05, delay=2, seed=1, T=1e-4):
+    """z of a linear static map (1.5 x, one play at r = 0) through a resonance held each
+    period (its closed-form free response), delayed, with 0.02 um noise (math.md §7.4)."""
+    w = 2 * np.pi * f0
+    wd, sg = w * np.sqrt(1 - zeta**2), zeta * w
+    c, sn, ex = np.cos(wd * T), np.sin(wd * T), np.exp(-sg * T)
+    s = 1.5 * np.asarray(x, dtype=float)
+    y = np.empty_like(s)
+    prev, de = s[0], 0.0
+    for k, sk in enumerate(s):
+        e = prev - sk
+        e1 = ex * (e * (c + sg / wd * sn) + de / wd * sn)
+        de = ex * (-e * w * w / wd * sn + de * (c - sg / wd * sn))
+        prev = sk + e1
+        y[k] = prev
+    z = np.concatenate([np.full(delay, y[0]), y[:-delay]]) + np.random.default_rng(seed).normal(0, 0.02, len(y))
+    return {"t": np.arange(len(s)) * T, "x": np.asarray(x, dtype=float), "z": z}
+
+
+def test_dynamics_fit_finds_the_resonance_and_refuses_slow_records():
+    rng = np.random.default_rng(3)
+    x = np.concatenate([[0.0]] + [np.full(200, v) for v in rng.uniform(1, 9, 40)])
+    _, rep = pihyst.identify(_resonant_record(x), thresholds=[0, 1, 2, 4], dead_zones=1, dynamics=True)
+    d = rep.dynamics
+    assert abs(d["natural_frequency_hz"] - 400.0) < 8.0, d
+    assert abs(d["damping_ratio"] - 0.05) < 0.01, d
+    assert d["delay_samples"] == 2, d
+    _, plain = pihyst.identify(_resonant_record(x), thresholds=[0, 1, 2, 4], dead_zones=1)
+    assert plain.dynamics is None
+    slow = 5.0 - 4.0 * np.cos(2 * np.pi * 2.0 * np.arange(10000) * 1e-4)
+    with pytest.raises(pihyst.Error, match="too slow to excite the resonance"):
+        pihyst.identify(_resonant_record(slow), thresholds=[0, 1, 2, 4], dead_zones=1, dynamics=True)
