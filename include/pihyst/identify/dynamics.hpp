@@ -235,23 +235,27 @@ inline DynamicsFit fit_dynamics(const std::vector<DynamicsRecord>& recs, const D
   fit.damping_ratio_se = cov(1, 1) > 0 && std::isfinite(cov(1, 1)) ? std::sqrt(cov(1, 1)) : std::numeric_limits<double>::infinity();
   fit.evaluations = evals;
 
-  // 5. refusals
-  if (fit.natural_frequency_hz >= 0.99 * f_hi)
+  // 5. refusals: records that do not excite a resonance first (a fit on slow records also
+  // runs to Nyquist: a delay explains them), then a resonance at Nyquist
+  const bool at_nyquist = fit.natural_frequency_hz >= 0.99 * f_hi;
+  const bool excited = rel_se_f <= o.max_relative_se && fit.rms_dynamic_um > o.min_dynamic_to_residual * fit.rms_residual_um;
+  if (!excited)
+    throw FitError(FitError::Kind::data,
+                   "dynamics: the records are too slow to excite the resonance: the fitted resonance (" +
+                       number_text(fit.natural_frequency_hz) + " Hz, zeta " + number_text(fit.damping_ratio) +
+                       (at_nyquist ? ", at the search's end, Nyquist" : "") + ") moves the output by " +
+                       number_text(fit.rms_dynamic_um) + " um rms against the fit's residual " +
+                       number_text(fit.rms_residual_um) + " um, and its frequency is known only to " +
+                       number_text(100 * rel_se_f) + " % (at most " + number_text(100 * o.max_relative_se) +
+                       " % needed); record motion with content near the resonance (steps or a chirp)",
+                   "excitation", no_index, rel_se_f);
+  if (at_nyquist)
     throw FitError(FitError::Kind::data,
                    "dynamics: the fitted resonance (" + number_text(fit.natural_frequency_hz) + " Hz) is at Nyquist (" +
                        number_text(nyquist) + " Hz at a sample period of " + number_text(o.sample_period) +
                        " s): a resonance at or above Nyquist cannot be identified or learnt from these samples; "
                        "record at a higher rate",
                    "natural_frequency_hz", no_index, fit.natural_frequency_hz);
-  if (!(rel_se_f <= o.max_relative_se) || !(fit.rms_dynamic_um > o.min_dynamic_to_residual * fit.rms_residual_um))
-    throw FitError(FitError::Kind::data,
-                   "dynamics: the records are too slow to excite the resonance: the fitted resonance (" +
-                       number_text(fit.natural_frequency_hz) + " Hz, zeta " + number_text(fit.damping_ratio) +
-                       ") moves the output by " + number_text(fit.rms_dynamic_um) + " um rms against the fit's residual " +
-                       number_text(fit.rms_residual_um) + " um, and its frequency is known only to " +
-                       number_text(100 * rel_se_f) + " % (at most " + number_text(100 * o.max_relative_se) +
-                       " % needed); record motion with content near the resonance (steps or a chirp)",
-                   "excitation", no_index, rel_se_f);
   return fit;
 }
 
