@@ -365,7 +365,8 @@ TEST(Ffctl, ListsConfigKeysSummaryKeysAndTraceFlags) {
   EXPECT_NE(flags.find("\n15\t32768\tweights_held\n"), std::string::npos) << flags;
   EXPECT_NE(flags.find("\n17\t131072\treading_lags\n"), std::string::npos) << flags;
   EXPECT_NE(flags.find("\n18\t262144\tstop_cut\n"), std::string::npos) << flags;
-  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 19);
+  EXPECT_NE(flags.find("\n19\t524288\trate_beyond_range\n"), std::string::npos) << flags;
+  EXPECT_EQ(std::count(flags.begin(), flags.end(), '\n'), 20);
 }
 
 }  // namespace
