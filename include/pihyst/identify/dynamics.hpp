@@ -218,9 +218,10 @@ inline DynamicsFit fit_dynamics(const std::vector<DynamicsRecord>& recs, const D
 
   // 4. standard errors from the curvature of the squared error in (ln f0, zeta):
   // cov = 2 sigma^2 H^-1, sigma^2 = SSE / (n - 3)
-  const double lf = std::log(fit.natural_frequency_hz), zt = fit.damping_ratio, d = fit.delay_samples;
+  const double lf = std::log(fit.natural_frequency_hz), zt = fit.damping_ratio;
+  const std::size_t d = fit.delay_samples;
   const double h0 = 1e-3, h1 = std::max(1e-4, 1e-2 * zt);
-  auto F = [&](double a, double b) { return sse_at(std::exp(a), std::clamp(b, 1e-6, 10.0), static_cast<std::size_t>(d)); };
+  auto F = [&](double a, double b) { return sse_at(std::exp(a), std::clamp(b, 1e-6, 10.0), d); };
   const double f00 = best_refined;
   const double fpp = F(lf + h0, zt), fmm = F(lf - h0, zt), gpp = F(lf, zt + h1), gmm = F(lf, zt - h1);
   const double fp_g = F(lf + h0, zt + h1), fp_gm = F(lf + h0, zt - h1), fm_g = F(lf - h0, zt + h1), fm_gm = F(lf - h0, zt - h1);
