@@ -93,6 +93,16 @@ int run_xy(std::uint64_t seed) {
   return 0;
 }
 
+// pihyst repro scan-speed: docs/feedback.md's scan-speed table (JSON).
+int run_scan_speed(std::uint64_t seed, const std::string& model) {
+  pihyst::repro::ScanSpeedOptions o;
+  o.seed = seed;
+  const pihyst::repro::ScanSpeedStudy st = pihyst::repro::scan_speed_study(o);
+  if (!model.empty()) io::write_file_atomically(model, io::to_toml(st.model), "--write-model");
+  emit(pihyst::repro::scan_speed_json(seed, st));
+  return 0;
+}
+
 int run_repro(const std::string& figure, const std::string& csv, const std::string& plot, const std::string& argv0) {
   const bool want_data = !csv.empty() || !plot.empty();
   if (figure == "eq9" || figure == "fig5") {
@@ -236,15 +246,16 @@ int main(int argc, char** argv) {
   auto* repro = app.add_subcommand("repro", "Reproduce the paper's numbers (JSON on stdout) and figures");
   repro->add_option("figure", figure,
                     "eq9 | fig5 | fig11 | nonperiodic | table2 (simulated plant) | feedback (PID and ILC beside the "
-                    "feed-forward, simulated plant with a resonance) | xy (a coupled XY stage: identification of K, decoupling, ILC)")
+                    "feed-forward, simulated plant with a resonance) | xy (a coupled XY stage: identification of K, decoupling, ILC) | "
+                    "scan-speed (learning on the 400 Hz resonance's plant)")
       ->required()
-      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "xy"}));
+      ->check(pihyst::app::one_of({"eq9", "fig5", "fig11", "nonperiodic", "table2", "feedback", "xy", "scan-speed"}));
   std::uint64_t seed = 1;
-  repro->add_option("--seed", seed, "nonperiodic, table2, feedback, xy: seed of the random extrema / the plant's noise")
+  repro->add_option("--seed", seed, "nonperiodic, table2, feedback, xy, scan-speed: seed of the random extrema / the plant's noise")
       ->check(pihyst::app::integer_in<std::uint64_t>());
   std::string table2_model;
   std::vector<double> table2_thresholds;
-  repro->add_option("--write-model", table2_model, "table2, feedback: write the identified rate-dependent model (TOML)");
+  repro->add_option("--write-model", table2_model, "table2, feedback, scan-speed: write the identified rate-dependent model (TOML)");
   repro->add_option("--thresholds", table2_thresholds,
                     "table2: play thresholds of the identified model (V, comma-separated; default: the paper's "
                     "Section III-D layout)")
@@ -319,6 +330,7 @@ int main(int argc, char** argv) {
     if (*repro && figure == "nonperiodic") return run_nonperiodic(seed, csv, plot, argv[0]);
     if (*repro && figure == "feedback") return run_feedback(seed, table2_model);
     if (*repro && figure == "xy") return run_xy(seed);
+    if (*repro && figure == "scan-speed") return run_scan_speed(seed, table2_model);
     if (*repro && figure == "table2") return pihyst::app::run_table2({seed, csv, plot, table2_model, table2_thresholds}, argv[0]);
     if (*repro) return run_repro(figure, csv, plot, argv[0]);
     if (*plan) return run_plan(model, trajectory, method, out);

@@ -114,6 +114,9 @@ std::size_t record_axes(const std::vector<std::string>& header, const std::strin
 CoupledIdentified identify_coupled(const std::vector<AxesRecord>& raw, const IdentifySettings& s, const std::string& data) {
   check_identify_settings(s);
   if (raw.empty()) throw io::InputError("identify: no records", "records");
+  if (s.dynamics)
+    throw io::InputError("--dynamics: the linear dynamics are fitted on one-axis records (t,x,z) only, not on records of "
+                         "coupled axes", "dynamics");
   const std::size_t a = raw.front().axes();
   if (a < 2 || a > max_coupling_axes)
     throw io::InputError(raw.front().source + ": " + std::to_string(a) + " axes: a coupled identification takes 2 to " +

@@ -25,6 +25,8 @@ struct Motion {
   std::size_t period;   // samples; 0: not periodic
 };
 
+}  // namespace
+
 // The window's rms (run_errors.hpp) into a row.
 void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row) {
   const WindowErrors w = repro::window_errors(run, from, to);
@@ -32,6 +34,8 @@ void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t
   row.rms_true_um = w.rms_true_um;
   row.max_true_um = w.max_true_um;
 }
+
+namespace {
 
 // Time from sample `from` until |true error| stays within `band` up to sample `to`
 // (exclusive); -1 when it never does.

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pihyst/repro/feedback.hpp"
+#include "pihyst/repro/scan_speed.hpp"
 #include "pihyst/repro/repro.hpp"
 #include "pihyst/repro/table2.hpp"
 #include "pihyst/repro/xy.hpp"
@@ -21,6 +22,8 @@ nlohmann::json nonperiodic_json(std::uint64_t seed, const NonperiodicResult& r);
 nlohmann::json feedback_json(std::uint64_t seed, const FeedbackStudy& study);
 // The coupled XY stage (pihyst repro xy): rows[] per config and axis, the matrices.
 nlohmann::json xy_json(std::uint64_t seed, const XyStudy& study);
+// pihyst repro scan-speed: rows as feedback_json's, the plant, the identified dynamics.
+nlohmann::json scan_speed_json(std::uint64_t seed, const ScanSpeedStudy& study);
 // With the paper's measured Table II beside the simulated rows.
 nlohmann::json table2_json(const Table2Options& options, const Table2Result& r);
 
