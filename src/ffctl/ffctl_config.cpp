@@ -10,6 +10,7 @@
 #include <toml++/toml.h>
 
 #include "pihyst_embedded_configs.hpp"
+#include "pihyst/io/coupled_model_file.hpp"
 #include "pihyst/io/input_file.hpp"
 #include "pihyst/text/method_text.hpp"
 #include "pihyst/ffctl/ffctl.hpp"
@@ -257,6 +258,7 @@ const Key kKeys[] = {
     {"axis", "name", ConfigKey::Type::string, {}},
     section("", "coupling"),
     {"coupling", "matrix", ConfigKey::Type::matrix, {}},
+    {"coupling", "file", ConfigKey::Type::string, {}},
 
     field<&C::model_path>("model", "file"),  // resolved and loaded by the parser
 
@@ -970,8 +972,29 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   if (const toml::table* k = table(c, root, "coupling", "coupling")) {
     refuse_unknown(c, *k, "coupling");
     const toml::node* m = k->get("matrix");
-    if (!m) throw io::InputError(where(c, *k) + ": missing coupling.matrix (" + std::to_string(n) + " rows of " + std::to_string(n) + " numbers)");
-    read_matrix(c, *m, "coupling.matrix", n, cfg.coupling);
+    const toml::node* f = k->get("file");
+    if (m && f)
+      throw io::InputError(where(c, *f) + ": coupling.file and coupling.matrix both give K: give one");
+    if (f) {
+      // the coupled model file pihyst identify writes from records of many axes: its K, for
+      // the same axes in the same order
+      std::string path;
+      read_string(c, *f, "coupling.file", path);
+      path = resolve(c, path);
+      const io::CoupledModelFile cm = io::load_coupled_model_file(path);
+      std::string ours, theirs;
+      for (std::size_t i = 0; i < n; ++i) ours += (i ? ", " : "") + cfg.axes[i].name;
+      for (std::size_t i = 0; i < cm.axes(); ++i) theirs += (i ? ", " : "") + cm.names[i];
+      if (ours != theirs)
+        fail(c, *f, "coupling.file", "its axes are " + theirs + "; this file's [[axis]] tables are " + ours +
+                                         " (the same axes, in the same order)");
+      cfg.coupling = cm.coupling;
+    } else {
+      if (!m)
+        throw io::InputError(where(c, *k) + ": missing coupling.matrix (" + std::to_string(n) + " rows of " + std::to_string(n) +
+                             " numbers) or coupling.file (a coupled model file, as pihyst identify writes)");
+      read_matrix(c, *m, "coupling.matrix", n, cfg.coupling);
+    }
   }
   if (top_sim)
     if (const toml::table* k = table(c, *top_sim, "coupling", "backend.sim.coupling")) {

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <utility>
@@ -504,6 +505,34 @@ TEST(FfctlConfig, MultiAxisConfig) {
   EXPECT_EQ(r.axes[0].trajectory.raster.axis, RasterAxis::fast);
   EXPECT_EQ(r.axes[1].trajectory.raster.axis, RasterAxis::slow);
   EXPECT_EQ(r.coupling.size(), 4u);
+}
+
+// [coupling] file: the K of a coupled model file (as pihyst identify writes it) for the
+// same axes in the same order; other axes, or a matrix beside it, are refused.
+TEST(FfctlConfig, CouplingFromACoupledModelFile) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("pihyst_cfg_coupled_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  {
+    std::ofstream(dir / "x.toml") << std::ifstream(kModel).rdbuf();
+  }
+  auto write = [&](const std::string& a, const std::string& b) {
+    std::ofstream(dir / "stage.toml") << "[coupling]\nmatrix = [[1.0, 0.031], [0.029, 1.0]]\n\n[[axis]]\nname = \"" << a
+                                      << "\"\n[axis.model]\nfile = \"x.toml\"\n\n[[axis]]\nname = \"" << b
+                                      << "\"\n[axis.model]\nfile = \"x.toml\"\n";
+  };
+  write("x", "y");
+  const std::string k = "[coupling]\nfile = \"" + (dir / "stage.toml").string() + "\"\n";
+  const FfctlConfig c = parse_ffctl_config(two_axes(k), "t.toml", PIHYST_SOURCE_DIR);
+  EXPECT_EQ(c.coupling, (std::vector<double>{1.0, 0.031, 0.029, 1.0}));
+  write("y", "x");
+  EXPECT_NE(error_of(two_axes(k)).find("coupling.file = \"" + (dir / "stage.toml").string() +
+                                       "\": its axes are y, x; this file's [[axis]] tables are x, y (the same axes, in the same order)"),
+            std::string::npos)
+      << error_of(two_axes(k));
+  EXPECT_NE(error_of(two_axes(k + "matrix = [[1.0, 0.0], [0.0, 1.0]]\n")).find("coupling.file and coupling.matrix both give K"),
+            std::string::npos);
+  fs::remove_all(dir);
 }
 
 TEST(FfctlConfig, MultiAxisBadInputNamesTheAxisField) {
