@@ -24,7 +24,12 @@ unsigned aref_flag(const std::string& a) {
 
 }  // namespace
 
-ComediChannelLayer::ComediChannelLayer(ComediLayerConfig cfg) : cfg_(std::move(cfg)) { cfg_.validate(); }
+ComediChannelLayer::ComediChannelLayer(ComediLayerConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  n_ = cfg_.axes();
+  if (n_ > max_axes)
+    throw driver::ConfigError("axis", static_cast<double>(n_), "the Comedi layer takes at most " + std::to_string(max_axes) + " axes");
+}
 
 ComediChannelLayer::~ComediChannelLayer() {
   if (dev_) comedi_close(as_dev(dev_));
@@ -39,19 +44,20 @@ void ComediChannelLayer::open() {
                               "); is the board's Comedi driver loaded and configured (comedi_config)?");
   comedi_t* d = as_dev(dev_);
   const std::string board = std::string(comedi_get_board_name(d)) + " at " + cfg_.device;
-  auto side = [&](bool output, int subd_cfg, int chan, int range, const std::string& aref, unsigned& subd_out,
-                  unsigned& aref_out) {
+  auto side = [&](std::size_t axis, bool output, int subd_cfg, int chan, int range, const std::string& aref, Channel& out) {
     const char* dir = output ? "output" : "input";
-    const std::string pre = std::string("backend.comedi.") + dir + "_";
+    // the file's keys (one axis) or the axis's; the subdevice is always the file's
+    const std::string sub_pre = std::string("backend.comedi.") + dir + "_";
+    const std::string pre = (n_ == 1 ? std::string("backend.comedi.") : "axis[" + std::to_string(axis) + "].backend.comedi.") + dir + "_";
     const int type = output ? COMEDI_SUBD_AO : COMEDI_SUBD_AI;
     int subd = subd_cfg;
     if (subd < 0) {
       subd = comedi_find_subdevice_by_type(d, type, 0);
       if (subd < 0)
-        throw driver::ConfigError(pre + "subdevice", static_cast<double>(subd_cfg),
+        throw driver::ConfigError(sub_pre + "subdevice", static_cast<double>(subd_cfg),
                                   board + " has no analog " + std::string(dir) + " subdevice");
     } else if (comedi_get_subdevice_type(d, static_cast<unsigned>(subd)) != type) {
-      throw driver::ConfigError(pre + "subdevice", static_cast<double>(subd),
+      throw driver::ConfigError(sub_pre + "subdevice", static_cast<double>(subd),
                                 "not an analog " + std::string(dir) + " subdevice of " + board);
     }
     const auto s = static_cast<unsigned>(subd);
@@ -104,33 +110,44 @@ void ComediChannelLayer::open() {
     // from physical for the D/A (code = c0 + c1 (v - origin)), to physical for the A/D
     info.scale = daq::scale_from_polynomial(poly.coefficients[0], poly.coefficients[1], poly.expansion_origin, !output,
                                             static_cast<std::int64_t>(maxdata));
-    subd_out = s;
-    aref_out = aref_of(aref);
+    out = Channel{s, c, static_cast<unsigned>(range), aref_of(aref)};
     return info;
   };
-  out_ = side(true, cfg_.output_subdevice, cfg_.output_channel, cfg_.output_range, cfg_.output_aref, out_subd_, out_aref_);
-  in_ = side(false, cfg_.input_subdevice, cfg_.input_channel, cfg_.input_range, cfg_.input_aref, in_subd_, in_aref_);
+  for (std::size_t a = 0; a < n_; ++a) {
+    const ComediLayerConfig::AxisChannels ch = cfg_.channels_of(a);
+    out_[a] = side(a, true, cfg_.output_subdevice, ch.output_channel, ch.output_range, ch.output_aref, out_ch_[a]);
+    in_[a] = side(a, false, cfg_.input_subdevice, ch.input_channel, ch.input_range, ch.input_aref, in_ch_[a]);
+  }
 }
 
-daq::LayerStatus ComediChannelLayer::write_codes(const std::int64_t* codes) noexcept {
-  if (!dev_) return daq::LayerStatus::error;
-  if (comedi_data_write(as_dev(dev_), out_subd_, static_cast<unsigned>(cfg_.output_channel), static_cast<unsigned>(cfg_.output_range),
-                        out_aref_, static_cast<lsampl_t>(codes[0])) >= 0)
-    return daq::LayerStatus::ok;
+namespace {
+daq::LayerStatus status_of_errno() noexcept {
   const int e = comedi_errno();
   return e == ENODEV || e == EIO ? daq::LayerStatus::lost : e == ETIMEDOUT ? daq::LayerStatus::timeout : daq::LayerStatus::error;
+}
+}  // namespace
+
+// One instruction per channel and axis (comedi_data_write / comedi_data_read), in the axes'
+// order; the first failure ends the sample.
+daq::LayerStatus ComediChannelLayer::write_codes(const std::int64_t* codes) noexcept {
+  if (!dev_) return daq::LayerStatus::error;
+  for (std::size_t a = 0; a < n_; ++a) {
+    const Channel& c = out_ch_[a];
+    if (comedi_data_write(as_dev(dev_), c.subd, c.chan, c.range, c.aref, static_cast<lsampl_t>(codes[a])) < 0)
+      return status_of_errno();
+  }
+  return daq::LayerStatus::ok;
 }
 
 daq::LayerStatus ComediChannelLayer::read_codes(std::int64_t* codes) noexcept {
   if (!dev_) return daq::LayerStatus::error;
-  lsampl_t v = 0;
-  if (comedi_data_read(as_dev(dev_), in_subd_, static_cast<unsigned>(cfg_.input_channel), static_cast<unsigned>(cfg_.input_range),
-                       in_aref_, &v) >= 0) {
-    codes[0] = static_cast<std::int64_t>(v);
-    return daq::LayerStatus::ok;
+  for (std::size_t a = 0; a < n_; ++a) {
+    const Channel& c = in_ch_[a];
+    lsampl_t v = 0;
+    if (comedi_data_read(as_dev(dev_), c.subd, c.chan, c.range, c.aref, &v) < 0) return status_of_errno();
+    codes[a] = static_cast<std::int64_t>(v);
   }
-  const int e = comedi_errno();
-  return e == ENODEV || e == EIO ? daq::LayerStatus::lost : e == ETIMEDOUT ? daq::LayerStatus::timeout : daq::LayerStatus::error;
+  return daq::LayerStatus::ok;
 }
 
 }  // namespace pihyst::comedi

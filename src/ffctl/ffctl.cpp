@@ -63,7 +63,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
 }
 
 // The driver of a backend that serves every axis through one device (sim and CAN one axis,
-// IIO a channel pair per axis, Comedi one axis).
+// IIO and Comedi a channel pair per axis).
 std::unique_ptr<driver::IoDriver> FfctlRunner::make_one_axis_driver() const {
   if (cfg_.backend == BackendKind::can) return std::make_unique<can::CanDriver>(cfg_.can, stop_);
   if (cfg_.backend == BackendKind::iio) {
@@ -86,6 +86,10 @@ std::unique_ptr<driver::IoDriver> FfctlRunner::make_one_axis_driver() const {
     daq::AnalogDriverConfig a;
     a.prefix = "backend.comedi";
     a.axes = {cfg_.comedi_axis};
+    if (cfg_.axes.size() > 1) {  // a channel pair per axis
+      a.axes.clear();
+      for (const FfctlAxis& x : cfg_.axes) a.axes.push_back(x.comedi_axis);
+    }
     return std::make_unique<daq::AnalogDriver>(std::make_unique<comedi::ComediChannelLayer>(cfg_.comedi), std::move(a));
 #else
     throw driver::DriverError("backend.kind = \"comedi\": this ffctl was built without comedilib (install libcomedi-dev, "
@@ -100,9 +104,6 @@ FfctlRunner::FfctlRunner(FfctlConfig cfg, const driver::StopToken* stop) : cfg_(
   if (!cfg_.axes.empty()) {
     // [[axis]] tables: one plant per axis with the stage's coupling, one compensator and
     // pipeline per axis, and the decoupling stage of the compensator's coupling.
-    if (cfg_.backend == BackendKind::comedi && cfg_.axes.size() > 1)
-      throw driver::ConfigError("backend.kind", std::string("\"") + backend_kind_name(cfg_.backend) + "\"",
-                                std::string("the ") + backend_kind_name(cfg_.backend) + " backend serves one axis");
     std::vector<runtime::SimPlantConfig> sims;
     std::vector<runtime::AxisSetup> setups;
     for (std::size_t i = 0; i < cfg_.axes.size(); ++i) {

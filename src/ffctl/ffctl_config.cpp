@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <initializer_list>
 #include <filesystem>
 #include <sstream>
 #include <type_traits>
@@ -686,28 +687,36 @@ void parse_axis(const Ctx& c, const toml::table& ax, FfctlConfig& cfg) {
   if (b && !c.prefix.empty())
     for (auto&& [key, node] : *b)
       if (key.str() != "sim" && !(key.str() == "can" && cfg.backend == BackendKind::can) &&
-          !(key.str() == "iio" && cfg.backend == BackendKind::iio))
+          !(key.str() == "iio" && cfg.backend == BackendKind::iio) &&
+          !(key.str() == "comedi" && cfg.backend == BackendKind::comedi))
         throw io::InputError(where(c, node) + ": " + named(c, "backend." + std::string(key.str())) +
                              ": an [[axis]] table's [backend] holds only [backend.sim] (the axis's plant) and, with "
-                             "backend.kind = \"can\", [backend.can] (the axis's CAN node) or, with \"iio\", [backend.iio] "
-                             "(the axis's channels); the backend itself is the file's top-level [backend]");
-  // [axis.backend.iio]: the axis's channels of the file's D/A and A/D, their ranges and scaling
-  if (const toml::table* io = b && !c.prefix.empty() ? table(c, *b, "iio", "backend.iio") : nullptr) {
-    for (const char* k : {"uri", "output_device", "input_device", "timeout_s"})
-      if (const toml::node* n = io->get(k))
-        throw io::InputError(where(c, *n) + ": " + named(c, std::string("backend.iio.") + k) +
-                             ": the context, devices and time-out are the file's [backend.iio]; an axis's [backend.iio] "
-                             "gives its channels (output_channel, input_channel), ranges and scaling");
-    read_section(c, *io, "backend.iio", cfg);
+                             "backend.kind = \"can\", [backend.can] (the axis's CAN node) or, with \"iio\" or \"comedi\", "
+                             "[backend.iio] or [backend.comedi] (the axis's channels); the backend itself is the file's "
+                             "top-level [backend]");
+  // [axis.backend.iio] / [axis.backend.comedi]: the axis's channels of the file's D/A and
+  // A/D, their ranges and scaling (the device and what is shared stay the file's)
+  auto axis_channels = [&](const char* name, std::initializer_list<const char*> shared, daq::AnalogAxisConfig& scaling) {
+    const std::string sec = std::string("backend.") + name;
+    const toml::table* t = b && !c.prefix.empty() ? table(c, *b, name, sec) : nullptr;
+    if (!t) return;
+    for (const char* k : shared)
+      if (const toml::node* n = t->get(k))
+        throw io::InputError(where(c, *n) + ": " + named(c, sec + "." + k) + ": the device and what the axes share are the "
+                             "file's [" + sec + "]; an axis's [" + sec + "] gives its channels, ranges and scaling");
+    read_section(c, *t, sec, cfg);
     try {
       daq::AnalogDriverConfig a;
-      a.axes = {cfg.iio_axis};
+      a.prefix = sec;
+      a.axes = {scaling};
       a.validate();
     } catch (const driver::ConfigError& e) {
-      const toml::node* k = io->get(e.field().substr(std::string("backend.iio.").size()));
-      throw io::InputError((k ? where(c, *k) : where(c, *io)) + ": " + e.renamed(c.prefix + e.field()).what());
+      const toml::node* k = t->get(e.field().substr(sec.size() + 1));
+      throw io::InputError((k ? where(c, *k) : where(c, *t)) + ": " + e.renamed(c.prefix + e.field()).what());
     }
-  }
+  };
+  axis_channels("iio", {"uri", "output_device", "input_device", "timeout_s"}, cfg.iio_axis);
+  axis_channels("comedi", {"device", "output_subdevice", "input_subdevice"}, cfg.comedi_axis);
   // [axis.backend.can]: the axis's own node (its transport and identifiers), over the file's [backend.can]
   if (const toml::table* cn = b && !c.prefix.empty() ? table(c, *b, "can", "backend.can") : nullptr) {
     read_section(c, *cn, "backend.can", cfg);
@@ -843,6 +852,8 @@ FfctlAxis axis_of(const FfctlConfig& a, std::string name) {
   x.can = a.can;
   x.iio = a.iio;
   x.iio_axis = a.iio_axis;
+  x.comedi = a.comedi;
+  x.comedi_axis = a.comedi_axis;
   x.trajectory = a.trajectory;
   x.safety = a.loop.safety;
   x.control = a.loop.control;
@@ -905,10 +916,6 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
   FfctlConfig base;
   base.source = c.source;
   parse_shared(c, root, base);
-  if (base.backend == BackendKind::comedi && n > 1)
-    throw io::InputError(where(c, *root.get("backend")) + ": backend.kind = \"" + backend_kind_name(base.backend) +
-                         "\": this backend serves one axis (" + std::to_string(n) + " [[axis]] tables); use backend.kind = "
-                         "\"sim\", \"can\" (a CAN node per axis) or \"iio\" (a channel pair per axis)");
   // [backend.sim] at the top level holds only the stage's coupling
   const toml::table* top_sim = nullptr;
   if (const toml::table* b = root["backend"].as_table()) {
@@ -950,21 +957,26 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
     cfg.axes.push_back(axis_of(a, name));
   }
   if (cfg.backend == BackendKind::can) check_can_nodes(c, *arr, cfg);
-  if (cfg.backend == BackendKind::iio && n > 1) {  // one buffer per device, every axis's channel in it
+  if ((cfg.backend == BackendKind::iio || cfg.backend == BackendKind::comedi) && n > 1) {  // a channel pair per axis
     cfg.iio.output_channels.clear();
     cfg.iio.input_channels.clear();
+    cfg.comedi.axes_channels.clear();
     for (const FfctlAxis& a : cfg.axes) {
-      cfg.iio.output_channels.push_back(a.iio.output_channel);
+      cfg.iio.output_channels.push_back(a.iio.output_channel);  // one buffer per device, every axis's channel in it
       cfg.iio.input_channels.push_back(a.iio.input_channel);
+      const comedi::ComediLayerConfig& m = a.comedi;  // one instruction per channel and axis
+      cfg.comedi.axes_channels.push_back(
+          {m.output_channel, m.output_range, m.output_aref, m.input_channel, m.input_range, m.input_aref});
     }
     try {
-      cfg.iio.validate();
+      if (cfg.backend == BackendKind::iio) cfg.iio.validate();
+      else cfg.comedi.validate();
     } catch (const driver::ConfigError& e) {
       const std::string& f = e.field();  // "axis[j].backend.iio.<key>": at that axis's key
       const std::size_t j = f.rfind("axis[", 0) == 0 ? std::stoul(f.substr(5)) : 0;
       const toml::table& t = *arr->get(j)->as_table();
       const toml::table* bt = t["backend"].as_table();
-      const toml::table* it = bt ? (*bt)["iio"].as_table() : nullptr;
+      const toml::table* it = bt ? (*bt)[cfg.backend == BackendKind::iio ? "iio" : "comedi"].as_table() : nullptr;
       const toml::node* k = it ? it->get(f.substr(f.rfind('.') + 1)) : nullptr;
       throw io::InputError((k ? where(c, *k) : where(c, t)) + ": " + e.what());
     }

@@ -535,6 +535,36 @@ TEST(FfctlConfig, CouplingFromACoupledModelFile) {
   fs::remove_all(dir);
 }
 
+// A Comedi board's channel pair per axis: [axis.backend.comedi] gives each axis its channels,
+// ranges, references and scaling; the device and subdevices stay the file's.
+TEST(FfctlConfig, ComediChannelPairPerAxis) {
+  const std::string top = "[backend]\nkind = \"comedi\"\n[backend.comedi]\ndevice = \"/dev/comedi7\"\n";
+  auto axis = [](const std::string& name, int ch, const std::string& more) {
+    return "[[axis]]\nname = \"" + name + "\"\n[axis.model]\nfile = \"" + kModel +
+           "\"\n[axis.backend.comedi]\noutput_channel = " + std::to_string(ch) + "\ninput_channel = " + std::to_string(ch) +
+           "\ninput_um_per_v = 3.0\ninput_um_offset = -5.0\n" + more +
+           "[axis.trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 2.0\nz_max_um = 13.0\n";
+  };
+  const FfctlConfig c =
+      parse_ffctl_config(top + axis("x", 0, "") + axis("y", 2, "input_range = 1\ninput_aref = \"diff\"\n"), "t.toml", PIHYST_SOURCE_DIR);
+  ASSERT_EQ(c.comedi.axes_channels.size(), 2u);
+  EXPECT_EQ(c.comedi.device, "/dev/comedi7");
+  EXPECT_EQ(c.comedi.axes_channels[1].output_channel, 2);
+  EXPECT_EQ(c.comedi.axes_channels[1].input_range, 1);
+  EXPECT_EQ(c.comedi.axes_channels[1].input_aref, "diff");
+  EXPECT_EQ(c.comedi.axes_channels[0].input_aref, "ground");
+  EXPECT_DOUBLE_EQ(c.axes[1].comedi_axis.input_um_per_v, 3.0);
+  // two axes on one channel, the device in an axis's table, a bad reference: refused, named
+  EXPECT_NE(error_of(top + axis("x", 0, "") + axis("y", 0, "")).find("axis[1].backend.comedi.output_channel = 0: axis[0] uses that channel"),
+            std::string::npos)
+      << error_of(top + axis("x", 0, "") + axis("y", 0, ""));
+  EXPECT_NE(error_of(top + axis("x", 0, "") + axis("y", 1, "device = \"/dev/comedi1\"\n")).find("axis[1].backend.comedi.device: the device"),
+            std::string::npos);
+  EXPECT_NE(error_of(top + axis("x", 0, "") + axis("y", 1, "output_aref = \"floating\"\n")).find("axis[1].backend.comedi.output_aref"),
+            std::string::npos)
+      << error_of(top + axis("x", 0, "") + axis("y", 1, "output_aref = \"floating\"\n"));
+}
+
 TEST(FfctlConfig, MultiAxisBadInputNamesTheAxisField) {
   EXPECT_NE(error_of(two_axes("", "[axis.trajectory.x]\n")).find("unknown key 'axis[1].trajectory.x'"), std::string::npos)
       << error_of(two_axes("", "[axis.trajectory.x]\n"));

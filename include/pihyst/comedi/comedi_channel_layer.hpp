@@ -9,6 +9,7 @@
 // comedi_get_hardcal_converter: their linear part). write_codes() and read_codes() are one
 // comedi_data_write / comedi_data_read instruction per sample (synchronous: the kernel
 // driver bounds it); a command-driven stream is not implemented.
+#include <array>
 #include <cstdint>
 #include <string>
 
@@ -27,9 +28,9 @@ class ComediChannelLayer final : public daq::ChannelLayer {
   void open() override;
   void start() override {}
   void stop() noexcept override {}
-  std::size_t axes() const noexcept override { return 1; }
-  const daq::ChannelInfo& output(std::size_t) const noexcept override { return out_; }
-  const daq::ChannelInfo& input(std::size_t) const noexcept override { return in_; }
+  std::size_t axes() const noexcept override { return n_; }
+  const daq::ChannelInfo& output(std::size_t a) const noexcept override { return out_[a]; }
+  const daq::ChannelInfo& input(std::size_t a) const noexcept override { return in_[a]; }
   [[nodiscard]] daq::LayerStatus write_codes(const std::int64_t* codes) noexcept override;
   [[nodiscard]] daq::LayerStatus read_codes(std::int64_t* codes) noexcept override;
   const char* kind() const noexcept override { return "comedi"; }
@@ -37,8 +38,14 @@ class ComediChannelLayer final : public daq::ChannelLayer {
  private:
   ComediLayerConfig cfg_;
   void* dev_ = nullptr;  // comedi_t*
-  unsigned out_subd_ = 0, in_subd_ = 0, out_aref_ = 0, in_aref_ = 0;
-  daq::ChannelInfo out_, in_;
+  static constexpr std::size_t max_axes = 8;  // daq::max_analog_axes
+  std::size_t n_ = 1;
+  // per axis: subdevice, channel, range, reference of its D/A and A/D channel
+  struct Channel {
+    unsigned subd = 0, chan = 0, range = 0, aref = 0;
+  };
+  std::array<Channel, max_axes> out_ch_{}, in_ch_{};
+  std::array<daq::ChannelInfo, max_axes> out_, in_;
 };
 
 }  // namespace pihyst::comedi

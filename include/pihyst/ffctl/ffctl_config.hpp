@@ -51,6 +51,8 @@ struct FfctlAxis {
   can::CanDriverConfig can;  // backend.kind = "can": the axis's node ([axis.backend.can] over [backend.can])
   iio::IioLayerConfig iio;   // backend.kind = "iio": its output_channel and input_channel ([axis.backend.iio])
   daq::AnalogAxisConfig iio_axis;  // ... and its ranges and scaling
+  comedi::ComediLayerConfig comedi;  // backend.kind = "comedi": its channels, ranges, references ([axis.backend.comedi])
+  daq::AnalogAxisConfig comedi_axis;  // ... and its D/A range and sensor scaling
   runtime::TrajectorySpec trajectory;
   runtime::SafetyConfig safety;
   runtime::ControlConfig control;
