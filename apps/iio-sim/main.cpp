@@ -56,7 +56,18 @@ int main(int argc, char** argv) {
         throw pihyst::driver::DriverError("backend.sim.coupling in " + config_path +
                                           ": iio-sim serves each axis's plant on its own channels (uncoupled); the coupled "
                                           "stage runs in ffctl with backend.kind = \"sim\"");
-      for (const auto& a : cfg.axes) axes.push_back({a.sim, a.sim.sensor_min_um, a.sim.sensor_max_um});
+      for (std::size_t i = 0; i < cfg.axes.size(); ++i) {
+        const auto& a = cfg.axes[i];
+        // plant i sits between voltage i of each device: an axis mapped elsewhere would be cross-wired
+        if (cfg.backend == pihyst::ffctl::BackendKind::iio &&
+            (a.iio.output_channel != static_cast<int>(i) || a.iio.input_channel != static_cast<int>(i)))
+          throw pihyst::driver::DriverError("axis[" + std::to_string(i) + "].backend.iio: output_channel " +
+                                            std::to_string(a.iio.output_channel) + ", input_channel " +
+                                            std::to_string(a.iio.input_channel) + ": iio-sim serves axis " + std::to_string(i) +
+                                            "'s plant on voltage" + std::to_string(i) + " of each device (give channel " +
+                                            std::to_string(i) + " for both)");
+        axes.push_back({a.sim, a.sim.sensor_min_um, a.sim.sensor_max_um});
+      }
     } else {
       axes.push_back({cfg.sim, cfg.sim.sensor_min_um, cfg.sim.sensor_max_um});
     }

@@ -201,7 +201,8 @@ int run_identify(const IdentifyOptions& o, const std::string& argv0) {
   if (!o.report.empty()) io::check_output_path(o.report, "--report");
   // Records of many axes (t, x0..x{A-1}, z0..z{A-1}): the coupled identification.
   std::size_t axes = 0;
-  for (std::size_t f = 0; f < o.data.size(); ++f) {
+  // (--sample-rate: headerless records of one axis, x,z: no header to read axes from)
+  for (std::size_t f = 0; std::isnan(o.sample_rate) && f < o.data.size(); ++f) {
     const std::size_t a = pihyst::identify_tool::record_axes(io::read_csv(o.data[f], {}).header, o.data[f]);
     if (f > 0 && a != axes)
       throw io::InputError(o.data[f] + ": " + (a ? std::to_string(a) + " axes" : std::string("one axis (t,x,z)")) + ", " +

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -323,6 +324,14 @@ int main(int argc, char** argv) {
   try {
     // outputs are checked before any work, so a refused path costs nothing
     if (*repro) {
+      // an option the figure does not take is refused, not ignored
+      const bool curves = figure != "feedback" && figure != "xy" && figure != "scan-speed";
+      const bool model_out = figure == "table2" || figure == "feedback" || figure == "scan-speed";
+      for (const auto& [opt, given, takes] :
+           {std::tuple<const char*, bool, bool>{"--csv", !csv.empty(), curves}, {"--plot", !plot.empty(), curves},
+            {"--write-model", !table2_model.empty(), model_out}, {"--thresholds", !table2_thresholds.empty(), figure == "table2"}})
+        if (given && !takes)
+          throw io::InputError(std::string(opt) + ": repro " + figure + " does not take it (see pihyst repro --help)", opt);
       if (!csv.empty()) io::check_output_path(csv, "--csv");
       if (!plot.empty()) io::check_output_path(plot, "--plot");
       if (!table2_model.empty()) io::check_output_path(table2_model, "--write-model");

@@ -80,6 +80,12 @@ class PyBank {
                                (f.rate_dependent() ? "a rate law, models[0] has none" : "no rate law, models[0] has one"),
                            "play.rate_slopes", c);
     }
+    // step(z) takes no rate: a law on an external rate would stay at its initial rate
+    for (std::size_t c = 0; c < files_.size(); ++c)
+      if (files_[c].rate_dependent() && files_[c].rate.source == RateSource::external)
+        throw BindingError("models[" + std::to_string(c) + "]: rate.source = \"external\": a bank steps on set-points alone "
+                           "(no rate argument); use \"desired_output\" or \"input\", or pihyst.Compensator",
+                           "rate.source", c);
     if (n > 128) throw BindingError("play.weights: " + count_text(n, "plays") + ", a bank holds at most 128", "play.weights",
                                     pihyst::no_index, static_cast<double>(n));
     if (m > 8)

@@ -41,6 +41,17 @@ pihyst::ReachableRange<double> reachable_z(const io::ModelFile& m) {
 
 }  // namespace
 
+namespace {
+// The key a set-point range beyond the model's is named by, by trajectory kind.
+const char* reach_field(const runtime::TrajectorySpec& spec, bool low) {
+  return spec.kind == runtime::TrajectoryKind::csv     ? "trajectory.file"
+         : spec.kind == runtime::TrajectoryKind::sines ? "trajectory.amplitudes_um"
+         : spec.kind == runtime::TrajectoryKind::steps ? "trajectory.levels_um"
+         : low                                          ? "trajectory.z_min_um"
+                                                        : "trajectory.z_max_um";
+}
+}  // namespace
+
 void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::ModelFile& model, const std::string& model_path) {
   double zlo = 0, zhi = 0;
   spec.z_range(zlo, zhi);
@@ -50,11 +61,7 @@ void check_trajectory_reachable(const runtime::TrajectorySpec& spec, const io::M
   if (!(rhi > rlo)) return;
   if (zlo < rlo - margin || zhi > rhi + margin) {
     const bool low = zlo < rlo - margin;
-    const char* field = spec.kind == runtime::TrajectoryKind::csv     ? "trajectory.file"
-                        : spec.kind == runtime::TrajectoryKind::sines ? "trajectory.amplitudes_um"
-                        : spec.kind == runtime::TrajectoryKind::steps ? "trajectory.levels_um"
-                        : low                                ? "trajectory.z_min_um"
-                                                             : "trajectory.z_max_um";
+    const char* field = reach_field(spec, low);
     throw driver::ConfigError(field, spec.kind == runtime::TrajectoryKind::csv ? "\"" + spec.csv.file + "\"" : text::number_text(low ? zlo : zhi),
                       "set-points " + text::number_text(zlo) + ".." + text::number_text(zhi) + " um leave the model's reachable range [" +
                           text::number_text(rlo) + ", " + text::number_text(rhi) + "] um (" + model_path +
@@ -166,9 +173,11 @@ void FfctlRunner::check_decoupled_reachable() const {
     const double margin = 0.1 * (rhi - rlo);
     if (!(rhi > rlo) || (wlo >= rlo - margin && whi <= rhi + margin)) continue;
     const bool low = wlo < rlo - margin;
+    const runtime::TrajectorySpec& t = a.trajectory;
     throw driver::ConfigError(
-        "axis[" + std::to_string(i) + "].trajectory." + (low ? "z_min_um" : "z_max_um"), text::number_text(low ? lo[i] : hi[i]),
-        "decoupled by coupling.matrix, axis " + a.name + "'s inverse aims at w = K⁻¹ z over " + text::number_text(wlo) + ".." +
+        "axis[" + std::to_string(i) + "]." + reach_field(t, low),
+        t.kind == runtime::TrajectoryKind::csv ? "\"" + t.csv.file + "\"" : text::number_text(low ? lo[i] : hi[i]),
+        "decoupled by [coupling], axis " + a.name + "'s inverse aims at w = K⁻¹ z over " + text::number_text(wlo) + ".." +
             text::number_text(whi) + " um, which leaves its model's reachable range [" + text::number_text(rlo) + ", " +
             text::number_text(rhi) + "] um (" + a.model_path + ") by more than 10 % of its span: narrow the axes' ranges "
             "by the coupling's share of the other axes' travel");
@@ -225,6 +234,12 @@ void FfctlRunner::request_stop_now() noexcept { loop_->request_stop_now(); }
 bool FfctlRunner::finished() const noexcept { return loop_->finished(); }
 
 bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec, std::size_t axis) {
+  // a raster is a pair of axes, set by the file's [[axis]] tables: neither begun nor broken up
+  if (!cfg_.axes.empty() && axis < cfg_.axes.size() && cfg_.axes[axis].trajectory.kind == runtime::TrajectoryKind::raster)
+    throw driver::ConfigError("trajectory.kind", std::string("\"") + runtime::trajectory_kind_name(spec.kind) + "\"",
+                              "axis " + cfg_.axes[axis].name + " runs half of a raster, a pair of axes' trajectories: it is "
+                              "not changed at run time (the other axis would lose its pair; restart ffctl with the new "
+                              "trajectories)");
   if (spec.kind == runtime::TrajectoryKind::raster)  // a pair of axes: the file's [[axis]] tables set it
     throw driver::ConfigError("trajectory.kind", "\"raster\"",
                               "a raster is a pair of axes' trajectories, set by the file's [[axis]] tables; it is not "

@@ -876,13 +876,17 @@ void check_can_nodes(const Ctx& c, const toml::array& arr, const FfctlConfig& cf
     std::snprintf(b, sizeof b, "0x%X", v);
     return std::string(b);
   };
+  double waits = 0;  // the nodes are read one after another: their waits add up
   for (std::size_t j = 0; j < cfg.axes.size(); ++j) {
     const can::CanDriverConfig& cj = cfg.axes[j].can;
     const std::string pj = "axis[" + std::to_string(j) + "].backend.can.";
-    if (!(cj.timeout_s < 0.5 / cfg.loop.rate_hz))
+    waits += cj.timeout_s;
+    if (!(waits < 0.5 / cfg.loop.rate_hz))
       throw io::InputError(at(j, "timeout_s") + pj + "timeout_s = " + text::number_text(cj.timeout_s) +
-                           ": must be less than half the loop period (" + text::number_text(0.5 / cfg.loop.rate_hz) +
-                           " s at loop.rate_hz = " + text::number_text(cfg.loop.rate_hz) + ")");
+                           ": the nodes' time-outs together (" + text::number_text(waits) + " s up to this axis: the loop "
+                           "reads one node after another) must be less than half the loop period (" +
+                           text::number_text(0.5 / cfg.loop.rate_hz) + " s at loop.rate_hz = " +
+                           text::number_text(cfg.loop.rate_hz) + ")");
     for (std::size_t i = 0; i < j; ++i) {
       const can::CanDriverConfig& ci = cfg.axes[i].can;
       if (ci.transport != cj.transport) continue;
@@ -1017,6 +1021,11 @@ FfctlConfig parse_many(const Ctx& c, const toml::table& root) {
                              std::to_string(n) + " numbers)");
       read_matrix(c, *m, "backend.sim.coupling.matrix", n, cfg.sim_coupling);
     }
+  // The stage's coupling is the simulated plant's: a device backend's plant is the device.
+  if (cfg.backend != BackendKind::sim && !cfg.sim_coupling.empty())
+    throw io::InputError(where(c, *top_sim->get("coupling")) + ": backend.sim.coupling: the simulated stage's coupling "
+                         "takes effect with backend.kind = \"sim\"; with \"" + backend_kind_name(cfg.backend) +
+                         "\" the devices are the stage (ffcan-sim and iio-sim serve their axes uncoupled)");
   // The decoupling stage plans from each axis's next set-point; the preview inverse from its own next extremum.
   if (!cfg.coupling.empty())
     for (std::size_t i = 0; i < n; ++i)

@@ -127,6 +127,24 @@ CoupledIdentified identify_coupled(const std::vector<AxesRecord>& raw, const Ide
       throw io::InputError(r.source + ": " + std::to_string(r.axes()) + " axes, the first record " + std::to_string(a) +
                                " (every record has the same columns)",
                            "axes", no_index, static_cast<double>(r.axes()));
+    // every column as long as x0 (and t, when given), and finite: checked before anything
+    // reads them (Python passes arrays of any lengths), naming the column
+    const std::size_t len = r.x[0].size();
+    for (std::size_t j = 0; j < a; ++j)
+      for (const auto& [name, col] : {std::pair<char, const std::vector<double>*>{'x', &r.x[j]}, {'z', &r.z[j]}}) {
+        if (col->size() != len)
+          throw io::InputError(r.source + ": column " + column(name, j) + " has " + std::to_string(col->size()) +
+                                   " samples, x0 " + std::to_string(len) + " (every column of a record has one length)",
+                               column(name, j), no_index, static_cast<double>(col->size()));
+        for (std::size_t i = 0; i < col->size(); ++i)
+          if (!std::isfinite((*col)[i]))
+            throw io::InputError(r.source + ": column " + column(name, j) + ", sample " + std::to_string(i) + " = " +
+                                     text::number_text((*col)[i]) + ": must be a finite number",
+                                 column(name, j), i, (*col)[i]);
+      }
+    if (!r.t.empty() && r.t.size() != len)
+      throw io::InputError(r.source + ": column t has " + std::to_string(r.t.size()) + " samples, x0 " + std::to_string(len),
+                           "t", no_index, static_cast<double>(r.t.size()));
   }
   // An axis whose input never moves leaves its column of K (and its own model) unidentifiable.
   for (std::size_t j = 0; j < a; ++j) {

@@ -614,7 +614,7 @@ std::vector<Row> rows() {
                       "[backend.sim.coupling]\nmatrix = [[1.0, 0.03], [nan, 1.0]]"}}),
             "ffctl: c.toml:13: backend.sim.coupling.matrix[1][0] = nan: must be a finite number"),
       ffctl("ConfigDecoupledSetpointsUnreachable", xy_coupling("[[1.0, 0.3], [0.3, 1.0]]"),
-            "ffctl: axis[0].trajectory.z_min_um = 1.5: decoupled by coupling.matrix, axis x's inverse aims at w = K⁻¹ z over "
+            "ffctl: axis[0].trajectory.z_min_um = 1.5: decoupled by [coupling], axis x's inverse aims at w = K⁻¹ z over "
             "-2.967032967..14.89010989 um, which leaves its model's reachable range [0, 15.34814986] um"),
       ffctl("ConfigMoreAxesThanTheCapacity",
             xy_with({}, "[[axis]]\nname = \"z\"\n[[axis]]\nname = \"u\"\n[[axis]]\nname = \"v\"\n"),

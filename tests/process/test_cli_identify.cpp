@@ -798,6 +798,13 @@ TEST_F(CliIdentifyAuto, RemanentStartAtZeroIsTakenAsUnknown) {
   ASSERT_EQ(b.code, 0) << b.err;
   EXPECT_DOUBLE_EQ(nlohmann::json::parse(a.out).at("rms_error").get<double>(),
                    nlohmann::json::parse(b.out).at("rms_error").get<double>());
+  // comma-separated too, its first row 0,z: not a header (no axes are read from it)
+  std::string comma = xz;
+  std::replace(comma.begin(), comma.end(), '\t', ',');
+  const Result bc = run("identify --sample-rate 10000 --data " + write("rem_xz.csv", comma) + fixed + path("bc.toml"));
+  ASSERT_EQ(bc.code, 0) << bc.err;
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(a.out).at("rms_error").get<double>(),
+                   nlohmann::json::parse(bc.out).at("rms_error").get<double>());
   const Result h = run("identify --data " + raw + fixed + path("c.toml"));
   EXPECT_EQ(h.code, 2);
   EXPECT_NE(h.err.find("header must have the columns t,x,z"), std::string::npos) << h.err;

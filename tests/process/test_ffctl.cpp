@@ -872,8 +872,13 @@ struct CommandRun {
 // (its per-axis trace flags the switch, the other axis's does not), checked against that
 // axis's model; an unknown axis and an axis on disarm are refused, naming the axes.
 TEST(FfctlCommands, ATrajectoryCommandDrivesTheAxisItNames) {
-  std::string text = pihyst::test::config_text("xy-raster.toml");
-  FfctlConfig cfg = parse_ffctl_config(text, "xy-raster.toml", kSource + "/configs");
+  // two axes running triangles (a raster's halves are not changed at run time: below)
+  const std::string model = kSource + "/configs/models/sim-identified-rate.toml";
+  std::string text = "[backend]\nkind = \"sim\"\n\n[loop]\nrate_hz = 10000.0\n\n[lcm]\nenabled = true\nurl = \"\"\n\n";
+  for (const char* name : {"x", "y"})
+    text += std::string("[[axis]]\nname = \"") + name + "\"\n[axis.model]\nfile = \"" + model +
+            "\"\n[axis.trajectory]\nkind = \"triangle\"\nfrequency_hz = 8.0\nz_min_um = 2.0\nz_max_um = 12.0\n\n";
+  FfctlConfig cfg = parse_ffctl_config(text, "xy.toml", kSource + "/configs");
   cfg.lcm.url = "memq://";
   cfg.lcm.commands = true;
   CommandRun run(std::move(cfg));
@@ -920,6 +925,24 @@ TEST(FfctlCommands, ATrajectoryCommandDrivesTheAxisItNames) {
   EXPECT_EQ(seen_by.switches[0], 0) << "axis x switched too";
   EXPECT_EQ(sum.commands_accepted, 1u);
   EXPECT_EQ(sum.commands_rejected, 3u);
+}
+
+// A raster's halves are not changed at run time, by an LCM command as by SIGHUP.
+TEST(FfctlCommands, ARasterAxisRefusesATrajectoryCommand) {
+  FfctlConfig cfg = parse_ffctl_config(pihyst::test::config_text("xy-raster.toml"), "xy-raster.toml", kSource + "/configs");
+  cfg.lcm.url = "memq://";
+  cfg.lcm.commands = true;
+  CommandRun run(std::move(cfg));
+  ASSERT_NE(run.bus, nullptr);
+  run.runner.start();
+  auto tri = command("trajectory", "triangle");
+  tri.frequency_hz = 2.0;
+  tri.z_min_um = 2.0;
+  tri.z_max_um = 10.0;
+  tri.axis = "y";
+  EXPECT_EQ(run.send(tri).rfind("command.kind = \"triangle\": axis y runs half of a raster", 0), 0u);
+  run.runner.request_stop();
+  (void)run.runner.finish();
 }
 
 TEST(FfctlCommands, TrajectoryCommandsGetTheFilesReachableRangeCheck) {

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pihyst
-from conftest import SEC3D
+from conftest import ROOT, SEC3D
 
 
 @pytest.fixture(scope="module")
@@ -182,6 +182,18 @@ def test_bad_input_names_the_field(base):
         bank.step(np.zeros(3, dtype=np.float32))
     with pytest.raises(TypeError, match=r"models\[1\]: expected a pihyst.Model"):
         pihyst.Bank([base, 1.0])
+
+
+def test_a_rate_law_on_an_external_rate_is_refused(tmp_path):
+    # Bank.step takes set-points alone: a law on an external rate would stay at its initial rate
+    text = pihyst.Model.from_toml(ROOT / "configs" / "models" / "sim-identified-rate.toml").to_toml()
+    assert 'source = "desired_output"' in text
+    path = tmp_path / "external.toml"
+    path.write_text(text.replace('source = "desired_output"', 'source = "external"'))
+    model = pihyst.Model.from_toml(path)
+    with pytest.raises(pihyst.Error, match='rate.source = "external"') as e:
+        pihyst.Bank([model, model])
+    assert e.value.field == "rate.source"
 
 
 def test_step_runs_from_threads(base):

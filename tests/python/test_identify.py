@@ -207,6 +207,15 @@ def test_records_of_many_axes_refuse_a_missing_column():
     with pytest.raises(pihyst.Error, match="missing column z1") as e:
         pihyst.identify({"t": x, "x0": x, "x1": x, "z0": x})
     assert e.value.field == "z1"
+    # a column shorter than the others, and a NaN: refused naming that column, before any fit
+    with pytest.raises(pihyst.Error, match="column z1 has 50 samples, x0 100") as e:
+        pihyst.identify({"t": x, "x0": x, "x1": x, "z0": x, "z1": x[:50]})
+    assert e.value.field == "z1"
+    z1 = x.copy()
+    z1[7] = np.nan
+    with pytest.raises(pihyst.Error, match="column z1, sample 7 = nan") as e:
+        pihyst.identify({"t": x, "x0": x, "x1": x, "z0": x, "z1": z1})
+    assert e.value.field == "z1"
 
 
 def _resonant_record(x, f0=400.0, zeta=0.05, delay=2, seed=1, T=1e-4):
