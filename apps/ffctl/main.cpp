@@ -36,7 +36,10 @@ static void sighup_axes(pihyst::ffctl::FfctlRunner& runner, const std::string& p
     if (now[i].name != base[i].name)
       throw std::runtime_error("axis[" + std::to_string(i) + "].name = \"" + now[i].name + "\": the run's axis " +
                                std::to_string(i) + " is \"" + base[i].name + "\" (axes are not renamed or reordered at run time)");
-    if (now[i].text != base[i].text) changes.emplace_back(i, now[i].spec);
+    // the table as written, and for a CSV trajectory the file's samples (edited in place)
+    const pihyst::runtime::TrajectorySpec &a = now[i].spec, &b = base[i].spec;
+    const bool csv_changed = a.kind == pihyst::runtime::TrajectoryKind::csv && (a.csv.t != b.csv.t || a.csv.z != b.csv.z);
+    if (now[i].text != base[i].text || csv_changed) changes.emplace_back(i, now[i].spec);
   }
   if (changes.empty()) {
     std::cerr << "ffctl: SIGHUP: no axis's trajectory changed\n";

@@ -245,6 +245,7 @@ bool FfctlRunner::change_trajectory(const runtime::TrajectorySpec& spec, std::si
                               "a raster is a pair of axes' trajectories, set by the file's [[axis]] tables; it is not "
                               "changed at run time (one axis alone would leave its pair)");
   check_trajectory(spec, axis);
+  const std::lock_guard<std::mutex> g(handover_);  // not the loop's: its hand-over stays lock-free
   return loop_->submit_trajectory(axis, runtime::Trajectory(spec));
 }
 
@@ -266,6 +267,7 @@ bool FfctlRunner::change_axis_trajectories(const std::vector<std::pair<std::size
       throw e.renamed(f.rfind("axis[", 0) == 0 ? f : p + f);
     }
   }
+  const std::lock_guard<std::mutex> g(handover_);  // no LCM command between the check and the hand-over
   for (const auto& [axis, spec] : changes)
     if (loop_->trajectory_pending(axis)) return false;
   for (const auto& [axis, spec] : changes) {

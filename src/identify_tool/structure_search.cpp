@@ -446,8 +446,10 @@ IdentifiedModel identify_auto(const std::vector<identify::Record>& raw, const Id
     c.usable = false;
     c.reason = "refitted on all the records, " + why;
     refit_note += (refit_note.empty() ? "" : "; ") + structure_text(c) + " was chosen first, but " + c.reason;
-    cur = ss.candidates[def_at].usable ? def_at : 0;
-    for (std::size_t k = 0; k < ss.candidates.size(); ++k)
+    // the next best of the candidates scored as the chosen one was: from the default on (the
+    // start search's pair before it was scored on another split, or with the other start)
+    cur = def_at;
+    for (std::size_t k = def_at; k < ss.candidates.size(); ++k)
       if (better(ss.candidates[k], ss.candidates[cur])) cur = k;
   }
   ss.chosen = cur;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <mutex>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -134,6 +135,7 @@ class FfctlRunner {
   std::vector<std::unique_ptr<runtime::RtCompensator>> other_comps_;  // [[axis]] tables: axes 1..
   std::unique_ptr<runtime::ControlLoop> loop_;
   std::unique_ptr<lcm::TracePublisher> pub_;
+  std::mutex handover_;  // the SIGHUP (main) and LCM (publisher) threads hand trajectories over one at a time
   std::thread drain_;  // without LCM: empties the ring
   std::atomic<bool> drain_stop_{false};
   std::uint64_t discarded_ = 0;  // written by the drain thread, read after join
