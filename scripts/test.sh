@@ -48,7 +48,7 @@ cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIHYST_SAN
   -DPIHYST_BUILD_BENCH=OFF -DPIHYST_INSTALL=OFF >/dev/null
 cmake --build build-tsan --parallel "$(nproc)" --target test_loop test_multi_axis_loop test_spsc_ring test_ffctl ffctl lcm_trace_listener \
   test_can_driver test_ffcan_sim ffcan-sim
-TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/tests/tsan.supp" \
   ctest_stage --test-dir build-tsan --output-on-failure -R '^(ControlLoop|MultiAxisLoop|SpscRing|Ffctl|FfctlCommands|CanDriver|FfcanSim)\.'
 
 # The core tests cross-built for aarch64 Linux, run under qemu-aarch64.
