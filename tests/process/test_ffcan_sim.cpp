@@ -439,7 +439,9 @@ TEST(FfcanSim, OneNodeOptionsAreRefusedWithManyAxes) {
   t2.replace(t2.find("[loop]"), 6, "[backend.sim.coupling]\nmatrix = [[1.0, 0.03], [0.03, 1.0]]\n\n[loop]");
   std::ofstream(coupled) << t2;
   EXPECT_EQ(sh(q(PIHYST_FFCAN_SIM) + " --config " + q(coupled) + " 2> " + q(err)), 2);
-  EXPECT_NE(slurp(err).find("backend.sim.coupling in " + coupled + ": ffcan-sim serves each axis as a node of its own"),
+  // (the configuration itself refuses a coupled stage behind devices, at its line)
+  EXPECT_NE(slurp(err).find(coupled + ":24: backend.sim.coupling: the simulated stage's coupling takes effect with "
+                            "backend.kind = \"sim\"; with \"can\" the devices are the stage"),
             std::string::npos)
       << slurp(err);
 }
