@@ -61,6 +61,40 @@ const FeedbackRow* FeedbackStudy::row(const std::string& motion, const std::stri
   return nullptr;
 }
 
+runtime::ControlConfig feedback_ff_pid(int sensor_delay_samples) {
+  runtime::ControlConfig fp;
+  fp.mode = runtime::ControlMode::both;
+  fp.inject = runtime::ControlInject::displacement;
+  fp.sensor_delay_samples = sensor_delay_samples;
+  fp.pid.ki = 1000.0;
+  fp.pid.kp = fp.pid.ki / 15000.0;
+  fp.pid.derivative_filter_s = 1e-4;
+  fp.pid.output_min = -3.0;
+  fp.pid.output_max = 3.0;
+  fp.pid.back_calculation = 1000.0;
+  fp.notch.frequencies_hz = {1000.0};
+  fp.notch.depths_db = {20.0};
+  fp.notch.widths_hz = {500.0};
+  return fp;
+}
+
+runtime::ControlConfig feedback_ff_pid_learning(int sensor_delay_samples) {
+  runtime::ControlConfig fl = feedback_ff_pid(sensor_delay_samples);
+  fl.pid.ki = 100.0;
+  fl.pid.kp = fl.pid.ki / 15000.0;
+  return fl;
+}
+
+runtime::IlcConfig feedback_ilc() {
+  runtime::IlcConfig ilc;
+  ilc.enabled = true;
+  ilc.gain = 0.3;
+  ilc.lead_samples = 1;
+  ilc.q_taps = 63;
+  ilc.q_cutoff_hz = 500.0;
+  return ilc;
+}
+
 runtime::SimPlantConfig feedback_plant(std::uint64_t seed) {
   runtime::SimPlantConfig p = runtime::SimPlantConfig::defaults();
   p.seed = seed;
@@ -96,19 +130,8 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   // largest of the grid 500, 750, 1000, 1500, 2250 /s (the PID alone: divided by the mean
   // slope) whose 1.5 x still settles on every motion - a gain margin of 1.5 measured on the
   // plant. Measured: 1500 settles for both and 2250 oscillates for both, so 1000 for both.
-  runtime::ControlConfig& fp = st.ff_pid;
-  fp.mode = runtime::ControlMode::both;
-  fp.inject = runtime::ControlInject::displacement;
-  fp.sensor_delay_samples = st.plant.sensor_delay_samples;
-  fp.pid.ki = 1000.0;
-  fp.pid.kp = fp.pid.ki / 15000.0;
-  fp.pid.derivative_filter_s = 1e-4;
-  fp.pid.output_min = -3.0;
-  fp.pid.output_max = 3.0;
-  fp.pid.back_calculation = 1000.0;
-  fp.notch.frequencies_hz = {1000.0};
-  fp.notch.depths_db = {20.0};
-  fp.notch.widths_hz = {500.0};
+  st.ff_pid = feedback_ff_pid(st.plant.sensor_delay_samples);
+  const runtime::ControlConfig& fp = st.ff_pid;
   // The PID alone drives the D/A: the same loop shape with the gains divided by the plant's
   // mean slope (um per D/A volt over its major loop).
   runtime::ControlConfig& pa = st.pid_alone;
@@ -126,15 +149,9 @@ FeedbackStudy feedback_study(const FeedbackStudyOptions& o) {
   // the true position (~0.005-0.007 um at ki = 1000/s) that the ILC cannot remove, so it is
   // slower: ki = 100 /s, kp = ki / 15000 as above. ILC: the P-type law, gamma 0.3,
   // delta 1, Q 63 taps at 500 Hz. Swept on the raster, seeds 1-5 (docs/feedback.md).
-  runtime::ControlConfig& fl = st.ff_pid_learning;
-  fl = fp;
-  fl.pid.ki = 100.0;
-  fl.pid.kp = fl.pid.ki / 15000.0;
-  st.ilc.enabled = true;
-  st.ilc.gain = 0.3;
-  st.ilc.lead_samples = 1;
-  st.ilc.q_taps = 63;
-  st.ilc.q_cutoff_hz = 500.0;
+  st.ff_pid_learning = feedback_ff_pid_learning(st.plant.sensor_delay_samples);
+  const runtime::ControlConfig& fl = st.ff_pid_learning;
+  st.ilc = feedback_ilc();
 
   // The motions. The raster (the learning scan): a 20 Hz triangle, 12 um peak to peak about
   // the middle, turnarounds rounded over 0.8 of each half-period, so that the plant reverses

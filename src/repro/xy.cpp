@@ -108,26 +108,9 @@ XyStudy xy_study(const XyStudyOptions& o) {
   // The controllers: repro feedback's, per axis (docs/feedback.md).
   runtime::ControlConfig ff;
   ff.sensor_delay_samples = st.plant[0].sensor_delay_samples;  // the measured error aligned
-  runtime::ControlConfig fp = ff;
-  fp.mode = runtime::ControlMode::both;
-  fp.inject = runtime::ControlInject::displacement;
-  fp.pid.ki = 1000.0;
-  fp.pid.kp = fp.pid.ki / 15000.0;
-  fp.pid.derivative_filter_s = 1e-4;
-  fp.pid.output_min = -3.0;
-  fp.pid.output_max = 3.0;
-  fp.pid.back_calculation = 1000.0;
-  fp.notch.frequencies_hz = {1000.0};
-  fp.notch.depths_db = {20.0};
-  fp.notch.widths_hz = {500.0};
-  runtime::ControlConfig fl = fp;  // the learning configuration: slow PID + ILC
-  fl.pid.ki = 100.0;
-  fl.pid.kp = fl.pid.ki / 15000.0;
-  fl.ilc.enabled = true;
-  fl.ilc.gain = 0.3;
-  fl.ilc.lead_samples = 1;
-  fl.ilc.q_taps = 63;
-  fl.ilc.q_cutoff_hz = 500.0;
+  const runtime::ControlConfig fp = feedback_ff_pid(st.plant[0].sensor_delay_samples);
+  runtime::ControlConfig fl = feedback_ff_pid_learning(st.plant[0].sensor_delay_samples);  // slow PID + ILC
+  fl.ilc = feedback_ilc();
   fl.ilc.period_samples = st.frame_samples;
 
   struct Config {

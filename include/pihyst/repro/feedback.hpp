@@ -61,6 +61,14 @@ struct FeedbackStudy {
 // max_true_um; run_errors.hpp's window_errors): pihyst repro feedback's and scan-speed's.
 void window_errors(const runtime::PlantRun& run, std::int64_t from, std::int64_t to, FeedbackRow& row);
 
+// The study's controllers (docs/feedback.md "tuning"), for a plant whose reading lags
+// `sensor_delay_samples`: FF + PID (ki = 1000/s, kp = ki / 15000, the 1 kHz notch), the
+// learning configuration's slower PID (ki = 100/s) and its ILC (P-type, gamma 0.3, delta 1,
+// Q 63 taps at 500 Hz; period_samples left for the motion). pihyst repro xy uses them per axis.
+runtime::ControlConfig feedback_ff_pid(int sensor_delay_samples);
+runtime::ControlConfig feedback_ff_pid_learning(int sensor_delay_samples);
+runtime::IlcConfig feedback_ilc();
+
 // The plant of the study: the default plant with the resonance and the sensor delay.
 runtime::SimPlantConfig feedback_plant(std::uint64_t seed);
 FeedbackStudy feedback_study(const FeedbackStudyOptions& options = {});
